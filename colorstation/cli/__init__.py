@@ -1,0 +1,61 @@
+"""The ``colorstation`` command line.
+
+Each sub-command lives in its own module of this package with a
+``register(subparsers)`` function that adds its parser and sets ``func``.
+Heavy imports happen inside the command, so ``--help`` stays fast. Other
+packages (the GUI) add commands through the ``colorstation.commands`` entry
+point group, so the engine never imports them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from importlib.metadata import entry_points
+
+from colorstation.errors import ColorstationError
+
+COMMAND_MODULES = ("compensate", "demo", "bench", "instrument", "measure", "track", "calibrate")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="colorstation",
+        description="Colour-critical spatial augmented reality: compensate, measure, track, review.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"colorstation.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"colorstation.cli.{name}":
+                raise
+            continue
+        module.register(sub)
+    for ep in entry_points(group="colorstation.commands"):
+        try:
+            register = ep.load()
+        except ImportError as exc:
+            sub.add_parser(ep.name, help=f"unavailable: {exc}")
+            continue
+        register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.func(args)
+    except ColorstationError as exc:
+        print(f"colorstation {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"colorstation {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return int(code or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""One exception type per layer, each carrying file, key and expectation.
+
+The CLI prints ``str(error)`` and exits non-zero; no traceback reaches a user.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class ColorstationError(Exception):
+    """Base of every error the engine raises on purpose.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, in words a user can act on.
+    file : str or Path, optional
+        The file the problem is in.
+    key : str, optional
+        The key, field or line inside that file.
+    expected : str, optional
+        What was expected instead.
+    """
+
+    def __init__(self, message: str, *, file: str | Path | None = None,
+                 key: str | None = None, expected: str | None = None):
+        self.message = message
+        self.file = None if file is None else str(file)
+        self.key = key
+        self.expected = expected
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        where = ""
+        if self.file:
+            where = self.file
+        if self.key:
+            where = f"{where}: {self.key}" if where else self.key
+        text = f"{where}: {self.message}" if where else self.message
+        if self.expected:
+            text += f" (expected {self.expected})"
+        return text
+
+
+class SceneError(ColorstationError):
+    """A scene file, or a file it names, is invalid."""
+
+
+class SpectrumError(ColorstationError):
+    """A spectrum file cannot be read or holds invalid values."""
+
+
+class MeasurementError(ColorstationError):
+    """A LUT measurement (.ti3 / CGATS) is unreadable or incomplete."""
+
+
+class CGATSError(MeasurementError):
+    """A CGATS text file breaks the CGATS.17 rules."""
+
+
+class MeshError(SceneError):
+    """A mesh cannot be loaded or its material groups cannot be resolved."""
+
+
+class PoseError(SceneError):
+    """A pose is malformed or its rotation is not a rotation."""
+
+
+class InstrumentError(ColorstationError):
+    """An instrument did not answer, answered garbage, or reported an error."""
+
+
+class TrackingError(ColorstationError):
+    """A tracking stream or calibration is invalid."""
