@@ -162,15 +162,16 @@ def parse_datagram(data: bytes) -> DTrackFrame:
     -------
     DTrackFrame
         Frame counter, timestamp, tracked and untracked bodies, and the
-        warnings of every skipped line or body. A repeated ``fr``/``ts``/``6d``
-        line or body id keeps the first and warns about the rest.
+        warnings of every skipped line or body. A repeated ``fr`` or ``ts``
+        line or body id keeps the first and warns about the rest; the bodies
+        of several ``6d`` lines are merged (a broken ``6d`` line is skipped
+        whole, a bad body alone).
     """
     frame = ts = None
     bodies: dict[int, Body6D] = {}
     untracked: list[int] = []
     warnings: list[str] = []
     ignored = 0
-    seen_6d = False
     for number, raw_line in enumerate(_LINE_SPLIT.split(data), start=1):
         if not raw_line.strip():
             continue
@@ -192,11 +193,7 @@ def parse_datagram(data: bytes) -> DTrackFrame:
                     raise _LineError("second 'ts' line")
                 ts = value
             elif kind == "6d":
-                raw = _parse_6d(args)
-                if seen_6d:
-                    raise _LineError("second '6d' line")
-                seen_6d = True
-                for body_id, quality, pos_block, rot_block in raw:
+                for body_id, quality, pos_block, rot_block in _parse_6d(args):
                     message = _add_body(bodies, untracked, body_id, quality, pos_block, rot_block)
                     if message:
                         warnings.append(f"line {number}: {message}, body skipped")
