@@ -114,6 +114,9 @@ def _lut_table(tables: list[CGATSTable], source: str) -> CGATSTable:
             if not spectral_fields(table):
                 raise MeasurementError("the table has no spectra", file=source, key=table.file_type,
                                        expected="SPEC_nnn fields: a spectral LUT needs spectral radiance")
+            if not table.rows:
+                raise MeasurementError("the table has no data sets", file=source, key=table.file_type,
+                                       expected="one data set per grid node")
             return table
     raise MeasurementError("no table has RGB_R, RGB_G and RGB_B fields", file=source,
                            expected="a .ti3 table of drive values in percent")

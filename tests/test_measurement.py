@@ -184,6 +184,9 @@ def test_file_errors(tmp_path):
                                   [["1", "0", "0", "0", "1"]])])
     with pytest.raises(MeasurementError, match="no spectra"):
         load_lut(path)
+    write_cgats(path, [CGATSTable("CTI3", {}, ["RGB_R", "RGB_G", "RGB_B", "SPEC_380", "SPEC_385"], [])])
+    with pytest.raises(MeasurementError, match="no data sets"):
+        load_lut(path)
     with pytest.raises(MeasurementError, match="file not found"):
         load_lut(tmp_path / "missing.ti3")
     with pytest.raises(MeasurementError, match=r"radiance has shape \(8, 80\)"):
