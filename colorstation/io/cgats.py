@@ -345,10 +345,10 @@ def _keyword_number(table: CGATSTable, name: str) -> float:
     try:
         value = float(table.keywords[name])
     except ValueError:
-        raise CGATSError(f"{table.keywords[name]!r} is not a number", file=table.source, key=name,
-                         expected="a number") from None
+        value = float("nan")
     if not np.isfinite(value):
-        raise CGATSError(f"{value} is not finite", file=table.source, key=name, expected="a finite number")
+        raise CGATSError(f"{table.keywords[name]!r} is not a number", file=table.source, key=name,
+                         expected="a finite number")
     return value
 
 
