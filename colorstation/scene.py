@@ -1,0 +1,370 @@
+"""Scene loading and validation (scene TOML, docs/formats.md).
+
+A :class:`Scene` is plain, immutable data: the solvers take it and a pose and
+return results. Loading either returns a complete scene or raises
+:class:`SceneError` naming the file, the key and what was expected; nothing
+is half-loaded.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from colorstation.colorimetry import (DEFAULT_OBSERVER, DesignWhite, Lab_to_XYZ, cmfs, design_white,
+                                      reflected_XYZ)
+from colorstation.errors import ColorstationError, SceneError
+from colorstation.geometry.camera import Intrinsics
+from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
+from colorstation.measurement import SpectralLUT, load_lut
+from colorstation.poses import Pose, load_pose
+from colorstation.spectra import check_reflectance, read_spectrum
+
+SCHEMA_VERSION = 1
+UNITS = {"m": 1.0, "mm": 0.001}
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    """A diffuse material: ``reflectance`` (n_λ,) 0…1 on the working shape."""
+
+    name: str
+    reflectance: np.ndarray
+    selector: str
+
+
+@dataclass(frozen=True)
+class AmbientSpec:
+    """Room light: ``E(n) = E_up(λ)·((1 + n·up)/2 + floor_ratio·(1 − n·up)/2)``.
+
+    ``irradiance`` is E_up (n_λ,) in W m⁻² nm⁻¹; ``up`` a unit vector (3,).
+    """
+
+    irradiance: np.ndarray
+    up: np.ndarray
+    floor_ratio: float
+
+    def weight(self, normals: np.ndarray) -> np.ndarray:
+        """The geometric factor of E(n) for unit normals (n, 3) -> (n,)."""
+        c = np.asarray(normals) @ self.up
+        return (1 + c) / 2 + self.floor_ratio * (1 - c) / 2
+
+
+@dataclass(frozen=True)
+class MeasurementSurface:
+    """The surface the LUT was measured on, when it is not the mesh."""
+
+    distance: float
+    cos_incidence: float
+    reflectance: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrackingSpec:
+    """Tracking body of a projector and the eq. 1 target-to-projector transform."""
+
+    body: int
+    target_to_projector: Pose
+
+
+@dataclass(frozen=True)
+class ProjectorSpec:
+    name: str
+    intrinsics: Intrinsics
+    lut: SpectralLUT
+    pose: Pose
+    measurement_pose: Pose | None
+    measurement_surface: MeasurementSurface | None
+    tracking: TrackingSpec | None
+
+
+@dataclass(frozen=True)
+class DesiredColour:
+    """A variant's colour for one material: ``kind`` is lab, xyz or reflectance."""
+
+    kind: str
+    value: np.ndarray
+
+
+@dataclass(frozen=True)
+class Scene:
+    source: Path
+    schema_version: int
+    name: str
+    units_scale: float
+    observer: str
+    mesh: Mesh
+    materials: Mapping[str, MaterialSpec]
+    material_names: tuple[str, ...]
+    face_material: np.ndarray
+    ambient: AmbientSpec
+    white: DesignWhite
+    projectors: Mapping[str, ProjectorSpec]
+    variants: Mapping[str, Mapping[str, DesiredColour]]
+    warnings: tuple[str, ...] = field(default=())
+
+    def desired_XYZ(self, variant: str) -> dict[str, np.ndarray]:
+        """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``."""
+        if variant not in self.variants:
+            raise SceneError(f"unknown variant {variant!r}", file=self.source, key="variants",
+                             expected=f"one of {sorted(self.variants)}")
+        out = {}
+        for material, colour in self.variants[variant].items():
+            if colour.kind == "lab":
+                out[material] = Lab_to_XYZ(colour.value, self.white.XYZ_n)
+            elif colour.kind == "xyz":
+                out[material] = colour.value.copy()
+            else:
+                out[material] = reflected_XYZ(self.white.irradiance, colour.value, self.observer)
+        return out
+
+
+class _Reader:
+    """Typed access to the TOML tree with errors that name file and key."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.base = path.parent
+
+    def error(self, key: str, message: str, expected: str | None = None) -> SceneError:
+        return SceneError(message, file=self.path, key=key, expected=expected)
+
+    def table(self, data: Any, key: str, required: bool = True) -> dict:
+        if data is None and not required:
+            return {}
+        if not isinstance(data, dict):
+            raise self.error(key, "missing" if data is None else "not a table", "a [table]")
+        return data
+
+    def get(self, data: dict, key: str, name: str, types, expected: str, default=...):
+        if name not in data:
+            if default is ...:
+                raise self.error(f"{key}.{name}" if key else name, "missing", expected)
+            return default
+        value = data[name]
+        if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
+            raise self.error(f"{key}.{name}" if key else name, f"wrong type {value!r}", expected)
+        if not isinstance(value, types):
+            raise self.error(f"{key}.{name}" if key else name, f"wrong type {value!r}", expected)
+        return value
+
+    def vector(self, data: dict, key: str, name: str, n: int, default=...) -> np.ndarray:
+        value = self.get(data, key, name, list, f"a list of {n} numbers", default)
+        if value is default and default is not ...:
+            return np.asarray(default, dtype=np.float64)
+        if len(value) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise self.error(f"{key}.{name}", f"wrong array length or type {value!r}", f"a list of {n} numbers")
+        arr = np.asarray(value, dtype=np.float64)
+        if not np.all(np.isfinite(arr)):
+            raise self.error(f"{key}.{name}", "not finite", f"{n} finite numbers")
+        return arr
+
+    def number(self, data: dict, key: str, name: str, default=..., positive=False) -> float:
+        value = float(self.get(data, key, name, (int, float), "a number", default))
+        if not np.isfinite(value) or (positive and value <= 0):
+            raise self.error(f"{key}.{name}", f"invalid value {value!r}",
+                             "a positive number" if positive else "a finite number")
+        return value
+
+    def file(self, data: dict, key: str, name: str) -> Path:
+        value = self.get(data, key, name, str, "a file path (relative to the scene file)")
+        path = (self.base / value).resolve()
+        if not path.is_file():
+            raise self.error(f"{key}.{name}", f"file not found: {path}", "an existing file")
+        return path
+
+    def wrap(self, key: str, exc: ColorstationError) -> SceneError:
+        return SceneError(str(exc), file=self.path, key=key)
+
+    def reflectance(self, data: dict, key: str, name: str = "reflectance") -> np.ndarray:
+        path = self.file(data, key, name)
+        try:
+            return check_reflectance(read_spectrum(path, "reflectance")).resampled()
+        except ColorstationError as exc:
+            raise self.wrap(f"{key}.{name}", exc) from None
+
+    def pose(self, data: dict, key: str, name: str, required=True) -> Pose | None:
+        if name not in data and not required:
+            return None
+        path = self.file(data, key, name)
+        try:
+            return load_pose(path)
+        except ColorstationError as exc:
+            raise self.wrap(f"{key}.{name}", exc) from None
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Load and validate a scene TOML file (see docs/formats.md)."""
+    path = Path(path).resolve()
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SceneError("file not found", file=path, expected="a scene TOML file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SceneError(f"not valid TOML: {exc}", file=path) from None
+    r = _Reader(path)
+    version = r.get(data, "", "schema_version", int, "an integer", SCHEMA_VERSION)
+    if version != SCHEMA_VERSION:
+        raise r.error("schema_version", f"unsupported schema version {version}", f"{SCHEMA_VERSION}")
+    units = r.get(data, "", "units", str, '"m" or "mm"', "m")
+    if units not in UNITS:
+        raise r.error("units", f"unknown units {units!r}", '"m" or "mm"')
+    observer = r.get(data, "", "observer", str, "a CMFS name", DEFAULT_OBSERVER)
+    try:
+        cmfs(observer)
+    except SceneError as exc:
+        raise r.wrap("observer", exc) from None
+
+    mesh_table = r.table(data.get("mesh"), "mesh")
+    mesh_path = r.file(mesh_table, "mesh", "path")
+    try:
+        mesh = load_mesh(mesh_path)
+    except ColorstationError as exc:
+        raise r.wrap("mesh.path", exc) from None
+
+    materials, names, face_material, warnings = _materials(r, data, mesh)
+    ambient = _ambient(r, data)
+    white = _design(r, data, observer)
+    projectors = {name: _projector(r, name, spec)
+                  for name, spec in r.table(data.get("projectors"), "projectors").items()}
+    if not projectors:
+        raise r.error("projectors", "no projector defined", "at least one [projectors.NAME] table")
+    variants = {name: _variant(r, name, spec, materials)
+                for name, spec in r.table(data.get("variants"), "variants").items()}
+    if not variants:
+        raise r.error("variants", "no variant defined", "at least one [variants.NAME] table")
+    return Scene(path, version, r.get(data, "", "name", str, "a string", path.stem), UNITS[units],
+                 observer, mesh, MappingProxyType(materials), names, face_material, ambient, white,
+                 MappingProxyType(projectors), MappingProxyType(variants), tuple(warnings))
+
+
+def _materials(r: _Reader, data: dict, mesh: Mesh):
+    tables = r.table(data.get("materials"), "materials")
+    if not tables:
+        raise r.error("materials", "no material defined", "at least one [materials.NAME] table")
+    materials: dict[str, MaterialSpec] = {}
+    face_material = np.full(len(mesh.faces), -1, dtype=np.int64)
+    specific = np.zeros(len(mesh.faces), dtype=bool)
+    # "all" is a default: a material with a specific selector wins over it.
+    ordered = sorted(tables.items(), key=lambda kv: kv[1].get("faces", "all") != "all"
+                     if isinstance(kv[1], dict) else False)
+    names = tuple(tables)
+    for name, spec in ordered:
+        key = f"materials.{name}"
+        spec = r.table(spec, key)
+        selector = r.get(spec, key, "faces", str, '"all", "group:NAME" or "attribute:NAME=VALUE"', "all")
+        try:
+            mask = select_faces(mesh, selector, file=r.path, key=f"{key}.faces")
+        except ColorstationError as exc:
+            raise r.wrap(f"{key}.faces", exc) from None
+        if selector != "all":
+            clash = mask & specific
+            if np.any(clash):
+                other = names[face_material[np.argmax(clash)]]
+                raise r.error(f"{key}.faces", f"{int(clash.sum())} faces are also in material {other!r}",
+                              "each face in one material")
+            specific |= mask
+        face_material[mask] = names.index(name)
+        materials[name] = MaterialSpec(name, r.reflectance(spec, key), selector)
+    warnings = []
+    unassigned = int(np.sum(face_material < 0))
+    if unassigned:
+        warnings.append(f"{unassigned} faces belong to no material: they occlude but are not compensated")
+    return {n: materials[n] for n in names}, names, face_material, warnings
+
+
+def _ambient(r: _Reader, data: dict) -> AmbientSpec:
+    from colorstation.spectra import WAVELENGTHS
+
+    if "ambient" not in data:
+        return AmbientSpec(np.zeros_like(WAVELENGTHS), np.array([0.0, 0.0, 1.0]), 0.0)
+    table = r.table(data["ambient"], "ambient")
+    path = r.file(table, "ambient", "irradiance")
+    try:
+        E_up = read_spectrum(path, "irradiance").resampled()
+    except ColorstationError as exc:
+        raise r.wrap("ambient.irradiance", exc) from None
+    if np.any(E_up < 0):
+        raise r.error("ambient.irradiance", "negative irradiance", "irradiance ≥ 0 in W m⁻² nm⁻¹")
+    up = r.vector(table, "ambient", "up", 3, (0.0, 0.0, 1.0))
+    if np.linalg.norm(up) == 0:
+        raise r.error("ambient.up", "zero vector", "a direction")
+    ratio = r.number(table, "ambient", "floor_ratio", 0.2)
+    if ratio < 0:
+        raise r.error("ambient.floor_ratio", f"negative ({ratio})", "a ratio ≥ 0")
+    return AmbientSpec(E_up, up / np.linalg.norm(up), ratio)
+
+
+def _design(r: _Reader, data: dict, observer: str) -> DesignWhite:
+    table = r.table(data.get("design"), "design")
+    illuminant = r.get(table, "design", "illuminant", str, "an illuminant name or a CSV SPD", "D50")
+    illuminance = r.number(table, "design", "illuminance", positive=True)
+    override = r.vector(table, "design", "reference_white", 3) if "reference_white" in table else None
+    if illuminant.lower().endswith((".csv", ".txt", ".ti3", ".cgats")):
+        spd_path = r.file(table, "design", "illuminant")
+        try:
+            illuminant = read_spectrum(spd_path, "relative")
+        except ColorstationError as exc:
+            raise r.wrap("design.illuminant", exc) from None
+    try:
+        return design_white(illuminant, illuminance, observer, override)
+    except ColorstationError as exc:
+        raise r.wrap("design.illuminant", exc) from None
+
+
+def _projector(r: _Reader, name: str, spec) -> ProjectorSpec:
+    key = f"projectors.{name}"
+    spec = r.table(spec, key)
+    resolution = r.vector(spec, key, "resolution", 2)
+    if np.any(resolution < 1) or np.any(resolution != np.round(resolution)):
+        raise r.error(f"{key}.resolution", f"invalid {resolution.tolist()}", "[width, height] positive integers")
+    intr = r.table(spec.get("intrinsics"), f"{key}.intrinsics")
+    fx, fy = (r.number(intr, f"{key}.intrinsics", k, positive=True) for k in ("fx", "fy"))
+    cx, cy = (r.number(intr, f"{key}.intrinsics", k) for k in ("cx", "cy"))
+    distortion = r.vector(spec, key, "distortion", 5, (0.0,) * 5)
+    intrinsics = Intrinsics(int(resolution[0]), int(resolution[1]), fx, fy, cx, cy, tuple(distortion))
+    lut_path = r.file(spec, key, "measurement")
+    try:
+        lut = load_lut(lut_path)
+    except ColorstationError as exc:
+        raise r.wrap(f"{key}.measurement", exc) from None
+    surface = None
+    if "measurement_surface" in spec:
+        s = r.table(spec["measurement_surface"], f"{key}.measurement_surface")
+        k2 = f"{key}.measurement_surface"
+        cos = r.number(s, k2, "cos_incidence", positive=True)
+        if cos > 1:
+            raise r.error(f"{k2}.cos_incidence", f"{cos} > 1", "a cosine in (0, 1]")
+        surface = MeasurementSurface(r.number(s, k2, "distance", positive=True), cos, r.reflectance(s, k2))
+    measurement_pose = r.pose(spec, key, "measurement_pose", required=surface is None)
+    tracking = None
+    if "tracking" in spec:
+        t = r.table(spec["tracking"], f"{key}.tracking")
+        body = r.get(t, f"{key}.tracking", "body", int, "an integer body id")
+        tracking = TrackingSpec(body, r.pose(t, f"{key}.tracking", "target_to_projector"))
+    return ProjectorSpec(name, intrinsics, lut, r.pose(spec, key, "pose"), measurement_pose, surface, tracking)
+
+
+def _variant(r: _Reader, name: str, spec, materials: dict) -> dict[str, DesiredColour]:
+    key = f"variants.{name}"
+    spec = r.table(spec, key)
+    out = {}
+    for material, colour in spec.items():
+        k = f"{key}.{material}"
+        if material not in materials:
+            raise r.error(k, f"unknown material {material!r}", f"one of {sorted(materials)}")
+        colour = r.table(colour, k)
+        kinds = [kind for kind in ("lab", "xyz", "reflectance") if kind in colour]
+        if len(kinds) != 1:
+            raise r.error(k, f"has {kinds or 'none'} of lab/xyz/reflectance", "exactly one of lab, xyz, reflectance")
+        kind = kinds[0]
+        value = r.reflectance(colour, k) if kind == "reflectance" else r.vector(colour, k, kind, 3)
+        if kind == "xyz" and np.any(value < 0):
+            raise r.error(f"{k}.xyz", "negative tristimulus value", "absolute XYZ ≥ 0 in cd/m²")
+        out[material] = DesiredColour(kind, value)
+    return out
