@@ -28,7 +28,7 @@ def _datagram(frame, x_m=0.0, body=1):
 @pytest.fixture
 def receiver():
     clock = FakeClock()
-    with DTrackReceiver("127.0.0.1", 0, lost_after=0.5, clock=clock) as r:
+    with DTrackReceiver("127.0.0.1", 0, lost_after=0.5, restart_after=1.0, clock=clock) as r:
         r.clock = clock
         yield r
 
@@ -69,7 +69,10 @@ def test_lost_after_age_and_restart_after_pause(receiver):
     assert not receiver.is_lost(1)
     clock.now += 0.2
     assert receiver.is_lost(1) and receiver.is_lost(1, now=clock.now - 0.3) is False
+    # lost, but within restart_after an older counter is still a late datagram
+    assert receiver._take(parse_datagram(_datagram(499)), clock()) is None
     # the tracker restarted: its counter begins again at 0, after a pause
+    clock.now += 0.5
     assert receiver._take(parse_datagram(_datagram(0, x_m=0.25)), clock()) is not None
     assert receiver.latest(1).frame == 0 and not receiver.is_lost(1)
     # within lost_after, an older counter is a reordered datagram

@@ -6,8 +6,8 @@ serial-number arithmetic modulo 2³² (RFC 1982), so the wrap from
 4294967295 to 0 is a step forward. A frame more than ``restart_window``
 frames *behind* the newest is taken as a restarted tracker (counter reset)
 and accepted; reordering never delays a datagram by that many frames.
-Likewise, after ``lost_after`` seconds without an accepted frame the order is
-forgotten, so a tracker that restarts after a pause is followed at once.
+Likewise, after ``restart_after`` seconds without an accepted frame the order
+is forgotten, so a tracker restarted after a pause is followed at once.
 A datagram without ``fr`` line cannot be ordered and is accepted as it comes.
 
 Every socket read has a timeout; the receiver runs either in the caller's
@@ -34,6 +34,9 @@ MAX_DATAGRAM = 65535
 RESTART_WINDOW = 1000
 #: Default age after which a body counts as lost, s (15 frames at 60 Hz).
 LOST_AFTER_S = 0.25
+#: Silence after which the frame order is forgotten, s (a tracker restart
+#: takes seconds; a reordered datagram is late by milliseconds).
+RESTART_AFTER_S = 2.0
 
 
 def parse_host_port(text: str) -> tuple[str, int]:
@@ -134,6 +137,8 @@ class DTrackReceiver:
         Age in s after which a body's pose counts as lost.
     restart_window : int
         See :class:`FrameOrder`.
+    restart_after : float
+        Seconds without an accepted frame after which any counter is accepted.
     clock : callable
         Time source in s for receive times (default ``time.monotonic``).
 
@@ -144,9 +149,10 @@ class DTrackReceiver:
     """
 
     def __init__(self, host: str, port: int, *, lost_after: float = LOST_AFTER_S,
-                 restart_window: int = RESTART_WINDOW,
+                 restart_window: int = RESTART_WINDOW, restart_after: float = RESTART_AFTER_S,
                  clock: Callable[[], float] = time.monotonic):
         self.lost_after = lost_after
+        self.restart_after = restart_after
         self._clock = clock
         self._order = FrameOrder(restart_window)
         self._latest: dict[int, BodySample] = {}
@@ -192,7 +198,7 @@ class DTrackReceiver:
             changes = dict(datagrams=s.datagrams + 1, junk=s.junk + len(frame.warnings),
                            ignored=s.ignored + frame.ignored,
                            last_warning=frame.warnings[-1] if frame.warnings else s.last_warning)
-            if self._last_accepted is not None and received - self._last_accepted > self.lost_after:
+            if self._last_accepted is not None and received - self._last_accepted > self.restart_after:
                 self._order.reset()
             accepted = frame.has_content and self._order.accept(frame.frame)
             if not frame.has_content:
