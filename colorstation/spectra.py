@@ -97,11 +97,14 @@ def resample(wavelength_nm, values, shape=WORKING_SHAPE, *, source="") -> np.nda
         return v.copy()
     rows = np.atleast_2d(v)
     out = np.empty((rows.shape[0], target.size))
+    # colour's default interpolators (Sprague, cubic spline) need 6 or more
+    # samples; coarser spectra (some instruments report 5 bands) are linear.
+    kwargs = {"interpolator": colour.LinearInterpolator} if w.size < 6 else {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for i, row in enumerate(rows):
             sd = colour.SpectralDistribution(dict(zip(w, row)))
-            out[i] = sd.align(shape).values
+            out[i] = sd.align(shape, **kwargs).values
     return out[0] if v.ndim == 1 else out
 
 
