@@ -183,7 +183,6 @@ def test_track_timeout_without_frames_and_scene_without_tracking(tmp_path, capsy
     (["replay", "--to", "127.0.0.1:9"], "replay needs TRAJ.jsonl"),
     (["replay", "t.jsonl"], "replay needs TRAJ.jsonl"),
     (["scene.toml", "--json"], "--listen HOST:PORT is required"),
-    (["scene.toml", "--listen", "127.0.0.1:0"], "--json is required"),
     (["scene.toml", "t.jsonl", "--listen", "127.0.0.1:0", "--json"], "listening takes SCENE only"),
     (["scene.toml", "--listen", "127.0.0.1:0", "--json", "--frames", "0"], "--frames"),
 ])

@@ -3,7 +3,7 @@
 Listen::
 
     colorstation track SCENE --listen HOST:PORT [--frames N] [--timeout S]
-                       [--lost-lines] --json
+                       [--lost-lines] [--json]
 
 prints one JSON line per accepted frame per tracked projector whose body is
 tracked in that frame: ``projector``, ``frame``, ``ts`` (when the datagram has
@@ -25,13 +25,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
 from colorstation.errors import TrackingError
 
 EPILOG = """\
-listen:  colorstation track SCENE --listen HOST:PORT [--frames N] [--timeout S] [--lost-lines] --json
+listen:  colorstation track SCENE --listen HOST:PORT [--frames N] [--timeout S] [--lost-lines] [--json]
 send:    colorstation track replay TRAJ.jsonl --to HOST:PORT [--rate HZ] [--loss P] [--reorder P]
                                  [--untracked P] [--junk P] [--seed N] [--body ID]
 """
@@ -52,7 +53,8 @@ def register(subparsers) -> None:
     listen.add_argument("--timeout", type=float, metavar="S", help="stop after S seconds")
     listen.add_argument("--lost-lines", action="store_true",
                         help='print {"tracked": false} lines for projectors not tracked in a frame')
-    listen.add_argument("--json", action="store_true", help="JSON lines on stdout (the only output format)")
+    listen.add_argument("--json", action="store_true",
+                        help="JSON lines on stdout (the only format; the flag may be left out)")
     send = p.add_argument_group("replay")
     send.add_argument("--to", metavar="HOST:PORT", help="UDP address to send to")
     send.add_argument("--rate", type=float, metavar="HZ",
@@ -80,8 +82,6 @@ def run(args) -> int:
         parser.error("listening takes SCENE only; to send use 'track replay TRAJ.jsonl --to HOST:PORT'")
     if args.listen is None:
         parser.error("--listen HOST:PORT is required")
-    if not args.json:
-        parser.error("--json is required (JSON lines are the only output format)")
     if args.frames is not None and args.frames < 1:
         parser.error("--frames must be ≥ 1")
     if args.timeout is not None and not args.timeout > 0:
@@ -95,17 +95,23 @@ def _listen(args) -> int:
     from colorstation.tracking.receiver import DTrackReceiver, parse_host_port
 
     host, port = parse_host_port(args.listen)
-    mapping = BodyMapping.from_scene(load_scene(args.scene))
-    if not mapping.projectors:
-        raise TrackingError("no projector has a [tracking] entry", file=args.scene,
-                            key="projectors.*.tracking", expected="tracking = { body = …, target_to_projector = … }")
+    # Bind before the (slow) scene load: datagrams sent meanwhile wait in the socket buffer.
     with DTrackReceiver(host, port) as receiver:
+        mapping = BodyMapping.from_scene(load_scene(args.scene))
+        if not mapping.projectors:
+            raise TrackingError("no projector has a [tracking] entry", file=args.scene,
+                                key="projectors.*.tracking",
+                                expected="tracking = { body = …, target_to_projector = … }")
         bound = receiver.address
         print(f"colorstation track: listening on {bound[0]}:{bound[1]} for "
               + ", ".join(f"{n} (body {mapping.offsets[n][0]})" for n in mapping.projectors),
               file=sys.stderr, flush=True)
-        frames = listen(receiver, mapping, sys.stdout, frames=args.frames,
-                        timeout=args.timeout, lost_lines=args.lost_lines)
+        try:
+            frames = listen(receiver, mapping, sys.stdout, frames=args.frames,
+                            timeout=args.timeout, lost_lines=args.lost_lines)
+        except BrokenPipeError:  # the reader (e.g. `head`) has gone: stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
         s = receiver.stats
     print(f"colorstation track: {s.datagrams} datagrams, {frames} frames accepted, {s.stale} older "
           f"frames dropped, {s.empty} empty, {s.junk} junk lines skipped, {s.ignored} lines of other "

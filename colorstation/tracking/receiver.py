@@ -29,6 +29,9 @@ from colorstation.tracking.dtrack import FRAME_MODULUS, Body6D, DTrackFrame, par
 
 #: Largest DTrack datagram accepted, bytes (the UDP maximum).
 MAX_DATAGRAM = 65535
+#: Receive buffer asked for, bytes (the kernel caps it at net.core.rmem_max):
+#: a few seconds of 60 Hz datagrams while the caller is busy.
+RECEIVE_BUFFER = 1 << 22
 #: A frame this many frames behind the newest means the tracker restarted
 #: (about 17 s at 60 Hz; UDP reordering spans a few frames at most).
 RESTART_WINDOW = 1000
@@ -162,6 +165,7 @@ class DTrackReceiver:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
         try:
             self._socket.bind((host, port))
         except OSError as exc:
