@@ -86,6 +86,11 @@ def test_body_with_non_rotation_skipped_others_kept():
     assert f.bodies == {} and "reflection" in f.warnings[0]
 
 
+def test_surplus_values_of_fr_and_ts_ignored():
+    f = parse_datagram(b"fr 12 7\nts 3.25 0\n6d 0")
+    assert (f.frame, f.ts, f.warnings) == (12, 3.25, ())
+
+
 def test_repeats_keep_first():
     e = _block(np.eye(3))
     data = f"fr 1\nfr 2\nts 1.5\nts 2.5\n6d 1 [0 1.0][1 1 1][{e}]\n6d 1 [0 1.0][9 9 9][{e}]".encode()

@@ -113,16 +113,17 @@ def _numbers(text: str, count: int, what: str) -> list[float]:
 
 
 def _parse_frame_counter(args: str) -> int:
-    parts = args.split()
-    if len(parts) != 1 or not parts[0].isdigit() or int(parts[0]) >= FRAME_MODULUS:
+    """First value of an ``fr`` line (surplus ignored, as the SDK does)."""
+    first = args.split()[0] if args.split() else ""
+    if not first.isdigit() or int(first) >= FRAME_MODULUS:
         raise _LineError(f"'fr {args}' is not an unsigned 32-bit frame counter")
-    return int(parts[0])
+    return int(first)
 
 
 def _parse_timestamp(args: str) -> float:
-    parts = args.split()
+    """First value of a ``ts`` line, s (surplus ignored, as the SDK does)."""
     try:
-        ts = float(parts[0]) if len(parts) == 1 else math.nan
+        ts = float(args.split()[0]) if args.split() else math.nan
     except ValueError:
         ts = math.nan
     if not math.isfinite(ts):
