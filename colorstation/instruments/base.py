@@ -1,0 +1,239 @@
+"""Typed readings, the instrument interface, the model registry and errors.
+
+Every driver returns a :class:`Reading`: the spectrum exactly as the
+instrument sent it (its own wavelength grid, values parsed digit for digit),
+absolute XYZ, a status and the raw reply. Drivers are found by model name
+through :data:`MODELS`; importing this module opens no port and imports no
+driver (each is imported when it is first asked for).
+"""
+
+from __future__ import annotations
+
+import importlib
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from colorstation.errors import InstrumentError
+
+
+class InstrumentTimeout(InstrumentError):
+    """The instrument did not answer (or stopped answering) within the timeout."""
+
+
+class InstrumentDisconnected(InstrumentError):
+    """The port went away (cable pulled, instrument switched off)."""
+
+
+class InstrumentProtocolError(InstrumentError):
+    """The instrument answered something that is not a valid reply."""
+
+
+class InstrumentReportedError(InstrumentError):
+    """The instrument answered with one of its own error codes.
+
+    Attributes
+    ----------
+    code : str
+        The instrument's code as it sent it (``"ER10"``, ``"-8"``, ``"120"``).
+    """
+
+    def __init__(self, message: str, *, code: str, **kwargs):
+        self.code = code
+        super().__init__(message, **kwargs)
+
+
+def _frozen(values) -> np.ndarray:
+    array = np.array(values, dtype=np.float64)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One measurement of one spot.
+
+    Attributes
+    ----------
+    model : str
+        Registry name of the instrument (``"pr670"``, ``"cs2000"``…).
+    wavelength_nm : (n,) float64
+        The instrument's own wavelength grid, strictly increasing.
+    radiance : (n,) float64
+        Spectral radiance in W sr⁻¹ m⁻² nm⁻¹, each value exactly the number
+        the instrument printed (no rounding, no rescaling unless the unit had
+        to be converted, which is done in decimal so the digits survive).
+    XYZ : (3,) float64
+        Absolute tristimulus values in cd/m² (Y is luminance).
+    status : str
+        ``"ok"``, or a short phrase for a usable but flagged reading
+        (``"too dark (PR code -8)"``, ``"low light (PR code 18)"``).
+    integration_time_s : float or None
+        Integration time the instrument reports, in seconds; None where the
+        protocol does not report it.
+    raw : str
+        The reply bytes of the measurement, decoded as Latin-1.
+    XYZ_source : str
+        ``"instrument"`` when the instrument sent XYZ, ``"spectrum"`` when it
+        did not and XYZ was computed from the spectrum (CIE 1931 2°, K_m = 683).
+    identity : str
+        What the instrument said about itself (name, serial), or ``""``.
+    warnings : tuple of str
+        Things a user should know (a fallback taken, a unit converted).
+    """
+
+    model: str
+    wavelength_nm: np.ndarray
+    radiance: np.ndarray
+    XYZ: np.ndarray
+    status: str = "ok"
+    integration_time_s: float | None = None
+    raw: str = field(default="", repr=False)
+    XYZ_source: str = "instrument"
+    identity: str = ""
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "wavelength_nm", _frozen(self.wavelength_nm))
+        object.__setattr__(self, "radiance", _frozen(self.radiance))
+        object.__setattr__(self, "XYZ", _frozen(self.XYZ))
+        w, v = self.wavelength_nm, self.radiance
+        if w.ndim != 1 or v.shape != w.shape or w.size < 2:
+            raise InstrumentProtocolError(
+                f"{self.model}: spectrum has {w.size} wavelengths and {v.size} values",
+                expected="one value per wavelength, at least 2")
+        if np.any(np.diff(w) <= 0):
+            raise InstrumentProtocolError(f"{self.model}: wavelengths are not increasing",
+                                          expected="a strictly increasing grid")
+        if self.XYZ.shape != (3,):
+            raise InstrumentProtocolError(f"{self.model}: XYZ has shape {self.XYZ.shape}",
+                                          expected="3 values")
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v)) and np.all(np.isfinite(self.XYZ))):
+            raise InstrumentProtocolError(f"{self.model}: reading holds a non-finite number",
+                                          expected="finite numbers")
+
+    def radiance_on(self, shape=None) -> np.ndarray:
+        """Radiance resampled onto ``shape`` (default the working shape), (n_λ,)."""
+        from colorstation.spectra import WORKING_SHAPE, resample
+
+        return resample(self.wavelength_nm, self.radiance, shape or WORKING_SHAPE,
+                        source=f"{self.model} reading")
+
+    def to_json(self) -> dict:
+        """A JSON-ready dict; floats stay Python floats so ``json`` writes them repr-exact."""
+        return {
+            "model": self.model,
+            "status": self.status,
+            "wavelength_nm": [float(x) for x in self.wavelength_nm],
+            "radiance": [float(x) for x in self.radiance],
+            "radiance_units": "W/(sr m^2 nm)",
+            "XYZ": [float(x) for x in self.XYZ],
+            "XYZ_units": "cd/m^2",
+            "XYZ_source": self.XYZ_source,
+            "integration_time_s": self.integration_time_s,
+            "identity": self.identity,
+            "warnings": list(self.warnings),
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> "Reading":
+        """Inverse of :meth:`to_json` (``raw`` is not stored there and comes back empty)."""
+        try:
+            return cls(model=data["model"], wavelength_nm=data["wavelength_nm"],
+                       radiance=data["radiance"], XYZ=data["XYZ"], status=data["status"],
+                       integration_time_s=data.get("integration_time_s"),
+                       XYZ_source=data.get("XYZ_source", "instrument"),
+                       identity=data.get("identity", ""),
+                       warnings=tuple(data.get("warnings", ())))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InstrumentProtocolError(f"stored reading is incomplete: {exc}",
+                                          expected="a reading written by Reading.to_json") from None
+
+
+class Instrument(ABC):
+    """A connected spectroradiometer.
+
+    Use as a context manager, or call :meth:`connect` and :meth:`close`
+    yourself; nothing happens in ``__del__``.
+    """
+
+    #: registry name, set by each driver class
+    model: str = ""
+    #: human-readable model name, e.g. "Photo Research PR-670"
+    label: str = ""
+
+    @abstractmethod
+    def connect(self) -> None:
+        """Open the port and put the instrument into remote mode."""
+
+    @abstractmethod
+    def measure(self) -> Reading:
+        """Take one reading of whatever the instrument points at."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Leave remote mode (best effort) and release the port."""
+
+    def __enter__(self) -> "Instrument":
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """One entry of the registry: where the driver lives and what it is."""
+
+    name: str
+    label: str
+    module: str
+    cls: str
+    port_help: str
+
+
+MODELS: dict[str, ModelInfo] = {
+    info.name: info for info in (
+        ModelInfo("pr655", "Photo Research PR-655", "colorstation.instruments.pr6xx", "PR655",
+                  "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3"),
+        ModelInfo("pr670", "Photo Research PR-670", "colorstation.instruments.pr6xx", "PR670",
+                  "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3"),
+        ModelInfo("cs2000", "Konica Minolta CS-2000/2000A", "colorstation.instruments.cs2000", "CS2000",
+                  "serial device (USB virtual COM or RS-232C), e.g. /dev/ttyUSB0"),
+        ModelInfo("specbos", "JETI specbos 1211", "colorstation.instruments.specbos", "Specbos",
+                  "serial device (FTDI USB-serial), e.g. /dev/ttyUSB0"),
+        ModelInfo("spotread", "ArgyllCMS spotread", "colorstation.instruments.spotread", "Spotread",
+                  "spotread's port number from `spotread -?` (1, 2, …)"),
+    )
+}
+
+
+def model_info(model: str) -> ModelInfo:
+    """Registry entry of ``model``; InstrumentError naming the known models otherwise."""
+    try:
+        return MODELS[model]
+    except KeyError:
+        raise InstrumentError(f"unknown instrument model {model!r}",
+                              expected="one of " + ", ".join(MODELS)) from None
+
+
+def open_instrument(model: str, port: str, *, timeout_s: float | None = None, **options) -> Instrument:
+    """Create (not yet connect) the driver for ``model`` on ``port``.
+
+    Parameters
+    ----------
+    model : str
+        A key of :data:`MODELS`.
+    port : str
+        Serial device path or pyserial URL (spotread: its port number).
+    timeout_s : float, optional
+        Longest wait for a measurement reply, seconds (default: the model's).
+    **options
+        Driver keywords (e.g. ``char_gap_s`` for the PR-6xx, ``executable``
+        for spotread, ``baudrate``).
+    """
+    info = model_info(model)
+    cls = getattr(importlib.import_module(info.module), info.cls)
+    return cls(port, timeout_s=timeout_s, **options)

@@ -1,0 +1,142 @@
+"""Konica Minolta CS-2000 / CS-2000A driver (protocol: instruments.md §2).
+
+Commands end in CR LF; replies are ``OK00[,data…]`` or ``ERnn`` lines.
+A reading is ``MEAS,1`` (first reply ``OK00,<estimated s>``, second reply
+``OK00`` when done), then the spectrum in four ``MEDR,1,0,k`` blocks of
+100/100/100/101 ASCII values (380–780 nm at 1 nm), the colorimetric data
+``MEDR,2,0,00`` (X, Y, Z are fields 3–5) and the measurement conditions
+``MEDR,0,0,1`` (field 3: integration time in µs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
+                                           InstrumentReportedError, InstrumentTimeout, Reading)
+from colorstation.instruments.parsers import KMReply, km_spectrum, km_XYZ, parse_km_floats, parse_km_reply
+from colorstation.instruments.transport import PortSettings, SerialTransport
+
+EOL = b"\r\n"
+REMOTE_ON, REMOTE_OFF, IDENTITY, MEASURE = "RMTS,1", "RMTS,0", "IDDR", "MEAS,1"
+SPECTRUM_BLOCKS = tuple(f"MEDR,1,0,{k}" for k in (1, 2, 3, 4))
+COLORIMETRIC, CONDITIONS = "MEDR,2,0,00", "MEDR,0,0,1"
+
+COMMAND_TIMEOUT_S = 10.0     # "the PC timeout should be at least 10 s" (manual, via LJacki/CS2000)
+MARGIN_S = 10.0              # added to the instrument's own estimate of the measuring time
+
+
+class CS2000(Instrument):
+    """CS-2000 and CS-2000A (the identity reply tells them apart).
+
+    Parameters
+    ----------
+    port : str
+    timeout_s : float, optional
+        Margin added to the instrument's estimated measuring time, and the
+        cap of the command timeouts (default 10 s).
+    baudrate : int
+        115200 by default (specio, LJacki/CS2000); the RS-232C rate is
+        selectable on the instrument; USB ignores it.
+    rtscts : bool
+        Hardware flow control (specio enables it; off by default).
+    """
+
+    model, label = "cs2000", "CS-2000"
+
+    def __init__(self, port: str, *, timeout_s: float | None = None, baudrate: int = 115200,
+                 rtscts: bool = False):
+        self.port = port
+        self.timeout_s = timeout_s
+        self.settings = PortSettings(baudrate=baudrate, rtscts=rtscts)
+        self.identity = ""
+        self.transport: SerialTransport | None = None
+        self._warnings: list[str] = []
+
+    def _wait(self, default_s: float) -> float:
+        return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
+
+    def _command(self, command: str, timeout_s: float | None = None) -> KMReply:
+        t = self._require()
+        t.flush_input()
+        t.write(command.encode("ascii") + EOL)
+        return parse_km_reply(t.read_line(timeout_s or self._wait(COMMAND_TIMEOUT_S),
+                                          what=f"the reply to {command}"), command)
+
+    def _require(self) -> SerialTransport:
+        if self.transport is None:
+            raise InstrumentError(f"{self.label} on {self.port} is not connected",
+                                  expected="connect() (or a with-block) before measure()")
+        return self.transport
+
+    def connect(self) -> None:
+        self.transport = SerialTransport(self.port, self.settings, name=f"{self.label} on {self.port}")
+        try:
+            self._command(REMOTE_ON)
+            try:
+                fields = self._command(IDENTITY).fields
+                variant = {"1": "CS-2000", "2": "CS-2000A"}.get(fields[1] if len(fields) > 1 else "", "")
+                self.identity = " ".join(filter(None, (variant or ",".join(fields[:1]), *fields[2:3])))
+            except (InstrumentReportedError, InstrumentProtocolError) as exc:
+                self._warnings.append(f"no identity ({exc.message})")
+        except BaseException:
+            self.transport.close()
+            self.transport = None
+            raise
+
+    def close(self) -> None:
+        if self.transport is None:
+            return
+        try:
+            self._command(REMOTE_OFF, timeout_s=self._wait(2.0))
+        except InstrumentError:
+            pass
+        finally:
+            self.transport.close()
+            self.transport = None
+
+    def measure(self) -> Reading:
+        t = self._require()
+        warnings = list(self._warnings)
+        first = self._command(MEASURE)
+        estimate = parse_km_floats(first, MEASURE)
+        if estimate.size < 1 or estimate[0] < 0:
+            raise InstrumentProtocolError(f"{t.name}: first reply to MEAS,1 has no time estimate",
+                                          expected="OK00,<seconds>")
+        margin = MARGIN_S if self.timeout_s is None else self.timeout_s
+        done = t.read_line(float(estimate[0]) + margin, what="the end of the measurement (second MEAS,1 reply)")
+        parse_km_reply(done, MEASURE)
+        raw = [first.code + "".join("," + f for f in first.fields), done]
+        blocks = []
+        for command in SPECTRUM_BLOCKS:
+            reply = self._command(command)
+            raw.append(",".join((reply.code, *reply.fields)))
+            blocks.append(parse_km_floats(reply, command))
+        wavelength_nm, radiance = km_spectrum(blocks)
+        XYZ, source = self._XYZ(wavelength_nm, radiance, warnings, raw)
+        integration_s = self._integration_time(warnings)
+        return Reading(self.model, wavelength_nm, radiance, XYZ, integration_time_s=integration_s,
+                       raw="\r\n".join(raw), XYZ_source=source, identity=self.identity,
+                       warnings=tuple(warnings))
+
+    def _XYZ(self, wavelength_nm, radiance, warnings: list[str], raw: list[str]) -> tuple[np.ndarray, str]:
+        try:
+            reply = self._command(COLORIMETRIC)
+            raw.append(",".join((reply.code, *reply.fields)))
+            return km_XYZ(reply), "instrument"
+        except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
+            warnings.append(f"no XYZ from {COLORIMETRIC} ({exc.message}); XYZ computed from the spectrum")
+        from colorstation.colorimetry import spectral_to_XYZ
+        from colorstation.spectra import resample
+
+        return spectral_to_XYZ(resample(wavelength_nm, radiance)), "spectrum"
+
+    def _integration_time(self, warnings: list[str]) -> float | None:
+        try:
+            reply = self._command(CONDITIONS)
+            if len(reply.fields) < 3:
+                raise InstrumentProtocolError(f"{len(reply.fields)} fields", expected="3 or more")
+            return float(parse_km_floats(KMReply(reply.code, reply.fields[2:3]), CONDITIONS)[0]) * 1e-6
+        except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
+            warnings.append(f"no integration time from {CONDITIONS} ({exc.message})")
+            return None

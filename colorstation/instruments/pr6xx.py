@@ -1,0 +1,228 @@
+"""Photo Research SpectraScan PR-655 / PR-670 driver (protocol: instruments.md §1.1–1.2).
+
+Link: 9600 8N1, no handshake; every byte is written alone with a 50 ms gap
+(the meters drop characters that come faster). ``PHOTO`` without CR enters
+remote mode; every other command ends in CR; ``Q`` leaves remote mode.
+A reading is ``M5`` (measure, return the spectrum: a header line then one
+``wl,value`` line per wavelength) followed by ``D2`` (XYZ of the same
+measurement, without measuring again).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
+                                           InstrumentReportedError, InstrumentTimeout, Reading)
+from colorstation.instruments.parsers import PR_STATUS, PRSpectrum, parse_pr_spectrum, parse_pr_xyz
+from colorstation.instruments.transport import PortSettings, SerialTransport
+
+CR = b"\r"
+ENTER_REMOTE = b"PHOTO"          # no CR (PR655init.m)
+LEAVE_REMOTE = b"Q"              # no CR, no reply
+MEASURE_SPECTRUM = b"M5" + CR
+LAST_XYZ = b"D2" + CR
+SYNC_OFF = b"SS0" + CR
+
+PHOTO_TIMEOUT_S = 10.0           # PR670init.m
+MEASURE_TIMEOUT_S = 300.0        # PR670measspd.m (a dark spectrum can take minutes)
+COMMAND_TIMEOUT_S = 5.0
+STALL_S = 2.0                    # longest silence inside a reply once it has started
+TAIL_S = 0.2                     # wait for further lines after the last expected wavelength
+FOOT_LAMBERT = 3.4262590996      # cd/m² per fL
+TOO_DARK, SYNC_FAILURES = -8, (-1, -10)
+
+
+class PR6xx(Instrument):
+    """Common driver of the PR-6xx family; subclasses fix the native grid.
+
+    Parameters
+    ----------
+    port : str
+        Serial device or pyserial URL.
+    timeout_s : float, optional
+        Longest wait for a measurement (default 300 s); also caps the
+        command timeouts (10 s for ``PHOTO``, 5 s otherwise).
+    char_gap_s : float
+        Pause after each byte written (default 0.05 s as in Psychtoolbox).
+    baudrate : int
+    settle_s : float
+        Pause after ``Q`` when remote mode has to be re-entered (0.5 s).
+    """
+
+    #: native grid (start, end, step) in nm, used for "too dark" zero readings
+    grid_nm: tuple[float, float, float] = (380.0, 780.0, 2.0)
+
+    def __init__(self, port: str, *, timeout_s: float | None = None, char_gap_s: float = 0.05,
+                 baudrate: int = 9600, settle_s: float = 0.5):
+        self.port = port
+        self.timeout_s = timeout_s
+        self.settings = PortSettings(baudrate=baudrate, char_gap_s=char_gap_s)
+        self.settle_s = settle_s
+        self.identity = ""
+        self.transport: SerialTransport | None = None
+
+    def _wait(self, default_s: float) -> float:
+        return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
+
+    # -- session --------------------------------------------------------------------------
+    def connect(self) -> None:
+        self.transport = SerialTransport(self.port, self.settings, name=f"{self.label} on {self.port}")
+        try:
+            self._enter_remote()
+        except BaseException:
+            self.transport.close()
+            self.transport = None
+            raise
+
+    def _enter_remote(self) -> None:
+        t = self.transport
+        t.flush_input()
+        t.write(ENTER_REMOTE)
+        try:
+            reply = t.read_quiet(self._wait(PHOTO_TIMEOUT_S), TAIL_S, what="the answer to PHOTO")
+        except InstrumentTimeout:
+            # The meter answers PHOTO only when it is not in remote mode yet (PR670init.m):
+            # end any half-sent command, leave remote mode, and ask again.
+            t.write(CR + LEAVE_REMOTE)
+            time.sleep(self.settle_s)
+            t.drain()
+            t.flush_input()
+            t.write(ENTER_REMOTE)
+            try:
+                reply = t.read_quiet(self._wait(PHOTO_TIMEOUT_S), TAIL_S, what="the answer to PHOTO")
+            except InstrumentTimeout:
+                raise InstrumentTimeout(
+                    f"{t.name}: no answer to PHOTO (remote mode) after two tries",
+                    expected="the meter switched on, in its main menu, connected by USB") from None
+        self.identity = reply.decode("latin-1").strip()
+
+    def close(self) -> None:
+        if self.transport is None:
+            return
+        try:
+            self.transport.write(LEAVE_REMOTE)
+        except InstrumentError:
+            pass
+        finally:
+            self.transport.close()
+            self.transport = None
+
+    # -- measuring ------------------------------------------------------------------------
+    def _require(self) -> SerialTransport:
+        if self.transport is None:
+            raise InstrumentError(f"{self.label} on {self.port} is not connected",
+                                  expected="connect() (or a with-block) before measure()")
+        return self.transport
+
+    def _read_spectrum(self, what: str) -> tuple[PRSpectrum, str]:
+        """Read an ``M5`` reply line by line; stop once the grid has reached its end."""
+        t = self._require()
+        lines: list[str] = []
+        header = None
+        while header is None:
+            try:
+                line = t.read_line(self._wait(MEASURE_TIMEOUT_S) if not lines else STALL_S,
+                                   what=what, stall_s=STALL_S)
+            except InstrumentTimeout:
+                if lines:
+                    raise InstrumentProtocolError(f"{t.name}: unexpected reply to {what}: {lines!r}"[:300],
+                                                  expected="qqqqq,U,peak,radiometric,photon") from None
+                raise
+            lines.append(line)
+            if line.count(",") == 4:
+                header = line
+            elif "," not in line and line.lstrip("+-").isdigit():
+                return parse_pr_spectrum(line), line
+            elif len(lines) > 3:
+                raise InstrumentProtocolError(f"{t.name}: unexpected reply to {what}: {lines!r}"[:300],
+                                              expected="qqqqq,U,peak,radiometric,photon")
+        end_nm, reached = self.grid_nm[1], False
+        while True:
+            try:
+                line = t.read_line(TAIL_S if reached else STALL_S, what=f"the spectrum lines of {what}",
+                                   stall_s=STALL_S)
+            except InstrumentTimeout:
+                if reached:
+                    break
+                got = len(lines) - 1
+                raise InstrumentTimeout(f"{t.name}: spectrum stopped after {got} wavelength lines",
+                                        expected=f"lines up to {end_nm:g} nm") from None
+            lines.append(line)
+            head = line.split(",")[0].strip()
+            try:
+                reached = reached or float(head) >= end_nm
+            except ValueError:
+                pass
+        text = "\r\n".join(lines)
+        return parse_pr_spectrum(text[text.index(header):]), text
+
+    def _native_grid(self) -> np.ndarray:
+        start, end, step = self.grid_nm
+        return np.arange(start, end + step / 2, step)
+
+    def measure(self) -> Reading:
+        t = self._require()
+        warnings: list[str] = []
+        t.flush_input()
+        t.write(MEASURE_SPECTRUM)
+        spectrum, raw = self._read_spectrum("M5")
+        if spectrum.status in SYNC_FAILURES and spectrum.wavelength_nm.size == 0:
+            # PR670measspd.m: turn sync off and measure again
+            warnings.append(f"sync failure (code {spectrum.status}); measured again with sync off")
+            t.flush_input()
+            t.write(SYNC_OFF)
+            t.read_quiet(self._wait(COMMAND_TIMEOUT_S), TAIL_S, what="the answer to SS0")
+            t.write(MEASURE_SPECTRUM)
+            spectrum, raw = self._read_spectrum("M5 (sync off)")
+        code = spectrum.status
+        if spectrum.wavelength_nm.size == 0:
+            if code == TOO_DARK:
+                grid = self._native_grid()
+                return Reading(self.model, grid, np.zeros_like(grid), np.zeros(3),
+                               status=f"too dark (PR code {code})", raw=raw, XYZ_source="spectrum",
+                               identity=self.identity, warnings=("too dark: radiance reported as 0",))
+            meaning = PR_STATUS.get(code, "undocumented error")
+            raise InstrumentReportedError(f"{t.name}: M5 answered error code {code} ({meaning})",
+                                          code=str(code))
+        status = "ok" if code == 0 else f"{PR_STATUS.get(code, 'flagged')} (PR code {code})"
+        XYZ, source = self._last_XYZ(spectrum, warnings)
+        return Reading(self.model, spectrum.wavelength_nm, spectrum.values, XYZ, status=status, raw=raw,
+                       XYZ_source=source, identity=self.identity, warnings=tuple(warnings))
+
+    def _last_XYZ(self, spectrum: PRSpectrum, warnings: list[str]) -> tuple[np.ndarray, str]:
+        """XYZ of the last measurement (``D2``); computed from the spectrum if the meter cannot say."""
+        t = self._require()
+        t.flush_input()
+        t.write(LAST_XYZ)
+        try:
+            status, units, XYZ = parse_pr_xyz(t.read_line(self._wait(COMMAND_TIMEOUT_S), what="the D2 reply"))
+            if status == 0 and units in ("0", "1"):
+                if units == "1":
+                    warnings.append("meter reports foot-lamberts; XYZ converted to cd/m²")
+                    XYZ = XYZ * FOOT_LAMBERT
+                return XYZ, "instrument"
+            warnings.append(f"D2 answered status {status}, units {units!r}; XYZ computed from the spectrum")
+        except (InstrumentTimeout, InstrumentProtocolError) as exc:
+            warnings.append(f"no XYZ from D2 ({exc.message}); XYZ computed from the spectrum")
+        t.drain()
+        from colorstation.colorimetry import spectral_to_XYZ
+        from colorstation.spectra import resample
+
+        return spectral_to_XYZ(resample(spectrum.wavelength_nm, spectrum.values)), "spectrum"
+
+
+class PR655(PR6xx):
+    """PR-655: 101 points, 380–780 nm at 4 nm (PR655parsespdstr.m)."""
+
+    model, label = "pr655", "PR-655"
+    grid_nm = (380.0, 780.0, 4.0)
+
+
+class PR670(PR6xx):
+    """PR-670: 201 points, 380–780 nm at 2 nm (PR670parsespdstr.m)."""
+
+    model, label = "pr670", "PR-670"
+    grid_nm = (380.0, 780.0, 2.0)
