@@ -3,7 +3,7 @@
 ``build_demo(root)`` writes, deterministically::
 
     root/measurements/{clay,primer,white_tile,room_warm_dim,paint_red}.csv
-    root/measurements/demo/{scene.toml, door.obj, pose.json, measure_pose.json}
+    root/measurements/demo/{scene.toml, door.obj, pose.json, measure_pose.json, target_to_projector.json}
     root/luts/demo_projector.ti3
 
 ``python -m colorstation.simulate.demo_scene [ROOT]`` regenerates them
@@ -22,7 +22,7 @@ import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.measurement import write_lut
-from colorstation.poses import look_at, save_pose
+from colorstation.poses import Pose, look_at, save_pose
 from colorstation.simulate.physics import measure_lut_spectra
 from colorstation.simulate.projector import ProjectorModel
 from colorstation.spectra import WAVELENGTHS
@@ -163,6 +163,8 @@ measurement = "../../luts/demo_projector.ti3"
 measurement_pose = "measure_pose.json"
 measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflectance = "../white_tile.csv" }}
 pose = "pose.json"
+# a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens
+tracking = {{ body = 1, target_to_projector = "target_to_projector.json" }}
 
 [variants.sand]
 clay = {{ lab = [64.0, 9.0, 26.0] }}
@@ -197,6 +199,8 @@ def build_demo(root: str | Path) -> dict[str, Path]:
     write_obj(files["door.obj"], *door_mesh())
     files["pose.json"] = demo / "pose.json"
     save_pose(look_at(PROJECTOR_POSITION, PROJECTOR_TARGET), files["pose.json"])
+    files["target_to_projector.json"] = demo / "target_to_projector.json"
+    save_pose(Pose(np.eye(3), np.array([0.0, 0.12, 0.05])), files["target_to_projector.json"])
     files["measure_pose.json"] = demo / "measure_pose.json"
     save_pose(look_at((0.0, -TILE_DISTANCE, 0.6), (0.0, 0.0, 0.6)), files["measure_pose.json"])
     files["scene.toml"] = demo / "scene.toml"
