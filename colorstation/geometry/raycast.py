@@ -59,12 +59,6 @@ class Hits:
         return self.face >= 0
 
 
-def _empty_hits(n: int) -> Hits:
-    """Hits of n rays, all misses, to be filled tile by tile."""
-    return Hits(np.full(n, -1, np.int64), np.full(n, np.inf), np.full((n, 3), np.nan),
-                np.full((n, 3), np.nan), np.full(n, np.nan))
-
-
 def _rays(origins, directions) -> tuple[np.ndarray, np.ndarray]:
     """Check shapes; origins broadcast to the directions' (n, 3)."""
     d = np.asarray(directions, dtype=np.float64)
@@ -86,38 +80,6 @@ def _unit(o, d) -> np.ndarray:
     return d / length
 
 
-def _fill_hits(out: Hits, s: slice, mesh: Mesh, o, d, face, t, u, v) -> None:
-    """Write hits of the tile ``s`` into ``out``.
-
-    o, d : (m, 3) origins and unit directions; face : (m,) int, −1 on a miss;
-    t : (m,) distance; u, v : (m,) barycentrics of vertices 1 and 2.
-    """
-    hit = face >= 0
-    rows = np.arange(s.start, s.start + len(d))[hit]
-    fh, dh, th = face[hit], d[hit], np.asarray(t, np.float64)[hit]
-    Ng = mesh.face_normals[fh]
-    if mesh.vertex_normals is not None:
-        uh, vh = np.asarray(u, np.float64)[hit], np.asarray(v, np.float64)[hit]
-        corners = mesh.vertex_normals[mesh.faces[fh]]                    # (m, 3, 3)
-        N = np.einsum("mk,mkj->mj", np.column_stack([1.0 - uh - vh, uh, vh]), corners)
-        # Shading normal on the same side of the surface as the face normal;
-        # where it cancels out (opposite vertex normals) use the face normal.
-        N *= np.where(np.einsum("ij,ij->i", N, Ng) < 0, -1.0, 1.0)[:, None]
-        length = np.sqrt(np.einsum("ij,ij->i", N, N))
-        flat = length < 1e-9
-        N[flat] = Ng[flat]
-        N[~flat] /= length[~flat, None]
-    else:
-        N = Ng.copy()
-    # Turn to the side the ray comes from, judged by the geometric face normal.
-    N *= np.where(np.einsum("ij,ij->i", dh, Ng) > 0, -1.0, 1.0)[:, None]
-    out.face[rows] = fh
-    out.distance[rows] = th
-    out.point[rows] = o[hit] + th[:, None] * dh
-    out.normal[rows] = N
-    out.cos_incidence[rows] = np.clip(-np.einsum("ij,ij->i", dh, N), 0.0, 1.0)
-
-
 def _run_tiles(work, n: int, tile: int, threads: int) -> None:
     """Call ``work(slice)`` over [0, n) in tiles, on ``threads`` worker threads."""
     slices = [slice(i, min(i + tile, n)) for i in range(0, n, tile)]
@@ -129,12 +91,67 @@ def _run_tiles(work, n: int, tile: int, threads: int) -> None:
         list(pool.map(work, slices))                 # re-raises a worker's exception
 
 
-def _castable_faces(mesh: Mesh) -> np.ndarray:
-    """Indices (k,) of the non-degenerate faces (those with a unit face normal)."""
-    return np.flatnonzero(np.any(mesh.face_normals != 0, axis=1))
+class _Caster:
+    """What both backends share: castable faces and turning raw hits into :class:`Hits`."""
+
+    def __init__(self, mesh: Mesh):
+        self.mesh = mesh
+        # Degenerate faces (zero normal) are left out: in float32 a sliver may catch rays.
+        self._faces = np.flatnonzero(np.any(mesh.face_normals != 0, axis=1))
+        # (F, 3, 3) normals of each face's corners: one contiguous gather per hit
+        self._corner_normals = (None if mesh.vertex_normals is None
+                                else mesh.vertex_normals[mesh.faces])
+
+    def cast(self, origins, directions) -> Hits:
+        """First hits of rays ``origins`` (n, 3) or (3,) along ``directions`` (n, 3)."""
+        o, d = _rays(origins, directions)
+        n = len(d)
+        out = Hits(np.empty(n, np.int64), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
+                   np.empty(n))
+
+        def work(s):
+            d_unit = _unit(o[s], d[s])
+            index, t, u, v = self._first_hits(o[s], d_unit)
+            face = np.where(index >= 0, self._faces[np.maximum(index, 0)], -1)
+            self._fill(out, s, o[s], d_unit, face, t, u, v)
+
+        _run_tiles(work, n, *self._tiling())
+        return out
+
+    def _fill(self, out: Hits, s: slice, o, d, face, t, u, v) -> None:
+        """Write the tile ``s`` of ``out``, computing every row and masking misses.
+
+        o, d : (m, 3) origins and unit directions; face : (m,) int, −1 on a miss;
+        t : (m,) distance; u, v : (m,) barycentrics of vertices 1 and 2.
+        """
+        hit = face >= 0
+        f = np.where(hit, face, self._faces[0])      # any valid face for the masked rows
+        t = np.where(hit, t, 0.0)
+        Ng = np.take(self.mesh.face_normals, f, axis=0)
+        if self._corner_normals is not None:
+            C = np.take(self._corner_normals, f, axis=0)                    # (m, 3, 3)
+            u = np.asarray(u, np.float64)[:, None]
+            v = np.asarray(v, np.float64)[:, None]
+            N = C[:, 0] * (1.0 - u - v) + C[:, 1] * u + C[:, 2] * v
+            # Shading normal on the same side of the surface as the face normal;
+            # where it cancels out (opposite vertex normals) use the face normal.
+            N *= np.where(np.einsum("ij,ij->i", N, Ng) < 0, -1.0, 1.0)[:, None]
+            length = np.sqrt(np.einsum("ij,ij->i", N, N))[:, None]
+            N = np.where(length > 1e-9, N / np.maximum(length, 1e-300), Ng)
+        else:
+            N = Ng
+        # Turn to the side the ray comes from, judged by the geometric face normal.
+        N = N * np.where(np.einsum("ij,ij->i", d, Ng) > 0, -1.0, 1.0)[:, None]
+        miss = ~hit[:, None]
+        out.face[s] = face
+        out.distance[s] = np.where(hit, t, np.inf)
+        out.point[s] = np.where(miss, np.nan, o + t[:, None] * d)
+        out.normal[s] = np.where(miss, np.nan, N)
+        out.cos_incidence[s] = np.where(hit, np.clip(-np.einsum("ij,ij->i", d, N), 0.0, 1.0),
+                                        np.nan)
 
 
-class EmbreeCaster:
+class EmbreeCaster(_Caster):
     """Embree 4 BVH over the mesh, built once; :meth:`cast` may run many times.
 
     Embree works in float32, so vertices and origins are re-centred on the
@@ -149,13 +166,11 @@ class EmbreeCaster:
     """
 
     def __init__(self, mesh: Mesh, threads: int | None = None):
-        self.mesh = mesh
+        super().__init__(mesh)
         available = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                      else os.cpu_count() or 1)
         self.threads = max(1, threads or available)
         self._centre = (mesh.vertices.min(axis=0) + mesh.vertices.max(axis=0)) / 2.0
-        # Degenerate faces (zero normal) stay out: in float32 a sliver may catch rays.
-        self._faces = _castable_faces(mesh)
         self._scene = rtcore_scene.EmbreeScene()
         TriangleMesh(scene=self._scene,
                      vertices=np.ascontiguousarray(mesh.vertices - self._centre, dtype=np.float32),
@@ -163,32 +178,24 @@ class EmbreeCaster:
         # run() commits the scene on first use; do it here, before threads share it.
         self._scene.run(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32))
 
-    def cast(self, origins, directions) -> Hits:
-        """First hits of rays ``origins`` (n, 3) or (3,) along ``directions`` (n, 3)."""
-        o, d = _rays(origins, directions)
-        out = _empty_hits(len(d))
+    def _tiling(self):
+        return EMBREE_TILE, self.threads
 
-        def work(s):
-            d_unit = _unit(o[s], d[s])
-            r = self._scene.run(np.ascontiguousarray(o[s] - self._centre, dtype=np.float32),
-                                np.ascontiguousarray(d_unit, dtype=np.float32), output=1)
-            prim = r["primID"].astype(np.int64)
-            face = np.where(prim >= 0, self._faces[prim], -1)
-            _fill_hits(out, s, self.mesh, o[s], d_unit, face, r["tfar"], r["u"], r["v"])
-
-        _run_tiles(work, len(d), EMBREE_TILE, self.threads)
-        return out
+    def _first_hits(self, o, d):
+        """Index into the castable faces (−1 miss), distance, u, v; (m,) each."""
+        r = self._scene.run(np.ascontiguousarray(o - self._centre, dtype=np.float32),
+                            np.ascontiguousarray(d, dtype=np.float32), output=1)
+        return r["primID"].astype(np.int64), r["tfar"], r["u"], r["v"]
 
 
-class NumpyCaster:
+class NumpyCaster(_Caster):
     """Reference caster: Möller–Trumbore over all faces in float64, chunked.
 
     O(rays × faces); meant for tests and small meshes.
     """
 
     def __init__(self, mesh: Mesh):
-        self.mesh = mesh
-        self._faces = _castable_faces(mesh)
+        super().__init__(mesh)
         tri = mesh.vertices[mesh.faces[self._faces]]
         self._v0 = tri[:, 0]
         self._e1 = tri[:, 1] - tri[:, 0]
@@ -196,21 +203,11 @@ class NumpyCaster:
         self._eps = PARALLEL_RTOL * (np.linalg.norm(self._e1, axis=1)
                                      * np.linalg.norm(self._e2, axis=1))
 
-    def cast(self, origins, directions) -> Hits:
-        """First hits of rays ``origins`` (n, 3) or (3,) along ``directions`` (n, 3)."""
-        o, d = _rays(origins, directions)
-        out = _empty_hits(len(d))
+    def _tiling(self):
+        return max(1, NUMPY_CHUNK_PAIRS // len(self._faces)), 1
 
-        def work(s):
-            d_unit = _unit(o[s], d[s])
-            f, t, u, v = self._first_hit(o[s], d_unit)
-            _fill_hits(out, s, self.mesh, o[s], d_unit, np.where(f >= 0, self._faces[f], -1), t, u, v)
-
-        _run_tiles(work, len(d), max(1, NUMPY_CHUNK_PAIRS // max(1, len(self._faces))), 1)
-        return out
-
-    def _first_hit(self, o, d):
-        """Nearest hit of a chunk of m rays against every face; (m,) each."""
+    def _first_hits(self, o, d):
+        """Nearest hit of m rays against every castable face; (m,) each, index −1 on a miss."""
         p = np.cross(d[:, None, :], self._e2[None])                 # (m, F, 3)
         det = np.einsum("fj,mfj->mf", self._e1, p)
         ok = np.abs(det) > self._eps
@@ -225,8 +222,7 @@ class NumpyCaster:
         best = np.argmin(t, axis=1)
         rows = np.arange(len(d))
         t_min = t[rows, best]
-        hit = np.isfinite(t_min)
-        return (np.where(hit, best, -1), t_min, u[rows, best], v[rows, best])
+        return np.where(np.isfinite(t_min), best, -1), t_min, u[rows, best], v[rows, best]
 
 
 CASTERS = {"embree": EmbreeCaster, "numpy": NumpyCaster}
