@@ -50,17 +50,20 @@ class PR6xx(Instrument):
     baudrate : int
     settle_s : float
         Pause after ``Q`` when remote mode has to be re-entered (0.5 s).
+    stall_s : float
+        Longest silence inside a reply once it has started (2 s).
     """
 
     #: native grid (start, end, step) in nm, used for "too dark" zero readings
     grid_nm: tuple[float, float, float] = (380.0, 780.0, 2.0)
 
     def __init__(self, port: str, *, timeout_s: float | None = None, char_gap_s: float = 0.05,
-                 baudrate: int = 9600, settle_s: float = 0.5):
+                 baudrate: int = 9600, settle_s: float = 0.5, stall_s: float = STALL_S):
         self.port = port
         self.timeout_s = timeout_s
         self.settings = PortSettings(baudrate=baudrate, char_gap_s=char_gap_s)
         self.settle_s = settle_s
+        self.stall_s = stall_s
         self.identity = ""
         self.transport: SerialTransport | None = None
 
@@ -124,8 +127,8 @@ class PR6xx(Instrument):
         header = None
         while header is None:
             try:
-                line = t.read_line(self._wait(MEASURE_TIMEOUT_S) if not lines else STALL_S,
-                                   what=what, stall_s=STALL_S)
+                line = t.read_line(self._wait(MEASURE_TIMEOUT_S) if not lines else self.stall_s,
+                                   what=what, stall_s=self.stall_s)
             except InstrumentTimeout:
                 if lines:
                     raise InstrumentProtocolError(f"{t.name}: unexpected reply to {what}: {lines!r}"[:300],
@@ -142,8 +145,8 @@ class PR6xx(Instrument):
         end_nm, reached = self.grid_nm[1], False
         while True:
             try:
-                line = t.read_line(TAIL_S if reached else STALL_S, what=f"the spectrum lines of {what}",
-                                   stall_s=STALL_S)
+                line = t.read_line(TAIL_S if reached else self.stall_s, what=f"the spectrum lines of {what}",
+                                   stall_s=self.stall_s)
             except InstrumentTimeout:
                 if reached:
                     break

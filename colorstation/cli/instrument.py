@@ -1,0 +1,129 @@
+"""``colorstation instrument``: read a spectroradiometer once, or run a simulated one.
+
+``instrument read --model pr670 --port /dev/ttyACM0 [--timeout S] [--json]``
+prints one reading; with ``--json`` one JSON object whose numbers are
+written repr-exact, so the spectrum the instrument sent round-trips digit
+for digit. ``instrument simulate --model M`` opens a pseudo-terminal that
+speaks M's protocol, prints its path on the first line of stdout, and serves
+until interrupted. ``instrument list`` names the models.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from colorstation.instruments.base import MODELS
+
+FAULTS = ("timeout", "garbage", "short", "error", "disconnect", "mute")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("instrument", help="read or simulate a spectroradiometer",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="action", metavar="ACTION")
+    sub.required = True
+
+    read = sub.add_parser("read", help="take one reading and print it")
+    read.add_argument("--model", required=True, choices=list(MODELS))
+    read.add_argument("--port", required=True,
+                      help="serial device or pyserial URL (spotread: its port number)")
+    read.add_argument("--timeout", type=float, metavar="S",
+                      help="longest wait for the measurement, seconds (default: the model's)")
+    read.add_argument("--json", action="store_true", help="print one JSON object")
+    read.add_argument("--baud", type=int, help="bit rate (default: the model's; specbos: searched)")
+    read.add_argument("--spotread", metavar="PATH", help="spotread executable (default: on PATH)")
+    read.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+    read.set_defaults(func=_read)
+
+    sim = sub.add_parser("simulate", help="serve a simulated instrument on a pseudo-terminal")
+    sim.add_argument("--model", required=True, choices=list(MODELS))
+    sim.add_argument("--spectrum", metavar="CSV", help="radiance to serve, wavelength_nm,value (W/(sr m² nm))")
+    sim.add_argument("--measure-seconds", type=float, default=0.0, metavar="S", help="time per measurement")
+    sim.add_argument("--fault", choices=FAULTS, help="misbehave on measurements")
+    sim.add_argument("--fault-after", type=int, default=0, metavar="N",
+                     help="serve N measurements normally before the fault")
+    sim.set_defaults(func=_simulate)
+
+    lst = sub.add_parser("list", help="list the supported models")
+    lst.set_defaults(func=_list)
+
+
+def driver_options(model: str, args) -> dict:
+    """Driver keywords from the optional command-line flags (shared with ``measure``)."""
+    options = {}
+    if getattr(args, "baud", None):
+        options["baudrate"] = args.baud
+    if model == "spotread":
+        if getattr(args, "spotread", None):
+            options["executable"] = args.spotread
+        options["mode"] = getattr(args, "spotread_mode", "emissive")
+    return options
+
+
+def format_reading(reading) -> str:
+    """Human-readable reading; spectral values printed repr-exact."""
+    X, Y, Z = (float(v) for v in reading.XYZ)
+    s = X + Y + Z
+    lines = [f"model: {reading.model}", f"status: {reading.status}",
+             f"identity: {reading.identity or '(unknown)'}",
+             f"XYZ (cd/m^2): {X!r} {Y!r} {Z!r}  ({reading.XYZ_source})"]
+    if s > 0:
+        lines.append(f"Yxy: {Y!r} {X / s:.6f} {Y / s:.6f}")
+    if reading.integration_time_s is not None:
+        lines.append(f"integration time (s): {reading.integration_time_s!r}")
+    lines += [f"warning: {w}" for w in reading.warnings]
+    lines.append("wavelength_nm,radiance_W_per_sr_m2_nm")
+    lines += [f"{float(w)!r},{float(v)!r}" for w, v in zip(reading.wavelength_nm, reading.radiance)]
+    return "\n".join(lines)
+
+
+def _read(args) -> int:
+    from colorstation.instruments.base import open_instrument
+
+    instrument = open_instrument(args.model, args.port, timeout_s=args.timeout,
+                                 **driver_options(args.model, args))
+    with instrument:
+        reading = instrument.measure()
+    if args.json:
+        print(json.dumps(reading.to_json(), allow_nan=False))
+    else:
+        print(format_reading(reading))
+    return 0
+
+
+def _simulate(args) -> int:
+    import signal
+    import threading
+
+    from colorstation.instruments.simulated import Faults, make_simulator
+
+    spectrum = None
+    if args.spectrum:
+        from colorstation.spectra import read_spectrum_csv
+
+        s = read_spectrum_csv(args.spectrum, kind="radiance")
+        spectrum = (s.wavelength_nm, s.values)
+    faults = Faults(args.fault, after=args.fault_after) if args.fault else None
+    simulator = make_simulator(args.model, spectrum, measure_seconds=args.measure_seconds, faults=faults)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    with simulator:
+        if args.model == "spotread":
+            print(simulator.executable, flush=True)
+            print(f"simulated spotread: read it with --model spotread --port {simulator.port} "
+                  f"--spotread {simulator.executable}; Ctrl-C stops", file=sys.stderr)
+        else:
+            print(simulator.port, flush=True)
+            print(f"simulated {args.model} on {simulator.port}; Ctrl-C stops", file=sys.stderr)
+        while not stop.wait(0.5):
+            pass
+    return 0
+
+
+def _list(args) -> int:
+    for info in MODELS.values():
+        print(f"{info.name:9s} {info.label:30s} port: {info.port_help}")
+    return 0

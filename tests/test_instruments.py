@@ -1,0 +1,190 @@
+"""Real drivers against the pty simulators: exact bytes written, exact numbers read, faults."""
+
+import time
+
+import numpy as np
+import pytest
+
+from colorstation.errors import InstrumentError
+from colorstation.instruments import (InstrumentDisconnected, InstrumentProtocolError, InstrumentReportedError,
+                                      InstrumentTimeout, open_instrument)
+from colorstation.instruments.simulated import Faults, make_simulator
+from colorstation.instruments.transport import PortSettings, SerialTransport
+
+FAST_PR = {"char_gap_s": 0.001, "settle_s": 0.01, "stall_s": 0.3}
+
+EXPECTED_BYTES = {
+    "pr670": b"PHOTO" + b"M5\rD2\r" * 2 + b"Q",
+    "pr655": b"PHOTO" + b"M5\rD2\r" * 2 + b"Q",
+    "cs2000": b"RMTS,1\r\nIDDR\r\n"
+              + b"MEAS,1\r\nMEDR,1,0,1\r\nMEDR,1,0,2\r\nMEDR,1,0,3\r\nMEDR,1,0,4\r\nMEDR,2,0,00\r\nMEDR,0,0,1\r\n" * 2
+              + b"RMTS,0\r\n",
+    "specbos": b"*idn?\r*conf:default\r*para:calibn 0\r*para:expo 1\r*conf:maxtin 3000\r*conf:func 6\r"
+               b"*conf:form 4\r*contr:mhead?\r*para:wavbeg?\r*para:wavend?\r*conf:wran 380 830 1\r*conf:aver 1\r"
+               + b"*init\r*fetch:sprad\r*fetch:XYZ\r" * 2,
+}
+NATIVE = {"pr670": (380, 780, 201), "pr655": (380, 780, 101), "cs2000": (380, 780, 401),
+          "specbos": (380, 830, 451), "spotread": (380, 780, 41)}
+
+
+def _options(model, sim):
+    if model == "spotread":
+        return {"executable": sim.executable}
+    return dict(FAST_PR) if model.startswith("pr") else {}
+
+
+def _random_spectrum(seed):
+    rng = np.random.default_rng(seed)
+    w = np.arange(380.0, 781.0, 5.0)
+    return w, rng.uniform(1e-5, 5e-3, w.size)
+
+
+def _wait_received(sim, expected, timeout=2.0):
+    end = time.monotonic() + timeout
+    while bytes(sim.received) != expected and time.monotonic() < end:
+        time.sleep(0.01)
+    return bytes(sim.received)
+
+
+@pytest.mark.parametrize("model", ["pr670", "pr655", "cs2000", "specbos", "spotread"])
+def test_reading_round_trips_exactly_and_bytes_are_exact(model):
+    fmt = {} if model == "spotread" else {"value_format": "{!r}"}
+    with make_simulator(model, _random_spectrum(1), **fmt) as sim:
+        instrument = open_instrument(model, sim.port, **_options(model, sim))
+        with instrument:
+            first = instrument.measure()
+            served_first = sim.served.copy()
+            sim.set_spectrum(*_random_spectrum(2))
+            second = instrument.measure()
+        start, end, n = NATIVE[model]
+        for reading, served in ((first, served_first), (second, sim.served)):
+            assert reading.model == model and reading.status == "ok"
+            assert reading.wavelength_nm.size == n
+            assert reading.wavelength_nm[0] == start and reading.wavelength_nm[-1] == end
+            assert np.array_equal(reading.radiance, served)      # to the last digit
+            assert reading.XYZ_source == "instrument" and reading.XYZ[1] > 0
+        assert not np.array_equal(first.radiance, second.radiance)
+        assert np.array_equal(second.XYZ, sim.served_XYZ)
+        if model == "spotread":
+            assert sim.runs() == [["-N", "-O", "-s", "-x", "-e", "-c", "1"]] * 2
+        else:
+            assert _wait_received(sim, EXPECTED_BYTES[model]) == EXPECTED_BYTES[model]
+
+
+def test_cs2000_reports_integration_time_and_identity():
+    with make_simulator("cs2000", integration_us=250000) as sim:
+        with open_instrument("cs2000", sim.port) as instrument:
+            reading = instrument.measure()
+    assert reading.integration_time_s == 0.25
+    assert reading.identity == "CS-2000 10001234"
+
+
+def test_pr_writes_one_byte_at_a_time_with_the_gap():
+    transport = SerialTransport("loop://", PortSettings(char_gap_s=0.02))
+    writes = []
+    real_write = transport._port.write
+    transport._port.write = lambda data: (writes.append((time.monotonic(), bytes(data))), real_write(data))[1]
+    transport.write(b"M5\r")
+    assert [data for _, data in writes] == [b"M", b"5", b"\r"]
+    assert all(b - a >= 0.018 for (a, _), (b, _) in zip(writes, writes[1:]))
+    assert transport.read_until(b"\r", 1.0) == b"M5\r"
+    transport.close()
+
+
+def test_pr_reenters_remote_mode_when_photo_gets_no_answer():
+    with make_simulator("pr670", start_remote=True) as sim:
+        with open_instrument("pr670", sim.port, timeout_s=0.5, **FAST_PR) as instrument:
+            assert instrument.measure().status == "ok"
+        expected = b"PHOTO" + b"\rQ" + b"PHOTO" + b"M5\rD2\r" + b"Q"
+        assert _wait_received(sim, expected) == expected
+
+
+def test_pr_too_dark_gives_zero_reading_on_the_native_grid():
+    with make_simulator("pr655", faults=Faults("error"), error_code=-8) as sim:
+        with open_instrument("pr655", sim.port, **FAST_PR) as instrument:
+            reading = instrument.measure()
+    assert reading.status == "too dark (PR code -8)"
+    assert reading.wavelength_nm.size == 101 and not reading.radiance.any() and not reading.XYZ.any()
+
+
+def test_pr_sync_failure_measures_again_with_sync_off():
+    with make_simulator("pr670", faults=Faults("error", times=1), error_code=-1) as sim:
+        with open_instrument("pr670", sim.port, **FAST_PR) as instrument:
+            reading = instrument.measure()
+        expected = b"PHOTOM5\rSS0\rM5\rD2\rQ"
+        assert _wait_received(sim, expected) == expected
+    assert reading.status == "ok" and any("sync" in w for w in reading.warnings)
+
+
+def test_pr_flagged_status_keeps_the_data():
+    with make_simulator("pr670", status=18) as sim:
+        with open_instrument("pr670", sim.port, **FAST_PR) as instrument:
+            reading = instrument.measure()
+    assert reading.status == "low light (PR code 18)"
+    assert np.array_equal(reading.radiance, sim.served)
+
+
+def test_pr_unknown_error_code_is_raised_with_the_code():
+    with make_simulator("pr670", faults=Faults("error"), error_code=-5) as sim:
+        with open_instrument("pr670", sim.port, **FAST_PR) as instrument:
+            with pytest.raises(InstrumentReportedError) as info:
+                instrument.measure()
+    assert info.value.code == "-5"
+
+
+FAULT_ERRORS = {
+    "timeout": InstrumentTimeout, "garbage": (InstrumentProtocolError, InstrumentTimeout),
+    "short": (InstrumentProtocolError, InstrumentTimeout), "error": InstrumentReportedError,
+    "disconnect": InstrumentDisconnected, "mute": InstrumentTimeout,
+}
+
+
+@pytest.mark.parametrize("model", ["pr670", "cs2000", "specbos", "spotread"])
+@pytest.mark.parametrize("fault", ["timeout", "garbage", "short", "error", "disconnect", "mute"])
+def test_faults_raise_clear_errors_quickly(model, fault):
+    if model == "pr670" and fault == "error":
+        pytest.skip("PR code -8 is a usable 'too dark' reading (tested above)")
+    if model == "spotread" and fault == "disconnect":
+        expected = InstrumentReportedError    # spotread reports the lost instrument as a failed read
+    else:
+        expected = FAULT_ERRORS[fault]
+    with make_simulator(model, faults=Faults(fault)) as sim:
+        start = time.monotonic()
+        with pytest.raises(expected) as info:
+            with open_instrument(model, sim.port, timeout_s=0.5, **_options(model, sim)) as instrument:
+                instrument.measure()
+        assert time.monotonic() - start < 5.0
+    assert str(info.value)
+
+
+def test_fault_after_n_readings_then_recovery():
+    with make_simulator("cs2000", faults=Faults("timeout", after=1, times=1)) as sim:
+        with open_instrument("cs2000", sim.port, timeout_s=0.5) as instrument:
+            instrument.measure()
+            with pytest.raises(InstrumentTimeout):
+                instrument.measure()
+            assert instrument.measure().status == "ok"
+
+
+def test_specbos_error_code_is_looked_up():
+    with make_simulator("specbos", faults=Faults("error"), error_code=121) as sim:
+        with open_instrument("specbos", sim.port) as instrument:
+            with pytest.raises(InstrumentReportedError, match="underexposed") as info:
+                instrument.measure()
+    assert info.value.code == "121"
+
+
+def test_unknown_model_and_missing_port_and_bad_spotread_port():
+    with pytest.raises(InstrumentError, match="unknown instrument model"):
+        open_instrument("pr999", "/dev/null")
+    with pytest.raises(InstrumentDisconnected, match="cannot open"):
+        open_instrument("cs2000", "/dev/does-not-exist").connect()
+    with pytest.raises(InstrumentError, match="port number"):
+        open_instrument("spotread", "/dev/ttyUSB0")
+    with pytest.raises(InstrumentError, match="not found"):
+        open_instrument("spotread", "1", executable="/nonexistent/spotread").connect()
+
+
+def test_measure_before_connect_is_an_error():
+    with pytest.raises(InstrumentError, match="not connected"):
+        open_instrument("pr670", "/dev/null").measure()
