@@ -23,7 +23,7 @@ g panel trim
 usemtl clay
 f 1 2 3 4
 g handle
-usemtl chrome
+usemtl chrome satin
 f -5 5 6
 f 2 6 3
 """
@@ -41,9 +41,19 @@ def test_obj_groups_without_mtl_and_fan_triangulation(tmp_path):
     np.testing.assert_array_equal(mesh.vertices[4], [2, 0, 0])
     assert mesh.vertex_normals is None
     expected = {"door": [0, 1, 2, 3], "panel": [0, 1], "trim": [0, 1], "clay": [0, 1],
-                "handle": [2, 3], "chrome": [2, 3]}
+                "handle": [2, 3], "chrome satin": [2, 3]}
     assert {k: v.tolist() for k, v in mesh.groups.items()} == expected
     np.testing.assert_allclose(mesh.face_normals, [[0, 0, 1]] * 4)
+
+
+def test_obj_parser_agrees_with_trimesh(tmp_path):
+    sphere = trimesh.creation.icosphere(2)
+    sphere.export(tmp_path / "s.obj", include_normals=False)
+    ours = load_mesh(tmp_path / "s.obj")
+    theirs = trimesh.load_mesh(tmp_path / "s.obj", process=False, maintain_order=True)
+    np.testing.assert_array_equal(ours.faces, theirs.faces)
+    np.testing.assert_allclose(ours.vertices, theirs.vertices)
+    np.testing.assert_allclose(ours.face_normals, theirs.face_normals, atol=1e-12)
 
 
 def test_obj_polygon_fan_order(tmp_path):
@@ -232,13 +242,30 @@ def test_glb_nodes_without_normals(tmp_path):
                                [5, 0, 0], atol=1e-6)
 
 
+def test_glb_normals_follow_mirroring_non_uniform_transform(tmp_path):
+    ball = trimesh.creation.icosphere(3)
+    ball.vertex_normals = ball.vertices / np.linalg.norm(ball.vertices, axis=1, keepdims=True)
+    scene = trimesh.Scene()
+    scene.add_geometry(ball, node_name="egg", transform=np.diag([2.0, 1.0, -1.0, 1.0]))
+    scene.export(tmp_path / "e.glb", include_normals=True)
+    mesh = load_mesh(tmp_path / "e.glb")
+    # ellipsoid x²/4 + y² + z² = 1: normal ∝ (x/4, y, z), i.e. A⁻ᵀ n
+    p = mesh.vertices
+    expected = p / [4.0, 1.0, 1.0]
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    np.testing.assert_allclose(mesh.vertex_normals, expected, atol=1e-6)
+    # the mirror flipped the winding back: face normals still point outward
+    centres = p[mesh.faces].mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", mesh.face_normals, centres) > 0)
+
+
 def test_select_faces_forms_and_errors(tmp_path):
     mesh = load_mesh(write(tmp_path / "door.obj", OBJ_GROUPS))
     assert select_faces(mesh, "all").all()
     np.testing.assert_array_equal(select_faces(mesh, "group:handle"), [0, 0, 1, 1])
     with pytest.raises(MeshError, match="no group 'knob'") as info:
         select_faces(mesh, "group:knob", file="scene.toml", key="materials.x.faces")
-    assert "chrome" in info.value.expected and info.value.file == "scene.toml"
+    assert "chrome satin" in info.value.expected and info.value.file == "scene.toml"
     with pytest.raises(MeshError, match="no face attribute"):
         select_faces(mesh, "attribute:material=1")
     with pytest.raises(MeshError, match="unknown face selector"):

@@ -29,8 +29,6 @@ from colorstation.errors import MeshError
 # ~1e-16 L², so 1e-12 flags rounding-level slivers and nothing a scanner makes.
 DEGENERATE_RTOL = 1e-12
 
-SELECTOR_FORMS = '"all" | "group:NAME" | "attribute:NAME=VALUE"'
-
 # trimesh names each primitive of a multi-primitive glTF mesh "<node>_<6 hex>"
 # as a child frame of the node; the node's own name is the parent frame.
 _PRIMITIVE_FRAME = re.compile(r"_[0-9a-f]{6}$")
@@ -187,7 +185,7 @@ def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarra
     attribute, eq, text = name.partition("=")
     if kind != "attribute" or not eq or not attribute:
         raise MeshError(f"unknown face selector '{selector}'", file=file, key=key,
-                        expected=SELECTOR_FORMS)
+                        expected='"all" | "group:NAME" | "attribute:NAME=VALUE"')
     if attribute not in mesh.face_attributes:
         raise MeshError(f"mesh {mesh.source} has no face attribute '{attribute}'", file=file,
                         key=key, expected="one of: " + (", ".join(sorted(mesh.face_attributes))
@@ -238,7 +236,8 @@ def _read_obj(path: Path):
                     corners_n.append((ns[0], ns[i], ns[i + 1]))
                     owner.append(state)
             elif tag in names:
-                names[tag] = tuple(parts[1:]) or (("default",) if tag == "g" else ())
+                words = parts[1:] if tag == "g" else [" ".join(parts[1:])]   # o, usemtl: one name
+                names[tag] = tuple(w for w in words if w) or (("default",) if tag == "g" else ())
                 state = state_index.setdefault(tuple(names.values()), len(state_index) + 1)
         except (ValueError, IndexError) as exc:
             raise MeshError(f"cannot read '{line.strip()[:60]}': {exc}", file=path,

@@ -25,8 +25,8 @@ EMBREE_TILE = 1 << 16
 # Möller–Trumbore: |det| below this fraction of |e1|·|e2| means the ray is
 # parallel to the triangle's plane (float64 rounding is ~1e-16).
 PARALLEL_RTOL = 1e-12
-# Ray × face pairs per numpy chunk, bounding the reference caster's memory (~0.5 GB).
-NUMPY_CHUNK_PAIRS = 1 << 22
+# Ray × face pairs per numpy chunk: ~120 bytes of temporaries a pair, ~130 MB.
+NUMPY_CHUNK_PAIRS = 1 << 20
 
 
 @dataclass(frozen=True)
