@@ -5,10 +5,9 @@ with a single ``write`` and made durable with ``os.fsync`` before the next
 patch is shown, so a killed process, a pulled cable or a power cut loses at
 most the reading in flight. On opening:
 
-- a last line without its ``\\n`` (a torn write), or a last line that is not
-  valid JSON (e.g. NUL blocks after a power cut), is dropped and the file
-  truncated to the last complete record;
-- an invalid line anywhere else is corruption and raises
+- whatever follows the last complete, valid record (a line torn by a kill,
+  NUL blocks after a power cut) is dropped and the file truncated there;
+- an invalid line followed by valid records is corruption and raises
   :class:`MeasurementError` (nothing is guessed).
 
 The file is locked (``flock``) while open, so two processes cannot append
@@ -41,24 +40,31 @@ def scan_journal(data: bytes, source: str = "") -> tuple[list[dict], int, str | 
     dropped : str or None
         Why a tail was dropped (torn or invalid last line), None if clean.
     """
-    records, pos, lineno = [], 0, 0
+    records, valid_length, bad_line = [], 0, None
+    pos, lineno = 0, 0
     while pos < len(data):
-        end = data.find(b"\n", pos)
         lineno += 1
+        end = data.find(b"\n", pos)
         if end < 0:
-            return records, pos, f"torn last line {lineno} ({len(data) - pos} bytes without a newline) dropped"
+            break
         try:
             record = json.loads(data[pos:end].decode("utf-8"))
             if not isinstance(record, dict) or "type" not in record:
                 raise ValueError("not a journal record")
         except (UnicodeDecodeError, ValueError):
-            if data[end + 1:].strip(b"\x00\n\r\t ") == b"":
-                return records, pos, f"invalid last line {lineno} dropped"
-            raise MeasurementError("journal line is corrupt", file=source, key=f"line {lineno}",
-                                   expected="one JSON record per line") from None
-        records.append(record)
+            bad_line = bad_line or lineno
+        else:
+            if bad_line is not None:
+                raise MeasurementError("journal line is corrupt", file=source, key=f"line {bad_line}",
+                                       expected="one JSON record per line")
+            records.append(record)
+            valid_length = end + 1
         pos = end + 1
-    return records, pos, None
+    if valid_length == len(data):
+        return records, valid_length, None
+    first = bad_line or lineno
+    return records, valid_length, (f"{len(data) - valid_length} bytes after the last complete record "
+                                   f"(line {first} on) dropped")
 
 
 class Journal:
