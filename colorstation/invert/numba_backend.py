@@ -1,0 +1,116 @@
+"""Numba backend: parallel inversion over pixels through the bin index.
+
+Pixels are cut into blocks of ``BLOCK`` consecutive targets, the blocks run
+in parallel (``prange``), and inside a block each target first tries the
+tetrahedron that held the previous target: in an image neighbouring pixels
+mostly fall in the same tetrahedron. That guess is accepted only when it is
+exact under the selection rule of ``colorstation.invert.invert``, i.e. when
+the tetrahedron is ``exclusive`` (no other interior overlaps it) and the
+target is strictly inside (min barycentric > TOL.shortcut). Otherwise the
+target's bin is scanned in increasing tetrahedron order, keeping the largest
+min barycentric and stopping early at an exclusive, strictly containing one.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from colorstation.invert.tetra import TetraLUT
+from colorstation.invert.tolerances import TOL
+
+BLOCK = 2048
+"""Targets per parallel work unit; long enough for the previous-tetrahedron guess to pay."""
+
+
+def _ro(dtype, ndim):
+    return nb.types.Array(dtype, ndim, "C", readonly=True)
+
+
+# one explicit signature (writable arrays convert to read-only ones), so the
+# cache holds a single compiled kernel whatever the callers' array flags
+_SIGNATURE = nb.void(_ro(nb.float64, 2), _ro(nb.float64, 2), _ro(nb.boolean, 1), _ro(nb.float64, 2),
+                     _ro(nb.float64, 1), _ro(nb.float64, 1), _ro(nb.float64, 1), _ro(nb.int32, 2),
+                     _ro(nb.int64, 1), _ro(nb.int32, 1), _ro(nb.int32, 1), _ro(nb.float64, 2),
+                     nb.float64, nb.float64, nb.int64, nb.float64[:, ::1], nb.int32[::1])
+
+
+@nb.njit(cache=True, inline="always")
+def _min_bary(packed, t, y0, y1, y2):
+    """min(α, β, γ, 1 − α − β − γ) of target y in tetrahedron t (eq. 7) and α, β, γ."""
+    d0, d1, d2 = y0 - packed[t, 0], y1 - packed[t, 1], y2 - packed[t, 2]
+    a = packed[t, 3] * d0 + packed[t, 4] * d1 + packed[t, 5] * d2
+    b = packed[t, 6] * d0 + packed[t, 7] * d1 + packed[t, 8] * d2
+    g = packed[t, 9] * d0 + packed[t, 10] * d1 + packed[t, 11] * d2
+    # the paper's test α, β, γ ∈ [0, 1] also passes points beyond the face opposite
+    # I_0; inside the tetrahedron needs the fourth barycentric 1 − α − β − γ ≥ 0
+    return min(min(a, b), min(g, 1.0 - a - b - g)), a, b, g
+
+
+@nb.njit(_SIGNATURE, parallel=True, cache=True)
+def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape,
+                   start, tetra, bounds, eps, shortcut, block, coords, found_tetra):
+    """Fill coords (n, 3) and found_tetra (n,) (−1: not found) for targets (n, 3)."""
+    n = targets.shape[0]
+    n_fine = fine_to_bin.shape[1]
+    for ib in nb.prange((n + block - 1) // block):
+        prev = -1
+        for q in range(ib * block, min(n, (ib + 1) * block)):
+            y0, y1, y2 = targets[q, 0], targets[q, 1], targets[q, 2]
+            best = -1
+            a = b = g = 0.0
+            if prev >= 0 and exclusive[prev]:
+                m, a, b, g = _min_bary(packed, prev, y0, y1, y2)
+                if m > shortcut:                    # NaN fails here and below
+                    best = prev
+            if best < 0:
+                z0, z1, z2 = y0 - origin[0], y1 - origin[1], y2 - origin[2]
+                f0 = ((P[0, 0] * z0 + P[0, 1] * z1 + P[0, 2] * z2) - lo[0]) * fine_scale[0]
+                f1 = ((P[1, 0] * z0 + P[1, 1] * z1 + P[1, 2] * z2) - lo[1]) * fine_scale[1]
+                f2 = ((P[2, 0] * z0 + P[2, 1] * z1 + P[2, 2] * z2) - lo[2]) * fine_scale[2]
+                if f0 >= 0 and f0 < n_fine and f1 >= 0 and f1 < n_fine and f2 >= 0 and f2 < n_fine:
+                    bin_ = ((fine_to_bin[0, int(f0)] * shape[1] + fine_to_bin[1, int(f1)]) * shape[2]
+                            + fine_to_bin[2, int(f2)])
+                    best_m = -np.inf
+                    for e in range(start[bin_], start[bin_ + 1]):
+                        t = tetra[e]
+                        m, ta, tb, tg = _min_bary(packed, t, y0, y1, y2)
+                        if m > best_m:              # strict: ties keep the lower index
+                            best_m, best, a, b, g = m, t, ta, tb, tg
+                            if m > shortcut and exclusive[t]:
+                                break
+                    if best_m < -eps:
+                        best = -1
+            found_tetra[q] = best
+            if best < 0:
+                coords[q, 0] = coords[q, 1] = coords[q, 2] = np.nan
+                continue
+            prev = best
+            for r in range(3):                      # eq. 9: I = M_RGB (α, β, γ)ᵀ + I_0
+                v = packed[best, 12 + r] + packed[best, 15 + 3 * r] * a \
+                    + packed[best, 16 + 3 * r] * b + packed[best, 17 + 3 * r] * g
+                coords[q, r] = min(max(v, bounds[0, r]), bounds[1, r])
+
+
+def invert_numba(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Invert through the bin index in parallel; same contract as ``invert``.
+
+    Parameters
+    ----------
+    tlut : TetraLUT
+    targets : (n, 3) float64, C-contiguous
+        XYZ.
+
+    Returns
+    -------
+    coords : (n, 3) float64, NaN where not found
+    tetra : (n,) int32, the containing tetrahedron or −1
+    """
+    n = targets.shape[0]
+    coords = np.empty((n, 3), dtype=np.float64)
+    found = np.empty(n, dtype=np.int32)
+    ix = tlut.index
+    _invert_kernel(targets, tlut.packed, tlut.exclusive, ix.P, ix.origin, ix.lo, ix.fine_scale,
+                   ix.fine_to_bin, ix.shape, ix.start, ix.tetra, tlut.node_bounds,
+                   TOL.inside_float64, TOL.shortcut, BLOCK, coords, found)
+    return coords, found
