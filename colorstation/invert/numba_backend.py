@@ -35,7 +35,7 @@ _SIGNATURE = nb.void(_ro(nb.float64, 2), _ro(nb.float64, 2), _ro(nb.boolean, 1),
                      nb.float64, nb.float64, nb.int64, nb.float64[:, ::1], nb.int32[::1])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", fastmath={"contract"})
 def _min_bary(packed, t, y0, y1, y2):
     """min(α, β, γ, 1 − α − β − γ) of target y in tetrahedron t (eq. 7) and α, β, γ."""
     d0, d1, d2 = y0 - packed[t, 0], y1 - packed[t, 1], y2 - packed[t, 2]
@@ -47,7 +47,7 @@ def _min_bary(packed, t, y0, y1, y2):
     return min(min(a, b), min(g, 1.0 - a - b - g)), a, b, g
 
 
-@nb.njit(_SIGNATURE, parallel=True, cache=True)
+@nb.njit(_SIGNATURE, parallel=True, cache=True, fastmath={"contract"})
 def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape,
                    start, tetra, bounds, eps, shortcut, block, coords, found_tetra):
     """Fill coords (n, 3) and found_tetra (n,) (−1: not found) for targets (n, 3)."""

@@ -21,7 +21,7 @@ from colorstation.invert.binindex import N_FINE
 from colorstation.invert.tetra import PACK, InversionError, TetraLUT
 from colorstation.invert.tolerances import TOL
 
-RUN = 32
+RUN = 256
 """Consecutive targets per work-item (the previous-tetrahedron guess runs along them)."""
 
 

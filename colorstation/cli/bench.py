@@ -1,0 +1,70 @@
+"""``colorstation bench``: throughput measurements.
+
+Sub-commands: ``invert`` (our inversion backends against the paper's
+Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``),
+and ``frame`` when ``colorstation.bench.frame`` exists (it provides
+``bench_frame(args)`` and adds its options with ``add_frame_arguments(parser)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is not a positive integer")
+    return value
+
+
+def _grid(text: str) -> int:
+    value = int(text)
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"a LUT grid needs at least 2 nodes per axis, got {text}")
+    return value
+
+
+def _invert(args: argparse.Namespace) -> int:
+    import json
+
+    from colorstation.bench.invert import format_table, run_invert_bench
+
+    doc = run_invert_bench(pixels=args.pixels, grid=args.grid, repeats=args.repeats)
+    print(json.dumps(doc, indent=1) if args.json else format_table(doc))
+    return 0
+
+
+def _frame_module():
+    """colorstation.bench.frame when it is there and imports, else None."""
+    try:
+        return importlib.import_module("colorstation.bench.frame")
+    except ModuleNotFoundError as exc:
+        if exc.name != "colorstation.bench.frame":
+            raise
+        return None
+
+
+def register(subparsers) -> None:
+    """Add ``bench`` and its sub-commands to the top-level parser."""
+    parser = subparsers.add_parser("bench", help="measure throughput (inversion, frames)",
+                                   description="Throughput measurements on synthetic inputs.")
+    sub = parser.add_subparsers(dest="bench", metavar="WHAT")
+    sub.required = True
+    inv = sub.add_parser("invert", help="exact LUT inversion: our backends vs Algorithm 1, scipy, colour",
+                         description="Invert image-like targets (10 %% out of gamut) through a synthetic "
+                                     "non-additive LUT with every backend and peer, on the same inputs.")
+    inv.add_argument("--pixels", type=_positive, default=1400 * 1050,
+                     help="number of targets (default 1400×1050 = 1470000)")
+    inv.add_argument("--grid", type=_grid, default=12, help="LUT nodes per axis (default 12)")
+    inv.add_argument("--repeats", type=_positive, default=3,
+                     help="timed runs of the fast backends, best taken (default 3)")
+    inv.add_argument("--json", action="store_true", help="print the results as JSON")
+    inv.set_defaults(func=_invert)
+    frame = _frame_module()
+    if frame is not None:
+        fp = sub.add_parser("frame", help="one compensated frame end to end")
+        if hasattr(frame, "add_frame_arguments"):
+            frame.add_frame_arguments(fp)
+        fp.set_defaults(func=frame.bench_frame)
