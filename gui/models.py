@@ -1,0 +1,321 @@
+"""Qt-free station state: scene, variant, solve options, poses, latest frames, rates.
+
+The model holds what the designer has chosen and what the workers have
+solved; it never imports Qt. Each change is announced on an :class:`Event`
+of ``model.events`` (napari style: one event per field, callbacks get the
+new value or the projector name). Widgets listen; the application connects
+``events.request`` to its solve workers.
+
+Clocks are ``time.monotonic`` seconds unless a test passes its own.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from colorstation.compensate import SolveOptions
+from colorstation.errors import ColorstationError
+from colorstation.poses import Pose
+from gui.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
+
+POSE_SOURCES = ("scene", "manual", "trajectory", "tracking")
+KINDS = ("preview", "full")  # overlay at the preview scale, projector image at full resolution
+DEFAULT_PREVIEW_SCALE = 0.3  # 420 × 315 for the demo's 1400 × 1050 projector
+PREVIEW_SCALES = (0.2, 0.5)  # range offered in the UI
+
+
+class Event:
+    """A change notification; ``emit(*args)`` calls every connected callback in order."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._callbacks: list[Callable[..., Any]] = []
+
+    def connect(self, callback: Callable[..., Any]) -> Callable[..., Any]:
+        if callback not in self._callbacks:
+            self._callbacks.append(callback)
+        return callback
+
+    def disconnect(self, callback: Callable[..., Any]) -> None:
+        if callback in self._callbacks:
+            self._callbacks.remove(callback)
+
+    def emit(self, *args) -> None:
+        for callback in list(self._callbacks):
+            callback(*args)
+
+
+class Events:
+    """A namespace of :class:`Event` objects, one per name."""
+
+    def __init__(self, *names: str):
+        for name in names:
+            setattr(self, name, Event(name))
+
+
+class RateMeter:
+    """Events per second over a sliding window (0 after ``window_s`` of silence)."""
+
+    def __init__(self, window_s: float = 1.0):
+        self.window_s = window_s
+        self._times: deque[float] = deque()
+
+    def tick(self, now: float) -> None:
+        self._times.append(now)
+        self._prune(now)
+
+    def rate(self, now: float) -> float:
+        self._prune(now)
+        if len(self._times) < 2:
+            return 0.0
+        span = self._times[-1] - self._times[0]
+        return (len(self._times) - 1) / span if span > 0 else 0.0
+
+    def _prune(self, now: float) -> None:
+        while self._times and now - self._times[0] > self.window_s:
+            self._times.popleft()
+
+
+@dataclass(frozen=True)
+class SolveJob:
+    """One frame to solve: everything a worker needs, nothing it must ask the UI for.
+
+    ``pose_stamp`` is when the pose arrived (receive time for tracking),
+    ``submitted`` when the job was made; both on the model's clock.
+    """
+
+    station: Any = field(compare=False, repr=False)
+    projector: str
+    kind: str
+    variant: str
+    options: SolveOptions
+    pose: Pose = field(compare=False)
+    scale: float
+    pose_stamp: float
+    submitted: float
+
+
+@dataclass(frozen=True)
+class SolvedFrame:
+    """A worker's answer: the engine's ``ProjectorFrame`` with its geometry and stats.
+
+    ``frame`` is :class:`colorstation.compensate.ProjectorFrame`; ``geometry`` the
+    :class:`colorstation.pixels.PixelGeometry` it was solved on; ``stats`` is
+    ``frame.stats()`` (computed off the UI thread); ``solved`` the clock time
+    the solve ended; ``solve_ms`` geometry + solve time.
+    """
+
+    job: SolveJob
+    frame: Any
+    geometry: Any
+    stats: dict
+    solved: float
+    solve_ms: float
+
+
+@dataclass
+class ProjectorState:
+    """What the station knows about one projector."""
+
+    name: str
+    scene_pose: Pose
+    pose: Pose
+    tracked_body: int | None
+    source: str = "scene"
+    pose_stamp: float = 0.0
+    tracking_lost: bool = False
+    frames: dict[str, SolvedFrame] = field(default_factory=dict)
+    rates: dict[str, RateMeter] = field(default_factory=lambda: {k: RateMeter() for k in KINDS})
+    latency_ms: dict[str, float] = field(default_factory=dict)
+
+    def display_frame(self) -> SolvedFrame | None:
+        """The frame to show: full resolution when it is as new as the preview."""
+        preview, full = self.frames.get("preview"), self.frames.get("full")
+        if full is not None and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp):
+            return full
+        return preview
+
+
+class DisplaySettings:
+    """How frames are shown (shared by the 2D and 3D views). Events: ``mode`` (mode),
+    ``overlay`` (bool), ``de_max`` (ΔE at the top of the heat-map scale)."""
+
+    MODES = tuple(DISPLAY_MODES)
+
+    def __init__(self, mode: str = "appearance", overlay: bool = True, de_max: float = DEFAULT_DE_MAX):
+        self.events = Events("mode", "overlay", "de_max")
+        self.mode, self.overlay, self.de_max = mode, overlay, de_max
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in self.MODES:
+            raise ColorstationError(f"unknown display mode {mode!r}", expected=" | ".join(self.MODES))
+        if mode != self.mode:
+            self.mode = mode
+            self.events.mode.emit(mode)
+
+    def set_overlay(self, on: bool) -> None:
+        if bool(on) != self.overlay:
+            self.overlay = bool(on)
+            self.events.overlay.emit(self.overlay)
+
+    def set_de_max(self, de_max: float) -> None:
+        if not de_max > 0:
+            raise ColorstationError(f"ΔE scale {de_max}", expected="a ΔE > 0")
+        if de_max != self.de_max:
+            self.de_max = float(de_max)
+            self.events.de_max.emit(self.de_max)
+
+
+class StationModel:
+    """The review session. Events (callback arguments in brackets):
+
+    ``station`` (station) a scene was loaded · ``variant`` (name) ·
+    ``options`` (SolveOptions) · ``preview_scale`` (scale) ·
+    ``pose`` (projector) · ``source`` (projector) · ``tracking`` (projector)
+    lost/regained · ``frame`` (projector, kind) a solved frame was accepted ·
+    ``request`` (projector) its image no longer matches the state ·
+    ``error`` (message).
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self.events = Events("station", "variant", "options", "preview_scale", "pose", "source",
+                             "tracking", "frame", "request", "error")
+        self.station = None
+        self.variant: str | None = None
+        self.options = SolveOptions(out_of_gamut="nearest")
+        self.preview_scale = DEFAULT_PREVIEW_SCALE
+        self.projectors: dict[str, ProjectorState] = {}
+
+    @property
+    def scene(self):
+        return None if self.station is None else self.station.scene
+
+    def set_station(self, station, variant: str | None = None) -> None:
+        """Take a loaded :class:`colorstation.station.Station`; poses reset to the scene's."""
+        scene = station.scene
+        if not scene.variants:
+            raise ColorstationError("the scene has no variants", file=scene.source, key="variants")
+        if variant is not None and variant not in scene.variants:
+            raise ColorstationError(f"unknown variant {variant!r}", file=scene.source, key="variants",
+                                    expected=f"one of {sorted(scene.variants)}")
+        self.station = station
+        self.variant = variant or (self.variant if self.variant in scene.variants else next(iter(scene.variants)))
+        now = self.clock()
+        self.projectors = {
+            name: ProjectorState(name, spec.pose, spec.pose,
+                                 None if spec.tracking is None else spec.tracking.body, pose_stamp=now)
+            for name, spec in scene.projectors.items()}
+        self.events.station.emit(station)
+        self._request_all()
+
+    def set_variant(self, variant: str) -> None:
+        if self.scene is None or variant not in self.scene.variants:
+            raise ColorstationError(f"unknown variant {variant!r}", key="variant",
+                                    expected="a variant of the scene")
+        if variant != self.variant:
+            self.variant = variant
+            self.events.variant.emit(variant)
+            self._request_all()
+
+    def set_options(self, **changes) -> None:
+        """Change SolveOptions fields (``out_of_gamut``, ``lightness_scale`` …); validated."""
+        options = replace(self.options, **changes)
+        if options != self.options:
+            self.options = options
+            self.events.options.emit(options)
+            self._request_all()
+
+    def set_preview_scale(self, scale: float) -> None:
+        lo, hi = PREVIEW_SCALES
+        if not lo <= scale <= hi:
+            raise ColorstationError(f"preview scale {scale}", key="preview_scale", expected=f"{lo} … {hi}")
+        if scale != self.preview_scale:
+            self.preview_scale = scale
+            self.events.preview_scale.emit(scale)
+            self._request_all()
+
+    def set_source(self, name: str, source: str) -> None:
+        """Choose where projector ``name`` takes its pose from; "scene" restores the scene pose."""
+        if source not in POSE_SOURCES:
+            raise ColorstationError(f"unknown pose source {source!r}", expected=" | ".join(POSE_SOURCES))
+        state = self.projectors[name]
+        if source == "tracking" and state.tracked_body is None:
+            raise ColorstationError(f"projector {name!r} has no tracking body", file=self.scene.source,
+                                    key=f"projectors.{name}.tracking")
+        if source == state.source:
+            return
+        state.source = source
+        if state.tracking_lost:
+            state.tracking_lost = False
+            self.events.tracking.emit(name)
+        self.events.source.emit(name)
+        if source == "scene":
+            self.set_pose(name, state.scene_pose, "scene")
+
+    def set_pose(self, name: str, pose: Pose, source: str, stamp: float | None = None) -> bool:
+        """A new pose from ``source``; ignored (False) unless it is the projector's source."""
+        state = self.projectors[name]
+        if source != state.source:
+            return False
+        state.pose = pose
+        state.pose_stamp = self.clock() if stamp is None else stamp
+        self.events.pose.emit(name)
+        self._request(name)
+        return True
+
+    def set_tracking_lost(self, name: str, lost: bool) -> None:
+        """Mark a tracked projector lost (its image freezes) or tracked again."""
+        state = self.projectors[name]
+        if lost != state.tracking_lost:
+            state.tracking_lost = lost
+            self.events.tracking.emit(name)
+            if not lost:
+                self._request(name)
+
+    def job(self, name: str, kind: str) -> SolveJob | None:
+        """The job that brings ``kind`` of projector ``name`` up to date; None while frozen."""
+        state = self.projectors[name]
+        if state.tracking_lost:
+            return None
+        scale = self.preview_scale if kind == "preview" else 1.0
+        return SolveJob(self.station, name, kind, self.variant, self.options, state.pose, scale,
+                        state.pose_stamp, self.clock())
+
+    def accept_frame(self, solved: SolvedFrame) -> bool:
+        """Store a solved frame unless it is stale (other scene, variant or options, older
+        pose than shown, or the projector is frozen); announces ``frame``."""
+        job = solved.job
+        state = self.projectors.get(job.projector)
+        if (state is None or job.station is not self.station or job.variant != self.variant
+                or job.options != self.options or state.tracking_lost):
+            return False
+        if job.kind == "preview" and job.scale != self.preview_scale:
+            return False
+        current = state.frames.get(job.kind)
+        if current is not None and current.job.pose_stamp > job.pose_stamp:
+            return False
+        now = self.clock()
+        state.frames[job.kind] = solved
+        state.rates[job.kind].tick(now)
+        state.latency_ms[job.kind] = (now - job.pose_stamp) * 1e3
+        self.events.frame.emit(job.projector, job.kind)
+        return True
+
+    def report_error(self, message: str) -> None:
+        self.events.error.emit(message)
+
+    def rate(self, name: str, kind: str) -> float:
+        return self.projectors[name].rates[kind].rate(self.clock())
+
+    def _request(self, name: str) -> None:
+        if not self.projectors[name].tracking_lost:
+            self.events.request.emit(name)
+
+    def _request_all(self) -> None:
+        for name in self.projectors:
+            self._request(name)
