@@ -1,0 +1,144 @@
+"""``colorstation gui SCENE …`` (registered through the ``colorstation.commands`` entry
+point) and the options shared with the ``colorstation-gui`` script.
+
+With ``--screenshot FILE.png`` the window opens, waits until every projector's
+preview and full-resolution frames are solved, saves a screenshot of itself
+and exits (0, or 2 with a message on the first error: the scene cannot be
+loaded, a frame cannot be solved, or the frames do not come within
+``--timeout`` s). Without a display it runs on Qt's
+offscreen platform.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from colorstation.errors import ColorstationError
+
+VIEWS = ("appearance", "drive", "heatmap")
+SETTLE_MS = 400  # after the last frame: lets the throttled 3D view and the table repaint
+
+
+def add_arguments(parser, scene_required: bool = True) -> None:
+    parser.add_argument("scene", metavar="SCENE", nargs=None if scene_required else "?",
+                        help="scene TOML (e.g. measurements/demo/scene.toml)")
+    parser.add_argument("--variant", metavar="V", help="variant to show first (default: the scene's first)")
+    parser.add_argument("--out-of-gamut", choices=("black", "nearest", "clip"), default="nearest",
+                        help="what out-of-gamut pixels get (default nearest)")
+    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 S_g (default 1)")
+    parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 A_g (default 0)")
+    parser.add_argument("--view", choices=VIEWS, default="appearance", help="what the 2D view shows")
+    parser.add_argument("--no-overlay", action="store_true", help="do not mark out-of-gamut areas")
+    parser.add_argument("--preview-scale", type=float, metavar="S", help="overlay resolution (0.2 … 0.5)")
+    parser.add_argument("--trajectory", metavar="TRAJ.jsonl",
+                        help="play this projector-pose trajectory on the first projector")
+    parser.add_argument("--listen", metavar="HOST:PORT",
+                        help="receive DTrack2 tracking here and use it for every tracked projector")
+    parser.add_argument("--screenshot", metavar="FILE.png", help="save a screenshot once solved, then exit")
+    parser.add_argument("--size", default="1600x1000", metavar="WxH", help="window size (default 1600x1000)")
+    parser.add_argument("--timeout", type=float, default=300.0, metavar="S",
+                        help="with --screenshot: give up after S seconds (default 300)")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gui", help="open the review station (desktop app)",
+                              description="Open the colorstation review station on a scene.")
+    add_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise ColorstationError(f"--size {text!r}", key="--size", expected="WIDTHxHEIGHT, e.g. 1600x1000") from None
+    if w < 640 or h < 480:
+        raise ColorstationError(f"--size {text!r} is too small", key="--size", expected="at least 640x480")
+    return w, h
+
+
+def run(args) -> int:
+    size = _size(args.size)
+    if args.screenshot and not args.scene:
+        raise ColorstationError("--screenshot needs a SCENE", key="--screenshot")
+    if args.screenshot and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from PyQt6.QtWidgets import QApplication
+
+    from gui.app import MainWindow, apply_theme
+
+    app = QApplication.instance() or QApplication([sys.argv[0]])
+    app.setApplicationName("colorstation")
+    apply_theme(app)
+    window = MainWindow()
+    window.model.set_options(out_of_gamut=args.out_of_gamut, lightness_scale=args.lightness_scale,
+                             lightness_offset=args.lightness_offset)
+    if args.preview_scale is not None:
+        window.model.set_preview_scale(args.preview_scale)
+    window.display.set_mode(args.view)
+    window.display.set_overlay(not args.no_overlay)
+    window.resize(*size)
+    outcome = {"code": 0, "message": None}
+    window.model.events.station.connect(lambda _: _apply_pose_options(window, args))
+    if args.screenshot:
+        _screenshot_when_ready(window, app, args, outcome)
+    window.show()
+    if args.scene:
+        window.open_scene(args.scene, args.variant)
+    code = app.exec()
+    window.shutdown()
+    if outcome["message"]:
+        raise ColorstationError(outcome["message"])
+    return outcome["code"] or code
+
+
+def _apply_pose_options(window, args) -> None:
+    """--trajectory and --listen, once the scene is there."""
+    model, feeds = window.model, window.feeds
+    try:
+        if args.trajectory:
+            first = next(iter(model.projectors))
+            player = feeds.load_trajectory(first, args.trajectory)
+            model.set_source(first, "trajectory")
+            player.play(model.clock())
+        if args.listen:
+            feeds.connect_tracking(args.listen)
+            for name, state in model.projectors.items():
+                if state.tracked_body is not None:
+                    model.set_source(name, "tracking")
+    except ColorstationError as exc:
+        model.report_error(str(exc))
+
+
+def _screenshot_when_ready(window, app, args, outcome) -> None:
+    from PyQt6.QtCore import QTimer
+
+    def ready() -> bool:
+        states = window.model.projectors.values()
+        return bool(states) and all(s.tracking_lost or all(k in s.frames for k in ("preview", "full"))
+                                    for s in states)
+
+    def save() -> None:
+        window.table.refresh()
+        window.scene_view.repaint()
+        if not window.grab().save(args.screenshot):
+            outcome["message"] = f"cannot write {args.screenshot}"
+        app.quit()
+
+    def on_frame(*_) -> None:
+        if ready() and not timer.isActive():
+            timer.start()
+
+    def give_up(message: str) -> None:
+        if outcome["message"] is None:
+            outcome["message"] = message
+        app.quit()
+
+    timer = QTimer(window, singleShot=True, interval=SETTLE_MS)
+    timer.timeout.connect(save)
+    window.model.events.frame.connect(on_frame)
+    window.model.events.tracking.connect(on_frame)
+    window.model.events.error.connect(give_up)  # a scene or solve error ends a screenshot run
+    QTimer.singleShot(int(args.timeout * 1000), lambda: give_up(
+        f"no solved frame within {args.timeout:g} s; nothing saved to {args.screenshot}"))

@@ -1,0 +1,71 @@
+"""Per-projector figures: pose source, status, in-gamut share, fallback ΔE, rates, latency."""
+
+from __future__ import annotations
+
+from PyQt6.QtCore import Qt, QTimer
+from PyQt6.QtGui import QColor
+from PyQt6.QtWidgets import QAbstractItemView, QHeaderView, QTableWidget, QTableWidgetItem
+
+COLUMNS = ("Projector", "Pose", "Status", "In gamut", "Fallback ΔE mean / p95 / max",
+           "Overlay fps", "Image fps", "Latency ms")
+REFRESH_MS = 250
+
+
+def projector_row(model, name: str) -> list[str]:
+    """The table's texts for projector ``name`` (also used by the status bar and tests)."""
+    state = model.projectors[name]
+    solved = state.display_frame()
+    if state.tracking_lost:
+        status = "TRACKING LOST"
+    elif solved is None:
+        status = "solving…"
+    else:
+        status = "live" if state.source in ("trajectory", "tracking") else "ready"
+    share, fallback = "—", "—"
+    if solved is not None:
+        s = solved.stats
+        if s["in_gamut_fraction"] is not None:
+            share = f"{100 * s['in_gamut_fraction']:.1f} %"
+        de = s["fallback_delta_E"]
+        fallback = "none" if de["mean"] is None else f"{de['mean']:.1f} / {de['p95']:.1f} / {de['max']:.1f}"
+    latency = state.latency_ms.get("preview")
+    return [name, state.source, status, share, fallback, f"{model.rate(name, 'preview'):.1f}",
+            f"{model.rate(name, 'full'):.1f}", "—" if latency is None else f"{latency:.0f}"]
+
+
+class ProjectorTable(QTableWidget):
+    """A read-only table of :func:`projector_row` per projector, refreshed 4 times a second."""
+
+    def __init__(self, model, parent=None):
+        super().__init__(0, len(COLUMNS), parent)
+        self.model = model
+        self.setHorizontalHeaderLabels(COLUMNS)
+        self.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.setSelectionMode(QAbstractItemView.SelectionMode.NoSelection)
+        self.verticalHeader().setVisible(False)
+        header = self.horizontalHeader()
+        header.setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
+        header.setStretchLastSection(True)
+        self.timer = QTimer(self, interval=REFRESH_MS)
+        self.timer.timeout.connect(self.refresh)
+        self.timer.start()
+        model.events.station.connect(lambda _: self.refresh())
+        model.events.tracking.connect(lambda _: self.refresh())
+        model.events.source.connect(lambda _: self.refresh())
+
+    def refresh(self) -> None:
+        names = list(self.model.projectors)
+        self.setRowCount(len(names))
+        for r, name in enumerate(names):
+            row = projector_row(self.model, name)
+            for c, text in enumerate(row):
+                item = self.item(r, c)
+                if item is None:
+                    item = QTableWidgetItem()
+                    item.setTextAlignment(Qt.AlignmentFlag.AlignCenter if c else Qt.AlignmentFlag.AlignLeft)
+                    self.setItem(r, c, item)
+                item.setText(text)
+            lost = self.item(r, 2)
+            lost.setForeground(QColor(220, 40, 40) if row[2] == "TRACKING LOST" else self.palette().text().color())
+        self.setFixedHeight(self.horizontalHeader().height() + sum(self.rowHeight(r) for r in range(len(names)))
+                            + 2 * self.frameWidth() + 2)

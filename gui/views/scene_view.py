@@ -1,0 +1,191 @@
+"""The 3D view: the mock-up, each projector's frustum, and its solved image (gamut
+mask included) splatted onto the surface.
+
+Rendered in software with QPainter (see :mod:`gui.surface`): Qt's offscreen
+platform has no OpenGL, and PyOpenGL is not a dependency, so a software view
+is the one that works in tests, under Xvfb and on every review PC alike.
+Drag orbits, Shift+drag pans, the wheel zooms, R resets.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
+from PyQt6.QtGui import QColor, QImage, QLinearGradient, QPainter, QPen, QPolygonF
+from PyQt6.QtWidgets import QSizePolicy, QWidget
+
+from gui.imaging import surface_colours
+from gui.surface import MAX_SPLATS, OrbitCamera, decimate, frustum, shade, splat
+
+PROJECTOR_COLOURS = [(255, 196, 0), (0, 190, 255), (140, 230, 120), (255, 120, 90)]
+LOST_COLOUR = (230, 40, 40)
+CLAY = np.array([168, 160, 150], float)
+MIN_REPAINT_MS = 66  # the 3D view follows streaming frames at ≤ 15 Hz; the 2D view at full rate
+
+
+class SceneView(QWidget):
+    """Software-rendered 3D view of a :class:`gui.models.StationModel`."""
+
+    def __init__(self, model, display, parent=None):
+        super().__init__(parent)
+        self.model, self.display = model, display
+        self.setMinimumSize(320, 240)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self.camera: OrbitCamera | None = None
+        self.mesh = None  # (vertices, faces, normals) decimated
+        self._drag = None
+        self._timer = QTimer(self, singleShot=True, interval=MIN_REPAINT_MS)
+        self._timer.timeout.connect(self.update)
+        self.render_ms = 0.0
+        model.events.station.connect(self._on_station)
+        model.events.frame.connect(lambda name, kind: self.schedule())
+        model.events.pose.connect(lambda name: self.schedule())
+        model.events.tracking.connect(lambda name: self.schedule())
+        for event in (display.events.mode, display.events.de_max):
+            event.connect(lambda *_: self.schedule())
+        if model.station is not None:
+            self._on_station(model.station)
+
+    def _on_station(self, station) -> None:
+        scene = station.scene
+        self.mesh = decimate(scene.mesh.vertices, scene.mesh.faces)
+        self.reset_camera()
+
+    def reset_camera(self) -> None:
+        scene = self.model.scene
+        if scene is None:
+            return
+        first = next(iter(scene.projectors.values()), None)
+        self.camera = OrbitCamera.looking_at(scene.mesh.vertices, scene.ambient.up,
+                                             None if first is None else first.pose.position)
+        self.update()
+
+    def schedule(self) -> None:
+        """Repaint soon, at most every MIN_REPAINT_MS."""
+        if not self._timer.isActive():
+            self._timer.start()
+
+    # -- interaction -------------------------------------------------------------
+    def mousePressEvent(self, event) -> None:
+        self._drag = (event.position(), event.modifiers())
+
+    def mouseReleaseEvent(self, event) -> None:
+        self._drag = None
+
+    def mouseMoveEvent(self, event) -> None:
+        if self._drag is None or self.camera is None:
+            return
+        start, modifiers = self._drag
+        delta = event.position() - start
+        self._drag = (event.position(), modifiers)
+        if modifiers & Qt.KeyboardModifier.ShiftModifier:
+            _, right, upv, _ = self.camera.basis()
+            k = self.camera.distance / max(self.height(), 1)
+            self.camera.target = self.camera.target - k * delta.x() * right + k * delta.y() * upv
+        else:
+            self.camera.azimuth -= 0.4 * delta.x()
+            self.camera.elevation = float(np.clip(self.camera.elevation + 0.4 * delta.y(), -89, 89))
+        self.update()
+
+    def wheelEvent(self, event) -> None:
+        if self.camera is not None:
+            self.camera.distance *= 0.85 ** (event.angleDelta().y() / 120)
+            self.update()
+
+    def keyPressEvent(self, event) -> None:
+        if event.key() == Qt.Key.Key_R:
+            self.reset_camera()
+        else:
+            super().keyPressEvent(event)
+
+    # -- rendering ---------------------------------------------------------------
+    def paintEvent(self, event) -> None:
+        t0 = time.perf_counter()
+        p = QPainter(self)
+        gradient = QLinearGradient(0, 0, 0, self.height())
+        gradient.setColorAt(0, QColor(52, 56, 62))
+        gradient.setColorAt(1, QColor(22, 23, 26))
+        p.fillRect(self.rect(), gradient)
+        if self.camera is None or self.mesh is None:
+            p.setPen(QColor(180, 180, 180))
+            p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "No scene loaded")
+            p.end()
+            return
+        w, h = self.width(), self.height()
+        self._draw_mesh(p, w, h)
+        layer = np.zeros((h, w, 4), np.uint8)
+        for name in self.model.projectors:
+            self._splat_projector(layer, name, w, h)
+        p.drawImage(0, 0, QImage(layer.data, w, h, 4 * w, QImage.Format.Format_RGBA8888))
+        for i, name in enumerate(self.model.projectors):
+            self._draw_frustum(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
+        p.setPen(QColor(150, 150, 150))
+        p.drawText(QRectF(8, h - 22, w - 16, 18), Qt.AlignmentFlag.AlignLeft,
+                   "drag: orbit · shift+drag: pan · wheel: zoom · R: reset")
+        p.end()
+        self.render_ms = (time.perf_counter() - t0) * 1e3
+
+    def _draw_mesh(self, p: QPainter, w: int, h: int) -> None:
+        vertices, faces, normals = self.mesh
+        xy, depth = self.camera.project(vertices, w, h)
+        eye, right, upv, forward = self.camera.basis()
+        light = -forward + 0.4 * upv - 0.3 * right
+        intensity = shade(normals, light / np.linalg.norm(light))
+        face_depth = depth[faces].mean(axis=1)
+        ok = np.all(np.isfinite(xy[faces]).reshape(len(faces), -1), axis=1)
+        colours = np.clip(CLAY[None, :] * intensity[:, None], 0, 255).astype(int)
+        p.setRenderHint(QPainter.RenderHint.Antialiasing, False)
+        for k in np.flatnonzero(ok)[np.argsort(-face_depth[ok])]:
+            colour = QColor(*colours[k])
+            p.setPen(QPen(colour, 0))
+            p.setBrush(colour)
+            p.drawPolygon(QPolygonF([QPointF(*xy[i]) for i in faces[k]]))
+
+    def _splat_projector(self, layer: np.ndarray, name: str, w: int, h: int) -> None:
+        solved = self.model.projectors[name].frames.get("preview") or \
+            self.model.projectors[name].display_frame()
+        if solved is None:
+            return
+        g = solved.geometry
+        stride = max(1, int(np.ceil(len(g.index) / MAX_SPLATS)))
+        points, normals = g.point[::stride], g.normal[::stride]
+        eye = self.camera.basis()[0]
+        facing = np.einsum("ij,ij->i", normals, eye - points) > 0  # seen from the front
+        colours = surface_colours(solved.frame, g.index[::stride][facing], self.display.mode,
+                                  self.model.scene.white.XYZ_n, self.display.de_max)
+        xy, depth = self.camera.project(points[facing], w, h)
+        if len(depth) == 0:
+            return
+        # splat side ≈ the projected spacing of the solved pixels on screen
+        spacing = np.median(g.distance[::stride]) / (solved.job.scale * self.model.scene.projectors[name].intrinsics.fx)
+        focal = 0.5 * h / np.tan(np.radians(self.camera.fov) / 2)
+        radius = int(np.clip(np.ceil(0.5 * stride * spacing * focal / np.median(depth) + 0.5), 1, 4))
+        splat(layer, xy, depth, colours, radius)
+
+    def _draw_frustum(self, p: QPainter, name: str, colour, w: int, h: int) -> None:
+        state = self.model.projectors[name]
+        spec = self.model.scene.projectors[name]
+        solved = state.display_frame()
+        if solved is not None and len(solved.geometry.distance):
+            depth = float(np.median(solved.geometry.distance))
+        else:
+            depth = float(np.linalg.norm(self.camera.target - state.pose.position))
+        corners, _ = self.camera.project(frustum(spec.intrinsics, state.pose, depth), w, h)
+        if not np.all(np.isfinite(corners)):
+            return
+        lost = state.tracking_lost
+        pen = QPen(QColor(*(LOST_COLOUR if lost else colour)), 1.5,
+                   Qt.PenStyle.DashLine if lost else Qt.PenStyle.SolidLine)
+        p.setRenderHint(QPainter.RenderHint.Antialiasing, True)
+        p.setPen(pen)
+        c = QPointF(*corners[0])
+        for i in range(1, 5):
+            p.drawLine(c, QPointF(*corners[i]))
+            p.drawLine(QPointF(*corners[i]), QPointF(*corners[1 + i % 4]))
+        p.setBrush(QColor(*(LOST_COLOUR if lost else colour)))
+        p.drawEllipse(c, 4, 4)
+        label = f"{name} (tracking lost)" if lost else f"{name} · {state.source}"
+        p.drawText(c + QPointF(8, -6), label)
