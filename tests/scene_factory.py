@@ -31,7 +31,7 @@ SPECTRA = {
     "clay": smooth(560, 30, 0.22, 0.45),
     "primer": smooth(500, 60, 0.55, 0.62),
     "tile": np.full(WAVELENGTHS.size, 0.95),
-    "room": 0.004 * smooth(520, 50, 0.3, 1.0),
+    "room": 0.0002 * smooth(520, 50, 0.3, 1.0),
     "paint": smooth(600, 15, 0.05, 0.6),
 }
 
@@ -111,7 +111,8 @@ def build_scene(directory: Path, *, model: ProjectorModel | None = None, grid: i
     write_lut(directory / "projector.ti3", rgb[order], radiance[order], spectral_to_XYZ(radiance[order]),
               {"MEASUREMENT_PIXEL": f"{pixel[0]:.6f} {pixel[1]:.6f}", "INSTRUMENT": "simulated"})
     variants = variants or {"sand": {"clay": "lab = [55.0, 6.0, 18.0]", "primer": "lab = [60.0, -4.0, 8.0]"},
-                            "paint": {"clay": 'reflectance = "paint.csv"', "primer": "xyz = [12.0, 12.5, 11.0]"}}
+                            "paint": {"clay": 'reflectance = "paint.csv"', "primer": "xyz = [12.0, 12.5, 11.0]"},
+                            "vivid": {"clay": "lab = [62.0, 62.0, 55.0]", "primer": "lab = [50.0, -55.0, 10.0]"}}
     variant_text = "\n".join(f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items())
                              for v, cols in variants.items())
     ambient_text = ('[ambient]\nirradiance = "room.csv"\nup = [0, 1, 0]\nfloor_ratio = 0.3\n'

@@ -1,0 +1,113 @@
+"""``colorstation compensate SCENE --variant NAME --out DIR`` (docs/formats.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``compensate`` and ``demo``."""
+    parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
+                        help="what out-of-gamut pixels show (default: black, the paper's first option)")
+    parser.add_argument("--method", choices=("lut", "matrix", "none"), default="lut",
+                        help="lut: spectral 3D LUT (default); matrix: eq. 11-13 baseline; none: uncompensated")
+    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
+    parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
+    parser.add_argument("--metric", choices=("CIE 1976", "CIE 2000", "de76", "de2000"), default="CIE 1976",
+                        help="ΔE formula for the fallback and reports")
+    parser.add_argument("--backend", default="numba", help="inversion backend: numba, opencl, numpy")
+
+
+def solve_options(args):
+    from colorstation.compensate import SolveOptions
+
+    metric = {"de76": "CIE 1976", "de2000": "CIE 2000"}.get(args.metric, args.metric)
+    return SolveOptions(method=args.method, out_of_gamut=args.out_of_gamut,
+                        lightness_scale=args.lightness_scale, lightness_offset=args.lightness_offset,
+                        metric=metric, backend=args.backend)
+
+
+def parse_pose_overrides(items: list[str]) -> dict:
+    from colorstation.errors import ColorstationError
+    from colorstation.poses import load_pose
+
+    poses = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ColorstationError(f"bad --pose {item!r}", key="--pose", expected="NAME=POSE.json")
+        poses[name] = load_pose(path)
+    return poses
+
+
+def run_compensation(station, variant, projectors, poses, options, out_dir, quiet=False) -> dict:
+    """Solve and write the outputs of ``projectors``; returns the stats written."""
+    from colorstation.io.outputs import write_projector_outputs, write_stats
+
+    t0 = time.perf_counter()
+    scene = station.scene
+    names = projectors or list(scene.projectors)
+    for name in list(poses) + names:
+        station.check_projector(name)
+    scene.desired_XYZ(variant)
+    for name in names:
+        station.luts(name)
+    load_ms = (time.perf_counter() - t0) * 1e3
+    frames = solve_projectors(station, names, variant, options, poses)
+    stats = {"scene": str(scene.source), "variant": variant, "method": options.method,
+             "out_of_gamut": options.out_of_gamut, "metric": options.metric,
+             "lightness": {"S_g": options.lightness_scale, "A_g": options.lightness_offset},
+             "prepare_ms": load_ms, "projectors": {}}
+    for frame in frames.values():
+        t1 = time.perf_counter()
+        write_projector_outputs(out_dir, frame)
+        frame.timings_ms["write"] = (time.perf_counter() - t1) * 1e3
+        stats["projectors"][frame.name] = frame.stats()
+        for warning in frame.warnings:
+            if not quiet:
+                print(f"warning: {frame.name}: {warning}", file=sys.stderr)
+    write_stats(out_dir, stats)
+    return stats
+
+
+def solve_projectors(station, names, variant, options, poses) -> dict:
+    """One frame per projector; two or more are split together where they overlap."""
+    if len(names) > 1:
+        try:
+            from colorstation.split import solve_overlapping
+        except ImportError:
+            solve_overlapping = None
+        if solve_overlapping is not None:
+            return solve_overlapping(station, names, variant, options, poses)
+    return {name: station.solve(name, variant, options, pose=poses.get(name)) for name in names}
+
+
+def _run(args) -> int:
+    from colorstation.station import Station
+
+    options = solve_options(args)
+    poses = parse_pose_overrides(args.pose)
+    stats = run_compensation(Station(args.scene), args.variant, args.projector, poses, options, args.out)
+    for name, s in stats["projectors"].items():
+        share = s["in_gamut_fraction"]
+        print(f"{name}: {s['on_object']} pixels on the object, "
+              f"{'n/a' if share is None else f'{100 * share:.1f} %'} in gamut, "
+              f"{s['timings_ms']['solve_total'] + s['timings_ms']['raycast']:.0f} ms")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compensate", help="solve drive images for a variant of a scene",
+                       description="Solve, for every projector pixel, the drive RGB that makes the "
+                                   "mock-up show the variant's colour.")
+    p.add_argument("scene", help="scene TOML file")
+    p.add_argument("--variant", required=True, help="variant name from the scene's [variants]")
+    p.add_argument("--projector", action="append", default=[], help="projector name (repeatable; default all)")
+    p.add_argument("--pose", action="append", default=[], metavar="NAME=POSE.json",
+                   help="override a projector's pose (repeatable)")
+    p.add_argument("--out", required=True, help="output directory")
+    add_solve_arguments(p)
+    p.set_defaults(func=_run)

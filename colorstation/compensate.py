@@ -1,0 +1,191 @@
+"""One frame: drive values for every pixel of a projector pose (paper Sec. 3–4).
+
+Per pixel q of material k: desired XYZ (after the eq. 6 lightness
+adjustment) → transported target (eq. 15) → exact tetrahedral inversion
+through LUT_k (eq. 7–10) → drive value, or an out-of-gamut fallback.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from colorstation.baselines import gray_response, matrix_solve
+from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E, lightness_adjust
+from colorstation.errors import ColorstationError
+from colorstation.fallback import MODES, PixelContext, apply_fallback
+from colorstation.invert import forward, invert
+from colorstation.pixels import PixelGeometry
+from colorstation.projector_luts import ProjectorLUTs
+from colorstation.transport import form_factor, on_object_XYZ, transported_targets
+
+METHODS = ("lut", "matrix", "none")
+MASK_OFF, MASK_IN_GAMUT, MASK_FALLBACK, MASK_OVERLAP = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """How a frame is solved.
+
+    method : lut (the paper's method, spectral) | matrix (eq. 11–13) | none
+    out_of_gamut : black | clip | nearest
+    lightness_scale, lightness_offset : S_g and A_g of eq. 6
+    metric : ΔE formula for the fallback and the reported ΔE ("CIE 1976" or "CIE 2000")
+    backend : inversion backend (numba, opencl, numpy)
+    """
+
+    method: str = "lut"
+    out_of_gamut: str = "black"
+    lightness_scale: float = 1.0
+    lightness_offset: float = 0.0
+    metric: str = "CIE 1976"
+    backend: str = "numba"
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ColorstationError(f"unknown method {self.method!r}", key="--method",
+                                    expected=" | ".join(METHODS))
+        if self.out_of_gamut not in MODES:
+            raise ColorstationError(f"unknown out-of-gamut mode {self.out_of_gamut!r}",
+                                    key="--out-of-gamut", expected=" | ".join(MODES))
+        if self.metric not in ("CIE 1976", "CIE 2000"):
+            raise ColorstationError(f"unknown metric {self.metric!r}", key="--metric",
+                                    expected="CIE 1976 or CIE 2000")
+
+
+@dataclass
+class ProjectorFrame:
+    """The solved image of one projector.
+
+    rgb : (h, w, 3) float32 drive 0…1, NaN off the object
+    mask : (h, w) uint8, MASK_* classes
+    delta_E : (h, w) float32 predicted ΔE on the object: 0 in gamut, the
+        fallback's residual where out of gamut, NaN off the object
+    desired_Lab, achieved_Lab : (h, w, 3) float32, NaN off the object
+    """
+
+    name: str
+    rgb: np.ndarray
+    mask: np.ndarray
+    delta_E: np.ndarray
+    desired_Lab: np.ndarray
+    achieved_Lab: np.ndarray
+    timings_ms: dict = field(default_factory=dict)
+    warnings: tuple = ()
+
+    def stats(self) -> dict:
+        counts = {name: int(np.sum(self.mask == value)) for name, value in
+                  (("off_object", MASK_OFF), ("in_gamut", MASK_IN_GAMUT),
+                   ("out_of_gamut", MASK_FALLBACK), ("overlap", MASK_OVERLAP))}
+        on = counts["in_gamut"] + counts["out_of_gamut"] + counts["overlap"]
+        de = self.delta_E[self.mask == MASK_FALLBACK]
+        de = de[np.isfinite(de)]
+        fallback = ({"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
+                    if de.size else {"mean": None, "p95": None, "max": None})
+        return {"width": int(self.mask.shape[1]), "height": int(self.mask.shape[0]),
+                "pixels": counts, "on_object": on,
+                "in_gamut_fraction": (counts["in_gamut"] + counts["overlap"]) / on if on else None,
+                "fallback_delta_E": fallback, "timings_ms": dict(self.timings_ms),
+                "warnings": list(self.warnings)}
+
+
+def desired_per_material(luts: ProjectorLUTs, variant: str, geometry: PixelGeometry,
+                         options: SolveOptions) -> dict[int, np.ndarray]:
+    """Desired XYZ (3,) per material index after eq. 6 (pixel-weighted mean L*)."""
+    scene = luts.scene
+    wanted = scene.desired_XYZ(variant)
+    XYZ_n = scene.white.XYZ_n
+    indices = {scene.material_names.index(m): xyz for m, xyz in wanted.items()}
+    if options.lightness_scale == 1 and options.lightness_offset == 0:
+        return indices
+    Lab = {k: XYZ_to_Lab(xyz, XYZ_n) for k, xyz in indices.items()}
+    counts = {k: int(np.sum(geometry.material == k)) for k in indices}
+    total = sum(counts.values())
+    if total == 0:
+        return indices
+    L = np.concatenate([np.full(counts[k], Lab[k][0]) for k in indices])
+    L_adj = lightness_adjust(L, options.lightness_scale, options.lightness_offset)
+    out, start = {}, 0
+    for k in indices:
+        if counts[k]:
+            Lab[k] = np.array([L_adj[start], Lab[k][1], Lab[k][2]])
+        start += counts[k]
+        out[k] = Lab_to_XYZ(Lab[k], XYZ_n)
+    return out
+
+
+def _solve_material(luts, k, targets, context, options):
+    """Drive values, linear coordinates, LUT XYZ and found flags of one material's pixels."""
+    mat = luts.material(k)
+    if options.method == "matrix":
+        f_p = gray_response(luts.nodes, luts.measured_XYZ[..., 1])
+        drive, found = matrix_solve(mat.XYZ, f_p, targets)
+        if options.out_of_gamut == "black":
+            drive[~found] = 0.0
+        u = luts.linear(drive)
+        return drive, u, forward(mat.tetra, u), found
+    tetra = luts.measured_tetra if options.method == "none" else mat.tetra
+    u, found = invert(tetra, targets, backend=options.backend)
+    bad = ~found
+    if np.any(bad):
+        sub = PixelContext(context.g[bad], context.ambient[bad], context.desired_Lab[bad],
+                           context.XYZ_n, context.metric)
+        u[bad], _ = apply_fallback(options.out_of_gamut, tetra, targets[bad], sub, options.backend)
+    return luts.drive(u), u, forward(mat.tetra, u), found
+
+
+def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
+                options: SolveOptions = SolveOptions()) -> ProjectorFrame:
+    """Solve one projector image for ``variant`` on the given pixel geometry."""
+    t0 = time.perf_counter()
+    scene = luts.scene
+    XYZ_n = scene.white.XYZ_n
+    n_pix = geometry.size
+    rgb = np.full((n_pix, 3), np.nan, dtype=np.float32)
+    mask = np.zeros(n_pix, dtype=np.uint8)
+    de = np.full(n_pix, np.nan, dtype=np.float32)
+    lab_des = np.full((n_pix, 3), np.nan, dtype=np.float32)
+    lab_ach = np.full((n_pix, 3), np.nan, dtype=np.float32)
+    desired = desired_per_material(luts, variant, geometry, options)
+    timings = {"raycast": geometry.cast_ms, "targets": 0.0, "invert": 0.0, "predict": 0.0}
+    for k, XYZ_des in desired.items():
+        sel = np.flatnonzero(geometry.material == k)
+        if sel.size == 0:
+            continue
+        t1 = time.perf_counter()
+        mat = luts.material(k)
+        g = form_factor(geometry.distance[sel], geometry.cos_incidence[sel])
+        amb = scene.ambient.weight(geometry.normal[sel])[:, None] * mat.ambient
+        Lab_des = np.broadcast_to(XYZ_to_Lab(XYZ_des, XYZ_n), (sel.size, 3))
+        if options.method == "none":
+            targets = np.broadcast_to(XYZ_des, (sel.size, 3)).astype(np.float64)
+            context = PixelContext(np.ones(sel.size), np.zeros((sel.size, 3)), Lab_des, XYZ_n, options.metric)
+        else:
+            targets = transported_targets(np.broadcast_to(XYZ_des, (sel.size, 3)), amb, g)
+            context = PixelContext(g, amb, Lab_des, XYZ_n, options.metric)
+        t2 = time.perf_counter()
+        drive, _, lut_xyz, found = _solve_material(luts, k, targets, context, options)
+        t3 = time.perf_counter()
+        idx = geometry.index[sel]
+        rgb[idx] = np.clip(drive, 0.0, 1.0)
+        mask[idx] = np.where(found, MASK_IN_GAMUT, MASK_FALLBACK)
+        lab_des[idx] = Lab_des
+        achieved = np.array(Lab_des, dtype=np.float64)
+        bad = ~found
+        if np.any(bad):
+            achieved[bad] = XYZ_to_Lab(on_object_XYZ(lut_xyz[bad], amb[bad], g[bad]), XYZ_n)
+        lab_ach[idx] = achieved
+        residual = np.zeros(sel.size)
+        if np.any(bad):
+            residual[bad] = delta_E(achieved[bad], Lab_des[bad], options.metric)
+        de[idx] = residual
+        t4 = time.perf_counter()
+        timings["targets"] += (t2 - t1) * 1e3
+        timings["invert"] += (t3 - t2) * 1e3
+        timings["predict"] += (t4 - t3) * 1e3
+    timings["solve_total"] = (time.perf_counter() - t0) * 1e3
+    h, w = geometry.height, geometry.width
+    return ProjectorFrame(luts.name, rgb.reshape(h, w, 3), mask.reshape(h, w), de.reshape(h, w),
+                          lab_des.reshape(h, w, 3), lab_ach.reshape(h, w, 3), timings)

@@ -1,0 +1,90 @@
+"""Compensation outputs (docs/formats.md, "Compensation output").
+
+Per projector NAME in DIR: ``NAME.rgb.npy`` (float32 (h, w, 3), NaN off the
+object), ``NAME.rgb.png`` (16-bit RGB, 0 where NaN), ``NAME.mask.png``
+(uint8 classes), ``NAME.de.npy`` (float32 predicted ΔE); ``stats.json`` for
+all. Files are written to a temporary name and renamed, so a reader never
+sees a half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from colorstation.errors import ColorstationError
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def png16_bytes(rgb: np.ndarray) -> bytes:
+    """A 16-bit RGB PNG of drive values (h, w, 3) 0…1 (NaN → 0).
+
+    PIL writes no 16-bit RGB PNG, so this builds the file directly (PNG spec:
+    IHDR bit depth 16, colour type 2, big-endian samples, filter 0 per row).
+    """
+    h, w, _ = rgb.shape
+    values = np.round(np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 1.0) * 65535).astype(">u2")
+    raw = np.concatenate([np.zeros((h, 1), dtype=np.uint8),
+                          values.reshape(h, w * 3).view(np.uint8).reshape(h, w * 6)], axis=1)
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    header = struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
+
+
+def write_projector_outputs(directory: str | Path, frame) -> list[Path]:
+    """Write one :class:`~colorstation.compensate.ProjectorFrame`'s files; returns their paths."""
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ColorstationError(f"cannot create output directory: {exc}", file=directory) from None
+    name = frame.name
+    paths = {
+        "rgb.npy": directory / f"{name}.rgb.npy",
+        "rgb.png": directory / f"{name}.rgb.png",
+        "mask.png": directory / f"{name}.mask.png",
+        "de.npy": directory / f"{name}.de.npy",
+    }
+    for key in ("rgb.npy", "de.npy"):
+        array = frame.rgb if key == "rgb.npy" else frame.delta_E
+        tmp = paths[key].with_name(paths[key].name + ".part.npy")
+        np.save(tmp, np.ascontiguousarray(array, dtype=np.float32))
+        os.replace(tmp, paths[key])
+    _atomic_write(paths["rgb.png"], png16_bytes(frame.rgb))
+    tmp = paths["mask.png"].with_name(paths["mask.png"].name + ".part")
+    Image.fromarray(np.ascontiguousarray(frame.mask, dtype=np.uint8), mode="L").save(tmp, format="PNG")
+    os.replace(tmp, paths["mask.png"])
+    return list(paths.values())
+
+
+def write_stats(directory: str | Path, stats: dict) -> Path:
+    """Write ``stats.json`` (per projector stats plus run information)."""
+    path = Path(directory) / "stats.json"
+    _atomic_write(path, (json.dumps(stats, indent=2, allow_nan=False, default=_jsonable) + "\n").encode())
+    return path
+
+
+def _jsonable(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")

@@ -1,0 +1,68 @@
+"""The engine's front door: a scene, its ray caster and per-projector LUTs.
+
+A :class:`Station` holds what is expensive and pose-independent (the BVH,
+the transported LUTs and their inversion structures) so that a new pose or
+variant costs one frame solve. The GUI and the CLI both use it.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+from colorstation.compensate import ProjectorFrame, SolveOptions, solve_frame
+from colorstation.errors import SceneError
+from colorstation.geometry.raycast import make_caster
+from colorstation.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
+from colorstation.poses import Pose
+from colorstation.projector_luts import ProjectorLUTs
+from colorstation.scene import Scene, load_scene
+
+
+class Station:
+    """Solve frames for the projectors of one scene.
+
+    Parameters
+    ----------
+    scene : Scene or path of a scene TOML
+    raycast : ray-casting backend ("embree" or "numpy")
+    linearize : invert in linear-light coordinates (colorstation.linearize)
+    """
+
+    def __init__(self, scene: Scene | str, raycast: str = "embree", linearize: bool = True):
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        self.raycast = raycast
+        self.linearize = linearize
+        self._luts: dict[str, ProjectorLUTs] = {}
+
+    @cached_property
+    def caster(self):
+        return make_caster(self.scene.mesh, self.raycast)
+
+    def check_projector(self, name: str) -> None:
+        if name not in self.scene.projectors:
+            raise SceneError(f"unknown projector {name!r}", file=self.scene.source, key="projectors",
+                             expected=f"one of {sorted(self.scene.projectors)}")
+
+    def luts(self, name: str) -> ProjectorLUTs:
+        self.check_projector(name)
+        if name not in self._luts:
+            self._luts[name] = ProjectorLUTs(self.scene, name, self.caster, self.linearize)
+        return self._luts[name]
+
+    def geometry(self, name: str, pose: Pose | None = None, scale: float = 1.0) -> PixelGeometry:
+        """Per-pixel geometry of projector ``name`` at ``pose`` (default: the scene's)."""
+        self.check_projector(name)
+        spec = self.scene.projectors[name]
+        return cast_pixels(self.caster, self.scene.face_material, scaled_intrinsics(spec.intrinsics, scale),
+                           pose or spec.pose)
+
+    def solve(self, name: str, variant: str, options: SolveOptions = SolveOptions(),
+              pose: Pose | None = None, scale: float = 1.0,
+              geometry: PixelGeometry | None = None) -> ProjectorFrame:
+        """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry)."""
+        luts = self.luts(name)
+        if geometry is None:
+            geometry = self.geometry(name, pose, scale)
+        frame = solve_frame(luts, geometry, variant, options)
+        frame.warnings = tuple(self.scene.warnings) + tuple(luts.spec.lut.warnings)
+        return frame
