@@ -140,7 +140,7 @@ def build_bin_index(XYZ: np.ndarray, vertex_XYZ: np.ndarray, M_inv: np.ndarray,
         fine_to_bin[a] = np.searchsorted(cut, np.arange(N_FINE), side="right") - 1
         edges.append(lo[a] + cut / fine_scale[a])
     shape = np.array([e.size - 1 for e in edges], dtype=np.int64)
-    tet, flat = _candidates(vertex_XYZ, M_inv, degenerate, P, origin, edges, shape)
+    tet, flat = _candidates(vertex_XYZ, M_inv, degenerate, P, origin, lo, fine_scale, fine_to_bin, edges, shape)
     order = np.lexsort((tet, flat))
     start = np.zeros(int(np.prod(shape)) + 1, dtype=np.int64)
     np.cumsum(np.bincount(flat, minlength=start.size - 1), out=start[1:])
@@ -190,13 +190,14 @@ def separating_gap(A: np.ndarray, B: np.ndarray, axes: np.ndarray) -> np.ndarray
     norm = np.linalg.norm(axes, axis=2, keepdims=True)
     usable = norm[..., 0] > 1e-12 * norm.max(axis=1)
     n = axes / np.where(norm > 0, norm, 1.0)
-    pa = np.einsum("kvj,kmj->kmv", A, n)
-    pb = np.einsum("kvj,kmj->kmv", B, n)
-    gap = np.maximum(pb.min(axis=2) - pa.max(axis=2), pa.min(axis=2) - pb.max(axis=2))
+    nt = np.swapaxes(n, 1, 2)
+    pa, pb = A @ nt, B @ nt                                                   # (k, n_a | n_b, m)
+    gap = np.maximum(pb.min(axis=1) - pa.max(axis=1), pa.min(axis=1) - pb.max(axis=1))
     return np.where(usable, gap, -np.inf).max(axis=1)
 
 
-def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, edges, shape, chunk=1 << 15):
+def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, lo, fine_scale, fine_to_bin, edges, shape,
+                chunk=1 << 15):
     """(tetra (k,), bin (k,)) pairs whose boxes intersect the ε-inflated tetrahedron.
 
     The tetrahedron is scaled about its centroid by s = 1 + 4 · TOL.cull_margin,
@@ -211,10 +212,11 @@ def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, edges, shape, chunk=1 
     centroid = u.mean(axis=1, keepdims=True)
     u = centroid + (1.0 + 4.0 * TOL.cull_margin) * (u - centroid)
     u_lo, u_hi = u.min(axis=1), u.max(axis=1)
-    b0 = np.stack([np.clip(np.searchsorted(edges[a], u_lo[:, a], side="right") - 2, 0, shape[a] - 1)
-                   for a in range(3)], axis=1)
-    b1 = np.stack([np.clip(np.searchsorted(edges[a], u_hi[:, a], side="left"), 0, shape[a] - 1)
-                   for a in range(3)], axis=1)
+    # bin range from the fine cells one beyond the box (a fine cell exceeds the bin slack)
+    f_lo = np.clip(np.floor((u_lo - lo) * fine_scale).astype(np.int64) - 1, 0, N_FINE - 1)
+    f_hi = np.clip(np.floor((u_hi - lo) * fine_scale).astype(np.int64) + 1, 0, N_FINE - 1)
+    b0 = np.stack([fine_to_bin[a, f_lo[:, a]] for a in range(3)], axis=1).astype(np.int64)
+    b1 = np.stack([fine_to_bin[a, f_hi[:, a]] for a in range(3)], axis=1).astype(np.int64)
     span = b1 - b0 + 1
     count = np.prod(span, axis=1)
     owner = np.repeat(np.arange(live.size), count)
@@ -228,13 +230,13 @@ def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, edges, shape, chunk=1 
     # face normals: barycentrics are affine in u, λ = A u + c, A = M⁻¹ P⁻¹ (eq. 7);
     # the box is outside face i when max over the box of λ_i < −cull_margin
     A = M_inv[live] @ np.linalg.inv(P)
-    c = np.einsum("mij,mj->mi", M_inv[live], origin - vertex_XYZ[live, 0])
+    c = (M_inv[live] @ (origin - vertex_XYZ[live, 0])[:, :, None])[..., 0]
     A4 = np.concatenate([A, -A.sum(axis=1, keepdims=True)], axis=1)          # δ = 1 − α − β − γ
     c4 = np.concatenate([c, 1.0 - c.sum(axis=1, keepdims=True)], axis=1)
     idx = np.flatnonzero(keep)
     o = owner[idx]
-    box_max = (np.einsum("kij,kj->ki", A4[o], centre[idx]) + c4[o]
-               + np.einsum("kij,kj->ki", np.abs(A4[o]), half[idx]))
+    box_max = ((A4[o] @ centre[idx, :, None])[..., 0] + c4[o]
+               + (np.abs(A4[o]) @ half[idx, :, None])[..., 0])
     idx = idx[np.all(box_max >= -TOL.cull_margin, axis=1)]
     _, tet_edges = tetra_axes(u)
     box_axes = np.eye(3)

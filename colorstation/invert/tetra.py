@@ -235,6 +235,6 @@ def _separated(vertex_XYZ: np.ndarray, M_inv: np.ndarray, a: np.ndarray, b: np.n
 def _beyond_face(vertex_XYZ: np.ndarray, M_inv: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(k,) bool: all vertices of b[i] lie on the outer side of one face plane of a[i]."""
     d = vertex_XYZ[b] - vertex_XYZ[a, :1]                                   # (k, 4, 3)
-    abc = np.einsum("kij,kvj->kvi", M_inv[a], d)                            # eq. 7 per vertex of b
+    abc = d @ np.swapaxes(M_inv[a], 1, 2)                                   # eq. 7 per vertex of b
     bary = np.concatenate([abc, 1.0 - abc.sum(axis=2, keepdims=True)], axis=2)   # (k, 4 vertices, 4)
     return np.any(bary.max(axis=1) <= TOL.separation, axis=1)
