@@ -78,8 +78,10 @@ class ScipyDelaunay:
         self.coords = np.stack(np.meshgrid(*tlut.nodes, indexing="ij"), axis=-1).reshape(-1, 3)
 
     def build(self) -> None:
+        """Qhull's triangulation and the barycentric transforms scipy computes lazily on first use."""
         from scipy.interpolate import LinearNDInterpolator
         self.interp = LinearNDInterpolator(self.XYZ, self.coords, fill_value=np.nan)
+        self.interp.tri.transform
 
     def query(self, targets: np.ndarray) -> np.ndarray:
         return self.interp(targets)
