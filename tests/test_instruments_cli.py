@@ -85,3 +85,10 @@ def test_list_names_every_model(capsys):
     assert main(["instrument", "list"]) == 0
     out = capsys.readouterr().out
     assert all(m in out for m in ("pr655", "pr670", "cs2000", "specbos", "spotread"))
+
+
+def test_cli_fault_names_match_the_simulator():
+    from colorstation.cli.instrument import FAULTS
+    from colorstation.instruments.simulated import FAULT_KINDS
+
+    assert FAULTS == FAULT_KINDS

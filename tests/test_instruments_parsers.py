@@ -98,7 +98,7 @@ def test_cs2000_codes():
 def test_specbos_transcript():
     talk = exchanges("specbos_sim.txt")
     sprad = next(rx for tx, rx in talk if tx == b"*fetch:sprad\r")
-    assert parse_specbos_sprad(sprad.decode(), 451).size == 451
+    assert parse_specbos_sprad(sprad.decode(), 621).size == 621
     xyz = next(rx for tx, rx in talk if tx == b"*fetch:XYZ\r")
     assert parse_specbos_xyz(xyz.decode())[1] > 0
     wave = dict(talk)[b"*para:wavend?\r"]

@@ -23,6 +23,7 @@ SPECTRUM_BLOCKS = tuple(f"MEDR,1,0,{k}" for k in (1, 2, 3, 4))
 COLORIMETRIC, CONDITIONS = "MEDR,2,0,00", "MEDR,0,0,1"
 
 COMMAND_TIMEOUT_S = 10.0     # "the PC timeout should be at least 10 s" (manual, via LJacki/CS2000)
+OPTIONAL_TIMEOUT_S = 3.0     # identity, colorimetric data, conditions: fallbacks exist
 MARGIN_S = 10.0              # added to the instrument's own estimate of the measuring time
 
 
@@ -74,10 +75,10 @@ class CS2000(Instrument):
         try:
             self._command(REMOTE_ON)
             try:
-                fields = self._command(IDENTITY).fields
+                fields = self._command(IDENTITY, self._wait(OPTIONAL_TIMEOUT_S)).fields
                 variant = {"1": "CS-2000", "2": "CS-2000A"}.get(fields[1] if len(fields) > 1 else "", "")
                 self.identity = " ".join(filter(None, (variant or ",".join(fields[:1]), *fields[2:3])))
-            except (InstrumentReportedError, InstrumentProtocolError) as exc:
+            except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
                 self._warnings.append(f"no identity ({exc.message})")
         except BaseException:
             self.transport.close()
@@ -100,11 +101,9 @@ class CS2000(Instrument):
         warnings = list(self._warnings)
         first = self._command(MEASURE)
         estimate = parse_km_floats(first, MEASURE)
-        if estimate.size < 1 or estimate[0] < 0:
-            raise InstrumentProtocolError(f"{t.name}: first reply to MEAS,1 has no time estimate",
-                                          expected="OK00,<seconds>")
+        seconds = max(float(estimate[0]), 0.0) if estimate.size else 0.0   # OK00 alone: no estimate
         margin = MARGIN_S if self.timeout_s is None else self.timeout_s
-        done = t.read_line(float(estimate[0]) + margin, what="the end of the measurement (second MEAS,1 reply)")
+        done = t.read_line(seconds + margin, what="the end of the measurement (second MEAS,1 reply)")
         parse_km_reply(done, MEASURE)
         raw = [first.code + "".join("," + f for f in first.fields), done]
         blocks = []
@@ -121,7 +120,7 @@ class CS2000(Instrument):
 
     def _XYZ(self, wavelength_nm, radiance, warnings: list[str], raw: list[str]) -> tuple[np.ndarray, str]:
         try:
-            reply = self._command(COLORIMETRIC)
+            reply = self._command(COLORIMETRIC, self._wait(OPTIONAL_TIMEOUT_S))
             raw.append(",".join((reply.code, *reply.fields)))
             return km_XYZ(reply), "instrument"
         except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
@@ -133,7 +132,7 @@ class CS2000(Instrument):
 
     def _integration_time(self, warnings: list[str]) -> float | None:
         try:
-            reply = self._command(CONDITIONS)
+            reply = self._command(CONDITIONS, self._wait(OPTIONAL_TIMEOUT_S))
             if len(reply.fields) < 3:
                 raise InstrumentProtocolError(f"{len(reply.fields)} fields", expected="3 or more")
             return float(parse_km_floats(KMReply(reply.code, reply.fields[2:3]), CONDITIONS)[0]) * 1e-6

@@ -27,7 +27,6 @@ FETCH_TIMEOUT_S = 6.0
 STALL_S = 0.5
 FETCH_TRIES = 5                  # the FT232R buffer can overrun; Argyll retries the fetch
 EXCEEDED_CALIBRATED_RANGE = 141
-WAVELENGTH_LIMIT_NM = 830.0      # Argyll limits the range to the visual one
 
 
 class Specbos(Instrument):
@@ -90,7 +89,8 @@ class Specbos(Instrument):
     def _set(self, command: str) -> None:
         """A setter: ACK, or NAK raised as :class:`InstrumentReportedError`."""
         self._send(command)
-        reply = self._require().read_until(ACK + NAK, self._wait(COMMAND_TIMEOUT_S), what=f"ACK to {command}")
+        reply = self._require().read_until(ACK + NAK, self._wait(COMMAND_TIMEOUT_S),
+                                           what=f"the ACK to {command} (is a specbos on {self.port}?)")
         if reply.endswith(NAK):
             raise self._refused(command)
 
@@ -129,9 +129,11 @@ class Specbos(Instrument):
             if reply.endswith(NAK) or (text and text.isprintable()):
                 self.identity = text
                 return
+        # Nothing answered *idn?: go on at the first rate; a silent instrument then fails on
+        # the first setting with a timeout, one that only lacks *idn? still works.
+        t.set_baudrate(self.baudrates[0])
         rates = ", ".join(str(b) for b in self.baudrates)
-        raise InstrumentTimeout(f"{t.name}: no answer to *idn? at {rates} baud",
-                                expected="a specbos switched on and connected by its USB cable")
+        self._warnings.append(f"no answer to *idn? at {rates} baud; using {self.baudrates[0]}")
 
     def _setup(self) -> None:
         """Argyll's setup for the 1201/1211; a refused setting is a warning, silence an error."""
@@ -148,7 +150,9 @@ class Specbos(Instrument):
         start, end = 380.0, 780.0
         try:
             start = parse_specbos_wave(self._query("*para:wavbeg?"))
-            end = min(parse_specbos_wave(self._query("*para:wavend?")), WAVELENGTH_LIMIT_NM)
+            # The whole predefined range (Argyll stops at 830 nm): an instrument that ignores
+            # *conf:wran still sends exactly the bands expected.
+            end = parse_specbos_wave(self._query("*para:wavend?"))
         except (InstrumentReportedError, InstrumentProtocolError) as exc:
             self._warnings.append(f"wavelength range unknown ({exc.message}); assuming {start:g}–{end:g} nm")
         self._set_range(start, end)

@@ -233,7 +233,3 @@ class SerialTransport:
             self._port.close()
         except _PORT_ERRORS:
             pass
-
-    def sent(self) -> bytes:
-        """Every byte written so far, concatenated (for tests and logs)."""
-        return b"".join(data for kind, data in self.transcript if kind == "tx")
