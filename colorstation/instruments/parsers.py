@@ -243,7 +243,8 @@ def parse_specbos_sprad(text: str, n_bands: int) -> np.ndarray:
     if len(tokens) != n_bands:
         raise InstrumentProtocolError(f"specbos spectrum has {len(tokens)} tokens for {n_bands} bands",
                                       expected=f"2 header tokens and {n_bands} values, each ending in CR")
-    return np.array([_float(t, f"specbos band {i}") for i, t in enumerate(tokens)])
+    # a "wavelength value" pair per band (spectraval style, UNCONFIRMED for the 1211): keep the value
+    return np.array([_float(t.split()[-1] if t.split() else t, f"specbos band {i}") for i, t in enumerate(tokens)])
 
 
 # -- ArgyllCMS spotread (§4.1) --------------------------------------------------------------

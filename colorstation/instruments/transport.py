@@ -104,22 +104,20 @@ class SerialTransport:
 
     # -- reading --------------------------------------------------------------------------
     def _fill(self, deadline: float) -> bool:
-        """Append what arrives within one poll slice (≤ 50 ms past ``deadline``). True if any."""
-        if deadline <= time.monotonic():
-            return False
-        try:
-            chunk = self._port.read(1)
+        """Wait until bytes arrive (append them, True) or ``deadline`` passes (False)."""
+        while time.monotonic() < deadline:
+            try:
+                chunk = self._port.read(1)          # blocks at most _POLL_S
+                if chunk and self._port.in_waiting:
+                    chunk += self._port.read(self._port.in_waiting)
+            except _PORT_ERRORS as exc:
+                raise InstrumentDisconnected(f"{self.name}: connection lost ({exc})",
+                                             expected="the instrument connected and switched on") from None
             if chunk:
-                waiting = self._port.in_waiting
-                if waiting:
-                    chunk += self._port.read(waiting)
-        except _PORT_ERRORS as exc:
-            raise InstrumentDisconnected(f"{self.name}: connection lost ({exc})",
-                                         expected="the instrument connected and switched on") from None
-        if chunk:
-            self.transcript.append(("rx", bytes(chunk)))
-            self._buffer.extend(chunk)
-        return bool(chunk)
+                self.transcript.append(("rx", bytes(chunk)))
+                self._buffer.extend(chunk)
+                return True
+        return False
 
     def read_until(self, terminators: bytes, timeout_s: float, *, count: int = 1,
                    stall_s: float | None = None, allow_partial: bool = False,
