@@ -1,10 +1,10 @@
-"""Geometry for the 3D scene view (Qt-free): a decimated display mesh, an orbit
-camera, projector frusta and point splats of a solved frame on the surface.
+"""Geometry for the 3D scene view (Qt-free): surface samples, an orbit camera,
+projector frusta and depth-buffered point splats.
 
-The view is rendered in software (QPainter, painter's algorithm): the mesh is
-shaded at a decimated resolution, and each projector's solved pixels are
-splatted at their ray-hit points, so the gamut mask lands on the surface at
-the projector's own resolution, occlusion included (only hit points exist).
+The view is rendered in software as depth-buffered point splats: the surface
+by area-spread sample points, shaded, and each projector's solved pixels at
+their ray-hit points, so the gamut mask lands on the surface at the
+projector's own resolution with correct occlusion (numpy, no OpenGL).
 """
 
 from __future__ import annotations
@@ -13,40 +13,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DISPLAY_FACES = 3000  # painter's algorithm cost: ~10 µs per polygon with QPainter
-MAX_SPLATS = 60_000  # solved pixels splatted per projector (strided beyond that)
+SURFACE_SAMPLES = 80_000  # points that stand for the mock-up's surface in the 3D view
+MAX_SPLATS = 40_000  # solved pixels splatted per projector (strided beyond that)
+MAX_RADIUS = 5  # largest splat (9 × 9 pixels); closer zoom shows gaps instead of costing more
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int = DISPLAY_FACES):
-    """Vertex-clustering decimation to at most ``target_faces`` faces (or a 4-cell grid).
-
-    Returns ``vertices (V', 3)``, ``faces (F', 3)`` and ``normals (F', 3)`` (unit, from the
-    original winding).
-    """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    lo = vertices.min(axis=0)
-    extent = float(np.ptp(vertices, axis=0).max()) or 1.0
-    cells = 256
-    while True:
-        if len(faces) <= target_faces:
-            v, f = vertices, faces
-        else:
-            keys = np.floor((vertices - lo) / (extent / cells)).astype(np.int64)
-            _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-            inverse = inverse.reshape(-1)
-            v = np.zeros((len(counts), 3))
-            np.add.at(v, inverse, vertices)
-            v /= counts[:, None]
-            f = inverse[faces]
-            f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
-            _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
-            f = f[np.sort(first)]
-        if len(f) <= target_faces or cells <= 4:
-            n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-            n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-            return v, f, n
-        cells = max(4, int(cells * 0.7))
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int = SURFACE_SAMPLES, seed: int = 0):
+    """``n`` points spread over the mesh by area (deterministic), their face normals and the
+    mean spacing between them (scene units): ``points (n, 3)``, ``normals (n, 3)``, ``spacing``."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cross = np.cross(b - a, c - a)
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    keep = area > 0
+    a, b, c, cross, area = a[keep], b[keep], c[keep], cross[keep], area[keep]
+    rng = np.random.default_rng(seed)
+    face = rng.choice(len(area), size=n, p=area / area.sum())
+    s, r = np.sqrt(rng.random(n))[:, None], rng.random(n)[:, None]
+    points = (1 - s) * a[face] + s * (1 - r) * b[face] + s * r * c[face]
+    normals = cross[face] / (2 * area[face])[:, None]
+    return points, normals, float(np.sqrt(area.sum() / n))
 
 
 def _horizontal_axes(up: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -97,17 +84,18 @@ class OrbitCamera:
 
     @classmethod
     def looking_at(cls, vertices: np.ndarray, up: np.ndarray, towards: np.ndarray | None = None):
-        """A camera framing ``vertices``, seen from the side of ``towards`` (e.g. a projector),
-        turned 35° around and raised 20°."""
+        """A camera framing ``vertices`` and, when given, the point ``towards`` (a projector),
+        seen from 40° around and 25° above the direction of ``towards``."""
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-        target = (lo + hi) / 2
+        centre = (lo + hi) / 2
         radius = float(np.linalg.norm(hi - lo)) / 2 or 1.0
-        camera = cls(target, np.asarray(up, float), 0.0, 20.0, 3.2 * radius)
+        camera = cls(centre, np.asarray(up, float), 0.0, 25.0, 3.5 * radius)
         if towards is not None:
             _, e1, e2 = _horizontal_axes(camera.up)
-            d = np.asarray(towards, float) - target
-            camera.azimuth = float(np.degrees(np.arctan2(d @ e2, d @ e1))) + 35.0
-            camera.distance = max(camera.distance, 1.3 * float(np.linalg.norm(d)))
+            d = np.asarray(towards, float) - centre
+            camera.target = centre + 0.4 * d
+            camera.azimuth = float(np.degrees(np.arctan2(d @ e2, d @ e1))) + 40.0
+            camera.distance = 1.6 * float(np.linalg.norm(d)) + 2.5 * radius
         return camera
 
 
@@ -127,23 +115,29 @@ def shade(normals: np.ndarray, towards_light: np.ndarray, ambient: float = 0.28)
     return ambient + (1 - ambient) * np.abs(normals @ towards_light)
 
 
-def splat(image: np.ndarray, xy: np.ndarray, depth: np.ndarray, colours: np.ndarray, radius: int) -> None:
-    """Draw square splats of side ``2·radius − 1`` into ``image`` (h, w, 4) uint8; where
-    splats overlap, the nearest (smallest depth) wins."""
+def splat_radius(spacing: float, depth: float, focal_px: float) -> int:
+    """Half-size of square splats that cover points ``spacing`` apart at ``depth``."""
+    pixels = spacing * focal_px / max(depth, 1e-9)
+    return int(np.clip(np.ceil((1.5 * pixels + 1) / 2), 1, MAX_RADIUS))
+
+
+def splat(image: np.ndarray, zbuffer: np.ndarray, xy: np.ndarray, depth: np.ndarray,
+          colours: np.ndarray, radius: int) -> None:
+    """Draw square splats of side ``2·radius − 1`` into ``image`` (h, w, 4) uint8 through the
+    depth buffer ``zbuffer`` (h·w,) float (inf = empty): the nearest splat wins, across calls."""
     h, w = image.shape[:2]
-    ok = np.all(np.isfinite(xy), axis=1)
+    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
     x0 = np.round(xy[ok, 0]).astype(np.int64)
     y0 = np.round(xy[ok, 1]).astype(np.int64)
-    d0, c0 = depth[ok], colours[ok]
-    offsets = [(dx, dy) for dy in range(1 - radius, radius) for dx in range(1 - radius, radius)]
-    x = np.concatenate([x0 + dx for dx, _ in offsets])
-    y = np.concatenate([y0 + dy for _, dy in offsets])
-    d = np.tile(d0, len(offsets))
-    c = np.tile(c0, (len(offsets), 1))
+    steps = range(1 - radius, radius)
+    x = np.concatenate([x0 + dx for dy in steps for dx in steps])
+    y = np.concatenate([y0 + dy for dy in steps for dx in steps])
+    k = np.tile(ok, len(steps) ** 2)
     inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
-    flat, d, c = (y * w + x)[inside], d[inside], c[inside]
-    order = np.lexsort((d, flat))
-    keep = order[np.r_[True, flat[order][1:] != flat[order][:-1]]]
+    flat, k = (y * w + x)[inside], k[inside]
+    d = depth[k]
+    np.minimum.at(zbuffer, flat, d)
+    win = d <= zbuffer[flat]
     pixels = image.reshape(-1, 4)
-    pixels[flat[keep], :3] = c[keep]
-    pixels[flat[keep], 3] = 255
+    pixels[flat[win], :3] = colours[k[win]]
+    pixels[flat[win], 3] = 255

@@ -228,9 +228,13 @@ def test_scene_view_draws_mesh_frusta_and_the_mask_on_the_surface(qtbot, window)
     view.resize(480, 360)
     image = view.grab().toImage()
     assert view.render_ms > 0
-    colours = {image.pixelColor(x, y).getRgb()[:3] for x in range(0, 480, 3) for y in range(0, 360, 3)}
-    assert tuple(imaging.FALLBACK_COLOUR) in colours  # out-of-gamut pixels splatted on the panel
-    assert (255, 196, 0) in colours  # the first projector's frustum colour
+    pixels = _pixels(image).reshape(-1, 3).astype(int)
+    magenta = imaging.FALLBACK_COLOUR.astype(int)
+    relief = pixels / np.maximum(magenta, 1)
+    shaded_magenta = (pixels[:, 1] == 0) & (np.abs(relief[:, 0] - relief[:, 2]) < 0.02) & (pixels[:, 0] > 100)
+    assert shaded_magenta.sum() > 50  # out-of-gamut pixels splatted on the panel (with relief shading)
+    yellow = (pixels[:, 0] > 180) & (pixels[:, 1] > 130) & (pixels[:, 2] < 90)
+    assert yellow.sum() > 50  # the first projector's frustum
     before = (view.camera.azimuth, view.camera.distance)
     QTest.mousePress(view, Qt.MouseButton.LeftButton, pos=QPoint(200, 200))
     QTest.mouseMove(view, QPoint(260, 220))

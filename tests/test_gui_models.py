@@ -25,7 +25,7 @@ from colorstation.tracking.replay import TrajectorySample, encode_datagram, writ
 from gui import imaging
 from gui.models import DisplaySettings, Event, RateMeter, StationModel
 from gui.pose_sources import PoseFeeds, TrajectoryPlayer, manual_pose, rotation_xyz
-from gui.surface import OrbitCamera, decimate, frustum, splat
+from gui.surface import MAX_RADIUS, OrbitCamera, frustum, sample_surface, splat, splat_radius
 
 W, H = 80, 60
 XYZ_D50 = np.array([96.42, 100.0, 82.49])
@@ -397,15 +397,18 @@ def test_pixel_readout_and_surface_colours():
 
 
 # -- 3D maths ------------------------------------------------------------------------
-def test_decimate_keeps_shape_and_orientation():
+def test_surface_samples_cover_the_mesh_by_area():
     st = FakeStation()
     v, f = st.scene.mesh.vertices, st.scene.mesh.faces
-    v2, f2, n2 = decimate(v, f, target_faces=60)
-    assert len(f2) <= 60 and len(f2) > 0
-    assert np.allclose(np.abs(n2[:, 2]), 1)  # still the z = 0 plane
-    assert np.allclose(v2.min(0)[:2], v.min(0)[:2], atol=0.15)
-    same = decimate(v, f, target_faces=10_000)
-    assert len(same[1]) == len(f)
+    points, normals, spacing = sample_surface(v, f, n=4000)
+    assert np.allclose(points[:, 2], 0) and np.allclose(np.abs(normals[:, 2]), 1)
+    assert np.all(points.min(0)[:2] >= v.min(0)[:2]) and np.all(points.max(0)[:2] <= v.max(0)[:2])
+    assert spacing == pytest.approx(np.sqrt(0.75 / 4000))
+    left = np.mean(points[:, 0] < 0)
+    assert left == pytest.approx(0.5, abs=0.05)  # uniform by area
+    again = sample_surface(v, f, n=4000)
+    assert np.array_equal(points, again[0])  # deterministic
+    assert splat_radius(spacing, 1.0, 1000.0) == MAX_RADIUS and splat_radius(1e-6, 1.0, 1000.0) == 1
 
 
 def test_orbit_camera_projects_target_to_centre_and_frustum():
@@ -421,9 +424,15 @@ def test_orbit_camera_projects_target_to_centre_and_frustum():
     assert np.allclose(local[:, 2], 2.0) and np.allclose(np.abs(local[:, 0]), 2.0 * 40 / 100)
 
 
-def test_splat_nearest_wins():
+def test_splat_nearest_wins_across_calls():
     image = np.zeros((5, 5, 4), np.uint8)
+    zbuffer = np.full(25, np.inf)
     xy = np.array([[2.0, 2.0], [2.0, 2.0], [np.nan, 1.0]])
-    splat(image, xy, np.array([2.0, 1.0, 1.0]), np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255]], np.uint8), 2)
+    colours = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255]], np.uint8)
+    splat(image, zbuffer, xy, np.array([2.0, 1.0, 1.0]), colours, 2)
     assert tuple(image[2, 2]) == (0, 255, 0, 255) and tuple(image[1, 1]) == (0, 255, 0, 255)
-    assert image[0, 0, 3] == 0
+    assert image[0, 0, 3] == 0 and zbuffer[2 * 5 + 2] == 1.0
+    splat(image, zbuffer, np.array([[2.0, 2.0]]), np.array([1.5]), colours[2:], 1)  # behind: hidden
+    assert tuple(image[2, 2]) == (0, 255, 0, 255)
+    splat(image, zbuffer, np.array([[2.0, 2.0]]), np.array([0.5]), colours[2:], 1)  # in front
+    assert tuple(image[2, 2]) == (0, 0, 255, 255) and tuple(image[1, 1]) == (0, 255, 0, 255)

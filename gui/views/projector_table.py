@@ -28,9 +28,10 @@ def projector_row(model, name: str) -> list[str]:
             share = f"{100 * s['in_gamut_fraction']:.1f} %"
         de = s["fallback_delta_E"]
         fallback = "none" if de["mean"] is None else f"{de['mean']:.1f} / {de['p95']:.1f} / {de['max']:.1f}"
-    latency = state.latency_ms.get("preview")
+    latency = state.latency_ms.get("preview")  # pose due → overlay accepted; meaningful while moving
+    live = latency is not None and state.source in ("trajectory", "tracking") and not state.tracking_lost
     return [name, state.source, status, share, fallback, f"{model.rate(name, 'preview'):.1f}",
-            f"{model.rate(name, 'full'):.1f}", "—" if latency is None else f"{latency:.0f}"]
+            f"{model.rate(name, 'full'):.1f}", f"{latency:.0f}" if live else "—"]
 
 
 class ProjectorTable(QTableWidget):
@@ -62,7 +63,8 @@ class ProjectorTable(QTableWidget):
                 item = self.item(r, c)
                 if item is None:
                     item = QTableWidgetItem()
-                    item.setTextAlignment(Qt.AlignmentFlag.AlignCenter if c else Qt.AlignmentFlag.AlignLeft)
+                    item.setTextAlignment(Qt.AlignmentFlag.AlignCenter if c else
+                                          Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter)
                     self.setItem(r, c, item)
                 item.setText(text)
             lost = self.item(r, 2)

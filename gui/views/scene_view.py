@@ -1,9 +1,10 @@
 """The 3D view: the mock-up, each projector's frustum, and its solved image (gamut
 mask included) splatted onto the surface.
 
-Rendered in software with QPainter (see :mod:`gui.surface`): Qt's offscreen
-platform has no OpenGL, and PyOpenGL is not a dependency, so a software view
-is the one that works in tests, under Xvfb and on every review PC alike.
+Rendered in software (depth-buffered point splats in numpy, see
+:mod:`gui.surface`; QPainter for the frusta and labels): Qt's offscreen
+platform has no OpenGL and PyOpenGL is not a dependency, so a software view is
+the one that works in tests, under Xvfb and on every review PC alike.
 Drag orbits, Shift+drag pans, the wheel zooms, R resets.
 """
 
@@ -13,16 +14,16 @@ import time
 
 import numpy as np
 from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
-from PyQt6.QtGui import QColor, QImage, QLinearGradient, QPainter, QPen, QPolygonF
+from PyQt6.QtGui import QColor, QImage, QLinearGradient, QPainter, QPen
 from PyQt6.QtWidgets import QSizePolicy, QWidget
 
 from gui.imaging import surface_colours
-from gui.surface import MAX_SPLATS, OrbitCamera, decimate, frustum, shade, splat
+from gui.surface import MAX_SPLATS, OrbitCamera, frustum, sample_surface, shade, splat, splat_radius
 
 PROJECTOR_COLOURS = [(255, 196, 0), (0, 190, 255), (140, 230, 120), (255, 120, 90)]
 LOST_COLOUR = (230, 40, 40)
 CLAY = np.array([168, 160, 150], float)
-MIN_REPAINT_MS = 66  # the 3D view follows streaming frames at ≤ 15 Hz; the 2D view at full rate
+MIN_REPAINT_MS = 100  # the 3D view follows streaming frames at ≤ 10 Hz; the 2D view at full rate
 
 
 class SceneView(QWidget):
@@ -35,7 +36,8 @@ class SceneView(QWidget):
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.camera: OrbitCamera | None = None
-        self.mesh = None  # (vertices, faces, normals) decimated
+        self.surface = None  # (points, normals, spacing) of the mock-up
+        self._surface_cache = None  # (camera and size, layer, depth buffer)
         self._drag = None
         self._timer = QTimer(self, singleShot=True, interval=MIN_REPAINT_MS)
         self._timer.timeout.connect(self.update)
@@ -51,7 +53,8 @@ class SceneView(QWidget):
 
     def _on_station(self, station) -> None:
         scene = station.scene
-        self.mesh = decimate(scene.mesh.vertices, scene.mesh.faces)
+        self.surface = sample_surface(scene.mesh.vertices, scene.mesh.faces)
+        self._surface_cache = None
         self.reset_camera()
 
     def reset_camera(self) -> None:
@@ -102,6 +105,9 @@ class SceneView(QWidget):
             super().keyPressEvent(event)
 
     # -- rendering ---------------------------------------------------------------
+    def focal_px(self) -> float:
+        return 0.5 * self.height() / np.tan(np.radians(self.camera.fov) / 2)
+
     def paintEvent(self, event) -> None:
         t0 = time.perf_counter()
         p = QPainter(self)
@@ -109,16 +115,15 @@ class SceneView(QWidget):
         gradient.setColorAt(0, QColor(52, 56, 62))
         gradient.setColorAt(1, QColor(22, 23, 26))
         p.fillRect(self.rect(), gradient)
-        if self.camera is None or self.mesh is None:
+        if self.camera is None or self.surface is None:
             p.setPen(QColor(180, 180, 180))
             p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "No scene loaded")
             p.end()
             return
         w, h = self.width(), self.height()
-        self._draw_mesh(p, w, h)
-        layer = np.zeros((h, w, 4), np.uint8)
+        layer, zbuffer = (a.copy() for a in self._surface_layer(w, h))
         for name in self.model.projectors:
-            self._splat_projector(layer, name, w, h)
+            self._splat_projector(layer, zbuffer, name, w, h)
         p.drawImage(0, 0, QImage(layer.data, w, h, 4 * w, QImage.Format.Format_RGBA8888))
         for i, name in enumerate(self.model.projectors):
             self._draw_frustum(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
@@ -128,42 +133,46 @@ class SceneView(QWidget):
         p.end()
         self.render_ms = (time.perf_counter() - t0) * 1e3
 
-    def _draw_mesh(self, p: QPainter, w: int, h: int) -> None:
-        vertices, faces, normals = self.mesh
-        xy, depth = self.camera.project(vertices, w, h)
-        eye, right, upv, forward = self.camera.basis()
+    def _light(self) -> np.ndarray:
+        """A head light, a little above and to the left of the eye (unit vector)."""
+        _, right, upv, forward = self.camera.basis()
         light = -forward + 0.4 * upv - 0.3 * right
-        intensity = shade(normals, light / np.linalg.norm(light))
-        face_depth = depth[faces].mean(axis=1)
-        ok = np.all(np.isfinite(xy[faces]).reshape(len(faces), -1), axis=1)
-        colours = np.clip(CLAY[None, :] * intensity[:, None], 0, 255).astype(int)
-        p.setRenderHint(QPainter.RenderHint.Antialiasing, False)
-        for k in np.flatnonzero(ok)[np.argsort(-face_depth[ok])]:
-            colour = QColor(*colours[k])
-            p.setPen(QPen(colour, 0))
-            p.setBrush(colour)
-            p.drawPolygon(QPolygonF([QPointF(*xy[i]) for i in faces[k]]))
+        return light / np.linalg.norm(light)
 
-    def _splat_projector(self, layer: np.ndarray, name: str, w: int, h: int) -> None:
-        solved = self.model.projectors[name].frames.get("preview") or \
-            self.model.projectors[name].display_frame()
+    def _surface_layer(self, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+        """The shaded mock-up as an RGBA layer and its depth buffer, cached per camera and size
+        (streaming frames only redraw the projectors' splats)."""
+        c = self.camera
+        key = (w, h, c.azimuth, c.elevation, c.distance, c.fov, *c.target)
+        if self._surface_cache is None or self._surface_cache[0] != key:
+            points, normals, spacing = self.surface
+            layer = np.zeros((h, w, 4), np.uint8)
+            zbuffer = np.full(h * w, np.inf)
+            xy, depth = c.project(points, w, h)
+            colours = np.clip(CLAY * shade(normals, self._light())[:, None], 0, 255).astype(np.uint8)
+            splat(layer, zbuffer, xy, depth, colours, splat_radius(spacing, float(np.median(depth)), self.focal_px()))
+            self._surface_cache = (key, layer, zbuffer)
+        return self._surface_cache[1], self._surface_cache[2]
+
+    def _splat_projector(self, layer: np.ndarray, zbuffer: np.ndarray, name: str, w: int, h: int) -> None:
+        state = self.model.projectors[name]
+        solved = state.frames.get("preview") or state.display_frame()
         if solved is None:
             return
         g = solved.geometry
         stride = max(1, int(np.ceil(len(g.index) / MAX_SPLATS)))
-        points, normals = g.point[::stride], g.normal[::stride]
-        eye = self.camera.basis()[0]
-        facing = np.einsum("ij,ij->i", normals, eye - points) > 0  # seen from the front
-        colours = surface_colours(solved.frame, g.index[::stride][facing], self.display.mode,
-                                  self.model.scene.white.XYZ_n, self.display.de_max)
-        xy, depth = self.camera.project(points[facing], w, h)
+        index, points = g.index[::stride], g.point[::stride]
+        colours = surface_colours(solved.frame, index, self.display.mode, self.model.scene.white.XYZ_n,
+                                  self.display.de_max)
+        relief = 0.6 + 0.4 * shade(g.normal[::stride], self._light(), ambient=0.0)  # keeps the shape readable
+        colours = (colours * relief[:, None]).astype(np.uint8)
+        xy, depth = self.camera.project(points, w, h)
         if len(depth) == 0:
             return
-        # splat side ≈ the projected spacing of the solved pixels on screen
-        spacing = np.median(g.distance[::stride]) / (solved.job.scale * self.model.scene.projectors[name].intrinsics.fx)
-        focal = 0.5 * h / np.tan(np.radians(self.camera.fov) / 2)
-        radius = int(np.clip(np.ceil(0.5 * stride * spacing * focal / np.median(depth) + 0.5), 1, 4))
-        splat(layer, xy, depth, colours, radius)
+        # the projected image lies on the surface: a bias of a few samples keeps it in front
+        spacing = float(np.median(g.distance)) * stride ** 0.5 / (solved.job.scale * self.model.scene.projectors[name].intrinsics.fx)
+        radius = splat_radius(spacing, float(np.median(depth)), self.focal_px())
+        splat(layer, zbuffer, xy, depth - 3 * self.surface[2], colours, radius)
 
     def _draw_frustum(self, p: QPainter, name: str, colour, w: int, h: int) -> None:
         state = self.model.projectors[name]
@@ -177,7 +186,7 @@ class SceneView(QWidget):
         if not np.all(np.isfinite(corners)):
             return
         lost = state.tracking_lost
-        pen = QPen(QColor(*(LOST_COLOUR if lost else colour)), 1.5,
+        pen = QPen(QColor(*(LOST_COLOUR if lost else colour), 190), 1.5,
                    Qt.PenStyle.DashLine if lost else Qt.PenStyle.SolidLine)
         p.setRenderHint(QPainter.RenderHint.Antialiasing, True)
         p.setPen(pen)

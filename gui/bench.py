@@ -1,0 +1,170 @@
+"""Benchmark of the live overlay: a trajectory replayed at 60 Hz through the model and
+the solve workers, without a window (a QCoreApplication event loop, as in the app).
+
+Per accepted preview frame the overlay image is composed as the 2D view does,
+and the time from the pose being due to the overlay being ready is recorded.
+The full-resolution worker runs meanwhile, as in the app::
+
+    uv run python -m gui.bench measurements/demo/scene.toml --seconds 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from colorstation.compensate import SolveOptions
+from colorstation.poses import look_at
+from colorstation.tracking.replay import TrajectorySample
+from gui.imaging import compose
+from gui.models import DEFAULT_PREVIEW_SCALE, KINDS, StationModel
+from gui.pose_sources import PoseFeeds, TrajectoryPlayer
+from gui.workers import SolveThread, connect_workers
+
+SWAY_M = (0.10, 0.05)  # a hand-held sweep: ±10 cm sideways, ±5 cm up and down
+SWAY_PERIOD_S = 4.0
+POSE_TICK_S = 0.008  # the app's pose polling interval
+
+
+def demo_trajectory(scene, projector: str, seconds: float = 10.0, rate: float = 60.0) -> list[TrajectorySample]:
+    """A sweep of ``projector`` around its scene pose, aimed at the point it aims at
+    (Lissajous 1:2, ``SWAY_M`` amplitudes, ``SWAY_PERIOD_S``), as projector poses in scene units."""
+    pose = scene.projectors[projector].pose
+    centre = scene.mesh.vertices.mean(axis=0)
+    axis = pose.rotation[:, 2]
+    target = pose.position + axis * float((centre - pose.position) @ axis)
+    right, down = pose.rotation[:, 0], pose.rotation[:, 1]
+    ax, ay = (a / scene.units_scale for a in SWAY_M)
+    samples = []
+    for i in range(int(round(seconds * rate))):
+        t = i / rate
+        phase = 2 * np.pi * t / SWAY_PERIOD_S
+        position = pose.position + ax * np.sin(phase) * right + ay * np.sin(2 * phase) * down
+        samples.append(TrajectorySample(look_at(position, target, up=-down), t))
+    return samples
+
+
+def run_benchmark(station, variant: str | None = None, projector: str | None = None, seconds: float = 10.0,
+                  rate: float = 60.0, preview_scale: float = DEFAULT_PREVIEW_SCALE,
+                  options: SolveOptions = SolveOptions(), full: bool = True, warm_up_s: float = 1.5) -> dict:
+    """Replay :func:`demo_trajectory` at ``rate`` Hz for ``warm_up_s`` + ``seconds`` and report
+    the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps
+    (``full=False`` leaves the full-resolution worker out, to see what it costs)."""
+    from PyQt6.QtCore import QCoreApplication, QEventLoop, QTimer
+
+    app = QCoreApplication.instance() or QCoreApplication([sys.argv[0]])
+    model = StationModel()
+    model.options = options
+    model.preview_scale = preview_scale
+    model.set_station(station, variant)
+    name = projector or next(iter(model.projectors))
+    feeds = PoseFeeds(model)
+    feeds.players[name] = TrajectoryPlayer(demo_trajectory(station.scene, name, warm_up_s + seconds + 1, rate),
+                                           rate=rate, loop=True)
+    workers = {kind: SolveThread(kind) for kind in (KINDS if full else ("preview",))}
+    connect_workers(model, workers)
+    records = {kind: [] for kind in KINDS}
+    errors: list[str] = []
+    model.events.error.connect(errors.append)
+    XYZ_n = station.scene.white.XYZ_n
+
+    def on_frame(projector_name: str, kind: str) -> None:
+        solved = model.projectors[projector_name].frames[kind]
+        if kind == "preview":
+            compose(solved.frame, "appearance", XYZ_n, solved.job.scale)
+        now = model.clock()
+        records[kind].append((now, (now - solved.job.pose_stamp) * 1e3, solved.solve_ms))
+
+    model.events.frame.connect(on_frame)
+    for worker in workers.values():
+        worker.start()
+    timer = QTimer(interval=int(POSE_TICK_S * 1000))
+    timer.timeout.connect(feeds.tick)
+    loop = QEventLoop()
+    start = model.clock()
+    model.set_source(name, "trajectory")
+    feeds.players[name].play(start)
+    timer.start()
+    QTimer.singleShot(int((warm_up_s + seconds) * 1000), loop.quit)
+    loop.exec()
+    timer.stop()
+    for worker in workers.values():
+        worker.stop()
+    app.processEvents()
+    t0 = start + warm_up_s
+    report = {"projector": name, "variant": model.variant, "seconds": seconds, "pose_rate_hz": rate,
+              "preview_scale": preview_scale, "out_of_gamut": options.out_of_gamut,
+              "preview_size": None, "errors": errors[:3],
+              "superseded_preview_jobs": workers["preview"].superseded}
+    for kind in workers:
+        rows = np.array([r for r in records[kind] if r[0] >= t0]).reshape(-1, 3)
+        latency, solve = rows[:, 1], rows[:, 2]
+        report[kind] = {
+            "frames": len(rows), "fps": len(rows) / seconds,
+            "latency_ms": _summary(latency), "solve_ms": _summary(solve)}
+    frame = model.projectors[name].frames.get("preview")
+    if frame is not None:
+        report["preview_size"] = list(frame.frame.mask.shape[::-1])
+    return report
+
+
+def _summary(values: np.ndarray) -> dict | None:
+    if not len(values):
+        return None
+    return {"mean": float(values.mean()), "p50": float(np.percentile(values, 50)),
+            "p95": float(np.percentile(values, 95)), "max": float(values.max())}
+
+
+def format_report(r: dict) -> str:
+    lines = [f"projector {r['projector']}, variant {r['variant']}, out of gamut {r['out_of_gamut']}, "
+             f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s"]
+    for kind in KINDS:
+        if kind not in r:
+            lines.append(f"  {kind}: not run")
+            continue
+        k = r[kind]
+        size = f" {r['preview_size'][0]}×{r['preview_size'][1]}" if kind == "preview" and r["preview_size"] else ""
+        if k["latency_ms"] is None:
+            lines.append(f"  {kind}{size}: no frames")
+            continue
+        lat, solve = k["latency_ms"], k["solve_ms"]
+        lines.append(f"  {kind}{size}: {k['fps']:.1f} fps · pose→image latency mean {lat['mean']:.0f} ms, "
+                     f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean")
+    lines.append(f"  preview jobs superseded (latest wins): {r['superseded_preview_jobs']}")
+    if r["errors"]:
+        lines.append(f"  errors: {r['errors']}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m gui.bench", description=__doc__.split("\n\n")[0])
+    parser.add_argument("scene", nargs="?", default="measurements/demo/scene.toml")
+    parser.add_argument("--variant")
+    parser.add_argument("--projector")
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--rate", type=float, default=60.0, help="pose rate, Hz")
+    parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
+    parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
+    parser.add_argument("--no-full", action="store_true", help="without the full-resolution worker")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    args = parser.parse_args(argv)
+    from colorstation.station import Station
+
+    t0 = time.perf_counter()
+    station = Station(args.scene)
+    options = SolveOptions(out_of_gamut=args.out_of_gamut)
+    for name in station.scene.projectors:  # BVH, LUTs and kernels before the clock starts
+        station.solve(name, args.variant or next(iter(station.scene.variants)), options, scale=0.05)
+    print(f"scene ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    report = run_benchmark(station, args.variant, args.projector, args.seconds, args.rate,
+                           args.preview_scale, options, full=not args.no_full)
+    print(json.dumps(report, indent=2) if args.json else format_report(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
