@@ -123,3 +123,27 @@ def test_reference_and_numba_inversion_give_the_same_image(station):
     assert (a.mask == 1).any() and (a.mask == 2).any()
     assert np.array_equal(a.mask, b.mask)
     assert np.allclose(np.nan_to_num(a.rgb, nan=-1), np.nan_to_num(b.rgb, nan=-1), atol=1e-5)
+
+
+def test_glb_mesh_whose_nodes_name_the_materials(tmp_path, model):
+    """The same panel as a GLB with one node per material, measured on the object."""
+    import trimesh
+
+    from colorstation.geometry.mesh import load_mesh
+
+    path = build_scene(tmp_path, model=model, measure_on_object=True)
+    obj = load_mesh(tmp_path / "panel.obj")
+    scene = trimesh.Scene()
+    for name in ("clay", "primer"):
+        faces = obj.faces[obj.groups[name]]
+        used, inverse = np.unique(faces, return_inverse=True)
+        part = trimesh.Trimesh(obj.vertices[used], inverse.reshape(-1, 3), process=False)
+        scene.add_geometry(part, node_name=name, geom_name=f"{name}_mesh")
+    scene.export(tmp_path / "panel.glb")
+    text = path.read_text().replace('path = "panel.obj"', 'path = "panel.glb"')
+    path.write_text(text)
+    station = Station(path)
+    assert set(np.unique(station.scene.face_material)) == {0, 1}
+    de, mask = errors(station, model, POSES[1])
+    assert np.mean(mask == MASK_IN_GAMUT) > 0.5
+    assert de.mean() < 0.2 and de.max() < 0.6
