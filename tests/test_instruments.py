@@ -8,7 +8,7 @@ import pytest
 from colorstation.errors import InstrumentError
 from colorstation.instruments import (InstrumentDisconnected, InstrumentProtocolError, InstrumentReportedError,
                                       InstrumentTimeout, open_instrument)
-from colorstation.instruments.simulated import Faults, make_simulator
+from colorstation.instruments.simulated import Faults, PtySimulator, make_simulator
 from colorstation.instruments.transport import PortSettings, SerialTransport
 
 FAST_PR = {"char_gap_s": 0.001, "settle_s": 0.01, "stall_s": 0.3}
@@ -188,3 +188,61 @@ def test_unknown_model_and_missing_port_and_bad_spotread_port():
 def test_measure_before_connect_is_an_error():
     with pytest.raises(InstrumentError, match="not connected"):
         open_instrument("pr670", "/dev/null").measure()
+
+
+class MinimalPR670(PtySimulator):
+    """Another reading of the PR protocol: 4-digit status, a 5 nm grid, no D2 (silent)."""
+
+    model, grid_nm, default_format = "pr670", (380.0, 780.0, 5.0), "{:.4e}"
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self.remote, self.buf = False, b""
+
+    def feed(self, byte):
+        self.buf += byte
+        if not self.remote:
+            if self.buf.endswith(b"PHOTO"):
+                self.remote, self.buf = True, b""
+                self.send(b"REMOTE\r\n")
+        elif byte == b"\r":
+            if self.buf.strip() == b"M5":
+                _, _, text = self.native_spectrum()
+                self.send(b"0000,0,5.5e+02,1.0e-01,2.0e+01\r\n"
+                          + b"".join(f"{380 + 5 * i},{t}\r\n".encode() for i, t in enumerate(text)))
+            self.buf = b""
+
+
+class MinimalSpecbos(PtySimulator):
+    """A specbos that knows only *init, *fetch:sprad and *stat:err? (NAK for the rest)."""
+
+    model, grid_nm = "specbos", (380.0, 780.0, 5.0)
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self.buf = b""
+
+    def feed(self, byte):
+        if byte != b"\r":
+            self.buf += byte
+            return
+        command, self.buf = self.buf.strip().lower(), b""
+        if command == b"*init":
+            self.send(b"\x06\x07")
+        elif command == b"*fetch:sprad":
+            _, _, text = self.native_spectrum()
+            self.send(b"head\rer\r" + b"".join(t.encode() + b"\r" for t in text) + b"\r")
+        elif command == b"*stat:err?":
+            self.send(b"Error Code: 4\r")
+        else:
+            self.send(b"\x15")
+
+
+@pytest.mark.parametrize("cls, options", [(MinimalPR670, FAST_PR), (MinimalSpecbos, {})])
+def test_tolerates_other_readings_of_the_unconfirmed_protocol(cls, options):
+    with cls(_random_spectrum(4)) as sim:
+        with open_instrument(cls.model, sim.port, timeout_s=1.0, **options) as instrument:
+            reading = instrument.measure()
+    assert np.array_equal(reading.radiance, sim.served)
+    assert reading.wavelength_nm.tolist() == list(range(380, 781, 5))
+    assert reading.XYZ_source == "spectrum" and reading.warnings

@@ -112,8 +112,9 @@ def test_specbos_replies():
     XYZ = parse_specbos_Yxy("Luminance[cd/m^2]: 100\r", "Chrom_x: 0.3127 Chrom_y: 0.3290\r")
     np.testing.assert_allclose(XYZ, [95.0456, 100, 108.9057], rtol=1e-5)
     assert parse_specbos_sprad("1.5\r2.5\r", 2).tolist() == [1.5, 2.5]       # no header tokens
-    with pytest.raises(InstrumentProtocolError, match="tokens"):
+    with pytest.raises(InstrumentProtocolError, match="values after the header"):
         parse_specbos_sprad("a\rb\r1\r", 2)
+    assert parse_specbos_sprad("h\rh\r1\r2\r3\r\r", None).tolist() == [1, 2, 3]
     with pytest.raises(InstrumentProtocolError, match="not a number"):
         parse_specbos_sprad("h\rh\r1\rx\r\r", 2)
     with pytest.raises(InstrumentProtocolError):

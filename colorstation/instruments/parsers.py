@@ -229,20 +229,22 @@ def parse_specbos_Yxy(photometric: str, chromaticity: str) -> np.ndarray:
     return np.array([x / y * Y, Y, (1 - x - y) / y * Y])
 
 
-def parse_specbos_sprad(text: str, n_bands: int) -> np.ndarray:
+def parse_specbos_sprad(text: str, n_bands: int | None) -> np.ndarray:
     """``*fetch:sprad`` answer: two header tokens, then one value per band, each ending in CR.
 
-    Returns (n_bands,) W sr⁻¹ m⁻² nm⁻¹. A reply holding exactly ``n_bands``
-    values without the header tokens is accepted too (UNCONFIRMED variant).
+    Returns (n,) W sr⁻¹ m⁻² nm⁻¹. With ``n_bands`` given, a reply holding
+    exactly ``n_bands`` values and no header tokens is accepted too
+    (UNCONFIRMED variant); with None, every token after the two headers is a band.
     """
     tokens = [t.strip() for t in text.replace(ENQ.decode(), "").split("\r")]
     while tokens and not tokens[-1]:
         tokens.pop()
-    if len(tokens) == n_bands + 2:
+    if n_bands is None or len(tokens) == n_bands + 2:
         tokens = tokens[2:]
-    if len(tokens) != n_bands:
-        raise InstrumentProtocolError(f"specbos spectrum has {len(tokens)} tokens for {n_bands} bands",
-                                      expected=f"2 header tokens and {n_bands} values, each ending in CR")
+    if len(tokens) != (n_bands if n_bands is not None else max(len(tokens), 2)):
+        expected = f"{n_bands} values" if n_bands is not None else "at least 2 values"
+        raise InstrumentProtocolError(f"specbos spectrum has {len(tokens)} values after the header",
+                                      expected=f"2 header tokens and {expected}, each ending in CR")
     # a "wavelength value" pair per band (spectraval style, UNCONFIRMED for the 1211): keep the value
     return np.array([_float(t.split()[-1] if t.split() else t, f"specbos band {i}") for i, t in enumerate(tokens)])
 

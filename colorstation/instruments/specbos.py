@@ -54,6 +54,7 @@ class Specbos(Instrument):
         self.identity = ""
         self.transport: SerialTransport | None = None
         self.range_nm = (380.0, 780.0)
+        self.range_known = False
         self._warnings: list[str] = []
 
     def _wait(self, default_s: float) -> float:
@@ -153,8 +154,10 @@ class Specbos(Instrument):
             # The whole predefined range (Argyll stops at 830 nm): an instrument that ignores
             # *conf:wran still sends exactly the bands expected.
             end = parse_specbos_wave(self._query("*para:wavend?"))
+            self.range_known = True
         except (InstrumentReportedError, InstrumentProtocolError) as exc:
-            self._warnings.append(f"wavelength range unknown ({exc.message}); assuming {start:g}–{end:g} nm")
+            self._warnings.append(f"wavelength range unknown ({exc.message}); the spectrum's values "
+                                  f"are taken to span {start:g}–{end:g} nm evenly")
         self._set_range(start, end)
         self._try(self._set, "*conf:aver 1")
 
@@ -192,10 +195,11 @@ class Specbos(Instrument):
         warnings = list(self._warnings)
         raw = [self._trigger()]
         start, end = self.range_nm
-        n_bands = int(end - start) + 1
-        radiance = None
+        n_bands = int(end - start) + 1 if self.range_known else None
+        # without a known range read until the instrument stops sending (a stall), not to a count
+        count = 2 + n_bands + 1 if n_bands else 1 << 20
         for attempt in range(FETCH_TRIES):
-            text = self._query("*fetch:sprad", count=2 + n_bands + 1, timeout_s=self._wait(FETCH_TIMEOUT_S))
+            text = self._query("*fetch:sprad", count=count, timeout_s=self._wait(FETCH_TIMEOUT_S))
             try:
                 radiance = parse_specbos_sprad(text, n_bands)
                 break
@@ -204,7 +208,7 @@ class Specbos(Instrument):
                     raise InstrumentProtocolError(f"{self._require().name}: {exc.message} "
                                                   f"(after {FETCH_TRIES} tries)", expected=exc.expected) from None
         raw.append(text)
-        wavelength_nm = np.arange(start, end + 0.5, 1.0)
+        wavelength_nm = (np.arange(start, end + 0.5, 1.0) if n_bands else np.linspace(start, end, radiance.size))
         XYZ, source = self._XYZ(wavelength_nm, radiance, warnings, raw)
         return Reading(self.model, wavelength_nm, radiance, XYZ, raw="".join(raw), XYZ_source=source,
                        identity=self.identity, warnings=tuple(warnings))
