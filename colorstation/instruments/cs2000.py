@@ -53,6 +53,7 @@ class CS2000(Instrument):
         self.identity = ""
         self.transport: SerialTransport | None = None
         self._warnings: list[str] = []
+        self._silent: set[str] = set()   # optional queries that got no answer: not asked again
 
     def _wait(self, default_s: float) -> float:
         return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
@@ -75,7 +76,7 @@ class CS2000(Instrument):
         try:
             self._command(REMOTE_ON)
             try:
-                fields = self._command(IDENTITY, self._wait(OPTIONAL_TIMEOUT_S)).fields
+                fields = self._optional(IDENTITY).fields
                 variant = {"1": "CS-2000", "2": "CS-2000A"}.get(fields[1] if len(fields) > 1 else "", "")
                 self.identity = " ".join(filter(None, (variant or ",".join(fields[:1]), *fields[2:3])))
             except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
@@ -118,9 +119,19 @@ class CS2000(Instrument):
                        raw="\r\n".join(raw), XYZ_source=source, identity=self.identity,
                        warnings=tuple(warnings))
 
+    def _optional(self, command: str) -> KMReply:
+        """A query with a fallback: quick timeout, and no second try once it went unanswered."""
+        if command in self._silent:
+            raise InstrumentTimeout(f"{command} went unanswered before")
+        try:
+            return self._command(command, self._wait(OPTIONAL_TIMEOUT_S))
+        except InstrumentTimeout:
+            self._silent.add(command)
+            raise
+
     def _XYZ(self, wavelength_nm, radiance, warnings: list[str], raw: list[str]) -> tuple[np.ndarray, str]:
         try:
-            reply = self._command(COLORIMETRIC, self._wait(OPTIONAL_TIMEOUT_S))
+            reply = self._optional(COLORIMETRIC)
             raw.append(",".join((reply.code, *reply.fields)))
             return km_XYZ(reply), "instrument"
         except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
@@ -132,7 +143,7 @@ class CS2000(Instrument):
 
     def _integration_time(self, warnings: list[str]) -> float | None:
         try:
-            reply = self._command(CONDITIONS, self._wait(OPTIONAL_TIMEOUT_S))
+            reply = self._optional(CONDITIONS)
             if len(reply.fields) < 3:
                 raise InstrumentProtocolError(f"{len(reply.fields)} fields", expected="3 or more")
             return float(parse_km_floats(KMReply(reply.code, reply.fields[2:3]), CONDITIONS)[0]) * 1e-6

@@ -66,6 +66,7 @@ class PR6xx(Instrument):
         self.stall_s = stall_s
         self.identity = ""
         self.transport: SerialTransport | None = None
+        self._d2_silent = False          # D2 went unanswered once: XYZ from the spectrum from then on
 
     def _wait(self, default_s: float) -> float:
         return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
@@ -198,6 +199,9 @@ class PR6xx(Instrument):
     def _last_XYZ(self, spectrum: PRSpectrum, warnings: list[str]) -> tuple[np.ndarray, str]:
         """XYZ of the last measurement (``D2``); computed from the spectrum if the meter cannot say."""
         t = self._require()
+        if self._d2_silent:
+            warnings.append("D2 went unanswered before; XYZ computed from the spectrum")
+            return self._computed_XYZ(spectrum), "spectrum"
         t.flush_input()
         t.write(LAST_XYZ)
         try:
@@ -209,12 +213,17 @@ class PR6xx(Instrument):
                 return XYZ, "instrument"
             warnings.append(f"D2 answered status {status}, units {units!r}; XYZ computed from the spectrum")
         except (InstrumentTimeout, InstrumentProtocolError) as exc:
+            self._d2_silent = isinstance(exc, InstrumentTimeout) and not t.drain()
             warnings.append(f"no XYZ from D2 ({exc.message}); XYZ computed from the spectrum")
         t.drain()
+        return self._computed_XYZ(spectrum), "spectrum"
+
+    @staticmethod
+    def _computed_XYZ(spectrum: PRSpectrum) -> np.ndarray:
         from colorstation.colorimetry import spectral_to_XYZ
         from colorstation.spectra import resample
 
-        return spectral_to_XYZ(resample(spectrum.wavelength_nm, spectrum.values)), "spectrum"
+        return spectral_to_XYZ(resample(spectrum.wavelength_nm, spectrum.values))
 
 
 class PR655(PR6xx):
