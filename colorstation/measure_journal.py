@@ -85,9 +85,13 @@ class Journal:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        created = not self.path.exists()
-        self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            created = not self.path.exists()
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise MeasurementError(f"cannot open the journal ({exc.strerror})", file=self.path,
+                                   expected="a writable session directory") from None
         try:
             if fcntl is not None:
                 try:
@@ -123,9 +127,13 @@ class Journal:
         """Write one record as one line and fsync it."""
         line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
         view = memoryview(line)
-        while view:
-            view = view[os.write(self._fd, view):]
-        os.fsync(self._fd)
+        try:
+            while view:
+                view = view[os.write(self._fd, view):]
+            os.fsync(self._fd)
+        except OSError as exc:
+            raise MeasurementError(f"cannot write the journal ({exc.strerror})", file=self.path,
+                                   expected="space on a writable disk; the session resumes from here") from None
         self.records.append(record)
 
     def close(self) -> None:

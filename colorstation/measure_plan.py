@@ -58,9 +58,9 @@ class SessionParams:
             object.__setattr__(self, "measurement_pixel", tuple(float(x) for x in self.measurement_pixel))
         for axis in nodes:
             a = np.asarray(axis)
-            if len(nodes) != 3 or a.size < 2 or np.any(np.diff(a) <= 0) or a[0] < 0 or a[-1] > 1:
-                raise MeasurementError(f"invalid grid nodes {[round(100 * x, 4) for x in axis]}", key="nodes",
-                                       expected="at least 2 strictly increasing drive values within 0…100 %")
+            if len(nodes) != 3 or a.size < 2 or np.any(np.diff(a) <= 0) or a[0] != 0 or a[-1] != 1:
+                raise MeasurementError(f"invalid grid nodes {[round(100 * x, 4) for x in axis]} %", key="nodes",
+                                       expected="at least 2 strictly increasing drive values from 0 to 100 %")
         if self.repeat < 1 or self.drift_every < 0:
             raise MeasurementError("repeat must be ≥ 1 and drift_every ≥ 0", key="repeat")
 

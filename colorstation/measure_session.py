@@ -115,7 +115,11 @@ class MeasurementSession:
         if header.get("type") != "header" or header.get("format") != FORMAT or header.get("version") != VERSION:
             raise MeasurementError("not a colorstation measurement journal", file=journal.path, key="line 1",
                                    expected=f"a {FORMAT} version {VERSION} header")
-        stored = SessionParams.from_json(header["params"]).to_json()
+        try:
+            stored = SessionParams.from_json(header["params"]).to_json()
+        except (KeyError, TypeError, ValueError):
+            raise MeasurementError("journal header has no valid session parameters", file=journal.path,
+                                   key="line 1", expected="a header written by colorstation") from None
         wanted = self.params.to_json()
         differ = [k for k in SessionParams.IDENTITY if stored.get(k) != wanted.get(k)]
         if differ:

@@ -272,3 +272,24 @@ def test_cli_resume_reports_and_errors_are_messages(tmp_path, capsys):
     assert "(26 from earlier runs, 1 now)" in capsys.readouterr().err
     assert main(["measure", "lut", "--grid", "2", "--instrument", "cs2000", "--session", str(tmp_path)]) == 2
     assert "--port" in capsys.readouterr().err
+
+
+def test_cli_with_the_demo_scene_uses_its_projector_pixel_and_surface(tmp_path, capsys):
+    from pathlib import Path
+
+    from colorstation.cli import main
+    from colorstation.scene import load_scene
+    from colorstation.simulate.physics import radiance_on_surface
+    from colorstation.simulate.projector import ProjectorModel
+
+    scene_path = Path(__file__).resolve().parents[1] / "measurements" / "demo" / "scene.toml"
+    assert main(["measure", "lut", "--scene", str(scene_path), "--grid", "2", "--instrument", "specbos",
+                 "--simulate", "--session", str(tmp_path), "--quiet"]) == 0
+    lut = load_lut(tmp_path / "measurement.ti3")
+    (name, spec), = load_scene(scene_path).projectors.items()
+    assert lut.keywords["PROJECTOR"] == name and lut.keywords["SIMULATED"] == "YES"
+    assert lut.measurement_pixel == (spec.intrinsics.width // 2, spec.intrinsics.height // 2)
+    s = spec.measurement_surface
+    expected = radiance_on_surface(ProjectorModel.default(), np.ones((1, 3)), s.distance, s.cos_incidence,
+                                   s.reflectance)[0]
+    np.testing.assert_allclose(lut.radiance[1, 1, 1], expected, rtol=2e-3, atol=1e-8)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from colorstation.instruments.base import MODELS
 
@@ -83,7 +84,7 @@ def _scene_context(args):
         from colorstation.scene import load_scene
 
         scene = load_scene(args.scene)
-        scene_path = str(scene.source)
+        scene_path = str(Path(args.scene).resolve())
         if args.projector is None and len(scene.projectors) != 1:
             raise MeasurementError("the scene has several projectors", file=args.scene, key="--projector",
                                    expected="--projector " + "|".join(scene.projectors))
