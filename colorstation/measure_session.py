@@ -17,6 +17,7 @@ Journal records: ``header`` (``format``, ``version``, ``params``),
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -63,6 +64,10 @@ class Progress:
     seconds_left: float
 
 
+class SessionStopped(MeasurementError):
+    """:meth:`MeasurementSession.request_stop` was called; the journal holds every reading taken."""
+
+
 @dataclass(frozen=True)
 class SessionResult:
     """A finished session: the .ti3 written, what this run did, the drift seen."""
@@ -104,6 +109,11 @@ class MeasurementSession:
         self.on_drift = on_drift
         self.settle_s = settle_s
         self.dropped: str | None = None
+        self._stop = threading.Event()
+
+    def request_stop(self) -> None:
+        """Ask a running session (in another thread) to stop after the patch in progress."""
+        self._stop.set()
 
     def _start(self, journal: Journal) -> SessionState:
         if not journal.records:
@@ -169,6 +179,9 @@ class MeasurementSession:
             if every and not state.drift:
                 self._drift(journal, state)
             for k, (node, needed) in enumerate(pending):
+                if self._stop.is_set():
+                    raise SessionStopped(f"stopped with {total - len(pending) + k} of {total} patches measured",
+                                         file=journal.path, expected="the same session run again to resume")
                 if every and state.since_drift >= every * self.params.repeat:
                     self._drift(journal, state)
                 start = time.monotonic()

@@ -293,3 +293,16 @@ def test_cli_with_the_demo_scene_uses_its_projector_pixel_and_surface(tmp_path, 
     expected = radiance_on_surface(ProjectorModel.default(), np.ones((1, 3)), s.distance, s.cos_incidence,
                                    s.reflectance)[0]
     np.testing.assert_allclose(lut.radiance[1, 1, 1], expected, rtol=2e-3, atol=1e-8)
+
+
+def test_request_stop_ends_after_the_patch_in_progress_and_resume_completes(tmp_path):
+    from colorstation.measure_session import SessionStopped
+
+    params = SessionParams(uniform_nodes(3), "cs2000")
+    instrument = FakeInstrument()
+    session = MeasurementSession(tmp_path, params, instrument, FakeDisplay(instrument),
+                                 progress=lambda p: p.done == 5 and session.request_stop())
+    with pytest.raises(SessionStopped, match="5 of 27"):
+        session.run()
+    assert instrument.calls == 5 and instrument.connected == 0
+    check_complete(run(tmp_path, params, FakeInstrument()).path, params)
