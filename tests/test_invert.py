@@ -36,6 +36,17 @@ def test_build_structure(tlut):
     assert not tlut.XYZ.flags.writeable and not tlut.index.tetra.flags.writeable
 
 
+def test_face_neighbours(tlut):
+    nb = tlut.neighbours
+    assert (nb < 0).sum() == 2 * 2 * (5 * 4 + 5 * 6 + 4 * 6)        # two triangles per square of the box surface
+    t, k = np.nonzero(nb >= 0)
+    other = nb[t, k]
+    assert np.all(np.any(nb[other] == t[:, None], axis=1))              # symmetric
+    for ti, ki, oi in zip(t[::37], k[::37], other[::37]):
+        face = np.delete(tlut.vertex_RGB[ti], ki, axis=0)
+        assert all(np.any(np.all(tlut.vertex_RGB[oi] == v, axis=1)) for v in face)
+
+
 def test_build_does_not_freeze_callers_arrays():
     nodes, XYZ = _lut()
     TetraLUT.build(nodes, XYZ)

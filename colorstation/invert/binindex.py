@@ -121,8 +121,9 @@ def build_bin_index(XYZ: np.ndarray, vertex_XYZ: np.ndarray, M_inv: np.ndarray,
     degenerate : (n_tet,) bool
         Tetrahedra left out of every bin.
     bins_per_cell : float
-        Bins per axis = round(bins_per_cell · (max N_a − 1)); 2 keeps the
-        candidates per bin at a few for smooth LUTs.
+        Bins per axis = round(bins_per_cell · (max N_a − 1)). Every Kirk
+        tetrahedron holds its cell's diagonal, so a bin near a node meets ~24;
+        3 per cell gives ~7 candidates per bin on the 12³ synthetic LUT (2: ~11).
     """
     P = mixing_matrix_inverse(XYZ)
     origin = XYZ[0, 0, 0].copy()

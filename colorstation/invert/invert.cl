@@ -14,10 +14,12 @@
  * candidate, so the search stops there.
  *
  * Work-item mapping: one-dimensional; work-item i handles the RUN
- * consecutive targets [i*RUN, min(n, (i+1)*RUN)) in order and tries the
- * previous target's tetrahedron first (neighbouring pixels of an image
- * mostly share one). Otherwise the target's bin is found with one table
- * look-up per axis and its candidate list is scanned.
+ * consecutive targets [i*RUN, min(n, (i+1)*RUN)) in order and starts from
+ * the previous target's tetrahedron (neighbouring pixels of an image mostly
+ * share one, or lie a few faces away): it walks across the face of the most
+ * negative barycentric for at most WALK tetrahedra, accepting one only when
+ * it is exclusive and holds the target strictly. Otherwise the target's bin
+ * is found with one table look-up per axis and its candidates are scanned.
  *
  * Limits: n * 3 < 2^31; the bin and tetrahedron counts fit in int.
  * Compile options (all required):
@@ -27,6 +29,7 @@
  *   -D PACK=24             REALs per tetrahedron in `packed`
  *   -D EPS=<real>          inside tolerance (colorstation.invert.tolerances)
  *   -D SHORTCUT=<real>     strict-inside threshold for the early exit
+ *   -D WALK=<int>          tetrahedra tried along the walk before the bin scan
  */
 
 #if defined(cl_khr_fp64)
@@ -60,6 +63,7 @@ __kernel void invert_tetra(
     const int shape2,                         /* bins along axis 2 */
     __global const int *restrict start,                /* (n_bins + 1,) CSR offsets of the candidate lists */
     __global const int *restrict tetra,                /* (n_entries,) candidates, increasing within a bin */
+    __global const int *restrict neighbours,           /* (n_tet, 4) tetrahedron across the face opposite vertex k, -1 on the surface */
     __constant REAL *bounds,                  /* (6,): lowest (3) and highest (3) node of each axis */
     __global REAL *restrict coords,                    /* out (n, 3) node coordinates, NaN where not found */
     __global int *restrict found_tetra)                /* out (n,) chosen tetrahedron or -1 */
@@ -75,9 +79,19 @@ __kernel void invert_tetra(
         const REAL y0 = targets[3 * q], y1 = targets[3 * q + 1], y2 = targets[3 * q + 2];
         int best = -1;
         REAL a = 0, b = 0, g = 0;
-        if (prev >= 0 && exclusive[prev]) {
-            if (min_bary(packed, prev, y0, y1, y2, &a, &b, &g) > (REAL)SHORTCUT)   /* NaN fails */
-                best = prev;
+        int t = prev;
+        for (int step = 0; step < WALK && t >= 0; ++step) {
+            const REAL m = min_bary(packed, t, y0, y1, y2, &a, &b, &g);
+            if (m > (REAL)SHORTCUT) {                                     /* NaN fails */
+                if (exclusive[t])
+                    best = t;
+                break;
+            }
+            if (!(m > -INFINITY))
+                break;
+            const REAL d = (REAL)1 - a - b - g;        /* cross the face opposite the vertex */
+            const int k = d == m ? 0 : (a == m ? 1 : (b == m ? 2 : 3));   /* of the smallest barycentric */
+            t = neighbours[4 * t + k];
         }
         if (best < 0) {
             const REAL z0 = y0 - o0, z1 = y1 - o1, z2 = y2 - o2;

@@ -3,12 +3,15 @@
 Pixels are cut into blocks of ``BLOCK`` consecutive targets, the blocks run
 in parallel (``prange``), and inside a block each target first tries the
 tetrahedron that held the previous target: in an image neighbouring pixels
-mostly fall in the same tetrahedron. That guess is accepted only when it is
-exact under the selection rule of ``colorstation.invert.invert``, i.e. when
-the tetrahedron is ``exclusive`` (no other interior overlaps it) and the
-target is strictly inside (min barycentric > TOL.shortcut). Otherwise the
-target's bin is scanned in increasing tetrahedron order, keeping the largest
-min barycentric and stopping early at an exclusive, strictly containing one.
+mostly fall in the same tetrahedron, or in one a few faces away, so the
+search walks from it across the face whose barycentric is most negative,
+for at most ``WALK`` tetrahedra. A tetrahedron met on the way is accepted
+only when that is exact under the selection rule of
+``colorstation.invert.invert``: it is ``exclusive`` (no other interior
+overlaps it) and the target is strictly inside (min barycentric >
+TOL.shortcut). Otherwise the target's bin is scanned in increasing
+tetrahedron order, keeping the largest min barycentric and stopping early
+at an exclusive, strictly containing one.
 """
 
 from __future__ import annotations
@@ -16,11 +19,12 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from colorstation.invert.tetra import TetraLUT
+from colorstation.invert.tetra import WALK, TetraLUT
 from colorstation.invert.tolerances import TOL
 
 BLOCK = 2048
 """Targets per parallel work unit; long enough for the previous-tetrahedron guess to pay."""
+
 
 
 def _ro(dtype, ndim):
@@ -31,7 +35,7 @@ def _ro(dtype, ndim):
 # cache holds a single compiled kernel whatever the callers' array flags
 _SIGNATURE = nb.void(_ro(nb.float64, 2), _ro(nb.float64, 2), _ro(nb.boolean, 1), _ro(nb.float64, 2),
                      _ro(nb.float64, 1), _ro(nb.float64, 1), _ro(nb.float64, 1), _ro(nb.int32, 2),
-                     _ro(nb.int64, 1), _ro(nb.int32, 1), _ro(nb.int32, 1), _ro(nb.float64, 2),
+                     _ro(nb.int64, 1), _ro(nb.int32, 1), _ro(nb.int32, 1), _ro(nb.int32, 2), _ro(nb.float64, 2),
                      nb.float64, nb.float64, nb.int64, nb.float64[:, ::1], nb.int32[::1])
 
 
@@ -49,7 +53,7 @@ def _min_bary(packed, t, y0, y1, y2):
 
 @nb.njit(_SIGNATURE, parallel=True, cache=True, fastmath={"contract"})
 def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape,
-                   start, tetra, bounds, eps, shortcut, block, coords, found_tetra):
+                   start, tetra, neighbours, bounds, eps, shortcut, block, coords, found_tetra):
     """Fill coords (n, 3) and found_tetra (n,) (−1: not found) for targets (n, 3)."""
     n = targets.shape[0]
     n_fine = fine_to_bin.shape[1]
@@ -59,10 +63,20 @@ def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_t
             y0, y1, y2 = targets[q, 0], targets[q, 1], targets[q, 2]
             best = -1
             a = b = g = 0.0
-            if prev >= 0 and exclusive[prev]:
-                m, a, b, g = _min_bary(packed, prev, y0, y1, y2)
+            t = prev
+            for _ in range(WALK if prev >= 0 else 0):
+                m, a, b, g = _min_bary(packed, t, y0, y1, y2)
                 if m > shortcut:                    # NaN fails here and below
-                    best = prev
+                    if exclusive[t]:
+                        best = t
+                    break
+                if not m > -np.inf:
+                    break
+                d = 1.0 - a - b - g                 # cross the face opposite the vertex of the
+                k = 0 if d == m else (1 if a == m else (2 if b == m else 3))   # smallest barycentric
+                t = neighbours[t, k]
+                if t < 0:
+                    break
             if best < 0:
                 z0, z1, z2 = y0 - origin[0], y1 - origin[1], y2 - origin[2]
                 f0 = ((P[0, 0] * z0 + P[0, 1] * z1 + P[0, 2] * z2) - lo[0]) * fine_scale[0]
@@ -111,6 +125,6 @@ def invert_numba(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.nd
     found = np.empty(n, dtype=np.int32)
     ix = tlut.index
     _invert_kernel(targets, tlut.packed, tlut.exclusive, ix.P, ix.origin, ix.lo, ix.fine_scale,
-                   ix.fine_to_bin, ix.shape, ix.start, ix.tetra, tlut.node_bounds,
+                   ix.fine_to_bin, ix.shape, ix.start, ix.tetra, tlut.neighbours, tlut.node_bounds,
                    TOL.inside_float64, TOL.shortcut, BLOCK, coords, found)
     return coords, found

@@ -18,7 +18,7 @@ from importlib.resources import files
 import numpy as np
 
 from colorstation.invert.binindex import N_FINE
-from colorstation.invert.tetra import PACK, InversionError, TetraLUT
+from colorstation.invert.tetra import PACK, WALK, InversionError, TetraLUT
 from colorstation.invert.tolerances import TOL
 
 RUN = 256
@@ -80,7 +80,7 @@ class OpenCLInverter:
         self.queue = cl.CommandQueue(self.context)
         self.options = ["-D", f"REAL={'double' if self.double else 'float'}", "-D", f"RUN={RUN}",
                         "-D", f"N_FINE={N_FINE}", "-D", f"PACK={PACK}",
-                        "-D", f"EPS={self.eps!r}", "-D", f"SHORTCUT={TOL.shortcut!r}"]
+                        "-D", f"EPS={self.eps!r}", "-D", f"SHORTCUT={TOL.shortcut!r}", "-D", f"WALK={WALK}"]
         source = files("colorstation.invert").joinpath("invert.cl").read_text()
         self.program = cl.Program(self.context, source).build(options=self.options)
         self.kernel = cl.Kernel(self.program, "invert_tetra")
@@ -101,7 +101,8 @@ class OpenCLInverter:
             space = np.concatenate([ix.P.reshape(-1), ix.origin, ix.lo, ix.fine_scale])
             bufs = (up(tlut.packed, self.dtype), up(tlut.exclusive, np.uint8), up(space, self.dtype),
                     up(ix.fine_to_bin, np.int32), np.int32(ix.shape[1]), np.int32(ix.shape[2]),
-                    up(ix.start, np.int32), up(ix.tetra, np.int32), up(tlut.node_bounds, self.dtype))
+                    up(ix.start, np.int32), up(ix.tetra, np.int32), up(tlut.neighbours, np.int32),
+                    up(tlut.node_bounds, self.dtype))
             self._luts[tlut] = bufs
         return bufs
 

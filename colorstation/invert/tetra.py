@@ -32,6 +32,10 @@ Kind s holds the points whose fractional coordinates satisfy
 t[a0] ≥ t[a1] ≥ t[a2], in the order of colour-science's np.select.
 """
 
+WALK = 4
+"""Tetrahedra the fast backends try along ``neighbours`` from the previous pixel's
+one before they scan the target's bin (a walk usually ends in 1–2 steps)."""
+
 PACK = 24
 """Floats per tetrahedron in ``TetraLUT.packed``: X0 (3), M_XYZ⁻¹ (9, row-major),
 I0 (3), M_RGB (9, row-major) — the operands of eq. 7 and eq. 9."""
@@ -84,8 +88,14 @@ class TetraLUT:
         No other tetrahedron's interior overlaps this one (separating-axis test on
         every pair that shares a bin): a target strictly inside it has no other
         containing tetrahedron, so backends may stop searching there.
+    neighbours : (n_tet, 4) int32
+        Tetrahedron across the face opposite vertex I_k (where that vertex's
+        barycentric, δ = 1 − α − β − γ for I_0, α, β, γ for I_1…I_3, turns
+        negative); −1 on the gamut surface. Backends walk along it from the
+        previous pixel's tetrahedron (the subdivision is conforming: adjacent
+        cells split their common face along the same diagonal).
     index : BinIndex
-        Candidate lists of the uniformly refined bins of the target space.
+        Candidate lists of the rectilinear bins of the target space.
     """
 
     nodes: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -97,6 +107,7 @@ class TetraLUT:
     degenerate: np.ndarray
     orientation: np.ndarray
     exclusive: np.ndarray
+    neighbours: np.ndarray
     index: BinIndex
 
     @property
@@ -124,7 +135,7 @@ class TetraLUT:
         return _readonly(np.array([[a[0] for a in self.nodes], [a[-1] for a in self.nodes]]))
 
     @classmethod
-    def build(cls, nodes, XYZ, bins_per_cell: float = 2.0) -> "TetraLUT":
+    def build(cls, nodes, XYZ, bins_per_cell: float = 3.0) -> "TetraLUT":
         """Subdivide, invert eq. 8 per tetrahedron and index the tetrahedra.
 
         Parameters
@@ -165,7 +176,8 @@ class TetraLUT:
         orientation[degenerate] = 0
         index = build_bin_index(XYZ, vertex_XYZ, M_inv, degenerate, bins_per_cell)
         exclusive = _exclusive(vertex_XYZ, M_inv, degenerate, index)
-        return cls(nodes=tuple(_readonly(a) for a in nodes), XYZ=_readonly(XYZ),
+        node_id = (corner[..., 0] * shape[1] + corner[..., 1]) * shape[2] + corner[..., 2]
+        return cls(neighbours=_readonly(_face_neighbours(node_id)), nodes=tuple(_readonly(a) for a in nodes), XYZ=_readonly(XYZ),
                    vertex_RGB=_readonly(vertex_RGB), vertex_XYZ=_readonly(vertex_XYZ),
                    M_XYZ_inv=_readonly(M_inv), M_RGB=_readonly(M_RGB),
                    degenerate=_readonly(degenerate), orientation=_readonly(orientation),
@@ -183,6 +195,23 @@ def _check_nodes(nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                                  key=f"nodes[{name}]", expected="at least two increasing values")
         out.append(a)
     return tuple(out)
+
+
+def _face_neighbours(node_id: np.ndarray) -> np.ndarray:
+    """(n_tet, 4) int32: tetrahedron sharing the face opposite each vertex, −1 if none.
+
+    node_id : (n_tet, 4) int64, grid node of each vertex.
+    """
+    n_tet = node_id.shape[0]
+    n_nodes = int(node_id.max()) + 1
+    faces = np.sort(np.stack([np.delete(node_id, k, axis=1) for k in range(4)], axis=1), axis=2)  # (n_tet, 4, 3)
+    key = ((faces[..., 0] * n_nodes + faces[..., 1]) * n_nodes + faces[..., 2]).reshape(-1)
+    order = np.argsort(key, kind="stable")
+    pair = np.flatnonzero(key[order][1:] == key[order][:-1])              # a face is shared by two at most
+    neighbours = np.full(4 * n_tet, -1, dtype=np.int64)
+    first, second = order[pair], order[pair + 1]
+    neighbours[first], neighbours[second] = second // 4, first // 4
+    return neighbours.reshape(n_tet, 4).astype(np.int32)
 
 
 def _exclusive(vertex_XYZ: np.ndarray, M_inv: np.ndarray, degenerate: np.ndarray, index: BinIndex,
