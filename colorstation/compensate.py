@@ -12,14 +12,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from colorstation.baselines import gray_response, matrix_solve
+from colorstation.baselines import matrix_solve
 from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E, lightness_adjust
 from colorstation.errors import ColorstationError
+from colorstation.frame_kernels import scatter_group, transported_targets_kernel
 from colorstation.fallback import MODES, PixelContext, apply_fallback
 from colorstation.invert import forward, invert
 from colorstation.pixels import PixelGeometry
 from colorstation.projector_luts import ProjectorLUTs
-from colorstation.transport import form_factor, on_object_XYZ, transported_targets
+from colorstation.transport import on_object_XYZ
 
 METHODS = ("lut", "matrix", "none")
 MASK_OFF, MASK_IN_GAMUT, MASK_FALLBACK, MASK_OVERLAP = 0, 1, 2, 3
@@ -116,24 +117,37 @@ def desired_per_material(luts: ProjectorLUTs, variant: str, geometry: PixelGeome
     return out
 
 
+class _LazyContext:
+    """The fallback's per-pixel data, built only for the pixels that need it."""
+
+    def __init__(self, g, ambient, Lab_k, XYZ_n, options):
+        self.g, self.ambient, self.Lab_k, self.XYZ_n, self.options = g, ambient, Lab_k, XYZ_n, options
+
+    def subset(self, keep: np.ndarray) -> PixelContext:
+        n = int(np.count_nonzero(keep))
+        if self.options.method == "none":  # the LUT as measured: no form factor, no room light
+            return PixelContext(np.ones(n), np.zeros((n, 3)), np.tile(self.Lab_k, (n, 1)), self.XYZ_n,
+                                self.options.metric)
+        return PixelContext(self.g[keep], self.ambient[keep], np.tile(self.Lab_k, (n, 1)), self.XYZ_n,
+                            self.options.metric)
+
+
 def _solve_material(luts, k, targets, context, options):
-    """Drive values, linear coordinates, LUT XYZ and found flags of one material's pixels."""
+    """Drive values, linear coordinates and found flags of one material's pixels."""
     mat = luts.material(k)
     if options.method == "matrix":
-        f_p = gray_response(luts.nodes, luts.measured_XYZ[..., 1])
-        drive, found = matrix_solve(mat.XYZ, f_p, targets)
+        drive, found = matrix_solve(mat.XYZ, luts.gray_response, targets)
         if options.out_of_gamut == "black":
             drive[~found] = 0.0
         u = luts.linear(drive)
-        return drive, u, forward(mat.tetra, u), found
+        return drive, u, found
     tetra = luts.measured_tetra if options.method == "none" else mat.tetra
     u, found = invert(tetra, targets, backend=options.backend)
     bad = ~found
     if np.any(bad):
-        sub = PixelContext(context.g[bad], context.ambient[bad], context.desired_Lab[bad],
-                           context.XYZ_n, context.metric)
-        u[bad], _ = apply_fallback(options.out_of_gamut, tetra, targets[bad], sub, options.backend)
-    return luts.drive(u), u, forward(mat.tetra, u), found
+        u[bad], _ = apply_fallback(options.out_of_gamut, tetra, targets[bad], context.subset(bad),
+                                   options.backend)
+    return luts.drive(u), u, found
 
 
 def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
@@ -150,37 +164,32 @@ def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
     lab_ach = np.full((n_pix, 3), np.nan, dtype=np.float32)
     desired = desired_per_material(luts, variant, geometry, options)
     timings = {"raycast": geometry.cast_ms, "targets": 0.0, "invert": 0.0, "predict": 0.0}
+    up = scene.ambient.up
     for k, XYZ_des in desired.items():
-        sel = np.flatnonzero(geometry.material == k)
-        if sel.size == 0:
+        sel = geometry.material_slice(k)
+        if sel.stop == sel.start:
             continue
         t1 = time.perf_counter()
         mat = luts.material(k)
-        g = form_factor(geometry.distance[sel], geometry.cos_incidence[sel])
-        amb = scene.ambient.weight(geometry.normal[sel])[:, None] * mat.ambient
-        Lab_des = np.broadcast_to(XYZ_to_Lab(XYZ_des, XYZ_n), (sel.size, 3))
+        targets, g, amb = transported_targets_kernel(
+            geometry.distance[sel], geometry.cos_incidence[sel], geometry.normal[sel], up,
+            scene.ambient.floor_ratio, mat.ambient, np.asarray(XYZ_des, dtype=np.float64))
+        Lab_k = XYZ_to_Lab(XYZ_des, XYZ_n)
         if options.method == "none":
-            targets = np.broadcast_to(XYZ_des, (sel.size, 3)).astype(np.float64)
-            context = PixelContext(np.ones(sel.size), np.zeros((sel.size, 3)), Lab_des, XYZ_n, options.metric)
-        else:
-            targets = transported_targets(np.broadcast_to(XYZ_des, (sel.size, 3)), amb, g)
-            context = PixelContext(g, amb, Lab_des, XYZ_n, options.metric)
+            targets = np.tile(XYZ_des, (sel.stop - sel.start, 1))
         t2 = time.perf_counter()
-        drive, _, lut_xyz, found = _solve_material(luts, k, targets, context, options)
+        context = _LazyContext(g, amb, Lab_k, XYZ_n, options)
+        drive, u, found = _solve_material(luts, k, targets, context, options)
         t3 = time.perf_counter()
         idx = geometry.index[sel]
-        rgb[idx] = np.clip(drive, 0.0, 1.0)
-        mask[idx] = np.where(found, MASK_IN_GAMUT, MASK_FALLBACK)
-        lab_des[idx] = Lab_des
-        achieved = np.array(Lab_des, dtype=np.float64)
-        bad = ~found
-        if np.any(bad):
-            achieved[bad] = XYZ_to_Lab(on_object_XYZ(lut_xyz[bad], amb[bad], g[bad]), XYZ_n)
-        lab_ach[idx] = achieved
-        residual = np.zeros(sel.size)
-        if np.any(bad):
-            residual[bad] = delta_E(achieved[bad], Lab_des[bad], options.metric)
-        de[idx] = residual
+        scatter_group(idx, drive, found, Lab_k, rgb, mask, de, lab_des, lab_ach, MASK_IN_GAMUT, MASK_FALLBACK)
+        bad = np.flatnonzero(~found)
+        if bad.size:
+            # the physical prediction of what the fallback drive shows (eq. 4–5)
+            lut_xyz = forward(mat.tetra, u[bad])
+            achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[bad], g[bad]), XYZ_n)
+            lab_ach[idx[bad]] = achieved
+            de[idx[bad]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), options.metric)
         t4 = time.perf_counter()
         timings["targets"] += (t2 - t1) * 1e3
         timings["invert"] += (t3 - t2) * 1e3

@@ -23,6 +23,9 @@ from scipy.interpolate import PchipInterpolator
 # Samples of the dense inverse table: the inverse is interpolated linearly
 # between them, 1/8192 in drive is far below an 8- or 10-bit step.
 INVERSE_SAMPLES = 8193
+# Uniform-in-u samples of f⁻¹ for the per-pixel lookup (no search needed).
+# f⁻¹ is steep near black (d ∝ u^(1/γ)), so the table is fine: 2¹⁶ + 1.
+UNIFORM_SAMPLES = 65537
 
 
 def isotonic(y: np.ndarray) -> np.ndarray:
@@ -126,10 +129,17 @@ class ToneCurves:
     def u_nodes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return tuple(c.u_nodes for c in self.curves)
 
+    @cached_property
+    def uniform_inverse(self) -> np.ndarray:
+        """f_c⁻¹ sampled uniformly on u ∈ [0, 1], (3, UNIFORM_SAMPLES)."""
+        u = np.linspace(0.0, 1.0, UNIFORM_SAMPLES)
+        return np.stack([c.to_drive(u) for c in self.curves])
+
     def to_drive(self, u: np.ndarray) -> np.ndarray:
-        """Drive values (n, 3) of linear coordinates (n, 3)."""
-        u = np.asarray(u, dtype=np.float64)
-        return np.stack([c.to_drive(u[:, i]) for i, c in enumerate(self.curves)], axis=1)
+        """Drive values (n, 3) of linear coordinates (n, 3); NaN stays NaN."""
+        from colorstation.frame_kernels import uniform_table_lookup
+
+        return uniform_table_lookup(np.ascontiguousarray(u, dtype=np.float64), self.uniform_inverse, 0.0, 1.0)
 
     def to_linear(self, d: np.ndarray) -> np.ndarray:
         """Linear coordinates (n, 3) of drive values (n, 3)."""

@@ -16,7 +16,8 @@ class PixelGeometry:
     """What the pixels of one projector pose hit.
 
     Pixels are flattened row-major (index v·width + u). Arrays over the
-    ``n`` pixels that hit a face of a material are indexed by ``index``.
+    ``n`` pixels that hit a face of a material are indexed by ``index`` and
+    sorted by material, so :meth:`material_slice` is a view, not a copy.
 
     Attributes
     ----------
@@ -48,8 +49,13 @@ class PixelGeometry:
     def size(self) -> int:
         return self.width * self.height
 
+    def material_slice(self, k: int) -> slice:
+        """The range of the per-hit arrays that belong to material ``k``."""
+        lo, hi = np.searchsorted(self.material, [k, k + 1])
+        return slice(int(lo), int(hi))
+
     def subset(self, keep: np.ndarray) -> "PixelGeometry":
-        """The same geometry restricted to the ``keep`` (n,) bool pixels."""
+        """The same geometry restricted to the ``keep`` (n,) bool pixels (order kept)."""
         return replace(self, index=self.index[keep], material=self.material[keep],
                        distance=self.distance[keep], cos_incidence=self.cos_incidence[keep],
                        normal=self.normal[keep], point=self.point[keep])
@@ -80,6 +86,7 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
     material = np.where(hit, face_material[np.where(hit, hits.face, 0)], -1)
     ok = hit & (material >= 0) & (hits.cos_incidence > 0)
     index = np.flatnonzero(ok)
-    return PixelGeometry(intr.width, intr.height, index, material[ok], hits.distance[ok],
-                         hits.cos_incidence[ok], hits.normal[ok], hits.point[ok],
+    index = index[np.argsort(material[index], kind="stable")]
+    return PixelGeometry(intr.width, intr.height, index, material[index], hits.distance[index],
+                         hits.cos_incidence[index], hits.normal[index], hits.point[index],
                          np.flatnonzero(hit & ~ok), cast_ms, pose)

@@ -107,6 +107,13 @@ class ProjectorLUTs:
         """The LUT as measured at pixel p (for ``--method none``)."""
         return TetraLUT.build(self.curves.u_nodes, self.measured_XYZ)
 
+    @cached_property
+    def gray_response(self):
+        """f_p of eq. 11 from the measured gray ramp (the matrix baseline)."""
+        from colorstation.baselines import gray_response
+
+        return gray_response(self.nodes, self.measured_XYZ[..., 1])
+
     def drive(self, u: np.ndarray) -> np.ndarray:
         """Drive values (n, 3) 0…1 of linear-light coordinates (n, 3) (the 1D step after eq. 9)."""
         return self.curves.to_drive(u)

@@ -1,0 +1,109 @@
+"""Fused per-pixel loops of a frame solve (numba), with numpy references.
+
+The frame's arithmetic is simple but runs over ~10⁶ pixels; numpy spends
+most of the time allocating temporaries. These kernels do each step in one
+pass. ``*_reference`` functions are the plain numpy versions (same
+signatures) that the tests compare against.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(parallel=True, cache=True)
+def transported_targets_kernel(distance, cos_incidence, normal, up, floor_ratio, ambient_k, XYZ_des):
+    """Eq. 15–16 and the contract's ambient model for one material's pixels.
+
+    Parameters
+    ----------
+    distance, cos_incidence : (n,) d_q (scene units), −r_qᵀ n_q
+    normal : (n, 3) unit normals; up : (3,) unit; floor_ratio : float
+    ambient_k : (3,) XYZ of the material under E_up (cd/m²)
+    XYZ_des : (3,) desired XYZ (cd/m²)
+
+    Returns
+    -------
+    targets : (n, 3) (XYZ_des − XYZ_amb) / g in LUT_k space
+    g : (n,) form factor cos / (π d²)
+    ambient : (n, 3) XYZ_amb(q) = E(n)-weight · ambient_k
+    """
+    n = distance.shape[0]
+    targets = np.empty((n, 3))
+    g = np.empty(n)
+    ambient = np.empty((n, 3))
+    for i in numba.prange(n):
+        c = normal[i, 0] * up[0] + normal[i, 1] * up[1] + normal[i, 2] * up[2]
+        w = 0.5 * (1.0 + c) + floor_ratio * 0.5 * (1.0 - c)
+        gi = cos_incidence[i] / (np.pi * distance[i] * distance[i])
+        g[i] = gi
+        for j in range(3):
+            a = w * ambient_k[j]
+            ambient[i, j] = a
+            targets[i, j] = (XYZ_des[j] - a) / gi
+    return targets, g, ambient
+
+
+def transported_targets_reference(distance, cos_incidence, normal, up, floor_ratio, ambient_k, XYZ_des):
+    """numpy reference of :func:`transported_targets_kernel`."""
+    c = normal @ up
+    w = (1 + c) / 2 + floor_ratio * (1 - c) / 2
+    g = cos_incidence / (np.pi * distance ** 2)
+    ambient = w[:, None] * ambient_k
+    return (XYZ_des - ambient) / g[:, None], g, ambient
+
+
+@numba.njit(parallel=True, cache=True)
+def uniform_table_lookup(x, table, x0, x1):
+    """Linear interpolation in a table sampled uniformly on [x0, x1]; NaN stays NaN.
+
+    x : (n, 3); table : (3, m) per-column tables. Returns (n, 3).
+    """
+    n = x.shape[0]
+    m = table.shape[1]
+    scale = (m - 1) / (x1 - x0)
+    out = np.empty((n, 3))
+    for i in numba.prange(n):
+        for j in range(3):
+            v = x[i, j]
+            if np.isnan(v):
+                out[i, j] = np.nan
+                continue
+            t = (v - x0) * scale
+            if t <= 0.0:
+                out[i, j] = table[j, 0]
+            elif t >= m - 1:
+                out[i, j] = table[j, m - 1]
+            else:
+                k = int(t)
+                f = t - k
+                out[i, j] = table[j, k] * (1.0 - f) + table[j, k + 1] * f
+    return out
+
+
+def uniform_table_lookup_reference(x, table, x0, x1):
+    """numpy reference of :func:`uniform_table_lookup`."""
+    grid = np.linspace(x0, x1, table.shape[1])
+    return np.stack([np.interp(x[:, j], grid, table[j]) for j in range(3)], axis=1) + 0 * x
+
+
+@numba.njit(parallel=True, cache=True)
+def scatter_group(index, drive, found, Lab_des, rgb, mask, delta_E, desired_Lab, achieved_Lab,
+                  in_gamut_class, fallback_class):
+    """Write one material's results into the flat frame arrays in one pass.
+
+    index : (n,) flat pixel indices; drive : (n, 3); found : (n,) bool;
+    Lab_des : (3,) the material's desired Lab. Frame arrays are flat
+    (H·W, …) float32/uint8. Out-of-gamut pixels get achieved = desired and
+    ΔE = 0 here; the caller overwrites them with the fallback's prediction.
+    """
+    for i in numba.prange(index.shape[0]):
+        p = index[i]
+        for j in range(3):
+            d = drive[i, j]
+            rgb[p, j] = 0.0 if d < 0.0 else (1.0 if d > 1.0 else d)
+            desired_Lab[p, j] = Lab_des[j]
+            achieved_Lab[p, j] = Lab_des[j]
+        mask[p] = in_gamut_class if found[i] else fallback_class
+        delta_E[p] = 0.0
