@@ -74,9 +74,11 @@ class TrackingSpec:
 
 @dataclass(frozen=True)
 class ProjectorSpec:
+    """A projector; ``lut`` is None only in scenes loaded with ``require_measurements=False``."""
+
     name: str
     intrinsics: Intrinsics
-    lut: SpectralLUT
+    lut: SpectralLUT | None
     pose: Pose
     measurement_pose: Pose | None
     measurement_surface: MeasurementSurface | None
@@ -198,8 +200,13 @@ class _Reader:
             raise self.wrap(f"{key}.{name}", exc) from None
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Load and validate a scene TOML file (see docs/formats.md)."""
+def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
+    """Load and validate a scene TOML file (see docs/formats.md).
+
+    ``require_measurements=False`` accepts projectors whose LUT measurement
+    file does not exist yet (their ``lut`` is None): the scene a LUT
+    measurement session is set up from, before the first measurement.
+    """
     path = Path(path).resolve()
     try:
         data = tomllib.loads(path.read_text())
@@ -230,7 +237,7 @@ def load_scene(path: str | Path) -> Scene:
     materials, names, face_material, warnings = _materials(r, data, mesh)
     ambient = _ambient(r, data)
     white = _design(r, data, observer)
-    projectors = {name: _projector(r, name, spec)
+    projectors = {name: _projector(r, name, spec, require_measurements)
                   for name, spec in r.table(data.get("projectors"), "projectors").items()}
     if not projectors:
         raise r.error("projectors", "no projector defined", "at least one [projectors.NAME] table")
@@ -317,7 +324,7 @@ def _design(r: _Reader, data: dict, observer: str) -> DesignWhite:
         raise r.wrap("design.illuminant", exc) from None
 
 
-def _projector(r: _Reader, name: str, spec) -> ProjectorSpec:
+def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) -> ProjectorSpec:
     key = f"projectors.{name}"
     spec = r.table(spec, key)
     resolution = r.vector(spec, key, "resolution", 2)
@@ -328,11 +335,14 @@ def _projector(r: _Reader, name: str, spec) -> ProjectorSpec:
     cx, cy = (r.number(intr, f"{key}.intrinsics", k) for k in ("cx", "cy"))
     distortion = r.vector(spec, key, "distortion", 5, (0.0,) * 5)
     intrinsics = Intrinsics(int(resolution[0]), int(resolution[1]), fx, fy, cx, cy, tuple(distortion))
-    lut_path = r.file(spec, key, "measurement")
-    try:
-        lut = load_lut(lut_path)
-    except ColorstationError as exc:
-        raise r.wrap(f"{key}.measurement", exc) from None
+    lut = None
+    declared = r.get(spec, key, "measurement", str, "a .ti3 file path (relative to the scene file)")
+    if require_measurement or (r.base / declared).is_file():
+        lut_path = r.file(spec, key, "measurement")
+        try:
+            lut = load_lut(lut_path)
+        except ColorstationError as exc:
+            raise r.wrap(f"{key}.measurement", exc) from None
     surface = None
     if "measurement_surface" in spec:
         s = r.table(spec["measurement_surface"], f"{key}.measurement_surface")

@@ -106,3 +106,10 @@ def test_unknown_group(broken):
     text = (broken / "scene.toml").read_text().replace('faces = "group:primer"', 'faces = "group:chrome"')
     (broken / "scene.toml").write_text(text)
     _expect(broken / "scene.toml", r"materials\.primer\.faces", "chrome")
+
+
+def test_a_scene_can_be_loaded_before_its_first_lut_measurement(broken):
+    (broken / "projector.ti3").unlink()
+    _expect(broken / "scene.toml", r"projectors\.main\.measurement", "not found")
+    scene = load_scene(broken / "scene.toml", require_measurements=False)
+    assert scene.projectors["main"].lut is None

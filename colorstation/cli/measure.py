@@ -83,7 +83,7 @@ def _scene_context(args):
         from colorstation.measure_simulation import Surface
         from colorstation.scene import load_scene
 
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene, require_measurements=False)
         scene_path = str(Path(args.scene).resolve())
         if args.projector is None and len(scene.projectors) != 1:
             raise MeasurementError("the scene has several projectors", file=args.scene, key="--projector",
