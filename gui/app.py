@@ -73,7 +73,7 @@ class MainWindow(QMainWindow):
         splitter = QSplitter(Qt.Orientation.Horizontal)
         splitter.addWidget(self.tabs)
         splitter.addWidget(self.scene_view)
-        splitter.setSizes([900, 520])
+        splitter.setSizes([700, 500])
         self.setCentralWidget(splitter)
 
         self.review = ReviewPanel(self.model, self.display)
@@ -87,7 +87,7 @@ class MainWindow(QMainWindow):
         scroll = QScrollArea()
         scroll.setWidget(controls)
         scroll.setWidgetResizable(True)
-        scroll.setMinimumWidth(400)
+        scroll.setMinimumWidth(340)
         self._dock("Controls", scroll, Qt.DockWidgetArea.LeftDockWidgetArea)
 
         self.table = ProjectorTable(self.model)
@@ -216,7 +216,8 @@ class MainWindow(QMainWindow):
 
     def _update_title(self) -> None:
         scene = self.model.scene
-        self.setWindowTitle("colorstation" if scene is None else f"colorstation — {scene.name} — {self.model.variant}")
+        title = "colorstation" if scene is None else f"colorstation — {scene.name} — {self.model.variant}"
+        self.setWindowTitle(title)
 
     def _open_scene_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Open scene", "", "Scenes (*.toml);;All (*)")

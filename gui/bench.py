@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -85,12 +86,16 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     timer = QTimer(interval=int(POSE_TICK_S * 1000))
     timer.timeout.connect(feeds.tick)
     loop = QEventLoop()
+    load_before = os.getloadavg()[0]
     start = model.clock()
     model.set_source(name, "trajectory")
     feeds.players[name].play(start)
     timer.start()
+    cpu = {}
+    QTimer.singleShot(int(warm_up_s * 1000), lambda: cpu.setdefault("start", time.process_time()))
     QTimer.singleShot(int((warm_up_s + seconds) * 1000), loop.quit)
     loop.exec()
+    cpu["used"] = time.process_time() - cpu["start"]
     timer.stop()
     for worker in workers.values():
         worker.stop()
@@ -98,7 +103,9 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     t0 = start + warm_up_s
     report = {"projector": name, "variant": model.variant, "seconds": seconds, "pose_rate_hz": rate,
               "preview_scale": preview_scale, "out_of_gamut": options.out_of_gamut,
-              "preview_size": None, "errors": errors[:3],
+              "preview_size": None, "errors": errors[:3], "cpus": os.cpu_count(),
+              "process_cpu_per_s": cpu["used"] / seconds,
+              "load_average": [load_before, os.getloadavg()[0]],
               "superseded_preview_jobs": workers["preview"].superseded}
     for kind in workers:
         rows = np.array([r for r in records[kind] if r[0] >= t0]).reshape(-1, 3)
@@ -134,7 +141,9 @@ def format_report(r: dict) -> str:
         lat, solve = k["latency_ms"], k["solve_ms"]
         lines.append(f"  {kind}{size}: {k['fps']:.1f} fps · pose→image latency mean {lat['mean']:.0f} ms, "
                      f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean")
-    lines.append(f"  preview jobs superseded (latest wins): {r['superseded_preview_jobs']}")
+    lines.append(f"  preview jobs superseded (latest wins): {r['superseded_preview_jobs']}; this process used "
+                 f"{r['process_cpu_per_s']:.2f} of {r['cpus']} CPUs; load average {r['load_average'][0]:.1f} → "
+                 f"{r['load_average'][1]:.1f}")
     if r["errors"]:
         lines.append(f"  errors: {r['errors']}")
     return "\n".join(lines)
@@ -148,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rate", type=float, default=60.0, help="pose rate, Hz")
     parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
-    parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
+    parser.add_argument("--out-of-gamut", default="nearest", choices=("black", "clip", "nearest"))
     parser.add_argument("--no-full", action="store_true", help="without the full-resolution worker")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     args = parser.parse_args(argv)

@@ -87,7 +87,8 @@ def run(args) -> int:
     if args.scene:
         window.open_scene(args.scene, args.variant)
     code = app.exec()
-    window.shutdown()
+    window.close()  # stops workers, feeds and output windows
+    window.deleteLater()
     if outcome["message"]:
         raise ColorstationError(outcome["message"])
     return outcome["code"] or code

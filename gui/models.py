@@ -24,7 +24,7 @@ from gui.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
 
 POSE_SOURCES = ("scene", "manual", "trajectory", "tracking")
 KINDS = ("preview", "full")  # overlay at the preview scale, projector image at full resolution
-DEFAULT_PREVIEW_SCALE = 0.3  # 420 × 315 for the demo's 1400 × 1050 projector
+DEFAULT_PREVIEW_SCALE = 0.25  # 350 × 262 for the demo's 1400 × 1050: ≥ 20 fps on 2 cores
 PREVIEW_SCALES = (0.2, 0.5)  # range offered in the UI
 
 

@@ -68,13 +68,17 @@ class OrbitCamera:
         right = right / norm if norm > 1e-9 else e2  # looking straight down the up axis
         return eye, right, np.cross(right, forward), forward
 
+    def focal_px(self, width: int, height: int) -> float:
+        """Focal length in pixels: ``fov`` spans the shorter side of the view."""
+        return 0.5 * min(width, height) / np.tan(np.radians(self.fov) / 2)
+
     def project(self, points: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         """Screen coordinates (n, 2) (pixels, y down) and depth (n,) along the view axis;
         points at depth ≤ 1e-6 get NaN coordinates."""
         eye, right, upv, forward = self.basis()
         rel = np.asarray(points, dtype=np.float64) - eye
         depth = rel @ forward
-        f = 0.5 * height / np.tan(np.radians(self.fov) / 2)
+        f = self.focal_px(width, height)
         with np.errstate(divide="ignore", invalid="ignore"):
             x = width / 2 + f * (rel @ right) / depth
             y = height / 2 - f * (rel @ upv) / depth
@@ -95,7 +99,7 @@ class OrbitCamera:
             d = np.asarray(towards, float) - centre
             camera.target = centre + 0.4 * d
             camera.azimuth = float(np.degrees(np.arctan2(d @ e2, d @ e1))) + 40.0
-            camera.distance = 1.6 * float(np.linalg.norm(d)) + 2.5 * radius
+            camera.distance = 1.25 * float(np.linalg.norm(d)) + 2.0 * radius
         return camera
 
 

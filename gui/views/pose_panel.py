@@ -8,7 +8,7 @@ from pathlib import Path
 from PyQt6.QtCore import Qt, QTimer
 from PyQt6.QtWidgets import (QButtonGroup, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
                              QFormLayout, QGridLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit,
-                             QPushButton, QRadioButton, QSlider, QStackedWidget, QVBoxLayout, QWidget)
+                             QPushButton, QRadioButton, QSizePolicy, QSlider, QStackedWidget, QVBoxLayout, QWidget)
 
 from colorstation.errors import ColorstationError
 from gui.models import POSE_SOURCES
@@ -167,6 +167,10 @@ class PosePanel(QWidget):
         self.sources.button(index).setChecked(True)
         self.sources.button(POSE_SOURCES.index("tracking")).setEnabled(state.tracked_body is not None)
         self.stack.setCurrentIndex(index)
+        for i in range(self.stack.count()):  # the stack takes the height of the page shown
+            policy = QSizePolicy.Policy.Preferred if i == index else QSizePolicy.Policy.Ignored
+            self.stack.widget(i).setSizePolicy(policy, policy)
+        self.stack.adjustSize()
         player = self.feeds.players.get(name)
         self.play_button.setEnabled(player is not None)
         self.slider.setEnabled(player is not None)

@@ -32,7 +32,7 @@ class SceneView(QWidget):
     def __init__(self, model, display, parent=None):
         super().__init__(parent)
         self.model, self.display = model, display
-        self.setMinimumSize(320, 240)
+        self.setMinimumSize(240, 180)
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.camera: OrbitCamera | None = None
@@ -105,9 +105,6 @@ class SceneView(QWidget):
             super().keyPressEvent(event)
 
     # -- rendering ---------------------------------------------------------------
-    def focal_px(self) -> float:
-        return 0.5 * self.height() / np.tan(np.radians(self.camera.fov) / 2)
-
     def paintEvent(self, event) -> None:
         t0 = time.perf_counter()
         p = QPainter(self)
@@ -150,7 +147,8 @@ class SceneView(QWidget):
             zbuffer = np.full(h * w, np.inf)
             xy, depth = c.project(points, w, h)
             colours = np.clip(CLAY * shade(normals, self._light())[:, None], 0, 255).astype(np.uint8)
-            splat(layer, zbuffer, xy, depth, colours, splat_radius(spacing, float(np.median(depth)), self.focal_px()))
+            radius = splat_radius(spacing, float(np.median(depth)), c.focal_px(w, h))
+            splat(layer, zbuffer, xy, depth, colours, radius)
             self._surface_cache = (key, layer, zbuffer)
         return self._surface_cache[1], self._surface_cache[2]
 
@@ -170,8 +168,9 @@ class SceneView(QWidget):
         if len(depth) == 0:
             return
         # the projected image lies on the surface: a bias of a few samples keeps it in front
-        spacing = float(np.median(g.distance)) * stride ** 0.5 / (solved.job.scale * self.model.scene.projectors[name].intrinsics.fx)
-        radius = splat_radius(spacing, float(np.median(depth)), self.focal_px())
+        fx = self.model.scene.projectors[name].intrinsics.fx * solved.job.scale
+        spacing = float(np.median(g.distance)) * stride ** 0.5 / fx
+        radius = splat_radius(spacing, float(np.median(depth)), self.camera.focal_px(w, h))
         splat(layer, zbuffer, xy, depth - 3 * self.surface[2], colours, radius)
 
     def _draw_frustum(self, p: QPainter, name: str, colour, w: int, h: int) -> None:
