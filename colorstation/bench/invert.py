@@ -16,6 +16,9 @@ Quality, on the same pixels a method was timed on:
 - found_in_gamut: share of in-gamut targets that got a value;
 - max_rgb_error: largest |coordinate − truth| (node units) over them;
 - extrapolated: whether any out-of-gamut target got a value.
+
+``mpx_per_cpu_s`` divides by the process's CPU time instead: on a shared
+machine it shows the work done per core-second whatever the other load.
 """
 
 from __future__ import annotations
@@ -29,19 +32,25 @@ SUBSET = {"numpy": 2000, "algorithm1": 20000}
 """Pixels timed (then scaled) for the methods too slow for a full frame."""
 
 
-def _best_time(fn, repeats: int, warm_up: bool) -> tuple[float | None, float, object]:
-    """(warm-up seconds or None, best seconds of `repeats` calls, last result)."""
+def _best_time(fn, repeats: int, warm_up: bool) -> tuple[float | None, float, float, object]:
+    """(warm-up seconds or None, best wall seconds of `repeats` calls, its CPU seconds, last result).
+
+    CPU seconds are this process's (all threads, spin-waits included), so
+    wall / CPU shows how much of the machine the run got.
+    """
     first = None
     if warm_up:
         t = time.perf_counter()
         fn()
         first = time.perf_counter() - t
-    best, result = np.inf, None
+    best, best_cpu, result = np.inf, np.inf, None
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = fn()
-        best = min(best, time.perf_counter() - t)
-    return first, best, result
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        if wall < best:
+            best, best_cpu = wall, cpu
+    return first, best, best_cpu, result
 
 
 def _quality(coords: np.ndarray, truth: np.ndarray, in_gamut: np.ndarray) -> dict:
@@ -76,9 +85,11 @@ def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3
 
     def record(name, fn, idx, extra, warm_up):
         full = idx.size == pixels
-        first, best, coords = _best_time(lambda: fn(targets[idx]), repeats if full and warm_up else 1, warm_up)
+        y = targets if full else np.ascontiguousarray(targets[idx])          # no copy inside the timing
+        first, best, cpu, coords = _best_time(lambda: fn(y), repeats if full and warm_up else 1, warm_up)
         row = {"name": name, "mpx_per_s": idx.size / best / 1e6,
-               **_quality(coords, truth[idx], in_gamut[idx]), "seconds": best}
+               **_quality(coords, truth[idx], in_gamut[idx]), "seconds": best,
+               "mpx_per_cpu_s": idx.size / max(cpu, 1e-9) / 1e6}
         if first is not None:
             row["first_call_s"] = first
         if idx.size != pixels:
@@ -122,11 +133,12 @@ def format_table(doc: dict) -> str:
              f"{doc['grid']}³ on non-uniform nodes ({doc['tetrahedra']} tetrahedra, {doc['bins']} bins, "
              f"{doc['candidates_per_bin_mean']:.1f} candidates/bin), best of {doc['repeats']}",
              "",
-             f"{'method':<22}{'Mpx/s':>10}{'ratio':>10}{'found':>9}{'max err':>11}{'extrap':>8}  notes",
-             "-" * 90]
+             f"{'method':<22}{'Mpx/s':>10}{'ratio':>10}{'Mpx/cpu-s':>11}{'found':>9}{'max err':>11}"
+             f"{'extrap':>8}  notes",
+             "-" * 100]
     for r in rows:
         if r["mpx_per_s"] is None:
-            lines.append(f"{r['name']:<22}{'—':>10}{'':>10}{'':>9}{'':>11}{'':>8}  skipped: {r['skipped']}")
+            lines.append(f"{r['name']:<22}{'—':>10}{'':>10}{'':>11}{'':>9}{'':>11}{'':>8}  skipped: {r['skipped']}")
             continue
         ratio = r["mpx_per_s"] / fastest["mpx_per_s"] if fastest else float("nan")
         notes = []
@@ -136,12 +148,13 @@ def format_table(doc: dict) -> str:
             notes.append(f"build {r['build_s']:.2f} s apart")
         elif "first_call_s" in r:
             notes.append(f"first call {r['first_call_s']:.2f} s")
-        lines.append(f"{r['name']:<22}{r['mpx_per_s']:>10.3f}{ratio:>9.3g}×{100 * r['found_in_gamut']:>8.1f}%"
+        lines.append(f"{r['name']:<22}{r['mpx_per_s']:>10.3f}{ratio:>9.3g}×{r.get('mpx_per_cpu_s', float('nan')):>11.3f}"
+                     f"{100 * r['found_in_gamut']:>8.1f}%"
                      f"{r['max_rgb_error']:>11.2e}{'yes' if r['extrapolated'] else 'no':>8}  {', '.join(notes)}")
     if fastest:
-        lines += ["", f"ratio: throughput / {fastest['name']} (our fastest here); found: share of in-gamut "
-                  "targets given a value; max err: node units vs the true coordinates; extrap: values "
-                  "returned for out-of-gamut targets.",
+        lines += ["", f"ratio: throughput / {fastest['name']} (our fastest here); Mpx/cpu-s: per second of "
+                  "this process's CPU time (all threads); found: share of in-gamut targets given a value; "
+                  "max err: node units vs the true coordinates; extrap: values returned for out-of-gamut targets.",
                   "algorithm1 is the paper's Algorithm 1 as written (test α, β, γ ∈ [0, 1] without the sum "
                   "condition); colour_lut3d_invert runs on the LUT resampled to a uniform grid with XYZ "
                   "normalised to [0, 1]."]
