@@ -79,21 +79,20 @@ __kernel void invert_tetra(
         const REAL y0 = targets[3 * q], y1 = targets[3 * q + 1], y2 = targets[3 * q + 2];
         int best = -1;
         REAL a = 0, b = 0, g = 0;
-        int t = prev;
+        const int finite = isfinite(y0) && isfinite(y1) && isfinite(y2);
+        int t = finite ? prev : -1;
         for (int step = 0; step < WALK && t >= 0; ++step) {
             const REAL m = min_bary(packed, t, y0, y1, y2, &a, &b, &g);
-            if (m > (REAL)SHORTCUT) {                                     /* NaN fails */
+            if (m > (REAL)SHORTCUT) {
                 if (exclusive[t])
                     best = t;
                 break;
             }
-            if (!(m > -INFINITY))
-                break;
             const REAL d = (REAL)1 - a - b - g;        /* cross the face opposite the vertex */
             const int k = d == m ? 0 : (a == m ? 1 : (b == m ? 2 : 3));   /* of the smallest barycentric */
             t = neighbours[4 * t + k];
         }
-        if (best < 0) {
+        if (best < 0 && finite) {
             const REAL z0 = y0 - o0, z1 = y1 - o1, z2 = y2 - o2;
             const REAL f0 = (P00 * z0 + P01 * z1 + P02 * z2 - lo0) * s0;
             const REAL f1 = (P10 * z0 + P11 * z1 + P12 * z2 - lo1) * s1;

@@ -26,7 +26,6 @@ BLOCK = 2048
 """Targets per parallel work unit; long enough for the previous-tetrahedron guess to pay."""
 
 
-
 def _ro(dtype, ndim):
     return nb.types.Array(dtype, ndim, "C", readonly=True)
 
@@ -63,21 +62,20 @@ def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_t
             y0, y1, y2 = targets[q, 0], targets[q, 1], targets[q, 2]
             best = -1
             a = b = g = 0.0
-            t = prev
-            for _ in range(WALK if prev >= 0 else 0):
+            finite = abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf   # False for NaN too
+            t = prev if finite else -1
+            for _ in range(WALK if t >= 0 else 0):
                 m, a, b, g = _min_bary(packed, t, y0, y1, y2)
-                if m > shortcut:                    # NaN fails here and below
+                if m > shortcut:
                     if exclusive[t]:
                         best = t
-                    break
-                if not m > -np.inf:
                     break
                 d = 1.0 - a - b - g                 # cross the face opposite the vertex of the
                 k = 0 if d == m else (1 if a == m else (2 if b == m else 3))   # smallest barycentric
                 t = neighbours[t, k]
                 if t < 0:
                     break
-            if best < 0:
+            if best < 0 and finite:
                 z0, z1, z2 = y0 - origin[0], y1 - origin[1], y2 - origin[2]
                 f0 = ((P[0, 0] * z0 + P[0, 1] * z1 + P[0, 2] * z2) - lo[0]) * fine_scale[0]
                 f1 = ((P[1, 0] * z0 + P[1, 1] * z1 + P[1, 2] * z2) - lo[1]) * fine_scale[1]
