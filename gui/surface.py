@@ -91,16 +91,25 @@ class OrbitCamera:
         """A camera framing ``vertices`` and, when given, the point ``towards`` (a projector),
         seen from 40° around and 25° above the direction of ``towards``."""
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-        centre = (lo + hi) / 2
-        radius = float(np.linalg.norm(hi - lo)) / 2 or 1.0
-        camera = cls(centre, np.asarray(up, float), 0.0, 25.0, 3.5 * radius)
+        keep = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        camera = cls((lo + hi) / 2, np.asarray(up, float), 0.0, 25.0, 1.0)
         if towards is not None:
             _, e1, e2 = _horizontal_axes(camera.up)
-            d = np.asarray(towards, float) - centre
-            camera.target = centre + 0.4 * d
+            d = np.asarray(towards, float) - camera.target
             camera.azimuth = float(np.degrees(np.arctan2(d @ e2, d @ e1))) + 40.0
-            camera.distance = 1.25 * float(np.linalg.norm(d)) + 2.0 * radius
+            keep = np.vstack([keep, towards])
+        camera.target = (keep.min(axis=0) + keep.max(axis=0)) / 2
+        camera.fit(keep)
         return camera
+
+    def fit(self, points: np.ndarray, margin: float = 0.85) -> None:
+        """Move back along the view axis until ``points`` lie within ``margin`` of the view."""
+        self.distance = float(np.linalg.norm(np.ptp(points, axis=0))) / 4 or 1.0
+        for _ in range(60):
+            xy, depth = self.project(points, 2, 2)  # the shorter side spans −1 … 1
+            if np.all(depth > 0) and np.all(np.abs(xy - 1) <= margin):
+                return
+            self.distance *= 1.1
 
 
 def frustum(intrinsics, pose, depth: float) -> np.ndarray:
