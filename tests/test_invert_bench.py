@@ -25,6 +25,7 @@ def doc():
 
 
 def test_json_document(doc):
+    assert set(doc) == {"pixels", "grid", "results"}
     assert doc["pixels"] == 3000 and doc["grid"] == 5
     rows = {r["name"]: r for r in doc["results"]}
     assert set(rows) == NAMES
@@ -40,20 +41,20 @@ def test_json_document(doc):
             assert r["found_in_gamut"] == 1.0 and r["max_rgb_error"] < 1e-9 and not r["extrapolated"]
     assert rows["numpy"]["scaled_from"] == 2000 and "scaled_from" not in rows["algorithm1"]
     assert rows["colour_lut3d_invert"]["extrapolated"]             # a KD-tree inverse answers everything
-    assert abs(doc["out_of_gamut_share"] - 0.1) < 0.01
 
 
 def test_table_names_every_method():
     from colorstation.bench.invert import format_table
 
-    doc = {"pixels": 10, "grid": 5, "image": [3, 4], "out_of_gamut_share": 0.1, "tetrahedra": 384,
-           "bins": 512, "candidates_per_bin_mean": 3.0, "repeats": 1,
+    setup = {"image": (3, 4), "out_of_gamut_share": 0.1, "tetrahedra": 384, "bins": 512,
+             "candidates_per_bin_mean": 3.0, "repeats": 1}
+    doc = {"pixels": 10, "grid": 5,
            "results": [{"name": "numba", "mpx_per_s": 50.0, "found_in_gamut": 1.0, "max_rgb_error": 1e-15,
                         "extrapolated": False, "first_call_s": 0.1},
                        {"name": "opencl", "mpx_per_s": None, "skipped": "no OpenCL device found"},
                        {"name": "algorithm1", "mpx_per_s": 0.01, "found_in_gamut": 0.9, "max_rgb_error": 0.02,
                         "extrapolated": True, "scaled_from": 5, "build_s": 0.0}]}
-    text = format_table(doc)
+    text = format_table(doc, setup)
     assert "numba" in text and "skipped: no OpenCL device found" in text
     assert "0.0002×" in text and "timed on 5 px, scaled" in text
 

@@ -61,15 +61,19 @@ def _quality(coords: np.ndarray, truth: np.ndarray, in_gamut: np.ndarray) -> dic
             "extrapolated": bool(got[~in_gamut].any())}
 
 
-def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3, seed: int = 0) -> dict:
-    """Measure every method; returns the ``--json`` document.
+def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3,
+                     seed: int = 0) -> tuple[dict, dict]:
+    """Measure every method.
 
     Returns
     -------
-    dict
-        ``{"pixels", "grid", "results": [{"name", "mpx_per_s", "found_in_gamut",
-        "max_rgb_error", "extrapolated", "seconds", ...}], ...}``; a backend that
-        cannot run here has ``mpx_per_s`` None and ``skipped`` with the reason.
+    doc : dict
+        The ``--json`` document, exactly ``{"pixels", "grid", "results": [{"name",
+        "mpx_per_s", "found_in_gamut", "max_rgb_error", "extrapolated", "seconds",
+        "mpx_per_cpu_s", ...}]}``; a backend that cannot run here has
+        ``mpx_per_s`` None and ``skipped`` with the reason.
+    setup : dict
+        What the table header says: image shape, out-of-gamut share, LUT and index sizes.
     """
     from colorstation.bench.peers import PEERS
     from colorstation.bench.synthetic import coherent_targets, image_shape, synthetic_lut
@@ -115,23 +119,22 @@ def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3
         n = SUBSET.get(peer.name, pixels)
         idx = np.sort(rng.choice(pixels, n, replace=False)) if n < pixels else everything
         record(peer.name, peer.query, idx, {"build_s": peer_build}, warm_up=False)
-    h, w = image_shape(pixels)
-    return {"pixels": int(pixels), "grid": int(grid), "results": results,
-            "image": [h, w], "out_of_gamut_share": float(1.0 - in_gamut.mean()),
-            "tetrahedra": tlut.n_tetrahedra, "bins": int(np.prod(tlut.index.shape)),
-            "candidates_per_bin_mean": float(tlut.index.candidate_counts().mean()), "repeats": repeats}
+    setup = {"image": image_shape(pixels), "out_of_gamut_share": float(1.0 - in_gamut.mean()),
+             "tetrahedra": tlut.n_tetrahedra, "bins": int(np.prod(tlut.index.shape)),
+             "candidates_per_bin_mean": float(tlut.index.candidate_counts().mean()), "repeats": repeats}
+    return {"pixels": int(pixels), "grid": int(grid), "results": results}, setup
 
 
-def format_table(doc: dict) -> str:
+def format_table(doc: dict, setup: dict) -> str:
     """Human-readable table: throughput, ratio to our fastest backend, quality."""
     rows = doc["results"]
     ours = [r for r in rows if r["name"] in OURS and r["mpx_per_s"]]
     fastest = max(ours, key=lambda r: r["mpx_per_s"]) if ours else None
-    h, w = doc["image"]
+    h, w = setup["image"]
     lines = [f"inversion benchmark: {doc['pixels']} targets ({w}×{h} image, "
-             f"{100 * doc['out_of_gamut_share']:.0f} % out of gamut), synthetic non-additive LUT "
-             f"{doc['grid']}³ on non-uniform nodes ({doc['tetrahedra']} tetrahedra, {doc['bins']} bins, "
-             f"{doc['candidates_per_bin_mean']:.1f} candidates/bin), best of {doc['repeats']}",
+             f"{100 * setup['out_of_gamut_share']:.0f} % out of gamut), synthetic non-additive LUT "
+             f"{doc['grid']}³ on non-uniform nodes ({setup['tetrahedra']} tetrahedra, {setup['bins']} bins, "
+             f"{setup['candidates_per_bin_mean']:.1f} candidates/bin), best of {setup['repeats']}",
              "",
              f"{'method':<22}{'Mpx/s':>10}{'ratio':>10}{'Mpx/cpu-s':>11}{'found':>9}{'max err':>11}"
              f"{'extrap':>8}  notes",

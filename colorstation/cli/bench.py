@@ -31,8 +31,8 @@ def _invert(args: argparse.Namespace) -> int:
 
     from colorstation.bench.invert import format_table, run_invert_bench
 
-    doc = run_invert_bench(pixels=args.pixels, grid=args.grid, repeats=args.repeats)
-    print(json.dumps(doc, indent=1) if args.json else format_table(doc))
+    doc, setup = run_invert_bench(pixels=args.pixels, grid=args.grid, repeats=args.repeats)
+    print(json.dumps(doc, indent=1) if args.json else format_table(doc, setup))
     return 0
 
 
