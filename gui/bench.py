@@ -3,9 +3,10 @@ the solve workers, without a window (a QCoreApplication event loop, as in the ap
 
 Per accepted preview frame the overlay image is composed as the 2D view does,
 and the time from the pose being due to the overlay being ready is recorded.
-The full-resolution worker runs meanwhile, as in the app::
+The full-resolution worker runs meanwhile, as in the app; ``--window`` runs the
+same replay through the whole main window instead::
 
-    uv run python -m gui.bench measurements/demo/scene.toml --seconds 10
+    uv run python -m gui.bench measurements/demo/scene.toml --seconds 10 [--window]
 """
 
 from __future__ import annotations
@@ -51,40 +52,64 @@ def demo_trajectory(scene, projector: str, seconds: float = 10.0, rate: float = 
 
 def run_benchmark(station, variant: str | None = None, projector: str | None = None, seconds: float = 10.0,
                   rate: float = 60.0, preview_scale: float = DEFAULT_PREVIEW_SCALE,
-                  options: SolveOptions = SolveOptions(), full: bool = True, warm_up_s: float = 1.5) -> dict:
+                  options: SolveOptions = SolveOptions(), full: bool = True, window: bool = False,
+                  warm_up_s: float = 1.5) -> dict:
     """Replay :func:`demo_trajectory` at ``rate`` Hz for ``warm_up_s`` + ``seconds`` and report
-    the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps
-    (``full=False`` leaves the full-resolution worker out, to see what it costs)."""
+    the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps.
+
+    Headless (default): model, pose feeds and workers on a QCoreApplication, the overlay
+    composed per frame as the 2D view does; ``full=False`` leaves the full-resolution
+    worker out, to see what it costs. ``window=True``: the whole main window (2D and 3D
+    views, table, output panel) on the current Qt platform (offscreen without a display).
+    """
     from PyQt6.QtCore import QCoreApplication, QEventLoop, QTimer
 
-    app = QCoreApplication.instance() or QCoreApplication([sys.argv[0]])
-    model = StationModel()
-    model.options = options
-    model.preview_scale = preview_scale
-    model.set_station(station, variant)
+    if window:
+        from PyQt6.QtWidgets import QApplication
+
+        from gui.app import MainWindow
+
+        app = QApplication.instance() or QApplication([sys.argv[0]])
+        win = MainWindow(station_factory=lambda _path: station)
+        win.model.set_options(**{f: getattr(options, f) for f in ("out_of_gamut", "lightness_scale",
+                                                                  "lightness_offset", "metric", "backend")})
+        win.model.set_preview_scale(preview_scale)
+        win.show()
+        loaded = QEventLoop()
+        win.model.events.station.connect(lambda _: loaded.quit())
+        win.open_scene(station.scene.source, variant)
+        loaded.exec()
+        model, feeds, workers = win.model, win.feeds, win.workers
+    else:
+        app = QCoreApplication.instance() or QCoreApplication([sys.argv[0]])
+        model = StationModel()
+        model.options = options
+        model.preview_scale = preview_scale
+        model.set_station(station, variant)
+        feeds = PoseFeeds(model)
+        workers = {kind: SolveThread(kind) for kind in (KINDS if full else ("preview",))}
+        connect_workers(model, workers)
+        for worker in workers.values():
+            worker.start()
     name = projector or next(iter(model.projectors))
-    feeds = PoseFeeds(model)
     feeds.players[name] = TrajectoryPlayer(demo_trajectory(station.scene, name, warm_up_s + seconds + 1, rate),
                                            rate=rate, loop=True)
-    workers = {kind: SolveThread(kind) for kind in (KINDS if full else ("preview",))}
-    connect_workers(model, workers)
     records = {kind: [] for kind in KINDS}
     errors: list[str] = []
     model.events.error.connect(errors.append)
     XYZ_n = station.scene.white.XYZ_n
 
-    def on_frame(projector_name: str, kind: str) -> None:
+    def on_frame(projector_name: str, kind: str) -> None:  # after the views' own handlers
         solved = model.projectors[projector_name].frames[kind]
-        if kind == "preview":
+        if kind == "preview" and not window:
             compose(solved.frame, "appearance", XYZ_n, solved.job.scale)
         now = model.clock()
         records[kind].append((now, (now - solved.job.pose_stamp) * 1e3, solved.solve_ms))
 
     model.events.frame.connect(on_frame)
-    for worker in workers.values():
-        worker.start()
     timer = QTimer(interval=int(POSE_TICK_S * 1000))
-    timer.timeout.connect(feeds.tick)
+    if not window:  # the window polls its feeds itself
+        timer.timeout.connect(feeds.tick)
     loop = QEventLoop()
     load_before = os.getloadavg()[0]
     start = model.clock()
@@ -97,12 +122,16 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     loop.exec()
     cpu["used"] = time.process_time() - cpu["start"]
     timer.stop()
-    for worker in workers.values():
-        worker.stop()
+    if window:
+        win.close()
+    else:
+        for worker in workers.values():
+            worker.stop()
     app.processEvents()
     t0 = start + warm_up_s
     report = {"projector": name, "variant": model.variant, "seconds": seconds, "pose_rate_hz": rate,
               "preview_scale": preview_scale, "out_of_gamut": options.out_of_gamut,
+              "mode": "window" if window else "headless",
               "preview_size": None, "errors": errors[:3], "cpus": os.cpu_count(),
               "process_cpu_per_s": cpu["used"] / seconds,
               "load_average": [load_before, os.getloadavg()[0]],
@@ -127,7 +156,7 @@ def _summary(values: np.ndarray) -> dict | None:
 
 
 def format_report(r: dict) -> str:
-    lines = [f"projector {r['projector']}, variant {r['variant']}, out of gamut {r['out_of_gamut']}, "
+    lines = [f"{r['mode']}: projector {r['projector']}, variant {r['variant']}, out of gamut {r['out_of_gamut']}, "
              f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s"]
     for kind in KINDS:
         if kind not in r:
@@ -159,8 +188,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
     parser.add_argument("--out-of-gamut", default="nearest", choices=("black", "clip", "nearest"))
     parser.add_argument("--no-full", action="store_true", help="without the full-resolution worker")
+    parser.add_argument("--window", action="store_true",
+                        help="through the whole main window (offscreen without a display)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     args = parser.parse_args(argv)
+    if args.window and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     from colorstation.station import Station
 
     t0 = time.perf_counter()
@@ -170,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         station.solve(name, args.variant or next(iter(station.scene.variants)), options, scale=0.05)
     print(f"scene ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     report = run_benchmark(station, args.variant, args.projector, args.seconds, args.rate,
-                           args.preview_scale, options, full=not args.no_full)
+                           args.preview_scale, options, full=not args.no_full, window=args.window)
     print(json.dumps(report, indent=2) if args.json else format_report(report))
     return 0
 
