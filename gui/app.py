@@ -206,7 +206,8 @@ class MainWindow(QMainWindow):
 
     def _on_station(self, station) -> None:
         for panel in self.panels.values():
-            panel.disconnect_model()
+            panel.detach()
+            panel.deleteLater()
         self.tabs.clear()
         self.panels = {name: ProjectorPanel(self.model, self.display, name) for name in station.scene.projectors}
         for name, panel in self.panels.items():

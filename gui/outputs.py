@@ -149,9 +149,6 @@ class OutputsPanel(QWidget):
             pattern.toggled.connect(lambda on, n=name: self.windows[n].set_test_pattern(on))
             screen.currentIndexChanged.connect(lambda _, n=name: self._screen_changed(n))
             self.rows[name] = (screen, show, pattern, note)
-            solved = self.model.projectors[name].frames.get("full")
-            if solved is not None:
-                self.windows[name].set_image(drive_image(solved.frame))
         self._fill_screens()
 
     def _fill_screens(self) -> None:
@@ -178,6 +175,7 @@ class OutputsPanel(QWidget):
         screen_box, show, _, note = self.rows[name]
         if on:
             screens = QGuiApplication.screens()
+            self._update_image(name)
             window.show_on(screens[max(0, min(screen_box.currentIndex(), len(screens) - 1))])
             note.setText(window.size_note())
         else:
@@ -198,8 +196,14 @@ class OutputsPanel(QWidget):
             pattern.setChecked(on)
 
     def _on_frame(self, name: str, kind: str) -> None:
-        if kind == "full" and name in self.windows:
-            self.windows[name].set_image(drive_image(self.model.projectors[name].frames["full"].frame))
+        if kind == "full" and name in self.windows and self.windows[name].isVisible():
+            self._update_image(name)
+
+    def _update_image(self, name: str) -> None:
+        """The newest full-resolution frame into the output window (black until there is one)."""
+        solved = self.model.projectors[name].frames.get("full")
+        if solved is not None:
+            self.windows[name].set_image(drive_image(solved.frame))
 
     def close_windows(self) -> None:
         for window in self.windows.values():

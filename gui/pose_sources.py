@@ -142,6 +142,7 @@ class PoseFeeds:
         self.model = model
         self.clock = clock
         self.players: dict[str, TrajectoryPlayer] = {}
+        self.manual_offsets: dict[str, tuple[tuple, tuple]] = {}  # (translation, angles) per projector
         self.tracking: TrackingSource | None = None
         self._shown: dict[str, object] = {}  # last sample index / tracking frame pushed per projector
         model.events.station.connect(self._on_station)
@@ -149,10 +150,14 @@ class PoseFeeds:
 
     def _on_station(self, _station) -> None:
         self.players.clear()
+        self.manual_offsets.clear()
         self._shown.clear()
         self.disconnect_tracking()
 
     def manual(self, name: str, translation, angles_deg) -> None:
+        """Projector ``name`` at its scene pose moved by ``translation`` and turned by
+        (pan, tilt, roll) ``angles_deg`` (see :func:`manual_pose`); kept per projector."""
+        self.manual_offsets[name] = (tuple(translation), tuple(angles_deg))
         state = self.model.projectors[name]
         self.model.set_pose(name, manual_pose(state.scene_pose, translation, angles_deg), "manual")
 

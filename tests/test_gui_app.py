@@ -138,6 +138,10 @@ def test_manual_pose_moves_the_overlay(qtbot, window):
                     timeout=3000)
     panel.angles[0].setValue(10.0)
     assert not np.allclose(w.model.projectors["left"].pose.rotation, w.model.projectors["left"].scene_pose.rotation)
+    panel.projector.setCurrentText("right")
+    assert panel.translation[0].value() == 0.0  # each projector keeps its own nudge
+    panel.projector.setCurrentText("left")
+    assert (panel.translation[0].value(), panel.angles[0].value()) == (0.2, 10.0)
     panel._manual_reset()
     assert np.allclose(w.model.projectors["left"].pose.position, w.model.projectors["left"].scene_pose.position)
     panel.sources.button(3).click()  # right has no tracking; left has
@@ -259,6 +263,17 @@ def test_keyboard_shortcuts_reach_the_controls(qtbot, window):
     assert actions["Out of gamut: clip"].isChecked()
     actions["Mark out-of-&gamut areas"].trigger()
     assert not w.display.overlay
+
+
+def test_opening_another_scene_replaces_the_panels(qtbot, window):
+    w = window
+    old = dict(w.panels)
+    listeners = len(w.model.events.frame._callbacks)
+    w.open_scene("fake/other.toml", "red")
+    qtbot.waitUntil(lambda: w.panels.keys() == old.keys() and w.panels["left"] is not old["left"], timeout=3000)
+    qtbot.waitUntil(lambda: _ready(w), timeout=5000)
+    assert len(w.model.events.frame._callbacks) == listeners  # the old panels stopped listening
+    assert w.model.variant == "red" and w.tabs.count() == 2
 
 
 def test_a_scene_that_cannot_be_loaded_is_reported(qtbot):

@@ -171,6 +171,11 @@ class PosePanel(QWidget):
             policy = QSizePolicy.Policy.Preferred if i == index else QSizePolicy.Policy.Ignored
             self.stack.widget(i).setSizePolicy(policy, policy)
         self.stack.adjustSize()
+        translation, angles = self.feeds.manual_offsets.get(name, ((0.0,) * 3, (0.0,) * 3))
+        for box, value in zip(self.translation + self.angles, translation + angles):
+            box.blockSignals(True)
+            box.setValue(value)
+            box.blockSignals(False)
         player = self.feeds.players.get(name)
         self.play_button.setEnabled(player is not None)
         self.slider.setEnabled(player is not None)

@@ -120,8 +120,19 @@ class Legend(QWidget):
         super().__init__(parent)
         self.display = display
         self.setMinimumHeight(22)
-        for event in (display.events.mode, display.events.overlay, display.events.de_max):
-            event.connect(lambda *_: self.update())
+        for event in self._events():
+            event.connect(self._on_display)
+
+    def _events(self):
+        return (self.display.events.mode, self.display.events.overlay, self.display.events.de_max)
+
+    def _on_display(self, *_) -> None:
+        self.update()
+
+    def detach(self) -> None:
+        """Stop listening (before the widget goes)."""
+        for event in self._events():
+            event.disconnect(self._on_display)
 
     def paintEvent(self, event) -> None:
         p = QPainter(self)
@@ -191,20 +202,26 @@ class ProjectorPanel(QWidget):
         layout.setContentsMargins(2, 2, 2, 2)
         layout.addLayout(top)
         layout.addWidget(self.view, 1)
-        layout.addWidget(Legend(display))
+        self.legend = Legend(display)
+        layout.addWidget(self.legend)
         layout.addWidget(self.readout)
         self.title.setText(f"{name} — {intr.width} × {intr.height} px")
         self._hover = (-1, -1)
         self._showing = None  # the SolvedFrame on screen
         self.view.hovered.connect(self._on_hovered)
-        model.events.frame.connect(self._on_frame)
-        model.events.tracking.connect(self._on_tracking)
-        for event in (display.events.mode, display.events.overlay, display.events.de_max):
-            event.connect(lambda *_: self.refresh(force=True))
+        self._connections = [(model.events.frame, self._on_frame), (model.events.tracking, self._on_tracking)]
+        self._connections += [(event, self._on_display) for event in self.legend._events()]
+        for event, handler in self._connections:
+            event.connect(handler)
 
-    def disconnect_model(self) -> None:
-        self.model.events.frame.disconnect(self._on_frame)
-        self.model.events.tracking.disconnect(self._on_tracking)
+    def detach(self) -> None:
+        """Stop listening to the model and the display settings (before the panel goes)."""
+        for event, handler in self._connections:
+            event.disconnect(handler)
+        self.legend.detach()
+
+    def _on_display(self, *_) -> None:
+        self.refresh(force=True)
 
     def _on_frame(self, name: str, _kind: str) -> None:
         if name == self.name:
