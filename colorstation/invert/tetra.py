@@ -177,11 +177,12 @@ class TetraLUT:
         index = build_bin_index(XYZ, vertex_XYZ, M_inv, degenerate, bins_per_cell)
         exclusive = _exclusive(vertex_XYZ, M_inv, degenerate, index)
         node_id = (corner[..., 0] * shape[1] + corner[..., 1]) * shape[2] + corner[..., 2]
-        return cls(neighbours=_readonly(_face_neighbours(node_id)), nodes=tuple(_readonly(a) for a in nodes), XYZ=_readonly(XYZ),
+        return cls(nodes=tuple(_readonly(a) for a in nodes), XYZ=_readonly(XYZ),
                    vertex_RGB=_readonly(vertex_RGB), vertex_XYZ=_readonly(vertex_XYZ),
                    M_XYZ_inv=_readonly(M_inv), M_RGB=_readonly(M_RGB),
                    degenerate=_readonly(degenerate), orientation=_readonly(orientation),
-                   exclusive=_readonly(exclusive), index=index)
+                   exclusive=_readonly(exclusive), neighbours=_readonly(_face_neighbours(node_id)),
+                   index=index)
 
 
 def _check_nodes(nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
