@@ -77,10 +77,17 @@ def scaled_intrinsics(intr: Intrinsics, scale: float) -> Intrinsics:
 
 
 def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose) -> PixelGeometry:
-    """Ray cast every pixel of ``intr`` from ``pose`` and keep the compensable hits."""
+    """Ray cast every pixel of ``intr`` from ``pose`` and keep the compensable hits.
+
+    A caster with ``cast_image(intr, pose)`` (the raster caster) computes the
+    whole frame itself; any other gets the rays of ``pixel_rays``.
+    """
     t0 = time.perf_counter()
-    origins, directions = pixel_rays(intr, pose)
-    hits = caster.cast(origins, directions)
+    if hasattr(caster, "cast_image"):
+        hits = caster.cast_image(intr, pose)
+    else:
+        origins, directions = pixel_rays(intr, pose)
+        hits = caster.cast(origins, directions)
     cast_ms = (time.perf_counter() - t0) * 1e3
     hit = hits.face >= 0
     material = np.where(hit, face_material[np.where(hit, hits.face, 0)], -1)

@@ -225,7 +225,13 @@ class NumpyCaster(_Caster):
         return np.where(np.isfinite(t_min), best, -1), t_min, u[rows, best], v[rows, best]
 
 
-CASTERS = {"embree": EmbreeCaster, "numpy": NumpyCaster}
+def _raster_caster(mesh: Mesh):
+    """:class:`~colorstation.geometry.raster.RasterCaster`, imported on use (it builds on this module)."""
+    from colorstation.geometry.raster import RasterCaster
+    return RasterCaster(mesh)
+
+
+CASTERS = {"embree": EmbreeCaster, "numpy": NumpyCaster, "raster": _raster_caster}
 
 
 def make_caster(mesh: Mesh, backend: str = "embree"):
