@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rate", type=float, default=60.0, help="pose rate, Hz")
     parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
-    parser.add_argument("--out-of-gamut", default="nearest", choices=("black", "clip", "nearest"))
+    parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
     parser.add_argument("--no-full", action="store_true", help="without the full-resolution worker")
     parser.add_argument("--window", action="store_true",
                         help="through the whole main window (offscreen without a display)")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import sys
+import traceback
 
 from colorstation.errors import ColorstationError
 
@@ -24,8 +25,8 @@ def add_arguments(parser, scene_required: bool = True) -> None:
     parser.add_argument("scene", metavar="SCENE", nargs=None if scene_required else "?",
                         help="scene TOML (e.g. measurements/demo/scene.toml)")
     parser.add_argument("--variant", metavar="V", help="variant to show first (default: the scene's first)")
-    parser.add_argument("--out-of-gamut", choices=("black", "nearest", "clip"), default="nearest",
-                        help="what out-of-gamut pixels get (default nearest)")
+    parser.add_argument("--out-of-gamut", choices=("black", "nearest", "clip"), default="black",
+                        help="what out-of-gamut pixels get (default black, the paper's first option)")
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 S_g (default 1)")
     parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 A_g (default 0)")
     parser.add_argument("--view", choices=VIEWS, default="appearance", help="what the 2D view shows")
@@ -86,12 +87,28 @@ def run(args) -> int:
     window.show()
     if args.scene:
         window.open_scene(args.scene, args.variant)
-    code = app.exec()
-    window.close()  # stops workers, feeds and output windows
-    window.deleteLater()
+    previous_hook = sys.excepthook
+    sys.excepthook = _reporting_hook(window)
+    try:
+        code = app.exec()
+    finally:
+        sys.excepthook = previous_hook
+        window.close()  # stops workers, feeds and output windows
+        window.deleteLater()
     if outcome["message"]:
         raise ColorstationError(outcome["message"])
     return outcome["code"] or code
+
+
+def _reporting_hook(window):
+    """An excepthook for slots: a bug is printed and shown in the status bar instead of ending
+    the session (PyQt aborts on an exception in a slot when the default hook is in place)."""
+
+    def hook(kind, value, tb) -> None:
+        traceback.print_exception(kind, value, tb)
+        window.model.report_error(f"internal error, see the terminal: {kind.__name__}: {value}")
+
+    return hook
 
 
 def _apply_pose_options(window, args) -> None:

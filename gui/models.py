@@ -187,7 +187,7 @@ class StationModel:
                              "tracking", "frame", "request", "error")
         self.station = None
         self.variant: str | None = None
-        self.options = SolveOptions(out_of_gamut="nearest")
+        self.options = SolveOptions()  # black out of gamut (paper, engine default)
         self.preview_scale = DEFAULT_PREVIEW_SCALE
         self.projectors: dict[str, ProjectorState] = {}
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 SURFACE_SAMPLES = 80_000  # points that stand for the mock-up's surface in the 3D view
-MAX_SPLATS = 40_000  # solved pixels splatted per projector (strided beyond that)
+MAX_SPLATS = 25_000  # solved pixels splatted per projector (strided beyond that)
 MAX_RADIUS = 5  # largest splat (9 × 9 pixels); closer zoom shows gaps instead of costing more
 
 

@@ -25,7 +25,7 @@ def fake_engine(monkeypatch, qapp):
 def test_gui_command_is_registered_through_the_entry_point():
     args = build_parser().parse_args(["gui", "scene.toml", "--variant", "sand", "--screenshot", "x.png"])
     assert args.func is gui_cli.run
-    assert (args.scene, args.variant, args.screenshot, args.out_of_gamut) == ("scene.toml", "sand", "x.png", "nearest")
+    assert (args.scene, args.variant, args.screenshot, args.out_of_gamut) == ("scene.toml", "sand", "x.png", "black")
 
 
 def test_screenshot_after_the_first_frames(fake_engine, tmp_path):
@@ -72,3 +72,14 @@ def test_screenshot_of_the_real_demo_scene(qapp, tmp_path):
     sand = np.array([184, 150, 111])  # sRGB of the variant's L*a*b* 64, 9, 26 (D50 → D65)
     assert np.sum(np.abs(pixels - sand).max(axis=1) <= 6) > 50_000  # the door in the 2D and 3D views
     assert np.sum(np.all(pixels == [255, 0, 200], axis=1)) > 100  # out-of-gamut outline
+
+
+def test_an_exception_in_a_slot_is_reported_not_fatal(qtbot, capsys):
+    window = gui_app.MainWindow(station_factory=lambda path: FakeStation(path))
+    qtbot.addWidget(window)
+    errors = []
+    window.model.events.error.connect(errors.append)
+    gui_cli._reporting_hook(window)(ValueError, ValueError("boom"), None)
+    assert errors == ["internal error, see the terminal: ValueError: boom"]
+    assert "ValueError: boom" in capsys.readouterr().err
+    window.close()
