@@ -192,7 +192,8 @@ def test_undistorted_grid_is_cached_read_only():
     q, box = undistorted_grid(door_intrinsics(LENS))
     assert undistorted_grid(door_intrinsics(LENS))[0] is q and not q.flags.writeable
     directions = pixel_rays(door_intrinsics(LENS), Pose(np.eye(3), np.zeros(3)))[1]
-    np.testing.assert_allclose(q.T, directions[:, :2] / directions[:, 2:], atol=1e-14)
+    np.testing.assert_allclose(q[:2].T, directions[:, :2] / directions[:, 2:], atol=1e-14)
+    np.testing.assert_allclose(q[2], 1 / directions[:, 2], rtol=1e-14)
     np.testing.assert_array_equal(box, [q[0].min(), q[0].max(), q[1].min(), q[1].max()])
 
 
@@ -208,6 +209,6 @@ def test_curvature_bound_holds(distortion):
     mid = distort_normalized(distortion, *p.T)
     minus = distort_normalized(distortion, *(p - h * w).T)
     second = np.abs((np.array(plus) - 2 * np.array(mid) + np.array(minus)) / h**2)
-    hx, hy = curvature_bound(np.array(distortion), X, Y)
+    hx, hy = curvature_bound(*distortion, X, Y)
     assert second[0].max() <= hx and second[1].max() <= hy
     assert second[0].max() > 0.1 * hx              # the bound is not vacuous

@@ -9,12 +9,12 @@ perspective projection on z = 1. Testing each pixel's own ``q`` (cached per
 pixel range to scan per triangle uses the distorted image, and that range is
 a proven superset (:func:`raster_kernels.setup_triangles`: bounding box of
 the distorted footprint corners widened by the distortion's curvature bound
-times the footprint's squared size — ~1e-3 px for a 3 px triangle under
-k1 = −0.1 — plus ``RANGE_GUARD_PX``). Triangles with vertices on or behind
-the lens plane need no fallback: their footprint is the image's ``q`` box
-clipped by the three edge half-planes of the cone, which is exact for any
-vertex depth. The z-buffer compares device depth ``s``, which orders hits of
-one pixel as the ray distance ``s·|q|`` does.
+times half the footprint's squared size — ~2e-3 px for a 3 px triangle at
+the image edge under k1 = −0.1 and f = 1650 px — plus ``RANGE_GUARD_PX``).
+Triangles with vertices on or behind the lens plane need no fallback (and
+none is taken): their footprint is the image's ``q`` box clipped by the three
+edge half-planes of the cone, which is exact for any vertex depth. The
+z-buffer compares the true ray distance ``s·|q|``.
 
 Hits follow :mod:`colorstation.geometry.raycast` (barycentric vertex normals,
 Embree's corner weights, normal turned to the ray, misses −1 / inf / NaN), in
@@ -28,6 +28,7 @@ import time
 from functools import cached_property, lru_cache
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from colorstation.geometry import raster_kernels as kernels
@@ -50,15 +51,16 @@ def undistorted_grid(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    q : (2, width·height) float64
-        x and y on z = 1 of pixel centres, row-major (index v·width + u).
+    q : (3, width·height) float64
+        x and y on z = 1 of pixel centres, and |q| = √(x² + y² + 1),
+        row-major (index v·width + u).
     box : (4,) float64
         x_min, x_max, y_min, y_max of ``q``.
     """
     uv = pixel_coordinates(intr)
     x, y = undistort_normalized(intr.distortion, (uv[:, 0] - intr.cx) / intr.fx,
                                 (uv[:, 1] - intr.cy) / intr.fy)
-    q = np.stack([x, y])
+    q = np.stack([x, y, np.sqrt(x * x + y * y + 1.0)])
     box = np.array([x.min(), x.max(), y.min(), y.max()])
     q.setflags(write=False)
     box.setflags(write=False)
@@ -132,9 +134,11 @@ class RasterCaster:
         start, items = kernels.band_lists(self._ranges, BAND_ROWS, n_bands)
         n = intr.n_pixels
         hits = Hits(np.empty(n, np.int64), np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty(n))
-        kernels.raster_bands(start, items, self._ranges, self._edges, self._absdet, q[0], q[1],
-                             intr.width, intr.height, BAND_ROWS, R, C, self._normals, self._has_vn,
-                             hits.face, hits.distance, hits.point, hits.normal, hits.cos_incidence)
+        with numba.parallel_chunksize(1):
+            kernels.raster_bands(start, items, self._ranges, self._edges, self._absdet, q,
+                                 intr.width, intr.height, BAND_ROWS, R, C, self._normals,
+                                 self._has_vn, hits.face, hits.distance, hits.point, hits.normal,
+                                 hits.cos_incidence)
         return hits
 
 

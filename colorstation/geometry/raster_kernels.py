@@ -40,9 +40,8 @@ def device_vertices(vertices, R, C, out):
 
 
 @nb.njit(cache=True, inline="always")
-def _distort(dist, x, y):
+def _distort(k1, k2, p1, p2, k3, x, y):
     """OpenCV distortion of one normalised point (camera.distort_normalized)."""
-    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
     r2 = x * x + y * y
     c = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
     return (x * c + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
@@ -50,7 +49,7 @@ def _distort(dist, x, y):
 
 
 @nb.njit(cache=True)
-def curvature_bound(dist, X, Y):
+def curvature_bound(k1, k2, p1, p2, k3, X, Y):
     """Bounds (h_x, h_y) on the second directional derivatives of the distortion.
 
     For every unit direction w and every point with |x| ≤ X, |y| ≤ Y:
@@ -62,7 +61,7 @@ def curvature_bound(dist, X, Y):
     ∂²x_d/∂x∂y = 2y c' + 4x²y c'' + 2 p1, ∂²x_d/∂y² = 2x c' + 4xy² c'' + 2 p2,
     and y_d likewise with x ↔ y, p1 ↔ p2.
     """
-    k1, k2, p1, p2, k3 = abs(dist[0]), abs(dist[1]), abs(dist[2]), abs(dist[3]), abs(dist[4])
+    k1, k2, p1, p2, k3 = abs(k1), abs(k2), abs(p1), abs(p2), abs(k3)
     S = X * X + Y * Y
     c1 = k1 + 2.0 * k2 * S + 3.0 * k3 * S * S
     c2 = 2.0 * k2 + 6.0 * k3 * S
@@ -119,7 +118,8 @@ def setup_triangles(P, faces, castable, dist, K, box, width, height, guard, edge
     """
     n = faces.shape[0]
     fx, fy, cx, cy = K[0], K[1], K[2], K[3]
-    distorted = dist[0] != 0.0 or dist[1] != 0.0 or dist[2] != 0.0 or dist[3] != 0.0 or dist[4] != 0.0
+    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
+    distorted = k1 != 0.0 or k2 != 0.0 or p1 != 0.0 or p2 != 0.0 or k3 != 0.0
     for chunk in nb.prange((n + SETUP_CHUNK - 1) // SETUP_CHUNK):
         px = np.empty(MAX_POLYGON)
         py = np.empty(MAX_POLYGON)
@@ -172,13 +172,13 @@ def setup_triangles(P, faces, castable, dist, K, box, width, height, guard, edge
                 x0, x1, y0, y1 = min(x0, px[k]), max(x1, px[k]), min(y0, py[k]), max(y1, py[k])
             mx = my = 0.0
             if distorted:
-                hx, hy = curvature_bound(dist, max(-x0, x1), max(-y0, y1))
+                hx, hy = curvature_bound(k1, k2, p1, p2, k3, max(-x0, x1), max(-y0, y1))
                 d2 = (x1 - x0) ** 2 + (y1 - y0) ** 2
                 mx, my = 0.5 * hx * d2, 0.5 * hy * d2
-                x0, y0 = _distort(dist, px[0], py[0])
+                x0, y0 = _distort(k1, k2, p1, p2, k3, px[0], py[0])
                 x1, y1 = x0, y0
                 for k in range(1, m):
-                    xd, yd = _distort(dist, px[k], py[k])
+                    xd, yd = _distort(k1, k2, p1, p2, k3, px[k], py[k])
                     x0, x1, y0, y1 = min(x0, xd), max(x1, xd), min(y0, yd), max(y1, yd)
             u0 = max(np.ceil(fx * (x0 - mx) + cx - guard), 0.0)
             u1 = min(np.floor(fx * (x1 + mx) + cx + guard), width - 1.0)
@@ -211,99 +211,98 @@ def band_lists(ranges, band_rows, n_bands):
     return start, items
 
 
-@nb.njit(cache=True, inline="always")
-def _shade(f, i, x, y, edges, R, C, normals, has_vn,
-           distance, point, normal, cos_incidence):
-    """Hit attributes of pixel i (q = x, y) on face f; distance[i] in: depth s, out: ray distance."""
-    length = np.sqrt(x * x + y * y + 1.0)
-    inv_length = 1.0 / length
-    t = distance[i] * length
-    dx = (R[0, 0] * x + R[0, 1] * y + R[0, 2]) * inv_length     # world unit direction R q/|q|
-    dy = (R[1, 0] * x + R[1, 1] * y + R[1, 2]) * inv_length
-    dz = (R[2, 0] * x + R[2, 1] * y + R[2, 2]) * inv_length
-    distance[i] = t
-    point[i, 0], point[i, 1], point[i, 2] = C[0] + t * dx, C[1] + t * dy, C[2] + t * dz
-    gx, gy, gz = normals[f, 0], normals[f, 1], normals[f, 2]
-    nx, ny, nz = gx, gy, gz
-    if has_vn:
-        E0 = edges[f, 0] * x + edges[f, 1] * y + edges[f, 2]
-        E1 = edges[f, 3] * x + edges[f, 4] * y + edges[f, 5]
-        E2 = edges[f, 6] * x + edges[f, 7] * y + edges[f, 8]
-        inv_total = 1.0 / (E0 + E1 + E2)
-        u, v = E1 * inv_total, E2 * inv_total
-        w = 1.0 - u - v
-        sx = w * normals[f, 3] + u * normals[f, 6] + v * normals[f, 9]
-        sy = w * normals[f, 4] + u * normals[f, 7] + v * normals[f, 10]
-        sz = w * normals[f, 5] + u * normals[f, 8] + v * normals[f, 11]
-        # shading normal on the face normal's side; the face normal where it
-        # cancels out (the 1e-9 of raycast._Caster._fill)
-        if sx * gx + sy * gy + sz * gz < 0.0:
-            sx, sy, sz = -sx, -sy, -sz
-        norm = np.sqrt(sx * sx + sy * sy + sz * sz)
-        if norm > 1e-9:
-            inv_norm = 1.0 / norm
-            nx, ny, nz = sx * inv_norm, sy * inv_norm, sz * inv_norm
-    if dx * gx + dy * gy + dz * gz > 0.0:           # turn to the ray's side of the face
-        nx, ny, nz = -nx, -ny, -nz
-    normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
-    cos_incidence[i] = min(max(-(dx * nx + dy * ny + dz * nz), 0.0), 1.0)
-
-
 @nb.njit(cache=True, parallel=True)
-def raster_bands(start, items, ranges, edges, absdet, qx, qy, width, height, band_rows,
-                 R, C, normals, has_vn,
-                 face, distance, point, normal, cos_incidence):
+def raster_bands(start, items, ranges, edges, absdet, q, width, height, band_rows,
+                 R, C, normals, has_vn, face, distance, point, normal, cos_incidence):
     """First hits of every pixel, in the Hits convention, band by band in parallel.
 
-    Per band: a z-buffer over its faces (nearest device depth s; on equal
-    depth the lower face index wins), then the band's pixels in order are
-    shaded while its faces' data is still in cache; misses get face −1,
-    distance inf and NaN.
+    Per band: a z-buffer over its faces by ray distance t = s·|q| (on equal
+    distance the lower face index wins); a face that wins a pixel writes its
+    hit attributes at once, while its data is in registers (a later, nearer
+    face overwrites them). Pixels no face won get face −1, distance inf, NaN.
 
     Parameters
     ----------
     start, items : band lists (:func:`band_lists`); ranges, edges, absdet :
         from :func:`setup_triangles`
-    qx, qy : (H·W,) float64 undistorted normalised pixel coordinates, row-major
+    q : (3, H·W) float64 x, y of the undistorted normalised pixel coordinates
+        and |q| = √(x² + y² + 1), row-major
     R : (3, 3), C : (3,) the world-from-device pose
     normals : (F, 12) face normal, then the vertex normals of the face's
-        corners 0, 1, 2 (used when has_vn), one record per face so a shaded
-        pixel touches one or two cache lines. Barycentrics u = E_b/ΣE, v = E_c/ΣE
-        weigh corners 1 and 2 as Embree's do.
+        corners 0, 1, 2 (used when has_vn). Barycentrics u = E_b/ΣE,
+        v = E_c/ΣE weigh corners 1 and 2 as Embree's do.
     face (n,) int64, distance (n,), point (n, 3), normal (n, 3),
         cos_incidence (n,) : out
+
+    Bands differ in work (the object fills part of the frame): call it under
+    ``numba.parallel_chunksize(1)`` so that threads take them one by one.
     """
     for b in nb.prange(start.size - 1):
         r0 = b * band_rows
-        r1 = min(height, r0 + band_rows)
-        for i in range(r0 * width, r1 * width):
-            face[i] = -1
-            distance[i] = np.inf
-        for k in range(start[b], start[b + 1]):
-            f = items[k]
-            e0x, e0y, e0z = edges[f, 0], edges[f, 1], edges[f, 2]
-            e1x, e1y, e1z = edges[f, 3], edges[f, 4], edges[f, 5]
-            e2x, e2y, e2z = edges[f, 6], edges[f, 7], edges[f, 8]
-            ad = absdet[f]
-            for v in range(max(ranges[f, 2], r0), min(ranges[f, 3], r1 - 1) + 1):
-                for i in range(v * width + ranges[f, 0], v * width + ranges[f, 1] + 1):
-                    x, y = qx[i], qy[i]
-                    E0 = e0x * x + e0y * y + e0z
-                    E1 = e1x * x + e1y * y + e1z
-                    E2 = e2x * x + e2y * y + e2z
-                    if E0 >= 0.0 and E1 >= 0.0 and E2 >= 0.0:
-                        total = E0 + E1 + E2
-                        if total > 0.0:
-                            s = ad / total
-                            if s < distance[i]:
-                                distance[i] = s
-                                face[i] = f
-        for i in range(r0 * width, r1 * width):
-            f = face[i]
-            if f >= 0:
-                _shade(f, i, qx[i], qy[i], edges, R, C, normals, has_vn,
-                       distance, point, normal, cos_incidence)
-            else:
-                point[i, 0] = point[i, 1] = point[i, 2] = np.nan
-                normal[i, 0] = normal[i, 1] = normal[i, 2] = np.nan
-                cos_incidence[i] = np.nan
+        _band(items[start[b]:start[b + 1]], ranges, edges, absdet, q, width, r0,
+              min(height, r0 + band_rows), R, C, normals, has_vn,
+              face, distance, point, normal, cos_incidence)
+
+
+@nb.njit(cache=True)
+def _band(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn,
+          face, distance, point, normal, cos_incidence):
+    """Rows r0 … r1 − 1 of :func:`raster_bands`, over ``faces`` (those meeting them)."""
+    for i in range(r0 * width, r1 * width):
+        face[i] = -1
+        distance[i] = np.inf
+    for f in faces:
+        e0x, e0y, e0z = edges[f, 0], edges[f, 1], edges[f, 2]
+        e1x, e1y, e1z = edges[f, 3], edges[f, 4], edges[f, 5]
+        e2x, e2y, e2z = edges[f, 6], edges[f, 7], edges[f, 8]
+        ad = absdet[f]
+        gx, gy, gz = normals[f, 0], normals[f, 1], normals[f, 2]
+        for v in range(max(ranges[f, 2], r0), min(ranges[f, 3], r1 - 1) + 1):
+            for i in range(v * width + ranges[f, 0], v * width + ranges[f, 1] + 1):
+                x, y = q[0, i], q[1, i]
+                E0 = e0x * x + e0y * y + e0z
+                E1 = e1x * x + e1y * y + e1z
+                E2 = e2x * x + e2y * y + e2z
+                if not (E0 >= 0.0 and E1 >= 0.0 and E2 >= 0.0 and E0 + E1 + E2 > 0.0):
+                    continue
+                inv_total = 1.0 / (E0 + E1 + E2)
+                t = ad * inv_total * q[2, i]
+                if t >= distance[i]:
+                    continue
+                distance[i] = t
+                face[i] = f
+                # shading written out here: a helper taking arrays would cost
+                # reference counting on every hit
+                inv_length = 1.0 / q[2, i]
+                dx = (R[0, 0] * x + R[0, 1] * y + R[0, 2]) * inv_length     # R q/|q|
+                dy = (R[1, 0] * x + R[1, 1] * y + R[1, 2]) * inv_length
+                dz = (R[2, 0] * x + R[2, 1] * y + R[2, 2]) * inv_length
+                point[i, 0] = C[0] + t * dx
+                point[i, 1] = C[1] + t * dy
+                point[i, 2] = C[2] + t * dz
+                nx, ny, nz = gx, gy, gz
+                if has_vn:
+                    bu, bv = E1 * inv_total, E2 * inv_total
+                    bw = 1.0 - bu - bv
+                    sx = bw * normals[f, 3] + bu * normals[f, 6] + bv * normals[f, 9]
+                    sy = bw * normals[f, 4] + bu * normals[f, 7] + bv * normals[f, 10]
+                    sz = bw * normals[f, 5] + bu * normals[f, 8] + bv * normals[f, 11]
+                    # on the face normal's side; the face normal where it cancels
+                    # out (the 1e-9 of raycast._Caster._fill)
+                    if sx * gx + sy * gy + sz * gz < 0.0:
+                        sx, sy, sz = -sx, -sy, -sz
+                    norm = np.sqrt(sx * sx + sy * sy + sz * sz)
+                    if norm > 1e-9:
+                        inv_norm = 1.0 / norm
+                        nx, ny, nz = sx * inv_norm, sy * inv_norm, sz * inv_norm
+                if dx * gx + dy * gy + dz * gz > 0.0:       # turn to the ray's side
+                    nx, ny, nz = -nx, -ny, -nz
+                normal[i, 0] = nx
+                normal[i, 1] = ny
+                normal[i, 2] = nz
+                cos_incidence[i] = min(max(-(dx * nx + dy * ny + dz * nz), 0.0), 1.0)
+    for i in range(r0 * width, r1 * width):
+        if face[i] < 0:
+            point[i, 0] = point[i, 1] = point[i, 2] = np.nan
+            normal[i, 0] = normal[i, 1] = normal[i, 2] = np.nan
+            cos_incidence[i] = np.nan
