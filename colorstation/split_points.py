@@ -1,0 +1,168 @@
+"""The overlap pixels of one projector, and the three steps that give them drive values.
+
+Used by :mod:`colorstation.split`. Projector 1 of eq. 19–23 is the leader
+(index 0), projector 2 the follower (index 1); values are linear-light
+coordinates u (colorstation.linearize), (m, 2, 3) for the pair at m points.
+
+- :func:`split_lead` splits the colour at leader overlap points between the
+  two projectors (both methods, ``search`` and ``greedy``);
+- :func:`fill` gives one projector the value that completes the other's
+  given value at the partner pixel (eq. 22–23);
+- :func:`fall_back` sets the free value of unsolved points by
+  ``options.out_of_gamut`` (paper, end of Sec. 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from colorstation.colorimetry import XYZ_to_Lab
+from colorstation.compensate import desired_per_material
+from colorstation.correspondence import partner_form_factor
+from colorstation.fallback import PixelContext, apply_fallback
+from colorstation.invert import forward
+from colorstation.split_greedy import fill_in, greedy_split
+from colorstation.split_search import search_split
+from colorstation.transport import form_factor
+
+METHODS = ("search", "greedy")
+
+
+@dataclass(frozen=True)
+class OverlapPoints:
+    """The split's inputs at m overlap pixels of one projector.
+
+    rows : (m,) rows of the projector's PixelGeometry; partner : (m,) rows of
+    the other projector's (its nearest pixel, correspondence.partner_rows);
+    material : (m,); g : (m, 2) form factors of (leader, follower) at the
+    points; ambient, T : (m, 3) XYZ_amb and T' = XYZ_des − XYZ_amb (eq. 19),
+    cd/m²; Lab_des : (m, 3).
+    """
+
+    rows: np.ndarray
+    partner: np.ndarray
+    material: np.ndarray
+    g: np.ndarray
+    ambient: np.ndarray
+    T: np.ndarray
+    Lab_des: np.ndarray
+
+    def take(self, keep: np.ndarray) -> "OverlapPoints":
+        """The points selected by ``keep`` (bool or indices)."""
+        return OverlapPoints(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+
+
+@dataclass
+class Split:
+    """Drive values of both projectors at m points.
+
+    u : (m, 2, 3) linear light (leader, follower); solved : (m,) bool, the
+    pair makes the colour; free : (m,) int, the projector whose value a
+    fallback may set (the other one's is given).
+    """
+
+    u: np.ndarray
+    solved: np.ndarray
+    free: np.ndarray
+
+
+def overlap_points(station, luts, own: int, variant: str, options, geometry, other_geometry,
+                   partner: np.ndarray) -> OverlapPoints:
+    """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0."""
+    scene = station.scene
+    rows = np.flatnonzero(partner >= 0)
+    g_own = form_factor(geometry.distance[rows], geometry.cos_incidence[rows])
+    g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)     # eq. 17 at Q
+    material = geometry.material[rows]
+    ambient, T, Lab_des = (np.zeros((rows.size, 3)) for _ in range(3))
+    for k, XYZ_des in desired_per_material(luts[own], variant, geometry, options).items():
+        sel = material == k
+        ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
+        T[sel] = XYZ_des - ambient[sel]                                              # eq. 19
+        Lab_des[sel] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
+    g = np.stack([g_own, g_other] if own == 0 else [g_other, g_own], axis=1)
+    return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des)
+
+
+def materials(P: OverlapPoints, luts):
+    """(indices into P, the (leader, follower) TetraLUTs) per material present."""
+    for k in np.unique(P.material):
+        yield np.flatnonzero(P.material == k), tuple(lut.material(int(k)).tetra for lut in luts)
+
+
+def split_lead(luts, P: OverlapPoints, options) -> dict[str, Split]:
+    """Split the colour at each point between leader and follower, for each method.
+
+    ``search`` (split_search) and ``greedy`` (split_greedy, the paper's
+    eq. 19–23). Where no split is found the leader shows its greedy colour
+    (step 4 of split_greedy), or black with ``out_of_gamut = black``; the
+    follower's value is then free for :func:`fall_back`.
+    """
+    m = P.rows.size
+    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool), np.ones(m, dtype=np.int64))
+           for name in METHODS}
+    for idx, tetra in materials(P, luts):
+        u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.backend)
+        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.backend)
+        # the search never does worse than the greedy: where it finds nothing, the greedy's split
+        # (or, unsolved, its colour) is taken
+        u_s[~ok_s] = u_g[~ok_s]
+        ok_s |= ok_g
+        if options.out_of_gamut == "black":
+            u_g[~ok_g] = 0.0
+            u_s[~ok_s] = 0.0
+        for name, u, ok in (("greedy", u_g, ok_g), ("search", u_s, ok_s)):
+            out[name].u[idx], out[name].solved[idx] = u, ok
+    return out
+
+
+def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Split:
+    """Projector ``own``'s values completing the other's given values ``u_other`` (m, 3), eq. 22–23.
+
+    Where the remainder is outside ``own``'s gamut the point is unsolved and
+    ``own``'s value free for :func:`fall_back`.
+    """
+    m = P.rows.size
+    split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool), np.full(m, own, dtype=np.int64))
+    split.u[:, 1 - own] = u_other
+    for idx, tetra in materials(P, luts):
+        coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.backend)
+        split.u[idx[found], own] = coords[found]
+        split.solved[idx] = found
+    return split
+
+
+def fall_back(luts, P: OverlapPoints, split: Split, options) -> Split:
+    """``split`` with the free value of its unsolved points set by ``options.out_of_gamut``.
+
+    ``black`` sets it to black; ``clip`` and ``nearest`` apply
+    :func:`colorstation.fallback.apply_fallback` to the remainder, the other
+    projector's light counted as ambient (eq. 22–23, then eq. 14 for nearest).
+    """
+    u = split.u.copy()
+    XYZ_n = luts[0].scene.white.XYZ_n
+    for idx, tetra in materials(P, luts):
+        for free in (0, 1):
+            bad = idx[~split.solved[idx] & (split.free[idx] == free)]
+            if bad.size == 0:
+                continue
+            if options.out_of_gamut == "black":
+                u[bad, free] = 0.0
+                continue
+            light = P.g[bad, 1 - free, None] * forward(tetra[1 - free], u[bad, 1 - free])
+            context = PixelContext(P.g[bad, free], P.ambient[bad] + light, P.Lab_des[bad], XYZ_n, options.metric)
+            remainder = (P.T[bad] - light) / P.g[bad, free, None]
+            u[bad, free], _ = apply_fallback(options.out_of_gamut, tetra[free], remainder, context,
+                                            options.backend)
+    return Split(u, split.solved, split.free)
+
+
+def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
+    """(m, 3) XYZ on the object of pairs u (m, 2, 3): g_1 LUT_1(u_1) + g_2 LUT_2(u_2) + XYZ_amb (eq. 4–5)."""
+    XYZ = P.ambient.copy()
+    for idx, tetra in materials(P, luts):
+        for i in (0, 1):
+            XYZ[idx] += P.g[idx, i, None] * forward(tetra[i], u[idx, i])
+    return XYZ

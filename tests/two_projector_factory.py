@@ -1,0 +1,131 @@
+"""A two-projector test scene: one panel lit from both sides, a box on it casting shadows.
+
+Projector ``a`` stands left of the panel, ``b`` right of it; their images
+overlap in the middle. A box of the panel's own material (so only the depth
+test, not the material, tells the box from the panel behind it) stands in
+the overlap: from each projector it hides a strip of the panel that the
+other one still lights. Each projector's LUT is "measured" with the
+simulator (colorstation.simulate) on a white tile, so tests can solve with
+the engine and check the sum of both projectors' light with the simulator.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from colorstation.colorimetry import spectral_to_XYZ
+from colorstation.measurement import write_lut
+from colorstation.poses import Pose, look_at
+from colorstation.simulate.physics import measure_lut_spectra
+from colorstation.simulate.projector import ProjectorModel
+from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, write_csv, write_pose
+
+POSES = {"a": look_at((-0.9, -0.3, 1.6), (-0.25, 0.0, 0.0), up=(0, 1, 0)),
+         "b": look_at((0.9, -0.3, 1.6), (0.25, 0.0, 0.0), up=(0, 1, 0))}
+BOX = ((0.2, 0.4), (-0.2, 0.2), (0.0, 0.25))
+"""(x, y, z) extents of the box (m), on the primer half (x > 0) of the panel."""
+
+PANEL_N = 24
+"""Quads per side of the panel (scene_factory.plane_obj)."""
+
+ROOM = SPECTRA["room"] / 10
+"""Room light a tenth of scene_factory's: black then sits near L* 30 on the clay."""
+
+
+def box_obj_lines(first_vertex: int, first_normal: int) -> list[str]:
+    """OBJ lines of the box's five visible faces (no bottom), flat normals, group ``primer``."""
+    (x0, x1), (y0, y1), (z0, z1) = BOX
+    quads = [((x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1), (0, 0, 1)),
+             ((x0, y0, z0), (x0, y1, z0), (x0, y1, z1), (x0, y0, z1), (-1, 0, 0)),
+             ((x1, y0, z0), (x1, y0, z1), (x1, y1, z1), (x1, y1, z0), (1, 0, 0)),
+             ((x0, y0, z0), (x0, y0, z1), (x1, y0, z1), (x1, y0, z0), (0, -1, 0)),
+             ((x0, y1, z0), (x1, y1, z0), (x1, y1, z1), (x0, y1, z1), (0, 1, 0))]
+    lines = ["g primer"]
+    for q, (*corners, normal) in enumerate(quads):
+        lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in corners]
+        lines.append(f"vn {normal[0]} {normal[1]} {normal[2]}")
+        v, n = first_vertex + 4 * q, first_normal + q
+        lines.append(f"f {v}//{n} {v + 1}//{n} {v + 2}//{n}")
+        lines.append(f"f {v}//{n} {v + 2}//{n} {v + 3}//{n}")
+    return lines
+
+
+def write_mesh(path: Path, box: bool) -> None:
+    plane_obj(path, n=PANEL_N)
+    if box:
+        first = (PANEL_N + 1) ** 2 + 1
+        with open(path, "a") as fh:
+            fh.write("\n".join(box_obj_lines(first, first)) + "\n")
+
+
+def write_projector_lut(path: Path, model: ProjectorModel, grid: int) -> None:
+    """Simulated LUT measured at pixel (700, 525) on a white tile 1.5 m away, normal incidence."""
+    nodes = [np.linspace(0, 1, grid)] * 3
+    rgb, radiance = measure_lut_spectra(model, nodes, 1.5, 1.0, SPECTRA["tile"])
+    write_lut(path, rgb, radiance, spectral_to_XYZ(radiance),
+              {"MEASUREMENT_PIXEL": "700 525", "INSTRUMENT": "simulated"})
+
+
+def build_two_projector_scene(directory: Path, variants: dict, *, models: dict | None = None,
+                              poses: dict[str, Pose] | None = None, grid: int = 12, box: bool = True,
+                              scale: float = 1.0) -> Path:
+    """Write the scene into ``directory``; returns the scene TOML path.
+
+    variants : {variant: {material: 'lab = [L, a, b]' …}} (materials clay, primer)
+    models : {"a": ProjectorModel, "b": ProjectorModel}, default both the demo unit
+    scale : resolution of both projectors relative to 1400 × 1050 (same lens)
+    """
+    directory.mkdir(parents=True, exist_ok=True)
+    models = models or {"a": ProjectorModel.default(), "b": ProjectorModel.default()}
+    poses = poses or POSES
+    for name, values in SPECTRA.items():
+        write_csv(directory / f"{name}.csv", ROOM if name == "room" else values)
+    write_mesh(directory / "panel.obj", box)
+    width, height = (int(round(r * scale)) for r in RESOLUTION)
+    sx, sy = width / RESOLUTION[0], height / RESOLUTION[1]
+    fx, fy = INTRINSICS["fx"] * sx, INTRINSICS["fy"] * sy
+    cx, cy = (INTRINSICS["cx"] + 0.5) * sx - 0.5, (INTRINSICS["cy"] + 0.5) * sy - 0.5
+    projectors = []
+    for name in ("a", "b"):
+        write_pose(directory / f"pose_{name}.json", poses[name])
+        write_projector_lut(directory / f"projector_{name}.ti3", models[name], grid)
+        projectors.append(f"""[projectors.{name}]
+resolution = [{width}, {height}]
+intrinsics = {{ fx = {fx}, fy = {fy}, cx = {cx}, cy = {cy} }}
+measurement = "projector_{name}.ti3"
+measurement_surface = {{ distance = 1.5, cos_incidence = 1.0, reflectance = "tile.csv" }}
+pose = "pose_{name}.json"
+""")
+    variant_text = "\n".join(f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items())
+                             for v, cols in variants.items())
+    text = f"""name = "two projectors on a panel"
+units = "m"
+
+[mesh]
+path = "panel.obj"
+
+[materials.clay]
+reflectance = "clay.csv"
+faces = "group:clay"
+
+[materials.primer]
+reflectance = "primer.csv"
+faces = "group:primer"
+
+[ambient]
+irradiance = "room.csv"
+up = [0, 1, 0]
+floor_ratio = 0.3
+
+[design]
+illuminant = "D50"
+illuminance = 100.0
+
+{chr(10).join(projectors)}
+{variant_text}
+"""
+    path = directory / "scene.toml"
+    path.write_text(text)
+    return path
