@@ -1,5 +1,6 @@
 """Raster caster against the ray casters (Embree, numpy reference) on the same pixel rays."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from colorstation.poses import Pose, load_pose, look_at
 
 DEMO = Path(__file__).resolve().parents[1] / "measurements" / "demo"
 LENS = (-0.15, 0.05, 1.5e-3, -2e-3, 0.01)  # strong barrel, tangential terms: invertible over the image
-SMALL = Intrinsics(96, 72, 80.0, 80.0, 47.5, 35.5)
+SMALL = Intrinsics(96, 72, 80.0, 84.0, 47.5, 35.5)  # non-square pixels
 
 
 @pytest.fixture(scope="module")
@@ -29,13 +30,14 @@ def door_intrinsics(distortion=(0.0,) * 5):
     return Intrinsics(350, 262, 412.5, 412.5, 174.5, 130.875, distortion)
 
 
-def plane(z=0.0, size=4.0, flip=False):
+def plane(z=0.0, size=4.0):
+    """Square of side ``size`` at height z, two triangles, normal +z by winding."""
     h = size / 2
-    faces = [[0, 2, 1], [0, 3, 2]] if flip else [[0, 1, 2], [0, 2, 3]]
-    return mesh_from_arrays([[-h, -h, z], [h, -h, z], [h, h, z], [-h, h, z]], faces)
+    return mesh_from_arrays([[-h, -h, z], [h, -h, z], [h, h, z], [-h, h, z]], [[0, 1, 2], [0, 2, 3]])
 
 
-def combine(*meshes, normals=False):
+def combine(*meshes):
+    """One mesh of several, faces in the order given."""
     vs, fs, offset = [], [], 0
     for m in meshes:
         vs.append(m.vertices)
@@ -89,8 +91,7 @@ def test_door_matches_numpy_reference_to_float64(door):
 def test_sphere_vertex_and_face_normals_match_numpy(normals, distortion):
     s = trimesh.creation.icosphere(subdivisions=2, radius=0.8)
     mesh = mesh_from_arrays(s.vertices, s.faces, vertex_normals=s.vertex_normals if normals else None)
-    intr = Intrinsics(*SMALL.__dict__.values())
-    intr = Intrinsics(intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy, distortion)
+    intr = replace(SMALL, distortion=distortion)
     raster, ref = both(mesh, intr, look_at([0.3, -2.5, 0.4], [0, 0, 0]), NumpyCaster)
     assert 0.2 < raster.hit.mean() < 0.8
     assert_same_hits(raster, ref, agree=0.995, rtol=1e-10, normal_atol=1e-10)
@@ -128,7 +129,7 @@ def test_mesh_partly_behind_the_lens(distortion):
     mesh = combine(floor, wall, back)
     pose = look_at([0.0, 0.0, 0.5], [0.0, 4.0, 0.2])
     assert (pose.world_to_device(mesh.vertices)[:, 2] <= 0).sum() >= 4
-    intr = Intrinsics(SMALL.width, SMALL.height, SMALL.fx, SMALL.fy, SMALL.cx, SMALL.cy, distortion)
+    intr = replace(SMALL, distortion=distortion)
     raster, ref = both(mesh, intr, pose, NumpyCaster)
     assert_same_hits(raster, ref, agree=0.995, rtol=1e-10, normal_atol=1e-10)
     assert set(np.unique(raster.face)) == {-1, 0, 1, 2}   # floor, wall, sky; never the back one

@@ -154,8 +154,10 @@ def bench_raster(repeats: int = 5) -> dict:
     Returns
     -------
     dict
-        ``faces``, ``pixels``, ``embree_ms`` and ``raster_ms`` (medians over
-        ``repeats``), ``face_agreement`` (share of pixels with the same face).
+        ``faces``, ``pixels``; ``embree_ms``, ``raster_ms`` (wall-clock) and
+        ``embree_cpu_ms``, ``raster_cpu_ms`` (CPU time of all threads, which a
+        busy machine disturbs less), medians over ``repeats``;
+        ``face_agreement`` (share of pixels with the same face).
     """
     import trimesh
 
@@ -174,17 +176,19 @@ def bench_raster(repeats: int = 5) -> dict:
 
     def timed(run):
         result = run()
-        times = []
+        wall, cpu = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run()
-            times.append((time.perf_counter() - t0) * 1e3)
-        return result, float(np.median(times))
+            wall.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.process_time() - c0) * 1e3)
+        return result, float(np.median(wall)), float(np.median(cpu))
 
-    ref, embree_ms = timed(lambda: embree.cast(*pixel_rays(intr, pose)))
-    hits, raster_ms = timed(lambda: raster.cast_image(intr, pose))
+    ref, embree_ms, embree_cpu_ms = timed(lambda: embree.cast(*pixel_rays(intr, pose)))
+    hits, raster_ms, raster_cpu_ms = timed(lambda: raster.cast_image(intr, pose))
     return {"faces": int(mesh.n_faces), "pixels": intr.n_pixels, "embree_ms": embree_ms,
-            "raster_ms": raster_ms, "face_agreement": float(np.mean(ref.face == hits.face))}
+            "raster_ms": raster_ms, "embree_cpu_ms": embree_cpu_ms, "raster_cpu_ms": raster_cpu_ms,
+            "face_agreement": float(np.mean(ref.face == hits.face))}
 
 
 if __name__ == "__main__":
