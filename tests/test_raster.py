@@ -213,3 +213,16 @@ def test_curvature_bound_holds(distortion):
     hx, hy = curvature_bound(*distortion, X, Y)
     assert second[0].max() <= hx and second[1].max() <= hy
     assert second[0].max() > 0.1 * hx              # the bound is not vacuous
+
+
+def test_frames_from_two_threads_do_not_share_scratch(door):
+    from concurrent.futures import ThreadPoolExecutor
+
+    caster = RasterCaster(door)
+    pose = load_pose(DEMO / "pose.json")
+    poses = [Pose(pose.rotation, pose.position + [0.05 * k, 0.0, 0.0]) for k in range(6)]
+    serial = [caster.cast_image(door_intrinsics(), p).face for p in poses]
+    with ThreadPoolExecutor(2) as pool:
+        threaded = list(pool.map(lambda p: caster.cast_image(door_intrinsics(), p).face, poses))
+    for a, b in zip(serial, threaded):
+        np.testing.assert_array_equal(a, b)

@@ -24,6 +24,7 @@ except within ~1e-7 of the triangle size from a shared edge.
 
 from __future__ import annotations
 
+import threading
 import time
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -97,6 +98,7 @@ class RasterCaster:
         self._absdet = np.empty(n_faces)
         self._ranges = np.empty((n_faces, 4), np.int64)
         self._device = np.empty_like(self._vertices)
+        self._scratch = threading.Lock()              # one frame at a time uses the scratch
 
     @cached_property
     def _embree(self) -> EmbreeCaster:
@@ -124,6 +126,11 @@ class RasterCaster:
         q, box = undistorted_grid(intr)
         R = np.ascontiguousarray(pose.rotation, dtype=np.float64)
         C = np.ascontiguousarray(pose.position, dtype=np.float64)
+        with self._scratch:
+            return self._cast_image(intr, q, box, R, C)
+
+    def _cast_image(self, intr, q, box, R, C) -> Hits:
+        """:meth:`cast_image` on the scratch arrays, pose as R (3, 3), C (3,)."""
         kernels.device_vertices(self._vertices, R, C, self._device)
         kernels.setup_triangles(self._device, self._faces, self._castable,
                                 np.array(intr.distortion, dtype=np.float64),
