@@ -24,11 +24,11 @@ class Station:
     Parameters
     ----------
     scene : Scene or path of a scene TOML
-    raycast : ray-casting backend ("embree" or "numpy")
+    raycast : primary-visibility backend: "raster" (exact z-buffer, default), "embree" or "numpy"
     linearize : invert in linear-light coordinates (colorstation.linearize)
     """
 
-    def __init__(self, scene: Scene | str, raycast: str = "embree", linearize: bool = True):
+    def __init__(self, scene: Scene | str, raycast: str = "raster", linearize: bool = True):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.raycast = raycast
         self.linearize = linearize
