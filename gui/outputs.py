@@ -37,10 +37,10 @@ def test_pattern(width: int, height: int, measurement_pixel=None) -> QImage:
         u, v = measurement_pixel
         p.setPen(QPen(QColor(255, 200, 0), 0))
         p.drawEllipse(QPointF(u, v), 12, 12)
-        p.drawText(QPointF(u + 16, v - 8), f"LUT measurement pixel {u}, {v}")
+        p.drawText(QPointF(u + 16, v - 8), f"LUT measurement pixel {u:g}, {v:g}")
     bar_h = max(8, height // 24)
-    for i, colour in enumerate(("white", "red", "lime", "blue")):
-        gradient = QLinearGradient(0, 0, width, 0)
+    for i, colour in enumerate(("white", "red", "lime", "blue")):  # ramps from 0 to full drive
+        gradient = QLinearGradient(width * 0.1, 0, width * 0.9, 0)
         gradient.setColorAt(0, QColor("black"))
         gradient.setColorAt(1, QColor(colour))
         p.fillRect(QRectF(width * 0.1, height * 0.7 + i * bar_h, width * 0.8, bar_h), gradient)

@@ -1,0 +1,35 @@
+"""The overlay benchmark runs end to end (on the fake station; figures are not checked)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gui.bench import demo_trajectory, format_report, run_benchmark
+from test_gui_models import FakeStation
+
+
+def test_demo_trajectory_sweeps_around_the_scene_pose_aimed_at_its_target():
+    scene = FakeStation().scene
+    samples = demo_trajectory(scene, "left", seconds=4.0, rate=60.0)
+    assert len(samples) == 240 and samples[1].t == pytest.approx(1 / 60)
+    base = scene.projectors["left"].pose
+    offsets = np.array([s.pose.position - base.position for s in samples])
+    assert np.allclose(offsets[0], 0) and np.abs(offsets).max() == pytest.approx(0.10, abs=1e-3)
+    depth = (scene.mesh.vertices.mean(axis=0) - base.position) @ base.rotation[:, 2]
+    target = base.position + base.rotation[:, 2] * depth  # on the axis, level with the mesh centre
+    for s in samples[::40]:  # the optical axis keeps passing through the target point
+        axis = s.pose.rotation[:, 2]
+        to_target = target - s.pose.position
+        assert np.allclose(np.cross(axis, to_target / np.linalg.norm(to_target)), 0, atol=1e-9)
+
+
+@pytest.mark.parametrize("window", [False, True])
+def test_benchmark_reports_overlay_rate_and_latency(qapp, window):
+    report = run_benchmark(FakeStation(delay=0.01), seconds=0.6, warm_up_s=0.2, window=window)
+    preview = report["preview"]
+    assert report["errors"] == [] and report["mode"] == ("window" if window else "headless")
+    assert preview["frames"] > 3 and preview["fps"] > 5
+    assert 0 < preview["latency_ms"]["mean"] < 500
+    assert report["preview_size"] == [20, 15]  # 80 × 60 at the default preview scale 0.25
+    assert "pose→image latency" in format_report(report)
