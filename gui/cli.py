@@ -83,6 +83,9 @@ def run(args) -> int:
     outcome = {"code": 0, "message": None}
     window.model.events.station.connect(lambda _: _apply_pose_options(window, args))
     if args.screenshot:
+        # the run quits itself; closing the window after the loop must not post a second quit
+        # (it would end the next event loop of this process at once)
+        app.setQuitOnLastWindowClosed(False)
         _screenshot_when_ready(window, app, args, outcome)
     window.show()
     if args.scene:
