@@ -22,7 +22,7 @@ def _run(args) -> int:
     options = solve_options(args)
     out = Path(args.out)
     variants = args.variant or list(scene.variants)
-    print(f"demo scene: {scene.name} ({DEMO_SCENE})")
+    print(f"demo scene: {scene.name} ({DEMO_SCENE}); out of gamut: {options.out_of_gamut}")
     print(f"{'variant':<12} {'projector':<10} {'on object':>10} {'in gamut':>9} {'fallback ΔE mean/max':>22}  output")
     for variant in variants:
         stats = run_compensation(station, variant, [], {}, options, out / variant, quiet=True)
@@ -41,4 +41,4 @@ def register(sub) -> None:
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
     p.add_argument("--variant", action="append", default=[], help="only this variant (repeatable)")
     add_solve_arguments(p)
-    p.set_defaults(func=_run, out_of_gamut="clip")
+    p.set_defaults(func=_run, out_of_gamut="nearest")
