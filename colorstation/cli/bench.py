@@ -1,15 +1,13 @@
 """``colorstation bench``: throughput measurements.
 
 Sub-commands: ``invert`` (our inversion backends against the paper's
-Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``),
-and ``frame`` when ``colorstation.bench.frame`` exists (it provides
-``bench_frame(args)`` and adds its options with ``add_frame_arguments(parser)``).
+Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``)
+and ``frame`` (one whole live frame, ``colorstation.bench.frame``).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 
 
 def _positive(text: str) -> int:
@@ -36,16 +34,6 @@ def _invert(args: argparse.Namespace) -> int:
     return 0
 
 
-def _frame_module():
-    """colorstation.bench.frame when it is there and imports, else None."""
-    try:
-        return importlib.import_module("colorstation.bench.frame")
-    except ModuleNotFoundError as exc:
-        if exc.name != "colorstation.bench.frame":
-            raise
-        return None
-
-
 def register(subparsers) -> None:
     """Add ``bench`` and its sub-commands to the top-level parser."""
     parser = subparsers.add_parser("bench", help="measure throughput (inversion, frames)",
@@ -53,7 +41,7 @@ def register(subparsers) -> None:
     sub = parser.add_subparsers(dest="bench", metavar="WHAT")
     sub.required = True
     inv = sub.add_parser("invert", help="exact LUT inversion: our backends vs Algorithm 1, scipy, colour",
-                         description="Invert image-like targets (10 %% out of gamut) through a synthetic "
+                         description="Invert image-like targets (10 % out of gamut) through a synthetic "
                                      "non-additive LUT with every backend and peer, on the same inputs.")
     inv.add_argument("--pixels", type=_positive, default=1400 * 1050,
                      help="number of targets (default 1400×1050 = 1470000)")
@@ -62,9 +50,10 @@ def register(subparsers) -> None:
                      help="timed runs of the fast backends, best taken (default 3)")
     inv.add_argument("--json", action="store_true", help="print the results as JSON")
     inv.set_defaults(func=_invert)
-    frame = _frame_module()
-    if frame is not None:
-        fp = sub.add_parser("frame", help="one compensated frame end to end")
-        if hasattr(frame, "add_frame_arguments"):
-            frame.add_frame_arguments(fp)
-        fp.set_defaults(func=frame.bench_frame)
+    from colorstation.bench.frame import add_frame_arguments, bench_frame
+
+    fp = sub.add_parser("frame", help="one compensated frame end to end (ray casting to fallback)",
+                        description="The demo door subdivided to ~136k faces at 1400×1050, about 10 % "
+                                    "of the pixels out of gamut, solved as the live station does.")
+    add_frame_arguments(fp)
+    fp.set_defaults(func=bench_frame)
