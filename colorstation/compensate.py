@@ -133,21 +133,23 @@ class _LazyContext:
 
 
 def _solve_material(luts, k, targets, context, options):
-    """Drive values, linear coordinates and found flags of one material's pixels."""
+    """Drive values, linear coordinates, found flags and (lut method) the fallback's LUT_k XYZ."""
     mat = luts.material(k)
     if options.method == "matrix":
         drive, found = matrix_solve(mat.XYZ, luts.gray_response, targets)
         if options.out_of_gamut == "black":
             drive[~found] = 0.0
         u = luts.linear(drive)
-        return drive, u, found
+        return drive, u, found, None
     tetra = luts.measured_tetra if options.method == "none" else mat.tetra
     u, found = invert(tetra, targets, backend=options.backend)
     bad = ~found
+    fallback_XYZ = None
     if np.any(bad):
-        u[bad], _ = apply_fallback(options.out_of_gamut, tetra, targets[bad], context.subset(bad),
-                                   options.backend)
-    return luts.drive(u), u, found
+        u[bad], fallback_XYZ = apply_fallback(options.out_of_gamut, tetra, targets[bad], context.subset(bad),
+                                              options.backend)
+    # the fallback's LUT XYZ is LUT_k's only for the full method ("none" falls back in the measured LUT)
+    return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None
 
 
 def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
@@ -179,14 +181,14 @@ def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
             targets = np.tile(XYZ_des, (sel.stop - sel.start, 1))
         t2 = time.perf_counter()
         context = _LazyContext(g, amb, Lab_k, XYZ_n, options)
-        drive, u, found = _solve_material(luts, k, targets, context, options)
+        drive, u, found, fallback_XYZ = _solve_material(luts, k, targets, context, options)
         t3 = time.perf_counter()
         idx = geometry.index[sel]
         scatter_group(idx, drive, found, Lab_k, rgb, mask, de, lab_des, lab_ach, MASK_IN_GAMUT, MASK_FALLBACK)
         bad = np.flatnonzero(~found)
         if bad.size:
             # the physical prediction of what the fallback drive shows (eq. 4–5)
-            lut_xyz = forward(mat.tetra, u[bad])
+            lut_xyz = forward(mat.tetra, u[bad]) if fallback_XYZ is None else fallback_XYZ
             achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[bad], g[bad]), XYZ_n)
             lab_ach[idx[bad]] = achieved
             de[idx[bad]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), options.metric)
