@@ -107,3 +107,56 @@ def scatter_group(index, drive, found, Lab_des, rgb, mask, delta_E, desired_Lab,
             achieved_Lab[p, j] = Lab_des[j]
         mask[p] = in_gamut_class if found[i] else fallback_class
         delta_E[p] = 0.0
+
+
+@numba.njit(cache=True)
+def compact_hits(face, face_material, cos_incidence, n_materials):
+    """Flat indices of compensable hits, sorted (stably) by material — a counting sort.
+
+    face : (N,) int64 hit face or −1; face_material : (F,) int64 material or −1;
+    cos_incidence : (N,). A pixel is compensable when it hits a face of a
+    material from the front (cos > 0); a hit on a face of no material occludes.
+
+    Returns
+    -------
+    index : (n,) int64 sorted by material; occluded : (m,) int64
+    """
+    N = face.shape[0]
+    counts = np.zeros(n_materials + 1, np.int64)
+    n_occluded = 0
+    for p in range(N):
+        f = face[p]
+        if f < 0:
+            continue
+        k = face_material[f]
+        if k >= 0 and cos_incidence[p] > 0:
+            counts[k + 1] += 1
+        else:
+            n_occluded += 1
+    for k in range(n_materials):
+        counts[k + 1] += counts[k]
+    index = np.empty(counts[n_materials], np.int64)
+    occluded = np.empty(n_occluded, np.int64)
+    fill = counts[:n_materials].copy()
+    j = 0
+    for p in range(N):
+        f = face[p]
+        if f < 0:
+            continue
+        k = face_material[f]
+        if k >= 0 and cos_incidence[p] > 0:
+            index[fill[k]] = p
+            fill[k] += 1
+        else:
+            occluded[j] = p
+            j += 1
+    return index, occluded
+
+
+def compact_hits_reference(face, face_material, cos_incidence, n_materials):
+    """numpy reference of :func:`compact_hits`."""
+    hit = face >= 0
+    material = np.where(hit, face_material[np.where(hit, face, 0)], -1)
+    ok = hit & (material >= 0) & (cos_incidence > 0)
+    index = np.flatnonzero(ok)
+    return index[np.argsort(material[index], kind="stable")], np.flatnonzero(hit & ~ok)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from colorstation.frame_kernels import compact_hits
 from colorstation.geometry.camera import Intrinsics, pixel_rays
 from colorstation.poses import Pose
 
@@ -89,11 +90,11 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
         origins, directions = pixel_rays(intr, pose)
         hits = caster.cast(origins, directions)
     cast_ms = (time.perf_counter() - t0) * 1e3
-    hit = hits.face >= 0
-    material = np.where(hit, face_material[np.where(hit, hits.face, 0)], -1)
-    ok = hit & (material >= 0) & (hits.cos_incidence > 0)
-    index = np.flatnonzero(ok)
-    index = index[np.argsort(material[index], kind="stable")]
-    return PixelGeometry(intr.width, intr.height, index, material[index], hits.distance[index],
+    n_materials = int(face_material.max()) + 1 if face_material.size else 0
+    index, occluded = compact_hits(np.ascontiguousarray(hits.face, dtype=np.int64),
+                                   np.ascontiguousarray(face_material, dtype=np.int64),
+                                   np.ascontiguousarray(hits.cos_incidence), n_materials)
+    material = face_material[hits.face[index]]
+    return PixelGeometry(intr.width, intr.height, index, material, hits.distance[index],
                          hits.cos_incidence[index], hits.normal[index], hits.point[index],
-                         np.flatnonzero(hit & ~ok), cast_ms, pose)
+                         occluded, cast_ms, pose)

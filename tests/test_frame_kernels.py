@@ -25,3 +25,17 @@ def test_uniform_lookup_matches_interp_and_keeps_nan():
     assert np.isnan(got[5, 1]) and np.isnan(ref[5, 1])
     ok = ~np.isnan(ref)
     assert np.allclose(got[ok], ref[ok], atol=1e-12)
+
+
+def test_compact_hits_matches_reference():
+    from colorstation.frame_kernels import compact_hits, compact_hits_reference
+
+    rng = np.random.default_rng(1)
+    face_material = rng.integers(-1, 3, 50)
+    face = rng.integers(-1, 50, 10000)
+    cos = rng.uniform(-0.2, 1, 10000)
+    cos[face < 0] = np.nan
+    got = compact_hits(face, face_material, cos, 3)
+    ref = compact_hits_reference(face, face_material, cos, 3)
+    assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    assert np.all(np.diff(face_material[face[got[0]]]) >= 0)
