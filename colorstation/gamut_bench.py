@@ -1,8 +1,8 @@
 """A synthetic non-additive LUT, random out-of-gamut pixels, and the nearest-fallback benchmark.
 
 ``bench_nearest(n)`` is what ``colorstation bench`` calls for the fallback:
-it times ``gamut.nearest`` on n out-of-gamut pixels of varied form factor,
-ambient and desired colour, and compares a subset with
+it times ``gamut.nearest`` on the out-of-gamut pixels of a frame-like image
+and on unrelated random pixels, and compares a random subset of each with
 ``gamut.brute_force_nearest`` on the same model.
 """
 
@@ -16,6 +16,7 @@ from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab
 from colorstation.fallback import PixelContext
 from colorstation.gamut import brute_force_nearest, nearest, nearest_with_delta_E
 from colorstation.gamut_index import nearest_index
+from colorstation.invert import invert
 from colorstation.invert.forward import forward
 from colorstation.invert.tetra import TetraLUT
 
@@ -27,6 +28,8 @@ WHITE_SEGMENT = np.array([0.97, 1.0, 1.12])
 """XYZ of the white-segment boost per unit Y (a cooler white than the primaries' sum)."""
 D65_WHITE = np.array([95.047, 100.0, 108.883])
 """Reference white of the synthetic pixels, cd/m²."""
+FRAME_COLOURS = np.array([[45.0, 78.0, 58.0], [72.0, -80.0, 62.0], [32.0, 38.0, -88.0]])
+"""Desired L*a*b* of the three materials of :func:`frame_pixels`: saturated red, green and violet."""
 
 
 def synthetic_XYZ(u: np.ndarray, white_Y: float = 500.0) -> np.ndarray:
@@ -84,45 +87,78 @@ def random_pixels(tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 197
     return targets, PixelContext(g, ambient, Lab, XYZ_n, metric)
 
 
+def frame_pixels(tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 1976",
+                 XYZ_n: np.ndarray = D65_WHITE) -> tuple[np.ndarray, PixelContext]:
+    """The out-of-gamut pixels of an n-pixel image region, in row order, as a frame passes them.
+
+    1400 columns; three materials side by side, each with one saturated
+    desired colour (FRAME_COLOURS); g (0.04–0.3) and a tinted ambient (2–10 %
+    of Y_n) vary smoothly across the image. Only the pixels whose target
+    invert() cannot find are kept, as compensate.py passes them.
+    """
+    width = 1400
+    height = max(1, n // width)
+    y, x = np.mgrid[0:height, 0:width].reshape(2, -1) / np.array([[max(height - 1, 1)], [width - 1]])
+    rng = np.random.default_rng(seed)
+    phase = rng.uniform(0, 2 * np.pi, 3)
+    g = 0.04 + 0.26 * (0.5 + 0.5 * np.sin(3.1 * x + 1.7 * y + phase[0]) * np.cos(2.3 * x - 1.1 * y))
+    tint = 1.0 + 0.2 * np.stack([np.sin(2 * x + phase[1]), np.cos(3 * y + phase[2]), np.sin(x + y)], axis=1)
+    ambient = (0.02 + 0.08 * x * y)[:, None] * XYZ_n * tint
+    Lab = FRAME_COLOURS[np.minimum((3 * x).astype(int), 2)]
+    targets = (Lab_to_XYZ(Lab, XYZ_n) - ambient) / g[:, None]
+    out = ~invert(tetra, targets)[1]
+    return targets[out], PixelContext(g[out], ambient[out], Lab[out], XYZ_n, metric)
+
+
 def bench_nearest(n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 1976",
                   backend: str = "numba", seed: int = 0) -> dict:
     """Throughput of ``gamut.nearest`` and its accuracy against the brute-force optimum.
 
+    Two cases on the synthetic 12³ LUT: ``frame`` (:func:`frame_pixels`, the
+    out-of-gamut pixels of an n-pixel image, coherent like a real frame's)
+    and ``random`` (:func:`random_pixels`, n unrelated pixels, the worst case).
+
     Parameters
     ----------
-    n : out-of-gamut pixels timed (synthetic 12³ LUT, :func:`random_pixels`)
-    reference : how many of them are also solved by brute_force_nearest
+    n : image pixels of the frame case, pixels of the random case
+    reference : pixels of each case, drawn at random, also solved by brute_force_nearest
     metric, backend : as for ``gamut.nearest``
 
     Returns
     -------
-    dict with ``pixels``, ``mpx_per_s`` (best of three runs, the index already
-    built), ``index_build_s``, ``reference_pixels``, ``within_0_3`` (share of
-    the reference pixels with ΔE ≤ brute-force ΔE + 0.3), ``excess_p99`` and
-    ``excess_max`` (ΔE − brute-force ΔE), ``mean_delta_E``.
+    dict: ``metric``, ``backend``, ``index_build_s``, ``mpx_per_s`` and ``pixels``
+    of the frame case, ``within_0_3`` (the lower of the two cases), and
+    ``cases``: per case ``pixels``, ``mpx_per_s`` (out-of-gamut pixels per
+    second, best of three runs, index built), ``reference_pixels``,
+    ``within_0_3`` (share with ΔE ≤ brute-force ΔE + 0.3), ``excess_p99``,
+    ``excess_max`` (ΔE − brute-force ΔE) and ``mean_delta_E``.
     """
     tetra = synthetic_tetra()
-    targets, pixels = random_pixels(tetra, n, seed, metric)
     t0 = time.perf_counter()
-    nearest_index(tetra, pixels.XYZ_n)
+    nearest_index(tetra, D65_WHITE)
     build = time.perf_counter() - t0
-    warm = min(n, 1000)
-    nearest(tetra, targets[:warm], _subset(pixels, slice(0, warm)), backend)     # compile / load cache
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        nearest(tetra, targets, pixels, backend)
-        times.append(time.perf_counter() - t0)
-    m = min(n, reference)
-    sub = _subset(pixels, slice(0, m))
-    _, de = nearest_with_delta_E(tetra, targets[:m], sub, backend)
-    _, de_ref = brute_force_nearest(tetra, sub)
-    excess = de - de_ref
-    return {"pixels": n, "metric": metric, "backend": backend, "mpx_per_s": n / min(times) / 1e6,
-            "index_build_s": build, "reference_pixels": m,
-            "within_0_3": float(np.mean(excess <= 0.3)),
-            "excess_p99": float(np.percentile(excess, 99)), "excess_max": float(excess.max()),
-            "mean_delta_E": float(de.mean())}
+    rng = np.random.default_rng(seed)
+    cases = {}
+    for name, (targets, pixels) in (("frame", frame_pixels(tetra, n, seed, metric)),
+                                    ("random", random_pixels(tetra, n, seed, metric))):
+        m = len(targets)
+        warm = min(m, 1000)
+        nearest(tetra, targets[:warm], _subset(pixels, slice(0, warm)), backend)    # compile / load cache
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            nearest(tetra, targets, pixels, backend)
+            times.append(time.perf_counter() - t0)
+        _, de = nearest_with_delta_E(tetra, targets, pixels, backend)
+        rows = np.sort(rng.choice(m, min(m, reference), replace=False))
+        excess = de[rows] - brute_force_nearest(tetra, _subset(pixels, rows))[1]
+        cases[name] = {"pixels": m, "mpx_per_s": m / min(times) / 1e6, "reference_pixels": int(rows.size),
+                       "within_0_3": float(np.mean(excess <= 0.3)),
+                       "excess_p99": float(np.percentile(excess, 99)), "excess_max": float(excess.max()),
+                       "mean_delta_E": float(de.mean())}
+    return {"metric": metric, "backend": backend, "index_build_s": build, "pixels": cases["frame"]["pixels"],
+            "mpx_per_s": cases["frame"]["mpx_per_s"],
+            "within_0_3": min(c["within_0_3"] for c in cases.values()), "cases": cases}
 
 
 def _subset(pixels: PixelContext, rows) -> PixelContext:

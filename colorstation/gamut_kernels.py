@@ -11,6 +11,11 @@ Per pixel (gamut_model has the model and the argument conventions):
    in its first cell, where a real projector's crosstalk sets in and the
    black bound often holds a local minimum; if E² is lower there, 2 runs again.
 
+Pixels come in blocks of consecutive rows; a pixel that continues the
+previous one smoothly (same colour, close g and ambient: a region of a
+frame) skips 1 and 3 and starts 2 from the previous optimum, except every
+RESCORE-th, which runs 1–3 with the previous optimum as one more candidate.
+
 The numpy reference with the same signature is gamut_numpy.nearest_numpy.
 """
 
@@ -31,10 +36,10 @@ EXPAND = 1.5
 a large residual in a nearly flat cell, whose neighbour descends further."""
 EXPANSIONS = 4
 """Doublings of such a step at most (16 times the accepted step)."""
-U_TOLERANCE = 1e-6
-"""A step shorter than this (node units, 1/15 of a 16-bit level) ends the refinement."""
-PROGRESS = 1e-6
-"""A step lowering E² by less than this share ends it (E changes by 5e-7 of itself)."""
+U_TOLERANCE = 1e-5
+"""A step shorter than this (node units, 2/3 of a 16-bit drive level) ends the refinement."""
+PROGRESS = 1e-4
+"""A step lowering E² by less than this share ends it (E changes by 5e-5 of itself: 0.002 at ΔE 40)."""
 PROBE = 1e-9
 """Offset (node units) into the box at which a coordinate on a bound takes its one-sided
 derivative: the tetrahedron entered by moving that coordinate alone."""
@@ -42,6 +47,19 @@ TRUSTED = 0.1
 """The model is trusted to say convergence once its last prediction of the fall of E² was this close."""
 RESTARTS = 2
 """Escape probes at most after convergence (each may restart Gauss-Newton)."""
+BLOCK = 32
+"""Consecutive pixels solved in order by one thread (fixed, so the result does not depend on
+the number of threads): neighbours in an image have nearly the same optimum."""
+RESCORE = 8
+"""A pixel similar to the previous one starts Gauss-Newton from its optimum, without candidates
+or escape probes, except every RESCORE-th, which is solved in full (with the previous optimum
+as one more candidate): a basin that stops being the best is left within RESCORE pixels."""
+SIMILAR_G = 0.02
+"""Similar pixels: form factors within 2 % ..."""
+SIMILAR_AMBIENT = 0.005
+"""... ambient within 0.5 % of the white's Y per component ..."""
+SIMILAR_LAB = 0.5
+"""... and desired colours within ΔE*ab 0.5 (the same material and variant, or a smooth texture)."""
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -228,28 +246,52 @@ def _best_candidate(q, pixel, candidates, best_u, f_best):
     return best_u, f_best
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _similar(pixel, previous, white_Y):
+    """Whether ``pixel`` is a smooth continuation of ``previous`` (same material and colour, close geometry)."""
+    g, amb, des = pixel[0], pixel[1], pixel[2]
+    g_p, amb_p, des_p = previous[0], previous[1], previous[2]
+    return (abs(g - g_p) <= SIMILAR_G * g_p
+            and max(abs(amb[0] - amb_p[0]), abs(amb[1] - amb_p[1]), abs(amb[2] - amb_p[2])) <= SIMILAR_AMBIENT * white_Y
+            and (des[0] - des_p[0]) ** 2 + (des[1] - des_p[1]) ** 2 + (des[2] - des_p[2]) ** 2 <= SIMILAR_LAB ** 2)
+
+
 @nb.njit(cache=True, error_model="numpy")
-def _nearest_pixel(i, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
+def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
                    iterations, u_out, de_out):
-    """Row i of ``nearest_kernel`` (a function of its own: parfors does not take the inlined maths)."""
+    """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
+    take the inlined maths)."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
-    pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
-    if not ok:
-        u_out[i, 0] = u_out[i, 1] = u_out[i, 2] = np.nan
-        de_out[i] = np.nan
-        return
-    q = reference_Lab((targets[i, 0], targets[i, 1], targets[i, 2]), k, inv_white)
-    u, f = _best_candidate(q, pixel, boundary, (box[0, 0], box[0, 1], box[0, 2]), np.inf)
-    u, f = _best_candidate(q, pixel, inner, u, f)
-    u, f = refine(u, pixel, grid, XYZ, box, iterations)
-    u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
-    de_out[i] = np.sqrt(f)
+    u = (box[0, 0], box[0, 1], box[0, 2])
+    warm, since = False, 0
+    previous, _ = pixel_row(b * BLOCK, g, ambient, Lab_des, inv_white, metric)
+    for i in range(b * BLOCK, min(targets.shape[0], (b + 1) * BLOCK)):
+        pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
+        if not ok:
+            u_out[i, 0] = u_out[i, 1] = u_out[i, 2] = np.nan
+            de_out[i] = np.nan
+            continue
+        similar = warm and _similar(pixel, previous, XYZ_n[1])
+        if similar and since < RESCORE:
+            u, f = gauss_newton(u, pixel, grid, XYZ, box, iterations)
+            since += 1
+        else:
+            q = reference_Lab((targets[i, 0], targets[i, 1], targets[i, 2]), k, inv_white)
+            start, f = _best_candidate(q, pixel, boundary, (box[0, 0], box[0, 1], box[0, 2]), np.inf)
+            start, f = _best_candidate(q, pixel, inner, start, f)
+            if similar and objective_at(u, pixel, grid, XYZ) < f:
+                start = u
+            u, f = refine(start, pixel, grid, XYZ, box, iterations)
+            since = 1
+        previous, warm = pixel, True
+        u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
+        de_out[i] = np.sqrt(f)
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
                    iterations, u_out, de_out):
-    """Eq. 14 for every pixel, in parallel.
+    """Eq. 14 for every pixel, in parallel over blocks of BLOCK consecutive rows.
 
     targets : (n, 3) LUT-space targets (eq. 15), for the candidate look-up only
     g (n,), ambient (n, 3) cd/m², Lab_des (n, 3), XYZ_n (3,) cd/m², metric 0 | 1
@@ -259,6 +301,6 @@ def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, 
     iterations : Gauss-Newton iterations at most per run
     u_out : (n, 3) node coordinates; de_out : (n,) ΔE at them; NaN for unusable pixels
     """
-    for i in nb.prange(targets.shape[0]):
-        _nearest_pixel(i, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
+    for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
+        _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
                        iterations, u_out, de_out)

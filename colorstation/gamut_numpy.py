@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
-from colorstation.gamut_kernels import (EXPAND, EXPANSIONS, HALVINGS, PROBE, PROGRESS, RESTARTS, TRUST_START,
-                                        TRUSTED, U_TOLERANCE)
+from colorstation.gamut_kernels import (BLOCK, EXPAND, EXPANSIONS, HALVINGS, PROBE, PROGRESS, RESCORE, RESTARTS,
+                                        SIMILAR_AMBIENT, SIMILAR_G, SIMILAR_LAB, TRUST_START, TRUSTED, U_TOLERANCE)
 from colorstation.gamut_scan import POLISH_FLOOR
 from colorstation.gamut_lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000_numpy
 
@@ -230,20 +230,51 @@ def _usable(g, ambient, Lab_des):
 
 def nearest_numpy(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
                   iterations, u_out, de_out):
-    """Reference of ``gamut_kernels.nearest_kernel`` (same arguments, same outputs)."""
+    """Reference of ``gamut_kernels.nearest_kernel`` (same arguments, same outputs).
+
+    Row j of every block at once, j = 0 … BLOCK − 1, so that each row sees its
+    block's previous usable row as the kernel does.
+    """
     inv_white = 1.0 / XYZ_n
     ok = _usable(g, ambient, Lab_des)
     u_out[~ok], de_out[~ok] = np.nan, np.nan
-    rows = np.flatnonzero(ok)
-    if not rows.size:
-        return
-    pix = (g[rows], ambient[rows], Lab_des[rows], inv_white, metric)
-    q, _ = lab_jacobian(k * targets[rows], inv_white)
-    u, f = _scored(q, pix, boundary)
-    u_in, f_in = _scored(q, pix, inner)
-    u[f_in < f] = u_in[f_in < f]
-    u, f = refine(u, pix, grid, XYZ, box, iterations)
-    u_out[rows], de_out[rows] = u, np.sqrt(f)
+    blocks = (len(targets) + BLOCK - 1) // BLOCK
+    u_prev, g_prev = np.zeros((blocks, 3)), np.ones(blocks)
+    amb_prev, des_prev = np.zeros((blocks, 3)), np.zeros((blocks, 3))
+    warm, since = np.zeros(blocks, dtype=bool), np.zeros(blocks, dtype=int)
+    for j in range(BLOCK):
+        rows = np.arange(blocks) * BLOCK + j
+        live = np.flatnonzero(rows < len(targets))
+        live = live[ok[rows[live]]]
+        if not live.size:
+            continue
+        r = rows[live]
+        similar = (warm[live] & (np.abs(g[r] - g_prev[live]) <= SIMILAR_G * g_prev[live])
+                   & (np.abs(ambient[r] - amb_prev[live]).max(axis=1) <= SIMILAR_AMBIENT * XYZ_n[1])
+                   & (np.sum((Lab_des[r] - des_prev[live]) ** 2, axis=1) <= SIMILAR_LAB ** 2))
+        follow = similar & (since[live] < RESCORE)
+        u, f = np.empty((live.size, 3)), np.empty(live.size)
+        for rule, cold in ((follow, False), (~follow, True)):
+            sel = np.flatnonzero(rule)
+            if not sel.size:
+                continue
+            rr, bb = r[sel], live[sel]
+            pix = (g[rr], ambient[rr], Lab_des[rr], inv_white, metric)
+            if not cold:
+                u[sel], f[sel] = gauss_newton(u_prev[bb], pix, grid, XYZ, box, iterations)
+                continue
+            q, _ = lab_jacobian(k * targets[rr], inv_white)
+            start, f0 = _scored(q, pix, boundary)
+            u_in, f_in = _scored(q, pix, inner)
+            better = f_in < f0
+            start[better], f0[better] = u_in[better], f_in[better]
+            f_prev = np.where(similar[sel], objective(forward_jacobian(grid, XYZ, u_prev[bb])[0], *pix), np.inf)
+            start[f_prev < f0] = u_prev[bb][f_prev < f0]
+            u[sel], f[sel] = refine(start, pix, grid, XYZ, box, iterations)
+        since[live] = np.where(follow, since[live] + 1, 1)
+        u_prev[live], g_prev[live], amb_prev[live], des_prev[live] = u, g[r], ambient[r], Lab_des[r]
+        warm[live] = True
+        u_out[r], de_out[r] = u, np.sqrt(f)
 
 
 def brute_force_numpy(grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step, u_out, de_out):

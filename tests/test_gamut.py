@@ -15,7 +15,7 @@ from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.errors import ColorstationError
 from colorstation.fallback import PixelContext, apply_fallback
 from colorstation.gamut import brute_force_nearest, nearest, nearest_with_delta_E
-from colorstation.gamut_bench import D65_WHITE, bench_nearest, random_pixels, synthetic_tetra
+from colorstation.gamut_bench import D65_WHITE, bench_nearest, frame_pixels, random_pixels, synthetic_tetra
 from colorstation.gamut_index import boundary_samples, kernel_grid, nearest_index
 from colorstation.gamut_lab import residual_CIE2000, residual_CIE2000_numpy
 from colorstation.gamut_model import forward_jacobian
@@ -73,7 +73,7 @@ def test_nearest_CIE2000_just_outside_the_gamut(tetra):
     assert np.mean(de - de_ref <= 0.3) >= 0.99
     assert np.allclose(de, _on_object_delta_E(tetra, u, ctx), atol=1e-8)
     u76, _ = nearest(tetra, targets[near], _context(pixels, near, "CIE 1976"))
-    assert np.all(de <= _on_object_delta_E(tetra, u76, ctx) + 1e-4)          # it optimises ΔE00, not ΔE*ab
+    assert np.all(de <= _on_object_delta_E(tetra, u76, ctx) + 0.01)          # it optimises ΔE00, not ΔE*ab
 
 
 @pytest.mark.parametrize("metric", ["CIE 1976", "CIE 2000"])
@@ -84,6 +84,21 @@ def test_numba_matches_numpy_reference(tetra, metric):
     u_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
     assert np.max(np.abs(de_nb - de_np)) < 1e-5
     assert np.mean(np.max(np.abs(u_nb - u_np), axis=1) < 1e-6) > 0.99
+
+
+def test_frame_pixels_follow_their_neighbours(tetra):
+    """Coherent pixels (warm starts from the previous optimum): same result as the reference, at the optimum."""
+    targets, pixels = frame_pixels(tetra, 14000, seed=22)
+    targets, ctx = targets[:1500], _context(pixels, slice(0, 1500))
+    ctx.g[700] = np.nan                                                       # a gap inside a block
+    u_nb, de_nb = nearest_with_delta_E(tetra, targets, ctx, backend="numba")
+    u_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
+    assert np.isnan(de_nb[700]) and np.isnan(de_np[700])
+    ok = np.isfinite(de_nb)
+    assert np.max(np.abs(de_nb - de_np)[ok]) < 1e-6
+    rows = np.flatnonzero(ok)[::5]
+    _, de_ref = brute_force_nearest(tetra, _context(pixels, rows), samples_per_cell=3)
+    assert np.mean(de_nb[rows] - de_ref <= 0.3) >= 0.99
 
 
 @pytest.mark.parametrize("metric", ["CIE 1976", "CIE 2000"])
@@ -204,6 +219,9 @@ def test_spread_kernel_matches_numpy_reference(tetra):
 
 
 def test_bench_nearest_reports_speed_and_accuracy():
-    result = bench_nearest(2000, reference=100)
-    assert result["pixels"] == 2000 and result["reference_pixels"] == 100
-    assert result["mpx_per_s"] > 0 and 0.9 <= result["within_0_3"] <= 1.0
+    result = bench_nearest(2800, reference=100)
+    frame, random = result["cases"]["frame"], result["cases"]["random"]
+    assert 0 < frame["pixels"] <= 2800 and random["pixels"] == 2800
+    assert frame["reference_pixels"] == random["reference_pixels"] == 100
+    assert result["mpx_per_s"] == frame["mpx_per_s"] > 0 and random["mpx_per_s"] > 0
+    assert result["within_0_3"] >= 0.95
