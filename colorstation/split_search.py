@@ -62,24 +62,75 @@ FOLLOWER_MARGIN = 0.02
 """Linear light the other projector is kept from its limits where the colour allows: its value
 is recomputed at its own pixels, a pixel away, and must still fit its cube there (the split
 moves by ~0.5 % of T' per pixel on a panel seen at 1.5 m from 1400 pixels)."""
-INFEASIBLE_STREAK = 2
-"""A point leaves the iteration after this many linearisations in a row without any split:
-the secant model is close to the LUT, so two misses mean the colour is out of reach."""
+STALL_STEPS = 3
+STALL_RATIO = 0.5
+"""A point leaves the iteration when its residual has not halved over STALL_STEPS steps: a
+feasible split converges at least that fast (from far away, through linearisations with no
+split at all, the residual still falls by orders of magnitude), while a colour out of reach
+cycles at a residual of several per cent."""
 NEWTON_STEPS = 60
 """Dual Newton steps at most per QP; a feasible one converges in under 10."""
 RESIDUAL_RTOL = 1e-11
 """QP converged when |A u − b|∞ ≤ this × (|b|∞ + max |A|)."""
 
 
+@numba.njit(cache=True)
+def _interpolate(nodes, XYZ, u, out):
+    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at u (3,) into ``out``.
+
+    The same value as :func:`colorstation.invert.forward` (the six-tetrahedra
+    rule is continuous, so how ties are broken does not matter), for the hot
+    loop of :func:`_linearise`. ``nodes`` (3, N) holds the three node axes.
+    """
+    cell = np.zeros(3, dtype=np.int64)
+    t = np.zeros(3)
+    for a in range(3):
+        n = nodes.shape[1]
+        x = min(max(u[a], nodes[a, 0]), nodes[a, n - 1])
+        lo, hi = 0, n - 2
+        while lo < hi:                          # last cell whose lower node is ≤ x
+            mid = (lo + hi + 1) // 2
+            if nodes[a, mid] <= x:
+                lo = mid
+            else:
+                hi = mid - 1
+        cell[a] = lo
+        t[a] = (x - nodes[a, lo]) / (nodes[a, lo + 1] - nodes[a, lo])
+    order = np.argsort(-t)                      # t[a0] ≥ t[a1] ≥ t[a2]
+    i, j, k = cell[0], cell[1], cell[2]
+    corner = np.zeros(3, dtype=np.int64)
+    weights = (1.0 - t[order[0]], t[order[0]] - t[order[1]], t[order[1]] - t[order[2]], t[order[2]])
+    for c in range(3):
+        out[c] = weights[0] * XYZ[i, j, k, c]
+    for step in range(3):                       # 000 → +e_a0 → +e_a0 + e_a1 → 111
+        corner[order[step]] = 1
+        w = weights[step + 1]
+        for c in range(3):
+            out[c] += w * XYZ[i + corner[0], j + corner[1], k + corner[2], c]
+
+
+@numba.njit(cache=True)
+def _secant_kernel(nodes, XYZ, u, F, J):
+    """LUT(u) into F (n, 3) and its secant over ±SECANT_STEP into J (n, 3, 3), for u (n, 3)."""
+    hi_v, lo_v = np.zeros(3), np.zeros(3)
+    p, q = np.zeros(3), np.zeros(3)
+    for n in range(u.shape[0]):
+        _interpolate(nodes, XYZ, u[n], F[n])
+        for c in range(3):
+            p[:] = u[n]
+            q[:] = u[n]
+            p[c] = min(u[n, c] + SECANT_STEP, 1.0)
+            q[c] = max(u[n, c] - SECANT_STEP, 0.0)
+            _interpolate(nodes, XYZ, p, hi_v)
+            _interpolate(nodes, XYZ, q, lo_v)
+            for r in range(3):
+                J[n, r, c] = (hi_v[r] - lo_v[r]) / (p[c] - q[c])
+
+
 def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """LUT(u) (n, 3) and its secant J (n, 3, 3) over ±SECANT_STEP (one-sided at the cube's faces)."""
-    F = forward(tlut, u)
-    J = np.empty((u.shape[0], 3, 3))
-    for c in range(3):
-        hi, lo = u.copy(), u.copy()
-        hi[:, c] = np.minimum(u[:, c] + SECANT_STEP, 1.0)
-        lo[:, c] = np.maximum(u[:, c] - SECANT_STEP, 0.0)
-        J[:, :, c] = (forward(tlut, hi) - forward(tlut, lo)) / (hi[:, c] - lo[:, c])[:, None]
+    F, J = np.empty((u.shape[0], 3)), np.empty((u.shape[0], 3, 3))
+    _secant_kernel(np.stack(tlut.nodes), tlut.XYZ, np.ascontiguousarray(u), F, J)
     return F, J
 
 
@@ -213,42 +264,48 @@ def _iterate(tetra, T, g, u, keep, margin, backend):
     solved = np.zeros(T.shape[0], dtype=bool)
     other = 1 - keep
     active = np.arange(T.shape[0])
-    misses = np.zeros(T.shape[0], dtype=np.int64)
+    history = np.full((T.shape[0], STALL_STEPS), np.inf)       # relative residuals of the last steps
     for _ in range(LINEARISATIONS):
         F, J = zip(*(_linearise(tetra[i], u[active, i]) for i in range(2)))
         residual = T[active] - g[active, 0, None] * F[0] - g[active, 1, None] * F[1]
+        relative = np.abs(residual).max(axis=1) / np.abs(T[active]).max(axis=1)
+        stalled = relative > STALL_RATIO * history[active, 0]
+        history[active] = np.column_stack([history[active, 1:], relative])
         # close enough: the other's value by exact inversion; where that is just outside its
         # gamut (it sits at a limit) the iteration goes on, so the remainder comes ever closer
-        close = np.flatnonzero(np.abs(residual).max(axis=1) <= SETTLED_RTOL * np.abs(T[active]).max(axis=1))
+        close = np.flatnonzero(relative <= SETTLED_RTOL)
         coords, found = fill_in(tetra, T[active[close]], g[active[close]], u[active[close], keep], other, backend)
         done = close[found]
         u[active[done], other] = coords[found]
         solved[active[done]] = True
-        rest = np.setdiff1d(np.flatnonzero(misses[active] < INFEASIBLE_STREAK), done, assume_unique=True)
+        rest = np.setdiff1d(np.flatnonzero(~stalled), done, assume_unique=True)
         active, residual = active[rest], residual[rest]
         if active.size == 0:
             break
         A = np.concatenate([g[active, i, None, None] * J[i][rest] for i in range(2)], axis=2)
         b = residual + np.einsum("nij,nj->ni", A, u[active].reshape(-1, 6))
-        v, feasible = _project_with_margin(np.ascontiguousarray(A), b, other, margin)
-        u[active] = v.reshape(-1, 2, 3)
-        misses[active] = np.where(feasible, 0, misses[active] + 1)
+        u[active] = _project_with_margin(np.ascontiguousarray(A), b, other, margin).reshape(-1, 2, 3)
     return u, solved
 
 
 def _project_with_margin(A, b, other, margin):
-    """QP solutions v (n, 6), the other projector kept ``margin`` inside its cube where possible,
-    and feasible (n,) bool: False where even the whole cube has no solution (v then diverged)."""
+    """QP solutions (n, 6), the other projector kept ``margin`` inside its cube where possible.
+
+    Where even the whole cube has no solution, the diverged dual's clipped
+    point: a corner of the cube in the direction the colour lies, from which
+    the next linearisation starts.
+    """
     lo, hi = np.zeros((2, 3)), np.ones((2, 3))
     lo[other], hi[other] = margin, 1.0 - margin
     v, ok = np.empty((A.shape[0], 6)), np.zeros(A.shape[0], dtype=bool)
     _project(A, b, lo.reshape(6), hi.reshape(6), v, ok)
     if not ok.all():
         bad = np.flatnonzero(~ok)
-        w, ok_w = np.empty((bad.size, 6)), np.zeros(bad.size, dtype=bool)
-        _project(np.ascontiguousarray(A[bad]), np.ascontiguousarray(b[bad]), np.zeros(6), np.ones(6), w, ok_w)
-        v[bad], ok[bad] = w, ok_w
-    return v, ok
+        w = np.empty((bad.size, 6))
+        _project(np.ascontiguousarray(A[bad]), np.ascontiguousarray(b[bad]), np.zeros(6), np.ones(6), w,
+                 np.zeros(bad.size, dtype=bool))
+        v[bad] = w
+    return v
 
 
 def complete_split(tetra, T, g, u, keep, backend="numba"):

@@ -1,4 +1,6 @@
-"""A two-projector test scene: one panel lit from both sides, a box on it casting shadows.
+"""A two-projector test scene (one panel lit from both sides, a box on it casting shadows)
+and the simulator's truth on it: the colour both projectors make together, and a brute-force
+search for whether any pair of drive values makes a colour.
 
 Projector ``a`` stands left of the panel, ``b`` right of it; their images
 overlap in the middle. A box of the panel's own material (so only the depth
@@ -15,10 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from colorstation.colorimetry import spectral_to_XYZ
+import itertools
+
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+
+from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
+from colorstation.geometry.camera import project_points
 from colorstation.measurement import write_lut
 from colorstation.poses import Pose, look_at
-from colorstation.simulate.physics import measure_lut_spectra
+from colorstation.simulate.physics import ambient_radiance, measure_lut_spectra, radiance_on_surface
 from colorstation.simulate.projector import ProjectorModel
 from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, write_csv, write_pose
 
@@ -129,3 +137,74 @@ illuminance = 100.0
     path = directory / "scene.toml"
     path.write_text(text)
     return path
+
+
+def led_and_lamp() -> dict[str, ProjectorModel]:
+    """Projector a: an RGB-LED unit (saturated primaries); b: the demo UHP-lamp unit."""
+    return {"a": ProjectorModel.random(np.random.default_rng(2)), "b": ProjectorModel.default()}
+
+
+def panel_points(geometry, rows: np.ndarray) -> np.ndarray:
+    """The rows of a PixelGeometry whose hit lies on the panel (z = 0), not on the box."""
+    return rows[np.abs(geometry.point[rows, 2]) < 1e-6]
+
+
+def truth_XYZ(scene, models: dict, images: dict, points: np.ndarray, normals: np.ndarray,
+              reflectance: np.ndarray, intrinsics: dict) -> np.ndarray:
+    """XYZ (n, 3) the simulator shows at ``points`` (n, 3) on the panel.
+
+    Each projector lights a point with its pixel nearest to the point's
+    projection (its drive value from ``images[name]`` (h, w, 3), NaN as 0),
+    as radiance_on_surface with the true distance and incidence; the room
+    light is added once (docs/formats.md ambient model). ``reflectance``
+    (n, n_λ); ``intrinsics`` {name: Intrinsics} at the images' resolution.
+    """
+    L = ambient_radiance(scene.ambient.irradiance, scene.ambient.up, scene.ambient.floor_ratio, normals,
+                         reflectance)
+    for name, model in models.items():
+        pose = scene.projectors[name].pose
+        uv, _ = project_points(intrinsics[name], pose, points)
+        h, w = images[name].shape[:2]
+        u = np.clip(np.round(uv[:, 0]).astype(int), 0, w - 1)
+        v = np.clip(np.round(uv[:, 1]).astype(int), 0, h - 1)
+        rgb = np.nan_to_num(images[name][v, u].astype(np.float64))
+        to_lens = pose.position - points
+        d = np.linalg.norm(to_lens, axis=1)
+        L = L + radiance_on_surface(model, rgb, d, np.einsum("ij,ij->i", to_lens, normals) / d, reflectance)
+    return spectral_to_XYZ(L)
+
+
+def truth_Lab(scene, *args) -> np.ndarray:
+    """:func:`truth_XYZ` in CIELAB against the scene's reference white."""
+    return XYZ_to_Lab(truth_XYZ(scene, *args), scene.white.XYZ_n)
+
+
+def brute_force_split(models: dict, reflectance: np.ndarray, g: np.ndarray, target: np.ndarray,
+                      coarse: int = 7, starts: int = 6) -> float:
+    """Smallest |g_a X_a(I_a) + g_b X_b(I_b) − target|∞ (cd/m²) over drive pairs, on the simulator.
+
+    X_i(I) is the XYZ of drive I on ``reflectance`` at unit form factor
+    (lens_radiance · m, integrated); ``g`` (2,) the form factors cos/(π d²);
+    ``target`` (3,) the colour minus the room light. A ``coarse``³ × ``coarse``³
+    grid of pairs gives the ``starts`` best, each refined by bounded least
+    squares on all six drive values.
+    """
+    axis = np.linspace(0.0, 1.0, coarse)
+    grid = np.array(list(itertools.product(axis, axis, axis)))
+    names = list(models)
+
+    def XYZ(i, rgb):
+        return g[i] * spectral_to_XYZ(models[names[i]].lens_radiance(rgb) * reflectance)
+
+    X_a, X_b = XYZ(0, grid), XYZ(1, grid)
+    distance, nearest = cKDTree(X_b).query(target - X_a)
+    scale = np.abs(target).max()
+    best = np.inf
+    for k in np.argsort(distance)[:starts]:
+        fit = least_squares(lambda x: (XYZ(0, x[None, :3])[0] + XYZ(1, x[None, 3:])[0] - target) / scale,
+                            np.concatenate([grid[k], grid[nearest[k]]]), bounds=(0.0, 1.0),
+                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
+        best = min(best, np.abs(fit.fun).max() * scale)
+        if best < 1e-6 * scale:
+            break
+    return best
