@@ -74,55 +74,69 @@ RESIDUAL_RTOL = 1e-11
 """QP converged when |A u − b|∞ ≤ this × (|b|∞ + max |A|)."""
 
 
+@numba.njit(cache=True, inline="always")
+def _locate(axis, x):
+    """Cell index and fractional coordinate of x on a strictly increasing node axis (clipped)."""
+    n = axis.shape[0]
+    x = min(max(x, axis[0]), axis[n - 1])
+    lo, hi = 0, n - 2
+    while lo < hi:                              # last cell whose lower node is ≤ x
+        mid = (lo + hi + 1) // 2
+        if axis[mid] <= x:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo, (x - axis[lo]) / (axis[lo + 1] - axis[lo])
+
+
 @numba.njit(cache=True)
-def _interpolate(nodes, XYZ, u, out):
-    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at u (3,) into ``out``.
+def _interpolate(nodes, XYZ, u0, u1, u2, out):
+    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at (u0, u1, u2) into ``out``.
 
     The same value as :func:`colorstation.invert.forward` (the six-tetrahedra
     rule is continuous, so how ties are broken does not matter), for the hot
     loop of :func:`_linearise`. ``nodes`` (3, N) holds the three node axes.
+    The path runs 000 → +e_a0 → +e_a0 + e_a1 → 111 in decreasing order of
+    the fractional coordinates t, with weights 1 − t_a0, t_a0 − t_a1,
+    t_a1 − t_a2, t_a2.
     """
-    cell = np.zeros(3, dtype=np.int64)
-    t = np.zeros(3)
-    for a in range(3):
-        n = nodes.shape[1]
-        x = min(max(u[a], nodes[a, 0]), nodes[a, n - 1])
-        lo, hi = 0, n - 2
-        while lo < hi:                          # last cell whose lower node is ≤ x
-            mid = (lo + hi + 1) // 2
-            if nodes[a, mid] <= x:
-                lo = mid
-            else:
-                hi = mid - 1
-        cell[a] = lo
-        t[a] = (x - nodes[a, lo]) / (nodes[a, lo + 1] - nodes[a, lo])
-    order = np.argsort(-t)                      # t[a0] ≥ t[a1] ≥ t[a2]
-    i, j, k = cell[0], cell[1], cell[2]
-    corner = np.zeros(3, dtype=np.int64)
-    weights = (1.0 - t[order[0]], t[order[0]] - t[order[1]], t[order[1]] - t[order[2]], t[order[2]])
+    i, t0 = _locate(nodes[0], u0)
+    j, t1 = _locate(nodes[1], u1)
+    k, t2 = _locate(nodes[2], u2)
+    a0, a1, a2 = 0, 1, 2                        # sort the axes by t, largest first
+    ta, tb, tc = t0, t1, t2
+    if tb > ta:
+        a0, a1, ta, tb = a1, a0, tb, ta
+    if tc > tb:
+        a1, a2, tb, tc = a2, a1, tc, tb
+        if tb > ta:
+            a0, a1, ta, tb = a1, a0, tb, ta
+    d = np.zeros(3, dtype=np.int64)
     for c in range(3):
-        out[c] = weights[0] * XYZ[i, j, k, c]
-    for step in range(3):                       # 000 → +e_a0 → +e_a0 + e_a1 → 111
-        corner[order[step]] = 1
-        w = weights[step + 1]
-        for c in range(3):
-            out[c] += w * XYZ[i + corner[0], j + corner[1], k + corner[2], c]
+        out[c] = (1.0 - ta) * XYZ[i, j, k, c]
+    d[a0] = 1
+    for c in range(3):
+        out[c] += (ta - tb) * XYZ[i + d[0], j + d[1], k + d[2], c]
+    d[a1] = 1
+    for c in range(3):
+        out[c] += (tb - tc) * XYZ[i + d[0], j + d[1], k + d[2], c]
+    for c in range(3):
+        out[c] += tc * XYZ[i + 1, j + 1, k + 1, c]
 
 
 @numba.njit(cache=True)
 def _secant_kernel(nodes, XYZ, u, F, J):
     """LUT(u) into F (n, 3) and its secant over ±SECANT_STEP into J (n, 3, 3), for u (n, 3)."""
-    hi_v, lo_v = np.zeros(3), np.zeros(3)
-    p, q = np.zeros(3), np.zeros(3)
+    hi_v, lo_v, p, q = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
     for n in range(u.shape[0]):
-        _interpolate(nodes, XYZ, u[n], F[n])
+        _interpolate(nodes, XYZ, u[n, 0], u[n, 1], u[n, 2], F[n])
         for c in range(3):
             p[:] = u[n]
             q[:] = u[n]
             p[c] = min(u[n, c] + SECANT_STEP, 1.0)
             q[c] = max(u[n, c] - SECANT_STEP, 0.0)
-            _interpolate(nodes, XYZ, p, hi_v)
-            _interpolate(nodes, XYZ, q, lo_v)
+            _interpolate(nodes, XYZ, p[0], p[1], p[2], hi_v)
+            _interpolate(nodes, XYZ, q[0], q[1], q[2], lo_v)
             for r in range(3):
                 J[n, r, c] = (hi_v[r] - lo_v[r]) / (p[c] - q[c])
 

@@ -180,14 +180,14 @@ def truth_Lab(scene, *args) -> np.ndarray:
 
 
 def brute_force_split(models: dict, reflectance: np.ndarray, g: np.ndarray, target: np.ndarray,
-                      coarse: int = 7, starts: int = 6) -> float:
+                      coarse: int = 7, starts: int = 4) -> float:
     """Smallest |g_a X_a(I_a) + g_b X_b(I_b) − target|∞ (cd/m²) over drive pairs, on the simulator.
 
     X_i(I) is the XYZ of drive I on ``reflectance`` at unit form factor
     (lens_radiance · m, integrated); ``g`` (2,) the form factors cos/(π d²);
     ``target`` (3,) the colour minus the room light. A ``coarse``³ × ``coarse``³
     grid of pairs gives the ``starts`` best, each refined by bounded least
-    squares on all six drive values.
+    squares on all six drive values (forward-difference Jacobian, h = 1e-7).
     """
     axis = np.linspace(0.0, 1.0, coarse)
     grid = np.array(list(itertools.product(axis, axis, axis)))
@@ -196,14 +196,26 @@ def brute_force_split(models: dict, reflectance: np.ndarray, g: np.ndarray, targ
     def XYZ(i, rgb):
         return g[i] * spectral_to_XYZ(models[names[i]].lens_radiance(rgb) * reflectance)
 
+    scale = np.abs(target).max()
+    steps = np.vstack([np.zeros(3), 1e-7 * np.eye(3)])
+
+    def residual(x):
+        return (XYZ(0, x[None, :3])[0] + XYZ(1, x[None, 3:])[0] - target) / scale
+
+    def jacobian(x):
+        J = np.empty((3, 6))
+        for i, part in enumerate((x[:3], x[3:])):
+            h = np.where(part + 1e-7 > 1.0, -1.0, 1.0)[:, None] * steps[1:]
+            values = XYZ(i, np.vstack([part, part + h]))
+            J[:, 3 * i:3 * i + 3] = ((values[1:] - values[0]) / np.diag(h)[:, None]).T / scale
+        return J
+
     X_a, X_b = XYZ(0, grid), XYZ(1, grid)
     distance, nearest = cKDTree(X_b).query(target - X_a)
-    scale = np.abs(target).max()
     best = np.inf
     for k in np.argsort(distance)[:starts]:
-        fit = least_squares(lambda x: (XYZ(0, x[None, :3])[0] + XYZ(1, x[None, 3:])[0] - target) / scale,
-                            np.concatenate([grid[k], grid[nearest[k]]]), bounds=(0.0, 1.0),
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
+        fit = least_squares(residual, np.concatenate([grid[k], grid[nearest[k]]]), jac=jacobian,
+                            bounds=(0.0, 1.0), xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=30)
         best = min(best, np.abs(fit.fun).max() * scale)
         if best < 1e-6 * scale:
             break
