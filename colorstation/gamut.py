@@ -28,7 +28,7 @@ from colorstation.invert.forward import forward
 METRICS = {"CIE 1976": 0, "CIE 2000": 1}
 BACKENDS = ("numba", "numpy")
 ITERATIONS = 16
-"""Gauss-Newton iterations at most per start (most pixels stop after 3–5)."""
+"""Gauss-Newton iterations at most per run (about 3 are used for unrelated pixels, 1 in a frame)."""
 
 
 def _kernel(backend: str, numba_kernel, numpy_reference):
@@ -63,7 +63,7 @@ def nearest(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray
     Parameters
     ----------
     tetra : TetraLUT of LUT_k
-    targets : (n, 3) LUT-space targets (XYZ_des − XYZ_amb) / g of eq. 15
+    targets : (n, 3) LUT-space targets (XYZ_des − XYZ_amb) / g of eq. 15, in pixel order
     context : PixelContext (g (n,), ambient (n, 3), desired_Lab (n, 3), XYZ_n (3,), metric)
     backend : "numba" (parallel kernel) or "numpy" (vectorised reference, same algorithm)
 
@@ -71,25 +71,26 @@ def nearest(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray
     -------
     u : (n, 3) node coordinates of the smallest ΔE on the object; NaN where
         g, ambient or desired_Lab is not finite or g ≤ 0. An in-gamut target
-        gets its exact inversion (up to the Gauss-Newton tolerance).
+        gets its inversion, to the Gauss-Newton tolerance.
     XYZ : (n, 3) LUT-space forward(tetra, u)
     """
-    u, _ = nearest_with_delta_E(tetra, targets, context, backend)
-    return u, forward(tetra, u)
+    u, XYZ, _ = nearest_with_delta_E(tetra, targets, context, backend)
+    return u, XYZ
 
 
-def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
-    """As :func:`nearest`, returning (u (n, 3), ΔE (n,) on the object at u) instead."""
+def nearest_with_delta_E(tetra, targets, context, backend: str = "numba"
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As :func:`nearest`, also returning ΔE (n,) on the object at u (the metric of ``context``)."""
     kernel = _kernel(backend, gamut_kernels.nearest_kernel, gamut_numpy.nearest_numpy)
     targets, g, ambient, Lab_des, metric = _pixels(targets, context)
     index = nearest_index(tetra, context.XYZ_n)
     inner = interior_index(tetra, context.XYZ_n) if metric == METRICS["CIE 2000"] else NO_INTERIOR
     n = targets.shape[0]
-    u, de = np.empty((n, 3)), np.empty(n)
+    u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
         kernel(targets, g, ambient, Lab_des, index.XYZ_n, metric, index.grid, index.XYZ, index.box, index.k,
-               index.candidates, inner.candidates, ITERATIONS, u, de)
-    return u, de
+               index.candidates, inner.candidates, ITERATIONS, u, XYZ, de)
+    return u, XYZ, de
 
 
 def brute_force_nearest(tetra, context, samples_per_cell: int = 5, backend: str = "numba"

@@ -149,7 +149,7 @@ def bench_nearest(n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 
             t0 = time.perf_counter()
             nearest(tetra, targets, pixels, backend)
             times.append(time.perf_counter() - t0)
-        _, de = nearest_with_delta_E(tetra, targets, pixels, backend)
+        _, _, de = nearest_with_delta_E(tetra, targets, pixels, backend)
         rows = np.sort(rng.choice(m, min(m, reference), replace=False))
         excess = de[rows] - brute_force_nearest(tetra, _subset(pixels, rows))[1]
         cases[name] = {"pixels": m, "mpx_per_s": m / min(times) / 1e6, "reference_pixels": int(rows.size),

@@ -110,7 +110,7 @@ def kernel_grid(tetra) -> tuple[tuple, np.ndarray, np.ndarray]:
     return grid, XYZ, box
 
 
-def build_nearest_index(tetra, XYZ_n, samples_per_cell: int = 4, voxels: int = 32, candidates: int = 4,
+def build_nearest_index(tetra, XYZ_n, samples_per_cell: int = 4, voxels: int = 32, candidates: int = 3,
                         near: int = 1, slack: float = 0.05, margin: float = 0.25) -> NearestIndex:
     """Sample the gamut boundary and list candidates per voxel of reference Lab.
 

@@ -69,6 +69,12 @@ def _evaluate_at(u, pixel, grid, XYZ):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _forward_at(u, grid, XYZ):
+    """F(u), as a function of its own."""
+    return forward_jacobian(grid, XYZ, u)[0]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def objective_at(u, pixel, grid, XYZ):
     """E² at node coordinates u (3-tuple), as a function of its own."""
     return objective(forward_jacobian(grid, XYZ, u)[0], pixel)
@@ -258,7 +264,7 @@ def _similar(pixel, previous, white_Y):
 
 @nb.njit(cache=True, error_model="numpy")
 def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                   iterations, u_out, de_out):
+                   iterations, u_out, XYZ_out, de_out):
     """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
     take the inlined maths)."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
@@ -269,6 +275,7 @@ def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, bo
         pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
         if not ok:
             u_out[i, 0] = u_out[i, 1] = u_out[i, 2] = np.nan
+            XYZ_out[i, 0] = XYZ_out[i, 1] = XYZ_out[i, 2] = np.nan
             de_out[i] = np.nan
             continue
         similar = warm and _similar(pixel, previous, XYZ_n[1])
@@ -285,12 +292,13 @@ def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, bo
             since = 1
         previous, warm = pixel, True
         u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
+        XYZ_out[i, 0], XYZ_out[i, 1], XYZ_out[i, 2] = _forward_at(u, grid, XYZ)
         de_out[i] = np.sqrt(f)
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                   iterations, u_out, de_out):
+                   iterations, u_out, XYZ_out, de_out):
     """Eq. 14 for every pixel, in parallel over blocks of BLOCK consecutive rows.
 
     targets : (n, 3) LUT-space targets (eq. 15), for the candidate look-up only
@@ -299,8 +307,9 @@ def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, 
     k : Lab scale of the reference Lab (``reference_Lab``)
     boundary, inner : candidate tables (``_best_candidate``); ``inner`` with K = 0 for none
     iterations : Gauss-Newton iterations at most per run
-    u_out : (n, 3) node coordinates; de_out : (n,) ΔE at them; NaN for unusable pixels
+    u_out : (n, 3) node coordinates; XYZ_out : (n, 3) F(u); de_out : (n,) ΔE there;
+    NaN for unusable pixels
     """
     for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
         _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                       iterations, u_out, de_out)
+                       iterations, u_out, XYZ_out, de_out)

@@ -229,7 +229,7 @@ def _usable(g, ambient, Lab_des):
 
 
 def nearest_numpy(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                  iterations, u_out, de_out):
+                  iterations, u_out, XYZ_out, de_out):
     """Reference of ``gamut_kernels.nearest_kernel`` (same arguments, same outputs).
 
     Row j of every block at once, j = 0 … BLOCK − 1, so that each row sees its
@@ -237,7 +237,7 @@ def nearest_numpy(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k
     """
     inv_white = 1.0 / XYZ_n
     ok = _usable(g, ambient, Lab_des)
-    u_out[~ok], de_out[~ok] = np.nan, np.nan
+    u_out[~ok], XYZ_out[~ok], de_out[~ok] = np.nan, np.nan, np.nan
     blocks = (len(targets) + BLOCK - 1) // BLOCK
     u_prev, g_prev = np.zeros((blocks, 3)), np.ones(blocks)
     amb_prev, des_prev = np.zeros((blocks, 3)), np.zeros((blocks, 3))
@@ -274,7 +274,7 @@ def nearest_numpy(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k
         since[live] = np.where(follow, since[live] + 1, 1)
         u_prev[live], g_prev[live], amb_prev[live], des_prev[live] = u, g[r], ambient[r], Lab_des[r]
         warm[live] = True
-        u_out[r], de_out[r] = u, np.sqrt(f)
+        u_out[r], XYZ_out[r], de_out[r] = u, forward_jacobian(grid, XYZ, u)[0], np.sqrt(f)
 
 
 def brute_force_numpy(grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step, u_out, de_out):

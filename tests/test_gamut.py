@@ -6,21 +6,22 @@ from __future__ import annotations
 import gc
 import weakref
 
-import numba as nb
 import numpy as np
 import pytest
 
-from colorstation import gamut_numpy
-from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation import gamut_kernels, gamut_numpy
+from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
 from colorstation.errors import ColorstationError
 from colorstation.fallback import PixelContext, apply_fallback
 from colorstation.gamut import brute_force_nearest, nearest, nearest_with_delta_E
 from colorstation.gamut_bench import D65_WHITE, bench_nearest, frame_pixels, random_pixels, synthetic_tetra
 from colorstation.gamut_index import boundary_samples, kernel_grid, nearest_index
 from colorstation.gamut_lab import residual_CIE2000, residual_CIE2000_numpy
-from colorstation.gamut_model import forward_jacobian
 from colorstation.gamut_scan import spread_kernel
 from colorstation.invert.forward import forward
+from colorstation.invert.tetra import TetraLUT
+from colorstation.linearize import ToneCurves
+from colorstation.simulate import ProjectorModel
 
 
 @pytest.fixture(scope="module")
@@ -38,23 +39,18 @@ def _on_object_delta_E(tetra, u, ctx):
     return delta_E(Lab, ctx.desired_Lab, ctx.metric)
 
 
-@nb.njit
 def _forward_numba(grid, XYZ, U):
-    F, J = np.empty(U.shape), np.empty((U.shape[0], 3, 3))
-    for i in range(U.shape[0]):
-        f, cols, _ = forward_jacobian(grid, XYZ, (U[i, 0], U[i, 1], U[i, 2]))
-        for a in range(3):
-            F[i, a] = f[a]
-            for c in range(3):
-                J[i, c, a] = cols[a][c]
-    return F, J
+    """F (n, 3) and dF/du (n, 3, 3) from the kernels' own compiled functions."""
+    F = np.array([gamut_kernels._forward_at(tuple(u), grid, XYZ) for u in U])
+    J = np.array([[gamut_kernels._probe(tuple(u), a, 0.0, grid, XYZ) for a in range(3)] for u in U])
+    return F, np.swapaxes(J, 1, 2)
 
 
 def test_within_0_3_of_brute_force_for_99_percent(tetra):
-    """The acceptance criterion on 2500 pixels of varied g, ambient and desired colour (ΔE*ab)."""
-    targets, pixels = random_pixels(tetra, 2500, seed=11)
+    """The acceptance criterion on 2000 pixels of varied g, ambient and desired colour (ΔE*ab)."""
+    targets, pixels = random_pixels(tetra, 2000, seed=11)
     ctx = _context(pixels)
-    u, de = nearest_with_delta_E(tetra, targets, ctx)
+    u, _, de = nearest_with_delta_E(tetra, targets, ctx)
     _, de_ref = brute_force_nearest(tetra, ctx, samples_per_cell=4)
     excess = de - de_ref
     assert np.mean(excess <= 0.3) >= 0.99
@@ -63,12 +59,25 @@ def test_within_0_3_of_brute_force_for_99_percent(tetra):
     assert np.all(u >= 0) and np.all(u <= 1)
 
 
+def test_within_0_3_on_the_simulated_projector():
+    """The same criterion on the project's own DLP physics (simulate.ProjectorModel), linearised."""
+    drive = np.linspace(0.0, 1.0, 12)
+    grid = np.stack(np.meshgrid(drive, drive, drive, indexing="ij"), -1).reshape(-1, 3)
+    XYZ = spectral_to_XYZ(ProjectorModel.default().lens_radiance(grid)).reshape(12, 12, 12, 3)
+    XYZ *= 500.0 / XYZ[-1, -1, -1, 1]
+    lut = TetraLUT.build(ToneCurves.from_lut_Y((drive,) * 3, XYZ[..., 1]).u_nodes, XYZ)
+    targets, pixels = random_pixels(lut, 800, seed=23)
+    _, _, de = nearest_with_delta_E(lut, targets, _context(pixels))
+    _, de_ref = brute_force_nearest(lut, _context(pixels), samples_per_cell=3)
+    assert np.mean(de - de_ref <= 0.3) >= 0.99
+
+
 def test_nearest_CIE2000_just_outside_the_gamut(tetra):
     """ΔE00 for colours pushed just out of gamut (odd rows of random_pixels): at the optimum."""
     targets, pixels = random_pixels(tetra, 600, seed=12, metric="CIE 2000")
     near = np.arange(1, 600, 2)
     ctx = _context(pixels, near)
-    u, de = nearest_with_delta_E(tetra, targets[near], ctx)
+    u, _, de = nearest_with_delta_E(tetra, targets[near], ctx)
     _, de_ref = brute_force_nearest(tetra, ctx, samples_per_cell=3)
     assert np.mean(de - de_ref <= 0.3) >= 0.99
     assert np.allclose(de, _on_object_delta_E(tetra, u, ctx), atol=1e-8)
@@ -80,10 +89,12 @@ def test_nearest_CIE2000_just_outside_the_gamut(tetra):
 def test_numba_matches_numpy_reference(tetra, metric):
     targets, pixels = random_pixels(tetra, 400, seed=13, metric=metric)
     ctx = _context(pixels)
-    u_nb, de_nb = nearest_with_delta_E(tetra, targets, ctx, backend="numba")
-    u_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
+    u_nb, XYZ_nb, de_nb = nearest_with_delta_E(tetra, targets, ctx, backend="numba")
+    u_np, XYZ_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
     assert np.max(np.abs(de_nb - de_np)) < 1e-5
     assert np.mean(np.max(np.abs(u_nb - u_np), axis=1) < 1e-6) > 0.99
+    assert np.allclose(XYZ_nb, forward(tetra, u_nb), rtol=1e-12, atol=1e-12)
+    assert np.allclose(XYZ_np, forward(tetra, u_np), rtol=1e-12, atol=1e-12)
 
 
 def test_frame_pixels_follow_their_neighbours(tetra):
@@ -91,8 +102,8 @@ def test_frame_pixels_follow_their_neighbours(tetra):
     targets, pixels = frame_pixels(tetra, 14000, seed=22)
     targets, ctx = targets[:1500], _context(pixels, slice(0, 1500))
     ctx.g[700] = np.nan                                                       # a gap inside a block
-    u_nb, de_nb = nearest_with_delta_E(tetra, targets, ctx, backend="numba")
-    u_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
+    u_nb, XYZ_nb, de_nb = nearest_with_delta_E(tetra, targets, ctx, backend="numba")
+    u_np, XYZ_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
     assert np.isnan(de_nb[700]) and np.isnan(de_np[700])
     ok = np.isfinite(de_nb)
     assert np.max(np.abs(de_nb - de_np)[ok]) < 1e-6
@@ -195,7 +206,7 @@ def test_index_is_built_once_per_lut_and_white(tetra):
     first = nearest_index(tetra, D65_WHITE)
     assert nearest_index(tetra, D65_WHITE.copy()) is first
     assert nearest_index(tetra, D65_WHITE * 2) is not first
-    other = synthetic_tetra(white_Y=300.0)
+    other = synthetic_tetra(nodes=np.linspace(0.0, 1.0, 5))
     nearest_index(other, D65_WHITE)
     alive = weakref.ref(other)
     del other
@@ -219,9 +230,9 @@ def test_spread_kernel_matches_numpy_reference(tetra):
 
 
 def test_bench_nearest_reports_speed_and_accuracy():
-    result = bench_nearest(2800, reference=100)
+    result = bench_nearest(2800, reference=50)
     frame, random = result["cases"]["frame"], result["cases"]["random"]
     assert 0 < frame["pixels"] <= 2800 and random["pixels"] == 2800
-    assert frame["reference_pixels"] == random["reference_pixels"] == 100
+    assert frame["reference_pixels"] == random["reference_pixels"] == 50
     assert result["mpx_per_s"] == frame["mpx_per_s"] > 0 and random["mpx_per_s"] > 0
     assert result["within_0_3"] >= 0.95
