@@ -65,7 +65,9 @@ def apply_fallback(mode: str, tetra, targets: np.ndarray, context, backend: str 
         except ImportError:
             raise ColorstationError("--out-of-gamut nearest is not available in this build",
                                     key="--out-of-gamut", expected="black or clip") from None
-        return nearest(tetra, targets, context, backend=backend)
+        # nearest has numba and numpy kernels; with --backend opencl the exact
+        # inversion runs on OpenCL and the (identical-result) search on numba
+        return nearest(tetra, targets, context, backend="numba" if backend == "opencl" else backend)
     raise ColorstationError(f"unknown out-of-gamut mode {mode!r}", key="--out-of-gamut",
                             expected=" | ".join(MODES))
 

@@ -34,6 +34,23 @@ def _invert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _nearest(args: argparse.Namespace) -> int:
+    import json
+
+    from colorstation.gamut_bench import bench_nearest
+
+    report = bench_nearest(args.pixels, reference=args.reference, metric=args.metric)
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    print(f"nearest fallback, {args.metric}, index built in {report['index_build_s']:.2f} s (once per LUT)")
+    for name, case in report["cases"].items():
+        shown = {k: v for k, v in case.items() if isinstance(v, (int, float))}
+        print(f"  {name:<7} " + "  ".join(f"{k}={v:.4g}" for k, v in shown.items()))
+    print(f"share within 0.3 ΔE of the brute-force optimum: {100 * report['within_0_3']:.2f} %")
+    return 0
+
+
 def register(subparsers) -> None:
     """Add ``bench`` and its sub-commands to the top-level parser."""
     parser = subparsers.add_parser("bench", help="measure throughput (inversion, frames)",
@@ -50,6 +67,16 @@ def register(subparsers) -> None:
                      help="timed runs of the fast backends, best taken (default 3)")
     inv.add_argument("--json", action="store_true", help="print the results as JSON")
     inv.set_defaults(func=_invert)
+    nearest = sub.add_parser("nearest", help="nearest-ΔE fallback: throughput and accuracy vs brute force",
+                             description="Out-of-gamut pixels (frame-like and random) on a synthetic "
+                                         "non-additive 12³ LUT; accuracy against a dense brute-force search.")
+    nearest.add_argument("--pixels", type=_positive, default=1_000_000, help="out-of-gamut pixels (default 10⁶)")
+    nearest.add_argument("--reference", type=_positive, default=2000,
+                         help="pixels checked against the brute force (default 2000)")
+    nearest.add_argument("--metric", choices=("CIE 1976", "CIE 2000"), default="CIE 1976")
+    nearest.add_argument("--json", action="store_true", help="print the report as JSON")
+    nearest.set_defaults(func=_nearest)
+
     from colorstation.bench.frame import add_frame_arguments, bench_frame
 
     fp = sub.add_parser("frame", help="one compensated frame end to end (ray casting to fallback)",
