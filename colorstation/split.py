@@ -19,11 +19,14 @@ depth test) keep that. In the overlap the first projector named leads
    (its remainder left the gamut a pixel away from where the split was
    made) fills in its partner's value instead (``_pair``).
 
+Filling in is exact inversion where the remainder is in gamut, and the
+nearest colour on the object where it is just outside (``split_points.fill``).
+
 A pixel is reproduced (mask class 3) when the colour predicted at its point
 from its own value and its partner pixel's is within ``SOLVED_DELTA_E``.
 Both methods are run and counted in each frame's ``overlap`` stats; where no
 split makes the colour, ``options.out_of_gamut`` decides (the leader shows
-its greedy colour or black, the follower its ``split_points.fall_back``).
+its greedy colour or black, the follower what ``split_points.fill`` gives).
 """
 
 from __future__ import annotations
@@ -38,15 +41,8 @@ from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, 
 from colorstation.correspondence import partner_rows
 from colorstation.errors import ColorstationError
 from colorstation.pixels import scaled_intrinsics
-from colorstation.split_points import (METHODS, Split, fall_back, fill, on_object_XYZ, overlap_points,
-                                       split_lead)
+from colorstation.split_points import METHODS, SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
 
-SOLVED_DELTA_E = 0.5
-"""An overlap pixel is reproduced (mask class 3) when the colour predicted at its point, from
-its value and its partner pixel's, is this close to the desired one (ΔE*, options.metric). A
-pair is exact at one of its two points; at the other the nearest-pixel registration leaves
-the change of both contributions over up to half a pixel, a few tenths for saturated colours
-on a 280-pixel preview; a fifth of the just-noticeable difference (2.3) allows that."""
 POLISH_ROUNDS = 2
 """Rounds of the pair repair in :func:`_pair`; a repaired pair is consistent after one."""
 MAX_CHAIN = 8
@@ -167,7 +163,7 @@ def _pair(luts, P, u_known, todo, split: Split, options):
     lead_P, follow_P = P[0].take(todo[0]), P[1].take(todo[1])
     u = [u_known[0].copy(), u_known[1].copy()]
     u[0][lead_P.rows] = split.u[:, 0]
-    tail = fall_back(luts, follow_P, fill(luts, follow_P, u[0][follow_P.partner], 1, options), options)
+    tail = fill(luts, follow_P, u[0][follow_P.partner], 1, options)
     u[1][follow_P.rows] = tail.u[:, 1]
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
@@ -203,7 +199,7 @@ def _edge_chains(luts, P, u_solo, options):
             if ready.size == 0:
                 continue
             sub = P[i].take(ready)
-            split = fall_back(luts, sub, fill(luts, sub, u[1 - i][sub.partner], i, options), options)
+            split = fill(luts, sub, u[1 - i][sub.partner], i, options)
             u[i][sub.rows] = split.u[:, i]
             known[i][sub.rows] = True
             progress = True

@@ -7,9 +7,8 @@ coordinates u (colorstation.linearize), (m, 2, 3) for the pair at m points.
 - :func:`split_lead` splits the colour at leader overlap points between the
   two projectors (both methods, ``search`` and ``greedy``);
 - :func:`fill` gives one projector the value that completes the other's
-  given value at the partner pixel (eq. 22–23);
-- :func:`fall_back` sets the free value of unsolved points by
-  ``options.out_of_gamut`` (paper, end of Sec. 6).
+  given value at the partner pixel (eq. 22–23), or, where nothing does,
+  what ``options.out_of_gamut`` says (paper, end of Sec. 6).
 """
 
 from __future__ import annotations
@@ -18,7 +17,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from colorstation.colorimetry import XYZ_to_Lab
+from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.compensate import desired_per_material
 from colorstation.correspondence import partner_form_factor
 from colorstation.fallback import PixelContext, apply_fallback
@@ -28,6 +27,11 @@ from colorstation.split_search import search_split
 from colorstation.transport import form_factor
 
 METHODS = ("search", "greedy")
+SOLVED_DELTA_E = 0.5
+"""A pair makes the colour when its ΔE* (options.metric) on the object is within this. A pair
+is exact at one of its two points; at the other the nearest-pixel registration leaves the
+change of both contributions over up to half a pixel, a few tenths for saturated colours on a
+280-pixel preview; a fifth of the just-noticeable difference (2.3) allows that."""
 
 
 @dataclass(frozen=True)
@@ -59,13 +63,11 @@ class Split:
     """Drive values of both projectors at m points.
 
     u : (m, 2, 3) linear light (leader, follower); solved : (m,) bool, the
-    pair makes the colour; free : (m,) int, the projector whose value a
-    fallback may set (the other one's is given).
+    pair makes the colour (exactly, or within SOLVED_DELTA_E).
     """
 
     u: np.ndarray
     solved: np.ndarray
-    free: np.ndarray
 
 
 def overlap_points(station, luts, own: int, variant: str, options, geometry, other_geometry,
@@ -97,12 +99,11 @@ def split_lead(luts, P: OverlapPoints, options) -> dict[str, Split]:
 
     ``search`` (split_search) and ``greedy`` (split_greedy, the paper's
     eq. 19–23). Where no split is found the leader shows its greedy colour
-    (step 4 of split_greedy), or black with ``out_of_gamut = black``; the
-    follower's value is then free for :func:`fall_back`.
+    (step 4 of split_greedy), or black with ``out_of_gamut = black``, and the
+    follower's value is left to :func:`fill`.
     """
     m = P.rows.size
-    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool), np.ones(m, dtype=np.int64))
-           for name in METHODS}
+    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in METHODS}
     for idx, tetra in materials(P, luts):
         u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.backend)
         u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.backend)
@@ -121,42 +122,41 @@ def split_lead(luts, P: OverlapPoints, options) -> dict[str, Split]:
 def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Split:
     """Projector ``own``'s values completing the other's given values ``u_other`` (m, 3), eq. 22–23.
 
-    Where the remainder is outside ``own``'s gamut the point is unsolved and
-    ``own``'s value free for :func:`fall_back`.
+    The remainder (T' − g_other · LUT_other(u_other)) / g_own is inverted
+    exactly where it lies in ``own``'s gamut. Where it lies just outside
+    (the other's value was chosen for a point a fraction of a pixel away,
+    with ``own`` at a limit there), the colour of smallest ΔE* on the object
+    (eq. 14, ``colorstation.gamut`` through ``apply_fallback``), the other's
+    light counted as ambient, is as good: it counts as solved within
+    ``SOLVED_DELTA_E``. Beyond that the colour is out of reach and
+    ``options.out_of_gamut`` decides ``own``'s value: black, clip (the last
+    in-gamut point towards the remainder) or that nearest colour.
     """
     m = P.rows.size
-    split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool), np.full(m, own, dtype=np.int64))
+    split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool))
     split.u[:, 1 - own] = u_other
+    XYZ_n = luts[0].scene.white.XYZ_n
     for idx, tetra in materials(P, luts):
         coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.backend)
         split.u[idx[found], own] = coords[found]
         split.solved[idx] = found
+        bad = idx[~found]
+        if bad.size == 0:
+            continue
+        g_own = P.g[bad, own]
+        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * forward(tetra[1 - own], u_other[bad])
+        remainder = (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None]
+        context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
+        u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.backend)
+        close = delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad],
+                        options.metric) <= SOLVED_DELTA_E
+        far = ~close
+        if options.out_of_gamut != "nearest" and far.any():
+            context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)
+            u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.backend)
+        split.u[bad, own] = u
+        split.solved[bad] = close
     return split
-
-
-def fall_back(luts, P: OverlapPoints, split: Split, options) -> Split:
-    """``split`` with the free value of its unsolved points set by ``options.out_of_gamut``.
-
-    ``black`` sets it to black; ``clip`` and ``nearest`` apply
-    :func:`colorstation.fallback.apply_fallback` to the remainder, the other
-    projector's light counted as ambient (eq. 22–23, then eq. 14 for nearest).
-    """
-    u = split.u.copy()
-    XYZ_n = luts[0].scene.white.XYZ_n
-    for idx, tetra in materials(P, luts):
-        for free in (0, 1):
-            bad = idx[~split.solved[idx] & (split.free[idx] == free)]
-            if bad.size == 0:
-                continue
-            if options.out_of_gamut == "black":
-                u[bad, free] = 0.0
-                continue
-            light = P.g[bad, 1 - free, None] * forward(tetra[1 - free], u[bad, 1 - free])
-            context = PixelContext(P.g[bad, free], P.ambient[bad] + light, P.Lab_des[bad], XYZ_n, options.metric)
-            remainder = (P.T[bad] - light) / P.g[bad, free, None]
-            u[bad, free], _ = apply_fallback(options.out_of_gamut, tetra[free], remainder, context,
-                                            options.backend)
-    return Split(u, split.solved, split.free)
 
 
 def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
