@@ -18,6 +18,7 @@ from PyQt6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QLabel, QMa
                              QScrollArea, QSplitter, QTabWidget, QVBoxLayout, QWidget)
 
 from colorstation.errors import ColorstationError
+from colorstation.instruments.base import MODELS
 from gui.models import KINDS, DisplaySettings, StationModel
 from gui.outputs import OutputsPanel
 from gui.pose_sources import PoseFeeds
@@ -165,6 +166,7 @@ class MainWindow(QMainWindow):
         self._action(projector, "&Outputs full screen", "F11", self.outputs.toggle_all)
         self._action(projector, "&Test pattern on all outputs", "Ctrl+P", self.outputs.set_test_pattern_all,
                      checkable=True)
+        self._action(projector, "&Measure LUT…", None, self._measure_lut)
         help_menu = bar.addMenu("&Help")
         self._action(help_menu, "&Keyboard shortcuts", "F1",
                      lambda: QMessageBox.information(self, "Keyboard shortcuts", SHORTCUTS))
@@ -229,6 +231,19 @@ class MainWindow(QMainWindow):
         path, _ = QFileDialog.getSaveFileName(self, "Save screenshot", "colorstation.png", "PNG (*.png)")
         if path:
             self.grab().save(path)
+
+    def _measure_lut(self) -> None:
+        """The measurement dialog for the selected projector, its patches on that projector's screen."""
+        from gui.measure_window import MeasureSetup, MeasureWindow
+
+        panel, scene = self._current_panel(), self.model.scene
+        if panel is None or scene is None:
+            self.statusBar().showMessage("open a scene first: the LUT is measured for its selected projector", 5000)
+            return
+        session = Path(scene.source).parent / f"measure-{panel.name}"
+        MeasureWindow(MeasureSetup(next(iter(MODELS)), str(session), grid=9, projector=panel.name,
+                                   scene=str(scene.source), screen=self.outputs.rows[panel.name][0].currentIndex()),
+                      self).show()
 
     # -- solving -----------------------------------------------------------------
     def _current_panel(self) -> ProjectorPanel | None:

@@ -47,6 +47,28 @@ def register(subparsers) -> None:
                               description="Open the colorstation review station on a scene.")
     add_arguments(p)
     p.set_defaults(func=run)
+    m = subparsers.add_parser("measure-gui", help="measure a projector's LUT with patches shown full screen",
+                              description="Open the LUT measurement dialog: the patches go full screen on "
+                                          "--screen, the session is that of `colorstation measure lut`.")
+    add_measure_arguments(m)
+    m.set_defaults(func=run_measure)
+
+
+def add_measure_arguments(parser) -> None:
+    from colorstation.instruments.base import MODELS
+
+    grid = parser.add_mutually_exclusive_group(required=True)
+    grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
+    grid.add_argument("--nodes", metavar="LIST", help="node drive values in percent, e.g. 0,5,18,50,100")
+    parser.add_argument("--instrument", required=True, choices=list(MODELS))
+    parser.add_argument("--port", help="instrument port (not needed with --simulate)")
+    parser.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
+    parser.add_argument("--screen", type=int, metavar="N", help="screen index for the patches (default: the last)")
+    parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
+    parser.add_argument("--scene", metavar="TOML", help="scene file (projector, measurement pixel and surface)")
+    parser.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
+    parser.add_argument("--settle", type=float, default=0.0, metavar="S", help="wait after showing a patch")
+    parser.add_argument("--start", action="store_true", help="start measuring at once")
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -101,6 +123,24 @@ def run(args) -> int:
     if outcome["message"]:
         raise ColorstationError(outcome["message"])
     return outcome["code"] or code
+
+
+def run_measure(args) -> int:
+    """``colorstation measure-gui``: the measurement dialog until it is closed."""
+    from PyQt6.QtWidgets import QApplication
+
+    from gui.app import apply_theme
+    from gui.measure_window import MeasureSetup, MeasureWindow
+
+    app = QApplication.instance() or QApplication([sys.argv[0]])
+    app.setApplicationName("colorstation")
+    apply_theme(app)
+    window = MeasureWindow(MeasureSetup.from_args(args))
+    window.show()
+    if args.start:
+        window.start()
+    app.exec()
+    return 0 if window.result is not None else 1
 
 
 def _reporting_hook(window):
