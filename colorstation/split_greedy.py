@@ -25,6 +25,7 @@ import numpy as np
 
 from colorstation.fallback import fallback_clip
 from colorstation.invert import TetraLUT, forward, invert
+from colorstation.split_kernels import lut_forward
 
 
 def greedy_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray,
@@ -78,5 +79,5 @@ def fill_in(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, u_ot
     found (n,) bool.
     """
     other = 1 - own
-    remainder = (T - g[:, other, None] * forward(tetra[other], u_other)) / g[:, own, None]
+    remainder = (T - g[:, other, None] * lut_forward(tetra[other], u_other)) / g[:, own, None]
     return invert(tetra[own], remainder, backend=backend)

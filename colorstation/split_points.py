@@ -21,8 +21,8 @@ from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.compensate import desired_per_material
 from colorstation.correspondence import partner_form_factor
 from colorstation.fallback import PixelContext, apply_fallback
-from colorstation.invert import forward
 from colorstation.split_greedy import fill_in, greedy_split
+from colorstation.split_kernels import lut_forward
 from colorstation.split_search import search_split
 from colorstation.transport import form_factor
 
@@ -144,7 +144,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
         if bad.size == 0:
             continue
         g_own = P.g[bad, own]
-        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * forward(tetra[1 - own], u_other[bad])
+        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * lut_forward(tetra[1 - own], u_other[bad])
         remainder = (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None]
         context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
         u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.backend)
@@ -164,5 +164,5 @@ def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
     XYZ = P.ambient.copy()
     for idx, tetra in materials(P, luts):
         for i in (0, 1):
-            XYZ[idx] += P.g[idx, i, None] * forward(tetra[i], u[idx, i])
+            XYZ[idx] += P.g[idx, i, None] * lut_forward(tetra[i], u[idx, i])
     return XYZ

@@ -40,17 +40,12 @@ two projectors make different hues.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from colorstation.invert import TetraLUT, forward
+from colorstation.invert import TetraLUT
 from colorstation.split_greedy import fill_in
+from colorstation.split_kernels import MID, SECANT_STEP, project, secant_kernel
 
-MID = 0.5
-"""c: the preferred linear-light value of every channel (mid-light)."""
-SECANT_STEP = 0.05
-"""Half-width in u of the secant J_i: wider than the near-black cells of a 12³ grid, so it
-bridges each crease, narrow enough to follow the white segment's curvature."""
 LINEARISATIONS = 20
 """Linearisations at most; the secant iteration gains about a digit per step at first, less
 where the split sits on a crease (the iteration then creeps along it)."""
@@ -68,175 +63,11 @@ STALL_RATIO = 0.5
 feasible split converges at least that fast (from far away, through linearisations with no
 split at all, the residual still falls by orders of magnitude), while a colour out of reach
 cycles at a residual of several per cent."""
-NEWTON_STEPS = 60
-"""Dual Newton steps at most per QP; a feasible one converges in under 10."""
-RESIDUAL_RTOL = 1e-11
-"""QP converged when |A u − b|∞ ≤ this × (|b|∞ + max |A|)."""
-
-
-@numba.njit(cache=True, inline="always")
-def _locate(axis, x):
-    """Cell index and fractional coordinate of x on a strictly increasing node axis (clipped)."""
-    n = axis.shape[0]
-    x = min(max(x, axis[0]), axis[n - 1])
-    lo, hi = 0, n - 2
-    while lo < hi:                              # last cell whose lower node is ≤ x
-        mid = (lo + hi + 1) // 2
-        if axis[mid] <= x:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo, (x - axis[lo]) / (axis[lo + 1] - axis[lo])
-
-
-@numba.njit(cache=True)
-def _interpolate(nodes, XYZ, u0, u1, u2, out):
-    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at (u0, u1, u2) into ``out``.
-
-    The same value as :func:`colorstation.invert.forward` (the six-tetrahedra
-    rule is continuous, so how ties are broken does not matter), for the hot
-    loop of :func:`_linearise`. ``nodes`` (3, N) holds the three node axes.
-    The path runs 000 → +e_a0 → +e_a0 + e_a1 → 111 in decreasing order of
-    the fractional coordinates t, with weights 1 − t_a0, t_a0 − t_a1,
-    t_a1 − t_a2, t_a2.
-    """
-    i, t0 = _locate(nodes[0], u0)
-    j, t1 = _locate(nodes[1], u1)
-    k, t2 = _locate(nodes[2], u2)
-    a0, a1, a2 = 0, 1, 2                        # sort the axes by t, largest first
-    ta, tb, tc = t0, t1, t2
-    if tb > ta:
-        a0, a1, ta, tb = a1, a0, tb, ta
-    if tc > tb:
-        a1, a2, tb, tc = a2, a1, tc, tb
-        if tb > ta:
-            a0, a1, ta, tb = a1, a0, tb, ta
-    d = np.zeros(3, dtype=np.int64)
-    for c in range(3):
-        out[c] = (1.0 - ta) * XYZ[i, j, k, c]
-    d[a0] = 1
-    for c in range(3):
-        out[c] += (ta - tb) * XYZ[i + d[0], j + d[1], k + d[2], c]
-    d[a1] = 1
-    for c in range(3):
-        out[c] += (tb - tc) * XYZ[i + d[0], j + d[1], k + d[2], c]
-    for c in range(3):
-        out[c] += tc * XYZ[i + 1, j + 1, k + 1, c]
-
-
-@numba.njit(cache=True)
-def _secant_kernel(nodes, XYZ, u, F, J):
-    """LUT(u) into F (n, 3) and its secant over ±SECANT_STEP into J (n, 3, 3), for u (n, 3)."""
-    hi_v, lo_v, p, q = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
-    for n in range(u.shape[0]):
-        _interpolate(nodes, XYZ, u[n, 0], u[n, 1], u[n, 2], F[n])
-        for c in range(3):
-            p[:] = u[n]
-            q[:] = u[n]
-            p[c] = min(u[n, c] + SECANT_STEP, 1.0)
-            q[c] = max(u[n, c] - SECANT_STEP, 0.0)
-            _interpolate(nodes, XYZ, p[0], p[1], p[2], hi_v)
-            _interpolate(nodes, XYZ, q[0], q[1], q[2], lo_v)
-            for r in range(3):
-                J[n, r, c] = (hi_v[r] - lo_v[r]) / (p[c] - q[c])
-
-
 def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """LUT(u) (n, 3) and its secant J (n, 3, 3) over ±SECANT_STEP (one-sided at the cube's faces)."""
     F, J = np.empty((u.shape[0], 3)), np.empty((u.shape[0], 3, 3))
-    _secant_kernel(np.stack(tlut.nodes), tlut.XYZ, np.ascontiguousarray(u), F, J)
+    secant_kernel(*tlut.nodes, tlut.XYZ, np.ascontiguousarray(u), F, J)
     return F, J
-
-
-@numba.njit(cache=True)
-def _dual_value(A, b, lo, hi, mu, u):
-    """u(μ) = clip(c − Aᵀμ, lo, hi) into ``u``; returns the dual φ(μ) = ‖u − c‖² + 2 μ·(A u − b)."""
-    phi = 0.0
-    for j in range(6):
-        v = MID - (A[0, j] * mu[0] + A[1, j] * mu[1] + A[2, j] * mu[2])
-        u[j] = min(max(v, lo[j]), hi[j])
-        phi += (u[j] - MID) ** 2
-    for i in range(3):
-        r = -b[i]
-        for j in range(6):
-            r += A[i, j] * u[j]
-        phi += 2.0 * mu[i] * r
-    return phi
-
-
-@numba.njit(cache=True)
-def _residual(A, b, u, r):
-    for i in range(3):
-        r[i] = -b[i]
-        for j in range(6):
-            r[i] += A[i, j] * u[j]
-
-
-@numba.njit(cache=True)
-def _separates(A, b, lo, hi, y):
-    """True when min over the box of yᵀ(A u − b) > 0: a Farkas certificate that A u = b has no solution."""
-    total = 0.0
-    for j in range(6):
-        a = A[0, j] * y[0] + A[1, j] * y[1] + A[2, j] * y[2]
-        total += a * (lo[j] if a > 0 else hi[j])
-    return total > y[0] * b[0] + y[1] * b[1] + y[2] * b[2]
-
-
-@numba.njit(cache=True)
-def _project_one(A, b, lo, hi, u):
-    """Projection of c onto {A u = b} ∩ [lo, hi] (A (3, 6), b (3,), lo, hi (6,)) into ``u``.
-
-    Returns True when feasible. Newton on the concave dual φ: its gradient is
-    2 (A u(μ) − b), its generalised Hessian −2 A_F A_Fᵀ over the free
-    coordinates F (lo_j < u_j < hi_j), with Armijo backtracking. An
-    infeasible problem has an unbounded dual, and as μ grows its direction
-    becomes a Farkas certificate (:func:`_separates`): then it returns False
-    at once.
-    """
-    mu = np.zeros(3)
-    trial = np.zeros(3)
-    v = np.zeros(6)
-    r = np.zeros(3)
-    H = np.zeros((3, 3))
-    scale = np.abs(b).max() + np.abs(A).max()
-    phi = _dual_value(A, b, lo, hi, mu, u)
-    for _ in range(NEWTON_STEPS):
-        _residual(A, b, u, r)
-        if np.abs(r).max() <= RESIDUAL_RTOL * scale:
-            return True
-        if _separates(A, b, lo, hi, mu):
-            return False
-        H[:] = 0.0
-        for j in range(6):
-            if lo[j] < u[j] < hi[j]:
-                for i in range(3):
-                    for k in range(3):
-                        H[i, k] += A[i, j] * A[k, j]
-        for i in range(3):
-            H[i, i] += 1e-12 * scale * scale     # no free coordinate: a gradient step
-        step = np.linalg.solve(H, r)
-        slope = 2.0 * (r[0] * step[0] + r[1] * step[1] + r[2] * step[2])
-        t = 1.0
-        value = phi
-        for _ in range(40):
-            for i in range(3):
-                trial[i] = mu[i] + t * step[i]
-            value = _dual_value(A, b, lo, hi, trial, v)
-            if value >= phi + 1e-4 * t * slope:
-                break
-            t *= 0.5
-        mu[:] = trial
-        u[:] = v
-        phi = value
-    _residual(A, b, u, r)
-    return np.abs(r).max() <= RESIDUAL_RTOL * scale
-
-
-@numba.njit(cache=True)
-def _project(A, b, lo, hi, u, ok):
-    """_project_one for every row: A (n, 3, 6), b (n, 3), bounds lo, hi (6,); writes u (n, 6), ok (n,)."""
-    for n in range(A.shape[0]):
-        ok[n] = _project_one(A[n], b[n], lo, hi, u[n])
 
 
 def search_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0,
@@ -312,11 +143,11 @@ def _project_with_margin(A, b, other, margin):
     lo, hi = np.zeros((2, 3)), np.ones((2, 3))
     lo[other], hi[other] = margin, 1.0 - margin
     v, ok = np.empty((A.shape[0], 6)), np.zeros(A.shape[0], dtype=bool)
-    _project(A, b, lo.reshape(6), hi.reshape(6), v, ok)
+    project(A, b, lo.reshape(6), hi.reshape(6), v, ok)
     if not ok.all():
         bad = np.flatnonzero(~ok)
         w = np.empty((bad.size, 6))
-        _project(np.ascontiguousarray(A[bad]), np.ascontiguousarray(b[bad]), np.zeros(6), np.ones(6), w,
+        project(np.ascontiguousarray(A[bad]), np.ascontiguousarray(b[bad]), np.zeros(6), np.ones(6), w,
                  np.zeros(bad.size, dtype=bool))
         v[bad] = w
     return v
