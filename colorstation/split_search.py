@@ -63,6 +63,8 @@ STALL_RATIO = 0.5
 feasible split converges at least that fast (from far away, through linearisations with no
 split at all, the residual still falls by orders of magnitude), while a colour out of reach
 cycles at a residual of several per cent."""
+
+
 def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """LUT(u) (n, 3) and its secant J (n, 3, 3) over ±SECANT_STEP (one-sided at the cube's faces)."""
     F, J = np.empty((u.shape[0], 3)), np.empty((u.shape[0], 3, 3))

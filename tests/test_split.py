@@ -93,20 +93,27 @@ def test_overlap_colours_match_the_simulator(station, models, geometry, solved, 
         assert de.mean() <= 0.4 and de.max() <= 1.0, (name, de.mean(), de.max())
 
 
-def test_feasible_overlap_pixels_are_found(station, models, geometry, solved):
-    """≥ 99 % of the overlap pixels a brute-force search on the simulator can make are mask class 3."""
-    scene, frames = station.scene, solved("deep")
-    desired = scene.desired_XYZ("deep")
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_feasible_overlap_pixels_are_found(station, models, geometry, solved, variant):
+    """≥ 99 % of the overlap pixels a brute-force search on the simulator can make are mask class 3.
+
+    Points are drawn at random from the panel part of each projector's
+    overlap; the brute force calls a point feasible when some drive pair
+    makes its colour to 1e-4 of T' (ΔE* ≈ 0.01), out of reach beyond 2e-2.
+    """
+    scene = station.scene
+    frames = {method: solved(variant, method) for method in ("search", "greedy")}
+    desired = scene.desired_XYZ(variant)
     rng = np.random.default_rng(7)
-    feasible, found, infeasible, claimed = 0, 0, 0, 0
-    for name, count in (("a", 30), ("b", 15)):
+    normal = np.array([[0.0, 0.0, 1.0]])
+    feasible, infeasible = 0, 0
+    found, claimed = {"search": 0, "greedy": 0}, 0
+    for name, other, count in (("a", "b", 25), ("b", "a", 15)):
         geo = geometry[name]
-        overlap = partner_rows(geo, geometry["b" if name == "a" else "a"], intrinsics(station)["b" if name == "a" else "a"])
-        rows = rng.choice(panel_points(geo, np.flatnonzero(overlap >= 0)), count, replace=False)
-        for row in rows:
+        overlap = partner_rows(geo, geometry[other], intrinsics(station)[other])
+        for row in rng.choice(panel_points(geo, np.flatnonzero(overlap >= 0)), count, replace=False):
             point, material = geo.point[row], scene.material_names[geo.material[row]]
             reflectance = scene.materials[material].reflectance
-            normal = np.array([[0.0, 0.0, 1.0]])
             ambient = spectral_to_XYZ(ambient_radiance(scene.ambient.irradiance, scene.ambient.up,
                                                        scene.ambient.floor_ratio, normal, reflectance))[0]
             to_lens = np.stack([scene.projectors[n].pose.position - point for n in NAMES])
@@ -114,16 +121,21 @@ def test_feasible_overlap_pixels_are_found(station, models, geometry, solved):
             g = to_lens[:, 2] / d / (np.pi * d ** 2)
             target = desired[material] - ambient
             residual = brute_force_split(models, reflectance, g, target) / np.abs(target).max()
-            is_found = frames[name].mask.reshape(-1)[geo.index[row]] == MASK_OVERLAP
+            is_found = {m: f[name].mask.reshape(-1)[geo.index[row]] == MASK_OVERLAP for m, f in frames.items()}
             if residual < 1e-4:
                 feasible += 1
-                found += is_found
+                for m in found:
+                    found[m] += is_found[m]
             elif residual > 2e-2:
                 infeasible += 1
-                claimed += is_found
-    assert feasible >= 25 and infeasible >= 3
-    assert found >= 0.99 * feasible
+                claimed += is_found["search"]
+    assert feasible >= 25
+    assert found["search"] >= 0.99 * feasible, (found, feasible)
     assert claimed == 0
+    if variant == "vivid":
+        assert found["greedy"] < 0.85 * feasible, (found, feasible)
+    else:
+        assert infeasible >= 3
 
 
 def test_the_greedy_split_misses_what_the_search_finds(solved):
