@@ -1,4 +1,4 @@
-"""The overlap pixels of one projector, and the three steps that give them drive values.
+"""The overlap pixels of one projector, and the two steps that give them drive values.
 
 Used by :mod:`colorstation.split`. Projector 1 of eq. 19–23 is the leader
 (index 0), projector 2 the follower (index 1); values are linear-light
