@@ -7,6 +7,10 @@ import sys
 import time
 
 
+# stages that add up to a frame's time (the others are parts of these)
+TIMED_STAGES = ("raycast", "solve_total", "correspondence", "split")
+
+
 def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``compensate`` and ``demo``."""
     parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
@@ -73,15 +77,21 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
 
 
 def solve_projectors(station, names, variant, options, poses) -> dict:
-    """One frame per projector; two or more are split together where they overlap."""
-    if len(names) > 1:
-        try:
-            from colorstation.split import solve_overlapping
-        except ImportError:
-            solve_overlapping = None
-        if solve_overlapping is not None:
-            return solve_overlapping(station, names, variant, options, poses)
-    return {name: station.solve(name, variant, options, pose=poses.get(name)) for name in names}
+    """One frame per projector; two projectors are split together where they overlap.
+
+    The split (paper Sec. 6) is defined for two projectors; with more, each is
+    solved alone and every frame says so in its warnings.
+    """
+    if len(names) == 2:
+        from colorstation.split import solve_overlapping
+
+        return solve_overlapping(station, names, variant, options, poses)
+    frames = {name: station.solve(name, variant, options, pose=poses.get(name)) for name in names}
+    if len(names) > 2:
+        for frame in frames.values():
+            frame.warnings += (f"{len(names)} projectors solved one by one: overlaps are split only "
+                               "for two (pass --projector A --projector B)",)
+    return frames
 
 
 def _run(args) -> int:
@@ -94,7 +104,7 @@ def _run(args) -> int:
         share = s["in_gamut_fraction"]
         print(f"{name}: {s['on_object']} pixels on the object, "
               f"{'n/a' if share is None else f'{100 * share:.1f} %'} in gamut, "
-              f"{s['timings_ms']['solve_total'] + s['timings_ms']['raycast']:.0f} ms")
+              f"{sum(v for k, v in s['timings_ms'].items() if k in TIMED_STAGES):.0f} ms")
     print(f"wrote {args.out}")
     return 0
 
