@@ -139,11 +139,14 @@ FAULT_ERRORS = {
 }
 
 
-@pytest.mark.parametrize("model", ["pr670", "cs2000", "specbos", "spotread"])
-@pytest.mark.parametrize("fault", ["timeout", "garbage", "short", "error", "disconnect", "mute"])
+# PR's error code (-8) is a usable 'too dark' reading, tested above, so pr670 has no "error" case.
+FAULT_CASES = [(model, fault) for model in ("pr670", "cs2000", "specbos", "spotread")
+               for fault in ("timeout", "garbage", "short", "error", "disconnect", "mute")
+               if (model, fault) != ("pr670", "error")]
+
+
+@pytest.mark.parametrize("model, fault", FAULT_CASES)
 def test_faults_raise_clear_errors_quickly(model, fault):
-    if model == "pr670" and fault == "error":
-        pytest.skip("PR code -8 is a usable 'too dark' reading (tested above)")
     if model == "spotread" and fault == "disconnect":
         expected = InstrumentReportedError    # spotread reports the lost instrument as a failed read
     else:
