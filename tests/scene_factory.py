@@ -66,6 +66,12 @@ def plane_obj(path: Path, size=2.0, n=24, bend=0.0) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
+def variants_toml(variants: dict) -> str:
+    """``[variants.V]`` tables of ``{variant: {material: "lab = [...]"}}``."""
+    return "\n".join(f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items())
+                     for v, cols in variants.items())
+
+
 def default_pose(distance=1.6, offset=(0.0, 0.0)) -> Pose:
     return look_at((offset[0], offset[1] - 0.3, distance), (offset[0] * 0.5, 0.0, 0.0), up=(0, 1, 0))
 
@@ -113,8 +119,7 @@ def build_scene(directory: Path, *, model: ProjectorModel | None = None, grid: i
     variants = variants or {"sand": {"clay": "lab = [55.0, 6.0, 18.0]", "primer": "lab = [60.0, -4.0, 8.0]"},
                             "paint": {"clay": 'reflectance = "paint.csv"', "primer": "xyz = [12.0, 12.5, 11.0]"},
                             "vivid": {"clay": "lab = [62.0, 62.0, 55.0]", "primer": "lab = [50.0, -55.0, 10.0]"}}
-    variant_text = "\n".join(f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items())
-                             for v, cols in variants.items())
+    variant_text = variants_toml(variants)
     ambient_text = ('[ambient]\nirradiance = "room.csv"\nup = [0, 1, 0]\nfloor_ratio = 0.3\n'
                     if ambient else "")
     text = f"""name = "test panel"
@@ -128,7 +133,7 @@ reflectance = "clay.csv"
 faces = "group:clay"
 
 [materials.primer]
-reflectance = "clay.csv"
+reflectance = "primer.csv"
 faces = "group:primer"
 
 {ambient_text}
@@ -146,7 +151,6 @@ pose = "pose.json"
 
 {variant_text}
 """
-    text = text.replace('[materials.primer]\nreflectance = "clay.csv"', '[materials.primer]\nreflectance = "primer.csv"')
     path = directory / "scene.toml"
     path.write_text(text)
     return path

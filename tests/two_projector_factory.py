@@ -26,6 +26,7 @@ from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.geometry.camera import project_points
 from colorstation.measurement import write_lut
 from colorstation.poses import Pose, look_at
+from scene_factory import variants_toml
 from colorstation.simulate.physics import ambient_radiance, measure_lut_spectra, radiance_on_surface
 from colorstation.simulate.projector import ProjectorModel
 from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, write_csv, write_pose
@@ -106,8 +107,7 @@ measurement = "projector_{name}.ti3"
 measurement_surface = {{ distance = 1.5, cos_incidence = 1.0, reflectance = "tile.csv" }}
 pose = "pose_{name}.json"
 """)
-    variant_text = "\n".join(f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items())
-                             for v, cols in variants.items())
+    variant_text = variants_toml(variants)
     text = f"""name = "two projectors on a panel"
 units = "m"
 
