@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.gamut_model import lab_jacobian
+
 
 @numba.njit(parallel=True, cache=True)
 def transported_targets_kernel(distance, cos_incidence, normal, up, floor_ratio, ambient_k, XYZ_des):
@@ -162,3 +164,72 @@ def compact_hits_reference(face, face_material, cos_incidence, n_materials):
     ok = hit & (material >= 0) & (cos_incidence > 0)
     index = np.flatnonzero(ok)
     return index[np.argsort(material[index], kind="stable")], np.flatnonzero(hit & ~ok)
+
+
+@numba.njit(parallel=True, cache=True)
+def gather_hits(index, face, face_material, distance, cos_incidence, normal, point):
+    """The per-hit arrays of the compensable pixels ``index`` (n,), from whole-frame hits, in one pass.
+
+    face (N,) int64, distance (N,), cos_incidence (N,), normal (N, 3), point
+    (N, 3) are the frame's Hits; face_material (F,) int64.
+
+    Returns material (n,) int64, distance (n,), cos_incidence (n,), normal (n, 3), point (n, 3).
+    """
+    n = index.shape[0]
+    material = np.empty(n, np.int64)
+    d = np.empty(n)
+    c = np.empty(n)
+    nrm = np.empty((n, 3))
+    pts = np.empty((n, 3))
+    for i in numba.prange(n):
+        p = index[i]
+        material[i] = face_material[face[p]]
+        d[i] = distance[p]
+        c[i] = cos_incidence[p]
+        for j in range(3):
+            nrm[i, j] = normal[p, j]
+            pts[i, j] = point[p, j]
+    return material, d, c, nrm, pts
+
+
+def gather_hits_reference(index, face, face_material, distance, cos_incidence, normal, point):
+    """numpy reference of :func:`gather_hits`."""
+    return face_material[face[index]], distance[index], cos_incidence[index], normal[index], point[index]
+
+
+@numba.njit(parallel=True, cache=True)
+def predict_fallback(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
+    """Eq. 4–5 then CIE 1976 L*a*b* and ΔE*ab of the fallback pixels, written into the frame.
+
+    rows : (m,) rows of ``ambient`` (n, 3) and ``g`` (n,) (the material's hits);
+    pixels : (m,) their flat pixel indices; LUT_XYZ : (m, 3) what their drive
+    makes in LUT_k space; XYZ_n : (3,) white, cd/m²; Lab_des : (3,).
+    achieved_Lab (H·W, 3), delta_E (H·W,) float32 : out, at ``pixels``.
+    """
+    for i in numba.prange(rows.shape[0]):
+        _predict_one(i, rows[i], pixels[i], LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E)
+
+
+@numba.njit(cache=True)
+def _predict_one(i, r, p, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
+    """Row i of :func:`predict_fallback` (a function of its own: parfors does not take the inlined maths)."""
+    inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
+    X = (g[r] * LUT_XYZ[i, 0] + ambient[r, 0], g[r] * LUT_XYZ[i, 1] + ambient[r, 1],
+         g[r] * LUT_XYZ[i, 2] + ambient[r, 2])
+    Lab, _ = lab_jacobian(X, inv_white)
+    s = 0.0
+    for j in range(3):
+        achieved_Lab[p, j] = Lab[j]
+        s += (Lab[j] - Lab_des[j]) ** 2
+    delta_E[p] = np.sqrt(s)
+
+
+def predict_fallback_reference(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
+    """numpy reference of :func:`predict_fallback` (colorstation.transport and colorimetry)."""
+    from colorstation.colorimetry import XYZ_to_Lab
+    from colorstation.colorimetry import delta_E as delta_E_Lab
+    from colorstation.transport import on_object_XYZ
+
+    Lab = XYZ_to_Lab(on_object_XYZ(LUT_XYZ, ambient[rows], g[rows]), XYZ_n)
+    achieved_Lab[pixels] = Lab
+    delta_E[pixels] = delta_E_Lab(Lab, np.broadcast_to(Lab_des, Lab.shape))

@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from colorstation.frame_kernels import compact_hits
+from colorstation.frame_kernels import compact_hits, gather_hits
 from colorstation.geometry.camera import Intrinsics, pixel_rays
 from colorstation.poses import Pose
 
@@ -30,7 +30,7 @@ class PixelGeometry:
     normal : (n, 3) unit normal facing the projector
     point : (n, 3) hit points, world (scene units)
     occluded : (m,) int64 flat indices that hit a face of no material
-    cast_ms : time spent ray casting
+    cast_ms : time spent ray casting and keeping the compensable hits
     pose : the projector pose cast from
     """
 
@@ -80,21 +80,27 @@ def scaled_intrinsics(intr: Intrinsics, scale: float) -> Intrinsics:
 def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose) -> PixelGeometry:
     """Ray cast every pixel of ``intr`` from ``pose`` and keep the compensable hits.
 
-    A caster with ``cast_image(intr, pose)`` (the raster caster) computes the
-    whole frame itself; any other gets the rays of ``pixel_rays``.
+    A caster with ``cast_image(intr, pose, select)`` (the raster caster)
+    computes the whole frame itself, into buffers it reuses, and this keeps
+    only the compensable hits of it; any other gets the rays of ``pixel_rays``.
     """
+    face_material = np.ascontiguousarray(face_material, dtype=np.int64)
+    n_materials = int(face_material.max()) + 1 if face_material.size else 0
     t0 = time.perf_counter()
+
+    def keep(hits):
+        index, occluded = compact_hits(hits.face, face_material, hits.cos_incidence, n_materials)
+        return index, occluded, gather_hits(index, hits.face, face_material, hits.distance, hits.cos_incidence,
+                                            hits.normal, hits.point)
+
     if hasattr(caster, "cast_image"):
-        hits = caster.cast_image(intr, pose)
+        index, occluded, gathered = caster.cast_image(intr, pose, keep)
+        cast_ms = (time.perf_counter() - t0) * 1e3
     else:
         origins, directions = pixel_rays(intr, pose)
         hits = caster.cast(origins, directions)
-    cast_ms = (time.perf_counter() - t0) * 1e3
-    n_materials = int(face_material.max()) + 1 if face_material.size else 0
-    index, occluded = compact_hits(np.ascontiguousarray(hits.face, dtype=np.int64),
-                                   np.ascontiguousarray(face_material, dtype=np.int64),
-                                   np.ascontiguousarray(hits.cos_incidence), n_materials)
-    material = face_material[hits.face[index]]
-    return PixelGeometry(intr.width, intr.height, index, material, hits.distance[index],
-                         hits.cos_incidence[index], hits.normal[index], hits.point[index],
+        cast_ms = (time.perf_counter() - t0) * 1e3
+        index, occluded, gathered = keep(replace(hits, face=np.ascontiguousarray(hits.face, dtype=np.int64)))
+    material, distance, cos_incidence, normal, point = gathered
+    return PixelGeometry(intr.width, intr.height, index, material, distance, cos_incidence, normal, point,
                          occluded, cast_ms, pose)

@@ -98,6 +98,7 @@ class RasterCaster:
         self._absdet = np.empty(n_faces)
         self._ranges = np.empty((n_faces, 4), np.int64)
         self._device = np.empty_like(self._vertices)
+        self._hits: Hits | None = None                # whole-frame hits of cast_image(select=…)
         self._scratch = threading.Lock()              # one frame at a time uses the scratch
 
     @cached_property
@@ -108,7 +109,7 @@ class RasterCaster:
         """First hits of arbitrary rays ``origins`` (n, 3) or (3,), ``directions`` (n, 3) (Embree)."""
         return self._embree.cast(origins, directions)
 
-    def cast_image(self, intr: Intrinsics, pose: Pose) -> Hits:
+    def cast_image(self, intr: Intrinsics, pose: Pose, select=None):
         """First hits of every pixel of ``intr`` seen from ``pose``.
 
         Parameters
@@ -116,21 +117,31 @@ class RasterCaster:
         intr : Intrinsics
         pose : Pose
             World-from-device pose (position in scene units).
+        select : callable(Hits) -> anything, optional
+            What the caller keeps of the frame. With it the Hits live in
+            buffers reused from frame to frame (a 1400×1050 frame's are ~94 MB,
+            whose fresh pages cost more than the gather) and are valid only
+            during the call; ``cast_image`` returns ``select(hits)``.
 
         Returns
         -------
         Hits
             (width·height,) rows, row-major (index v·width + u): the rays of
-            ``pixel_rays(intr, pose)``.
+            ``pixel_rays(intr, pose)``; or ``select(hits)``.
         """
         q, box = undistorted_grid(intr)
         R = np.ascontiguousarray(pose.rotation, dtype=np.float64)
         C = np.ascontiguousarray(pose.position, dtype=np.float64)
+        n = intr.n_pixels
         with self._scratch:
-            return self._cast_image(intr, q, box, R, C)
+            if select is None:
+                return self._cast_image(intr, q, box, R, C, _new_hits(n))
+            if self._hits is None or self._hits.face.shape[0] != n:
+                self._hits = _new_hits(n)
+            return select(self._cast_image(intr, q, box, R, C, self._hits))
 
-    def _cast_image(self, intr, q, box, R, C) -> Hits:
-        """:meth:`cast_image` on the scratch arrays, pose as R (3, 3), C (3,)."""
+    def _cast_image(self, intr, q, box, R, C, hits: Hits) -> Hits:
+        """:meth:`cast_image` into ``hits`` on the scratch arrays, pose as R (3, 3), C (3,)."""
         kernels.device_vertices(self._vertices, R, C, self._device)
         kernels.setup_triangles(self._device, self._faces, self._castable,
                                 np.array(intr.distortion, dtype=np.float64),
@@ -139,14 +150,16 @@ class RasterCaster:
                                 self._edges, self._absdet, self._ranges)
         n_bands = -(-intr.height // BAND_ROWS)
         start, items = kernels.band_lists(self._ranges, BAND_ROWS, n_bands)
-        n = intr.n_pixels
-        hits = Hits(np.empty(n, np.int64), np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty(n))
         with numba.parallel_chunksize(1):
             kernels.raster_bands(start, items, self._ranges, self._edges, self._absdet, q,
                                  intr.width, intr.height, BAND_ROWS, R, C, self._normals,
                                  self._has_vn, hits.face, hits.distance, hits.point, hits.normal,
                                  hits.cos_incidence)
         return hits
+
+
+def _new_hits(n: int) -> Hits:
+    return Hits(np.empty(n, np.int64), np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty(n))
 
 
 def bench_raster(repeats: int = 5) -> dict:
