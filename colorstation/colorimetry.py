@@ -138,8 +138,13 @@ def delta_E(Lab_1: np.ndarray, Lab_2: np.ndarray, method: str = "CIE 1976") -> n
     return colour.delta_E(Lab_1, Lab_2, method=method)
 
 
-def lightness_adjust(L: np.ndarray, S_g: float, A_g: float) -> np.ndarray:
-    """Eq. 6: ``L'* = (L* − mean L*) · S_g + mean L* + A_g`` over the valid pixels (n,)."""
+def lightness_adjust(L: np.ndarray, S_g: float, A_g: float, mean: float | None = None) -> np.ndarray:
+    """Eq. 6: ``L'* = (L* − mean L*) · S_g + mean L* + A_g`` over the valid pixels (n,).
+
+    ``mean`` is the mean L* of the image when ``L`` holds its distinct values
+    rather than every pixel's (default: the NaN-mean of ``L``).
+    """
     L = np.asarray(L, dtype=np.float64)
-    mean = np.nanmean(L) if L.size else 0.0
+    if mean is None:
+        mean = np.nanmean(L) if L.size else 0.0
     return (L - mean) * S_g + mean + A_g

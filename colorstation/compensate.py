@@ -15,7 +15,7 @@ import numpy as np
 from colorstation.baselines import matrix_solve
 from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E, lightness_adjust
 from colorstation.errors import ColorstationError
-from colorstation.frame_kernels import scatter_group, transported_targets_kernel
+from colorstation.frame_kernels import predict_fallback, scatter_group, transported_targets_kernel
 from colorstation.fallback import MODES, PixelContext, apply_fallback
 from colorstation.invert import forward, invert
 from colorstation.pixels import PixelGeometry
@@ -102,18 +102,16 @@ def desired_per_material(luts: ProjectorLUTs, variant: str, geometry: PixelGeome
     if options.lightness_scale == 1 and options.lightness_offset == 0:
         return indices
     Lab = {k: XYZ_to_Lab(xyz, XYZ_n) for k, xyz in indices.items()}
-    counts = {k: int(np.sum(geometry.material == k)) for k in indices}
+    counts = {k: geometry.material_slice(k).stop - geometry.material_slice(k).start for k in indices}
     total = sum(counts.values())
     if total == 0:
         return indices
-    L = np.concatenate([np.full(counts[k], Lab[k][0]) for k in indices])
-    L_adj = lightness_adjust(L, options.lightness_scale, options.lightness_offset)
-    out, start = {}, 0
+    # every pixel of a material has its L*, so the image's mean is the count-weighted one
+    mean = sum(counts[k] * Lab[k][0] for k in indices) / total
+    out = {}
     for k in indices:
-        if counts[k]:
-            Lab[k] = np.array([L_adj[start], Lab[k][1], Lab[k][2]])
-        start += counts[k]
-        out[k] = Lab_to_XYZ(Lab[k], XYZ_n)
+        L_adj = float(lightness_adjust(Lab[k][0], options.lightness_scale, options.lightness_offset, mean))
+        out[k] = Lab_to_XYZ(np.array([L_adj, Lab[k][1], Lab[k][2]]), XYZ_n) if counts[k] else indices[k]
     return out
 
 
@@ -123,13 +121,14 @@ class _LazyContext:
     def __init__(self, g, ambient, Lab_k, XYZ_n, options):
         self.g, self.ambient, self.Lab_k, self.XYZ_n, self.options = g, ambient, Lab_k, XYZ_n, options
 
-    def subset(self, keep: np.ndarray) -> PixelContext:
-        n = int(np.count_nonzero(keep))
+    def subset(self, rows: np.ndarray) -> PixelContext:
+        """The context of the material's hits ``rows`` (m,) int."""
+        n = rows.size
         if self.options.method == "none":  # the LUT as measured: no form factor, no room light
             return PixelContext(np.ones(n), np.zeros((n, 3)), np.tile(self.Lab_k, (n, 1)), self.XYZ_n,
                                 self.options.metric)
-        return PixelContext(self.g[keep], self.ambient[keep], np.tile(self.Lab_k, (n, 1)), self.XYZ_n,
-                            self.options.metric)
+        return PixelContext(self.g.take(rows), self.ambient.take(rows, axis=0), np.tile(self.Lab_k, (n, 1)),
+                            self.XYZ_n, self.options.metric)
 
 
 def _solve_material(luts, k, targets, context, options):
@@ -143,11 +142,11 @@ def _solve_material(luts, k, targets, context, options):
         return drive, u, found, None
     tetra = luts.measured_tetra if options.method == "none" else mat.tetra
     u, found = invert(tetra, targets, backend=options.backend)
-    bad = ~found
+    bad = np.flatnonzero(~found)
     fallback_XYZ = None
-    if np.any(bad):
-        u[bad], fallback_XYZ = apply_fallback(options.out_of_gamut, tetra, targets[bad], context.subset(bad),
-                                              options.backend)
+    if bad.size:
+        u[bad], fallback_XYZ = apply_fallback(options.out_of_gamut, tetra, targets.take(bad, axis=0),
+                                              context.subset(bad), options.backend)
     # the fallback's LUT XYZ is LUT_k's only for the full method ("none" falls back in the measured LUT)
     return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None
 
@@ -189,9 +188,13 @@ def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
         if bad.size:
             # the physical prediction of what the fallback drive shows (eq. 4–5)
             lut_xyz = forward(mat.tetra, u[bad]) if fallback_XYZ is None else fallback_XYZ
-            achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[bad], g[bad]), XYZ_n)
-            lab_ach[idx[bad]] = achieved
-            de[idx[bad]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), options.metric)
+            if options.metric == "CIE 1976":
+                predict_fallback(bad, idx.take(bad), np.ascontiguousarray(lut_xyz, dtype=np.float64), amb, g,
+                                 np.asarray(XYZ_n, dtype=np.float64), Lab_k, lab_ach, de)
+            else:
+                achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[bad], g[bad]), XYZ_n)
+                lab_ach[idx[bad]] = achieved
+                de[idx[bad]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), options.metric)
         t4 = time.perf_counter()
         timings["targets"] += (t2 - t1) * 1e3
         timings["invert"] += (t3 - t2) * 1e3
