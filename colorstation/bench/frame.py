@@ -10,11 +10,13 @@ fallback, prediction (files are not written in the live loop).
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
@@ -77,20 +79,23 @@ def bench_frame(args) -> int:
         setup_ms = (time.perf_counter() - t0) * 1e3
         options = SolveOptions(out_of_gamut=args.out_of_gamut, backend=args.backend)
         options = replace(options, lightness_offset=tune_lightness(station, args.variant, options))
-        frames, stages = [], []
+        frames, cpu, stages = [], [], []
         for i in range(args.repeat + 1):
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             frame = station.solve("main", args.variant, options)
-            total = (time.perf_counter() - t1) * 1e3
+            total, total_cpu = (time.perf_counter() - t1) * 1e3, (time.process_time() - c1) * 1e3
             if i == 0:
                 continue  # the first frame compiles kernels and fills caches
             frames.append(total)
+            cpu.append(total_cpu)
             stages.append(frame.timings_ms)
         on = frame.mask > 0
         result = {
             "width": int(frame.mask.shape[1]), "height": int(frame.mask.shape[0]),
             "faces": int(len(station.scene.mesh.faces)), "frame_ms_median": statistics.median(frames),
             "frame_ms": frames,
+            # CPU of all threads: a busy machine disturbs it less than the wall clock
+            "frame_cpu_ms_median": statistics.median(cpu), "threads": numba.get_num_threads(),
             "stages_ms": {k: statistics.median(s[k] for s in stages) for k in stages[0]},
             "pixels_on_object": int(on.sum()),
             "out_of_gamut_share": float(np.mean(frame.mask[on] == MASK_FALLBACK)),
@@ -104,7 +109,8 @@ def bench_frame(args) -> int:
               f"{100 * result['out_of_gamut_share']:.1f} % out of gamut ({options.out_of_gamut}), "
               f"backend {options.backend}")
         print(f"median frame: {result['frame_ms_median']:.1f} ms over {len(frames)} frames "
-              f"(setup {setup_ms:.0f} ms, once per scene)")
+              f"(setup {setup_ms:.0f} ms, once per scene); CPU {result['frame_cpu_ms_median']:.1f} ms "
+              f"on {result['threads']} threads; load average {os.getloadavg()[0]:.1f}")
         for k, v in result["stages_ms"].items():
             print(f"  {k:<12} {v:8.1f} ms")
     return 0
