@@ -1,10 +1,11 @@
-"""Qt-free station state: scene, variant, solve options, poses, latest frames, rates.
+"""Qt-free station state: scene, variant, solve options, split, poses, latest frames, rates.
 
 The model holds what the designer has chosen and what the workers have
 solved; it never imports Qt. Each change is announced on an :class:`Event`
 of ``model.events`` (napari style: one event per field, callbacks get the
 new value or the projector name). Widgets listen; the application connects
-``events.request`` to its solve workers.
+``events.request`` to its solve workers. The jobs and frames themselves
+are in :mod:`gui.jobs`.
 
 Clocks are ``time.monotonic`` seconds unless a test passes its own.
 """
@@ -21,9 +22,14 @@ from colorstation.compensate import SolveOptions
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose
 from gui.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
+from gui.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
 
 POSE_SOURCES = ("scene", "manual", "trajectory", "tracking")
-KINDS = ("preview", "full")  # overlay at the preview scale, projector image at full resolution
+# preview: the live overlay, each projector alone at the preview scale; split: the pair solved
+# together at the preview scale; full: the projector image at full resolution (the pair together
+# while the split is on)
+KINDS = ("preview", "split", "full")
+PAIR_KINDS = ("split", "full")
 DEFAULT_PREVIEW_SCALE = 0.25  # 350 × 262 for the demo's 1400 × 1050: ≥ 20 fps on 2 cores
 PREVIEW_SCALES = (0.2, 0.5)  # range offered in the UI
 
@@ -80,46 +86,16 @@ class RateMeter:
             self._times.popleft()
 
 
-@dataclass(frozen=True)
-class SolveJob:
-    """One frame to solve: everything a worker needs, nothing it must ask the UI for.
-
-    ``pose_stamp`` is when the pose arrived (receive time for tracking),
-    ``submitted`` when the job was made; both on the model's clock.
-    """
-
-    station: Any = field(compare=False, repr=False)
-    projector: str
-    kind: str
-    variant: str
-    options: SolveOptions
-    pose: Pose = field(compare=False)
-    scale: float
-    pose_stamp: float
-    submitted: float
-
-
-@dataclass(frozen=True)
-class SolvedFrame:
-    """A worker's answer: the engine's ``ProjectorFrame`` with its geometry and stats.
-
-    ``frame`` is :class:`colorstation.compensate.ProjectorFrame`; ``geometry`` the
-    :class:`colorstation.pixels.PixelGeometry` it was solved on; ``stats`` is
-    ``frame.stats()`` (computed off the UI thread); ``solved`` the clock time
-    the solve ended; ``solve_ms`` geometry + solve time.
-    """
-
-    job: SolveJob
-    frame: Any
-    geometry: Any
-    stats: dict
-    solved: float
-    solve_ms: float
-
-
 @dataclass
 class ProjectorState:
-    """What the station knows about one projector."""
+    """What the station knows about one projector.
+
+    ``partner`` is the other projector's state while the two are split, else
+    None; ``matches_settings(job)`` tells whether a job was solved with the
+    model's current scene, variant, options and scale (set by the model);
+    ``frozen`` the frames on screen when tracking was lost ("display",
+    "overlay"), kept while it is.
+    """
 
     name: str
     scene_pose: Pose
@@ -131,13 +107,48 @@ class ProjectorState:
     frames: dict[str, SolvedFrame] = field(default_factory=dict)
     rates: dict[str, RateMeter] = field(default_factory=lambda: {k: RateMeter() for k in KINDS})
     latency_ms: dict[str, float] = field(default_factory=dict)
+    partner: ProjectorState | None = field(default=None, repr=False)
+    matches_settings: Callable[[SolveJob], bool] = field(default=lambda job: True, repr=False)
+    frozen: dict[str, SolvedFrame | None] = field(default_factory=dict, repr=False)
+
+    def split_frame(self, kind: str) -> SolvedFrame | None:
+        """The pair-solved frame of ``kind`` ("split" or "full") if it shows the current state:
+        solved for this pair with this projector's and the partner's current poses and the
+        current settings; else None."""
+        solved = self.frames.get(kind)
+        if solved is None or self.partner is None:
+            return None
+        job = solved.job
+        return solved if (job.pair is not None and job.pose_stamp == self.pose_stamp
+                          and job.partner_stamp == self.partner.pose_stamp and self.matches_settings(job)) else None
 
     def display_frame(self) -> SolvedFrame | None:
-        """The frame to show: full resolution when it is as new as the preview."""
-        preview, full = self.frames.get("preview"), self.frames.get("full")
-        if full is not None and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp):
+        """The frame to show. Split with a partner: the current full-resolution split, else the
+        current preview-scale split, else the preview. Alone: full resolution when it is as new
+        as the preview. While tracking is lost: the frame shown when it was lost."""
+        if self.tracking_lost and "display" in self.frozen:
+            return self.frozen["display"]
+        preview = self.frames.get("preview")
+        if self.partner is not None:
+            return self.split_frame("full") or self.split_frame("split") or preview
+        full = self.frames.get("full")
+        if (full is not None and full.job.pair is None
+                and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp)):
             return full
         return preview
+
+    def overlay_frame(self) -> SolvedFrame | None:
+        """The preview-scale frame (the 3D view's): the current split, else the preview."""
+        if self.tracking_lost and "overlay" in self.frozen:
+            return self.frozen["overlay"]
+        return self.split_frame("split") or self.frames.get("preview") or self.display_frame()
+
+    def split_pending(self) -> bool:
+        """Split with a partner, but no current split frame on screen yet (a pair job is on its way)."""
+        if self.partner is None or self.tracking_lost:
+            return False
+        shown = self.display_frame()
+        return shown is None or shown.job.pair is None
 
 
 class DisplaySettings:
@@ -178,22 +189,36 @@ class StationModel:
     ``pose`` (projector) · ``source`` (projector) · ``tracking`` (projector)
     lost/regained · ``frame`` (projector, kind) a solved frame was accepted ·
     ``request`` (projector) its image no longer matches the state ·
-    ``error`` (message).
+    ``split`` (bool) the split setting · ``error`` (message).
+
+    With ``split`` on (the default) the first two projectors (:attr:`split_pair`)
+    are solved together where they overlap: their "split" and "full" jobs are
+    one :class:`PairJob` each; the live "preview" stays one projector alone.
     """
 
     def __init__(self, clock: Callable[[], float] = time.monotonic):
         self.clock = clock
         self.events = Events("station", "variant", "options", "preview_scale", "pose", "source",
-                             "tracking", "frame", "request", "error")
+                             "tracking", "frame", "request", "split", "error")
         self.station = None
         self.variant: str | None = None
         self.options = SolveOptions()  # black out of gamut (paper, engine default)
         self.preview_scale = DEFAULT_PREVIEW_SCALE
+        self.split = True  # applies when the scene has two projectors or more
         self.projectors: dict[str, ProjectorState] = {}
 
     @property
     def scene(self):
         return None if self.station is None else self.station.scene
+
+    @property
+    def split_pair(self) -> tuple[str, str] | None:
+        """(leader, follower) solved together, or None (split off, or fewer than two projectors)."""
+        return choose_pair(self.projectors) if self.split else None
+
+    def split_note(self) -> str | None:
+        """A warning while the split leaves projectors out (more than two), else None."""
+        return pair_note(self.projectors) if self.split else None
 
     def set_station(self, station, variant: str | None = None) -> None:
         """Take a loaded :class:`colorstation.station.Station`; poses reset to the scene's."""
@@ -208,8 +233,10 @@ class StationModel:
         now = self.clock()
         self.projectors = {
             name: ProjectorState(name, spec.pose, spec.pose,
-                                 None if spec.tracking is None else spec.tracking.body, pose_stamp=now)
+                                 None if spec.tracking is None else spec.tracking.body, pose_stamp=now,
+                                 matches_settings=self._matches_settings)
             for name, spec in scene.projectors.items()}
+        self._link_pair()
         self.events.station.emit(station)
         self._request_all()
 
@@ -237,6 +264,14 @@ class StationModel:
         if scale != self.preview_scale:
             self.preview_scale = scale
             self.events.preview_scale.emit(scale)
+            self._request_all()
+
+    def set_split(self, on: bool) -> None:
+        """Solve the first two projectors together where they overlap (on) or each alone."""
+        if bool(on) != self.split:
+            self.split = bool(on)
+            self._link_pair()
+            self.events.split.emit(self.split)
             self._request_all()
 
     def set_source(self, name: str, source: str) -> None:
@@ -272,32 +307,51 @@ class StationModel:
         """Mark a tracked projector lost (its image freezes) or tracked again."""
         state = self.projectors[name]
         if lost != state.tracking_lost:
+            state.frozen = {"display": state.display_frame(), "overlay": state.overlay_frame()} if lost else {}
             state.tracking_lost = lost
             self.events.tracking.emit(name)
             if not lost:
                 self._request(name)
 
-    def job(self, name: str, kind: str) -> SolveJob | None:
-        """The job that brings ``kind`` of projector ``name`` up to date; None while frozen."""
+    def job(self, name: str, kind: str) -> SolveJob | PairJob | None:
+        """The job that brings ``kind`` of projector ``name`` up to date: its pair's
+        :class:`PairJob` while it is split, else a :class:`SolveJob`; None while frozen
+        and for "split" of a projector solved alone.
+
+        A pair is solved while either projector is tracked, a frozen one at its last
+        pose; only the other one's frame is accepted (see :meth:`accept_frame`).
+        """
+        pair = self._pair_for(name, kind)
+        if pair is not None:
+            states = [self.projectors[n] for n in pair]
+            if all(s.tracking_lost for s in states):
+                return None
+            return PairJob(self.station, pair, kind, self.variant, self.options, {s.name: s.pose for s in states},
+                           self._scale(kind), {s.name: s.pose_stamp for s in states}, self.clock())
         state = self.projectors[name]
-        if state.tracking_lost:
+        if state.tracking_lost or kind == "split":
             return None
-        scale = self.preview_scale if kind == "preview" else 1.0
-        return SolveJob(self.station, name, kind, self.variant, self.options, state.pose, scale,
+        return SolveJob(self.station, name, kind, self.variant, self.options, state.pose, self._scale(kind),
                         state.pose_stamp, self.clock())
 
+    def expects(self, job: SolveJob | PairJob) -> bool:
+        """Whether a job fits the split setting: a pair job for :attr:`split_pair`, a single
+        job for a projector (and kind) the split leaves alone (waiting ones that do not are dropped)."""
+        if isinstance(job, PairJob):
+            return job.names == self._pair_for(job.names[0], job.kind)
+        return self._pair_for(job.projector, job.kind) is None
+
     def accept_frame(self, solved: SolvedFrame) -> bool:
-        """Store a solved frame unless it is stale (other scene, variant or options, older
-        pose than shown, or the projector is frozen); announces ``frame``."""
+        """Store a solved frame unless it is stale (other scene, variant, options or scale,
+        solved alone or as a pair against the split setting, older poses than the frame
+        kept, or the projector is frozen); announces ``frame``."""
         job = solved.job
         state = self.projectors.get(job.projector)
-        if (state is None or job.station is not self.station or job.variant != self.variant
-                or job.options != self.options or state.tracking_lost):
-            return False
-        if job.kind == "preview" and job.scale != self.preview_scale:
+        if (state is None or state.tracking_lost or not self._matches_settings(job)
+                or job.pair != self._pair_for(job.projector, job.kind)):
             return False
         current = state.frames.get(job.kind)
-        if current is not None and current.job.pose_stamp > job.pose_stamp:
+        if current is not None and _older(job, current.job):
             return False
         now = self.clock()
         state.frames[job.kind] = solved
@@ -312,6 +366,26 @@ class StationModel:
     def rate(self, name: str, kind: str) -> float:
         return self.projectors[name].rates[kind].rate(self.clock())
 
+    def _scale(self, kind: str) -> float:
+        return 1.0 if kind == "full" else self.preview_scale
+
+    def _matches_settings(self, job: SolveJob) -> bool:
+        return (job.station is self.station and job.variant == self.variant and job.options == self.options
+                and job.scale == self._scale(job.kind))
+
+    def _pair_for(self, name: str, kind: str) -> tuple[str, str] | None:
+        """The pair that solves ``kind`` of projector ``name``, or None (solved alone)."""
+        pair = self.split_pair
+        return pair if kind in PAIR_KINDS and pair is not None and name in pair else None
+
+    def _link_pair(self) -> None:
+        for state in self.projectors.values():
+            state.partner = None
+        pair = self.split_pair
+        if pair is not None:
+            lead, follow = (self.projectors[n] for n in pair)
+            lead.partner, follow.partner = follow, lead
+
     def _request(self, name: str) -> None:
         if not self.projectors[name].tracking_lost:
             self.events.request.emit(name)
@@ -319,3 +393,10 @@ class StationModel:
     def _request_all(self) -> None:
         for name in self.projectors:
             self._request(name)
+
+
+def _older(job: SolveJob, than: SolveJob) -> bool:
+    """``job`` was solved at an older pose than ``than`` (for one pair: or an older partner pose)."""
+    if job.pose_stamp != than.pose_stamp:
+        return job.pose_stamp < than.pose_stamp
+    return job.pair is not None and job.pair == than.pair and job.partner_stamp < than.partner_stamp

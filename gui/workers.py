@@ -1,79 +1,82 @@
 """Long jobs off the UI thread: loading a scene, solving frames (latest wins).
 
-:class:`SolveThread` keeps at most one pending job per projector: a job that
-arrives while an older one for the same projector is still waiting replaces
-it (counted in ``superseded``), so when poses stream faster than frames are
-solved only the newest pose is solved and the queue never grows. The
-application runs one thread for the preview overlay and one for the
-full-resolution projector image, so the slow full solve never delays the
-overlay. Results come back through Qt signals, delivered on the UI thread.
+:class:`SolveThread` keeps at most one pending job per key (a projector, or
+a pair of projectors solved together): a job that arrives while an older one
+with the same key is still waiting replaces it (counted in ``superseded``),
+so when poses stream faster than frames are solved only the newest pose is
+solved and the queue never grows. The application runs one thread per kind:
+the preview overlay, the pair split at the preview scale, and the
+full-resolution projector image; the last two at idle priority, so the slow
+solves never delay the overlay. Results come back through Qt signals,
+delivered on the UI thread.
 """
 
 from __future__ import annotations
 
 import sys
 import threading
-import time
 import traceback
 
 from PyQt6.QtCore import QThread, pyqtSignal
 
 from colorstation.errors import ColorstationError
-from gui.models import SolvedFrame, SolveJob
+from gui.jobs import PairJob, choose_pair, solve_job, solve_pair
 
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
+IDLE_KINDS = ("split", "full")  # solved with the CPU the overlay and the UI leave
 
 
-def solve_job(job: SolveJob, cache: dict, clock=time.monotonic) -> SolvedFrame:
-    """Solve one job on its station; ``cache`` keeps the last geometry per (projector, scale)
-    so that a change of variant or options at an unchanged pose skips the ray cast."""
-    t0 = time.perf_counter()
-    key = (id(job.station), job.projector, job.scale)
-    pose_key = (job.pose.rotation.tobytes(), job.pose.position.tobytes())
-    cached = cache.get(key)
-    if cached is not None and cached[0] == pose_key:
-        geometry = cached[1]
-    else:
-        geometry = job.station.geometry(job.projector, job.pose, job.scale)
-        cache[key] = (pose_key, geometry)
-    frame = job.station.solve(job.projector, job.variant, job.options, geometry=geometry)
-    stats = frame.stats()
-    return SolvedFrame(job, frame, geometry, stats, clock(), (time.perf_counter() - t0) * 1e3)
+def engine_split_solver():
+    """``colorstation.split.solve_overlapping``, looked up when first needed (as the
+    scene loader looks up the Station), so the engine's split loads only for pairs."""
+    from colorstation.split import solve_overlapping
+
+    return solve_overlapping
 
 
 class SolveThread(QThread):
-    """A worker thread that solves the newest job per projector.
+    """A worker thread that solves the newest job per projector or pair.
 
-    Signals: ``solved(SolvedFrame)``, ``failed(SolveJob, message)``.
+    ``kind`` names the jobs it takes ("preview", "split", "full"); ``split_solver``
+    solves a :class:`gui.jobs.PairJob` (default :func:`engine_split_solver`).
+    Signals: ``solved(SolvedFrame)`` (one per projector of a pair job),
+    ``failed(job, message)``.
     """
 
     solved = pyqtSignal(object)
     failed = pyqtSignal(object, str)
 
-    def __init__(self, kind: str, parent=None):
+    def __init__(self, kind: str, parent=None, split_solver=None):
         super().__init__(parent)
         self.kind = kind
+        self.split_solver = split_solver
         self.setObjectName(f"solve-{kind}")
         self._cond = threading.Condition()
-        self._pending: dict[str, SolveJob] = {}
+        self._pending: dict = {}  # job key → job
         self._stopping = False
         self._cache: dict = {}
         self.submitted = self.superseded = self.completed = 0
 
-    def submit(self, job: SolveJob) -> None:
-        """Queue ``job``, replacing a waiting job of the same projector (thread-safe)."""
+    def submit(self, job) -> None:
+        """Queue ``job``, replacing a waiting job of the same key (thread-safe)."""
         with self._cond:
             self.submitted += 1
-            if self._pending.pop(job.projector, None) is not None:
+            if self._pending.pop(job.key, None) is not None:
                 self.superseded += 1
-            self._pending[job.projector] = job  # re-inserted last: projectors take turns
+            self._pending[job.key] = job  # re-inserted last: projectors take turns
             self._cond.notify()
 
+    def discard(self, unwanted) -> None:
+        """Drop the waiting jobs for which ``unwanted(job)`` is true (thread-safe)."""
+        with self._cond:
+            for key in [k for k, job in self._pending.items() if unwanted(job)]:
+                del self._pending[key]
+
     def start(self, priority=None) -> None:
-        """Start the thread; the full-resolution one at idle priority (Linux: SCHED_IDLE), so
-        it takes only the CPU the overlay and the UI leave and never slows the overlay down."""
+        """Start the thread; the split and full-resolution ones at idle priority (Linux: SCHED_IDLE),
+        so they take only the CPU the overlay and the UI leave and never slow the overlay down."""
         if priority is None:
-            priority = QThread.Priority.IdlePriority if self.kind == "full" else QThread.Priority.InheritPriority
+            priority = QThread.Priority.IdlePriority if self.kind in IDLE_KINDS else QThread.Priority.InheritPriority
         super().start(priority)
 
     def pending(self) -> int:
@@ -89,7 +92,10 @@ class SolveThread(QThread):
                     return
                 job = self._pending.pop(next(iter(self._pending)))
             try:
-                result = solve_job(job, self._cache)
+                if isinstance(job, PairJob):
+                    results = solve_pair(job, self._cache, self.split_solver or engine_split_solver())
+                else:
+                    results = [solve_job(job, self._cache)]
             except ColorstationError as exc:
                 self.failed.emit(job, str(exc))
                 continue
@@ -99,7 +105,8 @@ class SolveThread(QThread):
                 continue
             with self._cond:
                 self.completed += 1
-            self.solved.emit(result)
+            for result in results:
+                self.solved.emit(result)
 
     def stop(self) -> None:
         """Drop waiting jobs, let the running one finish, and join the thread."""
@@ -110,9 +117,16 @@ class SolveThread(QThread):
         self.wait()
 
 
+def job_label(job) -> str:
+    """Who a job is for, in messages: "a (preview)", "a + b (split)"."""
+    who = " + ".join(job.names) if isinstance(job, PairJob) else job.projector
+    return f"{who} ({job.kind})"
+
+
 def connect_workers(model, workers: dict[str, SolveThread]) -> None:
     """Wire a :class:`gui.models.StationModel` to its solve threads (by kind): the model's
-    ``request`` submits one job per kind, results and failures go back to the model."""
+    ``request`` submits one job per kind, results and failures go back to the model; a
+    change of the split setting drops the waiting jobs that no longer fit it."""
 
     def submit(name: str) -> None:
         for kind, worker in workers.items():
@@ -120,10 +134,15 @@ def connect_workers(model, workers: dict[str, SolveThread]) -> None:
             if job is not None:
                 worker.submit(job)
 
+    def drop_misfits(_on: bool) -> None:
+        for worker in workers.values():
+            worker.discard(lambda job: not model.expects(job))
+
     model.events.request.connect(submit)
+    model.events.split.connect(drop_misfits)
     for worker in workers.values():
         worker.solved.connect(model.accept_frame)
-        worker.failed.connect(lambda job, message: model.report_error(f"{job.projector} ({job.kind}): {message}"))
+        worker.failed.connect(lambda job, message: model.report_error(f"{job_label(job)}: {message}"))
 
 
 class SceneLoader(QThread):
@@ -131,18 +150,21 @@ class SceneLoader(QThread):
 
     Signals: ``loaded(station)``, ``failed(message)``. ``factory`` builds the station
     from the path (default :class:`colorstation.station.Station`); the warm-up solves
-    ``variant`` (default: the first) with ``options``, the session's first settings.
+    ``variant`` (default: the first) with ``options``, the session's first settings,
+    and, with ``split_solver`` given and two projectors or more, splits the first two
+    (the split's first call costs about a second more than later ones).
     """
 
     loaded = pyqtSignal(object)
     failed = pyqtSignal(str)
 
-    def __init__(self, path, options, variant: str | None = None, factory=None, parent=None):
+    def __init__(self, path, options, variant: str | None = None, factory=None, split_solver=None, parent=None):
         super().__init__(parent)
         self.path = path
         self.variant = variant
         self.options = options
         self.factory = factory
+        self.split_solver = split_solver
         self.setObjectName("scene-loader")
 
     def run(self) -> None:
@@ -158,9 +180,12 @@ class SceneLoader(QThread):
                 raise ColorstationError(f"unknown variant {self.variant!r}", file=scene.source, key="variants",
                                         expected=f"one of {', '.join(scene.variants)}")
             variant = self.variant or next(iter(scene.variants), None)
-            for name in scene.projectors:
-                if variant is not None:
+            pair = choose_pair(scene.projectors)
+            if variant is not None:
+                for name in scene.projectors:
                     station.solve(name, variant, self.options, scale=WARM_UP_SCALE)
+                if self.split_solver is not None and pair is not None:
+                    self.split_solver(station, pair, variant, self.options, scale=WARM_UP_SCALE)
         except ColorstationError as exc:
             self.failed.emit(str(exc))
             return

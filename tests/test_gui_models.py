@@ -3,6 +3,7 @@
 ``FakeStation`` (also used by the other GUI tests) has the engine Station's
 ``scene``/``geometry``/``solve`` interface on an 80 × 60 plane: pixels left of
 ``x = pose.x − 0.15`` are out of gamut, so moving a projector moves the mask.
+``fake_split`` stands in for ``colorstation.split.solve_overlapping`` on it.
 """
 
 from __future__ import annotations
@@ -11,18 +12,21 @@ import ast
 import socket
 import threading
 import time
+from dataclasses import fields
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, ProjectorFrame, SolveOptions
+from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.errors import ColorstationError, TrackingError
 from colorstation.pixels import PixelGeometry
 from colorstation.poses import Pose, look_at
+from colorstation.split import SplitFrame
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui import imaging
+from gui.jobs import solve_job
 from gui.models import DisplaySettings, Event, RateMeter, StationModel
 from gui.pose_sources import PoseFeeds, TrajectoryPlayer, manual_pose, rotation_xyz
 from gui.surface import MAX_RADIUS, OrbitCamera, frustum, sample_surface, splat, splat_radius
@@ -31,6 +35,7 @@ W, H = 80, 60
 XYZ_D50 = np.array([96.42, 100.0, 82.49])
 VARIANTS = {"sand": (64.0, 9.0, 26.0), "red": (40.0, 55.0, 35.0)}
 GUI = Path(__file__).resolve().parents[1] / "gui"
+OVERLAP_X = 0.05  # the fake pair's images overlap on the strip |x| < 0.05 of the plane
 
 
 def fake_scene(tracked: bool = True):
@@ -59,6 +64,7 @@ class FakeStation:
         self.scene = fake_scene(tracked)
         self.delay = delay
         self.solved: list[tuple[str, str, float]] = []  # (projector, variant, scale)
+        self.pairs: list[tuple[tuple[str, str], str, float]] = []  # split by fake_split: (names, variant, scale)
         self._lock = threading.Lock()
 
     def geometry(self, name, pose=None, scale=1.0):
@@ -100,6 +106,27 @@ class FakeStation:
                               desired.reshape(h, w, 3), achieved.reshape(h, w, 3), {"solve_total": 1.0})
 
 
+def fake_split(station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0):
+    """``solve_overlapping`` look-alike on a FakeStation: each projector solved alone, then its
+    in-gamut pixels on the strip |x| < OVERLAP_X become class 3; ``station.pairs`` records it."""
+    poses = poses or {}
+    frames = {}
+    for i, name in enumerate(names):
+        geometry = station.geometry(name, poses.get(name), scale)
+        frame = station.solve(name, variant, options, geometry=geometry)
+        mask = frame.mask.reshape(-1)
+        rows = np.flatnonzero((np.abs(geometry.point[:, 0]) < OVERLAP_X) & (mask[geometry.index] == MASK_IN_GAMUT))
+        mask[geometry.index[rows]] = MASK_OVERLAP
+        m = int(rows.size)
+        overlap = dict(partner=names[1 - i], role=("lead", "follow")[i], method="search", pixels=m, solved=m,
+                       greedy_solved=m // 2, search_solved=m, alone=0, gained=m, solved_fraction=1.0 if m else None,
+                       gained_fraction=1.0 if m else None)
+        frames[name] = SplitFrame(**{f.name: getattr(frame, f.name) for f in fields(ProjectorFrame)}, overlap=overlap)
+    with station._lock:
+        station.pairs.append((tuple(names), variant, scale))
+    return frames
+
+
 class Recorder:
     """Collects the arguments of every event of a model's event group."""
 
@@ -114,7 +141,7 @@ class Recorder:
 
 # -- model ---------------------------------------------------------------------------
 def test_gui_models_import_no_qt():
-    for module in ("models.py", "imaging.py", "pose_sources.py", "surface.py"):
+    for module in ("models.py", "jobs.py", "imaging.py", "pose_sources.py", "surface.py"):
         tree = ast.parse((GUI / module).read_text())
         roots = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         roots |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
@@ -189,8 +216,6 @@ def test_tracking_lost_freezes_jobs_and_frames():
 
 
 def _solved(station, job):
-    from gui.workers import solve_job
-
     return solve_job(job, {})
 
 
@@ -214,6 +239,7 @@ def test_accept_frame_drops_stale_results():
 def test_display_frame_prefers_full_resolution_of_same_pose():
     model = StationModel()
     model.set_station(FakeStation())
+    model.set_split(False)  # each projector alone
     preview = _solved(model.station, model.job("left", "preview"))
     full = _solved(model.station, model.job("left", "full"))
     model.accept_frame(preview)
@@ -331,7 +357,9 @@ def test_feeds_follow_live_tracking_and_mark_it_lost():
         feeds.tick()
         assert np.allclose(state.pose.position, [0.25, -0.2, 1.5])
         assert _wait_until(lambda: (feeds.tick(), state.tracking_lost)[1], timeout=2.0)
-        assert model.job("left", "full") is None  # frozen
+        assert model.job("left", "preview") is None  # frozen
+        pair = model.job("left", "full")  # the pair is still solved for the partner, at the frozen pose
+        assert pair.names == ("left", "right") and pair.poses["left"] is state.pose
     finally:
         feeds.close()
     assert feeds.tracking is None

@@ -7,8 +7,9 @@ import pytest
 from colorstation.compensate import SolveOptions
 from colorstation.errors import ColorstationError
 from colorstation.poses import look_at
+from gui.jobs import solve_job
 from gui.models import StationModel
-from gui.workers import SceneLoader, SolveThread, connect_workers, solve_job
+from gui.workers import SceneLoader, SolveThread, connect_workers
 from test_gui_models import FakeStation
 
 
