@@ -1,10 +1,11 @@
 """The main window: wiring of model, workers, pose feeds, views and outputs; ``main()``.
 
 Data flow: a control or a pose feed changes the :class:`StationModel`; the model
-announces ``request(projector)``; the window submits a preview job and a
-full-resolution job to their :class:`SolveThread` (latest wins); solved frames
-come back on the UI thread and go through ``model.accept_frame`` to the views,
-the table and the projector output windows.
+announces ``request(projector)``; the window submits a preview job, a split job
+(the pair at the preview scale, while the split is on) and a full-resolution
+job to their :class:`SolveThread` (latest wins); solved frames come back on the
+UI thread and go through ``model.accept_frame`` to the views, the table and
+the projector output windows.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from gui.views.projector_table import ProjectorTable
 from gui.views.projector_view import ProjectorPanel
 from gui.views.review_panel import ReviewPanel
 from gui.views.scene_view import SceneView
-from gui.workers import SceneLoader, SolveThread, connect_workers
+from gui.workers import SceneLoader, SolveThread, connect_workers, engine_split_solver
 
 POSE_TICK_MS = 8  # pose feeds are polled at 125 Hz: a 60 Hz stream waits ≤ 8 ms here
 SHORTCUTS = """\
@@ -40,16 +41,18 @@ Space play / pause trajectory · F11 projector outputs full screen · Ctrl+P tes
 
 class MainWindow(QMainWindow):
     """The station's main window. ``station_factory(path)`` builds the engine station
-    (default :class:`colorstation.station.Station`; tests pass a fake)."""
+    (default :class:`colorstation.station.Station`); ``split_solver`` solves two
+    projectors together (default ``colorstation.split.solve_overlapping``); tests pass fakes."""
 
-    def __init__(self, station_factory=None, parent=None):
+    def __init__(self, station_factory=None, split_solver=None, parent=None):
         super().__init__(parent)
         self.station_factory = station_factory
+        self.split_solver = split_solver
         self.model = StationModel()
         self.display = DisplaySettings()
         self.feeds = PoseFeeds(self.model)
         self.loader: SceneLoader | None = None
-        self.workers = {kind: SolveThread(kind, self) for kind in KINDS}
+        self.workers = {kind: SolveThread(kind, self, split_solver) for kind in KINDS}
         connect_workers(self.model, self.workers)
         for worker in self.workers.values():
             worker.start()
@@ -189,7 +192,8 @@ class MainWindow(QMainWindow):
             return
         self.statusBar().showMessage(f"loading {path} (ray caster, LUTs, kernels)…")
         self.scene_label.setText(f"loading {Path(path).name}…")
-        self.loader = SceneLoader(path, self.model.options, variant, self.station_factory, self)
+        split_solver = (self.split_solver or engine_split_solver()) if self.model.split else None
+        self.loader = SceneLoader(path, self.model.options, variant, self.station_factory, split_solver, self)
         self.loader.loaded.connect(lambda station: self._on_loaded(station, variant))
         self.loader.failed.connect(self._on_load_failed)
         self.loader.start()

@@ -53,13 +53,14 @@ def demo_trajectory(scene, projector: str, seconds: float = 10.0, rate: float = 
 def run_benchmark(station, variant: str | None = None, projector: str | None = None, seconds: float = 10.0,
                   rate: float = 60.0, preview_scale: float = DEFAULT_PREVIEW_SCALE,
                   options: SolveOptions = SolveOptions(), full: bool = True, window: bool = False,
-                  warm_up_s: float = 1.5) -> dict:
+                  warm_up_s: float = 1.5, split_solver=None) -> dict:
     """Replay :func:`demo_trajectory` at ``rate`` Hz for ``warm_up_s`` + ``seconds`` and report
     the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps.
 
     Headless (default): model, pose feeds and workers on a QCoreApplication, the overlay
     composed per frame as the 2D view does; ``full=False`` leaves the full-resolution
-    worker out, to see what it costs. ``window=True``: the whole main window (2D and 3D
+    and split workers out, to see what they cost (``split_solver`` as for
+    :class:`gui.workers.SolveThread`; the split runs with two projectors or more). ``window=True``: the whole main window (2D and 3D
     views, table, output panel) on the current Qt platform (offscreen without a display).
     """
     from PyQt6.QtCore import QCoreApplication, QEventLoop, QTimer
@@ -70,7 +71,7 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
         from gui.app import MainWindow
 
         app = QApplication.instance() or QApplication([sys.argv[0]])
-        win = MainWindow(station_factory=lambda _path: station)
+        win = MainWindow(station_factory=lambda _path: station, split_solver=split_solver)
         win.model.set_options(**{f: getattr(options, f) for f in ("out_of_gamut", "lightness_scale",
                                                                   "lightness_offset", "metric", "backend")})
         win.model.set_preview_scale(preview_scale)
@@ -87,7 +88,7 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
         model.preview_scale = preview_scale
         model.set_station(station, variant)
         feeds = PoseFeeds(model)
-        workers = {kind: SolveThread(kind) for kind in (KINDS if full else ("preview",))}
+        workers = {kind: SolveThread(kind, split_solver=split_solver) for kind in (KINDS if full else ("preview",))}
         connect_workers(model, workers)
         for worker in workers.values():
             worker.start()
@@ -187,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=60.0, help="pose rate, Hz")
     parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
     parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
-    parser.add_argument("--no-full", action="store_true", help="without the full-resolution worker")
+    parser.add_argument("--no-full", action="store_true", help="without the full-resolution and split workers")
     parser.add_argument("--window", action="store_true",
                         help="through the whole main window (offscreen without a display)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")

@@ -2,7 +2,8 @@
 point) and the options shared with the ``colorstation-gui`` script.
 
 With ``--screenshot FILE.png`` the window opens, waits until every projector's
-preview and full-resolution frames are solved, saves a screenshot of itself
+preview and full-resolution frames are solved (with the split on, the split
+ones of the pair too), saves a screenshot of itself
 and exits (0, or 2 with a message on the first error: the scene cannot be
 loaded, a frame cannot be solved, or the frames do not come within
 ``--timeout`` s). Without a display it runs on Qt's
@@ -32,6 +33,8 @@ def add_arguments(parser, scene_required: bool = True) -> None:
     parser.add_argument("--view", choices=VIEWS, default="appearance", help="what the 2D view shows")
     parser.add_argument("--no-overlay", action="store_true", help="do not mark out-of-gamut areas")
     parser.add_argument("--preview-scale", type=float, metavar="S", help="overlay resolution (0.2 … 0.5)")
+    parser.add_argument("--no-split", action="store_true",
+                        help="solve every projector alone (default: the first two are split where they overlap)")
     parser.add_argument("--trajectory", metavar="TRAJ.jsonl",
                         help="play this projector-pose trajectory on the first projector")
     parser.add_argument("--listen", metavar="HOST:PORT",
@@ -99,6 +102,7 @@ def run(args) -> int:
                              lightness_offset=args.lightness_offset)
     if args.preview_scale is not None:
         window.model.set_preview_scale(args.preview_scale)
+    window.model.set_split(not args.no_split)
     window.display.set_mode(args.view)
     window.display.set_overlay(not args.no_overlay)
     window.resize(*size)
@@ -175,10 +179,10 @@ def _apply_pose_options(window, args) -> None:
 def _screenshot_when_ready(window, app, args, outcome) -> None:
     from PyQt6.QtCore import QTimer
 
-    def ready() -> bool:
+    def ready() -> bool:  # a split pair waits for its current split frames, so the shot shows them
         states = window.model.projectors.values()
-        return bool(states) and all(s.tracking_lost or all(k in s.frames for k in ("preview", "full"))
-                                    for s in states)
+        return bool(states) and all(s.tracking_lost or (all(k in s.frames for k in ("preview", "full")) and (
+            s.partner is None or all(s.split_frame(k) for k in ("split", "full")))) for s in states)
 
     def save() -> None:
         window.table.refresh()

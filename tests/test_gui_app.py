@@ -16,7 +16,7 @@ from colorstation.poses import Pose, look_at
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui import imaging
 from gui.app import MainWindow
-from test_gui_models import VARIANTS, FakeStation
+from test_gui_models import VARIANTS, FakeStation, fake_split
 
 
 def _ready(w) -> bool:
@@ -26,7 +26,7 @@ def _ready(w) -> bool:
 
 @pytest.fixture
 def window(qtbot):
-    w = MainWindow(station_factory=lambda path: FakeStation(path))
+    w = MainWindow(station_factory=lambda path: FakeStation(path), split_solver=fake_split)
     qtbot.addWidget(w)
     w.show()
     w.open_scene("fake/scene.toml")

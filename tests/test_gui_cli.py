@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PyQt6.QtGui import QImage
 
+import colorstation.split
 import colorstation.station
 from colorstation.cli import build_parser
 from colorstation.cli import main as colorstation_main
@@ -14,12 +15,13 @@ from colorstation.simulate.demo_scene import build_demo
 from gui import app as gui_app
 from gui import cli as gui_cli
 from test_gui_app import _pixels
-from test_gui_models import FakeStation
+from test_gui_models import FakeStation, fake_split
 
 
 @pytest.fixture
 def fake_engine(monkeypatch, qapp):
     monkeypatch.setattr(colorstation.station, "Station", lambda path: FakeStation(path))
+    monkeypatch.setattr(colorstation.split, "solve_overlapping", fake_split)
 
 
 def test_gui_command_is_registered_through_the_entry_point():

@@ -1,4 +1,5 @@
-"""Per-projector figures: pose source, status, in-gamut share, fallback ΔE, rates, latency."""
+"""Per-projector figures: pose source, status, in-gamut share, fallback ΔE, rates, latency,
+the image shown (split or alone) and the overlap figures of a split frame."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from PyQt6.QtGui import QColor
 from PyQt6.QtWidgets import QAbstractItemView, QHeaderView, QTableWidget, QTableWidgetItem
 
 COLUMNS = ("Projector", "Pose", "Status", "In gamut", "Fallback ΔE mean / p95 / max",
-           "Overlay fps", "Image fps", "Latency ms")
+           "Overlay fps", "Image fps", "Latency ms", "Image shown", "Overlap reproduced")
 REFRESH_MS = 250
 
 
@@ -31,7 +32,31 @@ def projector_row(model, name: str) -> list[str]:
     latency = state.latency_ms.get("preview")  # pose due → overlay accepted; meaningful while moving
     live = latency is not None and state.source in ("trajectory", "tracking") and not state.tracking_lost
     return [name, state.source, status, share, fallback, f"{model.rate(name, 'preview'):.1f}",
-            f"{model.rate(name, 'full'):.1f}", f"{latency:.0f}" if live else "—"]
+            f"{model.rate(name, 'full'):.1f}", f"{latency:.0f}" if live else "—", shown_text(state),
+            overlap_text(solved)]
+
+
+def shown_text(state) -> str:
+    """Which image is on screen: split with the partner, or the projector alone."""
+    solved = state.display_frame()
+    if solved is None:
+        return "—"
+    if solved.job.pair is not None:
+        partner = solved.job.pair[1] if solved.job.pair[0] == state.name else solved.job.pair[0]
+        return f"split with {partner} ({solved.job.kind})"
+    return "alone · split pending…" if state.split_pending() else "alone"
+
+
+def overlap_text(solved) -> str:
+    """``frame.stats()["overlap"]`` of a split frame: reproduced (mask class 3) of the overlap
+    pixels, and what the search and the greedy split each reproduce; "—" for a frame alone."""
+    overlap = solved.stats.get("overlap") if solved is not None else None
+    if not overlap:
+        return "—"
+    if not overlap["pixels"]:
+        return f"{overlap['role']}: no overlap"
+    return (f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({100 * overlap['solved_fraction']:.1f} %)"
+            f" · search {overlap['search_solved']} · greedy {overlap['greedy_solved']}")
 
 
 class ProjectorTable(QTableWidget):

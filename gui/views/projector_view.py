@@ -18,8 +18,9 @@ from gui.imaging import FALLBACK_COLOUR, HEAT_LUT, OVERLAP_COLOUR, compose, pixe
 from gui.views import qimage
 
 MASK_NAMES = {MASK_OFF: "off object", MASK_IN_GAMUT: "in gamut", MASK_FALLBACK: "OUT OF GAMUT",
-              MASK_OVERLAP: "overlap"}
+              MASK_OVERLAP: "overlap, split"}
 ZOOM_RANGE = (0.05, 40.0)  # screen pixels per projector pixel
+LEGEND_OVERLAP = "overlap, split (class 3)"  # reproduced by the two projectors together
 
 
 class ProjectorView(QGraphicsView):
@@ -158,8 +159,20 @@ class Legend(QWidget):
             p.setPen(QPen(QColor(*OVERLAP_COLOUR), 2))
             p.drawRect(QRectF(x, 4, 28, h - 8))
             p.setPen(self.palette().windowText().color())
-            p.drawText(QRectF(x + 34, 0, 160, h), Qt.AlignmentFlag.AlignVCenter, "projector overlap")
+            p.drawText(QRectF(x + 34, 0, 200, h), Qt.AlignmentFlag.AlignVCenter, LEGEND_OVERLAP)
         p.end()
+
+
+def shown_label(state, solved) -> str:
+    """The line over the view: kind, size, split or alone (split pending…), solve time."""
+    h, w = solved.frame.mask.shape
+    if solved.job.pair is not None:
+        how = " · split"
+    elif state.split_pending():
+        how = " · split pending…"
+    else:
+        how = ""
+    return f"{solved.job.kind} {w} × {h}{how} · solved in {solved.solve_ms:.0f} ms"
 
 
 def readout_text(values: dict | None, u: int, v: int) -> str:
@@ -209,7 +222,8 @@ class ProjectorPanel(QWidget):
         self._hover = (-1, -1)
         self._showing = None  # the SolvedFrame on screen
         self.view.hovered.connect(self._on_hovered)
-        self._connections = [(model.events.frame, self._on_frame), (model.events.tracking, self._on_tracking)]
+        self._connections = [(model.events.frame, self._on_frame), (model.events.tracking, self._on_tracking),
+                             (model.events.split, self._on_display)]
         self._connections += [(event, self._on_display) for event in self.legend._events()]
         for event, handler in self._connections:
             event.connect(handler)
@@ -224,7 +238,8 @@ class ProjectorPanel(QWidget):
         self.refresh(force=True)
 
     def _on_frame(self, name: str, _kind: str) -> None:
-        if name == self.name:
+        # a partner's new frame can make this projector's split frame current or stale
+        if name == self.name or self.model.projectors[self.name].partner is not None:
             self.refresh()
 
     def _on_tracking(self, name: str) -> None:
@@ -241,8 +256,7 @@ class ProjectorPanel(QWidget):
         d = self.display
         image = compose(solved.frame, d.mode, self.model.scene.white.XYZ_n, scale, d.overlay, d.de_max)
         self.view.set_image(image)
-        h, w = solved.frame.mask.shape
-        self.shown.setText(f"{solved.job.kind} {w} × {h} · solved in {solved.solve_ms:.0f} ms")
+        self.shown.setText(shown_label(self.model.projectors[self.name], solved))
         self._on_hovered(*self._hover)
 
     def _on_hovered(self, u: int, v: int) -> None:

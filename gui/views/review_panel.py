@@ -1,10 +1,10 @@
-"""Review controls: variant, out-of-gamut choice, lightness adjustment (eq. 6), display."""
+"""Review controls: variant, out-of-gamut choice, lightness adjustment (eq. 6), split, display."""
 
 from __future__ import annotations
 
 from PyQt6.QtCore import Qt
 from PyQt6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QGroupBox,
-                             QHBoxLayout, QPushButton, QVBoxLayout, QWidget)
+                             QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget)
 
 from colorstation.errors import ColorstationError
 from gui.imaging import DISPLAY_MODES
@@ -16,6 +16,8 @@ OUT_OF_GAMUT_TIPS = {
     "nearest": "Out-of-gamut pixels get the reachable colour of smallest ΔE on the object (eq. 14).",
     "clip": "Out-of-gamut pixels get the last reachable colour on the line from the pixel's black.",
 }
+SPLIT_TIP = ("Where two projectors light the same point, solve both images together (paper Sec. 6): "
+             "the live overlay stays one projector alone, the split follows at idle priority")
 
 
 def _spin(lo: float, hi: float, step: float, decimals: int, tip: str) -> QDoubleSpinBox:
@@ -45,6 +47,12 @@ class ReviewPanel(QWidget):
         self.A_g = _spin(-50.0, 50.0, 1.0, 1, "A_g, eq. 6: shifts all lightness (ΔL*)")
         reset = QPushButton("Reset")
         reset.setToolTip("S_g = 1, A_g = 0: the variant's own lightness")
+        self.split = QCheckBox("Split colour where projectors overlap")
+        self.split.setToolTip(SPLIT_TIP)
+        self.split_note = QLabel()
+        self.split_note.setWordWrap(True)
+        self.split_note.setStyleSheet("color: rgb(230, 170, 60);")
+        self.split_note.hide()
         self.mode = QComboBox()
         for key, text in DISPLAY_MODES.items():
             self.mode.addItem(text, key)
@@ -62,6 +70,8 @@ class ReviewPanel(QWidget):
         light.addWidget(self.A_g)
         light.addWidget(reset)
         form.addRow("Lightness S_g, A_g", light)
+        form.addRow(self.split)
+        form.addRow(self.split_note)
         show = QGroupBox("Display")
         form2 = QFormLayout(show)
         form2.addRow("Show", self.mode)
@@ -79,6 +89,7 @@ class ReviewPanel(QWidget):
         self.S_g.valueChanged.connect(lambda v: self._apply(lightness_scale=v))
         self.A_g.valueChanged.connect(lambda v: self._apply(lightness_offset=v))
         reset.clicked.connect(lambda: self._apply(lightness_scale=1.0, lightness_offset=0.0))
+        self.split.toggled.connect(model.set_split)
         self.mode.currentIndexChanged.connect(lambda i: display.set_mode(self.mode.itemData(i)))
         self.overlay.toggled.connect(display.set_overlay)
         self.de_max.valueChanged.connect(display.set_de_max)
@@ -88,6 +99,7 @@ class ReviewPanel(QWidget):
         model.events.variant.connect(self._on_variant)
         model.events.options.connect(self._on_options)
         model.events.preview_scale.connect(self._on_preview_scale)
+        model.events.split.connect(lambda _: self._on_split())
         display.events.mode.connect(self._on_display)
         display.events.overlay.connect(self._on_display)
         display.events.de_max.connect(self._on_display)
@@ -95,6 +107,7 @@ class ReviewPanel(QWidget):
         self._on_options(model.options)
         self._on_display()
         self._on_preview_scale(model.preview_scale)
+        self._on_split()
 
     def _apply(self, **changes) -> None:
         try:
@@ -121,6 +134,7 @@ class ReviewPanel(QWidget):
         self.variant.addItems(list(station.scene.variants))
         self.variant.blockSignals(False)
         self._on_variant(self.model.variant)
+        self._on_split()
         self.setEnabled(True)
 
     def _on_variant(self, variant: str) -> None:
@@ -141,6 +155,18 @@ class ReviewPanel(QWidget):
         self.preview_scale.blockSignals(True)
         self.preview_scale.setValue(scale)
         self.preview_scale.blockSignals(False)
+
+    def _on_split(self) -> None:
+        """The checkbox follows the model; it needs two projectors; the note says who is left out."""
+        self.split.blockSignals(True)
+        self.split.setChecked(self.model.split)
+        self.split.blockSignals(False)
+        two = self.model.scene is None or len(self.model.projectors) >= 2
+        self.split.setEnabled(two)
+        self.split.setToolTip(SPLIT_TIP if two else "The scene has one projector: nothing to split")
+        note = self.model.split_note()
+        self.split_note.setText(note or "")
+        self.split_note.setVisible(note is not None)
 
     def _on_display(self, *_) -> None:
         d = self.display

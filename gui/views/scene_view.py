@@ -154,7 +154,7 @@ class SceneView(QWidget):
 
     def _splat_projector(self, layer: np.ndarray, zbuffer: np.ndarray, name: str, w: int, h: int) -> None:
         state = self.model.projectors[name]
-        solved = state.frames.get("preview") or state.display_frame()
+        solved = state.overlay_frame()
         if solved is None:
             return
         g = solved.geometry
