@@ -259,3 +259,18 @@ def test_cli_writes_both_images_with_the_overlap_class(scene_path, station, tmp_
         assert np.sum(mask == MASK_OVERLAP) > 10000
         overlap = stats["projectors"][name]["overlap"]
         assert overlap["partner"] == other and overlap["solved"] == int(np.sum(mask == MASK_OVERLAP))
+
+
+def test_the_bundled_two_projector_demo_overlaps_and_splits():
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "measurements" / "demo" / "two_projectors.toml"
+    demo = Station(scene)
+    assert list(demo.scene.projectors) == ["main", "rear"]
+    frames = solve_overlapping(demo, ("main", "rear"), "graphite", SolveOptions(out_of_gamut="nearest"), scale=0.1)
+    for name, frame in frames.items():
+        overlap = frame.overlap
+        assert overlap["pixels"] > 0.3 * frame.stats()["on_object"], name   # the rear half of the door
+        assert np.sum(frame.mask == MASK_OVERLAP) == overlap["solved"] > 0.9 * overlap["pixels"], name
+    # main lights the front of the door alone: there it is solved as a single projector
+    assert np.sum(frames["main"].mask == 1) > 0

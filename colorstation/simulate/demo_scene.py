@@ -3,8 +3,13 @@
 ``build_demo(root)`` writes, deterministically::
 
     root/measurements/{clay,primer,white_tile,room_warm_dim,paint_red}.csv
-    root/measurements/demo/{scene.toml, door.obj, pose.json, measure_pose.json, target_to_projector.json}
-    root/luts/demo_projector.ti3
+    root/measurements/demo/{scene.toml, two_projectors.toml, door.obj, pose.json, pose_rear.json,
+                            measure_pose.json, target_to_projector.json}
+    root/luts/{demo_projector.ti3, demo_projector_rear.ti3}
+
+``scene.toml`` has one projector (``main``); ``two_projectors.toml`` adds
+``rear``, an RGB-LED unit lighting the rear half of the door, where the two
+overlap (colorstation.split).
 
 ``python -m colorstation.simulate.demo_scene [ROOT]`` regenerates them
 (default: the repository root).
@@ -131,7 +136,7 @@ def write_spectrum(path: Path, values: np.ndarray) -> None:
 
 SCENE_TOML = """\
 schema_version = 1
-name = "Door panel, clay (demo)"
+name = "{name}"
 units = "m"
 observer = "CIE 1931 2 Degree Standard Observer"
 
@@ -165,7 +170,7 @@ measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflec
 pose = "pose.json"
 # a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens
 tracking = {{ body = 1, target_to_projector = "target_to_projector.json" }}
-
+{extra_projectors}
 [variants.sand]
 clay = {{ lab = [64.0, 9.0, 26.0] }}
 primer = {{ lab = [32.0, 0.0, -1.0] }}
@@ -179,8 +184,24 @@ clay = {{ reflectance = "../paint_red.csv" }}
 primer = {{ lab = [30.0, 1.0, 0.0] }}
 """
 
+REAR_PROJECTOR_TOML = """
+# an RGB-LED projector closer in, on the rear half of the door: the two overlap there
+[projectors.rear]
+resolution = [1400, 1050]
+intrinsics = {{ fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5 }}
+distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
+measurement = "../../luts/demo_projector_rear.ti3"
+measurement_pose = "measure_pose.json"
+measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflectance = "../white_tile.csv" }}
+pose = "pose_rear.json"
+tracking = {{ body = 2, target_to_projector = "target_to_projector.json" }}
+"""
+
 PROJECTOR_POSITION = (-0.25, -1.55, 0.85)
 PROJECTOR_TARGET = (0.0, 0.0, 0.58)
+REAR_POSITION = (0.75, -0.65, 0.75)
+REAR_TARGET = (0.3, 0.0, 0.6)
+REAR_MODEL_SEED = 2  # ProjectorModel.random: an RGB-LED unit with saturated primaries
 
 
 def build_demo(root: str | Path) -> dict[str, Path]:
@@ -203,17 +224,26 @@ def build_demo(root: str | Path) -> dict[str, Path]:
     save_pose(Pose(np.eye(3), np.array([0.0, 0.12, 0.05])), files["target_to_projector.json"])
     files["measure_pose.json"] = demo / "measure_pose.json"
     save_pose(look_at((0.0, -TILE_DISTANCE, 0.6), (0.0, 0.0, 0.6)), files["measure_pose.json"])
+    files["pose_rear.json"] = demo / "pose_rear.json"
+    save_pose(look_at(REAR_POSITION, REAR_TARGET), files["pose_rear.json"])
     files["scene.toml"] = demo / "scene.toml"
-    files["scene.toml"].write_text(SCENE_TOML.format(floor_ratio=FLOOR_RATIO, tile_distance=TILE_DISTANCE))
-
-    rgb, radiance = measure_lut_spectra(ProjectorModel.default(), [LUT_NODES] * 3, TILE_DISTANCE, 1.0,
-                                        spectra["white_tile"], noise=NOISE,
-                                        rng=np.random.default_rng(SEED))
-    files["demo_projector.ti3"] = root / "luts" / "demo_projector.ti3"
-    write_lut(files["demo_projector.ti3"], rgb, radiance, spectral_to_XYZ(radiance), {
-        "DESCRIPTOR": "colorstation demo LUT: simulated UHP DLP on a white tile at 1.5 m",
-        "CREATED": "2026-12-13T10:00:00", "INSTRUMENT": "simulated",
-        "MEASUREMENT_PIXEL": f"{MEASUREMENT_PIXEL[0]} {MEASUREMENT_PIXEL[1]}"})
+    files["scene.toml"].write_text(SCENE_TOML.format(
+        name="Door panel, clay (demo)", floor_ratio=FLOOR_RATIO, tile_distance=TILE_DISTANCE, extra_projectors=""))
+    files["two_projectors.toml"] = demo / "two_projectors.toml"
+    files["two_projectors.toml"].write_text(SCENE_TOML.format(
+        name="Door panel, clay, two projectors (demo)", floor_ratio=FLOOR_RATIO, tile_distance=TILE_DISTANCE,
+        extra_projectors=REAR_PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE)))
+    for stem, model, seed, what in (
+            ("demo_projector", ProjectorModel.default(), SEED, "simulated UHP DLP"),
+            ("demo_projector_rear", ProjectorModel.random(np.random.default_rng(REAR_MODEL_SEED)), SEED + 1,
+             "simulated RGB-LED DLP")):
+        rgb, radiance = measure_lut_spectra(model, [LUT_NODES] * 3, TILE_DISTANCE, 1.0, spectra["white_tile"],
+                                            noise=NOISE, rng=np.random.default_rng(seed))
+        files[f"{stem}.ti3"] = root / "luts" / f"{stem}.ti3"
+        write_lut(files[f"{stem}.ti3"], rgb, radiance, spectral_to_XYZ(radiance), {
+            "DESCRIPTOR": f"colorstation demo LUT: {what} on a white tile at 1.5 m",
+            "CREATED": "2026-12-13T10:00:00", "INSTRUMENT": "simulated",
+            "MEASUREMENT_PIXEL": f"{MEASUREMENT_PIXEL[0]} {MEASUREMENT_PIXEL[1]}"})
     return files
 
 
