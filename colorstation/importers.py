@@ -59,7 +59,8 @@ def read_csv_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str
 
 def read_cgats_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str, Spectrum]]:
     """Every data set of every CGATS table with spectral fields, as (name, Spectrum)."""
-    from colorstation.io.cgats import read_cgats, spectral_fields, table_spectra
+    from colorstation.io.cgats import read_cgats
+    from colorstation.io.cgats_spectra import spectral_fields, table_spectra
 
     out = []
     for table in read_cgats(path):
@@ -96,7 +97,8 @@ def is_lut_measurement(path: Path) -> bool:
 
 def import_lut(path: str | Path):
     """Read an ArgyllCMS (or colorstation) .ti3 LUT measurement as a :class:`SpectralLUT`."""
-    from colorstation.io.cgats import read_cgats, spectral_fields
+    from colorstation.io.cgats import read_cgats
+    from colorstation.io.cgats_spectra import spectral_fields
     from colorstation.measurement import load_lut
 
     tables = [t for t in read_cgats(path) if t.fields]

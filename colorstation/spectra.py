@@ -144,7 +144,7 @@ def read_spectrum(path: str | Path, kind: str = "relative") -> Spectrum:
     path = Path(path)
     if path.suffix.lower() in {".csv", ".txt"} or not path.exists():
         return read_spectrum_csv(path, kind)
-    from colorstation.io.cgats import read_spectrum_cgats
+    from colorstation.io.cgats_spectra import read_spectrum_cgats
 
     return read_spectrum_cgats(path, kind)
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from colorstation.errors import CGATSError, SpectrumError
-from colorstation.io.cgats import (CGATSTable, format_cgats, parse_cgats, read_cgats, read_spectrum_cgats,
-                                   table_spectra, write_cgats)
+from colorstation.io.cgats import CGATSTable, format_cgats, parse_cgats, read_cgats, write_cgats
+from colorstation.io.cgats_spectra import read_spectrum_cgats, table_spectra
 from colorstation.spectra import read_spectrum
 
 # Reconstructed dispread output (reference/instruments.md §4.2) plus the CAL table
