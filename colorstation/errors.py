@@ -73,3 +73,7 @@ class InstrumentError(ColorstationError):
 
 class TrackingError(ColorstationError):
     """A tracking stream or calibration is invalid."""
+
+
+class InversionError(ColorstationError):
+    """A LUT cannot be inverted, a target array is malformed, or a backend is unavailable."""

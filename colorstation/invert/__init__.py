@@ -27,7 +27,8 @@ from collections.abc import Callable
 import numpy as np
 
 from colorstation.invert.forward import forward
-from colorstation.invert.tetra import InversionError, TetraLUT
+from colorstation.errors import InversionError
+from colorstation.invert.tetra import TetraLUT
 from colorstation.invert.tolerances import TOL, InversionTolerances
 
 __all__ = ["BACKENDS", "TOL", "InversionError", "InversionTolerances", "TetraLUT",

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorstation.invert.tetra import KIND_AXES, InversionError, TetraLUT
+from colorstation.errors import InversionError
+from colorstation.invert.tetra import KIND_AXES, TetraLUT
 
 
 def tetra_of(tlut: TetraLUT, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

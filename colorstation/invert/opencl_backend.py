@@ -18,7 +18,8 @@ from importlib.resources import files
 import numpy as np
 
 from colorstation.invert.binindex import N_FINE
-from colorstation.invert.tetra import PACK, WALK, InversionError, TetraLUT
+from colorstation.errors import InversionError
+from colorstation.invert.tetra import PACK, WALK, TetraLUT
 from colorstation.invert.tolerances import TOL
 
 RUN = 256

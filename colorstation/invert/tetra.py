@@ -21,7 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
-from colorstation.errors import ColorstationError
+from colorstation.errors import InversionError
 from colorstation.invert.binindex import BinIndex, build_bin_index, separating_gap, tetra_axes
 from colorstation.invert.tolerances import TOL
 
@@ -39,10 +39,6 @@ one before they scan the target's bin (a walk usually ends in 1–2 steps)."""
 PACK = 24
 """Floats per tetrahedron in ``TetraLUT.packed``: X0 (3), M_XYZ⁻¹ (9, row-major),
 I0 (3), M_RGB (9, row-major) — the operands of eq. 7 and eq. 9."""
-
-
-class InversionError(ColorstationError):
-    """A LUT cannot be inverted, a target array is malformed, or a backend is unavailable."""
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
