@@ -159,18 +159,7 @@ floor_ratio = {floor_ratio}
 [design]
 illuminant = "D50"
 illuminance = 150.0
-
-[projectors.main]
-resolution = [1400, 1050]
-intrinsics = {{ fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5 }}
-distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
-measurement = "../../luts/demo_projector.ti3"
-measurement_pose = "measure_pose.json"
-measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflectance = "../white_tile.csv" }}
-pose = "pose.json"
-# a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens
-tracking = {{ body = 1, target_to_projector = "target_to_projector.json" }}
-{extra_projectors}
+{projectors}
 [variants.sand]
 clay = {{ lab = [64.0, 9.0, 26.0] }}
 primer = {{ lab = [32.0, 0.0, -1.0] }}
@@ -184,18 +173,22 @@ clay = {{ reflectance = "../paint_red.csv" }}
 primer = {{ lab = [30.0, 1.0, 0.0] }}
 """
 
-REAR_PROJECTOR_TOML = """
-# an RGB-LED projector closer in, on the rear half of the door: the two overlap there
-[projectors.rear]
+PROJECTOR_TOML = """
+{comment}[projectors.{name}]
 resolution = [1400, 1050]
 intrinsics = {{ fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5 }}
 distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
-measurement = "../../luts/demo_projector_rear.ti3"
+measurement = "../../luts/{lut}"
 measurement_pose = "measure_pose.json"
 measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflectance = "../white_tile.csv" }}
-pose = "pose_rear.json"
-tracking = {{ body = 2, target_to_projector = "target_to_projector.json" }}
+pose = "{pose}"
+{tracking_comment}tracking = {{ body = {body}, target_to_projector = "target_to_projector.json" }}
 """
+MAIN_PROJECTOR = dict(name="main", lut="demo_projector.ti3", pose="pose.json", body=1, comment="",
+                      tracking_comment="# a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens\n")
+REAR_PROJECTOR = dict(name="rear", lut="demo_projector_rear.ti3", pose="pose_rear.json", body=2,
+                      comment="# an RGB-LED projector closer in, on the rear half of the door: the two overlap there\n",
+                      tracking_comment="")
 
 PROJECTOR_POSITION = (-0.25, -1.55, 0.85)
 PROJECTOR_TARGET = (0.0, 0.0, 0.58)
@@ -226,13 +219,12 @@ def build_demo(root: str | Path) -> dict[str, Path]:
     save_pose(look_at((0.0, -TILE_DISTANCE, 0.6), (0.0, 0.0, 0.6)), files["measure_pose.json"])
     files["pose_rear.json"] = demo / "pose_rear.json"
     save_pose(look_at(REAR_POSITION, REAR_TARGET), files["pose_rear.json"])
-    files["scene.toml"] = demo / "scene.toml"
-    files["scene.toml"].write_text(SCENE_TOML.format(
-        name="Door panel, clay (demo)", floor_ratio=FLOOR_RATIO, tile_distance=TILE_DISTANCE, extra_projectors=""))
-    files["two_projectors.toml"] = demo / "two_projectors.toml"
-    files["two_projectors.toml"].write_text(SCENE_TOML.format(
-        name="Door panel, clay, two projectors (demo)", floor_ratio=FLOOR_RATIO, tile_distance=TILE_DISTANCE,
-        extra_projectors=REAR_PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE)))
+    for stem, name, projectors in (("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR]),
+                                   ("two_projectors", "Door panel, clay, two projectors (demo)",
+                                    [MAIN_PROJECTOR, REAR_PROJECTOR])):
+        files[f"{stem}.toml"] = demo / f"{stem}.toml"
+        blocks = "".join(PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE, **p) for p in projectors)
+        files[f"{stem}.toml"].write_text(SCENE_TOML.format(name=name, floor_ratio=FLOOR_RATIO, projectors=blocks))
     for stem, model, seed, what in (
             ("demo_projector", ProjectorModel.default(), SEED, "simulated UHP DLP"),
             ("demo_projector_rear", ProjectorModel.random(np.random.default_rng(REAR_MODEL_SEED)), SEED + 1,
