@@ -49,10 +49,10 @@ def transported_targets_kernel(distance, cos_incidence, normal, up, floor_ratio,
 
 def transported_targets_reference(distance, cos_incidence, normal, up, floor_ratio, ambient_k, XYZ_des):
     """numpy reference of :func:`transported_targets_kernel`, from colorstation.transport."""
+    from colorstation.scene import ambient_weight
     from colorstation.transport import form_factor, transported_targets
 
-    c = normal @ up
-    w = (1 + c) / 2 + floor_ratio * (1 - c) / 2
+    w = ambient_weight(normal, up, floor_ratio)
     g = form_factor(distance, cos_incidence)
     ambient = w[:, None] * ambient_k
     return transported_targets(np.broadcast_to(XYZ_des, ambient.shape), ambient, g), g, ambient

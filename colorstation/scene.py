@@ -51,8 +51,13 @@ class AmbientSpec:
 
     def weight(self, normals: np.ndarray) -> np.ndarray:
         """The geometric factor of E(n) for unit normals (n, 3) -> (n,)."""
-        c = np.asarray(normals) @ self.up
-        return (1 + c) / 2 + self.floor_ratio * (1 - c) / 2
+        return ambient_weight(normals, self.up, self.floor_ratio)
+
+
+def ambient_weight(normals: np.ndarray, up: np.ndarray, floor_ratio: float) -> np.ndarray:
+    """The contract's ambient model: E(n) / E_up = (1 + n·up)/2 + floor_ratio · (1 − n·up)/2, (n, 3) -> (n,)."""
+    c = np.asarray(normals) @ np.asarray(up)
+    return (1 + c) / 2 + floor_ratio * (1 - c) / 2
 
 
 @dataclass(frozen=True)
