@@ -53,14 +53,15 @@ def demo_trajectory(scene, projector: str, seconds: float = 10.0, rate: float = 
 def run_benchmark(station, variant: str | None = None, projector: str | None = None, seconds: float = 10.0,
                   rate: float = 60.0, preview_scale: float = DEFAULT_PREVIEW_SCALE,
                   options: SolveOptions = SolveOptions(), full: bool = True, window: bool = False,
-                  warm_up_s: float = 1.5, split_solver=None) -> dict:
+                  warm_up_s: float = 1.5, split: bool = True, split_solver=None) -> dict:
     """Replay :func:`demo_trajectory` at ``rate`` Hz for ``warm_up_s`` + ``seconds`` and report
     the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps.
 
     Headless (default): model, pose feeds and workers on a QCoreApplication, the overlay
     composed per frame as the 2D view does; ``full=False`` leaves the full-resolution
-    and split workers out, to see what they cost (``split_solver`` as for
-    :class:`gui.workers.SolveThread`; the split runs with two projectors or more). ``window=True``: the whole main window (2D and 3D
+    and split workers out, to see what they cost; ``split`` is the model's split
+    setting (it applies with two projectors or more); ``split_solver`` as for
+    :class:`gui.workers.SolveThread`. ``window=True``: the whole main window (2D and 3D
     views, table, output panel) on the current Qt platform (offscreen without a display).
     """
     from PyQt6.QtCore import QCoreApplication, QEventLoop, QTimer
@@ -75,6 +76,7 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
         win.model.set_options(**{f: getattr(options, f) for f in ("out_of_gamut", "lightness_scale",
                                                                   "lightness_offset", "metric", "backend")})
         win.model.set_preview_scale(preview_scale)
+        win.model.set_split(split)
         win.show()
         loaded = QEventLoop()
         win.model.events.station.connect(lambda _: loaded.quit())
@@ -86,6 +88,7 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
         model = StationModel()
         model.options = options
         model.preview_scale = preview_scale
+        model.set_split(split)
         model.set_station(station, variant)
         feeds = PoseFeeds(model)
         workers = {kind: SolveThread(kind, split_solver=split_solver) for kind in (KINDS if full else ("preview",))}
@@ -132,7 +135,7 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     t0 = start + warm_up_s
     report = {"projector": name, "variant": model.variant, "seconds": seconds, "pose_rate_hz": rate,
               "preview_scale": preview_scale, "out_of_gamut": options.out_of_gamut,
-              "mode": "window" if window else "headless",
+              "mode": "window" if window else "headless", "split_pair": model.split_pair,
               "preview_size": None, "errors": errors[:3], "cpus": os.cpu_count(),
               "process_cpu_per_s": cpu["used"] / seconds,
               "load_average": [load_before, os.getloadavg()[0]],
@@ -158,7 +161,8 @@ def _summary(values: np.ndarray) -> dict | None:
 
 def format_report(r: dict) -> str:
     lines = [f"{r['mode']}: projector {r['projector']}, variant {r['variant']}, out of gamut {r['out_of_gamut']}, "
-             f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s"]
+             f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s, "
+             + (f"{' and '.join(r['split_pair'])} split" if r["split_pair"] else "no split")]
     for kind in KINDS:
         if kind not in r:
             lines.append(f"  {kind}: not run")
@@ -189,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
     parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
     parser.add_argument("--no-full", action="store_true", help="without the full-resolution and split workers")
+    parser.add_argument("--no-split", action="store_true", help="each projector alone (no pair jobs)")
     parser.add_argument("--window", action="store_true",
                         help="through the whole main window (offscreen without a display)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -204,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
         station.solve(name, args.variant or next(iter(station.scene.variants)), options, scale=0.05)
     print(f"scene ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     report = run_benchmark(station, args.variant, args.projector, args.seconds, args.rate,
-                           args.preview_scale, options, full=not args.no_full, window=args.window)
+                           args.preview_scale, options, full=not args.no_full, window=args.window,
+                           split=not args.no_split)
     print(json.dumps(report, indent=2) if args.json else format_report(report))
     return 0
 

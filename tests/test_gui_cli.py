@@ -13,6 +13,7 @@ from colorstation.cli import main as colorstation_main
 from colorstation.errors import ColorstationError
 from colorstation.simulate.demo_scene import build_demo
 from gui import app as gui_app
+from gui import imaging
 from gui import cli as gui_cli
 from test_gui_app import _pixels
 from test_gui_models import FakeStation, fake_split
@@ -37,6 +38,22 @@ def test_screenshot_after_the_first_frames(fake_engine, tmp_path):
     assert args.func(args) == 0
     image = QImage(str(out))
     assert (image.width(), image.height()) == (1000, 700)
+
+
+def test_screenshot_shows_the_split_unless_no_split(fake_engine, monkeypatch, tmp_path):
+    stations = []
+    monkeypatch.setattr(colorstation.station, "Station", lambda path: stations.append(FakeStation(path)) or stations[-1])
+
+    def overlap_outline(extra):
+        out = tmp_path / f"shot{len(stations)}.png"
+        assert colorstation_main(["gui", "fake.toml", "--screenshot", str(out), "--size", "1000x700", *extra]) == 0
+        return int(np.all(_pixels(QImage(str(out))) == imaging.OVERLAP_COLOUR, axis=-1).sum())
+
+    split = overlap_outline([])
+    assert {scale for _, _, scale in stations[-1].pairs} == {0.05, 0.25, 1.0}  # warm-up, split, full image
+    alone = overlap_outline(["--no-split"])  # the legend's swatch only
+    assert stations[-1].pairs == []
+    assert split > alone + 500, (split, alone)  # the class-3 outline of the split in the 2D view
 
 
 def test_colorstation_gui_script_plays_a_trajectory(fake_engine, tmp_path):

@@ -10,7 +10,8 @@ from colorstation.poses import look_at
 from gui.jobs import solve_job
 from gui.models import StationModel
 from gui.workers import SceneLoader, SolveThread, connect_workers
-from test_gui_models import FakeStation
+from colorstation.compensate import MASK_OVERLAP
+from test_gui_models import FakeStation, fake_split
 
 
 @pytest.fixture
@@ -64,6 +65,57 @@ def test_projectors_take_turns_and_geometry_is_reused(qtbot, worker):
     second = solve_job(model.job("left", "preview"), cache)
     assert second.geometry is first.geometry  # same pose: no new ray cast
     assert second.stats["in_gamut_fraction"] == pytest.approx(first.stats["in_gamut_fraction"])
+
+
+def test_pair_jobs_latest_wins_per_pair_and_answer_per_projector(qtbot):
+    thread = SolveThread("split", split_solver=fake_split)
+    thread.start()
+    station = FakeStation(delay=0.03)
+    model = StationModel()
+    model.set_station(station)
+    results = []
+    thread.solved.connect(results.append)
+    model.set_source("left", "manual")
+    jobs = []
+    for x in [0.0025 * i for i in range(20)]:
+        model.set_pose("left", look_at((x, -0.2, 1.5), (x, 0, 0)), "manual")
+        jobs.append(model.job("right", "split"))  # asked for either projector: the pair's job
+        thread.submit(jobs[-1])
+    try:
+        qtbot.waitUntil(lambda: len(results) >= 2 and results[-1].job.pose_stamp == jobs[-1].pose_stamps["right"]
+                        and results[-2].job.pose_stamp == jobs[-1].pose_stamps["left"], timeout=3000)
+    finally:
+        thread.stop()
+    assert thread.superseded >= len(jobs) - 3 and len(station.pairs) <= 3
+    assert len(results) == 2 * thread.completed  # one SolvedFrame per projector per pair job
+    left, right = results[-2:]
+    assert (left.job.projector, right.job.projector) == ("left", "right")
+    assert left.job.pair == right.job.pair == ("left", "right") and left.job.kind == "split"
+    assert left.job.partner_stamp == right.job.pose_stamp and left.job.pose.position[0] == pytest.approx(0.0475)
+    assert left.geometry.width == left.frame.mask.shape[1] == 20  # the geometry the split was solved on
+    assert (left.frame.mask == MASK_OVERLAP).any() and left.stats["overlap"]["partner"] == "right"
+
+
+def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):
+    model = StationModel()
+    station = FakeStation()
+    model.set_station(station)
+    full = SolveThread("full", split_solver=fake_split)  # started below: until then jobs wait
+    connect_workers(model, {"full": full})
+    model.set_split(False)
+    assert full.pending() == 2  # each projector alone
+    model.set_split(True)
+    assert full.pending() == 1  # the two single jobs dropped, the pair's job waits
+    results = []
+    full.solved.connect(results.append)
+    full.start()
+    try:
+        qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
+    finally:
+        full.stop()
+    assert station.pairs == [(("left", "right"), "sand", 1.0)] and station.solved == [
+        ("left", "sand", 1.0), ("right", "sand", 1.0)]  # solved by the split only
+    assert all(r.job.pair == ("left", "right") for r in results)
 
 
 class BrokenStation(FakeStation):
