@@ -3,10 +3,13 @@ the solve workers, without a window (a QCoreApplication event loop, as in the ap
 
 Per accepted preview frame the overlay image is composed as the 2D view does,
 and the time from the pose being due to the overlay being ready is recorded.
-The full-resolution worker runs meanwhile, as in the app; ``--window`` runs the
-same replay through the whole main window instead::
+The full-resolution and split workers run meanwhile, as in the app; ``--window``
+runs the same replay through the whole main window instead; ``--still`` times,
+with nothing moving, how long each kind of frame (the split ones included)
+takes to be solved and on screen after a request::
 
     uv run python -m gui.bench measurements/demo/scene.toml --seconds 10 [--window]
+    uv run python -m gui.bench measurements/demo/two_projectors.toml --still
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from colorstation.tracking.replay import TrajectorySample
 from gui.imaging import compose
 from gui.models import DEFAULT_PREVIEW_SCALE, KINDS, StationModel
 from gui.pose_sources import PoseFeeds, TrajectoryPlayer
-from gui.workers import SolveThread, connect_workers
+from gui.jobs import choose_pair
+from gui.workers import WARM_UP_SCALE, SolveThread, connect_workers, engine_split_solver
 
 SWAY_M = (0.10, 0.05)  # a hand-held sweep: ±10 cm sideways, ±5 cm up and down
 SWAY_PERIOD_S = 4.0
@@ -152,6 +156,64 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     return report
 
 
+def run_still(station, variant: str | None = None, preview_scale: float = DEFAULT_PREVIEW_SCALE,
+                options: SolveOptions = SolveOptions(), split: bool = True, split_solver=None,
+                timeout_s: float = 300.0) -> dict:
+    """The scene's poses, nothing moving: per kind, the first frame's solve time and how long
+    after the request (the station being set) it is accepted; the split pair's overlap pixels.
+
+    Headless workers as in the app; ``split`` and ``split_solver`` as for :func:`run_benchmark`.
+    Ends when every kind the model solves for the first projector has a frame, or after ``timeout_s``.
+    """
+    from PyQt6.QtCore import QCoreApplication, QEventLoop, QTimer
+
+    app = QCoreApplication.instance() or QCoreApplication([sys.argv[0]])
+    model = StationModel()
+    model.options, model.preview_scale = options, preview_scale
+    model.set_split(split)
+    workers = {kind: SolveThread(kind, split_solver=split_solver) for kind in KINDS}
+    connect_workers(model, workers)
+    for worker in workers.values():
+        worker.start()
+    first: dict[str, dict] = {}
+    errors: list[str] = []
+    loop = QEventLoop()
+    start = model.clock()
+
+    def on_frame(name: str, kind: str) -> None:
+        solved = model.projectors[name].frames[kind]
+        entry = first.setdefault(kind, {"size": list(solved.frame.mask.shape[::-1]), "solve_ms": solved.solve_ms,
+                                        "accepted_s": model.clock() - start, "overlap_pixels": {}})
+        if "overlap" in solved.stats:  # both projectors of the pair job that came first
+            entry["overlap_pixels"].setdefault(name, solved.stats["overlap"]["pixels"])
+        lead = next(iter(model.projectors))
+        if all(model.job(lead, k) is None or k in first for k in KINDS):
+            loop.quit()
+
+    model.events.frame.connect(on_frame)
+    model.events.error.connect(lambda message: (errors.append(message), loop.quit()))
+    model.set_station(station, variant)
+    QTimer.singleShot(int(timeout_s * 1000), loop.quit)
+    loop.exec()
+    for worker in workers.values():
+        worker.stop()
+    app.processEvents()
+    return {"variant": model.variant, "split_pair": model.split_pair, "preview_scale": preview_scale,
+            "kinds": first, "errors": errors[:3], "cpus": os.cpu_count(), "load_average": os.getloadavg()[0]}
+
+
+def format_still(r: dict) -> str:
+    pair = f"{' and '.join(r['split_pair'])} split" if r["split_pair"] else "no split"
+    lines = [f"still: variant {r['variant']}, {pair}; load average {r['load_average']:.1f} on {r['cpus']} CPUs"]
+    for kind, k in r["kinds"].items():
+        overlap = ", ".join(f"{name} {n}" for name, n in k["overlap_pixels"].items())
+        lines.append(f"  {kind} {k['size'][0]}×{k['size'][1]}: solve {k['solve_ms']:.0f} ms, accepted "
+                     f"{k['accepted_s']:.2f} s after the request" + (f" · overlap px {overlap}" if overlap else ""))
+    if r["errors"]:
+        lines.append(f"  errors: {r['errors']}")
+    return "\n".join(lines)
+
+
 def _summary(values: np.ndarray) -> dict | None:
     if not len(values):
         return None
@@ -196,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-split", action="store_true", help="each projector alone (no pair jobs)")
     parser.add_argument("--window", action="store_true",
                         help="through the whole main window (offscreen without a display)")
+    parser.add_argument("--still", action="store_true",
+                        help="nothing moving: time each kind's first frame (the split ones included)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     args = parser.parse_args(argv)
     if args.window and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -205,9 +269,17 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     station = Station(args.scene)
     options = SolveOptions(out_of_gamut=args.out_of_gamut)
+    variant = args.variant or next(iter(station.scene.variants))
     for name in station.scene.projectors:  # BVH, LUTs and kernels before the clock starts
-        station.solve(name, args.variant or next(iter(station.scene.variants)), options, scale=0.05)
+        station.solve(name, variant, options, scale=WARM_UP_SCALE)
+    pair = choose_pair(station.scene.projectors)
+    if pair is not None and not args.no_split:  # the split's first call costs about a second more
+        engine_split_solver()(station, pair, variant, options, scale=WARM_UP_SCALE)
     print(f"scene ready in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    if args.still:
+        report = run_still(station, args.variant, args.preview_scale, options, split=not args.no_split)
+        print(json.dumps(report, indent=2) if args.json else format_still(report))
+        return 0
     report = run_benchmark(station, args.variant, args.projector, args.seconds, args.rate,
                            args.preview_scale, options, full=not args.no_full, window=args.window,
                            split=not args.no_split)

@@ -88,14 +88,10 @@ class RateMeter:
 
 @dataclass
 class ProjectorState:
-    """What the station knows about one projector.
-
-    ``partner`` is the other projector's state while the two are split, else
-    None; ``matches_settings(job)`` tells whether a job was solved with the
-    model's current scene, variant, options and scale (set by the model);
-    ``frozen`` the frames on screen when tracking was lost ("display",
-    "overlay"), kept while it is.
-    """
+    """What the station knows about one projector. Set by the model: ``partner``, the other
+    projector's state while the two are split (else None); ``matches_settings(job)``, whether
+    a job has the current scene, variant, options and scale; ``frozen``, the frames on
+    screen ("display", "overlay") when tracking was lost, kept while it is."""
 
     name: str
     scene_pose: Pose

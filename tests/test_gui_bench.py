@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gui.bench import demo_trajectory, format_report, run_benchmark
+from gui.bench import demo_trajectory, format_report, format_still, run_benchmark, run_still
 from test_gui_models import FakeStation, fake_split
 
 
@@ -34,3 +34,15 @@ def test_benchmark_reports_overlay_rate_and_latency(qapp, window):
     assert 0 < preview["latency_ms"]["mean"] < 500
     assert report["preview_size"] == [20, 15]  # 80 × 60 at the default preview scale 0.25
     assert "pose→image latency" in format_report(report)
+
+
+def test_still_times_the_first_frame_of_every_kind_split_or_not(qapp):
+    report = run_still(FakeStation(), split_solver=fake_split, timeout_s=5.0)
+    kinds = report["kinds"]
+    assert report["errors"] == [] and report["split_pair"] == ("left", "right")
+    assert set(kinds) == {"preview", "split", "full"}
+    assert kinds["split"]["size"] == [20, 15] and kinds["full"]["size"] == [80, 60]
+    assert set(kinds["full"]["overlap_pixels"]) == {"left", "right"} and kinds["preview"]["overlap_pixels"] == {}
+    assert "split 20×15: solve" in format_still(report)
+    alone = run_still(FakeStation(), split=False, timeout_s=5.0)
+    assert set(alone["kinds"]) == {"preview", "full"} and alone["split_pair"] is None
