@@ -1,0 +1,383 @@
+"""The OpenGL 3D view: the mock-up, each projector's frustum, and its displayed frame
+(gamut mask included) projected onto the surface.
+
+The mesh is uploaded once per station and shaded like the software view (two-sided
+Lambert + ambient under a head light). Each projector's displayed frame
+(``state.display_frame()``) is projected onto it by projective texturing through the
+projector's intrinsics at the frame's resolution, OpenCV distortion included, from the
+pose the frame was solved at: the 2D view's image as a texture, and each pixel's
+ray-hit distance from the engine's own ray cast as a second one, so a fragment takes
+the image only where the engine found that pixel hitting it (:mod:`gui.projective`).
+Where projectors overlap, the later one in the scene is drawn. Frusta are GL lines,
+hidden behind the mock-up; the labels are QPainter text on top.
+
+Needs an OpenGL 4.1 core context (:func:`opengl_available`): Qt's offscreen platform
+has none, and :func:`gui.views.make_scene_view` then picks the software
+:class:`gui.views.scene_view.SceneView`. Shaders: ``shaders/*.glsl`` next to this file.
+Interaction as the software view: drag orbits, Shift+drag pans, the wheel zooms, R resets.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
+from PyQt6.QtGui import (QColor, QLinearGradient, QMatrix3x3, QMatrix4x4, QOffscreenSurface, QOpenGLContext,
+                         QPainter, QSurfaceFormat, QVector3D, QVector4D)
+from PyQt6.QtOpenGL import (QOpenGLBuffer, QOpenGLShader, QOpenGLShaderProgram, QOpenGLTexture,
+                            QOpenGLVersionFunctionsFactory, QOpenGLVersionProfile, QOpenGLVertexArrayObject)
+from PyQt6.QtOpenGLWidgets import QOpenGLWidget
+from PyQt6.QtWidgets import QSizePolicy
+
+from gui.projective import (DEPTH_TOLERANCE_PX, Projection, clip_matrix, frustum_segments, mesh_buffers,
+                             projector_images)
+from gui.surface import frustum
+from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
+
+GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
+SHADERS = Path(__file__).with_name("shaders")
+AMBIENT = 0.28  # as gui.surface.shade
+# GL enums (PyQt6 exposes the functions, not the constants)
+GL_FLOAT, GL_UNSIGNED_INT, GL_TRIANGLES, GL_LINES = 0x1406, 0x1405, 0x0004, 0x0001
+GL_DEPTH_TEST, GL_DEPTH_BUFFER_BIT, GL_LEQUAL, GL_ALIASED_LINE_WIDTH_RANGE = 0x0B71, 0x0100, 0x0203, 0x846E
+LINE_WIDTH = 1.5  # frustum lines, logical pixels (where the driver draws wide lines; else 1)
+DASHES = 24  # dash periods along a frustum edge of a projector whose tracking is lost
+
+
+def surface_format() -> QSurfaceFormat:
+    fmt = QSurfaceFormat()
+    fmt.setVersion(*GL_VERSION)
+    fmt.setProfile(QSurfaceFormat.OpenGLContextProfile.CoreProfile)
+    fmt.setDepthBufferSize(24)
+    return fmt
+
+
+def gl_functions(context: QOpenGLContext):
+    """The GL 4.1 core function table of ``context`` (current), or None."""
+    profile = QOpenGLVersionProfile()
+    profile.setVersion(*GL_VERSION)
+    profile.setProfile(QSurfaceFormat.OpenGLContextProfile.CoreProfile)
+    return QOpenGLVersionFunctionsFactory.get(profile, context)
+
+
+@cache
+def opengl_available() -> bool:
+    """Whether this process can make the view's OpenGL context (tried once; needs a
+    QGuiApplication). False on Qt's offscreen platform."""
+    context, surface = QOpenGLContext(), QOffscreenSurface()
+    context.setFormat(surface_format())
+    surface.setFormat(surface_format())
+    surface.create()
+    if not (context.create() and context.makeCurrent(surface)):
+        return False
+    try:
+        fmt = context.format()
+        return (fmt.majorVersion(), fmt.minorVersion()) >= GL_VERSION and gl_functions(context) is not None
+    finally:
+        context.doneCurrent()
+
+
+def _program(vertex: str, fragment: str) -> QOpenGLShaderProgram:
+    program = QOpenGLShaderProgram()
+    for kind, name in ((QOpenGLShader.ShaderTypeBit.Vertex, vertex), (QOpenGLShader.ShaderTypeBit.Fragment, fragment)):
+        if not program.addShaderFromSourceFile(kind, str(SHADERS / name)):
+            raise RuntimeError(f"{name}: {program.log()}")
+    if not program.link():
+        raise RuntimeError(f"linking {vertex} + {fragment}: {program.log()}")
+    return program
+
+
+def _vao(program: QOpenGLShaderProgram, data: np.ndarray, layout, indices: np.ndarray | None = None):
+    """A vertex array over ``data`` (n, k) float32 with attributes ``layout`` = ((location,
+    first column, width), …), and an element buffer of ``indices`` (m,) uint32 when given."""
+    vao = QOpenGLVertexArrayObject()
+    vao.create()
+    vao.bind()
+    buffers = [QOpenGLBuffer(QOpenGLBuffer.Type.VertexBuffer)]
+    buffers[0].create()
+    buffers[0].bind()
+    buffers[0].allocate(np.ascontiguousarray(data, np.float32), data.nbytes)
+    for location, first, width in layout:
+        program.enableAttributeArray(location)
+        program.setAttributeBuffer(location, GL_FLOAT, 4 * first, width, 4 * data.shape[1])
+    if indices is not None:
+        buffers.append(QOpenGLBuffer(QOpenGLBuffer.Type.IndexBuffer))
+        buffers[1].create()
+        buffers[1].bind()
+        buffers[1].allocate(np.ascontiguousarray(indices, np.uint32), indices.nbytes)
+    vao.release()
+    return vao, buffers
+
+
+def _texture(image: np.ndarray) -> QOpenGLTexture:
+    """An (h, w, 4) uint8 RGBA or (h, w) float32 image as a texture for texelFetch."""
+    texture = QOpenGLTexture(QOpenGLTexture.Target.Target2D)
+    rgba = image.ndim == 3
+    texture.setFormat(QOpenGLTexture.TextureFormat.RGBA8_UNorm if rgba else QOpenGLTexture.TextureFormat.R32F)
+    texture.setSize(image.shape[1], image.shape[0])
+    texture.setMipLevels(1)
+    texture.setMinMagFilters(QOpenGLTexture.Filter.Nearest, QOpenGLTexture.Filter.Nearest)
+    texture.setWrapMode(QOpenGLTexture.WrapMode.ClampToEdge)
+    texture.allocateStorage()
+    texture.setData(QOpenGLTexture.PixelFormat.RGBA if rgba else QOpenGLTexture.PixelFormat.Red,
+                    QOpenGLTexture.PixelType.UInt8 if rgba else QOpenGLTexture.PixelType.Float32,
+                    np.ascontiguousarray(image))
+    return texture
+
+
+class GLSceneView(QOpenGLWidget):
+    """OpenGL 3D view of a :class:`gui.models.StationModel` ``model`` under the
+    :class:`gui.models.DisplaySettings` ``display`` (mode, overlay, heat-map ΔE max)."""
+
+    # the software view's camera, throttle and mouse handling, unchanged
+    reset_camera = SceneView.reset_camera
+    schedule = SceneView.schedule
+    mousePressEvent = SceneView.mousePressEvent
+    mouseReleaseEvent = SceneView.mouseReleaseEvent
+    mouseMoveEvent = SceneView.mouseMoveEvent
+    wheelEvent = SceneView.wheelEvent
+    _light = SceneView._light
+
+    def __init__(self, model, display, parent=None):
+        super().__init__(parent)
+        self.setFormat(surface_format())
+        self.model, self.display = model, display
+        self.setMinimumSize(240, 180)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self.camera = None
+        self.error: str | None = None  # why the GL content cannot be drawn
+        self.render_ms = 0.0
+        self._drag = None
+        self._gl = None  # functions, programs, mesh vertex array: made in initializeGL
+        self._mesh = None  # (vertex data, indices) of the station's mesh, uploaded on the next paint
+        self._textures: dict[str, _Uploaded] = {}  # per projector, its displayed frame on the GPU
+        self._timer = QTimer(self, singleShot=True, interval=MIN_REPAINT_MS)
+        self._timer.timeout.connect(self.update)
+        model.events.station.connect(self._on_station)
+        model.events.frame.connect(lambda name, kind: self.schedule())
+        for event in (model.events.pose, model.events.tracking, model.events.split, display.events.mode,
+                      display.events.overlay, display.events.de_max):
+            event.connect(lambda *_: self.schedule())
+        if model.station is not None:
+            self._on_station(model.station)
+
+    def _on_station(self, station) -> None:
+        self._mesh = mesh_buffers(station.scene.mesh)
+        self.reset_camera()
+
+    def keyPressEvent(self, event) -> None:
+        if event.key() == Qt.Key.Key_R:
+            self.reset_camera()
+        else:
+            super().keyPressEvent(event)
+
+    # -- GL resources ------------------------------------------------------------
+    def initializeGL(self) -> None:
+        self._gl, self._textures = None, {}
+        functions = gl_functions(self.context())
+        if functions is None:
+            fmt = self.context().format()
+            self.error = f"OpenGL {fmt.majorVersion()}.{fmt.minorVersion()}: the 3D view needs 4.1 core"
+            return
+        try:
+            surface = _program("surface.vert.glsl", "surface.frag.glsl")
+            lines = _program("frustum.vert.glsl", "frustum.frag.glsl")
+        except RuntimeError as exc:
+            self.error = f"OpenGL shaders: {exc}"
+            return
+        low, high = functions.glGetFloatv(GL_ALIASED_LINE_WIDTH_RANGE)
+        self._gl = {"f": functions, "surface": surface, "lines": lines, "mesh": None, "count": 0,
+                    "frusta": _vao(lines, np.zeros((16, 4), np.float32), ((0, 0, 3), (1, 3, 1))),
+                    "line_width": float(np.clip(LINE_WIDTH * self.devicePixelRatioF(), low, high))}
+        self.context().aboutToBeDestroyed.connect(self._release)
+        if self.model.station is not None:  # a new context (the widget moved): upload again
+            self._mesh = mesh_buffers(self.model.scene.mesh)
+
+    def _release(self) -> None:
+        """Free the GL objects while their context is still there."""
+        self.makeCurrent()
+        self._drop_textures(list(self._textures))
+        if self._gl is not None:
+            for vertex_array in (self._gl["mesh"], self._gl["frusta"]):
+                if vertex_array is not None:
+                    _destroy(vertex_array)
+        self._gl = None
+        self.doneCurrent()
+
+    def _drop_textures(self, names) -> None:
+        for name in names:
+            uploaded = self._textures.pop(name)
+            uploaded.image.destroy()
+            uploaded.distance.destroy()
+
+    def _upload_mesh(self) -> None:
+        if self._gl["mesh"] is not None:
+            _destroy(self._gl["mesh"])
+        data, indices = self._mesh
+        self._gl["mesh"] = _vao(self._gl["surface"], data, ((0, 0, 3), (1, 3, 3)), indices)
+        self._gl["count"] = len(indices)
+        self._mesh = None
+        self._drop_textures(list(self._textures))
+
+    def _projector_textures(self, name: str) -> _Uploaded | None:
+        """The textures of the projector's displayed frame, uploaded again when the frame or
+        the display settings change; None while it has no frame."""
+        solved = self.model.projectors[name].display_frame()
+        if solved is None:
+            return None
+        d = self.display
+        settings = (d.mode, d.overlay, d.de_max)
+        cached = self._textures.get(name)
+        if cached is not None and cached.solved is solved and cached.settings == settings:
+            return cached
+        if cached is not None:
+            self._drop_textures([name])
+        image, distance = projector_images(solved, d.mode, self.model.scene.white.XYZ_n, d.overlay, d.de_max)
+        hits = solved.geometry.distance
+        self._textures[name] = _Uploaded(
+            solved, settings, _texture(image), _texture(distance),
+            Projection.of(self.model.scene.projectors[name].intrinsics, solved),
+            float(np.median(hits)) if len(hits) else None)
+        return self._textures[name]
+
+    # -- rendering ---------------------------------------------------------------
+    def paintGL(self) -> None:
+        t0 = time.perf_counter()
+        w, h = self.width(), self.height()
+        p = QPainter(self)
+        gradient = QLinearGradient(0, 0, 0, h)
+        gradient.setColorAt(0, QColor(52, 56, 62))
+        gradient.setColorAt(1, QColor(22, 23, 26))
+        p.fillRect(self.rect(), gradient)
+        if self._gl is None or self.camera is None:
+            p.setPen(QColor(180, 180, 180))
+            p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self.error or "No scene loaded")
+            p.end()
+            return
+        p.beginNativePainting()
+        try:
+            self._draw(w, h)
+        finally:
+            p.endNativePainting()
+        for i, name in enumerate(self.model.projectors):
+            self._label(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
+        p.setPen(QColor(150, 150, 150))
+        p.drawText(QRectF(8, h - 22, w - 16, 18), Qt.AlignmentFlag.AlignLeft,
+                   "drag: orbit · shift+drag: pan · wheel: zoom · R: reset")
+        p.end()
+        self.render_ms = (time.perf_counter() - t0) * 1e3  # CPU side: the GPU finishes later
+
+    def _draw(self, w: int, h: int) -> None:
+        """The GL part: clay pass, one pass per projector with a frame, frusta."""
+        gl = self._gl
+        f, surface = gl["f"], gl["surface"]
+        if self._mesh is not None:
+            self._upload_mesh()
+        self._drop_textures([n for n in self._textures if n not in self.model.projectors])
+        uploaded = {name: self._projector_textures(name) for name in self.model.projectors}
+        frusta = {}
+        for name, state in self.model.projectors.items():
+            # as the software view: to the median hit distance of the frame on screen
+            depth = None if uploaded[name] is None else uploaded[name].median_distance
+            if depth is None:
+                depth = float(np.linalg.norm(self.camera.target - state.pose.position))
+            frusta[name] = frustum(self.model.scene.projectors[name].intrinsics, state.pose, depth)
+        vertices = self.model.scene.mesh.vertices
+        bounds = np.vstack([vertices.min(axis=0), vertices.max(axis=0), *frusta.values()])
+        clip = QMatrix4x4(*clip_matrix(self.camera, w, h, bounds).ravel().tolist())
+        f.glClear(GL_DEPTH_BUFFER_BIT)
+        f.glEnable(GL_DEPTH_TEST)
+        f.glDepthFunc(GL_LEQUAL)  # projector passes redraw the clay pass's depths exactly
+        surface.bind()
+        surface.setUniformValue("u_clip_from_world", clip)
+        surface.setUniformValue("u_light", QVector3D(*self._light()))
+        surface.setUniformValue("u_clay", QVector3D(*(CLAY / 255)))
+        surface.setUniformValue("u_ambient", AMBIENT)
+        surface.setUniformValue("u_tolerance", DEPTH_TOLERANCE_PX)
+        surface.setUniformValue("u_image", 0)
+        surface.setUniformValue("u_distance", 1)
+        surface.setUniformValue("u_projected", 0)
+        vao = gl["mesh"][0]
+        vao.bind()
+        f.glDrawElements(GL_TRIANGLES, gl["count"], GL_UNSIGNED_INT, None)
+        surface.setUniformValue("u_projected", 1)
+        for textures in filter(None, uploaded.values()):
+            textures.image.bind(0)
+            textures.distance.bind(1)
+            projection = textures.projection
+            surface.setUniformValue("u_device_from_world", QMatrix3x3(projection.device_from_world.ravel().tolist()))
+            surface.setUniformValue("u_centre", QVector3D(*projection.centre))
+            surface.setUniformValue("u_intrinsics", QVector4D(*projection.intrinsics))
+            surface.setUniformValue("u_distortion", QVector4D(*projection.distortion[:4]))
+            surface.setUniformValue("u_k3", projection.distortion[4])
+            f.glDrawElements(GL_TRIANGLES, gl["count"], GL_UNSIGNED_INT, None)
+        vao.release()
+        surface.release()
+        self._draw_frusta(clip, frusta)
+        f.glDisable(GL_DEPTH_TEST)
+
+    def _draw_frusta(self, clip: QMatrix4x4, frusta: dict) -> None:
+        """Each projector's frustum (``frusta``: name → (5, 3) world points) as lines in its
+        colour, dashed red while its tracking is lost."""
+        if not frusta:
+            return
+        f, lines = self._gl["f"], self._gl["lines"]
+        vao, (buffer,) = self._gl["frusta"]
+        data = np.vstack([frustum_segments(corners) for corners in frusta.values()])
+        vao.bind()
+        buffer.bind()
+        buffer.allocate(data, data.nbytes)
+        lines.bind()
+        lines.setUniformValue("u_clip_from_world", clip)
+        f.glLineWidth(self._gl["line_width"])
+        for i, (name, corners) in enumerate(frusta.items()):
+            lost = self.model.projectors[name].tracking_lost
+            colour = LOST_COLOUR if lost else PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)]
+            lines.setUniformValue("u_colour", QVector4D(*(np.array(colour) / 255), 1.0))
+            edge = float(np.linalg.norm(corners[1] - corners[0]))
+            lines.setUniformValue("u_dash", edge / DASHES if lost else 0.0)
+            f.glDrawArrays(GL_LINES, 16 * i, 16)
+        lines.release()
+        vao.release()
+
+    def _label(self, p: QPainter, name: str, colour, w: int, h: int) -> None:
+        """The projector's centre as a dot and its name and pose source (QPainter, on top)."""
+        state = self.model.projectors[name]
+        xy, _ = self.camera.project(state.pose.position[None], w, h)
+        if not np.all(np.isfinite(xy)):
+            return
+        lost = state.tracking_lost
+        c = QPointF(*xy[0])
+        p.setRenderHint(QPainter.RenderHint.Antialiasing, True)
+        p.setPen(QColor(*(LOST_COLOUR if lost else colour), 190))
+        p.setBrush(QColor(*(LOST_COLOUR if lost else colour)))
+        p.drawEllipse(c, 4, 4)
+        p.drawText(c + QPointF(8, -6), f"{name} (tracking lost)" if lost else f"{name} · {state.source}")
+
+
+@dataclass
+class _Uploaded:
+    """A projector's frame on the GPU: ``solved`` and the display ``settings`` (mode,
+    overlay, ΔE max) it was made for, its image and hit-distance textures, its
+    :class:`gui.projective.Projection`, and the median hit distance (scene units; None
+    without hits) that the frustum is drawn to."""
+
+    solved: object
+    settings: tuple
+    image: QOpenGLTexture
+    distance: QOpenGLTexture
+    projection: Projection
+    median_distance: float | None
+
+
+def _destroy(vertex_array) -> None:
+    """Free a (vertex array, buffers) pair of :func:`_vao`."""
+    vao, buffers = vertex_array
+    for buffer in buffers:
+        buffer.destroy()
+    vao.destroy()
