@@ -27,7 +27,7 @@ from gui.views.pose_panel import PosePanel
 from gui.views.projector_table import ProjectorTable
 from gui.views.projector_view import ProjectorPanel
 from gui.views.review_panel import ReviewPanel
-from gui.views.scene_view import SceneView
+from gui.views import make_scene_view
 from gui.workers import SceneLoader, SolveThread, connect_workers, engine_split_solver
 
 POSE_TICK_MS = 8  # pose feeds are polled at 125 Hz: a 60 Hz stream waits ≤ 8 ms here
@@ -73,7 +73,7 @@ class MainWindow(QMainWindow):
         self.tabs = QTabWidget()
         self.tabs.setDocumentMode(True)
         self.tabs.currentChanged.connect(lambda _: self._update_solve_label())
-        self.scene_view = SceneView(self.model, self.display)
+        self.scene_view = make_scene_view(self.model, self.display)
         splitter = QSplitter(Qt.Orientation.Horizontal)
         splitter.addWidget(self.tabs)
         splitter.addWidget(self.scene_view)
