@@ -1,10 +1,12 @@
-"""The 3D view: the mock-up, each projector's frustum, and its solved image (gamut
-mask included) splatted onto the surface.
+"""The software 3D view, the fallback of the OpenGL one (:mod:`gui.views.scene_gl`):
+the mock-up, each projector's frustum, and its solved image (gamut mask included)
+splatted onto the surface.
 
 Rendered in software (depth-buffered point splats in numpy, see
-:mod:`gui.surface`; QPainter for the frusta and labels): Qt's offscreen
-platform has no OpenGL and PyOpenGL is not a dependency, so a software view is
-the one that works in tests, under Xvfb and on every review PC alike.
+:mod:`gui.surface`; QPainter for the frusta and labels), so it works where no
+OpenGL 4.1 core context can be made: on Qt's offscreen platform (tests,
+``--screenshot`` without a display) and on PCs without a capable driver.
+:func:`gui.views.make_scene_view` chooses; ``COLORSTATION_3D=software`` forces this one.
 Drag orbits, Shift+drag pans, the wheel zooms, R resets.
 """
 
