@@ -281,6 +281,7 @@ class MainWindow(QMainWindow):
         self.outputs.close_windows()
 
     def closeEvent(self, event) -> None:
+        self.hide()  # gone at once: shutdown waits for a solve in progress (a full split takes seconds)
         self.shutdown()
         super().closeEvent(event)
 

@@ -108,6 +108,8 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     XYZ_n = station.scene.white.XYZ_n
 
     def on_frame(projector_name: str, kind: str) -> None:  # after the views' own handlers
+        if projector_name != name:  # the moving projector's frames (one per pair job)
+            return
         solved = model.projectors[projector_name].frames[kind]
         if kind == "preview" and not window:
             compose(solved.frame, "appearance", XYZ_n, solved.job.scale)
@@ -130,6 +132,8 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
     loop.exec()
     cpu["used"] = time.process_time() - cpu["start"]
     timer.stop()
+    # frames still queued when the workers stop (after waiting for a split in progress) came late
+    model.events.frame.disconnect(on_frame)
     if window:
         win.close()
     else:
