@@ -16,6 +16,7 @@ from colorstation.poses import Pose, look_at
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui import imaging
 from gui.app import MainWindow
+from gui.views.projector_table import COLUMNS
 from test_gui_models import VARIANTS, FakeStation, fake_split
 
 
@@ -288,4 +289,26 @@ def test_a_scene_that_cannot_be_loaded_is_reported(qtbot):
     qtbot.waitUntil(lambda: bool(errors), timeout=3000)
     assert errors == ["cannot load the scene: nowhere.toml: file not found"]
     assert w.statusBar().currentMessage() == errors[0]
+    w.close()
+
+
+def test_a_third_projector_is_solved_alone_and_the_review_panel_says_so(qtbot):
+    def three_projectors(path):
+        station = FakeStation(path)
+        station.scene.projectors["middle"] = station.scene.projectors["right"]
+        return station
+
+    w = MainWindow(station_factory=three_projectors, split_solver=fake_split)
+    qtbot.addWidget(w)
+    w.show()
+    w.open_scene("fake/three.toml")
+    qtbot.waitUntil(lambda: _ready(w), timeout=5000)
+    note = w.review.split_note
+    assert note.isVisibleTo(w.review) and "left and right are split" in note.text() and "middle" in note.text()
+    assert w.model.projectors["left"].display_frame().job.pair == ("left", "right")
+    assert w.model.projectors["middle"].display_frame().job.pair is None
+    w.table.refresh()
+    assert w.table.item(2, COLUMNS.index("Image shown")).text() == "alone"
+    w.review.split.setChecked(False)
+    assert not note.isVisibleTo(w.review)
     w.close()

@@ -42,7 +42,8 @@ def test_screenshot_after_the_first_frames(fake_engine, tmp_path):
 
 def test_screenshot_shows_the_split_unless_no_split(fake_engine, monkeypatch, tmp_path):
     stations = []
-    monkeypatch.setattr(colorstation.station, "Station", lambda path: stations.append(FakeStation(path)) or stations[-1])
+    monkeypatch.setattr(colorstation.station, "Station",
+                        lambda path: stations.append(FakeStation(path)) or stations[-1])
 
     def overlap_outline(extra):
         out = tmp_path / f"shot{len(stations)}.png"

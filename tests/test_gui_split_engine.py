@@ -83,7 +83,8 @@ def test_the_app_shows_both_projectors_split_and_toggles_the_split(qtbot, statio
             row = _row(w, name)
             overlap = shown.stats["overlap"]
             assert row["Image shown"] == f"split with {partner} (full)"
-            assert row["Overlap reproduced"].startswith(f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px")
+            figures = f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px"
+            assert row["Overlap reproduced"].startswith(figures)
         panel = w.panels["a"]
         assert " · split · " in panel.shown.text()
         image = _pixels(panel.view.item.pixmap().toImage())

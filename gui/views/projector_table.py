@@ -55,7 +55,8 @@ def overlap_text(solved) -> str:
         return "—"
     if not overlap["pixels"]:
         return f"{overlap['role']}: no overlap"
-    return (f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({100 * overlap['solved_fraction']:.1f} %)"
+    share = 100 * overlap["solved_fraction"]
+    return (f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({share:.1f} %)"
             f" · search {overlap['search_solved']} · greedy {overlap['greedy_solved']}")
 
 

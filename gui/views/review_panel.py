@@ -51,7 +51,6 @@ class ReviewPanel(QWidget):
         self.split.setToolTip(SPLIT_TIP)
         self.split_note = QLabel()
         self.split_note.setWordWrap(True)
-        self.split_note.setStyleSheet("color: rgb(230, 170, 60);")
         self.split_note.hide()
         self.mode = QComboBox()
         for key, text in DISPLAY_MODES.items():
