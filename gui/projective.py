@@ -7,8 +7,9 @@ resolution: the 2D view's image (:func:`gui.imaging.compose`, overlay included) 
 RGBA, alpha 0 off the object, and the ray distance of each pixel's hit from the
 engine's own ray cast (+inf where a pixel hits nothing compensable). A fragment is
 lit by the projector iff it projects into the image and its distance to the
-projector's centre matches that pixel's hit distance (:data:`DEPTH_TOLERANCE_PX`):
-surfaces the engine found hidden stay dark, with no shadow map of our own.
+projector's centre matches that pixel's hit distance (:data:`DEPTH_TOLERANCE_PX`,
+widened on oblique faces): surfaces the engine found hidden stay dark, with no
+shadow map of our own. :meth:`Projection.lights` is the shader's rule in numpy.
 """
 
 from __future__ import annotations
@@ -20,10 +21,13 @@ import numpy as np
 from colorstation.compensate import MASK_OFF
 from colorstation.pixels import scaled_intrinsics
 from gui.imaging import compose
+from gui.surface import frustum
 
-# |distance − hit distance| accepted, in pixel footprints (distance / focal length): the
-# nearest pixel's ray hits up to half a pixel away, farther along the range on oblique faces
+# |range − hit distance| accepted, in pixel footprints (range / focal length), on top of
+# tan(incidence) footprints: a point lies up to ~0.7 pixel beside its pixel's ray, so on an
+# oblique face its range differs from the ray's hit by up to 0.7·tan(incidence) footprints
 DEPTH_TOLERANCE_PX = 3.0
+MIN_COS_INCIDENCE = 0.05  # caps the oblique allowance at 20 footprints (grazing faces)
 NEAR_FRACTION = 1e-3  # near plane at this fraction of the far one when the eye is inside the scene
 
 
@@ -113,6 +117,34 @@ class Projection:
         uv = np.stack([fx * xd + cx, fy * yd + cy], axis=1)
         uv[device[:, 2] <= 0] = np.nan
         return uv, np.linalg.norm(device, axis=1)
+
+    def lights(self, distance: np.ndarray, points: np.ndarray, normals: np.ndarray,
+               tolerance: float = DEPTH_TOLERANCE_PX) -> np.ndarray:
+        """Which world ``points`` (n, 3) with unit ``normals`` (n, 3) the frame lights (n,)
+        bool, by the shader's rule: the point falls in a pixel of ``distance`` (h, w), the
+        hit-distance image, and its range is that pixel's hit distance within ``tolerance``
+        + tan(incidence) footprints (the shader also skips pixels off the object, whose
+        distance is +inf here anyway)."""
+        uv, reach = self.pixels(points)
+        h, w = distance.shape
+        pixel = np.floor(np.clip(np.nan_to_num(uv, nan=-1.0), -1, max(w, h)) + 0.5).astype(np.int64)
+        inside = (pixel[:, 0] >= 0) & (pixel[:, 0] < w) & (pixel[:, 1] >= 0) & (pixel[:, 1] < h)
+        lit = np.zeros(len(uv), bool)
+        u, v = pixel[inside].T
+        ray = (np.asarray(points, np.float64)[inside] - self.centre) / reach[inside, None]
+        cosine = np.maximum(np.abs(np.sum(ray * normals[inside], axis=1)), MIN_COS_INCIDENCE)
+        allowed = (tolerance + np.sqrt(1 - cosine**2) / cosine) * reach[inside] / min(self.intrinsics[:2])
+        lit[inside] = np.abs(reach[inside] - distance[v, u]) <= allowed
+        return lit
+
+
+def view_frustum(intrinsics, pose, median_distance: float | None, target: np.ndarray) -> np.ndarray:
+    """The frustum (5, 3) world points the 3D views draw for a projector with full-resolution
+    ``intrinsics`` at ``pose``: to the median hit distance of its frame on screen (scene
+    units), or, without one, as far as the orbit camera's ``target`` (3,)."""
+    if median_distance is None:
+        median_distance = float(np.linalg.norm(np.asarray(target) - pose.position))
+    return frustum(intrinsics, pose, median_distance)
 
 
 def frustum_segments(corners: np.ndarray) -> np.ndarray:

@@ -18,11 +18,14 @@ import pytest
 
 from colorstation.compensate import MASK_FALLBACK, MASK_OFF
 from colorstation.errors import ColorstationError
-from gl_scene_check import INTRINSICS, POSE, SCALE, build
+from colorstation.geometry.mesh import mesh_from_arrays
+from colorstation.geometry.raycast import make_caster
+from colorstation.pixels import cast_pixels, scaled_intrinsics
+from gl_scene_check import INTRINSICS, POSE, PROBES, SCALE, build, rectangle
 from gui import imaging
 from gui.models import DisplaySettings, StationModel
-from gui.projective import Projection, clip_matrix, frustum_segments, mesh_buffers, projector_images
-from gui.surface import OrbitCamera, frustum
+from gui.projective import Projection, clip_matrix, frustum_segments, mesh_buffers, projector_images, view_frustum
+from gui.surface import OrbitCamera, frustum, sample_surface
 from gui.views import SCENE_VIEW_ENV, make_scene_view
 from gui.views.scene_view import LOST_COLOUR, PROJECTOR_COLOURS, SceneView
 
@@ -95,13 +98,14 @@ def test_mesh_buffers_with_and_without_vertex_normals():
 
 
 def _solved():
-    station, frame, geometry, _ = build()
+    """The check scene's frame as a SolvedFrame stand-in, its station and its ray caster."""
+    station, frame, geometry, caster = build()
     job = SimpleNamespace(scale=SCALE, pose=POSE)
-    return SimpleNamespace(job=job, frame=frame, geometry=geometry), station
+    return SimpleNamespace(job=job, frame=frame, geometry=geometry), station, caster
 
 
 def test_projector_images_are_the_2d_image_and_the_engines_hit_distances():
-    solved, station = _solved()
+    solved, station, _ = _solved()
     frame, geometry = solved.frame, solved.geometry
     XYZ_n = station.scene.white.XYZ_n
     rgba, distance = projector_images(solved, "drive", XYZ_n, True, 10.0)
@@ -115,7 +119,7 @@ def test_projector_images_are_the_2d_image_and_the_engines_hit_distances():
 
 
 def test_the_shaders_projection_maps_each_hit_back_onto_its_pixel():
-    solved, _ = _solved()
+    solved, _, _ = _solved()
     g = solved.geometry
     projection = Projection.of(INTRINSICS, solved)
     assert projection.intrinsics[0] == pytest.approx(INTRINSICS.fx * SCALE)
@@ -125,8 +129,61 @@ def test_the_shaders_projection_maps_each_hit_back_onto_its_pixel():
     assert np.allclose(distance, g.distance, rtol=1e-6)
 
 
+def _engine_visible(caster, centre, points) -> np.ndarray:
+    """Points (n, 3) the engine's ray cast reaches from ``centre`` unhidden."""
+    rays = points - centre
+    hits = caster.cast(np.tile(centre, (len(points), 1)), rays)
+    return hits.distance >= np.linalg.norm(rays, axis=1) * (1 - 1e-6)
+
+
+def test_the_occlusion_rule_agrees_with_the_engines_ray_cast():
+    solved, station, caster = _solved()
+    _, distance = projector_images(solved, "drive", station.scene.white.XYZ_n, True, 10.0)
+    projection = Projection.of(INTRINSICS, solved)
+    mesh = station.scene.mesh
+    points, normals, _ = sample_surface(mesh.vertices, mesh.faces, 20000)
+    lit = projection.lights(distance, points, normals)
+    uv, _ = projection.pixels(points)
+    inside = np.all((uv > -0.5) & (uv < [distance.shape[1] - 0.5, distance.shape[0] - 0.5]), axis=1)
+    visible = _engine_visible(caster, POSE.position, points) & inside
+    assert 0.3 < lit.mean() < 0.9 and (inside & ~visible).sum() > 200  # some of the floor is in shadow
+    assert np.mean(lit != visible) < 0.005  # only at silhouettes, within a pixel
+    probes = np.array([PROBES[k] for k in ("lit", "occluder", "shadow", "outside")])
+    assert list(projection.lights(distance, probes, np.tile([0.0, 0, 1], (4, 1)))) == [True, True, False, False]
+
+
+@pytest.mark.parametrize("tilt", [60, 75])
+def test_oblique_faces_stay_lit(tilt):
+    """A floor tilted away from the projector: incidence up to ~80°, where a point's range
+    differs from its pixel's hit distance by several footprints."""
+    a = np.radians(tilt)
+    vertices, faces = rectangle(np.zeros(2), (3.0, 0.6), 0.0, 12)
+    mesh = mesh_from_arrays(vertices @ np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]]),
+                            faces)
+    caster = make_caster(mesh, "embree")
+    geometry = cast_pixels(caster, np.zeros(mesh.n_faces, np.int64), scaled_intrinsics(INTRINSICS, SCALE), POSE)
+    solved = SimpleNamespace(job=SimpleNamespace(scale=SCALE, pose=POSE), geometry=geometry,
+                             frame=SimpleNamespace(mask=np.zeros((geometry.height, geometry.width), np.uint8)))
+    distance = np.full(geometry.size, np.inf, np.float32)
+    distance[geometry.index] = geometry.distance
+    projection = Projection.of(INTRINSICS, solved)
+    points, normals, _ = sample_surface(mesh.vertices, mesh.faces, 20000)
+    uv, _ = projection.pixels(points)
+    u, v = np.floor(np.clip(np.nan_to_num(uv, nan=-1.0), -1, geometry.width) + 0.5).astype(int).T
+    inside = (u >= 0) & (u < geometry.width) & (v >= 0) & (v < geometry.height)
+    # points whose nearest pixel hits the floor (not those beside its silhouette)
+    on = np.flatnonzero(inside)[np.isfinite(distance[v[inside] * geometry.width + u[inside]])]
+    assert len(on) > 5000
+    rays = points[on] - POSE.position
+    assert np.min(np.abs(np.sum(rays * normals[on], axis=1)) / np.linalg.norm(rays, axis=1)) < 0.25
+    lit = projection.lights(distance.reshape(geometry.height, geometry.width), points[on], normals[on])
+    assert lit.mean() > 0.999
+
+
 def test_frustum_segments_are_the_eight_edges_with_their_lengths():
-    corners = frustum(INTRINSICS, POSE, 2.0)
+    corners = view_frustum(INTRINSICS, POSE, 2.0, np.zeros(3))
+    assert np.allclose(corners, frustum(INTRINSICS, POSE, 2.0))
+    assert np.allclose(view_frustum(INTRINSICS, POSE, None, np.array([0.0, 0, -1])), frustum(INTRINSICS, POSE, 3.0))
     lines = frustum_segments(corners)
     assert lines.shape == (16, 4)
     assert np.allclose(lines[0::2, 3], 0)
@@ -167,7 +224,9 @@ def test_the_opengl_view_projects_the_mask_with_the_engines_occlusion(tmp_path):
     run = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", sys.executable, str(CHECK), str(out)],
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, f"exit {run.returncode}\n{run.stdout}\n{run.stderr}"
-    probes = json.loads(out.with_suffix(".json").read_text())["probes"]
+    result = json.loads(out.with_suffix(".json").read_text())
+    assert result["interaction"] == {"orbit": True, "pan": True, "zoom": True, "reset": True}
+    probes = result["probes"]
     image = np.asarray(Image.open(out).convert("RGB"))
     for name in ("lit", "occluder"):  # lit by the projector: its hatched mask on the surface
         window = _window(image, probes[name], 6)

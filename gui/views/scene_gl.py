@@ -33,9 +33,8 @@ from PyQt6.QtOpenGL import (QOpenGLBuffer, QOpenGLShader, QOpenGLShaderProgram, 
 from PyQt6.QtOpenGLWidgets import QOpenGLWidget
 from PyQt6.QtWidgets import QSizePolicy
 
-from gui.projective import (DEPTH_TOLERANCE_PX, Projection, clip_matrix, frustum_segments, mesh_buffers,
-                             projector_images)
-from gui.surface import frustum
+from gui.projective import (DEPTH_TOLERANCE_PX, MIN_COS_INCIDENCE, Projection, clip_matrix, frustum_segments,
+                             mesh_buffers, projector_images, view_frustum)
 from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
 
 GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
@@ -280,13 +279,10 @@ class GLSceneView(QOpenGLWidget):
             self._upload_mesh()
         self._drop_textures([n for n in self._textures if n not in self.model.projectors])
         uploaded = {name: self._projector_textures(name) for name in self.model.projectors}
-        frusta = {}
-        for name, state in self.model.projectors.items():
-            # as the software view: to the median hit distance of the frame on screen
-            depth = None if uploaded[name] is None else uploaded[name].median_distance
-            if depth is None:
-                depth = float(np.linalg.norm(self.camera.target - state.pose.position))
-            frusta[name] = frustum(self.model.scene.projectors[name].intrinsics, state.pose, depth)
+        frusta = {name: view_frustum(self.model.scene.projectors[name].intrinsics, state.pose,
+                                     None if uploaded[name] is None else uploaded[name].median_distance,
+                                     self.camera.target)
+                  for name, state in self.model.projectors.items()}
         vertices = self.model.scene.mesh.vertices
         bounds = np.vstack([vertices.min(axis=0), vertices.max(axis=0), *frusta.values()])
         clip = QMatrix4x4(*clip_matrix(self.camera, w, h, bounds).ravel().tolist())
@@ -299,6 +295,7 @@ class GLSceneView(QOpenGLWidget):
         surface.setUniformValue("u_clay", QVector3D(*(CLAY / 255)))
         surface.setUniformValue("u_ambient", AMBIENT)
         surface.setUniformValue("u_tolerance", DEPTH_TOLERANCE_PX)
+        surface.setUniformValue("u_min_cos", MIN_COS_INCIDENCE)
         surface.setUniformValue("u_image", 0)
         surface.setUniformValue("u_distance", 1)
         surface.setUniformValue("u_projected", 0)

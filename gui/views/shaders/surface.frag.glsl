@@ -19,7 +19,8 @@ uniform vec3 u_centre;             // projector centre, world (scene units)
 uniform vec4 u_intrinsics;  // fx, fy, cx, cy in pixels of the frame (pixel centres at integers)
 uniform vec4 u_distortion;  // OpenCV k1, k2, p1, p2
 uniform float u_k3;         // OpenCV k3
-uniform float u_tolerance;  // accepted |range − hit distance|, in pixel footprints
+uniform float u_tolerance;  // accepted |range − hit distance|, in pixel footprints, at normal incidence
+uniform float u_min_cos;    // floor of |cos incidence|: caps the oblique allowance
 
 out vec4 colour;
 
@@ -42,7 +43,11 @@ void main() {
     float range = length(v_world - u_centre);
     // the footprint from this fragment's own range: finite, so a +inf texel never matches
     float footprint = range / min(u_intrinsics.x, u_intrinsics.y);
-    if (!(abs(range - texelFetch(u_distance, pixel, 0).r) <= u_tolerance * footprint)) discard;
+    // ~0.7 px beside its pixel's ray, the fragment's range differs from the hit's by up to
+    // 0.7·tan(incidence) footprints on an oblique face: allow tan(incidence) more
+    float cosine = max(abs(dot(n, (v_world - u_centre) / range)), u_min_cos);
+    float allowed = (u_tolerance + sqrt(1.0 - cosine * cosine) / cosine) * footprint;
+    if (!(abs(range - texelFetch(u_distance, pixel, 0).r) <= allowed)) discard;
     vec4 texel = texelFetch(u_image, pixel, 0);
     if (texel.a < 0.5) discard;
     // relief as in the software view: the shape stays readable under the projected image
