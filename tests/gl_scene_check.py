@@ -2,15 +2,17 @@
 
 ``python tests/gl_scene_check.py OUT.png`` writes OUT.png (the view's framebuffer),
 OUT-lost.png (the same after the projector's tracking is lost) and OUT.json: the screen
-positions (pixels, y down) of probe points, for tests/test_gui_scene_gl.py to assert on.
+positions (pixels, y down) of probe points and whether the mouse, wheel and R moved the
+camera as they should, for tests/test_gui_scene_gl.py to assert on.
 
 The scene: a 3 × 1.2 m floor (z = 0) and, 0.5 m above it, a 0.3 m square that hides part
 of the floor from a projector 2 m up, whose image reaches past the floor's near and far
 edges (those pixels hit nothing). The projector's frame (320 × 240 px at preview scale
 0.25, with some barrel distortion) is the engine's ray cast of that mesh, every hit pixel
-out of gamut with black drive: the 2D view's image is a magenta hatch and outline on black. Probes: a floor point the projector lights, the occluder's top (lit), the
-centre of the occluder's shadow on the floor and a floor point outside the image (both
-clay), and the midpoints of the frustum's four edges from the projector's centre.
+out of gamut with black drive: the 2D view's image is a magenta hatch and outline on black.
+Probes: a floor point the projector lights, the occluder's top (lit), the centre of the
+occluder's shadow on the floor and a floor point outside the image (both clay), and the
+midpoints of the frustum's four edges from the projector's centre.
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ def rectangle(centre, half, z: float, n: int):
 
 
 def build():
-    """(station, solved-frame fields) of the check scene."""
+    """The check scene: (station with its ``scene``, frame, PixelGeometry of the frame, the
+    embree caster of the mesh)."""
     floor_v, floor_f = rectangle(np.zeros(2), (1.5, 0.6), 0.0, 12)
     occ_v, occ_f = rectangle(OCCLUDER[0], (OCCLUDER[1], OCCLUDER[1]), OCCLUDER[2], 2)
     mesh = mesh_from_arrays(np.vstack([floor_v, occ_v]), np.vstack([floor_f, occ_f + len(floor_v)]))
@@ -117,8 +120,43 @@ def main(out: Path) -> int:
     image = images[out]
     xy, _ = view.camera.project(np.array(list(points.values())), image.width(), image.height())
     probes = {name: [float(x), float(y)] for name, (x, y) in zip(points, xy)}
-    out.with_suffix(".json").write_text(json.dumps({"size": [image.width(), image.height()], "probes": probes}))
+    out.with_suffix(".json").write_text(json.dumps({"size": [image.width(), image.height()], "probes": probes,
+                                                    "interaction": interact(view)}))
     return 0
+
+
+def interact(view) -> dict:
+    """Whether a drag orbits, a Shift+drag pans, the wheel zooms and R resets the camera."""
+    from PyQt6.QtCore import QPoint, QPointF, Qt
+    from PyQt6.QtGui import QWheelEvent
+    from PyQt6.QtTest import QTest
+
+    from gui.surface import OrbitCamera
+
+    def drag(modifier=Qt.KeyboardModifier.NoModifier):
+        QTest.mousePress(view, Qt.MouseButton.LeftButton, modifier, QPoint(300, 200))
+        QTest.mouseMove(view, QPoint(340, 230))
+        QTest.mouseRelease(view, Qt.MouseButton.LeftButton, modifier, QPoint(340, 230))
+
+    def state(c):
+        return np.array([c.azimuth, c.elevation, c.distance, *c.target])
+
+    before = state(view.camera)
+    drag()
+    orbited = state(view.camera)
+    drag(Qt.KeyboardModifier.ShiftModifier)
+    panned = state(view.camera)
+    view.wheelEvent(QWheelEvent(QPointF(300, 200), QPointF(300, 200), QPoint(0, 0), QPoint(0, 120),
+                                Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier,
+                                Qt.ScrollPhase.NoScrollPhase, False))
+    zoomed = state(view.camera)
+    QTest.keyClick(view, Qt.Key.Key_R)
+    scene = view.model.scene
+    home = OrbitCamera.looking_at(scene.mesh.vertices, scene.ambient.up, POSE.position)
+    return {"orbit": bool(np.all(orbited[:2] != before[:2]) and np.array_equal(orbited[2:], before[2:])),
+            "pan": bool(np.array_equal(panned[:3], orbited[:3]) and np.any(panned[3:] != orbited[3:])),
+            "zoom": bool(zoomed[2] < panned[2]),
+            "reset": bool(np.allclose(state(view.camera), state(home)))}
 
 
 if __name__ == "__main__":
