@@ -81,6 +81,7 @@ def opengl_available() -> bool:
 
 
 def _program(vertex: str, fragment: str) -> QOpenGLShaderProgram:
+    """The linked program of two files in :data:`SHADERS`; RuntimeError with the driver's log."""
     program = QOpenGLShaderProgram()
     for kind, name in ((QOpenGLShader.ShaderTypeBit.Vertex, vertex), (QOpenGLShader.ShaderTypeBit.Fragment, fragment)):
         if not program.addShaderFromSourceFile(kind, str(SHADERS / name)):
@@ -93,13 +94,14 @@ def _program(vertex: str, fragment: str) -> QOpenGLShaderProgram:
 def _vao(program: QOpenGLShaderProgram, data: np.ndarray, layout, indices: np.ndarray | None = None):
     """A vertex array over ``data`` (n, k) float32 with attributes ``layout`` = ((location,
     first column, width), …), and an element buffer of ``indices`` (m,) uint32 when given."""
+    data = np.ascontiguousarray(data, np.float32)
     vao = QOpenGLVertexArrayObject()
     vao.create()
     vao.bind()
     buffers = [QOpenGLBuffer(QOpenGLBuffer.Type.VertexBuffer)]
     buffers[0].create()
     buffers[0].bind()
-    buffers[0].allocate(np.ascontiguousarray(data, np.float32), data.nbytes)
+    buffers[0].allocate(data, data.nbytes)
     for location, first, width in layout:
         program.enableAttributeArray(location)
         program.setAttributeBuffer(location, GL_FLOAT, 4 * first, width, 4 * data.shape[1])
@@ -107,7 +109,8 @@ def _vao(program: QOpenGLShaderProgram, data: np.ndarray, layout, indices: np.nd
         buffers.append(QOpenGLBuffer(QOpenGLBuffer.Type.IndexBuffer))
         buffers[1].create()
         buffers[1].bind()
-        buffers[1].allocate(np.ascontiguousarray(indices, np.uint32), indices.nbytes)
+        indices = np.ascontiguousarray(indices, np.uint32)
+        buffers[1].allocate(indices, indices.nbytes)
     vao.release()
     return vao, buffers
 
