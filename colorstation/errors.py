@@ -77,3 +77,7 @@ class TrackingError(ColorstationError):
 
 class InversionError(ColorstationError):
     """A LUT cannot be inverted, a target array is malformed, or a backend is unavailable."""
+
+
+class SolveCancelled(ColorstationError):
+    """A long solve stopped because its caller asked it to (a newer pose, a closing window)."""

@@ -32,6 +32,7 @@ its greedy colour or black, the follower what ``split_points.fill`` gives).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -39,7 +40,7 @@ import numpy as np
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.correspondence import partner_rows
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.pixels import scaled_intrinsics
 from colorstation.split_points import METHODS, SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
 
@@ -72,7 +73,8 @@ class SplitFrame(ProjectorFrame):
 
 def solve_overlapping(station, names, variant: str, options: SolveOptions = SolveOptions(),
                       poses: dict | None = None, *, scale: float = 1.0,
-                      method: str = "search") -> dict[str, SplitFrame]:
+                      method: str = "search", geometries: dict | None = None,
+                      cancelled: Callable[[], bool] | None = None) -> dict[str, SplitFrame]:
     """Solve two projectors' images together.
 
     Parameters
@@ -84,6 +86,11 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
     poses : {name: Pose} overrides of the scene's poses
     scale : image resolution relative to the projectors' (previews)
     method : ``search`` or ``greedy``, the split the images carry
+    geometries : {name: PixelGeometry} already cast at ``scale`` (and the
+        pose), used instead of casting again (a caller that keeps them)
+    cancelled : called between the stages of the solve; when it returns
+        True the solve stops with :class:`SolveCancelled` (a caller that
+        has a newer pose for the pair, or is closing)
 
     Returns
     -------
@@ -98,21 +105,31 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
     if options.method != "lut":
         raise ColorstationError(f"two projectors are split with the LUT method, not {options.method!r}",
                                 key="--method", expected="lut")
-    poses = poses or {}
+    poses, geometries = poses or {}, geometries or {}
+
+    def check() -> None:
+        if cancelled is not None and cancelled():
+            raise SolveCancelled(f"the split of {names[0]} and {names[1]} was cancelled")
+
     luts = [station.luts(name) for name in names]
-    geo = [station.geometry(name, poses.get(name), scale) for name in names]
+    geo = [geometries.get(name) or station.geometry(name, poses.get(name), scale) for name in names]
     solo = [station.solve(name, variant, options, geometry=geo[i]) for i, name in enumerate(names)]
+    check()
     t0 = time.perf_counter()
     intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
     partner = [partner_rows(geo[0], geo[1], intr[1]), partner_rows(geo[1], geo[0], intr[0])]
     P = [overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i]) for i in (0, 1)]
     u_solo = [lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64)))
               for lut, f, g in zip(luts, solo, geo)]
+    check()
     t1 = time.perf_counter()
     u_known, pending = _edge_chains(luts, P, u_solo, options)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
-    results = {name: _pair(luts, P, u_known, todo, split, options)
-               for name, split in split_lead(luts, P[0].take(todo[0]), options).items()}
+    splits = split_lead(luts, P[0].take(todo[0]), options)
+    results = {}
+    for name, split in splits.items():
+        check()
+        results[name] = _pair(luts, P, u_known, todo, split, options)
     t2 = time.perf_counter()
     out = {}
     u, achieved = results[method]

@@ -274,3 +274,35 @@ def test_the_bundled_two_projector_demo_overlaps_and_splits():
         assert np.sum(frame.mask == MASK_OVERLAP) == overlap["solved"] > 0.9 * overlap["pixels"], name
     # main lights the front of the door alone: there it is solved as a single projector
     assert np.sum(frames["main"].mask == 1) > 0
+
+
+def test_given_geometries_are_used_and_a_cancelled_split_stops(station, geometry, solved):
+    from colorstation.errors import SolveCancelled
+
+    calls = []
+
+    class Counting:
+        """The station, counting its ray casts."""
+
+        def __getattr__(self, name):
+            return getattr(station, name)
+
+        def geometry(self, *args, **kwargs):
+            calls.append(args)
+            return station.geometry(*args, **kwargs)
+
+    frames = solve_overlapping(Counting(), NAMES, "vivid", SolveOptions(out_of_gamut="nearest"), geometries=geometry)
+    assert calls == []
+    reference = solved("vivid")
+    for name in NAMES:
+        assert np.array_equal(frames[name].mask, reference[name].mask)
+    asked = []
+
+    def cancel_second_time():
+        asked.append(1)
+        return len(asked) >= 2
+
+    with pytest.raises(SolveCancelled):
+        solve_overlapping(station, NAMES, "vivid", SolveOptions(out_of_gamut="nearest"), geometries=geometry,
+                          cancelled=cancel_second_time)
+    assert len(asked) == 2
