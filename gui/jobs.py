@@ -119,36 +119,23 @@ def solve_job(job: SolveJob, cache: dict, clock=time.monotonic) -> SolvedFrame:
     return SolvedFrame(job, frame, geometry, stats, clock(), (time.perf_counter() - t0) * 1e3)
 
 
-class _CachedGeometryStation:
-    """A station whose ``geometry`` comes from a worker's cache and is remembered per projector:
-    the split casts its own geometries, and the frames need the ones they were solved on."""
-
-    def __init__(self, station, cache: dict):
-        self._station, self._cache = station, cache
-        self.used: dict[str, Any] = {}
-
-    def geometry(self, name: str, pose: Pose | None = None, scale: float = 1.0):
-        pose = pose or self._station.scene.projectors[name].pose
-        self.used[name] = cached_geometry(self._station, name, pose, scale, self._cache)
-        return self.used[name]
-
-    def __getattr__(self, attribute: str):
-        return getattr(self._station, attribute)
-
-
-def solve_pair(job: PairJob, cache: dict, split_solver, clock=time.monotonic) -> list[SolvedFrame]:
+def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None,
+               clock=time.monotonic) -> list[SolvedFrame]:
     """Solve both projectors of ``job`` together; one :class:`SolvedFrame` per projector.
 
     ``split_solver`` has the signature of ``colorstation.split.solve_overlapping``
-    (station, names, variant, options, poses, scale=…) → {name: SplitFrame};
-    ``cache`` as in :func:`cached_geometry`.
+    (station, names, variant, options, poses, scale=…, geometries=…, cancelled=…)
+    → {name: SplitFrame}; ``cache`` as in :func:`cached_geometry`; ``cancelled``
+    () → bool stops the solve between its stages (``SolveCancelled``).
     """
     t0 = time.perf_counter()
-    station = _CachedGeometryStation(job.station, cache)
-    frames = split_solver(station, job.names, job.variant, job.options, dict(job.poses), scale=job.scale)
+    geometries = {name: cached_geometry(job.station, name, job.poses[name], job.scale, cache)
+                  for name in job.names}
+    frames = split_solver(job.station, job.names, job.variant, job.options, dict(job.poses), scale=job.scale,
+                          geometries=geometries, cancelled=cancelled)
     stats = {name: frames[name].stats() for name in job.names}
     solve_ms, now = (time.perf_counter() - t0) * 1e3, clock()
-    return [SolvedFrame(job.view(name), frames[name], station.used[name], stats[name], now, solve_ms)
+    return [SolvedFrame(job.view(name), frames[name], geometries[name], stats[name], now, solve_ms)
             for name in job.names]
 
 

@@ -19,7 +19,7 @@ import traceback
 
 from PyQt6.QtCore import QThread, pyqtSignal
 
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, SolveCancelled
 from gui.jobs import PairJob, choose_pair, solve_job, solve_pair
 
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
@@ -53,9 +53,11 @@ class SolveThread(QThread):
         self.setObjectName(f"solve-{kind}")
         self._cond = threading.Condition()
         self._pending: dict = {}  # job key → job
+        self._running_key = None  # key of the job being solved
+        self._cancel_running = False  # a newer job of that key came, or the thread stops
         self._stopping = False
         self._cache: dict = {}
-        self.submitted = self.superseded = self.completed = 0
+        self.submitted = self.superseded = self.completed = self.cancelled = 0
 
     def submit(self, job) -> None:
         """Queue ``job``, replacing a waiting job of the same key (thread-safe)."""
@@ -63,6 +65,10 @@ class SolveThread(QThread):
             self.submitted += 1
             if self._pending.pop(job.key, None) is not None:
                 self.superseded += 1
+            if isinstance(job, PairJob) and job.key == self._running_key:
+                # a pair solve takes seconds: the one running is stale, start the newest sooner
+                self._cancel_running = True
+                self.cancelled += 1
             self._pending[job.key] = job  # re-inserted last: projectors take turns
             self._cond.notify()
 
@@ -91,11 +97,15 @@ class SolveThread(QThread):
                 if self._stopping:
                     return
                 job = self._pending.pop(next(iter(self._pending)))
+                self._running_key, self._cancel_running = job.key, False
             try:
                 if isinstance(job, PairJob):
-                    results = solve_pair(job, self._cache, self.split_solver or engine_split_solver())
+                    results = solve_pair(job, self._cache, self.split_solver or engine_split_solver(),
+                                         cancelled=lambda: self._cancel_running)
                 else:
                     results = [solve_job(job, self._cache)]
+            except SolveCancelled:
+                continue  # superseded: its newer job is waiting
             except ColorstationError as exc:
                 self.failed.emit(job, str(exc))
                 continue
@@ -109,9 +119,10 @@ class SolveThread(QThread):
                 self.solved.emit(result)
 
     def stop(self) -> None:
-        """Drop waiting jobs, let the running one finish, and join the thread."""
+        """Drop waiting jobs, cancel a running pair solve (others finish), and join the thread."""
         with self._cond:
             self._stopping = True
+            self._cancel_running = True
             self._pending.clear()
             self._cond.notify_all()
         self.wait()

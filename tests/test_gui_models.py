@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame, SolveOptions
-from colorstation.errors import ColorstationError, TrackingError
+from colorstation.errors import ColorstationError, SolveCancelled, TrackingError
 from colorstation.pixels import PixelGeometry
 from colorstation.poses import Pose, look_at
 from colorstation.split import SplitFrame
@@ -106,13 +106,16 @@ class FakeStation:
                               desired.reshape(h, w, 3), achieved.reshape(h, w, 3), {"solve_total": 1.0})
 
 
-def fake_split(station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0):
+def fake_split(station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0, geometries=None,
+               cancelled=None):
     """``solve_overlapping`` look-alike on a FakeStation: each projector solved alone, then its
     in-gamut pixels on the strip |x| < OVERLAP_X become class 3; ``station.pairs`` records it."""
-    poses = poses or {}
+    poses, geometries = poses or {}, geometries or {}
     frames = {}
     for i, name in enumerate(names):
-        geometry = station.geometry(name, poses.get(name), scale)
+        if cancelled is not None and cancelled():
+            raise SolveCancelled("cancelled")
+        geometry = geometries.get(name) or station.geometry(name, poses.get(name), scale)
         frame = station.solve(name, variant, options, geometry=geometry)
         mask = frame.mask.reshape(-1)
         rows = np.flatnonzero((np.abs(geometry.point[:, 0]) < OVERLAP_X) & (mask[geometry.index] == MASK_IN_GAMUT))

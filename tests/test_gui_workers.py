@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import pytest
 
 from colorstation.compensate import SolveOptions
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.poses import look_at
 from gui.jobs import solve_job
 from gui.models import StationModel
@@ -94,6 +97,61 @@ def test_pair_jobs_latest_wins_per_pair_and_answer_per_projector(qtbot):
     assert left.job.partner_stamp == right.job.pose_stamp and left.job.pose.position[0] == pytest.approx(0.0475)
     assert left.geometry.width == left.frame.mask.shape[1] == 20  # the geometry the split was solved on
     assert (left.frame.mask == MASK_OVERLAP).any() and left.stats["overlap"]["partner"] == "right"
+
+
+def test_a_newer_pair_job_cancels_the_running_split(qtbot):
+    started, stopped = threading.Event(), threading.Event()
+
+    def slow_split(station, names, *args, cancelled=None, **kwargs):
+        if not started.is_set():             # the first solve runs until it is told to stop
+            started.set()
+            deadline = time.monotonic() + 5
+            while not cancelled() and time.monotonic() < deadline:
+                time.sleep(0.005)
+            stopped.set()
+            raise SolveCancelled("cancelled")
+        return fake_split(station, names, *args, cancelled=cancelled, **kwargs)
+
+    thread = SolveThread("full", split_solver=slow_split)
+    thread.start()
+    model = StationModel()
+    model.set_station(FakeStation())
+    results, failures = [], []
+    thread.solved.connect(results.append)
+    thread.failed.connect(lambda job, message: failures.append(message))
+    thread.submit(model.job("left", "full"))
+    assert started.wait(2)
+    model.set_source("left", "manual")
+    model.set_pose("left", look_at((0.05, -0.2, 1.5), (0.05, 0, 0)), "manual")
+    newest = model.job("left", "full")
+    thread.submit(newest)
+    try:
+        qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
+    finally:
+        thread.stop()
+    assert stopped.is_set() and thread.cancelled == 1 and not failures   # cancelled, not an error
+    assert results[0].job.pose_stamp == newest.pose_stamps["left"]
+
+
+def test_stopping_cancels_a_running_split(qtbot):
+    started = threading.Event()
+
+    def endless_split(station, names, *args, cancelled=None, **kwargs):
+        started.set()
+        deadline = time.monotonic() + 10
+        while not cancelled() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        raise SolveCancelled("cancelled")
+
+    thread = SolveThread("full", split_solver=endless_split)
+    thread.start()
+    model = StationModel()
+    model.set_station(FakeStation())
+    thread.submit(model.job("left", "full"))
+    assert started.wait(2)
+    t0 = time.monotonic()
+    thread.stop()
+    assert not thread.isRunning() and time.monotonic() - t0 < 2
 
 
 def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):
