@@ -281,7 +281,7 @@ class MainWindow(QMainWindow):
         self.outputs.close_windows()
 
     def closeEvent(self, event) -> None:
-        self.hide()  # gone at once: shutdown waits for a solve in progress (a full split takes seconds)
+        self.hide()  # gone at once: shutdown cancels a running split, waits for a single-projector solve
         self.shutdown()
         super().closeEvent(event)
 
