@@ -106,12 +106,17 @@ def test_pixel_readout_under_the_mouse(qtbot, window):
     panel = w.panels["left"]
     view = panel.view
     view.fit()
-    QTest.mouseMove(view.viewport(), view.mapFromScene(QPointF(40.5, 30.5)))
-    qtbot.waitUntil(lambda: "pixel 40, 30" in panel.readout.text(), timeout=2000)
+
+    def hover(x: float, y: float, expected: str) -> bool:
+        # moved again on every poll: a later frame can re-fit the view, and the offscreen
+        # platform may coalesce a move into one sent just before
+        QTest.mouseMove(view.viewport(), view.mapFromScene(QPointF(x, y)))
+        return expected in panel.readout.text()
+
+    qtbot.waitUntil(lambda: hover(40.5, 30.5, "pixel 40, 30"), timeout=3000)
     text = panel.readout.text()
     assert "in gamut" in text and "desired L*a*b*  64.0" in text and "drive RGB 0.500 0.500 0.500" in text
-    QTest.mouseMove(view.viewport(), view.mapFromScene(QPointF(3.5, 30.5)))
-    qtbot.waitUntil(lambda: "pixel 3, 30 · off object" in panel.readout.text(), timeout=2000)
+    qtbot.waitUntil(lambda: hover(3.5, 30.5, "pixel 3, 30 · off object"), timeout=3000)
 
 
 def test_zoom_pan_and_fit(window):
