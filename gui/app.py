@@ -23,6 +23,7 @@ from colorstation.instruments.base import MODELS
 from gui.models import KINDS, DisplaySettings, StationModel
 from gui.outputs import OutputsPanel
 from gui.pose_sources import PoseFeeds
+from gui.remote_bridge import RemoteBridge, remote_dialog
 from gui.views.pose_panel import PosePanel
 from gui.views.projector_table import ProjectorTable
 from gui.views.projector_view import ProjectorPanel
@@ -57,6 +58,7 @@ class MainWindow(QMainWindow):
         for worker in self.workers.values():
             worker.start()
         self.panels: dict[str, ProjectorPanel] = {}
+        self.remote: RemoteBridge | None = None
         self.setWindowTitle("colorstation")
         self.resize(1600, 1000)
         self._build()
@@ -103,6 +105,9 @@ class MainWindow(QMainWindow):
 
         self.solve_label = QLabel()
         self.scene_label = QLabel("no scene")
+        self.remote_label = QLabel()
+        self.remote_label.hide()
+        self.statusBar().addPermanentWidget(self.remote_label)
         self.statusBar().addPermanentWidget(self.solve_label)
         self.statusBar().addPermanentWidget(self.scene_label)
         self.solve_timer = QTimer(self, interval=250)
@@ -163,6 +168,8 @@ class MainWindow(QMainWindow):
         self.display.events.overlay.connect(overlay.setChecked)
         self._action(view, "&Fit image", None, self._fit_current)
         self._action(view, "&Reset 3D view", None, self.scene_view.reset_camera)
+        view.addSeparator()
+        self._action(view, "Tablet &remote…", None, lambda: remote_dialog(self))
         pose = bar.addMenu("&Pose")
         self._action(pose, "&Play / pause trajectory", "Space", self.pose_panel.toggle_play)
         projector = bar.addMenu("Pro&jector")
@@ -249,6 +256,24 @@ class MainWindow(QMainWindow):
                                    scene=str(scene.source), screen=self.outputs.rows[panel.name][0].currentIndex()),
                       self).show()
 
+    # -- tablet remote -----------------------------------------------------------
+    def start_remote(self, address: str) -> None:
+        """Serve the tablet remote on ``address`` ("HOST:PORT", no host: all interfaces);
+        raises :class:`gui.remote.RemoteError` (port in use, bad address)."""
+        if self.remote is not None:
+            self.remote.clients.disconnect(self._update_remote_label)
+            self.remote.stop()
+            self.remote = None
+            self.remote_label.hide()
+        self.remote = RemoteBridge(self.model, address, self)
+        self.remote.clients.connect(self._update_remote_label)
+        self._update_remote_label()
+        self.remote_label.show()
+
+    def _update_remote_label(self, *_) -> None:
+        if self.remote is not None:  # a count queued by a server just stopped
+            self.remote_label.setText(f"tablet remote {self.remote.url} · {self.remote.connected} connected")
+
     # -- solving -----------------------------------------------------------------
     def _current_panel(self) -> ProjectorPanel | None:
         return self.tabs.currentWidget()
@@ -279,6 +304,8 @@ class MainWindow(QMainWindow):
         for worker in self.workers.values():
             worker.stop()
         self.outputs.close_windows()
+        if self.remote is not None:
+            self.remote.stop()
 
     def closeEvent(self, event) -> None:
         self.hide()  # gone at once: shutdown cancels a running split, waits for a single-projector solve
@@ -313,4 +340,8 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(prog="colorstation-gui", description="The colorstation review station.")
     add_arguments(parser, scene_required=False)
-    return run(parser.parse_args(sys.argv[1:] if argv is None else argv))
+    try:
+        return run(parser.parse_args(sys.argv[1:] if argv is None else argv))
+    except ColorstationError as exc:  # as `colorstation gui` reports it: a message, no traceback
+        print(f"colorstation-gui: error: {exc}", file=sys.stderr)
+        return 2

@@ -39,6 +39,8 @@ def add_arguments(parser, scene_required: bool = True) -> None:
                         help="play this projector-pose trajectory on the first projector")
     parser.add_argument("--listen", metavar="HOST:PORT",
                         help="receive DTrack2 tracking here and use it for every tracked projector")
+    parser.add_argument("--remote", metavar="HOST:PORT",
+                        help="serve the tablet remote here (':8765': all interfaces; the status bar shows the URL)")
     parser.add_argument("--screenshot", metavar="FILE.png", help="save a screenshot once solved, then exit")
     parser.add_argument("--size", default="1600x1000", metavar="WxH", help="window size (default 1600x1000)")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="S",
@@ -106,6 +108,13 @@ def run(args) -> int:
     window.display.set_mode(args.view)
     window.display.set_overlay(not args.no_overlay)
     window.resize(*size)
+    if args.remote is not None:
+        try:
+            window.start_remote(args.remote)
+        except ColorstationError:
+            window.close()  # stops the workers the window started
+            window.deleteLater()
+            raise
     outcome = {"code": 0, "message": None}
     window.model.events.station.connect(lambda _: _apply_pose_options(window, args))
     if args.screenshot:
