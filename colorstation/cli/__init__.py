@@ -16,7 +16,7 @@ from importlib.metadata import entry_points
 
 from colorstation.errors import ColorstationError
 
-COMMAND_MODULES = ("compensate", "demo", "bench", "instrument", "measure", "track", "calibrate")
+COMMAND_MODULES = ("compensate", "demo", "bench", "instrument", "measure", "track", "calibrate", "validate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,111 @@
+"""``colorstation validate``: prove the compensated colour on the object with a spectroradiometer.
+
+``validate SCENE --variant V --projector P --out DIR --points 24 --instrument pr655 --port /dev/ttyUSB0``
+solves the variant at full resolution, chooses the validation points and
+writes DIR/plan.json (pixel, 3D point, material, expected Lab per point)
+and the compensated image (DIR/P.rgb.png) to project. For each point it
+asks you to aim the instrument at that point, then reads it, journaling
+every reading (run the same command again to resume). ``--simulate``
+measures the project's projector simulator instead. The report is
+DIR/report.html, DIR/report.json and DIR/points.csv (docs/validation.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from colorstation.instruments.base import MODELS
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("validate", help="measure ΔE on the object and write a validation report",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scene", help="scene TOML")
+    parser.add_argument("--variant", required=True, help="variant to validate")
+    parser.add_argument("--projector", required=True, help="projector name")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory (plan, image, report)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--points", type=int, metavar="N", help="number of stratified points (default 24)")
+    where.add_argument("--pixels", metavar="u,v;u,v…", help="measure these projector pixels instead")
+    parser.add_argument("--instrument", choices=list(MODELS), help="spectroradiometer model")
+    parser.add_argument("--port", help="instrument port")
+    parser.add_argument("--simulate", action="store_true",
+                        help="measure the projector simulator (in-process, or through --instrument's simulator)")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="REL",
+                        help="with --simulate and no --instrument: relative instrument noise per band")
+    parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
+    parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
+                        help="fallback of the solve (default: black, as compensate)")
+    parser.add_argument("--session", metavar="DIR", help="journal directory (default: --out)")
+    parser.add_argument("--seed", type=int, help="seed of the point choice")
+    parser.add_argument("--timeout", type=float, metavar="S", help="longest wait for one reading")
+    parser.add_argument("--baud", type=int, help="instrument bit rate")
+    parser.add_argument("--spotread", metavar="PATH", help="spotread executable")
+    parser.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(func=_validate)
+
+
+class _AskEngineer:
+    """Aims a real instrument: prints where the point is and waits for Enter."""
+
+    def aim(self, point, done: int, total: int) -> None:
+        x, y, z = point.point
+        L, a, b = point.nominal_Lab
+        print(f"point {done + 1}/{total}: aim at pixel {point.pixel[0]},{point.pixel[1]} = "
+              f"({x:.4f}, {y:.4f}, {z:.4f}) on {point.material}, expect L*a*b* {L:.1f} {a:.1f} {b:.1f}; "
+              "press Enter to measure", file=sys.stderr, flush=True)
+        if sys.stdin.readline() == "":
+            raise KeyboardInterrupt
+
+
+def _progress(point, reading, done: int, total: int) -> None:
+    print(f"measured {done}/{total}: pixel {point.pixel[0]},{point.pixel[1]}  Y {reading.XYZ[1]:.4g} cd/m²",
+          file=sys.stderr, flush=True)
+
+
+def _validate(args) -> int:
+    from colorstation.cli.instrument import driver_options
+    from colorstation.errors import InstrumentError
+    from colorstation.instruments.base import open_instrument
+    from colorstation.station import Station
+    from colorstation.validation.plan import SEED, ValidationError, parse_pixels
+    from colorstation.validation.run import simulated_instrument, validate
+
+    if not args.simulate and not (args.instrument and args.port):
+        raise ValidationError("no instrument", key="--instrument",
+                              expected="--instrument MODEL --port PORT, or --simulate")
+    pixels = parse_pixels(args.pixels) if args.pixels is not None else None
+    points = None if pixels is not None else (24 if args.points is None else args.points)
+    station = Station(args.scene)
+    stop = None
+    if args.simulate:
+        instrument, aimer, stop = simulated_instrument(station.scene, instrument_model=args.instrument,
+                                                       noise=args.noise)
+    else:
+        instrument = open_instrument(args.instrument, args.port, timeout_s=args.timeout,
+                                     **driver_options(args.instrument, args))
+        aimer = _AskEngineer()
+    try:
+        result = validate(station, args.variant, args.projector, args.out, instrument, aimer, points=points,
+                          pixels=pixels, metric=args.metric, out_of_gamut=args.out_of_gamut, session=args.session,
+                          seed=SEED if args.seed is None else args.seed, simulate=args.simulate,
+                          progress=None if args.quiet else _progress)
+    except (InstrumentError, KeyboardInterrupt):
+        print(f"colorstation validate: readings so far are kept in {args.session or args.out}; "
+              "run the same command to resume", file=sys.stderr)
+        raise
+    finally:
+        if stop is not None:
+            stop()
+    report = result.report
+    stats = report["statistics"]["in_gamut"]
+    print(f"{len(report['points'])} points ({result.outcome.resumed_from} from earlier runs, "
+          f"{result.outcome.measured_now} now); in gamut {report['metric_label']} mean "
+          f"{stats['mean'] if stats['mean'] is None else round(stats['mean'], 2)}, max "
+          f"{stats['max'] if stats['max'] is None else round(stats['max'], 2)}", file=sys.stderr)
+    for line in report["result"]["lines"]:
+        print(line, file=sys.stderr)
+    print(result.paths["report.html"])
+    return 0 if report["result"]["passed"] else 1
