@@ -167,8 +167,7 @@ class SpectrumInstrument(Instrument):
         if self.noise > 0:
             L = instrument_noise(L[None], self.noise, self._rng)[0]
         self.readings += 1
-        return Reading(self.model, wavelength, L, spectral_to_XYZ(L), XYZ_source="spectrum",
-                       identity=self.label)
+        return Reading(self.model, wavelength, L, spectral_to_XYZ(L), XYZ_source="spectrum")
 
 
 class SimulatedProjection:
