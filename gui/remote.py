@@ -100,10 +100,6 @@ class RemoteServer:
     def url(self) -> str:
         return page_url(self.host, self.port)
 
-    @property
-    def clients(self) -> int:
-        return len(self._clients)
-
     def start(self) -> None:
         """Bind and serve; returns once listening. Raises :class:`RemoteError` if it cannot bind."""
         self._thread = threading.Thread(target=self._run, name="tablet-remote", daemon=True)

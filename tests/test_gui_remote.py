@@ -11,6 +11,7 @@ import json
 import shutil
 import socket
 import subprocess
+import sys
 import threading
 import time
 import urllib.error
@@ -25,6 +26,7 @@ from colorstation.cli import main as colorstation_main
 from colorstation.colorimetry import Lab_to_XYZ
 from gui import imaging
 from gui.app import MainWindow
+from gui.app import main as gui_main
 from gui.jobs import solve_job
 from gui.models import StationModel
 from gui.remote import RemoteError, RemoteServer, page_url, parse_address
@@ -65,6 +67,12 @@ def next_message(qtbot, ws, predicate=lambda m: True, timeout=3.0) -> dict:
         if predicate(message):
             return message
     raise AssertionError("no such message within the timeout")
+
+
+def test_server_and_protocol_load_no_qt():
+    code = ("import sys, gui.remote, gui.remote_protocol\n"
+            "sys.exit(1 if any(m.split('.')[0] in ('PyQt6', 'pyqtgraph') for m in sys.modules) else 0)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
 
 
 def test_parse_address_and_url():
@@ -176,8 +184,9 @@ def test_port_in_use_is_a_clear_error(qapp, capsys):
         with pytest.raises(RemoteError, match=f"port {port} is already in use"):
             RemoteServer("127.0.0.1", port, lambda *a: None).start()
         assert colorstation_main(["gui", "fake.toml", "--remote", f"127.0.0.1:{port}"]) == 2
+        assert gui_main(["fake.toml", "--remote", f"127.0.0.1:{port}"]) == 2  # colorstation-gui
     err = capsys.readouterr().err
-    assert f"port {port} is already in use" in err and "Traceback" not in err
+    assert err.count(f"port {port} is already in use") == 2 and "Traceback" not in err
 
 
 def test_stop_closes_connected_tablets_promptly():
