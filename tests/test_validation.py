@@ -175,3 +175,15 @@ def test_cli_validate_simulated_writes_the_report(tmp_path, capsys):
 def test_cli_without_an_instrument_is_an_error(tmp_path, capsys):
     code = main(["validate", DEMO, "--variant", "sand", "--projector", "main", "--out", str(tmp_path)])
     assert code == 2 and "--instrument" in capsys.readouterr().err
+
+
+def test_simulated_validation_through_an_instrument_simulator_and_its_driver(station, tmp_path):
+    instrument, aimer, stop = simulated_instrument(station.scene, instrument_model="cs2000")
+    try:
+        result = validate(station, "sand", "main", tmp_path, instrument, aimer, pixels=[(505, 155), (236, 815)],
+                          simulate=True)
+    finally:
+        stop()
+    assert result.report["instrument"]["model"] == "cs2000"
+    assert [p["pixel"] for p in result.report["points"]] == [[505, 155], [236, 815]]
+    assert result.report["statistics"]["in_gamut"]["max"] < 0.5 and result.report["result"]["passed"]

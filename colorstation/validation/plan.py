@@ -75,7 +75,7 @@ def default_margin(width: int, height: int) -> int:
     return max(2, int(round(0.015 * min(width, height))))
 
 
-def _surface_edges(frame: ProjectorFrame, geometry: PixelGeometry) -> np.ndarray:
+def _surface_edges(geometry: PixelGeometry) -> np.ndarray:
     """(h, w) bool: pixels next to a depth step (self-occlusion, creases seen edge-on)."""
     h, w = geometry.height, geometry.width
     depth = np.full(h * w, np.nan)
@@ -142,7 +142,7 @@ def choose_points(frame: ProjectorFrame, geometry: PixelGeometry, material_names
     n_classes = max(GAMUT_CLASSES) + 1
     region[geometry.index] = geometry.material * n_classes + frame.mask.reshape(-1)[geometry.index]
     region = region.reshape(h, w)
-    edges = _surface_edges(frame, geometry)
+    edges = _surface_edges(geometry)
     regions, eligible = [], []
     for label in np.unique(region[region >= 0]):
         inside = (region == label) & ~edges
