@@ -89,7 +89,7 @@ def _bar(delta: float, tolerance: float) -> dict:
     """The overview bar: 10 px per ΔE unit (capped), hue green → red up to the tolerance, red beyond."""
     ratio = delta / tolerance
     hue = 0.0 if ratio > 1 else 120.0 * (1.0 - ratio)
-    return {"width": int(round(min(BAR_PX_PER_DE * delta, BAR_MAX_PX))), "colour": f"hsl({hue:.0f}, 85%, 42%)",
+    return {"width": round(min(BAR_PX_PER_DE * delta, BAR_MAX_PX), 1), "colour": f"hsl({hue:.0f}, 85%, 42%)",
             "over": bool(ratio > 1)}
 
 
