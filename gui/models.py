@@ -3,7 +3,7 @@
 The model holds what the designer has chosen and what the workers have
 solved; it never imports Qt. Each change is announced on an :class:`Event`
 of ``model.events`` (napari style: one event per field, callbacks get the
-new value or the projector name). Widgets listen; the application connects
+new value or the projector name; gui.events). Widgets listen; the application connects
 ``events.request`` to its solve workers. The jobs and frames themselves
 are in :mod:`gui.jobs`.
 
@@ -13,14 +13,13 @@ Clocks are ``time.monotonic`` seconds unless a test passes its own.
 from __future__ import annotations
 
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 from colorstation.compensate import SolveOptions
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose
+from gui.events import Events, RateMeter
 from gui.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
 from gui.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
 
@@ -32,58 +31,6 @@ KINDS = ("preview", "split", "full")
 PAIR_KINDS = ("split", "full")
 DEFAULT_PREVIEW_SCALE = 0.25  # 350 × 262 for the demo's 1400 × 1050: ≥ 20 fps on 2 cores
 PREVIEW_SCALES = (0.2, 0.5)  # range offered in the UI
-
-
-class Event:
-    """A change notification; ``emit(*args)`` calls every connected callback in order."""
-
-    def __init__(self, name: str):
-        self.name = name
-        self._callbacks: list[Callable[..., Any]] = []
-
-    def connect(self, callback: Callable[..., Any]) -> Callable[..., Any]:
-        if callback not in self._callbacks:
-            self._callbacks.append(callback)
-        return callback
-
-    def disconnect(self, callback: Callable[..., Any]) -> None:
-        if callback in self._callbacks:
-            self._callbacks.remove(callback)
-
-    def emit(self, *args) -> None:
-        for callback in list(self._callbacks):
-            callback(*args)
-
-
-class Events:
-    """A namespace of :class:`Event` objects, one per name."""
-
-    def __init__(self, *names: str):
-        for name in names:
-            setattr(self, name, Event(name))
-
-
-class RateMeter:
-    """Events per second over a sliding window (0 after ``window_s`` of silence)."""
-
-    def __init__(self, window_s: float = 1.0):
-        self.window_s = window_s
-        self._times: deque[float] = deque()
-
-    def tick(self, now: float) -> None:
-        self._times.append(now)
-        self._prune(now)
-
-    def rate(self, now: float) -> float:
-        self._prune(now)
-        if len(self._times) < 2:
-            return 0.0
-        span = self._times[-1] - self._times[0]
-        return (len(self._times) - 1) / span if span > 0 else 0.0
-
-    def _prune(self, now: float) -> None:
-        while self._times and now - self._times[0] > self.window_s:
-            self._times.popleft()
 
 
 @dataclass
@@ -132,6 +79,14 @@ class ProjectorState:
                 and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp)):
             return full
         return preview
+
+    def status(self) -> str:
+        """"tracking lost", "solving" (nothing to show yet), "live" (trajectory or tracking) or "ready"."""
+        if self.tracking_lost:
+            return "tracking lost"
+        if self.display_frame() is None:
+            return "solving"
+        return "live" if self.source in ("trajectory", "tracking") else "ready"
 
     def overlay_frame(self) -> SolvedFrame | None:
         """The preview-scale frame (the 3D view's): the current split, else the preview."""

@@ -140,12 +140,7 @@ def projector_state(model, name: str) -> dict:
     state = model.projectors[name]
     solved = state.display_frame()
     stats = None if solved is None else solved.stats
-    if state.tracking_lost:
-        status = "tracking lost"
-    elif solved is None:
-        status = "solving"
-    else:
-        status = "live" if state.source in ("trajectory", "tracking") else "ready"
+    status = state.status()
     de = None if stats is None else stats["fallback_delta_E"]
     return {"name": name, "status": status,
             "in_gamut": None if stats is None else _round(stats["in_gamut_fraction"], 4),

@@ -27,7 +27,8 @@ from colorstation.split import SplitFrame
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui import imaging
 from gui.jobs import solve_job
-from gui.models import DisplaySettings, Event, RateMeter, StationModel
+from gui.events import Event, RateMeter
+from gui.models import DisplaySettings, StationModel
 from gui.pose_sources import PoseFeeds, TrajectoryPlayer, manual_pose, rotation_xyz
 from gui.surface import MAX_RADIUS, OrbitCamera, frustum, sample_surface, splat, splat_radius
 

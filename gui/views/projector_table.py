@@ -16,12 +16,7 @@ def projector_row(model, name: str) -> list[str]:
     """The table's texts for projector ``name`` (also used by the status bar and tests)."""
     state = model.projectors[name]
     solved = state.display_frame()
-    if state.tracking_lost:
-        status = "TRACKING LOST"
-    elif solved is None:
-        status = "solving…"
-    else:
-        status = "live" if state.source in ("trajectory", "tracking") else "ready"
+    status = {"tracking lost": "TRACKING LOST", "solving": "solving…"}.get(state.status(), state.status())
     share, fallback = "—", "—"
     if solved is not None:
         s = solved.stats
