@@ -19,6 +19,16 @@ from colorstation.instruments.base import MODELS
 FAULTS = ("timeout", "garbage", "short", "error", "disconnect", "mute")
 
 
+def add_connection_arguments(parser) -> None:
+    """How to talk to the instrument, for every command that reads one: --timeout, --baud,
+    --spotread, --spotread-mode."""
+    parser.add_argument("--timeout", type=float, metavar="S",
+                        help="longest wait for one reading, seconds (default: the model's)")
+    parser.add_argument("--baud", type=int, help="bit rate (default: the model's; specbos: searched)")
+    parser.add_argument("--spotread", metavar="PATH", help="spotread executable (default: on PATH)")
+    parser.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser("instrument", help="read or simulate a spectroradiometer",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -29,12 +39,8 @@ def register(subparsers) -> None:
     read.add_argument("--model", required=True, choices=list(MODELS))
     read.add_argument("--port", required=True,
                       help="serial device or pyserial URL (spotread: its port number)")
-    read.add_argument("--timeout", type=float, metavar="S",
-                      help="longest wait for the measurement, seconds (default: the model's)")
     read.add_argument("--json", action="store_true", help="print one JSON object")
-    read.add_argument("--baud", type=int, help="bit rate (default: the model's; specbos: searched)")
-    read.add_argument("--spotread", metavar="PATH", help="spotread executable (default: on PATH)")
-    read.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+    add_connection_arguments(read)
     read.set_defaults(func=_read)
 
     sim = sub.add_parser("simulate", help="serve a simulated instrument on a pseudo-terminal")

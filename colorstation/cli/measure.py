@@ -15,6 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from colorstation.cli.instrument import add_connection_arguments
 from colorstation.instruments.base import MODELS
 
 
@@ -41,10 +42,7 @@ def register(subparsers) -> None:
     lut.add_argument("--remeasure", metavar="R,G,B;…", help="measure these nodes (percent) again")
     lut.add_argument("--pixel", metavar="U,V", help="measured projector pixel (default: the image centre)")
     lut.add_argument("--settle", type=float, default=0.0, metavar="S", help="wait after showing a patch")
-    lut.add_argument("--timeout", type=float, metavar="S", help="longest wait for one reading")
-    lut.add_argument("--baud", type=int, help="instrument bit rate")
-    lut.add_argument("--spotread", metavar="PATH", help="spotread executable")
-    lut.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+    add_connection_arguments(lut)
     lut.add_argument("--quiet", action="store_true", help="no progress lines")
     lut.set_defaults(func=_lut)
 

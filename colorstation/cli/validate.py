@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from colorstation.cli.instrument import add_connection_arguments
 from colorstation.instruments.base import MODELS
 
 
@@ -39,10 +40,7 @@ def register(subparsers) -> None:
                         help="fallback of the solve (default: black, as compensate)")
     parser.add_argument("--session", metavar="DIR", help="journal directory (default: --out)")
     parser.add_argument("--seed", type=int, help="seed of the point choice")
-    parser.add_argument("--timeout", type=float, metavar="S", help="longest wait for one reading")
-    parser.add_argument("--baud", type=int, help="instrument bit rate")
-    parser.add_argument("--spotread", metavar="PATH", help="spotread executable")
-    parser.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+    add_connection_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.set_defaults(func=_validate)
 
