@@ -14,6 +14,7 @@ from PyQt6.QtCore import QPointF, QRectF, Qt
 from PyQt6.QtGui import QColor, QGuiApplication, QImage, QLinearGradient, QPainter, QPen
 from PyQt6.QtWidgets import (QCheckBox, QComboBox, QGridLayout, QLabel, QPushButton, QWidget)
 
+from gui.fullscreen import FullScreenWindow
 from gui.imaging import drive_image
 from gui.views import qimage
 
@@ -51,15 +52,12 @@ def test_pattern(width: int, height: int, measurement_pixel=None) -> QImage:
     return image
 
 
-class ProjectorOutputWindow(QWidget):
+class ProjectorOutputWindow(FullScreenWindow):
     """A frameless window that shows one projector's image 1:1 (Esc hides it)."""
 
     def __init__(self, name: str, width: int, height: int, measurement_pixel=None):
-        super().__init__(None, Qt.WindowType.FramelessWindowHint | Qt.WindowType.Window)
+        super().__init__(f"colorstation — projector {name}")
         self.name, self.projector_size = name, (width, height)
-        self.setWindowTitle(f"colorstation — projector {name}")
-        self.setCursor(Qt.CursorShape.BlankCursor)
-        self.setAttribute(Qt.WidgetAttribute.WA_OpaquePaintEvent)
         self.image: QImage | None = None
         self.pattern = test_pattern(width, height, measurement_pixel)
         self.show_pattern = False
@@ -76,13 +74,6 @@ class ProjectorOutputWindow(QWidget):
 
     def shown_image(self) -> QImage | None:
         return self.pattern if self.show_pattern else self.image
-
-    def show_on(self, screen) -> None:
-        """Full screen on ``screen`` (a QScreen)."""
-        self.hide()
-        self.setScreen(screen)
-        self.setGeometry(screen.geometry())
-        self.showFullScreen()
 
     def size_note(self) -> str:
         """How the screen's device pixels compare with the projector's resolution."""
@@ -104,12 +95,6 @@ class ProjectorOutputWindow(QWidget):
             image.setDevicePixelRatio(self.devicePixelRatioF())  # one image pixel per device pixel
             p.drawImage(0, 0, image)
         p.end()
-
-    def keyPressEvent(self, event) -> None:
-        if event.key() == Qt.Key.Key_Escape:
-            self.hide()
-        else:
-            super().keyPressEvent(event)
 
 
 class OutputsPanel(QWidget):

@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 from PyQt6.QtCore import QObject, Qt, QThread, pyqtSignal
 from PyQt6.QtGui import QColor, QGuiApplication, QPainter
-from PyQt6.QtWidgets import QWidget
+
+from gui.fullscreen import FullScreenWindow
 
 
 def drive_8bit(rgb) -> tuple[int, int, int]:
@@ -26,26 +27,17 @@ def drive_8bit(rgb) -> tuple[int, int, int]:
     return r, g, b
 
 
-class PatchWindow(QWidget):
+class PatchWindow(FullScreenWindow):
     """The full-screen window: nothing but one uniform colour (Esc hides it)."""
 
     def __init__(self):
-        super().__init__(None, Qt.WindowType.FramelessWindowHint | Qt.WindowType.Window)
-        self.setWindowTitle("colorstation — measurement patch")
-        self.setCursor(Qt.CursorShape.BlankCursor)
-        self.setAttribute(Qt.WidgetAttribute.WA_OpaquePaintEvent)
+        super().__init__("colorstation — measurement patch")
         self.colour = QColor(0, 0, 0)
 
     def paintEvent(self, event) -> None:
         p = QPainter(self)
         p.fillRect(self.rect(), self.colour)
         p.end()
-
-    def keyPressEvent(self, event) -> None:
-        if event.key() == Qt.Key.Key_Escape:
-            self.hide()
-        else:
-            super().keyPressEvent(event)
 
 
 class QtPatchDisplay(QObject):
@@ -70,10 +62,7 @@ class QtPatchDisplay(QObject):
 
     def open(self) -> None:
         """Show the window full screen on the chosen screen (UI thread)."""
-        screen = self.screen()
-        self.window.setScreen(screen)
-        self.window.setGeometry(screen.geometry())
-        self.window.showFullScreen()
+        self.window.show_on(self.screen())
 
     def close(self) -> None:
         """Hide the window (UI thread)."""
