@@ -177,6 +177,7 @@ class MainWindow(QMainWindow):
         self._action(projector, "&Test pattern on all outputs", "Ctrl+P", self.outputs.set_test_pattern_all,
                      checkable=True)
         self._action(projector, "&Measure LUT…", None, self._measure_lut)
+        self._action(projector, "&Validate ΔE…", None, self._validate)
         help_menu = bar.addMenu("&Help")
         self._action(help_menu, "&Keyboard shortcuts", "F1",
                      lambda: QMessageBox.information(self, "Keyboard shortcuts", SHORTCUTS))
@@ -255,6 +256,20 @@ class MainWindow(QMainWindow):
         MeasureWindow(MeasureSetup(next(iter(MODELS)), str(session), grid=9, projector=panel.name,
                                    scene=str(scene.source), screen=self.outputs.rows[panel.name][0].currentIndex()),
                       self).show()
+
+    def _validate(self) -> None:
+        """The ΔE validation dialog for the current variant and the selected projector, aimed on its screen."""
+        from gui.validate_window import ValidateSetup, ValidateWindow, default_out
+
+        panel, scene = self._current_panel(), self.model.scene
+        if panel is None or scene is None:
+            self.statusBar().showMessage("open a scene first: the selected projector is validated", 5000)
+            return
+        variant = self.model.variant
+        ValidateWindow(ValidateSetup(str(scene.source), variant, panel.name,
+                                     default_out(str(scene.source), variant, panel.name),
+                                     instrument=next(iter(MODELS)), out_of_gamut=self.model.options.out_of_gamut,
+                                     screen=self.outputs.rows[panel.name][0].currentIndex()), parent=self).show()
 
     # -- tablet remote -----------------------------------------------------------
     def start_remote(self, address: str) -> None:

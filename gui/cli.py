@@ -57,6 +57,12 @@ def register(subparsers) -> None:
                                           "--screen, the session is that of `colorstation measure lut`.")
     add_measure_arguments(m)
     m.set_defaults(func=run_measure)
+    v = subparsers.add_parser("validate-gui", help="measure ΔE on the object, aiming with the projector",
+                              description="Open the ΔE validation dialog: the compensated image goes full screen "
+                                          "on --screen with a marker at each point; the validation is that of "
+                                          "`colorstation validate`.")
+    add_validate_arguments(v)
+    v.set_defaults(func=run_validate)
 
 
 def add_measure_arguments(parser) -> None:
@@ -73,6 +79,27 @@ def add_measure_arguments(parser) -> None:
     parser.add_argument("--scene", metavar="TOML", help="scene file (projector, measurement pixel and surface)")
     parser.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
     parser.add_argument("--settle", type=float, default=0.0, metavar="S", help="wait after showing a patch")
+    parser.add_argument("--start", action="store_true", help="start measuring at once")
+
+
+def add_validate_arguments(parser) -> None:
+    from colorstation.cli.instrument import add_connection_arguments
+    from colorstation.instruments.base import MODELS
+
+    parser.add_argument("scene", metavar="SCENE", help="scene TOML")
+    parser.add_argument("--variant", required=True, help="variant to validate")
+    parser.add_argument("--projector", required=True, help="projector name")
+    parser.add_argument("--instrument", choices=list(MODELS), help="spectroradiometer model")
+    parser.add_argument("--port", help="instrument port")
+    parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
+    parser.add_argument("--points", type=int, default=24, metavar="N", help="number of points (default 24)")
+    parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
+    parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
+                        help="fallback of the solve (default black)")
+    parser.add_argument("--out", metavar="DIR", help="output directory (default: validation-VARIANT-PROJECTOR "
+                                                     "next to the scene)")
+    parser.add_argument("--screen", type=int, metavar="I", help="screen index of the projector (default: the last)")
+    add_connection_arguments(parser)
     parser.add_argument("--start", action="store_true", help="start measuring at once")
 
 
@@ -154,6 +181,24 @@ def run_measure(args) -> int:
         window.start()
     app.exec()
     return 0 if window.result is not None else 1
+
+
+def run_validate(args) -> int:
+    """``colorstation validate-gui``: the validation dialog until it is closed (0: the last run passed)."""
+    from PyQt6.QtWidgets import QApplication
+
+    from gui.app import apply_theme
+    from gui.validate_window import ValidateSetup, ValidateWindow
+
+    app = QApplication.instance() or QApplication([sys.argv[0]])
+    app.setApplicationName("colorstation")
+    apply_theme(app)
+    window = ValidateWindow(ValidateSetup.from_args(args))
+    window.show()
+    if args.start:
+        window.start()
+    app.exec()
+    return 0 if window.result is not None and window.result.report["result"]["passed"] else 1
 
 
 def _reporting_hook(window):

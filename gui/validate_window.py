@@ -59,8 +59,15 @@ class ValidateSetup:
 
     @classmethod
     def from_args(cls, args) -> "ValidateSetup":
+        """From ``colorstation validate-gui``'s options (without ``--out``: :func:`default_out`)."""
         values = {f.name: getattr(args, f.name) for f in fields(cls) if getattr(args, f.name, None) is not None}
+        values.setdefault("out", default_out(args.scene, args.variant, args.projector))
         return cls(**values)
+
+
+def default_out(scene: str, variant: str, projector: str) -> str:
+    """The output directory when none is given: ``validation-VARIANT-PROJECTOR`` next to the ``scene`` file."""
+    return str(Path(scene).parent / f"validation-{variant}-{projector}")
 
 
 class ValidateThread(QThread):
