@@ -117,9 +117,8 @@ class ValidateThread(QThread):
             self.station = Station(s.scene)
         # validate() solves again; the second solve of the same frame is fast and gives the same image
         frame, _ = plan_points(self.station, s.variant, s.projector, points=s.points, out_of_gamut=s.out_of_gamut)
-        stop = lambda: None  # noqa: E731
         if s.simulate:
-            instrument, inner, stop = simulated_instrument(self.station.scene)
+            instrument, inner, _ = simulated_instrument(self.station.scene)  # in-process: nothing to stop
         else:
             instrument = open_instrument(s.instrument, s.port, timeout_s=s.timeout,
                                          **driver_options(s.instrument, s))  # the setup has the CLI's names
@@ -134,11 +133,8 @@ class ValidateThread(QThread):
             outside = row["gamut"] == "out_of_gamut"  # judged against the engine's prediction
             self.measured.emit(point, done, total, row["delta_E_predicted" if outside else "delta_E"], outside)
 
-        try:
-            return validate(self.station, s.variant, s.projector, s.out, instrument, self.aimer, points=s.points,
-                            metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress)
-        finally:
-            stop()
+        return validate(self.station, s.variant, s.projector, s.out, instrument, self.aimer, points=s.points,
+                        metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress)
 
 
 class ValidateWindow(QDialog):
