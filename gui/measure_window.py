@@ -14,16 +14,15 @@ lut`` builds them, with that command's helpers.
 from __future__ import annotations
 
 import argparse
-import traceback
 from dataclasses import dataclass, fields, replace
 
-from PyQt6.QtCore import QThread, pyqtSignal
-from PyQt6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
+from PyQt6.QtCore import pyqtSignal
+from PyQt6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
                              QProgressBar, QPushButton, QSpinBox, QVBoxLayout)
 
-from colorstation.errors import ColorstationError
 from colorstation.instruments.base import MODELS
 from gui.patch_display import QtPatchDisplay
+from gui.session_dialog import SessionDialog, SessionThread
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,7 @@ class _WatchedInstrument:
         return reading
 
 
-class MeasureThread(QThread):
+class MeasureThread(SessionThread):
     """Builds the instrument and the session from a :class:`MeasureSetup` and runs it.
 
     Exactly one of ``succeeded(SessionResult)``, ``stopped(str)``, ``failed(str)`` is
@@ -101,9 +100,6 @@ class MeasureThread(QThread):
     progressed = pyqtSignal(object)  # Progress
     drifted = pyqtSignal(object)  # DriftCheck
     reading = pyqtSignal(object)  # Reading
-    succeeded = pyqtSignal(object)  # SessionResult
-    stopped = pyqtSignal(str)
-    failed = pyqtSignal(str)
 
     def __init__(self, setup: MeasureSetup, display, parent=None):
         super().__init__(parent)
@@ -116,18 +112,10 @@ class MeasureThread(QThread):
         if self.session is not None:
             self.session.request_stop()
 
-    def run(self) -> None:
+    def stop_exceptions(self):
         from colorstation.measure_session import SessionStopped
 
-        try:
-            self.succeeded.emit(self._run())
-        except SessionStopped as exc:
-            self.stopped.emit(str(exc))
-        except ColorstationError as exc:
-            self.failed.emit(str(exc))
-        except Exception as exc:  # a worker thread must not take the application down
-            traceback.print_exc()
-            self.failed.emit(f"internal error, see the terminal: {type(exc).__name__}: {exc}")
+        return (SessionStopped,)
 
     def _run(self):
         from colorstation.cli.instrument import driver_options
@@ -168,17 +156,14 @@ class MeasureThread(QThread):
                 simulator.stop()
 
 
-class MeasureWindow(QDialog):
+class MeasureWindow(SessionDialog):
     """Set up, run, stop and resume a LUT measurement session."""
 
     def __init__(self, setup: MeasureSetup, parent=None):
         super().__init__(parent)
         self.setWindowTitle("colorstation — measure LUT" + (f": {setup.projector}" if setup.projector else ""))
         self.setup = setup
-        self.worker: MeasureThread | None = None
         self.display: QtPatchDisplay | None = None
-        self.result = None
-        self._close_when_done = False
         self._build()
 
     def _build(self) -> None:
@@ -227,45 +212,38 @@ class MeasureWindow(QDialog):
                        nodes=nodes, screen=None if self.screen.value() < 0 else self.screen.value(),
                        simulate=self.simulate.isChecked())
 
-    def running(self) -> bool:
-        return self.worker is not None and self.worker.isRunning()
-
     def start(self) -> None:
         """Start (or resume) the session in the worker thread."""
         if self.running():
             return
         setup = self.current_setup()
         if not setup.session:
-            self._show_status("no session directory", error=True)
+            self.show_status("no session directory", error=True)
             return
         if self.display is None or self.display.screen_index != setup.screen:
             if self.display is not None:
                 self.display.close()
             self.display = QtPatchDisplay(setup.screen, self)
         self.result = None
-        self.worker = MeasureThread(setup, self.display, self)
-        self.worker.progressed.connect(self._on_progress)
-        self.worker.drifted.connect(self._on_drift)
-        self.worker.reading.connect(self._on_reading)
-        self.worker.succeeded.connect(self._on_success)
-        self.worker.stopped.connect(lambda message: self._show_status(f"{message} — Start resumes"))
-        self.worker.failed.connect(lambda message: self._show_status(message, error=True))
-        self.worker.finished.connect(self._on_finished)
+        worker = MeasureThread(setup, self.display, self)
+        worker.progressed.connect(self._on_progress)
+        worker.drifted.connect(self._on_drift)
+        worker.reading.connect(self._on_reading)
+        worker.succeeded.connect(self._on_success)
         self.start_button.setEnabled(False)
         self.stop_button.setEnabled(True)
-        self._show_status("measuring…")
-        self.worker.start()
+        self.start_worker(worker, "measuring…")
 
     def stop(self) -> None:
         """Stop after the patch in progress."""
         if self.running():
             self.worker.request_stop()
             self.stop_button.setEnabled(False)
-            self._show_status("stopping after this patch…")
+            self.show_status("stopping after this patch…")
 
-    def _show_status(self, text: str, error: bool = False) -> None:
-        self.status.setStyleSheet("color: #d33;" if error else "")
-        self.status.setText(text)
+    def release(self) -> None:
+        if self.display is not None:
+            self.display.close()
 
     def _on_progress(self, p) -> None:
         from colorstation.cli.measure import _duration
@@ -289,26 +267,4 @@ class MeasureWindow(QDialog):
         self.bar.setValue(result.patches)
         self.patches.setText(f"patches {result.patches} / {result.patches}")
         lines = [f"done: {result.path} ({result.resumed_from} from earlier runs, {result.measured_now} now)"]
-        self._show_status("\n".join(lines + [f"warning: {w}" for w in result.warnings]))
-
-    def _on_finished(self) -> None:
-        self.worker.wait()  # finished() comes just before the thread ends: let it end
-        self.start_button.setText("Resume" if self.result is None else "Start")
-        self.start_button.setEnabled(True)
-        self.stop_button.setEnabled(False)
-        if self.display is not None:
-            self.display.close()
-        if self._close_when_done:
-            self.reject()
-
-    def reject(self) -> None:
-        """Esc or closing the window (QDialog's closeEvent comes here). The worker may be waiting
-        for the UI thread (patch display), so a running session is stopped and the dialog closes
-        once it has ended."""
-        if self.running():
-            self._close_when_done = True
-            self.stop()
-            return
-        if self.display is not None:
-            self.display.close()
-        super().reject()
+        self.show_status("\n".join(lines + [f"warning: {w}" for w in result.warnings]))

@@ -13,17 +13,16 @@ directory resumes (the validation journal). Errors are shown in the dialog.
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-from PyQt6.QtCore import QThread, QUrl, pyqtSignal
+from PyQt6.QtCore import QUrl, pyqtSignal
 from PyQt6.QtGui import QDesktopServices, QKeySequence
-from PyQt6.QtWidgets import (QCheckBox, QComboBox, QDialog, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
+from PyQt6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
                              QProgressBar, QPushButton, QSpinBox, QVBoxLayout)
 
-from colorstation.errors import ColorstationError
 from colorstation.instruments.base import MODELS
+from gui.session_dialog import SessionDialog, SessionThread
 from gui.validate_window_aimer import QtAimer, ValidationStopped
 
 OUT_OF_GAMUT = ("black", "clip", "nearest")
@@ -70,7 +69,7 @@ def default_out(scene: str, variant: str, projector: str) -> str:
     return str(Path(scene).parent / f"validation-{variant}-{projector}")
 
 
-class ValidateThread(QThread):
+class ValidateThread(SessionThread):
     """Runs one validation of ``setup`` aimed by ``aimer``; ``station`` (a loaded
     :class:`colorstation.station.Station` of ``setup.scene``, or ``None``) is reused.
 
@@ -79,24 +78,13 @@ class ValidateThread(QThread):
     """
 
     measured = pyqtSignal(object, int, int, float, bool)
-    succeeded = pyqtSignal(object)
-    stopped = pyqtSignal(str)
-    failed = pyqtSignal(str)
 
     def __init__(self, setup: ValidateSetup, aimer: QtAimer, station=None, parent=None):
         super().__init__(parent)
         self.setup, self.aimer, self.station = setup, aimer, station
 
-    def run(self) -> None:
-        try:
-            self.succeeded.emit(self._run())
-        except ValidationStopped as exc:
-            self.stopped.emit(str(exc))
-        except (ColorstationError, OSError) as exc:
-            self.failed.emit(str(exc))
-        except Exception as exc:  # a worker thread must not take the application down
-            traceback.print_exc()
-            self.failed.emit(f"internal error, see the terminal: {type(exc).__name__}: {exc}")
+    def stop_exceptions(self):
+        return (ValidationStopped,)
 
     def _run(self):
         from colorstation.cli.instrument import driver_options
@@ -137,7 +125,7 @@ class ValidateThread(QThread):
                         metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress)
 
 
-class ValidateWindow(QDialog):
+class ValidateWindow(SessionDialog):
     """Set up, run, stop and resume a ΔE validation of ``setup``; ``station``, when given,
     is the already loaded station of ``setup.scene`` (else it is loaded on Start)."""
 
@@ -145,11 +133,8 @@ class ValidateWindow(QDialog):
         super().__init__(parent)
         self.setWindowTitle(f"colorstation — validate ΔE: {setup.variant} on {setup.projector}")
         self.setup, self.station = setup, station
-        self.worker: ValidateThread | None = None
         self.aimer: QtAimer | None = None
-        self.result = None
         self._deltas: list[float] = []
-        self._close_when_done = False
         self._build()
 
     def _build(self) -> None:
@@ -217,9 +202,6 @@ class ValidateWindow(QDialog):
                        metric=self.metric.currentText(), out_of_gamut=self.out_of_gamut.currentText(),
                        out=self.out_dir.text().strip(), screen=None if self.screen.value() < 0 else self.screen.value())
 
-    def running(self) -> bool:
-        return self.worker is not None and self.worker.isRunning()
-
     def start(self) -> None:
         """Start (or resume) the validation in the worker thread."""
         if self.running():
@@ -234,16 +216,12 @@ class ValidateWindow(QDialog):
         self.result, self._deltas = None, []
         self.verdict.clear()
         self.report_button.setEnabled(False)
-        self.worker = ValidateThread(setup, self.aimer, self.station, self)
-        self.worker.measured.connect(self._on_measured)
-        self.worker.succeeded.connect(self._on_success)
-        self.worker.stopped.connect(lambda message: self._show_status(f"{message} — Start resumes"))
-        self.worker.failed.connect(lambda message: self._show_status(message, error=True))
-        self.worker.finished.connect(self._on_finished)
+        worker = ValidateThread(setup, self.aimer, self.station, self)
+        worker.measured.connect(self._on_measured)
+        worker.succeeded.connect(self._on_success)
         self.aimer.rearm()
         self._set_running(True)
-        self._show_status("solving the variant and choosing the points…")
-        self.worker.start()
+        self.start_worker(worker, "solving the variant and choosing the points…")
 
     def _set_running(self, on: bool) -> None:
         # the form is locked during a run: Space must reach Measure, not a field
@@ -263,15 +241,11 @@ class ValidateWindow(QDialog):
         if self.running():
             self.aimer.request_stop()
             self.stop_button.setEnabled(False)
-            self._show_status("stopping after this reading…")
+            self.show_status("stopping after this reading…")
 
     def open_report(self) -> None:
         if self.result is not None:
             QDesktopServices.openUrl(QUrl.fromLocalFile(str(Path(self.result.paths["report.html"]).resolve())))
-
-    def _show_status(self, text: str, error: bool = False) -> None:
-        self.status.setStyleSheet("color: #d33;" if error else "")
-        self.status.setText(text)
 
     def _on_aiming(self, point, done: int, total: int) -> None:
         x, y, z = point.point
@@ -279,7 +253,7 @@ class ValidateWindow(QDialog):
         self.where.setText(f"point {point.index} ({done + 1} of {total}): pixel {point.pixel[0]}, {point.pixel[1]} · "
                            f"({x:.4f}, {y:.4f}, {z:.4f}) on {point.material} ({point.gamut.replace('_', ' ')}) · "
                            f"nominal L*a*b* {L:.1f} {a:.1f} {b:.1f}")
-        self._show_status("aim the instrument at the marker, then Measure" if self.aimer.pause else "measuring…")
+        self.show_status("aim the instrument at the marker, then Measure" if self.aimer.pause else "measuring…")
         self.bar.setMaximum(total)
         self.bar.setValue(done)
 
@@ -309,26 +283,15 @@ class ValidateWindow(QDialog):
         passed = report["result"]["passed"]
         self.verdict.setStyleSheet("color: #3a3; font-weight: bold;" if passed else "color: #d33; font-weight: bold;")
         self.verdict.setText(("passed" if passed else "failed") + ": " + " · ".join(report["result"]["lines"]))
-        self._show_status(f"report: {result.paths['report.html']}")
+        self.show_status(f"report: {result.paths['report.html']}")
         self.report_button.setEnabled(True)
 
-    def _on_finished(self) -> None:
-        self.worker.wait()  # finished() comes just before the thread ends: let it end
+    def finish(self) -> None:
         self.station = self.worker.station  # loaded once, reused by a resume
-        self.start_button.setText("Resume" if self.result is None else "Start")
         self._set_running(False)
         self.measure_button.setEnabled(False)
-        self.aimer.close()
-        if self._close_when_done:
-            self.reject()
+        super().finish()
 
-    def reject(self) -> None:
-        """Esc or closing the window: a running validation (which may be waiting for the UI
-        thread or for Measure) is stopped first; the dialog closes once it has ended."""
-        if self.running():
-            self._close_when_done = True
-            self.stop()
-            return
+    def release(self) -> None:
         if self.aimer is not None:
             self.aimer.close()
-        super().reject()

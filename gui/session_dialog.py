@@ -1,0 +1,106 @@
+"""What the measurement dialogs share: a session on a worker thread, Start/Stop/Resume, closing.
+
+:class:`SessionThread` runs a subclass's ``_run()`` off the UI thread and
+ends with exactly one of ``succeeded(result)``, ``stopped(message)`` or
+``failed(message)``: a worker must never take the application down, and a
+stop or an instrument error is news for the dialog, not a traceback.
+:class:`SessionDialog` holds the worker, the status line and the close
+rule: a running session may be waiting for the UI thread (a patch or an
+aiming marker on the projector), so closing stops it first and the dialog
+closes once it has ended.
+"""
+
+from __future__ import annotations
+
+import traceback
+
+from PyQt6.QtCore import QThread, pyqtSignal
+from PyQt6.QtWidgets import QDialog
+
+from colorstation.errors import ColorstationError
+
+
+class SessionThread(QThread):
+    """A session run by ``_run()`` (a subclass's); its result or why it ended comes as a signal.
+
+    ``stop_exceptions()`` names the exceptions that mean "stopped on request".
+    """
+
+    succeeded = pyqtSignal(object)
+    stopped = pyqtSignal(str)
+    failed = pyqtSignal(str)
+
+    def stop_exceptions(self) -> tuple[type[BaseException], ...]:
+        raise NotImplementedError
+
+    def _run(self):
+        raise NotImplementedError
+
+    def run(self) -> None:
+        stop = self.stop_exceptions()
+        try:
+            self.succeeded.emit(self._run())
+        except stop as exc:
+            self.stopped.emit(str(exc))
+        except (ColorstationError, OSError) as exc:
+            self.failed.emit(str(exc))
+        except Exception as exc:  # a worker thread must not take the application down
+            traceback.print_exc()
+            self.failed.emit(f"internal error, see the terminal: {type(exc).__name__}: {exc}")
+
+
+class SessionDialog(QDialog):
+    """A dialog that runs a :class:`SessionThread`.
+
+    Subclasses build ``self.status`` (a QLabel), ``self.start_button`` and
+    ``self.stop_button``, and give ``stop()`` (ask the running session to end)
+    and ``release()`` (hide what it shows on the projector).
+    """
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.worker: SessionThread | None = None
+        self.result = None
+        self._close_when_done = False
+
+    def running(self) -> bool:
+        return self.worker is not None and self.worker.isRunning()
+
+    def stop(self) -> None:
+        raise NotImplementedError
+
+    def release(self) -> None:
+        raise NotImplementedError
+
+    def start_worker(self, worker: SessionThread, status: str) -> None:
+        """Run ``worker``: its end goes to the status line and to :meth:`finish`."""
+        self.worker = worker
+        worker.stopped.connect(lambda message: self.show_status(f"{message} — Start resumes"))
+        worker.failed.connect(lambda message: self.show_status(message, error=True))
+        worker.finished.connect(self.finish)
+        self.show_status(status)
+        worker.start()
+
+    def show_status(self, text: str, error: bool = False) -> None:
+        self.status.setStyleSheet("color: #d33;" if error else "")
+        self.status.setText(text)
+
+    def finish(self) -> None:
+        """The worker has ended: Start resumes an unfinished session; a pending close happens now."""
+        self.worker.wait()  # finished() comes just before the thread ends: let it end
+        self.start_button.setText("Resume" if self.result is None else "Start")
+        self.start_button.setEnabled(True)
+        self.stop_button.setEnabled(False)
+        self.release()
+        if self._close_when_done:
+            self.reject()
+
+    def reject(self) -> None:
+        """Esc or closing the window (QDialog's closeEvent comes here): a running session is
+        stopped first and the dialog closes once it has ended."""
+        if self.running():
+            self._close_when_done = True
+            self.stop()
+            return
+        self.release()
+        super().reject()
