@@ -165,39 +165,37 @@ def run(args) -> int:
     return outcome["code"] or code
 
 
-def run_measure(args) -> int:
-    """``colorstation measure-gui``: the measurement dialog until it is closed."""
+def _run_dialog(dialog_factory, start: bool):
+    """Show the dialog ``dialog_factory()`` makes (after the application exists), Start it when
+    ``start``, and return it once it is closed."""
     from PyQt6.QtWidgets import QApplication
 
     from gui.app import apply_theme
-    from gui.measure_window import MeasureSetup, MeasureWindow
 
     app = QApplication.instance() or QApplication([sys.argv[0]])
     app.setApplicationName("colorstation")
     apply_theme(app)
-    window = MeasureWindow(MeasureSetup.from_args(args))
+    window = dialog_factory()
     window.show()
-    if args.start:
+    if start:
         window.start()
     app.exec()
+    return window
+
+
+def run_measure(args) -> int:
+    """``colorstation measure-gui``: the measurement dialog until it is closed."""
+    from gui.measure_window import MeasureSetup, MeasureWindow
+
+    window = _run_dialog(lambda: MeasureWindow(MeasureSetup.from_args(args)), args.start)
     return 0 if window.result is not None else 1
 
 
 def run_validate(args) -> int:
     """``colorstation validate-gui``: the validation dialog until it is closed (0: the last run passed)."""
-    from PyQt6.QtWidgets import QApplication
-
-    from gui.app import apply_theme
     from gui.validate_window import ValidateSetup, ValidateWindow
 
-    app = QApplication.instance() or QApplication([sys.argv[0]])
-    app.setApplicationName("colorstation")
-    apply_theme(app)
-    window = ValidateWindow(ValidateSetup.from_args(args))
-    window.show()
-    if args.start:
-        window.start()
-    app.exec()
+    window = _run_dialog(lambda: ValidateWindow(ValidateSetup.from_args(args)), args.start)
     return 0 if window.result is not None and window.result.report["result"]["passed"] else 1
 
 
