@@ -106,7 +106,7 @@ class ValidateThread(SessionThread):
         # validate() solves again; the second solve of the same frame is fast and gives the same image
         frame, _ = plan_points(self.station, s.variant, s.projector, points=s.points, out_of_gamut=s.out_of_gamut)
         if s.simulate:
-            instrument, inner, _ = simulated_instrument(self.station.scene)  # in-process: nothing to stop
+            instrument, inner, _ = simulated_instrument(self.station.scene, projector=s.projector)  # in-process
         else:
             instrument = open_instrument(s.instrument, s.port, timeout_s=s.timeout,
                                          **driver_options(s.instrument, s))  # the setup has the CLI's names

@@ -187,3 +187,30 @@ def test_simulated_validation_through_an_instrument_simulator_and_its_driver(sta
     assert result.report["instrument"]["model"] == "cs2000"
     assert [p["pixel"] for p in result.report["points"]] == [[505, 155], [236, 815]]
     assert result.report["statistics"]["in_gamut"]["max"] < 0.5 and result.report["result"]["passed"]
+
+
+def test_the_simulated_projector_is_the_one_the_lut_names(tmp_path):
+    """The demo's rear LUT was measured on an RGB-LED unit (SIMULATED_PROJECTOR = "random seed=2"):
+    simulating it with that unit passes, with the lamp unit of the other LUT it fails."""
+    two = Station("measurements/demo/two_projectors.toml")
+    assert two.scene.projectors["rear"].lut.keywords["SIMULATED_PROJECTOR"] == "random seed=2"
+    results = {}
+    for name, model in (("named", None), ("lamp", ProjectorModel.default())):
+        instrument, aimer, _ = simulated_instrument(two.scene, model, projector="rear")
+        results[name] = validate(two, "sand", "rear", tmp_path / name, instrument, aimer, points=6, simulate=True)
+    assert results["named"].report["result"]["passed"]
+    assert results["named"].report["statistics"]["in_gamut"]["max"] < 1.0
+    assert not results["lamp"].report["result"]["passed"]
+
+
+def test_simulated_projector_names_round_trip_and_bad_ones_are_refused():
+    from colorstation.simulate.projector import model_from_spec, model_spec
+
+    rgb = np.random.default_rng(0).random((20, 3))
+    for spec, model in ((model_spec("random", 2), ProjectorModel.random(np.random.default_rng(2))),
+                        (model_spec("default"), ProjectorModel.default()),
+                        (model_spec("default", 5), ProjectorModel.default(5))):
+        np.testing.assert_array_equal(model_from_spec(spec).lens_radiance(rgb), model.lens_radiance(rgb))
+    for bad in ("lamp", "random", "default seed=x", "default seed=1 extra"):
+        with pytest.raises(ColorstationError, match="SIMULATED_PROJECTOR"):
+            model_from_spec(bad, "x.ti3")

@@ -79,8 +79,8 @@ def _validate(args) -> int:
     station = Station(args.scene)
     stop = None
     if args.simulate:
-        instrument, aimer, stop = simulated_instrument(station.scene, instrument_model=args.instrument,
-                                                       noise=args.noise)
+        instrument, aimer, stop = simulated_instrument(station.scene, projector=args.projector,
+                                                       instrument_model=args.instrument, noise=args.noise)
     else:
         instrument = open_instrument(args.instrument, args.port, timeout_s=args.timeout,
                                      **driver_options(args.instrument, args))

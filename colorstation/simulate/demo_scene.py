@@ -29,7 +29,7 @@ from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.measurement import write_lut
 from colorstation.poses import Pose, look_at, save_pose
 from colorstation.simulate.physics import measure_lut_spectra
-from colorstation.simulate.projector import ProjectorModel
+from colorstation.simulate.projector import SIMULATED_PROJECTOR_KEY, model_from_spec, model_spec
 from colorstation.spectra import WAVELENGTHS
 
 SEED = 20261213  # instrument noise of the demo LUT
@@ -194,7 +194,7 @@ PROJECTOR_POSITION = (-0.25, -1.55, 0.85)
 PROJECTOR_TARGET = (0.0, 0.0, 0.58)
 REAR_POSITION = (0.75, -0.65, 0.75)
 REAR_TARGET = (0.3, 0.0, 0.6)
-REAR_MODEL_SEED = 2  # ProjectorModel.random: an RGB-LED unit with saturated primaries
+REAR_MODEL_SEED = 2  # ProjectorModel.random with this seed: an RGB-LED unit with saturated primaries
 
 
 def build_demo(root: str | Path) -> dict[str, Path]:
@@ -225,16 +225,15 @@ def build_demo(root: str | Path) -> dict[str, Path]:
         files[f"{stem}.toml"] = demo / f"{stem}.toml"
         blocks = "".join(PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE, **p) for p in projectors)
         files[f"{stem}.toml"].write_text(SCENE_TOML.format(name=name, floor_ratio=FLOOR_RATIO, projectors=blocks))
-    for stem, model, seed, what in (
-            ("demo_projector", ProjectorModel.default(), SEED, "simulated UHP DLP"),
-            ("demo_projector_rear", ProjectorModel.random(np.random.default_rng(REAR_MODEL_SEED)), SEED + 1,
-             "simulated RGB-LED DLP")):
-        rgb, radiance = measure_lut_spectra(model, [LUT_NODES] * 3, TILE_DISTANCE, 1.0, spectra["white_tile"],
-                                            noise=NOISE, rng=np.random.default_rng(seed))
+    for stem, spec, seed, what in (
+            ("demo_projector", model_spec("default"), SEED, "simulated UHP DLP"),
+            ("demo_projector_rear", model_spec("random", REAR_MODEL_SEED), SEED + 1, "simulated RGB-LED DLP")):
+        rgb, radiance = measure_lut_spectra(model_from_spec(spec), [LUT_NODES] * 3, TILE_DISTANCE, 1.0,
+                                            spectra["white_tile"], noise=NOISE, rng=np.random.default_rng(seed))
         files[f"{stem}.ti3"] = root / "luts" / f"{stem}.ti3"
         write_lut(files[f"{stem}.ti3"], rgb, radiance, spectral_to_XYZ(radiance), {
             "DESCRIPTOR": f"colorstation demo LUT: {what} on a white tile at 1.5 m",
-            "CREATED": "2026-12-13T10:00:00", "INSTRUMENT": "simulated",
+            "CREATED": "2026-12-13T10:00:00", "INSTRUMENT": "simulated", SIMULATED_PROJECTOR_KEY: spec,
             "MEASUREMENT_PIXEL": f"{MEASUREMENT_PIXEL[0]} {MEASUREMENT_PIXEL[1]}"})
     return files
 

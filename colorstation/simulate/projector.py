@@ -26,6 +26,7 @@ Everything is on :data:`colorstation.spectra.WORKING_SHAPE`.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,6 +183,32 @@ class ProjectorModel:
             white_ratio=rng.uniform(0.1, 0.5),
             white_xy=(rng.uniform(0.29, 0.32), rng.uniform(0.31, 0.34)),
             contrast=rng.uniform(800.0, 3000.0), luminance=rng.uniform(35.0, 75.0))
+
+
+SIMULATED_PROJECTOR_KEY = "SIMULATED_PROJECTOR"
+"""The .ti3 keyword naming the simulated projector that measured a LUT (see :func:`model_spec`)."""
+
+
+def model_spec(kind: str, seed: int | None = None) -> str:
+    """The text that names a simulated projector: ``"default"``, ``"default seed=N"``
+    (:meth:`ProjectorModel.default`) or ``"random seed=N"`` (:meth:`ProjectorModel.random`
+    with ``np.random.default_rng(N)``)."""
+    if kind not in ("default", "random") or (kind == "random" and seed is None):
+        raise ColorstationError(f"no simulated projector {kind!r} (seed {seed})", key=SIMULATED_PROJECTOR_KEY,
+                                expected="default, default seed=N or random seed=N")
+    return kind if seed is None else f"{kind} seed={int(seed)}"
+
+
+def model_from_spec(spec: str, source: str = "") -> ProjectorModel:
+    """The :class:`ProjectorModel` that :func:`model_spec` names; ``source`` is the file, for errors."""
+    match = re.fullmatch(r"(default|random)(?: seed=(\d+))?", spec.strip())
+    if match is None or (match[1] == "random" and match[2] is None):
+        raise ColorstationError(f"{spec!r} names no simulated projector", file=source or None,
+                                key=SIMULATED_PROJECTOR_KEY, expected="default, default seed=N or random seed=N")
+    seed = None if match[2] is None else int(match[2])
+    if match[1] == "default":
+        return ProjectorModel.default(seed)
+    return ProjectorModel.random(np.random.default_rng(seed))
 
 
 def _drive(rgb) -> np.ndarray:

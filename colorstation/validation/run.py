@@ -62,19 +62,24 @@ def plan_points(station: Station, variant: str, projector: str, *, points: int |
     return frame, choose_points(frame, geometry, scene.material_names, points, seed=seed, margin=margin)
 
 
-def simulated_instrument(scene, model=None, *, instrument_model: str | None = None, gain: float = 1.0,
-                         noise: float = 0.0, seed: int = 0):
+def simulated_instrument(scene, model=None, *, projector: str | None = None, instrument_model: str | None = None,
+                         gain: float = 1.0, noise: float = 0.0, seed: int = 0):
     """``--simulate``: an instrument, its aimer and a ``stop()`` to call when done.
 
     ``model`` is the :class:`~colorstation.simulate.projector.ProjectorModel`
-    that made the LUT (default :meth:`ProjectorModel.default`, the demo's and
-    ``measure lut --simulate``'s). Without ``instrument_model`` the reading
-    is taken in-process (:class:`SpectrumInstrument`, with ``gain`` and
-    ``noise``); with one, through that model's pty simulator and real driver.
+    that made the LUT; by default the one projector ``projector``'s LUT names
+    in its ``SIMULATED_PROJECTOR`` keyword (the demo's LUTs do), else
+    :meth:`ProjectorModel.default` (``measure lut --simulate``'s). Without
+    ``instrument_model`` the reading is taken in-process
+    (:class:`SpectrumInstrument`, with ``gain`` and ``noise``); with one,
+    through that model's pty simulator and real driver.
     """
-    from colorstation.simulate.projector import ProjectorModel
+    from colorstation.simulate.projector import SIMULATED_PROJECTOR_KEY, ProjectorModel, model_from_spec
 
-    model = model or ProjectorModel.default()
+    if model is None:
+        lut = scene.projectors[projector].lut if projector in scene.projectors else None
+        spec = None if lut is None else lut.keywords.get(SIMULATED_PROJECTOR_KEY)
+        model = ProjectorModel.default() if spec is None else model_from_spec(spec, lut.source)
     if instrument_model is None:
         instrument = SpectrumInstrument(gain, noise, seed)
         return instrument, SimulatedProjection(scene, model, instrument), lambda: None
