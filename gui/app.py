@@ -265,11 +265,15 @@ class MainWindow(QMainWindow):
         if panel is None or scene is None:
             self.statusBar().showMessage("open a scene first: the selected projector is validated", 5000)
             return
-        variant = self.model.variant
+        variant, options = self.model.variant, self.model.options
+        # what the review shows: this pose (tracked or adjusted), these solve options, this station
         ValidateWindow(ValidateSetup(str(scene.source), variant, panel.name,
                                      default_out(str(scene.source), variant, panel.name),
-                                     instrument=next(iter(MODELS)), out_of_gamut=self.model.options.out_of_gamut,
-                                     screen=self.outputs.rows[panel.name][0].currentIndex()), parent=self).show()
+                                     instrument=next(iter(MODELS)), out_of_gamut=options.out_of_gamut,
+                                     screen=self.outputs.rows[panel.name][0].currentIndex(),
+                                     pose=self.model.projectors[panel.name].pose,
+                                     lightness=(options.lightness_scale, options.lightness_offset)),
+                       station=self.model.station, parent=self).show()
 
     # -- tablet remote -----------------------------------------------------------
     def start_remote(self, address: str) -> None:

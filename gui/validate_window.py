@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
 from PyQt6.QtCore import QUrl, pyqtSignal
 from PyQt6.QtGui import QDesktopServices, QKeySequence
@@ -36,7 +37,8 @@ class ValidateSetup:
     ``screen`` the projector's screen index (``None``: the last one);
     ``simulate`` reads the projector simulator in-process instead of
     ``instrument`` on ``port``; ``pause`` makes a simulated run wait for
-    Measure at each point as a real one does.
+    Measure at each point as a real one does; ``pose`` (a Pose, ``None``: the
+    scene's) and ``lightness`` (S_g, A_g) are what the review shows.
     """
 
     scene: str
@@ -55,6 +57,8 @@ class ValidateSetup:
     baud: int | None = None
     spotread: str | None = None
     spotread_mode: str = "emissive"
+    pose: Any = None
+    lightness: tuple[float, float] = (1.0, 0.0)
 
     @classmethod
     def from_args(cls, args) -> "ValidateSetup":
@@ -104,7 +108,8 @@ class ValidateThread(SessionThread):
         if self.station is None:
             self.station = Station(s.scene)
         # validate() solves again; the second solve of the same frame is fast and gives the same image
-        frame, _ = plan_points(self.station, s.variant, s.projector, points=s.points, out_of_gamut=s.out_of_gamut)
+        frame, _ = plan_points(self.station, s.variant, s.projector, points=s.points, out_of_gamut=s.out_of_gamut,
+                               pose=s.pose, lightness=s.lightness)
         if s.simulate:
             instrument, inner, _ = simulated_instrument(self.station.scene, projector=s.projector)  # in-process
         else:
@@ -122,7 +127,8 @@ class ValidateThread(SessionThread):
             self.measured.emit(point, done, total, row["delta_E_predicted" if outside else "delta_E"], outside)
 
         return validate(self.station, s.variant, s.projector, s.out, instrument, self.aimer, points=s.points,
-                        metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress)
+                        metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress,
+                        pose=s.pose, lightness=s.lightness)
 
 
 class ValidateWindow(SessionDialog):

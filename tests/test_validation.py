@@ -214,3 +214,20 @@ def test_simulated_projector_names_round_trip_and_bad_ones_are_refused():
     for bad in ("lamp", "random", "default seed=x", "default seed=1 extra"):
         with pytest.raises(ColorstationError, match="SIMULATED_PROJECTOR"):
             model_from_spec(bad, "x.ti3")
+
+
+def test_a_given_pose_and_lightness_are_validated_and_named_in_the_report(station, tmp_path):
+    from colorstation.poses import Pose
+
+    scene_pose = station.scene.projectors["main"].pose
+    moved = Pose(scene_pose.rotation, scene_pose.position + np.array([0.03, 0.0, -0.02]))
+    instrument, aimer, _ = simulated_instrument(station.scene, projector="main")
+    result = validate(station, "sand", "main", tmp_path / "moved", instrument, aimer, points=6, simulate=True,
+                      pose=moved, lightness=(1.0, -3.0))
+    report = result.report
+    assert report["pose"]["given"] and report["pose"]["position"] == pytest.approx(list(moved.position))
+    assert report["lightness"] == {"S_g": 1.0, "A_g": -3.0}
+    assert report["result"]["passed"]                       # the simulator lights the object from that pose
+    nominal_L = [p["nominal_Lab"][0] for p in report["points"] if p["material"] == "clay"]
+    assert nominal_L and all(L == pytest.approx(64.0 - 3.0, abs=1e-6) for L in nominal_L)   # eq. 6 offset
+    assert "as reviewed" in (tmp_path / "moved" / "report.html").read_text()

@@ -16,6 +16,7 @@ from pathlib import Path
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.compensate import ProjectorFrame, SolveOptions
 from colorstation.instruments.base import Instrument
+from colorstation.poses import Pose
 from colorstation.station import Station
 from colorstation.validation.criteria import metric_name
 from colorstation.validation.measure import (Aimer, SessionOutcome, SimulatedProjection, SpectrumInstrument,
@@ -40,9 +41,14 @@ class ValidationResult:
 
 
 def plan_points(station: Station, variant: str, projector: str, *, points: int | None = None, pixels=None,
-                out_of_gamut: str = "black", seed: int = SEED, margin: int | None = None
+                out_of_gamut: str = "black", seed: int = SEED, margin: int | None = None,
+                pose: Pose | None = None, lightness: tuple[float, float] = (1.0, 0.0)
                 ) -> tuple[ProjectorFrame, list[ValidationPoint]]:
-    """Solve ``variant`` at full resolution and choose the validation points (``points`` N, or ``pixels``)."""
+    """Solve ``variant`` at full resolution and choose the validation points (``points`` N, or ``pixels``).
+
+    ``pose`` is the projector's pose (default: the scene's; the app passes the tracked or
+    adjusted one), ``lightness`` (S_g, A_g) the eq. 6 adjustment the review uses.
+    """
     scene = station.scene
     if projector not in scene.projectors:
         raise ValidationError(f"unknown projector {projector!r}", file=scene.source, key="--projector",
@@ -55,8 +61,9 @@ def plan_points(station: Station, variant: str, projector: str, *, points: int |
                               expected="--points N or --pixels u,v;u,v…")
     if points is not None and (not isinstance(points, int) or points < 1):
         raise ValidationError(f"{points!r} validation points", key="--points", expected="an integer N ≥ 1")
-    geometry = station.geometry(projector)
-    frame = station.solve(projector, variant, SolveOptions(out_of_gamut=out_of_gamut), geometry=geometry)
+    geometry = station.geometry(projector, pose)
+    options = SolveOptions(out_of_gamut=out_of_gamut, lightness_scale=lightness[0], lightness_offset=lightness[1])
+    frame = station.solve(projector, variant, options, geometry=geometry)
     if pixels is not None:
         return frame, points_at_pixels(frame, geometry, scene.material_names, pixels)
     return frame, choose_points(frame, geometry, scene.material_names, points, seed=seed, margin=margin)
@@ -117,8 +124,10 @@ def _info(station: Station, variant: str, projector: str, instrument: Instrument
 def validate(station: Station, variant: str, projector: str, out: str | Path, instrument: Instrument,
              aimer: Aimer, *, points: int | None = None, pixels=None, metric: str = "de76",
              out_of_gamut: str = "black", session: str | Path | None = None, seed: int = SEED,
-             margin: int | None = None, simulate: bool = False, progress=None) -> ValidationResult:
-    """Run (or resume) a validation and write its report into ``out``.
+             margin: int | None = None, simulate: bool = False, progress=None, pose: Pose | None = None,
+             lightness: tuple[float, float] = (1.0, 0.0)) -> ValidationResult:
+    """Run (or resume) a validation and write its report into ``out``; ``pose`` and
+    ``lightness`` as for :func:`plan_points`.
 
     Writes, before measuring, ``out/plan.json`` (where to aim) and the
     compensated image to project (``out/NAME.rgb.png`` etc., as
@@ -129,7 +138,8 @@ def validate(station: Station, variant: str, projector: str, out: str | Path, in
     out = Path(out)
     session = Path(session) if session is not None else out
     frame, chosen = plan_points(station, variant, projector, points=points, pixels=pixels,
-                                out_of_gamut=out_of_gamut, seed=seed, margin=margin)
+                                out_of_gamut=out_of_gamut, seed=seed, margin=margin, pose=pose,
+                                lightness=lightness)
     geometry_size = (frame.mask.shape[1], frame.mask.shape[0])
     plan = {"points_requested": points, "pixels_given": pixels is not None, "seed": seed,
             "margin_px": default_margin(*geometry_size) if margin is None else margin}
@@ -144,5 +154,9 @@ def validate(station: Station, variant: str, projector: str, out: str | Path, in
     outcome = run_session(session, params, chosen, instrument, aimer, progress)
     rows = evaluate_points(chosen, outcome.readings, station.scene.observer, station.scene.white.XYZ_n, metric)
     info = _info(station, variant, projector, instrument, simulate, out_of_gamut, outcome, session, plan)
+    used = pose or station.scene.projectors[projector].pose
+    info.update(pose={"given": pose is not None, "position": [float(x) for x in used.position],
+                      "rotation": [[float(x) for x in row] for row in used.rotation]},
+                lightness={"S_g": float(lightness[0]), "A_g": float(lightness[1])})
     report = build_report(rows, metric, info)
     return ValidationResult(report, write_report(out, report), outcome, frame, chosen)
