@@ -317,3 +317,22 @@ def test_a_third_projector_is_solved_alone_and_the_review_panel_says_so(qtbot):
     w.review.split.setChecked(False)
     assert not note.isVisibleTo(w.review)
     w.close()
+
+
+def test_validate_from_the_app_takes_the_reviewed_pose_options_and_station(qtbot, window):
+    from gui.validate_window import ValidateWindow
+
+    w = window
+    w.model.set_source("left", "manual")
+    moved = look_at((0.07, -0.2, 1.5), (0.07, 0, 0))
+    w.model.set_pose("left", moved, "manual")
+    w.model.set_options(out_of_gamut="nearest", lightness_offset=-2.0)
+    w.tabs.setCurrentIndex(0)
+    w._validate()
+    dialogs = [d for d in w.findChildren(ValidateWindow)]
+    assert len(dialogs) == 1
+    setup = dialogs[0].setup
+    assert (setup.projector, setup.variant, setup.out_of_gamut) == ("left", w.model.variant, "nearest")
+    assert np.array_equal(setup.pose.position, moved.position) and setup.lightness == (1.0, -2.0)
+    assert dialogs[0].station is w.model.station
+    dialogs[0].reject()
