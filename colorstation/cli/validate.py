@@ -31,6 +31,10 @@ def register(subparsers) -> None:
     where.add_argument("--pixels", metavar="u,v;u,v…", help="measure these projector pixels instead")
     parser.add_argument("--instrument", choices=list(MODELS), help="spectroradiometer model")
     parser.add_argument("--port", help="instrument port")
+    parser.add_argument("--pose", metavar="POSE.json",
+                        help="the projector's pose to validate (default: the scene's; e.g. a tracked pose)")
+    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
+    parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
     parser.add_argument("--simulate", action="store_true",
                         help="measure the projector simulator (in-process, or through --instrument's simulator)")
     parser.add_argument("--noise", type=float, default=0.0, metavar="REL",
@@ -67,6 +71,7 @@ def _validate(args) -> int:
     from colorstation.cli.instrument import driver_options
     from colorstation.errors import InstrumentError
     from colorstation.instruments.base import open_instrument
+    from colorstation.poses import load_pose
     from colorstation.station import Station
     from colorstation.validation.plan import SEED, ValidationError, parse_pixels
     from colorstation.validation.run import simulated_instrument, validate
@@ -89,7 +94,9 @@ def _validate(args) -> int:
         result = validate(station, args.variant, args.projector, args.out, instrument, aimer, points=points,
                           pixels=pixels, metric=args.metric, out_of_gamut=args.out_of_gamut, session=args.session,
                           seed=SEED if args.seed is None else args.seed, simulate=args.simulate,
-                          progress=None if args.quiet else _progress)
+                          progress=None if args.quiet else _progress,
+                          pose=None if args.pose is None else load_pose(args.pose),
+                          lightness=(args.lightness_scale, args.lightness_offset))
     except (InstrumentError, KeyboardInterrupt):
         print(f"colorstation validate: readings so far are kept in {args.session or args.out}; "
               "run the same command to resume", file=sys.stderr)
