@@ -13,10 +13,26 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from colorstation.instruments.base import MODELS
 
 FAULTS = ("timeout", "garbage", "short", "error", "disconnect", "mute")
+
+
+@contextmanager
+def resumable(command: str, where) -> Iterator[None]:
+    """Around a journaled session: on an instrument failure or Ctrl-C, say where the readings
+    are kept and that the same command resumes, then let the error go on."""
+    from colorstation.errors import InstrumentError
+
+    try:
+        yield
+    except (InstrumentError, KeyboardInterrupt):
+        print(f"colorstation {command}: readings so far are kept in {where}; run the same command to resume",
+              file=sys.stderr)
+        raise
 
 
 def add_connection_arguments(parser) -> None:

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from colorstation.cli.instrument import add_connection_arguments
+from colorstation.cli.instrument import add_connection_arguments, resumable
 from colorstation.instruments.base import MODELS
 
 
@@ -106,7 +106,7 @@ def _scene_context(args):
 
 def _lut(args) -> int:
     from colorstation.cli.instrument import driver_options
-    from colorstation.errors import InstrumentError, MeasurementError
+    from colorstation.errors import MeasurementError
     from colorstation.instruments.base import open_instrument
     from colorstation.measure_plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
     from colorstation.measure_session import MeasurementSession
@@ -130,12 +130,8 @@ def _lut(args) -> int:
         instrument = open_instrument(args.instrument, port, timeout_s=args.timeout, **options)
         session = MeasurementSession(args.session, params, instrument, display, settle_s=args.settle,
                                      progress=None if args.quiet else _print_progress, on_drift=_print_drift)
-        try:
+        with resumable("measure", args.session):
             result = session.run(remeasure)
-        except (InstrumentError, KeyboardInterrupt):
-            print(f"colorstation measure: readings so far are kept in {args.session}; "
-                  "run the same command to resume", file=sys.stderr)
-            raise
     finally:
         if simulator is not None:
             simulator.stop()

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from colorstation.cli.instrument import add_connection_arguments
+from colorstation.cli.instrument import add_connection_arguments, resumable
 from colorstation.instruments.base import MODELS
 
 
@@ -69,7 +69,6 @@ def _progress(point, reading, done: int, total: int) -> None:
 
 def _validate(args) -> int:
     from colorstation.cli.instrument import driver_options
-    from colorstation.errors import InstrumentError
     from colorstation.instruments.base import open_instrument
     from colorstation.poses import load_pose
     from colorstation.station import Station
@@ -91,16 +90,13 @@ def _validate(args) -> int:
                                      **driver_options(args.instrument, args))
         aimer = _AskEngineer()
     try:
-        result = validate(station, args.variant, args.projector, args.out, instrument, aimer, points=points,
-                          pixels=pixels, metric=args.metric, out_of_gamut=args.out_of_gamut, session=args.session,
-                          seed=SEED if args.seed is None else args.seed, simulate=args.simulate,
-                          progress=None if args.quiet else _progress,
-                          pose=None if args.pose is None else load_pose(args.pose),
-                          lightness=(args.lightness_scale, args.lightness_offset))
-    except (InstrumentError, KeyboardInterrupt):
-        print(f"colorstation validate: readings so far are kept in {args.session or args.out}; "
-              "run the same command to resume", file=sys.stderr)
-        raise
+        with resumable("validate", args.session or args.out):
+            result = validate(station, args.variant, args.projector, args.out, instrument, aimer, points=points,
+                              pixels=pixels, metric=args.metric, out_of_gamut=args.out_of_gamut,
+                              session=args.session, seed=SEED if args.seed is None else args.seed,
+                              simulate=args.simulate, progress=None if args.quiet else _progress,
+                              pose=None if args.pose is None else load_pose(args.pose),
+                              lightness=(args.lightness_scale, args.lightness_offset))
     finally:
         if stop is not None:
             stop()
