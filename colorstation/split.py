@@ -88,9 +88,10 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
     method : ``search`` or ``greedy``, the split the images carry
     geometries : {name: PixelGeometry} already cast at ``scale`` (and the
         pose), used instead of casting again (a caller that keeps them)
-    cancelled : called between the stages of the solve; when it returns
-        True the solve stops with :class:`SolveCancelled` (a caller that
-        has a newer pose for the pair, or is closing)
+    cancelled : called between the stages of the solve and between the
+        search's linearisations; when it returns True the solve stops with
+        :class:`SolveCancelled` (a caller that has a newer pose for the
+        pair, or is closing)
 
     Returns
     -------
@@ -125,7 +126,7 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
     t1 = time.perf_counter()
     u_known, pending = _edge_chains(luts, P, u_solo, options)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
-    splits = split_lead(luts, P[0].take(todo[0]), options)
+    splits = split_lead(luts, P[0].take(todo[0]), options, check)
     results = {}
     for name, split in splits.items():
         check()

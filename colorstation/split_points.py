@@ -94,19 +94,20 @@ def materials(P: OverlapPoints, luts):
         yield np.flatnonzero(P.material == k), tuple(lut.material(int(k)).tetra for lut in luts)
 
 
-def split_lead(luts, P: OverlapPoints, options) -> dict[str, Split]:
+def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
     """Split the colour at each point between leader and follower, for each method.
 
     ``search`` (split_search) and ``greedy`` (split_greedy, the paper's
     eq. 19–23). Where no split is found the leader shows its greedy colour
     (step 4 of split_greedy), or black with ``out_of_gamut = black``, and the
-    follower's value is left to :func:`fill`.
+    follower's value is left to :func:`fill`. ``check`` is passed to the search
+    (``split_search.search_split``).
     """
     m = P.rows.size
     out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in METHODS}
     for idx, tetra in materials(P, luts):
         u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.backend)
-        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.backend)
+        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.backend, check)
         # the search never does worse than the greedy: where it finds nothing, the greedy's split
         # (or, unsolved, its colour) is taken
         u_s[~ok_s] = u_g[~ok_s]

@@ -73,7 +73,7 @@ def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def search_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0,
-                 backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+                 backend: str = "numba", check=None) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target between two projectors.
 
     Parameters
@@ -84,6 +84,8 @@ def search_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray,
     keep : 0 or 1, the projector whose searched value is kept: the other's is
         recomputed exactly at the end (where that fails, ``keep``'s instead)
     backend : inversion backend
+    check : called before every linearisation (a caller's way to stop a long
+        search by raising, colorstation.split's ``cancelled``)
 
     Returns
     -------
@@ -99,13 +101,13 @@ def search_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray,
     # at a limit), again without it from where the first pass stopped
     for margin in (FOLLOWER_MARGIN, 0.0):
         rest = np.flatnonzero(~solved)
-        u[rest], solved[rest] = _iterate(tetra, T[rest], g[rest], u[rest], keep, margin, backend)
+        u[rest], solved[rest] = _iterate(tetra, T[rest], g[rest], u[rest], keep, margin, backend, check)
     rest = np.flatnonzero(~solved)
     u[rest], solved[rest] = complete_split(tetra, T[rest], g[rest], u[rest], keep, backend)
     return u, solved
 
 
-def _iterate(tetra, T, g, u, keep, margin, backend):
+def _iterate(tetra, T, g, u, keep, margin, backend, check=None):
     """Sequential linearisation from ``u`` (n, 2, 3); returns (u, settled) with settled splits exact."""
     u = u.copy()
     solved = np.zeros(T.shape[0], dtype=bool)
@@ -113,6 +115,8 @@ def _iterate(tetra, T, g, u, keep, margin, backend):
     active = np.arange(T.shape[0])
     history = np.full((T.shape[0], STALL_STEPS), np.inf)       # relative residuals of the last steps
     for _ in range(LINEARISATIONS):
+        if check is not None:
+            check()
         F, J = zip(*(_linearise(tetra[i], u[active, i]) for i in range(2)))
         residual = T[active] - g[active, 0, None] * F[0] - g[active, 1, None] * F[1]
         relative = np.abs(residual).max(axis=1) / np.abs(T[active]).max(axis=1)
