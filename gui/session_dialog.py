@@ -21,20 +21,15 @@ from colorstation.errors import ColorstationError
 
 
 class SessionThread(QThread):
-    """A session run by ``_run()`` (a subclass's); its result or why it ended comes as a signal.
+    """A session run by ``_run()``; its result or why it ended comes as a signal.
 
-    ``stop_exceptions()`` names the exceptions that mean "stopped on request".
+    Subclasses give ``_run()`` (the session; its return value is the result)
+    and ``stop_exceptions()`` (the exception classes that mean "stopped on request").
     """
 
     succeeded = pyqtSignal(object)
     stopped = pyqtSignal(str)
     failed = pyqtSignal(str)
-
-    def stop_exceptions(self) -> tuple[type[BaseException], ...]:
-        raise NotImplementedError
-
-    def _run(self):
-        raise NotImplementedError
 
     def run(self) -> None:
         stop = self.stop_exceptions()
@@ -65,12 +60,6 @@ class SessionDialog(QDialog):
 
     def running(self) -> bool:
         return self.worker is not None and self.worker.isRunning()
-
-    def stop(self) -> None:
-        raise NotImplementedError
-
-    def release(self) -> None:
-        raise NotImplementedError
 
     def start_worker(self, worker: SessionThread, status: str) -> None:
         """Run ``worker``: its end goes to the status line and to :meth:`finish`."""
