@@ -102,7 +102,8 @@ def desired_per_material(luts: ProjectorLUTs, variant: str, geometry: PixelGeome
     if options.lightness_scale == 1 and options.lightness_offset == 0:
         return indices
     Lab = {k: XYZ_to_Lab(xyz, XYZ_n) for k, xyz in indices.items()}
-    counts = {k: geometry.material_slice(k).stop - geometry.material_slice(k).start for k in indices}
+    slices = {k: geometry.material_slice(k) for k in indices}
+    counts = {k: sl.stop - sl.start for k, sl in slices.items()}
     total = sum(counts.values())
     if total == 0:
         return indices
