@@ -113,6 +113,9 @@ class SolveThread(QThread):
                 traceback.print_exc(file=sys.stderr)
                 self.failed.emit(job, f"{type(exc).__name__}: {exc}")
                 continue
+            finally:
+                with self._cond:
+                    self._running_key = None  # a job of that key arriving now has nothing to cancel
             with self._cond:
                 self.completed += 1
             for result in results:
