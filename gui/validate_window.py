@@ -1,8 +1,8 @@
 """The ΔE validation dialog: ``colorstation validate`` run in a worker thread, aimed on the projector.
 
-The worker solves the variant (:func:`colorstation.validation.run.plan_points`,
-for the image to show) and runs :func:`colorstation.validation.run.validate`
-with a :class:`~gui.validate_window_aimer.QtAimer`: each point is marked on the
+The worker runs :func:`colorstation.validation.run.validate` with a
+:class:`~gui.validate_window_aimer.QtAimer`, which gets the solved image to show
+from ``validate``'s ``on_plan`` before the first reading: each point is marked on the
 projector's full-screen image and the dialog says where it is; Measure
 (Space) removes the marker and takes the reading. The dialog shows points
 done / total, the last point's ΔE and the running mean and maximum of the
@@ -96,7 +96,7 @@ class ValidateThread(SessionThread):
         from colorstation.station import Station
         from colorstation.validation.criteria import metric_name
         from colorstation.validation.plan import ValidationError
-        from colorstation.validation.run import plan_points, simulated_instrument, validate
+        from colorstation.validation.run import simulated_instrument, validate
         from gui.imaging import drive_image
 
         s = self.setup
@@ -107,16 +107,12 @@ class ValidateThread(SessionThread):
             raise ValidationError("no output directory", key="--out", expected="a directory for the report")
         if self.station is None:
             self.station = Station(s.scene)
-        # validate() solves again; the second solve of the same frame is fast and gives the same image
-        frame, _ = plan_points(self.station, s.variant, s.projector, points=s.points, out_of_gamut=s.out_of_gamut,
-                               pose=s.pose, lightness=s.lightness)
         if s.simulate:
             instrument, inner, _ = simulated_instrument(self.station.scene, projector=s.projector)  # in-process
         else:
             instrument = open_instrument(s.instrument, s.port, timeout_s=s.timeout,
                                          **driver_options(s.instrument, s))  # the setup has the CLI's names
             inner = None
-        self.aimer.prepare(s.projector, drive_image(frame), inner, s.pause)
         scene, metric = self.station.scene, metric_name(s.metric)
 
         def progress(point, reading, done: int, total: int) -> None:
@@ -128,7 +124,8 @@ class ValidateThread(SessionThread):
 
         return validate(self.station, s.variant, s.projector, s.out, instrument, self.aimer, points=s.points,
                         metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress,
-                        pose=s.pose, lightness=s.lightness)
+                        pose=s.pose, lightness=s.lightness,
+                        on_plan=lambda frame, _: self.aimer.prepare(s.projector, drive_image(frame), inner, s.pause))
 
 
 class ValidateWindow(SessionDialog):

@@ -125,9 +125,10 @@ def validate(station: Station, variant: str, projector: str, out: str | Path, in
              aimer: Aimer, *, points: int | None = None, pixels=None, metric: str = "de76",
              out_of_gamut: str = "black", session: str | Path | None = None, seed: int = SEED,
              margin: int | None = None, simulate: bool = False, progress=None, pose: Pose | None = None,
-             lightness: tuple[float, float] = (1.0, 0.0)) -> ValidationResult:
+             lightness: tuple[float, float] = (1.0, 0.0), on_plan=None) -> ValidationResult:
     """Run (or resume) a validation and write its report into ``out``; ``pose`` and
-    ``lightness`` as for :func:`plan_points`.
+    ``lightness`` as for :func:`plan_points`; ``on_plan(frame, points)`` is called once the
+    image is solved and the points chosen, before the first reading (the app shows the image).
 
     Writes, before measuring, ``out/plan.json`` (where to aim) and the
     compensated image to project (``out/NAME.rgb.png`` etc., as
@@ -140,6 +141,8 @@ def validate(station: Station, variant: str, projector: str, out: str | Path, in
     frame, chosen = plan_points(station, variant, projector, points=points, pixels=pixels,
                                 out_of_gamut=out_of_gamut, seed=seed, margin=margin, pose=pose,
                                 lightness=lightness)
+    if on_plan is not None:
+        on_plan(frame, chosen)
     geometry_size = (frame.mask.shape[1], frame.mask.shape[0])
     plan = {"points_requested": points, "pixels_given": pixels is not None, "seed": seed,
             "margin_px": default_margin(*geometry_size) if margin is None else margin}
