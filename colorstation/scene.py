@@ -21,7 +21,7 @@ from colorstation.colorimetry import (DEFAULT_OBSERVER, DesignWhite, Lab_to_XYZ,
 from colorstation.errors import ColorstationError, SceneError
 from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
-from colorstation.measurement import SpectralLUT, load_lut
+from colorstation.io.ti3 import SpectralLUT, load_lut
 from colorstation.poses import Pose, load_pose
 from colorstation.spectra import check_reflectance, read_spectrum
 

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from functools import cached_property
 
-from colorstation.compensate import ProjectorFrame, SolveOptions, solve_frame
+from colorstation.solve.frame import ProjectorFrame, SolveOptions, solve_frame
 from colorstation.errors import SceneError
 from colorstation.geometry.raycast import make_caster
-from colorstation.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
+from colorstation.solve.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
 from colorstation.poses import Pose
-from colorstation.projector_luts import ProjectorLUTs
+from colorstation.solve.luts import ProjectorLUTs
 from colorstation.scene import Scene, load_scene
 
 
@@ -25,7 +25,7 @@ class Station:
     ----------
     scene : Scene or path of a scene TOML
     raycast : primary-visibility backend: "raster" (exact z-buffer, default), "embree" or "numpy"
-    linearize : invert in linear-light coordinates (colorstation.linearize)
+    linearize : invert in linear-light coordinates (colorstation.lut.linearize)
     """
 
     def __init__(self, scene: Scene | str, raycast: str = "raster", linearize: bool = True):

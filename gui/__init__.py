@@ -2,11 +2,11 @@
 
 Layers, napari style:
 
-- :mod:`gui.models`, :mod:`gui.pose_sources`, :mod:`gui.imaging`, :mod:`gui.surface`:
+- :mod:`gui.model.review`, :mod:`gui.model.pose_sources`, :mod:`gui.model.imaging`, :mod:`gui.model.surface`:
   Qt-free state and numpy; the models announce changes through events.
 - :mod:`gui.workers`: scene loading and frame solving off the UI thread (latest wins).
 - :mod:`gui.views`: widgets that take the model and listen to it.
-- :mod:`gui.outputs`: full-screen projector output windows.
+- :mod:`gui.outputs.windows`: full-screen projector output windows.
 - :mod:`gui.app`: the main window and ``colorstation-gui``; :mod:`gui.cli`: ``colorstation gui``.
 - :mod:`gui.bench`: the live-overlay benchmark (``python -m gui.bench``).
 

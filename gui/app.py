@@ -20,10 +20,10 @@ from PyQt6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QLabel, QMa
 
 from colorstation.errors import ColorstationError
 from colorstation.instruments.base import MODELS
-from gui.models import KINDS, DisplaySettings, StationModel
-from gui.outputs import OutputsPanel
-from gui.pose_sources import PoseFeeds
-from gui.remote_bridge import RemoteBridge, remote_dialog
+from gui.model.review import KINDS, DisplaySettings, StationModel
+from gui.outputs.windows import OutputsPanel
+from gui.model.pose_sources import PoseFeeds
+from gui.remote.bridge import RemoteBridge, remote_dialog
 from gui.views.pose_panel import PosePanel
 from gui.views.projector_table import ProjectorTable
 from gui.views.projector_view import ProjectorPanel
@@ -43,7 +43,7 @@ Space play / pause trajectory · F11 projector outputs full screen · Ctrl+P tes
 class MainWindow(QMainWindow):
     """The station's main window. ``station_factory(path)`` builds the engine station
     (default :class:`colorstation.station.Station`); ``split_solver`` solves two
-    projectors together (default ``colorstation.split.solve_overlapping``); tests pass fakes."""
+    projectors together (default ``colorstation.split.overlap.solve_overlapping``); tests pass fakes."""
 
     def __init__(self, station_factory=None, split_solver=None, parent=None):
         super().__init__(parent)
@@ -246,7 +246,7 @@ class MainWindow(QMainWindow):
 
     def _measure_lut(self) -> None:
         """The measurement dialog for the selected projector, its patches on that projector's screen."""
-        from gui.measure_window import MeasureSetup, MeasureWindow
+        from gui.dialogs.measure import MeasureSetup, MeasureWindow
 
         panel, scene = self._current_panel(), self.model.scene
         if panel is None or scene is None:
@@ -259,7 +259,7 @@ class MainWindow(QMainWindow):
 
     def _validate(self) -> None:
         """The ΔE validation dialog for the current variant and the selected projector, aimed on its screen."""
-        from gui.validate_window import ValidateSetup, ValidateWindow, default_out
+        from gui.dialogs.validate import ValidateSetup, ValidateWindow, default_out
 
         panel, scene = self._current_panel(), self.model.scene
         if panel is None or scene is None:
@@ -278,7 +278,7 @@ class MainWindow(QMainWindow):
     # -- tablet remote -----------------------------------------------------------
     def start_remote(self, address: str) -> None:
         """Serve the tablet remote on ``address`` ("HOST:PORT", no host: all interfaces);
-        raises :class:`gui.remote.RemoteError` (port in use, bad address)."""
+        raises :class:`gui.remote.server.RemoteError` (port in use, bad address)."""
         if self.remote is not None:
             self.remote.clients.disconnect(self._update_remote_label)
             self.remote.stop()

@@ -22,13 +22,13 @@ import time
 
 import numpy as np
 
-from colorstation.compensate import SolveOptions
+from colorstation.solve.frame import SolveOptions
 from colorstation.poses import look_at
 from colorstation.tracking.replay import TrajectorySample
-from gui.imaging import compose
-from gui.models import DEFAULT_PREVIEW_SCALE, KINDS, StationModel
-from gui.pose_sources import PoseFeeds, TrajectoryPlayer
-from gui.jobs import choose_pair
+from gui.model.imaging import compose
+from gui.model.review import DEFAULT_PREVIEW_SCALE, KINDS, StationModel
+from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer
+from gui.model.jobs import choose_pair
 from gui.workers import WARM_UP_SCALE, SolveThread, connect_workers, engine_split_solver
 
 SWAY_M = (0.10, 0.05)  # a hand-held sweep: ±10 cm sideways, ±5 cm up and down

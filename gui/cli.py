@@ -185,7 +185,7 @@ def _run_dialog(dialog_factory, start: bool):
 
 def run_measure(args) -> int:
     """``colorstation measure-gui``: the measurement dialog until it is closed."""
-    from gui.measure_window import MeasureSetup, MeasureWindow
+    from gui.dialogs.measure import MeasureSetup, MeasureWindow
 
     window = _run_dialog(lambda: MeasureWindow(MeasureSetup.from_args(args)), args.start)
     return 0 if window.result is not None else 1
@@ -193,7 +193,7 @@ def run_measure(args) -> int:
 
 def run_validate(args) -> int:
     """``colorstation validate-gui``: the validation dialog until it is closed (0: the last run passed)."""
-    from gui.validate_window import ValidateSetup, ValidateWindow
+    from gui.dialogs.validate import ValidateSetup, ValidateWindow
 
     window = _run_dialog(lambda: ValidateWindow(ValidateSetup.from_args(args)), args.start)
     return 0 if window.result is not None and window.result.report["result"]["passed"] else 1

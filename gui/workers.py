@@ -20,16 +20,16 @@ import traceback
 from PyQt6.QtCore import QThread, pyqtSignal
 
 from colorstation.errors import ColorstationError, SolveCancelled
-from gui.jobs import PairJob, choose_pair, solve_job, solve_pair
+from gui.model.jobs import PairJob, choose_pair, solve_job, solve_pair
 
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
 IDLE_KINDS = ("split", "full")  # solved with the CPU the overlay and the UI leave
 
 
 def engine_split_solver():
-    """``colorstation.split.solve_overlapping``, looked up when first needed (as the
+    """``colorstation.split.overlap.solve_overlapping``, looked up when first needed (as the
     scene loader looks up the Station), so the engine's split loads only for pairs."""
-    from colorstation.split import solve_overlapping
+    from colorstation.split.overlap import solve_overlapping
 
     return solve_overlapping
 
@@ -38,7 +38,7 @@ class SolveThread(QThread):
     """A worker thread that solves the newest job per projector or pair.
 
     ``kind`` names the jobs it takes ("preview", "split", "full"); ``split_solver``
-    solves a :class:`gui.jobs.PairJob` (default :func:`engine_split_solver`).
+    solves a :class:`gui.model.jobs.PairJob` (default :func:`engine_split_solver`).
     Signals: ``solved(SolvedFrame)`` (one per projector of a pair job),
     ``failed(job, message)``.
     """
@@ -138,7 +138,7 @@ def job_label(job) -> str:
 
 
 def connect_workers(model, workers: dict[str, SolveThread]) -> None:
-    """Wire a :class:`gui.models.StationModel` to its solve threads (by kind): the model's
+    """Wire a :class:`gui.model.review.StationModel` to its solve threads (by kind): the model's
     ``request`` submits one job per kind, results and failures go back to the model; a
     change of the split setting drops the waiting jobs that no longer fit it."""
 

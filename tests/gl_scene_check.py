@@ -24,11 +24,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from colorstation.compensate import MASK_FALLBACK, MASK_OFF
+from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF
 from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import mesh_from_arrays
 from colorstation.geometry.raycast import make_caster
-from colorstation.pixels import cast_pixels, scaled_intrinsics
+from colorstation.solve.pixels import cast_pixels, scaled_intrinsics
 from colorstation.poses import look_at
 
 SIZE = (640, 480)  # the view, pixels
@@ -77,9 +77,9 @@ def main(out: Path) -> int:
     non-zero with the reason on stderr (3: the factory gave no OpenGL view)."""
     from PyQt6.QtWidgets import QApplication
 
-    from gui.jobs import SolvedFrame
-    from gui.models import DisplaySettings, StationModel
-    from gui.surface import OrbitCamera, frustum
+    from gui.model.jobs import SolvedFrame
+    from gui.model.review import DisplaySettings, StationModel
+    from gui.model.surface import OrbitCamera, frustum
     from gui.views import make_scene_view
     from gui.views.scene_gl import GLSceneView
 
@@ -131,7 +131,7 @@ def interact(view) -> dict:
     from PyQt6.QtGui import QWheelEvent
     from PyQt6.QtTest import QTest
 
-    from gui.surface import OrbitCamera
+    from gui.model.surface import OrbitCamera
 
     def drag(modifier=Qt.KeyboardModifier.NoModifier):
         QTest.mousePress(view, Qt.MouseButton.LeftButton, modifier, QPoint(300, 200))

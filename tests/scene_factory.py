@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
-from colorstation.measurement import write_lut
+from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
 from colorstation.simulate.physics import measure_lut_spectra
 from colorstation.simulate.projector import ProjectorModel

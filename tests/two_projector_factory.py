@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.geometry.camera import project_points
-from colorstation.measurement import write_lut
+from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
 from scene_factory import variants_toml
 from colorstation.simulate.physics import ambient_radiance, measure_lut_spectra, radiance_on_surface

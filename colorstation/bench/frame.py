@@ -51,7 +51,7 @@ def tune_lightness(station, variant: str, options) -> float:
     """Lightness offset A_g (eq. 6) giving about 10 % out-of-gamut pixels (preview bisection)."""
     from dataclasses import replace
 
-    from colorstation.compensate import MASK_FALLBACK
+    from colorstation.solve.frame import MASK_FALLBACK
 
     geometry = station.geometry("main", scale=0.25)
     lo, hi = -30.0, 40.0
@@ -68,7 +68,7 @@ def tune_lightness(station, variant: str, options) -> float:
 def bench_frame(args) -> int:
     from dataclasses import replace
 
-    from colorstation.compensate import MASK_FALLBACK, SolveOptions
+    from colorstation.solve.frame import MASK_FALLBACK, SolveOptions
     from colorstation.station import Station
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -37,7 +37,7 @@ def _invert(args: argparse.Namespace) -> int:
 def _nearest(args: argparse.Namespace) -> int:
     import json
 
-    from colorstation.gamut_bench import bench_nearest
+    from colorstation.bench.nearest import bench_nearest
 
     report = bench_nearest(args.pixels, reference=args.reference, metric=args.metric)
     if args.json:

@@ -25,7 +25,7 @@ def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def solve_options(args):
-    from colorstation.compensate import SolveOptions
+    from colorstation.solve.frame import SolveOptions
 
     metric = {"de76": "CIE 1976", "de2000": "CIE 2000"}.get(args.metric, args.metric)
     return SolveOptions(method=args.method, out_of_gamut=args.out_of_gamut,
@@ -83,7 +83,7 @@ def solve_projectors(station, names, variant, options, poses) -> dict:
     solved alone and every frame says so in its warnings.
     """
     if len(names) == 2:
-        from colorstation.split import solve_overlapping
+        from colorstation.split.overlap import solve_overlapping
 
         return solve_overlapping(station, names, variant, options, poses)
     frames = {name: station.solve(name, variant, options, pose=poses.get(name)) for name in names}

@@ -119,7 +119,7 @@ def _simulate(args) -> int:
     import signal
     import threading
 
-    from colorstation.instruments.simulated import Faults, make_simulator
+    from colorstation.instruments.sim.pty import Faults, make_simulator
 
     spectrum = None
     if args.spectrum:

@@ -78,7 +78,7 @@ def _scene_context(args):
 
     name, pixel, surface, scene_path = args.projector or "projector", None, None, ""
     if args.scene:
-        from colorstation.measure_simulation import Surface
+        from colorstation.simulate.measure import Surface
         from colorstation.scene import load_scene
 
         scene = load_scene(args.scene, require_measurements=False)
@@ -108,8 +108,8 @@ def _lut(args) -> int:
     from colorstation.cli.instrument import driver_options
     from colorstation.errors import MeasurementError
     from colorstation.instruments.base import open_instrument
-    from colorstation.measure_plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
-    from colorstation.measure_session import MeasurementSession
+    from colorstation.measure.plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
+    from colorstation.measure.session import MeasurementSession
 
     if not args.simulate and not args.port:
         raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
@@ -121,7 +121,7 @@ def _lut(args) -> int:
     options = driver_options(args.instrument, args)
     simulator, display, port = None, None, args.port
     if args.simulate:
-        from colorstation.measure_simulation import simulated_station
+        from colorstation.simulate.measure import simulated_station
 
         simulator, display, port, sim_options = simulated_station(args.instrument, surface,
                                                                   patch_seconds=args.patch_seconds)
@@ -144,7 +144,7 @@ def _lut(args) -> int:
 
 
 def _import(args) -> int:
-    from colorstation.importers import import_file
+    from colorstation.io.read import import_file
 
     for line in import_file(args.source, args.out):
         print(line)

@@ -15,7 +15,7 @@ import numpy as np
 from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
                                            InstrumentReportedError, InstrumentTimeout, Reading)
 from colorstation.instruments.parsers import KMReply, km_spectrum, km_XYZ, parse_km_floats, parse_km_reply
-from colorstation.instruments.transport import PortSettings, SerialTransport
+from colorstation.instruments.serial_link import PortSettings, SerialTransport
 
 EOL = b"\r\n"
 REMOTE_ON, REMOTE_OFF, IDENTITY, MEASURE = "RMTS,1", "RMTS,0", "IDDR", "MEAS,1"

@@ -17,7 +17,7 @@ import numpy as np
 from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
                                            InstrumentReportedError, InstrumentTimeout, Reading)
 from colorstation.instruments.parsers import PR_STATUS, PRSpectrum, parse_pr_spectrum, parse_pr_xyz
-from colorstation.instruments.transport import PortSettings, SerialTransport
+from colorstation.instruments.serial_link import PortSettings, SerialTransport
 
 CR = b"\r"
 ENTER_REMOTE = b"PHOTO"          # no CR (PR655init.m)

@@ -16,7 +16,7 @@ from colorstation.instruments.base import (Instrument, InstrumentError, Instrume
 from colorstation.instruments.parsers import (ACK, BELL, ENQ, NAK, parse_specbos_error, parse_specbos_sprad,
                                               parse_specbos_wave, parse_specbos_xyz, parse_specbos_Yxy,
                                               specbos_error_text)
-from colorstation.instruments.transport import PortSettings, SerialTransport
+from colorstation.instruments.serial_link import PortSettings, SerialTransport
 
 CR = b"\r"
 BAUDRATES = (921600, 115200, 38400)

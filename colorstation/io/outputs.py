@@ -50,7 +50,7 @@ def png16_bytes(rgb: np.ndarray) -> bytes:
 
 
 def write_projector_outputs(directory: str | Path, frame) -> list[Path]:
-    """Write one :class:`~colorstation.compensate.ProjectorFrame`'s files; returns their paths."""
+    """Write one :class:`~colorstation.solve.frame.ProjectorFrame`'s files; returns their paths."""
     directory = Path(directory)
     try:
         directory.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@
 
 ``scene.toml`` has one projector (``main``); ``two_projectors.toml`` adds
 ``rear``, an RGB-LED unit lighting the rear half of the door, where the two
-overlap (colorstation.split).
+overlap (colorstation.split.overlap).
 
 ``python -m colorstation.simulate.demo_scene [ROOT]`` regenerates them
 (default: the repository root).
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
-from colorstation.measurement import write_lut
+from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at, save_pose
 from colorstation.simulate.physics import measure_lut_spectra
 from colorstation.simulate.projector import SIMULATED_PROJECTOR_KEY, model_from_spec, model_spec

@@ -1,6 +1,6 @@
 """Truth on the object: what a surface point shows and what an instrument reads.
 
-Written from the definitions, independently of :mod:`colorstation.transport`,
+Written from the definitions, independently of :mod:`colorstation.lut.transport`,
 so the engine can be checked against it:
 
 - projector light, paper eq. 4: ``L(λ) = L_c(I, λ) · c · m(λ) / (π d²)``;

@@ -5,7 +5,7 @@ an :class:`Aimer` points the instrument at the surface point the pixel
 lights (a real one asks the engineer; :class:`SimulatedProjection` hands
 the simulator's radiance at that point to a simulated instrument), then the
 instrument takes one reading. Each reading is appended to
-``journal.jsonl`` through :class:`colorstation.measure_journal.Journal`
+``journal.jsonl`` through :class:`colorstation.measure.journal.Journal`
 (one fsync'd line per reading), so a killed validation loses at most the
 reading in flight and, run again, measures only the points still missing.
 
@@ -27,7 +27,7 @@ import numpy as np
 
 from colorstation.errors import InstrumentError
 from colorstation.instruments.base import Instrument, Reading
-from colorstation.measure_journal import Journal
+from colorstation.measure.journal import Journal
 from colorstation.spectra import WAVELENGTHS
 from colorstation.validation.plan import ValidationError, ValidationPoint
 

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame
 from colorstation.errors import ColorstationError
-from colorstation.pixels import PixelGeometry
+from colorstation.solve.pixels import PixelGeometry
 
 GAMUT_CLASSES = {MASK_IN_GAMUT: "in_gamut", MASK_FALLBACK: "out_of_gamut", MASK_OVERLAP: "overlap"}
 DEPTH_STEP = 0.02  # relative distance jump between neighbours that counts as a surface edge

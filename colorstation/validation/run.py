@@ -14,7 +14,7 @@ from datetime import datetime
 from pathlib import Path
 
 from colorstation.colorimetry import spectral_to_XYZ
-from colorstation.compensate import ProjectorFrame, SolveOptions
+from colorstation.solve.frame import ProjectorFrame, SolveOptions
 from colorstation.instruments.base import Instrument
 from colorstation.poses import Pose
 from colorstation.station import Station
@@ -91,7 +91,7 @@ def simulated_instrument(scene, model=None, *, projector: str | None = None, ins
         instrument = SpectrumInstrument(gain, noise, seed)
         return instrument, SimulatedProjection(scene, model, instrument), lambda: None
     from colorstation.instruments.base import open_instrument
-    from colorstation.measure_simulation import simulated_station
+    from colorstation.simulate.measure import simulated_station
 
     simulator, _, port, options = simulated_station(instrument_model)
     instrument = open_instrument(instrument_model, port, **options)

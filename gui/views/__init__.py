@@ -1,4 +1,4 @@
-"""Widgets that show a :class:`gui.models.StationModel`: the 2D projector view
+"""Widgets that show a :class:`gui.model.review.StationModel`: the 2D projector view
 (:mod:`.projector_view`), the 3D scene view (OpenGL :mod:`.scene_gl`, software
 fallback :mod:`.scene_view`, chosen by :func:`make_scene_view`), the control
 panels (:mod:`.review_panel`, :mod:`.pose_panel`) and the projector table
@@ -27,8 +27,8 @@ def qimage(rgb: np.ndarray) -> QImage:
 
 
 def make_scene_view(model, display, parent=None):
-    """The 3D view of ``model`` (:class:`gui.models.StationModel`) under ``display``
-    (:class:`gui.models.DisplaySettings`): :class:`.scene_gl.GLSceneView` when an OpenGL 4.1
+    """The 3D view of ``model`` (:class:`gui.model.review.StationModel`) under ``display``
+    (:class:`gui.model.review.DisplaySettings`): :class:`.scene_gl.GLSceneView` when an OpenGL 4.1
     core context can be made (not on Qt's offscreen platform), else the software
     :class:`.scene_view.SceneView`; ``COLORSTATION_3D=software|opengl`` forces one (a forced
     OpenGL view where no context can be made stays empty; Qt says why on stderr). Needs a

@@ -11,7 +11,7 @@ from PyQt6.QtWidgets import (QButtonGroup, QCheckBox, QComboBox, QDoubleSpinBox,
                              QPushButton, QRadioButton, QSizePolicy, QSlider, QStackedWidget, QVBoxLayout, QWidget)
 
 from colorstation.errors import ColorstationError
-from gui.models import POSE_SOURCES
+from gui.model.review import POSE_SOURCES
 
 SOURCE_LABELS = {"scene": "Scene", "manual": "Manual", "trajectory": "Trajectory", "tracking": "Live tracking"}
 DEFAULT_LISTEN = "0.0.0.0:5000"
@@ -27,7 +27,7 @@ def _spin(lo, hi, step, decimals, suffix) -> QDoubleSpinBox:
 
 
 class PosePanel(QWidget):
-    """Binds :class:`gui.pose_sources.PoseFeeds` and the model's pose sources to widgets."""
+    """Binds :class:`gui.model.pose_sources.PoseFeeds` and the model's pose sources to widgets."""
 
     def __init__(self, model, feeds, parent=None):
         super().__init__(parent)

@@ -13,8 +13,8 @@ from PyQt6.QtGui import QBrush, QColor, QFont, QPainter, QPen, QPixmap, QTransfo
 from PyQt6.QtWidgets import (QGraphicsPixmapItem, QGraphicsScene, QGraphicsView, QHBoxLayout,
                              QLabel, QSizePolicy, QVBoxLayout, QWidget)
 
-from colorstation.compensate import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP
-from gui.imaging import FALLBACK_COLOUR, HEAT_LUT, OVERLAP_COLOUR, compose, pixel_readout
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP
+from gui.model.imaging import FALLBACK_COLOUR, HEAT_LUT, OVERLAP_COLOUR, compose, pixel_readout
 from gui.views import qimage
 
 MASK_NAMES = {MASK_OFF: "off object", MASK_IN_GAMUT: "in gamut", MASK_FALLBACK: "OUT OF GAMUT",

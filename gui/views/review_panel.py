@@ -7,8 +7,8 @@ from PyQt6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, 
                              QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget)
 
 from colorstation.errors import ColorstationError
-from gui.imaging import DISPLAY_MODES
-from gui.models import PREVIEW_SCALES
+from gui.model.imaging import DISPLAY_MODES
+from gui.model.review import PREVIEW_SCALES
 
 OUT_OF_GAMUT = {"black": "Black (paper)", "nearest": "Nearest colour (min ΔE)", "clip": "Clip toward black"}
 OUT_OF_GAMUT_TIPS = {

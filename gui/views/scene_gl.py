@@ -7,7 +7,7 @@ Lambert + ambient under a head light). Each projector's displayed frame
 projector's intrinsics at the frame's resolution, OpenCV distortion included, from the
 pose the frame was solved at: the 2D view's image as a texture, and each pixel's
 ray-hit distance from the engine's own ray cast as a second one, so a fragment takes
-the image only where the engine found that pixel hitting it (:mod:`gui.projective`).
+the image only where the engine found that pixel hitting it (:mod:`gui.model.projective`).
 Where projectors overlap, the later one in the scene is drawn. Frusta are GL lines,
 hidden behind the mock-up; the labels are QPainter text on top.
 
@@ -33,13 +33,13 @@ from PyQt6.QtOpenGL import (QOpenGLBuffer, QOpenGLShader, QOpenGLShaderProgram, 
 from PyQt6.QtOpenGLWidgets import QOpenGLWidget
 from PyQt6.QtWidgets import QSizePolicy
 
-from gui.projective import (DEPTH_TOLERANCE_PX, MIN_COS_INCIDENCE, Projection, clip_matrix, frustum_segments,
+from gui.model.projective import (DEPTH_TOLERANCE_PX, MIN_COS_INCIDENCE, Projection, clip_matrix, frustum_segments,
                              mesh_buffers, projector_images, view_frustum)
 from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
 
 GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
 SHADERS = Path(__file__).with_name("shaders")
-AMBIENT = 0.28  # as gui.surface.shade
+AMBIENT = 0.28  # as gui.model.surface.shade
 # GL enums (PyQt6 exposes the functions, not the constants)
 GL_FLOAT, GL_UNSIGNED_INT, GL_TRIANGLES, GL_LINES = 0x1406, 0x1405, 0x0004, 0x0001
 GL_DEPTH_TEST, GL_DEPTH_BUFFER_BIT, GL_LEQUAL, GL_ALIASED_LINE_WIDTH_RANGE = 0x0B71, 0x0100, 0x0203, 0x846E
@@ -132,8 +132,8 @@ def _texture(image: np.ndarray) -> QOpenGLTexture:
 
 
 class GLSceneView(QOpenGLWidget):
-    """OpenGL 3D view of a :class:`gui.models.StationModel` ``model`` under the
-    :class:`gui.models.DisplaySettings` ``display`` (mode, overlay, heat-map ΔE max)."""
+    """OpenGL 3D view of a :class:`gui.model.review.StationModel` ``model`` under the
+    :class:`gui.model.review.DisplaySettings` ``display`` (mode, overlay, heat-map ΔE max)."""
 
     # the software view's camera, throttle and mouse handling, unchanged
     reset_camera = SceneView.reset_camera
@@ -364,7 +364,7 @@ class GLSceneView(QOpenGLWidget):
 class _Uploaded:
     """A projector's frame on the GPU: ``solved`` and the display ``settings`` (mode,
     overlay, ΔE max) it was made for, its image and hit-distance textures, its
-    :class:`gui.projective.Projection`, and the median hit distance (scene units; None
+    :class:`gui.model.projective.Projection`, and the median hit distance (scene units; None
     without hits) that the frustum is drawn to."""
 
     solved: object

@@ -3,7 +3,7 @@ the mock-up, each projector's frustum, and its solved image (gamut mask included
 splatted onto the surface.
 
 Rendered in software (depth-buffered point splats in numpy, see
-:mod:`gui.surface`; QPainter for the frusta and labels), so it works where no
+:mod:`gui.model.surface`; QPainter for the frusta and labels), so it works where no
 OpenGL 4.1 core context can be made: on Qt's offscreen platform (tests,
 ``--screenshot`` without a display) and on PCs without a capable driver.
 :func:`gui.views.make_scene_view` chooses; ``COLORSTATION_3D=software`` forces this one.
@@ -19,8 +19,8 @@ from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
 from PyQt6.QtGui import QColor, QImage, QLinearGradient, QPainter, QPen
 from PyQt6.QtWidgets import QSizePolicy, QWidget
 
-from gui.imaging import surface_colours
-from gui.surface import MAX_SPLATS, OrbitCamera, frustum, sample_surface, shade, splat, splat_radius
+from gui.model.imaging import surface_colours
+from gui.model.surface import MAX_SPLATS, OrbitCamera, frustum, sample_surface, shade, splat, splat_radius
 
 PROJECTOR_COLOURS = [(255, 196, 0), (0, 190, 255), (140, 230, 120), (255, 120, 90)]
 LOST_COLOUR = (230, 40, 40)
@@ -29,7 +29,7 @@ MIN_REPAINT_MS = 100  # the 3D view follows streaming frames at ≤ 10 Hz; the 2
 
 
 class SceneView(QWidget):
-    """Software-rendered 3D view of a :class:`gui.models.StationModel`."""
+    """Software-rendered 3D view of a :class:`gui.model.review.StationModel`."""
 
     def __init__(self, model, display, parent=None):
         super().__init__(parent)

@@ -1,6 +1,6 @@
 #version 410 core
 // Clay pass (u_projected false): two-sided Lambert + ambient under a head light, as
-// gui.surface.shade. Projector pass (u_projected true): projective texturing of the
+// gui.model.surface.shade. Projector pass (u_projected true): projective texturing of the
 // projector's displayed frame, only where the engine's ray cast says that pixel hits
 // this fragment; elsewhere the fragment is discarded and the clay shows.
 

@@ -1,0 +1,315 @@
+"""Numba kernel of the nearest-ΔE* fallback (eq. 14): candidates, then projected Gauss-Newton.
+
+Per pixel (gamut_model has the model and the argument conventions):
+
+1. the target of eq. 15 is mapped to the reference Lab (``reference_Lab``);
+   its voxel's boundary candidates (and, for ΔE00, interior ones) are scored
+   with the pixel's own E² and the best is kept (gamut_index explains why
+   they are a spread, not just the nearest);
+2. ``gauss_newton`` refines it on the node box with the true residual;
+3. an escape probe (``refine``) tries the second node of any coordinate left
+   in its first cell, where a real projector's crosstalk sets in and the
+   black bound often holds a local minimum; if E² is lower there, 2 runs again.
+
+Pixels come in blocks of consecutive rows; a pixel that continues the
+previous one smoothly (same colour, close g and ambient: a region of a
+frame) skips 1 and 3 and starts 2 from the previous optimum, except every
+RESCORE-th, which runs 1–3 with the previous optimum as one more candidate.
+
+The numpy reference with the same signature is gamut_numpy.nearest_numpy.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from colorstation.fallback.nearest.model import apply, clip, evaluate, forward_jacobian, objective, pixel_row, reference_Lab
+
+TRUST_START = 0.25
+"""First Gauss-Newton step bound (node units, ∞-norm): a quarter of the cube,
+so that the unreachable full step of a far target does not jump across it."""
+HALVINGS = 6
+"""Back-tracking halvings of a step before the search stops (2⁻⁵ of the step is the last tried)."""
+EXPAND = 1.5
+"""A step whose E² reduction exceeds this multiple of the model's prediction is extended:
+a large residual in a nearly flat cell, whose neighbour descends further."""
+EXPANSIONS = 4
+"""Doublings of such a step at most (16 times the accepted step)."""
+U_TOLERANCE = 1e-5
+"""A step shorter than this (node units, 2/3 of a 16-bit drive level) ends the refinement."""
+PROGRESS = 1e-4
+"""A step lowering E² by less than this share ends it (E changes by 5e-5 of itself: 0.002 at ΔE 40)."""
+PROBE = 1e-9
+"""Offset (node units) into the box at which a coordinate on a bound takes its one-sided
+derivative: the tetrahedron entered by moving that coordinate alone."""
+TRUSTED = 0.1
+"""The model is trusted to say convergence once its last prediction of the fall of E² was this close."""
+RESTARTS = 2
+"""Escape probes at most after convergence (each may restart Gauss-Newton)."""
+BLOCK = 32
+"""Consecutive pixels solved in order by one thread (fixed, so the result does not depend on
+the number of threads): neighbours in an image have nearly the same optimum."""
+RESCORE = 8
+"""A pixel similar to the previous one starts Gauss-Newton from its optimum, without candidates
+or escape probes, except every RESCORE-th, which is solved in full (with the previous optimum
+as one more candidate): a basin that stops being the best is left within RESCORE pixels."""
+SIMILAR_G = 0.02
+"""Similar pixels: form factors within 2 % ..."""
+SIMILAR_AMBIENT = 0.005
+"""... ambient within 0.5 % of the white's Y per component ..."""
+SIMILAR_LAB = 0.5
+"""... and desired colours within ΔE*ab 0.5 (the same material and variant, or a smooth texture)."""
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _evaluate_at(u, pixel, grid, XYZ):
+    """``evaluate`` as a function of its own: one compiled copy, which keeps compilation short."""
+    return evaluate(u, pixel, grid, XYZ)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _forward_at(u, grid, XYZ):
+    """F(u), as a function of its own."""
+    return forward_jacobian(grid, XYZ, u)[0]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def objective_at(u, pixel, grid, XYZ):
+    """E² at node coordinates u (3-tuple), as a function of its own."""
+    return objective(forward_jacobian(grid, XYZ, u)[0], pixel)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _probe(u, a, step, grid, XYZ):
+    """dF/du_a at u + step·e_a (the tetrahedron entered by moving u_a alone)."""
+    p = (u[0] + step * (a == 0), u[1] + step * (a == 1), u[2] + step * (a == 2))
+    return forward_jacobian(grid, XYZ, p)[1][a]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _column(u, a, J, t, box, grid, XYZ):
+    """dF/du_a at u, one-sided into the box where u_a is on a bound.
+
+    On a bound t_a is 0 (1), and the tetrahedron at u is the one entered by
+    moving u_a alone unless another t equals it; then it is probed.
+    """
+    if u[a] > box[0, a] and u[a] < box[1, a]:
+        return J[a]
+    if not ((a != 0 and t[0] == t[a]) or (a != 1 and t[1] == t[a]) or (a != 2 and t[2] == t[a])):
+        return J[a]
+    return _probe(u, a, PROBE if u[a] <= box[0, a] else -PROBE, grid, XYZ)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _solve3(A, b):
+    """A⁻¹ b for a symmetric positive semi-definite A (three rows) by Cramer's rule; 0 if singular."""
+    c00 = A[1][1] * A[2][2] - A[1][2] * A[2][1]
+    c01 = A[1][2] * A[2][0] - A[1][0] * A[2][2]
+    c02 = A[1][0] * A[2][1] - A[1][1] * A[2][0]
+    det = A[0][0] * c00 + A[0][1] * c01 + A[0][2] * c02
+    if not abs(det) > 1e-14 * abs(A[0][0] * A[1][1] * A[2][2]):
+        return (0.0, 0.0, 0.0)
+    i01 = A[0][2] * A[2][1] - A[0][1] * A[2][2]
+    i11 = A[0][0] * A[2][2] - A[0][2] * A[2][0]
+    i21 = A[0][1] * A[2][0] - A[0][0] * A[2][1]
+    i02 = A[0][1] * A[1][2] - A[0][2] * A[1][1]
+    i12 = A[0][2] * A[1][0] - A[0][0] * A[1][2]
+    i22 = A[0][0] * A[1][1] - A[0][1] * A[1][0]
+    return ((c00 * b[0] + i01 * b[1] + i02 * b[2]) / det, (c01 * b[0] + i11 * b[1] + i12 * b[2]) / det,
+            (c02 * b[0] + i21 * b[1] + i22 * b[2]) / det)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def gauss_newton(u, pixel, grid, XYZ, box, iterations):
+    """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E²).
+
+    A coordinate on a bound whose one-sided derivative points out of the box
+    is held (the active set); the normal equations are solved for the
+    others, the step is bounded by a trust radius, projected onto the box and
+    halved until E² decreases; a step that beat the model's prediction by
+    EXPAND is doubled while E² keeps falling. In gamut the residual can
+    vanish and the step is Newton's, so an in-gamut target converges to its
+    exact inversion.
+    """
+    f, r, M, J, t = _evaluate_at(u, pixel, grid, XYZ)
+    trust, trusted = TRUST_START, False
+    for _ in range(iterations):
+        q0 = apply(M, _column(u, 0, J, t, box, grid, XYZ))               # columns of dr/du
+        q1 = apply(M, _column(u, 1, J, t, box, grid, XYZ))
+        q2 = apply(M, _column(u, 2, J, t, box, grid, XYZ))
+        grad = (_dot(q0, r), _dot(q1, r), _dot(q2, r))
+        free = (not ((u[0] <= box[0, 0] and grad[0] > 0.0) or (u[0] >= box[1, 0] and grad[0] < 0.0)),
+                not ((u[1] <= box[0, 1] and grad[1] > 0.0) or (u[1] >= box[1, 1] and grad[1] < 0.0)),
+                not ((u[2] <= box[0, 2] and grad[2] > 0.0) or (u[2] >= box[1, 2] and grad[2] < 0.0)))
+        A0 = (_dot(q0, q0) if free[0] else 1.0, _dot(q0, q1) if free[0] and free[1] else 0.0,
+              _dot(q0, q2) if free[0] and free[2] else 0.0)
+        A1 = (A0[1], _dot(q1, q1) if free[1] else 1.0, _dot(q1, q2) if free[1] and free[2] else 0.0)
+        A2 = (A0[2], A1[2], _dot(q2, q2) if free[2] else 1.0)
+        step = _solve3((A0, A1, A2), (-grad[0] if free[0] else 0.0, -grad[1] if free[1] else 0.0,
+                                      -grad[2] if free[2] else 0.0))
+        length = max(abs(step[0]), abs(step[1]), abs(step[2]))
+        if not length > 0.0:
+            break
+        s = min(1.0, trust / length)
+        first = clip(u, step, s, box)
+        d = (first[0] - u[0], first[1] - u[1], first[2] - u[2])
+        model = (r[0] + q0[0] * d[0] + q1[0] * d[1] + q2[0] * d[2], r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
+                 r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2])
+        if max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE or (
+                trusted and f - _dot(model, model) <= PROGRESS * f):
+            break                                 # converged: a model that was right promises no progress
+        # one search loop: halvings until E² falls, then (if the model was too pessimistic) doublings
+        accepted, expanding, halvings, doublings = False, False, 0, 0
+        best = (u, f, r, M, J, t)
+        while True:
+            trial = clip(u, step, s, box)
+            f_t, r_t, M_t, J_t, t_t = _evaluate_at(trial, pixel, grid, XYZ)
+            if f_t < best[1]:
+                best = (trial, f_t, r_t, M_t, J_t, t_t)
+                if not accepted:
+                    accepted = True
+                    e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
+                    model = (r[0] + q0[0] * e[0] + q1[0] * e[1] + q2[0] * e[2],
+                             r[1] + q0[1] * e[0] + q1[1] * e[1] + q2[1] * e[2],
+                             r[2] + q0[2] * e[0] + q1[2] * e[1] + q2[2] * e[2])
+                    predicted = f - _dot(model, model)
+                    expanding = f - f_t > EXPAND * predicted
+                    trusted = abs(f - f_t - predicted) <= TRUSTED * predicted
+                if not expanding or doublings == EXPANSIONS:
+                    break
+                s *= 2.0
+                doublings += 1
+            elif accepted:
+                break
+            else:
+                halvings += 1
+                if halvings == HALVINGS:
+                    break
+                s *= 0.5
+        if not accepted:
+            break
+        trial, f_t = best[0], best[1]
+        moved = max(abs(trial[0] - u[0]), abs(trial[1] - u[1]), abs(trial[2] - u[2]))
+        progress = f - f_t
+        u, f, r, M, J, t = best
+        trust = min(1.0, 2.0 * max(moved, trust))
+        if moved < U_TOLERANCE or progress <= PROGRESS * f:
+            break
+    return u, f
+
+
+@nb.njit(cache=True, error_model="numpy")
+def refine(u, pixel, grid, XYZ, box, iterations):
+    """``gauss_newton`` from u, then from the escape probe of the first cell while it improves."""
+    nodes, counts = grid[0], grid[2]
+    u, f = gauss_newton(u, pixel, grid, XYZ, box, iterations)
+    for _ in range(RESTARTS):
+        escaped = False
+        for a in range(3):
+            if counts[a] > 2 and u[a] < nodes[a, 1]:
+                p = (nodes[0, 2] if a == 0 else u[0], nodes[1, 2] if a == 1 else u[1],
+                     nodes[2, 2] if a == 2 else u[2])
+                if objective_at(p, pixel, grid, XYZ) < f:
+                    u, f = gauss_newton(p, pixel, grid, XYZ, box, iterations)
+                    escaped = True
+                    break
+        if not escaped:
+            break
+    return u, f
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _voxel(q, lo, scale, count):
+    """Voxel index of coordinate q, clamped to [0, count − 1]; 0 for NaN."""
+    x = (q - lo) * scale
+    if not np.isfinite(x):
+        return 0
+    return int(min(max(x, 0.0), count - 1.0))
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _best_candidate(q, pixel, candidates, best_u, f_best):
+    """The lowest-E² sample listed in q's voxel if lower than f_best, else (best_u, f_best).
+
+    candidates : (voxel_lo (3,), voxel_scale (3,), voxel_candidates (R, R, R, K) int32,
+    sample_u (m, 3), sample_XYZ (m, 3)).
+    """
+    lo, scale, table, sample_u, sample_XYZ = candidates
+    R = table.shape
+    v0, v1, v2 = _voxel(q[0], lo[0], scale[0], R[0]), _voxel(q[1], lo[1], scale[1], R[1]), \
+        _voxel(q[2], lo[2], scale[2], R[2])
+    for j in range(R[3]):
+        m = table[v0, v1, v2, j]
+        f = objective((sample_XYZ[m, 0], sample_XYZ[m, 1], sample_XYZ[m, 2]), pixel)
+        if f < f_best:
+            best_u, f_best = (sample_u[m, 0], sample_u[m, 1], sample_u[m, 2]), f
+    return best_u, f_best
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _similar(pixel, previous, white_Y):
+    """Whether ``pixel`` is a smooth continuation of ``previous`` (same material and colour, close geometry)."""
+    g, amb, des = pixel[0], pixel[1], pixel[2]
+    g_p, amb_p, des_p = previous[0], previous[1], previous[2]
+    return (abs(g - g_p) <= SIMILAR_G * g_p
+            and max(abs(amb[0] - amb_p[0]), abs(amb[1] - amb_p[1]), abs(amb[2] - amb_p[2])) <= SIMILAR_AMBIENT * white_Y
+            and (des[0] - des_p[0]) ** 2 + (des[1] - des_p[1]) ** 2 + (des[2] - des_p[2]) ** 2 <= SIMILAR_LAB ** 2)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
+                   iterations, u_out, XYZ_out, de_out):
+    """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
+    take the inlined maths)."""
+    inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
+    u = (box[0, 0], box[0, 1], box[0, 2])
+    warm, since = False, 0
+    previous, _ = pixel_row(b * BLOCK, g, ambient, Lab_des, inv_white, metric)
+    for i in range(b * BLOCK, min(targets.shape[0], (b + 1) * BLOCK)):
+        pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
+        if not ok:
+            u_out[i, 0] = u_out[i, 1] = u_out[i, 2] = np.nan
+            XYZ_out[i, 0] = XYZ_out[i, 1] = XYZ_out[i, 2] = np.nan
+            de_out[i] = np.nan
+            continue
+        similar = warm and _similar(pixel, previous, XYZ_n[1])
+        if similar and since < RESCORE:
+            u, f = gauss_newton(u, pixel, grid, XYZ, box, iterations)
+            since += 1
+        else:
+            q = reference_Lab((targets[i, 0], targets[i, 1], targets[i, 2]), k, inv_white)
+            start, f = _best_candidate(q, pixel, boundary, (box[0, 0], box[0, 1], box[0, 2]), np.inf)
+            start, f = _best_candidate(q, pixel, inner, start, f)
+            if similar and objective_at(u, pixel, grid, XYZ) < f:
+                start = u
+            u, f = refine(start, pixel, grid, XYZ, box, iterations)
+            since = 1
+        previous, warm = pixel, True
+        u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
+        XYZ_out[i, 0], XYZ_out[i, 1], XYZ_out[i, 2] = _forward_at(u, grid, XYZ)
+        de_out[i] = np.sqrt(f)
+
+
+@nb.njit(parallel=True, cache=True, error_model="numpy")
+def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
+                   iterations, u_out, XYZ_out, de_out):
+    """Eq. 14 for every pixel, in parallel over blocks of BLOCK consecutive rows.
+
+    targets : (n, 3) LUT-space targets (eq. 15), for the candidate look-up only
+    g (n,), ambient (n, 3) cd/m², Lab_des (n, 3), XYZ_n (3,) cd/m², metric 0 | 1
+    grid, XYZ : the LUT (gamut_model); box : (2, 3) lowest and highest node
+    k : Lab scale of the reference Lab (``reference_Lab``)
+    boundary, inner : candidate tables (``_best_candidate``); ``inner`` with K = 0 for none
+    iterations : Gauss-Newton iterations at most per run
+    u_out : (n, 3) node coordinates; XYZ_out : (n, 3) F(u); de_out : (n,) ΔE there;
+    NaN for unusable pixels
+    """
+    for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
+        _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
+                       iterations, u_out, XYZ_out, de_out)

@@ -1,0 +1,185 @@
+"""The per-pixel model of the nearest fallback, on scalars, for the numba kernels.
+
+Pixel i shows, for node coordinates u, the colour (transport.py, eq. 4–5)
+
+    XYZ_i(u) = g_i · F(u) + XYZ_amb,i,
+
+F the tetrahedral interpolation of the LUT (invert/forward.py), and eq. 14
+minimises E_i(u) = ΔE(Lab(XYZ_i(u); XYZ_n), Lab_des,i) = ‖r_i(u)‖, r the
+residual of colorstation.fallback.nearest.lab (Lab − Lab_des for CIE 1976).
+
+Everything here is inlined into the kernels and works on scalars and
+tuples (3-vectors; 3×3 matrices as three columns or three rows, as named),
+so that the per-pixel loops make no array views and no reference counts,
+and has few data-dependent branches (the cell comes from a look-up table,
+the tetrahedron from the ranks of t), because random pixels make such
+branches unpredictable.
+
+``grid`` = (nodes (3, N_max), inv_width (3, N_max − 1), counts (3,) int64,
+lookup (3, LOOKUP) int32, lookup_scale (3,)) and ``XYZ`` is the LUT
+flattened C-order, (N_r·N_g·N_b·3,); see gamut_index.kernel_grid.
+``pixel`` = (g, ambient 3-tuple, Lab_des 3-tuple, 1 / XYZ_n 3-tuple, metric 0 | 1).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from colorstation.fallback.nearest.lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000
+
+LOOKUP = 1024
+"""Entries per axis of the cell look-up table: table[j] is the cell holding the lower
+edge of the j-th of LOOKUP equal slices of the node range; a short forward scan
+finishes the search (slices holding a node are a few percent)."""
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _cell(grid, a, x):
+    """Cell i (largest with nodes[a, i] ≤ x, at most N_a − 2) and t ∈ [0, 1] of x clipped to the nodes."""
+    nodes, inv_width, counts, lookup, lookup_scale = grid
+    lo, hi, last = nodes[a, 0], nodes[a, counts[a] - 1], counts[a] - 2
+    x = lo if not x >= lo else (hi if x > hi else x)                  # NaN to the lowest node
+    i = lookup[a, min(int((x - lo) * lookup_scale[a]), LOOKUP - 1)]
+    while i < last and x >= nodes[a, i + 1]:
+        i += 1
+    t = (x - nodes[a, i]) * inv_width[a, i]
+    return i, (1.0 if x >= hi else t)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def forward_jacobian(grid, XYZ, u):
+    """F(u) (3-tuple), dF/du as three columns, and the fractional coordinates t (eq. 7 read backwards).
+
+    The tetrahedron runs from the cell's vertex 000 along the axes in
+    decreasing order of t (ties to the lower axis); F is continuous, so the
+    tie rule of invert/forward.py gives the same value. The Jacobian is that
+    tetrahedron's (one-sided on its faces).
+    """
+    counts = grid[2]
+    i0, x = _cell(grid, 0, u[0])
+    i1, y = _cell(grid, 1, u[1])
+    i2, z = _cell(grid, 2, u[2])
+    p0 = (y > x) + (z > x)                                            # rank of each axis
+    p1 = (x >= y) + (z > y)
+    p2 = (x >= z) + (y >= z)
+    a0 = (p1 == 0) * 1 + (p2 == 0) * 2                                # axis at each rank
+    a1 = (p1 == 1) * 1 + (p2 == 1) * 2
+    a2 = (p1 == 2) * 1 + (p2 == 2) * 2
+    t = (x, y, z)
+    cell = (i0, i1, i2)
+    stride = (3 * counts[1] * counts[2], 3 * counts[2], 3)
+    v0 = (i0 * counts[1] + i1) * counts[2] * 3 + i2 * 3
+    v1 = v0 + stride[a0]
+    v2 = v1 + stride[a1]
+    v3 = v0 + stride[0] + stride[1] + stride[2]
+    w0 = grid[1][a0, cell[a0]]
+    w1 = grid[1][a1, cell[a1]]
+    w2 = grid[1][a2, cell[a2]]
+    ta, tb, tc = t[a0], t[a1], t[a2]
+    d0 = (XYZ[v1] - XYZ[v0], XYZ[v1 + 1] - XYZ[v0 + 1], XYZ[v1 + 2] - XYZ[v0 + 2])
+    d1 = (XYZ[v2] - XYZ[v1], XYZ[v2 + 1] - XYZ[v1 + 1], XYZ[v2 + 2] - XYZ[v1 + 2])
+    d2 = (XYZ[v3] - XYZ[v2], XYZ[v3 + 1] - XYZ[v2 + 1], XYZ[v3 + 2] - XYZ[v2 + 2])
+    F = (XYZ[v0] + d0[0] * ta + d1[0] * tb + d2[0] * tc, XYZ[v0 + 1] + d0[1] * ta + d1[1] * tb + d2[1] * tc,
+         XYZ[v0 + 2] + d0[2] * ta + d1[2] * tb + d2[2] * tc)
+    cols = ((d0[0] * w0, d0[1] * w0, d0[2] * w0), (d1[0] * w1, d1[1] * w1, d1[2] * w1),
+            (d2[0] * w2, d2[1] * w2, d2[2] * w2))
+    return F, (cols[p0], cols[p1], cols[p2]), t
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _f_lab(t):
+    """CIE 1976 f(t) and df/dt."""
+    if t > LAB_EPSILON:
+        c = np.cbrt(t)
+        return c, 1.0 / (3.0 * c * c)
+    return LAB_KAPPA * t + 16.0 / 116.0, LAB_KAPPA
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def lab_jacobian(X, inv_white):
+    """CIE 1976 L*a*b* of absolute XYZ (3-tuple), inv_white = 1 / XYZ_n, and d = (df_x/dX, df_y/dY, df_z/dZ).
+
+    dLab/dXYZ = [[0, 116 d_y, 0], [500 d_x, −500 d_y, 0], [0, 200 d_y, −200 d_z]].
+    """
+    fx, dx = _f_lab(X[0] * inv_white[0])
+    fy, dy = _f_lab(X[1] * inv_white[1])
+    fz, dz = _f_lab(X[2] * inv_white[2])
+    return ((116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)),
+            (dx * inv_white[0], dy * inv_white[1], dz * inv_white[2]))
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _residual(Lab, Lab_des, metric):
+    if metric == 0:
+        return (Lab[0] - Lab_des[0], Lab[1] - Lab_des[1], Lab[2] - Lab_des[2])
+    return residual_CIE2000(Lab_des, Lab)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def objective(F, pixel):
+    """E² of eq. 14 for LUT-space XYZ ``F`` (3-tuple) at one pixel."""
+    g, ambient, Lab_des, inv_white, metric = pixel
+    Lab, _ = lab_jacobian((g * F[0] + ambient[0], g * F[1] + ambient[1], g * F[2] + ambient[2]), inv_white)
+    r = _residual(Lab, Lab_des, metric)
+    return r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def apply(M, c):
+    """M c for M given as three rows."""
+    return (M[0][0] * c[0] + M[0][1] * c[1] + M[0][2] * c[2], M[1][0] * c[0] + M[1][1] * c[1] + M[1][2] * c[2],
+            M[2][0] * c[0] + M[2][1] * c[1] + M[2][2] * c[2])
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def evaluate(u, pixel, grid, XYZ):
+    """E²(u), r, the rows of M = dr/dF = G · dLab/dXYZ · g, the columns of dF/du, and t.
+
+    G = dr/dLab is the identity for CIE 1976 and forward differences
+    (FD_STEP) of the CIE 2000 residual.
+    """
+    g, ambient, Lab_des, inv_white, metric = pixel
+    F, J, t = forward_jacobian(grid, XYZ, u)
+    Lab, d = lab_jacobian((g * F[0] + ambient[0], g * F[1] + ambient[1], g * F[2] + ambient[2]), inv_white)
+    r = _residual(Lab, Lab_des, metric)
+    D = ((0.0, 116.0 * g * d[1], 0.0), (500.0 * g * d[0], -500.0 * g * d[1], 0.0),
+         (0.0, 200.0 * g * d[1], -200.0 * g * d[2]))
+    if metric == 0:
+        M = D
+    else:
+        e0 = residual_CIE2000(Lab_des, (Lab[0] + FD_STEP, Lab[1], Lab[2]))
+        e1 = residual_CIE2000(Lab_des, (Lab[0], Lab[1] + FD_STEP, Lab[2]))
+        e2 = residual_CIE2000(Lab_des, (Lab[0], Lab[1], Lab[2] + FD_STEP))
+        G = (((e0[0] - r[0]) / FD_STEP, (e1[0] - r[0]) / FD_STEP, (e2[0] - r[0]) / FD_STEP),
+             ((e0[1] - r[1]) / FD_STEP, (e1[1] - r[1]) / FD_STEP, (e2[1] - r[1]) / FD_STEP),
+             ((e0[2] - r[2]) / FD_STEP, (e1[2] - r[2]) / FD_STEP, (e2[2] - r[2]) / FD_STEP))
+        c0 = apply(G, (D[0][0], D[1][0], D[2][0]))                      # columns of G·D
+        c1 = apply(G, (D[0][1], D[1][1], D[2][1]))
+        c2 = apply(G, (D[0][2], D[1][2], D[2][2]))
+        M = ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
+    return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M, J, t
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def reference_Lab(T, k, inv_white):
+    """Candidate-space point (3-tuple) of a LUT-space target T: Lab of k·T against XYZ_n."""
+    Lab, _ = lab_jacobian((k * T[0], k * T[1], k * T[2]), inv_white)
+    return Lab
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def pixel_row(i, g, ambient, Lab_des, inv_white, metric):
+    """The ``pixel`` tuple of row i, and whether its data are usable (finite, g > 0)."""
+    amb = (ambient[i, 0], ambient[i, 1], ambient[i, 2])
+    des = (Lab_des[i, 0], Lab_des[i, 1], Lab_des[i, 2])
+    ok = (np.isfinite(g[i]) and g[i] > 0.0 and np.isfinite(amb[0] + amb[1] + amb[2])
+          and np.isfinite(des[0] + des[1] + des[2]))
+    return (g[i], amb, des, inv_white, metric), ok
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def clip(u, d, s, box):
+    """The projection of u + s·d (3-tuples) onto the node box (2, 3)."""
+    return (min(max(u[0] + s * d[0], box[0, 0]), box[1, 0]), min(max(u[1] + s * d[1], box[0, 1]), box[1, 1]),
+            min(max(u[2] + s * d[2], box[0, 2]), box[1, 2]))

@@ -1,0 +1,125 @@
+"""Nearest-ΔE* fallback for colours outside the gamut (paper Sec. 3.3.2 eq. 14, Sec. 4.3).
+
+For an out-of-gamut pixel q of material k the drive value shown is the one
+whose colour ON THE OBJECT at q, ``g(q)·LUT_k(u) + XYZ_amb(q)`` (eq. 4–5),
+has the smallest ΔE (CIE 1976 or CIE 2000) to the desired colour:
+
+    u*(q) = argmin_{u ∈ node box} ΔE(Lab(g(q) F(u) + XYZ_amb(q)), Lab_des(q)).    (14)
+
+The paper's kd-tree over the boundary in the LUT's own XYZ finds the
+nearest point at unit form factor and no ambient, not this optimum. Here a
+candidate index built once per TetraLUT and white (gamut_index) proposes a
+few boundary samples per pixel; the pixel scores them with its own g,
+ambient, white and metric and refines the best by projected Gauss-Newton on
+the node box (gamut_kernels). ``brute_force_nearest`` is the reference: a
+dense grid of the whole box and a pattern search. docs/gamut.md has the
+algorithm and the measured speed and accuracy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from colorstation.fallback.nearest import kernels as gamut_kernels
+
+from colorstation.fallback.nearest import reference as gamut_numpy
+
+from colorstation.fallback.nearest import scan as gamut_scan
+from colorstation.errors import ColorstationError
+from colorstation.fallback.nearest.index import NO_INTERIOR, interior_index, kernel_grid, nearest_index, subdivided
+from colorstation.invert.forward import forward
+
+METRICS = {"CIE 1976": 0, "CIE 2000": 1}
+BACKENDS = ("numba", "numpy")
+ITERATIONS = 16
+"""Gauss-Newton iterations at most per run (about 3 are used for unrelated pixels, 1 in a frame)."""
+
+
+def _kernel(backend: str, numba_kernel, numpy_reference):
+    if backend not in BACKENDS:
+        raise ColorstationError(f"the nearest fallback has no {backend!r} backend (it runs on the CPU)",
+                                key="--backend", expected=" | ".join(BACKENDS))
+    return numba_kernel if backend == "numba" else numpy_reference
+
+
+def _pixels(targets, context) -> tuple:
+    """Validated, contiguous float64 copies: targets (n, 3), g (n,), ambient, Lab_des (n, 3), metric code."""
+    targets = np.asarray(targets, dtype=np.float64)
+    if targets.ndim != 2 or targets.shape[1] != 3:
+        raise ColorstationError(f"targets have shape {targets.shape}", key="targets", expected="(n, 3)")
+    n = targets.shape[0]
+    if context.metric not in METRICS:
+        raise ColorstationError(f"unknown metric {context.metric!r}", key="--metric",
+                                expected=" or ".join(METRICS))
+    try:
+        g = np.ascontiguousarray(np.broadcast_to(context.g, (n,)), dtype=np.float64)
+        ambient = np.ascontiguousarray(np.broadcast_to(context.ambient, (n, 3)), dtype=np.float64)
+        Lab_des = np.ascontiguousarray(np.broadcast_to(context.desired_Lab, (n, 3)), dtype=np.float64)
+    except ValueError:
+        raise ColorstationError("the pixel context does not match the targets", key="context",
+                                expected=f"g ({n},), ambient ({n}, 3), desired_Lab ({n}, 3)") from None
+    return np.ascontiguousarray(targets), g, ambient, Lab_des, METRICS[context.metric]
+
+
+def nearest(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 14 for the out-of-gamut pixels of one material.
+
+    Parameters
+    ----------
+    tetra : TetraLUT of LUT_k
+    targets : (n, 3) LUT-space targets (XYZ_des − XYZ_amb) / g of eq. 15, in pixel order
+    context : PixelContext (g (n,), ambient (n, 3), desired_Lab (n, 3), XYZ_n (3,), metric)
+    backend : "numba" (parallel kernel) or "numpy" (vectorised reference, same algorithm)
+
+    Returns
+    -------
+    u : (n, 3) node coordinates of the smallest ΔE on the object; NaN where
+        g, ambient or desired_Lab is not finite or g ≤ 0. An in-gamut target
+        gets its inversion, to the Gauss-Newton tolerance.
+    XYZ : (n, 3) LUT-space forward(tetra, u)
+    """
+    u, XYZ, _ = nearest_with_delta_E(tetra, targets, context, backend)
+    return u, XYZ
+
+
+def nearest_with_delta_E(tetra, targets, context, backend: str = "numba"
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As :func:`nearest`, also returning ΔE (n,) on the object at u (the metric of ``context``)."""
+    kernel = _kernel(backend, gamut_kernels.nearest_kernel, gamut_numpy.nearest_numpy)
+    targets, g, ambient, Lab_des, metric = _pixels(targets, context)
+    index = nearest_index(tetra, context.XYZ_n)
+    inner = interior_index(tetra, context.XYZ_n) if metric == METRICS["CIE 2000"] else NO_INTERIOR
+    n = targets.shape[0]
+    u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    if n:
+        kernel(targets, g, ambient, Lab_des, index.XYZ_n, metric, index.grid, index.XYZ, index.box, index.k,
+               index.candidates, inner.candidates, ITERATIONS, u, XYZ, de)
+    return u, XYZ, de
+
+
+def brute_force_nearest(tetra, context, samples_per_cell: int = 5, backend: str = "numba"
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Reference optimum of eq. 14: a dense grid of the whole node box, then local polishing.
+
+    The grid holds every node and ``samples_per_cell − 1`` points inside each
+    cell per axis (56³ ≈ 176 000 points for 12 nodes at 5); the best sample
+    of each pixel is polished by a pattern search over its 26 neighbours with
+    halving steps, on the same model and metric. Assumes nothing about where
+    the optimum lies (boundary or interior).
+
+    Returns
+    -------
+    u : (n, 3) node coordinates; ΔE : (n,) on the object at u
+    """
+    kernel = _kernel(backend, gamut_scan.brute_force_kernel, gamut_numpy.brute_force_numpy)
+    _, g, ambient, Lab_des, metric = _pixels(np.zeros((np.size(context.g), 3)), context)
+    grid, XYZ, box = kernel_grid(tetra)
+    axes = [subdivided(a, samples_per_cell) for a in tetra.nodes]
+    grid_u = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    grid_XYZ = forward(tetra, grid_u)
+    step = max(float(np.diff(a).max()) for a in axes)
+    n = g.shape[0]
+    u, de = np.empty((n, 3)), np.empty(n)
+    kernel(grid_u, grid_XYZ, g, ambient, Lab_des, np.asarray(context.XYZ_n, dtype=np.float64), metric,
+           grid, XYZ, box, step, u, de)
+    return u, de

@@ -1,0 +1,368 @@
+"""The byte protocols of the simulated instruments (one state machine per family).
+
+Each class reproduces what instruments.md §9 asks of a simulator: the PR-6xx
+take commands byte by byte, ``PHOTO`` without CR, answer CR LF and send the
+``M5`` header plus one line per wavelength; the CS-2000 answers ``MEAS,1``
+twice and serves ``MEDR`` blocks of 100/100/100/101 values (``ER20`` before
+any measurement); the specbos answers ACK/NAK, BELL after ``*init`` and
+CR-separated ``*fetch:sprad`` tokens. :class:`SimSpotread` is a stand-in
+``spotread`` executable instead of a pty.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import sys
+import tempfile
+from decimal import Decimal
+from pathlib import Path
+
+import numpy as np
+
+from colorstation.instruments.parsers import ACK, BELL, KM_BLOCK_SIZES, NAK
+from colorstation.instruments.sim.pty import Faults, PtySimulator
+
+GARBAGE = b"\x8f#\xfe?ZZ!\x00q\r\n"
+
+
+class _SimPR(PtySimulator):
+    """PR-655/PR-670: remote mode, CR-terminated commands, M5/D2/SSn replies."""
+
+    default_format = "{:.3e}"
+
+    def __init__(self, spectrum=None, *, start_remote: bool = False, status: int = 0,
+                 error_code: int = -8, **options):
+        super().__init__(spectrum, **options)
+        self.remote = start_remote
+        self.status = status
+        self.error_code = error_code
+        self._buf = b""
+
+    def feed(self, byte: bytes) -> None:
+        if self.faults.kind == "mute":
+            return
+        self._buf += byte
+        if not self.remote:
+            if self._buf.endswith(b"PHOTO"):
+                self.remote, self._buf = True, b""
+                self.send(b" REMOTE MODE\r\n")
+            elif byte in (b"\r", b"\n", b"Q"):
+                self._buf = b""
+            return
+        if self._buf == b"Q":
+            self.remote, self._buf = False, b""
+        elif byte == b"\r":
+            command, self._buf = self._buf[:-1].strip(), b""
+            self.commands.append(command)
+            self.handle(command.upper())
+
+    def handle(self, command: bytes) -> None:
+        if command == b"M5":
+            self.measure()
+        elif command == b"D2":
+            X, Y, Z = self.XYZ_of_served() if self.served is not None else np.zeros(3)
+            self.served_XYZ = np.array([float(f"{c:.4e}") for c in (X, Y, Z)])
+            self.send(f"{self.status:05d},0,{X:.4e},{Y:.4e},{Z:.4e}\r\n".encode())
+        elif command.startswith(b"S"):
+            self.send(b"0000\r\n")
+        else:
+            self.send(b"0001\r\n")
+
+    def measure(self) -> None:
+        fault = self.next_fault()
+        if not self.wait(self.measure_seconds) or fault == "timeout":
+            return
+        if fault == "disconnect":
+            self.disconnect()
+            return
+        if fault == "garbage":
+            self.send(GARBAGE)
+            return
+        if fault == "error":
+            self.send(f"{self.error_code:05d}\r\n".encode())
+            return
+        grid, values, text = self.native_spectrum()
+        peak = grid[int(np.argmax(values))]
+        lines = [f"{self.status:05d},0,{peak:.3e},{values.sum():.3e},{0.0:.3e}"]
+        lines += [f"{w:g},{t}" for w, t in zip(grid, text)]
+        if fault == "short":
+            lines = lines[:len(lines) // 2]
+        self.send("".join(line + "\r\n" for line in lines).encode())
+
+
+class SimPR655(_SimPR):
+    model, grid_nm = "pr655", (380.0, 780.0, 4.0)
+
+
+class SimPR670(_SimPR):
+    model, grid_nm = "pr670", (380.0, 780.0, 2.0)
+
+
+class SimCS2000(PtySimulator):
+    """CS-2000: RMTS, IDDR, MEAS,1 (two replies), MEDR kinds 0/1/2."""
+
+    model, grid_nm = "cs2000", (380.0, 780.0, 1.0)
+
+    def __init__(self, spectrum=None, *, error_code: str = "ER10", integration_us: int = 500000, **options):
+        super().__init__(spectrum, **options)
+        self.error_code = error_code
+        self.integration_us = integration_us
+        self.remote = False
+        self.short = False
+        self._text: list[str] | None = None
+        self._buf = b""
+
+    def reply(self, text: str) -> None:
+        self.send(text.encode() + b"\r\n")
+
+    def feed(self, byte: bytes) -> None:
+        if self.faults.kind == "mute":
+            return
+        if byte not in (b"\r", b"\n"):
+            self._buf += byte
+            return
+        command, self._buf = self._buf.decode("latin-1").strip(), b""
+        if command:
+            self.commands.append(command.encode())
+            self.handle(command)
+
+    def handle(self, command: str) -> None:
+        if command in ("RMTS,1", "RMTS,0"):
+            self.remote = command.endswith("1")
+            self.reply("OK00")
+        elif not self.remote:
+            self.reply("ER00")
+        elif command == "IDDR":
+            self.reply("OK00,CS-2000,1,10001234")
+        elif command == "MEAS,1":
+            self.measure()
+        elif command.startswith("MEDR,"):
+            self.read_data(command)
+        else:
+            self.reply("ER00")
+
+    def measure(self) -> None:
+        fault = self.next_fault()
+        if fault == "timeout":
+            return
+        if fault == "garbage":
+            self.send(GARBAGE)
+            return
+        self.reply(f"OK00,{int(np.ceil(self.measure_seconds))}")
+        if not self.wait(self.measure_seconds):
+            return
+        if fault == "disconnect":
+            self.disconnect()
+        elif fault == "error":
+            self.reply(self.error_code)
+        else:
+            _, _, self._text = self.native_spectrum()
+            self.short = fault == "short"
+            self.reply("OK00")
+
+    def read_data(self, command: str) -> None:
+        if self._text is None:
+            self.reply("ER20")
+            return
+        parts = command.split(",") + ["", "", ""]
+        kind, block = parts[1], parts[3]
+        if kind == "1" and block in ("1", "2", "3", "4"):
+            k = int(block) - 1
+            start = sum(KM_BLOCK_SIZES[:k])
+            values = self._text[start:start + KM_BLOCK_SIZES[k]]
+            if self.short and k == 1:
+                values = values[:60]
+            self.reply(",".join(["OK00", *values]))
+        elif kind == "2":
+            X, Y, Z = self.XYZ_of_served()
+            self.served_XYZ = np.array([float(f"{c:.4e}") for c in (X, Y, Z)])
+            s = X + Y + Z
+            fields = [0.0, Y, X, Y, Z, X / s, Y / s] + [0.0] * 17
+            self.reply(",".join(["OK00", *(f"{f:.4e}" for f in fields)]))
+        elif kind == "0":
+            self.reply(f"OK00,0,2,{self.integration_us},0,0")
+        else:
+            self.reply("ER17")
+
+
+class SimSpecbos(PtySimulator):
+    """specbos 1211: ``*`` commands ending in CR; ACK/NAK for setters, BELL after ``*init``."""
+
+    model, grid_nm = "specbos", (380.0, 1000.0, 1.0)
+    default_format = "{:.6e}"
+
+    def __init__(self, spectrum=None, *, error_code: int = 120, **options):
+        super().__init__(spectrum, **options)
+        self.error_code = error_code
+        self.last_error = 0
+        self.measured = False
+        self.short = False
+        self._buf = b""
+
+    def feed(self, byte: bytes) -> None:
+        if self.faults.kind == "mute":
+            return
+        if byte == b"\n":
+            return
+        if byte != b"\r":
+            self._buf += byte
+            return
+        command, self._buf = self._buf.decode("latin-1").strip(), b""
+        self.commands.append(command.encode())
+        self.handle(command.lower())
+
+    def nak(self, code: int) -> None:
+        self.last_error = code
+        self.send(NAK)
+
+    def handle(self, command: str) -> None:
+        queries = {"*idn?": "JETI_SB1211 sim 1.0", "*contr:mhead?": "mhead: 0",
+                   "*para:wavbeg?": f"Predefined start wave: {self.grid_nm[0]:g}",
+                   "*para:wavend?": f"Predefined end wave: {self.grid_nm[1]:g}",
+                   "*stat:err?": f"Error Code: {self.last_error}"}
+        if command in queries:
+            self.send(queries[command].encode() + b"\r")
+        elif command.startswith("*conf:wran "):
+            start, end, step = (float(x) for x in command.split()[1:4])
+            self.grid_nm = (start, end, step)
+            self.send(ACK)
+        elif command.startswith(("*conf:", "*para:", "*contr:")) and "?" not in command:
+            self.send(ACK)
+        elif command == "*init":
+            self.measure()
+        elif command == "*fetch:xyz" and self.measured:
+            X, Y, Z = self.XYZ_of_served()
+            self.served_XYZ = np.array([float(f"{c:.6f}") for c in (X, Y, Z)])
+            self.send(f"X: {X:.6f}\rY: {Y:.6f}\rZ: {Z:.6f}\r".encode())
+        elif command == "*fetch:sprad" and self.measured:
+            self.send_spectrum()
+        else:
+            self.nak(4 if not command.startswith("*fetch") else 24)
+
+    def measure(self) -> None:
+        fault = self.next_fault()
+        if fault == "timeout":
+            return
+        if fault == "garbage":
+            self.send(GARBAGE)
+            return
+        self.send(ACK)
+        if not self.wait(self.measure_seconds):
+            return
+        if fault == "disconnect":
+            self.disconnect()
+        elif fault == "error":
+            self.nak(self.error_code)
+        else:
+            self.measured = True
+            self.short = fault == "short"
+            self.send(BELL)
+
+    def send_spectrum(self) -> None:
+        _, _, text = self.native_spectrum()
+        tokens = [f"{self.grid_nm[0]:g}", f"{self.grid_nm[1]:g}", *text]
+        if self.short:
+            tokens = tokens[:len(tokens) // 2]
+        self.send("".join(t + "\r" for t in tokens).encode() + (b"" if self.short else b"\r"))
+
+
+_SPOTREAD_SCRIPT = """\
+import json, sys, time
+from pathlib import Path
+here = Path(__file__).resolve().parent
+state = json.loads((here / "state.json").read_text())
+runs = here / "runs.jsonl"
+n = len(runs.read_text().splitlines()) if runs.exists() else 0
+with open(runs, "a") as f:
+    f.write(json.dumps(sys.argv[1:]) + "\\n")
+kind, after, times = state["fault"]
+fault = kind if kind and n >= after and (times is None or n < after + times) else None
+time.sleep(state["seconds"])
+if fault in ("timeout", "mute"):
+    time.sleep(3600)
+if fault == "garbage":
+    print("\\x8f#?? no such thing"); sys.exit(0)
+if fault in ("error", "disconnect"):
+    print("\\n\\nSpot read failed due to misread (Instrument misread)")
+    print("Hit Esc or Q to give up, any other key to retry:"); sys.stdin.read(1); sys.exit(1)
+out = state["output"]
+if fault == "short":
+    out = out[: len(out) // 2]
+sys.stdout.write(out)
+"""
+
+
+class SimSpotread:
+    """A stand-in ``spotread`` executable printing what ``spotread -s -x`` prints.
+
+    It has the simulators' interface (``start``/``stop``, ``port``,
+    ``set_spectrum``, ``served``, ``faults``) plus :attr:`executable`, the
+    script to pass to the spotread driver. Its argument lists are recorded,
+    one per run, in :meth:`runs`.
+    """
+
+    model, grid_nm = "spotread", (380.0, 780.0, 10.0)
+
+    def __init__(self, spectrum=None, *, measure_seconds: float = 0.0, faults: Faults | None = None,
+                 directory: str | os.PathLike | None = None):
+        self.measure_seconds = float(measure_seconds)
+        self.faults = faults or Faults()
+        self.port = "1"
+        self._own_dir = directory is None
+        self.directory = Path(directory or tempfile.mkdtemp(prefix="colorstation-spotread-"))
+        self.executable = str(self.directory / "spotread")
+        self.served: np.ndarray | None = None
+        self.served_XYZ: np.ndarray | None = None
+        self._spectrum = spectrum
+
+    def start(self) -> "SimSpotread":
+        self.directory.mkdir(parents=True, exist_ok=True)
+        script = Path(self.executable)
+        script.write_text(f"#!{sys.executable}\n{_SPOTREAD_SCRIPT}")
+        script.chmod(script.stat().st_mode | stat.S_IXUSR)
+        from colorstation.instruments.sim.pty import default_spectrum
+
+        self.set_spectrum(*(self._spectrum if self._spectrum is not None else default_spectrum()))
+        return self
+
+    def set_spectrum(self, wavelength_nm, radiance) -> None:
+        """Write the output of the next run for this spectrum."""
+        import colour
+        from colorstation.colorimetry import spectral_to_XYZ
+        from colorstation.spectra import resample
+
+        start, end, step = self.grid_nm
+        values = resample(wavelength_nm, radiance, colour.SpectralShape(start, end, step), source="simulator")
+        text = [f"{1000.0 * v:g}" for v in values]
+        self.served = np.array([float(Decimal(t).scaleb(-3)) for t in text])
+        grid = np.arange(start, end + step / 2, step)
+        X, Y, Z = spectral_to_XYZ(resample(grid, self.served))
+        self.served_XYZ = np.array([float(f"{c:f}") for c in (X, Y, Z)])
+        s = max(X + Y + Z, 1e-12)
+        output = (f"Spectrum from {start:.3f} to {end:.3f} nm in {len(text)} steps\n{', '.join(text)}\n"
+                  f"Peak value {max(values) * 1000:f} at (aprox.) 550.0 nm\n\n"
+                  f" Result is XYZ: {X:f} {Y:f} {Z:f}, Yxy: {Y:f} {X / s:f} {Y / s:f}\n")
+        f = self.faults
+        state = {"output": output, "seconds": self.measure_seconds, "fault": [f.kind, f.after, f.times]}
+        tmp = self.directory / "state.json.tmp"
+        tmp.write_text(json.dumps(state))
+        os.replace(tmp, self.directory / "state.json")
+
+    def runs(self) -> list[list[str]]:
+        """The argument list of every run so far."""
+        path = self.directory / "runs.jsonl"
+        return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+    def stop(self) -> None:
+        if self._own_dir:
+            for path in self.directory.iterdir():
+                path.unlink()
+            self.directory.rmdir()
+
+    def __enter__(self) -> "SimSpotread":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

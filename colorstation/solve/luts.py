@@ -1,0 +1,123 @@
+"""Everything about one projector that does not change from frame to frame.
+
+Built once per projector (and LUT): the measurement geometry (eq. 3), the
+lens radiance, one transported XYZ LUT and its inversion structure per
+material, the materials' ambient colours and the channel tone curves.
+Per frame only the pose and the targets change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from colorstation.colorimetry import spectral_to_XYZ
+from colorstation.errors import SceneError
+from colorstation.geometry.camera import pixel_rays
+from colorstation.invert import TetraLUT
+from colorstation.lut.linearize import ToneCurves
+from colorstation.scene import ProjectorSpec, Scene
+from colorstation.lut.transport import (MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut,
+                                    xyz_calibration)
+
+
+@dataclass(frozen=True)
+class MaterialLUT:
+    """The transported LUT of one material.
+
+    XYZ : (N_r, N_g, N_b, 3) LUT_k at unit form factor, cd/m² · (scene unit)²
+    tetra : TetraLUT over the linear-light node coordinates
+    ambient : (3,) XYZ in cd/m² of the material under E_up (multiply by E(n)'s weight)
+    """
+
+    name: str
+    XYZ: np.ndarray
+    tetra: TetraLUT
+    ambient: np.ndarray
+
+
+def measurement_geometry(scene: Scene, spec: ProjectorSpec, caster) -> MeasurementGeometry:
+    """d_p, cos θ_p and m(p, λ) of eq. 3: the tile, or the mesh hit of pixel p."""
+    if spec.measurement_surface is not None:
+        s = spec.measurement_surface
+        return MeasurementGeometry(s.distance, s.cos_incidence, s.reflectance)
+    key = f"projectors.{spec.name}"
+    pixel = spec.lut.measurement_pixel
+    if pixel is None:
+        raise SceneError("the LUT has no MEASUREMENT_PIXEL and no measurement_surface is given",
+                         file=scene.source, key=f"{key}.measurement",
+                         expected='a MEASUREMENT_PIXEL "u v" keyword in the .ti3 file')
+    origins, directions = pixel_rays(spec.intrinsics, spec.measurement_pose,
+                                     np.asarray([pixel], dtype=np.float64))
+    hits = caster.cast(origins, directions)
+    face = int(hits.face[0])
+    if face < 0:
+        raise SceneError(f"measurement pixel {pixel} misses the mesh from the measurement pose",
+                         file=scene.source, key=f"{key}.measurement_pose",
+                         expected="a pose whose pixel p hits the object")
+    k = int(scene.face_material[face])
+    if k < 0:
+        raise SceneError(f"measurement pixel {pixel} hits a face of no material",
+                         file=scene.source, key=f"{key}.measurement_pose",
+                         expected="pixel p on a surface with a known reflectance")
+    material = scene.materials[scene.material_names[k]]
+    return MeasurementGeometry(float(hits.distance[0]), float(hits.cos_incidence[0]), material.reflectance)
+
+
+class ProjectorLUTs:
+    """Per-projector precomputation shared by all frames and variants.
+
+    Parameters
+    ----------
+    scene : Scene
+    name : projector name in ``scene.projectors``
+    caster : ray caster of ``scene.mesh`` (needed when pixel p is cast into the mesh)
+    linearize : invert in per-channel linear-light coordinates (see linearize.py)
+    """
+
+    def __init__(self, scene: Scene, name: str, caster, linearize: bool = True):
+        self.scene = scene
+        self.spec = scene.projectors[name]
+        lut = self.spec.lut
+        self.nodes = lut.nodes
+        self.geometry = measurement_geometry(scene, self.spec, caster)
+        self.calibration = xyz_calibration(lut, scene.observer)
+        self.L_c = lens_radiance(lut, self.geometry)
+        self.measured_XYZ = spectral_to_XYZ(lut.radiance, scene.observer) * self.calibration
+        self.curves = ToneCurves.from_lut_Y(self.nodes, self.measured_XYZ[..., 1], linearize)
+        self.materials: dict[str, MaterialLUT] = {}
+        for material in scene.material_names:
+            m = scene.materials[material]
+            XYZ = material_lut(self.L_c, m.reflectance, scene.observer, self.calibration)
+            self.materials[material] = MaterialLUT(
+                material, XYZ, TetraLUT.build(self.curves.u_nodes, XYZ),
+                ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer))
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def material(self, index: int) -> MaterialLUT:
+        return self.materials[self.scene.material_names[index]]
+
+    @cached_property
+    def measured_tetra(self) -> TetraLUT:
+        """The LUT as measured at pixel p (for ``--method none``)."""
+        return TetraLUT.build(self.curves.u_nodes, self.measured_XYZ)
+
+    @cached_property
+    def gray_response(self):
+        """f_p of eq. 11 from the measured gray ramp (the matrix baseline)."""
+        from colorstation.lut.baselines import gray_response
+
+        return gray_response(self.nodes, self.measured_XYZ[..., 1])
+
+    def drive(self, u: np.ndarray) -> np.ndarray:
+        """Drive values (n, 3) 0…1 of linear-light coordinates (n, 3) (the 1D step after eq. 9)."""
+        return self.curves.to_drive(u)
+
+    def linear(self, d: np.ndarray) -> np.ndarray:
+        """Linear-light coordinates (n, 3) of drive values (n, 3)."""
+        return self.curves.to_linear(d)

@@ -1,0 +1,95 @@
+"""Which pixels of two projectors light the same surface point (paper Sec. 6).
+
+For each pixel of projector a that hits the object at a point Q, the partner
+is the pixel of projector b nearest to Q's projection into b's image, kept
+only when b's own ray through that pixel ends at Q: same material and a
+ray-cast distance within ``DEPTH_TOLERANCE_PIXELS`` footprints of |Q − c_b|.
+A point hidden from b (by a fold, a box, the object's own far side) is
+therefore not overlap, even though it projects into b's image.
+
+Registration assumption (paper Sec. 6.2): the correspondence is
+nearest-pixel, i.e. b's pixel is taken to light Q with its full size. The
+real footprints of q_a and q_b overlap only partly, so the colour at Q mixes
+neighbouring pixels of b; ``colorstation.split.overlap`` keeps the drive images
+smooth across the overlap so that this half-pixel misregistration changes
+the sum negligibly, except within a pixel of where the overlap ends or the
+material changes. The other projector's form factor at Q is computed at Q
+itself (its distance and incidence there), not at the partner's hit. The
+relation is not symmetric: b's partner of a's pixel may itself have a
+different partner, or none (at material edges, occluder silhouettes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from colorstation.geometry.camera import Intrinsics, project_points
+from colorstation.solve.pixels import PixelGeometry
+from colorstation.lut.transport import form_factor
+
+DEPTH_TOLERANCE_PIXELS = 2.0
+"""Allowed |d_b(q_b) − |Q − c_b|| in pixel footprints of b at Q.
+
+The nearest pixel's centre is at most √2/2 pixel from Q's projection, so on
+a surface inclined by θ to b's ray its hit is up to 0.71 · footprint · tan θ
+deeper or shallower; twice that leaves room for curvature within a pixel
+while an occluder or a fold, standing off the surface by many footprints,
+is rejected.
+"""
+
+MIN_COS = 0.05
+"""Cosine below which tan θ of the tolerance is capped (grazing incidence, ≈ 87°)."""
+
+
+def partner_rows(geometry_a: PixelGeometry, geometry_b: PixelGeometry, intrinsics_b: Intrinsics) -> np.ndarray:
+    """Row in ``geometry_b`` of the pixel of b that lights each point of ``geometry_a``.
+
+    Parameters
+    ----------
+    geometry_a, geometry_b : PixelGeometry of projectors a and b (their poses set)
+    intrinsics_b : Intrinsics of b at the resolution ``geometry_b`` was cast at
+
+    Returns
+    -------
+    (n_a,) int64
+        Index into ``geometry_b``'s per-hit arrays, −1 where b does not light
+        the point (outside its image, behind it, occluded, another material,
+        or the surface facing away from b).
+    """
+    pose_b = geometry_b.pose
+    point = geometry_a.point
+    uv, depth = project_points(intrinsics_b, pose_b, point)
+    out = np.full(point.shape[0], -1, dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        u = np.round(uv[:, 0])
+        v = np.round(uv[:, 1])
+        inside = (depth > 0) & (u >= 0) & (u < geometry_b.width) & (v >= 0) & (v < geometry_b.height)
+    cand = np.flatnonzero(inside)
+    row_of_pixel = np.full(geometry_b.size, -1, dtype=np.int64)
+    row_of_pixel[geometry_b.index] = np.arange(geometry_b.index.size)
+    rows = row_of_pixel[v[cand].astype(np.int64) * geometry_b.width + u[cand].astype(np.int64)]
+    hit = rows >= 0
+    cand, rows = cand[hit], rows[hit]
+    to_b = pose_b.position - point[cand]
+    d = np.linalg.norm(to_b, axis=1)
+    cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[cand]) / d
+    footprint = d / (0.5 * (intrinsics_b.fx + intrinsics_b.fy))
+    c = np.clip(cos_b, MIN_COS, 1.0)
+    tolerance = DEPTH_TOLERANCE_PIXELS * footprint * (1.0 + np.sqrt(1.0 - c ** 2) / c)
+    same = ((geometry_b.material[rows] == geometry_a.material[cand]) & (cos_b > 0)
+            & (np.abs(geometry_b.distance[rows] - d) <= tolerance))
+    out[cand[same]] = rows[same]
+    return out
+
+
+def partner_form_factor(geometry_a: PixelGeometry, rows_a: np.ndarray, position_b: np.ndarray) -> np.ndarray:
+    """g_b(Q) = cos θ_b / (π d_b²) of projector b at the points of rows ``rows_a`` (m,) of a.
+
+    ``position_b`` (3,) is b's lens centre (scene units); the normal is a's
+    (facing a, and b when the point is overlap). Returns (m,).
+    """
+    to_b = np.asarray(position_b, dtype=np.float64) - geometry_a.point[rows_a]
+    d = np.linalg.norm(to_b, axis=1)
+    cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[rows_a]) / d
+    return form_factor(d, cos_b)
+

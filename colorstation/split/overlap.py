@@ -1,0 +1,250 @@
+"""Two projectors on one object: both images solved together where they overlap (paper Sec. 6).
+
+Every pixel of each projector is first solved alone by
+:func:`colorstation.solve.frame.solve_frame`; pixels whose point the other
+projector does not light (``colorstation.split.correspondence``: nearest pixel,
+depth test) keep that. In the overlap the first projector named leads
+(projector 1 of eq. 19–23), the second follows:
+
+1. where the overlap ends, a pixel's partner may keep its single-projector
+   value, or follow a third pixel: then the pixel fills in what that value
+   leaves (eq. 22–23), in chains from the edge inwards (``_edge_chains``);
+2. at every other leader overlap pixel the colour is split between the two
+   projectors at that point — ``search`` (default, ``split_search``: the
+   exact split nearest to mid-light for both) or ``greedy`` (the paper's
+   eq. 19–23, ``split_greedy``) — and the pixel keeps the leader's share;
+3. every other follower overlap pixel fills in what the leader's actual
+   value at its partner pixel leaves, by exact inversion;
+4. a pixel whose colour, with its partner's actual value, is still off
+   (its remainder left the gamut a pixel away from where the split was
+   made) fills in its partner's value instead (``_pair``).
+
+Filling in is exact inversion where the remainder is in gamut, and the
+nearest colour on the object where it is just outside (``split_points.fill``).
+
+A pixel is reproduced (mask class 3) when the colour predicted at its point
+from its own value and its partner pixel's is within ``SOLVED_DELTA_E``.
+Both methods are run and counted in each frame's ``overlap`` stats; where no
+split makes the colour, ``options.out_of_gamut`` decides (the leader shows
+its greedy colour or black, the follower what ``split_points.fill`` gives).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
+from colorstation.split.correspondence import partner_rows
+from colorstation.errors import ColorstationError, SolveCancelled
+from colorstation.solve.pixels import scaled_intrinsics
+from colorstation.split.points import METHODS, SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
+
+POLISH_ROUNDS = 2
+"""Rounds of the pair repair in :func:`_pair`; a repaired pair is consistent after one."""
+MAX_CHAIN = 8
+"""Rounds of :func:`_edge_chains`: a chain runs from where the overlap ends into it, one
+pixel per round; past a few pixels the round trip a → b → a returns to its start."""
+
+
+@dataclass
+class SplitFrame(ProjectorFrame):
+    """A :class:`ProjectorFrame` with the counts of its overlap with the other projector.
+
+    overlap : dict written under ``"overlap"`` by :meth:`stats` — partner,
+        role (lead or follow), method, pixels (overlap pixels of this image),
+        solved (mask class 3), greedy_solved and search_solved (what each
+        method solves), alone (reproducible by this projector alone), gained
+        (solved but not alone: thanks to the second projector) and the
+        solved and gained fractions of the pixels.
+    """
+
+    overlap: dict = field(default_factory=dict)
+
+    def stats(self) -> dict:
+        stats = super().stats()
+        stats["overlap"] = dict(self.overlap)
+        return stats
+
+
+def solve_overlapping(station, names, variant: str, options: SolveOptions = SolveOptions(),
+                      poses: dict | None = None, *, scale: float = 1.0,
+                      method: str = "search", geometries: dict | None = None,
+                      cancelled: Callable[[], bool] | None = None) -> dict[str, SplitFrame]:
+    """Solve two projectors' images together.
+
+    Parameters
+    ----------
+    station : colorstation.station.Station
+    names : the two projector names, leader first
+    variant : variant name
+    options : SolveOptions (its method must be ``lut``)
+    poses : {name: Pose} overrides of the scene's poses
+    scale : image resolution relative to the projectors' (previews)
+    method : ``search`` or ``greedy``, the split the images carry
+    geometries : {name: PixelGeometry} already cast at ``scale`` (and the
+        pose), used instead of casting again (a caller that keeps them)
+    cancelled : called between the stages of the solve and between the
+        search's linearisations; when it returns True the solve stops with
+        :class:`SolveCancelled` (a caller that has a newer pose for the
+        pair, or is closing)
+
+    Returns
+    -------
+    {name: SplitFrame}
+    """
+    names = list(names)
+    if len(names) != 2 or names[0] == names[1]:
+        raise ColorstationError(f"a split needs two different projectors, got {names}", key="--projector",
+                                expected="exactly two --projector names")
+    if method not in METHODS:
+        raise ColorstationError(f"unknown split method {method!r}", key="method", expected=" | ".join(METHODS))
+    if options.method != "lut":
+        raise ColorstationError(f"two projectors are split with the LUT method, not {options.method!r}",
+                                key="--method", expected="lut")
+    poses, geometries = poses or {}, geometries or {}
+
+    def check() -> None:
+        if cancelled is not None and cancelled():
+            raise SolveCancelled(f"the split of {names[0]} and {names[1]} was cancelled")
+
+    luts = [station.luts(name) for name in names]
+    geo = [geometries.get(name) or station.geometry(name, poses.get(name), scale) for name in names]
+    solo = [station.solve(name, variant, options, geometry=geo[i]) for i, name in enumerate(names)]
+    check()
+    t0 = time.perf_counter()
+    intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
+    partner = [partner_rows(geo[0], geo[1], intr[1]), partner_rows(geo[1], geo[0], intr[0])]
+    P = [overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i]) for i in (0, 1)]
+    u_solo = [lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64)))
+              for lut, f, g in zip(luts, solo, geo)]
+    check()
+    t1 = time.perf_counter()
+    u_known, pending = _edge_chains(luts, P, u_solo, options)
+    todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
+    splits = split_lead(luts, P[0].take(todo[0]), options, check)
+    results = {}
+    for name, split in splits.items():
+        check()
+        results[name] = _pair(luts, P, u_known, todo, split, options)
+    t2 = time.perf_counter()
+    out = {}
+    u, achieved = results[method]
+    for i, role in enumerate(("lead", "follow")):
+        solved = _solved(achieved[i], P[i], options)
+        frame = _frame(luts, i, solo[i], geo[i], P[i], u, achieved[i], solved, options)
+        alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
+        m = int(P[i].rows.size)
+        n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
+        counts = {f"{name}_solved": int(_solved(results[name][1][i], P[i], options).sum()) for name in METHODS}
+        frame.overlap.update(partner=names[1 - i], role=role, method=method, pixels=m, solved=n_solved, **counts,
+                             alone=int(alone.sum()), gained=gained, solved_fraction=n_solved / m if m else None,
+                             gained_fraction=gained / m if m else None)
+        frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3)
+        out[names[i]] = frame
+    return out
+
+
+def _solved(achieved, P, options) -> np.ndarray:
+    """(m,) bool: the predicted colour is within SOLVED_DELTA_E of the desired one."""
+    return delta_E(achieved, P.Lab_des, options.metric) <= SOLVED_DELTA_E
+
+
+def _predict(luts, P, own: int, u) -> np.ndarray:
+    """Lab (m, 3) at the points of projector ``own``: its pixel's value plus the partner pixel's."""
+    pair = np.zeros((P.rows.size, 2, 3))
+    pair[:, own] = u[own][P.rows]
+    pair[:, 1 - own] = u[1 - own][P.partner]
+    return XYZ_to_Lab(on_object_XYZ(luts, P, pair), luts[0].scene.white.XYZ_n)
+
+
+def _pair(luts, P, u_known, todo, split: Split, options):
+    """Both images from the leader's splits ``split`` at its pending pixels ``todo[0]``.
+
+    The follower's pending pixels ``todo[1]`` fill in the leader's values.
+    Then, for ``POLISH_ROUNDS``, every overlap pixel whose colour (its value
+    plus its partner pixel's) is off by more than SOLVED_DELTA_E fills in
+    its partner's value instead, leader first: this repairs a follower pixel
+    whose remainder left its gamut a pixel away from where the split was
+    made, and a leader pixel whose split changes fast (near where the colour
+    stops being feasible), making each such pair consistent.
+
+    Returns
+    -------
+    u : per projector, (n_i, 3) linear-light values of every hit
+    achieved : per projector, (m_i, 3) predicted Lab at its overlap points
+    """
+    lead_P, follow_P = P[0].take(todo[0]), P[1].take(todo[1])
+    u = [u_known[0].copy(), u_known[1].copy()]
+    u[0][lead_P.rows] = split.u[:, 0]
+    tail = fill(luts, follow_P, u[0][follow_P.partner], 1, options)
+    u[1][follow_P.rows] = tail.u[:, 1]
+    for _ in range(POLISH_ROUNDS):
+        for i in (0, 1):
+            bad = np.flatnonzero(~_solved(_predict(luts, P[i], i, u), P[i], options))
+            sub = P[i].take(bad)
+            fixed = fill(luts, sub, u[1 - i][sub.partner], i, options)
+            u[i][sub.rows[fixed.solved]] = fixed.u[fixed.solved, i]
+    return u, [_predict(luts, P[i], i, u) for i in (0, 1)]
+
+
+def _edge_chains(luts, P, u_solo, options):
+    """Overlap pixels whose partner's value does not depend on them, resolved in order.
+
+    Where the overlap ends, a pixel's partner may be solved alone, or follow
+    a third pixel: then its value is given, and the pixel fills in what it
+    leaves (``split_points.fill``). Each round does so for every pixel whose
+    partner's value is known, follower first, until none is left or
+    ``MAX_CHAIN`` rounds are done.
+
+    Returns
+    -------
+    u : per projector, (n_i, 3) linear-light values of every hit known so far
+    pending : per projector, (m_i,) bool, overlap pixels still to solve
+    """
+    u = [a.copy() for a in u_solo]
+    known = [np.ones(a.shape[0], dtype=bool) for a in u_solo]
+    for i in (0, 1):
+        known[i][P[i].rows] = False
+    for _ in range(MAX_CHAIN):
+        progress = False
+        for i in (1, 0):
+            ready = np.flatnonzero(~known[i][P[i].rows] & known[1 - i][P[i].partner])
+            if ready.size == 0:
+                continue
+            sub = P[i].take(ready)
+            split = fill(luts, sub, u[1 - i][sub.partner], i, options)
+            u[i][sub.rows] = split.u[:, i]
+            known[i][sub.rows] = True
+            progress = True
+        if not progress:
+            break
+    return u, [~known[i][P[i].rows] for i in (0, 1)]
+
+
+def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, achieved, solved, options) -> SplitFrame:
+    """``solo`` with the overlap pixels replaced by projector ``own``'s values ``u[own]``.
+
+    ``achieved`` (m, 3) is the Lab predicted at each overlap point from this
+    pixel's value and the other projector's actual value at the partner
+    pixel, so ``delta_E`` shows what the nearest-pixel registration leaves,
+    also where the pixel is solved (mask class 3).
+    """
+    rgb = solo.rgb.reshape(-1, 3).copy()
+    mask = solo.mask.reshape(-1).copy()
+    de = solo.delta_E.reshape(-1).copy()
+    lab = solo.achieved_Lab.reshape(-1, 3).copy()
+    pixels = geometry.index[P.rows]
+    rgb[pixels] = np.clip(luts[own].drive(u[own][P.rows]), 0.0, 1.0)
+    mask[pixels] = np.where(solved, MASK_OVERLAP, MASK_FALLBACK)
+    de[pixels] = delta_E(achieved, P.Lab_des, options.metric)
+    lab[pixels] = achieved
+    h, w = solo.mask.shape
+    values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
+    values.update(rgb=rgb.reshape(h, w, 3), mask=mask.reshape(h, w), delta_E=de.reshape(h, w),
+                  achieved_Lab=lab.reshape(h, w, 3), timings_ms=dict(solo.timings_ms))
+    return SplitFrame(**values)

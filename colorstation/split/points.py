@@ -1,0 +1,169 @@
+"""The overlap pixels of one projector, and the two steps that give them drive values.
+
+Used by :mod:`colorstation.split.overlap`. Projector 1 of eq. 19–23 is the leader
+(index 0), projector 2 the follower (index 1); values are linear-light
+coordinates u (colorstation.lut.linearize), (m, 2, 3) for the pair at m points.
+
+- :func:`split_lead` splits the colour at leader overlap points between the
+  two projectors (both methods, ``search`` and ``greedy``);
+- :func:`fill` gives one projector the value that completes the other's
+  given value at the partner pixel (eq. 22–23), or, where nothing does,
+  what ``options.out_of_gamut`` says (paper, end of Sec. 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation.solve.frame import desired_per_material
+from colorstation.split.correspondence import partner_form_factor
+from colorstation.fallback.dispatch import PixelContext, apply_fallback
+from colorstation.split.greedy import fill_in, greedy_split
+from colorstation.split.kernels import lut_forward
+from colorstation.split.search import search_split
+from colorstation.lut.transport import form_factor
+
+METHODS = ("search", "greedy")
+SOLVED_DELTA_E = 0.5
+"""A pair makes the colour when its ΔE* (options.metric) on the object is within this. A pair
+is exact at one of its two points; at the other the nearest-pixel registration leaves the
+change of both contributions over up to half a pixel, a few tenths for saturated colours on a
+280-pixel preview; a fifth of the just-noticeable difference (2.3) allows that."""
+
+
+@dataclass(frozen=True)
+class OverlapPoints:
+    """The split's inputs at m overlap pixels of one projector.
+
+    rows : (m,) rows of the projector's PixelGeometry; partner : (m,) rows of
+    the other projector's (its nearest pixel, correspondence.partner_rows);
+    material : (m,); g : (m, 2) form factors of (leader, follower) at the
+    points; ambient, T : (m, 3) XYZ_amb and T' = XYZ_des − XYZ_amb (eq. 19),
+    cd/m²; Lab_des : (m, 3).
+    """
+
+    rows: np.ndarray
+    partner: np.ndarray
+    material: np.ndarray
+    g: np.ndarray
+    ambient: np.ndarray
+    T: np.ndarray
+    Lab_des: np.ndarray
+
+    def take(self, keep: np.ndarray) -> "OverlapPoints":
+        """The points selected by ``keep`` (bool or indices)."""
+        return OverlapPoints(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+
+
+@dataclass
+class Split:
+    """Drive values of both projectors at m points.
+
+    u : (m, 2, 3) linear light (leader, follower); solved : (m,) bool, the
+    pair makes the colour (exactly, or within SOLVED_DELTA_E).
+    """
+
+    u: np.ndarray
+    solved: np.ndarray
+
+
+def overlap_points(station, luts, own: int, variant: str, options, geometry, other_geometry,
+                   partner: np.ndarray) -> OverlapPoints:
+    """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0."""
+    scene = station.scene
+    rows = np.flatnonzero(partner >= 0)
+    g_own = form_factor(geometry.distance[rows], geometry.cos_incidence[rows])
+    g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)     # eq. 17 at Q
+    material = geometry.material[rows]
+    ambient, T, Lab_des = (np.zeros((rows.size, 3)) for _ in range(3))
+    for k, XYZ_des in desired_per_material(luts[own], variant, geometry, options).items():
+        sel = material == k
+        ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
+        T[sel] = XYZ_des - ambient[sel]                                              # eq. 19
+        Lab_des[sel] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
+    g = np.stack([g_own, g_other] if own == 0 else [g_other, g_own], axis=1)
+    return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des)
+
+
+def materials(P: OverlapPoints, luts):
+    """(indices into P, the (leader, follower) TetraLUTs) per material present."""
+    for k in np.unique(P.material):
+        yield np.flatnonzero(P.material == k), tuple(lut.material(int(k)).tetra for lut in luts)
+
+
+def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
+    """Split the colour at each point between leader and follower, for each method.
+
+    ``search`` (split_search) and ``greedy`` (split_greedy, the paper's
+    eq. 19–23). Where no split is found the leader shows its greedy colour
+    (step 4 of split_greedy), or black with ``out_of_gamut = black``, and the
+    follower's value is left to :func:`fill`. ``check`` is passed to the search
+    (``split_search.search_split``).
+    """
+    m = P.rows.size
+    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in METHODS}
+    for idx, tetra in materials(P, luts):
+        u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.backend)
+        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.backend, check)
+        # the search never does worse than the greedy: where it finds nothing, the greedy's split
+        # (or, unsolved, its colour) is taken
+        u_s[~ok_s] = u_g[~ok_s]
+        ok_s |= ok_g
+        if options.out_of_gamut == "black":
+            u_g[~ok_g] = 0.0
+            u_s[~ok_s] = 0.0
+        for name, u, ok in (("greedy", u_g, ok_g), ("search", u_s, ok_s)):
+            out[name].u[idx], out[name].solved[idx] = u, ok
+    return out
+
+
+def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Split:
+    """Projector ``own``'s values completing the other's given values ``u_other`` (m, 3), eq. 22–23.
+
+    The remainder (T' − g_other · LUT_other(u_other)) / g_own is inverted
+    exactly where it lies in ``own``'s gamut. Where it lies just outside
+    (the other's value was chosen for a point a fraction of a pixel away,
+    with ``own`` at a limit there), the colour of smallest ΔE* on the object
+    (eq. 14, ``colorstation.fallback.nearest.search`` through ``apply_fallback``), the other's
+    light counted as ambient, is as good: it counts as solved within
+    ``SOLVED_DELTA_E``. Beyond that the colour is out of reach and
+    ``options.out_of_gamut`` decides ``own``'s value: black, clip (the last
+    in-gamut point towards the remainder) or that nearest colour.
+    """
+    m = P.rows.size
+    split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool))
+    split.u[:, 1 - own] = u_other
+    XYZ_n = luts[0].scene.white.XYZ_n
+    for idx, tetra in materials(P, luts):
+        coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.backend)
+        split.u[idx[found], own] = coords[found]
+        split.solved[idx] = found
+        bad = idx[~found]
+        if bad.size == 0:
+            continue
+        g_own = P.g[bad, own]
+        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * lut_forward(tetra[1 - own], u_other[bad])
+        remainder = (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None]
+        context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
+        u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.backend)
+        close = delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad],
+                        options.metric) <= SOLVED_DELTA_E
+        far = ~close
+        if options.out_of_gamut != "nearest" and far.any():
+            context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)
+            u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.backend)
+        split.u[bad, own] = u
+        split.solved[bad] = close
+    return split
+
+
+def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
+    """(m, 3) XYZ on the object of pairs u (m, 2, 3): g_1 LUT_1(u_1) + g_2 LUT_2(u_2) + XYZ_amb (eq. 4–5)."""
+    XYZ = P.ambient.copy()
+    for idx, tetra in materials(P, luts):
+        for i in (0, 1):
+            XYZ[idx] += P.g[idx, i, None] * lut_forward(tetra[i], u[idx, i])
+    return XYZ

@@ -1,0 +1,270 @@
+"""The LUT measurement dialog: a :class:`MeasurementSession` run in a worker thread.
+
+The dialog shows the patches on the projector through :class:`QtPatchDisplay`
+(on the chosen screen) and reports progress: patches done / total, time per
+patch, time left, the last reading's Y and the drift checks. Stop ends the
+session after the patch in progress; Start on the same session directory
+resumes it (the journal keeps every reading). Errors (instrument, journal,
+parameters) are shown in the dialog.
+
+The instrument and the session parameters are built as ``colorstation measure
+lut`` builds them, with that command's helpers.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, fields, replace
+
+from PyQt6.QtCore import pyqtSignal
+from PyQt6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
+                             QProgressBar, QPushButton, QSpinBox, QVBoxLayout)
+
+from colorstation.instruments.base import MODELS
+from gui.outputs.patch_display import QtPatchDisplay
+from gui.dialogs.session import SessionDialog, SessionThread
+
+
+@dataclass(frozen=True)
+class MeasureSetup:
+    """What to measure; the names are those of ``colorstation measure lut``'s options.
+
+    ``grid`` or ``nodes`` (percent list) picks the grid; ``screen`` the patch screen
+    (``None``: the last one).
+    """
+
+    instrument: str
+    session: str
+    port: str | None = None
+    grid: int | None = None
+    nodes: str | None = None
+    screen: int | None = None
+    simulate: bool = False
+    scene: str | None = None
+    projector: str | None = None
+    pixel: str | None = None
+    repeat: int = 1
+    drift_every: int = 0
+    settle: float = 0.0
+    timeout: float | None = None
+    patch_seconds: float = 0.0
+    baud: int | None = None
+    spotread: str | None = None
+    spotread_mode: str = "emissive"
+
+    @classmethod
+    def from_args(cls, args) -> "MeasureSetup":
+        return cls(**{f.name: getattr(args, f.name) for f in fields(cls) if hasattr(args, f.name)})
+
+    def namespace(self) -> argparse.Namespace:
+        return argparse.Namespace(**{f.name: getattr(self, f.name) for f in fields(self)})
+
+
+class _BothDisplays:
+    """With ``--simulate``: the patch goes on the screen and lights the simulated instrument."""
+
+    def __init__(self, *displays):
+        self.displays = displays
+
+    def show(self, rgb) -> None:
+        for display in self.displays:
+            display.show(rgb)
+
+
+class _WatchedInstrument:
+    """The instrument, reporting each reading to ``on_reading`` (for the dialog's last Y)."""
+
+    def __init__(self, instrument, on_reading):
+        self.instrument, self.on_reading = instrument, on_reading
+
+    def __enter__(self):
+        self.instrument.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.instrument.__exit__(*exc)
+
+    def measure(self):
+        reading = self.instrument.measure()
+        self.on_reading(reading)
+        return reading
+
+
+class MeasureThread(SessionThread):
+    """Builds the instrument and the session from a :class:`MeasureSetup` and runs it.
+
+    Exactly one of ``succeeded(SessionResult)``, ``stopped(str)``, ``failed(str)`` is
+    emitted at the end.
+    """
+
+    progressed = pyqtSignal(object)  # Progress
+    drifted = pyqtSignal(object)  # DriftCheck
+    reading = pyqtSignal(object)  # Reading
+
+    def __init__(self, setup: MeasureSetup, display, parent=None):
+        super().__init__(parent)
+        self.setup, self.display = setup, display
+        self.session = None
+        self._stop_requested = False
+
+    def request_stop(self) -> None:
+        self._stop_requested = True
+        if self.session is not None:
+            self.session.request_stop()
+
+    def stop_exceptions(self):
+        from colorstation.measure.session import SessionStopped
+
+        return (SessionStopped,)
+
+    def _run(self):
+        from colorstation.cli.instrument import driver_options
+        from colorstation.cli.measure import _scene_context
+        from colorstation.errors import MeasurementError
+        from colorstation.instruments.base import open_instrument
+        from colorstation.measure.plan import SessionParams, parse_percent_list, uniform_nodes
+        from colorstation.measure.session import MeasurementSession
+
+        args = self.setup.namespace()
+        if not args.simulate and not args.port:
+            raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
+        if args.grid is None and not args.nodes:
+            raise MeasurementError("no grid", key="--grid", expected="--grid N or --nodes LIST")
+        nodes = uniform_nodes(args.grid) if args.grid is not None else (parse_percent_list(args.nodes, "--nodes"),) * 3
+        name, pixel, surface, scene_path = _scene_context(args)
+        params = SessionParams(nodes, args.instrument, repeat=args.repeat, drift_every=args.drift_every,
+                               projector=name, scene=scene_path, measurement_pixel=pixel, simulate=args.simulate)
+        options = driver_options(args.instrument, args)
+        simulator, display, port = None, self.display, args.port
+        if args.simulate:
+            from colorstation.simulate.measure import simulated_station
+
+            simulator, sim_display, port, sim_options = simulated_station(args.instrument, surface,
+                                                                          patch_seconds=args.patch_seconds)
+            options.update(sim_options)
+            display = _BothDisplays(self.display, sim_display)
+        try:
+            instrument = _WatchedInstrument(open_instrument(args.instrument, port, timeout_s=args.timeout,
+                                                            **options), self.reading.emit)
+            self.session = MeasurementSession(args.session, params, instrument, display, settle_s=args.settle,
+                                              progress=self.progressed.emit, on_drift=self.drifted.emit)
+            if self._stop_requested:
+                self.session.request_stop()
+            return self.session.run()
+        finally:
+            if simulator is not None:
+                simulator.stop()
+
+
+class MeasureWindow(SessionDialog):
+    """Set up, run, stop and resume a LUT measurement session."""
+
+    def __init__(self, setup: MeasureSetup, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle("colorstation — measure LUT" + (f": {setup.projector}" if setup.projector else ""))
+        self.setup = setup
+        self.display: QtPatchDisplay | None = None
+        self._build()
+
+    def _build(self) -> None:
+        s = self.setup
+        self.instrument = QComboBox()
+        self.instrument.addItems(list(MODELS))
+        self.instrument.setCurrentText(s.instrument)
+        self.port = QLineEdit(s.port or "")
+        self.session_dir = QLineEdit(s.session)
+        self.grid = QSpinBox(minimum=2, maximum=64, value=s.grid or 9)
+        self.nodes = QLineEdit(s.nodes or "")
+        self.nodes.setPlaceholderText("percent list, e.g. 0,5,18,50,100 (instead of the grid)")
+        self.screen = QSpinBox(minimum=-1, maximum=16, value=-1 if s.screen is None else s.screen)
+        self.screen.setSpecialValueText("last screen")
+        self.simulate = QCheckBox("simulated projector and instrument")
+        self.simulate.setChecked(s.simulate)
+        form = QFormLayout()
+        for label, widget in (("Instrument", self.instrument), ("Port", self.port), ("Session", self.session_dir),
+                              ("Grid nodes", self.grid), ("Nodes", self.nodes), ("Patch screen", self.screen),
+                              ("", self.simulate)):
+            form.addRow(label, widget)
+        self.bar = QProgressBar(minimum=0, maximum=100, value=0)
+        self.patches, self.per_patch, self.left = QLabel("patches —"), QLabel("— per patch"), QLabel("— left")
+        self.last_Y, self.drift, self.status = QLabel("last Y —"), QLabel("drift —"), QLabel("")
+        self.status.setWordWrap(True)
+        self.start_button, self.stop_button = QPushButton("Start"), QPushButton("Stop")
+        self.stop_button.setEnabled(False)
+        self.start_button.clicked.connect(self.start)
+        self.stop_button.clicked.connect(self.stop)
+        buttons = QHBoxLayout()
+        buttons.addStretch(1)
+        buttons.addWidget(self.start_button)
+        buttons.addWidget(self.stop_button)
+        layout = QVBoxLayout(self)
+        layout.addLayout(form)
+        layout.addWidget(self.bar)
+        for label in (self.patches, self.per_patch, self.left, self.last_Y, self.drift, self.status):
+            layout.addWidget(label)
+        layout.addLayout(buttons)
+
+    def current_setup(self) -> MeasureSetup:
+        """The setup with the form's values."""
+        nodes = self.nodes.text().strip() or None
+        return replace(self.setup, instrument=self.instrument.currentText(), port=self.port.text().strip() or None,
+                       session=self.session_dir.text().strip(), grid=None if nodes else self.grid.value(),
+                       nodes=nodes, screen=None if self.screen.value() < 0 else self.screen.value(),
+                       simulate=self.simulate.isChecked())
+
+    def start(self) -> None:
+        """Start (or resume) the session in the worker thread."""
+        if self.running():
+            return
+        setup = self.current_setup()
+        if not setup.session:
+            self.show_status("no session directory", error=True)
+            return
+        if self.display is None or self.display.screen_index != setup.screen:
+            if self.display is not None:
+                self.display.close()
+            self.display = QtPatchDisplay(setup.screen, self)
+        self.result = None
+        worker = MeasureThread(setup, self.display, self)
+        worker.progressed.connect(self._on_progress)
+        worker.drifted.connect(self._on_drift)
+        worker.reading.connect(self._on_reading)
+        worker.succeeded.connect(self._on_success)
+        self.start_button.setEnabled(False)
+        self.stop_button.setEnabled(True)
+        self.start_worker(worker, "measuring…")
+
+    def stop(self) -> None:
+        """Stop after the patch in progress."""
+        if self.running():
+            self.worker.request_stop()
+            self.stop_button.setEnabled(False)
+            self.show_status("stopping after this patch…")
+
+    def release(self) -> None:
+        if self.display is not None:
+            self.display.close()
+
+    def _on_progress(self, p) -> None:
+        from colorstation.cli.measure import _duration
+
+        self.bar.setMaximum(p.total)
+        self.bar.setValue(p.done)
+        self.patches.setText(f"patches {p.done} / {p.total}")
+        self.per_patch.setText(f"{p.seconds_per_patch:.2f} s per patch (last {p.seconds_last:.2f} s)")
+        self.left.setText(f"{_duration(p.seconds_left)} left")
+
+    def _on_reading(self, reading) -> None:
+        self.last_Y.setText(f"last Y {float(reading.XYZ[1]):.5g} cd/m² ({reading.status})")
+
+    def _on_drift(self, d) -> None:
+        self.drift.setText(f"drift after {d.after_patches} patches: white Y {d.Y:.5g} cd/m², "
+                           f"ΔY {d.delta_Y_percent:+.3f} %, Δxy {d.delta_xy:.5f}")
+
+    def _on_success(self, result) -> None:
+        self.result = result
+        self.bar.setMaximum(result.patches)
+        self.bar.setValue(result.patches)
+        self.patches.setText(f"patches {result.patches} / {result.patches}")
+        lines = [f"done: {result.path} ({result.resumed_from} from earlier runs, {result.measured_now} now)"]
+        self.show_status("\n".join(lines + [f"warning: {w}" for w in result.warnings]))

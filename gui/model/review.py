@@ -1,0 +1,353 @@
+"""Qt-free station state: scene, variant, solve options, split, poses, latest frames, rates.
+
+The model holds what the designer has chosen and what the workers have
+solved; it never imports Qt. Each change is announced on an :class:`Event`
+of ``model.events`` (napari style: one event per field, callbacks get the
+new value or the projector name; gui.model.events). Widgets listen; the application connects
+``events.request`` to its solve workers. The jobs and frames themselves
+are in :mod:`gui.model.jobs`.
+
+Clocks are ``time.monotonic`` seconds unless a test passes its own.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from colorstation.solve.frame import SolveOptions
+from colorstation.errors import ColorstationError
+from colorstation.poses import Pose
+from gui.model.events import Events, RateMeter
+from gui.model.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
+from gui.model.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
+
+POSE_SOURCES = ("scene", "manual", "trajectory", "tracking")
+# preview: the live overlay, each projector alone at the preview scale; split: the pair solved
+# together at the preview scale; full: the projector image at full resolution (the pair together
+# while the split is on)
+KINDS = ("preview", "split", "full")
+PAIR_KINDS = ("split", "full")
+DEFAULT_PREVIEW_SCALE = 0.25  # 350 × 262 for the demo's 1400 × 1050: ≥ 20 fps on 2 cores
+PREVIEW_SCALES = (0.2, 0.5)  # range offered in the UI
+
+
+@dataclass
+class ProjectorState:
+    """What the station knows about one projector. Set by the model: ``partner``, the other
+    projector's state while the two are split (else None); ``matches_settings(job)``, whether
+    a job has the current scene, variant, options and scale; ``frozen``, the frames on
+    screen ("display", "overlay") when tracking was lost, kept while it is."""
+
+    name: str
+    scene_pose: Pose
+    pose: Pose
+    tracked_body: int | None
+    source: str = "scene"
+    pose_stamp: float = 0.0
+    tracking_lost: bool = False
+    frames: dict[str, SolvedFrame] = field(default_factory=dict)
+    rates: dict[str, RateMeter] = field(default_factory=lambda: {k: RateMeter() for k in KINDS})
+    latency_ms: dict[str, float] = field(default_factory=dict)
+    partner: ProjectorState | None = field(default=None, repr=False)
+    matches_settings: Callable[[SolveJob], bool] = field(default=lambda job: True, repr=False)
+    frozen: dict[str, SolvedFrame | None] = field(default_factory=dict, repr=False)
+
+    def split_frame(self, kind: str) -> SolvedFrame | None:
+        """The pair-solved frame of ``kind`` ("split" or "full") if it shows the current state:
+        solved for this pair with this projector's and the partner's current poses and the
+        current settings; else None."""
+        solved = self.frames.get(kind)
+        if solved is None or self.partner is None:
+            return None
+        job = solved.job
+        return solved if (job.pair is not None and job.pose_stamp == self.pose_stamp
+                          and job.partner_stamp == self.partner.pose_stamp and self.matches_settings(job)) else None
+
+    def display_frame(self) -> SolvedFrame | None:
+        """The frame to show. Split with a partner: the current full-resolution split, else the
+        current preview-scale split, else the preview. Alone: full resolution when it is as new
+        as the preview. While tracking is lost: the frame shown when it was lost."""
+        if self.tracking_lost and "display" in self.frozen:
+            return self.frozen["display"]
+        preview = self.frames.get("preview")
+        if self.partner is not None:
+            return self.split_frame("full") or self.split_frame("split") or preview
+        full = self.frames.get("full")
+        if (full is not None and full.job.pair is None
+                and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp)):
+            return full
+        return preview
+
+    def status(self) -> str:
+        """"tracking lost", "solving" (nothing to show yet), "live" (trajectory or tracking) or "ready"."""
+        if self.tracking_lost:
+            return "tracking lost"
+        if self.display_frame() is None:
+            return "solving"
+        return "live" if self.source in ("trajectory", "tracking") else "ready"
+
+    def overlay_frame(self) -> SolvedFrame | None:
+        """The preview-scale frame (the 3D view's): the current split, else the preview."""
+        if self.tracking_lost and "overlay" in self.frozen:
+            return self.frozen["overlay"]
+        return self.split_frame("split") or self.frames.get("preview") or self.display_frame()
+
+    def split_pending(self) -> bool:
+        """Split with a partner, but no current split frame on screen yet (a pair job is on its way)."""
+        if self.partner is None or self.tracking_lost:
+            return False
+        shown = self.display_frame()
+        return shown is None or shown.job.pair is None
+
+
+class DisplaySettings:
+    """How frames are shown (shared by the 2D and 3D views). Events: ``mode`` (mode),
+    ``overlay`` (bool), ``de_max`` (ΔE at the top of the heat-map scale)."""
+
+    MODES = tuple(DISPLAY_MODES)
+
+    def __init__(self, mode: str = "appearance", overlay: bool = True, de_max: float = DEFAULT_DE_MAX):
+        self.events = Events("mode", "overlay", "de_max")
+        self.mode, self.overlay, self.de_max = mode, overlay, de_max
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in self.MODES:
+            raise ColorstationError(f"unknown display mode {mode!r}", expected=" | ".join(self.MODES))
+        if mode != self.mode:
+            self.mode = mode
+            self.events.mode.emit(mode)
+
+    def set_overlay(self, on: bool) -> None:
+        if bool(on) != self.overlay:
+            self.overlay = bool(on)
+            self.events.overlay.emit(self.overlay)
+
+    def set_de_max(self, de_max: float) -> None:
+        if not de_max > 0:
+            raise ColorstationError(f"ΔE scale {de_max}", expected="a ΔE > 0")
+        if de_max != self.de_max:
+            self.de_max = float(de_max)
+            self.events.de_max.emit(self.de_max)
+
+
+class StationModel:
+    """The review session. Events (callback arguments in brackets):
+
+    ``station`` (station) a scene was loaded · ``variant`` (name) ·
+    ``options`` (SolveOptions) · ``preview_scale`` (scale) ·
+    ``pose`` (projector) · ``source`` (projector) · ``tracking`` (projector)
+    lost/regained · ``frame`` (projector, kind) a solved frame was accepted ·
+    ``request`` (projector) its image no longer matches the state ·
+    ``split`` (bool) the split setting · ``error`` (message).
+
+    With ``split`` on (the default) the first two projectors (:attr:`split_pair`)
+    are solved together where they overlap: their "split" and "full" jobs are
+    one :class:`PairJob` each; the live "preview" stays one projector alone.
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self.events = Events("station", "variant", "options", "preview_scale", "pose", "source",
+                             "tracking", "frame", "request", "split", "error")
+        self.station = None
+        self.variant: str | None = None
+        self.options = SolveOptions()  # black out of gamut (paper, engine default)
+        self.preview_scale = DEFAULT_PREVIEW_SCALE
+        self.split = True  # applies when the scene has two projectors or more
+        self.projectors: dict[str, ProjectorState] = {}
+
+    @property
+    def scene(self):
+        return None if self.station is None else self.station.scene
+
+    @property
+    def split_pair(self) -> tuple[str, str] | None:
+        """(leader, follower) solved together, or None (split off, or fewer than two projectors)."""
+        return choose_pair(self.projectors) if self.split else None
+
+    def split_note(self) -> str | None:
+        """A warning while the split leaves projectors out (more than two), else None."""
+        return pair_note(self.projectors) if self.split else None
+
+    def set_station(self, station, variant: str | None = None) -> None:
+        """Take a loaded :class:`colorstation.station.Station`; poses reset to the scene's."""
+        scene = station.scene
+        if not scene.variants:
+            raise ColorstationError("the scene has no variants", file=scene.source, key="variants")
+        if variant is not None and variant not in scene.variants:
+            raise ColorstationError(f"unknown variant {variant!r}", file=scene.source, key="variants",
+                                    expected=f"one of {sorted(scene.variants)}")
+        self.station = station
+        self.variant = variant or (self.variant if self.variant in scene.variants else next(iter(scene.variants)))
+        now = self.clock()
+        self.projectors = {
+            name: ProjectorState(name, spec.pose, spec.pose,
+                                 None if spec.tracking is None else spec.tracking.body, pose_stamp=now,
+                                 matches_settings=self._matches_settings)
+            for name, spec in scene.projectors.items()}
+        self._link_pair()
+        self.events.station.emit(station)
+        self._request_all()
+
+    def set_variant(self, variant: str) -> None:
+        if self.scene is None or variant not in self.scene.variants:
+            raise ColorstationError(f"unknown variant {variant!r}", key="variant",
+                                    expected="a variant of the scene")
+        if variant != self.variant:
+            self.variant = variant
+            self.events.variant.emit(variant)
+            self._request_all()
+
+    def set_options(self, **changes) -> None:
+        """Change SolveOptions fields (``out_of_gamut``, ``lightness_scale`` …); validated."""
+        options = replace(self.options, **changes)
+        if options != self.options:
+            self.options = options
+            self.events.options.emit(options)
+            self._request_all()
+
+    def set_preview_scale(self, scale: float) -> None:
+        lo, hi = PREVIEW_SCALES
+        if not lo <= scale <= hi:
+            raise ColorstationError(f"preview scale {scale}", key="preview_scale", expected=f"{lo} … {hi}")
+        if scale != self.preview_scale:
+            self.preview_scale = scale
+            self.events.preview_scale.emit(scale)
+            self._request_all()
+
+    def set_split(self, on: bool) -> None:
+        """Solve the first two projectors together where they overlap (on) or each alone."""
+        if bool(on) != self.split:
+            self.split = bool(on)
+            self._link_pair()
+            self.events.split.emit(self.split)
+            self._request_all()
+
+    def set_source(self, name: str, source: str) -> None:
+        """Choose where projector ``name`` takes its pose from; "scene" restores the scene pose."""
+        if source not in POSE_SOURCES:
+            raise ColorstationError(f"unknown pose source {source!r}", expected=" | ".join(POSE_SOURCES))
+        state = self.projectors[name]
+        if source == "tracking" and state.tracked_body is None:
+            raise ColorstationError(f"projector {name!r} has no tracking body", file=self.scene.source,
+                                    key=f"projectors.{name}.tracking")
+        if source == state.source:
+            return
+        state.source = source
+        if state.tracking_lost:
+            state.tracking_lost = False
+            self.events.tracking.emit(name)
+        self.events.source.emit(name)
+        if source == "scene":
+            self.set_pose(name, state.scene_pose, "scene")
+
+    def set_pose(self, name: str, pose: Pose, source: str, stamp: float | None = None) -> bool:
+        """A new pose from ``source``; ignored (False) unless it is the projector's source."""
+        state = self.projectors[name]
+        if source != state.source:
+            return False
+        state.pose = pose
+        state.pose_stamp = self.clock() if stamp is None else stamp
+        self.events.pose.emit(name)
+        self._request(name)
+        return True
+
+    def set_tracking_lost(self, name: str, lost: bool) -> None:
+        """Mark a tracked projector lost (its image freezes) or tracked again."""
+        state = self.projectors[name]
+        if lost != state.tracking_lost:
+            state.frozen = {"display": state.display_frame(), "overlay": state.overlay_frame()} if lost else {}
+            state.tracking_lost = lost
+            self.events.tracking.emit(name)
+            if not lost:
+                self._request(name)
+
+    def job(self, name: str, kind: str) -> SolveJob | PairJob | None:
+        """The job that brings ``kind`` of projector ``name`` up to date: its pair's
+        :class:`PairJob` while it is split, else a :class:`SolveJob`; None while frozen
+        and for "split" of a projector solved alone.
+
+        A pair is solved while either projector is tracked, a frozen one at its last
+        pose; only the other one's frame is accepted (see :meth:`accept_frame`).
+        """
+        pair = self._pair_for(name, kind)
+        if pair is not None:
+            states = [self.projectors[n] for n in pair]
+            if all(s.tracking_lost for s in states):
+                return None
+            return PairJob(self.station, pair, kind, self.variant, self.options, {s.name: s.pose for s in states},
+                           self._scale(kind), {s.name: s.pose_stamp for s in states}, self.clock())
+        state = self.projectors[name]
+        if state.tracking_lost or kind == "split":
+            return None
+        return SolveJob(self.station, name, kind, self.variant, self.options, state.pose, self._scale(kind),
+                        state.pose_stamp, self.clock())
+
+    def expects(self, job: SolveJob | PairJob) -> bool:
+        """Whether a job fits the split setting: a pair job for :attr:`split_pair`, a single
+        job for a projector (and kind) the split leaves alone (waiting ones that do not are dropped)."""
+        if isinstance(job, PairJob):
+            return job.names == self._pair_for(job.names[0], job.kind)
+        return self._pair_for(job.projector, job.kind) is None
+
+    def accept_frame(self, solved: SolvedFrame) -> bool:
+        """Store a solved frame unless it is stale (other scene, variant, options or scale,
+        solved alone or as a pair against the split setting, older poses than the frame
+        kept, or the projector is frozen); announces ``frame``."""
+        job = solved.job
+        state = self.projectors.get(job.projector)
+        if (state is None or state.tracking_lost or not self._matches_settings(job)
+                or job.pair != self._pair_for(job.projector, job.kind)):
+            return False
+        current = state.frames.get(job.kind)
+        if current is not None and _older(job, current.job):
+            return False
+        now = self.clock()
+        state.frames[job.kind] = solved
+        state.rates[job.kind].tick(now)
+        state.latency_ms[job.kind] = (now - job.pose_stamp) * 1e3
+        self.events.frame.emit(job.projector, job.kind)
+        return True
+
+    def report_error(self, message: str) -> None:
+        self.events.error.emit(message)
+
+    def rate(self, name: str, kind: str) -> float:
+        return self.projectors[name].rates[kind].rate(self.clock())
+
+    def _scale(self, kind: str) -> float:
+        return 1.0 if kind == "full" else self.preview_scale
+
+    def _matches_settings(self, job: SolveJob) -> bool:
+        return (job.station is self.station and job.variant == self.variant and job.options == self.options
+                and job.scale == self._scale(job.kind))
+
+    def _pair_for(self, name: str, kind: str) -> tuple[str, str] | None:
+        """The pair that solves ``kind`` of projector ``name``, or None (solved alone)."""
+        pair = self.split_pair
+        return pair if kind in PAIR_KINDS and pair is not None and name in pair else None
+
+    def _link_pair(self) -> None:
+        for state in self.projectors.values():
+            state.partner = None
+        pair = self.split_pair
+        if pair is not None:
+            lead, follow = (self.projectors[n] for n in pair)
+            lead.partner, follow.partner = follow, lead
+
+    def _request(self, name: str) -> None:
+        if not self.projectors[name].tracking_lost:
+            self.events.request.emit(name)
+
+    def _request_all(self) -> None:
+        for name in self.projectors:
+            self._request(name)
+
+
+def _older(job: SolveJob, than: SolveJob) -> bool:
+    """``job`` was solved at an older pose than ``than`` (for one pair: or an older partner pose)."""
+    if job.pose_stamp != than.pose_stamp:
+        return job.pose_stamp < than.pose_stamp
+    return job.pair is not None and job.pair == than.pair and job.partner_stamp < than.partner_stamp

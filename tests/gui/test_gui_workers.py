@@ -1,0 +1,231 @@
+"""Solve and load workers: latest wins, failures reported, threads joined."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from colorstation.solve.frame import SolveOptions
+from colorstation.errors import ColorstationError, SolveCancelled
+from colorstation.poses import look_at
+from gui.model.jobs import solve_job
+from gui.model.review import StationModel
+from gui.workers import SceneLoader, SolveThread, connect_workers
+from colorstation.solve.frame import MASK_OVERLAP
+from test_gui_models import FakeStation, fake_split
+
+
+@pytest.fixture
+def worker(qtbot):
+    thread = SolveThread("preview")
+    thread.start()
+    yield thread
+    thread.stop()
+    assert not thread.isRunning()
+
+
+def _jobs(model, xs, name="left"):
+    model.set_source(name, "manual")
+    jobs = []
+    for x in xs:
+        model.set_pose(name, look_at((x, -0.2, 1.5), (x, 0, 0)), "manual")
+        jobs.append(model.job(name, "preview"))
+    return jobs
+
+
+def test_latest_wins_when_jobs_come_faster_than_solves(qtbot, worker):
+    station = FakeStation(delay=0.05)
+    model = StationModel()
+    model.set_station(station)
+    results = []
+    worker.solved.connect(results.append)
+    jobs = _jobs(model, [0.01 * i for i in range(30)])
+    for job in jobs:
+        worker.submit(job)
+    qtbot.waitUntil(lambda: bool(results) and results[-1].job is jobs[-1], timeout=3000)
+    assert worker.pending() == 0
+    assert len(results) <= 4  # the first, perhaps one in flight, and the newest
+    assert worker.superseded >= len(jobs) - 4
+    assert worker.completed == len(results)
+    assert [r.job.pose.position[0] for r in results] == sorted(r.job.pose.position[0] for r in results)
+
+
+def test_projectors_take_turns_and_geometry_is_reused(qtbot, worker):
+    station = FakeStation()
+    model = StationModel()
+    model.set_station(station)
+    results = []
+    worker.solved.connect(results.append)
+    worker.submit(model.job("left", "preview"))
+    worker.submit(model.job("right", "preview"))
+    qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
+    assert {r.job.projector for r in results} == {"left", "right"}
+    cache = {}
+    first = solve_job(model.job("left", "preview"), cache)
+    model.set_options(out_of_gamut="clip")
+    second = solve_job(model.job("left", "preview"), cache)
+    assert second.geometry is first.geometry  # same pose: no new ray cast
+    assert second.stats["in_gamut_fraction"] == pytest.approx(first.stats["in_gamut_fraction"])
+
+
+def test_pair_jobs_latest_wins_per_pair_and_answer_per_projector(qtbot):
+    thread = SolveThread("split", split_solver=fake_split)
+    thread.start()
+    station = FakeStation(delay=0.03)
+    model = StationModel()
+    model.set_station(station)
+    results = []
+    thread.solved.connect(results.append)
+    model.set_source("left", "manual")
+    jobs = []
+    for x in [0.0025 * i for i in range(20)]:
+        model.set_pose("left", look_at((x, -0.2, 1.5), (x, 0, 0)), "manual")
+        jobs.append(model.job("right", "split"))  # asked for either projector: the pair's job
+        thread.submit(jobs[-1])
+    try:
+        qtbot.waitUntil(lambda: len(results) >= 2 and results[-1].job.pose_stamp == jobs[-1].pose_stamps["right"]
+                        and results[-2].job.pose_stamp == jobs[-1].pose_stamps["left"], timeout=3000)
+    finally:
+        thread.stop()
+    assert thread.superseded >= len(jobs) - 3 and len(station.pairs) <= 3
+    assert len(results) == 2 * thread.completed  # one SolvedFrame per projector per pair job
+    left, right = results[-2:]
+    assert (left.job.projector, right.job.projector) == ("left", "right")
+    assert left.job.pair == right.job.pair == ("left", "right") and left.job.kind == "split"
+    assert left.job.partner_stamp == right.job.pose_stamp and left.job.pose.position[0] == pytest.approx(0.0475)
+    assert left.geometry.width == left.frame.mask.shape[1] == 20  # the geometry the split was solved on
+    assert (left.frame.mask == MASK_OVERLAP).any() and left.stats["overlap"]["partner"] == "right"
+
+
+def test_a_newer_pair_job_cancels_the_running_split(qtbot):
+    started, stopped = threading.Event(), threading.Event()
+
+    def slow_split(station, names, *args, cancelled=None, **kwargs):
+        if not started.is_set():             # the first solve runs until it is told to stop
+            started.set()
+            deadline = time.monotonic() + 5
+            while not cancelled() and time.monotonic() < deadline:
+                time.sleep(0.005)
+            stopped.set()
+            raise SolveCancelled("cancelled")
+        return fake_split(station, names, *args, cancelled=cancelled, **kwargs)
+
+    thread = SolveThread("full", split_solver=slow_split)
+    thread.start()
+    model = StationModel()
+    model.set_station(FakeStation())
+    results, failures = [], []
+    thread.solved.connect(results.append)
+    thread.failed.connect(lambda job, message: failures.append(message))
+    thread.submit(model.job("left", "full"))
+    assert started.wait(2)
+    model.set_source("left", "manual")
+    model.set_pose("left", look_at((0.05, -0.2, 1.5), (0.05, 0, 0)), "manual")
+    newest = model.job("left", "full")
+    thread.submit(newest)
+    try:
+        qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
+    finally:
+        thread.stop()
+    assert stopped.is_set() and thread.cancelled == 1 and not failures   # cancelled, not an error
+    assert results[0].job.pose_stamp == newest.pose_stamps["left"]
+
+
+def test_stopping_cancels_a_running_split(qtbot):
+    started = threading.Event()
+
+    def endless_split(station, names, *args, cancelled=None, **kwargs):
+        started.set()
+        deadline = time.monotonic() + 10
+        while not cancelled() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        raise SolveCancelled("cancelled")
+
+    thread = SolveThread("full", split_solver=endless_split)
+    thread.start()
+    model = StationModel()
+    model.set_station(FakeStation())
+    thread.submit(model.job("left", "full"))
+    assert started.wait(2)
+    t0 = time.monotonic()
+    thread.stop()
+    assert not thread.isRunning() and time.monotonic() - t0 < 2
+
+
+def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):
+    model = StationModel()
+    station = FakeStation()
+    model.set_station(station)
+    full = SolveThread("full", split_solver=fake_split)  # started below: until then jobs wait
+    connect_workers(model, {"full": full})
+    model.set_split(False)
+    assert full.pending() == 2  # each projector alone
+    model.set_split(True)
+    assert full.pending() == 1  # the two single jobs dropped, the pair's job waits
+    results = []
+    full.solved.connect(results.append)
+    full.start()
+    try:
+        qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
+    finally:
+        full.stop()
+    assert station.pairs == [(("left", "right"), "sand", 1.0)] and station.solved == [
+        ("left", "sand", 1.0), ("right", "sand", 1.0)]  # solved by the split only
+    assert all(r.job.pair == ("left", "right") for r in results)
+
+
+class BrokenStation(FakeStation):
+    def solve(self, name, variant, options=SolveOptions(), pose=None, scale=1.0, geometry=None):
+        if variant == "red":
+            raise ColorstationError("no LUT for red", key="variants.red")
+        return super().solve(name, variant, options, pose, scale, geometry)
+
+
+def test_failures_are_reported_and_the_thread_goes_on(qtbot, worker):
+    model = StationModel()
+    model.set_station(BrokenStation())
+    errors, results = [], []
+    model.events.error.connect(errors.append)
+    connect_workers(model, {"preview": worker})
+    model.set_variant("red")
+    qtbot.waitUntil(lambda: len(errors) == 2, timeout=3000)  # both projectors
+    assert "no LUT for red" in errors[0] and "(preview)" in errors[0]
+    model.events.frame.connect(lambda name, kind: results.append(name))
+    model.set_variant("sand")
+    qtbot.waitUntil(lambda: sorted(results) == ["left", "right"], timeout=3000)
+
+
+def test_stop_drops_pending_jobs_and_joins(qtbot):
+    thread = SolveThread("full")
+    thread.start()
+    model = StationModel()
+    model.set_station(FakeStation(delay=0.2))
+    for job in _jobs(model, [0.0, 0.1]):
+        thread.submit(job)
+    thread.stop()
+    assert not thread.isRunning() and thread.completed <= 1
+
+
+def test_scene_loader_warms_up_and_reports_errors(qtbot):
+    loader = SceneLoader("fake.toml", SolveOptions(), "red", factory=lambda path: FakeStation(path))
+    with qtbot.waitSignal(loader.loaded, timeout=3000) as blocker:
+        loader.start()
+    loader.wait()
+    station = blocker.args[0]
+    assert sorted(station.solved) == [("left", "red", 0.05), ("right", "red", 0.05)]
+    bad = SceneLoader("fake.toml", SolveOptions(), "chrome", factory=lambda path: FakeStation(path))
+    with qtbot.waitSignal(bad.failed, timeout=3000) as blocker:
+        bad.start()
+    bad.wait()
+    assert "unknown variant 'chrome'" in blocker.args[0]
+
+    def missing(path):
+        raise ColorstationError("file not found", file=path)
+
+    gone = SceneLoader("nowhere.toml", SolveOptions(), factory=missing)
+    with qtbot.waitSignal(gone.failed, timeout=3000) as blocker:
+        gone.start()
+    gone.wait()
+    assert blocker.args[0] == "nowhere.toml: file not found"
