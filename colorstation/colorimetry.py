@@ -21,8 +21,11 @@ DEFAULT_OBSERVER = "CIE 1931 2 Degree Standard Observer"
 @lru_cache(maxsize=8)
 def _cmfs(observer: str) -> np.ndarray:
     if observer not in colour.MSDS_CMFS:
-        raise SceneError(f"unknown observer {observer!r}", key="observer",
-                         expected="a colour-science CMFS name, e.g. 'CIE 1931 2 Degree Standard Observer'")
+        raise SceneError(
+            f"unknown observer {observer!r}",
+            key="observer",
+            expected="a colour-science CMFS name, e.g. 'CIE 1931 2 Degree Standard Observer'",
+        )
     cmfs = colour.MSDS_CMFS[observer].copy().align(WORKING_SHAPE)
     values = np.asarray(cmfs.values, dtype=np.float64)
     values.setflags(write=False)
@@ -54,8 +57,11 @@ def spectral_to_XYZ(values: np.ndarray, observer: str = DEFAULT_OBSERVER) -> np.
 def illuminant_spectrum(name: str) -> np.ndarray:
     """Relative SPD of a colour-science illuminant on the working shape, (n_λ,)."""
     if name not in colour.SDS_ILLUMINANTS:
-        raise SceneError(f"unknown illuminant {name!r}", key="design.illuminant",
-                         expected="a colour-science illuminant name (D50, D65, A, …) or a CSV SPD")
+        raise SceneError(
+            f"unknown illuminant {name!r}",
+            key="design.illuminant",
+            expected="a colour-science illuminant name (D50, D65, A, …) or a CSV SPD",
+        )
     return np.asarray(colour.SDS_ILLUMINANTS[name].copy().align(WORKING_SHAPE).values, dtype=np.float64)
 
 
@@ -63,8 +69,11 @@ def scale_to_illuminance(spd: np.ndarray, illuminance: float, observer: str = DE
     """Scale a relative SPD (n_λ,) to spectral irradiance (W m⁻² nm⁻¹) giving ``illuminance`` lux."""
     E_v = spectral_to_XYZ(spd, observer)[1]
     if not E_v > 0:
-        raise SceneError("illuminant has no luminous power", key="design.illuminant",
-                         expected="an SPD with energy in the visible range")
+        raise SceneError(
+            "illuminant has no luminous power",
+            key="design.illuminant",
+            expected="an SPD with energy in the visible range",
+        )
     return spd * (illuminance / E_v)
 
 
@@ -93,8 +102,9 @@ class DesignWhite:
     irradiance: np.ndarray
 
 
-def design_white(illuminant: str | Spectrum, illuminance: float, observer: str = DEFAULT_OBSERVER,
-                 override=None) -> DesignWhite:
+def design_white(
+    illuminant: str | Spectrum, illuminance: float, observer: str = DEFAULT_OBSERVER, override=None
+) -> DesignWhite:
     """Reference white for CIELAB (formats.md, ``[design]``).
 
     A named illuminant uses colour-science's tabulated chromaticity for the
@@ -123,8 +133,7 @@ def design_white(illuminant: str | Spectrum, illuminance: float, observer: str =
 def XYZ_to_Lab(XYZ: np.ndarray, XYZ_n: np.ndarray) -> np.ndarray:
     """CIE 1976 L*a*b* of absolute XYZ (..., 3) against absolute white ``XYZ_n`` (3,)."""
     XYZ_n = np.asarray(XYZ_n, dtype=np.float64)
-    return colour.XYZ_to_Lab(np.asarray(XYZ, dtype=np.float64) / XYZ_n[1],
-                             colour.XYZ_to_xy(XYZ_n))
+    return colour.XYZ_to_Lab(np.asarray(XYZ, dtype=np.float64) / XYZ_n[1], colour.XYZ_to_xy(XYZ_n))
 
 
 def Lab_to_XYZ(Lab: np.ndarray, XYZ_n: np.ndarray) -> np.ndarray:

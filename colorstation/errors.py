@@ -23,8 +23,9 @@ class ColorstationError(Exception):
         What was expected instead.
     """
 
-    def __init__(self, message: str, *, file: str | Path | None = None,
-                 key: str | None = None, expected: str | None = None):
+    def __init__(
+        self, message: str, *, file: str | Path | None = None, key: str | None = None, expected: str | None = None
+    ):
         self.message = message
         self.file = None if file is None else str(file)
         self.key = key

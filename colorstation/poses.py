@@ -39,8 +39,9 @@ class Pose:
         R = np.asarray(self.rotation, dtype=np.float64)
         C = np.asarray(self.position, dtype=np.float64)
         if R.shape != (3, 3) or C.shape != (3,):
-            raise PoseError("pose has wrong shape", key="rotation/position",
-                            expected="rotation 3x3 and position of 3 numbers")
+            raise PoseError(
+                "pose has wrong shape", key="rotation/position", expected="rotation 3x3 and position of 3 numbers"
+            )
         R.setflags(write=False)
         C.setflags(write=False)
         object.__setattr__(self, "rotation", R)
@@ -65,15 +66,16 @@ def validate_rotation(R: np.ndarray, *, file=None, key="rotation") -> np.ndarray
     """
     R = np.asarray(R, dtype=np.float64)
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise PoseError("rotation must be a finite 3x3 matrix", file=file, key=key,
-                        expected="3 rows of 3 numbers")
+        raise PoseError("rotation must be a finite 3x3 matrix", file=file, key=key, expected="3 rows of 3 numbers")
     err = np.abs(R.T @ R - np.eye(3)).max()
     if err > ROTATION_TOLERANCE:
-        raise PoseError(f"rotation is not orthonormal (|RᵀR − I| = {err:.3g})",
-                        file=file, key=key, expected="an orthonormal matrix")
+        raise PoseError(
+            f"rotation is not orthonormal (|RᵀR − I| = {err:.3g})", file=file, key=key, expected="an orthonormal matrix"
+        )
     if np.linalg.det(R) < 0:
-        raise PoseError("rotation is a reflection (det < 0)", file=file, key=key,
-                        expected="a proper rotation, det = +1")
+        raise PoseError(
+            "rotation is a reflection (det < 0)", file=file, key=key, expected="a proper rotation, det = +1"
+        )
     U, _, Vt = np.linalg.svd(R)
     return U @ Vt
 
@@ -84,17 +86,14 @@ def pose_from_dict(data: dict, *, file=None) -> Pose:
         raise PoseError("pose must be an object", file=file, expected='{"rotation": …, "position": …}')
     for key in ("rotation", "position"):
         if key not in data:
-            raise PoseError(f"missing '{key}'", file=file, key=key,
-                            expected='{"rotation": 3x3, "position": [x, y, z]}')
+            raise PoseError(f"missing '{key}'", file=file, key=key, expected='{"rotation": 3x3, "position": [x, y, z]}')
     try:
         R = np.asarray(data["rotation"], dtype=np.float64)
         C = np.asarray(data["position"], dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise PoseError(f"not numeric: {exc}", file=file, key="rotation/position",
-                        expected="numbers") from None
+        raise PoseError(f"not numeric: {exc}", file=file, key="rotation/position", expected="numbers") from None
     if C.shape != (3,) or not np.all(np.isfinite(C)):
-        raise PoseError("position must be 3 finite numbers", file=file, key="position",
-                        expected="[x, y, z]")
+        raise PoseError("position must be 3 finite numbers", file=file, key="position", expected="[x, y, z]")
     return Pose(validate_rotation(R, file=file), C)
 
 

@@ -9,15 +9,15 @@ is half-loaded.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from colorstation.colorimetry import (DEFAULT_OBSERVER, DesignWhite, Lab_to_XYZ, cmfs, design_white,
-                                      reflected_XYZ)
+from colorstation.colorimetry import DEFAULT_OBSERVER, DesignWhite, Lab_to_XYZ, cmfs, design_white, reflected_XYZ
 from colorstation.errors import ColorstationError, SceneError
 from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
@@ -118,8 +118,12 @@ class Scene:
     def desired_XYZ(self, variant: str) -> dict[str, np.ndarray]:
         """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``."""
         if variant not in self.variants:
-            raise SceneError(f"unknown variant {variant!r}", file=self.source, key="variants",
-                             expected=f"one of {sorted(self.variants)}")
+            raise SceneError(
+                f"unknown variant {variant!r}",
+                file=self.source,
+                key="variants",
+                expected=f"one of {sorted(self.variants)}",
+            )
         out = {}
         for material, colour in self.variants[variant].items():
             if colour.kind == "lab":
@@ -174,8 +178,9 @@ class _Reader:
     def number(self, data: dict, key: str, name: str, default=..., positive=False) -> float:
         value = float(self.get(data, key, name, (int, float), "a number", default))
         if not np.isfinite(value) or (positive and value <= 0):
-            raise self.error(f"{key}.{name}", f"invalid value {value!r}",
-                             "a positive number" if positive else "a finite number")
+            raise self.error(
+                f"{key}.{name}", f"invalid value {value!r}", "a positive number" if positive else "a finite number"
+            )
         return value
 
     def file(self, data: dict, key: str, name: str) -> Path:
@@ -242,17 +247,33 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     materials, names, face_material, warnings = _materials(r, data, mesh)
     ambient = _ambient(r, data)
     white = _design(r, data, observer)
-    projectors = {name: _projector(r, name, spec, require_measurements)
-                  for name, spec in r.table(data.get("projectors"), "projectors").items()}
+    projectors = {
+        name: _projector(r, name, spec, require_measurements)
+        for name, spec in r.table(data.get("projectors"), "projectors").items()
+    }
     if not projectors:
         raise r.error("projectors", "no projector defined", "at least one [projectors.NAME] table")
-    variants = {name: _variant(r, name, spec, materials)
-                for name, spec in r.table(data.get("variants"), "variants").items()}
+    variants = {
+        name: _variant(r, name, spec, materials) for name, spec in r.table(data.get("variants"), "variants").items()
+    }
     if not variants:
         raise r.error("variants", "no variant defined", "at least one [variants.NAME] table")
-    return Scene(path, version, r.get(data, "", "name", str, "a string", path.stem), UNITS[units],
-                 observer, mesh, MappingProxyType(materials), names, face_material, ambient, white,
-                 MappingProxyType(projectors), MappingProxyType(variants), tuple(warnings))
+    return Scene(
+        path,
+        version,
+        r.get(data, "", "name", str, "a string", path.stem),
+        UNITS[units],
+        observer,
+        mesh,
+        MappingProxyType(materials),
+        names,
+        face_material,
+        ambient,
+        white,
+        MappingProxyType(projectors),
+        MappingProxyType(variants),
+        tuple(warnings),
+    )
 
 
 def _materials(r: _Reader, data: dict, mesh: Mesh):
@@ -263,8 +284,9 @@ def _materials(r: _Reader, data: dict, mesh: Mesh):
     face_material = np.full(len(mesh.faces), -1, dtype=np.int64)
     specific = np.zeros(len(mesh.faces), dtype=bool)
     # "all" is a default: a material with a specific selector wins over it.
-    ordered = sorted(tables.items(), key=lambda kv: kv[1].get("faces", "all") != "all"
-                     if isinstance(kv[1], dict) else False)
+    ordered = sorted(
+        tables.items(), key=lambda kv: kv[1].get("faces", "all") != "all" if isinstance(kv[1], dict) else False
+    )
     names = tuple(tables)
     for name, spec in ordered:
         key = f"materials.{name}"
@@ -278,8 +300,11 @@ def _materials(r: _Reader, data: dict, mesh: Mesh):
             clash = mask & specific
             if np.any(clash):
                 other = names[face_material[np.argmax(clash)]]
-                raise r.error(f"{key}.faces", f"{int(clash.sum())} faces are also in material {other!r}",
-                              "each face in one material")
+                raise r.error(
+                    f"{key}.faces",
+                    f"{int(clash.sum())} faces are also in material {other!r}",
+                    "each face in one material",
+                )
             specific |= mask
         face_material[mask] = names.index(name)
         materials[name] = MaterialSpec(name, r.reflectance(spec, key), selector)

@@ -62,19 +62,24 @@ def validate_samples(wavelength_nm, values, *, source="", key="values") -> tuple
     w = np.asarray(wavelength_nm, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     if w.ndim != 1 or w.shape != v.shape[-1:]:
-        raise SpectrumError("wavelengths and values differ in length", file=source, key=key,
-                            expected="one value per wavelength")
+        raise SpectrumError(
+            "wavelengths and values differ in length", file=source, key=key, expected="one value per wavelength"
+        )
     if w.size < 2:
-        raise SpectrumError("fewer than 2 samples", file=source, key=key,
-                            expected="a sampled spectrum")
+        raise SpectrumError("fewer than 2 samples", file=source, key=key, expected="a sampled spectrum")
     if not np.all(np.isfinite(w)) or np.any(np.diff(w) <= 0):
-        raise SpectrumError("wavelengths are not strictly increasing", file=source,
-                            key="wavelength_nm", expected="increasing wavelengths in nm")
+        raise SpectrumError(
+            "wavelengths are not strictly increasing",
+            file=source,
+            key="wavelength_nm",
+            expected="increasing wavelengths in nm",
+        )
     bad = ~np.isfinite(v)
     if np.any(bad):
         where = np.argwhere(bad)[0][-1]
-        raise SpectrumError(f"value at {w[where]:g} nm is not a finite number", file=source,
-                            key=key, expected="finite numbers")
+        raise SpectrumError(
+            f"value at {w[where]:g} nm is not a finite number", file=source, key=key, expected="finite numbers"
+        )
     return w, v
 
 
@@ -122,19 +127,20 @@ def read_spectrum_csv(path: str | Path, kind: str = "relative") -> Spectrum:
         raise SpectrumError("file is empty", file=path, expected="header wavelength_nm,value")
     header = [h.strip().lower() for h in rows[0]]
     if len(header) < 2 or not header[0].startswith("wavelength"):
-        raise SpectrumError(f"unexpected header {rows[0]!r}", file=path, key="line 1",
-                            expected="header wavelength_nm,value")
+        raise SpectrumError(
+            f"unexpected header {rows[0]!r}", file=path, key="line 1", expected="header wavelength_nm,value"
+        )
     w, v = [], []
     for n, row in enumerate(rows[1:], start=2):
         if len(row) < 2:
-            raise SpectrumError("fewer than 2 columns", file=path, key=f"line {n}",
-                                expected="wavelength_nm,value")
+            raise SpectrumError("fewer than 2 columns", file=path, key=f"line {n}", expected="wavelength_nm,value")
         try:
             w.append(float(row[0]))
             v.append(float(row[1]))
         except ValueError:
-            raise SpectrumError(f"not a number: {row[:2]!r}", file=path, key=f"line {n}",
-                                expected="wavelength_nm,value as numbers") from None
+            raise SpectrumError(
+                f"not a number: {row[:2]!r}", file=path, key=f"line {n}", expected="wavelength_nm,value as numbers"
+            ) from None
     w, v = validate_samples(w, v, source=str(path))
     return Spectrum(w, v, kind, str(path))
 
@@ -152,6 +158,7 @@ def read_spectrum(path: str | Path, kind: str = "relative") -> Spectrum:
 def check_reflectance(spectrum: Spectrum, *, key="reflectance") -> Spectrum:
     """Reject reflectances outside 0…1 (a little over 1 is allowed for fluorescence/noise)."""
     if np.any(spectrum.values < 0) or np.any(spectrum.values > 1.5):
-        raise SpectrumError("reflectance outside 0…1.5", file=spectrum.source, key=key,
-                            expected="reflectance factors between 0 and 1")
+        raise SpectrumError(
+            "reflectance outside 0…1.5", file=spectrum.source, key=key, expected="reflectance factors between 0 and 1"
+        )
     return spectrum

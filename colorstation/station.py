@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from functools import cached_property
 
-from colorstation.solve.frame import ProjectorFrame, SolveOptions, solve_frame
 from colorstation.errors import SceneError
 from colorstation.geometry.raycast import make_caster
-from colorstation.solve.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
 from colorstation.poses import Pose
-from colorstation.solve.luts import ProjectorLUTs
 from colorstation.scene import Scene, load_scene
+from colorstation.solve.frame import ProjectorFrame, SolveOptions, solve_frame
+from colorstation.solve.luts import ProjectorLUTs
+from colorstation.solve.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
 
 
 class Station:
@@ -40,8 +40,12 @@ class Station:
 
     def check_projector(self, name: str) -> None:
         if name not in self.scene.projectors:
-            raise SceneError(f"unknown projector {name!r}", file=self.scene.source, key="projectors",
-                             expected=f"one of {sorted(self.scene.projectors)}")
+            raise SceneError(
+                f"unknown projector {name!r}",
+                file=self.scene.source,
+                key="projectors",
+                expected=f"one of {sorted(self.scene.projectors)}",
+            )
 
     def luts(self, name: str) -> ProjectorLUTs:
         self.check_projector(name)
@@ -53,12 +57,19 @@ class Station:
         """Per-pixel geometry of projector ``name`` at ``pose`` (default: the scene's)."""
         self.check_projector(name)
         spec = self.scene.projectors[name]
-        return cast_pixels(self.caster, self.scene.face_material, scaled_intrinsics(spec.intrinsics, scale),
-                           pose or spec.pose)
+        return cast_pixels(
+            self.caster, self.scene.face_material, scaled_intrinsics(spec.intrinsics, scale), pose or spec.pose
+        )
 
-    def solve(self, name: str, variant: str, options: SolveOptions = SolveOptions(),
-              pose: Pose | None = None, scale: float = 1.0,
-              geometry: PixelGeometry | None = None) -> ProjectorFrame:
+    def solve(
+        self,
+        name: str,
+        variant: str,
+        options: SolveOptions = SolveOptions(),
+        pose: Pose | None = None,
+        scale: float = 1.0,
+        geometry: PixelGeometry | None = None,
+    ) -> ProjectorFrame:
         """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry)."""
         luts = self.luts(name)
         if geometry is None:

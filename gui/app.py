@@ -15,20 +15,31 @@ from pathlib import Path
 
 from PyQt6.QtCore import Qt, QTimer
 from PyQt6.QtGui import QAction, QActionGroup, QColor, QKeySequence, QPalette
-from PyQt6.QtWidgets import (QApplication, QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
-                             QScrollArea, QSplitter, QTabWidget, QVBoxLayout, QWidget)
+from PyQt6.QtWidgets import (
+    QApplication,
+    QDockWidget,
+    QFileDialog,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QScrollArea,
+    QSplitter,
+    QTabWidget,
+    QVBoxLayout,
+    QWidget,
+)
 
 from colorstation.errors import ColorstationError
 from colorstation.instruments.base import MODELS
+from gui.model.pose_sources import PoseFeeds
 from gui.model.review import KINDS, DisplaySettings, StationModel
 from gui.outputs.windows import OutputsPanel
-from gui.model.pose_sources import PoseFeeds
 from gui.remote.bridge import RemoteBridge, remote_dialog
+from gui.views import make_scene_view
 from gui.views.pose_panel import PosePanel
 from gui.views.projector_table import ProjectorTable
 from gui.views.projector_view import ProjectorPanel
 from gui.views.review_panel import ReviewPanel
-from gui.views import make_scene_view
 from gui.workers import SceneLoader, SolveThread, connect_workers, engine_split_solver
 
 POSE_TICK_MS = 8  # pose feeds are polled at 125 Hz: a 60 Hz stream waits ≤ 8 ms here
@@ -118,8 +129,9 @@ class MainWindow(QMainWindow):
         dock = QDockWidget(title, self)
         dock.setObjectName(title)
         dock.setWidget(widget)
-        dock.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable
-                         | QDockWidget.DockWidgetFeature.DockWidgetFloatable)
+        dock.setFeatures(
+            QDockWidget.DockWidgetFeature.DockWidgetMovable | QDockWidget.DockWidgetFeature.DockWidgetFloatable
+        )
         self.addDockWidget(area, dock)
         return dock
 
@@ -147,24 +159,46 @@ class MainWindow(QMainWindow):
         review.addSeparator()
         group = QActionGroup(self)
         for mode, key in (("black", "Alt+B"), ("nearest", "Alt+N"), ("clip", "Alt+C")):
-            action = self._action(review, f"Out of gamut: {mode}", key,
-                                  lambda _=False, m=mode: self.model.set_options(out_of_gamut=m), checkable=True,
-                                  checked=self.model.options.out_of_gamut == mode)
+            action = self._action(
+                review,
+                f"Out of gamut: {mode}",
+                key,
+                lambda _=False, m=mode: self.model.set_options(out_of_gamut=m),
+                checkable=True,
+                checked=self.model.options.out_of_gamut == mode,
+            )
             group.addAction(action)
         self.model.events.options.connect(lambda o: self._check_out_of_gamut(group, o.out_of_gamut))
-        self._action(review, "Reset &lightness (S_g = 1, A_g = 0)", "Alt+L",
-                     lambda: self.model.set_options(lightness_scale=1.0, lightness_offset=0.0))
+        self._action(
+            review,
+            "Reset &lightness (S_g = 1, A_g = 0)",
+            "Alt+L",
+            lambda: self.model.set_options(lightness_scale=1.0, lightness_offset=0.0),
+        )
         view = bar.addMenu("&View")
         modes = QActionGroup(self)
-        for i, (mode, text) in enumerate((("appearance", "&Appearance"), ("drive", "&Drive RGB"),
-                                          ("heatmap", "ΔE &heat map"))):
-            modes.addAction(self._action(view, text, f"Ctrl+{i + 1}",
-                                         lambda _=False, m=mode: self.display.set_mode(m), checkable=True,
-                                         checked=self.display.mode == mode))
-        self.display.events.mode.connect(
-            lambda m: modes.actions()[self.display.MODES.index(m)].setChecked(True))
-        overlay = self._action(view, "Mark out-of-&gamut areas", "G", self.display.set_overlay,
-                               checkable=True, checked=self.display.overlay)
+        for i, (mode, text) in enumerate(
+            (("appearance", "&Appearance"), ("drive", "&Drive RGB"), ("heatmap", "ΔE &heat map"))
+        ):
+            modes.addAction(
+                self._action(
+                    view,
+                    text,
+                    f"Ctrl+{i + 1}",
+                    lambda _=False, m=mode: self.display.set_mode(m),
+                    checkable=True,
+                    checked=self.display.mode == mode,
+                )
+            )
+        self.display.events.mode.connect(lambda m: modes.actions()[self.display.MODES.index(m)].setChecked(True))
+        overlay = self._action(
+            view,
+            "Mark out-of-&gamut areas",
+            "G",
+            self.display.set_overlay,
+            checkable=True,
+            checked=self.display.overlay,
+        )
         self.display.events.overlay.connect(overlay.setChecked)
         self._action(view, "&Fit image", None, self._fit_current)
         self._action(view, "&Reset 3D view", None, self.scene_view.reset_camera)
@@ -174,13 +208,18 @@ class MainWindow(QMainWindow):
         self._action(pose, "&Play / pause trajectory", "Space", self.pose_panel.toggle_play)
         projector = bar.addMenu("Pro&jector")
         self._action(projector, "&Outputs full screen", "F11", self.outputs.toggle_all)
-        self._action(projector, "&Test pattern on all outputs", "Ctrl+P", self.outputs.set_test_pattern_all,
-                     checkable=True)
+        self._action(
+            projector, "&Test pattern on all outputs", "Ctrl+P", self.outputs.set_test_pattern_all, checkable=True
+        )
         self._action(projector, "&Measure LUT…", None, self._measure_lut)
         self._action(projector, "&Validate ΔE…", None, self._validate)
         help_menu = bar.addMenu("&Help")
-        self._action(help_menu, "&Keyboard shortcuts", "F1",
-                     lambda: QMessageBox.information(self, "Keyboard shortcuts", SHORTCUTS))
+        self._action(
+            help_menu,
+            "&Keyboard shortcuts",
+            "F1",
+            lambda: QMessageBox.information(self, "Keyboard shortcuts", SHORTCUTS),
+        )
 
     @staticmethod
     def _check_out_of_gamut(group: QActionGroup, mode: str) -> None:
@@ -253,9 +292,17 @@ class MainWindow(QMainWindow):
             self.statusBar().showMessage("open a scene first: the LUT is measured for its selected projector", 5000)
             return
         session = Path(scene.source).parent / f"measure-{panel.name}"
-        MeasureWindow(MeasureSetup(next(iter(MODELS)), str(session), grid=9, projector=panel.name,
-                                   scene=str(scene.source), screen=self.outputs.rows[panel.name][0].currentIndex()),
-                      self).show()
+        MeasureWindow(
+            MeasureSetup(
+                next(iter(MODELS)),
+                str(session),
+                grid=9,
+                projector=panel.name,
+                scene=str(scene.source),
+                screen=self.outputs.rows[panel.name][0].currentIndex(),
+            ),
+            self,
+        ).show()
 
     def _validate(self) -> None:
         """The ΔE validation dialog for the current variant and the selected projector, aimed on its screen."""
@@ -267,13 +314,21 @@ class MainWindow(QMainWindow):
             return
         variant, options = self.model.variant, self.model.options
         # what the review shows: this pose (tracked or adjusted), these solve options, this station
-        ValidateWindow(ValidateSetup(str(scene.source), variant, panel.name,
-                                     default_out(str(scene.source), variant, panel.name),
-                                     instrument=next(iter(MODELS)), out_of_gamut=options.out_of_gamut,
-                                     screen=self.outputs.rows[panel.name][0].currentIndex(),
-                                     pose=self.model.projectors[panel.name].pose,
-                                     lightness=(options.lightness_scale, options.lightness_offset)),
-                       station=self.model.station, parent=self).show()
+        ValidateWindow(
+            ValidateSetup(
+                str(scene.source),
+                variant,
+                panel.name,
+                default_out(str(scene.source), variant, panel.name),
+                instrument=next(iter(MODELS)),
+                out_of_gamut=options.out_of_gamut,
+                screen=self.outputs.rows[panel.name][0].currentIndex(),
+                pose=self.model.projectors[panel.name].pose,
+                lightness=(options.lightness_scale, options.lightness_offset),
+            ),
+            station=self.model.station,
+            parent=self,
+        ).show()
 
     # -- tablet remote -----------------------------------------------------------
     def start_remote(self, address: str) -> None:
@@ -336,12 +391,21 @@ def apply_theme(app: QApplication) -> None:
     """Fusion with a neutral dark-grey palette: no tinted UI next to colours under review."""
     app.setStyle("Fusion")
     palette = QPalette()
-    grey = {QPalette.ColorRole.Window: 45, QPalette.ColorRole.Base: 32, QPalette.ColorRole.AlternateBase: 40,
-            QPalette.ColorRole.Button: 52, QPalette.ColorRole.ToolTipBase: 60}
+    grey = {
+        QPalette.ColorRole.Window: 45,
+        QPalette.ColorRole.Base: 32,
+        QPalette.ColorRole.AlternateBase: 40,
+        QPalette.ColorRole.Button: 52,
+        QPalette.ColorRole.ToolTipBase: 60,
+    }
     for role, level in grey.items():
         palette.setColor(role, QColor(level, level, level))
-    for role in (QPalette.ColorRole.WindowText, QPalette.ColorRole.Text, QPalette.ColorRole.ButtonText,
-                 QPalette.ColorRole.ToolTipText):
+    for role in (
+        QPalette.ColorRole.WindowText,
+        QPalette.ColorRole.Text,
+        QPalette.ColorRole.ButtonText,
+        QPalette.ColorRole.ToolTipText,
+    ):
         palette.setColor(role, QColor(220, 220, 220))
     palette.setColor(QPalette.ColorRole.Highlight, QColor(70, 110, 160))
     palette.setColor(QPalette.ColorRole.HighlightedText, QColor(255, 255, 255))

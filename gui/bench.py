@@ -22,13 +22,13 @@ import time
 
 import numpy as np
 
-from colorstation.solve.frame import SolveOptions
 from colorstation.poses import look_at
+from colorstation.solve.frame import SolveOptions
 from colorstation.tracking.replay import TrajectorySample
 from gui.model.imaging import compose
-from gui.model.review import DEFAULT_PREVIEW_SCALE, KINDS, StationModel
-from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer
 from gui.model.jobs import choose_pair
+from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer
+from gui.model.review import DEFAULT_PREVIEW_SCALE, KINDS, StationModel
 from gui.workers import WARM_UP_SCALE, SolveThread, connect_workers, engine_split_solver
 
 SWAY_M = (0.10, 0.05)  # a hand-held sweep: ±10 cm sideways, ±5 cm up and down
@@ -54,10 +54,20 @@ def demo_trajectory(scene, projector: str, seconds: float = 10.0, rate: float = 
     return samples
 
 
-def run_benchmark(station, variant: str | None = None, projector: str | None = None, seconds: float = 10.0,
-                  rate: float = 60.0, preview_scale: float = DEFAULT_PREVIEW_SCALE,
-                  options: SolveOptions = SolveOptions(), full: bool = True, window: bool = False,
-                  warm_up_s: float = 1.5, split: bool = True, split_solver=None) -> dict:
+def run_benchmark(
+    station,
+    variant: str | None = None,
+    projector: str | None = None,
+    seconds: float = 10.0,
+    rate: float = 60.0,
+    preview_scale: float = DEFAULT_PREVIEW_SCALE,
+    options: SolveOptions = SolveOptions(),
+    full: bool = True,
+    window: bool = False,
+    warm_up_s: float = 1.5,
+    split: bool = True,
+    split_solver=None,
+) -> dict:
     """Replay :func:`demo_trajectory` at ``rate`` Hz for ``warm_up_s`` + ``seconds`` and report
     the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps.
 
@@ -77,8 +87,12 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
 
         app = QApplication.instance() or QApplication([sys.argv[0]])
         win = MainWindow(station_factory=lambda _path: station, split_solver=split_solver)
-        win.model.set_options(**{f: getattr(options, f) for f in ("out_of_gamut", "lightness_scale",
-                                                                  "lightness_offset", "metric", "backend")})
+        win.model.set_options(
+            **{
+                f: getattr(options, f)
+                for f in ("out_of_gamut", "lightness_scale", "lightness_offset", "metric", "backend")
+            }
+        )
         win.model.set_preview_scale(preview_scale)
         win.model.set_split(split)
         win.show()
@@ -100,8 +114,9 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
         for worker in workers.values():
             worker.start()
     name = projector or next(iter(model.projectors))
-    feeds.players[name] = TrajectoryPlayer(demo_trajectory(station.scene, name, warm_up_s + seconds + 1, rate),
-                                           rate=rate, loop=True)
+    feeds.players[name] = TrajectoryPlayer(
+        demo_trajectory(station.scene, name, warm_up_s + seconds + 1, rate), rate=rate, loop=True
+    )
     records = {kind: [] for kind in KINDS}
     errors: list[str] = []
     model.events.error.connect(errors.append)
@@ -141,28 +156,46 @@ def run_benchmark(station, variant: str | None = None, projector: str | None = N
             worker.stop()
     app.processEvents()
     t0 = start + warm_up_s
-    report = {"projector": name, "variant": model.variant, "seconds": seconds, "pose_rate_hz": rate,
-              "preview_scale": preview_scale, "out_of_gamut": options.out_of_gamut,
-              "mode": "window" if window else "headless", "split_pair": model.split_pair,
-              "preview_size": None, "errors": errors[:3], "cpus": os.cpu_count(),
-              "process_cpu_per_s": cpu["used"] / seconds,
-              "load_average": [load_before, os.getloadavg()[0]],
-              "superseded_preview_jobs": workers["preview"].superseded}
+    report = {
+        "projector": name,
+        "variant": model.variant,
+        "seconds": seconds,
+        "pose_rate_hz": rate,
+        "preview_scale": preview_scale,
+        "out_of_gamut": options.out_of_gamut,
+        "mode": "window" if window else "headless",
+        "split_pair": model.split_pair,
+        "preview_size": None,
+        "errors": errors[:3],
+        "cpus": os.cpu_count(),
+        "process_cpu_per_s": cpu["used"] / seconds,
+        "load_average": [load_before, os.getloadavg()[0]],
+        "superseded_preview_jobs": workers["preview"].superseded,
+    }
     for kind in workers:
         rows = np.array([r for r in records[kind] if r[0] >= t0]).reshape(-1, 3)
         latency, solve = rows[:, 1], rows[:, 2]
         report[kind] = {
-            "frames": len(rows), "fps": len(rows) / seconds,
-            "latency_ms": _summary(latency), "solve_ms": _summary(solve)}
+            "frames": len(rows),
+            "fps": len(rows) / seconds,
+            "latency_ms": _summary(latency),
+            "solve_ms": _summary(solve),
+        }
     frame = model.projectors[name].frames.get("preview")
     if frame is not None:
         report["preview_size"] = list(frame.frame.mask.shape[::-1])
     return report
 
 
-def run_still(station, variant: str | None = None, preview_scale: float = DEFAULT_PREVIEW_SCALE,
-                options: SolveOptions = SolveOptions(), split: bool = True, split_solver=None,
-                timeout_s: float = 300.0) -> dict:
+def run_still(
+    station,
+    variant: str | None = None,
+    preview_scale: float = DEFAULT_PREVIEW_SCALE,
+    options: SolveOptions = SolveOptions(),
+    split: bool = True,
+    split_solver=None,
+    timeout_s: float = 300.0,
+) -> dict:
     """The scene's poses, nothing moving: per kind, the first frame's solve time and how long
     after the request (the station being set) it is accepted; the split pair's overlap pixels.
 
@@ -186,8 +219,15 @@ def run_still(station, variant: str | None = None, preview_scale: float = DEFAUL
 
     def on_frame(name: str, kind: str) -> None:
         solved = model.projectors[name].frames[kind]
-        entry = first.setdefault(kind, {"size": list(solved.frame.mask.shape[::-1]), "solve_ms": solved.solve_ms,
-                                        "accepted_s": model.clock() - start, "overlap_pixels": {}})
+        entry = first.setdefault(
+            kind,
+            {
+                "size": list(solved.frame.mask.shape[::-1]),
+                "solve_ms": solved.solve_ms,
+                "accepted_s": model.clock() - start,
+                "overlap_pixels": {},
+            },
+        )
         if "overlap" in solved.stats:  # both projectors of the pair job that came first
             entry["overlap_pixels"].setdefault(name, solved.stats["overlap"]["pixels"])
         lead = next(iter(model.projectors))
@@ -202,8 +242,15 @@ def run_still(station, variant: str | None = None, preview_scale: float = DEFAUL
     for worker in workers.values():
         worker.stop()
     app.processEvents()
-    return {"variant": model.variant, "split_pair": model.split_pair, "preview_scale": preview_scale,
-            "kinds": first, "errors": errors[:3], "cpus": os.cpu_count(), "load_average": os.getloadavg()[0]}
+    return {
+        "variant": model.variant,
+        "split_pair": model.split_pair,
+        "preview_scale": preview_scale,
+        "kinds": first,
+        "errors": errors[:3],
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg()[0],
+    }
 
 
 def format_still(r: dict) -> str:
@@ -211,8 +258,10 @@ def format_still(r: dict) -> str:
     lines = [f"still: variant {r['variant']}, {pair}; load average {r['load_average']:.1f} on {r['cpus']} CPUs"]
     for kind, k in r["kinds"].items():
         overlap = ", ".join(f"{name} {n}" for name, n in k["overlap_pixels"].items())
-        lines.append(f"  {kind} {k['size'][0]}×{k['size'][1]}: solve {k['solve_ms']:.0f} ms, accepted "
-                     f"{k['accepted_s']:.2f} s after the request" + (f" · overlap px {overlap}" if overlap else ""))
+        lines.append(
+            f"  {kind} {k['size'][0]}×{k['size'][1]}: solve {k['solve_ms']:.0f} ms, accepted "
+            f"{k['accepted_s']:.2f} s after the request" + (f" · overlap px {overlap}" if overlap else "")
+        )
     if r["errors"]:
         lines.append(f"  errors: {r['errors']}")
     return "\n".join(lines)
@@ -221,14 +270,20 @@ def format_still(r: dict) -> str:
 def _summary(values: np.ndarray) -> dict | None:
     if not len(values):
         return None
-    return {"mean": float(values.mean()), "p50": float(np.percentile(values, 50)),
-            "p95": float(np.percentile(values, 95)), "max": float(values.max())}
+    return {
+        "mean": float(values.mean()),
+        "p50": float(np.percentile(values, 50)),
+        "p95": float(np.percentile(values, 95)),
+        "max": float(values.max()),
+    }
 
 
 def format_report(r: dict) -> str:
-    lines = [f"{r['mode']}: projector {r['projector']}, variant {r['variant']}, out of gamut {r['out_of_gamut']}, "
-             f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s, "
-             + (f"{' and '.join(r['split_pair'])} split" if r["split_pair"] else "no split")]
+    lines = [
+        f"{r['mode']}: projector {r['projector']}, variant {r['variant']}, out of gamut {r['out_of_gamut']}, "
+        f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s, "
+        + (f"{' and '.join(r['split_pair'])} split" if r["split_pair"] else "no split")
+    ]
     for kind in KINDS:
         if kind not in r:
             lines.append(f"  {kind}: not run")
@@ -239,11 +294,15 @@ def format_report(r: dict) -> str:
             lines.append(f"  {kind}{size}: no frames")
             continue
         lat, solve = k["latency_ms"], k["solve_ms"]
-        lines.append(f"  {kind}{size}: {k['fps']:.1f} fps · pose→image latency mean {lat['mean']:.0f} ms, "
-                     f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean")
-    lines.append(f"  preview jobs superseded (latest wins): {r['superseded_preview_jobs']}; this process used "
-                 f"{r['process_cpu_per_s']:.2f} of {r['cpus']} CPUs; load average {r['load_average'][0]:.1f} → "
-                 f"{r['load_average'][1]:.1f}")
+        lines.append(
+            f"  {kind}{size}: {k['fps']:.1f} fps · pose→image latency mean {lat['mean']:.0f} ms, "
+            f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean"
+        )
+    lines.append(
+        f"  preview jobs superseded (latest wins): {r['superseded_preview_jobs']}; this process used "
+        f"{r['process_cpu_per_s']:.2f} of {r['cpus']} CPUs; load average {r['load_average'][0]:.1f} → "
+        f"{r['load_average'][1]:.1f}"
+    )
     if r["errors"]:
         lines.append(f"  errors: {r['errors']}")
     return "\n".join(lines)
@@ -260,10 +319,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
     parser.add_argument("--no-full", action="store_true", help="without the full-resolution and split workers")
     parser.add_argument("--no-split", action="store_true", help="each projector alone (no pair jobs)")
-    parser.add_argument("--window", action="store_true",
-                        help="through the whole main window (offscreen without a display)")
-    parser.add_argument("--still", action="store_true",
-                        help="nothing moving: time each kind's first frame (the split ones included)")
+    parser.add_argument(
+        "--window", action="store_true", help="through the whole main window (offscreen without a display)"
+    )
+    parser.add_argument(
+        "--still", action="store_true", help="nothing moving: time each kind's first frame (the split ones included)"
+    )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     args = parser.parse_args(argv)
     if args.window and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -284,9 +345,18 @@ def main(argv: list[str] | None = None) -> int:
         report = run_still(station, args.variant, args.preview_scale, options, split=not args.no_split)
         print(json.dumps(report, indent=2) if args.json else format_still(report))
         return 0
-    report = run_benchmark(station, args.variant, args.projector, args.seconds, args.rate,
-                           args.preview_scale, options, full=not args.no_full, window=args.window,
-                           split=not args.no_split)
+    report = run_benchmark(
+        station,
+        args.variant,
+        args.projector,
+        args.seconds,
+        args.rate,
+        args.preview_scale,
+        options,
+        full=not args.no_full,
+        window=args.window,
+        split=not args.no_split,
+    )
     print(json.dumps(report, indent=2) if args.json else format_report(report))
     return 0
 

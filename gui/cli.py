@@ -23,44 +23,74 @@ SETTLE_MS = 400  # after the last frame: lets the throttled 3D view and the tabl
 
 
 def add_arguments(parser, scene_required: bool = True) -> None:
-    parser.add_argument("scene", metavar="SCENE", nargs=None if scene_required else "?",
-                        help="scene TOML (e.g. measurements/demo/scene.toml)")
+    parser.add_argument(
+        "scene",
+        metavar="SCENE",
+        nargs=None if scene_required else "?",
+        help="scene TOML (e.g. measurements/demo/scene.toml)",
+    )
     parser.add_argument("--variant", metavar="V", help="variant to show first (default: the scene's first)")
-    parser.add_argument("--out-of-gamut", choices=("black", "nearest", "clip"), default="black",
-                        help="what out-of-gamut pixels get (default black, the paper's first option)")
+    parser.add_argument(
+        "--out-of-gamut",
+        choices=("black", "nearest", "clip"),
+        default="black",
+        help="what out-of-gamut pixels get (default black, the paper's first option)",
+    )
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 S_g (default 1)")
     parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 A_g (default 0)")
     parser.add_argument("--view", choices=VIEWS, default="appearance", help="what the 2D view shows")
     parser.add_argument("--no-overlay", action="store_true", help="do not mark out-of-gamut areas")
     parser.add_argument("--preview-scale", type=float, metavar="S", help="overlay resolution (0.2 … 0.5)")
-    parser.add_argument("--no-split", action="store_true",
-                        help="solve every projector alone (default: the first two are split where they overlap)")
-    parser.add_argument("--trajectory", metavar="TRAJ.jsonl",
-                        help="play this projector-pose trajectory on the first projector")
-    parser.add_argument("--listen", metavar="HOST:PORT",
-                        help="receive DTrack2 tracking here and use it for every tracked projector")
-    parser.add_argument("--remote", metavar="HOST:PORT",
-                        help="serve the tablet remote here (':8765': all interfaces; the status bar shows the URL)")
+    parser.add_argument(
+        "--no-split",
+        action="store_true",
+        help="solve every projector alone (default: the first two are split where they overlap)",
+    )
+    parser.add_argument(
+        "--trajectory", metavar="TRAJ.jsonl", help="play this projector-pose trajectory on the first projector"
+    )
+    parser.add_argument(
+        "--listen", metavar="HOST:PORT", help="receive DTrack2 tracking here and use it for every tracked projector"
+    )
+    parser.add_argument(
+        "--remote",
+        metavar="HOST:PORT",
+        help="serve the tablet remote here (':8765': all interfaces; the status bar shows the URL)",
+    )
     parser.add_argument("--screenshot", metavar="FILE.png", help="save a screenshot once solved, then exit")
     parser.add_argument("--size", default="1600x1000", metavar="WxH", help="window size (default 1600x1000)")
-    parser.add_argument("--timeout", type=float, default=300.0, metavar="S",
-                        help="with --screenshot: give up after S seconds (default 300)")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=300.0,
+        metavar="S",
+        help="with --screenshot: give up after S seconds (default 300)",
+    )
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("gui", help="open the review station (desktop app)",
-                              description="Open the colorstation review station on a scene.")
+    p = subparsers.add_parser(
+        "gui",
+        help="open the review station (desktop app)",
+        description="Open the colorstation review station on a scene.",
+    )
     add_arguments(p)
     p.set_defaults(func=run)
-    m = subparsers.add_parser("measure-gui", help="measure a projector's LUT with patches shown full screen",
-                              description="Open the LUT measurement dialog: the patches go full screen on "
-                                          "--screen, the session is that of `colorstation measure lut`.")
+    m = subparsers.add_parser(
+        "measure-gui",
+        help="measure a projector's LUT with patches shown full screen",
+        description="Open the LUT measurement dialog: the patches go full screen on "
+        "--screen, the session is that of `colorstation measure lut`.",
+    )
     add_measure_arguments(m)
     m.set_defaults(func=run_measure)
-    v = subparsers.add_parser("validate-gui", help="measure ΔE on the object, aiming with the projector",
-                              description="Open the ΔE validation dialog: the compensated image goes full screen "
-                                          "on --screen with a marker at each point; the validation is that of "
-                                          "`colorstation validate`.")
+    v = subparsers.add_parser(
+        "validate-gui",
+        help="measure ΔE on the object, aiming with the projector",
+        description="Open the ΔE validation dialog: the compensated image goes full screen "
+        "on --screen with a marker at each point; the validation is that of "
+        "`colorstation validate`.",
+    )
     add_validate_arguments(v)
     v.set_defaults(func=run_validate)
 
@@ -94,10 +124,15 @@ def add_validate_arguments(parser) -> None:
     parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
     parser.add_argument("--points", type=int, default=24, metavar="N", help="number of points (default 24)")
     parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
-    parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
-                        help="fallback of the solve (default black)")
-    parser.add_argument("--out", metavar="DIR", help="output directory (default: validation-VARIANT-PROJECTOR "
-                                                     "next to the scene)")
+    parser.add_argument(
+        "--out-of-gamut",
+        choices=("black", "clip", "nearest"),
+        default="black",
+        help="fallback of the solve (default black)",
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="output directory (default: validation-VARIANT-PROJECTOR next to the scene)"
+    )
     parser.add_argument("--screen", type=int, metavar="I", help="screen index of the projector (default: the last)")
     add_connection_arguments(parser)
     parser.add_argument("--start", action="store_true", help="start measuring at once")
@@ -127,8 +162,9 @@ def run(args) -> int:
     app.setApplicationName("colorstation")
     apply_theme(app)
     window = MainWindow()
-    window.model.set_options(out_of_gamut=args.out_of_gamut, lightness_scale=args.lightness_scale,
-                             lightness_offset=args.lightness_offset)
+    window.model.set_options(
+        out_of_gamut=args.out_of_gamut, lightness_scale=args.lightness_scale, lightness_offset=args.lightness_offset
+    )
     if args.preview_scale is not None:
         window.model.set_preview_scale(args.preview_scale)
     window.model.set_split(not args.no_split)
@@ -233,8 +269,14 @@ def _screenshot_when_ready(window, app, args, outcome) -> None:
 
     def ready() -> bool:  # a split pair waits for its current split frames, so the shot shows them
         states = window.model.projectors.values()
-        return bool(states) and all(s.tracking_lost or (all(k in s.frames for k in ("preview", "full")) and (
-            s.partner is None or all(s.split_frame(k) for k in ("split", "full")))) for s in states)
+        return bool(states) and all(
+            s.tracking_lost
+            or (
+                all(k in s.frames for k in ("preview", "full"))
+                and (s.partner is None or all(s.split_frame(k) for k in ("split", "full")))
+            )
+            for s in states
+        )
 
     def save() -> None:
         window.table.refresh()
@@ -257,5 +299,7 @@ def _screenshot_when_ready(window, app, args, outcome) -> None:
     window.model.events.frame.connect(on_frame)
     window.model.events.tracking.connect(on_frame)
     window.model.events.error.connect(give_up)  # a scene or solve error ends a screenshot run
-    QTimer.singleShot(int(args.timeout * 1000), lambda: give_up(
-        f"no solved frame within {args.timeout:g} s; nothing saved to {args.screenshot}"))
+    QTimer.singleShot(
+        int(args.timeout * 1000),
+        lambda: give_up(f"no solved frame within {args.timeout:g} s; nothing saved to {args.screenshot}"),
+    )

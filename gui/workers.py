@@ -100,8 +100,12 @@ class SolveThread(QThread):
                 self._running_key, self._cancel_running = job.key, False
             try:
                 if isinstance(job, PairJob):
-                    results = solve_pair(job, self._cache, self.split_solver or engine_split_solver(),
-                                         cancelled=lambda: self._cancel_running)
+                    results = solve_pair(
+                        job,
+                        self._cache,
+                        self.split_solver or engine_split_solver(),
+                        cancelled=lambda: self._cancel_running,
+                    )
                 else:
                     results = [solve_job(job, self._cache)]
             except SolveCancelled:
@@ -185,14 +189,19 @@ class SceneLoader(QThread):
         try:
             if self.factory is None:
                 from colorstation.station import Station
+
                 factory = Station
             else:
                 factory = self.factory
             station = factory(self.path)
             scene = station.scene
             if self.variant is not None and self.variant not in scene.variants:
-                raise ColorstationError(f"unknown variant {self.variant!r}", file=scene.source, key="variants",
-                                        expected=f"one of {', '.join(scene.variants)}")
+                raise ColorstationError(
+                    f"unknown variant {self.variant!r}",
+                    file=scene.source,
+                    key="variants",
+                    expected=f"one of {', '.join(scene.variants)}",
+                )
             variant = self.variant or next(iter(scene.variants), None)
             pair = choose_pair(scene.projectors)
             if variant is not None:

@@ -24,20 +24,24 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF
 from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import mesh_from_arrays
 from colorstation.geometry.raycast import make_caster
-from colorstation.solve.pixels import cast_pixels, scaled_intrinsics
 from colorstation.poses import look_at
+from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF
+from colorstation.solve.pixels import cast_pixels, scaled_intrinsics
 
 SIZE = (640, 480)  # the view, pixels
 SCALE = 0.25
 INTRINSICS = Intrinsics(1280, 960, 1200.0, 1200.0, 639.5, 479.5, (-0.08, 0.01, 0.0, 0.0, 0.0))
 POSE = look_at((0.0, 0.0, 2.0), (0.0, 0.0, 0.0), up=(0, 1, 0))
 OCCLUDER = (np.array([0.3, 0.2]), 0.15, 0.5)  # centre (x, y), half side, height (m)
-PROBES = {"lit": (-0.5, -0.3, 0.0), "occluder": (0.3, 0.2, 0.5), "shadow": (0.4, 0.2667, 0.0),
-          "outside": (1.35, 0.0, 0.0)}
+PROBES = {
+    "lit": (-0.5, -0.3, 0.0),
+    "occluder": (0.3, 0.2, 0.5),
+    "shadow": (0.4, 0.2667, 0.0),
+    "outside": (1.35, 0.0, 0.0),
+}
 
 
 def rectangle(centre, half, z: float, n: int):
@@ -63,12 +67,22 @@ def build():
     h, w = geometry.height, geometry.width
     mask = np.full(h * w, MASK_OFF, np.uint8)
     mask[geometry.index] = MASK_FALLBACK
-    frame = SimpleNamespace(mask=mask.reshape(h, w), rgb=np.zeros((h, w, 3), np.float32),
-                            achieved_Lab=np.zeros((h, w, 3), np.float32), delta_E=np.zeros((h, w), np.float32))
+    frame = SimpleNamespace(
+        mask=mask.reshape(h, w),
+        rgb=np.zeros((h, w, 3), np.float32),
+        achieved_Lab=np.zeros((h, w, 3), np.float32),
+        delta_E=np.zeros((h, w), np.float32),
+    )
     projector = SimpleNamespace(intrinsics=INTRINSICS, pose=POSE, tracking=None)
-    scene = SimpleNamespace(name="GL check", source=Path("gl-check.toml"), variants={"v": {}}, mesh=mesh,
-                            projectors={"main": projector}, ambient=SimpleNamespace(up=np.array([0.0, 0, 1])),
-                            white=SimpleNamespace(XYZ_n=np.array([96.42, 100.0, 82.49])))
+    scene = SimpleNamespace(
+        name="GL check",
+        source=Path("gl-check.toml"),
+        variants={"v": {}},
+        mesh=mesh,
+        projectors={"main": projector},
+        ambient=SimpleNamespace(up=np.array([0.0, 0, 1])),
+        white=SimpleNamespace(XYZ_n=np.array([96.42, 100.0, 82.49])),
+    )
     return SimpleNamespace(scene=scene), frame, geometry, caster
 
 
@@ -96,8 +110,9 @@ def main(out: Path) -> int:
     view.resize(*SIZE)
     view.show()
     # from the far side of the occluder, so that its shadow on the floor is in sight
-    view.camera = OrbitCamera(np.array([0.1, 0.0, 0.2]), np.array([0.0, 0, 1]), azimuth=-56.0, elevation=50.0,
-                              distance=5.5)
+    view.camera = OrbitCamera(
+        np.array([0.1, 0.0, 0.2]), np.array([0.0, 0, 1]), azimuth=-56.0, elevation=50.0, distance=5.5
+    )
     app.processEvents()
     images = {out: view.grabFramebuffer()}
     model.set_tracking_lost("main", True)
@@ -120,8 +135,9 @@ def main(out: Path) -> int:
     image = images[out]
     xy, _ = view.camera.project(np.array(list(points.values())), image.width(), image.height())
     probes = {name: [float(x), float(y)] for name, (x, y) in zip(points, xy)}
-    out.with_suffix(".json").write_text(json.dumps({"size": [image.width(), image.height()], "probes": probes,
-                                                    "interaction": interact(view)}))
+    out.with_suffix(".json").write_text(
+        json.dumps({"size": [image.width(), image.height()], "probes": probes, "interaction": interact(view)})
+    )
     return 0
 
 
@@ -146,17 +162,28 @@ def interact(view) -> dict:
     orbited = state(view.camera)
     drag(Qt.KeyboardModifier.ShiftModifier)
     panned = state(view.camera)
-    view.wheelEvent(QWheelEvent(QPointF(300, 200), QPointF(300, 200), QPoint(0, 0), QPoint(0, 120),
-                                Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier,
-                                Qt.ScrollPhase.NoScrollPhase, False))
+    view.wheelEvent(
+        QWheelEvent(
+            QPointF(300, 200),
+            QPointF(300, 200),
+            QPoint(0, 0),
+            QPoint(0, 120),
+            Qt.MouseButton.NoButton,
+            Qt.KeyboardModifier.NoModifier,
+            Qt.ScrollPhase.NoScrollPhase,
+            False,
+        )
+    )
     zoomed = state(view.camera)
     QTest.keyClick(view, Qt.Key.Key_R)
     scene = view.model.scene
     home = OrbitCamera.looking_at(scene.mesh.vertices, scene.ambient.up, POSE.position)
-    return {"orbit": bool(np.all(orbited[:2] != before[:2]) and np.array_equal(orbited[2:], before[2:])),
-            "pan": bool(np.array_equal(panned[:3], orbited[:3]) and np.any(panned[3:] != orbited[3:])),
-            "zoom": bool(zoomed[2] < panned[2]),
-            "reset": bool(np.allclose(state(view.camera), state(home)))}
+    return {
+        "orbit": bool(np.all(orbited[:2] != before[:2]) and np.array_equal(orbited[2:], before[2:])),
+        "pan": bool(np.array_equal(panned[:3], orbited[:3]) and np.any(panned[3:] != orbited[3:])),
+        "zoom": bool(zoomed[2] < panned[2]),
+        "reset": bool(np.allclose(state(view.camera), state(home))),
+    }
 
 
 if __name__ == "__main__":

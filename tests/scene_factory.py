@@ -49,7 +49,7 @@ def plane_obj(path: Path, size=2.0, n=24, bend=0.0) -> None:
     """A square panel in z = bend·x² with two groups split at x = 0 and vertex normals."""
     xs = np.linspace(-size / 2, size / 2, n + 1)
     X, Y = np.meshgrid(xs, xs, indexing="ij")
-    Z = bend * X ** 2
+    Z = bend * X**2
     verts = np.stack([X, Y, Z], -1).reshape(-1, 3)
     normals = np.stack([-2 * bend * X, np.zeros_like(X), np.ones_like(X)], -1).reshape(-1, 3)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -59,8 +59,12 @@ def plane_obj(path: Path, size=2.0, n=24, bend=0.0) -> None:
         lines.append(f"g {group}")
         for i in rows:
             for j in range(n):
-                a, b, c, d = (i * (n + 1) + j + 1, (i + 1) * (n + 1) + j + 1,
-                              (i + 1) * (n + 1) + j + 2, i * (n + 1) + j + 2)
+                a, b, c, d = (
+                    i * (n + 1) + j + 1,
+                    (i + 1) * (n + 1) + j + 1,
+                    (i + 1) * (n + 1) + j + 2,
+                    i * (n + 1) + j + 2,
+                )
                 lines.append(f"f {a}//{a} {b}//{b} {c}//{c}")
                 lines.append(f"f {a}//{a} {c}//{c} {d}//{d}")
     path.write_text("\n".join(lines) + "\n")
@@ -68,17 +72,27 @@ def plane_obj(path: Path, size=2.0, n=24, bend=0.0) -> None:
 
 def variants_toml(variants: dict) -> str:
     """``[variants.V]`` tables of ``{variant: {material: "lab = [...]"}}``."""
-    return "\n".join(f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items())
-                     for v, cols in variants.items())
+    return "\n".join(
+        f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items()) for v, cols in variants.items()
+    )
 
 
 def default_pose(distance=1.6, offset=(0.0, 0.0)) -> Pose:
     return look_at((offset[0], offset[1] - 0.3, distance), (offset[0] * 0.5, 0.0, 0.0), up=(0, 1, 0))
 
 
-def build_scene(directory: Path, *, model: ProjectorModel | None = None, grid: int | list = 12,
-                noise: float = 0.0, measure_on_object: bool = False, bend: float = 0.0,
-                variants: dict | None = None, seed: int = 1, ambient: bool = True) -> Path:
+def build_scene(
+    directory: Path,
+    *,
+    model: ProjectorModel | None = None,
+    grid: int | list = 12,
+    noise: float = 0.0,
+    measure_on_object: bool = False,
+    bend: float = 0.0,
+    variants: dict | None = None,
+    seed: int = 1,
+    ambient: bool = True,
+) -> Path:
     """Write a complete scene into ``directory`` and return the scene TOML path."""
     directory.mkdir(parents=True, exist_ok=True)
     model = model or ProjectorModel.default()
@@ -111,17 +125,24 @@ def build_scene(directory: Path, *, model: ProjectorModel | None = None, grid: i
         d, cos, reflectance = 1.5, 1.0, SPECTRA["tile"]
         surface = 'measurement_surface = { distance = 1.5, cos_incidence = 1.0, reflectance = "tile.csv" }'
         measurement_pose = ""
-    rgb, radiance = measure_lut_spectra(model, nodes, d, cos, reflectance, noise=noise,
-                                        rng=rng, noise_floor=noise * 1e-5)
+    rgb, radiance = measure_lut_spectra(
+        model, nodes, d, cos, reflectance, noise=noise, rng=rng, noise_floor=noise * 1e-5
+    )
     order = rng.permutation(len(rgb))
-    write_lut(directory / "projector.ti3", rgb[order], radiance[order], spectral_to_XYZ(radiance[order]),
-              {"MEASUREMENT_PIXEL": f"{pixel[0]:.6f} {pixel[1]:.6f}", "INSTRUMENT": "simulated"})
-    variants = variants or {"sand": {"clay": "lab = [55.0, 6.0, 18.0]", "primer": "lab = [60.0, -4.0, 8.0]"},
-                            "paint": {"clay": 'reflectance = "paint.csv"', "primer": "xyz = [12.0, 12.5, 11.0]"},
-                            "vivid": {"clay": "lab = [62.0, 62.0, 55.0]", "primer": "lab = [50.0, -55.0, 10.0]"}}
+    write_lut(
+        directory / "projector.ti3",
+        rgb[order],
+        radiance[order],
+        spectral_to_XYZ(radiance[order]),
+        {"MEASUREMENT_PIXEL": f"{pixel[0]:.6f} {pixel[1]:.6f}", "INSTRUMENT": "simulated"},
+    )
+    variants = variants or {
+        "sand": {"clay": "lab = [55.0, 6.0, 18.0]", "primer": "lab = [60.0, -4.0, 8.0]"},
+        "paint": {"clay": 'reflectance = "paint.csv"', "primer": "xyz = [12.0, 12.5, 11.0]"},
+        "vivid": {"clay": "lab = [62.0, 62.0, 55.0]", "primer": "lab = [50.0, -55.0, 10.0]"},
+    }
     variant_text = variants_toml(variants)
-    ambient_text = ('[ambient]\nirradiance = "room.csv"\nup = [0, 1, 0]\nfloor_ratio = 0.3\n'
-                    if ambient else "")
+    ambient_text = '[ambient]\nirradiance = "room.csv"\nup = [0, 1, 0]\nfloor_ratio = 0.3\n' if ambient else ""
     text = f"""name = "test panel"
 units = "m"
 
@@ -143,7 +164,7 @@ illuminance = 100.0
 
 [projectors.main]
 resolution = [{RESOLUTION[0]}, {RESOLUTION[1]}]
-intrinsics = {{ fx = {INTRINSICS['fx']}, fy = {INTRINSICS['fy']}, cx = {INTRINSICS['cx']}, cy = {INTRINSICS['cy']} }}
+intrinsics = {{ fx = {INTRINSICS["fx"]}, fy = {INTRINSICS["fy"]}, cx = {INTRINSICS["cx"]}, cy = {INTRINSICS["cy"]} }}
 measurement = "projector.ti3"
 {measurement_pose}
 {surface}

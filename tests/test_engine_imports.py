@@ -23,17 +23,23 @@ def _imports(path: Path):
 
 
 def test_no_engine_module_imports_qt_or_gui():
-    offenders = [f"{p.relative_to(ENGINE.parent)}:{line} imports {name}"
-                 for p in ENGINE.rglob("*.py") for name, line in _imports(p) if name in FORBIDDEN]
+    offenders = [
+        f"{p.relative_to(ENGINE.parent)}:{line} imports {name}"
+        for p in ENGINE.rglob("*.py")
+        for name, line in _imports(p)
+        if name in FORBIDDEN
+    ]
     assert offenders == []
 
 
 def test_importing_every_engine_module_loads_no_qt():
     names = [m.name for m in pkgutil.walk_packages([str(ENGINE)], "colorstation.")]
     assert "colorstation.scene" in names
-    code = ("import importlib, sys\n"
-            f"for n in {names!r}:\n    importlib.import_module(n)\n"
-            f"bad = [m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r}]\n"
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import importlib, sys\n"
+        f"for n in {names!r}:\n    importlib.import_module(n)\n"
+        f"bad = [m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r}]\n"
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stdout + result.stderr

@@ -5,10 +5,10 @@ import re
 
 import numpy as np
 import pytest
+from scene_factory import build_scene
 
 from colorstation.errors import SceneError
 from colorstation.scene import load_scene
-from scene_factory import build_scene
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_bad_key_value(broken):
 
 def test_unknown_material_in_variant(broken):
     with open(broken / "scene.toml", "a") as fh:
-        fh.write('\n[variants.bad]\nchrome = { lab = [50, 0, 0] }\n')
+        fh.write("\n[variants.bad]\nchrome = { lab = [50, 0, 0] }\n")
     _expect(broken / "scene.toml", r"variants\.bad\.chrome", "unknown material")
 
 
@@ -85,14 +85,16 @@ def test_nan_in_a_spectrum(broken):
 
 
 def test_pose_that_is_not_a_rotation(broken):
-    (broken / "pose.json").write_text(json.dumps({"rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]],
-                                                 "position": [0, 0, 1]}))
+    (broken / "pose.json").write_text(
+        json.dumps({"rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]], "position": [0, 0, 1]})
+    )
     _expect(broken / "scene.toml", r"projectors\.main\.pose", r"pose\.json", "orthonormal")
 
 
 def test_reflection_is_not_a_rotation(broken):
-    (broken / "pose.json").write_text(json.dumps({"rotation": [[-1, 0, 0], [0, 1, 0], [0, 0, 1]],
-                                                 "position": [0, 0, 1]}))
+    (broken / "pose.json").write_text(
+        json.dumps({"rotation": [[-1, 0, 0], [0, 1, 0], [0, 0, 1]], "position": [0, 0, 1]})
+    )
     _expect(broken / "scene.toml", "reflection")
 
 

@@ -3,8 +3,7 @@ import pytest
 
 from colorstation.colorimetry import design_white, reflected_XYZ, spectral_to_XYZ
 from colorstation.errors import SpectrumError
-from colorstation.spectra import WAVELENGTHS, read_spectrum, resample
-from colorstation.spectra import colour
+from colorstation.spectra import WAVELENGTHS, colour, read_spectrum, resample
 
 
 def test_resample_keeps_working_shape_and_interpolates_coarse_data():

@@ -13,12 +13,11 @@ the engine and check the sum of both projectors' light with the simulator.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
-
-import itertools
-
+from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, variants_toml, write_csv, write_pose
 from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 
@@ -26,13 +25,13 @@ from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.geometry.camera import project_points
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
-from scene_factory import variants_toml
 from colorstation.simulate.physics import ambient_radiance, measure_lut_spectra, radiance_on_surface
 from colorstation.simulate.projector import ProjectorModel
-from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, write_csv, write_pose
 
-POSES = {"a": look_at((-0.9, -0.3, 1.6), (-0.25, 0.0, 0.0), up=(0, 1, 0)),
-         "b": look_at((0.9, -0.3, 1.6), (0.25, 0.0, 0.0), up=(0, 1, 0))}
+POSES = {
+    "a": look_at((-0.9, -0.3, 1.6), (-0.25, 0.0, 0.0), up=(0, 1, 0)),
+    "b": look_at((0.9, -0.3, 1.6), (0.25, 0.0, 0.0), up=(0, 1, 0)),
+}
 BOX = ((0.2, 0.4), (-0.2, 0.2), (0.0, 0.25))
 """(x, y, z) extents of the box (m), on the primer half (x > 0) of the panel."""
 
@@ -46,11 +45,13 @@ ROOM = SPECTRA["room"] / 10
 def box_obj_lines(first_vertex: int, first_normal: int) -> list[str]:
     """OBJ lines of the box's five visible faces (no bottom), flat normals, group ``primer``."""
     (x0, x1), (y0, y1), (z0, z1) = BOX
-    quads = [((x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1), (0, 0, 1)),
-             ((x0, y0, z0), (x0, y1, z0), (x0, y1, z1), (x0, y0, z1), (-1, 0, 0)),
-             ((x1, y0, z0), (x1, y0, z1), (x1, y1, z1), (x1, y1, z0), (1, 0, 0)),
-             ((x0, y0, z0), (x0, y0, z1), (x1, y0, z1), (x1, y0, z0), (0, -1, 0)),
-             ((x0, y1, z0), (x1, y1, z0), (x1, y1, z1), (x0, y1, z1), (0, 1, 0))]
+    quads = [
+        ((x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1), (0, 0, 1)),
+        ((x0, y0, z0), (x0, y1, z0), (x0, y1, z1), (x0, y0, z1), (-1, 0, 0)),
+        ((x1, y0, z0), (x1, y0, z1), (x1, y1, z1), (x1, y1, z0), (1, 0, 0)),
+        ((x0, y0, z0), (x0, y0, z1), (x1, y0, z1), (x1, y0, z0), (0, -1, 0)),
+        ((x0, y1, z0), (x1, y1, z0), (x1, y1, z1), (x0, y1, z1), (0, 1, 0)),
+    ]
     lines = ["g primer"]
     for q, (*corners, normal) in enumerate(quads):
         lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in corners]
@@ -73,13 +74,21 @@ def write_projector_lut(path: Path, model: ProjectorModel, grid: int) -> None:
     """Simulated LUT measured at pixel (700, 525) on a white tile 1.5 m away, normal incidence."""
     nodes = [np.linspace(0, 1, grid)] * 3
     rgb, radiance = measure_lut_spectra(model, nodes, 1.5, 1.0, SPECTRA["tile"])
-    write_lut(path, rgb, radiance, spectral_to_XYZ(radiance),
-              {"MEASUREMENT_PIXEL": "700 525", "INSTRUMENT": "simulated"})
+    write_lut(
+        path, rgb, radiance, spectral_to_XYZ(radiance), {"MEASUREMENT_PIXEL": "700 525", "INSTRUMENT": "simulated"}
+    )
 
 
-def build_two_projector_scene(directory: Path, variants: dict, *, models: dict | None = None,
-                              poses: dict[str, Pose] | None = None, grid: int = 12, box: bool = True,
-                              scale: float = 1.0) -> Path:
+def build_two_projector_scene(
+    directory: Path,
+    variants: dict,
+    *,
+    models: dict | None = None,
+    poses: dict[str, Pose] | None = None,
+    grid: int = 12,
+    box: bool = True,
+    scale: float = 1.0,
+) -> Path:
     """Write the scene into ``directory``; returns the scene TOML path.
 
     variants : {variant: {material: 'lab = [L, a, b]' …}} (materials clay, primer)
@@ -149,8 +158,15 @@ def panel_points(geometry, rows: np.ndarray) -> np.ndarray:
     return rows[np.abs(geometry.point[rows, 2]) < 1e-6]
 
 
-def truth_XYZ(scene, models: dict, images: dict, points: np.ndarray, normals: np.ndarray,
-              reflectance: np.ndarray, intrinsics: dict) -> np.ndarray:
+def truth_XYZ(
+    scene,
+    models: dict,
+    images: dict,
+    points: np.ndarray,
+    normals: np.ndarray,
+    reflectance: np.ndarray,
+    intrinsics: dict,
+) -> np.ndarray:
     """XYZ (n, 3) the simulator shows at ``points`` (n, 3) on the panel.
 
     Each projector lights a point with its pixel nearest to the point's
@@ -159,8 +175,7 @@ def truth_XYZ(scene, models: dict, images: dict, points: np.ndarray, normals: np
     light is added once (docs/formats.md ambient model). ``reflectance``
     (n, n_λ); ``intrinsics`` {name: Intrinsics} at the images' resolution.
     """
-    L = ambient_radiance(scene.ambient.irradiance, scene.ambient.up, scene.ambient.floor_ratio, normals,
-                         reflectance)
+    L = ambient_radiance(scene.ambient.irradiance, scene.ambient.up, scene.ambient.floor_ratio, normals, reflectance)
     for name, model in models.items():
         pose = scene.projectors[name].pose
         uv, _ = project_points(intrinsics[name], pose, points)
@@ -179,8 +194,9 @@ def truth_Lab(scene, *args) -> np.ndarray:
     return XYZ_to_Lab(truth_XYZ(scene, *args), scene.white.XYZ_n)
 
 
-def brute_force_split(models: dict, reflectance: np.ndarray, g: np.ndarray, target: np.ndarray,
-                      coarse: int = 7, starts: int = 4) -> float:
+def brute_force_split(
+    models: dict, reflectance: np.ndarray, g: np.ndarray, target: np.ndarray, coarse: int = 7, starts: int = 4
+) -> float:
     """Smallest |g_a X_a(I_a) + g_b X_b(I_b) − target|∞ (cd/m²) over drive pairs, on the simulator.
 
     X_i(I) is the XYZ of drive I on ``reflectance`` at unit form factor
@@ -207,15 +223,23 @@ def brute_force_split(models: dict, reflectance: np.ndarray, g: np.ndarray, targ
         for i, part in enumerate((x[:3], x[3:])):
             h = np.where(part + 1e-7 > 1.0, -1.0, 1.0)[:, None] * steps[1:]
             values = XYZ(i, np.vstack([part, part + h]))
-            J[:, 3 * i:3 * i + 3] = ((values[1:] - values[0]) / np.diag(h)[:, None]).T / scale
+            J[:, 3 * i : 3 * i + 3] = ((values[1:] - values[0]) / np.diag(h)[:, None]).T / scale
         return J
 
     X_a, X_b = XYZ(0, grid), XYZ(1, grid)
     distance, nearest = cKDTree(X_b).query(target - X_a)
     best = np.inf
     for k in np.argsort(distance)[:starts]:
-        fit = least_squares(residual, np.concatenate([grid[k], grid[nearest[k]]]), jac=jacobian,
-                            bounds=(0.0, 1.0), xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=30)
+        fit = least_squares(
+            residual,
+            np.concatenate([grid[k], grid[nearest[k]]]),
+            jac=jacobian,
+            bounds=(0.0, 1.0),
+            xtol=1e-12,
+            ftol=1e-12,
+            gtol=1e-12,
+            max_nfev=30,
+        )
         best = min(best, np.abs(fit.fun).max() * scale)
         if best < 1e-6 * scale:
             break

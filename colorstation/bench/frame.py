@@ -38,9 +38,17 @@ def build_bench_scene(directory: Path) -> Path:
     write_obj(directory / "door_fine.obj", v2, n2, f2, groups2)
     text = (DEMO / "scene.toml").read_text()
     text = text.replace('path = "door.obj"', 'path = "door_fine.obj"')
-    for rel in ("../clay.csv", "../primer.csv", "../room_warm_dim.csv", "../white_tile.csv",
-                "../paint_red.csv", "../../luts/demo_projector.ti3", "measure_pose.json", "pose.json",
-                "target_to_projector.json"):
+    for rel in (
+        "../clay.csv",
+        "../primer.csv",
+        "../room_warm_dim.csv",
+        "../white_tile.csv",
+        "../paint_red.csv",
+        "../../luts/demo_projector.ti3",
+        "measure_pose.json",
+        "pose.json",
+        "target_to_projector.json",
+    ):
         text = text.replace(f'"{rel}"', json.dumps(str((DEMO / rel).resolve())))
     path = directory / "scene.toml"
     path.write_text(text)
@@ -91,26 +99,35 @@ def bench_frame(args) -> int:
             stages.append(frame.timings_ms)
         on = frame.mask > 0
         result = {
-            "width": int(frame.mask.shape[1]), "height": int(frame.mask.shape[0]),
-            "faces": int(len(station.scene.mesh.faces)), "frame_ms_median": statistics.median(frames),
+            "width": int(frame.mask.shape[1]),
+            "height": int(frame.mask.shape[0]),
+            "faces": int(len(station.scene.mesh.faces)),
+            "frame_ms_median": statistics.median(frames),
             "frame_ms": frames,
             # CPU of all threads: a busy machine disturbs it less than the wall clock
-            "frame_cpu_ms_median": statistics.median(cpu), "threads": numba.get_num_threads(),
+            "frame_cpu_ms_median": statistics.median(cpu),
+            "threads": numba.get_num_threads(),
             "stages_ms": {k: statistics.median(s[k] for s in stages) for k in stages[0]},
             "pixels_on_object": int(on.sum()),
             "out_of_gamut_share": float(np.mean(frame.mask[on] == MASK_FALLBACK)),
-            "out_of_gamut": options.out_of_gamut, "backend": options.backend,
-            "lightness_offset": options.lightness_offset, "setup_ms": setup_ms,
+            "out_of_gamut": options.out_of_gamut,
+            "backend": options.backend,
+            "lightness_offset": options.lightness_offset,
+            "setup_ms": setup_ms,
         }
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"frame {result['width']}x{result['height']}, {result['faces']} faces, "
-              f"{100 * result['out_of_gamut_share']:.1f} % out of gamut ({options.out_of_gamut}), "
-              f"backend {options.backend}")
-        print(f"median frame: {result['frame_ms_median']:.1f} ms over {len(frames)} frames "
-              f"(setup {setup_ms:.0f} ms, once per scene); CPU {result['frame_cpu_ms_median']:.1f} ms "
-              f"on {result['threads']} threads; load average {os.getloadavg()[0]:.1f}")
+        print(
+            f"frame {result['width']}x{result['height']}, {result['faces']} faces, "
+            f"{100 * result['out_of_gamut_share']:.1f} % out of gamut ({options.out_of_gamut}), "
+            f"backend {options.backend}"
+        )
+        print(
+            f"median frame: {result['frame_ms_median']:.1f} ms over {len(frames)} frames "
+            f"(setup {setup_ms:.0f} ms, once per scene); CPU {result['frame_cpu_ms_median']:.1f} ms "
+            f"on {result['threads']} threads; load average {os.getloadavg()[0]:.1f}"
+        )
         for k, v in result["stages_ms"].items():
             print(f"  {k:<12} {v:8.1f} ms")
     return 0

@@ -56,13 +56,14 @@ def _best_time(fn, repeats: int, warm_up: bool) -> tuple[float | None, float, fl
 def _quality(coords: np.ndarray, truth: np.ndarray, in_gamut: np.ndarray) -> dict:
     got = np.all(np.isfinite(coords), axis=1)
     err = np.abs(coords - truth)[in_gamut & got]
-    return {"found_in_gamut": float(got[in_gamut].mean()) if in_gamut.any() else 1.0,
-            "max_rgb_error": float(err.max()) if err.size else float("nan"),
-            "extrapolated": bool(got[~in_gamut].any())}
+    return {
+        "found_in_gamut": float(got[in_gamut].mean()) if in_gamut.any() else 1.0,
+        "max_rgb_error": float(err.max()) if err.size else float("nan"),
+        "extrapolated": bool(got[~in_gamut].any()),
+    }
 
 
-def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3,
-                     seed: int = 0) -> tuple[dict, dict]:
+def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3, seed: int = 0) -> tuple[dict, dict]:
     """Measure every method.
 
     Returns
@@ -89,11 +90,15 @@ def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3
 
     def record(name, fn, idx, extra, warm_up):
         full = idx.size == pixels
-        y = targets if full else np.ascontiguousarray(targets[idx])          # no copy inside the timing
+        y = targets if full else np.ascontiguousarray(targets[idx])  # no copy inside the timing
         first, best, cpu, coords = _best_time(lambda: fn(y), repeats if full and warm_up else 1, warm_up)
-        row = {"name": name, "mpx_per_s": idx.size / best / 1e6,
-               **_quality(coords, truth[idx], in_gamut[idx]), "seconds": best,
-               "mpx_per_cpu_s": idx.size / max(cpu, 1e-9) / 1e6}
+        row = {
+            "name": name,
+            "mpx_per_s": idx.size / best / 1e6,
+            **_quality(coords, truth[idx], in_gamut[idx]),
+            "seconds": best,
+            "mpx_per_cpu_s": idx.size / max(cpu, 1e-9) / 1e6,
+        }
         if first is not None:
             row["first_call_s"] = first
         if idx.size != pixels:
@@ -103,14 +108,30 @@ def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3
 
     everything = np.arange(pixels)
     for name in OURS:
-        idx = np.sort(rng.choice(pixels, SUBSET[name], replace=False)) if name in SUBSET and pixels > SUBSET[name] \
+        idx = (
+            np.sort(rng.choice(pixels, SUBSET[name], replace=False))
+            if name in SUBSET and pixels > SUBSET[name]
             else everything
+        )
         try:
-            record(name, lambda y, name=name: invert(tlut, y, backend=name)[0], idx, {"build_s": build_s},
-                   warm_up=name != "numpy")
+            record(
+                name,
+                lambda y, name=name: invert(tlut, y, backend=name)[0],
+                idx,
+                {"build_s": build_s},
+                warm_up=name != "numpy",
+            )
         except InversionError as exc:
-            results.append({"name": name, "mpx_per_s": None, "found_in_gamut": None, "max_rgb_error": None,
-                            "extrapolated": None, "skipped": str(exc)})
+            results.append(
+                {
+                    "name": name,
+                    "mpx_per_s": None,
+                    "found_in_gamut": None,
+                    "max_rgb_error": None,
+                    "extrapolated": None,
+                    "skipped": str(exc),
+                }
+            )
     for peer_class in PEERS:
         peer = peer_class(tlut)
         t = time.perf_counter()
@@ -119,9 +140,14 @@ def run_invert_bench(pixels: int = 1400 * 1050, grid: int = 12, repeats: int = 3
         n = SUBSET.get(peer.name, pixels)
         idx = np.sort(rng.choice(pixels, n, replace=False)) if n < pixels else everything
         record(peer.name, peer.query, idx, {"build_s": peer_build}, warm_up=False)
-    setup = {"image": image_shape(pixels), "out_of_gamut_share": float(1.0 - in_gamut.mean()),
-             "tetrahedra": tlut.n_tetrahedra, "bins": int(np.prod(tlut.index.shape)),
-             "candidates_per_bin_mean": float(tlut.index.candidate_counts().mean()), "repeats": repeats}
+    setup = {
+        "image": image_shape(pixels),
+        "out_of_gamut_share": float(1.0 - in_gamut.mean()),
+        "tetrahedra": tlut.n_tetrahedra,
+        "bins": int(np.prod(tlut.index.shape)),
+        "candidates_per_bin_mean": float(tlut.index.candidate_counts().mean()),
+        "repeats": repeats,
+    }
     return {"pixels": int(pixels), "grid": int(grid), "results": results}, setup
 
 
@@ -131,14 +157,15 @@ def format_table(doc: dict, setup: dict) -> str:
     ours = [r for r in rows if r["name"] in OURS and r["mpx_per_s"]]
     fastest = max(ours, key=lambda r: r["mpx_per_s"]) if ours else None
     h, w = setup["image"]
-    lines = [f"inversion benchmark: {doc['pixels']} targets ({w}×{h} image, "
-             f"{100 * setup['out_of_gamut_share']:.0f} % out of gamut), synthetic non-additive LUT "
-             f"{doc['grid']}³ on non-uniform nodes ({setup['tetrahedra']} tetrahedra, {setup['bins']} bins, "
-             f"{setup['candidates_per_bin_mean']:.1f} candidates/bin), best of {setup['repeats']}",
-             "",
-             f"{'method':<22}{'Mpx/s':>10}{'ratio':>10}{'Mpx/cpu-s':>11}{'found':>9}{'max err':>11}"
-             f"{'extrap':>8}  notes",
-             "-" * 100]
+    lines = [
+        f"inversion benchmark: {doc['pixels']} targets ({w}×{h} image, "
+        f"{100 * setup['out_of_gamut_share']:.0f} % out of gamut), synthetic non-additive LUT "
+        f"{doc['grid']}³ on non-uniform nodes ({setup['tetrahedra']} tetrahedra, {setup['bins']} bins, "
+        f"{setup['candidates_per_bin_mean']:.1f} candidates/bin), best of {setup['repeats']}",
+        "",
+        f"{'method':<22}{'Mpx/s':>10}{'ratio':>10}{'Mpx/cpu-s':>11}{'found':>9}{'max err':>11}{'extrap':>8}  notes",
+        "-" * 100,
+    ]
     for r in rows:
         if r["mpx_per_s"] is None:
             lines.append(f"{r['name']:<22}{'—':>10}{'':>10}{'':>11}{'':>9}{'':>11}{'':>8}  skipped: {r['skipped']}")
@@ -151,14 +178,19 @@ def format_table(doc: dict, setup: dict) -> str:
             notes.append(f"build {r['build_s']:.2f} s apart")
         elif "first_call_s" in r:
             notes.append(f"first call {r['first_call_s']:.2f} s")
-        lines.append(f"{r['name']:<22}{r['mpx_per_s']:>10.3f}{ratio:>9.3g}×{r.get('mpx_per_cpu_s', float('nan')):>11.3f}"
-                     f"{100 * r['found_in_gamut']:>8.1f}%"
-                     f"{r['max_rgb_error']:>11.2e}{'yes' if r['extrapolated'] else 'no':>8}  {', '.join(notes)}")
+        lines.append(
+            f"{r['name']:<22}{r['mpx_per_s']:>10.3f}{ratio:>9.3g}×{r.get('mpx_per_cpu_s', float('nan')):>11.3f}"
+            f"{100 * r['found_in_gamut']:>8.1f}%"
+            f"{r['max_rgb_error']:>11.2e}{'yes' if r['extrapolated'] else 'no':>8}  {', '.join(notes)}"
+        )
     if fastest:
-        lines += ["", f"ratio: throughput / {fastest['name']} (our fastest here); Mpx/cpu-s: per second of "
-                  "this process's CPU time (all threads); found: share of in-gamut targets given a value; "
-                  "max err: node units vs the true coordinates; extrap: values returned for out-of-gamut targets.",
-                  "algorithm1 is the paper's Algorithm 1 as written (test α, β, γ ∈ [0, 1] without the sum "
-                  "condition); colour_lut3d_invert runs on the LUT resampled to a uniform grid with XYZ "
-                  "normalised to [0, 1]."]
+        lines += [
+            "",
+            f"ratio: throughput / {fastest['name']} (our fastest here); Mpx/cpu-s: per second of "
+            "this process's CPU time (all threads); found: share of in-gamut targets given a value; "
+            "max err: node units vs the true coordinates; extrap: values returned for out-of-gamut targets.",
+            "algorithm1 is the paper's Algorithm 1 as written (test α, β, γ ∈ [0, 1] without the sum "
+            "condition); colour_lut3d_invert runs on the LUT resampled to a uniform grid with XYZ "
+            "normalised to [0, 1].",
+        ]
     return "\n".join(lines)

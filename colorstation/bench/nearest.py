@@ -14,8 +14,8 @@ import numpy as np
 
 from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab
 from colorstation.fallback.dispatch import PixelContext
-from colorstation.fallback.nearest.search import brute_force_nearest, nearest, nearest_with_delta_E
 from colorstation.fallback.nearest.index import nearest_index
+from colorstation.fallback.nearest.search import brute_force_nearest, nearest, nearest_with_delta_E
 from colorstation.invert import invert
 from colorstation.invert.forward import forward
 from colorstation.invert.tetra import TetraLUT
@@ -42,11 +42,11 @@ def synthetic_XYZ(u: np.ndarray, white_Y: float = 500.0) -> np.ndarray:
     of 0.2 % of white is always there. Scaled to Y = ``white_Y`` at u = 1.
     """
     u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
-    leak = u ** 0.6
+    leak = u**0.6
     c = u + 0.04 * (leak.sum(axis=-1, keepdims=True) - leak)
     h = 1.25 * c / (1.0 + 0.25 * c)
     with np.errstate(divide="ignore"):
-        smooth_min = np.where(np.all(u > 0, axis=-1), np.mean(u ** -6.0, axis=-1) ** (-1 / 6), 0.0)
+        smooth_min = np.where(np.all(u > 0, axis=-1), np.mean(u**-6.0, axis=-1) ** (-1 / 6), 0.0)
     XYZ = h @ SRGB_PRIMARIES.T + 0.3 * smooth_min[..., None] * WHITE_SEGMENT
     XYZ_white = (1.25 * 1.08 / (1.0 + 0.25 * 1.08)) * SRGB_PRIMARIES.sum(axis=1) + 0.3 * WHITE_SEGMENT
     black = 0.002 * XYZ_white
@@ -59,8 +59,9 @@ def synthetic_tetra(nodes: np.ndarray = SYNTHETIC_NODES, white_Y: float = 500.0)
     return TetraLUT.build((nodes, nodes, nodes), synthetic_XYZ(grid, white_Y))
 
 
-def random_pixels(tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 1976",
-                  XYZ_n: np.ndarray = D65_WHITE) -> tuple[np.ndarray, PixelContext]:
+def random_pixels(
+    tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 1976", XYZ_n: np.ndarray = D65_WHITE
+) -> tuple[np.ndarray, PixelContext]:
     """n pixels of varied g (0.04–0.3), tinted ambient (0–12 % of Y_n) and desired colours.
 
     Half the desired colours are drawn anywhere in L* 2–100, |a*|, |b*| ≤ 110;
@@ -87,8 +88,9 @@ def random_pixels(tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 197
     return targets, PixelContext(g, ambient, Lab, XYZ_n, metric)
 
 
-def frame_pixels(tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 1976",
-                 XYZ_n: np.ndarray = D65_WHITE) -> tuple[np.ndarray, PixelContext]:
+def frame_pixels(
+    tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 1976", XYZ_n: np.ndarray = D65_WHITE
+) -> tuple[np.ndarray, PixelContext]:
     """The out-of-gamut pixels of an n-pixel image region, in row order, as a frame passes them.
 
     1400 columns; three materials side by side, each with one saturated
@@ -110,8 +112,9 @@ def frame_pixels(tetra: TetraLUT, n: int, seed: int = 0, metric: str = "CIE 1976
     return targets[out], PixelContext(g[out], ambient[out], Lab[out], XYZ_n, metric)
 
 
-def bench_nearest(n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 1976",
-                  backend: str = "numba", seed: int = 0) -> dict:
+def bench_nearest(
+    n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 1976", backend: str = "numba", seed: int = 0
+) -> dict:
     """Throughput of ``gamut.nearest`` and its accuracy against the brute-force optimum.
 
     Two cases on the synthetic 12³ LUT: ``frame`` (:func:`frame_pixels`, the
@@ -139,11 +142,13 @@ def bench_nearest(n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 
     build = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     cases = {}
-    for name, (targets, pixels) in (("frame", frame_pixels(tetra, n, seed, metric)),
-                                    ("random", random_pixels(tetra, n, seed, metric))):
+    for name, (targets, pixels) in (
+        ("frame", frame_pixels(tetra, n, seed, metric)),
+        ("random", random_pixels(tetra, n, seed, metric)),
+    ):
         m = len(targets)
         warm = min(m, 1000)
-        nearest(tetra, targets[:warm], _subset(pixels, slice(0, warm)), backend)    # compile / load cache
+        nearest(tetra, targets[:warm], _subset(pixels, slice(0, warm)), backend)  # compile / load cache
         times = []
         for _ in range(3):
             t0 = time.perf_counter()
@@ -152,13 +157,24 @@ def bench_nearest(n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 
         _, _, de = nearest_with_delta_E(tetra, targets, pixels, backend)
         rows = np.sort(rng.choice(m, min(m, reference), replace=False))
         excess = de[rows] - brute_force_nearest(tetra, _subset(pixels, rows))[1]
-        cases[name] = {"pixels": m, "mpx_per_s": m / min(times) / 1e6, "reference_pixels": int(rows.size),
-                       "within_0_3": float(np.mean(excess <= 0.3)),
-                       "excess_p99": float(np.percentile(excess, 99)), "excess_max": float(excess.max()),
-                       "mean_delta_E": float(de.mean())}
-    return {"metric": metric, "backend": backend, "index_build_s": build, "pixels": cases["frame"]["pixels"],
-            "mpx_per_s": cases["frame"]["mpx_per_s"],
-            "within_0_3": min(c["within_0_3"] for c in cases.values()), "cases": cases}
+        cases[name] = {
+            "pixels": m,
+            "mpx_per_s": m / min(times) / 1e6,
+            "reference_pixels": int(rows.size),
+            "within_0_3": float(np.mean(excess <= 0.3)),
+            "excess_p99": float(np.percentile(excess, 99)),
+            "excess_max": float(excess.max()),
+            "mean_delta_E": float(de.mean()),
+        }
+    return {
+        "metric": metric,
+        "backend": backend,
+        "index_build_s": build,
+        "pixels": cases["frame"]["pixels"],
+        "mpx_per_s": cases["frame"]["mpx_per_s"],
+        "within_0_3": min(c["within_0_3"] for c in cases.values()),
+        "cases": cases,
+    }
 
 
 def _subset(pixels: PixelContext, rows) -> PixelContext:

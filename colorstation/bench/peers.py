@@ -36,8 +36,15 @@ class Algorithm1:
     def build(self) -> None:
         """The bounding box of each subcube "is computed in advance"."""
         X = self.XYZ
-        corners = np.stack([X[i:X.shape[0] - 1 + i, j:X.shape[1] - 1 + j, k:X.shape[2] - 1 + k]
-                            for i in (0, 1) for j in (0, 1) for k in (0, 1)], axis=3)  # (.., 8, 3)
+        corners = np.stack(
+            [
+                X[i : X.shape[0] - 1 + i, j : X.shape[1] - 1 + j, k : X.shape[2] - 1 + k]
+                for i in (0, 1)
+                for j in (0, 1)
+                for k in (0, 1)
+            ],
+            axis=3,
+        )  # (.., 8, 3)
         self.box_lo, self.box_hi = corners.min(axis=3), corners.max(axis=3)
 
     def query(self, targets: np.ndarray) -> np.ndarray:
@@ -48,23 +55,23 @@ class Algorithm1:
             for j in range(n_g):
                 for k in range(n_b):
                     inside = np.all((targets >= self.box_lo[i, j, k]) & (targets <= self.box_hi[i, j, k]), axis=1)
-                    if not inside.any():                      # no value inside the bounding box of c
+                    if not inside.any():  # no value inside the bounding box of c
                         continue
                     idx = np.flatnonzero(inside)
                     v = targets[idx]
-                    for offsets in KIND_VERTEX_OFFSETS:        # divide subcube c in tetrahedrons t
-                        ijk = np.array([i, j, k]) + offsets    # (4, 3) grid indices of I_0…I_3
+                    for offsets in KIND_VERTEX_OFFSETS:  # divide subcube c in tetrahedrons t
+                        ijk = np.array([i, j, k]) + offsets  # (4, 3) grid indices of I_0…I_3
                         XYZ_t = self.XYZ[ijk[:, 0], ijk[:, 1], ijk[:, 2]]
                         RGB_t = np.stack([self.nodes[a][ijk[:, a]] for a in range(3)], axis=1)
-                        M_XYZ = (XYZ_t[1:] - XYZ_t[0]).T       # eq. 8
-                        M_RGB = (RGB_t[1:] - RGB_t[0]).T       # eq. 10
+                        M_XYZ = (XYZ_t[1:] - XYZ_t[0]).T  # eq. 8
+                        M_RGB = (RGB_t[1:] - RGB_t[0]).T  # eq. 10
                         try:
                             M_inv = np.linalg.inv(M_XYZ)
                         except np.linalg.LinAlgError:
                             continue
-                        abc = (v - XYZ_t[0]) @ M_inv.T          # eq. 7
-                        ok = np.all((abc >= 0) & (abc <= 1), axis=1)   # the paper's test, as written
-                        out[idx[ok]] = abc[ok] @ M_RGB.T + RGB_t[0]    # eq. 9
+                        abc = (v - XYZ_t[0]) @ M_inv.T  # eq. 7
+                        ok = np.all((abc >= 0) & (abc <= 1), axis=1)  # the paper's test, as written
+                        out[idx[ok]] = abc[ok] @ M_RGB.T + RGB_t[0]  # eq. 9
         return out
 
 
@@ -80,8 +87,9 @@ class ScipyDelaunay:
     def build(self) -> None:
         """Qhull's triangulation and the barycentric transforms scipy computes lazily on first use."""
         from scipy.interpolate import LinearNDInterpolator
+
         self.interp = LinearNDInterpolator(self.XYZ, self.coords, fill_value=np.nan)
-        self.interp.tri.transform
+        _ = self.interp.tri.transform  # computed lazily on first access
 
     def query(self, targets: np.ndarray) -> np.ndarray:
         return self.interp(targets)

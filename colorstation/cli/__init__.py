@@ -22,7 +22,8 @@ COMMAND_MODULES = ("compensate", "demo", "bench", "instrument", "measure", "trac
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="colorstation",
-        description="Colour-critical spatial augmented reality: compensate, measure, track, review.")
+        description="Colour-critical spatial augmented reality: compensate, measure, track, review.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:

@@ -53,34 +53,49 @@ def _nearest(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     """Add ``bench`` and its sub-commands to the top-level parser."""
-    parser = subparsers.add_parser("bench", help="measure throughput (inversion, frames)",
-                                   description="Throughput measurements on synthetic inputs.")
+    parser = subparsers.add_parser(
+        "bench",
+        help="measure throughput (inversion, frames)",
+        description="Throughput measurements on synthetic inputs.",
+    )
     sub = parser.add_subparsers(dest="bench", metavar="WHAT")
     sub.required = True
-    inv = sub.add_parser("invert", help="exact LUT inversion: our backends vs Algorithm 1, scipy, colour",
-                         description="Invert image-like targets (10 % out of gamut) through a synthetic "
-                                     "non-additive LUT with every backend and peer, on the same inputs.")
-    inv.add_argument("--pixels", type=_positive, default=1400 * 1050,
-                     help="number of targets (default 1400×1050 = 1470000)")
+    inv = sub.add_parser(
+        "invert",
+        help="exact LUT inversion: our backends vs Algorithm 1, scipy, colour",
+        description="Invert image-like targets (10 % out of gamut) through a synthetic "
+        "non-additive LUT with every backend and peer, on the same inputs.",
+    )
+    inv.add_argument(
+        "--pixels", type=_positive, default=1400 * 1050, help="number of targets (default 1400×1050 = 1470000)"
+    )
     inv.add_argument("--grid", type=_grid, default=12, help="LUT nodes per axis (default 12)")
-    inv.add_argument("--repeats", type=_positive, default=3,
-                     help="timed runs of the fast backends, best taken (default 3)")
+    inv.add_argument(
+        "--repeats", type=_positive, default=3, help="timed runs of the fast backends, best taken (default 3)"
+    )
     inv.add_argument("--json", action="store_true", help="print the results as JSON")
     inv.set_defaults(func=_invert)
-    nearest = sub.add_parser("nearest", help="nearest-ΔE fallback: throughput and accuracy vs brute force",
-                             description="Out-of-gamut pixels (frame-like and random) on a synthetic "
-                                         "non-additive 12³ LUT; accuracy against a dense brute-force search.")
+    nearest = sub.add_parser(
+        "nearest",
+        help="nearest-ΔE fallback: throughput and accuracy vs brute force",
+        description="Out-of-gamut pixels (frame-like and random) on a synthetic "
+        "non-additive 12³ LUT; accuracy against a dense brute-force search.",
+    )
     nearest.add_argument("--pixels", type=_positive, default=1_000_000, help="out-of-gamut pixels (default 10⁶)")
-    nearest.add_argument("--reference", type=_positive, default=2000,
-                         help="pixels checked against the brute force (default 2000)")
+    nearest.add_argument(
+        "--reference", type=_positive, default=2000, help="pixels checked against the brute force (default 2000)"
+    )
     nearest.add_argument("--metric", choices=("CIE 1976", "CIE 2000"), default="CIE 1976")
     nearest.add_argument("--json", action="store_true", help="print the report as JSON")
     nearest.set_defaults(func=_nearest)
 
     from colorstation.bench.frame import add_frame_arguments, bench_frame
 
-    fp = sub.add_parser("frame", help="one compensated frame end to end (ray casting to fallback)",
-                        description="The demo door subdivided to ~136k faces at 1400×1050, about 10 % "
-                                    "of the pixels out of gamut, solved as the live station does.")
+    fp = sub.add_parser(
+        "frame",
+        help="one compensated frame end to end (ray casting to fallback)",
+        description="The demo door subdivided to ~136k faces at 1400×1050, about 10 % "
+        "of the pixels out of gamut, solved as the live station does.",
+    )
     add_frame_arguments(fp)
     fp.set_defaults(func=bench_frame)

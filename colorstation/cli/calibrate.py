@@ -24,20 +24,31 @@ from colorstation.poses import load_pose, save_pose, target_to_projector
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("calibrate", help="calibration helpers (tracking target → projector, eq. 1)",
-                              description="Calibration helpers.")
+    p = subparsers.add_parser(
+        "calibrate", help="calibration helpers (tracking target → projector, eq. 1)", description="Calibration helpers."
+    )
     sub = p.add_subparsers(dest="calibration", metavar="WHAT")
     sub.required = True
-    t = sub.add_parser("target", help="target-to-projector transform from two poses (eq. 1)",
-                       description="Compute the transform from tracking target to projector "
-                                   "(paper eq. 1) from the projector pose and the target pose "
-                                   "measured at the same moment, both in scene units.")
-    t.add_argument("--projector-pose", required=True, metavar="P.json", type=Path,
-                   help="projector pose (world-from-projector)")
-    t.add_argument("--target-pose", required=True, metavar="T.json", type=Path,
-                   help="tracking target pose at the same moment (world-from-target)")
-    t.add_argument("--out", required=True, metavar="X.json", type=Path,
-                   help="where to write the target-to-projector pose")
+    t = sub.add_parser(
+        "target",
+        help="target-to-projector transform from two poses (eq. 1)",
+        description="Compute the transform from tracking target to projector "
+        "(paper eq. 1) from the projector pose and the target pose "
+        "measured at the same moment, both in scene units.",
+    )
+    t.add_argument(
+        "--projector-pose", required=True, metavar="P.json", type=Path, help="projector pose (world-from-projector)"
+    )
+    t.add_argument(
+        "--target-pose",
+        required=True,
+        metavar="T.json",
+        type=Path,
+        help="tracking target pose at the same moment (world-from-target)",
+    )
+    t.add_argument(
+        "--out", required=True, metavar="X.json", type=Path, help="where to write the target-to-projector pose"
+    )
     t.set_defaults(func=run_target)
 
 
@@ -45,11 +56,11 @@ def run_target(args) -> int:
     """Load and validate both poses, apply eq. 1, write ``--out``, print a summary."""
     out = Path(args.out)
     if out.resolve() in (Path(args.projector_pose).resolve(), Path(args.target_pose).resolve()):
-        raise TrackingError("output would overwrite an input pose", file=out, key="--out",
-                            expected="a new file")
+        raise TrackingError("output would overwrite an input pose", file=out, key="--out", expected="a new file")
     if not out.parent.is_dir():
-        raise TrackingError("folder does not exist", file=out.parent, key="--out",
-                            expected="an existing folder for the output")
+        raise TrackingError(
+            "folder does not exist", file=out.parent, key="--out", expected="an existing folder for the output"
+        )
     projector = load_pose(args.projector_pose)
     target = load_pose(args.target_pose)
     offset = target_to_projector(projector, target)
@@ -58,6 +69,8 @@ def run_target(args) -> int:
     except OSError as exc:
         raise TrackingError(f"cannot write: {exc.strerror or exc}", file=out, key="--out") from None
     angle = math.degrees(math.acos(np.clip((np.trace(offset.rotation) - 1.0) / 2.0, -1.0, 1.0)))
-    print(f"target → projector: offset {np.linalg.norm(offset.position):.6g} scene units, "
-          f"rotation {angle:.4g}°; written to {out}")
+    print(
+        f"target → projector: offset {np.linalg.norm(offset.position):.6g} scene units, "
+        f"rotation {angle:.4g}°; written to {out}"
+    )
     return 0

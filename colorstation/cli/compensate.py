@@ -6,21 +6,32 @@ import argparse
 import sys
 import time
 
-
 # stages that add up to a frame's time (the others are parts of these)
 TIMED_STAGES = ("raycast", "solve_total", "correspondence", "split")
 
 
 def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``compensate`` and ``demo``."""
-    parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
-                        help="what out-of-gamut pixels show (default: black, the paper's first option)")
-    parser.add_argument("--method", choices=("lut", "matrix", "none"), default="lut",
-                        help="lut: spectral 3D LUT (default); matrix: eq. 11-13 baseline; none: uncompensated")
+    parser.add_argument(
+        "--out-of-gamut",
+        choices=("black", "clip", "nearest"),
+        default="black",
+        help="what out-of-gamut pixels show (default: black, the paper's first option)",
+    )
+    parser.add_argument(
+        "--method",
+        choices=("lut", "matrix", "none"),
+        default="lut",
+        help="lut: spectral 3D LUT (default); matrix: eq. 11-13 baseline; none: uncompensated",
+    )
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
     parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
-    parser.add_argument("--metric", choices=("CIE 1976", "CIE 2000", "de76", "de2000"), default="CIE 1976",
-                        help="ΔE formula for the fallback and reports")
+    parser.add_argument(
+        "--metric",
+        choices=("CIE 1976", "CIE 2000", "de76", "de2000"),
+        default="CIE 1976",
+        help="ΔE formula for the fallback and reports",
+    )
     parser.add_argument("--backend", default="numba", help="inversion backend: numba, opencl, numpy")
 
 
@@ -28,9 +39,14 @@ def solve_options(args):
     from colorstation.solve.frame import SolveOptions
 
     metric = {"de76": "CIE 1976", "de2000": "CIE 2000"}.get(args.metric, args.metric)
-    return SolveOptions(method=args.method, out_of_gamut=args.out_of_gamut,
-                        lightness_scale=args.lightness_scale, lightness_offset=args.lightness_offset,
-                        metric=metric, backend=args.backend)
+    return SolveOptions(
+        method=args.method,
+        out_of_gamut=args.out_of_gamut,
+        lightness_scale=args.lightness_scale,
+        lightness_offset=args.lightness_offset,
+        metric=metric,
+        backend=args.backend,
+    )
 
 
 def parse_pose_overrides(items: list[str]) -> dict:
@@ -60,10 +76,16 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
         station.luts(name)
     load_ms = (time.perf_counter() - t0) * 1e3
     frames = solve_projectors(station, names, variant, options, poses)
-    stats = {"scene": str(scene.source), "variant": variant, "method": options.method,
-             "out_of_gamut": options.out_of_gamut, "metric": options.metric,
-             "lightness": {"S_g": options.lightness_scale, "A_g": options.lightness_offset},
-             "prepare_ms": load_ms, "projectors": {}}
+    stats = {
+        "scene": str(scene.source),
+        "variant": variant,
+        "method": options.method,
+        "out_of_gamut": options.out_of_gamut,
+        "metric": options.metric,
+        "lightness": {"S_g": options.lightness_scale, "A_g": options.lightness_offset},
+        "prepare_ms": load_ms,
+        "projectors": {},
+    }
     for frame in frames.values():
         t1 = time.perf_counter()
         write_projector_outputs(out_dir, frame)
@@ -89,8 +111,10 @@ def solve_projectors(station, names, variant, options, poses) -> dict:
     frames = {name: station.solve(name, variant, options, pose=poses.get(name)) for name in names}
     if len(names) > 2:
         for frame in frames.values():
-            frame.warnings += (f"{len(names)} projectors solved one by one: overlaps are split only "
-                               "for two (pass --projector A --projector B)",)
+            frame.warnings += (
+                f"{len(names)} projectors solved one by one: overlaps are split only "
+                "for two (pass --projector A --projector B)",
+            )
     return frames
 
 
@@ -102,22 +126,27 @@ def _run(args) -> int:
     stats = run_compensation(Station(args.scene), args.variant, args.projector, poses, options, args.out)
     for name, s in stats["projectors"].items():
         share = s["in_gamut_fraction"]
-        print(f"{name}: {s['on_object']} pixels on the object, "
-              f"{'n/a' if share is None else f'{100 * share:.1f} %'} in gamut, "
-              f"{sum(v for k, v in s['timings_ms'].items() if k in TIMED_STAGES):.0f} ms")
+        print(
+            f"{name}: {s['on_object']} pixels on the object, "
+            f"{'n/a' if share is None else f'{100 * share:.1f} %'} in gamut, "
+            f"{sum(v for k, v in s['timings_ms'].items() if k in TIMED_STAGES):.0f} ms"
+        )
     print(f"wrote {args.out}")
     return 0
 
 
 def register(sub) -> None:
-    p = sub.add_parser("compensate", help="solve drive images for a variant of a scene",
-                       description="Solve, for every projector pixel, the drive RGB that makes the "
-                                   "mock-up show the variant's colour.")
+    p = sub.add_parser(
+        "compensate",
+        help="solve drive images for a variant of a scene",
+        description="Solve, for every projector pixel, the drive RGB that makes the mock-up show the variant's colour.",
+    )
     p.add_argument("scene", help="scene TOML file")
     p.add_argument("--variant", required=True, help="variant name from the scene's [variants]")
     p.add_argument("--projector", action="append", default=[], help="projector name (repeatable; default all)")
-    p.add_argument("--pose", action="append", default=[], metavar="NAME=POSE.json",
-                   help="override a projector's pose (repeatable)")
+    p.add_argument(
+        "--pose", action="append", default=[], metavar="NAME=POSE.json", help="override a projector's pose (repeatable)"
+    )
     p.add_argument("--out", required=True, help="output directory")
     add_solve_arguments(p)
     p.set_defaults(func=_run)

@@ -14,9 +14,11 @@ def _run(args) -> int:
     from colorstation.station import Station
 
     if not DEMO_SCENE.is_file():
-        raise ColorstationError("the bundled demo scene is missing", file=DEMO_SCENE,
-                                expected="a checkout with measurements/demo/ "
-                                         "(python -m colorstation.simulate.demo_scene rebuilds it)")
+        raise ColorstationError(
+            "the bundled demo scene is missing",
+            file=DEMO_SCENE,
+            expected="a checkout with measurements/demo/ (python -m colorstation.simulate.demo_scene rebuilds it)",
+        )
     station = Station(DEMO_SCENE)
     scene = station.scene
     options = solve_options(args)
@@ -30,8 +32,10 @@ def _run(args) -> int:
             de = s["fallback_delta_E"]
             de_text = "—" if de["mean"] is None else f"{de['mean']:.2f} / {de['max']:.2f}"
             share = s["in_gamut_fraction"]
-            print(f"{variant:<12} {name:<10} {s['on_object']:>10} "
-                  f"{'n/a' if share is None else f'{100 * share:.1f} %':>9} {de_text:>22}  {out / variant}")
+            print(
+                f"{variant:<12} {name:<10} {s['on_object']:>10} "
+                f"{'n/a' if share is None else f'{100 * share:.1f} %':>9} {de_text:>22}  {out / variant}"
+            )
     print(f"wrote {{NAME}}.rgb.npy, .rgb.png, .mask.png, .de.npy and stats.json per variant under {out}")
     return 0
 

@@ -30,31 +30,37 @@ def resumable(command: str, where) -> Iterator[None]:
     try:
         yield
     except (InstrumentError, KeyboardInterrupt):
-        print(f"colorstation {command}: readings so far are kept in {where}; run the same command to resume",
-              file=sys.stderr)
+        print(
+            f"colorstation {command}: readings so far are kept in {where}; run the same command to resume",
+            file=sys.stderr,
+        )
         raise
 
 
 def add_connection_arguments(parser) -> None:
     """How to talk to the instrument, for every command that reads one: --timeout, --baud,
     --spotread, --spotread-mode."""
-    parser.add_argument("--timeout", type=float, metavar="S",
-                        help="longest wait for one reading, seconds (default: the model's)")
+    parser.add_argument(
+        "--timeout", type=float, metavar="S", help="longest wait for one reading, seconds (default: the model's)"
+    )
     parser.add_argument("--baud", type=int, help="bit rate (default: the model's; specbos: searched)")
     parser.add_argument("--spotread", metavar="PATH", help="spotread executable (default: on PATH)")
     parser.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("instrument", help="read or simulate a spectroradiometer",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "instrument",
+        help="read or simulate a spectroradiometer",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="action", metavar="ACTION")
     sub.required = True
 
     read = sub.add_parser("read", help="take one reading and print it")
     read.add_argument("--model", required=True, choices=list(MODELS))
-    read.add_argument("--port", required=True,
-                      help="serial device or pyserial URL (spotread: its port number)")
+    read.add_argument("--port", required=True, help="serial device or pyserial URL (spotread: its port number)")
     read.add_argument("--json", action="store_true", help="print one JSON object")
     add_connection_arguments(read)
     read.set_defaults(func=_read)
@@ -64,8 +70,9 @@ def register(subparsers) -> None:
     sim.add_argument("--spectrum", metavar="CSV", help="radiance to serve, wavelength_nm,value (W/(sr m² nm))")
     sim.add_argument("--measure-seconds", type=float, default=0.0, metavar="S", help="time per measurement")
     sim.add_argument("--fault", choices=FAULTS, help="misbehave on measurements")
-    sim.add_argument("--fault-after", type=int, default=0, metavar="N",
-                     help="serve N measurements normally before the fault")
+    sim.add_argument(
+        "--fault-after", type=int, default=0, metavar="N", help="serve N measurements normally before the fault"
+    )
     sim.set_defaults(func=_simulate)
 
     lst = sub.add_parser("list", help="list the supported models")
@@ -88,9 +95,12 @@ def format_reading(reading) -> str:
     """Human-readable reading; spectral values printed repr-exact."""
     X, Y, Z = (float(v) for v in reading.XYZ)
     s = X + Y + Z
-    lines = [f"model: {reading.model}", f"status: {reading.status}",
-             f"identity: {reading.identity or '(unknown)'}",
-             f"XYZ (cd/m^2): {X!r} {Y!r} {Z!r}  ({reading.XYZ_source})"]
+    lines = [
+        f"model: {reading.model}",
+        f"status: {reading.status}",
+        f"identity: {reading.identity or '(unknown)'}",
+        f"XYZ (cd/m^2): {X!r} {Y!r} {Z!r}  ({reading.XYZ_source})",
+    ]
     if s > 0:
         lines.append(f"Yxy: {Y!r} {X / s:.6f} {Y / s:.6f}")
     if reading.integration_time_s is not None:
@@ -104,8 +114,7 @@ def format_reading(reading) -> str:
 def _read(args) -> int:
     from colorstation.instruments.base import open_instrument
 
-    instrument = open_instrument(args.model, args.port, timeout_s=args.timeout,
-                                 **driver_options(args.model, args))
+    instrument = open_instrument(args.model, args.port, timeout_s=args.timeout, **driver_options(args.model, args))
     with instrument:
         reading = instrument.measure()
     if args.json:
@@ -135,8 +144,11 @@ def _simulate(args) -> int:
     with simulator:
         if args.model == "spotread":
             print(simulator.executable, flush=True)
-            print(f"simulated spotread: read it with --model spotread --port {simulator.port} "
-                  f"--spotread {simulator.executable}; Ctrl-C stops", file=sys.stderr)
+            print(
+                f"simulated spotread: read it with --model spotread --port {simulator.port} "
+                f"--spotread {simulator.executable}; Ctrl-C stops",
+                file=sys.stderr,
+            )
         else:
             print(simulator.port, flush=True)
             print(f"simulated {args.model} on {simulator.port}; Ctrl-C stops", file=sys.stderr)

@@ -20,8 +20,12 @@ from colorstation.instruments.base import MODELS
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("measure", help="measure a spectral LUT or import measurements",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "measure",
+        help="measure a spectral LUT or import measurements",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="action", metavar="ACTION")
     sub.required = True
 
@@ -35,8 +39,9 @@ def register(subparsers) -> None:
     lut.add_argument("--port", help="instrument port (not needed with --simulate)")
     lut.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
     lut.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
-    lut.add_argument("--patch-seconds", type=float, default=0.0, metavar="S",
-                     help="with --simulate: seconds per simulated reading")
+    lut.add_argument(
+        "--patch-seconds", type=float, default=0.0, metavar="S", help="with --simulate: seconds per simulated reading"
+    )
     lut.add_argument("--repeat", type=int, default=1, metavar="K", help="readings per node (averaged)")
     lut.add_argument("--drift-every", type=int, default=0, metavar="N", help="re-read white every N patches")
     lut.add_argument("--remeasure", metavar="R,G,B;…", help="measure these nodes (percent) again")
@@ -63,13 +68,21 @@ def _duration(seconds: float) -> str:
 
 def _print_progress(p) -> None:
     r, g, b = (100 * x for x in p.rgb)
-    print(f"patch {p.done}/{p.total}  RGB {r:.4g} {g:.4g} {b:.4g} %  {p.seconds_per_patch:.2f} s/patch  "
-          f"{_duration(p.seconds_left)} left", file=sys.stderr, flush=True)
+    print(
+        f"patch {p.done}/{p.total}  RGB {r:.4g} {g:.4g} {b:.4g} %  {p.seconds_per_patch:.2f} s/patch  "
+        f"{_duration(p.seconds_left)} left",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _print_drift(d) -> None:
-    print(f"drift check after {d.after_patches} patches: white Y {d.Y:.5g} cd/m², "
-          f"ΔY {d.delta_Y_percent:+.3f} %, Δxy {d.delta_xy:.5f}", file=sys.stderr, flush=True)
+    print(
+        f"drift check after {d.after_patches} patches: white Y {d.Y:.5g} cd/m², "
+        f"ΔY {d.delta_Y_percent:+.3f} %, Δxy {d.delta_xy:.5f}",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _scene_context(args):
@@ -78,18 +91,26 @@ def _scene_context(args):
 
     name, pixel, surface, scene_path = args.projector or "projector", None, None, ""
     if args.scene:
-        from colorstation.simulate.measure import Surface
         from colorstation.scene import load_scene
+        from colorstation.simulate.measure import Surface
 
         scene = load_scene(args.scene, require_measurements=False)
         scene_path = str(Path(args.scene).resolve())
         if args.projector is None and len(scene.projectors) != 1:
-            raise MeasurementError("the scene has several projectors", file=args.scene, key="--projector",
-                                   expected="--projector " + "|".join(scene.projectors))
+            raise MeasurementError(
+                "the scene has several projectors",
+                file=args.scene,
+                key="--projector",
+                expected="--projector " + "|".join(scene.projectors),
+            )
         name = args.projector or next(iter(scene.projectors))
         if name not in scene.projectors:
-            raise MeasurementError(f"no projector {name!r}", file=args.scene, key="--projector",
-                                   expected="one of " + ", ".join(scene.projectors))
+            raise MeasurementError(
+                f"no projector {name!r}",
+                file=args.scene,
+                key="--projector",
+                expected="one of " + ", ".join(scene.projectors),
+            )
         spec = scene.projectors[name]
         pixel = (spec.intrinsics.width // 2, spec.intrinsics.height // 2)
         if spec.measurement_surface is not None:
@@ -115,21 +136,37 @@ def _lut(args) -> int:
         raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
     nodes = uniform_nodes(args.grid) if args.grid is not None else (parse_percent_list(args.nodes, "--nodes"),) * 3
     name, pixel, surface, scene_path = _scene_context(args)
-    params = SessionParams(nodes, args.instrument, repeat=args.repeat, drift_every=args.drift_every,
-                           projector=name, scene=scene_path, measurement_pixel=pixel, simulate=args.simulate)
+    params = SessionParams(
+        nodes,
+        args.instrument,
+        repeat=args.repeat,
+        drift_every=args.drift_every,
+        projector=name,
+        scene=scene_path,
+        measurement_pixel=pixel,
+        simulate=args.simulate,
+    )
     remeasure = parse_remeasure(args.remeasure, params) if args.remeasure else ()
     options = driver_options(args.instrument, args)
     simulator, display, port = None, None, args.port
     if args.simulate:
         from colorstation.simulate.measure import simulated_station
 
-        simulator, display, port, sim_options = simulated_station(args.instrument, surface,
-                                                                  patch_seconds=args.patch_seconds)
+        simulator, display, port, sim_options = simulated_station(
+            args.instrument, surface, patch_seconds=args.patch_seconds
+        )
         options.update(sim_options)
     try:
         instrument = open_instrument(args.instrument, port, timeout_s=args.timeout, **options)
-        session = MeasurementSession(args.session, params, instrument, display, settle_s=args.settle,
-                                     progress=None if args.quiet else _print_progress, on_drift=_print_drift)
+        session = MeasurementSession(
+            args.session,
+            params,
+            instrument,
+            display,
+            settle_s=args.settle,
+            progress=None if args.quiet else _print_progress,
+            on_drift=_print_drift,
+        )
         with resumable("measure", args.session):
             result = session.run(remeasure)
     finally:
@@ -137,8 +174,10 @@ def _lut(args) -> int:
             simulator.stop()
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    print(f"{result.patches} patches ({result.resumed_from} from earlier runs, {result.measured_now} now)",
-          file=sys.stderr)
+    print(
+        f"{result.patches} patches ({result.resumed_from} from earlier runs, {result.measured_now} now)",
+        file=sys.stderr,
+    )
     print(result.path)
     return 0
 

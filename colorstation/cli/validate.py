@@ -20,8 +20,12 @@ from colorstation.instruments.base import MODELS
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("validate", help="measure ΔE on the object and write a validation report",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = subparsers.add_parser(
+        "validate",
+        help="measure ΔE on the object and write a validation report",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("scene", help="scene TOML")
     parser.add_argument("--variant", required=True, help="variant to validate")
     parser.add_argument("--projector", required=True, help="projector name")
@@ -31,17 +35,32 @@ def register(subparsers) -> None:
     where.add_argument("--pixels", metavar="u,v;u,v…", help="measure these projector pixels instead")
     parser.add_argument("--instrument", choices=list(MODELS), help="spectroradiometer model")
     parser.add_argument("--port", help="instrument port")
-    parser.add_argument("--pose", metavar="POSE.json",
-                        help="the projector's pose to validate (default: the scene's; e.g. a tracked pose)")
+    parser.add_argument(
+        "--pose",
+        metavar="POSE.json",
+        help="the projector's pose to validate (default: the scene's; e.g. a tracked pose)",
+    )
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
     parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
-    parser.add_argument("--simulate", action="store_true",
-                        help="measure the projector simulator (in-process, or through --instrument's simulator)")
-    parser.add_argument("--noise", type=float, default=0.0, metavar="REL",
-                        help="with --simulate and no --instrument: relative instrument noise per band")
+    parser.add_argument(
+        "--simulate",
+        action="store_true",
+        help="measure the projector simulator (in-process, or through --instrument's simulator)",
+    )
+    parser.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        metavar="REL",
+        help="with --simulate and no --instrument: relative instrument noise per band",
+    )
     parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
-    parser.add_argument("--out-of-gamut", choices=("black", "clip", "nearest"), default="black",
-                        help="fallback of the solve (default: black, as compensate)")
+    parser.add_argument(
+        "--out-of-gamut",
+        choices=("black", "clip", "nearest"),
+        default="black",
+        help="fallback of the solve (default: black, as compensate)",
+    )
     parser.add_argument("--session", metavar="DIR", help="journal directory (default: --out)")
     parser.add_argument("--seed", type=int, help="seed of the point choice")
     add_connection_arguments(parser)
@@ -55,16 +74,23 @@ class _AskEngineer:
     def aim(self, point, done: int, total: int) -> None:
         x, y, z = point.point
         L, a, b = point.nominal_Lab
-        print(f"point {done + 1}/{total}: aim at pixel {point.pixel[0]},{point.pixel[1]} = "
-              f"({x:.4f}, {y:.4f}, {z:.4f}) on {point.material}, expect L*a*b* {L:.1f} {a:.1f} {b:.1f}; "
-              "press Enter to measure", file=sys.stderr, flush=True)
+        print(
+            f"point {done + 1}/{total}: aim at pixel {point.pixel[0]},{point.pixel[1]} = "
+            f"({x:.4f}, {y:.4f}, {z:.4f}) on {point.material}, expect L*a*b* {L:.1f} {a:.1f} {b:.1f}; "
+            "press Enter to measure",
+            file=sys.stderr,
+            flush=True,
+        )
         if sys.stdin.readline() == "":
             raise KeyboardInterrupt
 
 
 def _progress(point, reading, done: int, total: int) -> None:
-    print(f"measured {done}/{total}: pixel {point.pixel[0]},{point.pixel[1]}  Y {reading.XYZ[1]:.4g} cd/m²",
-          file=sys.stderr, flush=True)
+    print(
+        f"measured {done}/{total}: pixel {point.pixel[0]},{point.pixel[1]}  Y {reading.XYZ[1]:.4g} cd/m²",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _validate(args) -> int:
@@ -76,36 +102,54 @@ def _validate(args) -> int:
     from colorstation.validation.run import simulated_instrument, validate
 
     if not args.simulate and not (args.instrument and args.port):
-        raise ValidationError("no instrument", key="--instrument",
-                              expected="--instrument MODEL --port PORT, or --simulate")
+        raise ValidationError(
+            "no instrument", key="--instrument", expected="--instrument MODEL --port PORT, or --simulate"
+        )
     pixels = parse_pixels(args.pixels) if args.pixels is not None else None
     points = None if pixels is not None else (24 if args.points is None else args.points)
     station = Station(args.scene)
     stop = None
     if args.simulate:
-        instrument, aimer, stop = simulated_instrument(station.scene, projector=args.projector,
-                                                       instrument_model=args.instrument, noise=args.noise)
+        instrument, aimer, stop = simulated_instrument(
+            station.scene, projector=args.projector, instrument_model=args.instrument, noise=args.noise
+        )
     else:
-        instrument = open_instrument(args.instrument, args.port, timeout_s=args.timeout,
-                                     **driver_options(args.instrument, args))
+        instrument = open_instrument(
+            args.instrument, args.port, timeout_s=args.timeout, **driver_options(args.instrument, args)
+        )
         aimer = _AskEngineer()
     try:
         with resumable("validate", args.session or args.out):
-            result = validate(station, args.variant, args.projector, args.out, instrument, aimer, points=points,
-                              pixels=pixels, metric=args.metric, out_of_gamut=args.out_of_gamut,
-                              session=args.session, seed=SEED if args.seed is None else args.seed,
-                              simulate=args.simulate, progress=None if args.quiet else _progress,
-                              pose=None if args.pose is None else load_pose(args.pose),
-                              lightness=(args.lightness_scale, args.lightness_offset))
+            result = validate(
+                station,
+                args.variant,
+                args.projector,
+                args.out,
+                instrument,
+                aimer,
+                points=points,
+                pixels=pixels,
+                metric=args.metric,
+                out_of_gamut=args.out_of_gamut,
+                session=args.session,
+                seed=SEED if args.seed is None else args.seed,
+                simulate=args.simulate,
+                progress=None if args.quiet else _progress,
+                pose=None if args.pose is None else load_pose(args.pose),
+                lightness=(args.lightness_scale, args.lightness_offset),
+            )
     finally:
         if stop is not None:
             stop()
     report = result.report
     stats = report["statistics"]["in_gamut"]
-    print(f"{len(report['points'])} points ({result.outcome.resumed_from} from earlier runs, "
-          f"{result.outcome.measured_now} now); in gamut {report['metric_label']} mean "
-          f"{stats['mean'] if stats['mean'] is None else round(stats['mean'], 2)}, max "
-          f"{stats['max'] if stats['max'] is None else round(stats['max'], 2)}", file=sys.stderr)
+    print(
+        f"{len(report['points'])} points ({result.outcome.resumed_from} from earlier runs, "
+        f"{result.outcome.measured_now} now); in gamut {report['metric_label']} mean "
+        f"{stats['mean'] if stats['mean'] is None else round(stats['mean'], 2)}, max "
+        f"{stats['max'] if stats['max'] is None else round(stats['max'], 2)}",
+        file=sys.stderr,
+    )
     for line in report["result"]["lines"]:
         print(line, file=sys.stderr)
     print(result.paths["report.html"])

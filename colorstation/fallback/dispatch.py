@@ -63,13 +63,13 @@ def apply_fallback(mode: str, tetra, targets: np.ndarray, context, backend: str 
         try:
             from colorstation.fallback.nearest.search import nearest
         except ImportError:
-            raise ColorstationError("--out-of-gamut nearest is not available in this build",
-                                    key="--out-of-gamut", expected="black or clip") from None
+            raise ColorstationError(
+                "--out-of-gamut nearest is not available in this build", key="--out-of-gamut", expected="black or clip"
+            ) from None
         # nearest has numba and numpy kernels; with --backend opencl the exact
         # inversion runs on OpenCL and the (identical-result) search on numba
         return nearest(tetra, targets, context, backend="numba" if backend == "opencl" else backend)
-    raise ColorstationError(f"unknown out-of-gamut mode {mode!r}", key="--out-of-gamut",
-                            expected=" | ".join(MODES))
+    raise ColorstationError(f"unknown out-of-gamut mode {mode!r}", key="--out-of-gamut", expected=" | ".join(MODES))
 
 
 class PixelContext:

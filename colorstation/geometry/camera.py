@@ -57,19 +57,26 @@ class Intrinsics:
         for name in ("width", "height"):
             value = getattr(self, name)
             if not (float(value).is_integer() and value > 0):
-                raise SceneError(f"{name} must be a positive whole number, got {value!r}",
-                                 key=name, expected="pixels > 0")
+                raise SceneError(
+                    f"{name} must be a positive whole number, got {value!r}", key=name, expected="pixels > 0"
+                )
             object.__setattr__(self, name, int(value))
         for name in ("fx", "fy", "cx", "cy"):
             value = float(getattr(self, name))
             if not np.isfinite(value) or (name in ("fx", "fy") and value <= 0):
-                raise SceneError(f"{name} = {value!r} is invalid", key=name,
-                                 expected="a finite number" + (" > 0" if name[0] == "f" else ""))
+                raise SceneError(
+                    f"{name} = {value!r} is invalid",
+                    key=name,
+                    expected="a finite number" + (" > 0" if name[0] == "f" else ""),
+                )
             object.__setattr__(self, name, value)
         dist = tuple(float(d) for d in np.asarray(self.distortion, dtype=np.float64).ravel())
         if len(dist) != 5 or not np.all(np.isfinite(dist)):
-            raise SceneError(f"distortion {self.distortion!r} is invalid", key="distortion",
-                             expected="5 finite numbers k1 k2 p1 p2 k3")
+            raise SceneError(
+                f"distortion {self.distortion!r} is invalid",
+                key="distortion",
+                expected="5 finite numbers k1 k2 p1 p2 k3",
+            )
         object.__setattr__(self, "distortion", dist)
 
     @property
@@ -127,20 +134,21 @@ def _pixel_uv(intr: Intrinsics, pixels) -> np.ndarray:
     pixels = np.asarray(pixels)
     if pixels.ndim == 1 and pixels.dtype.kind in "iu":
         if pixels.size and (pixels.min() < 0 or pixels.max() >= intr.n_pixels):
-            raise SceneError("pixel index out of range", key="pixels",
-                             expected=f"flat indices 0…{intr.n_pixels - 1}")
+            raise SceneError("pixel index out of range", key="pixels", expected=f"flat indices 0…{intr.n_pixels - 1}")
         v, u = np.divmod(pixels.astype(np.int64), intr.width)
         return np.column_stack([u, v]).astype(np.float64)
     if pixels.ndim == 2 and pixels.shape[1] == 2:
         return pixels.astype(np.float64)
-    raise SceneError(f"pixels of shape {pixels.shape} not understood", key="pixels",
-                     expected="None, (n,) flat indices or (n, 2) (u, v)")
+    raise SceneError(
+        f"pixels of shape {pixels.shape} not understood",
+        key="pixels",
+        expected="None, (n,) flat indices or (n, 2) (u, v)",
+    )
 
 
 def _device_directions(intr: Intrinsics, uv: np.ndarray) -> np.ndarray:
     """Unit directions (n, 3) in the device frame through pixel coordinates (n, 2)."""
-    x, y = undistort_normalized(intr.distortion, (uv[:, 0] - intr.cx) / intr.fx,
-                                (uv[:, 1] - intr.cy) / intr.fy)
+    x, y = undistort_normalized(intr.distortion, (uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy)
     d = np.column_stack([x, y, np.ones_like(x)])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     return d
@@ -185,8 +193,7 @@ def distort_normalized(distortion, x, y) -> tuple[np.ndarray, np.ndarray]:
     _, _, p1, p2, _ = distortion
     r2 = x * x + y * y
     c = _radial(distortion, r2)
-    return (x * c + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-            y * c + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
+    return (x * c + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x), y * c + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
 
 
 def undistort_normalized(distortion, xd, yd) -> tuple[np.ndarray, np.ndarray]:
@@ -224,9 +231,11 @@ def undistort_normalized(distortion, xd, yd) -> tuple[np.ndarray, np.ndarray]:
     # and the point not mirrored through the centre (radial factor > 0)
     folded = ~((j11 * j22 - j12 * j21 > 0) & (_radial(distortion, x * x + y * y) > 0))
     if active.size or folded.any():
-        raise SceneError(f"lens distortion cannot be inverted at {max(active.size, folded.sum())}"
-                         " pixels", key="distortion",
-                         expected="a distortion model invertible over the image")
+        raise SceneError(
+            f"lens distortion cannot be inverted at {max(active.size, folded.sum())} pixels",
+            key="distortion",
+            expected="a distortion model invertible over the image",
+        )
     return x, y
 
 
@@ -241,8 +250,10 @@ def _jacobian(distortion, x, y):
     k1, k2, p1, p2, k3 = distortion
     r2 = x * x + y * y
     c = _radial(distortion, r2)
-    dc = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2))     # ∂c/∂x = dc·x, ∂c/∂y = dc·y
-    return (c + dc * x * x + 2.0 * p1 * y + 6.0 * p2 * x,
-            dc * x * y + 2.0 * p1 * x + 2.0 * p2 * y,
-            dc * x * y + 2.0 * p1 * x + 2.0 * p2 * y,
-            c + dc * y * y + 6.0 * p1 * y + 2.0 * p2 * x)
+    dc = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2))  # ∂c/∂x = dc·x, ∂c/∂y = dc·y
+    return (
+        c + dc * x * x + 2.0 * p1 * y + 6.0 * p2 * x,
+        dc * x * y + 2.0 * p1 * x + 2.0 * p2 * y,
+        dc * x * y + 2.0 * p1 * x + 2.0 * p2 * y,
+        c + dc * y * y + 6.0 * p1 * y + 2.0 * p2 * x,
+    )

@@ -71,8 +71,9 @@ class Mesh:
         return len(self.faces)
 
 
-def mesh_from_arrays(vertices, faces, *, vertex_normals=None, groups=None,
-                     face_attributes=None, source="<arrays>") -> Mesh:
+def mesh_from_arrays(
+    vertices, faces, *, vertex_normals=None, groups=None, face_attributes=None, source="<arrays>"
+) -> Mesh:
     """Validate arrays and build a :class:`Mesh` (face normals computed here).
 
     ``vertex_normals`` rows that are NaN mean "no normal in the file"; each such
@@ -89,18 +90,22 @@ def mesh_from_arrays(vertices, faces, *, vertex_normals=None, groups=None,
         raise MeshError("mesh has no faces", file=source, expected="at least one triangle")
     bad = np.flatnonzero(~np.isfinite(V).all(axis=1))
     if bad.size:
-        raise MeshError(f"{bad.size} vertices are not finite", file=source,
-                        key=f"vertex {bad[0]}", expected="finite coordinates")
+        raise MeshError(
+            f"{bad.size} vertices are not finite", file=source, key=f"vertex {bad[0]}", expected="finite coordinates"
+        )
     if F.min() < 0 or F.max() >= len(V):
-        raise MeshError("a face refers to a vertex that does not exist", file=source,
-                        key="faces", expected=f"vertex indices 0…{len(V) - 1}")
+        raise MeshError(
+            "a face refers to a vertex that does not exist",
+            file=source,
+            key="faces",
+            expected=f"vertex indices 0…{len(V) - 1}",
+        )
     cross = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     length = np.linalg.norm(cross, axis=1)
     extent = np.linalg.norm(np.ptp(V[F.ravel()], axis=0))
     good = length > DEGENERATE_RTOL * extent**2
     if not good.any():
-        raise MeshError("every face is degenerate (zero area)", file=source,
-                        expected="triangles with non-zero area")
+        raise MeshError("every face is degenerate (zero area)", file=source, expected="triangles with non-zero area")
     N = np.zeros_like(cross)
     N[good] = cross[good] / length[good, None]
     VN = None
@@ -115,13 +120,18 @@ def mesh_from_arrays(vertices, faces, *, vertex_normals=None, groups=None,
     groups = {str(k): np.unique(np.asarray(v, dtype=np.int64)) for k, v in (groups or {}).items()}
     for name, faces_of_group in groups.items():
         if faces_of_group.size and (faces_of_group[0] < 0 or faces_of_group[-1] >= len(F)):
-            raise MeshError("group refers to a face that does not exist", file=source, key=name,
-                            expected=f"face indices 0…{len(F) - 1}")
+            raise MeshError(
+                "group refers to a face that does not exist",
+                file=source,
+                key=name,
+                expected=f"face indices 0…{len(F) - 1}",
+            )
     attrs = {str(k): np.asarray(v) for k, v in (face_attributes or {}).items()}
     for name, column in attrs.items():
         if column.shape != (len(F),):
-            raise MeshError("face attribute has wrong length", file=source, key=name,
-                            expected=f"one value per face ({len(F)})")
+            raise MeshError(
+                "face attribute has wrong length", file=source, key=name, expected=f"one value per face ({len(F)})"
+            )
     for array in (V, F, N, VN, *groups.values(), *attrs.values()):
         if array is not None:
             array.setflags(write=False)
@@ -146,19 +156,22 @@ def load_mesh(path: str | Path, scale: float = 1.0) -> Mesh:
     """
     path = Path(path)
     if not (np.isfinite(scale) and scale > 0):
-        raise MeshError(f"scale {scale!r} is not a positive number", file=path, key="scale",
-                        expected="a factor > 0")
+        raise MeshError(f"scale {scale!r} is not a positive number", file=path, key="scale", expected="a factor > 0")
     if not path.is_file():
         raise MeshError("file not found", file=path, expected="a mesh file (OBJ, PLY, STL, glTF/GLB)")
     suffix = path.suffix.lower()
-    readers = {".obj": _read_obj, ".ply": _read_ply, ".stl": _read_scene,
-               ".gltf": _read_scene, ".glb": _read_scene}
+    readers = {".obj": _read_obj, ".ply": _read_ply, ".stl": _read_scene, ".gltf": _read_scene, ".glb": _read_scene}
     if suffix not in readers:
-        raise MeshError(f"unsupported mesh format '{suffix}'", file=path,
-                        expected="one of " + ", ".join(readers))
+        raise MeshError(f"unsupported mesh format '{suffix}'", file=path, expected="one of " + ", ".join(readers))
     V, F, VN, groups, attrs = readers[suffix](path)
-    return mesh_from_arrays(np.asarray(V, dtype=np.float64) * scale, F, vertex_normals=VN,
-                            groups=groups, face_attributes=attrs, source=str(path))
+    return mesh_from_arrays(
+        np.asarray(V, dtype=np.float64) * scale,
+        F,
+        vertex_normals=VN,
+        groups=groups,
+        face_attributes=attrs,
+        source=str(path),
+    )
 
 
 def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarray:
@@ -179,31 +192,47 @@ def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarra
     kind, _, name = selector.partition(":")
     if kind == "group" and name:
         if name not in mesh.groups:
-            raise MeshError(f"mesh {mesh.source} has no group '{name}'", file=file, key=key,
-                            expected="one of: " + (", ".join(sorted(mesh.groups)) or "(no groups)"))
+            raise MeshError(
+                f"mesh {mesh.source} has no group '{name}'",
+                file=file,
+                key=key,
+                expected="one of: " + (", ".join(sorted(mesh.groups)) or "(no groups)"),
+            )
         return np.isin(np.arange(mesh.n_faces), mesh.groups[name])
     attribute, eq, text = name.partition("=")
     if kind != "attribute" or not eq or not attribute:
-        raise MeshError(f"unknown face selector '{selector}'", file=file, key=key,
-                        expected='"all" | "group:NAME" | "attribute:NAME=VALUE"')
+        raise MeshError(
+            f"unknown face selector '{selector}'",
+            file=file,
+            key=key,
+            expected='"all" | "group:NAME" | "attribute:NAME=VALUE"',
+        )
     if attribute not in mesh.face_attributes:
-        raise MeshError(f"mesh {mesh.source} has no face attribute '{attribute}'", file=file,
-                        key=key, expected="one of: " + (", ".join(sorted(mesh.face_attributes))
-                                                        or "(no face attributes)"))
+        raise MeshError(
+            f"mesh {mesh.source} has no face attribute '{attribute}'",
+            file=file,
+            key=key,
+            expected="one of: " + (", ".join(sorted(mesh.face_attributes)) or "(no face attributes)"),
+        )
     column = mesh.face_attributes[attribute]
     if column.dtype.kind in "biuf":
         try:
             value = float(text)
         except ValueError:
-            raise MeshError(f"'{text}' is not a number", file=file, key=key,
-                            expected=f"a numeric value of face attribute '{attribute}'") from None
+            raise MeshError(
+                f"'{text}' is not a number",
+                file=file,
+                key=key,
+                expected=f"a numeric value of face attribute '{attribute}'",
+            ) from None
         chosen = column == value
     else:
         chosen = column.astype(str) == text
     if not chosen.any():
         present = ", ".join(str(v) for v in np.unique(column)[:20])
-        raise MeshError(f"no face has {attribute}={text}", file=file, key=key,
-                        expected=f"one of the values present: {present}")
+        raise MeshError(
+            f"no face has {attribute}={text}", file=file, key=key, expected=f"one of the values present: {present}"
+        )
     return chosen
 
 
@@ -212,7 +241,7 @@ def _read_obj(path: Path):
     positions, normals = [], []
     corners_v, corners_n, owner = [], [], []
     state_index: dict[tuple, int] = {}
-    names, state = {"g": (), "o": (), "usemtl": ()}, 0     # current names; their state id
+    names, state = {"g": (), "o": (), "usemtl": ()}, 0  # current names; their state id
     text = path.read_text(errors="replace").replace("\\\r\n", " ").replace("\\\n", " ")
     for number, line in enumerate(text.splitlines(), start=1):
         parts = line.split("#", 1)[0].split()
@@ -226,7 +255,7 @@ def _read_obj(path: Path):
                     raise ValueError(f"'{tag}' needs x y z")
                 (positions if tag == "v" else normals).append(xyz)
             elif tag == "f":
-                fields = [corner.split("/") for corner in parts[1:]]     # v, v/vt, v//vn, v/vt/vn
+                fields = [corner.split("/") for corner in parts[1:]]  # v, v/vt, v//vn, v/vt/vn
                 vs = [_obj_index(f[0], len(positions)) for f in fields]
                 ns = [_obj_index(f[2], len(normals)) if len(f) > 2 and f[2] else -1 for f in fields]
                 if len(vs) < 3:
@@ -236,12 +265,16 @@ def _read_obj(path: Path):
                     corners_n.append((ns[0], ns[i], ns[i + 1]))
                     owner.append(state)
             elif tag in names:
-                words = parts[1:] if tag == "g" else [" ".join(parts[1:])]   # o, usemtl: one name
+                words = parts[1:] if tag == "g" else [" ".join(parts[1:])]  # o, usemtl: one name
                 names[tag] = tuple(w for w in words if w) or (("default",) if tag == "g" else ())
                 state = state_index.setdefault(tuple(names.values()), len(state_index) + 1)
         except (ValueError, IndexError) as exc:
-            raise MeshError(f"cannot read '{line.strip()[:60]}': {exc}", file=path,
-                            key=f"line {number}", expected="OBJ v / vn / f statements") from None
+            raise MeshError(
+                f"cannot read '{line.strip()[:60]}': {exc}",
+                file=path,
+                key=f"line {number}",
+                expected="OBJ v / vn / f statements",
+            ) from None
     V = np.array(positions, dtype=np.float64).reshape(-1, 3)
     F = np.array(corners_v, dtype=np.int64).reshape(-1, 3)
     owner = np.array(owner, dtype=np.int64)
@@ -262,7 +295,7 @@ def _obj_index(field: str, count: int) -> int:
     """OBJ 1-based (or negative, relative to the end so far) index to 0-based."""
     i = int(field)
     j = i - 1 if i > 0 else count + i
-    if not 0 <= j < count:                          # also catches the invalid 0
+    if not 0 <= j < count:  # also catches the invalid 0
         raise ValueError(f"index {i} out of range (1…{count} defined so far)")
     return j
 
@@ -274,10 +307,11 @@ def _split_by_normal(V, F, Ni, normals):
     copies appended at the end. Corners without a normal (index −1) each get a
     copy of their own with a NaN normal (filled with the face normal later).
     """
-    key = np.where(Ni.ravel() >= 0, F.ravel() * (len(normals) + 1) + Ni.ravel(),
-                   -1 - np.arange(F.size))          # a corner without normal: a key of its own
+    key = np.where(
+        Ni.ravel() >= 0, F.ravel() * (len(normals) + 1) + Ni.ravel(), -1 - np.arange(F.size)
+    )  # a corner without normal: a key of its own
     _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    order = np.argsort(first)                       # unique pairs in order of first use
+    order = np.argsort(first)  # unique pairs in order of first use
     pair_vertex = F.ravel()[first[order]]
     pair_normal = Ni.ravel()[first[order]]
     primary = np.zeros(len(order), dtype=bool)
@@ -303,32 +337,34 @@ def _read_ply(path: Path):
     vertex = _ply_columns(raw.get("vertex", {}))
     face = _ply_columns(raw.get("face", {}))
     if not {"x", "y", "z"} <= set(vertex):
-        raise MeshError("no vertex x/y/z properties", file=path, key="element vertex",
-                        expected="property x, y and z")
+        raise MeshError("no vertex x/y/z properties", file=path, key="element vertex", expected="property x, y and z")
     V = np.column_stack([vertex[c].ravel() for c in "xyz"]).astype(np.float64)
-    VN = (np.column_stack([vertex[c].ravel() for c in ("nx", "ny", "nz")]).astype(np.float64)
-          if {"nx", "ny", "nz"} <= set(vertex) else None)
+    VN = (
+        np.column_stack([vertex[c].ravel() for c in ("nx", "ny", "nz")]).astype(np.float64)
+        if {"nx", "ny", "nz"} <= set(vertex)
+        else None
+    )
     lists = next((face.pop(k) for k in ("vertex_indices", "vertex_index") if k in face), None)
     if lists is None:
-        raise MeshError("no faces", file=path, key="element face",
-                        expected="property list … vertex_indices")
+        raise MeshError("no faces", file=path, key="element face", expected="property list … vertex_indices")
     F, counts = _fan(lists)
-    attrs = {name: np.repeat(col.reshape(len(counts), -1)[:, 0], counts)
-             for name, col in face.items() if col.size == len(counts)}
+    attrs = {
+        name: np.repeat(col.reshape(len(counts), -1)[:, 0], counts)
+        for name, col in face.items()
+        if col.size == len(counts)
+    }
     return V, F, VN, {}, attrs
 
 
 def _fan(polygons) -> tuple[np.ndarray, np.ndarray]:
     """Fan-triangulate polygons in file order: faces (F, 3), triangles per polygon (n,)."""
-    if isinstance(polygons, np.ndarray) and polygons.dtype != object and polygons.ndim == 2 \
-            and polygons.shape[1] >= 3:
-        p = polygons.astype(np.int64)               # all polygons have k corners
+    if isinstance(polygons, np.ndarray) and polygons.dtype != object and polygons.ndim == 2 and polygons.shape[1] >= 3:
+        p = polygons.astype(np.int64)  # all polygons have k corners
         k = p.shape[1]
         tris = np.stack([np.repeat(p[:, :1], k - 2, 1), p[:, 1:-1], p[:, 2:]], axis=2)
         return tris.reshape(-1, 3), np.full(len(p), k - 2)
     polygons = [np.asarray(p, dtype=np.int64).ravel() for p in polygons]
-    faces = [np.column_stack([np.full(len(p) - 2, p[0]), p[1:-1], p[2:]])
-             for p in polygons if len(p) >= 3]
+    faces = [np.column_stack([np.full(len(p) - 2, p[0]), p[1:-1], p[2:]]) for p in polygons if len(p) >= 3]
     counts = np.array([max(len(p) - 2, 0) for p in polygons], dtype=np.int64)
     return (np.concatenate(faces) if faces else np.zeros((0, 3), np.int64)), counts
 
@@ -339,17 +375,18 @@ def _ply_columns(element: dict) -> dict:
     if isinstance(data, dict):
         return dict(data)
     # structured array; a list property is a (count, values) sub-structure
-    return {n: data[n][data[n].dtype.names[-1]] if data[n].dtype.names else data[n]
-            for n in data.dtype.names}
+    return {n: data[n][data[n].dtype.names[-1]] if data[n].dtype.names else data[n] for n in data.dtype.names}
 
 
 def _read_scene(path: Path):
     """STL / glTF / GLB through a trimesh scene, every instance in world coordinates."""
     scene = _load_trimesh(path, lambda: trimesh.load_scene(str(path), process=False))
     graph = scene.graph
-    instances = [(n, *graph[n]) for n in graph.nodes_geometry
-                 if isinstance(scene.geometry[graph[n][1]], trimesh.Trimesh)
-                 and len(scene.geometry[graph[n][1]].faces)]
+    instances = [
+        (n, *graph[n])
+        for n in graph.nodes_geometry
+        if isinstance(scene.geometry[graph[n][1]], trimesh.Trimesh) and len(scene.geometry[graph[n][1]].faces)
+    ]
     if not instances:
         raise MeshError("file holds no triangles", file=path, expected="a triangle mesh")
     # Only the cache tells normals read from the file from ones trimesh would
@@ -367,9 +404,12 @@ def _read_scene(path: Path):
     Vs, Fs, VNs, groups, offset, face_offset = [], [], [], {}, 0, 0
     for node, T, g in instances:
         geom = scene.geometry[g]
-        names = {owner.get(node, node), mesh_name.get(owner.get(node), g),
-                 getattr(getattr(geom.visual, "material", None), "name", None)}
-        names -= {None, "", path.name}              # trimesh's placeholder is the file name
+        names = {
+            owner.get(node, node),
+            mesh_name.get(owner.get(node), g),
+            getattr(getattr(geom.visual, "material", None), "name", None),
+        }
+        names -= {None, "", path.name}  # trimesh's placeholder is the file name
         A = np.asarray(T, dtype=np.float64)[:3, :3]
         V = np.asarray(geom.vertices, dtype=np.float64)
         F = np.asarray(geom.faces, dtype=np.int64)
@@ -378,7 +418,7 @@ def _read_scene(path: Path):
             VNs.append(np.full_like(V, np.nan))
         elif any_normals:
             VNs.append(np.asarray(file_normals[g], dtype=np.float64) @ np.linalg.inv(A))  # (A⁻ᵀn)ᵀ
-        if np.linalg.det(A) < 0:                    # a mirror flips the winding
+        if np.linalg.det(A) < 0:  # a mirror flips the winding
             F = F[:, ::-1]
         Vs.append(V @ A.T + np.asarray(T, dtype=np.float64)[:3, 3])
         Fs.append(F + offset)
@@ -386,8 +426,7 @@ def _read_scene(path: Path):
             groups.setdefault(name, []).append(face_offset + np.arange(len(F)))
         offset, face_offset = offset + len(V), face_offset + len(F)
     groups = {k: np.concatenate(v) for k, v in groups.items()}
-    return (np.concatenate(Vs), np.concatenate(Fs), np.concatenate(VNs) if any_normals else None,
-            groups, {})
+    return (np.concatenate(Vs), np.concatenate(Fs), np.concatenate(VNs) if any_normals else None, groups, {})
 
 
 def _load_trimesh(path: Path, load):
@@ -395,5 +434,8 @@ def _load_trimesh(path: Path, load):
     try:
         return load()
     except Exception as exc:  # trimesh raises anything from ValueError to struct.error
-        raise MeshError(f"cannot read mesh: {type(exc).__name__}: {exc}", file=path,
-                        expected=f"a valid {path.suffix.lstrip('.').upper()} file") from None
+        raise MeshError(
+            f"cannot read mesh: {type(exc).__name__}: {exc}",
+            file=path,
+            expected=f"a valid {path.suffix.lstrip('.').upper()} file",
+        ) from None

@@ -59,8 +59,7 @@ def undistorted_grid(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
         x_min, x_max, y_min, y_max of ``q``.
     """
     uv = pixel_coordinates(intr)
-    x, y = undistort_normalized(intr.distortion, (uv[:, 0] - intr.cx) / intr.fx,
-                                (uv[:, 1] - intr.cy) / intr.fy)
+    x, y = undistort_normalized(intr.distortion, (uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy)
     q = np.stack([x, y, np.sqrt(x * x + y * y + 1.0)])
     box = np.array([x.min(), x.max(), y.min(), y.max()])
     q.setflags(write=False)
@@ -98,8 +97,8 @@ class RasterCaster:
         self._absdet = np.empty(n_faces)
         self._ranges = np.empty((n_faces, 4), np.int64)
         self._device = np.empty_like(self._vertices)
-        self._hits: Hits | None = None                # whole-frame hits of cast_image(select=…)
-        self._scratch = threading.Lock()              # one frame at a time uses the scratch
+        self._hits: Hits | None = None  # whole-frame hits of cast_image(select=…)
+        self._scratch = threading.Lock()  # one frame at a time uses the scratch
 
     @cached_property
     def _embree(self) -> EmbreeCaster:
@@ -143,18 +142,43 @@ class RasterCaster:
     def _cast_image(self, intr, q, box, R, C, hits: Hits) -> Hits:
         """:meth:`cast_image` into ``hits`` on the scratch arrays, pose as R (3, 3), C (3,)."""
         kernels.device_vertices(self._vertices, R, C, self._device)
-        kernels.setup_triangles(self._device, self._faces, self._castable,
-                                np.array(intr.distortion, dtype=np.float64),
-                                np.array([intr.fx, intr.fy, intr.cx, intr.cy]), np.asarray(box),
-                                intr.width, intr.height, RANGE_GUARD_PX,
-                                self._edges, self._absdet, self._ranges)
+        kernels.setup_triangles(
+            self._device,
+            self._faces,
+            self._castable,
+            np.array(intr.distortion, dtype=np.float64),
+            np.array([intr.fx, intr.fy, intr.cx, intr.cy]),
+            np.asarray(box),
+            intr.width,
+            intr.height,
+            RANGE_GUARD_PX,
+            self._edges,
+            self._absdet,
+            self._ranges,
+        )
         n_bands = -(-intr.height // BAND_ROWS)
         start, items = kernels.band_lists(self._ranges, BAND_ROWS, n_bands)
         with numba.parallel_chunksize(1):
-            kernels.raster_bands(start, items, self._ranges, self._edges, self._absdet, q,
-                                 intr.width, intr.height, BAND_ROWS, R, C, self._normals,
-                                 self._has_vn, hits.face, hits.distance, hits.point, hits.normal,
-                                 hits.cos_incidence)
+            kernels.raster_bands(
+                start,
+                items,
+                self._ranges,
+                self._edges,
+                self._absdet,
+                q,
+                intr.width,
+                intr.height,
+                BAND_ROWS,
+                R,
+                C,
+                self._normals,
+                self._has_vn,
+                hits.face,
+                hits.distance,
+                hits.point,
+                hits.normal,
+                hits.cos_incidence,
+            )
         return hits
 
 
@@ -187,7 +211,8 @@ def bench_raster(repeats: int = 5) -> dict:
     demo = Path(__file__).resolve().parents[2] / "measurements" / "demo"
     door = load_mesh(demo / "door.obj")
     vertices, faces, attributes = trimesh.remesh.subdivide(
-        door.vertices, door.faces, vertex_attributes={"normal": door.vertex_normals})
+        door.vertices, door.faces, vertex_attributes={"normal": door.vertex_normals}
+    )
     normals = attributes["normal"] / np.linalg.norm(attributes["normal"], axis=1, keepdims=True)
     mesh = mesh_from_arrays(vertices, faces, vertex_normals=normals)
     intr = Intrinsics(1400, 1050, 1650.0, 1650.0, 699.5, 524.5)
@@ -206,9 +231,15 @@ def bench_raster(repeats: int = 5) -> dict:
 
     ref, embree_ms, embree_cpu_ms = timed(lambda: embree.cast(*pixel_rays(intr, pose)))
     hits, raster_ms, raster_cpu_ms = timed(lambda: raster.cast_image(intr, pose))
-    return {"faces": int(mesh.n_faces), "pixels": intr.n_pixels, "embree_ms": embree_ms,
-            "raster_ms": raster_ms, "embree_cpu_ms": embree_cpu_ms, "raster_cpu_ms": raster_cpu_ms,
-            "face_agreement": float(np.mean(ref.face == hits.face))}
+    return {
+        "faces": int(mesh.n_faces),
+        "pixels": intr.n_pixels,
+        "embree_ms": embree_ms,
+        "raster_ms": raster_ms,
+        "embree_cpu_ms": embree_cpu_ms,
+        "raster_cpu_ms": raster_cpu_ms,
+        "face_agreement": float(np.mean(ref.face == hits.face)),
+    }
 
 
 if __name__ == "__main__":

@@ -44,8 +44,7 @@ def _distort(k1, k2, p1, p2, k3, x, y):
     """OpenCV distortion of one normalised point (camera.distort_normalized)."""
     r2 = x * x + y * y
     c = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    return (x * c + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-            y * c + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
+    return (x * c + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x), y * c + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
 
 
 @nb.njit(cache=True)
@@ -65,13 +64,13 @@ def curvature_bound(k1, k2, p1, p2, k3, X, Y):
     S = X * X + Y * Y
     c1 = k1 + 2.0 * k2 * S + 3.0 * k3 * S * S
     c2 = 2.0 * k2 + 6.0 * k3 * S
-    xx = 6.0 * X * c1 + 4.0 * X ** 3 * c2 + 6.0 * p2
+    xx = 6.0 * X * c1 + 4.0 * X**3 * c2 + 6.0 * p2
     xy = 2.0 * Y * c1 + 4.0 * X * X * Y * c2 + 2.0 * p1
     yy = 2.0 * X * c1 + 4.0 * X * Y * Y * c2 + 2.0 * p2
     h_x = np.sqrt(xx * xx + 2.0 * xy * xy + yy * yy)
     xx = 2.0 * Y * c1 + 4.0 * X * X * Y * c2 + 2.0 * p1
     xy = 2.0 * X * c1 + 4.0 * X * Y * Y * c2 + 2.0 * p2
-    yy = 6.0 * Y * c1 + 4.0 * Y ** 3 * c2 + 6.0 * p1
+    yy = 6.0 * Y * c1 + 4.0 * Y**3 * c2 + 6.0 * p1
     h_y = np.sqrt(xx * xx + 2.0 * xy * xy + yy * yy)
     return h_x, h_y
 
@@ -134,11 +133,11 @@ def setup_triangles(P, faces, castable, dist, K, box, width, height, guard, edge
             ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
             bx, by, bz = P[ib, 0], P[ib, 1], P[ib, 2]
             cx_, cy_, cz = P[ic, 0], P[ic, 1], P[ic, 2]
-            n0 = (by * cz - bz * cy_, bz * cx_ - bx * cz, bx * cy_ - by * cx_)    # b × c
-            n1 = (cy_ * az - cz * ay, cz * ax - cx_ * az, cx_ * ay - cy_ * ax)    # c × a
-            n2 = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)        # a × b
+            n0 = (by * cz - bz * cy_, bz * cx_ - bx * cz, bx * cy_ - by * cx_)  # b × c
+            n1 = (cy_ * az - cz * ay, cz * ax - cx_ * az, cx_ * ay - cy_ * ax)  # c × a
+            n2 = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)  # a × b
             det = ax * n0[0] + ay * n0[1] + az * n0[2]
-            if det == 0.0:                          # plane through the lens: seen edge-on
+            if det == 0.0:  # plane through the lens: seen edge-on
                 continue
             sg = 1.0 if det > 0.0 else -1.0
             for j in range(3):
@@ -160,8 +159,7 @@ def setup_triangles(P, faces, castable, dist, K, box, width, height, guard, edge
                 px[2], py[2], px[3], py[3] = box[1], box[3], box[0], box[3]
                 m = 4
                 for j in range(3):
-                    m = _clip(px, py, m, edges[f, 3 * j], edges[f, 3 * j + 1], edges[f, 3 * j + 2],
-                              qx, qy)
+                    m = _clip(px, py, m, edges[f, 3 * j], edges[f, 3 * j + 1], edges[f, 3 * j + 2], qx, qy)
                     for k in range(m):
                         px[k], py[k] = qx[k], qy[k]
                 if m == 0:
@@ -212,8 +210,26 @@ def band_lists(ranges, band_rows, n_bands):
 
 
 @nb.njit(cache=True, parallel=True)
-def raster_bands(start, items, ranges, edges, absdet, q, width, height, band_rows,
-                 R, C, normals, has_vn, face, distance, point, normal, cos_incidence):
+def raster_bands(
+    start,
+    items,
+    ranges,
+    edges,
+    absdet,
+    q,
+    width,
+    height,
+    band_rows,
+    R,
+    C,
+    normals,
+    has_vn,
+    face,
+    distance,
+    point,
+    normal,
+    cos_incidence,
+):
     """First hits of every pixel, in the Hits convention, band by band in parallel.
 
     Per band: a z-buffer over its faces by ray distance t = s·|q| (on equal
@@ -239,14 +255,31 @@ def raster_bands(start, items, ranges, edges, absdet, q, width, height, band_row
     """
     for b in nb.prange(start.size - 1):
         r0 = b * band_rows
-        _band(items[start[b]:start[b + 1]], ranges, edges, absdet, q, width, r0,
-              min(height, r0 + band_rows), R, C, normals, has_vn,
-              face, distance, point, normal, cos_incidence)
+        _band(
+            items[start[b] : start[b + 1]],
+            ranges,
+            edges,
+            absdet,
+            q,
+            width,
+            r0,
+            min(height, r0 + band_rows),
+            R,
+            C,
+            normals,
+            has_vn,
+            face,
+            distance,
+            point,
+            normal,
+            cos_incidence,
+        )
 
 
 @nb.njit(cache=True)
-def _band(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn,
-          face, distance, point, normal, cos_incidence):
+def _band(
+    faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, face, distance, point, normal, cos_incidence
+):
     """Rows r0 … r1 − 1 of :func:`raster_bands`, over ``faces`` (those meeting them)."""
     for i in range(r0 * width, r1 * width):
         face[i] = -1
@@ -274,7 +307,7 @@ def _band(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn,
                 # shading written out here: a helper taking arrays would cost
                 # reference counting on every hit
                 inv_length = 1.0 / q[2, i]
-                dx = (R[0, 0] * x + R[0, 1] * y + R[0, 2]) * inv_length     # R q/|q|
+                dx = (R[0, 0] * x + R[0, 1] * y + R[0, 2]) * inv_length  # R q/|q|
                 dy = (R[1, 0] * x + R[1, 1] * y + R[1, 2]) * inv_length
                 dz = (R[2, 0] * x + R[2, 1] * y + R[2, 2]) * inv_length
                 point[i, 0] = C[0] + t * dx
@@ -295,7 +328,7 @@ def _band(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn,
                     if norm > 1e-9:
                         inv_norm = 1.0 / norm
                         nx, ny, nz = sx * inv_norm, sy * inv_norm, sz * inv_norm
-                if dx * gx + dy * gy + dz * gz > 0.0:       # turn to the ray's side
+                if dx * gx + dy * gy + dz * gz > 0.0:  # turn to the ray's side
                     nx, ny, nz = -nx, -ny, -nz
                 normal[i, 0] = nx
                 normal[i, 1] = ny

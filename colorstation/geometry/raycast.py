@@ -66,8 +66,9 @@ def _rays(origins, directions) -> tuple[np.ndarray, np.ndarray]:
         raise SceneError(f"ray directions of shape {d.shape}", key="directions", expected="(n, 3)")
     o = np.asarray(origins, dtype=np.float64)
     if o.shape not in ((3,), (1, 3), d.shape):
-        raise SceneError(f"ray origins of shape {o.shape} for {len(d)} rays", key="origins",
-                         expected=f"(3,) or ({len(d)}, 3)")
+        raise SceneError(
+            f"ray origins of shape {o.shape} for {len(d)} rays", key="origins", expected=f"(3,) or ({len(d)}, 3)"
+        )
     return np.broadcast_to(o, d.shape), d
 
 
@@ -75,8 +76,11 @@ def _unit(o, d) -> np.ndarray:
     """Unit directions (m, 3) of a tile, after checking that its rays are usable."""
     length = np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
     if not (np.isfinite(d).all() and (length > 0).all() and np.isfinite(o).all()):
-        raise SceneError("rays must be finite with non-zero directions", key="origins/directions",
-                         expected="finite origins and directions")
+        raise SceneError(
+            "rays must be finite with non-zero directions",
+            key="origins/directions",
+            expected="finite origins and directions",
+        )
     return d / length
 
 
@@ -88,7 +92,7 @@ def _run_tiles(work, n: int, tile: int, threads: int) -> None:
             work(s)
         return
     with ThreadPoolExecutor(min(threads, len(slices))) as pool:
-        list(pool.map(work, slices))                 # re-raises a worker's exception
+        list(pool.map(work, slices))  # re-raises a worker's exception
 
 
 class _Caster:
@@ -99,15 +103,13 @@ class _Caster:
         # Degenerate faces (zero normal) are left out: in float32 a sliver may catch rays.
         self._faces = np.flatnonzero(np.any(mesh.face_normals != 0, axis=1))
         # (F, 3, 3) normals of each face's corners: one contiguous gather per hit
-        self._corner_normals = (None if mesh.vertex_normals is None
-                                else mesh.vertex_normals[mesh.faces])
+        self._corner_normals = None if mesh.vertex_normals is None else mesh.vertex_normals[mesh.faces]
 
     def cast(self, origins, directions) -> Hits:
         """First hits of rays ``origins`` (n, 3) or (3,) along ``directions`` (n, 3)."""
         o, d = _rays(origins, directions)
         n = len(d)
-        out = Hits(np.empty(n, np.int64), np.empty(n), np.empty((n, 3)), np.empty((n, 3)),
-                   np.empty(n))
+        out = Hits(np.empty(n, np.int64), np.empty(n), np.empty((n, 3)), np.empty((n, 3)), np.empty(n))
 
         def work(s):
             d_unit = _unit(o[s], d[s])
@@ -125,11 +127,11 @@ class _Caster:
         t : (m,) distance; u, v : (m,) barycentrics of vertices 1 and 2.
         """
         hit = face >= 0
-        f = np.where(hit, face, self._faces[0])      # any valid face for the masked rows
+        f = np.where(hit, face, self._faces[0])  # any valid face for the masked rows
         t = np.where(hit, t, 0.0)
         Ng = np.take(self.mesh.face_normals, f, axis=0)
         if self._corner_normals is not None:
-            C = np.take(self._corner_normals, f, axis=0)                    # (m, 3, 3)
+            C = np.take(self._corner_normals, f, axis=0)  # (m, 3, 3)
             u = np.asarray(u, np.float64)[:, None]
             v = np.asarray(v, np.float64)[:, None]
             N = C[:, 0] * (1.0 - u - v) + C[:, 1] * u + C[:, 2] * v
@@ -147,8 +149,7 @@ class _Caster:
         out.distance[s] = np.where(hit, t, np.inf)
         out.point[s] = np.where(miss, np.nan, o + t[:, None] * d)
         out.normal[s] = np.where(miss, np.nan, N)
-        out.cos_incidence[s] = np.where(hit, np.clip(-np.einsum("ij,ij->i", d, N), 0.0, 1.0),
-                                        np.nan)
+        out.cos_incidence[s] = np.where(hit, np.clip(-np.einsum("ij,ij->i", d, N), 0.0, 1.0), np.nan)
 
 
 class EmbreeCaster(_Caster):
@@ -167,14 +168,15 @@ class EmbreeCaster(_Caster):
 
     def __init__(self, mesh: Mesh, threads: int | None = None):
         super().__init__(mesh)
-        available = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                     else os.cpu_count() or 1)
+        available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
         self.threads = max(1, threads or available)
         self._centre = (mesh.vertices.min(axis=0) + mesh.vertices.max(axis=0)) / 2.0
         self._scene = rtcore_scene.EmbreeScene()
-        TriangleMesh(scene=self._scene,
-                     vertices=np.ascontiguousarray(mesh.vertices - self._centre, dtype=np.float32),
-                     indices=np.ascontiguousarray(mesh.faces[self._faces], dtype=np.int32))
+        TriangleMesh(
+            scene=self._scene,
+            vertices=np.ascontiguousarray(mesh.vertices - self._centre, dtype=np.float32),
+            indices=np.ascontiguousarray(mesh.faces[self._faces], dtype=np.int32),
+        )
         # run() commits the scene on first use; do it here, before threads share it.
         self._scene.run(np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32))
 
@@ -183,8 +185,11 @@ class EmbreeCaster(_Caster):
 
     def _first_hits(self, o, d):
         """Index into the castable faces (−1 miss), distance, u, v; (m,) each."""
-        r = self._scene.run(np.ascontiguousarray(o - self._centre, dtype=np.float32),
-                            np.ascontiguousarray(d, dtype=np.float32), output=1)
+        r = self._scene.run(
+            np.ascontiguousarray(o - self._centre, dtype=np.float32),
+            np.ascontiguousarray(d, dtype=np.float32),
+            output=1,
+        )
         return r["primID"].astype(np.int64), r["tfar"], r["u"], r["v"]
 
 
@@ -200,15 +205,14 @@ class NumpyCaster(_Caster):
         self._v0 = tri[:, 0]
         self._e1 = tri[:, 1] - tri[:, 0]
         self._e2 = tri[:, 2] - tri[:, 0]
-        self._eps = PARALLEL_RTOL * (np.linalg.norm(self._e1, axis=1)
-                                     * np.linalg.norm(self._e2, axis=1))
+        self._eps = PARALLEL_RTOL * (np.linalg.norm(self._e1, axis=1) * np.linalg.norm(self._e2, axis=1))
 
     def _tiling(self):
         return max(1, NUMPY_CHUNK_PAIRS // len(self._faces)), 1
 
     def _first_hits(self, o, d):
         """Nearest hit of m rays against every castable face; (m,) each, index −1 on a miss."""
-        p = np.cross(d[:, None, :], self._e2[None])                 # (m, F, 3)
+        p = np.cross(d[:, None, :], self._e2[None])  # (m, F, 3)
         det = np.einsum("fj,mfj->mf", self._e1, p)
         ok = np.abs(det) > self._eps
         inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
@@ -228,6 +232,7 @@ class NumpyCaster(_Caster):
 def _raster_caster(mesh: Mesh):
     """:class:`~colorstation.geometry.raster.RasterCaster`, imported on use (it builds on this module)."""
     from colorstation.geometry.raster import RasterCaster
+
     return RasterCaster(mesh)
 
 
@@ -243,6 +248,7 @@ def make_caster(mesh: Mesh, backend: str = "embree"):
         Unknown backend.
     """
     if backend not in CASTERS:
-        raise SceneError(f"unknown ray-casting backend '{backend}'", key="backend",
-                         expected="one of " + ", ".join(CASTERS))
+        raise SceneError(
+            f"unknown ray-casting backend '{backend}'", key="backend", expected="one of " + ", ".join(CASTERS)
+        )
     return CASTERS[backend](mesh)

@@ -5,9 +5,26 @@
 touches a port at import time.
 """
 
-from colorstation.instruments.base import (MODELS, Instrument, InstrumentDisconnected, InstrumentProtocolError,
-                                           InstrumentReportedError, InstrumentTimeout, Reading, model_info,
-                                           open_instrument)
+from colorstation.instruments.base import (
+    MODELS,
+    Instrument,
+    InstrumentDisconnected,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    Reading,
+    model_info,
+    open_instrument,
+)
 
-__all__ = ["MODELS", "Instrument", "InstrumentDisconnected", "InstrumentProtocolError", "InstrumentReportedError",
-           "InstrumentTimeout", "Reading", "model_info", "open_instrument"]
+__all__ = [
+    "MODELS",
+    "Instrument",
+    "InstrumentDisconnected",
+    "InstrumentProtocolError",
+    "InstrumentReportedError",
+    "InstrumentTimeout",
+    "Reading",
+    "model_info",
+    "open_instrument",
+]

@@ -102,23 +102,22 @@ class Reading:
         if w.ndim != 1 or v.shape != w.shape or w.size < 2:
             raise InstrumentProtocolError(
                 f"{self.model}: spectrum has {w.size} wavelengths and {v.size} values",
-                expected="one value per wavelength, at least 2")
+                expected="one value per wavelength, at least 2",
+            )
         if np.any(np.diff(w) <= 0):
-            raise InstrumentProtocolError(f"{self.model}: wavelengths are not increasing",
-                                          expected="a strictly increasing grid")
+            raise InstrumentProtocolError(
+                f"{self.model}: wavelengths are not increasing", expected="a strictly increasing grid"
+            )
         if self.XYZ.shape != (3,):
-            raise InstrumentProtocolError(f"{self.model}: XYZ has shape {self.XYZ.shape}",
-                                          expected="3 values")
+            raise InstrumentProtocolError(f"{self.model}: XYZ has shape {self.XYZ.shape}", expected="3 values")
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(v)) and np.all(np.isfinite(self.XYZ))):
-            raise InstrumentProtocolError(f"{self.model}: reading holds a non-finite number",
-                                          expected="finite numbers")
+            raise InstrumentProtocolError(f"{self.model}: reading holds a non-finite number", expected="finite numbers")
 
     def radiance_on(self, shape=None) -> np.ndarray:
         """Radiance resampled onto ``shape`` (default the working shape), (n_λ,)."""
         from colorstation.spectra import WORKING_SHAPE, resample
 
-        return resample(self.wavelength_nm, self.radiance, shape or WORKING_SHAPE,
-                        source=f"{self.model} reading")
+        return resample(self.wavelength_nm, self.radiance, shape or WORKING_SHAPE, source=f"{self.model} reading")
 
     def to_json(self) -> dict:
         """A JSON-ready dict; floats stay Python floats so ``json`` writes them repr-exact."""
@@ -137,18 +136,24 @@ class Reading:
         }
 
     @classmethod
-    def from_json(cls, data: dict) -> "Reading":
+    def from_json(cls, data: dict) -> Reading:
         """Inverse of :meth:`to_json` (``raw`` is not stored there and comes back empty)."""
         try:
-            return cls(model=data["model"], wavelength_nm=data["wavelength_nm"],
-                       radiance=data["radiance"], XYZ=data["XYZ"], status=data["status"],
-                       integration_time_s=data.get("integration_time_s"),
-                       XYZ_source=data.get("XYZ_source", "instrument"),
-                       identity=data.get("identity", ""),
-                       warnings=tuple(data.get("warnings", ())))
+            return cls(
+                model=data["model"],
+                wavelength_nm=data["wavelength_nm"],
+                radiance=data["radiance"],
+                XYZ=data["XYZ"],
+                status=data["status"],
+                integration_time_s=data.get("integration_time_s"),
+                XYZ_source=data.get("XYZ_source", "instrument"),
+                identity=data.get("identity", ""),
+                warnings=tuple(data.get("warnings", ())),
+            )
         except (KeyError, TypeError, ValueError) as exc:
-            raise InstrumentProtocolError(f"stored reading is incomplete: {exc}",
-                                          expected="a reading written by Reading.to_json") from None
+            raise InstrumentProtocolError(
+                f"stored reading is incomplete: {exc}", expected="a reading written by Reading.to_json"
+            ) from None
 
 
 class Instrument(ABC):
@@ -175,7 +180,7 @@ class Instrument(ABC):
     def close(self) -> None:
         """Leave remote mode (best effort) and release the port."""
 
-    def __enter__(self) -> "Instrument":
+    def __enter__(self) -> Instrument:
         self.connect()
         return self
 
@@ -195,17 +200,43 @@ class ModelInfo:
 
 
 MODELS: dict[str, ModelInfo] = {
-    info.name: info for info in (
-        ModelInfo("pr655", "Photo Research PR-655", "colorstation.instruments.pr6xx", "PR655",
-                  "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3"),
-        ModelInfo("pr670", "Photo Research PR-670", "colorstation.instruments.pr6xx", "PR670",
-                  "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3"),
-        ModelInfo("cs2000", "Konica Minolta CS-2000/2000A", "colorstation.instruments.cs2000", "CS2000",
-                  "serial device (USB virtual COM or RS-232C), e.g. /dev/ttyUSB0"),
-        ModelInfo("specbos", "JETI specbos 1211", "colorstation.instruments.specbos", "Specbos",
-                  "serial device (FTDI USB-serial), e.g. /dev/ttyUSB0"),
-        ModelInfo("spotread", "ArgyllCMS spotread", "colorstation.instruments.spotread", "Spotread",
-                  "spotread's port number from `spotread -?` (1, 2, …)"),
+    info.name: info
+    for info in (
+        ModelInfo(
+            "pr655",
+            "Photo Research PR-655",
+            "colorstation.instruments.pr6xx",
+            "PR655",
+            "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3",
+        ),
+        ModelInfo(
+            "pr670",
+            "Photo Research PR-670",
+            "colorstation.instruments.pr6xx",
+            "PR670",
+            "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3",
+        ),
+        ModelInfo(
+            "cs2000",
+            "Konica Minolta CS-2000/2000A",
+            "colorstation.instruments.cs2000",
+            "CS2000",
+            "serial device (USB virtual COM or RS-232C), e.g. /dev/ttyUSB0",
+        ),
+        ModelInfo(
+            "specbos",
+            "JETI specbos 1211",
+            "colorstation.instruments.specbos",
+            "Specbos",
+            "serial device (FTDI USB-serial), e.g. /dev/ttyUSB0",
+        ),
+        ModelInfo(
+            "spotread",
+            "ArgyllCMS spotread",
+            "colorstation.instruments.spotread",
+            "Spotread",
+            "spotread's port number from `spotread -?` (1, 2, …)",
+        ),
     )
 }
 
@@ -215,8 +246,7 @@ def model_info(model: str) -> ModelInfo:
     try:
         return MODELS[model]
     except KeyError:
-        raise InstrumentError(f"unknown instrument model {model!r}",
-                              expected="one of " + ", ".join(MODELS)) from None
+        raise InstrumentError(f"unknown instrument model {model!r}", expected="one of " + ", ".join(MODELS)) from None
 
 
 def open_instrument(model: str, port: str, *, timeout_s: float | None = None, **options) -> Instrument:

@@ -12,8 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
-                                           InstrumentReportedError, InstrumentTimeout, Reading)
+from colorstation.instruments.base import (
+    Instrument,
+    InstrumentError,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    Reading,
+)
 from colorstation.instruments.parsers import KMReply, km_spectrum, km_XYZ, parse_km_floats, parse_km_reply
 from colorstation.instruments.serial_link import PortSettings, SerialTransport
 
@@ -22,9 +28,9 @@ REMOTE_ON, REMOTE_OFF, IDENTITY, MEASURE = "RMTS,1", "RMTS,0", "IDDR", "MEAS,1"
 SPECTRUM_BLOCKS = tuple(f"MEDR,1,0,{k}" for k in (1, 2, 3, 4))
 COLORIMETRIC, CONDITIONS = "MEDR,2,0,00", "MEDR,0,0,1"
 
-COMMAND_TIMEOUT_S = 10.0     # "the PC timeout should be at least 10 s" (manual, via LJacki/CS2000)
-OPTIONAL_TIMEOUT_S = 3.0     # identity, colorimetric data, conditions: fallbacks exist
-MARGIN_S = 10.0              # added to the instrument's own estimate of the measuring time
+COMMAND_TIMEOUT_S = 10.0  # "the PC timeout should be at least 10 s" (manual, via LJacki/CS2000)
+OPTIONAL_TIMEOUT_S = 3.0  # identity, colorimetric data, conditions: fallbacks exist
+MARGIN_S = 10.0  # added to the instrument's own estimate of the measuring time
 
 
 class CS2000(Instrument):
@@ -45,15 +51,14 @@ class CS2000(Instrument):
 
     model, label = "cs2000", "CS-2000"
 
-    def __init__(self, port: str, *, timeout_s: float | None = None, baudrate: int = 115200,
-                 rtscts: bool = False):
+    def __init__(self, port: str, *, timeout_s: float | None = None, baudrate: int = 115200, rtscts: bool = False):
         self.port = port
         self.timeout_s = timeout_s
         self.settings = PortSettings(baudrate=baudrate, rtscts=rtscts)
         self.identity = ""
         self.transport: SerialTransport | None = None
         self._warnings: list[str] = []
-        self._silent: set[str] = set()   # optional queries that got no answer: not asked again
+        self._silent: set[str] = set()  # optional queries that got no answer: not asked again
 
     def _wait(self, default_s: float) -> float:
         return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
@@ -62,13 +67,15 @@ class CS2000(Instrument):
         t = self._require()
         t.flush_input()
         t.write(command.encode("ascii") + EOL)
-        return parse_km_reply(t.read_line(timeout_s or self._wait(COMMAND_TIMEOUT_S),
-                                          what=f"the reply to {command}"), command)
+        return parse_km_reply(
+            t.read_line(timeout_s or self._wait(COMMAND_TIMEOUT_S), what=f"the reply to {command}"), command
+        )
 
     def _require(self) -> SerialTransport:
         if self.transport is None:
-            raise InstrumentError(f"{self.label} on {self.port} is not connected",
-                                  expected="connect() (or a with-block) before measure()")
+            raise InstrumentError(
+                f"{self.label} on {self.port} is not connected", expected="connect() (or a with-block) before measure()"
+            )
         return self.transport
 
     def connect(self) -> None:
@@ -102,7 +109,7 @@ class CS2000(Instrument):
         warnings = list(self._warnings)
         first = self._command(MEASURE)
         estimate = parse_km_floats(first, MEASURE)
-        seconds = max(float(estimate[0]), 0.0) if estimate.size else 0.0   # OK00 alone: no estimate
+        seconds = max(float(estimate[0]), 0.0) if estimate.size else 0.0  # OK00 alone: no estimate
         margin = MARGIN_S if self.timeout_s is None else self.timeout_s
         done = t.read_line(seconds + margin, what="the end of the measurement (second MEAS,1 reply)")
         parse_km_reply(done, MEASURE)
@@ -115,9 +122,17 @@ class CS2000(Instrument):
         wavelength_nm, radiance = km_spectrum(blocks)
         XYZ, source = self._XYZ(wavelength_nm, radiance, warnings, raw)
         integration_s = self._integration_time(warnings)
-        return Reading(self.model, wavelength_nm, radiance, XYZ, integration_time_s=integration_s,
-                       raw="\r\n".join(raw), XYZ_source=source, identity=self.identity,
-                       warnings=tuple(warnings))
+        return Reading(
+            self.model,
+            wavelength_nm,
+            radiance,
+            XYZ,
+            integration_time_s=integration_s,
+            raw="\r\n".join(raw),
+            XYZ_source=source,
+            identity=self.identity,
+            warnings=tuple(warnings),
+        )
 
     def _optional(self, command: str) -> KMReply:
         """A query with a fallback: quick timeout, and no second try once it went unanswered."""

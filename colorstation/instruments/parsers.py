@@ -25,8 +25,9 @@ def _float(token: str, what: str) -> float:
     try:
         value = float(token.strip())
     except ValueError:
-        raise InstrumentProtocolError(f"{what}: {token.strip()[:40]!r} is not a number",
-                                      expected="a decimal number") from None
+        raise InstrumentProtocolError(
+            f"{what}: {token.strip()[:40]!r} is not a number", expected="a decimal number"
+        ) from None
     if not np.isfinite(value):
         raise InstrumentProtocolError(f"{what}: {token.strip()!r} is not finite", expected="a finite number")
     return value
@@ -34,14 +35,14 @@ def _float(token: str, what: str) -> float:
 
 def _check_grid(wavelength_nm: np.ndarray, what: str) -> None:
     if wavelength_nm.size < 2 or np.any(np.diff(wavelength_nm) <= 0):
-        raise InstrumentProtocolError(f"{what}: wavelengths are missing or not increasing",
-                                      expected="one line per wavelength, increasing")
+        raise InstrumentProtocolError(
+            f"{what}: wavelengths are missing or not increasing", expected="one line per wavelength, increasing"
+        )
 
 
 # -- Photo Research PR-655 / PR-670 (§1.2) ------------------------------------------------
 #: status codes seen in public drivers; the full table is UNCONFIRMED
-PR_STATUS = {0: "ok", -1: "sync failure", -10: "sync failure", -8: "too dark",
-             10: "low light", 18: "low light"}
+PR_STATUS = {0: "ok", -1: "sync failure", -10: "sync failure", -8: "too dark", 10: "low light", 18: "low light"}
 _PR_DATA_LINE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*,\s*([-+.\deE]+)\s*$")
 
 
@@ -59,8 +60,9 @@ def parse_pr_status(token: str) -> int:
     """The status field of a PR reply (``"00000"``, ``"0000"``, ``"-0008"``) as an int."""
     token = token.strip()
     if not re.fullmatch(r"[-+]?\d{1,6}", token):
-        raise InstrumentProtocolError(f"PR reply status {token[:40]!r} is not a status code",
-                                      expected="a 4–5 digit status such as 00000")
+        raise InstrumentProtocolError(
+            f"PR reply status {token[:40]!r} is not a status code", expected="a 4–5 digit status such as 00000"
+        )
     return int(token)
 
 
@@ -79,14 +81,17 @@ def parse_pr_spectrum(text: str) -> PRSpectrum:
         if len(lines) == 1 and "," not in lines[0]:
             empty = np.empty(0)
             return PRSpectrum(parse_pr_status(lines[0]), "", empty, empty)
-        raise InstrumentProtocolError(f"PR spectrum reply has no header line (first line {lines[0][:60]!r})",
-                                      expected="qqqqq,U,peakWL,radiometric,photon")
+        raise InstrumentProtocolError(
+            f"PR spectrum reply has no header line (first line {lines[0][:60]!r})",
+            expected="qqqqq,U,peakWL,radiometric,photon",
+        )
     fields = lines[header_at].split(",")
     status = parse_pr_status(fields[0])
-    points = [m.groups() for m in map(_PR_DATA_LINE.match, lines[header_at + 1:]) if m]
+    points = [m.groups() for m in map(_PR_DATA_LINE.match, lines[header_at + 1 :]) if m]
     if not points:
-        raise InstrumentProtocolError("PR spectrum reply has a header but no wl,value lines",
-                                      expected="one wl,value line per wavelength")
+        raise InstrumentProtocolError(
+            "PR spectrum reply has a header but no wl,value lines", expected="one wl,value line per wavelength"
+        )
     w = np.array([_float(a, "PR wavelength") for a, _ in points])
     v = np.array([_float(b, f"PR value at {a} nm") for a, b in points])
     _check_grid(w, "PR spectrum")
@@ -97,20 +102,28 @@ def parse_pr_xyz(line: str) -> tuple[int, str, np.ndarray]:
     """Parse a data-code-2 reply ``qqqqq,U,X,Y,Z`` into (status, units code, XYZ (3,))."""
     fields = line.strip().split(",")
     if len(fields) != 5:
-        raise InstrumentProtocolError(f"PR XYZ reply {line.strip()[:60]!r} has {len(fields)} fields",
-                                      expected="qqqqq,U,X,Y,Z")
+        raise InstrumentProtocolError(
+            f"PR XYZ reply {line.strip()[:60]!r} has {len(fields)} fields", expected="qqqqq,U,X,Y,Z"
+        )
     status = parse_pr_status(fields[0])
     return status, fields[1].strip(), np.array([_float(f, "PR XYZ") for f in fields[2:]])
 
 
 # -- Konica Minolta CS-2000 / CS-2000A (§2) -------------------------------------------------
 KM_ERRORS = {
-    "ER00": "bad command or wrong parameter count", "ER02": "measurement error or not ready",
-    "ER05": "no user calibration values", "ER10": "over the measurement range",
-    "ER17": "parameter error", "ER20": "no data", "ER51": "CCD Peltier abnormality",
-    "ER52": "temperature count abnormality", "ER71": "outside the sync signal range",
-    "ER81": "shutter abnormality", "ER82": "internal ND filter fault",
-    "ER83": "measurement angle abnormality", "ER99": "program abnormality",
+    "ER00": "bad command or wrong parameter count",
+    "ER02": "measurement error or not ready",
+    "ER05": "no user calibration values",
+    "ER10": "over the measurement range",
+    "ER17": "parameter error",
+    "ER20": "no data",
+    "ER51": "CCD Peltier abnormality",
+    "ER52": "temperature count abnormality",
+    "ER71": "outside the sync signal range",
+    "ER81": "shutter abnormality",
+    "ER82": "internal ND filter fault",
+    "ER83": "measurement angle abnormality",
+    "ER99": "program abnormality",
 }
 #: values per ``MEDR,1,0,k`` block, k = 1…4: 380–780 nm at 1 nm
 KM_BLOCK_SIZES = (100, 100, 100, 101)
@@ -129,8 +142,9 @@ def parse_km_reply(line: str, command: str) -> KMReply:
     parts = [p.strip() for p in line.strip().split(",")]
     code = parts[0]
     if not re.fullmatch(r"(OK|ER)\d\d", code):
-        raise InstrumentProtocolError(f"CS-2000 reply to {command} is {line.strip()[:60]!r}",
-                                      expected="OK00[,data] or ERnn")
+        raise InstrumentProtocolError(
+            f"CS-2000 reply to {command} is {line.strip()[:60]!r}", expected="OK00[,data] or ERnn"
+        )
     if code.startswith("ER"):
         meaning = KM_ERRORS.get(code, "undocumented error")
         raise InstrumentReportedError(f"CS-2000 answered {code} ({meaning}) to {command}", code=code)
@@ -140,8 +154,9 @@ def parse_km_reply(line: str, command: str) -> KMReply:
 def parse_km_floats(reply: KMReply, command: str, n: int | None = None) -> np.ndarray:
     """The data fields as floats (ASCII format 0); ``n`` checks their number."""
     if n is not None and len(reply.fields) != n:
-        raise InstrumentProtocolError(f"CS-2000 reply to {command} has {len(reply.fields)} values",
-                                      expected=f"{n} values")
+        raise InstrumentProtocolError(
+            f"CS-2000 reply to {command} has {len(reply.fields)} values", expected=f"{n} values"
+        )
     return np.array([_float(f, f"CS-2000 {command}") for f in reply.fields])
 
 
@@ -150,31 +165,49 @@ def km_spectrum(blocks: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     values = np.concatenate(blocks) if blocks else np.empty(0)
     if values.size != sum(KM_BLOCK_SIZES):
         sizes = "/".join(str(b.size) for b in blocks)
-        raise InstrumentProtocolError(f"CS-2000 spectrum has {values.size} values (blocks {sizes})",
-                                      expected="100/100/100/101 values, 380–780 nm at 1 nm")
+        raise InstrumentProtocolError(
+            f"CS-2000 spectrum has {values.size} values (blocks {sizes})",
+            expected="100/100/100/101 values, 380–780 nm at 1 nm",
+        )
     return np.arange(380.0, 781.0), values
 
 
 def km_XYZ(reply: KMReply) -> np.ndarray:
     """XYZ (cd/m²) from ``MEDR,2,0,00``: fields Le, Lv, X, Y, Z, x, y, …"""
     if len(reply.fields) < 5:
-        raise InstrumentProtocolError(f"CS-2000 colorimetric reply has {len(reply.fields)} values",
-                                      expected="Le, Lv, X, Y, Z, … (24 values)")
+        raise InstrumentProtocolError(
+            f"CS-2000 colorimetric reply has {len(reply.fields)} values", expected="Le, Lv, X, Y, Z, … (24 values)"
+        )
     return np.array([_float(f, "CS-2000 XYZ") for f in reply.fields[2:5]])
 
 
 # -- JETI specbos 1211 (§3) ---------------------------------------------------------------
 ACK, NAK, BELL, ENQ = b"\x06", b"\x15", b"\x07", b"\x05"
 SPECBOS_ERRORS = {
-    4: "command error", 7: "password error", 8: "digit error", 10: "argument 1 error",
-    11: "argument 2 error", 12: "argument 3 error", 13: "argument 4 error",
-    20: "parameter argument error", 21: "config argument error", 22: "control argument error",
-    23: "read argument error", 24: "fetch argument error", 25: "measure argument error",
-    26: "calculation argument error", 27: "calibration argument error",
-    120: "overexposed", 121: "underexposed", 123: "adaption of the integration time failed",
-    140: "calibration data missing", 141: "exceeded the calibrated wavelength range",
-    147: "scan break", 160: "timeout waiting for the optical trigger",
-    251: "radiometric wavelength range error", 280: "booted by battery",
+    4: "command error",
+    7: "password error",
+    8: "digit error",
+    10: "argument 1 error",
+    11: "argument 2 error",
+    12: "argument 3 error",
+    13: "argument 4 error",
+    20: "parameter argument error",
+    21: "config argument error",
+    22: "control argument error",
+    23: "read argument error",
+    24: "fetch argument error",
+    25: "measure argument error",
+    26: "calculation argument error",
+    27: "calibration argument error",
+    120: "overexposed",
+    121: "underexposed",
+    123: "adaption of the integration time failed",
+    140: "calibration data missing",
+    141: "exceeded the calibrated wavelength range",
+    147: "scan break",
+    160: "timeout waiting for the optical trigger",
+    251: "radiometric wavelength range error",
+    280: "booted by battery",
 }
 
 
@@ -203,8 +236,9 @@ def parse_specbos_wave(line: str) -> float:
     """``Predefined start wave: 380`` / ``Predefined end wave: 1000`` → nm."""
     m = re.search(rf"wave:\s*({_NUMBER})", line)
     if not m:
-        raise InstrumentProtocolError(f"specbos wavelength reply {line.strip()[:60]!r}",
-                                      expected="Predefined start/end wave: N")
+        raise InstrumentProtocolError(
+            f"specbos wavelength reply {line.strip()[:60]!r}", expected="Predefined start/end wave: N"
+        )
     return float(m.group(1))
 
 
@@ -221,8 +255,10 @@ def parse_specbos_Yxy(photometric: str, chromaticity: str) -> np.ndarray:
     m_Y = re.search(rf"Luminance\[cd/m\^2\]:\s*({_NUMBER})", photometric)
     m_xy = re.search(rf"Chrom_x:\s*({_NUMBER})\s*Chrom_y:\s*({_NUMBER})", chromaticity)
     if not (m_Y and m_xy):
-        raise InstrumentProtocolError("specbos photometric/chromaticity replies are malformed",
-                                      expected="Luminance[cd/m^2]: Y and Chrom_x: x Chrom_y: y")
+        raise InstrumentProtocolError(
+            "specbos photometric/chromaticity replies are malformed",
+            expected="Luminance[cd/m^2]: Y and Chrom_x: x Chrom_y: y",
+        )
     Y, x, y = float(m_Y.group(1)), float(m_xy.group(1)), float(m_xy.group(2))
     if y <= 0:
         return np.zeros(3)
@@ -243,8 +279,10 @@ def parse_specbos_sprad(text: str, n_bands: int | None) -> np.ndarray:
         tokens = tokens[2:]
     if len(tokens) != (n_bands if n_bands is not None else max(len(tokens), 2)):
         expected = f"{n_bands} values" if n_bands is not None else "at least 2 values"
-        raise InstrumentProtocolError(f"specbos spectrum has {len(tokens)} values after the header",
-                                      expected=f"2 header tokens and {expected}, each ending in CR")
+        raise InstrumentProtocolError(
+            f"specbos spectrum has {len(tokens)} values after the header",
+            expected=f"2 header tokens and {expected}, each ending in CR",
+        )
     # a "wavelength value" pair per band (spectraval style, UNCONFIRMED for the 1211): keep the value
     return np.array([_float(t.split()[-1] if t.split() else t, f"specbos band {i}") for i, t in enumerate(tokens)])
 
@@ -258,8 +296,9 @@ def parse_spotread(text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     m = re.search(rf"Spectrum from\s+({_NUMBER})\s+to\s+({_NUMBER})\s+nm in\s+(\d+)\s+steps\s*\n([^\n]*)", text)
     if not m:
-        raise InstrumentProtocolError("spotread printed no spectrum",
-                                      expected="'Spectrum from A to B nm in N steps' (spotread -s)")
+        raise InstrumentProtocolError(
+            "spotread printed no spectrum", expected="'Spectrum from A to B nm in N steps' (spotread -s)"
+        )
     start, end, n = float(m.group(1)), float(m.group(2)), int(m.group(3))
     tokens = [t for t in m.group(4).replace(",", " ").split() if t]
     if len(tokens) != n or n < 2:

@@ -14,24 +14,30 @@ import time
 
 import numpy as np
 
-from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
-                                           InstrumentReportedError, InstrumentTimeout, Reading)
+from colorstation.instruments.base import (
+    Instrument,
+    InstrumentError,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    Reading,
+)
 from colorstation.instruments.parsers import PR_STATUS, PRSpectrum, parse_pr_spectrum, parse_pr_xyz
 from colorstation.instruments.serial_link import PortSettings, SerialTransport
 
 CR = b"\r"
-ENTER_REMOTE = b"PHOTO"          # no CR (PR655init.m)
-LEAVE_REMOTE = b"Q"              # no CR, no reply
+ENTER_REMOTE = b"PHOTO"  # no CR (PR655init.m)
+LEAVE_REMOTE = b"Q"  # no CR, no reply
 MEASURE_SPECTRUM = b"M5" + CR
 LAST_XYZ = b"D2" + CR
 SYNC_OFF = b"SS0" + CR
 
-PHOTO_TIMEOUT_S = 10.0           # PR670init.m
-MEASURE_TIMEOUT_S = 300.0        # PR670measspd.m (a dark spectrum can take minutes)
+PHOTO_TIMEOUT_S = 10.0  # PR670init.m
+MEASURE_TIMEOUT_S = 300.0  # PR670measspd.m (a dark spectrum can take minutes)
 COMMAND_TIMEOUT_S = 5.0
-STALL_S = 2.0                    # longest silence inside a reply once it has started
-TAIL_S = 0.2                     # wait for further lines after the last expected wavelength
-FOOT_LAMBERT = 3.4262590996      # cd/m² per fL
+STALL_S = 2.0  # longest silence inside a reply once it has started
+TAIL_S = 0.2  # wait for further lines after the last expected wavelength
+FOOT_LAMBERT = 3.4262590996  # cd/m² per fL
 TOO_DARK, SYNC_FAILURES = -8, (-1, -10)
 
 
@@ -57,8 +63,16 @@ class PR6xx(Instrument):
     #: native grid (start, end, step) in nm, used for "too dark" zero readings
     grid_nm: tuple[float, float, float] = (380.0, 780.0, 2.0)
 
-    def __init__(self, port: str, *, timeout_s: float | None = None, char_gap_s: float = 0.05,
-                 baudrate: int = 9600, settle_s: float = 0.5, stall_s: float = STALL_S):
+    def __init__(
+        self,
+        port: str,
+        *,
+        timeout_s: float | None = None,
+        char_gap_s: float = 0.05,
+        baudrate: int = 9600,
+        settle_s: float = 0.5,
+        stall_s: float = STALL_S,
+    ):
         self.port = port
         self.timeout_s = timeout_s
         self.settings = PortSettings(baudrate=baudrate, char_gap_s=char_gap_s)
@@ -66,7 +80,7 @@ class PR6xx(Instrument):
         self.stall_s = stall_s
         self.identity = ""
         self.transport: SerialTransport | None = None
-        self._d2_silent = False          # D2 went unanswered once: XYZ from the spectrum from then on
+        self._d2_silent = False  # D2 went unanswered once: XYZ from the spectrum from then on
 
     def _wait(self, default_s: float) -> float:
         return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
@@ -100,7 +114,8 @@ class PR6xx(Instrument):
             except InstrumentTimeout:
                 raise InstrumentTimeout(
                     f"{t.name}: no answer to PHOTO (remote mode) after two tries",
-                    expected="the meter switched on, in its main menu, connected by USB") from None
+                    expected="the meter switched on, in its main menu, connected by USB",
+                ) from None
         self.identity = reply.decode("latin-1").strip()
 
     def close(self) -> None:
@@ -117,8 +132,9 @@ class PR6xx(Instrument):
     # -- measuring ------------------------------------------------------------------------
     def _require(self) -> SerialTransport:
         if self.transport is None:
-            raise InstrumentError(f"{self.label} on {self.port} is not connected",
-                                  expected="connect() (or a with-block) before measure()")
+            raise InstrumentError(
+                f"{self.label} on {self.port} is not connected", expected="connect() (or a with-block) before measure()"
+            )
         return self.transport
 
     def _read_spectrum(self, what: str) -> tuple[PRSpectrum, str]:
@@ -128,12 +144,15 @@ class PR6xx(Instrument):
         header = None
         while header is None:
             try:
-                line = t.read_line(self._wait(MEASURE_TIMEOUT_S) if not lines else self.stall_s,
-                                   what=what, stall_s=self.stall_s)
+                line = t.read_line(
+                    self._wait(MEASURE_TIMEOUT_S) if not lines else self.stall_s, what=what, stall_s=self.stall_s
+                )
             except InstrumentTimeout:
                 if lines:
-                    raise InstrumentProtocolError(f"{t.name}: unexpected reply to {what}: {lines!r}"[:300],
-                                                  expected="qqqqq,U,peak,radiometric,photon") from None
+                    raise InstrumentProtocolError(
+                        f"{t.name}: unexpected reply to {what}: {lines!r}"[:300],
+                        expected="qqqqq,U,peak,radiometric,photon",
+                    ) from None
                 raise
             lines.append(line)
             if line.count(",") == 4:
@@ -141,19 +160,22 @@ class PR6xx(Instrument):
             elif "," not in line and line.lstrip("+-").isdigit():
                 return parse_pr_spectrum(line), line
             elif len(lines) > 3:
-                raise InstrumentProtocolError(f"{t.name}: unexpected reply to {what}: {lines!r}"[:300],
-                                              expected="qqqqq,U,peak,radiometric,photon")
+                raise InstrumentProtocolError(
+                    f"{t.name}: unexpected reply to {what}: {lines!r}"[:300], expected="qqqqq,U,peak,radiometric,photon"
+                )
         end_nm, reached = self.grid_nm[1], False
         while True:
             try:
-                line = t.read_line(TAIL_S if reached else self.stall_s, what=f"the spectrum lines of {what}",
-                                   stall_s=self.stall_s)
+                line = t.read_line(
+                    TAIL_S if reached else self.stall_s, what=f"the spectrum lines of {what}", stall_s=self.stall_s
+                )
             except InstrumentTimeout:
                 if reached:
                     break
                 got = len(lines) - 1
-                raise InstrumentTimeout(f"{t.name}: spectrum stopped after {got} wavelength lines",
-                                        expected=f"lines up to {end_nm:g} nm") from None
+                raise InstrumentTimeout(
+                    f"{t.name}: spectrum stopped after {got} wavelength lines", expected=f"lines up to {end_nm:g} nm"
+                ) from None
             lines.append(line)
             head = line.split(",")[0].strip()
             try:
@@ -161,7 +183,7 @@ class PR6xx(Instrument):
             except ValueError:
                 pass
         text = "\r\n".join(lines)
-        return parse_pr_spectrum(text[text.index(header):]), text
+        return parse_pr_spectrum(text[text.index(header) :]), text
 
     def _native_grid(self) -> np.ndarray:
         start, end, step = self.grid_nm
@@ -185,16 +207,32 @@ class PR6xx(Instrument):
         if spectrum.wavelength_nm.size == 0:
             if code == TOO_DARK:
                 grid = self._native_grid()
-                return Reading(self.model, grid, np.zeros_like(grid), np.zeros(3),
-                               status=f"too dark (PR code {code})", raw=raw, XYZ_source="spectrum",
-                               identity=self.identity, warnings=("too dark: radiance reported as 0",))
+                return Reading(
+                    self.model,
+                    grid,
+                    np.zeros_like(grid),
+                    np.zeros(3),
+                    status=f"too dark (PR code {code})",
+                    raw=raw,
+                    XYZ_source="spectrum",
+                    identity=self.identity,
+                    warnings=("too dark: radiance reported as 0",),
+                )
             meaning = PR_STATUS.get(code, "undocumented error")
-            raise InstrumentReportedError(f"{t.name}: M5 answered error code {code} ({meaning})",
-                                          code=str(code))
+            raise InstrumentReportedError(f"{t.name}: M5 answered error code {code} ({meaning})", code=str(code))
         status = "ok" if code == 0 else f"{PR_STATUS.get(code, 'flagged')} (PR code {code})"
         XYZ, source = self._last_XYZ(spectrum, warnings)
-        return Reading(self.model, spectrum.wavelength_nm, spectrum.values, XYZ, status=status, raw=raw,
-                       XYZ_source=source, identity=self.identity, warnings=tuple(warnings))
+        return Reading(
+            self.model,
+            spectrum.wavelength_nm,
+            spectrum.values,
+            XYZ,
+            status=status,
+            raw=raw,
+            XYZ_source=source,
+            identity=self.identity,
+            warnings=tuple(warnings),
+        )
 
     def _last_XYZ(self, spectrum: PRSpectrum, warnings: list[str]) -> tuple[np.ndarray, str]:
         """XYZ of the last measurement (``D2``); computed from the spectrum if the meter cannot say."""

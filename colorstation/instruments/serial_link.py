@@ -16,12 +16,17 @@ import serial
 
 try:
     import termios
+
     _PORT_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, termios.error)
 except ImportError:  # Windows: pyserial raises SerialException/OSError only
     _PORT_ERRORS = (serial.SerialException, OSError)
 
-from colorstation.instruments.base import (InstrumentDisconnected, InstrumentError, InstrumentProtocolError,
-                                           InstrumentTimeout)
+from colorstation.instruments.base import (
+    InstrumentDisconnected,
+    InstrumentError,
+    InstrumentProtocolError,
+    InstrumentTimeout,
+)
 
 #: longest single blocking read of the port (s); reads loop on it to check deadlines
 _POLL_S = 0.05
@@ -77,12 +82,19 @@ class SerialTransport:
         self._buffer = bytearray()
         try:
             self._port = serial.serial_for_url(
-                port, baudrate=settings.baudrate, bytesize=settings.bytesize,
-                parity=settings.parity, stopbits=settings.stopbits, rtscts=settings.rtscts,
-                timeout=_POLL_S, write_timeout=5.0)
+                port,
+                baudrate=settings.baudrate,
+                bytesize=settings.bytesize,
+                parity=settings.parity,
+                stopbits=settings.stopbits,
+                rtscts=settings.rtscts,
+                timeout=_POLL_S,
+                write_timeout=5.0,
+            )
         except (*_PORT_ERRORS, ValueError) as exc:
-            raise InstrumentDisconnected(f"cannot open {port}: {exc}",
-                                         expected="an existing serial port that no other program holds") from None
+            raise InstrumentDisconnected(
+                f"cannot open {port}: {exc}", expected="an existing serial port that no other program holds"
+            ) from None
 
     # -- writing --------------------------------------------------------------------------
     def write(self, data: bytes) -> None:
@@ -92,36 +104,45 @@ class SerialTransport:
         try:
             if gap > 0:
                 for i in range(len(data)):
-                    self._port.write(data[i:i + 1])
+                    self._port.write(data[i : i + 1])
                     self._port.flush()
                     time.sleep(gap)
             else:
                 self._port.write(data)
                 self._port.flush()
         except _PORT_ERRORS as exc:
-            raise InstrumentDisconnected(f"{self.name}: write failed ({exc})",
-                                         expected="the instrument connected and switched on") from None
+            raise InstrumentDisconnected(
+                f"{self.name}: write failed ({exc})", expected="the instrument connected and switched on"
+            ) from None
 
     # -- reading --------------------------------------------------------------------------
     def _fill(self, deadline: float) -> bool:
         """Wait until bytes arrive (append them, True) or ``deadline`` passes (False)."""
         while time.monotonic() < deadline:
             try:
-                chunk = self._port.read(1)          # blocks at most _POLL_S
+                chunk = self._port.read(1)  # blocks at most _POLL_S
                 if chunk and self._port.in_waiting:
                     chunk += self._port.read(self._port.in_waiting)
             except _PORT_ERRORS as exc:
-                raise InstrumentDisconnected(f"{self.name}: connection lost ({exc})",
-                                             expected="the instrument connected and switched on") from None
+                raise InstrumentDisconnected(
+                    f"{self.name}: connection lost ({exc})", expected="the instrument connected and switched on"
+                ) from None
             if chunk:
                 self.transcript.append(("rx", bytes(chunk)))
                 self._buffer.extend(chunk)
                 return True
         return False
 
-    def read_until(self, terminators: bytes, timeout_s: float, *, count: int = 1,
-                   stall_s: float | None = None, allow_partial: bool = False,
-                   what: str = "a reply") -> bytes:
+    def read_until(
+        self,
+        terminators: bytes,
+        timeout_s: float,
+        *,
+        count: int = 1,
+        stall_s: float | None = None,
+        allow_partial: bool = False,
+        what: str = "a reply",
+    ) -> bytes:
         """Read until ``count`` bytes out of ``terminators`` have arrived.
 
         Parameters
@@ -155,13 +176,15 @@ class SerialTransport:
                 if self._buffer[scanned] in terminators:
                     found += 1
                     if found == count:
-                        out = bytes(self._buffer[:scanned + 1])
-                        del self._buffer[:scanned + 1]
+                        out = bytes(self._buffer[: scanned + 1])
+                        del self._buffer[: scanned + 1]
                         return out
                 scanned += 1
             if len(self._buffer) > MAX_REPLY_BYTES:
-                raise InstrumentProtocolError(f"{self.name}: {what} exceeds {MAX_REPLY_BYTES} bytes without ending",
-                                              expected="a reply with its terminator")
+                raise InstrumentProtocolError(
+                    f"{self.name}: {what} exceeds {MAX_REPLY_BYTES} bytes without ending",
+                    expected="a reply with its terminator",
+                )
             now = time.monotonic()
             if now >= min(deadline, hard_deadline):
                 got = bytes(self._buffer)
@@ -171,9 +194,12 @@ class SerialTransport:
                 if got:
                     raise InstrumentTimeout(
                         f"{self.name}: {what} stopped after {len(got)} bytes (last: {got[-40:]!r})",
-                        expected="the complete reply")
-                raise InstrumentTimeout(f"{self.name}: no answer within {timeout_s:g} s while waiting for {what}",
-                                        expected="the instrument connected, switched on and answering")
+                        expected="the complete reply",
+                    )
+                raise InstrumentTimeout(
+                    f"{self.name}: no answer within {timeout_s:g} s while waiting for {what}",
+                    expected="the instrument connected, switched on and answering",
+                )
             if self._fill(min(deadline, hard_deadline)):
                 now = time.monotonic()
                 hard_deadline = min(hard_deadline, now + MAX_REPLY_S)
@@ -193,8 +219,10 @@ class SerialTransport:
         deadline = time.monotonic() + timeout_s
         while not self._buffer:
             if time.monotonic() >= deadline:
-                raise InstrumentTimeout(f"{self.name}: no answer within {timeout_s:g} s while waiting for {what}",
-                                        expected="the instrument connected, switched on and answering")
+                raise InstrumentTimeout(
+                    f"{self.name}: no answer within {timeout_s:g} s while waiting for {what}",
+                    expected="the instrument connected, switched on and answering",
+                )
             self._fill(deadline)
         while self._fill(time.monotonic() + quiet_s):
             pass

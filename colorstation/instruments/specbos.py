@@ -11,21 +11,36 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
-                                           InstrumentReportedError, InstrumentTimeout, Reading)
-from colorstation.instruments.parsers import (ACK, BELL, ENQ, NAK, parse_specbos_error, parse_specbos_sprad,
-                                              parse_specbos_wave, parse_specbos_xyz, parse_specbos_Yxy,
-                                              specbos_error_text)
+from colorstation.instruments.base import (
+    Instrument,
+    InstrumentError,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    Reading,
+)
+from colorstation.instruments.parsers import (
+    ACK,
+    BELL,
+    ENQ,
+    NAK,
+    parse_specbos_error,
+    parse_specbos_sprad,
+    parse_specbos_wave,
+    parse_specbos_xyz,
+    parse_specbos_Yxy,
+    specbos_error_text,
+)
 from colorstation.instruments.serial_link import PortSettings, SerialTransport
 
 CR = b"\r"
 BAUDRATES = (921600, 115200, 38400)
 IDN_TIMEOUT_S = 1.5
 COMMAND_TIMEOUT_S = 2.0
-MEASURE_TIMEOUT_S = 9.6 + 10.0   # Argyll: 1211 measuring budget + 10 s margin
+MEASURE_TIMEOUT_S = 9.6 + 10.0  # Argyll: 1211 measuring budget + 10 s margin
 FETCH_TIMEOUT_S = 6.0
 STALL_S = 0.5
-FETCH_TRIES = 5                  # the FT232R buffer can overrun; Argyll retries the fetch
+FETCH_TRIES = 5  # the FT232R buffer can overrun; Argyll retries the fetch
 EXCEEDED_CALIBRATED_RANGE = 141
 
 
@@ -45,8 +60,9 @@ class Specbos(Instrument):
 
     model, label = "specbos", "specbos 1211"
 
-    def __init__(self, port: str, *, timeout_s: float | None = None, baudrate: int | None = None,
-                 max_integration_ms: int = 3000):
+    def __init__(
+        self, port: str, *, timeout_s: float | None = None, baudrate: int | None = None, max_integration_ms: int = 3000
+    ):
         self.port = port
         self.timeout_s = timeout_s
         self.baudrates = (baudrate,) if baudrate else BAUDRATES
@@ -62,8 +78,9 @@ class Specbos(Instrument):
 
     def _require(self) -> SerialTransport:
         if self.transport is None:
-            raise InstrumentError(f"{self.label} on {self.port} is not connected",
-                                  expected="connect() (or a with-block) before measure()")
+            raise InstrumentError(
+                f"{self.label} on {self.port} is not connected", expected="connect() (or a with-block) before measure()"
+            )
         return self.transport
 
     # -- exchanges ------------------------------------------------------------------------
@@ -84,22 +101,30 @@ class Specbos(Instrument):
     def _refused(self, command: str) -> InstrumentReportedError:
         code = self._error_code()
         text = specbos_error_text(code) if code >= 0 else "error code unreadable"
-        return InstrumentReportedError(f"{self._require().name}: {command} refused (error {code}: {text})",
-                                       code=str(code))
+        return InstrumentReportedError(
+            f"{self._require().name}: {command} refused (error {code}: {text})", code=str(code)
+        )
 
     def _set(self, command: str) -> None:
         """A setter: ACK, or NAK raised as :class:`InstrumentReportedError`."""
         self._send(command)
-        reply = self._require().read_until(ACK + NAK, self._wait(COMMAND_TIMEOUT_S),
-                                           what=f"the ACK to {command} (is a specbos on {self.port}?)")
+        reply = self._require().read_until(
+            ACK + NAK, self._wait(COMMAND_TIMEOUT_S), what=f"the ACK to {command} (is a specbos on {self.port}?)"
+        )
         if reply.endswith(NAK):
             raise self._refused(command)
 
     def _query(self, command: str, *, count: int = 1, timeout_s: float | None = None) -> str:
         """A query: text up to ``count`` CRs (fewer if the instrument stops), NAK raised."""
         self._send(command)
-        reply = self._require().read_until(CR + NAK, timeout_s or self._wait(COMMAND_TIMEOUT_S), count=count,
-                                           stall_s=STALL_S, allow_partial=True, what=f"the answer to {command}")
+        reply = self._require().read_until(
+            CR + NAK,
+            timeout_s or self._wait(COMMAND_TIMEOUT_S),
+            count=count,
+            stall_s=STALL_S,
+            allow_partial=True,
+            what=f"the answer to {command}",
+        )
         reply = reply.replace(ENQ, b"")
         if NAK in reply:
             raise self._refused(command)
@@ -107,8 +132,9 @@ class Specbos(Instrument):
 
     # -- session --------------------------------------------------------------------------
     def connect(self) -> None:
-        self.transport = SerialTransport(self.port, PortSettings(baudrate=self.baudrates[0]),
-                                         name=f"{self.label} on {self.port}")
+        self.transport = SerialTransport(
+            self.port, PortSettings(baudrate=self.baudrates[0]), name=f"{self.label} on {self.port}"
+        )
         try:
             self._find_baudrate()
             self._setup()
@@ -138,14 +164,22 @@ class Specbos(Instrument):
 
     def _setup(self) -> None:
         """Argyll's setup for the 1201/1211; a refused setting is a warning, silence an error."""
-        for command in ("*conf:default", "*para:calibn 0", "*para:expo 1",
-                        f"*conf:maxtin {self.max_integration_ms}", "*conf:func 6", "*conf:form 4"):
+        for command in (
+            "*conf:default",
+            "*para:calibn 0",
+            "*para:expo 1",
+            f"*conf:maxtin {self.max_integration_ms}",
+            "*conf:func 6",
+            "*conf:form 4",
+        ):
             self._try(self._set, command)
         try:
             head = self._query("*contr:mhead?")
             if "1" in head.split(":")[-1]:
-                raise InstrumentError(f"{self._require().name}: the ambient diffuser is on the measuring head",
-                                      expected="the diffuser removed (radiance, not illuminance)")
+                raise InstrumentError(
+                    f"{self._require().name}: the ambient diffuser is on the measuring head",
+                    expected="the diffuser removed (radiance, not illuminance)",
+                )
         except InstrumentReportedError as exc:
             self._warnings.append(f"*contr:mhead? refused ({exc.message})")
         start, end = 380.0, 780.0
@@ -156,8 +190,10 @@ class Specbos(Instrument):
             end = parse_specbos_wave(self._query("*para:wavend?"))
             self.range_known = True
         except (InstrumentReportedError, InstrumentProtocolError) as exc:
-            self._warnings.append(f"wavelength range unknown ({exc.message}); the spectrum's values "
-                                  f"are taken to span {start:g}–{end:g} nm evenly")
+            self._warnings.append(
+                f"wavelength range unknown ({exc.message}); the spectrum's values "
+                f"are taken to span {start:g}–{end:g} nm evenly"
+            )
         self._set_range(start, end)
         self._try(self._set, "*conf:aver 1")
 
@@ -180,8 +216,9 @@ class Specbos(Instrument):
     def _trigger(self, narrowed: bool = False) -> str:
         """``*init`` until BELL; on error 141 narrow the range to 380–780 nm once (as Argyll does)."""
         self._send("*init")
-        reply = self._require().read_until(BELL + NAK, self._wait(MEASURE_TIMEOUT_S),
-                                           what="the end of the measurement (BELL)")
+        reply = self._require().read_until(
+            BELL + NAK, self._wait(MEASURE_TIMEOUT_S), what="the end of the measurement (BELL)"
+        )
         if not reply.endswith(NAK):
             return reply.decode("latin-1")
         error = self._refused("*init")
@@ -205,13 +242,22 @@ class Specbos(Instrument):
                 break
             except InstrumentProtocolError as exc:
                 if attempt == FETCH_TRIES - 1:
-                    raise InstrumentProtocolError(f"{self._require().name}: {exc.message} "
-                                                  f"(after {FETCH_TRIES} tries)", expected=exc.expected) from None
+                    raise InstrumentProtocolError(
+                        f"{self._require().name}: {exc.message} (after {FETCH_TRIES} tries)", expected=exc.expected
+                    ) from None
         raw.append(text)
-        wavelength_nm = (np.arange(start, end + 0.5, 1.0) if n_bands else np.linspace(start, end, radiance.size))
+        wavelength_nm = np.arange(start, end + 0.5, 1.0) if n_bands else np.linspace(start, end, radiance.size)
         XYZ, source = self._XYZ(wavelength_nm, radiance, warnings, raw)
-        return Reading(self.model, wavelength_nm, radiance, XYZ, raw="".join(raw), XYZ_source=source,
-                       identity=self.identity, warnings=tuple(warnings))
+        return Reading(
+            self.model,
+            wavelength_nm,
+            radiance,
+            XYZ,
+            raw="".join(raw),
+            XYZ_source=source,
+            identity=self.identity,
+            warnings=tuple(warnings),
+        )
 
     def _XYZ(self, wavelength_nm, radiance, warnings: list[str], raw: list[str]) -> tuple[np.ndarray, str]:
         try:

@@ -14,8 +14,14 @@ import os
 import shutil
 import subprocess
 
-from colorstation.instruments.base import (Instrument, InstrumentError, InstrumentProtocolError,
-                                           InstrumentReportedError, InstrumentTimeout, Reading)
+from colorstation.instruments.base import (
+    Instrument,
+    InstrumentError,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    Reading,
+)
 from colorstation.instruments.parsers import parse_spotread
 
 MEASURE_TIMEOUT_S = 120.0
@@ -43,11 +49,19 @@ class Spotread(Instrument):
 
     model, label = "spotread", "ArgyllCMS spotread"
 
-    def __init__(self, port: str, *, timeout_s: float | None = None, executable: str | None = None,
-                 mode: str = "emissive", extra_args=()):
+    def __init__(
+        self,
+        port: str,
+        *,
+        timeout_s: float | None = None,
+        executable: str | None = None,
+        mode: str = "emissive",
+        extra_args=(),
+    ):
         if not str(port).isdigit():
-            raise InstrumentError(f"spotread port {port!r} is not a number",
-                                  expected="the port number that `spotread -?` lists (1, 2, …)")
+            raise InstrumentError(
+                f"spotread port {port!r} is not a number", expected="the port number that `spotread -?` lists (1, 2, …)"
+            )
         if mode not in MODES:
             raise InstrumentError(f"unknown spotread mode {mode!r}", expected=" or ".join(MODES))
         self.port = str(port)
@@ -59,14 +73,25 @@ class Spotread(Instrument):
 
     def command(self) -> list[str]:
         """The argument list of one reading."""
-        return [self._program or self.executable, "-N", "-O", "-s", "-x", MODES[self.mode],
-                *self.extra_args, "-c", self.port]
+        return [
+            self._program or self.executable,
+            "-N",
+            "-O",
+            "-s",
+            "-x",
+            MODES[self.mode],
+            *self.extra_args,
+            "-c",
+            self.port,
+        ]
 
     def connect(self) -> None:
         program = shutil.which(self.executable)
         if program is None:
-            raise InstrumentError(f"spotread program {self.executable!r} not found",
-                                  expected=f"ArgyllCMS installed (spotread on PATH) or ${EXECUTABLE_ENV} set")
+            raise InstrumentError(
+                f"spotread program {self.executable!r} not found",
+                expected=f"ArgyllCMS installed (spotread on PATH) or ${EXECUTABLE_ENV} set",
+            )
         self._program = program
 
     def close(self) -> None:
@@ -76,18 +101,22 @@ class Spotread(Instrument):
         if self._program is None:
             raise InstrumentError("spotread is not connected", expected="connect() before measure()")
         try:
-            done = subprocess.run(self.command(), input="q\n", capture_output=True, text=True,
-                                  timeout=self.timeout_s, errors="replace")
+            done = subprocess.run(
+                self.command(), input="q\n", capture_output=True, text=True, timeout=self.timeout_s, errors="replace"
+            )
         except subprocess.TimeoutExpired:
-            raise InstrumentTimeout(f"spotread gave no reading within {self.timeout_s:g} s",
-                                    expected="the instrument connected on port " + self.port) from None
+            raise InstrumentTimeout(
+                f"spotread gave no reading within {self.timeout_s:g} s",
+                expected="the instrument connected on port " + self.port,
+            ) from None
         except OSError as exc:
             raise InstrumentError(f"cannot run {self._program}: {exc}") from None
         output = done.stdout + done.stderr
         tail = " | ".join(line.strip() for line in output.strip().splitlines()[-3:])[-300:]
         if done.returncode != 0:
-            raise InstrumentReportedError(f"spotread exited with status {done.returncode}: {tail}",
-                                          code=str(done.returncode))
+            raise InstrumentReportedError(
+                f"spotread exited with status {done.returncode}: {tail}", code=str(done.returncode)
+            )
         try:
             wavelength_nm, radiance, XYZ = parse_spotread(done.stdout)
         except InstrumentProtocolError as exc:

@@ -26,32 +26,47 @@ from collections.abc import Callable
 
 import numpy as np
 
-from colorstation.invert.forward import forward
 from colorstation.errors import InversionError
+from colorstation.invert.forward import forward
 from colorstation.invert.tetra import TetraLUT
 from colorstation.invert.tolerances import TOL, InversionTolerances
 
-__all__ = ["BACKENDS", "TOL", "InversionError", "InversionTolerances", "TetraLUT",
-           "available_backends", "forward", "invert", "invert_with_tetra"]
+__all__ = [
+    "BACKENDS",
+    "TOL",
+    "InversionError",
+    "InversionTolerances",
+    "TetraLUT",
+    "available_backends",
+    "forward",
+    "invert",
+    "invert_with_tetra",
+]
 
 
 def _numpy(tlut, targets):
     from colorstation.invert.reference import invert_numpy
+
     return invert_numpy(tlut, targets)
 
 
 def _numba(tlut, targets):
     from colorstation.invert.numba_backend import invert_numba
+
     return invert_numba(tlut, targets)
 
 
 def _opencl(tlut, targets):
     from colorstation.invert.opencl_backend import invert_opencl
+
     return invert_opencl(tlut, targets)
 
 
 BACKENDS: dict[str, Callable[[TetraLUT, np.ndarray], tuple[np.ndarray, np.ndarray]]] = {
-    "numpy": _numpy, "numba": _numba, "opencl": _opencl}
+    "numpy": _numpy,
+    "numba": _numba,
+    "opencl": _opencl,
+}
 """name → function(tlut, targets (n, 3) float64) -> (coords (n, 3), tetra (n,) int32, −1 = not found)."""
 
 
@@ -60,9 +75,10 @@ def available_backends() -> list[str]:
     names = ["numpy", "numba"]
     try:
         from colorstation.invert.opencl_backend import find_devices
+
         if find_devices():
             names.append("opencl")
-    except InversionError:                       # pyopencl not importable
+    except InversionError:  # pyopencl not importable
         pass
     return names
 
@@ -78,8 +94,7 @@ def invert_with_tetra(tlut: TetraLUT, targets, backend: str = "numba") -> tuple[
         Index of the chosen tetrahedron, −1 where not found.
     """
     if backend not in BACKENDS:
-        raise InversionError(f"unknown inversion backend {backend!r}", key="backend",
-                             expected=", ".join(BACKENDS))
+        raise InversionError(f"unknown inversion backend {backend!r}", key="backend", expected=", ".join(BACKENDS))
     targets = np.asarray(targets, dtype=np.float64)
     if targets.shape[-1:] != (3,):
         raise InversionError(f"targets have shape {targets.shape}", key="targets", expected="(..., 3) XYZ")

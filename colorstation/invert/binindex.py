@@ -106,8 +106,9 @@ def mixing_matrix_inverse(XYZ: np.ndarray) -> np.ndarray:
     return np.diag(1.0 / np.where(span > 0, span, 1.0))
 
 
-def build_bin_index(XYZ: np.ndarray, vertex_XYZ: np.ndarray, M_inv: np.ndarray,
-                    degenerate: np.ndarray, bins_per_cell: float) -> BinIndex:
+def build_bin_index(
+    XYZ: np.ndarray, vertex_XYZ: np.ndarray, M_inv: np.ndarray, degenerate: np.ndarray, bins_per_cell: float
+) -> BinIndex:
     """Cut the bin space and list each bin's candidate tetrahedra.
 
     Parameters
@@ -129,7 +130,7 @@ def build_bin_index(XYZ: np.ndarray, vertex_XYZ: np.ndarray, M_inv: np.ndarray,
     origin = XYZ[0, 0, 0].copy()
     u_nodes = (XYZ.reshape(-1, 3) - origin) @ P.T
     lo, hi = u_nodes.min(axis=0), u_nodes.max(axis=0)
-    pad = 1e-3 * np.maximum(hi - lo, 1e-300)        # targets up to the inside ε outside a face
+    pad = 1e-3 * np.maximum(hi - lo, 1e-300)  # targets up to the inside ε outside a face
     lo, hi = lo - pad, hi + pad
     fine_scale = N_FINE / (hi - lo)
     n_bins = max(1, int(round(bins_per_cell * (max(XYZ.shape[:3]) - 1))))
@@ -150,9 +151,17 @@ def build_bin_index(XYZ: np.ndarray, vertex_XYZ: np.ndarray, M_inv: np.ndarray,
         x.setflags(write=False)
     for e in edges:
         e.setflags(write=False)
-    return BinIndex(P=arrays[0], origin=arrays[1], lo=arrays[2], fine_scale=arrays[3],
-                    fine_to_bin=arrays[4], edges=tuple(edges), shape=arrays[5],
-                    start=arrays[6], tetra=arrays[7])
+    return BinIndex(
+        P=arrays[0],
+        origin=arrays[1],
+        lo=arrays[2],
+        fine_scale=arrays[3],
+        fine_to_bin=arrays[4],
+        edges=tuple(edges),
+        shape=arrays[5],
+        start=arrays[6],
+        tetra=arrays[7],
+    )
 
 
 TETRA_EDGES = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
@@ -192,13 +201,12 @@ def separating_gap(A: np.ndarray, B: np.ndarray, axes: np.ndarray) -> np.ndarray
     usable = norm[..., 0] > 1e-12 * norm.max(axis=1)
     n = axes / np.where(norm > 0, norm, 1.0)
     nt = np.swapaxes(n, 1, 2)
-    pa, pb = A @ nt, B @ nt                                                   # (k, n_a | n_b, m)
+    pa, pb = A @ nt, B @ nt  # (k, n_a | n_b, m)
     gap = np.maximum(pb.min(axis=1) - pa.max(axis=1), pa.min(axis=1) - pb.max(axis=1))
     return np.where(usable, gap, -np.inf).max(axis=1)
 
 
-def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, lo, fine_scale, fine_to_bin, edges, shape,
-                chunk=1 << 15):
+def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, lo, fine_scale, fine_to_bin, edges, shape, chunk=1 << 15):
     """(tetra (k,), bin (k,)) pairs whose boxes intersect the ε-inflated tetrahedron.
 
     The tetrahedron is scaled about its centroid by s = 1 + 4 · TOL.cull_margin,
@@ -209,7 +217,7 @@ def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, lo, fine_scale, fine_t
     bin thus lists exactly the tetrahedra that can accept one of its targets.
     """
     live = np.flatnonzero(~degenerate)
-    u = (vertex_XYZ[live] - origin) @ P.T                                    # (m, 4, 3)
+    u = (vertex_XYZ[live] - origin) @ P.T  # (m, 4, 3)
     centroid = u.mean(axis=1, keepdims=True)
     u = centroid + (1.0 + 4.0 * TOL.cull_margin) * (u - centroid)
     u_lo, u_hi = u.min(axis=1), u.max(axis=1)
@@ -227,23 +235,22 @@ def _candidates(vertex_XYZ, M_inv, degenerate, P, origin, lo, fine_scale, fine_t
     lo_box = np.stack([edges[a][ijk[:, a]] for a in range(3)], axis=1)
     hi_box = np.stack([edges[a][ijk[:, a] + 1] for a in range(3)], axis=1)
     centre, half = 0.5 * (lo_box + hi_box), 0.5 * (hi_box - lo_box) * (1.0 + 2.0 * TOL.bin_slack)
-    keep = np.all((centre - half <= u_hi[owner]) & (centre + half >= u_lo[owner]), axis=1)   # box axes
+    keep = np.all((centre - half <= u_hi[owner]) & (centre + half >= u_lo[owner]), axis=1)  # box axes
     # face normals: barycentrics are affine in u, λ = A u + c, A = M⁻¹ P⁻¹ (eq. 7);
     # the box is outside face i when max over the box of λ_i < −cull_margin
     A = M_inv[live] @ np.linalg.inv(P)
     c = (M_inv[live] @ (origin - vertex_XYZ[live, 0])[:, :, None])[..., 0]
-    A4 = np.concatenate([A, -A.sum(axis=1, keepdims=True)], axis=1)          # δ = 1 − α − β − γ
+    A4 = np.concatenate([A, -A.sum(axis=1, keepdims=True)], axis=1)  # δ = 1 − α − β − γ
     c4 = np.concatenate([c, 1.0 - c.sum(axis=1, keepdims=True)], axis=1)
     idx = np.flatnonzero(keep)
     o = owner[idx]
-    box_max = ((A4[o] @ centre[idx, :, None])[..., 0] + c4[o]
-               + (np.abs(A4[o]) @ half[idx, :, None])[..., 0])
+    box_max = (A4[o] @ centre[idx, :, None])[..., 0] + c4[o] + (np.abs(A4[o]) @ half[idx, :, None])[..., 0]
     idx = idx[np.all(box_max >= -TOL.cull_margin, axis=1)]
     _, tet_edges = tetra_axes(u)
     box_axes = np.eye(3)
     keep = np.zeros(owner.size, dtype=bool)
     for s in range(0, idx.size, chunk):
-        j = idx[s:s + chunk]
+        j = idx[s : s + chunk]
         o = owner[j]
         corners = centre[j, None] + BOX_CORNERS[None] * half[j, None]
         cross = np.cross(tet_edges[o][:, :, None, :], box_axes[None, None]).reshape(-1, 18, 3)

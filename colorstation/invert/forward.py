@@ -43,12 +43,20 @@ def tetra_of(tlut: TetraLUT, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray
         cell.append(i)
         t.append((c - nodes[i]) / (nodes[i + 1] - nodes[i]))
     x, y, z = t
-    kind = np.select([(x > y) & (y > z), (x > z) & (z >= y), (z >= x) & (x > y),
-                      (y >= x) & (x > z), (y >= z) & (z >= x), (z > y) & (y >= x)],
-                     [0, 1, 2, 3, 4, 5])
+    kind = np.select(
+        [
+            (x > y) & (y > z),
+            (x > z) & (z >= y),
+            (z >= x) & (x > y),
+            (y >= x) & (x > z),
+            (y >= z) & (z >= x),
+            (z > y) & (y >= x),
+        ],
+        [0, 1, 2, 3, 4, 5],
+    )
     tetra = ((cell[0] * (shape[1] - 1) + cell[1]) * (shape[2] - 1) + cell[2]) * 6 + kind
-    axes = KIND_AXES[kind]                                               # (n, 3)
-    ts = np.take_along_axis(np.stack(t, axis=1), axes, axis=1)           # t_a0 ≥ t_a1 ≥ t_a2
+    axes = KIND_AXES[kind]  # (n, 3)
+    ts = np.take_along_axis(np.stack(t, axis=1), axes, axis=1)  # t_a0 ≥ t_a1 ≥ t_a2
     abc = np.stack([ts[:, 0] - ts[:, 1], ts[:, 1] - ts[:, 2], ts[:, 2]], axis=1)
     return tetra, abc
 
@@ -74,7 +82,7 @@ def forward(tlut: TetraLUT, coords) -> np.ndarray:
     flat = coords.reshape(-1, 3)
     bad = ~np.all(np.isfinite(flat), axis=1)
     tetra, abc = tetra_of(tlut, np.where(bad[:, None], 0.0, flat))
-    V = tlut.vertex_XYZ[tetra]                                           # (n, 4, 3)
-    out = V[:, 0] + np.einsum("nij,nj->ni", np.swapaxes(V[:, 1:] - V[:, :1], 1, 2), abc)   # eq. 7 inverted
+    V = tlut.vertex_XYZ[tetra]  # (n, 4, 3)
+    out = V[:, 0] + np.einsum("nij,nj->ni", np.swapaxes(V[:, 1:] - V[:, :1], 1, 2), abc)  # eq. 7 inverted
     out[bad] = np.nan
     return out.reshape(coords.shape)

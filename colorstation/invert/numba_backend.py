@@ -32,10 +32,26 @@ def _ro(dtype, ndim):
 
 # one explicit signature (writable arrays convert to read-only ones), so the
 # cache holds a single compiled kernel whatever the callers' array flags
-_SIGNATURE = nb.void(_ro(nb.float64, 2), _ro(nb.float64, 2), _ro(nb.boolean, 1), _ro(nb.float64, 2),
-                     _ro(nb.float64, 1), _ro(nb.float64, 1), _ro(nb.float64, 1), _ro(nb.int32, 2),
-                     _ro(nb.int64, 1), _ro(nb.int32, 1), _ro(nb.int32, 1), _ro(nb.int32, 2), _ro(nb.float64, 2),
-                     nb.float64, nb.float64, nb.int64, nb.float64[:, ::1], nb.int32[::1])
+_SIGNATURE = nb.void(
+    _ro(nb.float64, 2),
+    _ro(nb.float64, 2),
+    _ro(nb.boolean, 1),
+    _ro(nb.float64, 2),
+    _ro(nb.float64, 1),
+    _ro(nb.float64, 1),
+    _ro(nb.float64, 1),
+    _ro(nb.int32, 2),
+    _ro(nb.int64, 1),
+    _ro(nb.int32, 1),
+    _ro(nb.int32, 1),
+    _ro(nb.int32, 2),
+    _ro(nb.float64, 2),
+    nb.float64,
+    nb.float64,
+    nb.int64,
+    nb.float64[:, ::1],
+    nb.int32[::1],
+)
 
 
 @nb.njit(cache=True, inline="always", fastmath={"contract"})
@@ -51,8 +67,26 @@ def _min_bary(packed, t, y0, y1, y2):
 
 
 @nb.njit(_SIGNATURE, parallel=True, cache=True, fastmath={"contract"})
-def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape,
-                   start, tetra, neighbours, bounds, eps, shortcut, block, coords, found_tetra):
+def _invert_kernel(
+    targets,
+    packed,
+    exclusive,
+    P,
+    origin,
+    lo,
+    fine_scale,
+    fine_to_bin,
+    shape,
+    start,
+    tetra,
+    neighbours,
+    bounds,
+    eps,
+    shortcut,
+    block,
+    coords,
+    found_tetra,
+):
     """Fill coords (n, 3) and found_tetra (n,) (−1: not found) for targets (n, 3)."""
     n = targets.shape[0]
     n_fine = fine_to_bin.shape[1]
@@ -62,7 +96,7 @@ def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_t
             y0, y1, y2 = targets[q, 0], targets[q, 1], targets[q, 2]
             best = -1
             a = b = g = 0.0
-            finite = abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf   # False for NaN too
+            finite = abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf  # False for NaN too
             t = prev if finite else -1
             for _ in range(WALK if t >= 0 else 0):
                 m, a, b, g = _min_bary(packed, t, y0, y1, y2)
@@ -70,8 +104,8 @@ def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_t
                     if exclusive[t]:
                         best = t
                     break
-                d = 1.0 - a - b - g                 # cross the face opposite the vertex of the
-                k = 0 if d == m else (1 if a == m else (2 if b == m else 3))   # smallest barycentric
+                d = 1.0 - a - b - g  # cross the face opposite the vertex of the
+                k = 0 if d == m else (1 if a == m else (2 if b == m else 3))  # smallest barycentric
                 t = neighbours[t, k]
                 if t < 0:
                     break
@@ -81,13 +115,14 @@ def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_t
                 f1 = ((P[1, 0] * z0 + P[1, 1] * z1 + P[1, 2] * z2) - lo[1]) * fine_scale[1]
                 f2 = ((P[2, 0] * z0 + P[2, 1] * z1 + P[2, 2] * z2) - lo[2]) * fine_scale[2]
                 if f0 >= 0 and f0 < n_fine and f1 >= 0 and f1 < n_fine and f2 >= 0 and f2 < n_fine:
-                    bin_ = ((fine_to_bin[0, int(f0)] * shape[1] + fine_to_bin[1, int(f1)]) * shape[2]
-                            + fine_to_bin[2, int(f2)])
+                    bin_ = (fine_to_bin[0, int(f0)] * shape[1] + fine_to_bin[1, int(f1)]) * shape[2] + fine_to_bin[
+                        2, int(f2)
+                    ]
                     best_m = -np.inf
                     for e in range(start[bin_], start[bin_ + 1]):
                         t = tetra[e]
                         m, ta, tb, tg = _min_bary(packed, t, y0, y1, y2)
-                        if m > best_m:              # strict: ties keep the lower index
+                        if m > best_m:  # strict: ties keep the lower index
                             best_m, best, a, b, g = m, t, ta, tb, tg
                             if m > shortcut and exclusive[t]:
                                 break
@@ -98,9 +133,13 @@ def _invert_kernel(targets, packed, exclusive, P, origin, lo, fine_scale, fine_t
                 coords[q, 0] = coords[q, 1] = coords[q, 2] = np.nan
                 continue
             prev = best
-            for r in range(3):                      # eq. 9: I = M_RGB (α, β, γ)ᵀ + I_0
-                v = packed[best, 12 + r] + packed[best, 15 + 3 * r] * a \
-                    + packed[best, 16 + 3 * r] * b + packed[best, 17 + 3 * r] * g
+            for r in range(3):  # eq. 9: I = M_RGB (α, β, γ)ᵀ + I_0
+                v = (
+                    packed[best, 12 + r]
+                    + packed[best, 15 + 3 * r] * a
+                    + packed[best, 16 + 3 * r] * b
+                    + packed[best, 17 + 3 * r] * g
+                )
                 coords[q, r] = min(max(v, bounds[0, r]), bounds[1, r])
 
 
@@ -122,7 +161,24 @@ def invert_numba(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.nd
     coords = np.empty((n, 3), dtype=np.float64)
     found = np.empty(n, dtype=np.int32)
     ix = tlut.index
-    _invert_kernel(targets, tlut.packed, tlut.exclusive, ix.P, ix.origin, ix.lo, ix.fine_scale,
-                   ix.fine_to_bin, ix.shape, ix.start, ix.tetra, tlut.neighbours, tlut.node_bounds,
-                   TOL.inside_float64, TOL.shortcut, BLOCK, coords, found)
+    _invert_kernel(
+        targets,
+        tlut.packed,
+        tlut.exclusive,
+        ix.P,
+        ix.origin,
+        ix.lo,
+        ix.fine_scale,
+        ix.fine_to_bin,
+        ix.shape,
+        ix.start,
+        ix.tetra,
+        tlut.neighbours,
+        tlut.node_bounds,
+        TOL.inside_float64,
+        TOL.shortcut,
+        BLOCK,
+        coords,
+        found,
+    )
     return coords, found

@@ -17,8 +17,8 @@ from importlib.resources import files
 
 import numpy as np
 
-from colorstation.invert.binindex import N_FINE
 from colorstation.errors import InversionError
+from colorstation.invert.binindex import N_FINE
 from colorstation.invert.tetra import PACK, WALK, TetraLUT
 from colorstation.invert.tolerances import TOL
 
@@ -30,8 +30,9 @@ def _cl():
     try:
         import pyopencl
     except ImportError as exc:
-        raise InversionError(f"the OpenCL backend needs pyopencl ({exc})",
-                             expected="pyopencl with a driver, e.g. pocl") from exc
+        raise InversionError(
+            f"the OpenCL backend needs pyopencl ({exc})", expected="pyopencl with a driver, e.g. pocl"
+        ) from exc
     return pyopencl
 
 
@@ -71,17 +72,31 @@ class OpenCLInverter:
         if precision not in ("auto", "float64", "float32"):
             raise InversionError(f"unknown precision {precision!r}", expected="auto, float64 or float32")
         if precision == "float64" and not has_fp64:
-            raise InversionError(f"OpenCL device {device.name!r} has no float64 (cl_khr_fp64)",
-                                 expected="precision='float32' or 'auto'")
+            raise InversionError(
+                f"OpenCL device {device.name!r} has no float64 (cl_khr_fp64)", expected="precision='float32' or 'auto'"
+            )
         self.double = precision == "float64" or (precision == "auto" and has_fp64)
         self.dtype = np.float64 if self.double else np.float32
         self.eps = TOL.inside_float64 if self.double else TOL.inside_float32
         self.device = device
         self.context = cl.Context([device])
         self.queue = cl.CommandQueue(self.context)
-        self.options = ["-D", f"REAL={'double' if self.double else 'float'}", "-D", f"RUN={RUN}",
-                        "-D", f"N_FINE={N_FINE}", "-D", f"PACK={PACK}",
-                        "-D", f"EPS={self.eps!r}", "-D", f"SHORTCUT={TOL.shortcut!r}", "-D", f"WALK={WALK}"]
+        self.options = [
+            "-D",
+            f"REAL={'double' if self.double else 'float'}",
+            "-D",
+            f"RUN={RUN}",
+            "-D",
+            f"N_FINE={N_FINE}",
+            "-D",
+            f"PACK={PACK}",
+            "-D",
+            f"EPS={self.eps!r}",
+            "-D",
+            f"SHORTCUT={TOL.shortcut!r}",
+            "-D",
+            f"WALK={WALK}",
+        ]
         source = files("colorstation.invert").joinpath("invert.cl").read_text()
         self.program = cl.Program(self.context, source).build(options=self.options)
         self.kernel = cl.Kernel(self.program, "invert_tetra")
@@ -100,10 +115,18 @@ class OpenCLInverter:
                 return cl.Buffer(self.context, ro, hostbuf=np.ascontiguousarray(a, dtype=dtype))
 
             space = np.concatenate([ix.P.reshape(-1), ix.origin, ix.lo, ix.fine_scale])
-            bufs = (up(tlut.packed, self.dtype), up(tlut.exclusive, np.uint8), up(space, self.dtype),
-                    up(ix.fine_to_bin, np.int32), np.int32(ix.shape[1]), np.int32(ix.shape[2]),
-                    up(ix.start, np.int32), up(ix.tetra, np.int32), up(tlut.neighbours, np.int32),
-                    up(tlut.node_bounds, self.dtype))
+            bufs = (
+                up(tlut.packed, self.dtype),
+                up(tlut.exclusive, np.uint8),
+                up(space, self.dtype),
+                up(ix.fine_to_bin, np.int32),
+                np.int32(ix.shape[1]),
+                np.int32(ix.shape[2]),
+                up(ix.start, np.int32),
+                up(ix.tetra, np.int32),
+                up(tlut.neighbours, np.int32),
+                up(tlut.node_bounds, self.dtype),
+            )
             self._luts[tlut] = bufs
         return bufs
 
@@ -112,9 +135,12 @@ class OpenCLInverter:
         if self._frame is None or self._frame[0] != n:
             cl = _cl()
             size = np.dtype(self.dtype).itemsize
-            self._frame = (n, cl.Buffer(self.context, cl.mem_flags.READ_ONLY, max(1, 3 * n * size)),
-                           cl.Buffer(self.context, cl.mem_flags.WRITE_ONLY, max(1, 3 * n * size)),
-                           cl.Buffer(self.context, cl.mem_flags.WRITE_ONLY, max(1, 4 * n)))
+            self._frame = (
+                n,
+                cl.Buffer(self.context, cl.mem_flags.READ_ONLY, max(1, 3 * n * size)),
+                cl.Buffer(self.context, cl.mem_flags.WRITE_ONLY, max(1, 3 * n * size)),
+                cl.Buffer(self.context, cl.mem_flags.WRITE_ONLY, max(1, 4 * n)),
+            )
         return self._frame[1:]
 
     def invert(self, tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,9 +178,10 @@ def _default_device(cl):
         return cl.create_some_context(interactive=False).devices[0]
     devices = find_devices()
     if not devices:
-        raise InversionError("no OpenCL device found",
-                             expected="an OpenCL driver (e.g. the pocl CPU device of pyopencl[pocl]) "
-                                      "or backend='numba'")
+        raise InversionError(
+            "no OpenCL device found",
+            expected="an OpenCL driver (e.g. the pocl CPU device of pyopencl[pocl]) or backend='numba'",
+        )
     return devices[0]
 
 

@@ -35,25 +35,28 @@ def invert_numpy(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.nd
     coords = np.full((n, 3), np.nan)
     chosen = np.full(n, -1, dtype=np.int32)
     step = max(1, CHUNK_ELEMENTS // tlut.n_tetrahedra)
-    with np.errstate(invalid="ignore"):              # NaN / inf targets give NaN barycentrics
+    with np.errstate(invalid="ignore"):  # NaN / inf targets give NaN barycentrics
         for s in range(0, n, step):
-            coords[s:s + step], chosen[s:s + step] = _chunk(tlut, targets[s:s + step])
+            coords[s : s + step], chosen[s : s + step] = _chunk(tlut, targets[s : s + step])
     return coords, chosen
 
 
 def _chunk(tlut: TetraLUT, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Invert the targets y (k, 3) against all tetrahedra: (coords (k, 3), chosen (k,))."""
     X0, M_inv = tlut.vertex_XYZ[:, 0], tlut.M_XYZ_inv
-    d = y[:, None, :] - X0[None]                                              # (k, n_tet, 3)
-    abc = (d[:, :, 0, None] * M_inv[None, :, :, 0] + d[:, :, 1, None] * M_inv[None, :, :, 1]
-           + d[:, :, 2, None] * M_inv[None, :, :, 2])                          # eq. 7, (k, n_tet, 3)
+    d = y[:, None, :] - X0[None]  # (k, n_tet, 3)
+    abc = (
+        d[:, :, 0, None] * M_inv[None, :, :, 0]
+        + d[:, :, 1, None] * M_inv[None, :, :, 1]
+        + d[:, :, 2, None] * M_inv[None, :, :, 2]
+    )  # eq. 7, (k, n_tet, 3)
     # each of α, β, γ in [0, 1] (the paper's wording) is not enough: a point
     # beyond the face opposite I_0 passes it; the sum condition closes that face
     m = np.minimum(abc.min(axis=2), 1.0 - abc.sum(axis=2))
     m = np.where(~tlut.degenerate[None] & ~np.isnan(m), m, -np.inf)
-    best = np.argmax(m, axis=1)                        # first maximum: ties go to the lowest index
+    best = np.argmax(m, axis=1)  # first maximum: ties go to the lowest index
     k = np.arange(y.shape[0])
     ok = m[k, best] >= -TOL.inside_float64
-    I = tlut.vertex_RGB[best, 0] + np.einsum("kij,kj->ki", tlut.M_RGB[best], abc[k, best])   # eq. 9
+    I = tlut.vertex_RGB[best, 0] + np.einsum("kij,kj->ki", tlut.M_RGB[best], abc[k, best])  # eq. 9
     lo, hi = tlut.node_bounds
     return np.where(ok[:, None], np.clip(I, lo, hi), np.nan), np.where(ok, best, -1)

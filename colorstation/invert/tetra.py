@@ -121,9 +121,12 @@ class TetraLUT:
     def packed(self) -> np.ndarray:
         """(n_tet, PACK) float64: X0, M_XYZ⁻¹, I0, M_RGB per tetrahedron, for kernels."""
         n = self.n_tetrahedra
-        return _readonly(np.concatenate([
-            self.vertex_XYZ[:, 0], self.M_XYZ_inv.reshape(n, 9),
-            self.vertex_RGB[:, 0], self.M_RGB.reshape(n, 9)], axis=1))
+        return _readonly(
+            np.concatenate(
+                [self.vertex_XYZ[:, 0], self.M_XYZ_inv.reshape(n, 9), self.vertex_RGB[:, 0], self.M_RGB.reshape(n, 9)],
+                axis=1,
+            )
+        )
 
     @cached_property
     def node_bounds(self) -> np.ndarray:
@@ -131,7 +134,7 @@ class TetraLUT:
         return _readonly(np.array([[a[0] for a in self.nodes], [a[-1] for a in self.nodes]]))
 
     @classmethod
-    def build(cls, nodes, XYZ, bins_per_cell: float = 3.0) -> "TetraLUT":
+    def build(cls, nodes, XYZ, bins_per_cell: float = 3.0) -> TetraLUT:
         """Subdivide, invert eq. 8 per tetrahedron and index the tetrahedra.
 
         Parameters
@@ -150,19 +153,21 @@ class TetraLUT:
         """
         nodes = _check_nodes(nodes)
         shape = tuple(a.size for a in nodes)
-        XYZ = np.array(XYZ, dtype=np.float64)                                   # own copy, made read-only
+        XYZ = np.array(XYZ, dtype=np.float64)  # own copy, made read-only
         if XYZ.shape != shape + (3,):
-            raise InversionError(f"LUT table has shape {XYZ.shape}", key="XYZ",
-                                 expected=f"{shape + (3,)} to match the nodes")
+            raise InversionError(
+                f"LUT table has shape {XYZ.shape}", key="XYZ", expected=f"{shape + (3,)} to match the nodes"
+            )
         if not np.all(np.isfinite(XYZ)):
-            raise InversionError("LUT table holds NaN or infinite values", key="XYZ",
-                                 expected="finite XYZ at every node")
+            raise InversionError(
+                "LUT table holds NaN or infinite values", key="XYZ", expected="finite XYZ at every node"
+            )
         cells = np.stack(np.meshgrid(*[np.arange(n - 1) for n in shape], indexing="ij"), -1).reshape(-1, 1, 1, 3)
-        corner = (cells + KIND_VERTEX_OFFSETS[None]).reshape(-1, 4, 3)            # (n_tet, 4, 3)
+        corner = (cells + KIND_VERTEX_OFFSETS[None]).reshape(-1, 4, 3)  # (n_tet, 4, 3)
         vertex_XYZ = XYZ[corner[..., 0], corner[..., 1], corner[..., 2]]
         vertex_RGB = np.stack([nodes[a][corner[..., a]] for a in range(3)], axis=-1)
-        M_XYZ = np.swapaxes(vertex_XYZ[:, 1:] - vertex_XYZ[:, :1], 1, 2)          # eq. 8, columns X_i − X_0
-        M_RGB = np.swapaxes(vertex_RGB[:, 1:] - vertex_RGB[:, :1], 1, 2)          # eq. 10
+        M_XYZ = np.swapaxes(vertex_XYZ[:, 1:] - vertex_XYZ[:, :1], 1, 2)  # eq. 8, columns X_i − X_0
+        M_RGB = np.swapaxes(vertex_RGB[:, 1:] - vertex_RGB[:, :1], 1, 2)  # eq. 10
         det = np.linalg.det(M_XYZ)
         edge_box = np.prod(np.linalg.norm(M_XYZ, axis=1), axis=1)
         degenerate = ~(np.abs(det) > TOL.degenerate * edge_box)
@@ -173,12 +178,19 @@ class TetraLUT:
         index = build_bin_index(XYZ, vertex_XYZ, M_inv, degenerate, bins_per_cell)
         exclusive = _exclusive(vertex_XYZ, M_inv, degenerate, index)
         node_id = (corner[..., 0] * shape[1] + corner[..., 1]) * shape[2] + corner[..., 2]
-        return cls(nodes=tuple(_readonly(a) for a in nodes), XYZ=_readonly(XYZ),
-                   vertex_RGB=_readonly(vertex_RGB), vertex_XYZ=_readonly(vertex_XYZ),
-                   M_XYZ_inv=_readonly(M_inv), M_RGB=_readonly(M_RGB),
-                   degenerate=_readonly(degenerate), orientation=_readonly(orientation),
-                   exclusive=_readonly(exclusive), neighbours=_readonly(_face_neighbours(node_id)),
-                   index=index)
+        return cls(
+            nodes=tuple(_readonly(a) for a in nodes),
+            XYZ=_readonly(XYZ),
+            vertex_RGB=_readonly(vertex_RGB),
+            vertex_XYZ=_readonly(vertex_XYZ),
+            M_XYZ_inv=_readonly(M_inv),
+            M_RGB=_readonly(M_RGB),
+            degenerate=_readonly(degenerate),
+            orientation=_readonly(orientation),
+            exclusive=_readonly(exclusive),
+            neighbours=_readonly(_face_neighbours(node_id)),
+            index=index,
+        )
 
 
 def _check_nodes(nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -188,8 +200,11 @@ def _check_nodes(nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for name, a in zip("RGB", nodes):
         a = np.array(a, dtype=np.float64)
         if a.ndim != 1 or a.size < 2 or not np.all(np.isfinite(a)) or not np.all(np.diff(a) > 0):
-            raise InversionError(f"{name} nodes are not a strictly increasing finite 1-D array",
-                                 key=f"nodes[{name}]", expected="at least two increasing values")
+            raise InversionError(
+                f"{name} nodes are not a strictly increasing finite 1-D array",
+                key=f"nodes[{name}]",
+                expected="at least two increasing values",
+            )
         out.append(a)
     return tuple(out)
 
@@ -204,15 +219,16 @@ def _face_neighbours(node_id: np.ndarray) -> np.ndarray:
     faces = np.sort(np.stack([np.delete(node_id, k, axis=1) for k in range(4)], axis=1), axis=2)  # (n_tet, 4, 3)
     key = ((faces[..., 0] * n_nodes + faces[..., 1]) * n_nodes + faces[..., 2]).reshape(-1)
     order = np.argsort(key, kind="stable")
-    pair = np.flatnonzero(key[order][1:] == key[order][:-1])              # a face is shared by two at most
+    pair = np.flatnonzero(key[order][1:] == key[order][:-1])  # a face is shared by two at most
     neighbours = np.full(4 * n_tet, -1, dtype=np.int64)
     first, second = order[pair], order[pair + 1]
     neighbours[first], neighbours[second] = second // 4, first // 4
     return neighbours.reshape(n_tet, 4).astype(np.int32)
 
 
-def _exclusive(vertex_XYZ: np.ndarray, M_inv: np.ndarray, degenerate: np.ndarray, index: BinIndex,
-               chunk: int = 1 << 15) -> np.ndarray:
+def _exclusive(
+    vertex_XYZ: np.ndarray, M_inv: np.ndarray, degenerate: np.ndarray, index: BinIndex, chunk: int = 1 << 15
+) -> np.ndarray:
     """(n_tet,) bool: no tetrahedron sharing a bin with t overlaps t's interior.
 
     A target inside t lies in a bin that lists t and every other tetrahedron
@@ -231,7 +247,7 @@ def _exclusive(vertex_XYZ: np.ndarray, M_inv: np.ndarray, degenerate: np.ndarray
     a, b = pair // vertex_XYZ.shape[0], pair % vertex_XYZ.shape[0]
     overlapping = np.zeros(vertex_XYZ.shape[0], dtype=bool)
     for s in range(0, a.size, chunk):
-        pa, pb = a[s:s + chunk], b[s:s + chunk]
+        pa, pb = a[s : s + chunk], b[s : s + chunk]
         sep = _separated(vertex_XYZ, M_inv, pa, pb)
         overlapping[pa[~sep]] = True
         overlapping[pb[~sep]] = True
@@ -260,7 +276,7 @@ def _separated(vertex_XYZ: np.ndarray, M_inv: np.ndarray, a: np.ndarray, b: np.n
 
 def _beyond_face(vertex_XYZ: np.ndarray, M_inv: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(k,) bool: all vertices of b[i] lie on the outer side of one face plane of a[i]."""
-    d = vertex_XYZ[b] - vertex_XYZ[a, :1]                                   # (k, 4, 3)
-    abc = d @ np.swapaxes(M_inv[a], 1, 2)                                   # eq. 7 per vertex of b
-    bary = np.concatenate([abc, 1.0 - abc.sum(axis=2, keepdims=True)], axis=2)   # (k, 4 vertices, 4)
+    d = vertex_XYZ[b] - vertex_XYZ[a, :1]  # (k, 4, 3)
+    abc = d @ np.swapaxes(M_inv[a], 1, 2)  # eq. 7 per vertex of b
+    bary = np.concatenate([abc, 1.0 - abc.sum(axis=2, keepdims=True)], axis=2)  # (k, 4 vertices, 4)
     return np.any(bary.max(axis=1) <= TOL.separation, axis=1)

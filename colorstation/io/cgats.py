@@ -23,8 +23,9 @@ import numpy as np
 
 from colorstation.errors import CGATSError
 
-RESERVED = frozenset({"NUMBER_OF_FIELDS", "BEGIN_DATA_FORMAT", "END_DATA_FORMAT",
-                      "NUMBER_OF_SETS", "BEGIN_DATA", "END_DATA", "KEYWORD"})
+RESERVED = frozenset(
+    {"NUMBER_OF_FIELDS", "BEGIN_DATA_FORMAT", "END_DATA_FORMAT", "NUMBER_OF_SETS", "BEGIN_DATA", "END_DATA", "KEYWORD"}
+)
 _LINE_END = re.compile(r"\r\n|\r|\n")
 # One token after optional blanks: a comment, a bare word, or a "…" / '…' string (quote doubled inside).
 _TOKEN = re.compile(r"""\s*(?:(#.*)|([^\s#"'][^\s#]*)|"((?:[^"]|"")*)"|'((?:[^']|'')*)'|$)""")
@@ -68,8 +69,9 @@ class CGATSTable:
         for i, f in enumerate(self.fields):
             if f.upper() == name.upper():
                 return i
-        raise CGATSError(f"no field {name}", file=self.source, key=self.file_type,
-                         expected=f"a {name} field in the data format")
+        raise CGATSError(
+            f"no field {name}", file=self.source, key=self.file_type, expected=f"a {name} field in the data format"
+        )
 
     def has(self, name: str) -> bool:
         """Whether the data format has field ``name`` (case-insensitive)."""
@@ -87,17 +89,21 @@ class CGATSTable:
         """Values of several fields as numbers, (n_sets, len(names)) float64."""
         index = [self.index(n) for n in names]
         try:
-            return np.array([[row[i] for i in index] for row in self.rows],
-                            dtype=np.float64).reshape(len(self.rows), len(index))
+            return np.array([[row[i] for i in index] for row in self.rows], dtype=np.float64).reshape(
+                len(self.rows), len(index)
+            )
         except ValueError:
             for r, row in enumerate(self.rows):
                 for i in index:
                     try:
                         float(row[i])
                     except ValueError:
-                        raise CGATSError(f"{row[i]!r} is not a number", file=self.source,
-                                         key=f"field {self.fields[i]}, {self.where(r)}",
-                                         expected="a number") from None
+                        raise CGATSError(
+                            f"{row[i]!r} is not a number",
+                            file=self.source,
+                            key=f"field {self.fields[i]}, {self.where(r)}",
+                            expected="a number",
+                        ) from None
             raise
 
 
@@ -112,16 +118,23 @@ def _tokenize(line: str, source: str, lineno: int) -> list[_Token]:
             return tokens
         pos = m.end()
         bare, dq, sq = m.group(2, 3, 4)
-        tokens.append(_Token(bare, False) if bare is not None else
-                      _Token(dq.replace('""', '"') if dq is not None else sq.replace("''", "'"), True))
+        tokens.append(
+            _Token(bare, False)
+            if bare is not None
+            else _Token(dq.replace('""', '"') if dq is not None else sq.replace("''", "'"), True)
+        )
     quote = line[pos:].lstrip()[0]
     raise _error("unterminated string", source, lineno, f"a closing {quote} on the same line")
 
 
 def _identifier(token: _Token, what: str, source: str, lineno: int) -> str:
     if token.quoted or not _IDENTIFIER.match(token.text):
-        raise _error(f"{token.text!r} is not a valid {what}", source, lineno,
-                     "printable ASCII without # \" ', not starting with a digit or '-'")
+        raise _error(
+            f"{token.text!r} is not a valid {what}",
+            source,
+            lineno,
+            "printable ASCII without # \" ', not starting with a digit or '-'",
+        )
     return token.text
 
 
@@ -154,8 +167,12 @@ def parse_cgats(text: str, source: str = "") -> list[CGATSTable]:
     while pos < len(items):
         lineno, tokens = items[pos]
         if len(tokens) != 1 or tokens[0].word in RESERVED:
-            raise _error(f"expected a file-type line, found {' '.join(t.text for t in tokens)!r}", source, lineno,
-                         "a file-type identifier such as CTI3 or CGATS.17 alone on its line")
+            raise _error(
+                f"expected a file-type line, found {' '.join(t.text for t in tokens)!r}",
+                source,
+                lineno,
+                "a file-type identifier such as CTI3 or CGATS.17 alone on its line",
+            )
         file_type = _identifier(tokens[0], "file type", source, lineno)
         table, pos = _parse_table(items, pos + 1, file_type, source)
         tables.append(table)
@@ -177,8 +194,9 @@ def _parse_table(items, pos: int, file_type: str, source: str) -> tuple[CGATSTab
             fields, pos = _read_format(items, pos, tokens[1:], source, lineno)
         elif word == "BEGIN_DATA":
             if fields is None:
-                raise _error("BEGIN_DATA before the data format", source, lineno,
-                             "BEGIN_DATA_FORMAT … END_DATA_FORMAT first")
+                raise _error(
+                    "BEGIN_DATA before the data format", source, lineno, "BEGIN_DATA_FORMAT … END_DATA_FORMAT first"
+                )
             if len(tokens) > 1:
                 raise _error("text after BEGIN_DATA", source, lineno, "BEGIN_DATA alone on its line")
             rows, lines, pos = _read_data(items, pos, len(fields), source, lineno)
@@ -193,17 +211,29 @@ def _parse_table(items, pos: int, file_type: str, source: str) -> tuple[CGATSTab
         else:
             name = _identifier(tokens[0], "keyword name", source, lineno).upper()
             if len(tokens) != 2:
-                raise _error(f"keyword {name} has {len(tokens) - 1} values", source, lineno,
-                             f'{name} "value" (quote a value that contains spaces)')
+                raise _error(
+                    f"keyword {name} has {len(tokens) - 1} values",
+                    source,
+                    lineno,
+                    f'{name} "value" (quote a value that contains spaces)',
+                )
             keywords[name] = tokens[1].text
         n, line = declared.get("NUMBER_OF_FIELDS", (None, 0))
         if fields is not None and n is not None and n != len(fields):
-            raise _error(f"NUMBER_OF_FIELDS is {n} but the data format lists {len(fields)} fields",
-                         source, line, "NUMBER_OF_FIELDS equal to the number of field names")
+            raise _error(
+                f"NUMBER_OF_FIELDS is {n} but the data format lists {len(fields)} fields",
+                source,
+                line,
+                "NUMBER_OF_FIELDS equal to the number of field names",
+            )
     n, line = declared.get("NUMBER_OF_SETS", (None, 0))
     if n is not None and n != len(rows):
-        raise _error(f"NUMBER_OF_SETS is {n} but the data holds {len(rows)} sets", source, line,
-                     "NUMBER_OF_SETS equal to the number of data lines")
+        raise _error(
+            f"NUMBER_OF_SETS is {n} but the data holds {len(rows)} sets",
+            source,
+            line,
+            "NUMBER_OF_SETS equal to the number of data lines",
+        )
     return CGATSTable(file_type, keywords, fields, rows, source, lines), pos
 
 
@@ -223,12 +253,20 @@ def _read_format(items, pos, first: list[_Token], source: str, begin: int) -> tu
                     raise _error(f"field {twice[0]} appears twice", source, lineno, "distinct field names")
                 return fields, pos
             if token.word in RESERVED:
-                raise _error(f"{token.text} inside the data format", source, lineno,
-                             f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin}")
+                raise _error(
+                    f"{token.text} inside the data format",
+                    source,
+                    lineno,
+                    f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin}",
+                )
             fields.append(_identifier(token, "field name", source, lineno))
         if pos >= len(items):
-            raise _error("file ends inside the data format", source, lineno,
-                         f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin}")
+            raise _error(
+                "file ends inside the data format",
+                source,
+                lineno,
+                f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin}",
+            )
         lineno, pending = items[pos]
         pos += 1
 
@@ -244,11 +282,11 @@ def _read_data(items, pos, n_fields: int, source: str, begin: int):
                 raise _error("text after END_DATA", source, lineno, "END_DATA alone on its line")
             return rows, lines, pos
         if tokens[0].word in RESERVED:
-            raise _error(f"{tokens[0].text} inside the data", source, lineno,
-                         f"END_DATA to close BEGIN_DATA of line {begin}")
+            raise _error(
+                f"{tokens[0].text} inside the data", source, lineno, f"END_DATA to close BEGIN_DATA of line {begin}"
+            )
         if len(tokens) != n_fields:
-            raise _error(f"data set has {len(tokens)} values", source, lineno,
-                         f"{n_fields} values, one per field")
+            raise _error(f"data set has {len(tokens)} values", source, lineno, f"{n_fields} values, one per field")
         rows.append([t.text for t in tokens])
         lines.append(lineno)
     raise _error("file ends inside the data", source, items[-1][0], f"END_DATA to close BEGIN_DATA of line {begin}")
@@ -295,22 +333,39 @@ def format_cgats(tables: list[CGATSTable]) -> str:
         names = [t.file_type, *t.keywords, *t.fields]
         for name in names:
             if not _IDENTIFIER.match(name) or name.upper() in RESERVED:
-                raise CGATSError(f"{name!r} is not a valid CGATS name", file=t.source, key=t.file_type,
-                                 expected="printable ASCII without # \" ', not a reserved word")
+                raise CGATSError(
+                    f"{name!r} is not a valid CGATS name",
+                    file=t.source,
+                    key=t.file_type,
+                    expected="printable ASCII without # \" ', not a reserved word",
+                )
         if not t.fields:
             raise CGATSError("table has no fields", file=t.source, key=t.file_type, expected="at least one field")
         for r, row in enumerate(t.rows):
             if len(row) != len(t.fields):
-                raise CGATSError(f"data set {r + 1} has {len(row)} values", file=t.source, key=t.file_type,
-                                 expected=f"{len(t.fields)} values, one per field")
+                raise CGATSError(
+                    f"data set {r + 1} has {len(row)} values",
+                    file=t.source,
+                    key=t.file_type,
+                    expected=f"{len(t.fields)} values, one per field",
+                )
         values = [*t.keywords.values(), *(v for row in t.rows for v in row)]
         if any(_LINE_END.search(str(v)) for v in values):
-            raise CGATSError("a value contains a line break", file=t.source, key=t.file_type,
-                             expected="single-line values")
+            raise CGATSError(
+                "a value contains a line break", file=t.source, key=t.file_type, expected="single-line values"
+            )
         out += [t.file_type, ""]
         out += [f"{k.upper()} {_quoted(str(v))}" for k, v in t.keywords.items()]
-        out += ["", f"NUMBER_OF_FIELDS {len(t.fields)}", "BEGIN_DATA_FORMAT", " ".join(t.fields),
-                "END_DATA_FORMAT", "", f"NUMBER_OF_SETS {len(t.rows)}", "BEGIN_DATA"]
+        out += [
+            "",
+            f"NUMBER_OF_FIELDS {len(t.fields)}",
+            "BEGIN_DATA_FORMAT",
+            " ".join(t.fields),
+            "END_DATA_FORMAT",
+            "",
+            f"NUMBER_OF_SETS {len(t.rows)}",
+            "BEGIN_DATA",
+        ]
         out += [" ".join(_bare_or_quoted(str(v)) for v in row) for row in t.rows]
         out += ["END_DATA", ""]
     return "\n".join(out)

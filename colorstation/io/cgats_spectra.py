@@ -21,8 +21,9 @@ def _keyword_number(table: CGATSTable, name: str) -> float:
     except ValueError:
         value = float("nan")
     if not np.isfinite(value):
-        raise CGATSError(f"{table.keywords[name]!r} is not a number", file=table.source, key=name,
-                         expected="a finite number")
+        raise CGATSError(
+            f"{table.keywords[name]!r} is not a number", file=table.source, key=name, expected="a finite number"
+        )
     return value
 
 
@@ -43,8 +44,12 @@ def table_spectra(table: CGATSTable) -> tuple[list[str], np.ndarray, np.ndarray]
     """
     found = sorted(spectral_fields(table), key=lambda f: f[1])
     if not found:
-        raise CGATSError("no spectral fields", file=table.source, key=table.file_type,
-                         expected="SPEC_nnn fields (or SPECTRAL_nnn, nmnnn)")
+        raise CGATSError(
+            "no spectral fields",
+            file=table.source,
+            key=table.file_type,
+            expected="SPEC_nnn fields (or SPECTRAL_nnn, nmnnn)",
+        )
     names = [f[0] for f in found]
     nominal = np.array([f[1] for f in found])
     wavelength = nominal
@@ -52,21 +57,29 @@ def table_spectra(table: CGATSTable) -> tuple[list[str], np.ndarray, np.ndarray]
     if all(k in table.keywords for k in band_keys):
         bands, start, end = (_keyword_number(table, k) for k in band_keys)
         if bands != len(names):
-            raise CGATSError(f"SPECTRAL_BANDS is {table.keywords['SPECTRAL_BANDS']} but the table has "
-                             f"{len(names)} spectral fields", file=table.source, key="SPECTRAL_BANDS",
-                             expected="one spectral field per band")
+            raise CGATSError(
+                f"SPECTRAL_BANDS is {table.keywords['SPECTRAL_BANDS']} but the table has {len(names)} spectral fields",
+                file=table.source,
+                key="SPECTRAL_BANDS",
+                expected="one spectral field per band",
+            )
         wavelength = np.linspace(start, end, len(names))
         worst = int(np.argmax(np.abs(wavelength - nominal)))
         if abs(wavelength[worst] - nominal[worst]) > 0.5 + 1e-6:
-            raise CGATSError(f"band {worst + 1} is at {wavelength[worst]:g} nm by SPECTRAL_START_NM/END_NM "
-                             f"but its field is {names[worst]}", file=table.source, key="SPECTRAL_START_NM",
-                             expected="field names rounded from the band wavelengths")
+            raise CGATSError(
+                f"band {worst + 1} is at {wavelength[worst]:g} nm by SPECTRAL_START_NM/END_NM "
+                f"but its field is {names[worst]}",
+                file=table.source,
+                key="SPECTRAL_START_NM",
+                expected="field names rounded from the band wavelengths",
+            )
     values = table.columns(names)
     if "SPECTRAL_NORM" in table.keywords:
         norm = _keyword_number(table, "SPECTRAL_NORM")
         if norm <= 0:
-            raise CGATSError(f"SPECTRAL_NORM is {norm:g}", file=table.source, key="SPECTRAL_NORM",
-                             expected="a positive divisor")
+            raise CGATSError(
+                f"SPECTRAL_NORM is {norm:g}", file=table.source, key="SPECTRAL_NORM", expected="a positive divisor"
+            )
         values = values / norm
     return names, wavelength, values
 
@@ -80,10 +93,14 @@ def read_spectrum_cgats(path: str | Path, kind: str = "relative") -> Spectrum:
     for table in read_cgats(path):
         if spectral_fields(table):
             if not table.rows:
-                raise SpectrumError("spectral table has no data sets", file=path, key=table.file_type,
-                                    expected="at least one data set")
+                raise SpectrumError(
+                    "spectral table has no data sets", file=path, key=table.file_type, expected="at least one data set"
+                )
             names, wavelength, values = table_spectra(table)
             w, v = validate_samples(wavelength, values[0], source=str(path), key=table.where(0))
             return Spectrum(w, v, kind, str(path))
-    raise SpectrumError("no table has spectral fields", file=path,
-                        expected="a CGATS table with SPEC_nnn fields (or SPECTRAL_nnn, nmnnn)")
+    raise SpectrumError(
+        "no table has spectral fields",
+        file=path,
+        expected="a CGATS table with SPEC_nnn fields (or SPECTRAL_nnn, nmnnn)",
+    )

@@ -61,8 +61,9 @@ def _number_attr(element, name: str, source: str, where: str) -> float:
     try:
         return float(text)
     except (TypeError, ValueError):
-        raise SpectrumError(f"{name}={text!r} is not a number", file=source, key=where,
-                            expected=f"a wavelength in nm in {name}") from None
+        raise SpectrumError(
+            f"{name}={text!r} is not a number", file=source, key=where, expected=f"a wavelength in nm in {name}"
+        ) from None
 
 
 def _specifications(root, source: str) -> dict[str, tuple[float | None, float | None, str]]:
@@ -78,8 +79,11 @@ def _specifications(root, source: str) -> dict[str, tuple[float | None, float | 
             specs[key] = (None, None, mtype)
         else:
             where = f"ColorSpecification {key!r} WavelengthRange"
-            specs[key] = (_number_attr(rng, "StartWL", source, where) if rng.get("StartWL") else None,
-                          _number_attr(rng, "Increment", source, where), mtype)
+            specs[key] = (
+                _number_attr(rng, "StartWL", source, where) if rng.get("StartWL") else None,
+                _number_attr(rng, "Increment", source, where),
+                mtype,
+            )
     return specs
 
 
@@ -113,11 +117,13 @@ def read_cxf(path: str | Path) -> CxfFile:
     except ET.ParseError as exc:
         raise SpectrumError(f"not well-formed XML ({exc})", file=path, expected="a CxF3 XML file") from None
     if root.tag == f"{{{CXF2_NS}}}CxF":
-        raise SpectrumError("this is CxF2, not CxF3", file=path, key="CxF",
-                            expected=f"the CxF3 namespace {CXF3_NS} (re-export as CxF3)")
+        raise SpectrumError(
+            "this is CxF2, not CxF3", file=path, key="CxF", expected=f"the CxF3 namespace {CXF3_NS} (re-export as CxF3)"
+        )
     if root.tag != f"{{{CXF3_NS}}}CxF":
-        raise SpectrumError(f"root element is {root.tag!r}", file=path, key="root",
-                            expected=f"CxF in the namespace {CXF3_NS}")
+        raise SpectrumError(
+            f"root element is {root.tag!r}", file=path, key="root", expected=f"CxF in the namespace {CXF3_NS}"
+        )
     specs = _specifications(root, source)
     samples, warnings, without = [], [], []
     for obj in root.iterfind(".//cc:ObjectCollection/cc:Object", _N):
@@ -130,28 +136,44 @@ def read_cxf(path: str | Path) -> CxfFile:
             where = f"Object {name!r} ReflectanceSpectrum"
             ref = element.get("ColorSpecification", "")
             if ref not in specs:
-                raise SpectrumError(f"ColorSpecification {ref!r} is not defined", file=path, key=where,
-                                    expected="an Id of a ColorSpecification in ColorSpecificationCollection")
+                raise SpectrumError(
+                    f"ColorSpecification {ref!r} is not defined",
+                    file=path,
+                    key=where,
+                    expected="an Id of a ColorSpecification in ColorSpecificationCollection",
+                )
             spec_start, increment, mtype = specs[ref]
             if increment is None:
-                raise SpectrumError(f"ColorSpecification {ref!r} has no WavelengthRange", file=path, key=where,
-                                    expected="MeasurementSpec/WavelengthRange with an Increment")
+                raise SpectrumError(
+                    f"ColorSpecification {ref!r} has no WavelengthRange",
+                    file=path,
+                    key=where,
+                    expected="MeasurementSpec/WavelengthRange with an Increment",
+                )
             start = _number_attr(element, "StartWL", source, where) if element.get("StartWL") else spec_start
             if start is None:
                 raise SpectrumError("no StartWL", file=path, key=where, expected="StartWL on the spectrum")
             try:
                 values = np.array([float(t) for t in (element.text or "").split()])
             except ValueError:
-                raise SpectrumError("spectrum holds a non-number", file=path, key=where,
-                                    expected="whitespace-separated numbers") from None
+                raise SpectrumError(
+                    "spectrum holds a non-number", file=path, key=where, expected="whitespace-separated numbers"
+                ) from None
             label = name if len(spectra) == 1 else f"{name} ({element.get('Name') or k + 1})"
             values = _scaled(values, label, warnings)
             w, v = validate_samples(start + increment * np.arange(values.size), values, source=source, key=where)
-            samples.append(CxfSample(label, oid, obj.get("ObjectType", ""), mtype,
-                                     Spectrum(w, v, "reflectance", f"{source}#{label}")))
+            samples.append(
+                CxfSample(
+                    label, oid, obj.get("ObjectType", ""), mtype, Spectrum(w, v, "reflectance", f"{source}#{label}")
+                )
+            )
     if not samples:
-        raise SpectrumError("no ReflectanceSpectrum in the file", file=path, key="ObjectCollection",
-                            expected="objects with spectral values (this file may hold only Lab/XYZ)")
+        raise SpectrumError(
+            "no ReflectanceSpectrum in the file",
+            file=path,
+            key="ObjectCollection",
+            expected="objects with spectral values (this file may hold only Lab/XYZ)",
+        )
     if without:
         warnings.append(f"{len(without)} objects without a spectrum skipped: " + ", ".join(without[:5]))
     return CxfFile(tuple(samples), tuple(warnings))

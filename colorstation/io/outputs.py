@@ -38,15 +38,20 @@ def png16_bytes(rgb: np.ndarray) -> bytes:
     """
     h, w, _ = rgb.shape
     values = np.round(np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 1.0) * 65535).astype(">u2")
-    raw = np.concatenate([np.zeros((h, 1), dtype=np.uint8),
-                          values.reshape(h, w * 3).view(np.uint8).reshape(h, w * 6)], axis=1)
+    raw = np.concatenate(
+        [np.zeros((h, 1), dtype=np.uint8), values.reshape(h, w * 3).view(np.uint8).reshape(h, w * 6)], axis=1
+    )
 
     def chunk(kind: bytes, body: bytes) -> bytes:
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
     header = struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6))
+        + chunk(b"IEND", b"")
+    )
 
 
 def write_projector_outputs(directory: str | Path, frame) -> list[Path]:

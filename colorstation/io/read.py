@@ -37,19 +37,23 @@ def read_csv_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str
         raise SpectrumError("not a text file", file=path, expected="a CSV of spectra") from None
     rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
     if not rows or len(rows[0]) < 2 or not rows[0][0].strip().lower().startswith("wavelength"):
-        raise SpectrumError(f"header is {rows[0] if rows else 'missing'}", file=path, key="line 1",
-                            expected="wavelength_nm,NAME[,NAME…]")
+        raise SpectrumError(
+            f"header is {rows[0] if rows else 'missing'}",
+            file=path,
+            key="line 1",
+            expected="wavelength_nm,NAME[,NAME…]",
+        )
     names = [h.strip() or f"column {i + 2}" for i, h in enumerate(rows[0][1:])]
     table = []
     for n, row in enumerate(rows[1:], start=2):
         if len(row) != len(names) + 1:
-            raise SpectrumError(f"{len(row)} columns", file=path, key=f"line {n}",
-                                expected=f"{len(names) + 1} columns as in the header")
+            raise SpectrumError(
+                f"{len(row)} columns", file=path, key=f"line {n}", expected=f"{len(names) + 1} columns as in the header"
+            )
         try:
             table.append([float(x) for x in row])
         except ValueError:
-            raise SpectrumError(f"not a number in {row!r}", file=path, key=f"line {n}",
-                                expected="numbers") from None
+            raise SpectrumError(f"not a number in {row!r}", file=path, key=f"line {n}", expected="numbers") from None
     out = []
     for c, name in enumerate(names, start=1):
         w, v = validate_samples([r[0] for r in table], [r[c] for r in table], source=str(path), key=name)
@@ -73,8 +77,7 @@ def read_cgats_spectra(path: str | Path, kind: str = "relative") -> list[tuple[s
             w, v = validate_samples(wavelength, values[r], source=str(path), key=table.where(r))
             out.append((name, Spectrum(w, v, kind, f"{path}#{name}")))
     if not out:
-        raise SpectrumError("no table has spectral fields", file=path,
-                            expected="a CGATS table with SPEC_nnn fields")
+        raise SpectrumError("no table has spectral fields", file=path, expected="a CGATS table with SPEC_nnn fields")
     return out
 
 
@@ -103,8 +106,12 @@ def import_lut(path: str | Path):
 
     tables = [t for t in read_cgats(path) if t.fields]
     if tables and not spectral_fields(tables[0]):
-        raise MeasurementError("the measurement has XYZ but no spectra", file=path, key="SPEC_nnn",
-                               expected="spectral readings (ArgyllCMS: dispread -s)")
+        raise MeasurementError(
+            "the measurement has XYZ but no spectra",
+            file=path,
+            key="SPEC_nnn",
+            expected="spectral readings (ArgyllCMS: dispread -s)",
+        )
     return load_lut(path)
 
 
@@ -114,8 +121,7 @@ def convert_lut(source: str | Path, out: str | Path):
 
     lut = import_lut(source)
     rgb, radiance, XYZ = lut_to_rows(lut)
-    keywords = {"DESCRIPTOR": "colorstation spectral LUT measurement (imported)",
-                "IMPORTED_FROM": str(source)}
+    keywords = {"DESCRIPTOR": "colorstation spectral LUT measurement (imported)", "IMPORTED_FROM": str(source)}
     for key in ("INSTRUMENT", "TARGET_INSTRUMENT", "MEASUREMENT_PIXEL", "CREATED"):
         if key in lut.keywords:
             keywords[key] = lut.keywords[key]
@@ -137,8 +143,9 @@ def import_spectra(path: str | Path) -> tuple[list[tuple[str, Spectrum]], list[s
         return read_cgats_spectra(path), []
     if path.suffix.lower() in {".csv", ".txt"}:
         return read_csv_spectra(path), []
-    raise SpectrumError(f"unknown file type {path.suffix!r}", file=path,
-                        expected="CxF3 (.cxf), CSV (.csv) or CGATS/.ti3")
+    raise SpectrumError(
+        f"unknown file type {path.suffix!r}", file=path, expected="CxF3 (.cxf), CSV (.csv) or CGATS/.ti3"
+    )
 
 
 def safe_name(name: str) -> str:
@@ -148,8 +155,9 @@ def safe_name(name: str) -> str:
 
 def write_spectrum_csv(path: str | Path, spectrum: Spectrum) -> None:
     """``wavelength_nm,value`` lines with repr-exact numbers (formats.md spectrum file)."""
-    lines = ["wavelength_nm,value"] + [f"{float(w)!r},{float(v)!r}"
-                                      for w, v in zip(spectrum.wavelength_nm, spectrum.values)]
+    lines = ["wavelength_nm,value"] + [
+        f"{float(w)!r},{float(v)!r}" for w, v in zip(spectrum.wavelength_nm, spectrum.values)
+    ]
     Path(path).write_text("\n".join(lines) + "\n")
 
 
@@ -159,15 +167,20 @@ def import_file(source: str | Path, out: str | Path) -> list[str]:
     Returns the lines to report (files written, warnings).
     """
     source, out = Path(source), Path(out)
-    if source.exists() and source.suffix.lower() not in CXF_SUFFIXES and is_cgats(source) \
-            and is_lut_measurement(source):
+    if (
+        source.exists()
+        and source.suffix.lower() not in CXF_SUFFIXES
+        and is_cgats(source)
+        and is_lut_measurement(source)
+    ):
         lut = convert_lut(source, out)
         lines = [f"{out}: {lut.radiance.shape[0]}×{lut.radiance.shape[1]}×{lut.radiance.shape[2]} nodes"]
         return lines + [f"warning: {w}" for w in lut.warnings]
     spectra, warnings = import_spectra(source)
     if out.suffix.lower() in {".ti3", ".csv"}:
-        raise SpectrumError("spectra are written one CSV per spectrum into a directory", file=out,
-                            expected="--out DIRECTORY")
+        raise SpectrumError(
+            "spectra are written one CSV per spectrum into a directory", file=out, expected="--out DIRECTORY"
+        )
     out.mkdir(parents=True, exist_ok=True)
     lines, used = [], set()
     for name, spectrum in spectra:

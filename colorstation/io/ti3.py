@@ -31,8 +31,18 @@ NEGATIVE_NOISE = 0.01  # negative radiance tolerated, fraction of the file's pea
 XYZ_REL_TOL = 0.01  # ‖ΔXYZ‖ ≤ 1 % of the node's Y …
 XYZ_ABS_TOL = 0.002  # … + 0.2 % of the file's max Y (dark nodes)
 # Keywords write_lut sets itself: the data it writes are absolute, on the working shape.
-_WRITTEN = frozenset({"DEVICE_CLASS", "COLOR_REP", "SPECTRAL_BANDS", "SPECTRAL_START_NM",
-                      "SPECTRAL_END_NM", "SPECTRAL_NORM", "SPECTRAL_UNITS", "NORMALIZED_TO_Y_100"})
+_WRITTEN = frozenset(
+    {
+        "DEVICE_CLASS",
+        "COLOR_REP",
+        "SPECTRAL_BANDS",
+        "SPECTRAL_START_NM",
+        "SPECTRAL_END_NM",
+        "SPECTRAL_NORM",
+        "SPECTRAL_UNITS",
+        "NORMALIZED_TO_Y_100",
+    }
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,35 +123,56 @@ def _lut_table(tables: list[CGATSTable], source: str) -> CGATSTable:
     for table in tables:
         if all(table.has(f) for f in RGB_FIELDS):
             if not spectral_fields(table):
-                raise MeasurementError("the table has no spectra", file=source, key=table.file_type,
-                                       expected="SPEC_nnn fields: a spectral LUT needs spectral radiance")
+                raise MeasurementError(
+                    "the table has no spectra",
+                    file=source,
+                    key=table.file_type,
+                    expected="SPEC_nnn fields: a spectral LUT needs spectral radiance",
+                )
             if not table.rows:
-                raise MeasurementError("the table has no data sets", file=source, key=table.file_type,
-                                       expected="one data set per grid node")
+                raise MeasurementError(
+                    "the table has no data sets",
+                    file=source,
+                    key=table.file_type,
+                    expected="one data set per grid node",
+                )
             return table
-    raise MeasurementError("no table has RGB_R, RGB_G and RGB_B fields", file=source,
-                           expected="a .ti3 table of drive values in percent")
+    raise MeasurementError(
+        "no table has RGB_R, RGB_G and RGB_B fields", file=source, expected="a .ti3 table of drive values in percent"
+    )
 
 
 def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
     """Grid nodes (percent) per channel, flat node index of each row (n_sets,), readings per node (N_r, N_g, N_b)."""
     source = table.source
-    bad = ~np.isfinite(pct) | (pct < -10.0 ** -GRID_DECIMALS) | (pct > 100 + 10.0 ** -GRID_DECIMALS)
+    bad = ~np.isfinite(pct) | (pct < -(10.0**-GRID_DECIMALS)) | (pct > 100 + 10.0**-GRID_DECIMALS)
     if np.any(bad):
         r, c = np.argwhere(bad)[0]
-        raise MeasurementError(f"drive value {pct[r, c]:g} outside 0…100", file=source,
-                               key=f"{_row(table, r)}, field {RGB_FIELDS[c]}", expected="percent 0…100")
+        raise MeasurementError(
+            f"drive value {pct[r, c]:g} outside 0…100",
+            file=source,
+            key=f"{_row(table, r)}, field {RGB_FIELDS[c]}",
+            expected="percent 0…100",
+        )
     nodes, index = [], np.empty(pct.shape, dtype=np.int64)
     for c, name in enumerate(RGB_FIELDS):
         keys, index[:, c] = np.unique(np.round(pct[:, c], GRID_DECIMALS), return_inverse=True)
         listed = ", ".join(f"{k:g}" for k in keys)
         if keys.size < 2:
-            raise MeasurementError(f"{name} takes only the value {listed} %", file=source, key=name,
-                                   expected="at least 2 grid nodes per channel, including 0 and 100 %")
+            raise MeasurementError(
+                f"{name} takes only the value {listed} %",
+                file=source,
+                key=name,
+                expected="at least 2 grid nodes per channel, including 0 and 100 %",
+            )
         if keys[0] != 0 or keys[-1] != 100:
             end = "0" if keys[0] != 0 else "100"
-            raise MeasurementError(f"the {name} grid ({listed} %) has no {end} % node", file=source,
-                                   key=name, expected="a grid from 0 to 100 %")
+            raise MeasurementError(
+                f"the {name} grid ({listed} %) has no {end} % node",
+                file=source,
+                key=name,
+                expected="a grid from 0 to 100 %",
+            )
         node = np.bincount(index[:, c], weights=pct[:, c]) / np.bincount(index[:, c])
         node[0], node[-1] = 0.0, 100.0  # the ends are exact by definition; drop the rounding noise
         nodes.append(node)
@@ -149,12 +180,15 @@ def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], n
     counts = np.bincount(np.ravel_multi_index(index.T, shape), minlength=int(np.prod(shape)))
     missing = np.flatnonzero(counts == 0)
     if missing.size:
-        first = [_node_text([nodes[c][i] for c, i in enumerate(np.unravel_index(m, shape))])
-                 for m in missing[:5]]
-        raise MeasurementError(f"{missing.size} of the {counts.size} grid nodes "
-                               f"({' × '.join(map(str, shape))}) are not measured: {'; '.join(first)}"
-                               + (" …" if missing.size > 5 else ""), file=source, key="RGB_R RGB_G RGB_B",
-                               expected="every node of the full R × G × B product")
+        first = [_node_text([nodes[c][i] for c, i in enumerate(np.unravel_index(m, shape))]) for m in missing[:5]]
+        raise MeasurementError(
+            f"{missing.size} of the {counts.size} grid nodes "
+            f"({' × '.join(map(str, shape))}) are not measured: {'; '.join(first)}"
+            + (" …" if missing.size > 5 else ""),
+            file=source,
+            key="RGB_R RGB_G RGB_B",
+            expected="every node of the full R × G × B product",
+        )
     return tuple(nodes), np.ravel_multi_index(index.T, shape), counts.reshape(shape)
 
 
@@ -167,9 +201,12 @@ def _absolute_scale(table: CGATSTable) -> tuple[float, float]:
         try:
             scale = float(white[1]) / 100.0
         except (IndexError, ValueError):
-            raise MeasurementError("values are normalised to Y = 100 but the absolute white is not given",
-                                   file=table.source, key="LUMINANCE_XYZ_CDM2",
-                                   expected='LUMINANCE_XYZ_CDM2 "X Y Z" in cd/m²') from None
+            raise MeasurementError(
+                "values are normalised to Y = 100 but the absolute white is not given",
+                file=table.source,
+                key="LUMINANCE_XYZ_CDM2",
+                expected='LUMINANCE_XYZ_CDM2 "X Y Z" in cd/m²',
+            ) from None
     units = table.keywords.get("SPECTRAL_UNITS")
     if units is None:
         # ArgyllCMS writes emissive spectra in mW/(m² sr nm) without saying so; the contract is W.
@@ -178,8 +215,12 @@ def _absolute_scale(table: CGATSTable) -> tuple[float, float]:
     compact = re.sub(r"[\s·*]", "", units).replace("²", "^2")
     m = re.fullmatch(r"(m?)W/\((?:sr\.?m\^2|m\^2\.?sr)\.?nm\)", compact, flags=re.IGNORECASE)
     if not m:
-        raise MeasurementError(f"unknown spectral unit {units!r}", file=table.source, key="SPECTRAL_UNITS",
-                               expected="W/(sr m^2 nm) or mW/(sr m^2 nm)")
+        raise MeasurementError(
+            f"unknown spectral unit {units!r}",
+            file=table.source,
+            key="SPECTRAL_UNITS",
+            expected="W/(sr m^2 nm) or mW/(sr m^2 nm)",
+        )
     return scale, scale * (1e-3 if m.group(1) else 1.0)
 
 
@@ -187,18 +228,29 @@ def _check_spectra(values: np.ndarray, names: list[str], table: CGATSTable) -> N
     bad = ~np.isfinite(values)
     if np.any(bad):
         r, b = np.argwhere(bad)[0]
-        raise MeasurementError(f"spectral value {values[r, b]} is not a finite number", file=table.source,
-                               key=f"{_row(table, r)}, field {names[b]}", expected="finite spectral radiance")
+        raise MeasurementError(
+            f"spectral value {values[r, b]} is not a finite number",
+            file=table.source,
+            key=f"{_row(table, r)}, field {names[b]}",
+            expected="finite spectral radiance",
+        )
     peak = values.max()
     if not peak > 0:
-        raise MeasurementError("no data set has any spectral power", file=table.source, key=names[0],
-                               expected="positive spectral radiance at the lit nodes")
+        raise MeasurementError(
+            "no data set has any spectral power",
+            file=table.source,
+            key=names[0],
+            expected="positive spectral radiance at the lit nodes",
+        )
     low = values < -NEGATIVE_NOISE * peak
     if np.any(low):
         r, b = np.argwhere(low)[0]
-        raise MeasurementError(f"negative radiance {values[r, b]:g}, beyond the noise floor "
-                               f"({NEGATIVE_NOISE:.0%} of the peak {peak:g})", file=table.source,
-                               key=f"{_row(table, r)}, field {names[b]}", expected="radiance ≥ 0")
+        raise MeasurementError(
+            f"negative radiance {values[r, b]:g}, beyond the noise floor ({NEGATIVE_NOISE:.0%} of the peak {peak:g})",
+            file=table.source,
+            key=f"{_row(table, r)}, field {names[b]}",
+            expected="radiance ≥ 0",
+        )
 
 
 def _pixel(table: CGATSTable) -> tuple[float, float] | None:
@@ -211,8 +263,9 @@ def _pixel(table: CGATSTable) -> tuple[float, float] | None:
     except ValueError:
         u = v = float("nan")
     if not (np.isfinite(u) and np.isfinite(v)):
-        raise MeasurementError(f"{text!r} is not a pixel", file=table.source, key="MEASUREMENT_PIXEL",
-                               expected='two numbers "u v"')
+        raise MeasurementError(
+            f"{text!r} is not a pixel", file=table.source, key="MEASUREMENT_PIXEL", expected='two numbers "u v"'
+        )
     return u, v
 
 
@@ -235,9 +288,11 @@ def _spread(index: np.ndarray, y: np.ndarray, counts: np.ndarray) -> np.ndarray:
 def _repeat_warning(counts: np.ndarray, spread: np.ndarray, pct_nodes, what: str) -> str:
     repeated = counts > 1
     worst = np.unravel_index(np.argmax(np.where(repeated, spread, -1.0)), counts.shape)
-    return (f"{int(repeated.sum())} of {counts.size} nodes measured more than once "
-            f"({int((counts - 1)[repeated].sum())} extra readings) and averaged; worst spread "
-            f"{spread[worst]:.2%} of {what} at RGB {_node_text([pct_nodes[c][i] for c, i in enumerate(worst)])}")
+    return (
+        f"{int(repeated.sum())} of {counts.size} nodes measured more than once "
+        f"({int((counts - 1)[repeated].sum())} extra readings) and averaged; worst spread "
+        f"{spread[worst]:.2%} of {what} at RGB {_node_text([pct_nodes[c][i] for c, i in enumerate(worst)])}"
+    )
 
 
 def _xyz_check(XYZ_file, XYZ_spec, pct_nodes) -> tuple[float, str | None]:
@@ -255,7 +310,8 @@ def _xyz_check(XYZ_file, XYZ_spec, pct_nodes) -> tuple[float, str | None]:
     return float(rel.max()), (
         f"XYZ columns disagree with the spectra at {out} of {rel.size} nodes (tolerance 1 % of Y + 0.2 % of "
         f"max Y); worst at RGB {node}: file XYZ ({f[0]:.4g}, {f[1]:.4g}, {f[2]:.4g}), from the spectrum "
-        f"({s[0]:.4g}, {s[1]:.4g}, {s[2]:.4g}) cd/m²")
+        f"({s[0]:.4g}, {s[1]:.4g}, {s[2]:.4g}) cd/m²"
+    )
 
 
 def load_lut(path: str | Path, observer: str = DEFAULT_OBSERVER) -> SpectralLUT:
@@ -288,8 +344,12 @@ def load_lut(path: str | Path, observer: str = DEFAULT_OBSERVER) -> SpectralLUT:
         bad = ~np.isfinite(XYZ_rows)
         if np.any(bad):
             r, c = np.argwhere(bad)[0]
-            raise MeasurementError(f"XYZ value {XYZ_rows[r, c]} is not a finite number", file=source,
-                                   key=f"{_row(table, r)}, field {XYZ_FIELDS[c]}", expected="finite XYZ in cd/m²")
+            raise MeasurementError(
+                f"XYZ value {XYZ_rows[r, c]} is not a finite number",
+                file=source,
+                key=f"{_row(table, r)}, field {XYZ_FIELDS[c]}",
+                expected="finite XYZ in cd/m²",
+            )
         XYZ_rows = XYZ_rows * xyz_scale
         XYZ_file = _node_mean(index, XYZ_rows, counts).reshape(*shape, 3)
         y = XYZ_rows[:, 1]
@@ -298,17 +358,26 @@ def load_lut(path: str | Path, observer: str = DEFAULT_OBSERVER) -> SpectralLUT:
     radiance = radiance.reshape(*shape, WAVELENGTHS.size)
     spread = _spread(index, y, counts)
     if np.any(counts > 1):
-        warnings.append(_repeat_warning(counts, spread, pct_nodes, "Y" if XYZ_file is not None else
-                                        "the spectral integral"))
+        warnings.append(
+            _repeat_warning(counts, spread, pct_nodes, "Y" if XYZ_file is not None else "the spectral integral")
+        )
     if XYZ_file is not None:
         agreement, message = _xyz_check(XYZ_file, spectral_to_XYZ(radiance, observer), pct_nodes)
         if message:
             warnings.append(message)
     return SpectralLUT(
-        nodes=tuple(_readonly(n / 100.0) for n in pct_nodes), radiance=_readonly(radiance),
-        XYZ_file=_readonly(XYZ_file), repeats=_readonly(counts), spread=_readonly(spread),
-        measurement_pixel=_pixel(table), keywords=dict(table.keywords), source=source,
-        warnings=tuple(warnings), observer=observer, xyz_agreement=agreement)
+        nodes=tuple(_readonly(n / 100.0) for n in pct_nodes),
+        radiance=_readonly(radiance),
+        XYZ_file=_readonly(XYZ_file),
+        repeats=_readonly(counts),
+        spread=_readonly(spread),
+        measurement_pixel=_pixel(table),
+        keywords=dict(table.keywords),
+        source=source,
+        warnings=tuple(warnings),
+        observer=observer,
+        xyz_agreement=agreement,
+    )
 
 
 def lut_to_rows(lut: SpectralLUT) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -344,29 +413,50 @@ def write_lut(path: str | Path, rgb, radiance, XYZ=None, keywords: dict[str, str
     rgb = np.asarray(rgb, dtype=np.float64)
     radiance = np.asarray(radiance, dtype=np.float64)
     n = rgb.shape[0] if rgb.ndim == 2 else -1
-    checks = [("rgb", rgb, 3, "drive values 0…1"), ("radiance", radiance, WAVELENGTHS.size,
-              f"one spectrum per row on {WAVELENGTHS.size} bands, 380–780 nm")]
+    checks = [
+        ("rgb", rgb, 3, "drive values 0…1"),
+        ("radiance", radiance, WAVELENGTHS.size, f"one spectrum per row on {WAVELENGTHS.size} bands, 380–780 nm"),
+    ]
     if XYZ is not None:
         XYZ = np.asarray(XYZ, dtype=np.float64)
         checks.append(("XYZ", XYZ, 3, "XYZ in cd/m² per row"))
     for name, a, width, what in checks:
         if a.shape != (n, width):
-            raise MeasurementError(f"{name} has shape {a.shape}", file=path, key=name,
-                                   expected=f"shape (n, {width}) with n = len(rgb): {what}")
+            raise MeasurementError(
+                f"{name} has shape {a.shape}",
+                file=path,
+                key=name,
+                expected=f"shape (n, {width}) with n = len(rgb): {what}",
+            )
         if not np.all(np.isfinite(a)):
             raise MeasurementError(f"{name} holds NaN or inf", file=path, key=name, expected=f"finite {what}")
     if np.any((rgb < 0) | (rgb > 1)):
         raise MeasurementError("drive values outside 0…1", file=path, key="rgb", expected="drive values 0…1")
     given = {k.upper(): str(v) for k, v in (keywords or {}).items() if k.upper() not in _WRITTEN}
-    header = {"DESCRIPTOR": "colorstation spectral LUT measurement", "ORIGINATOR": "colorstation",
-              "CREATED": datetime.now().isoformat(timespec="seconds")}
+    header = {
+        "DESCRIPTOR": "colorstation spectral LUT measurement",
+        "ORIGINATOR": "colorstation",
+        "CREATED": datetime.now().isoformat(timespec="seconds"),
+    }
     header.update({k: given.pop(k) for k in list(header) if k in given})
-    header.update({"DEVICE_CLASS": "DISPLAY", "COLOR_REP": "RGB_XYZ",
-                   "SPECTRAL_BANDS": str(WAVELENGTHS.size), "SPECTRAL_START_NM": f"{WAVELENGTHS[0]:.6f}",
-                   "SPECTRAL_END_NM": f"{WAVELENGTHS[-1]:.6f}", "SPECTRAL_NORM": "1.000000",
-                   "SPECTRAL_UNITS": "W/(sr m^2 nm)", **given})
-    fields = ["SAMPLE_ID", *RGB_FIELDS, *(XYZ_FIELDS if XYZ is not None else ()),
-              *(f"SPEC_{round(w)}" for w in WAVELENGTHS)]
+    header.update(
+        {
+            "DEVICE_CLASS": "DISPLAY",
+            "COLOR_REP": "RGB_XYZ",
+            "SPECTRAL_BANDS": str(WAVELENGTHS.size),
+            "SPECTRAL_START_NM": f"{WAVELENGTHS[0]:.6f}",
+            "SPECTRAL_END_NM": f"{WAVELENGTHS[-1]:.6f}",
+            "SPECTRAL_NORM": "1.000000",
+            "SPECTRAL_UNITS": "W/(sr m^2 nm)",
+            **given,
+        }
+    )
+    fields = [
+        "SAMPLE_ID",
+        *RGB_FIELDS,
+        *(XYZ_FIELDS if XYZ is not None else ()),
+        *(f"SPEC_{round(w)}" for w in WAVELENGTHS),
+    ]
     rows = []
     for i in range(n):
         row = [str(i + 1), *(_percent(100.0 * x) for x in rgb[i])]

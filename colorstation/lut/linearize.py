@@ -61,12 +61,12 @@ class ToneCurve:
     u_nodes: np.ndarray
 
     @classmethod
-    def identity(cls, nodes: np.ndarray) -> "ToneCurve":
+    def identity(cls, nodes: np.ndarray) -> ToneCurve:
         nodes = np.asarray(nodes, dtype=np.float64)
         return cls(nodes, (nodes - nodes[0]) / (nodes[-1] - nodes[0]))
 
     @classmethod
-    def from_ramp(cls, nodes: np.ndarray, Y: np.ndarray) -> "ToneCurve":
+    def from_ramp(cls, nodes: np.ndarray, Y: np.ndarray) -> ToneCurve:
         """Tone curve from a channel's ramp luminance ``Y`` (N,) at ``nodes`` (N,).
 
         Noise can make a measured ramp dip; the isotonic fit removes that and a
@@ -114,7 +114,7 @@ class ToneCurves:
     curves: tuple[ToneCurve, ToneCurve, ToneCurve]
 
     @classmethod
-    def from_lut_Y(cls, nodes, Y: np.ndarray, linearize: bool = True) -> "ToneCurves":
+    def from_lut_Y(cls, nodes, Y: np.ndarray, linearize: bool = True) -> ToneCurves:
         """Curves from the luminance grid ``Y`` (N_r, N_g, N_b) of the measured LUT.
 
         The ramp of channel c is the grid line with the other two channels at

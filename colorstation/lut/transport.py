@@ -59,10 +59,13 @@ def lens_radiance(lut: SpectralLUT, geometry: MeasurementGeometry) -> np.ndarray
     (N_r, N_g, N_b, n_λ) float64, W sr⁻¹ nm⁻¹ · (scene unit)² per unit reflectance.
     """
     if not geometry.cos_incidence > 0:
-        raise SceneError("the measurement pixel meets its surface edge-on (cos ≤ 0)",
-                         key="measurement_pose", expected="a surface facing the projector")
+        raise SceneError(
+            "the measurement pixel meets its surface edge-on (cos ≤ 0)",
+            key="measurement_pose",
+            expected="a surface facing the projector",
+        )
     m_p = np.maximum(geometry.reflectance, MIN_MEASUREMENT_REFLECTANCE)
-    return lut.radiance * (np.pi * geometry.distance ** 2 / geometry.cos_incidence) / m_p
+    return lut.radiance * (np.pi * geometry.distance**2 / geometry.cos_incidence) / m_p
 
 
 def xyz_calibration(lut: SpectralLUT, observer: str) -> np.ndarray:
@@ -86,8 +89,9 @@ def xyz_calibration(lut: SpectralLUT, observer: str) -> np.ndarray:
     return np.where(usable, lut.XYZ_file / np.where(usable, XYZ_spec, 1.0), 1.0)
 
 
-def material_lut(L_c: np.ndarray, reflectance: np.ndarray, observer: str,
-                 calibration: np.ndarray | None = None) -> np.ndarray:
+def material_lut(
+    L_c: np.ndarray, reflectance: np.ndarray, observer: str, calibration: np.ndarray | None = None
+) -> np.ndarray:
     """LUT_k(I) = K_m ∫ cmf · L_c(I, λ) · m_k(λ) dλ (eq. 4–5 at unit form factor).
 
     Parameters

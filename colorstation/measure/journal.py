@@ -55,16 +55,20 @@ def scan_journal(data: bytes, source: str = "") -> tuple[list[dict], int, str | 
             bad_line = bad_line or lineno
         else:
             if bad_line is not None:
-                raise MeasurementError("journal line is corrupt", file=source, key=f"line {bad_line}",
-                                       expected="one JSON record per line")
+                raise MeasurementError(
+                    "journal line is corrupt", file=source, key=f"line {bad_line}", expected="one JSON record per line"
+                )
             records.append(record)
             valid_length = end + 1
         pos = end + 1
     if valid_length == len(data):
         return records, valid_length, None
     first = bad_line or lineno
-    return records, valid_length, (f"{len(data) - valid_length} bytes after the last complete record "
-                                   f"(line {first} on) dropped")
+    return (
+        records,
+        valid_length,
+        (f"{len(data) - valid_length} bytes after the last complete record (line {first} on) dropped"),
+    )
 
 
 class Journal:
@@ -90,15 +94,19 @@ class Journal:
             created = not self.path.exists()
             self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
-            raise MeasurementError(f"cannot open the journal ({exc.strerror})", file=self.path,
-                                   expected="a writable session directory") from None
+            raise MeasurementError(
+                f"cannot open the journal ({exc.strerror})", file=self.path, expected="a writable session directory"
+            ) from None
         try:
             if fcntl is not None:
                 try:
                     fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except OSError:
-                    raise MeasurementError("session is in use by another process", file=self.path,
-                                           expected="one measurement process per session directory") from None
+                    raise MeasurementError(
+                        "session is in use by another process",
+                        file=self.path,
+                        expected="one measurement process per session directory",
+                    ) from None
             data = self.path.read_bytes()
             self.records, valid, self.dropped = scan_journal(data, str(self.path))
             if valid < len(data):
@@ -129,11 +137,14 @@ class Journal:
         view = memoryview(line)
         try:
             while view:
-                view = view[os.write(self._fd, view):]
+                view = view[os.write(self._fd, view) :]
             os.fsync(self._fd)
         except OSError as exc:
-            raise MeasurementError(f"cannot write the journal ({exc.strerror})", file=self.path,
-                                   expected="space on a writable disk; the session resumes from here") from None
+            raise MeasurementError(
+                f"cannot write the journal ({exc.strerror})",
+                file=self.path,
+                expected="space on a writable disk; the session resumes from here",
+            ) from None
         self.records.append(record)
 
     def close(self) -> None:
@@ -141,7 +152,7 @@ class Journal:
             os.close(self._fd)
             self._fd = -1
 
-    def __enter__(self) -> "Journal":
+    def __enter__(self) -> Journal:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -59,8 +59,11 @@ class SessionParams:
         for axis in nodes:
             a = np.asarray(axis)
             if len(nodes) != 3 or a.size < 2 or np.any(np.diff(a) <= 0) or a[0] != 0 or a[-1] != 1:
-                raise MeasurementError(f"invalid grid nodes {[round(100 * x, 4) for x in axis]} %", key="nodes",
-                                       expected="at least 2 strictly increasing drive values from 0 to 100 %")
+                raise MeasurementError(
+                    f"invalid grid nodes {[round(100 * x, 4) for x in axis]} %",
+                    key="nodes",
+                    expected="at least 2 strictly increasing drive values from 0 to 100 %",
+                )
         if self.repeat < 1 or self.drift_every < 0:
             raise MeasurementError("repeat must be ≥ 1 and drift_every ≥ 0", key="repeat")
 
@@ -71,7 +74,7 @@ class SessionParams:
         return data
 
     @classmethod
-    def from_json(cls, data: dict) -> "SessionParams":
+    def from_json(cls, data: dict) -> SessionParams:
         return cls(**{k: data[k] for k in cls.__dataclass_fields__ if k in data})
 
     def patches(self) -> list[tuple[int, int, int]]:
@@ -96,8 +99,11 @@ def parse_percent_list(text: str, key: str) -> tuple[float, ...]:
     try:
         values = tuple(float(x) / 100.0 for x in text.split(",") if x.strip())
     except ValueError:
-        raise MeasurementError(f"{text!r} is not a list of numbers", key=key,
-                               expected="comma-separated percentages, e.g. 0,2,5,10,18,30,50,75,100") from None
+        raise MeasurementError(
+            f"{text!r} is not a list of numbers",
+            key=key,
+            expected="comma-separated percentages, e.g. 0,2,5,10,18,30,50,75,100",
+        ) from None
     return values
 
 
@@ -114,8 +120,9 @@ def parse_remeasure(text: str, params: SessionParams) -> list[tuple[int, int, in
             hits = np.flatnonzero(np.abs(axis - value) < 1e-6)
             if hits.size == 0:
                 grid = ", ".join(f"{100 * x:g}" for x in axis)
-                raise MeasurementError(f"{100 * value:g} % is not a node of the grid", key="--remeasure",
-                                       expected=f"one of {grid}")
+                raise MeasurementError(
+                    f"{100 * value:g} % is not a node of the grid", key="--remeasure", expected=f"one of {grid}"
+                )
             node.append(int(hits[0]))
         nodes.append(tuple(node))
     return nodes
@@ -144,7 +151,7 @@ class SessionState:
     since_drift: int = 0
 
     @classmethod
-    def from_records(cls, params: SessionParams, records: list[dict], source: str) -> "SessionState":
+    def from_records(cls, params: SessionParams, records: list[dict], source: str) -> SessionState:
         state = cls(params)
         for n, record in enumerate(records[1:], start=2):
             kind = record.get("type")
@@ -163,8 +170,12 @@ class SessionState:
                     state.patch_readings += 1
                     state.since_drift += 1
             except (KeyError, TypeError, ValueError) as exc:
-                raise MeasurementError(f"journal record is incomplete ({exc})", file=source,
-                                       key=f"line {n}", expected="records written by colorstation") from None
+                raise MeasurementError(
+                    f"journal record is incomplete ({exc})",
+                    file=source,
+                    key=f"line {n}",
+                    expected="records written by colorstation",
+                ) from None
         return state
 
     def current(self, node) -> list[Reading]:
@@ -172,8 +183,11 @@ class SessionState:
 
     def pending(self) -> list[tuple[tuple[int, int, int], int]]:
         """(node, readings still needed) for every node short of ``repeat`` readings."""
-        return [(node, self.params.repeat - len(self.current(node))) for node in self.params.patches()
-                if len(self.current(node)) < self.params.repeat]
+        return [
+            (node, self.params.repeat - len(self.current(node)))
+            for node in self.params.patches()
+            if len(self.current(node)) < self.params.repeat
+        ]
 
 
 def _xy(XYZ) -> np.ndarray:
@@ -189,6 +203,12 @@ def drift_checks(state: SessionState) -> list[DriftCheck]:
     out = []
     for after, reading in state.drift:
         dY = 100.0 * (reading.XYZ[1] / ref[1] - 1.0) if ref[1] > 0 else 0.0
-        out.append(DriftCheck(after // state.params.repeat, float(reading.XYZ[1]), float(dY),
-                              float(np.hypot(*(_xy(reading.XYZ) - _xy(ref))))))
+        out.append(
+            DriftCheck(
+                after // state.params.repeat,
+                float(reading.XYZ[1]),
+                float(dY),
+                float(np.hypot(*(_xy(reading.XYZ) - _xy(ref)))),
+            )
+        )
     return out

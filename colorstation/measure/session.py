@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -98,9 +99,17 @@ class MeasurementSession:
         Wait after showing a patch before measuring it.
     """
 
-    def __init__(self, directory: str | Path, params: SessionParams, instrument: Instrument,
-                 display: PatchDisplay | None = None, *, progress: Callable[[Progress], None] | None = None,
-                 on_drift: Callable[[DriftCheck], None] | None = None, settle_s: float = 0.0):
+    def __init__(
+        self,
+        directory: str | Path,
+        params: SessionParams,
+        instrument: Instrument,
+        display: PatchDisplay | None = None,
+        *,
+        progress: Callable[[Progress], None] | None = None,
+        on_drift: Callable[[DriftCheck], None] | None = None,
+        settle_s: float = 0.0,
+    ):
         self.directory = Path(directory)
         self.params = params
         self.instrument = instrument
@@ -117,31 +126,56 @@ class MeasurementSession:
 
     def _start(self, journal: Journal) -> SessionState:
         if not journal.records:
-            journal.append({"type": "header", "format": FORMAT, "version": VERSION,
-                            "created": datetime.now().isoformat(timespec="seconds"),
-                            "params": self.params.to_json()})
+            journal.append(
+                {
+                    "type": "header",
+                    "format": FORMAT,
+                    "version": VERSION,
+                    "created": datetime.now().isoformat(timespec="seconds"),
+                    "params": self.params.to_json(),
+                }
+            )
             return SessionState(self.params)
         header = journal.records[0]
         if header.get("type") != "header" or header.get("format") != FORMAT or header.get("version") != VERSION:
-            raise MeasurementError("not a colorstation measurement journal", file=journal.path, key="line 1",
-                                   expected=f"a {FORMAT} version {VERSION} header")
+            raise MeasurementError(
+                "not a colorstation measurement journal",
+                file=journal.path,
+                key="line 1",
+                expected=f"a {FORMAT} version {VERSION} header",
+            )
         try:
             stored = SessionParams.from_json(header["params"]).to_json()
         except (KeyError, TypeError, ValueError):
-            raise MeasurementError("journal header has no valid session parameters", file=journal.path,
-                                   key="line 1", expected="a header written by colorstation") from None
+            raise MeasurementError(
+                "journal header has no valid session parameters",
+                file=journal.path,
+                key="line 1",
+                expected="a header written by colorstation",
+            ) from None
         wanted = self.params.to_json()
         differ = [k for k in SessionParams.IDENTITY if stored.get(k) != wanted.get(k)]
         if differ:
             details = "; ".join(f"{k}: session has {stored.get(k)!r}, asked {wanted.get(k)!r}" for k in differ)
-            raise MeasurementError(f"session was started with other parameters ({details})", file=journal.path,
-                                   expected="the same grid, instrument, repeat and projector, or a new --session")
+            raise MeasurementError(
+                f"session was started with other parameters ({details})",
+                file=journal.path,
+                expected="the same grid, instrument, repeat and projector, or a new --session",
+            )
         return SessionState.from_records(self.params, journal.records, str(journal.path))
 
     def _record(self, journal: Journal, role: str, node, rgb, request: int, reading: Reading) -> None:
-        journal.append({"type": "reading", "role": role, "node": None if node is None else list(node),
-                        "rgb": [float(x) for x in rgb], "request": request,
-                        "t": datetime.now().isoformat(timespec="milliseconds"), "reading": reading.to_json()})
+        journal.append(
+            {
+                "type": "reading",
+                "role": role,
+                "node": None if node is None else list(node),
+                "rgb": [float(x) for x in rgb],
+                "request": request,
+                "t": datetime.now().isoformat(timespec="milliseconds"),
+                "reading": reading.to_json(),
+            }
+        )
 
     def _drift(self, journal: Journal, state: SessionState) -> None:
         self.display.show(WHITE)
@@ -180,8 +214,11 @@ class MeasurementSession:
                 self._drift(journal, state)
             for k, (node, needed) in enumerate(pending):
                 if self._stop.is_set():
-                    raise SessionStopped(f"stopped with {total - len(pending) + k} of {total} patches measured",
-                                         file=journal.path, expected="the same session run again to resume")
+                    raise SessionStopped(
+                        f"stopped with {total - len(pending) + k} of {total} patches measured",
+                        file=journal.path,
+                        expected="the same session run again to resume",
+                    )
                 if every and state.since_drift >= every * self.params.repeat:
                     self._drift(journal, state)
                 start = time.monotonic()
@@ -200,20 +237,21 @@ class MeasurementSession:
                 if self.progress is not None:
                     mean = float(np.mean(durations))
                     left = len(pending) - k - 1
-                    self.progress(Progress(total - left, total, tuple(float(x) for x in rgb),
-                                           durations[-1], mean, mean * left))
+                    self.progress(
+                        Progress(total - left, total, tuple(float(x) for x in rgb), durations[-1], mean, mean * left)
+                    )
             if every and state.since_drift:
                 self._drift(journal, state)
 
-    def _finish(self, journal: Journal, state: SessionState, total: int, measured: int,
-                resumed_from: int) -> SessionResult:
+    def _finish(
+        self, journal: Journal, state: SessionState, total: int, measured: int, resumed_from: int
+    ) -> SessionResult:
         from colorstation.io.ti3 import write_lut
 
         rgb, radiance, XYZ, keywords, warnings = assemble(state)
         path = self.directory / RESULT_NAME
         write_lut(path, rgb, radiance, XYZ, keywords)
-        journal.append({"type": "finished", "file": RESULT_NAME,
-                        "t": datetime.now().isoformat(timespec="seconds")})
+        journal.append({"type": "finished", "file": RESULT_NAME, "t": datetime.now().isoformat(timespec="seconds")})
         if self.dropped:
             warnings.insert(0, f"journal repaired: {self.dropped}")
         return SessionResult(path, total, measured, resumed_from, tuple(drift_checks(state)), tuple(warnings))
@@ -230,10 +268,11 @@ def assemble(state: SessionState):
     params = state.params
     rgb, radiance, XYZ, spread, flagged = [], [], [], [], []
     for node in params.patches():
-        readings = state.current(node)[:params.repeat]
+        readings = state.current(node)[: params.repeat]
         if len(readings) < params.repeat:
-            raise MeasurementError(f"node {node} has {len(readings)} of {params.repeat} readings",
-                                   expected="a complete session")
+            raise MeasurementError(
+                f"node {node} has {len(readings)} of {params.repeat} readings", expected="a complete session"
+            )
         rgb.append(params.rgb(node))
         radiance.append(np.mean([r.radiance_on() for r in readings], axis=0))
         Ys = np.array([r.XYZ for r in readings])
@@ -241,11 +280,16 @@ def assemble(state: SessionState):
         spread.append(float(Ys[:, 1].std() / Ys[:, 1].mean()) if Ys[:, 1].mean() > 0 else 0.0)
         flagged += [f"{100 * params.rgb(node)} %: {r.status}" for r in readings if r.status != "ok"]
     first = state.current(params.patches()[0])[0]
-    keywords = {"DESCRIPTOR": "colorstation spectral LUT measurement",
-                "INSTRUMENT": model_info(params.instrument).label, "INSTRUMENT_MODEL": params.instrument,
-                "INSTRUMENT_IDENTITY": first.identity or "unknown", "PROJECTOR": params.projector,
-                "REPEATS": str(params.repeat), "REPEAT_MAX_SPREAD_Y": f"{max(spread):.6g}",
-                "SIMULATED": "YES" if params.simulate else "NO"}
+    keywords = {
+        "DESCRIPTOR": "colorstation spectral LUT measurement",
+        "INSTRUMENT": model_info(params.instrument).label,
+        "INSTRUMENT_MODEL": params.instrument,
+        "INSTRUMENT_IDENTITY": first.identity or "unknown",
+        "PROJECTOR": params.projector,
+        "REPEATS": str(params.repeat),
+        "REPEAT_MAX_SPREAD_Y": f"{max(spread):.6g}",
+        "SIMULATED": "YES" if params.simulate else "NO",
+    }
     if params.measurement_pixel is not None:
         keywords["MEASUREMENT_PIXEL"] = " ".join(f"{x:g}" for x in params.measurement_pixel)
     if params.scene:

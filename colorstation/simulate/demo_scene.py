@@ -59,16 +59,16 @@ def demo_spectra() -> dict[str, np.ndarray]:
     ``room_warm_dim``: irradiance E_up in W m⁻² nm⁻¹ (``ROOM_LUX`` lux).
     """
     lam = WAVELENGTHS
-    clay = 0.24 + 0.20 * _sigmoid(585, 38) - 0.03 * np.exp(-((lam - 420) / 40) ** 2)  # brown modelling clay
+    clay = 0.24 + 0.20 * _sigmoid(585, 38) - 0.03 * np.exp(-(((lam - 420) / 40) ** 2))  # brown modelling clay
     primer = 0.29 + 0.02 * _sigmoid(550, 60)  # grey primer
     tile = 0.955 - 0.035 * np.exp(-(lam - 380) / 25)  # white reference tile
-    paint_red = 0.045 + 0.62 * _sigmoid(603, 13) + 0.015 * np.exp(-((lam - 430) / 25) ** 2)  # solid red
+    paint_red = 0.045 + 0.62 * _sigmoid(603, 13) + 0.015 * np.exp(-(((lam - 430) / 25) ** 2))  # solid red
     # warm-white LED (~3000 K): blue pump plus a broad phosphor band
-    room = 0.10 * np.exp(-4 * np.log(2) * ((lam - 452) / 22) ** 2) \
-        + np.exp(-4 * np.log(2) * ((lam - 605) / 135) ** 2) * _sigmoid(470, 12)
+    room = 0.10 * np.exp(-4 * np.log(2) * ((lam - 452) / 22) ** 2) + np.exp(
+        -4 * np.log(2) * ((lam - 605) / 135) ** 2
+    ) * _sigmoid(470, 12)
     room *= ROOM_LUX / spectral_to_XYZ(room)[1]
-    return {"clay": clay, "primer": primer, "white_tile": tile, "room_warm_dim": room,
-            "paint_red": paint_red}
+    return {"clay": clay, "primer": primer, "white_tile": tile, "room_warm_dim": room, "paint_red": paint_red}
 
 
 def door_mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -87,17 +87,20 @@ def door_mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarra
     u = np.linspace(0.0, 1.0, N_U + 1)
     # rows denser at the character line so the crease is resolved (~2 mm)
     s = np.linspace(0.0, 1.0, 2001)
-    density = 1 + 3 * np.exp(-((s - CREASE_V) / 0.03) ** 2)
+    density = 1 + 3 * np.exp(-(((s - CREASE_V) / 0.03) ** 2))
     cumulative = np.concatenate([[0], np.cumsum((density[1:] + density[:-1]) / 2)])
     v = np.interp(np.linspace(0, cumulative[-1], N_V + 1), cumulative, s)
     v[np.argmin(np.abs(v - SILL_V))] = SILL_V  # a row on the primer boundary
     X, Z = np.meshgrid(u - 0.5, Z0 + HEIGHT * v, indexing="ij")
     U, V = np.meshgrid(u, v, indexing="ij")
     above = np.maximum(V - CREASE_V, 0) / (1 - CREASE_V)
-    Y = (0.035 * (2 * U - 1) ** 2  # fore-aft curvature
-         + 0.11 * above**2 + 0.02 * ((np.minimum(V, CREASE_V) - 0.4) / 0.4) ** 2  # tumblehome, lower bulge
-         - 0.006 * np.exp(-((V - CREASE_V) * HEIGHT / 0.006) ** 2)  # character line bead
-         + 0.07 * (np.maximum(SILL_V - V, 0) / SILL_V) ** 2)  # rolled-under sill
+    Y = (
+        0.035 * (2 * U - 1) ** 2  # fore-aft curvature
+        + 0.11 * above**2
+        + 0.02 * ((np.minimum(V, CREASE_V) - 0.4) / 0.4) ** 2  # tumblehome, lower bulge
+        - 0.006 * np.exp(-(((V - CREASE_V) * HEIGHT / 0.006) ** 2))  # character line bead
+        + 0.07 * (np.maximum(SILL_V - V, 0) / SILL_V) ** 2
+    )  # rolled-under sill
     hx, hz, ax, az, depth = HANDLE
     r = np.hypot((X - hx) / ax, (Z - hz) / az)
     Y += depth * np.where(r < 1, np.cos(np.pi / 2 * r) ** 2, 0.0)
@@ -184,11 +187,22 @@ measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflec
 pose = "{pose}"
 {tracking_comment}tracking = {{ body = {body}, target_to_projector = "target_to_projector.json" }}
 """
-MAIN_PROJECTOR = dict(name="main", lut="demo_projector.ti3", pose="pose.json", body=1, comment="",
-                      tracking_comment="# a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens\n")
-REAR_PROJECTOR = dict(name="rear", lut="demo_projector_rear.ti3", pose="pose_rear.json", body=2,
-                      comment="# an RGB-LED projector closer in, on the rear half of the door: the two overlap there\n",
-                      tracking_comment="")
+MAIN_PROJECTOR = dict(
+    name="main",
+    lut="demo_projector.ti3",
+    pose="pose.json",
+    body=1,
+    comment="",
+    tracking_comment="# a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens\n",
+)
+REAR_PROJECTOR = dict(
+    name="rear",
+    lut="demo_projector_rear.ti3",
+    pose="pose_rear.json",
+    body=2,
+    comment="# an RGB-LED projector closer in, on the rear half of the door: the two overlap there\n",
+    tracking_comment="",
+)
 
 PROJECTOR_POSITION = (-0.25, -1.55, 0.85)
 PROJECTOR_TARGET = (0.0, 0.0, 0.58)
@@ -219,22 +233,40 @@ def build_demo(root: str | Path) -> dict[str, Path]:
     save_pose(look_at((0.0, -TILE_DISTANCE, 0.6), (0.0, 0.0, 0.6)), files["measure_pose.json"])
     files["pose_rear.json"] = demo / "pose_rear.json"
     save_pose(look_at(REAR_POSITION, REAR_TARGET), files["pose_rear.json"])
-    for stem, name, projectors in (("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR]),
-                                   ("two_projectors", "Door panel, clay, two projectors (demo)",
-                                    [MAIN_PROJECTOR, REAR_PROJECTOR])):
+    for stem, name, projectors in (
+        ("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR]),
+        ("two_projectors", "Door panel, clay, two projectors (demo)", [MAIN_PROJECTOR, REAR_PROJECTOR]),
+    ):
         files[f"{stem}.toml"] = demo / f"{stem}.toml"
         blocks = "".join(PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE, **p) for p in projectors)
         files[f"{stem}.toml"].write_text(SCENE_TOML.format(name=name, floor_ratio=FLOOR_RATIO, projectors=blocks))
     for stem, spec, seed, what in (
-            ("demo_projector", model_spec("default"), SEED, "simulated UHP DLP"),
-            ("demo_projector_rear", model_spec("random", REAR_MODEL_SEED), SEED + 1, "simulated RGB-LED DLP")):
-        rgb, radiance = measure_lut_spectra(model_from_spec(spec), [LUT_NODES] * 3, TILE_DISTANCE, 1.0,
-                                            spectra["white_tile"], noise=NOISE, rng=np.random.default_rng(seed))
+        ("demo_projector", model_spec("default"), SEED, "simulated UHP DLP"),
+        ("demo_projector_rear", model_spec("random", REAR_MODEL_SEED), SEED + 1, "simulated RGB-LED DLP"),
+    ):
+        rgb, radiance = measure_lut_spectra(
+            model_from_spec(spec),
+            [LUT_NODES] * 3,
+            TILE_DISTANCE,
+            1.0,
+            spectra["white_tile"],
+            noise=NOISE,
+            rng=np.random.default_rng(seed),
+        )
         files[f"{stem}.ti3"] = root / "luts" / f"{stem}.ti3"
-        write_lut(files[f"{stem}.ti3"], rgb, radiance, spectral_to_XYZ(radiance), {
-            "DESCRIPTOR": f"colorstation demo LUT: {what} on a white tile at 1.5 m",
-            "CREATED": "2026-12-13T10:00:00", "INSTRUMENT": "simulated", SIMULATED_PROJECTOR_KEY: spec,
-            "MEASUREMENT_PIXEL": f"{MEASUREMENT_PIXEL[0]} {MEASUREMENT_PIXEL[1]}"})
+        write_lut(
+            files[f"{stem}.ti3"],
+            rgb,
+            radiance,
+            spectral_to_XYZ(radiance),
+            {
+                "DESCRIPTOR": f"colorstation demo LUT: {what} on a white tile at 1.5 m",
+                "CREATED": "2026-12-13T10:00:00",
+                "INSTRUMENT": "simulated",
+                SIMULATED_PROJECTOR_KEY: spec,
+                "MEASUREMENT_PIXEL": f"{MEASUREMENT_PIXEL[0]} {MEASUREMENT_PIXEL[1]}",
+            },
+        )
     return files
 
 

@@ -26,7 +26,7 @@ class Surface:
     reflectance: np.ndarray
 
     @classmethod
-    def reference(cls) -> "Surface":
+    def reference(cls) -> Surface:
         """The simulator's reference surface: a flat 0.4 reflector at 1.5 m, lit head-on."""
         from colorstation.simulate.projector import REFERENCE_DISTANCE, REFERENCE_REFLECTANCE
 
@@ -53,13 +53,15 @@ class SimulatedProjectorDisplay:
         from colorstation.simulate.physics import radiance_on_surface
 
         s = self.surface
-        L = radiance_on_surface(self.model, np.asarray(rgb, dtype=np.float64)[None], s.distance,
-                                s.cos_incidence, s.reflectance)[0]
+        L = radiance_on_surface(
+            self.model, np.asarray(rgb, dtype=np.float64)[None], s.distance, s.cos_incidence, s.reflectance
+        )[0]
         self.simulator.set_spectrum(WAVELENGTHS, L)
 
 
-def simulated_station(instrument_model: str, surface: Surface | None = None, *, patch_seconds: float = 0.0,
-                      seed: int | None = None):
+def simulated_station(
+    instrument_model: str, surface: Surface | None = None, *, patch_seconds: float = 0.0, seed: int | None = None
+):
     """A started instrument simulator, its display and the driver options to read it.
 
     Returns

@@ -31,8 +31,9 @@ def _per_point(value, n: int, key: str, width: int | None = None) -> np.ndarray:
     try:
         return np.broadcast_to(a, shape)
     except ValueError:
-        raise ColorstationError(f"{key} has shape {a.shape}", key=key,
-                                expected=f"an array broadcastable to {shape}") from None
+        raise ColorstationError(
+            f"{key} has shape {a.shape}", key=key, expected=f"an array broadcastable to {shape}"
+        ) from None
 
 
 def radiance_on_surface(model: ProjectorModel, rgb, distance, cos_incidence, reflectance) -> np.ndarray:
@@ -78,8 +79,9 @@ def ambient_irradiance(E_up, up, floor_ratio: float, normal) -> np.ndarray:
     normal = np.atleast_2d(np.asarray(normal, dtype=np.float64))
     up = np.asarray(up, dtype=np.float64)
     if normal.shape[1:] != (3,) or up.shape != (3,):
-        raise ColorstationError(f"normal {normal.shape} / up {up.shape}", key="normal",
-                                expected="normals (n, 3) and up (3,)")
+        raise ColorstationError(
+            f"normal {normal.shape} / up {up.shape}", key="normal", expected="normals (n, 3) and up (3,)"
+        )
     cos_up = normal @ (up / np.linalg.norm(up)) / np.linalg.norm(normal, axis=1)
     weight = (1 + cos_up) / 2 + floor_ratio * (1 - cos_up) / 2
     return weight[:, None] * _per_point(E_up, 1, "E_up", N_BANDS)
@@ -95,9 +97,19 @@ def ambient_radiance(E_up, up, floor_ratio: float, normal, reflectance) -> np.nd
     return E * _per_point(reflectance, len(E), "reflectance", N_BANDS) / np.pi
 
 
-def observed_XYZ(model: ProjectorModel, rgb, distance, cos_incidence, reflectance, *, normal=None,
-                 E_up=None, up=(0.0, 0.0, 1.0), floor_ratio: float = 0.0,
-                 observer: str = DEFAULT_OBSERVER) -> np.ndarray:
+def observed_XYZ(
+    model: ProjectorModel,
+    rgb,
+    distance,
+    cos_incidence,
+    reflectance,
+    *,
+    normal=None,
+    E_up=None,
+    up=(0.0, 0.0, 1.0),
+    floor_ratio: float = 0.0,
+    observer: str = DEFAULT_OBSERVER,
+) -> np.ndarray:
     """Absolute XYZ (n, 3) in cd/m² seen on the object: projector plus room light (eq. 5).
 
     Projector arguments as :func:`radiance_on_surface`. The room light is
@@ -106,8 +118,9 @@ def observed_XYZ(model: ProjectorModel, rgb, distance, cos_incidence, reflectanc
     L = radiance_on_surface(model, rgb, distance, cos_incidence, reflectance)
     if E_up is not None:
         if normal is None:
-            raise ColorstationError("room light needs the surface normals", key="normal",
-                                    expected="normal (n, 3) with E_up")
+            raise ColorstationError(
+                "room light needs the surface normals", key="normal", expected="normal (n, 3) with E_up"
+            )
         L = L + ambient_radiance(E_up, up, floor_ratio, normal, reflectance)
     return spectral_to_XYZ(L, observer)
 
@@ -125,9 +138,16 @@ def instrument_noise(radiance, noise: float, rng: np.random.Generator, noise_flo
     return L * (1 + noise * rng.standard_normal(L.shape)) + noise_floor * rng.standard_normal(L.shape)
 
 
-def measure_lut_spectra(model: ProjectorModel, nodes, distance: float, cos_incidence: float, reflectance,
-                        noise: float = 0.0, rng: np.random.Generator | None = None,
-                        noise_floor: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def measure_lut_spectra(
+    model: ProjectorModel,
+    nodes,
+    distance: float,
+    cos_incidence: float,
+    reflectance,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+    noise_floor: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Simulated spectroradiometer readings of a full LUT grid at the measurement pixel.
 
     Parameters
@@ -144,17 +164,24 @@ def measure_lut_spectra(model: ProjectorModel, nodes, distance: float, cos_incid
     """
     nodes = [np.asarray(v, dtype=np.float64) for v in nodes]
     if len(nodes) != 3 or any(v.ndim != 1 or v.size < 2 for v in nodes):
-        raise ColorstationError("nodes must be three 1-D arrays", key="nodes",
-                                expected="(N_r,), (N_g,), (N_b,) drive values, at least 2 each")
+        raise ColorstationError(
+            "nodes must be three 1-D arrays",
+            key="nodes",
+            expected="(N_r,), (N_g,), (N_b,) drive values, at least 2 each",
+        )
     for v in nodes:
         if np.any(np.diff(v) <= 0) or v[0] < 0 or v[-1] > 1:
-            raise ColorstationError(f"nodes {v.tolist()} not increasing in 0…1", key="nodes",
-                                    expected="strictly increasing drive values in 0…1")
+            raise ColorstationError(
+                f"nodes {v.tolist()} not increasing in 0…1",
+                key="nodes",
+                expected="strictly increasing drive values in 0…1",
+            )
     rgb = np.array(list(itertools.product(*nodes)), dtype=np.float64)
     radiance = radiance_on_surface(model, rgb, distance, cos_incidence, reflectance)
     if noise > 0 or noise_floor > 0:
         if rng is None:
-            raise ColorstationError("noise needs a random generator", key="rng",
-                                    expected="rng=np.random.default_rng(seed)")
+            raise ColorstationError(
+                "noise needs a random generator", key="rng", expected="rng=np.random.default_rng(seed)"
+            )
         radiance = instrument_noise(radiance, noise, rng, noise_floor)
     return rgb, radiance

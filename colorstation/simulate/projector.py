@@ -96,22 +96,30 @@ class ProjectorModel:
     shift_nm: np.ndarray
 
     def __post_init__(self):
-        shapes = {"primaries": (3, N_BANDS), "white_segment": (N_BANDS,), "black": (N_BANDS,),
-                  "gamma": (3,), "toe": (3,), "crosstalk": (3, 3), "shift_nm": (3,)}
+        shapes = {
+            "primaries": (3, N_BANDS),
+            "white_segment": (N_BANDS,),
+            "black": (N_BANDS,),
+            "gamma": (3,),
+            "toe": (3,),
+            "crosstalk": (3, 3),
+            "shift_nm": (3,),
+        }
         for key, shape in shapes.items():
             value = np.array(getattr(self, key), dtype=np.float64)
             if value.shape != shape or not np.all(np.isfinite(value)):
-                raise ColorstationError(f"projector model {key} has shape {value.shape}", key=key,
-                                        expected=f"finite array of shape {shape}")
+                raise ColorstationError(
+                    f"projector model {key} has shape {value.shape}", key=key, expected=f"finite array of shape {shape}"
+                )
             value.setflags(write=False)
             object.__setattr__(self, key, value)
         for key in ("primaries", "white_segment", "black", "toe", "crosstalk"):
             if np.any(getattr(self, key) < 0):
-                raise ColorstationError(f"projector model {key} is negative", key=key,
-                                        expected="values ≥ 0")
+                raise ColorstationError(f"projector model {key} is negative", key=key, expected="values ≥ 0")
         if np.any(self.gamma <= 0) or not self.leak_gamma > 0:
-            raise ColorstationError("tone-curve exponents must be positive", key="gamma",
-                                    expected="gamma > 0 and leak_gamma > 0")
+            raise ColorstationError(
+                "tone-curve exponents must be positive", key="gamma", expected="gamma > 0 and leak_gamma > 0"
+            )
 
     def tone(self, rgb: np.ndarray) -> np.ndarray:
         """Linear-light fraction of each channel, (n, 3) in 0…1.
@@ -148,7 +156,7 @@ class ProjectorModel:
         return out
 
     @classmethod
-    def default(cls, seed: int | None = None) -> "ProjectorModel":
+    def default(cls, seed: int | None = None) -> ProjectorModel:
         """The demo projector: a UHP-lamp DLP with a white segment.
 
         ``seed=None`` gives the nominal unit; an integer gives a unit of the
@@ -158,14 +166,24 @@ class ProjectorModel:
         rng = None if seed is None else np.random.default_rng(seed)
         primaries, white = _uhp_spectra()
         return _assemble(
-            "lamp", primaries, white, rng=rng, spread=1.0,
-            gamma=(2.35, 2.2, 2.5), toe=(0.04, 0.05, 0.03),
+            "lamp",
+            primaries,
+            white,
+            rng=rng,
+            spread=1.0,
+            gamma=(2.35, 2.2, 2.5),
+            toe=(0.04, 0.05, 0.03),
             crosstalk=((0.0, 0.015, 0.004), (0.012, 0.0, 0.01), (0.003, 0.018, 0.0)),
-            leak_gamma=1.7, shift_nm=(0.0, 0.0, 0.0), white_ratio=0.35,
-            white_xy=(0.300, 0.320), contrast=1800.0, luminance=55.0)
+            leak_gamma=1.7,
+            shift_nm=(0.0, 0.0, 0.0),
+            white_ratio=0.35,
+            white_xy=(0.300, 0.320),
+            contrast=1800.0,
+            luminance=55.0,
+        )
 
     @classmethod
-    def random(cls, rng: np.random.Generator) -> "ProjectorModel":
+    def random(cls, rng: np.random.Generator) -> ProjectorModel:
         """A random member of the family (lamp or LED), for tests.
 
         Ranges: gamma 2.0–2.6 and toe 0.01–0.08 per channel, crosstalk up to
@@ -176,13 +194,21 @@ class ProjectorModel:
         primaries, white = _led_spectra(rng) if led else _uhp_spectra()
         crosstalk = rng.uniform(0.0, 0.03, (3, 3)) * (1 - np.eye(3))
         return _assemble(
-            "led" if led else "lamp", primaries, white, rng=None, spread=0.0,
-            gamma=rng.uniform(2.0, 2.6, 3), toe=rng.uniform(0.01, 0.08, 3),
-            crosstalk=crosstalk, leak_gamma=rng.uniform(1.3, 2.2),
+            "led" if led else "lamp",
+            primaries,
+            white,
+            rng=None,
+            spread=0.0,
+            gamma=rng.uniform(2.0, 2.6, 3),
+            toe=rng.uniform(0.01, 0.08, 3),
+            crosstalk=crosstalk,
+            leak_gamma=rng.uniform(1.3, 2.2),
             shift_nm=rng.uniform(-3.0, 3.0, 3) if led else np.zeros(3),
             white_ratio=rng.uniform(0.1, 0.5),
             white_xy=(rng.uniform(0.29, 0.32), rng.uniform(0.31, 0.34)),
-            contrast=rng.uniform(800.0, 3000.0), luminance=rng.uniform(35.0, 75.0))
+            contrast=rng.uniform(800.0, 3000.0),
+            luminance=rng.uniform(35.0, 75.0),
+        )
 
 
 SIMULATED_PROJECTOR_KEY = "SIMULATED_PROJECTOR"
@@ -194,8 +220,11 @@ def model_spec(kind: str, seed: int | None = None) -> str:
     (:meth:`ProjectorModel.default`) or ``"random seed=N"`` (:meth:`ProjectorModel.random`
     with ``np.random.default_rng(N)``)."""
     if kind not in ("default", "random") or (kind == "random" and seed is None):
-        raise ColorstationError(f"no simulated projector {kind!r} (seed {seed})", key=SIMULATED_PROJECTOR_KEY,
-                                expected="default, default seed=N or random seed=N")
+        raise ColorstationError(
+            f"no simulated projector {kind!r} (seed {seed})",
+            key=SIMULATED_PROJECTOR_KEY,
+            expected="default, default seed=N or random seed=N",
+        )
     return kind if seed is None else f"{kind} seed={int(seed)}"
 
 
@@ -203,8 +232,12 @@ def model_from_spec(spec: str, source: str = "") -> ProjectorModel:
     """The :class:`ProjectorModel` that :func:`model_spec` names; ``source`` is the file, for errors."""
     match = re.fullmatch(r"(default|random)(?: seed=(\d+))?", spec.strip())
     if match is None or (match[1] == "random" and match[2] is None):
-        raise ColorstationError(f"{spec!r} names no simulated projector", file=source or None,
-                                key=SIMULATED_PROJECTOR_KEY, expected="default, default seed=N or random seed=N")
+        raise ColorstationError(
+            f"{spec!r} names no simulated projector",
+            file=source or None,
+            key=SIMULATED_PROJECTOR_KEY,
+            expected="default, default seed=N or random seed=N",
+        )
     seed = None if match[2] is None else int(match[2])
     if match[1] == "default":
         return ProjectorModel.default(seed)
@@ -214,8 +247,9 @@ def model_from_spec(spec: str, source: str = "") -> ProjectorModel:
 def _drive(rgb) -> np.ndarray:
     x = np.asarray(rgb, dtype=np.float64)
     if x.ndim != 2 or x.shape[1] != 3:
-        raise ColorstationError(f"drive values have shape {x.shape}", key="rgb",
-                                expected="an (n, 3) array of drive values 0…1")
+        raise ColorstationError(
+            f"drive values have shape {x.shape}", key="rgb", expected="an (n, 3) array of drive values 0…1"
+        )
     return np.clip(np.nan_to_num(x, nan=0.0), 0.0, 1.0)
 
 
@@ -224,8 +258,7 @@ def _smooth_min(f: np.ndarray) -> np.ndarray:
     lo = f.min(axis=1)
     safe = np.where(lo > 0, lo, 1.0)
     ratio = safe[:, None] / np.where(f > 0, f, 1.0)
-    return np.where(lo > 0, safe * np.mean(ratio**WHITE_MIN_EXPONENT, axis=1) ** (-1 / WHITE_MIN_EXPONENT),
-                    0.0)
+    return np.where(lo > 0, safe * np.mean(ratio**WHITE_MIN_EXPONENT, axis=1) ** (-1 / WHITE_MIN_EXPONENT), 0.0)
 
 
 def _shifted(spectrum: np.ndarray, delta_nm: np.ndarray) -> np.ndarray:
@@ -250,8 +283,14 @@ def _gaussian(centre: float, fwhm: float) -> np.ndarray:
 def _uhp_spectra() -> tuple[np.ndarray, np.ndarray]:
     """Relative R, G, B (3, n_λ) and white segment (n_λ,) of a UHP lamp behind a colour wheel."""
     # UHP: high-pressure mercury, pressure-broadened lines on a continuum weak in the red.
-    lamp = (0.30 * _gaussian(560, 260) + 0.45 * _gaussian(405, 10) + 0.80 * _gaussian(436, 12)
-            + 1.00 * _gaussian(546, 12) + 0.85 * _gaussian(578, 16) + 0.12 * _gaussian(640, 60))
+    lamp = (
+        0.30 * _gaussian(560, 260)
+        + 0.45 * _gaussian(405, 10)
+        + 0.80 * _gaussian(436, 12)
+        + 1.00 * _gaussian(546, 12)
+        + 0.85 * _gaussian(578, 16)
+        + 0.12 * _gaussian(640, 60)
+    )
     lamp *= _band(395, 720, 5)  # UV/IR cut filter of the lamp module
     segments = np.stack([_band(592, 760), _band(492, 572), _band(380, 498)])
     return lamp * segments, lamp
@@ -268,8 +307,23 @@ def _led_spectra(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return primaries, np.array([0.5, 0.8, 0.3]) @ primaries
 
 
-def _assemble(name, primaries, white, *, rng, spread, gamma, toe, crosstalk, leak_gamma, shift_nm,
-              white_ratio, white_xy, contrast, luminance) -> ProjectorModel:
+def _assemble(
+    name,
+    primaries,
+    white,
+    *,
+    rng,
+    spread,
+    gamma,
+    toe,
+    crosstalk,
+    leak_gamma,
+    shift_nm,
+    white_ratio,
+    white_xy,
+    contrast,
+    luminance,
+) -> ProjectorModel:
     """Balance, scale and jitter relative spectra into a :class:`ProjectorModel`.
 
     The channel gains make R+G+B at full drive hit ``white_xy``; the white
@@ -277,6 +331,7 @@ def _assemble(name, primaries, white, *, rng, spread, gamma, toe, crosstalk, lea
     ``luminance`` cd/m² on the reference surface; black is white/``contrast``.
     With ``rng``, parameters get production spread scaled by ``spread``.
     """
+
     def jitter(value, rel):
         value = np.asarray(value, dtype=np.float64)
         if rng is None:
@@ -287,8 +342,11 @@ def _assemble(name, primaries, white, *, rng, spread, gamma, toe, crosstalk, lea
     x, y = white_xy
     gains = np.linalg.solve(XYZ_p.T, np.array([x / y, 1.0, (1 - x - y) / y]))
     if np.any(gains <= 0):
-        raise ColorstationError(f"white point {white_xy} is outside the primaries' gamut",
-                                key="white_xy", expected="a white point the primaries can mix")
+        raise ColorstationError(
+            f"white point {white_xy} is outside the primaries' gamut",
+            key="white_xy",
+            expected="a white point the primaries can mix",
+        )
     primaries = primaries * jitter(gains, 0.03)[:, None]
     Y_rgb = spectral_to_XYZ(primaries.sum(axis=0))[1]
     white = white * (white_ratio * Y_rgb / spectral_to_XYZ(white)[1])
@@ -297,8 +355,13 @@ def _assemble(name, primaries, white, *, rng, spread, gamma, toe, crosstalk, lea
     gamma = np.asarray(gamma, dtype=np.float64)
     if rng is not None:
         gamma = gamma + spread * rng.uniform(-0.08, 0.08, 3)
-    shape = dict(gamma=gamma, toe=np.asarray(toe), crosstalk=jitter(crosstalk, 0.2),
-                 leak_gamma=float(leak_gamma), shift_nm=np.asarray(shift_nm, dtype=np.float64))
+    shape = dict(
+        gamma=gamma,
+        toe=np.asarray(toe),
+        crosstalk=jitter(crosstalk, 0.2),
+        leak_gamma=float(leak_gamma),
+        shift_nm=np.asarray(shift_nm, dtype=np.float64),
+    )
     unscaled = ProjectorModel(name, primaries, white, black, **shape)
     # L_c is linear in the spectra: one scale sets the full-white luminance.
     scale = luminance / reference_luminance(spectral_to_XYZ(unscaled.lens_radiance(np.ones((1, 3))))[0, 1])

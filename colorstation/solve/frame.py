@@ -12,15 +12,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from colorstation.lut.baselines import matrix_solve
 from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E, lightness_adjust
 from colorstation.errors import ColorstationError
-from colorstation.solve.kernels import predict_fallback, scatter_group, transported_targets_kernel
 from colorstation.fallback.dispatch import MODES, PixelContext, apply_fallback
 from colorstation.invert import forward, invert
-from colorstation.solve.pixels import PixelGeometry
-from colorstation.solve.luts import ProjectorLUTs
+from colorstation.lut.baselines import matrix_solve
 from colorstation.lut.transport import on_object_XYZ
+from colorstation.solve.kernels import predict_fallback, scatter_group, transported_targets_kernel
+from colorstation.solve.luts import ProjectorLUTs
+from colorstation.solve.pixels import PixelGeometry
 
 METHODS = ("lut", "matrix", "none")
 MASK_OFF, MASK_IN_GAMUT, MASK_FALLBACK, MASK_OVERLAP = 0, 1, 2, 3
@@ -46,14 +46,13 @@ class SolveOptions:
 
     def __post_init__(self):
         if self.method not in METHODS:
-            raise ColorstationError(f"unknown method {self.method!r}", key="--method",
-                                    expected=" | ".join(METHODS))
+            raise ColorstationError(f"unknown method {self.method!r}", key="--method", expected=" | ".join(METHODS))
         if self.out_of_gamut not in MODES:
-            raise ColorstationError(f"unknown out-of-gamut mode {self.out_of_gamut!r}",
-                                    key="--out-of-gamut", expected=" | ".join(MODES))
+            raise ColorstationError(
+                f"unknown out-of-gamut mode {self.out_of_gamut!r}", key="--out-of-gamut", expected=" | ".join(MODES)
+            )
         if self.metric not in ("CIE 1976", "CIE 2000"):
-            raise ColorstationError(f"unknown metric {self.metric!r}", key="--metric",
-                                    expected="CIE 1976 or CIE 2000")
+            raise ColorstationError(f"unknown metric {self.metric!r}", key="--metric", expected="CIE 1976 or CIE 2000")
 
 
 @dataclass
@@ -77,23 +76,38 @@ class ProjectorFrame:
     warnings: tuple = ()
 
     def stats(self) -> dict:
-        counts = {name: int(np.sum(self.mask == value)) for name, value in
-                  (("off_object", MASK_OFF), ("in_gamut", MASK_IN_GAMUT),
-                   ("out_of_gamut", MASK_FALLBACK), ("overlap", MASK_OVERLAP))}
+        counts = {
+            name: int(np.sum(self.mask == value))
+            for name, value in (
+                ("off_object", MASK_OFF),
+                ("in_gamut", MASK_IN_GAMUT),
+                ("out_of_gamut", MASK_FALLBACK),
+                ("overlap", MASK_OVERLAP),
+            )
+        }
         on = counts["in_gamut"] + counts["out_of_gamut"] + counts["overlap"]
         de = self.delta_E[self.mask == MASK_FALLBACK]
         de = de[np.isfinite(de)]
-        fallback = ({"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
-                    if de.size else {"mean": None, "p95": None, "max": None})
-        return {"width": int(self.mask.shape[1]), "height": int(self.mask.shape[0]),
-                "pixels": counts, "on_object": on,
-                "in_gamut_fraction": (counts["in_gamut"] + counts["overlap"]) / on if on else None,
-                "fallback_delta_E": fallback, "timings_ms": dict(self.timings_ms),
-                "warnings": list(self.warnings)}
+        fallback = (
+            {"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
+            if de.size
+            else {"mean": None, "p95": None, "max": None}
+        )
+        return {
+            "width": int(self.mask.shape[1]),
+            "height": int(self.mask.shape[0]),
+            "pixels": counts,
+            "on_object": on,
+            "in_gamut_fraction": (counts["in_gamut"] + counts["overlap"]) / on if on else None,
+            "fallback_delta_E": fallback,
+            "timings_ms": dict(self.timings_ms),
+            "warnings": list(self.warnings),
+        }
 
 
-def desired_per_material(luts: ProjectorLUTs, variant: str, geometry: PixelGeometry,
-                         options: SolveOptions) -> dict[int, np.ndarray]:
+def desired_per_material(
+    luts: ProjectorLUTs, variant: str, geometry: PixelGeometry, options: SolveOptions
+) -> dict[int, np.ndarray]:
     """Desired XYZ (3,) per material index after eq. 6 (pixel-weighted mean L*)."""
     scene = luts.scene
     wanted = scene.desired_XYZ(variant)
@@ -126,10 +140,16 @@ class _LazyContext:
         """The context of the material's hits ``rows`` (m,) int."""
         n = rows.size
         if self.options.method == "none":  # the LUT as measured: no form factor, no room light
-            return PixelContext(np.ones(n), np.zeros((n, 3)), np.tile(self.Lab_k, (n, 1)), self.XYZ_n,
-                                self.options.metric)
-        return PixelContext(self.g.take(rows), self.ambient.take(rows, axis=0), np.tile(self.Lab_k, (n, 1)),
-                            self.XYZ_n, self.options.metric)
+            return PixelContext(
+                np.ones(n), np.zeros((n, 3)), np.tile(self.Lab_k, (n, 1)), self.XYZ_n, self.options.metric
+            )
+        return PixelContext(
+            self.g.take(rows),
+            self.ambient.take(rows, axis=0),
+            np.tile(self.Lab_k, (n, 1)),
+            self.XYZ_n,
+            self.options.metric,
+        )
 
 
 def _solve_material(luts, k, targets, context, options):
@@ -146,14 +166,16 @@ def _solve_material(luts, k, targets, context, options):
     bad = np.flatnonzero(~found)
     fallback_XYZ = None
     if bad.size:
-        u[bad], fallback_XYZ = apply_fallback(options.out_of_gamut, tetra, targets.take(bad, axis=0),
-                                              context.subset(bad), options.backend)
+        u[bad], fallback_XYZ = apply_fallback(
+            options.out_of_gamut, tetra, targets.take(bad, axis=0), context.subset(bad), options.backend
+        )
     # the fallback's LUT XYZ is LUT_k's only for the full method ("none" falls back in the measured LUT)
     return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None
 
 
-def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
-                options: SolveOptions = SolveOptions()) -> ProjectorFrame:
+def solve_frame(
+    luts: ProjectorLUTs, geometry: PixelGeometry, variant: str, options: SolveOptions = SolveOptions()
+) -> ProjectorFrame:
     """Solve one projector image for ``variant`` on the given pixel geometry."""
     t0 = time.perf_counter()
     scene = luts.scene
@@ -174,8 +196,14 @@ def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
         t1 = time.perf_counter()
         mat = luts.material(k)
         targets, g, amb = transported_targets_kernel(
-            geometry.distance[sel], geometry.cos_incidence[sel], geometry.normal[sel], up,
-            scene.ambient.floor_ratio, mat.ambient, np.asarray(XYZ_des, dtype=np.float64))
+            geometry.distance[sel],
+            geometry.cos_incidence[sel],
+            geometry.normal[sel],
+            up,
+            scene.ambient.floor_ratio,
+            mat.ambient,
+            np.asarray(XYZ_des, dtype=np.float64),
+        )
         Lab_k = XYZ_to_Lab(XYZ_des, XYZ_n)
         if options.method == "none":
             targets = np.tile(XYZ_des, (sel.stop - sel.start, 1))
@@ -190,8 +218,17 @@ def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
             # the physical prediction of what the fallback drive shows (eq. 4–5)
             lut_xyz = forward(mat.tetra, u[bad]) if fallback_XYZ is None else fallback_XYZ
             if options.metric == "CIE 1976":
-                predict_fallback(bad, idx.take(bad), np.ascontiguousarray(lut_xyz, dtype=np.float64), amb, g,
-                                 np.asarray(XYZ_n, dtype=np.float64), Lab_k, lab_ach, de)
+                predict_fallback(
+                    bad,
+                    idx.take(bad),
+                    np.ascontiguousarray(lut_xyz, dtype=np.float64),
+                    amb,
+                    g,
+                    np.asarray(XYZ_n, dtype=np.float64),
+                    Lab_k,
+                    lab_ach,
+                    de,
+                )
             else:
                 achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[bad], g[bad]), XYZ_n)
                 lab_ach[idx[bad]] = achieved
@@ -202,5 +239,12 @@ def solve_frame(luts: ProjectorLUTs, geometry: PixelGeometry, variant: str,
         timings["predict"] += (t4 - t3) * 1e3
     timings["solve_total"] = (time.perf_counter() - t0) * 1e3
     h, w = geometry.height, geometry.width
-    return ProjectorFrame(luts.name, rgb.reshape(h, w, 3), mask.reshape(h, w), de.reshape(h, w),
-                          lab_des.reshape(h, w, 3), lab_ach.reshape(h, w, 3), timings)
+    return ProjectorFrame(
+        luts.name,
+        rgb.reshape(h, w, 3),
+        mask.reshape(h, w),
+        de.reshape(h, w),
+        lab_des.reshape(h, w, 3),
+        lab_ach.reshape(h, w, 3),
+        timings,
+    )

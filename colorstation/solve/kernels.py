@@ -49,8 +49,8 @@ def transported_targets_kernel(distance, cos_incidence, normal, up, floor_ratio,
 
 def transported_targets_reference(distance, cos_incidence, normal, up, floor_ratio, ambient_k, XYZ_des):
     """numpy reference of :func:`transported_targets_kernel`, from colorstation.lut.transport."""
-    from colorstation.scene import ambient_weight
     from colorstation.lut.transport import form_factor, transported_targets
+    from colorstation.scene import ambient_weight
 
     w = ambient_weight(normal, up, floor_ratio)
     g = form_factor(distance, cos_incidence)
@@ -93,8 +93,9 @@ def uniform_table_lookup_reference(x, table, x0, x1):
 
 
 @numba.njit(parallel=True, cache=True)
-def scatter_group(index, drive, found, Lab_des, rgb, mask, delta_E, desired_Lab, achieved_Lab,
-                  in_gamut_class, fallback_class):
+def scatter_group(
+    index, drive, found, Lab_des, rgb, mask, delta_E, desired_Lab, achieved_Lab, in_gamut_class, fallback_class
+):
     """Write one material's results into the flat frame arrays in one pass.
 
     index : (n,) flat pixel indices; drive : (n, 3); found : (n,) bool;
@@ -214,8 +215,11 @@ def predict_fallback(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved
 def _predict_one(i, r, p, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
     """Row i of :func:`predict_fallback` (a function of its own: parfors does not take the inlined maths)."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
-    X = (g[r] * LUT_XYZ[i, 0] + ambient[r, 0], g[r] * LUT_XYZ[i, 1] + ambient[r, 1],
-         g[r] * LUT_XYZ[i, 2] + ambient[r, 2])
+    X = (
+        g[r] * LUT_XYZ[i, 0] + ambient[r, 0],
+        g[r] * LUT_XYZ[i, 1] + ambient[r, 1],
+        g[r] * LUT_XYZ[i, 2] + ambient[r, 2],
+    )
     Lab, _ = lab_jacobian(X, inv_white)
     s = 0.0
     for j in range(3):

@@ -18,9 +18,8 @@ from colorstation.errors import SceneError
 from colorstation.geometry.camera import pixel_rays
 from colorstation.invert import TetraLUT
 from colorstation.lut.linearize import ToneCurves
+from colorstation.lut.transport import MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut, xyz_calibration
 from colorstation.scene import ProjectorSpec, Scene
-from colorstation.lut.transport import (MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut,
-                                    xyz_calibration)
 
 
 @dataclass(frozen=True)
@@ -46,22 +45,30 @@ def measurement_geometry(scene: Scene, spec: ProjectorSpec, caster) -> Measureme
     key = f"projectors.{spec.name}"
     pixel = spec.lut.measurement_pixel
     if pixel is None:
-        raise SceneError("the LUT has no MEASUREMENT_PIXEL and no measurement_surface is given",
-                         file=scene.source, key=f"{key}.measurement",
-                         expected='a MEASUREMENT_PIXEL "u v" keyword in the .ti3 file')
-    origins, directions = pixel_rays(spec.intrinsics, spec.measurement_pose,
-                                     np.asarray([pixel], dtype=np.float64))
+        raise SceneError(
+            "the LUT has no MEASUREMENT_PIXEL and no measurement_surface is given",
+            file=scene.source,
+            key=f"{key}.measurement",
+            expected='a MEASUREMENT_PIXEL "u v" keyword in the .ti3 file',
+        )
+    origins, directions = pixel_rays(spec.intrinsics, spec.measurement_pose, np.asarray([pixel], dtype=np.float64))
     hits = caster.cast(origins, directions)
     face = int(hits.face[0])
     if face < 0:
-        raise SceneError(f"measurement pixel {pixel} misses the mesh from the measurement pose",
-                         file=scene.source, key=f"{key}.measurement_pose",
-                         expected="a pose whose pixel p hits the object")
+        raise SceneError(
+            f"measurement pixel {pixel} misses the mesh from the measurement pose",
+            file=scene.source,
+            key=f"{key}.measurement_pose",
+            expected="a pose whose pixel p hits the object",
+        )
     k = int(scene.face_material[face])
     if k < 0:
-        raise SceneError(f"measurement pixel {pixel} hits a face of no material",
-                         file=scene.source, key=f"{key}.measurement_pose",
-                         expected="pixel p on a surface with a known reflectance")
+        raise SceneError(
+            f"measurement pixel {pixel} hits a face of no material",
+            file=scene.source,
+            key=f"{key}.measurement_pose",
+            expected="pixel p on a surface with a known reflectance",
+        )
     material = scene.materials[scene.material_names[k]]
     return MeasurementGeometry(float(hits.distance[0]), float(hits.cos_incidence[0]), material.reflectance)
 
@@ -92,8 +99,11 @@ class ProjectorLUTs:
             m = scene.materials[material]
             XYZ = material_lut(self.L_c, m.reflectance, scene.observer, self.calibration)
             self.materials[material] = MaterialLUT(
-                material, XYZ, TetraLUT.build(self.curves.u_nodes, XYZ),
-                ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer))
+                material,
+                XYZ,
+                TetraLUT.build(self.curves.u_nodes, XYZ),
+                ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer),
+            )
 
     @property
     def name(self) -> str:

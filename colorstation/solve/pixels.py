@@ -7,9 +7,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from colorstation.solve.kernels import compact_hits, gather_hits
 from colorstation.geometry.camera import Intrinsics, pixel_rays
 from colorstation.poses import Pose
+from colorstation.solve.kernels import compact_hits, gather_hits
 
 
 @dataclass(frozen=True)
@@ -55,11 +55,17 @@ class PixelGeometry:
         lo, hi = np.searchsorted(self.material, [k, k + 1])
         return slice(int(lo), int(hi))
 
-    def subset(self, keep: np.ndarray) -> "PixelGeometry":
+    def subset(self, keep: np.ndarray) -> PixelGeometry:
         """The same geometry restricted to the ``keep`` (n,) bool pixels (order kept)."""
-        return replace(self, index=self.index[keep], material=self.material[keep],
-                       distance=self.distance[keep], cos_incidence=self.cos_incidence[keep],
-                       normal=self.normal[keep], point=self.point[keep])
+        return replace(
+            self,
+            index=self.index[keep],
+            material=self.material[keep],
+            distance=self.distance[keep],
+            cos_incidence=self.cos_incidence[keep],
+            normal=self.normal[keep],
+            point=self.point[keep],
+        )
 
 
 def scaled_intrinsics(intr: Intrinsics, scale: float) -> Intrinsics:
@@ -73,8 +79,15 @@ def scaled_intrinsics(intr: Intrinsics, scale: float) -> Intrinsics:
     width = max(1, int(round(intr.width * scale)))
     height = max(1, int(round(intr.height * scale)))
     sx, sy = width / intr.width, height / intr.height
-    return Intrinsics(width, height, intr.fx * sx, intr.fy * sy, (intr.cx + 0.5) * sx - 0.5,
-                      (intr.cy + 0.5) * sy - 0.5, tuple(intr.distortion))
+    return Intrinsics(
+        width,
+        height,
+        intr.fx * sx,
+        intr.fy * sy,
+        (intr.cx + 0.5) * sx - 0.5,
+        (intr.cy + 0.5) * sy - 0.5,
+        tuple(intr.distortion),
+    )
 
 
 def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose) -> PixelGeometry:
@@ -90,8 +103,11 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
 
     def keep(hits):
         index, occluded = compact_hits(hits.face, face_material, hits.cos_incidence, n_materials)
-        return index, occluded, gather_hits(index, hits.face, face_material, hits.distance, hits.cos_incidence,
-                                            hits.normal, hits.point)
+        return (
+            index,
+            occluded,
+            gather_hits(index, hits.face, face_material, hits.distance, hits.cos_incidence, hits.normal, hits.point),
+        )
 
     if hasattr(caster, "cast_image"):
         index, occluded, gathered = caster.cast_image(intr, pose, keep)
@@ -102,5 +118,6 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
         cast_ms = (time.perf_counter() - t0) * 1e3
         index, occluded, gathered = keep(replace(hits, face=np.ascontiguousarray(hits.face, dtype=np.int64)))
     material, distance, cos_incidence, normal, point = gathered
-    return PixelGeometry(intr.width, intr.height, index, material, distance, cos_incidence, normal, point,
-                         occluded, cast_ms, pose)
+    return PixelGeometry(
+        intr.width, intr.height, index, material, distance, cos_incidence, normal, point, occluded, cast_ms, pose
+    )

@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.geometry.camera import Intrinsics, project_points
-from colorstation.solve.pixels import PixelGeometry
 from colorstation.lut.transport import form_factor
+from colorstation.solve.pixels import PixelGeometry
 
 DEPTH_TOLERANCE_PIXELS = 2.0
 """Allowed |d_b(q_b) − |Q − c_b|| in pixel footprints of b at Q.
@@ -75,9 +75,12 @@ def partner_rows(geometry_a: PixelGeometry, geometry_b: PixelGeometry, intrinsic
     cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[cand]) / d
     footprint = d / (0.5 * (intrinsics_b.fx + intrinsics_b.fy))
     c = np.clip(cos_b, MIN_COS, 1.0)
-    tolerance = DEPTH_TOLERANCE_PIXELS * footprint * (1.0 + np.sqrt(1.0 - c ** 2) / c)
-    same = ((geometry_b.material[rows] == geometry_a.material[cand]) & (cos_b > 0)
-            & (np.abs(geometry_b.distance[rows] - d) <= tolerance))
+    tolerance = DEPTH_TOLERANCE_PIXELS * footprint * (1.0 + np.sqrt(1.0 - c**2) / c)
+    same = (
+        (geometry_b.material[rows] == geometry_a.material[cand])
+        & (cos_b > 0)
+        & (np.abs(geometry_b.distance[rows] - d) <= tolerance)
+    )
     out[cand[same]] = rows[same]
     return out
 
@@ -92,4 +95,3 @@ def partner_form_factor(geometry_a: PixelGeometry, rows_a: np.ndarray, position_
     d = np.linalg.norm(to_b, axis=1)
     cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[rows_a]) / d
     return form_factor(d, cos_b)
-

@@ -28,8 +28,9 @@ from colorstation.invert import TetraLUT, forward, invert
 from colorstation.split.kernels import lut_forward
 
 
-def greedy_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray,
-                 backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+def greedy_split(
+    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, backend: str = "numba"
+) -> tuple[np.ndarray, np.ndarray]:
     """The paper's split of each target, projector 1 first.
 
     Parameters
@@ -49,16 +50,16 @@ def greedy_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray,
     u = np.zeros((n, 2, 3))
     B_1, B_2 = (forward(t, np.zeros((1, 3)))[0] for t in tetra)
     g_1, g_2 = g[:, 0, None], g[:, 1, None]
-    T_2 = T - g_2 * B_2                                                       # eq. 20
-    coords, alone = invert(tetra[0], T_2 / g_1, backend=backend)              # eq. 21
+    T_2 = T - g_2 * B_2  # eq. 20
+    coords, alone = invert(tetra[0], T_2 / g_1, backend=backend)  # eq. 21
     u[alone, 0] = coords[alone]
     rest = np.flatnonzero(~alone)
     solved = alone.copy()
     if rest.size == 0:
         return u, solved
     # step 4: the segment B_1 → T'/g_1, capped so that T' − g_1 X_1 − g_2 B_2 ≥ 0
-    rise = T[rest] - g_1[rest] * B_1                                          # g_1 (T'/g_1 − B_1)
-    room = T_2[rest] - g_1[rest] * B_1                                        # T' − g_1 B_1 − g_2 B_2
+    rise = T[rest] - g_1[rest] * B_1  # g_1 (T'/g_1 − B_1)
+    room = T_2[rest] - g_1[rest] * B_1  # T' − g_1 B_1 − g_2 B_2
     with np.errstate(divide="ignore", invalid="ignore"):
         limits = np.where(rise > 0, room / rise, np.inf)
     t_max = np.clip(limits.min(axis=1), 0.0, 1.0)
@@ -69,8 +70,14 @@ def greedy_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray,
     return u, solved
 
 
-def fill_in(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, u_other: np.ndarray, own: int,
-            backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+def fill_in(
+    tetra: tuple[TetraLUT, TetraLUT],
+    T: np.ndarray,
+    g: np.ndarray,
+    u_other: np.ndarray,
+    own: int,
+    backend: str = "numba",
+) -> tuple[np.ndarray, np.ndarray]:
     """Projector ``own``'s value that completes T' given the other's, eq. 22–23.
 
     The remainder (T' − g_other · LUT_other(u_other)) / g_own is inverted

@@ -28,7 +28,7 @@ def _locate(axis, x):
     n = axis.shape[0]
     x = min(max(x, axis[0]), axis[n - 1])
     lo, hi = 0, n - 2
-    while lo < hi:                              # last cell whose lower node is ≤ x
+    while lo < hi:  # last cell whose lower node is ≤ x
         mid = (lo + hi + 1) // 2
         if axis[mid] <= x:
             lo = mid
@@ -51,7 +51,7 @@ def _interpolate(n0, n1, n2, XYZ, u0, u1, u2, out):
     i, t0 = _locate(n0, u0)
     j, t1 = _locate(n1, u1)
     k, t2 = _locate(n2, u2)
-    a0, a1, a2 = 0, 1, 2                        # sort the axes by t, largest first
+    a0, a1, a2 = 0, 1, 2  # sort the axes by t, largest first
     ta, tb, tc = t0, t1, t2
     if tb > ta:
         a0, a1, ta, tb = a1, a0, tb, ta
@@ -187,7 +187,7 @@ def _project_one(A, b, lo, hi, u):
                     for k in range(3):
                         H[i, k] += A[i, j] * A[k, j]
         for i in range(3):
-            H[i, i] += 1e-12 * scale * scale     # no free coordinate: a gradient step
+            H[i, i] += 1e-12 * scale * scale  # no free coordinate: a gradient step
         _solve3(H, r, step)
         slope = 2.0 * (r[0] * step[0] + r[1] * step[1] + r[2] * step[2])
         t = 1.0

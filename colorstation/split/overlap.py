@@ -38,10 +38,10 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
-from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
-from colorstation.split.correspondence import partner_rows
 from colorstation.errors import ColorstationError, SolveCancelled
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
+from colorstation.split.correspondence import partner_rows
 from colorstation.split.points import METHODS, SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
 
 POLISH_ROUNDS = 2
@@ -71,10 +71,18 @@ class SplitFrame(ProjectorFrame):
         return stats
 
 
-def solve_overlapping(station, names, variant: str, options: SolveOptions = SolveOptions(),
-                      poses: dict | None = None, *, scale: float = 1.0,
-                      method: str = "search", geometries: dict | None = None,
-                      cancelled: Callable[[], bool] | None = None) -> dict[str, SplitFrame]:
+def solve_overlapping(
+    station,
+    names,
+    variant: str,
+    options: SolveOptions = SolveOptions(),
+    poses: dict | None = None,
+    *,
+    scale: float = 1.0,
+    method: str = "search",
+    geometries: dict | None = None,
+    cancelled: Callable[[], bool] | None = None,
+) -> dict[str, SplitFrame]:
     """Solve two projectors' images together.
 
     Parameters
@@ -99,13 +107,17 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
     """
     names = list(names)
     if len(names) != 2 or names[0] == names[1]:
-        raise ColorstationError(f"a split needs two different projectors, got {names}", key="--projector",
-                                expected="exactly two --projector names")
+        raise ColorstationError(
+            f"a split needs two different projectors, got {names}",
+            key="--projector",
+            expected="exactly two --projector names",
+        )
     if method not in METHODS:
         raise ColorstationError(f"unknown split method {method!r}", key="method", expected=" | ".join(METHODS))
     if options.method != "lut":
-        raise ColorstationError(f"two projectors are split with the LUT method, not {options.method!r}",
-                                key="--method", expected="lut")
+        raise ColorstationError(
+            f"two projectors are split with the LUT method, not {options.method!r}", key="--method", expected="lut"
+        )
     poses, geometries = poses or {}, geometries or {}
 
     def check() -> None:
@@ -120,8 +132,10 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
     intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
     partner = [partner_rows(geo[0], geo[1], intr[1]), partner_rows(geo[1], geo[0], intr[0])]
     P = [overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i]) for i in (0, 1)]
-    u_solo = [lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64)))
-              for lut, f, g in zip(luts, solo, geo)]
+    u_solo = [
+        lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64)))
+        for lut, f, g in zip(luts, solo, geo)
+    ]
     check()
     t1 = time.perf_counter()
     u_known, pending = _edge_chains(luts, P, u_solo, options)
@@ -141,9 +155,18 @@ def solve_overlapping(station, names, variant: str, options: SolveOptions = Solv
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
         counts = {f"{name}_solved": int(_solved(results[name][1][i], P[i], options).sum()) for name in METHODS}
-        frame.overlap.update(partner=names[1 - i], role=role, method=method, pixels=m, solved=n_solved, **counts,
-                             alone=int(alone.sum()), gained=gained, solved_fraction=n_solved / m if m else None,
-                             gained_fraction=gained / m if m else None)
+        frame.overlap.update(
+            partner=names[1 - i],
+            role=role,
+            method=method,
+            pixels=m,
+            solved=n_solved,
+            **counts,
+            alone=int(alone.sum()),
+            gained=gained,
+            solved_fraction=n_solved / m if m else None,
+            gained_fraction=gained / m if m else None,
+        )
         frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3)
         out[names[i]] = frame
     return out
@@ -245,6 +268,11 @@ def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, achieved, solve
     lab[pixels] = achieved
     h, w = solo.mask.shape
     values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
-    values.update(rgb=rgb.reshape(h, w, 3), mask=mask.reshape(h, w), delta_E=de.reshape(h, w),
-                  achieved_Lab=lab.reshape(h, w, 3), timings_ms=dict(solo.timings_ms))
+    values.update(
+        rgb=rgb.reshape(h, w, 3),
+        mask=mask.reshape(h, w),
+        delta_E=de.reshape(h, w),
+        achieved_Lab=lab.reshape(h, w, 3),
+        timings_ms=dict(solo.timings_ms),
+    )
     return SplitFrame(**values)

@@ -18,13 +18,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation.fallback.dispatch import PixelContext, apply_fallback
+from colorstation.lut.transport import form_factor
 from colorstation.solve.frame import desired_per_material
 from colorstation.split.correspondence import partner_form_factor
-from colorstation.fallback.dispatch import PixelContext, apply_fallback
 from colorstation.split.greedy import fill_in, greedy_split
 from colorstation.split.kernels import lut_forward
 from colorstation.split.search import search_split
-from colorstation.lut.transport import form_factor
 
 METHODS = ("search", "greedy")
 SOLVED_DELTA_E = 0.5
@@ -53,7 +53,7 @@ class OverlapPoints:
     T: np.ndarray
     Lab_des: np.ndarray
 
-    def take(self, keep: np.ndarray) -> "OverlapPoints":
+    def take(self, keep: np.ndarray) -> OverlapPoints:
         """The points selected by ``keep`` (bool or indices)."""
         return OverlapPoints(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
 
@@ -70,19 +70,20 @@ class Split:
     solved: np.ndarray
 
 
-def overlap_points(station, luts, own: int, variant: str, options, geometry, other_geometry,
-                   partner: np.ndarray) -> OverlapPoints:
+def overlap_points(
+    station, luts, own: int, variant: str, options, geometry, other_geometry, partner: np.ndarray
+) -> OverlapPoints:
     """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0."""
     scene = station.scene
     rows = np.flatnonzero(partner >= 0)
     g_own = form_factor(geometry.distance[rows], geometry.cos_incidence[rows])
-    g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)     # eq. 17 at Q
+    g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)  # eq. 17 at Q
     material = geometry.material[rows]
     ambient, T, Lab_des = (np.zeros((rows.size, 3)) for _ in range(3))
     for k, XYZ_des in desired_per_material(luts[own], variant, geometry, options).items():
         sel = material == k
         ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
-        T[sel] = XYZ_des - ambient[sel]                                              # eq. 19
+        T[sel] = XYZ_des - ambient[sel]  # eq. 19
         Lab_des[sel] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
     g = np.stack([g_own, g_other] if own == 0 else [g_other, g_own], axis=1)
     return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des)
@@ -149,8 +150,9 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
         remainder = (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None]
         context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
         u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.backend)
-        close = delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad],
-                        options.metric) <= SOLVED_DELTA_E
+        close = (
+            delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad], options.metric) <= SOLVED_DELTA_E
+        )
         far = ~close
         if options.out_of_gamut != "nearest" and far.any():
             context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)

@@ -44,7 +44,7 @@ import numpy as np
 
 from colorstation.invert import TetraLUT
 from colorstation.split.greedy import fill_in
-from colorstation.split.kernels import MID, SECANT_STEP, project, secant_kernel
+from colorstation.split.kernels import MID, project, secant_kernel
 
 LINEARISATIONS = 20
 """Linearisations at most; the secant iteration gains about a digit per step at first, less
@@ -72,8 +72,9 @@ def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return F, J
 
 
-def search_split(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0,
-                 backend: str = "numba", check=None) -> tuple[np.ndarray, np.ndarray]:
+def search_split(
+    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, backend: str = "numba", check=None
+) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target between two projectors.
 
     Parameters
@@ -113,7 +114,7 @@ def _iterate(tetra, T, g, u, keep, margin, backend, check=None):
     solved = np.zeros(T.shape[0], dtype=bool)
     other = 1 - keep
     active = np.arange(T.shape[0])
-    history = np.full((T.shape[0], STALL_STEPS), np.inf)       # relative residuals of the last steps
+    history = np.full((T.shape[0], STALL_STEPS), np.inf)  # relative residuals of the last steps
     for _ in range(LINEARISATIONS):
         if check is not None:
             check()
@@ -153,8 +154,14 @@ def _project_with_margin(A, b, other, margin):
     if not ok.all():
         bad = np.flatnonzero(~ok)
         w = np.empty((bad.size, 6))
-        project(np.ascontiguousarray(A[bad]), np.ascontiguousarray(b[bad]), np.zeros(6), np.ones(6), w,
-                 np.zeros(bad.size, dtype=bool))
+        project(
+            np.ascontiguousarray(A[bad]),
+            np.ascontiguousarray(b[bad]),
+            np.zeros(6),
+            np.ones(6),
+            w,
+            np.zeros(bad.size, dtype=bool),
+        )
         v[bad] = w
     return v
 

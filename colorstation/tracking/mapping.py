@@ -67,8 +67,7 @@ class BodyMapping:
 
     def __init__(self, offsets: dict[str, tuple[int, Pose]], units_scale: float):
         if not units_scale > 0:
-            raise TrackingError(f"units_scale = {units_scale}", key="units_scale",
-                                expected="metres per scene unit > 0")
+            raise TrackingError(f"units_scale = {units_scale}", key="units_scale", expected="metres per scene unit > 0")
         self.offsets = dict(offsets)
         self.units_scale = float(units_scale)
 
@@ -76,8 +75,11 @@ class BodyMapping:
     def from_scene(cls, scene) -> BodyMapping:
         """Build the mapping from a :class:`colorstation.scene.Scene` (projectors
         whose ``tracking`` is None are static and left out)."""
-        offsets = {name: (spec.tracking.body, spec.tracking.target_to_projector)
-                   for name, spec in scene.projectors.items() if spec.tracking is not None}
+        offsets = {
+            name: (spec.tracking.body, spec.tracking.target_to_projector)
+            for name, spec in scene.projectors.items()
+            if spec.tracking is not None
+        }
         return cls(offsets, scene.units_scale)
 
     @property
@@ -99,8 +101,9 @@ class BodyMapping:
         for name, (body_id, _) in self.offsets.items():
             body = frame.bodies.get(body_id)
             if body is not None:
-                tracks.append(ProjectorTrack(name, body_id, body.quality,
-                                             self.projector_pose(name, body), frame.frame, frame.ts))
+                tracks.append(
+                    ProjectorTrack(name, body_id, body.quality, self.projector_pose(name, body), frame.frame, frame.ts)
+                )
         return tracks
 
     def current(self, receiver: DTrackReceiver, now: float | None = None) -> dict[str, ProjectorTrack | None]:
@@ -115,7 +118,14 @@ class BodyMapping:
             if sample is None:
                 result[name] = None
                 continue
-            result[name] = ProjectorTrack(name, body_id, sample.body.quality,
-                                          self.projector_pose(name, sample.body), sample.frame,
-                                          sample.ts, sample.received, receiver.is_lost(body_id, now))
+            result[name] = ProjectorTrack(
+                name,
+                body_id,
+                sample.body.quality,
+                self.projector_pose(name, sample.body),
+                sample.frame,
+                sample.ts,
+                sample.received,
+                receiver.is_lost(body_id, now),
+            )
         return result

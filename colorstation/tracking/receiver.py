@@ -52,8 +52,7 @@ def parse_host_port(text: str) -> tuple[str, int]:
     """
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or int(port) > 65535:
-        raise TrackingError(f"'{text}' is not HOST:PORT", key="address",
-                            expected="e.g. 127.0.0.1:5000 (port 0…65535)")
+        raise TrackingError(f"'{text}' is not HOST:PORT", key="address", expected="e.g. 127.0.0.1:5000 (port 0…65535)")
     return host, int(port)
 
 
@@ -151,9 +150,16 @@ class DTrackReceiver:
         If the address cannot be bound.
     """
 
-    def __init__(self, host: str, port: int, *, lost_after: float = LOST_AFTER_S,
-                 restart_window: int = RESTART_WINDOW, restart_after: float = RESTART_AFTER_S,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        *,
+        lost_after: float = LOST_AFTER_S,
+        restart_window: int = RESTART_WINDOW,
+        restart_after: float = RESTART_AFTER_S,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.lost_after = lost_after
         self.restart_after = restart_after
         self._clock = clock
@@ -170,8 +176,11 @@ class DTrackReceiver:
             self._socket.bind((host, port))
         except OSError as exc:
             self._socket.close()
-            raise TrackingError(f"cannot listen on {host}:{port}: {exc.strerror or exc}",
-                                key="address", expected="a free local UDP port") from None
+            raise TrackingError(
+                f"cannot listen on {host}:{port}: {exc.strerror or exc}",
+                key="address",
+                expected="a free local UDP port",
+            ) from None
 
     @property
     def address(self) -> tuple[str, int]:
@@ -199,9 +208,12 @@ class DTrackReceiver:
     def _take(self, frame: DTrackFrame, received: float) -> DTrackFrame | None:
         with self._lock:
             s = self._stats
-            changes = dict(datagrams=s.datagrams + 1, junk=s.junk + len(frame.warnings),
-                           ignored=s.ignored + frame.ignored,
-                           last_warning=frame.warnings[-1] if frame.warnings else s.last_warning)
+            changes = dict(
+                datagrams=s.datagrams + 1,
+                junk=s.junk + len(frame.warnings),
+                ignored=s.ignored + frame.ignored,
+                last_warning=frame.warnings[-1] if frame.warnings else s.last_warning,
+            )
             if self._last_accepted is not None and received - self._last_accepted > self.restart_after:
                 self._order.reset()
             accepted = frame.has_content and self._order.accept(frame.frame)
@@ -228,8 +240,7 @@ class DTrackReceiver:
         now = self._clock() if now is None else now
         return sample is None or now - sample.received > self.lost_after
 
-    def start(self, on_frame: Callable[[DTrackFrame], None] | None = None,
-              poll_s: float = 0.05) -> None:
+    def start(self, on_frame: Callable[[DTrackFrame], None] | None = None, poll_s: float = 0.05) -> None:
         """Receive in a background thread until :meth:`close`.
 
         ``on_frame`` is called from that thread with every accepted frame.

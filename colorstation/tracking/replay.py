@@ -88,15 +88,14 @@ def read_trajectory(path: str | Path) -> list[TrajectorySample]:
         except json.JSONDecodeError as exc:
             raise TrackingError(f"not valid JSON: {exc.msg}", file=path, key=key) from None
         except ColorstationError as exc:
-            raise TrackingError(exc.message, file=path, key=f"{key}: {exc.key or 'pose'}",
-                                expected=exc.expected) from None
+            raise TrackingError(
+                exc.message, file=path, key=f"{key}: {exc.key or 'pose'}", expected=exc.expected
+            ) from None
         t, body = data.get("t"), data.get("body")
-        if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float))
-                              or not math.isfinite(t)):
+        if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t)):
             raise TrackingError(f"t = {t!r}", file=path, key=f"{key}: t", expected="seconds, a finite number")
         if body is not None and (isinstance(body, bool) or not isinstance(body, int) or body < 0):
-            raise TrackingError(f"body = {body!r}", file=path, key=f"{key}: body",
-                                expected="a body id, integer ≥ 0")
+            raise TrackingError(f"body = {body!r}", file=path, key=f"{key}: body", expected="a body id, integer ≥ 0")
         samples.append(TrajectorySample(pose, None if t is None else float(t), body))
     return samples
 
@@ -154,9 +153,14 @@ class Packet:
     untracked: tuple[int, ...] = ()
 
 
-def encode_datagram(frame: int, ts: float | None, tracked: dict[int, Pose],
-                    untracked: Sequence[int] = (), quality: float = 1.0,
-                    extra_lines: Sequence[bytes] = ()) -> bytes:
+def encode_datagram(
+    frame: int,
+    ts: float | None,
+    tracked: dict[int, Pose],
+    untracked: Sequence[int] = (),
+    quality: float = 1.0,
+    extra_lines: Sequence[bytes] = (),
+) -> bytes:
     """Encode one DTrack2 ASCII datagram (layout of docs/tracking.md).
 
     Positions are written in mm with 6 decimals (1 nm), matrices column-major
@@ -168,8 +172,9 @@ def encode_datagram(frame: int, ts: float | None, tracked: dict[int, Pose],
     for body_id, pose in sorted(tracked.items()):
         s = pose.position * 1000.0
         b = pose.rotation.T.reshape(9)  # b[i + 3 j] = R[i][j]
-        blocks.append(f"[{body_id} {quality:.3f}][{s[0]:.6f} {s[1]:.6f} {s[2]:.6f} 0 0 0]"
-                      f"[{' '.join(f'{v:.9f}' for v in b)}]")
+        blocks.append(
+            f"[{body_id} {quality:.3f}][{s[0]:.6f} {s[1]:.6f} {s[2]:.6f} 0 0 0][{' '.join(f'{v:.9f}' for v in b)}]"
+        )
     for body_id in sorted(untracked):
         blocks.append(f"[{body_id} -1.000][0 0 0 0 0 0][0 0 0 0 0 0 0 0 0]")
     lines = [f"fr {frame}"]
@@ -180,9 +185,17 @@ def encode_datagram(frame: int, ts: float | None, tracked: dict[int, Pose],
     return "\r\n".join(lines).encode("ascii") + b"\r\n" + b"".join(x + b"\r\n" for x in extra_lines)
 
 
-def plan_packets(frames: Sequence[ReplayFrame], *, rate: float | None = 60.0, loss: float = 0.0,
-                 reorder: float = 0.0, untracked: float = 0.0, junk: float = 0.0,
-                 seed: int | None = None, start_frame: int = 0) -> list[Packet]:
+def plan_packets(
+    frames: Sequence[ReplayFrame],
+    *,
+    rate: float | None = 60.0,
+    loss: float = 0.0,
+    reorder: float = 0.0,
+    untracked: float = 0.0,
+    junk: float = 0.0,
+    seed: int | None = None,
+    start_frame: int = 0,
+) -> list[Packet]:
     """Plan the datagrams of a replay.
 
     Parameters
@@ -244,9 +257,13 @@ def plan_packets(frames: Sequence[ReplayFrame], *, rate: float | None = 60.0, lo
     return packets
 
 
-def send_packets(packets: Sequence[Packet], address: tuple[str, int], *,
-                 clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> int:
+def send_packets(
+    packets: Sequence[Packet],
+    address: tuple[str, int],
+    *,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+) -> int:
     """Send packets over UDP at their ``send_at`` times; returns the number sent.
 
     Raises
@@ -263,6 +280,7 @@ def send_packets(packets: Sequence[Packet], address: tuple[str, int], *,
             try:
                 sock.sendto(packet.data, address)
             except OSError as exc:
-                raise TrackingError(f"cannot send to {address[0]}:{address[1]}: {exc.strerror or exc}",
-                                    key="address") from None
+                raise TrackingError(
+                    f"cannot send to {address[0]}:{address[1]}: {exc.strerror or exc}", key="address"
+                ) from None
     return len(packets)

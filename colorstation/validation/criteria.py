@@ -91,8 +91,14 @@ def describe(values) -> dict:
     v = np.asarray(values, dtype=np.float64).reshape(-1)
     if v.size == 0:
         return {"count": 0, "mean": None, "median": None, "p95": None, "max": None, "std": None}
-    return {"count": int(v.size), "mean": float(v.mean()), "median": float(np.median(v)),
-            "p95": float(np.percentile(v, 95)), "max": float(v.max()), "std": float(v.std())}
+    return {
+        "count": int(v.size),
+        "mean": float(v.mean()),
+        "median": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(v.max()),
+        "std": float(v.std()),
+    }
 
 
 PASSED, EXCEEDED, MISSING = "Nominal tolerance passed", "Nominal tolerance exceeded", "MISSING DATA"
@@ -124,12 +130,20 @@ class Rule:
 RULES = (
     Rule("Average ΔE*76, in gamut, measured vs nominal", "mean", "in_gamut", 2.3, 1.0, "CIE 1976"),
     Rule("Maximum ΔE*76, in gamut, measured vs nominal", "max", "in_gamut", 4.6, 2.3, "CIE 1976"),
-    Rule("Maximum ΔE*76, out of gamut, measured vs predicted", "max", "out_of_gamut", 2.3, 1.0, "CIE 1976",
-         required=False),
+    Rule(
+        "Maximum ΔE*76, out of gamut, measured vs predicted",
+        "max",
+        "out_of_gamut",
+        2.3,
+        1.0,
+        "CIE 1976",
+        required=False,
+    ),
     Rule("Average ΔE00, in gamut, measured vs nominal", "mean", "in_gamut", 1.0, 0.5, "CIE 2000"),
     Rule("Maximum ΔE00, in gamut, measured vs nominal", "max", "in_gamut", 2.0, 1.0, "CIE 2000"),
-    Rule("Maximum ΔE00, out of gamut, measured vs predicted", "max", "out_of_gamut", 1.0, 0.5, "CIE 2000",
-         required=False),
+    Rule(
+        "Maximum ΔE00, out of gamut, measured vs predicted", "max", "out_of_gamut", 1.0, 0.5, "CIE 2000", required=False
+    ),
 )
 
 JND = {"CIE 1976": 2.3, "CIE 2000": 1.0}  # the overview bar turns red above this
@@ -160,8 +174,13 @@ class RuleResult:
     recommended_result: str | None
 
     def to_json(self) -> dict:
-        return {**asdict(self.rule), "count": self.count, "actual": self.actual,
-                "nominal_result": self.nominal_result, "recommended_result": self.recommended_result}
+        return {
+            **asdict(self.rule),
+            "count": self.count,
+            "actual": self.actual,
+            "nominal_result": self.nominal_result,
+            "recommended_result": self.recommended_result,
+        }
 
 
 def evaluate(rules, statistics: dict[str, dict], metric: str) -> list[RuleResult]:
@@ -172,8 +191,15 @@ def evaluate(rules, statistics: dict[str, dict], metric: str) -> list[RuleResult
             continue
         stats = statistics.get(rule.group) or {"count": 0}
         actual = stats.get(rule.statistic) if stats.get("count") else None
-        results.append(RuleResult(rule, int(stats.get("count", 0)), actual, compare(actual, rule.nominal),
-                                  compare(actual, rule.recommended)))
+        results.append(
+            RuleResult(
+                rule,
+                int(stats.get("count", 0)),
+                actual,
+                compare(actual, rule.nominal),
+                compare(actual, rule.recommended),
+            )
+        )
     return results
 
 

@@ -18,10 +18,11 @@ on resume), ``reading`` (``point`` number, ``pixel``, ``t``, ``reading`` as
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -43,12 +44,18 @@ class Aimer(Protocol):
         """Return once the instrument sees ``point`` (``done`` of ``total`` measured so far)."""
 
 
-def session_params(scene: str, variant: str, projector: str, instrument: str, simulate: bool,
-                   points: list[ValidationPoint]) -> dict:
+def session_params(
+    scene: str, variant: str, projector: str, instrument: str, simulate: bool, points: list[ValidationPoint]
+) -> dict:
     """The journal header's parameters: what a resumed run must share (drive RGB to 1e-6)."""
-    return {"scene": scene, "variant": variant, "projector": projector, "instrument": instrument,
-            "simulate": simulate,
-            "points": [{"pixel": list(p.pixel), "rgb": [round(x, 6) for x in p.rgb]} for p in points]}
+    return {
+        "scene": scene,
+        "variant": variant,
+        "projector": projector,
+        "instrument": instrument,
+        "simulate": simulate,
+        "points": [{"pixel": list(p.pixel), "rgb": [round(x, 6) for x in p.rgb]} for p in points],
+    }
 
 
 @dataclass(frozen=True)
@@ -64,15 +71,21 @@ class SessionOutcome:
 def _replay(journal: Journal, params: dict) -> dict[int, Reading]:
     header = journal.records[0]
     if header.get("type") != "header" or header.get("format") != FORMAT or header.get("version") != VERSION:
-        raise ValidationError("not a colorstation validation journal", file=journal.path, key="line 1",
-                              expected=f"a {FORMAT} version {VERSION} header; use a new --session")
+        raise ValidationError(
+            "not a colorstation validation journal",
+            file=journal.path,
+            key="line 1",
+            expected=f"a {FORMAT} version {VERSION} header; use a new --session",
+        )
     stored = header.get("params", {})
     differ = [k for k in params if stored.get(k) != params[k]]
     if differ:
-        raise ValidationError(f"session was started with other parameters ({', '.join(differ)} differ)",
-                              file=journal.path, key="--session",
-                              expected="the same scene, variant, projector, instrument and points, "
-                                       "or a new --session directory")
+        raise ValidationError(
+            f"session was started with other parameters ({', '.join(differ)} differ)",
+            file=journal.path,
+            key="--session",
+            expected="the same scene, variant, projector, instrument and points, or a new --session directory",
+        )
     readings: dict[int, Reading] = {}
     for n, record in enumerate(journal.records[1:], start=2):
         if record.get("type") != "reading":
@@ -81,15 +94,24 @@ def _replay(journal: Journal, params: dict) -> dict[int, Reading]:
             number = int(record["point"])
             reading = Reading.from_json(record["reading"])
         except (KeyError, TypeError, ValueError, InstrumentError) as exc:
-            raise ValidationError(f"journal record is incomplete ({exc})", file=journal.path, key=f"line {n}",
-                                  expected="records written by colorstation validate") from None
+            raise ValidationError(
+                f"journal record is incomplete ({exc})",
+                file=journal.path,
+                key=f"line {n}",
+                expected="records written by colorstation validate",
+            ) from None
         readings.setdefault(number, reading)  # a point is measured once; the first reading stands
     return readings
 
 
-def run_session(directory: str | Path, params: dict, points: list[ValidationPoint], instrument: Instrument,
-                aimer: Aimer, progress: Callable[[ValidationPoint, Reading, int, int], None] | None = None
-                ) -> SessionOutcome:
+def run_session(
+    directory: str | Path,
+    params: dict,
+    points: list[ValidationPoint],
+    instrument: Instrument,
+    aimer: Aimer,
+    progress: Callable[[ValidationPoint, Reading, int, int], None] | None = None,
+) -> SessionOutcome:
     """Measure every point that the journal in ``directory`` does not hold yet.
 
     Parameters
@@ -105,8 +127,15 @@ def run_session(directory: str | Path, params: dict, points: list[ValidationPoin
         if journal.records:
             readings = _replay(journal, params)
         else:
-            journal.append({"type": "header", "format": FORMAT, "version": VERSION,
-                            "created": datetime.now().isoformat(timespec="seconds"), "params": params})
+            journal.append(
+                {
+                    "type": "header",
+                    "format": FORMAT,
+                    "version": VERSION,
+                    "created": datetime.now().isoformat(timespec="seconds"),
+                    "params": params,
+                }
+            )
             readings = {}
         pending = [p for p in points if p.index not in readings]
         resumed_from = len(points) - len(pending)
@@ -115,9 +144,15 @@ def run_session(directory: str | Path, params: dict, points: list[ValidationPoin
                 for k, point in enumerate(pending):
                     aimer.aim(point, resumed_from + k, len(points))
                     reading = instrument.measure()
-                    journal.append({"type": "reading", "point": point.index, "pixel": list(point.pixel),
-                                    "t": datetime.now().isoformat(timespec="milliseconds"),
-                                    "reading": reading.to_json()})
+                    journal.append(
+                        {
+                            "type": "reading",
+                            "point": point.index,
+                            "pixel": list(point.pixel),
+                            "t": datetime.now().isoformat(timespec="milliseconds"),
+                            "reading": reading.to_json(),
+                        }
+                    )
                     readings[point.index] = reading
                     if progress is not None:
                         progress(point, reading, resumed_from + k + 1, len(points))
@@ -202,4 +237,3 @@ class SimulatedProjection:
 
     def aim(self, point: ValidationPoint, done: int, total: int) -> None:
         self.sink.set_spectrum(WAVELENGTHS, self.radiance(point))
-

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame
 from colorstation.errors import ColorstationError
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame
 from colorstation.solve.pixels import PixelGeometry
 
 GAMUT_CLASSES = {MASK_IN_GAMUT: "in_gamut", MASK_FALLBACK: "out_of_gamut", MASK_OVERLAP: "overlap"}
@@ -84,7 +84,8 @@ def _surface_edges(geometry: PixelGeometry) -> np.ndarray:
     edges = np.zeros((h, w), dtype=bool)
     for axis in (0, 1):
         step = np.abs(np.diff(depth, axis=axis)) > DEPTH_STEP * np.fmin(
-            np.delete(depth, 0, axis=axis), np.delete(depth, -1, axis=axis))
+            np.delete(depth, 0, axis=axis), np.delete(depth, -1, axis=axis)
+        )
         if axis == 0:
             edges[1:] |= step
             edges[:-1] |= step
@@ -121,8 +122,15 @@ def _allocate(sizes: list[int], n: int) -> list[int]:
     return counts.tolist()
 
 
-def choose_points(frame: ProjectorFrame, geometry: PixelGeometry, material_names, n: int, *,
-                  seed: int = SEED, margin: int | None = None) -> list[ValidationPoint]:
+def choose_points(
+    frame: ProjectorFrame,
+    geometry: PixelGeometry,
+    material_names,
+    n: int,
+    *,
+    seed: int = SEED,
+    margin: int | None = None,
+) -> list[ValidationPoint]:
     """``n`` stratified, seeded points over the compensable surface of every material.
 
     Parameters
@@ -154,8 +162,11 @@ def choose_points(frame: ProjectorFrame, geometry: PixelGeometry, material_names
             eligible.append(np.stack([u, v], axis=1))
     total = sum(len(e) for e in eligible)
     if total < n:
-        raise ValidationError(f"only {total} pixels lie {margin} px inside the object's compensable regions",
-                              key="--points", expected=f"fewer points than {n}, or --pixels")
+        raise ValidationError(
+            f"only {total} pixels lie {margin} px inside the object's compensable regions",
+            key="--points",
+            expected=f"fewer points than {n}, or --pixels",
+        )
     rng = np.random.default_rng(seed)
     chosen = []
     for uv, count in zip(eligible, _allocate([len(e) for e in eligible], n)):
@@ -172,16 +183,18 @@ def parse_pixels(text: str) -> list[tuple[int, int]]:
         try:
             u, v = (int(x) for x in item.split(","))
         except ValueError:
-            raise ValidationError(f"{item.strip()!r} is not a pixel", key="--pixels",
-                                  expected="u,v;u,v… in integer pixels, e.g. 700,525;310,400") from None
+            raise ValidationError(
+                f"{item.strip()!r} is not a pixel",
+                key="--pixels",
+                expected="u,v;u,v… in integer pixels, e.g. 700,525;310,400",
+            ) from None
         pixels.append((u, v))
     if not pixels:
         raise ValidationError("no pixels given", key="--pixels", expected="u,v;u,v…")
     return pixels
 
 
-def points_at_pixels(frame: ProjectorFrame, geometry: PixelGeometry, material_names,
-                     pixels) -> list[ValidationPoint]:
+def points_at_pixels(frame: ProjectorFrame, geometry: PixelGeometry, material_names, pixels) -> list[ValidationPoint]:
     """Validation points at the given pixels (each must light the compensable surface)."""
     h, w = geometry.height, geometry.width
     row_of = np.full(h * w, -1, dtype=np.int64)
@@ -191,19 +204,34 @@ def points_at_pixels(frame: ProjectorFrame, geometry: PixelGeometry, material_na
     points = []
     for number, (u, v) in enumerate(pixels, start=1):
         if not (0 <= u < w and 0 <= v < h):
-            raise ValidationError(f"pixel ({u}, {v}) is outside the {w}×{h} image", key="--pixels",
-                                  expected=f"0 ≤ u < {w} and 0 ≤ v < {h}")
+            raise ValidationError(
+                f"pixel ({u}, {v}) is outside the {w}×{h} image",
+                key="--pixels",
+                expected=f"0 ≤ u < {w} and 0 ≤ v < {h}",
+            )
         flat = v * w + u
         row = row_of[flat]
         if row < 0 or mask[flat] == MASK_OFF:
-            raise ValidationError(f"pixel ({u}, {v}) does not light the object's compensable surface",
-                                  key="--pixels", expected="a pixel on the object (mask class 1, 2 or 3)")
-        points.append(ValidationPoint(
-            number, (int(u), int(v)), tuple(float(x) for x in geometry.point[row]),
-            str(material_names[geometry.material[row]]), GAMUT_CLASSES[int(mask[flat])],
-            tuple(float(x) for x in rgb[flat]), tuple(float(x) for x in frame.desired_Lab.reshape(-1, 3)[flat]),
-            tuple(float(x) for x in frame.achieved_Lab.reshape(-1, 3)[flat]), float(geometry.distance[row]),
-            float(geometry.cos_incidence[row]), tuple(float(x) for x in geometry.normal[row])))
+            raise ValidationError(
+                f"pixel ({u}, {v}) does not light the object's compensable surface",
+                key="--pixels",
+                expected="a pixel on the object (mask class 1, 2 or 3)",
+            )
+        points.append(
+            ValidationPoint(
+                number,
+                (int(u), int(v)),
+                tuple(float(x) for x in geometry.point[row]),
+                str(material_names[geometry.material[row]]),
+                GAMUT_CLASSES[int(mask[flat])],
+                tuple(float(x) for x in rgb[flat]),
+                tuple(float(x) for x in frame.desired_Lab.reshape(-1, 3)[flat]),
+                tuple(float(x) for x in frame.achieved_Lab.reshape(-1, 3)[flat]),
+                float(geometry.distance[row]),
+                float(geometry.cos_incidence[row]),
+                tuple(float(x) for x in geometry.normal[row]),
+            )
+        )
     return points
 
 

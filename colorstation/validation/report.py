@@ -17,18 +17,43 @@ import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
 from colorstation.spectra import colour
-from colorstation.validation.criteria import (JND, METRIC_LABELS, RULES, delta_LCH_CIE1976, describe, evaluate,
-                                              verdict)
+from colorstation.validation.criteria import JND, METRIC_LABELS, RULES, delta_LCH_CIE1976, describe, evaluate, verdict
 from colorstation.validation.plan import ValidationPoint
 
 FORMAT = "colorstation-validation-report"
 VERSION = 1
 BAR_PX_PER_DE = 10  # as DisplayCAL's overview
 BAR_MAX_PX = 300
-CSV_FIELDS = ("index", "u", "v", "x", "y", "z", "material", "gamut", "R", "G", "B", "nominal_L", "nominal_a",
-              "nominal_b", "predicted_L", "predicted_a", "predicted_b", "measured_X", "measured_Y", "measured_Z",
-              "measured_L", "measured_a", "measured_b", "delta_L", "delta_C", "delta_H", "delta_E",
-              "delta_E_predicted")
+CSV_FIELDS = (
+    "index",
+    "u",
+    "v",
+    "x",
+    "y",
+    "z",
+    "material",
+    "gamut",
+    "R",
+    "G",
+    "B",
+    "nominal_L",
+    "nominal_a",
+    "nominal_b",
+    "predicted_L",
+    "predicted_a",
+    "predicted_b",
+    "measured_X",
+    "measured_Y",
+    "measured_Z",
+    "measured_L",
+    "measured_a",
+    "measured_b",
+    "delta_L",
+    "delta_C",
+    "delta_H",
+    "delta_E",
+    "delta_E_predicted",
+)
 
 
 def Lab_to_sRGB_hex(Lab: np.ndarray, XYZ_n: np.ndarray) -> list[str]:
@@ -44,8 +69,9 @@ def Lab_to_sRGB_hex(Lab: np.ndarray, XYZ_n: np.ndarray) -> list[str]:
     return ["#" + "".join(f"{int(round(255 * c)):02x}" for c in rgb) for rgb in RGB]
 
 
-def evaluate_points(points: list[ValidationPoint], readings: dict, observer: str, XYZ_n: np.ndarray,
-                    metric: str) -> list[dict]:
+def evaluate_points(
+    points: list[ValidationPoint], readings: dict, observer: str, XYZ_n: np.ndarray, metric: str
+) -> list[dict]:
     """One dict per point: the plan's fields plus measured XYZ (cd/m²) and Lab and the differences.
 
     The reading's spectrum (resampled to the working shape) is integrated
@@ -65,11 +91,21 @@ def evaluate_points(points: list[ValidationPoint], readings: dict, observer: str
     rows = []
     for k, p in enumerate(points):
         reading = readings[p.index]
-        rows.append({**p.to_json(), "measured_XYZ": XYZ[k].tolist(), "measured_Lab": Lab[k].tolist(),
-                     "delta_L": float(dLCH[k, 0]), "delta_C": float(dLCH[k, 1]), "delta_H": float(dLCH[k, 2]),
-                     "delta_E": float(dE[k]), "delta_E_predicted": float(dE_pred[k]),
-                     "nominal_sRGB": swatch_nominal[k], "measured_sRGB": swatch_measured[k],
-                     "reading_status": reading.status})
+        rows.append(
+            {
+                **p.to_json(),
+                "measured_XYZ": XYZ[k].tolist(),
+                "measured_Lab": Lab[k].tolist(),
+                "delta_L": float(dLCH[k, 0]),
+                "delta_C": float(dLCH[k, 1]),
+                "delta_H": float(dLCH[k, 2]),
+                "delta_E": float(dE[k]),
+                "delta_E_predicted": float(dE_pred[k]),
+                "nominal_sRGB": swatch_nominal[k],
+                "measured_sRGB": swatch_measured[k],
+                "reading_status": reading.status,
+            }
+        )
     return rows
 
 
@@ -77,28 +113,46 @@ def build_report(rows: list[dict], metric: str, info: dict) -> dict:
     """The whole report as JSON-ready data: ``info`` plus points, statistics, criteria and result."""
     in_gamut = [r["delta_E"] for r in rows if r["gamut"] != "out_of_gamut"]
     outside = [r["delta_E_predicted"] for r in rows if r["gamut"] == "out_of_gamut"]
-    statistics = {"in_gamut": describe(in_gamut), "out_of_gamut": describe(outside),
-                  "all": describe([r["delta_E"] for r in rows])}
+    statistics = {
+        "in_gamut": describe(in_gamut),
+        "out_of_gamut": describe(outside),
+        "all": describe([r["delta_E"] for r in rows]),
+    }
     results = evaluate(RULES, statistics, metric)
-    return {"format": FORMAT, "version": VERSION, **info, "metric": metric, "metric_label": METRIC_LABELS[metric],
-            "tolerance": JND[metric], "points": rows, "statistics": statistics,
-            "criteria": [r.to_json() for r in results], "result": verdict(results)}
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        **info,
+        "metric": metric,
+        "metric_label": METRIC_LABELS[metric],
+        "tolerance": JND[metric],
+        "points": rows,
+        "statistics": statistics,
+        "criteria": [r.to_json() for r in results],
+        "result": verdict(results),
+    }
 
 
 def _bar(delta: float, tolerance: float) -> dict:
     """The overview bar: 10 px per ΔE unit (capped), hue green → red up to the tolerance, red beyond."""
     ratio = delta / tolerance
     hue = 0.0 if ratio > 1 else 120.0 * (1.0 - ratio)
-    return {"width": round(min(BAR_PX_PER_DE * delta, BAR_MAX_PX), 1), "colour": f"hsl({hue:.0f}, 85%, 42%)",
-            "over": bool(ratio > 1)}
+    return {
+        "width": round(min(BAR_PX_PER_DE * delta, BAR_MAX_PX), 1),
+        "colour": f"hsl({hue:.0f}, 85%, 42%)",
+        "over": bool(ratio > 1),
+    }
 
 
 def render_html(report: dict) -> str:
     """``report.html``: self-contained (inline CSS, no scripts, no external assets)."""
     import jinja2
 
-    env = jinja2.Environment(loader=jinja2.PackageLoader("colorstation.validation", "templates"),
-                             autoescape=jinja2.select_autoescape(["html", "j2"]), undefined=jinja2.StrictUndefined)
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("colorstation.validation", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        undefined=jinja2.StrictUndefined,
+    )
     bars = [_bar(r["delta_E"], report["tolerance"]) for r in report["points"]]
     return env.get_template("report.html.j2").render(report=report, bars=bars, fmt=_fmt)
 
@@ -108,9 +162,23 @@ def _fmt(value, digits: int = 2) -> str:
 
 
 def _csv_row(r: dict) -> list:
-    return [r["index"], *r["pixel"], *r["point"], r["material"], r["gamut"], *r["rgb"], *r["nominal_Lab"],
-            *r["predicted_Lab"], *r["measured_XYZ"], *r["measured_Lab"], r["delta_L"], r["delta_C"],
-            r["delta_H"], r["delta_E"], r["delta_E_predicted"]]
+    return [
+        r["index"],
+        *r["pixel"],
+        *r["point"],
+        r["material"],
+        r["gamut"],
+        *r["rgb"],
+        *r["nominal_Lab"],
+        *r["predicted_Lab"],
+        *r["measured_XYZ"],
+        *r["measured_Lab"],
+        r["delta_L"],
+        r["delta_C"],
+        r["delta_H"],
+        r["delta_E"],
+        r["delta_E_predicted"],
+    ]
 
 
 def write_report(directory: str | Path, report: dict) -> dict[str, Path]:

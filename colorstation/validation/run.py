@@ -14,19 +14,40 @@ from datetime import datetime
 from pathlib import Path
 
 from colorstation.colorimetry import spectral_to_XYZ
-from colorstation.solve.frame import ProjectorFrame, SolveOptions
 from colorstation.instruments.base import Instrument
 from colorstation.poses import Pose
+from colorstation.solve.frame import ProjectorFrame, SolveOptions
 from colorstation.station import Station
 from colorstation.validation.criteria import metric_name
-from colorstation.validation.measure import (Aimer, SessionOutcome, SimulatedProjection, SpectrumInstrument,
-                                             run_session, session_params)
-from colorstation.validation.plan import (SEED, ValidationError, ValidationPoint, choose_points, default_margin,
-                                          points_at_pixels, write_plan)
+from colorstation.validation.measure import (
+    Aimer,
+    SessionOutcome,
+    SimulatedProjection,
+    SpectrumInstrument,
+    run_session,
+    session_params,
+)
+from colorstation.validation.plan import (
+    SEED,
+    ValidationError,
+    ValidationPoint,
+    choose_points,
+    default_margin,
+    points_at_pixels,
+    write_plan,
+)
 from colorstation.validation.report import build_report, evaluate_points, write_report
 
-LUT_KEYWORDS = ("CREATED", "INSTRUMENT", "INSTRUMENT_MODEL", "INSTRUMENT_IDENTITY", "DESCRIPTOR", "SIMULATED",
-                "MEASUREMENT_PIXEL", "REPEATS")
+LUT_KEYWORDS = (
+    "CREATED",
+    "INSTRUMENT",
+    "INSTRUMENT_MODEL",
+    "INSTRUMENT_IDENTITY",
+    "DESCRIPTOR",
+    "SIMULATED",
+    "MEASUREMENT_PIXEL",
+    "REPEATS",
+)
 
 
 @dataclass(frozen=True)
@@ -40,10 +61,19 @@ class ValidationResult:
     points: list[ValidationPoint]
 
 
-def plan_points(station: Station, variant: str, projector: str, *, points: int | None = None, pixels=None,
-                out_of_gamut: str = "black", seed: int = SEED, margin: int | None = None,
-                pose: Pose | None = None, lightness: tuple[float, float] = (1.0, 0.0)
-                ) -> tuple[ProjectorFrame, list[ValidationPoint]]:
+def plan_points(
+    station: Station,
+    variant: str,
+    projector: str,
+    *,
+    points: int | None = None,
+    pixels=None,
+    out_of_gamut: str = "black",
+    seed: int = SEED,
+    margin: int | None = None,
+    pose: Pose | None = None,
+    lightness: tuple[float, float] = (1.0, 0.0),
+) -> tuple[ProjectorFrame, list[ValidationPoint]]:
     """Solve ``variant`` at full resolution and choose the validation points (``points`` N, or ``pixels``).
 
     ``pose`` is the projector's pose (default: the scene's; the app passes the tracked or
@@ -51,14 +81,23 @@ def plan_points(station: Station, variant: str, projector: str, *, points: int |
     """
     scene = station.scene
     if projector not in scene.projectors:
-        raise ValidationError(f"unknown projector {projector!r}", file=scene.source, key="--projector",
-                              expected="one of " + ", ".join(sorted(scene.projectors)))
+        raise ValidationError(
+            f"unknown projector {projector!r}",
+            file=scene.source,
+            key="--projector",
+            expected="one of " + ", ".join(sorted(scene.projectors)),
+        )
     if variant not in scene.variants:
-        raise ValidationError(f"unknown variant {variant!r}", file=scene.source, key="--variant",
-                              expected="one of " + ", ".join(sorted(scene.variants)))
+        raise ValidationError(
+            f"unknown variant {variant!r}",
+            file=scene.source,
+            key="--variant",
+            expected="one of " + ", ".join(sorted(scene.variants)),
+        )
     if (points is None) == (pixels is None):
-        raise ValidationError("give either a number of points or pixels", key="--points",
-                              expected="--points N or --pixels u,v;u,v…")
+        raise ValidationError(
+            "give either a number of points or pixels", key="--points", expected="--points N or --pixels u,v;u,v…"
+        )
     if points is not None and (not isinstance(points, int) or points < 1):
         raise ValidationError(f"{points!r} validation points", key="--points", expected="an integer N ≥ 1")
     geometry = station.geometry(projector, pose)
@@ -69,8 +108,16 @@ def plan_points(station: Station, variant: str, projector: str, *, points: int |
     return frame, choose_points(frame, geometry, scene.material_names, points, seed=seed, margin=margin)
 
 
-def simulated_instrument(scene, model=None, *, projector: str | None = None, instrument_model: str | None = None,
-                         gain: float = 1.0, noise: float = 0.0, seed: int = 0):
+def simulated_instrument(
+    scene,
+    model=None,
+    *,
+    projector: str | None = None,
+    instrument_model: str | None = None,
+    gain: float = 1.0,
+    noise: float = 0.0,
+    seed: int = 0,
+):
     """``--simulate``: an instrument, its aimer and a ``stop()`` to call when done.
 
     ``model`` is the :class:`~colorstation.simulate.projector.ProjectorModel`
@@ -98,34 +145,77 @@ def simulated_instrument(scene, model=None, *, projector: str | None = None, ins
     return instrument, SimulatedProjection(scene, model, simulator), simulator.stop
 
 
-def _info(station: Station, variant: str, projector: str, instrument: Instrument, simulate: bool,
-          out_of_gamut: str, outcome: SessionOutcome, session: Path, plan: dict) -> dict:
+def _info(
+    station: Station,
+    variant: str,
+    projector: str,
+    instrument: Instrument,
+    simulate: bool,
+    out_of_gamut: str,
+    outcome: SessionOutcome,
+    session: Path,
+    plan: dict,
+) -> dict:
     scene = station.scene
     lut = scene.projectors[projector].lut
     a = scene.ambient
     identities = {r.identity for r in outcome.readings.values() if r.identity}
     return {
-        "scene": str(Path(scene.source).resolve()), "scene_name": scene.name, "variant": variant,
-        "projector": projector, "observer": scene.observer,
+        "scene": str(Path(scene.source).resolve()),
+        "scene_name": scene.name,
+        "variant": variant,
+        "projector": projector,
+        "observer": scene.observer,
         "reference_white_XYZ": [float(x) for x in scene.white.XYZ_n],
-        "lut": {"file": str(lut.source), "created": lut.keywords.get("CREATED"),
-                "keywords": {k: lut.keywords[k] for k in LUT_KEYWORDS if k in lut.keywords}},
-        "instrument": {"model": instrument.model, "label": instrument.label, "simulated": simulate,
-                       "identity": sorted(identities)},
-        "out_of_gamut": out_of_gamut, "date": datetime.now().isoformat(timespec="seconds"),
-        "ambient": {"illuminance_up_lux": float(spectral_to_XYZ(a.irradiance, scene.observer)[1]),
-                    "up": [float(x) for x in a.up], "floor_ratio": float(a.floor_ratio)},
+        "lut": {
+            "file": str(lut.source),
+            "created": lut.keywords.get("CREATED"),
+            "keywords": {k: lut.keywords[k] for k in LUT_KEYWORDS if k in lut.keywords},
+        },
+        "instrument": {
+            "model": instrument.model,
+            "label": instrument.label,
+            "simulated": simulate,
+            "identity": sorted(identities),
+        },
+        "out_of_gamut": out_of_gamut,
+        "date": datetime.now().isoformat(timespec="seconds"),
+        "ambient": {
+            "illuminance_up_lux": float(spectral_to_XYZ(a.irradiance, scene.observer)[1]),
+            "up": [float(x) for x in a.up],
+            "floor_ratio": float(a.floor_ratio),
+        },
         "plan": plan,
-        "session": {"directory": str(session), "measured_now": outcome.measured_now,
-                    "resumed_from": outcome.resumed_from, "dropped": outcome.dropped},
+        "session": {
+            "directory": str(session),
+            "measured_now": outcome.measured_now,
+            "resumed_from": outcome.resumed_from,
+            "dropped": outcome.dropped,
+        },
     }
 
 
-def validate(station: Station, variant: str, projector: str, out: str | Path, instrument: Instrument,
-             aimer: Aimer, *, points: int | None = None, pixels=None, metric: str = "de76",
-             out_of_gamut: str = "black", session: str | Path | None = None, seed: int = SEED,
-             margin: int | None = None, simulate: bool = False, progress=None, pose: Pose | None = None,
-             lightness: tuple[float, float] = (1.0, 0.0), on_plan=None) -> ValidationResult:
+def validate(
+    station: Station,
+    variant: str,
+    projector: str,
+    out: str | Path,
+    instrument: Instrument,
+    aimer: Aimer,
+    *,
+    points: int | None = None,
+    pixels=None,
+    metric: str = "de76",
+    out_of_gamut: str = "black",
+    session: str | Path | None = None,
+    seed: int = SEED,
+    margin: int | None = None,
+    simulate: bool = False,
+    progress=None,
+    pose: Pose | None = None,
+    lightness: tuple[float, float] = (1.0, 0.0),
+    on_plan=None,
+) -> ValidationResult:
     """Run (or resume) a validation and write its report into ``out``; ``pose`` and
     ``lightness`` as for :func:`plan_points`; ``on_plan(frame, points)`` is called once the
     image is solved and the points chosen, before the first reading (the app shows the image).
@@ -138,28 +228,55 @@ def validate(station: Station, variant: str, projector: str, out: str | Path, in
     metric = metric_name(metric)
     out = Path(out)
     session = Path(session) if session is not None else out
-    frame, chosen = plan_points(station, variant, projector, points=points, pixels=pixels,
-                                out_of_gamut=out_of_gamut, seed=seed, margin=margin, pose=pose,
-                                lightness=lightness)
+    frame, chosen = plan_points(
+        station,
+        variant,
+        projector,
+        points=points,
+        pixels=pixels,
+        out_of_gamut=out_of_gamut,
+        seed=seed,
+        margin=margin,
+        pose=pose,
+        lightness=lightness,
+    )
     if on_plan is not None:
         on_plan(frame, chosen)
     geometry_size = (frame.mask.shape[1], frame.mask.shape[0])
-    plan = {"points_requested": points, "pixels_given": pixels is not None, "seed": seed,
-            "margin_px": default_margin(*geometry_size) if margin is None else margin}
-    write_plan(out / "plan.json", chosen, {"scene": str(station.scene.source), "variant": variant,
-                                           "projector": projector, "units_scale_m": station.scene.units_scale,
-                                           **plan})
+    plan = {
+        "points_requested": points,
+        "pixels_given": pixels is not None,
+        "seed": seed,
+        "margin_px": default_margin(*geometry_size) if margin is None else margin,
+    }
+    write_plan(
+        out / "plan.json",
+        chosen,
+        {
+            "scene": str(station.scene.source),
+            "variant": variant,
+            "projector": projector,
+            "units_scale_m": station.scene.units_scale,
+            **plan,
+        },
+    )
     from colorstation.io.outputs import write_projector_outputs
 
     write_projector_outputs(out, frame)
-    params = session_params(str(Path(station.scene.source).resolve()), variant, projector, instrument.model,
-                            simulate, chosen)
+    params = session_params(
+        str(Path(station.scene.source).resolve()), variant, projector, instrument.model, simulate, chosen
+    )
     outcome = run_session(session, params, chosen, instrument, aimer, progress)
     rows = evaluate_points(chosen, outcome.readings, station.scene.observer, station.scene.white.XYZ_n, metric)
     info = _info(station, variant, projector, instrument, simulate, out_of_gamut, outcome, session, plan)
     used = pose or station.scene.projectors[projector].pose
-    info.update(pose={"given": pose is not None, "position": [float(x) for x in used.position],
-                      "rotation": [[float(x) for x in row] for row in used.rotation]},
-                lightness={"S_g": float(lightness[0]), "A_g": float(lightness[1])})
+    info.update(
+        pose={
+            "given": pose is not None,
+            "position": [float(x) for x in used.position],
+            "rotation": [[float(x) for x in row] for row in used.rotation],
+        },
+        lightness={"S_g": float(lightness[0]), "A_g": float(lightness[1])},
+    )
     report = build_report(rows, metric, info)
     return ValidationResult(report, write_report(out, report), outcome, frame, chosen)

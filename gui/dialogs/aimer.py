@@ -39,8 +39,12 @@ def draw_marker(image: QImage, pixel: tuple[int, int], number: int) -> QImage:
     """
     marked = image.copy()
     u, v = pixel[0] + 0.5, pixel[1] + 0.5  # the centre of the pixel
-    arms = [((u - MARKER_ARM, v), (u - MARKER_GAP, v)), ((u + MARKER_GAP, v), (u + MARKER_ARM, v)),
-            ((u, v - MARKER_ARM), (u, v - MARKER_GAP)), ((u, v + MARKER_GAP), (u, v + MARKER_ARM))]
+    arms = [
+        ((u - MARKER_ARM, v), (u - MARKER_GAP, v)),
+        ((u + MARKER_GAP, v), (u + MARKER_ARM, v)),
+        ((u, v - MARKER_ARM), (u, v - MARKER_GAP)),
+        ((u, v + MARKER_GAP), (u, v + MARKER_ARM)),
+    ]
     p = QPainter(marked)
     p.setRenderHint(QPainter.RenderHint.Antialiasing)
     font = QFont()

@@ -17,12 +17,22 @@ import argparse
 from dataclasses import dataclass, fields, replace
 
 from PyQt6.QtCore import pyqtSignal
-from PyQt6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
-                             QProgressBar, QPushButton, QSpinBox, QVBoxLayout)
+from PyQt6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QProgressBar,
+    QPushButton,
+    QSpinBox,
+    QVBoxLayout,
+)
 
 from colorstation.instruments.base import MODELS
-from gui.outputs.patch_display import QtPatchDisplay
 from gui.dialogs.session import SessionDialog, SessionThread
+from gui.outputs.patch_display import QtPatchDisplay
 
 
 @dataclass(frozen=True)
@@ -53,7 +63,7 @@ class MeasureSetup:
     spotread_mode: str = "emissive"
 
     @classmethod
-    def from_args(cls, args) -> "MeasureSetup":
+    def from_args(cls, args) -> MeasureSetup:
         return cls(**{f.name: getattr(args, f.name) for f in fields(cls) if hasattr(args, f.name)})
 
     def namespace(self) -> argparse.Namespace:
@@ -132,22 +142,39 @@ class MeasureThread(SessionThread):
             raise MeasurementError("no grid", key="--grid", expected="--grid N or --nodes LIST")
         nodes = uniform_nodes(args.grid) if args.grid is not None else (parse_percent_list(args.nodes, "--nodes"),) * 3
         name, pixel, surface, scene_path = _scene_context(args)
-        params = SessionParams(nodes, args.instrument, repeat=args.repeat, drift_every=args.drift_every,
-                               projector=name, scene=scene_path, measurement_pixel=pixel, simulate=args.simulate)
+        params = SessionParams(
+            nodes,
+            args.instrument,
+            repeat=args.repeat,
+            drift_every=args.drift_every,
+            projector=name,
+            scene=scene_path,
+            measurement_pixel=pixel,
+            simulate=args.simulate,
+        )
         options = driver_options(args.instrument, args)
         simulator, display, port = None, self.display, args.port
         if args.simulate:
             from colorstation.simulate.measure import simulated_station
 
-            simulator, sim_display, port, sim_options = simulated_station(args.instrument, surface,
-                                                                          patch_seconds=args.patch_seconds)
+            simulator, sim_display, port, sim_options = simulated_station(
+                args.instrument, surface, patch_seconds=args.patch_seconds
+            )
             options.update(sim_options)
             display = _BothDisplays(self.display, sim_display)
         try:
-            instrument = _WatchedInstrument(open_instrument(args.instrument, port, timeout_s=args.timeout,
-                                                            **options), self.reading.emit)
-            self.session = MeasurementSession(args.session, params, instrument, display, settle_s=args.settle,
-                                              progress=self.progressed.emit, on_drift=self.drifted.emit)
+            instrument = _WatchedInstrument(
+                open_instrument(args.instrument, port, timeout_s=args.timeout, **options), self.reading.emit
+            )
+            self.session = MeasurementSession(
+                args.session,
+                params,
+                instrument,
+                display,
+                settle_s=args.settle,
+                progress=self.progressed.emit,
+                on_drift=self.drifted.emit,
+            )
             if self._stop_requested:
                 self.session.request_stop()
             return self.session.run()
@@ -181,9 +208,15 @@ class MeasureWindow(SessionDialog):
         self.simulate = QCheckBox("simulated projector and instrument")
         self.simulate.setChecked(s.simulate)
         form = QFormLayout()
-        for label, widget in (("Instrument", self.instrument), ("Port", self.port), ("Session", self.session_dir),
-                              ("Grid nodes", self.grid), ("Nodes", self.nodes), ("Patch screen", self.screen),
-                              ("", self.simulate)):
+        for label, widget in (
+            ("Instrument", self.instrument),
+            ("Port", self.port),
+            ("Session", self.session_dir),
+            ("Grid nodes", self.grid),
+            ("Nodes", self.nodes),
+            ("Patch screen", self.screen),
+            ("", self.simulate),
+        ):
             form.addRow(label, widget)
         self.bar = QProgressBar(minimum=0, maximum=100, value=0)
         self.patches, self.per_patch, self.left = QLabel("patches —"), QLabel("— per patch"), QLabel("— left")
@@ -207,10 +240,16 @@ class MeasureWindow(SessionDialog):
     def current_setup(self) -> MeasureSetup:
         """The setup with the form's values."""
         nodes = self.nodes.text().strip() or None
-        return replace(self.setup, instrument=self.instrument.currentText(), port=self.port.text().strip() or None,
-                       session=self.session_dir.text().strip(), grid=None if nodes else self.grid.value(),
-                       nodes=nodes, screen=None if self.screen.value() < 0 else self.screen.value(),
-                       simulate=self.simulate.isChecked())
+        return replace(
+            self.setup,
+            instrument=self.instrument.currentText(),
+            port=self.port.text().strip() or None,
+            session=self.session_dir.text().strip(),
+            grid=None if nodes else self.grid.value(),
+            nodes=nodes,
+            screen=None if self.screen.value() < 0 else self.screen.value(),
+            simulate=self.simulate.isChecked(),
+        )
 
     def start(self) -> None:
         """Start (or resume) the session in the worker thread."""
@@ -258,8 +297,10 @@ class MeasureWindow(SessionDialog):
         self.last_Y.setText(f"last Y {float(reading.XYZ[1]):.5g} cd/m² ({reading.status})")
 
     def _on_drift(self, d) -> None:
-        self.drift.setText(f"drift after {d.after_patches} patches: white Y {d.Y:.5g} cd/m², "
-                           f"ΔY {d.delta_Y_percent:+.3f} %, Δxy {d.delta_xy:.5f}")
+        self.drift.setText(
+            f"drift after {d.after_patches} patches: white Y {d.Y:.5g} cd/m², "
+            f"ΔY {d.delta_Y_percent:+.3f} %, Δxy {d.delta_xy:.5f}"
+        )
 
     def _on_success(self, result) -> None:
         self.result = result

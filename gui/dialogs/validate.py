@@ -19,12 +19,22 @@ from typing import Any
 
 from PyQt6.QtCore import QUrl, pyqtSignal
 from PyQt6.QtGui import QDesktopServices, QKeySequence
-from PyQt6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QHBoxLayout, QLabel, QLineEdit,
-                             QProgressBar, QPushButton, QSpinBox, QVBoxLayout)
+from PyQt6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QProgressBar,
+    QPushButton,
+    QSpinBox,
+    QVBoxLayout,
+)
 
 from colorstation.instruments.base import MODELS
-from gui.dialogs.session import SessionDialog, SessionThread
 from gui.dialogs.aimer import QtAimer, ValidationStopped
+from gui.dialogs.session import SessionDialog, SessionThread
 
 OUT_OF_GAMUT = ("black", "clip", "nearest")
 
@@ -61,7 +71,7 @@ class ValidateSetup:
     lightness: tuple[float, float] = (1.0, 0.0)
 
     @classmethod
-    def from_args(cls, args) -> "ValidateSetup":
+    def from_args(cls, args) -> ValidateSetup:
         """From ``colorstation validate-gui``'s options (without ``--out``: :func:`default_out`)."""
         values = {f.name: getattr(args, f.name) for f in fields(cls) if getattr(args, f.name, None) is not None}
         values.setdefault("out", default_out(args.scene, args.variant, args.projector))
@@ -101,8 +111,9 @@ class ValidateThread(SessionThread):
 
         s = self.setup
         if not s.simulate and not (s.instrument and s.port):
-            raise ValidationError("no instrument port", key="--port", expected="an instrument and its port, "
-                                                                                "or Simulate")
+            raise ValidationError(
+                "no instrument port", key="--port", expected="an instrument and its port, or Simulate"
+            )
         if not s.out:
             raise ValidationError("no output directory", key="--out", expected="a directory for the report")
         if self.station is None:
@@ -110,8 +121,9 @@ class ValidateThread(SessionThread):
         if s.simulate:
             instrument, inner, _ = simulated_instrument(self.station.scene, projector=s.projector)  # in-process
         else:
-            instrument = open_instrument(s.instrument, s.port, timeout_s=s.timeout,
-                                         **driver_options(s.instrument, s))  # the setup has the CLI's names
+            instrument = open_instrument(
+                s.instrument, s.port, timeout_s=s.timeout, **driver_options(s.instrument, s)
+            )  # the setup has the CLI's names
             inner = None
         scene, metric = self.station.scene, metric_name(s.metric)
 
@@ -122,10 +134,22 @@ class ValidateThread(SessionThread):
             outside = row["gamut"] == "out_of_gamut"  # judged against the engine's prediction
             self.measured.emit(point, done, total, row["delta_E_predicted" if outside else "delta_E"], outside)
 
-        return validate(self.station, s.variant, s.projector, s.out, instrument, self.aimer, points=s.points,
-                        metric=s.metric, out_of_gamut=s.out_of_gamut, simulate=s.simulate, progress=progress,
-                        pose=s.pose, lightness=s.lightness,
-                        on_plan=lambda frame, _: self.aimer.prepare(s.projector, drive_image(frame), inner, s.pause))
+        return validate(
+            self.station,
+            s.variant,
+            s.projector,
+            s.out,
+            instrument,
+            self.aimer,
+            points=s.points,
+            metric=s.metric,
+            out_of_gamut=s.out_of_gamut,
+            simulate=s.simulate,
+            progress=progress,
+            pose=s.pose,
+            lightness=s.lightness,
+            on_plan=lambda frame, _: self.aimer.prepare(s.projector, drive_image(frame), inner, s.pause),
+        )
 
 
 class ValidateWindow(SessionDialog):
@@ -161,10 +185,17 @@ class ValidateWindow(SessionDialog):
         self.screen = QSpinBox(minimum=-1, maximum=16, value=-1 if s.screen is None else s.screen)
         self.screen.setSpecialValueText("last screen")
         form = QFormLayout()
-        self._fields = (("Instrument", self.instrument), ("Port", self.port), ("", self.simulate),
-                        ("", self.pause), ("Points", self.points), ("Metric", self.metric),
-                        ("Out of gamut", self.out_of_gamut), ("Output directory", self.out_dir),
-                        ("Projector screen", self.screen))
+        self._fields = (
+            ("Instrument", self.instrument),
+            ("Port", self.port),
+            ("", self.simulate),
+            ("", self.pause),
+            ("Points", self.points),
+            ("Metric", self.metric),
+            ("Out of gamut", self.out_of_gamut),
+            ("Output directory", self.out_dir),
+            ("Projector screen", self.screen),
+        )
         for label, widget in self._fields:
             form.addRow(label, widget)
         self.where = QLabel("—")
@@ -200,10 +231,18 @@ class ValidateWindow(SessionDialog):
 
     def current_setup(self) -> ValidateSetup:
         """The setup with the form's values."""
-        return replace(self.setup, instrument=self.instrument.currentText(), port=self.port.text().strip() or None,
-                       simulate=self.simulate.isChecked(), pause=self.pause.isChecked(), points=self.points.value(),
-                       metric=self.metric.currentText(), out_of_gamut=self.out_of_gamut.currentText(),
-                       out=self.out_dir.text().strip(), screen=None if self.screen.value() < 0 else self.screen.value())
+        return replace(
+            self.setup,
+            instrument=self.instrument.currentText(),
+            port=self.port.text().strip() or None,
+            simulate=self.simulate.isChecked(),
+            pause=self.pause.isChecked(),
+            points=self.points.value(),
+            metric=self.metric.currentText(),
+            out_of_gamut=self.out_of_gamut.currentText(),
+            out=self.out_dir.text().strip(),
+            screen=None if self.screen.value() < 0 else self.screen.value(),
+        )
 
     def start(self) -> None:
         """Start (or resume) the validation in the worker thread."""
@@ -253,9 +292,11 @@ class ValidateWindow(SessionDialog):
     def _on_aiming(self, point, done: int, total: int) -> None:
         x, y, z = point.point
         L, a, b = point.nominal_Lab
-        self.where.setText(f"point {point.index} ({done + 1} of {total}): pixel {point.pixel[0]}, {point.pixel[1]} · "
-                           f"({x:.4f}, {y:.4f}, {z:.4f}) on {point.material} ({point.gamut.replace('_', ' ')}) · "
-                           f"nominal L*a*b* {L:.1f} {a:.1f} {b:.1f}")
+        self.where.setText(
+            f"point {point.index} ({done + 1} of {total}): pixel {point.pixel[0]}, {point.pixel[1]} · "
+            f"({x:.4f}, {y:.4f}, {z:.4f}) on {point.material} ({point.gamut.replace('_', ' ')}) · "
+            f"nominal L*a*b* {L:.1f} {a:.1f} {b:.1f}"
+        )
         self.show_status("aim the instrument at the marker, then Measure" if self.aimer.pause else "measuring…")
         self.bar.setMaximum(total)
         self.bar.setValue(done)
@@ -263,13 +304,17 @@ class ValidateWindow(SessionDialog):
     def _on_measured(self, point, done: int, total: int, delta: float, vs_predicted: bool) -> None:
         self.bar.setValue(done)
         self.done_label.setText(f"points {done} / {total}")
-        self.last_label.setText(f"last ΔE {delta:.2f} (point {point.index}, "
-                                + ("out of gamut: vs predicted)" if vs_predicted else "vs nominal)"))
+        self.last_label.setText(
+            f"last ΔE {delta:.2f} (point {point.index}, "
+            + ("out of gamut: vs predicted)" if vs_predicted else "vs nominal)")
+        )
         if not vs_predicted:
             self._deltas.append(delta)
         if self._deltas:
-            self.stats_label.setText(f"in gamut this run: mean ΔE {sum(self._deltas) / len(self._deltas):.2f}, "
-                                     f"max {max(self._deltas):.2f} ({len(self._deltas)} points)")
+            self.stats_label.setText(
+                f"in gamut this run: mean ΔE {sum(self._deltas) / len(self._deltas):.2f}, "
+                f"max {max(self._deltas):.2f} ({len(self._deltas)} points)"
+            )
 
     def _on_success(self, result) -> None:
         self.result = result
@@ -278,11 +323,14 @@ class ValidateWindow(SessionDialog):
         total = len(report["points"])
         self.bar.setMaximum(total)
         self.bar.setValue(total)
-        self.done_label.setText(f"points {total} / {total} ({outcome.resumed_from} from earlier runs, "
-                                f"{outcome.measured_now} now)")
+        self.done_label.setText(
+            f"points {total} / {total} ({outcome.resumed_from} from earlier runs, {outcome.measured_now} now)"
+        )
         if stats["mean"] is not None:
-            self.stats_label.setText(f"in gamut: mean {report['metric_label']} {stats['mean']:.2f}, "
-                                     f"max {stats['max']:.2f} ({stats['count']} points)")
+            self.stats_label.setText(
+                f"in gamut: mean {report['metric_label']} {stats['mean']:.2f}, "
+                f"max {stats['max']:.2f} ({stats['count']} points)"
+            )
         passed = report["result"]["passed"]
         self.verdict.setStyleSheet("color: #3a3; font-weight: bold;" if passed else "color: #d33; font-weight: bold;")
         self.verdict.setText(("passed" if passed else "failed") + ": " + " · ".join(report["result"]["lines"]))

@@ -15,8 +15,7 @@ import numpy as np
 
 from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF, MASK_OVERLAP
 
-DISPLAY_MODES = {"appearance": "Appearance (achieved colour)", "drive": "Projector drive RGB",
-                 "heatmap": "ΔE heat map"}
+DISPLAY_MODES = {"appearance": "Appearance (achieved colour)", "drive": "Projector drive RGB", "heatmap": "ΔE heat map"}
 BACKGROUND = np.array([58, 61, 66], np.uint8)  # off the object: a neutral grey, not black
 FALLBACK_COLOUR = np.array([255, 0, 200], np.uint8)  # magenta: no paint looks like it
 OVERLAP_COLOUR = np.array([0, 220, 255], np.uint8)
@@ -28,10 +27,26 @@ _BRADFORD = np.array([[0.8951, 0.2664, -0.1614], [-0.7502, 1.7135, 0.0367], [0.0
 _XYZ_TO_SRGB = np.array([[3.2406, -1.5372, -0.4986], [-0.9689, 1.8758, 0.0415], [0.0557, -0.2040, 1.0570]])
 _D65 = np.array([0.95047, 1.0, 1.08883])
 # Inferno control points (matplotlib, CC0), sampled evenly: dark for ΔE 0, yellow at the top.
-_INFERNO = np.array([[0, 0, 4], [40, 11, 84], [101, 21, 110], [159, 42, 99], [212, 72, 66],
-                     [245, 125, 21], [250, 193, 39], [252, 255, 164]], float)
-HEAT_LUT = np.stack([np.interp(np.linspace(0, 1, 256), np.linspace(0, 1, len(_INFERNO)), _INFERNO[:, c])
-                     for c in range(3)], axis=1).round().astype(np.uint8)
+_INFERNO = np.array(
+    [
+        [0, 0, 4],
+        [40, 11, 84],
+        [101, 21, 110],
+        [159, 42, 99],
+        [212, 72, 66],
+        [245, 125, 21],
+        [250, 193, 39],
+        [252, 255, 164],
+    ],
+    float,
+)
+HEAT_LUT = (
+    np.stack(
+        [np.interp(np.linspace(0, 1, 256), np.linspace(0, 1, len(_INFERNO)), _INFERNO[:, c]) for c in range(3)], axis=1
+    )
+    .round()
+    .astype(np.uint8)
+)
 
 
 @lru_cache(maxsize=8)
@@ -136,7 +151,7 @@ def base_image(frame, mode: str, XYZ_n, de_max: float = DEFAULT_DE_MAX) -> np.nd
 def region_edge(region: np.ndarray) -> np.ndarray:
     """Pixels of ``region`` (h, w) bool with a 4-neighbour outside it (or at the border)."""
     padded = np.pad(region, 1, constant_values=False)
-    interior = (padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:])
+    interior = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
     return region & ~interior
 
 
@@ -153,8 +168,9 @@ def _hatch(shape: tuple[int, int], period: int) -> np.ndarray:
     return stripes
 
 
-def compose(frame, mode: str, XYZ_n: np.ndarray, scale: float = 1.0, overlay: bool = True,
-            de_max: float = DEFAULT_DE_MAX) -> np.ndarray:
+def compose(
+    frame, mode: str, XYZ_n: np.ndarray, scale: float = 1.0, overlay: bool = True, de_max: float = DEFAULT_DE_MAX
+) -> np.ndarray:
     """The 2D view's image: ``mode`` plus, with ``overlay``, out-of-gamut pixels hatched
     (not in heat-map mode, whose colours already say it) and outlined, overlap outlined.
 
@@ -194,6 +210,10 @@ def pixel_readout(frame, u: int, v: int) -> dict | None:
     h, w = frame.mask.shape
     if not (0 <= u < w and 0 <= v < h):
         return None
-    return {"mask": int(frame.mask[v, u]), "desired_Lab": frame.desired_Lab[v, u].astype(float),
-            "achieved_Lab": frame.achieved_Lab[v, u].astype(float), "rgb": frame.rgb[v, u].astype(float),
-            "delta_E": float(frame.delta_E[v, u])}
+    return {
+        "mask": int(frame.mask[v, u]),
+        "desired_Lab": frame.desired_Lab[v, u].astype(float),
+        "achieved_Lab": frame.achieved_Lab[v, u].astype(float),
+        "rgb": frame.rgb[v, u].astype(float),
+        "delta_E": float(frame.delta_E[v, u]),
+    }

@@ -13,8 +13,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from colorstation.solve.frame import SolveOptions
 from colorstation.poses import Pose
+from colorstation.solve.frame import SolveOptions
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,19 @@ class PairJob:
     def view(self, name: str) -> SolveJob:
         """The job as seen from projector ``name`` (one of ``names``)."""
         partner = self.names[1] if name == self.names[0] else self.names[0]
-        return SolveJob(self.station, name, self.kind, self.variant, self.options, self.poses[name], self.scale,
-                        self.pose_stamps[name], self.submitted, self.names, self.pose_stamps[partner])
+        return SolveJob(
+            self.station,
+            name,
+            self.kind,
+            self.variant,
+            self.options,
+            self.poses[name],
+            self.scale,
+            self.pose_stamps[name],
+            self.submitted,
+            self.names,
+            self.pose_stamps[partner],
+        )
 
 
 @dataclass(frozen=True)
@@ -119,8 +130,7 @@ def solve_job(job: SolveJob, cache: dict, clock=time.monotonic) -> SolvedFrame:
     return SolvedFrame(job, frame, geometry, stats, clock(), (time.perf_counter() - t0) * 1e3)
 
 
-def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None,
-               clock=time.monotonic) -> list[SolvedFrame]:
+def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None, clock=time.monotonic) -> list[SolvedFrame]:
     """Solve both projectors of ``job`` together; one :class:`SolvedFrame` per projector.
 
     ``split_solver`` has the signature of ``colorstation.split.overlap.solve_overlapping``
@@ -129,14 +139,22 @@ def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None,
     () → bool stops the solve between its stages (``SolveCancelled``).
     """
     t0 = time.perf_counter()
-    geometries = {name: cached_geometry(job.station, name, job.poses[name], job.scale, cache)
-                  for name in job.names}
-    frames = split_solver(job.station, job.names, job.variant, job.options, dict(job.poses), scale=job.scale,
-                          geometries=geometries, cancelled=cancelled)
+    geometries = {name: cached_geometry(job.station, name, job.poses[name], job.scale, cache) for name in job.names}
+    frames = split_solver(
+        job.station,
+        job.names,
+        job.variant,
+        job.options,
+        dict(job.poses),
+        scale=job.scale,
+        geometries=geometries,
+        cancelled=cancelled,
+    )
     stats = {name: frames[name].stats() for name in job.names}
     solve_ms, now = (time.perf_counter() - t0) * 1e3, clock()
-    return [SolvedFrame(job.view(name), frames[name], geometries[name], stats[name], now, solve_ms)
-            for name in job.names]
+    return [
+        SolvedFrame(job.view(name), frames[name], geometries[name], stats[name], now, solve_ms) for name in job.names
+    ]
 
 
 def choose_pair(names) -> tuple[str, str] | None:
@@ -151,5 +169,7 @@ def pair_note(names) -> str | None:
     names = list(names)
     if len(names) <= 2:
         return None
-    return (f"{len(names)} projectors: {names[0]} and {names[1]} are split where they overlap, "
-            f"{', '.join(names[2:])} solved alone (the split is defined for two)")
+    return (
+        f"{len(names)} projectors: {names[0]} and {names[1]} are split where they overlap, "
+        f"{', '.join(names[2:])} solved alone (the split is defined for two)"
+    )

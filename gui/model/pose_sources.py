@@ -109,8 +109,7 @@ class TrackingSource:
     def __init__(self, scene, address: str, lost_after: float = LOST_AFTER_S):
         self.mapping = BodyMapping.from_scene(scene)
         if not self.mapping.projectors:
-            raise TrackingError("no projector has a [tracking] entry", file=scene.source,
-                                key="projectors.*.tracking")
+            raise TrackingError("no projector has a [tracking] entry", file=scene.source, key="projectors.*.tracking")
         host, port = parse_host_port(address)
         self.receiver = DTrackReceiver(host, port, lost_after=lost_after)
         self.receiver.start()

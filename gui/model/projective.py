@@ -94,13 +94,17 @@ class Projection:
     distortion: tuple[float, float, float, float, float]
 
     @classmethod
-    def of(cls, spec_intrinsics, solved) -> "Projection":
+    def of(cls, spec_intrinsics, solved) -> Projection:
         """The projection of ``solved`` (a SolvedFrame), whose projector has full-resolution
         ``spec_intrinsics`` (:class:`colorstation.geometry.camera.Intrinsics`)."""
         intr = scaled_intrinsics(spec_intrinsics, solved.job.scale)
         pose = solved.job.pose
-        return cls(pose.rotation.T.copy(), pose.position.copy(), (intr.fx, intr.fy, intr.cx, intr.cy),
-                   tuple(float(k) for k in intr.distortion))
+        return cls(
+            pose.rotation.T.copy(),
+            pose.position.copy(),
+            (intr.fx, intr.fy, intr.cx, intr.cy),
+            tuple(float(k) for k in intr.distortion),
+        )
 
     def pixels(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (n, 2) and ray distance (n,) of world ``points`` (n, 3): the
@@ -118,8 +122,9 @@ class Projection:
         uv[device[:, 2] <= 0] = np.nan
         return uv, np.linalg.norm(device, axis=1)
 
-    def lights(self, distance: np.ndarray, points: np.ndarray, normals: np.ndarray,
-               tolerance: float = DEPTH_TOLERANCE_PX) -> np.ndarray:
+    def lights(
+        self, distance: np.ndarray, points: np.ndarray, normals: np.ndarray, tolerance: float = DEPTH_TOLERANCE_PX
+    ) -> np.ndarray:
         """Which world ``points`` (n, 3) with unit ``normals`` (n, 3) the frame lights (n,)
         bool, by the shader's rule: the point falls in a pixel of ``distance`` (h, w), the
         hit-distance image, and its range is that pixel's hit distance within ``tolerance``

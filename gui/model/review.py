@@ -16,9 +16,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-from colorstation.solve.frame import SolveOptions
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose
+from colorstation.solve.frame import SolveOptions
 from gui.model.events import Events, RateMeter
 from gui.model.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
 from gui.model.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
@@ -62,8 +62,16 @@ class ProjectorState:
         if solved is None or self.partner is None:
             return None
         job = solved.job
-        return solved if (job.pair is not None and job.pose_stamp == self.pose_stamp
-                          and job.partner_stamp == self.partner.pose_stamp and self.matches_settings(job)) else None
+        return (
+            solved
+            if (
+                job.pair is not None
+                and job.pose_stamp == self.pose_stamp
+                and job.partner_stamp == self.partner.pose_stamp
+                and self.matches_settings(job)
+            )
+            else None
+        )
 
     def display_frame(self) -> SolvedFrame | None:
         """The frame to show. Split with a partner: the current full-resolution split, else the
@@ -75,13 +83,16 @@ class ProjectorState:
         if self.partner is not None:
             return self.split_frame("full") or self.split_frame("split") or preview
         full = self.frames.get("full")
-        if (full is not None and full.job.pair is None
-                and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp)):
+        if (
+            full is not None
+            and full.job.pair is None
+            and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp)
+        ):
             return full
         return preview
 
     def status(self) -> str:
-        """"tracking lost", "solving" (nothing to show yet), "live" (trajectory or tracking) or "ready"."""
+        """ "tracking lost", "solving" (nothing to show yet), "live" (trajectory or tracking) or "ready"."""
         if self.tracking_lost:
             return "tracking lost"
         if self.display_frame() is None:
@@ -149,8 +160,19 @@ class StationModel:
 
     def __init__(self, clock: Callable[[], float] = time.monotonic):
         self.clock = clock
-        self.events = Events("station", "variant", "options", "preview_scale", "pose", "source",
-                             "tracking", "frame", "request", "split", "error")
+        self.events = Events(
+            "station",
+            "variant",
+            "options",
+            "preview_scale",
+            "pose",
+            "source",
+            "tracking",
+            "frame",
+            "request",
+            "split",
+            "error",
+        )
         self.station = None
         self.variant: str | None = None
         self.options = SolveOptions()  # black out of gamut (paper, engine default)
@@ -177,24 +199,33 @@ class StationModel:
         if not scene.variants:
             raise ColorstationError("the scene has no variants", file=scene.source, key="variants")
         if variant is not None and variant not in scene.variants:
-            raise ColorstationError(f"unknown variant {variant!r}", file=scene.source, key="variants",
-                                    expected=f"one of {sorted(scene.variants)}")
+            raise ColorstationError(
+                f"unknown variant {variant!r}",
+                file=scene.source,
+                key="variants",
+                expected=f"one of {sorted(scene.variants)}",
+            )
         self.station = station
         self.variant = variant or (self.variant if self.variant in scene.variants else next(iter(scene.variants)))
         now = self.clock()
         self.projectors = {
-            name: ProjectorState(name, spec.pose, spec.pose,
-                                 None if spec.tracking is None else spec.tracking.body, pose_stamp=now,
-                                 matches_settings=self._matches_settings)
-            for name, spec in scene.projectors.items()}
+            name: ProjectorState(
+                name,
+                spec.pose,
+                spec.pose,
+                None if spec.tracking is None else spec.tracking.body,
+                pose_stamp=now,
+                matches_settings=self._matches_settings,
+            )
+            for name, spec in scene.projectors.items()
+        }
         self._link_pair()
         self.events.station.emit(station)
         self._request_all()
 
     def set_variant(self, variant: str) -> None:
         if self.scene is None or variant not in self.scene.variants:
-            raise ColorstationError(f"unknown variant {variant!r}", key="variant",
-                                    expected="a variant of the scene")
+            raise ColorstationError(f"unknown variant {variant!r}", key="variant", expected="a variant of the scene")
         if variant != self.variant:
             self.variant = variant
             self.events.variant.emit(variant)
@@ -231,8 +262,9 @@ class StationModel:
             raise ColorstationError(f"unknown pose source {source!r}", expected=" | ".join(POSE_SOURCES))
         state = self.projectors[name]
         if source == "tracking" and state.tracked_body is None:
-            raise ColorstationError(f"projector {name!r} has no tracking body", file=self.scene.source,
-                                    key=f"projectors.{name}.tracking")
+            raise ColorstationError(
+                f"projector {name!r} has no tracking body", file=self.scene.source, key=f"projectors.{name}.tracking"
+            )
         if source == state.source:
             return
         state.source = source
@@ -277,13 +309,31 @@ class StationModel:
             states = [self.projectors[n] for n in pair]
             if all(s.tracking_lost for s in states):
                 return None
-            return PairJob(self.station, pair, kind, self.variant, self.options, {s.name: s.pose for s in states},
-                           self._scale(kind), {s.name: s.pose_stamp for s in states}, self.clock())
+            return PairJob(
+                self.station,
+                pair,
+                kind,
+                self.variant,
+                self.options,
+                {s.name: s.pose for s in states},
+                self._scale(kind),
+                {s.name: s.pose_stamp for s in states},
+                self.clock(),
+            )
         state = self.projectors[name]
         if state.tracking_lost or kind == "split":
             return None
-        return SolveJob(self.station, name, kind, self.variant, self.options, state.pose, self._scale(kind),
-                        state.pose_stamp, self.clock())
+        return SolveJob(
+            self.station,
+            name,
+            kind,
+            self.variant,
+            self.options,
+            state.pose,
+            self._scale(kind),
+            state.pose_stamp,
+            self.clock(),
+        )
 
     def expects(self, job: SolveJob | PairJob) -> bool:
         """Whether a job fits the split setting: a pair job for :attr:`split_pair`, a single
@@ -298,8 +348,12 @@ class StationModel:
         kept, or the projector is frozen); announces ``frame``."""
         job = solved.job
         state = self.projectors.get(job.projector)
-        if (state is None or state.tracking_lost or not self._matches_settings(job)
-                or job.pair != self._pair_for(job.projector, job.kind)):
+        if (
+            state is None
+            or state.tracking_lost
+            or not self._matches_settings(job)
+            or job.pair != self._pair_for(job.projector, job.kind)
+        ):
             return False
         current = state.frames.get(job.kind)
         if current is not None and _older(job, current.job):
@@ -321,8 +375,12 @@ class StationModel:
         return 1.0 if kind == "full" else self.preview_scale
 
     def _matches_settings(self, job: SolveJob) -> bool:
-        return (job.station is self.station and job.variant == self.variant and job.options == self.options
-                and job.scale == self._scale(job.kind))
+        return (
+            job.station is self.station
+            and job.variant == self.variant
+            and job.options == self.options
+            and job.scale == self._scale(job.kind)
+        )
 
     def _pair_for(self, name: str, kind: str) -> tuple[str, str] | None:
         """The pair that solves ``kind`` of projector ``name``, or None (solved alone)."""

@@ -117,8 +117,9 @@ def frustum(intrinsics, pose, depth: float) -> np.ndarray:
     (pinhole; distortion is small at the corners for this purpose)."""
     w, h = intrinsics.width, intrinsics.height
     corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
-    rays = np.column_stack([(corners[:, 0] - intrinsics.cx) / intrinsics.fx,
-                            (corners[:, 1] - intrinsics.cy) / intrinsics.fy, np.ones(4)])
+    rays = np.column_stack(
+        [(corners[:, 0] - intrinsics.cx) / intrinsics.fx, (corners[:, 1] - intrinsics.cy) / intrinsics.fy, np.ones(4)]
+    )
     world = pose.position + depth * rays @ pose.rotation.T
     return np.vstack([pose.position, world])
 
@@ -134,8 +135,9 @@ def splat_radius(spacing: float, depth: float, focal_px: float) -> int:
     return int(np.clip(np.ceil((1.5 * pixels + 1) / 2), 1, MAX_RADIUS))
 
 
-def splat(image: np.ndarray, zbuffer: np.ndarray, xy: np.ndarray, depth: np.ndarray,
-          colours: np.ndarray, radius: int) -> None:
+def splat(
+    image: np.ndarray, zbuffer: np.ndarray, xy: np.ndarray, depth: np.ndarray, colours: np.ndarray, radius: int
+) -> None:
     """Draw square splats of side ``2·radius − 1`` into ``image`` (h, w, 4) uint8 through the
     depth buffer ``zbuffer`` (h·w,) float (inf = empty): the nearest splat wins, across calls."""
     h, w = image.shape[:2]

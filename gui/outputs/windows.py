@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from PyQt6.QtCore import QPointF, QRectF, Qt
 from PyQt6.QtGui import QColor, QGuiApplication, QImage, QLinearGradient, QPainter, QPen
-from PyQt6.QtWidgets import (QCheckBox, QComboBox, QGridLayout, QLabel, QPushButton, QWidget)
+from PyQt6.QtWidgets import QCheckBox, QComboBox, QGridLayout, QLabel, QPushButton, QWidget
 
-from gui.outputs.fullscreen import FullScreenWindow
 from gui.model.imaging import drive_image
+from gui.outputs.fullscreen import FullScreenWindow
 from gui.views import qimage
 
 
@@ -46,8 +46,11 @@ def test_pattern(width: int, height: int, measurement_pixel=None) -> QImage:
         gradient.setColorAt(1, QColor(colour))
         p.fillRect(QRectF(width * 0.1, height * 0.7 + i * bar_h, width * 0.8, bar_h), gradient)
     p.setPen(QColor("white"))
-    p.drawText(QRectF(0, height * 0.2, width, 40), Qt.AlignmentFlag.AlignCenter,
-               f"{width} × {height} px — every grid line 1 px, border on the outermost pixels")
+    p.drawText(
+        QRectF(0, height * 0.2, width, 40),
+        Qt.AlignmentFlag.AlignCenter,
+        f"{width} × {height} px — every grid line 1 px, border on the outermost pixels",
+    )
     p.end()
     return image
 
@@ -120,8 +123,7 @@ class OutputsPanel(QWidget):
         self.rows.clear()
         for r, (name, spec) in enumerate(station.scene.projectors.items()):
             intr = spec.intrinsics
-            self.windows[name] = ProjectorOutputWindow(name, intr.width, intr.height,
-                                                       spec.lut.measurement_pixel)
+            self.windows[name] = ProjectorOutputWindow(name, intr.width, intr.height, spec.lut.measurement_pixel)
             screen, show, pattern, note = QComboBox(), QPushButton("Show"), QCheckBox("Test pattern"), QLabel()
             show.setCheckable(True)
             show.setToolTip("Full screen on the chosen screen (F11 toggles all, Esc in the window hides it)")

@@ -12,8 +12,8 @@ from PyQt6.QtCore import QObject, QTimer, pyqtSignal
 from PyQt6.QtWidgets import QInputDialog, QMessageBox
 
 from colorstation.errors import ColorstationError
-from gui.remote.server import DEFAULT_PORT, RemoteError, RemoteServer, parse_address
 from gui.remote.protocol import Command, apply_command, state_message, variant_swatches
+from gui.remote.server import DEFAULT_PORT, RemoteError, RemoteServer, parse_address
 
 STATE_MS = 500  # frame statistics and rates reach the tablets at most twice a second
 
@@ -86,9 +86,12 @@ def remote_dialog(window) -> None:
     """View → Tablet remote…: start the remote on an address the user gives (default
     ``:8765``) unless it runs, then show its URL. ``window`` is the :class:`gui.app.MainWindow`."""
     if window.remote is None:
-        address, ok = QInputDialog.getText(window, "Tablet remote",
-                                           "Listen on HOST:PORT (no host: every interface of this machine)",
-                                           text=f":{DEFAULT_PORT}")
+        address, ok = QInputDialog.getText(
+            window,
+            "Tablet remote",
+            "Listen on HOST:PORT (no host: every interface of this machine)",
+            text=f":{DEFAULT_PORT}",
+        )
         if not ok:
             return
         try:
@@ -98,6 +101,8 @@ def remote_dialog(window) -> None:
             return
     remote = window.remote
     QMessageBox.information(
-        window, "Tablet remote",
+        window,
+        "Tablet remote",
         f"Open {remote.url} on the tablet (same network).\n{remote.connected} tablet(s) connected.\n\n"
-        "The remote has no authentication: run it on the review room's network only.")
+        "The remote has no authentication: run it on the review room's network only.",
+    )

@@ -142,22 +142,31 @@ def projector_state(model, name: str) -> dict:
     stats = None if solved is None else solved.stats
     status = state.status()
     de = None if stats is None else stats["fallback_delta_E"]
-    return {"name": name, "status": status,
-            "in_gamut": None if stats is None else _round(stats["in_gamut_fraction"], 4),
-            "fallback_delta_E": None if de is None else {k: _round(de[k], 2) for k in ("mean", "p95", "max")},
-            "overlay_fps": round(model.rate(name, "preview"), 1), "image_fps": round(model.rate(name, "full"), 1)}
+    return {
+        "name": name,
+        "status": status,
+        "in_gamut": None if stats is None else _round(stats["in_gamut_fraction"], 4),
+        "fallback_delta_E": None if de is None else {k: _round(de[k], 2) for k in ("mean", "p95", "max")},
+        "overlay_fps": round(model.rate(name, "preview"), 1),
+        "image_fps": round(model.rate(name, "full"), 1),
+    }
 
 
 def state_message(model, swatches: dict[str, str]) -> dict:
     """The ``state`` message of ``model`` (a StationModel, read on the UI thread);
     ``swatches`` from :func:`variant_swatches` of its scene. The server adds ``clients``."""
     scene = model.scene
-    return {"type": "state", "scene": None if scene is None else scene.name,
-            "variants": [] if scene is None else [{"name": v, "swatch": swatches.get(v)} for v in scene.variants],
-            "variant": model.variant, "out_of_gamut": model.options.out_of_gamut,
-            "out_of_gamut_modes": list(MODES), "lightness_offset": model.options.lightness_offset,
-            "lightness_offset_range": list(LIGHTNESS_OFFSET_RANGE),
-            "projectors": [projector_state(model, name) for name in model.projectors]}
+    return {
+        "type": "state",
+        "scene": None if scene is None else scene.name,
+        "variants": [] if scene is None else [{"name": v, "swatch": swatches.get(v)} for v in scene.variants],
+        "variant": model.variant,
+        "out_of_gamut": model.options.out_of_gamut,
+        "out_of_gamut_modes": list(MODES),
+        "lightness_offset": model.options.lightness_offset,
+        "lightness_offset_range": list(LIGHTNESS_OFFSET_RANGE),
+        "projectors": [projector_state(model, name) for name in model.projectors],
+    }
 
 
 def error_message(message: str) -> str:

@@ -47,8 +47,11 @@ def parse_address(text: str) -> tuple[str, int]:
     Raises :class:`RemoteError` when the port is missing or not 0…65535."""
     host, sep, port = text.strip().rpartition(":")
     if not sep or not port.isdigit() or int(port) > 65535:
-        raise RemoteError(f"{text!r} is not HOST:PORT", key="--remote",
-                          expected=f"e.g. :{DEFAULT_PORT} (all interfaces) or 192.168.1.20:{DEFAULT_PORT}")
+        raise RemoteError(
+            f"{text!r} is not HOST:PORT",
+            key="--remote",
+            expected=f"e.g. :{DEFAULT_PORT} (all interfaces) or 192.168.1.20:{DEFAULT_PORT}",
+        )
     return host.strip("[]"), int(port)
 
 
@@ -79,8 +82,14 @@ class RemoteServer:
     number of connected tablets changes; ``page``: the HTML file served at ``/``.
     """
 
-    def __init__(self, host: str, port: int, on_command: Callable[[object, Command], None],
-                 on_clients: Callable[[int], None] = lambda n: None, page: Path = PAGE):
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        on_command: Callable[[object, Command], None],
+        on_clients: Callable[[int], None] = lambda n: None,
+        page: Path = PAGE,
+    ):
         self.host, self.port = host, port
         self.on_command, self.on_clients = on_command, on_clients
         self._page = page.read_bytes()
@@ -112,11 +121,17 @@ class RemoteServer:
             error, self._error = self._error, None
             where = f"port {self.port} on {self.host or 'all interfaces'}"
             if isinstance(error, OSError) and error.errno == errno.EADDRINUSE:
-                raise RemoteError(f"port {self.port} is already in use (another program or station listens "
-                                  f"on {self.host or 'some interface'})", key="--remote",
-                                  expected=f"a free TCP port, e.g. --remote :{self.port + 1}") from None
-            raise RemoteError(f"cannot listen on {where}: {getattr(error, 'strerror', None) or error}",
-                              key="--remote", expected="a local address and a free TCP port") from None
+                raise RemoteError(
+                    f"port {self.port} is already in use (another program or station listens "
+                    f"on {self.host or 'some interface'})",
+                    key="--remote",
+                    expected=f"a free TCP port, e.g. --remote :{self.port + 1}",
+                ) from None
+            raise RemoteError(
+                f"cannot listen on {where}: {getattr(error, 'strerror', None) or error}",
+                key="--remote",
+                expected="a local address and a free TCP port",
+            ) from None
 
     def publish(self, state: dict) -> None:
         """Make ``state`` (a JSON-ready ``state`` message) current and send it to every tablet;
@@ -156,8 +171,15 @@ class RemoteServer:
 
     async def _serve(self) -> None:
         self._stopping = asyncio.Event()
-        async with serve(self._handle, self.host or None, self.port, process_request=self._http,
-                         max_size=MAX_MESSAGE, close_timeout=CLOSE_TIMEOUT_S, logger=logging.getLogger("gui.remote.server")) as server:
+        async with serve(
+            self._handle,
+            self.host or None,
+            self.port,
+            process_request=self._http,
+            max_size=MAX_MESSAGE,
+            close_timeout=CLOSE_TIMEOUT_S,
+            logger=logging.getLogger("gui.remote.server"),
+        ) as server:
             self.port = server.sockets[0].getsockname()[1]
             self._started.set()
             await self._stopping.wait()
@@ -168,8 +190,13 @@ class RemoteServer:
             return None
         if request.path.split("?")[0] not in ("/", "/index.html"):
             return connection.respond(404, "not found: the tablet page is at /\n")
-        headers = Headers([("Content-Type", "text/html; charset=utf-8"), ("Content-Length", str(len(self._page))),
-                           ("Cache-Control", "no-store")])
+        headers = Headers(
+            [
+                ("Content-Type", "text/html; charset=utf-8"),
+                ("Content-Length", str(len(self._page))),
+                ("Cache-Control", "no-store"),
+            ]
+        )
         return Response(200, "OK", headers, self._page)
 
     async def _handle(self, connection: ServerConnection) -> None:

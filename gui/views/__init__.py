@@ -35,8 +35,11 @@ def make_scene_view(model, display, parent=None):
     QApplication."""
     choice = os.environ.get(SCENE_VIEW_ENV, "").strip().lower()
     if choice not in ("", "software", "opengl"):
-        raise ColorstationError(f"{SCENE_VIEW_ENV}={choice!r}", key=SCENE_VIEW_ENV,
-                                expected="software or opengl (or unset: OpenGL where it works)")
+        raise ColorstationError(
+            f"{SCENE_VIEW_ENV}={choice!r}",
+            key=SCENE_VIEW_ENV,
+            expected="software or opengl (or unset: OpenGL where it works)",
+        )
     if choice != "software":
         try:
             from gui.views.scene_gl import GLSceneView, opengl_available

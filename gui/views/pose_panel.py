@@ -6,9 +6,26 @@ import time
 from pathlib import Path
 
 from PyQt6.QtCore import Qt, QTimer
-from PyQt6.QtWidgets import (QButtonGroup, QCheckBox, QComboBox, QDoubleSpinBox, QFileDialog,
-                             QFormLayout, QGridLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit,
-                             QPushButton, QRadioButton, QSizePolicy, QSlider, QStackedWidget, QVBoxLayout, QWidget)
+from PyQt6.QtWidgets import (
+    QButtonGroup,
+    QCheckBox,
+    QComboBox,
+    QDoubleSpinBox,
+    QFileDialog,
+    QFormLayout,
+    QGridLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QRadioButton,
+    QSizePolicy,
+    QSlider,
+    QStackedWidget,
+    QVBoxLayout,
+    QWidget,
+)
 
 from colorstation.errors import ColorstationError
 from gui.model.review import POSE_SOURCES
@@ -122,8 +139,7 @@ class PosePanel(QWidget):
         self.listen_button = QPushButton("Listen")
         self.lost_after = _spin(20, 5000, 10, 0, " ms")
         self.lost_after.setValue(250)
-        self.lost_after.setToolTip("A pose older than this marks the projector 'tracking lost' "
-                                   "and freezes its image")
+        self.lost_after.setToolTip("A pose older than this marks the projector 'tracking lost' and freezes its image")
         self.tracking_label = QLabel("not listening")
         self.tracking_label.setWordWrap(True)
         row = QHBoxLayout()
@@ -210,8 +226,10 @@ class PosePanel(QWidget):
             else:
                 age = (now - track.received) * 1e3
                 state = "LOST" if track.lost else "tracked"
-                lines.append(f"{proj}: {state} · body {track.body} · quality {track.quality:.2f} · "
-                             f"frame {track.frame} · {age:.0f} ms old")
+                lines.append(
+                    f"{proj}: {state} · body {track.body} · quality {track.quality:.2f} · "
+                    f"frame {track.frame} · {age:.0f} ms old"
+                )
         host, port = tracking.address
         self.tracking_label.setText(f"listening on {host}:{port}\n" + "\n".join(lines))
 

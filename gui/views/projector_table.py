@@ -7,8 +7,18 @@ from PyQt6.QtCore import Qt, QTimer
 from PyQt6.QtGui import QColor
 from PyQt6.QtWidgets import QAbstractItemView, QHeaderView, QTableWidget, QTableWidgetItem
 
-COLUMNS = ("Projector", "Pose", "Status", "In gamut", "Fallback ΔE mean / p95 / max",
-           "Overlay fps", "Image fps", "Latency ms", "Image shown", "Overlap reproduced")
+COLUMNS = (
+    "Projector",
+    "Pose",
+    "Status",
+    "In gamut",
+    "Fallback ΔE mean / p95 / max",
+    "Overlay fps",
+    "Image fps",
+    "Latency ms",
+    "Image shown",
+    "Overlap reproduced",
+)
 REFRESH_MS = 250
 
 
@@ -26,9 +36,18 @@ def projector_row(model, name: str) -> list[str]:
         fallback = "none" if de["mean"] is None else f"{de['mean']:.1f} / {de['p95']:.1f} / {de['max']:.1f}"
     latency = state.latency_ms.get("preview")  # pose due → overlay accepted; meaningful while moving
     live = latency is not None and state.source in ("trajectory", "tracking") and not state.tracking_lost
-    return [name, state.source, status, share, fallback, f"{model.rate(name, 'preview'):.1f}",
-            f"{model.rate(name, 'full'):.1f}", f"{latency:.0f}" if live else "—", shown_text(state),
-            overlap_text(solved)]
+    return [
+        name,
+        state.source,
+        status,
+        share,
+        fallback,
+        f"{model.rate(name, 'preview'):.1f}",
+        f"{model.rate(name, 'full'):.1f}",
+        f"{latency:.0f}" if live else "—",
+        shown_text(state),
+        overlap_text(solved),
+    ]
 
 
 def shown_text(state) -> str:
@@ -51,8 +70,10 @@ def overlap_text(solved) -> str:
     if not overlap["pixels"]:
         return f"{overlap['role']}: no overlap"
     share = 100 * overlap["solved_fraction"]
-    return (f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({share:.1f} %)"
-            f" · search {overlap['search_solved']} · greedy {overlap['greedy_solved']}")
+    return (
+        f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({share:.1f} %)"
+        f" · search {overlap['search_solved']} · greedy {overlap['greedy_solved']}"
+    )
 
 
 class ProjectorTable(QTableWidget):
@@ -84,11 +105,18 @@ class ProjectorTable(QTableWidget):
                 item = self.item(r, c)
                 if item is None:
                     item = QTableWidgetItem()
-                    item.setTextAlignment(Qt.AlignmentFlag.AlignCenter if c else
-                                          Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter)
+                    item.setTextAlignment(
+                        Qt.AlignmentFlag.AlignCenter
+                        if c
+                        else Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter
+                    )
                     self.setItem(r, c, item)
                 item.setText(text)
             lost = self.item(r, 2)
             lost.setForeground(QColor(220, 40, 40) if row[2] == "TRACKING LOST" else self.palette().text().color())
-        self.setFixedHeight(self.horizontalHeader().height() + sum(self.rowHeight(r) for r in range(len(names)))
-                            + 2 * self.frameWidth() + 2)
+        self.setFixedHeight(
+            self.horizontalHeader().height()
+            + sum(self.rowHeight(r) for r in range(len(names)))
+            + 2 * self.frameWidth()
+            + 2
+        )

@@ -10,15 +10,27 @@ from __future__ import annotations
 import numpy as np
 from PyQt6.QtCore import QRectF, Qt, pyqtSignal
 from PyQt6.QtGui import QBrush, QColor, QFont, QPainter, QPen, QPixmap, QTransform
-from PyQt6.QtWidgets import (QGraphicsPixmapItem, QGraphicsScene, QGraphicsView, QHBoxLayout,
-                             QLabel, QSizePolicy, QVBoxLayout, QWidget)
+from PyQt6.QtWidgets import (
+    QGraphicsPixmapItem,
+    QGraphicsScene,
+    QGraphicsView,
+    QHBoxLayout,
+    QLabel,
+    QSizePolicy,
+    QVBoxLayout,
+    QWidget,
+)
 
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP
 from gui.model.imaging import FALLBACK_COLOUR, HEAT_LUT, OVERLAP_COLOUR, compose, pixel_readout
 from gui.views import qimage
 
-MASK_NAMES = {MASK_OFF: "off object", MASK_IN_GAMUT: "in gamut", MASK_FALLBACK: "OUT OF GAMUT",
-              MASK_OVERLAP: "overlap, split"}
+MASK_NAMES = {
+    MASK_OFF: "off object",
+    MASK_IN_GAMUT: "in gamut",
+    MASK_FALLBACK: "OUT OF GAMUT",
+    MASK_OVERLAP: "overlap, split",
+}
 ZOOM_RANGE = (0.05, 40.0)  # screen pixels per projector pixel
 LEGEND_OVERLAP = "overlap, split (class 3)"  # reproduced by the two projectors together
 
@@ -189,8 +201,10 @@ def readout_text(values: dict | None, u: int, v: int) -> str:
     rgb = values["rgb"]
     drive = "—" if not np.all(np.isfinite(rgb)) else " ".join(f"{c:.3f}" for c in rgb)
     de = values["delta_E"]
-    return (f"{head} · desired L*a*b* {lab(values['desired_Lab'])} · achieved {lab(values['achieved_Lab'])}"
-            f" · drive RGB {drive} · ΔE {'—' if not np.isfinite(de) else f'{de:.2f}'}")
+    return (
+        f"{head} · desired L*a*b* {lab(values['desired_Lab'])} · achieved {lab(values['achieved_Lab'])}"
+        f" · drive RGB {drive} · ΔE {'—' if not np.isfinite(de) else f'{de:.2f}'}"
+    )
 
 
 class ProjectorPanel(QWidget):
@@ -222,8 +236,11 @@ class ProjectorPanel(QWidget):
         self._hover = (-1, -1)
         self._showing = None  # the SolvedFrame on screen
         self.view.hovered.connect(self._on_hovered)
-        self._connections = [(model.events.frame, self._on_frame), (model.events.tracking, self._on_tracking),
-                             (model.events.split, self._on_display)]
+        self._connections = [
+            (model.events.frame, self._on_frame),
+            (model.events.tracking, self._on_tracking),
+            (model.events.split, self._on_display),
+        ]
         self._connections += [(event, self._on_display) for event in self.legend._events()]
         for event, handler in self._connections:
             event.connect(handler)

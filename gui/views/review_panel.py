@@ -3,8 +3,18 @@
 from __future__ import annotations
 
 from PyQt6.QtCore import Qt
-from PyQt6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QGroupBox,
-                             QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget)
+from PyQt6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QDoubleSpinBox,
+    QFormLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QPushButton,
+    QVBoxLayout,
+    QWidget,
+)
 
 from colorstation.errors import ColorstationError
 from gui.model.imaging import DISPLAY_MODES
@@ -16,8 +26,10 @@ OUT_OF_GAMUT_TIPS = {
     "nearest": "Out-of-gamut pixels get the reachable colour of smallest ΔE on the object (eq. 14).",
     "clip": "Out-of-gamut pixels get the last reachable colour on the line from the pixel's black.",
 }
-SPLIT_TIP = ("Where two projectors light the same point, solve both images together (paper Sec. 6): "
-             "the live overlay stays one projector alone, the split follows at idle priority")
+SPLIT_TIP = (
+    "Where two projectors light the same point, solve both images together (paper Sec. 6): "
+    "the live overlay stays one projector alone, the split follows at idle priority"
+)
 
 
 def _spin(lo: float, hi: float, step: float, decimals: int, tip: str) -> QDoubleSpinBox:
@@ -41,8 +53,9 @@ class ReviewPanel(QWidget):
         self.out_of_gamut = QComboBox()
         for key, text in OUT_OF_GAMUT.items():
             self.out_of_gamut.addItem(text, key)
-            self.out_of_gamut.setItemData(self.out_of_gamut.count() - 1, OUT_OF_GAMUT_TIPS[key],
-                                          Qt.ItemDataRole.ToolTipRole)
+            self.out_of_gamut.setItemData(
+                self.out_of_gamut.count() - 1, OUT_OF_GAMUT_TIPS[key], Qt.ItemDataRole.ToolTipRole
+            )
         self.S_g = _spin(0.2, 2.0, 0.05, 2, "S_g, eq. 6: scales lightness contrast about the mean L*")
         self.A_g = _spin(-50.0, 50.0, 1.0, 1, "A_g, eq. 6: shifts all lightness (ΔL*)")
         reset = QPushButton("Reset")
@@ -57,8 +70,7 @@ class ReviewPanel(QWidget):
             self.mode.addItem(text, key)
         self.overlay = QCheckBox("Mark out-of-gamut areas (hatch and outline)")
         self.de_max = _spin(0.5, 50.0, 0.5, 1, "ΔE at the top of the heat-map colour scale")
-        self.preview_scale = _spin(*PREVIEW_SCALES, 0.05, 2,
-                                   "Resolution of the live overlay relative to the projector")
+        self.preview_scale = _spin(*PREVIEW_SCALES, 0.05, 2, "Resolution of the live overlay relative to the projector")
 
         review = QGroupBox("Review")
         form = QFormLayout(review)
@@ -83,8 +95,7 @@ class ReviewPanel(QWidget):
         layout.addWidget(show)
 
         self.variant.currentIndexChanged.connect(self._variant_chosen)
-        self.out_of_gamut.currentIndexChanged.connect(
-            lambda i: self._apply(out_of_gamut=self.out_of_gamut.itemData(i)))
+        self.out_of_gamut.currentIndexChanged.connect(lambda i: self._apply(out_of_gamut=self.out_of_gamut.itemData(i)))
         self.S_g.valueChanged.connect(lambda v: self._apply(lightness_scale=v))
         self.A_g.valueChanged.connect(lambda v: self._apply(lightness_offset=v))
         reset.clicked.connect(lambda: self._apply(lightness_scale=1.0, lightness_offset=0.0))
@@ -169,9 +180,11 @@ class ReviewPanel(QWidget):
 
     def _on_display(self, *_) -> None:
         d = self.display
-        for widget, setter, value in ((self.mode, self.mode.setCurrentIndex, self.mode.findData(d.mode)),
-                                      (self.overlay, self.overlay.setChecked, d.overlay),
-                                      (self.de_max, self.de_max.setValue, d.de_max)):
+        for widget, setter, value in (
+            (self.mode, self.mode.setCurrentIndex, self.mode.findData(d.mode)),
+            (self.overlay, self.overlay.setChecked, d.overlay),
+            (self.de_max, self.de_max.setValue, d.de_max),
+        ):
             widget.blockSignals(True)
             setter(value)
             widget.blockSignals(False)

@@ -26,15 +26,40 @@ from pathlib import Path
 
 import numpy as np
 from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
-from PyQt6.QtGui import (QColor, QLinearGradient, QMatrix3x3, QMatrix4x4, QOffscreenSurface, QOpenGLContext,
-                         QPainter, QSurfaceFormat, QVector3D, QVector4D)
-from PyQt6.QtOpenGL import (QOpenGLBuffer, QOpenGLShader, QOpenGLShaderProgram, QOpenGLTexture,
-                            QOpenGLVersionFunctionsFactory, QOpenGLVersionProfile, QOpenGLVertexArrayObject)
+from PyQt6.QtGui import (
+    QColor,
+    QLinearGradient,
+    QMatrix3x3,
+    QMatrix4x4,
+    QOffscreenSurface,
+    QOpenGLContext,
+    QPainter,
+    QSurfaceFormat,
+    QVector3D,
+    QVector4D,
+)
+from PyQt6.QtOpenGL import (
+    QOpenGLBuffer,
+    QOpenGLShader,
+    QOpenGLShaderProgram,
+    QOpenGLTexture,
+    QOpenGLVersionFunctionsFactory,
+    QOpenGLVersionProfile,
+    QOpenGLVertexArrayObject,
+)
 from PyQt6.QtOpenGLWidgets import QOpenGLWidget
 from PyQt6.QtWidgets import QSizePolicy
 
-from gui.model.projective import (DEPTH_TOLERANCE_PX, MIN_COS_INCIDENCE, Projection, clip_matrix, frustum_segments,
-                             mesh_buffers, projector_images, view_frustum)
+from gui.model.projective import (
+    DEPTH_TOLERANCE_PX,
+    MIN_COS_INCIDENCE,
+    Projection,
+    clip_matrix,
+    frustum_segments,
+    mesh_buffers,
+    projector_images,
+    view_frustum,
+)
 from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
 
 GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
@@ -125,9 +150,11 @@ def _texture(image: np.ndarray) -> QOpenGLTexture:
     texture.setMinMagFilters(QOpenGLTexture.Filter.Nearest, QOpenGLTexture.Filter.Nearest)
     texture.setWrapMode(QOpenGLTexture.WrapMode.ClampToEdge)
     texture.allocateStorage()
-    texture.setData(QOpenGLTexture.PixelFormat.RGBA if rgba else QOpenGLTexture.PixelFormat.Red,
-                    QOpenGLTexture.PixelType.UInt8 if rgba else QOpenGLTexture.PixelType.Float32,
-                    np.ascontiguousarray(image))
+    texture.setData(
+        QOpenGLTexture.PixelFormat.RGBA if rgba else QOpenGLTexture.PixelFormat.Red,
+        QOpenGLTexture.PixelType.UInt8 if rgba else QOpenGLTexture.PixelType.Float32,
+        np.ascontiguousarray(image),
+    )
     return texture
 
 
@@ -162,8 +189,14 @@ class GLSceneView(QOpenGLWidget):
         self._timer.timeout.connect(self.update)
         model.events.station.connect(self._on_station)
         model.events.frame.connect(lambda name, kind: self.schedule())
-        for event in (model.events.pose, model.events.tracking, model.events.split, display.events.mode,
-                      display.events.overlay, display.events.de_max):
+        for event in (
+            model.events.pose,
+            model.events.tracking,
+            model.events.split,
+            display.events.mode,
+            display.events.overlay,
+            display.events.de_max,
+        ):
             event.connect(lambda *_: self.schedule())
         if model.station is not None:
             self._on_station(model.station)
@@ -193,9 +226,15 @@ class GLSceneView(QOpenGLWidget):
             self.error = f"OpenGL shaders: {exc}"
             return
         low, high = functions.glGetFloatv(GL_ALIASED_LINE_WIDTH_RANGE)
-        self._gl = {"f": functions, "surface": surface, "lines": lines, "mesh": None, "count": 0,
-                    "frusta": _vao(lines, np.zeros((16, 4), np.float32), ((0, 0, 3), (1, 3, 1))),
-                    "line_width": float(np.clip(LINE_WIDTH * self.devicePixelRatioF(), low, high))}
+        self._gl = {
+            "f": functions,
+            "surface": surface,
+            "lines": lines,
+            "mesh": None,
+            "count": 0,
+            "frusta": _vao(lines, np.zeros((16, 4), np.float32), ((0, 0, 3), (1, 3, 1))),
+            "line_width": float(np.clip(LINE_WIDTH * self.devicePixelRatioF(), low, high)),
+        }
         self.context().aboutToBeDestroyed.connect(self._release)
         if self.model.station is not None:  # a new context (the widget moved): upload again
             self._mesh = mesh_buffers(self.model.scene.mesh)
@@ -242,9 +281,13 @@ class GLSceneView(QOpenGLWidget):
         image, distance = projector_images(solved, d.mode, self.model.scene.white.XYZ_n, d.overlay, d.de_max)
         hits = solved.geometry.distance
         self._textures[name] = _Uploaded(
-            solved, settings, _texture(image), _texture(distance),
+            solved,
+            settings,
+            _texture(image),
+            _texture(distance),
             Projection.of(self.model.scene.projectors[name].intrinsics, solved),
-            float(np.median(hits)) if len(hits) else None)
+            float(np.median(hits)) if len(hits) else None,
+        )
         return self._textures[name]
 
     # -- rendering ---------------------------------------------------------------
@@ -269,8 +312,11 @@ class GLSceneView(QOpenGLWidget):
         for i, name in enumerate(self.model.projectors):
             self._label(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
         p.setPen(QColor(150, 150, 150))
-        p.drawText(QRectF(8, h - 22, w - 16, 18), Qt.AlignmentFlag.AlignLeft,
-                   "drag: orbit · shift+drag: pan · wheel: zoom · R: reset")
+        p.drawText(
+            QRectF(8, h - 22, w - 16, 18),
+            Qt.AlignmentFlag.AlignLeft,
+            "drag: orbit · shift+drag: pan · wheel: zoom · R: reset",
+        )
         p.end()
         self.render_ms = (time.perf_counter() - t0) * 1e3  # CPU side: the GPU finishes later
 
@@ -282,10 +328,15 @@ class GLSceneView(QOpenGLWidget):
             self._upload_mesh()
         self._drop_textures([n for n in self._textures if n not in self.model.projectors])
         uploaded = {name: self._projector_textures(name) for name in self.model.projectors}
-        frusta = {name: view_frustum(self.model.scene.projectors[name].intrinsics, state.pose,
-                                     None if uploaded[name] is None else uploaded[name].median_distance,
-                                     self.camera.target)
-                  for name, state in self.model.projectors.items()}
+        frusta = {
+            name: view_frustum(
+                self.model.scene.projectors[name].intrinsics,
+                state.pose,
+                None if uploaded[name] is None else uploaded[name].median_distance,
+                self.camera.target,
+            )
+            for name, state in self.model.projectors.items()
+        }
         vertices = self.model.scene.mesh.vertices
         bounds = np.vstack([vertices.min(axis=0), vertices.max(axis=0), *frusta.values()])
         clip = QMatrix4x4(*clip_matrix(self.camera, w, h, bounds).ravel().tolist())

@@ -64,8 +64,9 @@ class SceneView(QWidget):
         if scene is None:
             return
         first = next(iter(scene.projectors.values()), None)
-        self.camera = OrbitCamera.looking_at(scene.mesh.vertices, scene.ambient.up,
-                                             None if first is None else first.pose.position)
+        self.camera = OrbitCamera.looking_at(
+            scene.mesh.vertices, scene.ambient.up, None if first is None else first.pose.position
+        )
         self.update()
 
     def schedule(self) -> None:
@@ -127,8 +128,11 @@ class SceneView(QWidget):
         for i, name in enumerate(self.model.projectors):
             self._draw_frustum(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
         p.setPen(QColor(150, 150, 150))
-        p.drawText(QRectF(8, h - 22, w - 16, 18), Qt.AlignmentFlag.AlignLeft,
-                   "drag: orbit · shift+drag: pan · wheel: zoom · R: reset")
+        p.drawText(
+            QRectF(8, h - 22, w - 16, 18),
+            Qt.AlignmentFlag.AlignLeft,
+            "drag: orbit · shift+drag: pan · wheel: zoom · R: reset",
+        )
         p.end()
         self.render_ms = (time.perf_counter() - t0) * 1e3
 
@@ -162,8 +166,9 @@ class SceneView(QWidget):
         g = solved.geometry
         stride = max(1, int(np.ceil(len(g.index) / MAX_SPLATS)))
         index, points = g.index[::stride], g.point[::stride]
-        colours = surface_colours(solved.frame, index, self.display.mode, self.model.scene.white.XYZ_n,
-                                  self.display.de_max)
+        colours = surface_colours(
+            solved.frame, index, self.display.mode, self.model.scene.white.XYZ_n, self.display.de_max
+        )
         relief = 0.6 + 0.4 * shade(g.normal[::stride], self._light(), ambient=0.0)  # keeps the shape readable
         colours = (colours * relief[:, None]).astype(np.uint8)
         xy, depth = self.camera.project(points, w, h)
@@ -171,7 +176,7 @@ class SceneView(QWidget):
             return
         # the projected image lies on the surface: a bias of a few samples keeps it in front
         fx = self.model.scene.projectors[name].intrinsics.fx * solved.job.scale
-        spacing = float(np.median(g.distance)) * stride ** 0.5 / fx
+        spacing = float(np.median(g.distance)) * stride**0.5 / fx
         radius = splat_radius(spacing, float(np.median(depth)), self.camera.focal_px(w, h))
         splat(layer, zbuffer, xy, depth - 3 * self.surface[2], colours, radius)
 
@@ -187,8 +192,11 @@ class SceneView(QWidget):
         if not np.all(np.isfinite(corners)):
             return
         lost = state.tracking_lost
-        pen = QPen(QColor(*(LOST_COLOUR if lost else colour), 190), 1.5,
-                   Qt.PenStyle.DashLine if lost else Qt.PenStyle.SolidLine)
+        pen = QPen(
+            QColor(*(LOST_COLOUR if lost else colour), 190),
+            1.5,
+            Qt.PenStyle.DashLine if lost else Qt.PenStyle.SolidLine,
+        )
         p.setRenderHint(QPainter.RenderHint.Antialiasing, True)
         p.setPen(pen)
         c = QPointF(*corners[0])

@@ -31,29 +31,53 @@ def test_json_document(doc):
     assert set(rows) == NAMES
     for r in rows.values():
         assert {"mpx_per_s", "found_in_gamut", "max_rgb_error", "extrapolated"} <= set(r)
-        if r.get("skipped"):                          # only OpenCL without a device
+        if r.get("skipped"):  # only OpenCL without a device
             assert r["name"] == "opencl" and r["mpx_per_s"] is None
             continue
         assert r["mpx_per_s"] > 0 and isinstance(r["extrapolated"], bool)
     for name in ("numba", "numpy", "opencl"):
         r = rows[name]
-        if r["mpx_per_s"] is not None:                # exact inversion: every in-gamut target, no extrapolation
+        if r["mpx_per_s"] is not None:  # exact inversion: every in-gamut target, no extrapolation
             assert r["found_in_gamut"] == 1.0 and r["max_rgb_error"] < 1e-9 and not r["extrapolated"]
     assert rows["numpy"]["scaled_from"] == 2000 and "scaled_from" not in rows["algorithm1"]
-    assert rows["colour_lut3d_invert"]["extrapolated"]             # a KD-tree inverse answers everything
+    assert rows["colour_lut3d_invert"]["extrapolated"]  # a KD-tree inverse answers everything
 
 
 def test_table_names_every_method():
     from colorstation.bench.invert import format_table
 
-    setup = {"image": (3, 4), "out_of_gamut_share": 0.1, "tetrahedra": 384, "bins": 512,
-             "candidates_per_bin_mean": 3.0, "repeats": 1}
-    doc = {"pixels": 10, "grid": 5,
-           "results": [{"name": "numba", "mpx_per_s": 50.0, "found_in_gamut": 1.0, "max_rgb_error": 1e-15,
-                        "extrapolated": False, "first_call_s": 0.1},
-                       {"name": "opencl", "mpx_per_s": None, "skipped": "no OpenCL device found"},
-                       {"name": "algorithm1", "mpx_per_s": 0.01, "found_in_gamut": 0.9, "max_rgb_error": 0.02,
-                        "extrapolated": True, "scaled_from": 5, "build_s": 0.0}]}
+    setup = {
+        "image": (3, 4),
+        "out_of_gamut_share": 0.1,
+        "tetrahedra": 384,
+        "bins": 512,
+        "candidates_per_bin_mean": 3.0,
+        "repeats": 1,
+    }
+    doc = {
+        "pixels": 10,
+        "grid": 5,
+        "results": [
+            {
+                "name": "numba",
+                "mpx_per_s": 50.0,
+                "found_in_gamut": 1.0,
+                "max_rgb_error": 1e-15,
+                "extrapolated": False,
+                "first_call_s": 0.1,
+            },
+            {"name": "opencl", "mpx_per_s": None, "skipped": "no OpenCL device found"},
+            {
+                "name": "algorithm1",
+                "mpx_per_s": 0.01,
+                "found_in_gamut": 0.9,
+                "max_rgb_error": 0.02,
+                "extrapolated": True,
+                "scaled_from": 5,
+                "build_s": 0.0,
+            },
+        ],
+    }
     text = format_table(doc, setup)
     assert "numba" in text and "skipped: no OpenCL device found" in text
     assert "0.0002×" in text and "timed on 5 px, scaled" in text

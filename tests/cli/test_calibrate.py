@@ -19,8 +19,18 @@ def poses(tmp_path):
 
 
 def _run(tmp_path, out="X.json", projector="P.json", target="T.json"):
-    return main(["calibrate", "target", "--projector-pose", str(tmp_path / projector),
-                 "--target-pose", str(tmp_path / target), "--out", str(tmp_path / out)])
+    return main(
+        [
+            "calibrate",
+            "target",
+            "--projector-pose",
+            str(tmp_path / projector),
+            "--target-pose",
+            str(tmp_path / target),
+            "--out",
+            str(tmp_path / out),
+        ]
+    )
 
 
 def test_eq1_round_trip_through_eq2(tmp_path, poses, capsys):
@@ -29,8 +39,7 @@ def test_eq1_round_trip_through_eq2(tmp_path, poses, capsys):
     assert "written to" in capsys.readouterr().out
     offset = load_pose(tmp_path / "X.json")
     # golden: C_Tar→P = R_Tarᵀ (C_P − C_Tar), R_Tar→P = R_Tarᵀ R_P
-    np.testing.assert_allclose(offset.position, target.rotation.T @ (projector.position - target.position),
-                               atol=1e-12)
+    np.testing.assert_allclose(offset.position, target.rotation.T @ (projector.position - target.position), atol=1e-12)
     np.testing.assert_allclose(offset.rotation, target.rotation.T @ projector.rotation, atol=1e-12)
     back = projector_from_target(target, offset)
     np.testing.assert_allclose(back.rotation, projector.rotation, atol=1e-12)
@@ -44,13 +53,16 @@ def test_identical_poses_give_identity(tmp_path, poses):
     np.testing.assert_allclose(offset.position, 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("content, message", [
-    ("{", "not valid JSON"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]]}', "missing 'position'"),
-    ('{"rotation": [[1,0,0],[0,2,0],[0,0,1]], "position": [0,0,0]}', "not orthonormal"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,-1]], "position": [0,0,0]}', "reflection"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0,0,"x"]}', "not numeric"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("{", "not valid JSON"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]]}', "missing 'position'"),
+        ('{"rotation": [[1,0,0],[0,2,0],[0,0,1]], "position": [0,0,0]}', "not orthonormal"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,-1]], "position": [0,0,0]}', "reflection"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0,0,"x"]}', "not numeric"),
+    ],
+)
 def test_invalid_target_pose_is_reported(tmp_path, poses, capsys, content, message):
     (tmp_path / "T.json").write_text(content)
     assert _run(tmp_path) == 2

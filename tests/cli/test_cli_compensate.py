@@ -7,17 +7,18 @@ import zlib
 import numpy as np
 import pytest
 from PIL import Image
+from scene_factory import build_scene
 
 from colorstation.cli import main
-from scene_factory import build_scene
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     path = build_scene(tmp_path_factory.mktemp("cli"), grid=6)
     # far enough that the 2 m panel does not fill the image
-    (path.parent / "pose.json").write_text(json.dumps(
-        {"rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]], "position": [0.0, 0.0, 3.0]}))
+    (path.parent / "pose.json").write_text(
+        json.dumps({"rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]], "position": [0.0, 0.0, 3.0]})
+    )
     return path
 
 
@@ -26,8 +27,8 @@ def read_png16(path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     pos, idat, header = 8, b"", None
     while pos < len(data):
-        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + length]
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
+        body = data[pos + 8 : pos + 8 + length]
         if kind == b"IHDR":
             header = struct.unpack(">IIBBBBB", body)
         elif kind == b"IDAT":
@@ -42,7 +43,20 @@ def read_png16(path):
 
 def test_compensate_writes_every_output(tmp_path, scene, capsys):
     out = tmp_path / "out"
-    code = main(["compensate", str(scene), "--variant", "sand", "--lightness-offset", "5", "--out", str(out), "--out-of-gamut", "clip"])
+    code = main(
+        [
+            "compensate",
+            str(scene),
+            "--variant",
+            "sand",
+            "--lightness-offset",
+            "5",
+            "--out",
+            str(out),
+            "--out-of-gamut",
+            "clip",
+        ]
+    )
     assert code == 0
     rgb = np.load(out / "main.rgb.npy")
     assert rgb.dtype == np.float32 and rgb.shape == (1050, 1400, 3)
@@ -71,19 +85,24 @@ def test_compensate_writes_every_output(tmp_path, scene, capsys):
 def test_pose_override_changes_the_image(tmp_path, scene):
     pose = tmp_path / "p.json"
     pose.write_text(json.dumps({"rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]], "position": [0.8, 0.0, 2.5]}))
-    assert main(["compensate", str(scene), "--variant", "sand", "--pose", f"main={pose}",
-                 "--out", str(tmp_path / "a")]) == 0
+    assert (
+        main(["compensate", str(scene), "--variant", "sand", "--pose", f"main={pose}", "--out", str(tmp_path / "a")])
+        == 0
+    )
     assert main(["compensate", str(scene), "--variant", "sand", "--out", str(tmp_path / "b")]) == 0
     a = np.load(tmp_path / "a" / "main.rgb.npy")
     b = np.load(tmp_path / "b" / "main.rgb.npy")
     assert not np.array_equal(np.isnan(a), np.isnan(b))
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--variant", "nope"], "unknown variant"),
-    (["--variant", "sand", "--projector", "left"], "unknown projector"),
-    (["--variant", "sand", "--pose", "main"], "NAME=POSE.json"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--variant", "nope"], "unknown variant"),
+        (["--variant", "sand", "--projector", "left"], "unknown projector"),
+        (["--variant", "sand", "--pose", "main"], "NAME=POSE.json"),
+    ],
+)
 def test_bad_arguments_give_a_clear_error(tmp_path, scene, capsys, argv, message):
     code = main(["compensate", str(scene), "--out", str(tmp_path / "o")] + argv)
     assert code == 2

@@ -9,17 +9,16 @@ import weakref
 import numpy as np
 import pytest
 
-from colorstation.fallback.nearest import kernels as gamut_kernels
-
-from colorstation.fallback.nearest import reference as gamut_numpy
+from colorstation.bench.nearest import D65_WHITE, bench_nearest, frame_pixels, random_pixels, synthetic_tetra
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
 from colorstation.errors import ColorstationError
 from colorstation.fallback.dispatch import PixelContext, apply_fallback
-from colorstation.fallback.nearest.search import brute_force_nearest, nearest, nearest_with_delta_E
-from colorstation.bench.nearest import D65_WHITE, bench_nearest, frame_pixels, random_pixels, synthetic_tetra
+from colorstation.fallback.nearest import kernels as gamut_kernels
+from colorstation.fallback.nearest import reference as gamut_numpy
 from colorstation.fallback.nearest.index import boundary_samples, kernel_grid, nearest_index
 from colorstation.fallback.nearest.lab import residual_CIE2000, residual_CIE2000_numpy
 from colorstation.fallback.nearest.scan import spread_kernel
+from colorstation.fallback.nearest.search import brute_force_nearest, nearest, nearest_with_delta_E
 from colorstation.invert.forward import forward
 from colorstation.invert.tetra import TetraLUT
 from colorstation.lut.linearize import ToneCurves
@@ -32,8 +31,9 @@ def tetra():
 
 
 def _context(pixels, rows=slice(None), metric=None):
-    return PixelContext(pixels.g[rows], pixels.ambient[rows], pixels.desired_Lab[rows], pixels.XYZ_n,
-                        metric or pixels.metric)
+    return PixelContext(
+        pixels.g[rows], pixels.ambient[rows], pixels.desired_Lab[rows], pixels.XYZ_n, metric or pixels.metric
+    )
 
 
 def _on_object_delta_E(tetra, u, ctx):
@@ -57,7 +57,7 @@ def test_within_0_3_of_brute_force_for_99_percent(tetra):
     excess = de - de_ref
     assert np.mean(excess <= 0.3) >= 0.99
     assert np.percentile(excess, 95) < 0.01
-    assert np.allclose(de, _on_object_delta_E(tetra, u, ctx), atol=1e-9)     # reported ΔE is the true one
+    assert np.allclose(de, _on_object_delta_E(tetra, u, ctx), atol=1e-9)  # reported ΔE is the true one
     assert np.all(u >= 0) and np.all(u <= 1)
 
 
@@ -84,7 +84,7 @@ def test_nearest_CIE2000_just_outside_the_gamut(tetra):
     assert np.mean(de - de_ref <= 0.3) >= 0.99
     assert np.allclose(de, _on_object_delta_E(tetra, u, ctx), atol=1e-8)
     u76, _ = nearest(tetra, targets[near], _context(pixels, near, "CIE 1976"))
-    assert np.all(de <= _on_object_delta_E(tetra, u76, ctx) + 0.01)          # it optimises ΔE00, not ΔE*ab
+    assert np.all(de <= _on_object_delta_E(tetra, u76, ctx) + 0.01)  # it optimises ΔE00, not ΔE*ab
 
 
 @pytest.mark.parametrize("metric", ["CIE 1976", "CIE 2000"])
@@ -103,7 +103,7 @@ def test_frame_pixels_follow_their_neighbours(tetra):
     """Coherent pixels (warm starts from the previous optimum): same result as the reference, at the optimum."""
     targets, pixels = frame_pixels(tetra, 14000, seed=22)
     targets, ctx = targets[:1500], _context(pixels, slice(0, 1500))
-    ctx.g[700] = np.nan                                                       # a gap inside a block
+    ctx.g[700] = np.nan  # a gap inside a block
     u_nb, XYZ_nb, de_nb = nearest_with_delta_E(tetra, targets, ctx, backend="numba")
     u_np, XYZ_np, de_np = nearest_with_delta_E(tetra, targets, ctx, backend="numpy")
     assert np.isnan(de_nb[700]) and np.isnan(de_np[700])
@@ -134,22 +134,28 @@ def test_in_gamut_target_gets_its_exact_inversion(tetra):
     ctx = PixelContext(g, ambient, XYZ_to_Lab(g[:, None] * target + ambient, D65_WHITE), D65_WHITE)
     u, XYZ = nearest(tetra, target, ctx)
     assert np.allclose(XYZ, target, rtol=1e-5, atol=1e-5 * target.max())
-    assert np.max(_on_object_delta_E(tetra, u, ctx)) < 1e-3                  # invisible; Gauss-Newton stops there
+    assert np.max(_on_object_delta_E(tetra, u, ctx)) < 1e-3  # invisible; Gauss-Newton stops there
 
 
 def test_forward_matches_invert_forward_with_its_jacobian(tetra):
     grid, XYZ, _ = kernel_grid(tetra)
     rng = np.random.default_rng(16)
     nodes = tetra.nodes[0]
-    U = np.concatenate([rng.random((500, 3)), boundary_samples(tetra.nodes, 1)[:200],
-                        rng.choice(nodes, (100, 3)), [[np.nan, 0.5, 0.5], [-0.5, 1.5, 0.2]]])
+    U = np.concatenate(
+        [
+            rng.random((500, 3)),
+            boundary_samples(tetra.nodes, 1)[:200],
+            rng.choice(nodes, (100, 3)),
+            [[np.nan, 0.5, 0.5], [-0.5, 1.5, 0.2]],
+        ]
+    )
     F_nb, J_nb = _forward_numba(grid, XYZ, U)
     F_np, J_np, _ = gamut_numpy.forward_jacobian(grid, XYZ, U)
     expected = forward(tetra, np.clip(np.nan_to_num(U, nan=0.0), 0, 1))
     assert np.allclose(F_nb, expected, rtol=1e-12, atol=1e-12)
     assert np.allclose(F_np, expected, rtol=1e-12, atol=1e-12)
     assert np.allclose(J_nb, J_np, rtol=1e-12, atol=1e-12)
-    inside = rng.uniform(0.1, 0.9, (200, 3))                                  # Jacobian against differences
+    inside = rng.uniform(0.1, 0.9, (200, 3))  # Jacobian against differences
     _, J, _ = gamut_numpy.forward_jacobian(grid, XYZ, inside)
     h = 1e-7
     for a in range(3):
@@ -164,8 +170,8 @@ def test_CIE2000_residual_norm_is_delta_E00():
     rng = np.random.default_rng(17)
     a = np.stack([rng.uniform(0, 100, 3000), rng.uniform(-120, 120, 3000), rng.uniform(-120, 120, 3000)], 1)
     b = a + rng.normal(size=a.shape) * rng.uniform(0, 40, (3000, 1))
-    a[:30, 1:] = 0.0                                                          # achromatic: hue 0 by rule
-    b[30:60] = a[30:60] * [1, -1, -1]                                         # opposite hues (h wrap)
+    a[:30, 1:] = 0.0  # achromatic: hue 0 by rule
+    b[30:60] = a[30:60] * [1, -1, -1]  # opposite hues (h wrap)
     expected = delta_E(a, b, "CIE 2000")
     assert np.allclose(np.linalg.norm(residual_CIE2000_numpy(a, b), axis=1), expected, atol=1e-10)
     scalar = np.array([residual_CIE2000(tuple(x), tuple(y)) for x, y in zip(a[:200], b[:200])])
@@ -181,8 +187,7 @@ def test_unusable_pixels_and_empty_input(tetra):
         u, XYZ = nearest(tetra, targets, _context(pixels), backend)
         assert np.all(np.isnan(u[:4])) and np.all(np.isnan(XYZ[:4]))
         assert np.all(np.isfinite(u[4]))
-    u, XYZ = nearest(tetra, np.zeros((0, 3)), PixelContext(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)),
-                                                           D65_WHITE))
+    u, XYZ = nearest(tetra, np.zeros((0, 3)), PixelContext(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), D65_WHITE))
     assert u.shape == (0, 3) and XYZ.shape == (0, 3)
 
 
@@ -213,7 +218,7 @@ def test_index_is_built_once_per_lut_and_white(tetra):
     alive = weakref.ref(other)
     del other
     gc.collect()
-    assert alive() is None                                                    # the cache does not keep the LUT
+    assert alive() is None  # the cache does not keep the LUT
 
 
 def test_spread_kernel_matches_numpy_reference(tetra):

@@ -95,10 +95,16 @@ def test_points_behind_are_nan():
     np.testing.assert_allclose(depth, [1.0, -1.0])
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"width": 0}, "width"), ({"height": 10.5}, "height"), ({"fx": -1.0}, "fx"),
-    ({"cy": float("nan")}, "cy"), ({"distortion": (0, 0, 0)}, "distortion"),
-])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"width": 0}, "width"),
+        ({"height": 10.5}, "height"),
+        ({"fx": -1.0}, "fx"),
+        ({"cy": float("nan")}, "cy"),
+        ({"distortion": (0, 0, 0)}, "distortion"),
+    ],
+)
 def test_invalid_intrinsics(kwargs, key):
     args = {"width": 10, "height": 10, "fx": 10.0, "fy": 10.0, "cx": 4.5, "cy": 4.5} | kwargs
     with pytest.raises(SceneError) as info:

@@ -40,8 +40,14 @@ def test_obj_groups_without_mtl_and_fan_triangulation(tmp_path):
     np.testing.assert_array_equal(mesh.faces, [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]])
     np.testing.assert_array_equal(mesh.vertices[4], [2, 0, 0])
     assert mesh.vertex_normals is None
-    expected = {"door": [0, 1, 2, 3], "panel": [0, 1], "trim": [0, 1], "clay": [0, 1],
-                "handle": [2, 3], "chrome satin": [2, 3]}
+    expected = {
+        "door": [0, 1, 2, 3],
+        "panel": [0, 1],
+        "trim": [0, 1],
+        "clay": [0, 1],
+        "handle": [2, 3],
+        "chrome satin": [2, 3],
+    }
     assert {k: v.tolist() for k, v in mesh.groups.items()} == expected
     np.testing.assert_allclose(mesh.face_normals, [[0, 0, 1]] * 4)
 
@@ -100,22 +106,28 @@ def test_obj_negative_indices_and_scale(tmp_path):
     np.testing.assert_array_equal(mesh.faces, [[0, 1, 2]])
 
 
-@pytest.mark.parametrize("text, key", [
-    ("v 0 0 0\nv 1 0 0\nf 1 2 3\n", "line 3"),
-    ("v 0 0 0\nv 1 0 x\nv 0 1 0\nf 1 2 3\n", "line 2"),
-    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", "line 4"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("v 0 0 0\nv 1 0 0\nf 1 2 3\n", "line 3"),
+        ("v 0 0 0\nv 1 0 x\nv 0 1 0\nf 1 2 3\n", "line 2"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", "line 4"),
+    ],
+)
 def test_obj_bad_lines_name_the_line(tmp_path, text, key):
     with pytest.raises(MeshError) as info:
         load_mesh(write(tmp_path / "bad.obj", text))
     assert info.value.key == key and info.value.file.endswith("bad.obj")
 
 
-@pytest.mark.parametrize("text, words", [
-    ("v 0 0 0\n", "no faces"),
-    ("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "not finite"),
-    ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "degenerate"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("v 0 0 0\n", "no faces"),
+        ("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "not finite"),
+        ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "degenerate"),
+    ],
+)
 def test_obj_invalid_meshes(tmp_path, text, words):
     with pytest.raises(MeshError, match=words):
         load_mesh(write(tmp_path / "x.obj", text))
@@ -157,22 +169,30 @@ def test_ply_face_attribute_in_file_order(tmp_path):
 
 
 def test_ply_binary_with_normals(tmp_path):
-    header = (b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
-              b"property float y\nproperty float z\nproperty float nx\nproperty float ny\n"
-              b"property float nz\nelement face 1\nproperty list uchar int vertex_indices\n"
-              b"property uchar material\nend_header\n")
+    header = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+        b"property float y\nproperty float z\nproperty float nx\nproperty float ny\n"
+        b"property float nz\nelement face 1\nproperty list uchar int vertex_indices\n"
+        b"property uchar material\nend_header\n"
+    )
     v = np.array([[0, 0, 0, 0, 0, 2], [1, 0, 0, 0, 0, 2], [0, 1, 0, 0, 0, 2]], "<f4").tobytes()
     f = np.array([3], "u1").tobytes() + np.array([0, 1, 2], "<i4").tobytes() + b"\x05"
     (tmp_path / "b.ply").write_bytes(header + v + f)
     mesh = load_mesh(tmp_path / "b.ply")
-    np.testing.assert_allclose(mesh.vertex_normals, [[0, 0, 1]] * 3)   # normalised
+    np.testing.assert_allclose(mesh.vertex_normals, [[0, 0, 1]] * 3)  # normalised
     np.testing.assert_array_equal(mesh.face_attributes["material"], [5])
 
 
 def test_stl_solids_are_groups_and_have_no_vertex_normals(tmp_path):
     facet = "facet normal 0 0 1\nouter loop\nvertex 0 0 {z}\nvertex 1 0 {z}\nvertex 0 1 {z}\nendloop\nendfacet\n"
-    text = ("solid top\n" + facet.format(z=0) + "endsolid top\nsolid bottom\n"
-            + facet.format(z=1) + facet.format(z=2) + "endsolid bottom\n")
+    text = (
+        "solid top\n"
+        + facet.format(z=0)
+        + "endsolid top\nsolid bottom\n"
+        + facet.format(z=1)
+        + facet.format(z=2)
+        + "endsolid bottom\n"
+    )
     mesh = load_mesh(write(tmp_path / "s.stl", text))
     assert mesh.vertex_normals is None and len(mesh.faces) == 3
     assert sorted(mesh.groups) == ["bottom", "top"]
@@ -186,7 +206,7 @@ def _gltf(path):
     nrm0 = np.array([[0, 0, 1], [0, 0, 1], [0, 0.6, 0.8], [0, 0, 1]], np.float32)
     idx0 = np.array([0, 1, 2, 0, 2, 3], np.uint16)
     pos1 = np.array([[0, 0, 1], [1, 0, 1], [0, 1, 1]], np.float32)
-    idx1 = np.array([0, 1, 2, 0], np.uint16)        # padded to 4 bytes
+    idx1 = np.array([0, 1, 2, 0], np.uint16)  # padded to 4 bytes
     buf, views = b"", []
     for blob in (pos0.tobytes(), nrm0.tobytes(), idx0.tobytes(), pos1.tobytes(), idx1.tobytes()):
         views.append({"buffer": 0, "byteOffset": len(buf), "byteLength": len(blob)})
@@ -196,17 +216,32 @@ def _gltf(path):
         {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
         {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"},
         {"bufferView": 3, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 1], "max": [1, 1, 1]},
-        {"bufferView": 4, "componentType": 5123, "count": 3, "type": "SCALAR"}]
-    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
-           "nodes": [{"name": "body", "children": [1], "translation": [10, 0, 0]},
-                     {"name": "door", "mesh": 0, "rotation": [0, 0, 0.70710678, 0.70710678]}],
-           "meshes": [{"name": "doormesh", "primitives": [
-               {"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "material": 0},
-               {"attributes": {"POSITION": 3}, "indices": 4, "material": 1}]}],
-           "materials": [{"name": "paint"}, {"name": "chrome"}],
-           "accessors": accessors, "bufferViews": views,
-           "buffers": [{"byteLength": len(buf),
-                        "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode()}]}
+        {"bufferView": 4, "componentType": 5123, "count": 3, "type": "SCALAR"},
+    ]
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [
+            {"name": "body", "children": [1], "translation": [10, 0, 0]},
+            {"name": "door", "mesh": 0, "rotation": [0, 0, 0.70710678, 0.70710678]},
+        ],
+        "meshes": [
+            {
+                "name": "doormesh",
+                "primitives": [
+                    {"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "material": 0},
+                    {"attributes": {"POSITION": 3}, "indices": 4, "material": 1},
+                ],
+            }
+        ],
+        "materials": [{"name": "paint"}, {"name": "chrome"}],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [
+            {"byteLength": len(buf), "uri": "data:application/octet-stream;base64," + base64.b64encode(buf).decode()}
+        ],
+    }
     path.write_text(json.dumps(doc))
     return path
 
@@ -217,7 +252,7 @@ def test_gltf_flattened_to_world_with_node_and_material_groups(tmp_path):
     assert mesh.groups["door"].tolist() == [0, 1, 2]
     assert mesh.groups["paint"].tolist() == [0, 1]
     assert mesh.groups["chrome"].tolist() == [2]
-    assert "body" not in mesh.groups                  # the parent node holds no geometry
+    assert "body" not in mesh.groups  # the parent node holds no geometry
     # world = translate(10,0,0) · rot_z(90°): (1, 0, 0) -> (10, 1, 0)
     corners = mesh.vertices[mesh.faces[0]]
     np.testing.assert_allclose(corners, [[10, 0, 0], [10, 1, 0], [9, 1, 0]], atol=1e-6)
@@ -229,8 +264,12 @@ def test_gltf_flattened_to_world_with_node_and_material_groups(tmp_path):
 
 def test_glb_nodes_without_normals(tmp_path):
     scene = trimesh.Scene()
-    scene.add_geometry(trimesh.creation.box(), node_name="panel", geom_name="panelmesh",
-                       transform=trimesh.transformations.translation_matrix([5, 0, 0]))
+    scene.add_geometry(
+        trimesh.creation.box(),
+        node_name="panel",
+        geom_name="panelmesh",
+        transform=trimesh.transformations.translation_matrix([5, 0, 0]),
+    )
     scene.add_geometry(trimesh.creation.icosphere(1), node_name="knob", geom_name="knob")
     scene.export(tmp_path / "s.glb")
     mesh = load_mesh(tmp_path / "s.glb")
@@ -238,8 +277,7 @@ def test_glb_nodes_without_normals(tmp_path):
     assert {"panel", "panelmesh", "knob"} <= set(mesh.groups)
     assert mesh.groups["panel"].tolist() == mesh.groups["panelmesh"].tolist()
     assert len(mesh.groups["panel"]) == 12 and len(mesh.groups["knob"]) == 80
-    np.testing.assert_allclose(mesh.vertices[mesh.faces[mesh.groups["panel"]]].mean(axis=(0, 1)),
-                               [5, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(mesh.vertices[mesh.faces[mesh.groups["panel"]]].mean(axis=(0, 1)), [5, 0, 0], atol=1e-6)
 
 
 def test_glb_normals_follow_mirroring_non_uniform_transform(tmp_path):
@@ -273,8 +311,11 @@ def test_select_faces_forms_and_errors(tmp_path):
 
 
 def test_select_attribute_values():
-    mesh = mesh_from_arrays([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]],
-                            face_attributes={"material": [1, 2], "paint": ["red", "blue"]})
+    mesh = mesh_from_arrays(
+        [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]],
+        [[0, 1, 2], [1, 3, 2]],
+        face_attributes={"material": [1, 2], "paint": ["red", "blue"]},
+    )
     np.testing.assert_array_equal(select_faces(mesh, "attribute:material=2"), [0, 1])
     np.testing.assert_array_equal(select_faces(mesh, "attribute:paint=red"), [1, 0])
     with pytest.raises(MeshError, match="no face has material=3") as info:

@@ -7,13 +7,21 @@ import numpy as np
 import pytest
 import trimesh
 
-from colorstation.geometry import (CASTERS, EmbreeCaster, Intrinsics, NumpyCaster, load_mesh,
-                                   make_caster, mesh_from_arrays, pixel_rays)
+from colorstation.geometry import (
+    CASTERS,
+    EmbreeCaster,
+    Intrinsics,
+    NumpyCaster,
+    load_mesh,
+    make_caster,
+    mesh_from_arrays,
+    pixel_rays,
+)
 from colorstation.geometry.camera import distort_normalized
 from colorstation.geometry.raster import RasterCaster, undistorted_grid
 from colorstation.geometry.raster_kernels import curvature_bound
-from colorstation.solve.pixels import cast_pixels
 from colorstation.poses import Pose, load_pose, look_at
+from colorstation.solve.pixels import cast_pixels
 
 DEMO = Path(__file__).resolve().parents[2] / "measurements" / "demo"
 LENS = (-0.15, 0.05, 1.5e-3, -2e-3, 0.01)  # strong barrel, tangential terms: invertible over the image
@@ -95,19 +103,20 @@ def test_sphere_vertex_and_face_normals_match_numpy(normals, distortion):
     raster, ref = both(mesh, intr, look_at([0.3, -2.5, 0.4], [0, 0, 0]), NumpyCaster)
     assert 0.2 < raster.hit.mean() < 0.8
     assert_same_hits(raster, ref, agree=0.995, rtol=1e-10, normal_atol=1e-10)
-    facets = np.abs(np.einsum("ij,ij->i", raster.normal[raster.hit],
-                              mesh.face_normals[raster.face[raster.hit]])) > 1 - 1e-12
-    assert facets.all() != normals                   # smooth normals differ from the facets'
+    facets = (
+        np.abs(np.einsum("ij,ij->i", raster.normal[raster.hit], mesh.face_normals[raster.face[raster.hit]])) > 1 - 1e-12
+    )
+    assert facets.all() != normals  # smooth normals differ from the facets'
 
 
 def test_occluding_box_in_front_of_plane():
     box = trimesh.creation.box(extents=[0.4, 0.4, 0.4])
-    box.apply_translation([0.0, 0.0, 0.5])           # top at z = 0.7
+    box.apply_translation([0.0, 0.0, 0.5])  # top at z = 0.7
     mesh = combine(plane(size=6.0), mesh_from_arrays(box.vertices, box.faces))
     pose = look_at([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], up=(0.0, 1.0, 0.0))
     raster, embree = both(mesh, SMALL, pose)
     assert_same_hits(raster, embree)
-    centre = 35 * SMALL.width + 47                   # through the box's top face
+    centre = 35 * SMALL.width + 47  # through the box's top face
     assert raster.face[centre] >= 2
     x, y = (47 - SMALL.cx) / SMALL.fx, (35 - SMALL.cy) / SMALL.fy
     np.testing.assert_allclose(raster.distance[centre], 2.3 * np.sqrt(1 + x * x + y * y), rtol=1e-12)
@@ -122,8 +131,9 @@ def test_occluding_box_in_front_of_plane():
 def test_mesh_partly_behind_the_lens(distortion):
     # a floor stretching far behind the projector, a wall triangle with one
     # corner behind it and one triangle wholly behind it
-    floor = mesh_from_arrays([[0, -20, 0], [20, -20, 0], [0, 40, 0], [-20, -20, 0]],
-                             [[0, 1, 2], [0, 2, 3]])       # split along the view direction
+    floor = mesh_from_arrays(
+        [[0, -20, 0], [20, -20, 0], [0, 40, 0], [-20, -20, 0]], [[0, 1, 2], [0, 2, 3]]
+    )  # split along the view direction
     wall = mesh_from_arrays([[-1.0, 2.0, 0.3], [1.5, 2.5, 2.0], [0.8, -1.0, 1.5]], [[0, 1, 2]])
     back = mesh_from_arrays([[0.0, -2.0, 0.2], [0.5, -2.0, 1.0], [-0.5, -2.5, 1.0]], [[0, 1, 2]])
     mesh = combine(floor, wall, back)
@@ -132,20 +142,19 @@ def test_mesh_partly_behind_the_lens(distortion):
     intr = replace(SMALL, distortion=distortion)
     raster, ref = both(mesh, intr, pose, NumpyCaster)
     assert_same_hits(raster, ref, agree=0.995, rtol=1e-10, normal_atol=1e-10)
-    assert set(np.unique(raster.face)) == {-1, 0, 1, 2}   # floor, wall, sky; never the back one
+    assert set(np.unique(raster.face)) == {-1, 0, 1, 2}  # floor, wall, sky; never the back one
     assert_same_hits(raster, EmbreeCaster(mesh).cast(*pixel_rays(intr, pose)), agree=0.995)
 
 
 @pytest.mark.parametrize("normals", [None, np.array([[0, 0, 1], [0.6, 0, 0.8], [0, 0.6, 0.8], [0, 0, 1.0]])])
 def test_back_facing_surface_turns_its_normal_to_the_projector(normals):
     mesh = mesh_from_arrays(plane(size=4.0).vertices, plane(size=4.0).faces, vertex_normals=normals)
-    pose = look_at([0.2, 0.1, -2.0], [0.0, 0.0, 0.0])   # below: sees the back of the +z plane
+    pose = look_at([0.2, 0.1, -2.0], [0.0, 0.0, 0.0])  # below: sees the back of the +z plane
     raster, embree = both(mesh, SMALL, pose)
     assert raster.hit.all()
     assert (raster.normal[:, 2] < 0).all() and (raster.cos_incidence > 0).all()
     directions = pixel_rays(SMALL, pose)[1]
-    np.testing.assert_allclose(raster.cos_incidence, -np.einsum("ij,ij->i", directions, raster.normal),
-                               atol=1e-12)
+    np.testing.assert_allclose(raster.cos_incidence, -np.einsum("ij,ij->i", directions, raster.normal), atol=1e-12)
     assert_same_hits(raster, embree)
 
 
@@ -205,14 +214,14 @@ def test_curvature_bound_holds(distortion):
     p = rng.uniform([-X, -Y], [X, Y], (4000, 2))
     a = rng.uniform(0, np.pi, 4000)
     w = np.column_stack([np.cos(a), np.sin(a)])
-    h = 1e-4                                         # central second difference along w
+    h = 1e-4  # central second difference along w
     plus = distort_normalized(distortion, *(p + h * w).T)
     mid = distort_normalized(distortion, *p.T)
     minus = distort_normalized(distortion, *(p - h * w).T)
     second = np.abs((np.array(plus) - 2 * np.array(mid) + np.array(minus)) / h**2)
     hx, hy = curvature_bound(*distortion, X, Y)
     assert second[0].max() <= hx and second[1].max() <= hy
-    assert second[0].max() > 0.1 * hx              # the bound is not vacuous
+    assert second[0].max() > 0.1 * hx  # the bound is not vacuous
 
 
 def test_frames_from_two_threads_do_not_share_scratch(door):

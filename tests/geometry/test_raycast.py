@@ -5,8 +5,7 @@ import pytest
 import trimesh
 
 from colorstation.errors import SceneError
-from colorstation.geometry import (CASTERS, EmbreeCaster, Intrinsics, make_caster,
-                                   mesh_from_arrays, pixel_rays)
+from colorstation.geometry import CASTERS, EmbreeCaster, Intrinsics, make_caster, mesh_from_arrays, pixel_rays
 from colorstation.poses import look_at
 
 BACKENDS = sorted(CASTERS)
@@ -68,7 +67,7 @@ def test_sphere_analytic_distance(backend):
     cos_true = np.sqrt(1 - (b / r) ** 2)
     error = hits.distance - t_true
     assert np.all(error >= -1e-6) and np.all(error <= delta / cos_true + 1e-6)
-    assert error.max() > delta / 4                  # the bound is not vacuous
+    assert error.max() > delta / 4  # the bound is not vacuous
     radial = hits.point / np.linalg.norm(hits.point, axis=1, keepdims=True)
     np.testing.assert_allclose(hits.normal, radial, atol=2e-3)  # smooth vertex normals
     np.testing.assert_allclose(hits.cos_incidence, np.einsum("ij,ij->i", -d, radial), atol=2e-3)
@@ -104,10 +103,9 @@ def test_back_side_normal_faces_the_ray(backend):
         mesh = mesh_from_arrays([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], vertex_normals=vn)
         hits = make_caster(mesh, backend).cast([0.25, 0.25, -1.0], [[0, 0.2, 1.0]])
         assert hits.face[0] == 0
-        assert hits.normal[0, 2] < 0                     # flipped toward the origin below
+        assert hits.normal[0, 2] < 0  # flipped toward the origin below
         assert hits.cos_incidence[0] > 0
-        np.testing.assert_allclose(hits.cos_incidence[0],
-                                   -np.dot(hits.normal[0], [0, 0.2, 1.0] / np.hypot(0.2, 1)))
+        np.testing.assert_allclose(hits.cos_incidence[0], -np.dot(hits.normal[0], [0, 0.2, 1.0] / np.hypot(0.2, 1)))
 
 
 def test_backends_agree_on_stored_rays():
@@ -115,7 +113,7 @@ def test_backends_agree_on_stored_rays():
     o, d = stored_rays()
     a = make_caster(mesh, "embree").cast(o, d)
     b = make_caster(mesh, "numpy").cast(o, d)
-    assert 0.3 < a.hit.mean() < 0.95                 # the set exercises hits and misses
+    assert 0.3 < a.hit.mean() < 0.95  # the set exercises hits and misses
     np.testing.assert_array_equal(a.face, b.face)
     hit = a.hit
     np.testing.assert_allclose(a.distance[hit], b.distance[hit], rtol=1e-5)
@@ -126,11 +124,12 @@ def test_backends_agree_on_stored_rays():
 def test_embree_precision_far_from_origin_and_threads():
     # a scene placed 10 km away: re-centring keeps float32 sub-micrometre
     mesh = plane(z=0.5, size=2.0, offset=(1e4, -1e4))
-    o, d = pixel_rays(Intrinsics(200, 150, 150.0, 150.0, 99.5, 74.5),
-                      look_at([1e4 + 0.3, -1e4 - 0.2, 2.5], [1e4, -1e4, 0.5]))
+    o, d = pixel_rays(
+        Intrinsics(200, 150, 150.0, 150.0, 99.5, 74.5), look_at([1e4 + 0.3, -1e4 - 0.2, 2.5], [1e4, -1e4, 0.5])
+    )
     one = EmbreeCaster(mesh, threads=1).cast(o, d)
     many = EmbreeCaster(mesh, threads=2)
-    many_hits = many.cast(np.repeat(o, 10, axis=0), np.repeat(d, 10, axis=0))   # > one tile
+    many_hits = many.cast(np.repeat(o, 10, axis=0), np.repeat(d, 10, axis=0))  # > one tile
     ref = make_caster(mesh, "numpy").cast(o, d)
     np.testing.assert_array_equal(one.face, ref.face)
     np.testing.assert_allclose(one.point[one.hit][:, 2], 0.5, atol=1e-6)

@@ -9,15 +9,15 @@ import pytest
 from PyQt6.QtCore import QPoint, QPointF, Qt
 from PyQt6.QtGui import QColor
 from PyQt6.QtTest import QTest
+from test_gui_models import VARIANTS, FakeStation, fake_split
 
-from colorstation.solve.frame import MASK_FALLBACK
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose, look_at
+from colorstation.solve.frame import MASK_FALLBACK
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
-from gui.model import imaging
 from gui.app import MainWindow
+from gui.model import imaging
 from gui.views.projector_table import COLUMNS
-from test_gui_models import VARIANTS, FakeStation, fake_split
 
 
 def _ready(w) -> bool:
@@ -65,8 +65,7 @@ def test_review_controls_change_the_model_and_the_frames(qtbot, window):
     w.review.A_g.setValue(-5.0)
     w.review.S_g.setValue(1.2)
     assert (w.model.options.lightness_offset, w.model.options.lightness_scale) == (-5.0, 1.2)
-    qtbot.waitUntil(lambda: w.model.projectors["left"].display_frame().job.options == w.model.options,
-                    timeout=3000)
+    qtbot.waitUntil(lambda: w.model.projectors["left"].display_frame().job.options == w.model.options, timeout=3000)
     values = w.panels["left"].pixel_values(40, 30)
     assert np.allclose(values["desired_Lab"], np.array(VARIANTS["red"]) + [-5, 0, 0])
     w.model.set_options(lightness_scale=1.0, lightness_offset=0.0)  # the model speaks, the panel follows
@@ -140,8 +139,9 @@ def test_manual_pose_moves_the_overlay(qtbot, window):
     assert w.model.projectors["left"].source == "manual"
     panel.translation[0].setValue(0.2)
     assert w.model.projectors["left"].pose.position[0] == pytest.approx(0.1)
-    qtbot.waitUntil(lambda: w.model.projectors["left"].display_frame().job.pose.position[0] == pytest.approx(0.1),
-                    timeout=3000)
+    qtbot.waitUntil(
+        lambda: w.model.projectors["left"].display_frame().job.pose.position[0] == pytest.approx(0.1), timeout=3000
+    )
     panel.angles[0].setValue(10.0)
     assert not np.allclose(w.model.projectors["left"].pose.rotation, w.model.projectors["left"].scene_pose.rotation)
     panel.projector.setCurrentText("right")
@@ -192,8 +192,9 @@ def test_live_tracking_follows_then_marks_lost_and_freezes(qtbot, window):
         s.sendto(encode_datagram(1, None, {1: Pose(np.eye(3), np.array([0.05, -0.2, 1.5]))}), ("127.0.0.1", port))
     qtbot.waitUntil(lambda: not w.model.projectors["left"].tracking_lost, timeout=2000)
     assert w.panels["left"].view.banner is None
-    qtbot.waitUntil(lambda: w.model.projectors["left"].display_frame().job.pose.position[0] == pytest.approx(0.05),
-                    timeout=3000)
+    qtbot.waitUntil(
+        lambda: w.model.projectors["left"].display_frame().job.pose.position[0] == pytest.approx(0.05), timeout=3000
+    )
     qtbot.waitUntil(lambda: w.model.projectors["left"].tracking_lost, timeout=2000)  # no more packets
     frozen = w.model.projectors["left"].frames["preview"]
     w.model.set_variant("red")
@@ -257,8 +258,9 @@ def test_scene_view_draws_mesh_frusta_and_the_mask_on_the_surface(qtbot, window)
 def test_keyboard_shortcuts_reach_the_controls(qtbot, window):
     w = window
     w.activateWindow()
-    actions = {a.text(): a for menu in w.menuBar().findChildren(type(w.menuBar().actions()[0].menu()))
-               for a in menu.actions()}
+    actions = {
+        a.text(): a for menu in w.menuBar().findChildren(type(w.menuBar().actions()[0].menu())) for a in menu.actions()
+    }
     assert actions["&Next variant"].shortcut().toString() == "]"
     actions["&Next variant"].trigger()
     assert w.model.variant == "red"

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_gui_models import FakeStation, fake_split
 
 from gui.bench import demo_trajectory, format_report, format_still, run_benchmark, run_still
-from test_gui_models import FakeStation, fake_split
 
 
 def test_demo_trajectory_sweeps_around_the_scene_pose_aimed_at_its_target():
@@ -26,8 +26,7 @@ def test_demo_trajectory_sweeps_around_the_scene_pose_aimed_at_its_target():
 
 @pytest.mark.parametrize("window", [False, True])
 def test_benchmark_reports_overlay_rate_and_latency(qapp, window):
-    report = run_benchmark(FakeStation(delay=0.01), seconds=0.6, warm_up_s=0.2, window=window,
-                           split_solver=fake_split)
+    report = run_benchmark(FakeStation(delay=0.01), seconds=0.6, warm_up_s=0.2, window=window, split_solver=fake_split)
     preview = report["preview"]
     assert report["errors"] == [] and report["mode"] == ("window" if window else "headless")
     assert preview["frames"] > 3 and preview["fps"] > 5

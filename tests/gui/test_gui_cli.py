@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PyQt6.QtGui import QImage
+from test_gui_app import _pixels
+from test_gui_models import FakeStation, fake_split
 
 import colorstation.split.overlap
 import colorstation.station
@@ -13,10 +15,8 @@ from colorstation.cli import main as colorstation_main
 from colorstation.errors import ColorstationError
 from colorstation.simulate.demo_scene import build_demo
 from gui import app as gui_app
-from gui.model import imaging
 from gui import cli as gui_cli
-from test_gui_app import _pixels
-from test_gui_models import FakeStation, fake_split
+from gui.model import imaging
 
 
 @pytest.fixture
@@ -33,8 +33,22 @@ def test_gui_command_is_registered_through_the_entry_point():
 
 def test_screenshot_after_the_first_frames(fake_engine, tmp_path):
     out = tmp_path / "shot.png"
-    args = build_parser().parse_args(["gui", "fake.toml", "--variant", "red", "--view", "heatmap",
-                                      "--out-of-gamut", "clip", "--screenshot", str(out), "--size", "1000x700"])
+    args = build_parser().parse_args(
+        [
+            "gui",
+            "fake.toml",
+            "--variant",
+            "red",
+            "--view",
+            "heatmap",
+            "--out-of-gamut",
+            "clip",
+            "--screenshot",
+            str(out),
+            "--size",
+            "1000x700",
+        ]
+    )
     assert args.func(args) == 0
     image = QImage(str(out))
     assert (image.width(), image.height()) == (1000, 700)
@@ -42,8 +56,9 @@ def test_screenshot_after_the_first_frames(fake_engine, tmp_path):
 
 def test_screenshot_shows_the_split_unless_no_split(fake_engine, monkeypatch, tmp_path):
     stations = []
-    monkeypatch.setattr(colorstation.station, "Station",
-                        lambda path: stations.append(FakeStation(path)) or stations[-1])
+    monkeypatch.setattr(
+        colorstation.station, "Station", lambda path: stations.append(FakeStation(path)) or stations[-1]
+    )
 
     def overlap_outline(extra):
         out = tmp_path / f"shot{len(stations)}.png"
@@ -83,11 +98,29 @@ def test_screenshot_of_the_real_demo_scene(qapp, tmp_path):
     scene = tmp_path / "measurements/demo/scene.toml"
     # the demo's lens at 0.4 × its resolution keeps the full-resolution solve quick
     text = scene.read_text().replace("resolution = [1400, 1050]", "resolution = [560, 420]")
-    scene.write_text(text.replace("fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5",
-                                  "fx = 660.0, fy = 660.0, cx = 279.5, cy = 209.5"))
+    scene.write_text(
+        text.replace(
+            "fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5", "fx = 660.0, fy = 660.0, cx = 279.5, cy = 209.5"
+        )
+    )
     out = tmp_path / "main.png"
-    assert colorstation_main(["gui", str(scene), "--variant", "sand", "--out-of-gamut", "black",
-                              "--screenshot", str(out), "--size", "1280x800"]) == 0
+    assert (
+        colorstation_main(
+            [
+                "gui",
+                str(scene),
+                "--variant",
+                "sand",
+                "--out-of-gamut",
+                "black",
+                "--screenshot",
+                str(out),
+                "--size",
+                "1280x800",
+            ]
+        )
+        == 0
+    )
     pixels = _pixels(QImage(str(out))).reshape(-1, 3).astype(int)
     sand = np.array([184, 150, 111])  # sRGB of the variant's L*a*b* 64, 9, 26 (D50 → D65)
     assert np.sum(np.abs(pixels - sand).max(axis=1) <= 6) > 50_000  # the door in the 2D and 3D views

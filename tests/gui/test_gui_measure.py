@@ -50,8 +50,9 @@ def _window(qtbot, tmp_path, **options) -> MeasureWindow:
 
 
 def _wait(qtbot, window) -> None:
-    qtbot.waitUntil(lambda: window.worker is not None and not window.running()
-                    and window.start_button.isEnabled(), timeout=20000)
+    qtbot.waitUntil(
+        lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(), timeout=20000
+    )
 
 
 def _patch_nodes(session) -> list:
@@ -115,8 +116,20 @@ def test_closing_while_measuring_stops_first(qtbot, tmp_path):
 
 
 def test_measure_gui_command_is_registered_and_builds_the_setup(tmp_path):
-    args = build_parser().parse_args(["measure-gui", "--instrument", "cs2000", "--session", str(tmp_path),
-                                      "--grid", "3", "--screen", "1", "--simulate"])
+    args = build_parser().parse_args(
+        [
+            "measure-gui",
+            "--instrument",
+            "cs2000",
+            "--session",
+            str(tmp_path),
+            "--grid",
+            "3",
+            "--screen",
+            "1",
+            "--simulate",
+        ]
+    )
     assert args.func is gui_cli.run_measure
     setup = MeasureSetup.from_args(args)
     assert (setup.instrument, setup.grid, setup.nodes, setup.screen, setup.simulate) == ("cs2000", 3, None, 1, True)

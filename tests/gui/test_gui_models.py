@@ -19,17 +19,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.errors import ColorstationError, SolveCancelled, TrackingError
-from colorstation.solve.pixels import PixelGeometry
 from colorstation.poses import Pose, look_at
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame, SolveOptions
+from colorstation.solve.pixels import PixelGeometry
 from colorstation.split.overlap import SplitFrame
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui.model import imaging
-from gui.model.jobs import solve_job
 from gui.model.events import Event, RateMeter
-from gui.model.review import DisplaySettings, StationModel
+from gui.model.jobs import solve_job
 from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer, manual_pose, rotation_xyz
+from gui.model.review import DisplaySettings, StationModel
 from gui.model.surface import MAX_RADIUS, OrbitCamera, frustum, sample_surface, splat, splat_radius
 
 W, H = 80, 60
@@ -47,15 +47,27 @@ def fake_scene(tracked: bool = True):
     a = (np.arange(10)[:, None] * 11 + np.arange(10)[None, :]).ravel()
     faces = np.concatenate([np.stack([a, a + 11, a + 12], 1), np.stack([a, a + 12, a + 1], 1)])
     tracking = SimpleNamespace(body=1, target_to_projector=Pose(np.eye(3), np.zeros(3))) if tracked else None
-    projectors = {name: SimpleNamespace(name=name, intrinsics=intr, pose=look_at((x, -0.2, 1.5), (x, 0, 0)),
-                                        tracking=tracking if name == "left" else None,
-                                        lut=SimpleNamespace(measurement_pixel=(40, 30)))
-                  for name, x in (("left", -0.1), ("right", 0.1))}
-    return SimpleNamespace(name="Fake panel", source=Path("fake/scene.toml"), units_scale=1.0,
-                           projectors=projectors, variants={v: {} for v in VARIANTS},
-                           mesh=SimpleNamespace(vertices=vertices, faces=faces), material_names=("clay",),
-                           ambient=SimpleNamespace(up=np.array([0.0, 0.0, 1.0])),
-                           white=SimpleNamespace(XYZ_n=XYZ_D50))
+    projectors = {
+        name: SimpleNamespace(
+            name=name,
+            intrinsics=intr,
+            pose=look_at((x, -0.2, 1.5), (x, 0, 0)),
+            tracking=tracking if name == "left" else None,
+            lut=SimpleNamespace(measurement_pixel=(40, 30)),
+        )
+        for name, x in (("left", -0.1), ("right", 0.1))
+    }
+    return SimpleNamespace(
+        name="Fake panel",
+        source=Path("fake/scene.toml"),
+        units_scale=1.0,
+        projectors=projectors,
+        variants={v: {} for v in VARIANTS},
+        mesh=SimpleNamespace(vertices=vertices, faces=faces),
+        material_names=("clay",),
+        ambient=SimpleNamespace(up=np.array([0.0, 0.0, 1.0])),
+        white=SimpleNamespace(XYZ_n=XYZ_D50),
+    )
 
 
 class FakeStation:
@@ -74,12 +86,27 @@ class FakeStation:
         v, u = np.indices((h, w))
         on = (u >= 0.1 * w) & (u < 0.9 * w) & (v >= 0.1 * h) & (v < 0.9 * h)
         index = np.flatnonzero(on)
-        point = np.column_stack([(u.ravel()[index] + 0.5) / w - 0.5 + pose.position[0],
-                                 ((v.ravel()[index] + 0.5) / h - 0.5) * 0.75, np.zeros(len(index))])
+        point = np.column_stack(
+            [
+                (u.ravel()[index] + 0.5) / w - 0.5 + pose.position[0],
+                ((v.ravel()[index] + 0.5) / h - 0.5) * 0.75,
+                np.zeros(len(index)),
+            ]
+        )
         distance = np.linalg.norm(point - pose.position, axis=1)
         normal = np.tile([0.0, 0.0, 1.0], (len(index), 1))
-        return PixelGeometry(w, h, index, np.zeros(len(index), np.int64), distance, np.ones(len(index)),
-                             normal, point, np.zeros(0, np.int64), 0.1)
+        return PixelGeometry(
+            w,
+            h,
+            index,
+            np.zeros(len(index), np.int64),
+            distance,
+            np.ones(len(index)),
+            normal,
+            point,
+            np.zeros(0, np.int64),
+            0.1,
+        )
 
     def solve(self, name, variant, options=SolveOptions(), pose=None, scale=1.0, geometry=None):
         time.sleep(self.delay)
@@ -103,12 +130,20 @@ class FakeStation:
         with self._lock:
             self.solved.append((name, variant, geometry.width / W))
         h, w = geometry.height, geometry.width
-        return ProjectorFrame(name, rgb.reshape(h, w, 3), mask.reshape(h, w), de.reshape(h, w),
-                              desired.reshape(h, w, 3), achieved.reshape(h, w, 3), {"solve_total": 1.0})
+        return ProjectorFrame(
+            name,
+            rgb.reshape(h, w, 3),
+            mask.reshape(h, w),
+            de.reshape(h, w),
+            desired.reshape(h, w, 3),
+            achieved.reshape(h, w, 3),
+            {"solve_total": 1.0},
+        )
 
 
-def fake_split(station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0, geometries=None,
-               cancelled=None):
+def fake_split(
+    station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0, geometries=None, cancelled=None
+):
     """``solve_overlapping`` look-alike on a FakeStation: each projector solved alone, then its
     in-gamut pixels on the strip |x| < OVERLAP_X become class 3; ``station.pairs`` records it."""
     poses, geometries = poses or {}, geometries or {}
@@ -122,9 +157,19 @@ def fake_split(station, names, variant, options=SolveOptions(), poses=None, *, s
         rows = np.flatnonzero((np.abs(geometry.point[:, 0]) < OVERLAP_X) & (mask[geometry.index] == MASK_IN_GAMUT))
         mask[geometry.index[rows]] = MASK_OVERLAP
         m = int(rows.size)
-        overlap = dict(partner=names[1 - i], role=("lead", "follow")[i], method="search", pixels=m, solved=m,
-                       greedy_solved=m // 2, search_solved=m, alone=0, gained=m, solved_fraction=1.0 if m else None,
-                       gained_fraction=1.0 if m else None)
+        overlap = dict(
+            partner=names[1 - i],
+            role=("lead", "follow")[i],
+            method="search",
+            pixels=m,
+            solved=m,
+            greedy_solved=m // 2,
+            search_solved=m,
+            alone=0,
+            gained=m,
+            solved_fraction=1.0 if m else None,
+            gained_fraction=1.0 if m else None,
+        )
         frames[name] = SplitFrame(**{f.name: getattr(frame, f.name) for f in fields(ProjectorFrame)}, overlap=overlap)
     with station._lock:
         station.pairs.append((tuple(names), variant, scale))

@@ -19,19 +19,19 @@ import urllib.request
 
 import numpy as np
 import pytest
+from test_gui_models import VARIANTS, XYZ_D50, FakeStation, fake_split
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from colorstation.cli import main as colorstation_main
 from colorstation.colorimetry import Lab_to_XYZ
-from gui.model import imaging
 from gui.app import MainWindow
 from gui.app import main as gui_main
+from gui.model import imaging
 from gui.model.jobs import solve_job
 from gui.model.review import StationModel
-from gui.remote.server import RemoteError, RemoteServer, page_url, parse_address
 from gui.remote.bridge import RemoteBridge
-from test_gui_models import VARIANTS, XYZ_D50, FakeStation, fake_split
+from gui.remote.server import RemoteError, RemoteServer, page_url, parse_address
 
 
 def painted_station(path=None) -> FakeStation:
@@ -70,8 +70,10 @@ def next_message(qtbot, ws, predicate=lambda m: True, timeout=3.0) -> dict:
 
 
 def test_server_and_protocol_load_no_qt():
-    code = ("import sys, gui.remote.server, gui.remote.protocol\n"
-            "sys.exit(1 if any(m.split('.')[0] in ('PyQt6', 'pyqtgraph') for m in sys.modules) else 0)")
+    code = (
+        "import sys, gui.remote.server, gui.remote.protocol\n"
+        "sys.exit(1 if any(m.split('.')[0] in ('PyQt6', 'pyqtgraph') for m in sys.modules) else 0)"
+    )
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
 
 
@@ -97,7 +99,7 @@ def test_state_on_connect(qtbot, bridge):
     for name, lab in VARIANTS.items():
         r, g, b = imaging.Lab_to_sRGB8(np.array(lab), XYZ_D50)
         assert swatches[name] == f"#{r:02x}{g:02x}{b:02x}"
-    sand, red = (tuple(int(swatches[n][i:i + 2], 16) for i in (1, 3, 5)) for n in ("sand", "red"))
+    sand, red = (tuple(int(swatches[n][i : i + 2], 16) for i in (1, 3, 5)) for n in ("sand", "red"))
     assert sand[0] > sand[2] and red[0] > 2 * red[1]  # warm beige, red
     assert [p["name"] for p in state["projectors"]] == ["left", "right"]
     assert state["projectors"][0]["status"] == "solving" and state["projectors"][0]["in_gamut"] is None
@@ -251,8 +253,21 @@ def test_page_renders_the_variants_in_a_headless_browser(qtbot, bridge, tmp_path
         pytest.skip("chromium not installed")
     url = f"http://127.0.0.1:{bridge.server.port}/"
     # the server answers from its own thread while this one waits for the browser
-    dom = subprocess.run([browser, "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                          f"--user-data-dir={tmp_path}", "--virtual-time-budget=5000", "--dump-dom", url],
-                         capture_output=True, text=True, timeout=30).stdout
+    dom = subprocess.run(
+        [
+            browser,
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            f"--user-data-dir={tmp_path}",
+            "--virtual-time-budget=5000",
+            "--dump-dom",
+            url,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    ).stdout
     assert 'data-variant="sand"' in dom and 'data-variant="red"' in dom
     assert 'data-mode="nearest"' in dom and "Fake panel" in dom

@@ -15,16 +15,16 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from gl_scene_check import INTRINSICS, POSE, PROBES, SCALE, build, rectangle
 
-from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF
 from colorstation.errors import ColorstationError
 from colorstation.geometry.mesh import mesh_from_arrays
 from colorstation.geometry.raycast import make_caster
+from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF
 from colorstation.solve.pixels import cast_pixels, scaled_intrinsics
-from gl_scene_check import INTRINSICS, POSE, PROBES, SCALE, build, rectangle
 from gui.model import imaging
-from gui.model.review import DisplaySettings, StationModel
 from gui.model.projective import Projection, clip_matrix, frustum_segments, mesh_buffers, projector_images, view_frustum
+from gui.model.review import DisplaySettings, StationModel
 from gui.model.surface import OrbitCamera, frustum, sample_surface
 from gui.views import SCENE_VIEW_ENV, make_scene_view
 from gui.views.scene_view import LOST_COLOUR, PROJECTOR_COLOURS, SceneView
@@ -158,12 +158,16 @@ def test_oblique_faces_stay_lit(tilt):
     differs from its pixel's hit distance by several footprints."""
     a = np.radians(tilt)
     vertices, faces = rectangle(np.zeros(2), (3.0, 0.6), 0.0, 12)
-    mesh = mesh_from_arrays(vertices @ np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]]),
-                            faces)
+    mesh = mesh_from_arrays(
+        vertices @ np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]]), faces
+    )
     caster = make_caster(mesh, "embree")
     geometry = cast_pixels(caster, np.zeros(mesh.n_faces, np.int64), scaled_intrinsics(INTRINSICS, SCALE), POSE)
-    solved = SimpleNamespace(job=SimpleNamespace(scale=SCALE, pose=POSE), geometry=geometry,
-                             frame=SimpleNamespace(mask=np.zeros((geometry.height, geometry.width), np.uint8)))
+    solved = SimpleNamespace(
+        job=SimpleNamespace(scale=SCALE, pose=POSE),
+        geometry=geometry,
+        frame=SimpleNamespace(mask=np.zeros((geometry.height, geometry.width), np.uint8)),
+    )
     distance = np.full(geometry.size, np.inf, np.float32)
     distance[geometry.index] = geometry.distance
     projection = Projection.of(INTRINSICS, solved)
@@ -194,7 +198,7 @@ def test_frustum_segments_are_the_eight_edges_with_their_lengths():
 
 def _window(image: np.ndarray, xy, radius: int) -> np.ndarray:
     x, y = (int(round(c)) for c in xy)
-    return image[y - radius:y + radius + 1, x - radius:x + radius + 1].reshape(-1, 3).astype(float)
+    return image[y - radius : y + radius + 1, x - radius : x + radius + 1].reshape(-1, 3).astype(float)
 
 
 def _magenta(pixels: np.ndarray) -> np.ndarray:
@@ -221,8 +225,14 @@ def test_the_opengl_view_projects_the_mask_with_the_engines_occlusion(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != SCENE_VIEW_ENV}
     env["QT_QPA_PLATFORM"] = "xcb"
     out = tmp_path / "gl.png"
-    run = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", sys.executable, str(CHECK), str(out)],
-                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", sys.executable, str(CHECK), str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, f"exit {run.returncode}\n{run.stdout}\n{run.stderr}"
     result = json.loads(out.with_suffix(".json").read_text())
     assert result["interaction"] == {"orbit": True, "pan": True, "zoom": True, "reset": True}

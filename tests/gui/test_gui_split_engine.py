@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_gui_app import _pixels
+from two_projector_factory import build_two_projector_scene, led_and_lamp
 
 from colorstation.solve.frame import MASK_OVERLAP
 from colorstation.station import Station
-from gui.model import imaging
 from gui.app import MainWindow
+from gui.model import imaging
 from gui.model.review import StationModel
 from gui.workers import SolveThread
-from test_gui_app import _pixels
-from two_projector_factory import build_two_projector_scene, led_and_lamp
 
 SCALE = 0.2  # the projectors are written at 280 × 210
 PREVIEW_SCALE = 0.2
@@ -92,9 +92,14 @@ def test_the_app_shows_both_projectors_split_and_toggles_the_split(qtbot, statio
 
         w.review.split.setChecked(False)
         assert not w.model.split
-        qtbot.waitUntil(lambda: all(w.model.projectors[n].display_frame().job.pair is None
-                                    and w.model.projectors[n].display_frame().job.kind == "full"
-                                    for n in ("a", "b")), timeout=SPLIT_TIMEOUT_MS)
+        qtbot.waitUntil(
+            lambda: all(
+                w.model.projectors[n].display_frame().job.pair is None
+                and w.model.projectors[n].display_frame().job.kind == "full"
+                for n in ("a", "b")
+            ),
+            timeout=SPLIT_TIMEOUT_MS,
+        )
         assert all(overlap_pixels(w.model.projectors[n].display_frame()) == 0 for n in ("a", "b"))
         assert _row(w, "a")["Image shown"] == "alone" and _row(w, "a")["Overlap reproduced"] == "—"
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import pytest
+from test_gui_models import FakeStation, Recorder
 
 from colorstation.poses import look_at
 from gui.model.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
 from gui.model.review import StationModel
-from test_gui_models import FakeStation, Recorder
 
 
 class Clock:
@@ -103,8 +103,17 @@ def test_a_split_frame_is_shown_only_while_both_poses_and_the_settings_are_curre
 
 def test_accept_frame_keeps_pair_and_single_frames_apart(model):
     pair = model.job("left", "full")
-    single = SolveJob(model.station, "left", "full", model.variant, model.options, pair.poses["left"], 1.0,
-                      pair.pose_stamps["left"], model.clock())
+    single = SolveJob(
+        model.station,
+        "left",
+        "full",
+        model.variant,
+        model.options,
+        pair.poses["left"],
+        1.0,
+        pair.pose_stamps["left"],
+        model.clock(),
+    )
     assert not model.accept_frame(made(single))  # split on: the pair's full image is the split one
     model.set_split(False)
     assert not model.accept_frame(made(pair.view("left")))  # split off: a late pair frame is dropped

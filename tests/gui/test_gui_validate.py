@@ -11,8 +11,8 @@ import pytest
 from colorstation.cli import build_parser
 from colorstation.validation.measure import SpectrumInstrument
 from gui import cli as gui_cli
-from gui.model.imaging import drive_image
 from gui.dialogs.validate import ValidateSetup, ValidateWindow
+from gui.model.imaging import drive_image
 
 SCENE = Path(__file__).resolve().parents[2] / "measurements" / "demo" / "scene.toml"
 
@@ -34,8 +34,9 @@ def _window(qtbot, tmp_path, station, **options) -> ValidateWindow:
 
 
 def _wait(qtbot, window) -> None:
-    qtbot.waitUntil(lambda: window.worker is not None and not window.running()
-                    and window.start_button.isEnabled(), timeout=20000)
+    qtbot.waitUntil(
+        lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(), timeout=20000
+    )
 
 
 def _journal_points(out: Path) -> list[int]:
@@ -48,7 +49,7 @@ def _array(image) -> np.ndarray:
     bits = image.constBits()
     bits.setsize(image.sizeInBytes())
     rows = np.frombuffer(bits, np.uint8).reshape(image.height(), image.bytesPerLine())
-    return rows[:, :3 * image.width()].reshape(image.height(), image.width(), 3).copy()
+    return rows[:, : 3 * image.width()].reshape(image.height(), image.width(), 3).copy()
 
 
 def test_simulated_validation_runs_to_the_report(qtbot, tmp_path, station, monkeypatch):
@@ -89,13 +90,15 @@ def test_pause_waits_for_measure_and_reads_the_plain_image(qtbot, tmp_path, stat
         qtbot.wait(50)
         assert len(seen) == k  # waiting: nothing read yet
         assert window.aimer.window.marker == (point.pixel, point.index)
-        assert f"pixel {point.pixel[0]}, {point.pixel[1]}" in window.where.text() and point.material in window.where.text()
+        assert (
+            f"pixel {point.pixel[0]}, {point.pixel[1]}" in window.where.text() and point.material in window.where.text()
+        )
         u, v = point.pixel
         near = (slice(max(v - 30, 0), v + 31), slice(max(u - 30, 0), u + 31))
         marked = _array(window.aimer.window.shown_image())
         assert marked.shape == plain.shape and (marked[near] != plain[near]).any()
         window.measure_button.click()
-        qtbot.waitUntil(lambda: len(seen) == k + 1, timeout=10000)
+        qtbot.waitUntil(lambda k=k: len(seen) == k + 1, timeout=10000)
         marker, image = seen[k]
         assert marker is None and np.array_equal(image, plain)
     _wait(qtbot, window)
@@ -118,7 +121,7 @@ def test_stop_then_start_resumes_without_measuring_again(qtbot, tmp_path, statio
     outcome = window.result.outcome
     assert (outcome.resumed_from, outcome.measured_now) == (len(first), 5 - len(first))
     done = _journal_points(tmp_path / "out")
-    assert done[:len(first)] == first and sorted(done) == [1, 2, 3, 4, 5]
+    assert done[: len(first)] == first and sorted(done) == [1, 2, 3, 4, 5]
 
 
 def test_instrument_errors_are_shown_in_the_dialog(qtbot, tmp_path, station):
@@ -137,11 +140,32 @@ def test_instrument_errors_are_shown_in_the_dialog(qtbot, tmp_path, station):
 
 
 def test_validate_gui_command_builds_the_setup(tmp_path):
-    args = build_parser().parse_args(["validate-gui", str(SCENE), "--variant", "sand", "--projector", "main",
-                                      "--simulate", "--points", "6", "--screen", "1", "--metric", "de2000"])
+    args = build_parser().parse_args(
+        [
+            "validate-gui",
+            str(SCENE),
+            "--variant",
+            "sand",
+            "--projector",
+            "main",
+            "--simulate",
+            "--points",
+            "6",
+            "--screen",
+            "1",
+            "--metric",
+            "de2000",
+        ]
+    )
     assert args.func is gui_cli.run_validate
     setup = ValidateSetup.from_args(args)
     assert (setup.variant, setup.projector, setup.simulate, setup.points, setup.screen, setup.metric) == (
-        "sand", "main", True, 6, 1, "de2000")
+        "sand",
+        "main",
+        True,
+        6,
+        1,
+        "de2000",
+    )
     with pytest.raises(SystemExit):
         build_parser().parse_args(["validate-gui", str(SCENE), "--variant", "sand"])

@@ -6,15 +6,14 @@ import threading
 import time
 
 import pytest
+from test_gui_models import FakeStation, fake_split
 
-from colorstation.solve.frame import SolveOptions
 from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.poses import look_at
+from colorstation.solve.frame import MASK_OVERLAP, SolveOptions
 from gui.model.jobs import solve_job
 from gui.model.review import StationModel
 from gui.workers import SceneLoader, SolveThread, connect_workers
-from colorstation.solve.frame import MASK_OVERLAP
-from test_gui_models import FakeStation, fake_split
 
 
 @pytest.fixture
@@ -85,8 +84,14 @@ def test_pair_jobs_latest_wins_per_pair_and_answer_per_projector(qtbot):
         jobs.append(model.job("right", "split"))  # asked for either projector: the pair's job
         thread.submit(jobs[-1])
     try:
-        qtbot.waitUntil(lambda: len(results) >= 2 and results[-1].job.pose_stamp == jobs[-1].pose_stamps["right"]
-                        and results[-2].job.pose_stamp == jobs[-1].pose_stamps["left"], timeout=3000)
+        qtbot.waitUntil(
+            lambda: (
+                len(results) >= 2
+                and results[-1].job.pose_stamp == jobs[-1].pose_stamps["right"]
+                and results[-2].job.pose_stamp == jobs[-1].pose_stamps["left"]
+            ),
+            timeout=3000,
+        )
     finally:
         thread.stop()
     assert thread.superseded >= len(jobs) - 3 and len(station.pairs) <= 3
@@ -103,7 +108,7 @@ def test_a_newer_pair_job_cancels_the_running_split(qtbot):
     started, stopped = threading.Event(), threading.Event()
 
     def slow_split(station, names, *args, cancelled=None, **kwargs):
-        if not started.is_set():             # the first solve runs until it is told to stop
+        if not started.is_set():  # the first solve runs until it is told to stop
             started.set()
             deadline = time.monotonic() + 5
             while not cancelled() and time.monotonic() < deadline:
@@ -129,7 +134,7 @@ def test_a_newer_pair_job_cancels_the_running_split(qtbot):
         qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
     finally:
         thread.stop()
-    assert stopped.is_set() and thread.cancelled == 1 and not failures   # cancelled, not an error
+    assert stopped.is_set() and thread.cancelled == 1 and not failures  # cancelled, not an error
     assert results[0].job.pose_stamp == newest.pose_stamps["left"]
 
 
@@ -172,7 +177,9 @@ def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):
     finally:
         full.stop()
     assert station.pairs == [(("left", "right"), "sand", 1.0)] and station.solved == [
-        ("left", "sand", 1.0), ("right", "sand", 1.0)]  # solved by the split only
+        ("left", "sand", 1.0),
+        ("right", "sand", 1.0),
+    ]  # solved by the split only
     assert all(r.job.pair == ("left", "right") for r in results)
 
 

@@ -6,10 +6,15 @@ import numpy as np
 import pytest
 
 from colorstation.errors import InstrumentError
-from colorstation.instruments import (InstrumentDisconnected, InstrumentProtocolError, InstrumentReportedError,
-                                      InstrumentTimeout, open_instrument)
-from colorstation.instruments.sim.pty import Faults, PtySimulator, make_simulator
+from colorstation.instruments import (
+    InstrumentDisconnected,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+    open_instrument,
+)
 from colorstation.instruments.serial_link import PortSettings, SerialTransport
+from colorstation.instruments.sim.pty import Faults, PtySimulator, make_simulator
 
 FAST_PR = {"char_gap_s": 0.001, "settle_s": 0.01, "stall_s": 0.3}
 
@@ -17,14 +22,20 @@ EXPECTED_BYTES = {
     "pr670": b"PHOTO" + b"M5\rD2\r" * 2 + b"Q",
     "pr655": b"PHOTO" + b"M5\rD2\r" * 2 + b"Q",
     "cs2000": b"RMTS,1\r\nIDDR\r\n"
-              + b"MEAS,1\r\nMEDR,1,0,1\r\nMEDR,1,0,2\r\nMEDR,1,0,3\r\nMEDR,1,0,4\r\nMEDR,2,0,00\r\nMEDR,0,0,1\r\n" * 2
-              + b"RMTS,0\r\n",
+    + b"MEAS,1\r\nMEDR,1,0,1\r\nMEDR,1,0,2\r\nMEDR,1,0,3\r\nMEDR,1,0,4\r\nMEDR,2,0,00\r\nMEDR,0,0,1\r\n" * 2
+    + b"RMTS,0\r\n",
     "specbos": b"*idn?\r*conf:default\r*para:calibn 0\r*para:expo 1\r*conf:maxtin 3000\r*conf:func 6\r"
-               b"*conf:form 4\r*contr:mhead?\r*para:wavbeg?\r*para:wavend?\r*conf:wran 380 1000 1\r*conf:aver 1\r"
-               + b"*init\r*fetch:sprad\r*fetch:XYZ\r" * 2,
+    b"*conf:form 4\r*contr:mhead?\r*para:wavbeg?\r*para:wavend?\r*conf:wran 380 1000 1\r*conf:aver 1\r"
+    + b"*init\r*fetch:sprad\r*fetch:XYZ\r"
+    * 2,
 }
-NATIVE = {"pr670": (380, 780, 201), "pr655": (380, 780, 101), "cs2000": (380, 780, 401),
-          "specbos": (380, 1000, 621), "spotread": (380, 780, 41)}
+NATIVE = {
+    "pr670": (380, 780, 201),
+    "pr655": (380, 780, 101),
+    "cs2000": (380, 780, 401),
+    "specbos": (380, 1000, 621),
+    "spotread": (380, 780, 41),
+}
 
 
 def _options(model, sim):
@@ -61,7 +72,7 @@ def test_reading_round_trips_exactly_and_bytes_are_exact(model):
             assert reading.model == model and reading.status == "ok"
             assert reading.wavelength_nm.size == n
             assert reading.wavelength_nm[0] == start and reading.wavelength_nm[-1] == end
-            assert np.array_equal(reading.radiance, served)      # to the last digit
+            assert np.array_equal(reading.radiance, served)  # to the last digit
             assert reading.XYZ_source == "instrument" and reading.XYZ[1] > 0
         assert not np.array_equal(first.radiance, second.radiance)
         assert np.array_equal(second.XYZ, sim.served_XYZ)
@@ -133,22 +144,28 @@ def test_pr_unknown_error_code_is_raised_with_the_code():
 
 
 FAULT_ERRORS = {
-    "timeout": InstrumentTimeout, "garbage": (InstrumentProtocolError, InstrumentTimeout),
-    "short": (InstrumentProtocolError, InstrumentTimeout), "error": InstrumentReportedError,
-    "disconnect": InstrumentDisconnected, "mute": InstrumentTimeout,
+    "timeout": InstrumentTimeout,
+    "garbage": (InstrumentProtocolError, InstrumentTimeout),
+    "short": (InstrumentProtocolError, InstrumentTimeout),
+    "error": InstrumentReportedError,
+    "disconnect": InstrumentDisconnected,
+    "mute": InstrumentTimeout,
 }
 
 
 # PR's error code (-8) is a usable 'too dark' reading, tested above, so pr670 has no "error" case.
-FAULT_CASES = [(model, fault) for model in ("pr670", "cs2000", "specbos", "spotread")
-               for fault in ("timeout", "garbage", "short", "error", "disconnect", "mute")
-               if (model, fault) != ("pr670", "error")]
+FAULT_CASES = [
+    (model, fault)
+    for model in ("pr670", "cs2000", "specbos", "spotread")
+    for fault in ("timeout", "garbage", "short", "error", "disconnect", "mute")
+    if (model, fault) != ("pr670", "error")
+]
 
 
 @pytest.mark.parametrize("model, fault", FAULT_CASES)
 def test_faults_raise_clear_errors_quickly(model, fault):
     if model == "spotread" and fault == "disconnect":
-        expected = InstrumentReportedError    # spotread reports the lost instrument as a failed read
+        expected = InstrumentReportedError  # spotread reports the lost instrument as a failed read
     else:
         expected = FAULT_ERRORS[fault]
     with make_simulator(model, faults=Faults(fault)) as sim:
@@ -211,8 +228,10 @@ class MinimalPR670(PtySimulator):
         elif byte == b"\r":
             if self.buf.strip() == b"M5":
                 _, _, text = self.native_spectrum()
-                self.send(b"0000,0,5.5e+02,1.0e-01,2.0e+01\r\n"
-                          + b"".join(f"{380 + 5 * i},{t}\r\n".encode() for i, t in enumerate(text)))
+                self.send(
+                    b"0000,0,5.5e+02,1.0e-01,2.0e+01\r\n"
+                    + b"".join(f"{380 + 5 * i},{t}\r\n".encode() for i, t in enumerate(text))
+                )
             self.buf = b""
 
 
@@ -249,7 +268,7 @@ def test_tolerates_other_readings_of_the_unconfirmed_protocol(cls, options):
             start = time.monotonic()
             reading = instrument.measure()
             if cls is MinimalPR670:
-                assert time.monotonic() - start < 0.9      # the unanswered D2 is not asked again
+                assert time.monotonic() - start < 0.9  # the unanswered D2 is not asked again
     assert np.array_equal(reading.radiance, sim.served)
     assert reading.wavelength_nm.tolist() == list(range(380, 781, 5))
     assert reading.XYZ_source == "spectrum" and reading.warnings

@@ -23,7 +23,7 @@ def test_read_json_round_trips_the_served_spectrum(model, capsys):
         served = sim.served.copy()
     data = json.loads(capsys.readouterr().out)
     assert data["model"] == model and data["status"] == "ok"
-    assert data["radiance"] == served.tolist()                 # digit for digit
+    assert data["radiance"] == served.tolist()  # digit for digit
     assert len(data["wavelength_nm"]) == len(data["radiance"]) and len(data["XYZ"]) == 3
     assert data["radiance_units"] == "W/(sr m^2 nm)" and data["XYZ_units"] == "cd/m^2"
 
@@ -35,14 +35,17 @@ def test_read_text_output_lists_the_spectrum(capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "model: cs2000" and "status: ok" in out
     start = out.index("wavelength_nm,radiance_W_per_sr_m2_nm")
-    assert [float(line.split(",")[1]) for line in out[start + 1:]] == served.tolist()
+    assert [float(line.split(",")[1]) for line in out[start + 1 :]] == served.tolist()
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["--model", "cs2000", "--port", "/dev/does-not-exist"], "cannot open"),
-    (["--model", "spotread", "--port", "COM3"], "port number"),
-    (["--model", "spotread", "--port", "1", "--spotread", "/nonexistent/spotread"], "not found"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--model", "cs2000", "--port", "/dev/does-not-exist"], "cannot open"),
+        (["--model", "spotread", "--port", "COM3"], "port number"),
+        (["--model", "spotread", "--port", "1", "--spotread", "/nonexistent/spotread"], "not found"),
+    ],
+)
 def test_read_errors_are_one_line_messages(argv, match, capsys):
     assert main(["instrument", "read", *argv]) == 2
     err = capsys.readouterr().err
@@ -64,7 +67,8 @@ def _simulate_child(write_fd, argv):
 def test_simulate_prints_a_port_that_read_can_use(capsys):
     read_fd, write_fd = os.pipe()
     child = multiprocessing.get_context("fork").Process(
-        target=_simulate_child, args=(write_fd, ["instrument", "simulate", "--model", "pr655"]))
+        target=_simulate_child, args=(write_fd, ["instrument", "simulate", "--model", "pr655"])
+    )
     child.start()
     os.close(write_fd)
     try:

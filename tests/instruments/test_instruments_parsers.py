@@ -8,11 +8,23 @@ import numpy as np
 import pytest
 
 from colorstation.instruments.base import InstrumentProtocolError, InstrumentReportedError, Reading
-from colorstation.instruments.parsers import (KMReply, km_spectrum, km_XYZ, parse_km_floats, parse_km_reply,
-                                              parse_pr_spectrum, parse_pr_status, parse_pr_xyz,
-                                              parse_specbos_error, parse_specbos_sprad, parse_specbos_wave,
-                                              parse_specbos_xyz, parse_specbos_Yxy, parse_spotread,
-                                              specbos_error_text)
+from colorstation.instruments.parsers import (
+    KMReply,
+    km_spectrum,
+    km_XYZ,
+    parse_km_floats,
+    parse_km_reply,
+    parse_pr_spectrum,
+    parse_pr_status,
+    parse_pr_xyz,
+    parse_specbos_error,
+    parse_specbos_sprad,
+    parse_specbos_wave,
+    parse_specbos_xyz,
+    parse_specbos_Yxy,
+    parse_spotread,
+    specbos_error_text,
+)
 
 TRANSCRIPTS = Path(__file__).resolve().parents[2] / "measurements" / "transcripts"
 
@@ -55,8 +67,9 @@ def test_pr_manual_examples_four_digit_status_and_three_digit_exponents():
     assert parse_pr_spectrum("REMOTE MODE\r\n" + text).wavelength_nm.size == 3
 
 
-@pytest.mark.parametrize("text", ["", "00000,0,1,2,3\r\n", "ab,c\r\n", "00000,0,1,2,3\r\n390,1\r\n380,2\r\n",
-                                  "zz,0,1,2,3\r\n380,1\r\n"])
+@pytest.mark.parametrize(
+    "text", ["", "00000,0,1,2,3\r\n", "ab,c\r\n", "00000,0,1,2,3\r\n390,1\r\n380,2\r\n", "zz,0,1,2,3\r\n380,1\r\n"]
+)
 def test_pr_malformed(text):
     with pytest.raises(InstrumentProtocolError):
         parse_pr_spectrum(text)
@@ -71,8 +84,10 @@ def test_pr_xyz_malformed():
 
 def test_cs2000_transcript():
     talk = dict(exchanges("cs2000_sim.txt"))
-    blocks = [parse_km_floats(parse_km_reply(talk[f"MEDR,1,0,{k}\r\n".encode()].decode(), "MEDR"), "MEDR")
-              for k in (1, 2, 3, 4)]
+    blocks = [
+        parse_km_floats(parse_km_reply(talk[f"MEDR,1,0,{k}\r\n".encode()].decode(), "MEDR"), "MEDR")
+        for k in (1, 2, 3, 4)
+    ]
     assert [b.size for b in blocks] == [100, 100, 100, 101]
     wavelength, values = km_spectrum(blocks)
     assert wavelength[[0, -1]].tolist() == [380, 780] and values.size == 401
@@ -111,7 +126,7 @@ def test_specbos_replies():
     assert parse_specbos_xyz(" X: 1.5 Y: 2 Z: 3e-1\r").tolist() == [1.5, 2.0, 0.3]
     XYZ = parse_specbos_Yxy("Luminance[cd/m^2]: 100\r", "Chrom_x: 0.3127 Chrom_y: 0.3290\r")
     np.testing.assert_allclose(XYZ, [95.0456, 100, 108.9057], rtol=1e-5)
-    assert parse_specbos_sprad("1.5\r2.5\r", 2).tolist() == [1.5, 2.5]       # no header tokens
+    assert parse_specbos_sprad("1.5\r2.5\r", 2).tolist() == [1.5, 2.5]  # no header tokens
     with pytest.raises(InstrumentProtocolError, match="values after the header"):
         parse_specbos_sprad("a\rb\r1\r", 2)
     assert parse_specbos_sprad("h\rh\r1\r2\r3\r\r", None).tolist() == [1, 2, 3]
@@ -134,13 +149,18 @@ def test_spotread_output_in_decimal_watts():
     wavelength, radiance, XYZ = parse_spotread(SPOTREAD)
     assert wavelength.tolist() == [380, 480, 580, 680, 780]
     assert radiance.tolist() == [0.001627, 0.00000991, 0.0000025, 0.0, 0.0123456789]
-    assert radiance[0] == float(Decimal("0.001627"))         # not 1.627 / 1000 in binary
+    assert radiance[0] == float(Decimal("0.001627"))  # not 1.627 / 1000 in binary
     assert XYZ.tolist() == [95.0456, 100.0, 108.9057]
 
 
-@pytest.mark.parametrize("text, match", [("no spectrum here", "no spectrum"),
-                                         (SPOTREAD.replace("0, 12.3456789", "0"), "values"),
-                                         (SPOTREAD.replace("Result is", "Rezult"), "no result line")])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("no spectrum here", "no spectrum"),
+        (SPOTREAD.replace("0, 12.3456789", "0"), "values"),
+        (SPOTREAD.replace("Result is", "Rezult"), "no result line"),
+    ],
+)
 def test_spotread_malformed(text, match):
     with pytest.raises(InstrumentProtocolError, match=match):
         parse_spotread(text)

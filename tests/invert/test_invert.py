@@ -38,10 +38,10 @@ def test_build_structure(tlut):
 
 def test_face_neighbours(tlut):
     nb = tlut.neighbours
-    assert (nb < 0).sum() == 2 * 2 * (5 * 4 + 5 * 6 + 4 * 6)        # two triangles per square of the box surface
+    assert (nb < 0).sum() == 2 * 2 * (5 * 4 + 5 * 6 + 4 * 6)  # two triangles per square of the box surface
     t, k = np.nonzero(nb >= 0)
     other = nb[t, k]
-    assert np.all(np.any(nb[other] == t[:, None], axis=1))              # symmetric
+    assert np.all(np.any(nb[other] == t[:, None], axis=1))  # symmetric
     for ti, ki, oi in zip(t[::37], k[::37], other[::37]):
         face = np.delete(tlut.vertex_RGB[ti], ki, axis=0)
         assert all(np.any(np.all(tlut.vertex_RGB[oi] == v, axis=1)) for v in face)
@@ -59,14 +59,20 @@ def test_forward_matches_colour_on_uniform_grid():
     nodes, XYZ = _lut(shape=(7, 7, 7), exponents=(1, 1, 1))
     t = TetraLUT.build(nodes, XYZ)
     rng = np.random.default_rng(1)
-    c = np.concatenate([rng.random((500, 3)), np.round(rng.random((200, 3)) * 6) / 6,   # nodes, edges, faces
-                        np.repeat(rng.random((50, 1)), 3, axis=1), [[0, 0, 0], [1, 1, 1], [1, 0, 1]]])
+    c = np.concatenate(
+        [
+            rng.random((500, 3)),
+            np.round(rng.random((200, 3)) * 6) / 6,  # nodes, edges, faces
+            np.repeat(rng.random((50, 1)), 3, axis=1),
+            [[0, 0, 0], [1, 1, 1], [1, 0, 1]],
+        ]
+    )
     np.testing.assert_allclose(forward(t, c), table_interpolation_tetrahedral(c, XYZ), rtol=1e-12, atol=1e-12)
 
 
 def test_forward_nodes_nan_and_shape(tlut):
     grid = np.stack(np.meshgrid(*tlut.nodes, indexing="ij"), axis=-1)
-    np.testing.assert_allclose(forward(tlut, grid), tlut.XYZ, rtol=1e-13, atol=1e-13)   # (…, 3) in, (…, 3) out
+    np.testing.assert_allclose(forward(tlut, grid), tlut.XYZ, rtol=1e-13, atol=1e-13)  # (…, 3) in, (…, 3) out
     out = forward(tlut, [[np.nan, 0.5, 0.5], [0.5, 0.5, 0.5]])
     assert np.isnan(out[0]).all() and np.isfinite(out[1]).all()
     with pytest.raises(InversionError):
@@ -76,7 +82,7 @@ def test_forward_nodes_nan_and_shape(tlut):
 def test_round_trip_forward_of_invert(tlut):
     rng = np.random.default_rng(2)
     lo, hi = tlut.node_bounds
-    targets = forward(tlut, lo + rng.random((3000, 3)) * (hi - lo))      # in gamut
+    targets = forward(tlut, lo + rng.random((3000, 3)) * (hi - lo))  # in gamut
     coords, found = invert(tlut, targets)
     assert found.all()
     np.testing.assert_allclose(forward(tlut, coords), targets, atol=TOL.roundtrip_XYZ * _scale(tlut))
@@ -106,8 +112,8 @@ def test_boundary_targets_found(tlut):
 
 
 def test_out_of_gamut_not_found(tlut):
-    targets, _, in_gamut = coherent_targets(tlut, 3000, out_fraction=0.4)   # highlights, saturated, beyond faces
-    extra = np.array([[-1.0, -1.0, -1.0], [0.0, 0.0, 0.0], [1e6, 0.0, 0.0]])    # below black, far out
+    targets, _, in_gamut = coherent_targets(tlut, 3000, out_fraction=0.4)  # highlights, saturated, beyond faces
+    extra = np.array([[-1.0, -1.0, -1.0], [0.0, 0.0, 0.0], [1e6, 0.0, 0.0]])  # below black, far out
     coords, found = invert(tlut, np.concatenate([targets[~in_gamut], extra]))
     assert not found.any() and np.isnan(coords).all()
 
@@ -115,9 +121,9 @@ def test_out_of_gamut_not_found(tlut):
 def test_inside_needs_the_sum_condition():
     """α = β = γ = 0.5 passes 'each in [0, 1]' but is outside the tetrahedron (and the gamut)."""
     nodes = (np.array([0.0, 1.0]),) * 3
-    XYZ = np.stack(np.meshgrid(*nodes, indexing="ij"), axis=-1) * 50.0 + 1.0     # one cell, XYZ = 50 RGB + 1
+    XYZ = np.stack(np.meshgrid(*nodes, indexing="ij"), axis=-1) * 50.0 + 1.0  # one cell, XYZ = 50 RGB + 1
     t = TetraLUT.build(nodes, XYZ)
-    V = t.vertex_XYZ[0]                                                          # kind 0: 000, 100, 110, 111
+    V = t.vertex_XYZ[0]  # kind 0: 000, 100, 110, 111
     target = V[0] + 0.5 * ((V[1] - V[0]) + (V[2] - V[0]) + (V[3] - V[0]))
     abc = t.M_XYZ_inv[0] @ (target - V[0])
     assert np.all((abc >= 0) & (abc <= 1)) and abc.sum() > 1
@@ -147,12 +153,15 @@ def test_shapes_and_argument_errors(tlut):
         invert(tlut, np.zeros((3, 4)))
 
 
-@pytest.mark.parametrize("nodes, XYZ, message", [
-    ((np.array([0.0, 1.0]), np.array([0.0, 1.0])), np.zeros((2, 2, 3)), "three"),
-    ((np.array([0.0, 0.5, 0.5]),) + (np.array([0.0, 1.0]),) * 2, np.zeros((3, 2, 2, 3)), "increasing"),
-    ((np.array([0.0, 1.0]),) * 3, np.zeros((2, 2, 3, 3)), "shape"),
-    ((np.array([0.0, 1.0]),) * 3, np.full((2, 2, 2, 3), np.nan), "NaN"),
-])
+@pytest.mark.parametrize(
+    "nodes, XYZ, message",
+    [
+        ((np.array([0.0, 1.0]), np.array([0.0, 1.0])), np.zeros((2, 2, 3)), "three"),
+        ((np.array([0.0, 0.5, 0.5]),) + (np.array([0.0, 1.0]),) * 2, np.zeros((3, 2, 2, 3)), "increasing"),
+        ((np.array([0.0, 1.0]),) * 3, np.zeros((2, 2, 3, 3)), "shape"),
+        ((np.array([0.0, 1.0]),) * 3, np.full((2, 2, 2, 3), np.nan), "NaN"),
+    ],
+)
 def test_build_rejects_bad_luts(nodes, XYZ, message):
     with pytest.raises(InversionError, match=message):
         TetraLUT.build(nodes, XYZ)
@@ -183,12 +192,12 @@ def test_bin_index_lists_every_containing_tetrahedron(tlut):
         holders = np.flatnonzero(m[q] >= -TOL.cull_margin / 2)
         if holders.size:
             assert bins[q] >= 0
-            assert np.isin(holders, ix.tetra[ix.start[bins[q]]:ix.start[bins[q] + 1]]).all()
+            assert np.isin(holders, ix.tetra[ix.start[bins[q]] : ix.start[bins[q] + 1]]).all()
 
 
 def test_folded_lut_flags_overlaps():
     nodes, XYZ = _lut(shape=(5, 5, 5))
-    XYZ[2, 2, 2] = XYZ[3, 3, 3] * 1.05                                          # pushes a node past its neighbour
+    XYZ[2, 2, 2] = XYZ[3, 3, 3] * 1.05  # pushes a node past its neighbour
     t = TetraLUT.build(nodes, XYZ)
     assert t.folded and not t.exclusive.all()
     # a tetrahedron of inverted orientation overlaps others: it cannot be exclusive

@@ -12,7 +12,7 @@ from colorstation.spectra import read_spectrum
 
 # Reconstructed dispread output (reference/instruments.md §4.2) plus the CAL table
 # Argyll appends, with comments, tabs and the padded type line.
-ARGYLL_TI3 = """CTI3   
+ARGYLL_TI3 = """CTI3
 
 DESCRIPTOR "Argyll Calibration Target chart information 3"
 ORIGINATOR "Argyll dispread"
@@ -29,18 +29,18 @@ VIDEO_LUT_CALIBRATION_POSSIBLE "YES"
 
 NUMBER_OF_FIELDS 12
 BEGIN_DATA_FORMAT
-SAMPLE_ID RGB_R RGB_G RGB_B XYZ_X XYZ_Y XYZ_Z SPEC_380 SPEC_480 SPEC_580 SPEC_680 SPEC_780 
+SAMPLE_ID RGB_R RGB_G RGB_B XYZ_X XYZ_Y XYZ_Z SPEC_380 SPEC_480 SPEC_580 SPEC_680 SPEC_780
 END_DATA_FORMAT
 
 NUMBER_OF_SETS 3
 BEGIN_DATA
-1 100.000 100.000 100.000 94.9895 100.000 107.432 0.81 12.4 14.9 8.20 0.11 
-2\t100.000\t0.00000\t0.00000 41.2300 21.2600 1.93200 0.02 0.05 3.10 9.80 0.09 
+1 100.000 100.000 100.000 94.9895 100.000 107.432 0.81 12.4 14.9 8.20 0.11
+2\t100.000\t0.00000\t0.00000 41.2300 21.2600 1.93200 0.02 0.05 3.10 9.80 0.09
 # black patch
-3 0.00000 0.00000 0.00000 0.25000 0.26000 0.30100 0.01 0.02 0.02 0.02 0.01 
+3 0.00000 0.00000 0.00000 0.25000 0.26000 0.30100 0.01 0.02 0.02 0.02 0.01
 END_DATA
 
-CAL    
+CAL
 
 KEYWORD "DEVICE_CLASS"
 DEVICE_CLASS "DISPLAY"
@@ -48,13 +48,13 @@ COLOR_REP "RGB"
 
 NUMBER_OF_FIELDS 4
 BEGIN_DATA_FORMAT
-RGB_I RGB_R RGB_G RGB_B 
+RGB_I RGB_R RGB_G RGB_B
 END_DATA_FORMAT
 
 NUMBER_OF_SETS 2
 BEGIN_DATA
-0.00000 0.00000 0.00000 0.00000 
-1.00000 1.00000 1.00000 1.00000 
+0.00000 0.00000 0.00000 0.00000
+1.00000 1.00000 1.00000 1.00000
 END_DATA
 """
 
@@ -73,11 +73,12 @@ END_DATA
 
 def _tables():
     return [
-        CGATSTable("CTI3", {"DESCRIPTOR": 'a "quoted" text with  spaces', "EMPTY": "", "NUMBER": "12",
-                            "HASH": "no # comment"},
-                   ["SAMPLE_ID", "SAMPLE_LOC", "RGB_R"],
-                   [["1", "A 1", "0.0000"], ["2", "", "100.0000"], ["3", "END_DATA", "1e-5"],
-                    ["4", "it's", "nan"]]),
+        CGATSTable(
+            "CTI3",
+            {"DESCRIPTOR": 'a "quoted" text with  spaces', "EMPTY": "", "NUMBER": "12", "HASH": "no # comment"},
+            ["SAMPLE_ID", "SAMPLE_LOC", "RGB_R"],
+            [["1", "A 1", "0.0000"], ["2", "", "100.0000"], ["3", "END_DATA", "1e-5"], ["4", "it's", "nan"]],
+        ),
         CGATSTable("CAL", {"COLOR_REP": "RGB"}, ["RGB_I", "RGB_R"], [["0", "0"], ["1", "1"]]),
     ]
 
@@ -111,9 +112,12 @@ def test_keyword_names_case_insensitive_and_bare_values():
 
 
 def test_table_spectra_uses_band_keywords_for_exact_wavelengths():
-    table = CGATSTable("CTI3", {"SPECTRAL_BANDS": "3", "SPECTRAL_START_NM": "380",
-                                "SPECTRAL_END_NM": "386.666667", "SPECTRAL_NORM": "2"},
-                       ["SAMPLE_ID", "SPEC_383", "SPEC_380", "SPEC_387"], [["1", "4", "2", "6"]])
+    table = CGATSTable(
+        "CTI3",
+        {"SPECTRAL_BANDS": "3", "SPECTRAL_START_NM": "380", "SPECTRAL_END_NM": "386.666667", "SPECTRAL_NORM": "2"},
+        ["SAMPLE_ID", "SPEC_383", "SPEC_380", "SPEC_387"],
+        [["1", "4", "2", "6"]],
+    )
     names, wavelength, values = table_spectra(table)
     assert names == ["SPEC_380", "SPEC_383", "SPEC_387"]
     np.testing.assert_allclose(wavelength, [380, 383.3333335, 386.666667])
@@ -123,20 +127,23 @@ def test_table_spectra_uses_band_keywords_for_exact_wavelengths():
         table_spectra(table)
 
 
-@pytest.mark.parametrize("text, fragments", [
-    (GOOD.replace("NUMBER_OF_FIELDS 3", "NUMBER_OF_FIELDS 4"), ["line 2", "NUMBER_OF_FIELDS is 4", "3 fields"]),
-    (GOOD.replace("2 0.7 0.8", "2 0.7"), ["line 9", "2 values", "expected 3 values"]),
-    (GOOD.replace("NUMBER_OF_SETS 2", "NUMBER_OF_SETS 3"), ["line 6", "NUMBER_OF_SETS is 3", "2 sets"]),
-    (GOOD.replace("END_DATA\n", ""), ["file ends inside the data", "END_DATA"]),
-    (GOOD.replace("END_DATA_FORMAT\n", ""), ["line 5", "NUMBER_OF_SETS inside the data format"]),
-    (GOOD.replace("CGATS.17\n", ""), ["line 1", "file-type line"]),
-    (GOOD.replace("CGATS.17\n", 'CGATS.17\nDESCRIPTOR "open\n'), ["line 2", "unterminated string"]),
-    (GOOD.replace("CGATS.17\n", "CGATS.17\nDESCRIPTOR two words\n"), ["line 2", "has 2 values", "quote"]),
-    (GOOD.replace("XYZ_X XYZ_Y", "XYZ_X XYZ_X"), ["line 5", "XYZ_X appears twice"]),
-    (GOOD.replace("SAMPLE_ID XYZ_X", "SAMPLE_ID 1BAD"), ["line 4", "'1BAD' is not a valid field name"]),
-    (GOOD.split("BEGIN_DATA\n")[0], ["ends before its data"]),
-    ("", ["file is empty"]),
-])
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        (GOOD.replace("NUMBER_OF_FIELDS 3", "NUMBER_OF_FIELDS 4"), ["line 2", "NUMBER_OF_FIELDS is 4", "3 fields"]),
+        (GOOD.replace("2 0.7 0.8", "2 0.7"), ["line 9", "2 values", "expected 3 values"]),
+        (GOOD.replace("NUMBER_OF_SETS 2", "NUMBER_OF_SETS 3"), ["line 6", "NUMBER_OF_SETS is 3", "2 sets"]),
+        (GOOD.replace("END_DATA\n", ""), ["file ends inside the data", "END_DATA"]),
+        (GOOD.replace("END_DATA_FORMAT\n", ""), ["line 5", "NUMBER_OF_SETS inside the data format"]),
+        (GOOD.replace("CGATS.17\n", ""), ["line 1", "file-type line"]),
+        (GOOD.replace("CGATS.17\n", 'CGATS.17\nDESCRIPTOR "open\n'), ["line 2", "unterminated string"]),
+        (GOOD.replace("CGATS.17\n", "CGATS.17\nDESCRIPTOR two words\n"), ["line 2", "has 2 values", "quote"]),
+        (GOOD.replace("XYZ_X XYZ_Y", "XYZ_X XYZ_X"), ["line 5", "XYZ_X appears twice"]),
+        (GOOD.replace("SAMPLE_ID XYZ_X", "SAMPLE_ID 1BAD"), ["line 4", "'1BAD' is not a valid field name"]),
+        (GOOD.split("BEGIN_DATA\n")[0], ["ends before its data"]),
+        ("", ["file is empty"]),
+    ],
+)
 def test_parse_errors_name_file_line_and_expectation(text, fragments):
     with pytest.raises(CGATSError) as info:
         parse_cgats(text, "bad.ti3")
@@ -190,9 +197,12 @@ def test_format_rejects_invalid_names_and_line_breaks():
 
 def test_read_spectrum_cgats_first_set_with_norm(tmp_path):
     path = tmp_path / "tile.sp"
-    table = CGATSTable("SPECT", {"SPECTRAL_NORM": "100.0"},
-                       ["SAMPLE_ID", *(f"nm{w}" for w in range(380, 781, 50))],
-                       [["1", *(str(50 + i) for i in range(9))], ["2", *["0"] * 9]])
+    table = CGATSTable(
+        "SPECT",
+        {"SPECTRAL_NORM": "100.0"},
+        ["SAMPLE_ID", *(f"nm{w}" for w in range(380, 781, 50))],
+        [["1", *(str(50 + i) for i in range(9))], ["2", *["0"] * 9]],
+    )
     write_cgats(path, [table])
     spectrum = read_spectrum(path, "reflectance")
     np.testing.assert_array_equal(spectrum.wavelength_nm, np.arange(380, 781, 50))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from colorstation.errors import ColorstationError, MeasurementError, SpectrumError
-from colorstation.io.read import convert_lut, import_file, import_spectra, read_csv_spectra
 from colorstation.io.cxf import read_cxf
+from colorstation.io.read import convert_lut, import_file, import_spectra, read_csv_spectra
 from colorstation.io.ti3 import load_lut
 
 BANDS = np.arange(380, 781, 10)
@@ -15,15 +15,19 @@ BANDS = np.arange(380, 781, 10)
 
 def _argyll_ti3(path, spectra=True, y_white=47.5):
     """A dispread-style file: white normalised to Y = 100, spectra in mW scaled alike."""
-    fields = "SAMPLE_ID RGB_R RGB_G RGB_B XYZ_X XYZ_Y XYZ_Z" + (
-        "".join(f" SPEC_{w}" for w in BANDS) if spectra else "")
+    fields = "SAMPLE_ID RGB_R RGB_G RGB_B XYZ_X XYZ_Y XYZ_Z" + ("".join(f" SPEC_{w}" for w in BANDS) if spectra else "")
     rows = []
     for i, (r, g, b) in enumerate(itertools.product((0, 100), repeat=3)):
-        spec = 0.5 + r * 0.05 * np.exp(-((BANDS - 610) / 30.0) ** 2) + g * 0.05 * np.exp(
-            -((BANDS - 540) / 30.0) ** 2) + b * 0.05 * np.exp(-((BANDS - 460) / 30.0) ** 2)
+        spec = (
+            0.5
+            + r * 0.05 * np.exp(-(((BANDS - 610) / 30.0) ** 2))
+            + g * 0.05 * np.exp(-(((BANDS - 540) / 30.0) ** 2))
+            + b * 0.05 * np.exp(-(((BANDS - 460) / 30.0) ** 2))
+        )
         row = [i + 1, r, g, b, 0.0, 0.0, 0.0]
         rows.append(" ".join(str(x) for x in row) + ("".join(f" {v:.6g}" for v in spec) if spectra else ""))
-    text = f"""CTI3
+    text = (
+        f"""CTI3
 
 DESCRIPTOR "Argyll Calibration Target chart information 3"
 ORIGINATOR "Argyll dispread"
@@ -44,7 +48,10 @@ END_DATA_FORMAT
 
 NUMBER_OF_SETS {len(rows)}
 BEGIN_DATA
-""" + "\n".join(rows) + "\nEND_DATA\n"
+"""
+        + "\n".join(rows)
+        + "\nEND_DATA\n"
+    )
     path.write_text(text)
     return path
 
@@ -74,12 +81,15 @@ def test_csv_spectra_with_several_columns(tmp_path):
     np.testing.assert_array_equal(spectra[1][1].values, [0.8, 0.5, 0.1])
 
 
-@pytest.mark.parametrize("text, match", [
-    ("nm;value\n400;1\n", "header"),
-    ("wavelength_nm,a\n400,x\n", "not a number"),
-    ("wavelength_nm,a,b\n400,1\n", "columns"),
-    ("wavelength_nm,a\n500,1\n400,2\n", "increasing"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("nm;value\n400;1\n", "header"),
+        ("wavelength_nm,a\n400,x\n", "not a number"),
+        ("wavelength_nm,a,b\n400,1\n", "columns"),
+        ("wavelength_nm,a\n500,1\n400,2\n", "increasing"),
+    ],
+)
 def test_csv_errors_name_the_problem(tmp_path, text, match):
     path = tmp_path / "bad.csv"
     path.write_text(text)
@@ -89,9 +99,11 @@ def test_csv_errors_name_the_problem(tmp_path, text, match):
 
 def test_cgats_spectra_are_named_by_sample_name(tmp_path):
     path = tmp_path / "paints.cgats"
-    path.write_text('CGATS.17\nSPECTRAL_BANDS "3"\nSPECTRAL_START_NM "400"\nSPECTRAL_END_NM "600"\n'
-                    "BEGIN_DATA_FORMAT\nSAMPLE_ID SAMPLE_NAME SPEC_400 SPEC_500 SPEC_600\nEND_DATA_FORMAT\n"
-                    'BEGIN_DATA\n1 "Sand" 0.3 0.4 0.5\n2 "Graphite" 0.05 0.05 0.06\nEND_DATA\n')
+    path.write_text(
+        'CGATS.17\nSPECTRAL_BANDS "3"\nSPECTRAL_START_NM "400"\nSPECTRAL_END_NM "600"\n'
+        "BEGIN_DATA_FORMAT\nSAMPLE_ID SAMPLE_NAME SPEC_400 SPEC_500 SPEC_600\nEND_DATA_FORMAT\n"
+        'BEGIN_DATA\n1 "Sand" 0.3 0.4 0.5\n2 "Graphite" 0.05 0.05 0.06\nEND_DATA\n'
+    )
     spectra, warnings = import_spectra(path)
     assert [n for n, _ in spectra] == ["Sand", "Graphite"] and warnings == []
     np.testing.assert_array_equal(spectra[0][1].wavelength_nm, [400, 500, 600])
@@ -144,16 +156,25 @@ def test_cxf3_percent_values_are_rescaled_with_a_warning(tmp_path):
     assert any("percent" in w for w in cxf.warnings)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("<not xml", "not well-formed"),
-    ('<CxF xmlns="http://colorexchangeformat.com/v2"/>', "CxF2"),
-    ("<root/>", "root element"),
-    (CXF.format(values="0.1 zz 0.3"), "non-number"),
-    (CXF.format(values="0.5").replace('ColorSpecification="cs1" StartWL', 'ColorSpecification="nope" StartWL'),
-     "not defined"),
-    (CXF.format(values="0.5 0.6").replace("<cc:ReflectanceSpectrum", "<cc:Other").replace(
-        "</cc:ReflectanceSpectrum>", "</cc:Other>"), "no ReflectanceSpectrum"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("<not xml", "not well-formed"),
+        ('<CxF xmlns="http://colorexchangeformat.com/v2"/>', "CxF2"),
+        ("<root/>", "root element"),
+        (CXF.format(values="0.1 zz 0.3"), "non-number"),
+        (
+            CXF.format(values="0.5").replace('ColorSpecification="cs1" StartWL', 'ColorSpecification="nope" StartWL'),
+            "not defined",
+        ),
+        (
+            CXF.format(values="0.5 0.6")
+            .replace("<cc:ReflectanceSpectrum", "<cc:Other")
+            .replace("</cc:ReflectanceSpectrum>", "</cc:Other>"),
+            "no ReflectanceSpectrum",
+        ),
+    ],
+)
 def test_cxf_errors_are_clear(tmp_path, text, match):
     path = tmp_path / "bad.cxf"
     path.write_text(text)

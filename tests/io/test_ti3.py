@@ -24,7 +24,7 @@ def _projector(rgb: np.ndarray) -> np.ndarray:
     primaries = np.exp(-0.5 * ((WAVELENGTHS[None, :] - np.array([[610.0], [545.0], [460.0]])) / 18.0) ** 2)
     primaries *= np.array([[0.004], [0.002], [0.006]])
     black = 2e-5 * np.ones_like(WAVELENGTHS)
-    return black + (rgb ** 2.2) @ primaries
+    return black + (rgb**2.2) @ primaries
 
 
 def _grid_rows(r=R_NODES, g=G_NODES, b=B_NODES) -> np.ndarray:
@@ -99,8 +99,11 @@ def test_incomplete_grid_lists_missing_nodes(tmp_path):
     keep = ~np.all(np.isclose(rgb * 100, [5, 30, 100]), axis=1)
     path = tmp_path / "gap.ti3"
     write_lut(path, rgb[keep], _projector(rgb[keep]))
-    with pytest.raises(MeasurementError, match=r"1 of the 42 grid nodes \(7 × 3 × 2\) are not measured: "
-                                               r"\(5, 30, 100\) %"):
+    with pytest.raises(
+        MeasurementError,
+        match=r"1 of the 42 grid nodes \(7 × 3 × 2\) are not measured: "
+        r"\(5, 30, 100\) %",
+    ):
         load_lut(path)
 
 
@@ -147,11 +150,14 @@ def test_xyz_disagreement_is_warned_not_fatal(tmp_path):
     np.testing.assert_allclose(lut.XYZ_file[2, 0, 1], XYZ[9], rtol=1e-7)
 
 
-@pytest.mark.parametrize("r, g, message", [
-    ([0, 50], [0, 100], "RGB_R grid (0, 50 %) has no 100 % node"),
-    ([20, 100], [0, 100], "RGB_R grid (20, 100 %) has no 0 % node"),
-    ([0, 100], [0], "RGB_G takes only the value 0 %"),
-])
+@pytest.mark.parametrize(
+    "r, g, message",
+    [
+        ([0, 50], [0, 100], "RGB_R grid (0, 50 %) has no 100 % node"),
+        ([20, 100], [0, 100], "RGB_R grid (20, 100 %) has no 0 % node"),
+        ([0, 100], [0], "RGB_G takes only the value 0 %"),
+    ],
+)
 def test_grid_must_span_0_to_100_with_two_nodes(tmp_path, r, g, message):
     rgb = _grid_rows(r, g, [0, 100])
     path = tmp_path / "grid.ti3"
@@ -180,8 +186,9 @@ def test_file_errors(tmp_path):
     _edit(path, 2, "RGB_B", "101")
     with pytest.raises(MeasurementError, match=r"SAMPLE_ID 3 .*field RGB_B: drive value 101 outside 0…100"):
         load_lut(path)
-    write_cgats(path, [CGATSTable("CTI3", {}, ["SAMPLE_ID", "RGB_R", "RGB_G", "RGB_B", "XYZ_Y"],
-                                  [["1", "0", "0", "0", "1"]])])
+    write_cgats(
+        path, [CGATSTable("CTI3", {}, ["SAMPLE_ID", "RGB_R", "RGB_G", "RGB_B", "XYZ_Y"], [["1", "0", "0", "0", "1"]])]
+    )
     with pytest.raises(MeasurementError, match="no spectra"):
         load_lut(path)
     write_cgats(path, [CGATSTable("CTI3", {}, ["RGB_R", "RGB_G", "RGB_B", "SPEC_380", "SPEC_385"], [])])
@@ -198,8 +205,9 @@ def test_coarse_spectra_are_resampled(tmp_path):
     coarse = np.arange(380, 781, 50)
     values = _projector(rgb)[:, np.searchsorted(WAVELENGTHS, coarse)]
     fields = ["SAMPLE_ID", "RGB_R", "RGB_G", "RGB_B", *(f"SPEC_{w}" for w in coarse)]
-    rows = [[str(i + 1), *(f"{100 * x:.4f}" for x in c), *(repr(v) for v in s)]
-            for i, (c, s) in enumerate(zip(rgb, values))]
+    rows = [
+        [str(i + 1), *(f"{100 * x:.4f}" for x in c), *(repr(v) for v in s)] for i, (c, s) in enumerate(zip(rgb, values))
+    ]
     path = tmp_path / "coarse.ti3"
     write_cgats(path, [CGATSTable("CTI3", {"SPECTRAL_UNITS": "mW/(m^2 sr nm)"}, fields, rows)])
     lut = load_lut(path)
@@ -214,13 +222,33 @@ def test_argyll_normalised_file_is_made_absolute(tmp_path):
     XYZ = spectral_to_XYZ(radiance)
     white_Y = XYZ[-1, 1]
     scale = 100.0 / white_Y  # dispread: white Y = 100, spectra in mW scaled alike
-    fields = ["SAMPLE_ID", "RGB_R", "RGB_G", "RGB_B", "XYZ_X", "XYZ_Y", "XYZ_Z",
-              *(f"SPEC_{w}" for w in range(380, 781, 5))]
-    rows = [[str(i + 1), *(f"{100 * x:.5f}" for x in c), *(repr(v * scale) for v in xyz),
-             *(repr(v * 1000 * scale) for v in s)] for i, (c, xyz, s) in enumerate(zip(rgb, XYZ, radiance))]
-    keywords = {"ORIGINATOR": "Argyll dispread", "NORMALIZED_TO_Y_100": "YES",
-                "LUMINANCE_XYZ_CDM2": f"{XYZ[-1, 0]:.6f} {white_Y!r} {XYZ[-1, 2]:.6f}",
-                "SPECTRAL_BANDS": "81", "SPECTRAL_START_NM": "380.000000", "SPECTRAL_END_NM": "780.000000"}
+    fields = [
+        "SAMPLE_ID",
+        "RGB_R",
+        "RGB_G",
+        "RGB_B",
+        "XYZ_X",
+        "XYZ_Y",
+        "XYZ_Z",
+        *(f"SPEC_{w}" for w in range(380, 781, 5)),
+    ]
+    rows = [
+        [
+            str(i + 1),
+            *(f"{100 * x:.5f}" for x in c),
+            *(repr(v * scale) for v in xyz),
+            *(repr(v * 1000 * scale) for v in s),
+        ]
+        for i, (c, xyz, s) in enumerate(zip(rgb, XYZ, radiance))
+    ]
+    keywords = {
+        "ORIGINATOR": "Argyll dispread",
+        "NORMALIZED_TO_Y_100": "YES",
+        "LUMINANCE_XYZ_CDM2": f"{XYZ[-1, 0]:.6f} {white_Y!r} {XYZ[-1, 2]:.6f}",
+        "SPECTRAL_BANDS": "81",
+        "SPECTRAL_START_NM": "380.000000",
+        "SPECTRAL_END_NM": "780.000000",
+    }
     cal = CGATSTable("CAL", {"COLOR_REP": "RGB"}, ["RGB_I", "RGB_R", "RGB_G", "RGB_B"], [["0", "0", "0", "0"]])
     path = tmp_path / "argyll.ti3"
     write_cgats(path, [CGATSTable("CTI3", keywords, fields, rows), cal])

@@ -12,16 +12,16 @@ def test_isotonic_pools_violators_and_keeps_monotone_data():
 
 def test_tone_curve_follows_a_gamma_far_better_than_straight_segments():
     nodes = np.linspace(0, 1, 12)
-    curve = ToneCurve.from_ramp(nodes, 0.02 + nodes ** 2.2)
+    curve = ToneCurve.from_ramp(nodes, 0.02 + nodes**2.2)
     d = np.linspace(0, 1, 1001)
-    err_pchip = np.abs(curve.to_linear(d) - (d ** 2.2) / 1.0).max()
-    err_linear = np.abs(np.interp(d, nodes, nodes ** 2.2) - d ** 2.2).max()
+    err_pchip = np.abs(curve.to_linear(d) - (d**2.2) / 1.0).max()
+    err_linear = np.abs(np.interp(d, nodes, nodes**2.2) - d**2.2).max()
     assert err_pchip < err_linear / 3
 
 
 def test_tone_curve_round_trip_and_nan():
     nodes = np.array([0, 0.02, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0])
-    curve = ToneCurve.from_ramp(nodes, nodes ** 2.4)
+    curve = ToneCurve.from_ramp(nodes, nodes**2.4)
     d = np.linspace(0.05, 1, 200)
     assert np.allclose(curve.to_drive(curve.to_linear(d)), d, atol=2e-4)
     assert np.isnan(curve.to_drive(np.array([np.nan]))[0])
@@ -39,10 +39,10 @@ def test_noisy_dip_and_dead_channel_stay_strictly_increasing():
 def test_tone_curves_from_lut_grid(linearize):
     nodes = (np.linspace(0, 1, 5),) * 3
     r, g, b = np.meshgrid(*nodes, indexing="ij")
-    Y = 0.1 + 3 * r ** 2.2 + 5 * g ** 2.0 + b ** 2.5
+    Y = 0.1 + 3 * r**2.2 + 5 * g**2.0 + b**2.5
     curves = ToneCurves.from_lut_Y(nodes, Y, linearize)
     d = np.array([[0.3, 0.6, 0.9]])
     u = curves.to_linear(d)
-    expected = np.array([[0.3 ** 2.2, 0.6 ** 2.0, 0.9 ** 2.5]]) if linearize else d
+    expected = np.array([[0.3**2.2, 0.6**2.0, 0.9**2.5]]) if linearize else d
     assert np.allclose(u, expected, atol=0.01)
     assert np.allclose(curves.to_drive(u), d, atol=1e-3)

@@ -12,10 +12,10 @@ import pytest
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import MeasurementError
 from colorstation.instruments.base import Instrument, InstrumentTimeout, Reading
+from colorstation.io.ti3 import load_lut
 from colorstation.measure.journal import Journal, scan_journal
 from colorstation.measure.plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
 from colorstation.measure.session import JOURNAL_NAME, MeasurementSession
-from colorstation.io.ti3 import load_lut
 from colorstation.spectra import WAVELENGTHS
 
 PRIMARIES = np.stack([np.exp(-0.5 * ((WAVELENGTHS - c) / 15.0) ** 2) for c in (610.0, 540.0, 460.0)])
@@ -66,7 +66,7 @@ def run(directory, params, instrument, **kw):
 def check_complete(path, params):
     lut = load_lut(path)
     assert tuple(tuple(n) for n in lut.nodes) == params.nodes
-    assert np.all(lut.repeats == 1)            # every node exactly once in the file
+    assert np.all(lut.repeats == 1)  # every node exactly once in the file
     for node in params.patches():
         np.testing.assert_allclose(lut.radiance[node], truth(params.rgb(node)), rtol=1e-6, atol=1e-12)
     return lut
@@ -84,15 +84,16 @@ def test_fresh_session_writes_every_node_once(tmp_path):
 
 def test_injected_failures_at_random_points_then_resume(tmp_path):
     rng = random.Random(5)
-    params = SessionParams((parse_percent_list("0,10,40,100", "n"),) * 2 + ((0.0, 1.0),), "cs2000", repeat=2,
-                           drift_every=5)
-    for attempt in range(30):
+    params = SessionParams(
+        (parse_percent_list("0,10,40,100", "n"),) * 2 + ((0.0, 1.0),), "cs2000", repeat=2, drift_every=5
+    )
+    for attempt in range(30):  # noqa: B007 (the count of attempts is checked below)
         instrument = FakeInstrument(fail_at={rng.randint(1, 12)})
         try:
             result = run(tmp_path, params, instrument)
             break
         except InstrumentTimeout:
-            assert instrument.connected == 0       # the session closed the instrument
+            assert instrument.connected == 0  # the session closed the instrument
     else:
         pytest.fail("session never finished")
     assert attempt > 5
@@ -110,7 +111,7 @@ def test_torn_and_garbage_tails_are_dropped_on_resume(tmp_path):
     rng = random.Random(11)
     params = SessionParams(uniform_nodes(3), "cs2000")
     path = tmp_path / JOURNAL_NAME
-    for tail in (b'{"type":"reading","role":"pat', b"\x00" * 4096, b"not json\n", b"{}\n{\"ty"):
+    for tail in (b'{"type":"reading","role":"pat', b"\x00" * 4096, b"not json\n", b'{}\n{"ty'):
         run_dir = tmp_path / f"s{len(tail)}"
         try:
             run(run_dir, params, FakeInstrument(fail_at={rng.randint(2, 20)}))
@@ -163,7 +164,7 @@ def test_second_process_on_the_same_session_is_refused(tmp_path):
 
 def test_repeats_are_averaged_and_remeasure_replaces_once(tmp_path):
     params = SessionParams(uniform_nodes(2), "cs2000", repeat=3)
-    gains = FakeInstrument(gain=lambda n: 1.0 + 0.01 * (n % 3 - 1))   # 0.99, 1.00, 1.01 per node
+    gains = FakeInstrument(gain=lambda n: 1.0 + 0.01 * (n % 3 - 1))  # 0.99, 1.00, 1.01 per node
     run(tmp_path, params, gains)
     check_complete(tmp_path / "measurement.ti3", params)
     nodes = parse_remeasure("100,0,0;0,0,100", params)
@@ -175,7 +176,7 @@ def test_repeats_are_averaged_and_remeasure_replaces_once(tmp_path):
     np.testing.assert_allclose(lut.radiance[1, 0, 0], truth([1, 0, 0], 2.0), rtol=1e-6)
     np.testing.assert_allclose(lut.radiance[0, 1, 0], truth([0, 1, 0]), rtol=1e-6)
     again = FakeInstrument()
-    run(tmp_path, params, again, remeasure=nodes)                      # same request: nothing to do
+    run(tmp_path, params, again, remeasure=nodes)  # same request: nothing to do
     assert again.calls == 0
     with pytest.raises(MeasurementError, match="not a node"):
         parse_remeasure("50,0,0", params)
@@ -187,7 +188,7 @@ def test_drift_check_reports_white_changes(tmp_path):
     run(tmp_path, params, FakeInstrument(gain=lambda n: 1.0 + 0.001 * n), on_drift=drifts.append)
     assert [d.after_patches for d in drifts] == [0, 4, 8]
     assert drifts[0].delta_Y_percent == 0 and 0.4 < drifts[1].delta_Y_percent < 0.6
-    assert drifts[-1].delta_xy < 1e-9                # a pure gain does not move chromaticity
+    assert drifts[-1].delta_xy < 1e-9  # a pure gain does not move chromaticity
     assert float(load_lut(tmp_path / "measurement.ti3").keywords["DRIFT_MAX_DY_PERCENT"]) > 0.9
 
 
@@ -205,14 +206,28 @@ def test_simulated_station_reads_the_projector_physics_over_a_pty(tmp_path):
     finally:
         simulator.stop()
     s = Surface.reference()
-    expected = radiance_on_surface(ProjectorModel.default(), np.array([[1.0, 0.0, 1.0]]), s.distance,
-                                   s.cos_incidence, s.reflectance)[0]
+    expected = radiance_on_surface(
+        ProjectorModel.default(), np.array([[1.0, 0.0, 1.0]]), s.distance, s.cos_incidence, s.reflectance
+    )[0]
     np.testing.assert_allclose(lut.radiance[1, 0, 1], expected, rtol=2e-3, atol=1e-8)
 
 
 def _argv(session, *extra):
-    return ["measure", "lut", "--grid", "3", "--instrument", "cs2000", "--simulate", "--patch-seconds", "0.02",
-            "--session", str(session), "--quiet", *extra]
+    return [
+        "measure",
+        "lut",
+        "--grid",
+        "3",
+        "--instrument",
+        "cs2000",
+        "--simulate",
+        "--patch-seconds",
+        "0.02",
+        "--session",
+        str(session),
+        "--quiet",
+        *extra,
+    ]
 
 
 def _cli_child(argv):
@@ -245,9 +260,9 @@ def test_cli_killed_at_random_points_resumes_to_a_complete_file(tmp_path):
         deadline = time.monotonic() + 30
         while _lines(journal) < target and process.exitcode is None and time.monotonic() < deadline:
             time.sleep(0.002)
-        time.sleep(rng.uniform(0.0, 0.03))            # somewhere inside the next reading
+        time.sleep(rng.uniform(0.0, 0.03))  # somewhere inside the next reading
         if process.exitcode is not None:
-            break                                      # it finished before the kill
+            break  # it finished before the kill
         os.kill(process.pid, signal.SIGKILL)
         process.join()
         kills += 1
@@ -283,15 +298,33 @@ def test_cli_with_the_demo_scene_uses_its_projector_pixel_and_surface(tmp_path, 
     from colorstation.simulate.projector import ProjectorModel
 
     scene_path = Path(__file__).resolve().parents[2] / "measurements" / "demo" / "scene.toml"
-    assert main(["measure", "lut", "--scene", str(scene_path), "--grid", "2", "--instrument", "specbos",
-                 "--simulate", "--session", str(tmp_path), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "measure",
+                "lut",
+                "--scene",
+                str(scene_path),
+                "--grid",
+                "2",
+                "--instrument",
+                "specbos",
+                "--simulate",
+                "--session",
+                str(tmp_path),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     lut = load_lut(tmp_path / "measurement.ti3")
-    (name, spec), = load_scene(scene_path).projectors.items()
+    ((name, spec),) = load_scene(scene_path).projectors.items()
     assert lut.keywords["PROJECTOR"] == name and lut.keywords["SIMULATED"] == "YES"
     assert lut.measurement_pixel == (spec.intrinsics.width // 2, spec.intrinsics.height // 2)
     s = spec.measurement_surface
-    expected = radiance_on_surface(ProjectorModel.default(), np.ones((1, 3)), s.distance, s.cos_incidence,
-                                   s.reflectance)[0]
+    expected = radiance_on_surface(
+        ProjectorModel.default(), np.ones((1, 3)), s.distance, s.cos_incidence, s.reflectance
+    )[0]
     np.testing.assert_allclose(lut.radiance[1, 1, 1], expected, rtol=2e-3, atol=1e-8)
 
 
@@ -300,8 +333,9 @@ def test_request_stop_ends_after_the_patch_in_progress_and_resume_completes(tmp_
 
     params = SessionParams(uniform_nodes(3), "cs2000")
     instrument = FakeInstrument()
-    session = MeasurementSession(tmp_path, params, instrument, FakeDisplay(instrument),
-                                 progress=lambda p: p.done == 5 and session.request_stop())
+    session = MeasurementSession(
+        tmp_path, params, instrument, FakeDisplay(instrument), progress=lambda p: p.done == 5 and session.request_stop()
+    )
     with pytest.raises(SessionStopped, match="5 of 27"):
         session.run()
     assert instrument.calls == 5 and instrument.connected == 0

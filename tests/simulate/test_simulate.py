@@ -12,8 +12,15 @@ import pytest
 
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import ColorstationError
-from colorstation.simulate import (ProjectorModel, ambient_irradiance, ambient_radiance, instrument_noise,
-                                   measure_lut_spectra, observed_XYZ, radiance_on_surface)
+from colorstation.simulate import (
+    ProjectorModel,
+    ambient_irradiance,
+    ambient_radiance,
+    instrument_noise,
+    measure_lut_spectra,
+    observed_XYZ,
+    radiance_on_surface,
+)
 from colorstation.simulate.projector import reference_luminance
 from colorstation.spectra import WAVELENGTHS, read_spectrum_csv
 
@@ -23,8 +30,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 def models():
     rng = np.random.default_rng(7)
-    return [ProjectorModel.default(), ProjectorModel.default(seed=3)] + [ProjectorModel.random(rng)
-                                                                         for _ in range(8)]
+    return [ProjectorModel.default(), ProjectorModel.default(seed=3)] + [ProjectorModel.random(rng) for _ in range(8)]
 
 
 def Y_of(model, rgb):
@@ -55,8 +61,11 @@ def test_black_level_and_brightness_are_realistic(model):
 
 @pytest.mark.parametrize("model", models(), ids=lambda m: m.name)
 def test_not_additive_and_not_chromaticity_constant(model):
-    XYZ = spectral_to_XYZ(model.lens_radiance(np.array(
-        [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [0.15, 0, 0], [0, 0.15, 0]], dtype=float)))
+    XYZ = spectral_to_XYZ(
+        model.lens_radiance(
+            np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [0.15, 0, 0], [0, 0.15, 0]], dtype=float)
+        )
+    )
     additive = XYZ[1] + XYZ[2] + XYZ[3] - 2 * XYZ[0]
     assert XYZ[4][1] / additive[1] > 1.05  # the white segment
     xy = XYZ[:, :2] / XYZ.sum(axis=1, keepdims=True)
@@ -73,8 +82,9 @@ def test_default_is_deterministic_and_seed_gives_unit_spread():
 
 def test_drive_input_is_clipped_and_validated():
     m = ProjectorModel.default()
-    np.testing.assert_allclose(m.lens_radiance(np.array([[1.5, -0.2, np.nan]])),
-                               m.lens_radiance(np.array([[1.0, 0.0, 0.0]])))
+    np.testing.assert_allclose(
+        m.lens_radiance(np.array([[1.5, -0.2, np.nan]])), m.lens_radiance(np.array([[1.0, 0.0, 0.0]]))
+    )
     with pytest.raises(ColorstationError, match="shape"):
         m.lens_radiance(np.zeros(3))
     np.testing.assert_allclose(m.tone(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])), [[0, 0, 0], [1, 1, 1]])
@@ -126,11 +136,13 @@ def test_observed_XYZ_adds_projector_and_room():
     normal = np.array([[0, -1.0, 0], [0, -0.6, 0.8]])
     E_up = np.full(N_L, 0.002)
     XYZ = observed_XYZ(m, rgb, 1.7, [0.9, 0.6], refl, normal=normal, E_up=E_up, floor_ratio=0.2)
-    expected = spectral_to_XYZ(radiance_on_surface(m, rgb, 1.7, [0.9, 0.6], refl)
-                               + ambient_radiance(E_up, (0, 0, 1), 0.2, normal, refl))
+    expected = spectral_to_XYZ(
+        radiance_on_surface(m, rgb, 1.7, [0.9, 0.6], refl) + ambient_radiance(E_up, (0, 0, 1), 0.2, normal, refl)
+    )
     np.testing.assert_allclose(XYZ, expected)
-    np.testing.assert_allclose(observed_XYZ(m, rgb, 1.7, [0.9, 0.6], refl),
-                               spectral_to_XYZ(radiance_on_surface(m, rgb, 1.7, [0.9, 0.6], refl)))
+    np.testing.assert_allclose(
+        observed_XYZ(m, rgb, 1.7, [0.9, 0.6], refl), spectral_to_XYZ(radiance_on_surface(m, rgb, 1.7, [0.9, 0.6], refl))
+    )
     with pytest.raises(ColorstationError, match="normal"):
         observed_XYZ(m, rgb, 1.7, 1.0, refl, E_up=E_up)
 
@@ -198,9 +210,15 @@ def test_demo_files_are_parseable(demo):
     assert {"lab", "xyz", "reflectance"} == {k for v in scene["variants"].values() for k in v["clay"]}
     demo_dir = files["scene.toml"].parent
     projector = scene["projectors"]["main"]
-    for rel in (scene["mesh"]["path"], projector["measurement"], projector["pose"],
-                projector["measurement_pose"], projector["measurement_surface"]["reflectance"],
-                scene["ambient"]["irradiance"], *(m["reflectance"] for m in scene["materials"].values())):
+    for rel in (
+        scene["mesh"]["path"],
+        projector["measurement"],
+        projector["pose"],
+        projector["measurement_pose"],
+        projector["measurement_surface"]["reflectance"],
+        scene["ambient"]["irradiance"],
+        *(m["reflectance"] for m in scene["materials"].values()),
+    ):
         assert (demo_dir / rel).is_file(), rel
     for stem in ("clay", "primer", "white_tile", "paint_red"):
         values = read_spectrum_csv(files[stem]).values
@@ -238,12 +256,16 @@ def test_committed_demo_is_what_the_builder_writes(demo):
     from colorstation.io.ti3 import load_lut
 
     root, files = demo
-    for name, path in files.items():
+    for _name, path in files.items():
         committed = REPO / path.relative_to(root)
         assert committed.is_file(), f"{committed} missing: run python -m colorstation.simulate.demo_scene"
         if path.suffix == ".ti3":  # the data, not write_lut's layout
-            np.testing.assert_allclose(load_lut(committed).radiance, load_lut(path).radiance, rtol=1e-7,
-                                       err_msg=f"{committed} is stale: regenerate the demo")
+            np.testing.assert_allclose(
+                load_lut(committed).radiance,
+                load_lut(path).radiance,
+                rtol=1e-7,
+                err_msg=f"{committed} is stale: regenerate the demo",
+            )
         else:
             _assert_same_text_and_numbers(committed, path)
 

@@ -1,8 +1,11 @@
 import numpy as np
-import pytest
 
-from colorstation.solve.kernels import (transported_targets_kernel, transported_targets_reference,
-                                        uniform_table_lookup, uniform_table_lookup_reference)
+from colorstation.solve.kernels import (
+    transported_targets_kernel,
+    transported_targets_reference,
+    uniform_table_lookup,
+    uniform_table_lookup_reference,
+)
 
 
 def test_targets_kernel_matches_reference():
@@ -10,8 +13,15 @@ def test_targets_kernel_matches_reference():
     n = 500
     normal = rng.normal(size=(n, 3))
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    args = (rng.uniform(0.5, 3, n), rng.uniform(0.1, 1, n), normal, np.array([0.0, 0.0, 1.0]), 0.25,
-            np.array([1.0, 1.1, 0.6]), np.array([10.0, 11.0, 9.0]))
+    args = (
+        rng.uniform(0.5, 3, n),
+        rng.uniform(0.1, 1, n),
+        normal,
+        np.array([0.0, 0.0, 1.0]),
+        0.25,
+        np.array([1.0, 1.1, 0.6]),
+        np.array([10.0, 11.0, 9.0]),
+    )
     for a, b in zip(transported_targets_kernel(*args), transported_targets_reference(*args)):
         assert np.allclose(a, b, rtol=1e-12, atol=0)
 
@@ -47,8 +57,15 @@ def test_gather_hits_matches_reference():
     rng = np.random.default_rng(2)
     N, F = 5000, 40
     face = rng.integers(0, F, N)
-    args = (np.sort(rng.choice(N, 1200, replace=False)), face, rng.integers(0, 3, F), rng.uniform(1, 2, N),
-            rng.uniform(0, 1, N), rng.normal(size=(N, 3)), rng.normal(size=(N, 3)))
+    args = (
+        np.sort(rng.choice(N, 1200, replace=False)),
+        face,
+        rng.integers(0, 3, F),
+        rng.uniform(1, 2, N),
+        rng.uniform(0, 1, N),
+        rng.normal(size=(N, 3)),
+        rng.normal(size=(N, 3)),
+    )
     for a, b in zip(gather_hits(*args), gather_hits_reference(*args)):
         assert np.array_equal(a, b)
 
@@ -60,10 +77,18 @@ def test_predict_fallback_matches_reference():
     n, m, pixels_total = 300, 120, 1000
     rows = np.sort(rng.choice(n, m, replace=False))
     pixels = rng.choice(pixels_total, m, replace=False)
-    args = (rows, pixels, rng.uniform(0, 400, (m, 3)), rng.uniform(0, 8, (n, 3)), rng.uniform(0.02, 0.3, n),
-            np.array([96.4, 100.0, 82.5]), np.array([55.0, 40.0, -10.0]))
-    out = [(np.full((pixels_total, 3), np.nan, np.float32), np.full(pixels_total, np.nan, np.float32))
-           for _ in range(2)]
+    args = (
+        rows,
+        pixels,
+        rng.uniform(0, 400, (m, 3)),
+        rng.uniform(0, 8, (n, 3)),
+        rng.uniform(0.02, 0.3, n),
+        np.array([96.4, 100.0, 82.5]),
+        np.array([55.0, 40.0, -10.0]),
+    )
+    out = [
+        (np.full((pixels_total, 3), np.nan, np.float32), np.full(pixels_total, np.nan, np.float32)) for _ in range(2)
+    ]
     predict_fallback(*args, *out[0])
     predict_fallback_reference(*args, *out[1])
     for a, b in zip(*out):

@@ -6,20 +6,22 @@ not the engine's transport code.
 
 import numpy as np
 import pytest
+from scene_factory import build_scene
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
-from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, SolveOptions
 from colorstation.poses import look_at
 from colorstation.simulate.physics import observed_XYZ
 from colorstation.simulate.projector import ProjectorModel
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, SolveOptions
 from colorstation.station import Station
-from scene_factory import SPECTRA, build_scene
 
 SCALE = 0.2  # preview resolution keeps the suite fast; the physics is the same
-POSES = [look_at((0.0, -0.3, 1.6), (0.0, 0.0, 0.0), up=(0, 1, 0)),
-         look_at((0.5, -0.6, 1.3), (0.1, 0.1, 0.0), up=(0, 1, 0)),
-         look_at((-0.6, 0.3, 1.9), (-0.1, 0.0, 0.0), up=(0, 1, 0)),
-         look_at((0.2, 0.5, 1.1), (0.0, -0.1, 0.0), up=(0, 1, 0))]
+POSES = [
+    look_at((0.0, -0.3, 1.6), (0.0, 0.0, 0.0), up=(0, 1, 0)),
+    look_at((0.5, -0.6, 1.3), (0.1, 0.1, 0.0), up=(0, 1, 0)),
+    look_at((-0.6, 0.3, 1.9), (-0.1, 0.0, 0.0), up=(0, 1, 0)),
+    look_at((0.2, 0.5, 1.1), (0.0, -0.1, 0.0), up=(0, 1, 0)),
+]
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +45,17 @@ def truth_Lab(station, model, frame, geometry, sel):
     d = np.linalg.norm(to_lens, axis=1)
     cos = to_lens[:, 2] / d  # the plane's normal is +z
     refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in geometry.material[sel]])
-    XYZ = observed_XYZ(model, rgb, d, cos, refl, normal=np.tile([0.0, 0.0, 1.0], (len(idx), 1)),
-                       E_up=scene.ambient.irradiance, up=scene.ambient.up, floor_ratio=scene.ambient.floor_ratio)
+    XYZ = observed_XYZ(
+        model,
+        rgb,
+        d,
+        cos,
+        refl,
+        normal=np.tile([0.0, 0.0, 1.0], (len(idx), 1)),
+        E_up=scene.ambient.irradiance,
+        up=scene.ambient.up,
+        floor_ratio=scene.ambient.floor_ratio,
+    )
     return XYZ_to_Lab(XYZ, scene.white.XYZ_n)
 
 

@@ -14,22 +14,30 @@ import numpy as np
 import pytest
 from PIL import Image
 from scipy.ndimage import binary_erosion
+from two_projector_factory import (
+    BOX,
+    brute_force_split,
+    build_two_projector_scene,
+    led_and_lamp,
+    panel_points,
+    truth_Lab,
+)
 
 from colorstation.cli import main
 from colorstation.colorimetry import delta_E, spectral_to_XYZ
-from colorstation.solve.frame import MASK_FALLBACK, MASK_OVERLAP, SolveOptions
-from colorstation.split.correspondence import partner_rows
 from colorstation.errors import ColorstationError
 from colorstation.geometry.camera import project_points
 from colorstation.simulate.physics import ambient_radiance
+from colorstation.solve.frame import MASK_FALLBACK, MASK_OVERLAP, SolveOptions
+from colorstation.split.correspondence import partner_rows
 from colorstation.split.overlap import solve_overlapping
 from colorstation.station import Station
-from two_projector_factory import (BOX, brute_force_split, build_two_projector_scene, led_and_lamp, panel_points,
-                                   truth_Lab)
 
 SCALE = 0.2  # the projectors are written at 280 × 210, a preview of 1400 × 1050
-VARIANTS = {"vivid": {"clay": "lab = [55.0, 75.0, 30.0]", "primer": "lab = [60.0, -60.0, -20.0]"},
-            "deep": {"clay": "lab = [60.0, 40.0, -70.0]", "primer": "lab = [85.0, -80.0, 60.0]"}}
+VARIANTS = {
+    "vivid": {"clay": "lab = [55.0, 75.0, 30.0]", "primer": "lab = [60.0, -60.0, -20.0]"},
+    "deep": {"clay": "lab = [60.0, 40.0, -70.0]", "primer": "lab = [85.0, -80.0, 60.0]"},
+}
 NAMES = ("a", "b")
 
 
@@ -60,9 +68,11 @@ def solved(station):
     def solve(variant, method="search", out_of_gamut="nearest"):
         key = (variant, method, out_of_gamut)
         if key not in cache:
-            cache[key] = solve_overlapping(station, NAMES, variant, SolveOptions(out_of_gamut=out_of_gamut),
-                                           method=method)
+            cache[key] = solve_overlapping(
+                station, NAMES, variant, SolveOptions(out_of_gamut=out_of_gamut), method=method
+            )
         return cache[key]
+
     return solve
 
 
@@ -77,8 +87,9 @@ def overlap_truth(station, models, frames, geometry, name):
     scene = station.scene
     reflectance = np.stack([scene.materials[scene.material_names[k]].reflectance for k in geo.material[rows]])
     normals = np.tile([0.0, 0.0, 1.0], (rows.size, 1))
-    Lab = truth_Lab(scene, models, {n: f.rgb for n, f in frames.items()}, geo.point[rows], normals, reflectance,
-                    intrinsics(station))
+    Lab = truth_Lab(
+        scene, models, {n: f.rgb for n, f in frames.items()}, geo.point[rows], normals, reflectance, intrinsics(station)
+    )
     return delta_E(Lab, frame.desired_Lab.reshape(-1, 3)[geo.index[rows]])
 
 
@@ -87,7 +98,7 @@ def test_overlap_colours_match_the_simulator(station, models, geometry, solved, 
     frames = solved(variant)
     for name in NAMES:
         overlap = frames[name].stats()["overlap"]
-        assert overlap["gained_fraction"] > 0.3           # mostly out of this projector's own gamut
+        assert overlap["gained_fraction"] > 0.3  # mostly out of this projector's own gamut
         de = overlap_truth(station, models, frames, geometry, name)
         assert de.size > 0.6 * overlap["pixels"]
         assert de.mean() <= 0.4 and de.max() <= 1.0, (name, de.mean(), de.max())
@@ -114,11 +125,14 @@ def test_feasible_overlap_pixels_are_found(station, models, geometry, solved, va
         for row in rng.choice(panel_points(geo, np.flatnonzero(overlap >= 0)), count, replace=False):
             point, material = geo.point[row], scene.material_names[geo.material[row]]
             reflectance = scene.materials[material].reflectance
-            ambient = spectral_to_XYZ(ambient_radiance(scene.ambient.irradiance, scene.ambient.up,
-                                                       scene.ambient.floor_ratio, normal, reflectance))[0]
+            ambient = spectral_to_XYZ(
+                ambient_radiance(
+                    scene.ambient.irradiance, scene.ambient.up, scene.ambient.floor_ratio, normal, reflectance
+                )
+            )[0]
             to_lens = np.stack([scene.projectors[n].pose.position - point for n in NAMES])
             d = np.linalg.norm(to_lens, axis=1)
-            g = to_lens[:, 2] / d / (np.pi * d ** 2)
+            g = to_lens[:, 2] / d / (np.pi * d**2)
             target = desired[material] - ambient
             residual = brute_force_split(models, reflectance, g, target) / np.abs(target).max()
             is_found = {m: f[name].mask.reshape(-1)[geo.index[row]] == MASK_OVERLAP for m, f in frames.items()}
@@ -178,11 +192,11 @@ def test_points_hidden_by_the_box_are_not_overlap(station, geometry, source, oth
     other_rows = np.array([row_of[p] for p in pixel if p in row_of])
     assert other_rows.size > 0.9 * hidden.size
     assert np.mean(geo_other.material[other_rows] == station.scene.material_names.index("primer")) > 0.9
-    assert np.all(np.abs(geo_other.point[other_rows, 2]) > 1e-3)   # on the box, not the panel
+    assert np.all(np.abs(geo_other.point[other_rows, 2]) > 1e-3)  # on the box, not the panel
     # points clear of the box and of the image border do overlap
     clear = rows[~_box_hides(geo.point[rows], eye, pad=0.02)]
     uv, _ = project_points(intrinsics(station)[other], station.scene.projectors[other].pose, geo.point[clear])
-    inside = ((uv[:, 0] > 2) & (uv[:, 0] < geo_other.width - 3) & (uv[:, 1] > 2) & (uv[:, 1] < geo_other.height - 3))
+    inside = (uv[:, 0] > 2) & (uv[:, 0] < geo_other.width - 3) & (uv[:, 1] > 2) & (uv[:, 1] < geo_other.height - 3)
     assert np.mean(partner[clear[inside]] >= 0) > 0.99
 
 
@@ -218,7 +232,10 @@ def test_split_images_are_smooth_inside_the_overlap(geometry, solved):
         step = np.abs(np.diff(frame.rgb, axis=1)).max(axis=2)[pair]
         assert pair.sum() > 10000
         assert np.median(step) < 0.005 and np.percentile(step, 99) < 0.025 and step.max() < 0.15, (
-            name, np.percentile(step, 99), step.max())
+            name,
+            np.percentile(step, 99),
+            step.max(),
+        )
 
 
 def test_unreproducible_colours_follow_out_of_gamut(solved):
@@ -247,10 +264,26 @@ def test_split_needs_two_projectors_and_the_lut_method(station):
 def test_cli_writes_both_images_with_the_overlap_class(scene_path, station, tmp_path, monkeypatch):
     # the command builds its Station from the path; hand it the one already built (its LUTs)
     import colorstation.station
+
     monkeypatch.setattr(colorstation.station, "Station", lambda path: station)
     out = tmp_path / "out"
-    assert main(["compensate", str(scene_path), "--variant", "vivid", "--projector", "a", "--projector", "b",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "compensate",
+                str(scene_path),
+                "--variant",
+                "vivid",
+                "--projector",
+                "a",
+                "--projector",
+                "b",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     stats = json.loads((out / "stats.json").read_text())
     for name, other in (("a", "b"), ("b", "a")):
         rgb = np.load(out / f"{name}.rgb.npy")
@@ -270,7 +303,7 @@ def test_the_bundled_two_projector_demo_overlaps_and_splits():
     frames = solve_overlapping(demo, ("main", "rear"), "graphite", SolveOptions(out_of_gamut="nearest"), scale=0.1)
     for name, frame in frames.items():
         overlap = frame.overlap
-        assert overlap["pixels"] > 0.3 * frame.stats()["on_object"], name   # the rear half of the door
+        assert overlap["pixels"] > 0.3 * frame.stats()["on_object"], name  # the rear half of the door
         assert np.sum(frame.mask == MASK_OVERLAP) == overlap["solved"] > 0.9 * overlap["pixels"], name
     # main lights the front of the door alone: there it is solved as a single projector
     assert np.sum(frames["main"].mask == 1) > 0
@@ -303,6 +336,12 @@ def test_given_geometries_are_used_and_a_cancelled_split_stops(station, geometry
         return len(asked) >= 2
 
     with pytest.raises(SolveCancelled):
-        solve_overlapping(station, NAMES, "vivid", SolveOptions(out_of_gamut="nearest"), geometries=geometry,
-                          cancelled=cancel_second_time)
+        solve_overlapping(
+            station,
+            NAMES,
+            "vivid",
+            SolveOptions(out_of_gamut="nearest"),
+            geometries=geometry,
+            cancelled=cancel_second_time,
+        )
     assert len(asked) == 2

@@ -6,8 +6,10 @@ import pytest
 from colorstation.tracking.dtrack import parse_datagram
 
 # The real sample of the instruments reference, §7.1.
-REAL_6D = (b"6d 1 [0 1.000][-475.292 -567.632 -53.704 135.5743 5.7618 -3.3069]"
-           b"[0.993291 0.111352 0.031199 0.057393 -0.708916 0.702954 0.100393 -0.696447 -0.710551]")
+REAL_6D = (
+    b"6d 1 [0 1.000][-475.292 -567.632 -53.704 135.5743 5.7618 -3.3069]"
+    b"[0.993291 0.111352 0.031199 0.057393 -0.708916 0.702954 0.100393 -0.696447 -0.710551]"
+)
 
 
 def _rot_y(deg):
@@ -43,9 +45,11 @@ def test_column_major_rotation_y():
 
 def test_several_bodies_untracked_and_surplus_values():
     R = _rot_y(-10.0)
-    data = (f"fr 7\n6d 3 [0 0.9][10 20 30 0 0 0 99][{_block(R)} 5]"
-            f" [2 -1.000][0 0 0 0 0 0][0 0 0 0 0 0 0 0 0]"
-            f" [5 1.0][-1 -2 -3 0 0 0][{_block(np.eye(3))}]").encode()
+    data = (
+        f"fr 7\n6d 3 [0 0.9][10 20 30 0 0 0 99][{_block(R)} 5]"
+        f" [2 -1.000][0 0 0 0 0 0][0 0 0 0 0 0 0 0 0]"
+        f" [5 1.0][-1 -2 -3 0 0 0][{_block(np.eye(3))}]"
+    ).encode()
     f = parse_datagram(data)
     assert sorted(f.bodies) == [0, 5] and f.untracked == (2,)
     np.testing.assert_array_equal(f.bodies[0].position_mm, [10, 20, 30])
@@ -53,20 +57,37 @@ def test_several_bodies_untracked_and_surplus_values():
 
 
 def test_unknown_line_types_ignored_without_warning():
-    data = (b"fr 3\n6dcal 2\n3d 1 [5 1.000][1.0 2.0 3.0]\n"
-            b"6df2 1 1 [0 1.000 3 2][0 0 0][1 0 0 0 1 0 0 0 1][0 0 0][0.0 0.0]\n"
-            b"gl 0\nglcal 0\n6dmt2 0\n" + REAL_6D)
+    data = (
+        b"fr 3\n6dcal 2\n3d 1 [5 1.000][1.0 2.0 3.0]\n"
+        b"6df2 1 1 [0 1.000 3 2][0 0 0][1 0 0 0 1 0 0 0 1][0 0 0][0.0 0.0]\n"
+        b"gl 0\nglcal 0\n6dmt2 0\n" + REAL_6D
+    )
     f = parse_datagram(data)
     assert f.ignored == 6 and f.warnings == () and list(f.bodies) == [0]
 
 
-@pytest.mark.parametrize("junk", [
-    b"hello world", b"\xff\xfe\x00", b"fr twelve", b"fr -1", b"fr 4294967296", b"ts nan", b"ts",
-    b"6d 2 [0 1.0][1 2 3][1 0 0 0 1 0 0 0 1]", b"6d x", b"6d 1 [0 1.0][1 2 3] oops [1 0 0 0 1 0 0 0 1]",
-    b"6d 1 [0 1.0][1 2][1 0 0 0 1 0 0 0 1]", b"6d 1 [0 1.0][1 2 3][1 0 0 0 1 0 0 0]",
-    b"6d 1 [0 1.0][a b c][1 0 0 0 1 0 0 0 1]", b"6d 1 [0.5 1.0][1 2 3][1 0 0 0 1 0 0 0 1]",
-    b"6d 1 [0 1.0][1 2 inf][1 0 0 0 1 0 0 0 1]", b"\x00" * 40, b"[[[]]]",
-])
+@pytest.mark.parametrize(
+    "junk",
+    [
+        b"hello world",
+        b"\xff\xfe\x00",
+        b"fr twelve",
+        b"fr -1",
+        b"fr 4294967296",
+        b"ts nan",
+        b"ts",
+        b"6d 2 [0 1.0][1 2 3][1 0 0 0 1 0 0 0 1]",
+        b"6d x",
+        b"6d 1 [0 1.0][1 2 3] oops [1 0 0 0 1 0 0 0 1]",
+        b"6d 1 [0 1.0][1 2][1 0 0 0 1 0 0 0 1]",
+        b"6d 1 [0 1.0][1 2 3][1 0 0 0 1 0 0 0]",
+        b"6d 1 [0 1.0][a b c][1 0 0 0 1 0 0 0 1]",
+        b"6d 1 [0.5 1.0][1 2 3][1 0 0 0 1 0 0 0 1]",
+        b"6d 1 [0 1.0][1 2 inf][1 0 0 0 1 0 0 0 1]",
+        b"\x00" * 40,
+        b"[[[]]]",
+    ],
+)
 def test_junk_line_skipped_with_warning(junk):
     R = _rot_y(45.0)
     good = f"6d 1 [1 1.0][5 6 7][{_block(R)}]".encode()

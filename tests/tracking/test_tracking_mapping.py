@@ -15,9 +15,12 @@ from colorstation.tracking.replay import encode_datagram
 
 def _scene(units_scale, offsets):
     """Stand-in with the attributes of colorstation.scene.Scene the mapping reads."""
-    projectors = {name: SimpleNamespace(tracking=None if spec is None else
-                                        SimpleNamespace(body=spec[0], target_to_projector=spec[1]))
-                  for name, spec in offsets.items()}
+    projectors = {
+        name: SimpleNamespace(
+            tracking=None if spec is None else SimpleNamespace(body=spec[0], target_to_projector=spec[1])
+        )
+        for name, spec in offsets.items()
+    }
     return SimpleNamespace(projectors=projectors, units_scale=units_scale)
 
 
@@ -54,7 +57,8 @@ def test_moved_target_moves_projector_rigidly(units_scale):
     np.testing.assert_allclose(got.position, expected.position * to_units, rtol=1e-12, atol=1e-9)
     # rigid: the projector keeps its distance from the target
     assert np.linalg.norm(got.position - moved.position * to_units) == pytest.approx(
-        np.linalg.norm(offset.position), rel=1e-12)
+        np.linalg.norm(offset.position), rel=1e-12
+    )
 
 
 def test_map_frame_only_tracked_bodies_in_scene_order():

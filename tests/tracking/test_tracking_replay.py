@@ -9,9 +9,16 @@ import pytest
 from colorstation.errors import TrackingError
 from colorstation.poses import Pose, look_at
 from colorstation.tracking.dtrack import parse_datagram
-from colorstation.tracking.replay import (ReplayFrame, TrajectorySample, encode_datagram,
-                                          frames_from_trajectory, plan_packets, read_trajectory,
-                                          send_packets, write_trajectory)
+from colorstation.tracking.replay import (
+    ReplayFrame,
+    TrajectorySample,
+    encode_datagram,
+    frames_from_trajectory,
+    plan_packets,
+    read_trajectory,
+    send_packets,
+    write_trajectory,
+)
 
 
 def _poses(n, seed=0):
@@ -21,8 +28,12 @@ def _poses(n, seed=0):
 
 def test_trajectory_round_trip(tmp_path):
     poses = _poses(4)
-    samples = [TrajectorySample(poses[0]), TrajectorySample(poses[1], t=0.5),
-               TrajectorySample(poses[2], body=3), TrajectorySample(poses[3], t=1, body=0)]
+    samples = [
+        TrajectorySample(poses[0]),
+        TrajectorySample(poses[1], t=0.5),
+        TrajectorySample(poses[2], body=3),
+        TrajectorySample(poses[3], t=1, body=0),
+    ]
     path = tmp_path / "traj.jsonl"
     write_trajectory(path, samples)
     assert len(path.read_text().splitlines()) == 4
@@ -33,16 +44,19 @@ def test_trajectory_round_trip(tmp_path):
         np.testing.assert_array_equal(b.pose.position, a.pose.position)
 
 
-@pytest.mark.parametrize("line, key", [
-    ("{not json", "line 2"),
-    ('{"position": [0, 0, 0]}', "line 2: rotation"),
-    ('{"rotation": [[2,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0]}', "line 2: rotation"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0]}', "line 2: position"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0], "t": "now"}', "line 2: t"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0], "body": -1}', "line 2: body"),
-    ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0], "body": 1.5}', "line 2: body"),
-    ("[1, 2, 3]", "line 2"),
-])
+@pytest.mark.parametrize(
+    "line, key",
+    [
+        ("{not json", "line 2"),
+        ('{"position": [0, 0, 0]}', "line 2: rotation"),
+        ('{"rotation": [[2,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0]}', "line 2: rotation"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0]}', "line 2: position"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0], "t": "now"}', "line 2: t"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0], "body": -1}', "line 2: body"),
+        ('{"rotation": [[1,0,0],[0,1,0],[0,0,1]], "position": [0, 0, 0], "body": 1.5}', "line 2: body"),
+        ("[1, 2, 3]", "line 2"),
+    ],
+)
 def test_trajectory_errors_name_file_and_line(tmp_path, line, key):
     path = tmp_path / "bad.jsonl"
     good = json.dumps(Pose(np.eye(3), [0, 0, 0]).to_dict())
@@ -56,8 +70,13 @@ def test_trajectory_errors_name_file_and_line(tmp_path, line, key):
 
 def test_frames_grouped_by_time_and_body():
     p = _poses(5)
-    samples = [TrajectorySample(p[0], t=0.0, body=0), TrajectorySample(p[1], t=0.0, body=1),
-               TrajectorySample(p[2], t=0.0, body=1), TrajectorySample(p[3]), TrajectorySample(p[4])]
+    samples = [
+        TrajectorySample(p[0], t=0.0, body=0),
+        TrajectorySample(p[1], t=0.0, body=1),
+        TrajectorySample(p[2], t=0.0, body=1),
+        TrajectorySample(p[3]),
+        TrajectorySample(p[4]),
+    ]
     frames = frames_from_trajectory(samples, default_body=7)
     assert [sorted(f.bodies) for f in frames] == [[0, 1], [1], [7], [7]]
     assert frames[1].bodies[1] is p[2]
@@ -75,10 +94,12 @@ def test_encode_parse_round_trip():
 
 def test_plan_degradations_are_seeded_and_described():
     frames = [ReplayFrame({0: p, 1: p}) for p in _poses(400, seed=3)]
-    plan = plan_packets(frames, rate=100.0, loss=0.2, reorder=0.2, untracked=0.2, junk=0.5,
-                        seed=11, start_frame=2**32 - 10)
-    again = plan_packets(frames, rate=100.0, loss=0.2, reorder=0.2, untracked=0.2, junk=0.5,
-                         seed=11, start_frame=2**32 - 10)
+    plan = plan_packets(
+        frames, rate=100.0, loss=0.2, reorder=0.2, untracked=0.2, junk=0.5, seed=11, start_frame=2**32 - 10
+    )
+    again = plan_packets(
+        frames, rate=100.0, loss=0.2, reorder=0.2, untracked=0.2, junk=0.5, seed=11, start_frame=2**32 - 10
+    )
     assert [p.data for p in plan] == [p.data for p in again]
     assert 260 < len(plan) < 360  # about 20 % lost
     counters = [p.frame for p in plan]

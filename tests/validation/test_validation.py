@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from colorstation.cli import main
-from colorstation.solve.frame import MASK_OFF, SolveOptions
 from colorstation.errors import ColorstationError
 from colorstation.simulate.projector import ProjectorModel
+from colorstation.solve.frame import MASK_OFF, SolveOptions
 from colorstation.station import Station
 from colorstation.validation.measure import JOURNAL_NAME
 from colorstation.validation.plan import choose_points, default_margin, parse_pixels
@@ -90,15 +90,14 @@ def test_a_killed_validation_resumes_and_measures_only_the_missing_points(statio
     lines = journal.read_bytes().splitlines(keepends=True)
     assert len(lines) == 1 + POINTS + 1  # header, readings, finished
     kept = 4
-    journal.write_bytes(b"".join(lines[:1 + kept]) + lines[1 + kept][:40])  # killed while writing reading 5
+    journal.write_bytes(b"".join(lines[: 1 + kept]) + lines[1 + kept][:40])  # killed while writing reading 5
     second, instrument = run(station, tmp_path, session=tmp_path / "session")
     assert instrument.readings == POINTS - kept
     assert second.outcome.resumed_from == kept and second.outcome.measured_now == POINTS - kept
     assert second.outcome.dropped is not None
     indices = [p["index"] for p in second.report["points"]]
     assert sorted(indices) == list(range(1, POINTS + 1))
-    assert np.allclose([p["delta_E"] for p in second.report["points"]],
-                       [p["delta_E"] for p in first.report["points"]])
+    assert np.allclose([p["delta_E"] for p in second.report["points"]], [p["delta_E"] for p in first.report["points"]])
     records = [json.loads(x) for x in journal.read_text().splitlines()]
     assert sum(r["type"] == "reading" for r in records) == POINTS
     third, instrument = run(station, tmp_path, session=tmp_path / "session")
@@ -125,19 +124,24 @@ def test_points_are_deterministic_spread_and_clear_of_borders(station):
     material = material.reshape(geometry.height, geometry.width)
     for p in a:
         u, v = p.pixel
-        window = material[v - m:v + m + 1, u - m:u + m + 1]
+        window = material[v - m : v + m + 1, u - m : u + m + 1]
         assert window.shape == (2 * m + 1, 2 * m + 1)  # inside the image
         assert np.all(window == material[v, u])  # one material all around, on the object
-        assert np.all(frame.mask[v - m:v + m + 1, u - m:u + m + 1] == frame.mask[v, u])
+        assert np.all(frame.mask[v - m : v + m + 1, u - m : u + m + 1] == frame.mask[v, u])
     us = np.array([p.pixel[0] for p in a])
     assert np.ptp(us) > geometry.width / 3  # spread, not clustered
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"points": 0}, "--points"), ({"points": -3}, "--points"),
-    ({"pixels": [(1400, 10)], "points": None}, "--pixels"), ({"pixels": [(5, -1)], "points": None}, "--pixels"),
-    ({"metric": "de94"}, "--metric"),
-])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"points": 0}, "--points"),
+        ({"points": -3}, "--points"),
+        ({"pixels": [(1400, 10)], "points": None}, "--pixels"),
+        ({"pixels": [(5, -1)], "points": None}, "--pixels"),
+        ({"metric": "de94"}, "--metric"),
+    ],
+)
 def test_bad_input_names_the_field(station, tmp_path, kwargs, key):
     with pytest.raises(ColorstationError) as info:
         run(station, tmp_path, **kwargs)
@@ -161,8 +165,24 @@ def test_unknown_variant_and_pixel_off_the_object_name_the_field(station, tmp_pa
 
 def test_cli_validate_simulated_writes_the_report(tmp_path, capsys):
     out = tmp_path / "validation"
-    code = main(["validate", DEMO, "--variant", "sand", "--projector", "main", "--points", "6", "--simulate",
-                 "--metric", "de2000", "--out", str(out), "--quiet"])
+    code = main(
+        [
+            "validate",
+            DEMO,
+            "--variant",
+            "sand",
+            "--projector",
+            "main",
+            "--points",
+            "6",
+            "--simulate",
+            "--metric",
+            "de2000",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     report = json.loads((out / "report.json").read_text())
     assert report["metric"] == "CIE 2000" and len(report["points"]) == 6
@@ -180,8 +200,9 @@ def test_cli_without_an_instrument_is_an_error(tmp_path, capsys):
 def test_simulated_validation_through_an_instrument_simulator_and_its_driver(station, tmp_path):
     instrument, aimer, stop = simulated_instrument(station.scene, instrument_model="cs2000")
     try:
-        result = validate(station, "sand", "main", tmp_path, instrument, aimer, pixels=[(505, 155), (236, 815)],
-                          simulate=True)
+        result = validate(
+            station, "sand", "main", tmp_path, instrument, aimer, pixels=[(505, 155), (236, 815)], simulate=True
+        )
     finally:
         stop()
     assert result.report["instrument"]["model"] == "cs2000"
@@ -207,9 +228,11 @@ def test_simulated_projector_names_round_trip_and_bad_ones_are_refused():
     from colorstation.simulate.projector import model_from_spec, model_spec
 
     rgb = np.random.default_rng(0).random((20, 3))
-    for spec, model in ((model_spec("random", 2), ProjectorModel.random(np.random.default_rng(2))),
-                        (model_spec("default"), ProjectorModel.default()),
-                        (model_spec("default", 5), ProjectorModel.default(5))):
+    for spec, model in (
+        (model_spec("random", 2), ProjectorModel.random(np.random.default_rng(2))),
+        (model_spec("default"), ProjectorModel.default()),
+        (model_spec("default", 5), ProjectorModel.default(5)),
+    ):
         np.testing.assert_array_equal(model_from_spec(spec).lens_radiance(rgb), model.lens_radiance(rgb))
     for bad in ("lamp", "random", "default seed=x", "default seed=1 extra"):
         with pytest.raises(ColorstationError, match="SIMULATED_PROJECTOR"):
@@ -222,12 +245,22 @@ def test_a_given_pose_and_lightness_are_validated_and_named_in_the_report(statio
     scene_pose = station.scene.projectors["main"].pose
     moved = Pose(scene_pose.rotation, scene_pose.position + np.array([0.03, 0.0, -0.02]))
     instrument, aimer, _ = simulated_instrument(station.scene, projector="main")
-    result = validate(station, "sand", "main", tmp_path / "moved", instrument, aimer, points=6, simulate=True,
-                      pose=moved, lightness=(1.0, -3.0))
+    result = validate(
+        station,
+        "sand",
+        "main",
+        tmp_path / "moved",
+        instrument,
+        aimer,
+        points=6,
+        simulate=True,
+        pose=moved,
+        lightness=(1.0, -3.0),
+    )
     report = result.report
     assert report["pose"]["given"] and report["pose"]["position"] == pytest.approx(list(moved.position))
     assert report["lightness"] == {"S_g": 1.0, "A_g": -3.0}
-    assert report["result"]["passed"]                       # the simulator lights the object from that pose
+    assert report["result"]["passed"]  # the simulator lights the object from that pose
     nominal_L = [p["nominal_Lab"][0] for p in report["points"] if p["material"] == "clay"]
-    assert nominal_L and all(L == pytest.approx(64.0 - 3.0, abs=1e-6) for L in nominal_L)   # eq. 6 offset
+    assert nominal_L and all(L == pytest.approx(64.0 - 3.0, abs=1e-6) for L in nominal_L)  # eq. 6 offset
     assert "as reviewed" in (tmp_path / "moved" / "report.html").read_text()

@@ -4,8 +4,18 @@ import numpy as np
 import pytest
 
 from colorstation.colorimetry import delta_E
-from colorstation.validation.criteria import (EXCEEDED, MISSING, PASSED, RULES, Rule, compare,
-                                              delta_LCH_CIE1976, describe, evaluate, verdict)
+from colorstation.validation.criteria import (
+    EXCEEDED,
+    MISSING,
+    PASSED,
+    RULES,
+    Rule,
+    compare,
+    delta_LCH_CIE1976,
+    describe,
+    evaluate,
+    verdict,
+)
 from colorstation.validation.report import Lab_to_sRGB_hex, _bar
 
 RULE_AVG = Rule("Average", "mean", "in_gamut", 2.3, 1.0, "CIE 1976")
@@ -13,10 +23,19 @@ RULE_MAX = Rule("Maximum", "max", "in_gamut", 4.6, 2.3, "CIE 1976")
 RULE_OOG = Rule("Prediction", "max", "out_of_gamut", 2.3, 1.0, "CIE 1976", required=False)
 
 
-@pytest.mark.parametrize("actual, expected", [
-    (2.29, "ok"), (2.294, "ok"), (2.2999, "warn"), (2.3, "warn"), (2.304, "warn"), (2.306, "ko"), (9.0, "ko"),
-    (None, None),
-])
+@pytest.mark.parametrize(
+    "actual, expected",
+    [
+        (2.29, "ok"),
+        (2.294, "ok"),
+        (2.2999, "warn"),
+        (2.3, "warn"),
+        (2.304, "warn"),
+        (2.306, "ko"),
+        (9.0, "ko"),
+        (None, None),
+    ],
+)
 def test_compare_rounds_to_two_decimals(actual, expected):
     assert compare(actual, 2.3) == expected
 

@@ -36,7 +36,7 @@ from colorstation.fallback.nearest.model import LOOKUP
 from colorstation.fallback.nearest.scan import spread_kernel
 from colorstation.invert.forward import forward
 
-_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _CACHE_LOCK = threading.Lock()
 _BLOCK = 1 << 17
 """Voxel–sample pairs per block of the ΔE00 ranking (bounds its temporary arrays)."""
@@ -97,21 +97,29 @@ def kernel_grid(tetra) -> tuple[tuple, np.ndarray, np.ndarray]:
     LUT flattened (N_r·N_g·N_b·3,), box (2, 3) the lowest and highest node per axis."""
     counts = np.array([a.size for a in tetra.nodes], dtype=np.int64)
     nodes = np.stack([np.pad(a, (0, counts.max() - a.size), mode="edge") for a in tetra.nodes])
-    inv_width = np.stack([np.pad(1.0 / np.diff(a), (0, counts.max() - a.size), mode="edge")
-                          for a in tetra.nodes])
+    inv_width = np.stack([np.pad(1.0 / np.diff(a), (0, counts.max() - a.size), mode="edge") for a in tetra.nodes])
     box = np.array([[a[0] for a in tetra.nodes], [a[-1] for a in tetra.nodes]])
     lookup_scale = LOOKUP / (box[1] - box[0])
     edges = [box[0, a] + np.arange(LOOKUP) / lookup_scale[a] for a in range(3)]
-    lookup = np.stack([np.clip(np.searchsorted(n, e, side="right") - 1, 0, n.size - 2)
-                       for n, e in zip(tetra.nodes, edges)]).astype(np.int32)
+    lookup = np.stack(
+        [np.clip(np.searchsorted(n, e, side="right") - 1, 0, n.size - 2) for n, e in zip(tetra.nodes, edges)]
+    ).astype(np.int32)
     grid = (nodes, inv_width, counts, lookup, lookup_scale)
     XYZ = np.ascontiguousarray(tetra.XYZ, dtype=np.float64).ravel()
     _readonly(*grid, XYZ, box)
     return grid, XYZ, box
 
 
-def build_nearest_index(tetra, XYZ_n, samples_per_cell: int = 4, voxels: int = 32, candidates: int = 3,
-                        near: int = 1, slack: float = 0.05, margin: float = 0.25) -> NearestIndex:
+def build_nearest_index(
+    tetra,
+    XYZ_n,
+    samples_per_cell: int = 4,
+    voxels: int = 32,
+    candidates: int = 3,
+    near: int = 1,
+    slack: float = 0.05,
+    margin: float = 0.25,
+) -> NearestIndex:
     """Sample the gamut boundary and list candidates per voxel of reference Lab.
 
     Parameters
@@ -128,8 +136,11 @@ def build_nearest_index(tetra, XYZ_n, samples_per_cell: int = 4, voxels: int = 3
     grid, XYZ, box = kernel_grid(tetra)
     white_Y = forward(tetra, box[1][None])[0, 1]
     if not (white_Y > 0 and np.all(XYZ_n > 0)):
-        raise ColorstationError("the LUT white or the reference white has no positive luminance",
-                                key="XYZ_n", expected="positive XYZ_n and a LUT whose white has Y > 0")
+        raise ColorstationError(
+            "the LUT white or the reference white has no positive luminance",
+            key="XYZ_n",
+            expected="positive XYZ_n and a LUT whose white has Y > 0",
+        )
     k = float(XYZ_n[1] / white_Y)
     sample_u = boundary_samples(tetra.nodes, samples_per_cell)
     sample_XYZ = forward(tetra, sample_u)
@@ -139,17 +150,37 @@ def build_nearest_index(tetra, XYZ_n, samples_per_cell: int = 4, voxels: int = 3
     pad = margin * (hi - lo)
     lo, hi = lo - pad, hi + pad
     scale = voxels / (hi - lo)
-    centres = np.stack(np.meshgrid(*[lo[a] + (np.arange(voxels) + 0.5) / scale[a] for a in range(3)],
-                                   indexing="ij"), axis=-1).reshape(-1, 3)
+    centres = np.stack(
+        np.meshgrid(*[lo[a] + (np.arange(voxels) + 0.5) / scale[a] for a in range(3)], indexing="ij"), axis=-1
+    ).reshape(-1, 3)
     reach = 0.5 * float(np.linalg.norm(1.0 / scale))
     distance, nearest = cKDTree(points).query(centres, k=near)
     table = np.empty((len(centres), candidates), dtype=np.int32)
-    spread_kernel(centres, points, sample_u, coarse, nearest.reshape(len(centres), near),
-                  distance.reshape(len(centres), near), slack, reach, table)
+    spread_kernel(
+        centres,
+        points,
+        sample_u,
+        coarse,
+        nearest.reshape(len(centres), near),
+        distance.reshape(len(centres), near),
+        slack,
+        reach,
+        table,
+    )
     table = table.reshape(voxels, voxels, voxels, candidates)
     _readonly(XYZ_n, sample_u, sample_XYZ, lo, scale, table)
-    return NearestIndex(grid=grid, XYZ=XYZ, box=box, XYZ_n=XYZ_n, k=k, sample_u=sample_u,
-                        sample_XYZ=sample_XYZ, voxel_lo=lo, voxel_scale=scale, voxel_candidates=table)
+    return NearestIndex(
+        grid=grid,
+        XYZ=XYZ,
+        box=box,
+        XYZ_n=XYZ_n,
+        k=k,
+        sample_u=sample_u,
+        sample_XYZ=sample_XYZ,
+        voxel_lo=lo,
+        voxel_scale=scale,
+        voxel_candidates=table,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,14 +215,16 @@ def _readonly(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     return arrays
 
 
-NO_INTERIOR = InteriorIndex(*_readonly(np.zeros(3), np.ones(3), np.zeros((1, 1, 1, 0), dtype=np.int32),
-                                       np.zeros((1, 3)), np.zeros((1, 3))))
+NO_INTERIOR = InteriorIndex(
+    *_readonly(np.zeros(3), np.ones(3), np.zeros((1, 1, 1, 0), dtype=np.int32), np.zeros((1, 3)), np.zeros((1, 3)))
+)
 """No candidates inside the box (K = 0): for ΔE*ab the optimum of an out-of-gamut target is on the
 boundary. Read-only like a built index, so that the kernels see the same argument types."""
 
 
-def build_interior_index(tetra, index: NearestIndex, voxels: int = 16, every: int = 2,
-                         candidates: int = 4) -> InteriorIndex:
+def build_interior_index(
+    tetra, index: NearestIndex, voxels: int = 16, every: int = 2, candidates: int = 4
+) -> InteriorIndex:
     """Rank the coarse node grid by ΔE00 at each voxel centre of the reference Lab (numpy, once)."""
     axes = [np.union1d(a[::every], a[-1:]) for a in tetra.nodes]
     sample_u = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -199,20 +232,25 @@ def build_interior_index(tetra, index: NearestIndex, voxels: int = 16, every: in
     points = XYZ_to_Lab(index.k * sample_XYZ, index.XYZ_n)
     hi = index.voxel_lo + index.voxel_candidates.shape[0] / index.voxel_scale
     scale = voxels / (hi - index.voxel_lo)
-    centres = np.stack(np.meshgrid(*[index.voxel_lo[a] + (np.arange(voxels) + 0.5) / scale[a] for a in range(3)],
-                                   indexing="ij"), axis=-1).reshape(-1, 3)
+    centres = np.stack(
+        np.meshgrid(*[index.voxel_lo[a] + (np.arange(voxels) + 0.5) / scale[a] for a in range(3)], indexing="ij"),
+        axis=-1,
+    ).reshape(-1, 3)
     ranked = np.empty((len(centres), candidates), dtype=np.int32)
     block = max(1, _BLOCK // len(points))
     for s in range(0, len(centres), block):
-        c = centres[s:s + block]
-        r = residual_CIE2000_numpy(np.broadcast_to(c[:, None], (len(c), len(points), 3)),
-                                   np.broadcast_to(points[None], (len(c), len(points), 3)))
+        c = centres[s : s + block]
+        r = residual_CIE2000_numpy(
+            np.broadcast_to(c[:, None], (len(c), len(points), 3)),
+            np.broadcast_to(points[None], (len(c), len(points), 3)),
+        )
         score = np.einsum("vmi,vmi->vm", r, r)
         best = np.argpartition(score, candidates - 1, axis=1)[:, :candidates]
         order = np.argsort(np.take_along_axis(score, best, axis=1), axis=1)
-        ranked[s:s + block] = np.take_along_axis(best, order, axis=1)
-    return InteriorIndex(index.voxel_lo, *_readonly(scale, ranked.reshape(voxels, voxels, voxels, candidates),
-                                                    sample_u, sample_XYZ))
+        ranked[s : s + block] = np.take_along_axis(best, order, axis=1)
+    return InteriorIndex(
+        index.voxel_lo, *_readonly(scale, ranked.reshape(voxels, voxels, voxels, candidates), sample_u, sample_XYZ)
+    )
 
 
 def nearest_index(tetra, XYZ_n) -> NearestIndex:

@@ -24,7 +24,15 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from colorstation.fallback.nearest.model import apply, clip, evaluate, forward_jacobian, objective, pixel_row, reference_Lab
+from colorstation.fallback.nearest.model import (
+    apply,
+    clip,
+    evaluate,
+    forward_jacobian,
+    objective,
+    pixel_row,
+    reference_Lab,
+)
 
 TRUST_START = 0.25
 """First Gauss-Newton step bound (node units, ∞-norm): a quarter of the cube,
@@ -121,8 +129,11 @@ def _solve3(A, b):
     i02 = A[0][1] * A[1][2] - A[0][2] * A[1][1]
     i12 = A[0][2] * A[1][0] - A[0][0] * A[1][2]
     i22 = A[0][0] * A[1][1] - A[0][1] * A[1][0]
-    return ((c00 * b[0] + i01 * b[1] + i02 * b[2]) / det, (c01 * b[0] + i11 * b[1] + i12 * b[2]) / det,
-            (c02 * b[0] + i21 * b[1] + i22 * b[2]) / det)
+    return (
+        (c00 * b[0] + i01 * b[1] + i02 * b[2]) / det,
+        (c01 * b[0] + i11 * b[1] + i12 * b[2]) / det,
+        (c02 * b[0] + i21 * b[1] + i22 * b[2]) / det,
+    )
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -140,30 +151,38 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     f, r, M, J, t = _evaluate_at(u, pixel, grid, XYZ)
     trust, trusted = TRUST_START, False
     for _ in range(iterations):
-        q0 = apply(M, _column(u, 0, J, t, box, grid, XYZ))               # columns of dr/du
+        q0 = apply(M, _column(u, 0, J, t, box, grid, XYZ))  # columns of dr/du
         q1 = apply(M, _column(u, 1, J, t, box, grid, XYZ))
         q2 = apply(M, _column(u, 2, J, t, box, grid, XYZ))
         grad = (_dot(q0, r), _dot(q1, r), _dot(q2, r))
-        free = (not ((u[0] <= box[0, 0] and grad[0] > 0.0) or (u[0] >= box[1, 0] and grad[0] < 0.0)),
-                not ((u[1] <= box[0, 1] and grad[1] > 0.0) or (u[1] >= box[1, 1] and grad[1] < 0.0)),
-                not ((u[2] <= box[0, 2] and grad[2] > 0.0) or (u[2] >= box[1, 2] and grad[2] < 0.0)))
-        A0 = (_dot(q0, q0) if free[0] else 1.0, _dot(q0, q1) if free[0] and free[1] else 0.0,
-              _dot(q0, q2) if free[0] and free[2] else 0.0)
+        free = (
+            not ((u[0] <= box[0, 0] and grad[0] > 0.0) or (u[0] >= box[1, 0] and grad[0] < 0.0)),
+            not ((u[1] <= box[0, 1] and grad[1] > 0.0) or (u[1] >= box[1, 1] and grad[1] < 0.0)),
+            not ((u[2] <= box[0, 2] and grad[2] > 0.0) or (u[2] >= box[1, 2] and grad[2] < 0.0)),
+        )
+        A0 = (
+            _dot(q0, q0) if free[0] else 1.0,
+            _dot(q0, q1) if free[0] and free[1] else 0.0,
+            _dot(q0, q2) if free[0] and free[2] else 0.0,
+        )
         A1 = (A0[1], _dot(q1, q1) if free[1] else 1.0, _dot(q1, q2) if free[1] and free[2] else 0.0)
         A2 = (A0[2], A1[2], _dot(q2, q2) if free[2] else 1.0)
-        step = _solve3((A0, A1, A2), (-grad[0] if free[0] else 0.0, -grad[1] if free[1] else 0.0,
-                                      -grad[2] if free[2] else 0.0))
+        step = _solve3(
+            (A0, A1, A2), (-grad[0] if free[0] else 0.0, -grad[1] if free[1] else 0.0, -grad[2] if free[2] else 0.0)
+        )
         length = max(abs(step[0]), abs(step[1]), abs(step[2]))
         if not length > 0.0:
             break
         s = min(1.0, trust / length)
         first = clip(u, step, s, box)
         d = (first[0] - u[0], first[1] - u[1], first[2] - u[2])
-        model = (r[0] + q0[0] * d[0] + q1[0] * d[1] + q2[0] * d[2], r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
-                 r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2])
-        if max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE or (
-                trusted and f - _dot(model, model) <= PROGRESS * f):
-            break                                 # converged: a model that was right promises no progress
+        model = (
+            r[0] + q0[0] * d[0] + q1[0] * d[1] + q2[0] * d[2],
+            r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
+            r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2],
+        )
+        if max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE or (trusted and f - _dot(model, model) <= PROGRESS * f):
+            break  # converged: a model that was right promises no progress
         # one search loop: halvings until E² falls, then (if the model was too pessimistic) doublings
         accepted, expanding, halvings, doublings = False, False, 0, 0
         best = (u, f, r, M, J, t)
@@ -175,9 +194,11 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
                 if not accepted:
                     accepted = True
                     e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
-                    model = (r[0] + q0[0] * e[0] + q1[0] * e[1] + q2[0] * e[2],
-                             r[1] + q0[1] * e[0] + q1[1] * e[1] + q2[1] * e[2],
-                             r[2] + q0[2] * e[0] + q1[2] * e[1] + q2[2] * e[2])
+                    model = (
+                        r[0] + q0[0] * e[0] + q1[0] * e[1] + q2[0] * e[2],
+                        r[1] + q0[1] * e[0] + q1[1] * e[1] + q2[1] * e[2],
+                        r[2] + q0[2] * e[0] + q1[2] * e[1] + q2[2] * e[2],
+                    )
                     predicted = f - _dot(model, model)
                     expanding = f - f_t > EXPAND * predicted
                     trusted = abs(f - f_t - predicted) <= TRUSTED * predicted
@@ -213,8 +234,7 @@ def refine(u, pixel, grid, XYZ, box, iterations):
         escaped = False
         for a in range(3):
             if counts[a] > 2 and u[a] < nodes[a, 1]:
-                p = (nodes[0, 2] if a == 0 else u[0], nodes[1, 2] if a == 1 else u[1],
-                     nodes[2, 2] if a == 2 else u[2])
+                p = (nodes[0, 2] if a == 0 else u[0], nodes[1, 2] if a == 1 else u[1], nodes[2, 2] if a == 2 else u[2])
                 if objective_at(p, pixel, grid, XYZ) < f:
                     u, f = gauss_newton(p, pixel, grid, XYZ, box, iterations)
                     escaped = True
@@ -242,8 +262,11 @@ def _best_candidate(q, pixel, candidates, best_u, f_best):
     """
     lo, scale, table, sample_u, sample_XYZ = candidates
     R = table.shape
-    v0, v1, v2 = _voxel(q[0], lo[0], scale[0], R[0]), _voxel(q[1], lo[1], scale[1], R[1]), \
-        _voxel(q[2], lo[2], scale[2], R[2])
+    v0, v1, v2 = (
+        _voxel(q[0], lo[0], scale[0], R[0]),
+        _voxel(q[1], lo[1], scale[1], R[1]),
+        _voxel(q[2], lo[2], scale[2], R[2]),
+    )
     for j in range(R[3]):
         m = table[v0, v1, v2, j]
         f = objective((sample_XYZ[m, 0], sample_XYZ[m, 1], sample_XYZ[m, 2]), pixel)
@@ -257,14 +280,33 @@ def _similar(pixel, previous, white_Y):
     """Whether ``pixel`` is a smooth continuation of ``previous`` (same material and colour, close geometry)."""
     g, amb, des = pixel[0], pixel[1], pixel[2]
     g_p, amb_p, des_p = previous[0], previous[1], previous[2]
-    return (abs(g - g_p) <= SIMILAR_G * g_p
-            and max(abs(amb[0] - amb_p[0]), abs(amb[1] - amb_p[1]), abs(amb[2] - amb_p[2])) <= SIMILAR_AMBIENT * white_Y
-            and (des[0] - des_p[0]) ** 2 + (des[1] - des_p[1]) ** 2 + (des[2] - des_p[2]) ** 2 <= SIMILAR_LAB ** 2)
+    return (
+        abs(g - g_p) <= SIMILAR_G * g_p
+        and max(abs(amb[0] - amb_p[0]), abs(amb[1] - amb_p[1]), abs(amb[2] - amb_p[2])) <= SIMILAR_AMBIENT * white_Y
+        and (des[0] - des_p[0]) ** 2 + (des[1] - des_p[1]) ** 2 + (des[2] - des_p[2]) ** 2 <= SIMILAR_LAB**2
+    )
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                   iterations, u_out, XYZ_out, de_out):
+def _nearest_block(
+    b,
+    targets,
+    g,
+    ambient,
+    Lab_des,
+    XYZ_n,
+    metric,
+    grid,
+    XYZ,
+    box,
+    k,
+    boundary,
+    inner,
+    iterations,
+    u_out,
+    XYZ_out,
+    de_out,
+):
     """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
     take the inlined maths)."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
@@ -297,8 +339,9 @@ def _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, bo
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
-def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                   iterations, u_out, XYZ_out, de_out):
+def nearest_kernel(
+    targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner, iterations, u_out, XYZ_out, de_out
+):
     """Eq. 14 for every pixel, in parallel over blocks of BLOCK consecutive rows.
 
     targets : (n, 3) LUT-space targets (eq. 15), for the candidate look-up only
@@ -311,5 +354,22 @@ def nearest_kernel(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, 
     NaN for unusable pixels
     """
     for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
-        _nearest_block(b, targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                       iterations, u_out, XYZ_out, de_out)
+        _nearest_block(
+            b,
+            targets,
+            g,
+            ambient,
+            Lab_des,
+            XYZ_n,
+            metric,
+            grid,
+            XYZ,
+            box,
+            k,
+            boundary,
+            inner,
+            iterations,
+            u_out,
+            XYZ_out,
+            de_out,
+        )

@@ -39,7 +39,7 @@ def _cell(grid, a, x):
     """Cell i (largest with nodes[a, i] ≤ x, at most N_a − 2) and t ∈ [0, 1] of x clipped to the nodes."""
     nodes, inv_width, counts, lookup, lookup_scale = grid
     lo, hi, last = nodes[a, 0], nodes[a, counts[a] - 1], counts[a] - 2
-    x = lo if not x >= lo else (hi if x > hi else x)                  # NaN to the lowest node
+    x = lo if not x >= lo else (hi if x > hi else x)  # NaN to the lowest node
     i = lookup[a, min(int((x - lo) * lookup_scale[a]), LOOKUP - 1)]
     while i < last and x >= nodes[a, i + 1]:
         i += 1
@@ -60,10 +60,10 @@ def forward_jacobian(grid, XYZ, u):
     i0, x = _cell(grid, 0, u[0])
     i1, y = _cell(grid, 1, u[1])
     i2, z = _cell(grid, 2, u[2])
-    p0 = (y > x) + (z > x)                                            # rank of each axis
+    p0 = (y > x) + (z > x)  # rank of each axis
     p1 = (x >= y) + (z > y)
     p2 = (x >= z) + (y >= z)
-    a0 = (p1 == 0) * 1 + (p2 == 0) * 2                                # axis at each rank
+    a0 = (p1 == 0) * 1 + (p2 == 0) * 2  # axis at each rank
     a1 = (p1 == 1) * 1 + (p2 == 1) * 2
     a2 = (p1 == 2) * 1 + (p2 == 2) * 2
     t = (x, y, z)
@@ -80,10 +80,16 @@ def forward_jacobian(grid, XYZ, u):
     d0 = (XYZ[v1] - XYZ[v0], XYZ[v1 + 1] - XYZ[v0 + 1], XYZ[v1 + 2] - XYZ[v0 + 2])
     d1 = (XYZ[v2] - XYZ[v1], XYZ[v2 + 1] - XYZ[v1 + 1], XYZ[v2 + 2] - XYZ[v1 + 2])
     d2 = (XYZ[v3] - XYZ[v2], XYZ[v3 + 1] - XYZ[v2 + 1], XYZ[v3 + 2] - XYZ[v2 + 2])
-    F = (XYZ[v0] + d0[0] * ta + d1[0] * tb + d2[0] * tc, XYZ[v0 + 1] + d0[1] * ta + d1[1] * tb + d2[1] * tc,
-         XYZ[v0 + 2] + d0[2] * ta + d1[2] * tb + d2[2] * tc)
-    cols = ((d0[0] * w0, d0[1] * w0, d0[2] * w0), (d1[0] * w1, d1[1] * w1, d1[2] * w1),
-            (d2[0] * w2, d2[1] * w2, d2[2] * w2))
+    F = (
+        XYZ[v0] + d0[0] * ta + d1[0] * tb + d2[0] * tc,
+        XYZ[v0 + 1] + d0[1] * ta + d1[1] * tb + d2[1] * tc,
+        XYZ[v0 + 2] + d0[2] * ta + d1[2] * tb + d2[2] * tc,
+    )
+    cols = (
+        (d0[0] * w0, d0[1] * w0, d0[2] * w0),
+        (d1[0] * w1, d1[1] * w1, d1[2] * w1),
+        (d2[0] * w2, d2[1] * w2, d2[2] * w2),
+    )
     return F, (cols[p0], cols[p1], cols[p2]), t
 
 
@@ -105,8 +111,10 @@ def lab_jacobian(X, inv_white):
     fx, dx = _f_lab(X[0] * inv_white[0])
     fy, dy = _f_lab(X[1] * inv_white[1])
     fz, dz = _f_lab(X[2] * inv_white[2])
-    return ((116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)),
-            (dx * inv_white[0], dy * inv_white[1], dz * inv_white[2]))
+    return (
+        (116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)),
+        (dx * inv_white[0], dy * inv_white[1], dz * inv_white[2]),
+    )
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -128,8 +136,11 @@ def objective(F, pixel):
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def apply(M, c):
     """M c for M given as three rows."""
-    return (M[0][0] * c[0] + M[0][1] * c[1] + M[0][2] * c[2], M[1][0] * c[0] + M[1][1] * c[1] + M[1][2] * c[2],
-            M[2][0] * c[0] + M[2][1] * c[1] + M[2][2] * c[2])
+    return (
+        M[0][0] * c[0] + M[0][1] * c[1] + M[0][2] * c[2],
+        M[1][0] * c[0] + M[1][1] * c[1] + M[1][2] * c[2],
+        M[2][0] * c[0] + M[2][1] * c[1] + M[2][2] * c[2],
+    )
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -143,18 +154,23 @@ def evaluate(u, pixel, grid, XYZ):
     F, J, t = forward_jacobian(grid, XYZ, u)
     Lab, d = lab_jacobian((g * F[0] + ambient[0], g * F[1] + ambient[1], g * F[2] + ambient[2]), inv_white)
     r = _residual(Lab, Lab_des, metric)
-    D = ((0.0, 116.0 * g * d[1], 0.0), (500.0 * g * d[0], -500.0 * g * d[1], 0.0),
-         (0.0, 200.0 * g * d[1], -200.0 * g * d[2]))
+    D = (
+        (0.0, 116.0 * g * d[1], 0.0),
+        (500.0 * g * d[0], -500.0 * g * d[1], 0.0),
+        (0.0, 200.0 * g * d[1], -200.0 * g * d[2]),
+    )
     if metric == 0:
         M = D
     else:
         e0 = residual_CIE2000(Lab_des, (Lab[0] + FD_STEP, Lab[1], Lab[2]))
         e1 = residual_CIE2000(Lab_des, (Lab[0], Lab[1] + FD_STEP, Lab[2]))
         e2 = residual_CIE2000(Lab_des, (Lab[0], Lab[1], Lab[2] + FD_STEP))
-        G = (((e0[0] - r[0]) / FD_STEP, (e1[0] - r[0]) / FD_STEP, (e2[0] - r[0]) / FD_STEP),
-             ((e0[1] - r[1]) / FD_STEP, (e1[1] - r[1]) / FD_STEP, (e2[1] - r[1]) / FD_STEP),
-             ((e0[2] - r[2]) / FD_STEP, (e1[2] - r[2]) / FD_STEP, (e2[2] - r[2]) / FD_STEP))
-        c0 = apply(G, (D[0][0], D[1][0], D[2][0]))                      # columns of G·D
+        G = (
+            ((e0[0] - r[0]) / FD_STEP, (e1[0] - r[0]) / FD_STEP, (e2[0] - r[0]) / FD_STEP),
+            ((e0[1] - r[1]) / FD_STEP, (e1[1] - r[1]) / FD_STEP, (e2[1] - r[1]) / FD_STEP),
+            ((e0[2] - r[2]) / FD_STEP, (e1[2] - r[2]) / FD_STEP, (e2[2] - r[2]) / FD_STEP),
+        )
+        c0 = apply(G, (D[0][0], D[1][0], D[2][0]))  # columns of G·D
         c1 = apply(G, (D[0][1], D[1][1], D[2][1]))
         c2 = apply(G, (D[0][2], D[1][2], D[2][2]))
         M = ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
@@ -173,13 +189,20 @@ def pixel_row(i, g, ambient, Lab_des, inv_white, metric):
     """The ``pixel`` tuple of row i, and whether its data are usable (finite, g > 0)."""
     amb = (ambient[i, 0], ambient[i, 1], ambient[i, 2])
     des = (Lab_des[i, 0], Lab_des[i, 1], Lab_des[i, 2])
-    ok = (np.isfinite(g[i]) and g[i] > 0.0 and np.isfinite(amb[0] + amb[1] + amb[2])
-          and np.isfinite(des[0] + des[1] + des[2]))
+    ok = (
+        np.isfinite(g[i])
+        and g[i] > 0.0
+        and np.isfinite(amb[0] + amb[1] + amb[2])
+        and np.isfinite(des[0] + des[1] + des[2])
+    )
     return (g[i], amb, des, inv_white, metric), ok
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def clip(u, d, s, box):
     """The projection of u + s·d (3-tuples) onto the node box (2, 3)."""
-    return (min(max(u[0] + s * d[0], box[0, 0]), box[1, 0]), min(max(u[1] + s * d[1], box[0, 1]), box[1, 1]),
-            min(max(u[2] + s * d[2], box[0, 2]), box[1, 2]))
+    return (
+        min(max(u[0] + s * d[0], box[0, 0]), box[1, 0]),
+        min(max(u[1] + s * d[1], box[0, 1]), box[1, 1]),
+        min(max(u[2] + s * d[2], box[0, 2]), box[1, 2]),
+    )

@@ -14,10 +14,24 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
-from colorstation.fallback.nearest.kernels import (BLOCK, EXPAND, EXPANSIONS, HALVINGS, PROBE, PROGRESS, RESCORE, RESTARTS,
-                                        SIMILAR_AMBIENT, SIMILAR_G, SIMILAR_LAB, TRUST_START, TRUSTED, U_TOLERANCE)
-from colorstation.fallback.nearest.scan import POLISH_FLOOR
+from colorstation.fallback.nearest.kernels import (
+    BLOCK,
+    EXPAND,
+    EXPANSIONS,
+    HALVINGS,
+    PROBE,
+    PROGRESS,
+    RESCORE,
+    RESTARTS,
+    SIMILAR_AMBIENT,
+    SIMILAR_G,
+    SIMILAR_LAB,
+    TRUST_START,
+    TRUSTED,
+    U_TOLERANCE,
+)
 from colorstation.fallback.nearest.lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000_numpy
+from colorstation.fallback.nearest.scan import POLISH_FLOOR
 
 _KINDS = np.array([[0, 1, 2], [0, 2, 1], [2, 0, 1], [1, 0, 2], [1, 2, 0], [2, 1, 0]])
 _STEP = np.eye(3, dtype=bool)
@@ -29,14 +43,15 @@ def forward_jacobian(grid, XYZ, u):
     cell = np.empty(u.shape, dtype=np.int64)
     t = np.empty(u.shape)
     for a in range(3):
-        n_a = nodes[a, :counts[a]]
+        n_a = nodes[a, : counts[a]]
         x = np.where(u[:, a] >= n_a[0], np.minimum(u[:, a], n_a[-1]), n_a[0])
         cell[:, a] = np.clip(np.searchsorted(n_a, x, side="right") - 1, 0, counts[a] - 2)
         t[:, a] = np.where(x >= n_a[-1], 1.0, (x - n_a[cell[:, a]]) * inv_width[a, cell[:, a]])
     x, y, z = t.T
-    rank = np.stack([(y > x).astype(int) + (z > x), (x >= y).astype(int) + (z > y),
-                     (x >= z).astype(int) + (y >= z)], axis=1)                # rank of each axis
-    axes = np.argsort(rank, axis=1)                                           # axis at each rank
+    rank = np.stack(
+        [(y > x).astype(int) + (z > x), (x >= y).astype(int) + (z > y), (x >= z).astype(int) + (y >= z)], axis=1
+    )  # rank of each axis
+    axes = np.argsort(rank, axis=1)  # axis at each rank
     rows = np.arange(len(u))
     stride = np.array([3 * counts[1] * counts[2], 3 * counts[2], 3])
     v = [((cell[:, 0] * counts[1] + cell[:, 1]) * counts[2] + cell[:, 2]) * 3]
@@ -87,8 +102,9 @@ def _evaluate(u, g, ambient, Lab_des, inv_white, metric, grid, XYZ):
     if metric == 0:
         M = D
     else:
-        G = np.stack([(residual_CIE2000_numpy(Lab_des, Lab + FD_STEP * np.eye(3)[b]) - r) / FD_STEP
-                      for b in range(3)], axis=2)
+        G = np.stack(
+            [(residual_CIE2000_numpy(Lab_des, Lab + FD_STEP * np.eye(3)[b]) - r) / FD_STEP for b in range(3)], axis=2
+        )
         M = G @ D
     return np.einsum("ni,ni->n", r, r), r, M, J, t
 
@@ -102,7 +118,7 @@ def _columns(u, J, t, box, grid, XYZ):
     cols = J.copy()
     for a in range(3):
         on = ~((u[:, a] > box[0, a]) & (u[:, a] < box[1, a]))
-        tie = np.any((t == t[:, a:a + 1]) & ~_STEP[a], axis=1)
+        tie = np.any((t == t[:, a : a + 1]) & ~_STEP[a], axis=1)
         probe = np.flatnonzero(on & tie)
         if probe.size:
             p = u[probe].copy()
@@ -129,7 +145,7 @@ def gauss_newton(u, pix, grid, XYZ, box, iterations):
         if not live.size:
             break
         ul, fl, rl = u[live], f[live], r[live]
-        q = M[live] @ _columns(ul, J[live], t[live], box, grid, XYZ)             # (m, 3 residuals, 3 axes)
+        q = M[live] @ _columns(ul, J[live], t[live], box, grid, XYZ)  # (m, 3 residuals, 3 axes)
         grad = np.einsum("nij,ni->nj", q, rl)
         free = ~(((ul <= box[0]) & (grad > 0)) | ((ul >= box[1]) & (grad < 0)))
         A = np.einsum("nki,nkj->nij", q, q) * (free[:, :, None] & free[:, None, :])
@@ -139,8 +155,11 @@ def gauss_newton(u, pix, grid, XYZ, box, iterations):
         s = np.minimum(1.0, trust[live] / np.where(length > 0, length, 1.0))
         d = _clip(ul, step, s, box) - ul
         model = rl + np.einsum("nij,nj->ni", q, d)
-        go = ((length > 0) & (np.abs(d).max(axis=1) >= U_TOLERANCE)
-              & ~(trusted[live] & (fl - np.einsum("ni,ni->n", model, model) <= PROGRESS * fl)))
+        go = (
+            (length > 0)
+            & (np.abs(d).max(axis=1) >= U_TOLERANCE)
+            & ~(trusted[live] & (fl - np.einsum("ni,ni->n", model, model) <= PROGRESS * fl))
+        )
         best = [ul.copy(), fl.copy(), rl.copy(), M[live].copy(), J[live].copy(), t[live].copy()]
         accepted = np.zeros(live.size, dtype=bool)
         expanding = np.zeros(live.size, dtype=bool)
@@ -201,8 +220,9 @@ def refine(u, pix, grid, XYZ, box, iterations):
         live = live[escaped]
         if not live.size:
             break
-        u[live], f[live] = gauss_newton(start[escaped], tuple(x[live] for x in pix[:3]) + pix[3:], grid, XYZ,
-                                        box, iterations)
+        u[live], f[live] = gauss_newton(
+            start[escaped], tuple(x[live] for x in pix[:3]) + pix[3:], grid, XYZ, box, iterations
+        )
     return u, f
 
 
@@ -213,12 +233,17 @@ def _scored(q, pix, candidates):
     with np.errstate(invalid="ignore"):
         v = np.clip((q - lo) * scale, 0.0, R - 1.0)
     v = np.where(np.isfinite(v), v, 0.0).astype(np.int64)
-    cand = table[v[:, 0], v[:, 1], v[:, 2]]                                       # (m, K)
+    cand = table[v[:, 0], v[:, 1], v[:, 2]]  # (m, K)
     K = cand.shape[1]
     if K == 0:
         return np.zeros((len(q), 3)), np.full(len(q), np.inf)
-    scores = objective(sample_XYZ[cand].reshape(-1, 3), np.repeat(pix[0], K), np.repeat(pix[1], K, axis=0),
-                       np.repeat(pix[2], K, axis=0), *pix[3:]).reshape(-1, K)
+    scores = objective(
+        sample_XYZ[cand].reshape(-1, 3),
+        np.repeat(pix[0], K),
+        np.repeat(pix[1], K, axis=0),
+        np.repeat(pix[2], K, axis=0),
+        *pix[3:],
+    ).reshape(-1, K)
     j = np.argmin(scores, axis=1)
     rows = np.arange(len(q))
     return sample_u[cand[rows, j]], scores[rows, j]
@@ -228,8 +253,9 @@ def _usable(g, ambient, Lab_des):
     return np.isfinite(g) & (g > 0) & np.all(np.isfinite(ambient), axis=1) & np.all(np.isfinite(Lab_des), axis=1)
 
 
-def nearest_numpy(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner,
-                  iterations, u_out, XYZ_out, de_out):
+def nearest_numpy(
+    targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner, iterations, u_out, XYZ_out, de_out
+):
     """Reference of ``gamut_kernels.nearest_kernel`` (same arguments, same outputs).
 
     Row j of every block at once, j = 0 … BLOCK − 1, so that each row sees its
@@ -249,9 +275,12 @@ def nearest_numpy(targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k
         if not live.size:
             continue
         r = rows[live]
-        similar = (warm[live] & (np.abs(g[r] - g_prev[live]) <= SIMILAR_G * g_prev[live])
-                   & (np.abs(ambient[r] - amb_prev[live]).max(axis=1) <= SIMILAR_AMBIENT * XYZ_n[1])
-                   & (np.sum((Lab_des[r] - des_prev[live]) ** 2, axis=1) <= SIMILAR_LAB ** 2))
+        similar = (
+            warm[live]
+            & (np.abs(g[r] - g_prev[live]) <= SIMILAR_G * g_prev[live])
+            & (np.abs(ambient[r] - amb_prev[live]).max(axis=1) <= SIMILAR_AMBIENT * XYZ_n[1])
+            & (np.sum((Lab_des[r] - des_prev[live]) ** 2, axis=1) <= SIMILAR_LAB**2)
+        )
         follow = similar & (since[live] < RESCORE)
         u, f = np.empty((live.size, 3)), np.empty(live.size)
         for rule, cold in ((follow, False), (~follow, True)):
@@ -290,8 +319,11 @@ def brute_force_numpy(grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid
     for s in range(0, len(g), chunk):
         rows = np.arange(s, min(s + chunk, len(g)))
         rows = rows[ok[rows]]
-        de = np.stack([delta_E(XYZ_to_Lab(g[i] * grid_XYZ + ambient[i], XYZ_n), Lab_des[i], method) for i in rows]
-                      ) if rows.size else np.zeros((0, len(grid_u)))
+        de = (
+            np.stack([delta_E(XYZ_to_Lab(g[i] * grid_XYZ + ambient[i], XYZ_n), Lab_des[i], method) for i in rows])
+            if rows.size
+            else np.zeros((0, len(grid_u)))
+        )
         pick = np.argmin(de, axis=1)
         u, e = grid_u[pick].copy(), de[np.arange(rows.size), pick]
         h = np.full(rows.size, float(step))
@@ -317,10 +349,11 @@ def spread_numpy(centres, points, sample_u, coarse, nearest, distance, slack, re
     near = nearest.shape[1]
     out[:, :near] = nearest
     coarse_u = sample_u[coarse]
-    d = np.linalg.norm(centres[:, None] - points[coarse][None], axis=2)                    # (V, c)
+    d = np.linalg.norm(centres[:, None] - points[coarse][None], axis=2)  # (V, c)
     limit = np.maximum(d.min(axis=1), (1.0 + slack) * distance[:, 0]) + reach
-    spread = np.min([np.linalg.norm(coarse_u[None] - sample_u[nearest[:, j]][:, None], axis=2)
-                     for j in range(near)], axis=0)
+    spread = np.min(
+        [np.linalg.norm(coarse_u[None] - sample_u[nearest[:, j]][:, None], axis=2) for j in range(near)], axis=0
+    )
     spread[d > limit[:, None]] = -1.0
     rows = np.arange(len(centres))
     for j in range(near, out.shape[1]):

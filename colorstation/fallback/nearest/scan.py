@@ -16,8 +16,7 @@ POLISH_FLOOR = 1e-7
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step,
-                       u_out, de_out):
+def _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step, u_out, de_out):
     """Row i of ``brute_force_kernel``."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
     pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
@@ -36,7 +35,7 @@ def _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, 
         improved = False
         for d in range(27):
             if d == 13:
-                continue                                                   # (0, 0, 0)
+                continue  # (0, 0, 0)
             trial = clip(u, (d // 9 - 1.0, (d // 3) % 3 - 1.0, d % 3 - 1.0), h, box)
             f = objective_at(trial, pixel, grid, XYZ)
             if f < f_best:
@@ -57,8 +56,7 @@ def brute_force_kernel(grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, gri
     taken at once, and the step halves when none improves, down to POLISH_FLOOR.
     """
     for i in nb.prange(g.shape[0]):
-        _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step,
-                           u_out, de_out)
+        _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step, u_out, de_out)
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
@@ -106,5 +104,8 @@ def spread_kernel(centres, points, sample_u, coarse, nearest, distance, slack, r
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _gap(sample_u, a, b):
     """Distance in node space between samples a and b."""
-    return np.sqrt((sample_u[a, 0] - sample_u[b, 0]) ** 2 + (sample_u[a, 1] - sample_u[b, 1]) ** 2
-                   + (sample_u[a, 2] - sample_u[b, 2]) ** 2)
+    return np.sqrt(
+        (sample_u[a, 0] - sample_u[b, 0]) ** 2
+        + (sample_u[a, 1] - sample_u[b, 1]) ** 2
+        + (sample_u[a, 2] - sample_u[b, 2]) ** 2
+    )

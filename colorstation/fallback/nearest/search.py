@@ -20,12 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorstation.fallback.nearest import kernels as gamut_kernels
-
-from colorstation.fallback.nearest import reference as gamut_numpy
-
-from colorstation.fallback.nearest import scan as gamut_scan
 from colorstation.errors import ColorstationError
+from colorstation.fallback.nearest import kernels as gamut_kernels
+from colorstation.fallback.nearest import reference as gamut_numpy
+from colorstation.fallback.nearest import scan as gamut_scan
 from colorstation.fallback.nearest.index import NO_INTERIOR, interior_index, kernel_grid, nearest_index, subdivided
 from colorstation.invert.forward import forward
 
@@ -37,8 +35,11 @@ ITERATIONS = 16
 
 def _kernel(backend: str, numba_kernel, numpy_reference):
     if backend not in BACKENDS:
-        raise ColorstationError(f"the nearest fallback has no {backend!r} backend (it runs on the CPU)",
-                                key="--backend", expected=" | ".join(BACKENDS))
+        raise ColorstationError(
+            f"the nearest fallback has no {backend!r} backend (it runs on the CPU)",
+            key="--backend",
+            expected=" | ".join(BACKENDS),
+        )
     return numba_kernel if backend == "numba" else numpy_reference
 
 
@@ -49,15 +50,17 @@ def _pixels(targets, context) -> tuple:
         raise ColorstationError(f"targets have shape {targets.shape}", key="targets", expected="(n, 3)")
     n = targets.shape[0]
     if context.metric not in METRICS:
-        raise ColorstationError(f"unknown metric {context.metric!r}", key="--metric",
-                                expected=" or ".join(METRICS))
+        raise ColorstationError(f"unknown metric {context.metric!r}", key="--metric", expected=" or ".join(METRICS))
     try:
         g = np.ascontiguousarray(np.broadcast_to(context.g, (n,)), dtype=np.float64)
         ambient = np.ascontiguousarray(np.broadcast_to(context.ambient, (n, 3)), dtype=np.float64)
         Lab_des = np.ascontiguousarray(np.broadcast_to(context.desired_Lab, (n, 3)), dtype=np.float64)
     except ValueError:
-        raise ColorstationError("the pixel context does not match the targets", key="context",
-                                expected=f"g ({n},), ambient ({n}, 3), desired_Lab ({n}, 3)") from None
+        raise ColorstationError(
+            "the pixel context does not match the targets",
+            key="context",
+            expected=f"g ({n},), ambient ({n}, 3), desired_Lab ({n}, 3)",
+        ) from None
     return np.ascontiguousarray(targets), g, ambient, Lab_des, METRICS[context.metric]
 
 
@@ -82,8 +85,7 @@ def nearest(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray
     return u, XYZ
 
 
-def nearest_with_delta_E(tetra, targets, context, backend: str = "numba"
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """As :func:`nearest`, also returning ΔE (n,) on the object at u (the metric of ``context``)."""
     kernel = _kernel(backend, gamut_kernels.nearest_kernel, gamut_numpy.nearest_numpy)
     targets, g, ambient, Lab_des, metric = _pixels(targets, context)
@@ -92,13 +94,30 @@ def nearest_with_delta_E(tetra, targets, context, backend: str = "numba"
     n = targets.shape[0]
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
-        kernel(targets, g, ambient, Lab_des, index.XYZ_n, metric, index.grid, index.XYZ, index.box, index.k,
-               index.candidates, inner.candidates, ITERATIONS, u, XYZ, de)
+        kernel(
+            targets,
+            g,
+            ambient,
+            Lab_des,
+            index.XYZ_n,
+            metric,
+            index.grid,
+            index.XYZ,
+            index.box,
+            index.k,
+            index.candidates,
+            inner.candidates,
+            ITERATIONS,
+            u,
+            XYZ,
+            de,
+        )
     return u, XYZ, de
 
 
-def brute_force_nearest(tetra, context, samples_per_cell: int = 5, backend: str = "numba"
-                        ) -> tuple[np.ndarray, np.ndarray]:
+def brute_force_nearest(
+    tetra, context, samples_per_cell: int = 5, backend: str = "numba"
+) -> tuple[np.ndarray, np.ndarray]:
     """Reference optimum of eq. 14: a dense grid of the whole node box, then local polishing.
 
     The grid holds every node and ``samples_per_cell − 1`` points inside each
@@ -120,6 +139,19 @@ def brute_force_nearest(tetra, context, samples_per_cell: int = 5, backend: str 
     step = max(float(np.diff(a).max()) for a in axes)
     n = g.shape[0]
     u, de = np.empty((n, 3)), np.empty(n)
-    kernel(grid_u, grid_XYZ, g, ambient, Lab_des, np.asarray(context.XYZ_n, dtype=np.float64), metric,
-           grid, XYZ, box, step, u, de)
+    kernel(
+        grid_u,
+        grid_XYZ,
+        g,
+        ambient,
+        Lab_des,
+        np.asarray(context.XYZ_n, dtype=np.float64),
+        metric,
+        grid,
+        XYZ,
+        box,
+        step,
+        u,
+        de,
+    )
     return u, de

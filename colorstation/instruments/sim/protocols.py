@@ -32,8 +32,7 @@ class _SimPR(PtySimulator):
 
     default_format = "{:.3e}"
 
-    def __init__(self, spectrum=None, *, start_remote: bool = False, status: int = 0,
-                 error_code: int = -8, **options):
+    def __init__(self, spectrum=None, *, start_remote: bool = False, status: int = 0, error_code: int = -8, **options):
         super().__init__(spectrum, **options)
         self.remote = start_remote
         self.status = status
@@ -88,7 +87,7 @@ class _SimPR(PtySimulator):
         lines = [f"{self.status:05d},0,{peak:.3e},{values.sum():.3e},{0.0:.3e}"]
         lines += [f"{w:g},{t}" for w, t in zip(grid, text)]
         if fault == "short":
-            lines = lines[:len(lines) // 2]
+            lines = lines[: len(lines) // 2]
         self.send("".join(line + "\r\n" for line in lines).encode())
 
 
@@ -171,7 +170,7 @@ class SimCS2000(PtySimulator):
         if kind == "1" and block in ("1", "2", "3", "4"):
             k = int(block) - 1
             start = sum(KM_BLOCK_SIZES[:k])
-            values = self._text[start:start + KM_BLOCK_SIZES[k]]
+            values = self._text[start : start + KM_BLOCK_SIZES[k]]
             if self.short and k == 1:
                 values = values[:60]
             self.reply(",".join(["OK00", *values]))
@@ -218,10 +217,13 @@ class SimSpecbos(PtySimulator):
         self.send(NAK)
 
     def handle(self, command: str) -> None:
-        queries = {"*idn?": "JETI_SB1211 sim 1.0", "*contr:mhead?": "mhead: 0",
-                   "*para:wavbeg?": f"Predefined start wave: {self.grid_nm[0]:g}",
-                   "*para:wavend?": f"Predefined end wave: {self.grid_nm[1]:g}",
-                   "*stat:err?": f"Error Code: {self.last_error}"}
+        queries = {
+            "*idn?": "JETI_SB1211 sim 1.0",
+            "*contr:mhead?": "mhead: 0",
+            "*para:wavbeg?": f"Predefined start wave: {self.grid_nm[0]:g}",
+            "*para:wavend?": f"Predefined end wave: {self.grid_nm[1]:g}",
+            "*stat:err?": f"Error Code: {self.last_error}",
+        }
         if command in queries:
             self.send(queries[command].encode() + b"\r")
         elif command.startswith("*conf:wran "):
@@ -264,7 +266,7 @@ class SimSpecbos(PtySimulator):
         _, _, text = self.native_spectrum()
         tokens = [f"{self.grid_nm[0]:g}", f"{self.grid_nm[1]:g}", *text]
         if self.short:
-            tokens = tokens[:len(tokens) // 2]
+            tokens = tokens[: len(tokens) // 2]
         self.send("".join(t + "\r" for t in tokens).encode() + (b"" if self.short else b"\r"))
 
 
@@ -305,8 +307,14 @@ class SimSpotread:
 
     model, grid_nm = "spotread", (380.0, 780.0, 10.0)
 
-    def __init__(self, spectrum=None, *, measure_seconds: float = 0.0, faults: Faults | None = None,
-                 directory: str | os.PathLike | None = None):
+    def __init__(
+        self,
+        spectrum=None,
+        *,
+        measure_seconds: float = 0.0,
+        faults: Faults | None = None,
+        directory: str | os.PathLike | None = None,
+    ):
         self.measure_seconds = float(measure_seconds)
         self.faults = faults or Faults()
         self.port = "1"
@@ -317,7 +325,7 @@ class SimSpotread:
         self.served_XYZ: np.ndarray | None = None
         self._spectrum = spectrum
 
-    def start(self) -> "SimSpotread":
+    def start(self) -> SimSpotread:
         self.directory.mkdir(parents=True, exist_ok=True)
         script = Path(self.executable)
         script.write_text(f"#!{sys.executable}\n{_SPOTREAD_SCRIPT}")
@@ -330,6 +338,7 @@ class SimSpotread:
     def set_spectrum(self, wavelength_nm, radiance) -> None:
         """Write the output of the next run for this spectrum."""
         import colour
+
         from colorstation.colorimetry import spectral_to_XYZ
         from colorstation.spectra import resample
 
@@ -341,9 +350,11 @@ class SimSpotread:
         X, Y, Z = spectral_to_XYZ(resample(grid, self.served))
         self.served_XYZ = np.array([float(f"{c:f}") for c in (X, Y, Z)])
         s = max(X + Y + Z, 1e-12)
-        output = (f"Spectrum from {start:.3f} to {end:.3f} nm in {len(text)} steps\n{', '.join(text)}\n"
-                  f"Peak value {max(values) * 1000:f} at (aprox.) 550.0 nm\n\n"
-                  f" Result is XYZ: {X:f} {Y:f} {Z:f}, Yxy: {Y:f} {X / s:f} {Y / s:f}\n")
+        output = (
+            f"Spectrum from {start:.3f} to {end:.3f} nm in {len(text)} steps\n{', '.join(text)}\n"
+            f"Peak value {max(values) * 1000:f} at (aprox.) 550.0 nm\n\n"
+            f" Result is XYZ: {X:f} {Y:f} {Z:f}, Yxy: {Y:f} {X / s:f} {Y / s:f}\n"
+        )
         f = self.faults
         state = {"output": output, "seconds": self.measure_seconds, "fault": [f.kind, f.after, f.times]}
         tmp = self.directory / "state.json.tmp"
@@ -361,7 +372,7 @@ class SimSpotread:
                 path.unlink()
             self.directory.rmdir()
 
-    def __enter__(self) -> "SimSpotread":
+    def __enter__(self) -> SimSpotread:
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -90,8 +90,14 @@ class PtySimulator(ABC):
     grid_nm = (380.0, 780.0, 1.0)
     default_format = "{:.4e}"
 
-    def __init__(self, spectrum=None, *, measure_seconds: float = 0.0, faults: Faults | None = None,
-                 value_format: str | None = None):
+    def __init__(
+        self,
+        spectrum=None,
+        *,
+        measure_seconds: float = 0.0,
+        faults: Faults | None = None,
+        value_format: str | None = None,
+    ):
         self.measure_seconds = float(measure_seconds)
         self.faults = faults or Faults()
         self.value_format = value_format or self.default_format
@@ -119,8 +125,9 @@ class PtySimulator(ABC):
 
     def native_spectrum(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """(grid, values as served, their text) for the current spectrum."""
-        from colorstation.spectra import resample
         import colour
+
+        from colorstation.spectra import resample
 
         with self._lock:
             w, v = self._spectrum
@@ -144,7 +151,7 @@ class PtySimulator(ABC):
         return fault
 
     # -- pty serving ----------------------------------------------------------------------
-    def start(self) -> "PtySimulator":
+    def start(self) -> PtySimulator:
         import colorstation.colorimetry  # noqa: F401  (import colour-science now, not mid-reply)
 
         self._master, self._slave = os.openpty()
@@ -167,7 +174,7 @@ class PtySimulator(ABC):
                     pass
         self._master = self._slave = -1
 
-    def __enter__(self) -> "PtySimulator":
+    def __enter__(self) -> PtySimulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -187,8 +194,8 @@ class PtySimulator(ABC):
             for i in range(len(data)):
                 if self._master < 0 or self._stop.is_set():
                     return
-                self.received += data[i:i + 1]
-                self.feed(data[i:i + 1])
+                self.received += data[i : i + 1]
+                self.feed(data[i : i + 1])
 
     def send(self, data: bytes) -> None:
         """Write ``data`` to the driver (gives up when stopped or disconnected)."""
@@ -197,7 +204,7 @@ class PtySimulator(ABC):
             try:
                 _, ready, _ = select.select([], [self._master], [], 0.05)
                 if ready:
-                    view = view[os.write(self._master, view):]
+                    view = view[os.write(self._master, view) :]
             except OSError:
                 return
 
@@ -220,9 +227,13 @@ def make_simulator(model: str, spectrum=None, **options):
     """The simulator class for a registry model name, instantiated (not started)."""
     from colorstation.instruments.sim import protocols as sim_devices
 
-    classes = {"pr655": sim_devices.SimPR655, "pr670": sim_devices.SimPR670,
-               "cs2000": sim_devices.SimCS2000, "specbos": sim_devices.SimSpecbos,
-               "spotread": sim_devices.SimSpotread}
+    classes = {
+        "pr655": sim_devices.SimPR655,
+        "pr670": sim_devices.SimPR670,
+        "cs2000": sim_devices.SimCS2000,
+        "specbos": sim_devices.SimSpecbos,
+        "spotread": sim_devices.SimSpotread,
+    }
     if model not in classes:
         raise InstrumentError(f"no simulator for {model!r}", expected="one of " + ", ".join(classes))
     return classes[model](spectrum, **options)
