@@ -48,6 +48,12 @@ class SceneError(ColorstationError):
     """A scene file, or a file it names, is invalid."""
 
 
+class SceneWarning(UserWarning):
+    """A scene loads but holds something doubtful: an unknown key, a value outside its usual range.
+
+    The message names the file and the key; the CLI prints it as ``colorstation CMD: warning: ...``."""
+
+
 class SpectrumError(ColorstationError):
     """A spectrum file cannot be read or holds invalid values."""
 

@@ -23,6 +23,7 @@ from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
 from colorstation.io.ti3 import SpectralLUT, load_lut
 from colorstation.poses import Pose, load_pose
+from colorstation.schema.keys import warn_unknown_keys
 from colorstation.spectra import check_reflectance, read_spectrum
 
 SCHEMA_VERSION = 1
@@ -225,6 +226,7 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SceneError(f"not valid TOML: {exc}", file=path) from None
     r = _Reader(path)
+    warn_unknown_keys(data, path)  # through the warnings module: every command prints them, once
     version = r.get(data, "", "schema_version", int, "an integer", SCHEMA_VERSION)
     if version != SCHEMA_VERSION:
         raise r.error("schema_version", f"unsupported schema version {version}", f"{SCHEMA_VERSION}")

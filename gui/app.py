@@ -419,8 +419,10 @@ def main(argv: list[str] | None = None) -> int:
     """``colorstation-gui [SCENE] [--variant V] [--screenshot FILE.png] …``"""
     import argparse
 
+    from colorstation.cli import print_warnings
     from gui.cli import add_arguments, run
 
+    print_warnings("colorstation-gui")
     parser = argparse.ArgumentParser(prog="colorstation-gui", description="The colorstation review station.")
     add_arguments(parser, scene_required=False)
     try:

@@ -12,10 +12,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from importlib.metadata import entry_points
 
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, SceneWarning
 
+_PYTHON_SHOWWARNING = warnings.showwarning
 COMMAND_MODULES = ("compensate", "demo", "bench", "instrument", "measure", "track", "calibrate", "validate")
 
 
@@ -44,9 +46,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def print_warnings(prog: str) -> None:
+    """Show :class:`SceneWarning` (unknown keys, doubtful values) as one ``PROG: warning: ...``
+    line on stderr instead of Python's two-line ``file:line: SceneWarning`` form; other
+    warnings keep Python's form. Calling it again only changes ``prog``."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, SceneWarning):
+            print(f"{prog}: warning: {message}", file=sys.stderr, flush=True)
+        else:
+            _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    print_warnings(f"colorstation {args.command}")
     try:
         code = args.func(args)
     except ColorstationError as exc:
