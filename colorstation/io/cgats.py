@@ -1,21 +1,42 @@
-"""CGATS.17 / ArgyllCMS .ti3 text files: reader and writer (spectral columns: cgats_spectra).
+"""CGATS.17 / ArgyllCMS .ti3 text files: the reader (writer: cgats_write; spectral columns: cgats_spectra).
 
-A file holds one or more tables, each ``TYPE`` line (CTI3, CGATS.17, CAL, …),
-header keywords (``NAME "value"`` or bare values; ``KEYWORD "NAME"``
-declarations allowed), ``NUMBER_OF_FIELDS`` + ``BEGIN_DATA_FORMAT`` … ``END_DATA_FORMAT``,
-``NUMBER_OF_SETS`` + ``BEGIN_DATA`` … ``END_DATA`` with one set per line.
-The rules follow ArgyllCMS cgats/cgats.c and Little-CMS cmscgats.c
-(reference/instruments.md §5): ``#`` starts a comment outside quotes; spaces
-or tabs separate tokens; CR, LF or CRLF end a line; strings are in double (or
-single) quotes with an embedded quote doubled; keyword names are
-case-insensitive and stored upper-case.
+A file holds one or more tables: a type line (CTI3, CGATS.17, CAL, …),
+header keywords, ``BEGIN_DATA_FORMAT`` … ``END_DATA_FORMAT`` with the field
+names, ``NUMBER_OF_SETS`` and ``BEGIN_DATA`` … ``END_DATA`` with the sets.
+The reader follows the reading rules of ArgyllCMS ``cgats/cgats.c`` and
+``pars.c`` (reference/instruments.md §5), so it reads what Argyll reads:
+
+- The file is a stream of tokens separated by blanks; ``#`` outside quotes
+  starts a comment; CR, LF or CRLF end a line. A ``"…"`` string (an embedded
+  quote doubled) may hold blanks and ``#`` and may run over several lines;
+  a ``'…'`` string closed on its line is a string too (Little-CMS).
+- In the header only the first token of a line counts: it is a keyword whose
+  value is the next token, wherever that is (on the same line or a later
+  one); whatever else is on the line is ignored. Keyword names are any token
+  (``3DLUT_SOURCE_PROFILE`` starts with a digit) and are stored upper-case;
+  ``KEYWORD "NAME"`` declarations are accepted and not stored.
+- ``BEGIN_NAME`` … ``END_NAME`` (DisplayCAL's ``ARGYLL_COLPROF_ARGS``) holds
+  free text, stored as keyword ``NAME``.
+- Field names and data values are tokens wherever they are on their lines;
+  a set may wrap lines. ``NUMBER_OF_FIELDS`` is informative (Argyll does
+  not check it); ``NUMBER_OF_SETS`` must equal the number of sets.
+- Table inheritance: after ``END_DATA`` the first token of a line starts a
+  new table. A standard keyword (ORIGINATOR, DESCRIPTOR, CREATED, …) or a
+  reserved word (``NUMBER_OF_SETS``, ``BEGIN_DATA``, …) continues with the
+  previous table's type, keywords and fields; any other token is the new
+  table's type line (X-Rite's ``LGOROWLENGTH 10`` files begin so).
+
+What Argyll refuses is refused here too, with the file, line and what was
+expected: a first token that is not a type line, data before any field,
+a count of values that is not a whole number of sets, a ``NUMBER_OF_SETS``
+that differs from the data, a string still open at the end of the file, and
+(stricter than Argyll, which keeps partial data) a file that ends inside the
+data format or the data.
 """
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,17 +47,37 @@ from colorstation.errors import CGATSError
 RESERVED = frozenset(
     {"NUMBER_OF_FIELDS", "BEGIN_DATA_FORMAT", "END_DATA_FORMAT", "NUMBER_OF_SETS", "BEGIN_DATA", "END_DATA", "KEYWORD"}
 )
+#: keywords that continue the previous table rather than name a new type (Argyll ``standard_kword``)
+STANDARD_KEYWORDS = frozenset(
+    {
+        "ORIGINATOR",
+        "DESCRIPTOR",
+        "CREATED",
+        "MANUFACTURER",
+        "PROD_DATE",
+        "SERIAL",
+        "MATERIAL",
+        "INSTRUMENTATION",
+        "MEASUREMENT_SOURCE",
+        "PRINT_CONDITIONS",
+    }
+)
 _LINE_END = re.compile(r"\r\n|\r|\n")
-# One token after optional blanks: a comment, a bare word, or a "…" / '…' string (quote doubled inside).
-_TOKEN = re.compile(r"""\s*(?:(#.*)|([^\s#"'][^\s#]*)|"((?:[^"]|"")*)"|'((?:[^']|'')*)'|$)""")
-# Printable ASCII 33–126 without # " ', not starting with a digit or '-' (CGATS.17 identifiers).
-_IDENTIFIER = re.compile(r"^(?![0-9-])[!$-&(-~]+$")
+# One lexical item: a line end, blanks, a comment, a token (bare text and "…" sections), an unclosed quote.
+_SCAN = re.compile(
+    r"""(?P<nl>\r\n|\r|\n)|(?P<blank>[^\S\r\n]+)|(?P<comment>\#[^\r\n]*)"""
+    r"""|(?P<single>'(?:[^'\r\n]|'')*'(?=\s|\#|\Z))|(?P<token>(?:"(?:[^"]|"")*"|[^\s\#"]+)+)|(?P<open>")"""
+)
+_DOUBLE_QUOTED = re.compile(r'"((?:[^"]|"")*)"', re.DOTALL)
 
 
 @dataclass(frozen=True)
 class _Token:
     text: str
     quoted: bool
+    line: int
+    first: bool  # the first token of its line (Argyll: only these start header entries)
+    raw: str  # as written, quotes included
 
     @property
     def word(self) -> str | None:  # upper-case bare text, to match reserved words
@@ -111,185 +152,221 @@ def _error(message: str, source: str, lineno: int, expected: str | None = None) 
     return CGATSError(message, file=source, key=f"line {lineno}", expected=expected)
 
 
-def _tokenize(line: str, source: str, lineno: int) -> list[_Token]:
-    tokens, pos = [], 0
-    while m := _TOKEN.match(line, pos):
-        if m.lastindex in (None, 1):  # end of line, or a comment
-            return tokens
+def _tokenize(text: str, source: str) -> list[_Token]:
+    """The file's tokens with their line numbers (a string's line is where it opens)."""
+    tokens: list[_Token] = []
+    pos, line, first = 0, 1, True
+    while pos < len(text):
+        m = _SCAN.match(text, pos)
+        kind = m.lastgroup
         pos = m.end()
-        bare, dq, sq = m.group(2, 3, 4)
-        tokens.append(
-            _Token(bare, False)
-            if bare is not None
-            else _Token(dq.replace('""', '"') if dq is not None else sq.replace("''", "'"), True)
-        )
-    quote = line[pos:].lstrip()[0]
-    raise _error("unterminated string", source, lineno, f"a closing {quote} on the same line")
+        if kind == "nl":
+            line, first = line + 1, True
+        elif kind == "token":
+            raw = m.group()
+            if q := _DOUBLE_QUOTED.fullmatch(raw):
+                tokens.append(_Token(q.group(1).replace('""', '"'), True, line, first, raw))
+            else:
+                tokens.append(_Token(raw, False, line, first, raw))
+            first = False
+            line += len(_LINE_END.findall(raw))
+        elif kind == "single":
+            tokens.append(_Token(m.group()[1:-1].replace("''", "'"), True, line, first, m.group()))
+            first = False
+        elif kind == "open":
+            raise _error("unterminated string", source, line, 'a closing " (the file ends inside the string)')
+    return tokens
 
 
-def _identifier(token: _Token, what: str, source: str, lineno: int) -> str:
-    if token.quoted or not _IDENTIFIER.match(token.text):
-        raise _error(
-            f"{token.text!r} is not a valid {what}",
-            source,
-            lineno,
-            "printable ASCII without # \" ', not starting with a digit or '-'",
-        )
-    return token.text
+def _count(name: str, value: _Token | None, source: str, line: int) -> int:
+    text = "" if value is None else value.text.strip()
+    if not re.fullmatch(r"\d+", text):
+        raise _error(f"{name} needs one count", source, line, f"{name} followed by a non-negative integer")
+    return int(text)
 
 
-def _count(tokens: list[_Token], source: str, lineno: int) -> int:
-    name = tokens[0].text.upper()
-    if len(tokens) != 2 or not re.fullmatch(r"\d+", tokens[1].text):
-        raise _error(f"{name} needs one count", source, lineno, f"{name} followed by a non-negative integer")
-    return int(tokens[1].text)
+class _Parser:
+    """Argyll's reading states over the token stream (see the module docstring)."""
+
+    def __init__(self, tokens: list[_Token], source: str):
+        self.tokens, self.source, self.pos = tokens, source, 0
+        self.tables: list[CGATSTable] = []
+
+    def next(self) -> _Token | None:
+        token = self.tokens[self.pos] if self.pos < len(self.tokens) else None
+        self.pos += 1
+        return token
+
+    def value(self) -> _Token | None:
+        """The value of a keyword: the next token, unless that starts a structural line."""
+        token = self.tokens[self.pos] if self.pos < len(self.tokens) else None
+        if token is None or (token.first and token.word in RESERVED):
+            return None
+        self.pos += 1
+        return token
+
+    def parse(self) -> list[CGATSTable]:
+        expected_sets: tuple[int, int] | None = None  # (count, line) of NUMBER_OF_SETS
+        while (token := self.next()) is not None:
+            if not token.first:
+                continue  # Argyll ignores what follows the first token of a line in the header
+            word = token.word
+            if word not in RESERVED and word not in STANDARD_KEYWORDS:
+                table = CGATSTable(token.text, {}, [], [], self.source)
+                expected_sets = None
+            elif not self.tables:
+                raise _error(
+                    f"expected a file-type line, found {token.text!r}",
+                    self.source,
+                    token.line,
+                    "a file-type identifier such as CTI3 or CGATS.17 as the first word",
+                )
+            else:  # a table without a type line inherits the previous one's type, keywords and fields
+                last = self.tables[-1]
+                table = CGATSTable(last.file_type, dict(last.keywords), list(last.fields), [], self.source)
+                self.pos -= 1
+            self.tables.append(table)
+            expected_sets = self.table(table, token.line, expected_sets)
+        if not self.tables:
+            raise CGATSError(
+                "file is empty", file=self.source, expected="a CGATS file starting with a type line such as CTI3"
+            )
+        return self.tables
+
+    def table(self, table: CGATSTable, start: int, expected_sets):
+        """Header, format and data of one table; returns the NUMBER_OF_SETS in force after it."""
+        while (token := self.next()) is not None:
+            if not token.first:
+                continue
+            word = token.word or ""
+            if word == "BEGIN_DATA_FORMAT":
+                table.fields[:] = self.format(token)
+            elif word == "SAMPLE_ID" and not table.fields:  # a format without BEGIN_DATA_FORMAT (Argyll copes)
+                self.pos -= 1
+                table.fields[:] = self.format(token)
+            elif word == "BEGIN_DATA":
+                if not table.fields:
+                    raise _error(
+                        "BEGIN_DATA before the data format",
+                        self.source,
+                        token.line,
+                        "BEGIN_DATA_FORMAT … END_DATA_FORMAT first",
+                    )
+                self.data(table, token, expected_sets)
+                return expected_sets
+            elif word == "NUMBER_OF_SETS":
+                expected_sets = (_count(word, self.value(), self.source, token.line), token.line)
+            elif word in ("NUMBER_OF_FIELDS", "KEYWORD"):
+                self.value()  # informative only, as in Argyll
+            elif word in ("END_DATA_FORMAT", "END_DATA"):
+                continue  # a stray end marker: Argyll reads on
+            elif word.startswith("BEGIN_") and (block := self.block(token)) is not None:
+                table.keywords[token.text[6:].upper()] = block
+            else:
+                value = self.value()
+                table.keywords[token.text.upper()] = "" if value is None else value.text
+        if table.fields or len(self.tables) == 1:  # truncated, or a file without any data
+            raise _error(f"table {table.file_type} ends before its data", self.source, start, "BEGIN_DATA … END_DATA")
+        return expected_sets  # header-only trailing table: kept empty, as Argyll keeps it
+
+    def block(self, begin: _Token) -> str | None:
+        """Free text of ``BEGIN_NAME`` … ``END_NAME``; None (a plain keyword) without the END line."""
+        end = "END_" + begin.text[6:].upper()
+        for k in range(self.pos, len(self.tokens)):
+            token = self.tokens[k]
+            if token.first and token.word == end:
+                text = " ".join(t.raw for t in self.tokens[self.pos : k])
+                self.pos = k + 1
+                return text
+            if token.first and token.word in RESERVED:
+                return None
+        return None
+
+    def format(self, begin: _Token) -> list[str]:
+        fields: list[str] = []
+        while (token := self.next()) is not None:
+            word = token.word
+            if word == "END_DATA_FORMAT":
+                break
+            if word == "BEGIN_DATA":  # no END_DATA_FORMAT: Argyll goes on with the data
+                self.pos -= 1
+                break
+            if word in RESERVED:
+                raise _error(
+                    f"{token.text} inside the data format",
+                    self.source,
+                    token.line,
+                    f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin.line}",
+                )
+            fields.append(token.text)
+        else:
+            raise _error(
+                "file ends inside the data format",
+                self.source,
+                self.tokens[-1].line,
+                f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin.line}",
+            )
+        if not fields:
+            raise _error("data format lists no fields", self.source, begin.line, "at least one field name")
+        return fields
+
+    def data(self, table: CGATSTable, begin: _Token, expected_sets) -> None:
+        values: list[_Token] = []
+        while (token := self.next()) is not None:
+            word = token.word
+            if word == "END_DATA":
+                break
+            if word in RESERVED:
+                raise _error(
+                    f"{token.text} inside the data",
+                    self.source,
+                    token.line,
+                    f"END_DATA to close BEGIN_DATA of line {begin.line}",
+                )
+            values.append(token)
+        else:
+            raise _error(
+                "file ends inside the data",
+                self.source,
+                self.tokens[-1].line,
+                f"END_DATA to close BEGIN_DATA of line {begin.line}",
+            )
+        n = len(table.fields)
+        if len(values) % n:
+            per_line: dict[int, int] = {}
+            for v in values:
+                per_line[v.line] = per_line.get(v.line, 0) + 1
+            line, got = next(((k, c) for k, c in per_line.items() if c != n), (token.line, len(values) % n))
+            raise _error(
+                f"data set has {got} values ({len(values)} values in all are not a whole number of sets)",
+                self.source,
+                line,
+                f"{n} values, one per field",
+            )
+        table.rows[:] = [[t.text for t in values[i : i + n]] for i in range(0, len(values), n)]
+        table.lines[:] = [values[i].line for i in range(0, len(values), n)]
+        if expected_sets is not None and expected_sets[0] != len(table.rows):
+            raise _error(
+                f"NUMBER_OF_SETS is {expected_sets[0]} but the data holds {len(table.rows)} sets",
+                self.source,
+                expected_sets[1],
+                "NUMBER_OF_SETS equal to the number of data sets",
+            )
 
 
 def parse_cgats(text: str, source: str = "") -> list[CGATSTable]:
-    """Parse CGATS text into its tables.
+    """Parse CGATS text into its tables, by ArgyllCMS's reading rules (module docstring).
 
     Raises
     ------
     CGATSError
-        Naming ``source`` and the line, on any break of the rules: no type
-        line, unterminated string, field count differing from
-        ``NUMBER_OF_FIELDS``, set count differing from ``NUMBER_OF_SETS``, a
-        row whose length differs from the field count, a missing ``END_*``.
+        Naming ``source`` and the line, on what Argyll refuses: no type line,
+        a string open at the end of the file, data before the data format, a
+        number of values that is not a whole number of sets, a set count
+        differing from ``NUMBER_OF_SETS``; and on a file that ends inside the
+        data format or the data.
     """
-    items = []
-    for lineno, line in enumerate(_LINE_END.split(text.removeprefix("\ufeff")), start=1):
-        tokens = _tokenize(line, source, lineno)
-        if tokens:
-            items.append((lineno, tokens))
-    if not items:
-        raise CGATSError("file is empty", file=source, expected="a CGATS file starting with a type line such as CTI3")
-    tables, pos = [], 0
-    while pos < len(items):
-        lineno, tokens = items[pos]
-        if len(tokens) != 1 or tokens[0].word in RESERVED:
-            raise _error(
-                f"expected a file-type line, found {' '.join(t.text for t in tokens)!r}",
-                source,
-                lineno,
-                "a file-type identifier such as CTI3 or CGATS.17 alone on its line",
-            )
-        file_type = _identifier(tokens[0], "file type", source, lineno)
-        table, pos = _parse_table(items, pos + 1, file_type, source)
-        tables.append(table)
-    return tables
-
-
-def _parse_table(items, pos: int, file_type: str, source: str) -> tuple[CGATSTable, int]:
-    keywords: dict[str, str] = {}
-    declared = {}  # NUMBER_OF_FIELDS / NUMBER_OF_SETS -> (count, line)
-    fields: list[str] | None = None
-    last_line = items[pos - 1][0]
-    while True:
-        if pos >= len(items):
-            raise _error(f"table {file_type} ends before its data", source, last_line, "BEGIN_DATA … END_DATA")
-        lineno, tokens = items[pos]
-        pos += 1
-        word = tokens[0].word
-        if word == "BEGIN_DATA_FORMAT":
-            fields, pos = _read_format(items, pos, tokens[1:], source, lineno)
-        elif word == "BEGIN_DATA":
-            if fields is None:
-                raise _error(
-                    "BEGIN_DATA before the data format", source, lineno, "BEGIN_DATA_FORMAT … END_DATA_FORMAT first"
-                )
-            if len(tokens) > 1:
-                raise _error("text after BEGIN_DATA", source, lineno, "BEGIN_DATA alone on its line")
-            rows, lines, pos = _read_data(items, pos, len(fields), source, lineno)
-            break
-        elif word in ("NUMBER_OF_FIELDS", "NUMBER_OF_SETS"):
-            declared[word] = (_count(tokens, source, lineno), lineno)
-        elif word in ("END_DATA_FORMAT", "END_DATA"):
-            raise _error(f"{word} without its BEGIN", source, lineno)
-        elif word == "KEYWORD":  # custom-keyword declaration: nothing to store
-            if len(tokens) != 2:
-                raise _error("KEYWORD needs one name", source, lineno, 'KEYWORD "NAME"')
-        else:
-            name = _identifier(tokens[0], "keyword name", source, lineno).upper()
-            if len(tokens) != 2:
-                raise _error(
-                    f"keyword {name} has {len(tokens) - 1} values",
-                    source,
-                    lineno,
-                    f'{name} "value" (quote a value that contains spaces)',
-                )
-            keywords[name] = tokens[1].text
-        n, line = declared.get("NUMBER_OF_FIELDS", (None, 0))
-        if fields is not None and n is not None and n != len(fields):
-            raise _error(
-                f"NUMBER_OF_FIELDS is {n} but the data format lists {len(fields)} fields",
-                source,
-                line,
-                "NUMBER_OF_FIELDS equal to the number of field names",
-            )
-    n, line = declared.get("NUMBER_OF_SETS", (None, 0))
-    if n is not None and n != len(rows):
-        raise _error(
-            f"NUMBER_OF_SETS is {n} but the data holds {len(rows)} sets",
-            source,
-            line,
-            "NUMBER_OF_SETS equal to the number of data lines",
-        )
-    return CGATSTable(file_type, keywords, fields, rows, source, lines), pos
-
-
-def _read_format(items, pos, first: list[_Token], source: str, begin: int) -> tuple[list[str], int]:
-    fields: list[str] = []
-    pending, lineno = first, begin
-    while True:
-        for i, token in enumerate(pending):
-            if token.word == "END_DATA_FORMAT":
-                if i != len(pending) - 1:
-                    raise _error("text after END_DATA_FORMAT", source, lineno)
-                if not fields:
-                    raise _error("data format lists no fields", source, lineno, "at least one field name")
-                upper = [f.upper() for f in fields]
-                twice = [f for f in fields if upper.count(f.upper()) > 1]
-                if twice:
-                    raise _error(f"field {twice[0]} appears twice", source, lineno, "distinct field names")
-                return fields, pos
-            if token.word in RESERVED:
-                raise _error(
-                    f"{token.text} inside the data format",
-                    source,
-                    lineno,
-                    f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin}",
-                )
-            fields.append(_identifier(token, "field name", source, lineno))
-        if pos >= len(items):
-            raise _error(
-                "file ends inside the data format",
-                source,
-                lineno,
-                f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin}",
-            )
-        lineno, pending = items[pos]
-        pos += 1
-
-
-def _read_data(items, pos, n_fields: int, source: str, begin: int):
-    rows: list[list[str]] = []
-    lines: list[int] = []
-    while pos < len(items):
-        lineno, tokens = items[pos]
-        pos += 1
-        if tokens[0].word == "END_DATA":
-            if len(tokens) > 1:
-                raise _error("text after END_DATA", source, lineno, "END_DATA alone on its line")
-            return rows, lines, pos
-        if tokens[0].word in RESERVED:
-            raise _error(
-                f"{tokens[0].text} inside the data", source, lineno, f"END_DATA to close BEGIN_DATA of line {begin}"
-            )
-        if len(tokens) != n_fields:
-            raise _error(f"data set has {len(tokens)} values", source, lineno, f"{n_fields} values, one per field")
-        rows.append([t.text for t in tokens])
-        lines.append(lineno)
-    raise _error("file ends inside the data", source, items[-1][0], f"END_DATA to close BEGIN_DATA of line {begin}")
+    return _Parser(_tokenize(text.removeprefix("\ufeff"), source), source).parse()
 
 
 def read_cgats(path: str | Path) -> list[CGATSTable]:
@@ -308,86 +385,3 @@ def read_cgats(path: str | Path) -> list[CGATSTable]:
     except UnicodeDecodeError:  # descriptors typed on older systems are often Latin-1
         text = data.decode("latin-1")
     return parse_cgats(text, str(path))
-
-
-def _quoted(value: str) -> str:
-    return '"' + value.replace('"', '""') + '"'
-
-
-def _bare_or_quoted(value: str) -> str:
-    """A data value bare when it reads back unchanged, quoted otherwise."""
-    if value and not re.search(r"[\s#\"']", value) and value.upper() not in RESERVED:
-        return value
-    return _quoted(value)
-
-
-def format_cgats(tables: list[CGATSTable]) -> str:
-    """CGATS text of ``tables``, keyword values quoted, one data set per line.
-
-    ``parse_cgats(format_cgats(t)) == t`` for upper-case keyword names. Raises
-    CGATSError on a name that is not a CGATS identifier, a line break in a
-    value, or a row whose length differs from the field count.
-    """
-    out: list[str] = []
-    for t in tables:
-        names = [t.file_type, *t.keywords, *t.fields]
-        for name in names:
-            if not _IDENTIFIER.match(name) or name.upper() in RESERVED:
-                raise CGATSError(
-                    f"{name!r} is not a valid CGATS name",
-                    file=t.source,
-                    key=t.file_type,
-                    expected="printable ASCII without # \" ', not a reserved word",
-                )
-        if not t.fields:
-            raise CGATSError("table has no fields", file=t.source, key=t.file_type, expected="at least one field")
-        for r, row in enumerate(t.rows):
-            if len(row) != len(t.fields):
-                raise CGATSError(
-                    f"data set {r + 1} has {len(row)} values",
-                    file=t.source,
-                    key=t.file_type,
-                    expected=f"{len(t.fields)} values, one per field",
-                )
-        values = [*t.keywords.values(), *(v for row in t.rows for v in row)]
-        if any(_LINE_END.search(str(v)) for v in values):
-            raise CGATSError(
-                "a value contains a line break", file=t.source, key=t.file_type, expected="single-line values"
-            )
-        out += [t.file_type, ""]
-        out += [f"{k.upper()} {_quoted(str(v))}" for k, v in t.keywords.items()]
-        out += [
-            "",
-            f"NUMBER_OF_FIELDS {len(t.fields)}",
-            "BEGIN_DATA_FORMAT",
-            " ".join(t.fields),
-            "END_DATA_FORMAT",
-            "",
-            f"NUMBER_OF_SETS {len(t.rows)}",
-            "BEGIN_DATA",
-        ]
-        out += [" ".join(_bare_or_quoted(str(v)) for v in row) for row in t.rows]
-        out += ["END_DATA", ""]
-    return "\n".join(out)
-
-
-def write_cgats(path: str | Path, tables: list[CGATSTable]) -> None:
-    """Write ``tables`` atomically (temporary file, fsync, rename): no reader sees half a file."""
-    path = Path(path)
-    text = format_cgats(tables)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise CGATSError(f"cannot write here ({e.strerror})", file=path, expected="a writable directory") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            os.fchmod(f.fileno(), 0o644)  # mkstemp makes 0600; a measurement is a shared document
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException as e:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(e, OSError):
-            raise CGATSError(f"cannot write the file ({e.strerror})", file=path) from None
-        raise

@@ -13,6 +13,8 @@ from colorstation.spectra import Spectrum, validate_samples
 
 # Spectral column names: Argyll SPEC_380; other producers' SPECTRAL_380 / nm380 (instruments.md §5).
 _SPECTRAL_FIELD = re.compile(r"^(?:SPEC_|SPECTRAL_|NM)(\d+(?:\.\d+)?)$", re.IGNORECASE)
+#: the same names anywhere in a text (to tell what a file that does not parse was meant to hold)
+SPECTRAL_FIELD_TEXT = re.compile(r"(?<![\w])(?:SPEC_|SPECTRAL_|NM)\d{3}(?![\w])", re.IGNORECASE)
 
 
 def _keyword_number(table: CGATSTable, name: str) -> float:

@@ -1,17 +1,25 @@
 """Bring existing measurements in: ArgyllCMS .ti3/CGATS, CSV spectra, CxF3.
 
-- A CGATS file with ``RGB_R RGB_G RGB_B`` and spectral fields (ArgyllCMS
-  ``dispread -s`` output, or our own .ti3) is a LUT measurement: it is read
-  by :func:`colorstation.io.ti3.load_lut` (Argyll's Y = 100
-  normalisation and mW units undone) and can be written back in the
-  contract layout (absolute, 380–780 nm at 5 nm).
-- Any other CGATS table with ``SPEC_nnn`` fields gives one spectrum per
-  data set, named by ``SAMPLE_NAME`` or ``SAMPLE_ID``.
+What a file is decides where it goes, not which columns it happens to have:
+
+- A display measurement (``DEVICE_CLASS "DISPLAY"``, or a ``CTI3`` table
+  without a device class) with ``RGB_R RGB_G RGB_B`` drive values is a LUT
+  measurement: it is read by :func:`colorstation.io.ti3.load_lut` (Argyll's
+  Y = 100 normalisation and mW units undone) and written back in the
+  contract layout (absolute, 380–780 nm at 5 nm). One whose patches are not
+  a full R × G × B grid (most DisplayCAL charts) is no LUT; its spectra are
+  imported one per patch, with a warning saying so.
+- Any other CGATS table with spectral fields (``SPEC_nnn``, ``nmNNN``, …)
+  gives one spectrum per data set, named by ``SAMPLE_NAME`` or
+  ``SAMPLE_ID``: X-Rite reflectance exports also carry 0–255 sRGB columns
+  and are spectra, not LUTs.
 - A CSV file has a ``wavelength_nm`` column and one column per spectrum.
 - A CxF3 file (:mod:`colorstation.io.cxf`) gives its reflectance spectra.
 
-Every failure is a :class:`ColorstationError` naming the file and what was
-expected.
+A file with readings but no spectra (XYZ or Lab only, as most DisplayCAL
+``.ti3`` are) gets one refusal, starting "no spectra", that says what would
+make it usable. Every failure is a :class:`ColorstationError` naming the
+file and what was expected.
 """
 
 from __future__ import annotations
@@ -24,6 +32,8 @@ from colorstation.errors import MeasurementError, SpectrumError
 from colorstation.spectra import Spectrum, validate_samples
 
 CXF_SUFFIXES = {".cxf", ".mxf", ".xml"}
+# keys of the load_lut errors that mean "the patches are no full R × G × B grid"
+_GRID_KEYS = {"RGB_R", "RGB_G", "RGB_B", "RGB_R RGB_G RGB_B"}
 
 
 def read_csv_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str, Spectrum]]:
@@ -61,13 +71,16 @@ def read_csv_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str
     return out
 
 
-def read_cgats_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str, Spectrum]]:
-    """Every data set of every CGATS table with spectral fields, as (name, Spectrum)."""
+def read_cgats_spectra(path: str | Path, kind: str = "relative", tables=None) -> list[tuple[str, Spectrum]]:
+    """Every data set of every CGATS table with spectral fields, as (name, Spectrum).
+
+    ``tables`` are the file's tables when already read.
+    """
     from colorstation.io.cgats import read_cgats
     from colorstation.io.cgats_spectra import spectral_fields, table_spectra
 
     out = []
-    for table in read_cgats(path):
+    for table in read_cgats(path) if tables is None else tables:
         if not spectral_fields(table):
             continue
         _, wavelength, values = table_spectra(table)
@@ -77,8 +90,23 @@ def read_cgats_spectra(path: str | Path, kind: str = "relative") -> list[tuple[s
             w, v = validate_samples(wavelength, values[r], source=str(path), key=table.where(r))
             out.append((name, Spectrum(w, v, kind, f"{path}#{name}")))
     if not out:
-        raise SpectrumError("no table has spectral fields", file=path, expected="a CGATS table with SPEC_nnn fields")
+        raise no_spectra(path, tables or [])
     return out
+
+
+def no_spectra(path, tables, detail: str = "", error=SpectrumError):
+    """The refusal of a file that holds readings but no spectra, saying what would make it usable."""
+    fields = {f.upper() for t in tables for f in t.fields}
+    kinds = (("XYZ", "XYZ_"), ("Lab", "LAB_"), ("density", "D_"))
+    held = [name for name, prefix in kinds if any(f.startswith(prefix) for f in fields)]
+    what = f"{' and '.join(held)} readings but no spectra" if held else "no spectral readings"
+    return error(
+        f"no spectra: the file holds {what}; colour-critical compensation needs spectra{detail}",
+        file=path,
+        key="SPEC_nnn",
+        expected="a spectral measurement: for a projector LUT ArgyllCMS dispread -s (or colorstation measure lut), "
+        "for a material an on-object measurement exported with spectral fields (SPEC_nnn, nmNNN) or as CxF3",
+    )
 
 
 def is_cgats(path: Path) -> bool:
@@ -87,39 +115,45 @@ def is_cgats(path: Path) -> bool:
         head = path.read_bytes()[:200_000].decode("latin-1")
     except OSError:
         return False
-    return "BEGIN_DATA_FORMAT" in head.upper()
+    return "BEGIN_DATA_FORMAT" in head.upper() or "BEGIN_DATA" in head.upper()
 
 
-def is_lut_measurement(path: Path) -> bool:
-    """A CGATS file whose first data table has RGB drive fields."""
-    from colorstation.io.cgats import read_cgats
+def _mentions_spectra(path: Path) -> bool:
+    """Whether the raw text names any spectral field (used when the file does not parse)."""
+    from colorstation.io.cgats_spectra import SPECTRAL_FIELD_TEXT
 
-    tables = [t for t in read_cgats(path) if t.fields]
-    return bool(tables) and all(tables[0].has(f) for f in ("RGB_R", "RGB_G", "RGB_B"))
+    return SPECTRAL_FIELD_TEXT.search(path.read_bytes().decode("latin-1")) is not None
 
 
-def import_lut(path: str | Path):
+def lut_table(tables):
+    """The display measurement with drive values among ``tables`` (a LUT measurement), or None."""
+    for table in tables:
+        if not all(table.has(f) for f in ("RGB_R", "RGB_G", "RGB_B")):
+            continue
+        device_class = table.keywords.get("DEVICE_CLASS", "").strip().upper()
+        if device_class == "DISPLAY" or (not device_class and table.file_type.upper() == "CTI3"):
+            return table
+    return None
+
+
+def import_lut(path: str | Path, tables=None):
     """Read an ArgyllCMS (or colorstation) .ti3 LUT measurement as a :class:`SpectralLUT`."""
     from colorstation.io.cgats import read_cgats
     from colorstation.io.cgats_spectra import spectral_fields
     from colorstation.io.ti3 import load_lut
 
-    tables = [t for t in read_cgats(path) if t.fields]
-    if tables and not spectral_fields(tables[0]):
-        raise MeasurementError(
-            "the measurement has XYZ but no spectra",
-            file=path,
-            key="SPEC_nnn",
-            expected="spectral readings (ArgyllCMS: dispread -s)",
-        )
+    tables = read_cgats(path) if tables is None else tables
+    table = lut_table(tables)
+    if table is not None and not spectral_fields(table):
+        raise no_spectra(path, [table], error=MeasurementError)
     return load_lut(path)
 
 
-def convert_lut(source: str | Path, out: str | Path):
+def convert_lut(source: str | Path, out: str | Path, tables=None):
     """Write ``source`` (an Argyll .ti3) in the contract layout at ``out``; returns the :class:`SpectralLUT`."""
     from colorstation.io.ti3 import lut_to_rows, write_lut
 
-    lut = import_lut(source)
+    lut = import_lut(source, tables)
     rgb, radiance, XYZ = lut_to_rows(lut)
     keywords = {"DESCRIPTOR": "colorstation spectral LUT measurement (imported)", "IMPORTED_FROM": str(source)}
     for key in ("INSTRUMENT", "TARGET_INSTRUMENT", "MEASUREMENT_PIXEL", "CREATED"):
@@ -129,7 +163,20 @@ def convert_lut(source: str | Path, out: str | Path):
     return lut
 
 
-def import_spectra(path: str | Path) -> tuple[list[tuple[str, Spectrum]], list[str]]:
+def _read_tables(path: Path):
+    """The CGATS tables; a file that breaks the rules and names no spectral field gets the no-spectra refusal."""
+    from colorstation.errors import CGATSError
+    from colorstation.io.cgats import read_cgats
+
+    try:
+        return read_cgats(path)
+    except CGATSError as exc:
+        if path.exists() and not _mentions_spectra(path):
+            raise no_spectra(path, [], f" (and it breaks the CGATS rules: {exc.key}: {exc.message})") from None
+        raise
+
+
+def import_spectra(path: str | Path, tables=None) -> tuple[list[tuple[str, Spectrum]], list[str]]:
     """Spectra of a CxF3, CSV or CGATS file: ((name, Spectrum) list, warnings)."""
     path = Path(path)
     if not path.exists():
@@ -139,8 +186,8 @@ def import_spectra(path: str | Path) -> tuple[list[tuple[str, Spectrum]], list[s
 
         cxf = read_cxf(path)
         return [(s.name, s.spectrum) for s in cxf.samples], list(cxf.warnings)
-    if is_cgats(path):
-        return read_cgats_spectra(path), []
+    if tables is not None or is_cgats(path):
+        return read_cgats_spectra(path, tables=_read_tables(path) if tables is None else tables), []
     if path.suffix.lower() in {".csv", ".txt"}:
         return read_csv_spectra(path), []
     raise SpectrumError(
@@ -164,22 +211,30 @@ def write_spectrum_csv(path: str | Path, spectrum: Spectrum) -> None:
 def import_file(source: str | Path, out: str | Path) -> list[str]:
     """Convert ``source``: a LUT measurement to the .ti3 ``out``, spectra to CSV files in the directory ``out``.
 
+    An existing directory ``out`` receives a LUT measurement as ``<source stem>.ti3``.
     Returns the lines to report (files written, warnings).
     """
     source, out = Path(source), Path(out)
-    if (
-        source.exists()
-        and source.suffix.lower() not in CXF_SUFFIXES
-        and is_cgats(source)
-        and is_lut_measurement(source)
-    ):
-        lut = convert_lut(source, out)
-        lines = [f"{out}: {lut.radiance.shape[0]}×{lut.radiance.shape[1]}×{lut.radiance.shape[2]} nodes"]
-        return lines + [f"warning: {w}" for w in lut.warnings]
-    spectra, warnings = import_spectra(source)
+    tables, notes = None, []
+    if source.exists() and source.suffix.lower() not in CXF_SUFFIXES and is_cgats(source):
+        tables = _read_tables(source)
+        if lut_table(tables) is not None:
+            target = out / f"{source.stem}.ti3" if out.is_dir() else out
+            try:
+                lut = convert_lut(source, target, tables)
+            except MeasurementError as exc:
+                if exc.key not in _GRID_KEYS:
+                    raise
+                notes.append(f"not a spectral LUT ({exc.message}); its spectra are imported one per patch")
+            else:
+                lines = [f"{target}: {lut.radiance.shape[0]}×{lut.radiance.shape[1]}×{lut.radiance.shape[2]} nodes"]
+                return lines + [f"warning: {w}" for w in lut.warnings]
+    spectra, warnings = import_spectra(source, tables)
     if out.suffix.lower() in {".ti3", ".csv"}:
         raise SpectrumError(
-            "spectra are written one CSV per spectrum into a directory", file=out, expected="--out DIRECTORY"
+            "spectra are written one CSV per spectrum into a directory" + (f" ({notes[0]})" if notes else ""),
+            file=out,
+            expected="--out DIRECTORY",
         )
     out.mkdir(parents=True, exist_ok=True)
     lines, used = [], set()
@@ -191,4 +246,4 @@ def import_file(source: str | Path, out: str | Path) -> list[str]:
         used.add(stem)
         write_spectrum_csv(out / f"{stem}.csv", spectrum)
         lines.append(str(out / f"{stem}.csv"))
-    return lines + [f"warning: {w}" for w in warnings]
+    return lines + [f"warning: {w}" for w in notes + warnings]

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from colorstation.errors import CGATSError, SpectrumError
-from colorstation.io.cgats import CGATSTable, format_cgats, parse_cgats, read_cgats, write_cgats
+from colorstation.io.cgats import CGATSTable, parse_cgats, read_cgats
 from colorstation.io.cgats_spectra import read_spectrum_cgats, table_spectra
+from colorstation.io.cgats_write import format_cgats, write_cgats
 from colorstation.spectra import read_spectrum
 
 # Reconstructed dispread output (reference/instruments.md §4.2) plus the CAL table
@@ -130,16 +131,17 @@ def test_table_spectra_uses_band_keywords_for_exact_wavelengths():
 @pytest.mark.parametrize(
     "text, fragments",
     [
-        (GOOD.replace("NUMBER_OF_FIELDS 3", "NUMBER_OF_FIELDS 4"), ["line 2", "NUMBER_OF_FIELDS is 4", "3 fields"]),
         (GOOD.replace("2 0.7 0.8", "2 0.7"), ["line 9", "2 values", "expected 3 values"]),
         (GOOD.replace("NUMBER_OF_SETS 2", "NUMBER_OF_SETS 3"), ["line 6", "NUMBER_OF_SETS is 3", "2 sets"]),
         (GOOD.replace("END_DATA\n", ""), ["file ends inside the data", "END_DATA"]),
         (GOOD.replace("END_DATA_FORMAT\n", ""), ["line 5", "NUMBER_OF_SETS inside the data format"]),
         (GOOD.replace("CGATS.17\n", ""), ["line 1", "file-type line"]),
         (GOOD.replace("CGATS.17\n", 'CGATS.17\nDESCRIPTOR "open\n'), ["line 2", "unterminated string"]),
-        (GOOD.replace("CGATS.17\n", "CGATS.17\nDESCRIPTOR two words\n"), ["line 2", "has 2 values", "quote"]),
-        (GOOD.replace("XYZ_X XYZ_Y", "XYZ_X XYZ_X"), ["line 5", "XYZ_X appears twice"]),
-        (GOOD.replace("SAMPLE_ID XYZ_X", "SAMPLE_ID 1BAD"), ["line 4", "'1BAD' is not a valid field name"]),
+        (GOOD.replace("CGATS.17\n", 'ORIGINATOR "x"\n'), ["line 1", "file-type line", "ORIGINATOR"]),
+        (GOOD.replace("CGATS.17\n", "NUMBER_OF_SETS 2\n"), ["line 1", "file-type line"]),
+        (GOOD.replace("BEGIN_DATA_FORMAT", "BEGIN_DATA").replace("END_DATA_FORMAT\n", ""), ["BEGIN_DATA before"]),
+        (GOOD.replace("NUMBER_OF_SETS 2", "NUMBER_OF_SETS two"), ["line 6", "NUMBER_OF_SETS needs one count"]),
+        (GOOD.replace("2 0.7 0.8", "2 0.7 0.8 9"), ["line 9", "4 values", "not a whole number of sets"]),
         (GOOD.split("BEGIN_DATA\n")[0], ["ends before its data"]),
         ("", ["file is empty"]),
     ],

@@ -10,7 +10,8 @@ import pytest
 
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import MeasurementError
-from colorstation.io.cgats import CGATSTable, read_cgats, write_cgats
+from colorstation.io.cgats import CGATSTable, read_cgats
+from colorstation.io.cgats_write import write_cgats
 from colorstation.io.ti3 import SpectralLUT, load_lut, lut_to_rows, write_lut
 from colorstation.spectra import WAVELENGTHS
 
