@@ -5,7 +5,8 @@ measures every node of the grid (or ``--nodes 0,2,5,…,100`` in percent),
 journaling each reading in DIR; run the same command again to resume after
 a crash, a timeout or Ctrl-C. The result is DIR/measurement.ti3.
 ``--simulate`` measures the project's projector simulator through a
-simulated instrument instead (no hardware). ``measure import FILE --out OUT``
+simulated instrument instead (no hardware; a simulated PR-655 unless
+``--instrument`` names another model). ``measure import FILE --out OUT``
 converts an ArgyllCMS .ti3, CSV spectra or a CxF3 file.
 """
 
@@ -17,6 +18,8 @@ from pathlib import Path
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
 from colorstation.instruments.base import MODELS
+
+SIMULATED_DEFAULT = "pr655"  # the instrument --simulate measures with when none is named
 
 
 def register(subparsers) -> None:
@@ -35,7 +38,9 @@ def register(subparsers) -> None:
     grid = lut.add_mutually_exclusive_group(required=True)
     grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
     grid.add_argument("--nodes", metavar="LIST", help="node drive values in percent, e.g. 0,2,5,10,18,30,50,75,100")
-    lut.add_argument("--instrument", required=True, choices=list(MODELS))
+    lut.add_argument(
+        "--instrument", choices=list(MODELS), help=f"instrument model (with --simulate: default {SIMULATED_DEFAULT})"
+    )
     lut.add_argument("--port", help="instrument port (not needed with --simulate)")
     lut.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
     lut.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
@@ -132,6 +137,12 @@ def _lut(args) -> int:
     from colorstation.measure.plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
     from colorstation.measure.session import MeasurementSession
 
+    if args.instrument is None:
+        if not args.simulate:
+            models = "|".join(MODELS)
+            expected = f"--instrument {models}, or --simulate"
+            raise MeasurementError("no instrument model", key="--instrument", expected=expected)
+        args.instrument = SIMULATED_DEFAULT
     if not args.simulate and not args.port:
         raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
     nodes = uniform_nodes(args.grid) if args.grid is not None else (parse_percent_list(args.nodes, "--nodes"),) * 3

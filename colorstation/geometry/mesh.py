@@ -256,8 +256,8 @@ def _read_obj(path: Path):
                 (positions if tag == "v" else normals).append(xyz)
             elif tag == "f":
                 fields = [corner.split("/") for corner in parts[1:]]  # v, v/vt, v//vn, v/vt/vn
-                vs = [_obj_index(f[0], len(positions)) for f in fields]
-                ns = [_obj_index(f[2], len(normals)) if len(f) > 2 and f[2] else -1 for f in fields]
+                vs = [_obj_index(f[0], len(positions), "vertex", "v") for f in fields]
+                ns = [_obj_index(f[2], len(normals), "normal", "vn") if len(f) > 2 and f[2] else -1 for f in fields]
                 if len(vs) < 3:
                     raise ValueError("a face needs at least 3 corners")
                 for i in range(1, len(vs) - 1):
@@ -291,12 +291,12 @@ def _read_obj(path: Path):
     return V, F, VN, groups, {}
 
 
-def _obj_index(field: str, count: int) -> int:
-    """OBJ 1-based (or negative, relative to the end so far) index to 0-based."""
+def _obj_index(field: str, count: int, what: str, tag: str) -> int:
+    """OBJ 1-based (or negative, relative to the end so far) ``v`` or ``vn`` index to 0-based."""
     i = int(field)
     j = i - 1 if i > 0 else count + i
     if not 0 <= j < count:  # also catches the invalid 0
-        raise ValueError(f"index {i} out of range (1…{count} defined so far)")
+        raise ValueError(f"{what} index {i} is out of range: a '{tag}' index, and {count} '{tag}' lines come before it")
     return j
 
 

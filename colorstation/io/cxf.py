@@ -66,8 +66,8 @@ def _number_attr(element, name: str, source: str, where: str) -> float:
         ) from None
 
 
-def _specifications(root, source: str) -> dict[str, tuple[float | None, float | None, str]]:
-    """ColorSpecification Id → (StartWL, Increment, MeasurementType)."""
+def _specifications(root, source: str) -> dict[str, tuple[float | None, float | None, str] | SpectrumError]:
+    """ColorSpecification Id → (StartWL, Increment, MeasurementType), or the error of a malformed range."""
     specs = {}
     for cs in root.iterfind(".//cc:ColorSpecification", _N):
         key = cs.get("Id", "")
@@ -79,11 +79,14 @@ def _specifications(root, source: str) -> dict[str, tuple[float | None, float | 
             specs[key] = (None, None, mtype)
         else:
             where = f"ColorSpecification {key!r} WavelengthRange"
-            specs[key] = (
-                _number_attr(rng, "StartWL", source, where) if rng.get("StartWL") else None,
-                _number_attr(rng, "Increment", source, where),
-                mtype,
-            )
+            try:
+                specs[key] = (
+                    _number_attr(rng, "StartWL", source, where) if rng.get("StartWL") else None,
+                    _number_attr(rng, "Increment", source, where),
+                    mtype,
+                )
+            except SpectrumError as exc:  # raised for the spectra that use it, not for the whole file
+                specs[key] = exc
     return specs
 
 
@@ -104,9 +107,11 @@ def read_cxf(path: str | Path) -> CxfFile:
     Raises
     ------
     SpectrumError
-        Not XML, not CxF3 (CxF2 is named as such), a spectrum without a
-        colour specification or increment, a non-numeric value, or no
-        reflectance spectrum at all (e.g. only Lab values).
+        Not XML, not CxF3 (CxF2 is named as such), or no usable reflectance
+        spectrum at all (e.g. only Lab values; the first object's problem
+        when every spectrum is broken). A broken object among good ones (no
+        colour specification or increment, a non-number) is skipped and
+        named in ``warnings``.
     """
     path = Path(path)
     source = str(path)
@@ -125,55 +130,66 @@ def read_cxf(path: str | Path) -> CxfFile:
             f"root element is {root.tag!r}", file=path, key="root", expected=f"CxF in the namespace {CXF3_NS}"
         )
     specs = _specifications(root, source)
-    samples, warnings, without = [], [], []
+    samples, warnings, without, bad = [], [], [], []
     for obj in root.iterfind(".//cc:ObjectCollection/cc:Object", _N):
         oid = obj.get("Id", "")
-        name = obj.get("Name") or oid or f"object {len(samples) + len(without) + 1}"
+        name = obj.get("Name") or oid or f"object {len(samples) + len(without) + len(bad) + 1}"
         spectra = obj.findall("cc:ColorValues/cc:ReflectanceSpectrum", _N)
         if not spectra:
             without.append(name)
         for k, element in enumerate(spectra):
-            where = f"Object {name!r} ReflectanceSpectrum"
-            ref = element.get("ColorSpecification", "")
-            if ref not in specs:
-                raise SpectrumError(
-                    f"ColorSpecification {ref!r} is not defined",
-                    file=path,
-                    key=where,
-                    expected="an Id of a ColorSpecification in ColorSpecificationCollection",
-                )
-            spec_start, increment, mtype = specs[ref]
-            if increment is None:
-                raise SpectrumError(
-                    f"ColorSpecification {ref!r} has no WavelengthRange",
-                    file=path,
-                    key=where,
-                    expected="MeasurementSpec/WavelengthRange with an Increment",
-                )
-            start = _number_attr(element, "StartWL", source, where) if element.get("StartWL") else spec_start
-            if start is None:
-                raise SpectrumError("no StartWL", file=path, key=where, expected="StartWL on the spectrum")
-            try:
-                values = np.array([float(t) for t in (element.text or "").split()])
-            except ValueError:
-                raise SpectrumError(
-                    "spectrum holds a non-number", file=path, key=where, expected="whitespace-separated numbers"
-                ) from None
             label = name if len(spectra) == 1 else f"{name} ({element.get('Name') or k + 1})"
-            values = _scaled(values, label, warnings)
-            w, v = validate_samples(start + increment * np.arange(values.size), values, source=source, key=where)
-            samples.append(
-                CxfSample(
-                    label, oid, obj.get("ObjectType", ""), mtype, Spectrum(w, v, "reflectance", f"{source}#{label}")
-                )
-            )
+            try:  # one broken object does not cost the file's other spectra
+                samples.append(_sample(element, label, obj, specs, source, warnings))
+            except SpectrumError as exc:
+                bad.append(exc)
+    if not samples and bad:
+        raise bad[0]
     if not samples:
         raise SpectrumError(
-            "no ReflectanceSpectrum in the file",
+            "no spectra: no object has a ReflectanceSpectrum (the file holds only Lab, XYZ or device values)",
             file=path,
             key="ObjectCollection",
-            expected="objects with spectral values (this file may hold only Lab/XYZ)",
+            expected="a CxF3 export with spectral reflectance (an on-object measurement with a spectrophotometer)",
         )
     if without:
         warnings.append(f"{len(without)} objects without a spectrum skipped: " + ", ".join(without[:5]))
+    warnings += [f"skipped: {exc}" for exc in bad]
     return CxfFile(tuple(samples), tuple(warnings))
+
+
+def _sample(element, label: str, obj, specs, source: str, warnings: list[str]) -> CxfSample:
+    """One ``ReflectanceSpectrum`` as a sample; SpectrumError naming the object when it is unusable."""
+    where = f"Object {label!r} ReflectanceSpectrum"
+    ref = element.get("ColorSpecification", "")
+    if ref not in specs:
+        raise SpectrumError(
+            f"ColorSpecification {ref!r} is not defined",
+            file=source,
+            key=where,
+            expected="an Id of a ColorSpecification in ColorSpecificationCollection",
+        )
+    if isinstance(specs[ref], SpectrumError):
+        bad = specs[ref]
+        raise SpectrumError(bad.message, file=source, key=f"{where}, {bad.key}", expected=bad.expected)
+    spec_start, increment, mtype = specs[ref]
+    if increment is None:
+        raise SpectrumError(
+            f"ColorSpecification {ref!r} has no WavelengthRange",
+            file=source,
+            key=where,
+            expected="MeasurementSpec/WavelengthRange with an Increment",
+        )
+    start = _number_attr(element, "StartWL", source, where) if element.get("StartWL") else spec_start
+    if start is None:
+        raise SpectrumError("no StartWL", file=source, key=where, expected="StartWL on the spectrum")
+    try:
+        values = np.array([float(t) for t in (element.text or "").split()])
+    except ValueError:
+        raise SpectrumError(
+            "spectrum holds a non-number", file=source, key=where, expected="whitespace-separated numbers"
+        ) from None
+    values = _scaled(values, label, warnings)
+    w, v = validate_samples(start + increment * np.arange(values.size), values, source=source, key=where)
+    spectrum = Spectrum(w, v, "reflectance", f"{source}#{label}")
+    return CxfSample(label, obj.get("Id", ""), obj.get("ObjectType", ""), mtype, spectrum)

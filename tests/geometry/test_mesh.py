@@ -120,6 +120,15 @@ def test_obj_bad_lines_name_the_line(tmp_path, text, key):
     assert info.value.key == key and info.value.file.endswith("bad.obj")
 
 
+def test_obj_bad_normal_index_says_it_is_a_vn_index(tmp_path):
+    with pytest.raises(MeshError) as info:
+        load_mesh(write(tmp_path / "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//2\n"))
+    assert info.value.key == "line 5"
+    assert "normal index 2 is out of range: a 'vn' index, and 1 'vn' lines come before it" in str(info.value)
+    with pytest.raises(MeshError, match="vertex index 4 is out of range: a 'v' index"):
+        load_mesh(write(tmp_path / "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"))
+
+
 @pytest.mark.parametrize(
     "text, words",
     [

@@ -115,3 +115,50 @@ def test_a_string_may_run_over_lines_but_not_past_the_end():
     assert table.keywords["DESCRIPTOR"] == "two\nlines" and table.lines == [8]
     with pytest.raises(CGATSError, match=r"x: line 2: unterminated string"):
         parse_cgats('CTI3\nDESCRIPTOR "open\nBEGIN_DATA_FORMAT\nA\nEND_DATA_FORMAT\n', "x")
+
+
+CXF_MIXED = """<?xml version="1.0" encoding="UTF-8"?>
+<cc:CxF xmlns:cc="http://colorexchangeformat.com/CxF3-core">
+  <cc:Resources>
+    <cc:ObjectCollection>
+      <cc:Object ObjectType="Target" Name="Good paint" Id="o1"><cc:ColorValues>
+        <cc:ReflectanceSpectrum ColorSpecification="cs1">0.10 0.20 0.30 0.40</cc:ReflectanceSpectrum>
+      </cc:ColorValues></cc:Object>
+      <cc:Object ObjectType="Target" Name="Smudged" Id="o2"><cc:ColorValues>
+        <cc:ReflectanceSpectrum ColorSpecification="cs1">0.10 n/a 0.30 0.40</cc:ReflectanceSpectrum>
+      </cc:ColorValues></cc:Object>
+      <cc:Object ObjectType="Target" Name="Orphan" Id="o3"><cc:ColorValues>
+        <cc:ReflectanceSpectrum ColorSpecification="gone">0.10 0.20 0.30 0.40</cc:ReflectanceSpectrum>
+      </cc:ColorValues></cc:Object>
+      <cc:Object ObjectType="Target" Name="Bad range" Id="o4"><cc:ColorValues>
+        <cc:ReflectanceSpectrum ColorSpecification="cs2">0.10 0.20 0.30 0.40</cc:ReflectanceSpectrum>
+      </cc:ColorValues></cc:Object>
+    </cc:ObjectCollection>
+    <cc:ColorSpecificationCollection>
+      <cc:ColorSpecification Id="cs1"><cc:MeasurementSpec>
+        <cc:MeasurementType>Spectrum_Reflectance</cc:MeasurementType>
+        <cc:WavelengthRange StartWL="400" Increment="20"/>
+      </cc:MeasurementSpec></cc:ColorSpecification>
+      <cc:ColorSpecification Id="cs2"><cc:MeasurementSpec>
+        <cc:WavelengthRange StartWL="400" Increment="twenty"/>
+      </cc:MeasurementSpec></cc:ColorSpecification>
+    </cc:ColorSpecificationCollection>
+  </cc:Resources>
+</cc:CxF>
+"""
+
+
+def test_cxf_bad_objects_are_skipped_with_warnings_and_the_good_ones_kept(tmp_path):
+    from colorstation.io.cxf import read_cxf
+
+    path = tmp_path / "mixed.cxf"
+    path.write_text(CXF_MIXED)
+    cxf = read_cxf(path)
+    assert [s.name for s in cxf.samples] == ["Good paint"]
+    np.testing.assert_array_equal(cxf.samples[0].spectrum.wavelength_nm, [400, 420, 440, 460])
+    skipped = [w for w in cxf.warnings if w.startswith("skipped")]
+    assert len(skipped) == 3
+    for name, why in (("Smudged", "non-number"), ("Orphan", "'gone' is not defined"), ("Bad range", "twenty")):
+        assert any(name in w and why in w for w in skipped), (name, skipped)
+    lines = import_file(path, tmp_path / "out")
+    assert lines[0].endswith("Good_paint.csv") and sum(line.startswith("warning: skipped") for line in lines) == 3

@@ -171,7 +171,7 @@ def test_cxf3_percent_values_are_rescaled_with_a_warning(tmp_path):
             CXF.format(values="0.5 0.6")
             .replace("<cc:ReflectanceSpectrum", "<cc:Other")
             .replace("</cc:ReflectanceSpectrum>", "</cc:Other>"),
-            "no ReflectanceSpectrum",
+            "no spectra: no object has a ReflectanceSpectrum",
         ),
     ],
 )
