@@ -3,7 +3,9 @@
 A datagram holds lines separated by CR and/or LF. Three line types are read:
 
 - ``fr <uint>``: frame counter (unsigned 32 bit, wraps to 0).
-- ``ts <double>``: timestamp in seconds (meaning set by the tracker).
+- ``ts <double>``: timestamp in seconds (meaning set by the tracker), or
+  ``ts2 <sec> <usec> <latency>`` (DTrack3): timestamp ``sec + usec·10⁻⁶``;
+  the latency (µs) is not used.
 - ``6d <n> [id qu][sx sy sz eta theta phi][b0 … b8]`` repeated ``n`` times:
   body id (0-based, as in the packet), quality 0…1 (−1 = not tracked),
   position in **mm** in room coordinates, three angles (skipped: their
@@ -131,6 +133,14 @@ def _parse_timestamp(args: str) -> float:
     return ts
 
 
+def _parse_timestamp2(args: str) -> float:
+    """``ts2 <sec> <usec> <latency>``: the timestamp sec + usec·10⁻⁶, s (latency not used)."""
+    parts = args.split()
+    if len(parts) < 2 or not (parts[0].isdigit() and parts[1].isdigit()) or int(parts[1]) >= 1_000_000:
+        raise _LineError(f"'ts2 {args[:40]}' is not 'ts2 <seconds> <microseconds> <latency>'")
+    return int(parts[0]) + int(parts[1]) * 1e-6
+
+
 def _parse_6d(args: str) -> list[tuple[int, float, str, str]]:
     """Split a ``6d`` line into raw bodies ``(id, qu, position block, matrix block)``."""
     head, rest = (args.split(None, 1) + ["", ""])[:2]
@@ -188,10 +198,10 @@ def parse_datagram(data: bytes) -> DTrackFrame:
                 if frame is not None:
                     raise _LineError("second 'fr' line")
                 frame = value
-            elif kind == "ts":
-                value = _parse_timestamp(args)
+            elif kind in ("ts", "ts2"):
+                value = _parse_timestamp(args) if kind == "ts" else _parse_timestamp2(args)
                 if ts is not None:
-                    raise _LineError("second 'ts' line")
+                    raise _LineError(f"second timestamp line ('{kind}')")
                 ts = value
             elif kind == "6d":
                 for body_id, quality, pos_block, rot_block in _parse_6d(args):

@@ -141,3 +141,13 @@ def test_random_bytes_never_raise():
         alphabet = np.frombuffer(b"fr6dts []0123456789.-e\r\n\xff", dtype=np.uint8)
         parse_datagram(bytes(rng.choice(alphabet, n)))
         parse_datagram(rng.bytes(n))
+
+
+def test_ts2_line_fills_the_timestamp_from_seconds_and_microseconds():
+    frame = parse_datagram(b"fr 21\r\nts2 1734440000 250000 1800\r\n6dcal 0\r\n")
+    assert frame.frame == 21 and frame.ts == pytest.approx(1734440000.25, abs=1e-6) and not frame.warnings
+    for bad in (b"ts2 12\n", b"ts2 12 1000000 5\n", b"ts2 -1 5 5\n", b"ts2 1.5 2 3\n"):
+        frame = parse_datagram(b"fr 1\n" + bad)
+        assert frame.ts is None and any("ts2" in w for w in frame.warnings)
+    frame = parse_datagram(b"fr 1\nts 10.5\nts2 11 0 0\n")
+    assert frame.ts == 10.5 and any("second timestamp" in w for w in frame.warnings)
