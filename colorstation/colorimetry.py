@@ -9,10 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import colour
 import numpy as np
 
 from colorstation.errors import SceneError
-from colorstation.spectra import WORKING_SHAPE, Spectrum, colour
+from colorstation.spectra import WORKING_SHAPE, Spectrum
 
 K_m = 683.0  # lm/W, maximum luminous efficacy (CIE 015)
 DEFAULT_OBSERVER = "CIE 1931 2 Degree Standard Observer"

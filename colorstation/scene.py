@@ -21,10 +21,11 @@ from colorstation.colorimetry import DEFAULT_OBSERVER, DesignWhite, Lab_to_XYZ, 
 from colorstation.errors import ColorstationError, SceneError
 from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
+from colorstation.io.spectrum_files import read_spectrum
 from colorstation.io.ti3 import SpectralLUT, load_lut
 from colorstation.poses import Pose, load_pose
 from colorstation.schema.keys import warn_unknown_keys
-from colorstation.spectra import check_reflectance, read_spectrum
+from colorstation.spectra import check_reflectance
 
 SCHEMA_VERSION = 1
 UNITS = {"m": 1.0, "mm": 0.001}

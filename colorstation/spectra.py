@@ -1,4 +1,6 @@
-"""Spectral distributions: the :class:`Spectrum` type, reading and resampling.
+"""Spectral distributions: the :class:`Spectrum` type, its checks and resampling.
+
+Files are read by :mod:`colorstation.io.spectrum_files`.
 
 Every spectrum inside the engine is sampled on :data:`WORKING_SHAPE`
 (380–780 nm, 5 nm, 81 bands: the .ti3 ``SPEC_380 … SPEC_780`` layout).
@@ -8,17 +10,13 @@ cubic-spline interpolation inside the data, constant extrapolation outside).
 
 from __future__ import annotations
 
-import csv
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
+import colour
 import numpy as np
 
 from colorstation.errors import SpectrumError
-
-warnings.filterwarnings("ignore", message=".*Matplotlib.*")
-import colour  # noqa: E402  (after the filter: colour warns at import)
 
 WORKING_SHAPE = colour.SpectralShape(380, 780, 5)
 WAVELENGTHS = np.asarray(WORKING_SHAPE.wavelengths, dtype=np.float64)
@@ -111,48 +109,6 @@ def resample(wavelength_nm, values, shape=WORKING_SHAPE, *, source="") -> np.nda
             sd = colour.SpectralDistribution(dict(zip(w, row)))
             out[i] = sd.align(shape, **kwargs).values
     return out[0] if v.ndim == 1 else out
-
-
-def read_spectrum_csv(path: str | Path, kind: str = "relative") -> Spectrum:
-    """Read a ``wavelength_nm,value`` CSV file (header required)."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise SpectrumError("file not found", file=path, expected="a spectrum CSV") from None
-    except UnicodeDecodeError:
-        raise SpectrumError("not a text file", file=path, expected="a spectrum CSV") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise SpectrumError("file is empty", file=path, expected="header wavelength_nm,value")
-    header = [h.strip().lower() for h in rows[0]]
-    if len(header) < 2 or not header[0].startswith("wavelength"):
-        raise SpectrumError(
-            f"unexpected header {rows[0]!r}", file=path, key="line 1", expected="header wavelength_nm,value"
-        )
-    w, v = [], []
-    for n, row in enumerate(rows[1:], start=2):
-        if len(row) < 2:
-            raise SpectrumError("fewer than 2 columns", file=path, key=f"line {n}", expected="wavelength_nm,value")
-        try:
-            w.append(float(row[0]))
-            v.append(float(row[1]))
-        except ValueError:
-            raise SpectrumError(
-                f"not a number: {row[:2]!r}", file=path, key=f"line {n}", expected="wavelength_nm,value as numbers"
-            ) from None
-    w, v = validate_samples(w, v, source=str(path))
-    return Spectrum(w, v, kind, str(path))
-
-
-def read_spectrum(path: str | Path, kind: str = "relative") -> Spectrum:
-    """Read a spectrum file: CSV, or CGATS with ``SPEC_nnn`` fields (first set)."""
-    path = Path(path)
-    if path.suffix.lower() in {".csv", ".txt"} or not path.exists():
-        return read_spectrum_csv(path, kind)
-    from colorstation.io.cgats_spectra import read_spectrum_cgats
-
-    return read_spectrum_cgats(path, kind)
 
 
 def check_reflectance(spectrum: Spectrum, *, key="reflectance") -> Spectrum:

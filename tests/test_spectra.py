@@ -1,9 +1,11 @@
+import colour
 import numpy as np
 import pytest
 
 from colorstation.colorimetry import design_white, reflected_XYZ, spectral_to_XYZ
 from colorstation.errors import SpectrumError
-from colorstation.spectra import WAVELENGTHS, colour, read_spectrum, resample
+from colorstation.io.spectrum_files import read_spectrum
+from colorstation.spectra import WAVELENGTHS, resample
 
 
 def test_resample_keeps_working_shape_and_interpolates_coarse_data():

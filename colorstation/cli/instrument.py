@@ -132,7 +132,7 @@ def _simulate(args) -> int:
 
     spectrum = None
     if args.spectrum:
-        from colorstation.spectra import read_spectrum_csv
+        from colorstation.io.spectrum_files import read_spectrum_csv
 
         s = read_spectrum_csv(args.spectrum, kind="radiance")
         spectrum = (s.wavelength_nm, s.values)

@@ -24,51 +24,16 @@ file and what was expected.
 
 from __future__ import annotations
 
-import csv
 import re
 from pathlib import Path
 
 from colorstation.errors import MeasurementError, SpectrumError
+from colorstation.io.spectrum_files import CSV_SUFFIXES, read_csv_spectra
 from colorstation.spectra import Spectrum, validate_samples
 
 CXF_SUFFIXES = {".cxf", ".mxf", ".xml"}
 # keys of the load_lut errors that mean "the patches are no full R × G × B grid"
 _GRID_KEYS = {"RGB_R", "RGB_G", "RGB_B", "RGB_R RGB_G RGB_B"}
-
-
-def read_csv_spectra(path: str | Path, kind: str = "relative") -> list[tuple[str, Spectrum]]:
-    """A CSV with header ``wavelength_nm,NAME1,NAME2…``: one (name, Spectrum) per value column."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise SpectrumError("file not found", file=path, expected="a CSV of spectra") from None
-    except UnicodeDecodeError:
-        raise SpectrumError("not a text file", file=path, expected="a CSV of spectra") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
-    if not rows or len(rows[0]) < 2 or not rows[0][0].strip().lower().startswith("wavelength"):
-        raise SpectrumError(
-            f"header is {rows[0] if rows else 'missing'}",
-            file=path,
-            key="line 1",
-            expected="wavelength_nm,NAME[,NAME…]",
-        )
-    names = [h.strip() or f"column {i + 2}" for i, h in enumerate(rows[0][1:])]
-    table = []
-    for n, row in enumerate(rows[1:], start=2):
-        if len(row) != len(names) + 1:
-            raise SpectrumError(
-                f"{len(row)} columns", file=path, key=f"line {n}", expected=f"{len(names) + 1} columns as in the header"
-            )
-        try:
-            table.append([float(x) for x in row])
-        except ValueError:
-            raise SpectrumError(f"not a number in {row!r}", file=path, key=f"line {n}", expected="numbers") from None
-    out = []
-    for c, name in enumerate(names, start=1):
-        w, v = validate_samples([r[0] for r in table], [r[c] for r in table], source=str(path), key=name)
-        out.append((name, Spectrum(w, v, kind, f"{path}#{name}")))
-    return out
 
 
 def read_cgats_spectra(path: str | Path, kind: str = "relative", tables=None) -> list[tuple[str, Spectrum]]:
@@ -188,7 +153,7 @@ def import_spectra(path: str | Path, tables=None) -> tuple[list[tuple[str, Spect
         return [(s.name, s.spectrum) for s in cxf.samples], list(cxf.warnings)
     if tables is not None or is_cgats(path):
         return read_cgats_spectra(path, tables=_read_tables(path) if tables is None else tables), []
-    if path.suffix.lower() in {".csv", ".txt"}:
+    if path.suffix.lower() in CSV_SUFFIXES:
         return read_csv_spectra(path), []
     raise SpectrumError(
         f"unknown file type {path.suffix!r}", file=path, expected="CxF3 (.cxf), CSV (.csv) or CGATS/.ti3"

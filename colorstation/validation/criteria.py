@@ -26,10 +26,10 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import colour
 import numpy as np
 
 from colorstation.colorimetry import delta_E
-from colorstation.spectra import colour
 
 METRICS = {"de76": "CIE 1976", "de2000": "CIE 2000"}
 METRIC_LABELS = {"CIE 1976": "ΔE*76", "CIE 2000": "ΔE00"}

@@ -13,10 +13,10 @@ import csv
 import json
 from pathlib import Path
 
+import colour
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
-from colorstation.spectra import colour
 from colorstation.validation.criteria import JND, METRIC_LABELS, RULES, delta_LCH_CIE1976, describe, evaluate, verdict
 from colorstation.validation.plan import ValidationPoint
 

@@ -9,7 +9,7 @@ from colorstation.errors import CGATSError, SpectrumError
 from colorstation.io.cgats import CGATSTable, parse_cgats, read_cgats
 from colorstation.io.cgats_spectra import read_spectrum_cgats, table_spectra
 from colorstation.io.cgats_write import format_cgats, write_cgats
-from colorstation.spectra import read_spectrum
+from colorstation.io.spectrum_files import read_spectrum
 
 # Reconstructed dispread output (reference/instruments.md §4.2) plus the CAL table
 # Argyll appends, with comments, tabs and the padded type line.

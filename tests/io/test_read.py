@@ -187,7 +187,7 @@ def test_import_file_writes_spectrum_csvs_and_luts(tmp_path):
     cxf.write_text(CXF.format(values="0.80 0.81 0.82 0.82 0.83"))
     lines = import_file(cxf, tmp_path / "out")
     assert lines[0].endswith("ScreenPaint-A.csv")
-    from colorstation.spectra import read_spectrum_csv
+    from colorstation.io.spectrum_files import read_spectrum_csv
 
     assert read_spectrum_csv(tmp_path / "out" / "ScreenPaint-A.csv").values[-1] == 0.83
     lines = import_file(_argyll_ti3(tmp_path / "a.ti3"), tmp_path / "lut.ti3")

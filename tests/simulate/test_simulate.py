@@ -12,6 +12,7 @@ import pytest
 
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import ColorstationError
+from colorstation.io.spectrum_files import read_spectrum_csv
 from colorstation.simulate import (
     ProjectorModel,
     ambient_irradiance,
@@ -22,7 +23,7 @@ from colorstation.simulate import (
     radiance_on_surface,
 )
 from colorstation.simulate.projector import reference_luminance
-from colorstation.spectra import WAVELENGTHS, read_spectrum_csv
+from colorstation.spectra import WAVELENGTHS
 
 N_L = WAVELENGTHS.size
 REPO = Path(__file__).resolve().parents[2]
