@@ -10,7 +10,6 @@ the projector output windows.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from PyQt6.QtCore import Qt, QTimer
@@ -413,20 +412,3 @@ def apply_theme(app: QApplication) -> None:
     palette.setColor(QPalette.ColorGroup.Disabled, QPalette.ColorRole.WindowText, QColor(120, 120, 120))
     palette.setColor(QPalette.ColorGroup.Disabled, QPalette.ColorRole.ButtonText, QColor(120, 120, 120))
     app.setPalette(palette)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``colorstation-gui [SCENE] [--variant V] [--screenshot FILE.png] …``"""
-    import argparse
-
-    from colorstation.cli import print_warnings
-    from gui.cli import add_arguments, run
-
-    print_warnings("colorstation-gui")
-    parser = argparse.ArgumentParser(prog="colorstation-gui", description="The colorstation review station.")
-    add_arguments(parser, scene_required=False)
-    try:
-        return run(parser.parse_args(sys.argv[1:] if argv is None else argv))
-    except ColorstationError as exc:  # as `colorstation gui` reports it: a message, no traceback
-        print(f"colorstation-gui: error: {exc}", file=sys.stderr)
-        return 2

@@ -303,3 +303,19 @@ def _screenshot_when_ready(window, app, args, outcome) -> None:
         int(args.timeout * 1000),
         lambda: give_up(f"no solved frame within {args.timeout:g} s; nothing saved to {args.screenshot}"),
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``colorstation-gui [SCENE] [--variant V] [--screenshot FILE.png] …``"""
+    import argparse
+
+    from colorstation.cli import print_warnings
+
+    print_warnings("colorstation-gui")
+    parser = argparse.ArgumentParser(prog="colorstation-gui", description="The colorstation review station.")
+    add_arguments(parser, scene_required=False)
+    try:
+        return run(parser.parse_args(sys.argv[1:] if argv is None else argv))
+    except ColorstationError as exc:  # as `colorstation gui` reports it: a message, no traceback
+        print(f"colorstation-gui: error: {exc}", file=sys.stderr)
+        return 2

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import numba
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
@@ -137,11 +138,43 @@ class ToneCurves:
 
     def to_drive(self, u: np.ndarray) -> np.ndarray:
         """Drive values (n, 3) of linear coordinates (n, 3); NaN stays NaN."""
-        from colorstation.solve.kernels import uniform_table_lookup
-
         return uniform_table_lookup(np.ascontiguousarray(u, dtype=np.float64), self.uniform_inverse, 0.0, 1.0)
 
     def to_linear(self, d: np.ndarray) -> np.ndarray:
         """Linear coordinates (n, 3) of drive values (n, 3)."""
         d = np.asarray(d, dtype=np.float64)
         return np.stack([c.to_linear(d[:, i]) for i, c in enumerate(self.curves)], axis=1)
+
+
+@numba.njit(parallel=True, cache=True)
+def uniform_table_lookup(x, table, x0, x1):
+    """Linear interpolation in a table sampled uniformly on [x0, x1]; NaN stays NaN.
+
+    x : (n, 3); table : (3, m) per-column tables. Returns (n, 3).
+    """
+    n = x.shape[0]
+    m = table.shape[1]
+    scale = (m - 1) / (x1 - x0)
+    out = np.empty((n, 3))
+    for i in numba.prange(n):
+        for j in range(3):
+            v = x[i, j]
+            if np.isnan(v):
+                out[i, j] = np.nan
+                continue
+            t = (v - x0) * scale
+            if t <= 0.0:
+                out[i, j] = table[j, 0]
+            elif t >= m - 1:
+                out[i, j] = table[j, m - 1]
+            else:
+                k = int(t)
+                f = t - k
+                out[i, j] = table[j, k] * (1.0 - f) + table[j, k + 1] * f
+    return out
+
+
+def uniform_table_lookup_reference(x, table, x0, x1):
+    """numpy reference of :func:`uniform_table_lookup`."""
+    grid = np.linspace(x0, x1, table.shape[1])
+    return np.stack([np.interp(x[:, j], grid, table[j]) for j in range(3)], axis=1) + 0 * x

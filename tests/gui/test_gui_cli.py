@@ -79,7 +79,7 @@ def test_colorstation_gui_script_plays_a_trajectory(fake_engine, tmp_path):
     traj = tmp_path / "t.jsonl"
     write_trajectory(traj, [TrajectorySample(look_at((x, -0.2, 1.5), (x, 0, 0))) for x in (0.0, 0.1)])
     out = tmp_path / "shot.png"
-    assert gui_app.main(["fake.toml", "--trajectory", str(traj), "--screenshot", str(out)]) == 0
+    assert gui_cli.main(["fake.toml", "--trajectory", str(traj), "--screenshot", str(out)]) == 0
     assert QImage(str(out)).width() == 1600
 
 

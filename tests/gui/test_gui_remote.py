@@ -26,7 +26,7 @@ from websockets.sync.client import connect
 from colorstation.cli import main as colorstation_main
 from colorstation.colorimetry import Lab_to_XYZ
 from gui.app import MainWindow
-from gui.app import main as gui_main
+from gui.cli import main as gui_main
 from gui.model import imaging
 from gui.model.jobs import solve_job
 from gui.model.review import StationModel

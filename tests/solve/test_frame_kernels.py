@@ -1,10 +1,9 @@
 import numpy as np
 
+from colorstation.lut.linearize import uniform_table_lookup, uniform_table_lookup_reference
 from colorstation.solve.kernels import (
     transported_targets_kernel,
     transported_targets_reference,
-    uniform_table_lookup,
-    uniform_table_lookup_reference,
 )
 
 
