@@ -8,8 +8,8 @@ import pytest
 from colorstation.errors import CGATSError, ColorstationError, MeasurementError
 from colorstation.io.cgats import parse_cgats, read_cgats
 from colorstation.io.read import import_file
+from colorstation.io.spectrum_files import read_spectrum_csv
 from colorstation.io.ti3 import load_lut
-from colorstation.spectra import read_spectrum_csv
 
 DATA = Path(__file__).resolve().parent / "data"
 
