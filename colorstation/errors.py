@@ -88,3 +88,7 @@ class InversionError(ColorstationError):
 
 class SolveCancelled(ColorstationError):
     """A long solve stopped because its caller asked it to (a newer pose, a closing window)."""
+
+
+class RegistrationError(ColorstationError):
+    """Cross-hair placements cannot be read or no projector pose fits them."""

@@ -1,0 +1,165 @@
+"""Simulated cross-hair registration: a true lens, true poses, placing noise, misplaced points.
+
+A mock-up surface (a car side's curvature, about 1.6 × 0.8 m with 0.25 m of
+depth), fiducials and check points on it, projectors 1.6–2.2 m away, and the
+pixels an operator would record: the true projection of each fiducial plus
+Gaussian placing noise (σ px per axis), and some points placed on the wrong
+spot (a jump of 8–25 px). :func:`landing_error` measures, for check points the
+fit never saw, where content drawn at the fitted projection lands on the
+surface when the true projector shows it.
+
+World frame: metres, z up, the mock-up faces −y (colorstation.simulate.demo_scene).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from colorstation.geometry.camera import Intrinsics, pixel_rays, project_points
+from colorstation.poses import Pose, look_at
+from colorstation.register.fit import PointSet
+
+# A 1400×1050 projector with lens shift and moderate barrel distortion.
+TRUE_LENS = Intrinsics(1400, 1050, 1710.0, 1702.0, 712.3, 548.9, (-0.085, 0.11, 0.0011, -0.0007, -0.04))
+EDGE_PX = 40  # fiducials an operator can reach stay this far inside the image
+MISPLACE_PX = (8.0, 25.0)
+MIN_COS_INCIDENCE = 0.5
+
+
+def surface_y(x, z):
+    """Depth y (m) of the mock-up at (x, z): a bulging side, lower sill tucked in."""
+    return 0.18 * (x / 0.8) ** 2 + 0.22 * ((z - 0.2) / 0.45) ** 2 - 0.05 * np.sin(2.5 * x)
+
+
+def surface_normal(x, z):
+    """Unit normals (n, 3) of :func:`surface_y`, facing −y (the room)."""
+    dydx = 0.36 * x / 0.64 - 0.125 * np.cos(2.5 * x)
+    dydz = 0.44 * (z - 0.2) / 0.45**2
+    n = np.column_stack([dydx, -np.ones_like(x), dydz])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def surface_points(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """n random points (n, 3) on the mock-up and their normals (n, 3)."""
+    x = rng.uniform(-0.8, 0.8, n)
+    z = rng.uniform(-0.25, 0.65, n)
+    return np.column_stack([x, surface_y(x, z), z]), surface_normal(x, z)
+
+
+@dataclass(frozen=True)
+class SimulatedRegistration:
+    """One simulated registration session.
+
+    Attributes
+    ----------
+    lens : Intrinsics
+        The true lens.
+    guess : Intrinsics
+        What the scene believes (nominal data sheet values).
+    poses : list of Pose
+        True projector pose per points file.
+    sets : list of PointSet
+        The recorded placements, one per pose.
+    misplaced : list of (label, name)
+        The placements that are on the wrong spot.
+    checks : list of ((m, 3), (m, 3))
+        Per pose: check points the fit does not see, and their normals.
+    """
+
+    lens: Intrinsics
+    guess: Intrinsics
+    poses: list
+    sets: list
+    misplaced: list
+    checks: list
+
+
+def _spread(uv: np.ndarray, k: int) -> np.ndarray:
+    """Indices of k points spread over the image (farthest-point sampling from the centre)."""
+    chosen = [int(np.argmin(np.linalg.norm(uv - uv.mean(axis=0), axis=1)))]
+    dist = np.linalg.norm(uv - uv[chosen[0]], axis=1)
+    while len(chosen) < k:
+        nxt = int(np.argmax(dist))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(uv - uv[nxt], axis=1))
+    return np.array(chosen)
+
+
+def simulate_registration(
+    seed: int = 0,
+    *,
+    n_files: int = 2,
+    n_points: int = 16,
+    n_checks: int = 40,
+    noise_px: float = 0.4,
+    n_misplaced: int = 1,
+    lens: Intrinsics = TRUE_LENS,
+    guess: Intrinsics | None = None,
+) -> SimulatedRegistration:
+    """Simulate ``n_files`` placements of ``n_points`` fiducials each.
+
+    Poses: 1.6–2.2 m throw, aimed near the mock-up's centre from ±25° sideways
+    and ±15° in height. ``n_misplaced`` points of the first file are placed
+    8–25 px off. ``guess`` defaults to a data-sheet lens: focal length 2 %
+    off, principal point 8 px off, no distortion.
+    """
+    rng = np.random.default_rng(seed)
+    guess = guess or Intrinsics(
+        lens.width, lens.height, lens.fx * 1.02, lens.fx * 1.02, lens.cx + 8.0, lens.cy - 8.0, (0.0,) * 5
+    )
+    poses, sets, misplaced, checks = [], [], [], []
+    for f in range(n_files):
+        throw = rng.uniform(1.6, 2.2)
+        yaw, pitch = np.radians(rng.uniform(-25, 25)), np.radians(rng.uniform(-15, 15))
+        aim = np.array([rng.uniform(-0.1, 0.1), 0.1, rng.uniform(0.1, 0.3)])
+        position = aim + throw * np.array([np.sin(yaw) * np.cos(pitch), -np.cos(yaw) * np.cos(pitch), np.sin(pitch)])
+        pose = look_at(position, aim)
+        xyz, normal = surface_points(rng, 4000)
+        uv, depth = project_points(lens, pose, xyz)
+        # the projector must light the point well (an operator cannot aim at a grazing
+        # spot, nor does a reviewer judge one) and reach it inside the image
+        to_lens = pose.position - xyz
+        facing = np.einsum("ij,ij->i", normal, to_lens) > MIN_COS_INCIDENCE * np.linalg.norm(to_lens, axis=1)
+        inside = (
+            (depth > 0)
+            & facing
+            & (uv[:, 0] > EDGE_PX)
+            & (uv[:, 0] < lens.width - 1 - EDGE_PX)
+            & (uv[:, 1] > EDGE_PX)
+            & (uv[:, 1] < lens.height - 1 - EDGE_PX)
+        )
+        xyz, normal, uv = xyz[inside], normal[inside], uv[inside]
+        pick = _spread(uv, n_points)
+        rest = np.setdiff1d(np.arange(len(xyz)), pick)
+        check = rng.choice(rest, size=min(n_checks, rest.size), replace=False)
+        placed = uv[pick] + rng.normal(0.0, noise_px, (n_points, 2))
+        label = f"pose{f + 1}"
+        names = tuple(f"f{k:02d}" for k in range(n_points))
+        if f == 0:
+            for k in rng.choice(n_points, size=n_misplaced, replace=False):
+                angle = rng.uniform(0, 2 * np.pi)
+                placed[k] += rng.uniform(*MISPLACE_PX) * np.array([np.cos(angle), np.sin(angle)])
+                misplaced.append((label, names[k]))
+        poses.append(pose)
+        sets.append(PointSet(label, names, placed, xyz[pick]))
+        checks.append((xyz[check], normal[check]))
+    return SimulatedRegistration(lens, guess, poses, sets, misplaced, checks)
+
+
+def landing_error(
+    true_lens: Intrinsics, true_pose: Pose, fitted_lens: Intrinsics, fitted_pose: Pose, points, normals
+) -> np.ndarray:
+    """Distance (m, (m,)) between check points and where content drawn for them lands.
+
+    Content for point X is drawn at the fitted projection of X; the true
+    projector sends that pixel along its true ray, which meets the surface's
+    tangent plane at X (normal (m, 3)) at the landing point.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    uv, _ = project_points(fitted_lens, fitted_pose, points)
+    origins, directions = pixel_rays(true_lens, true_pose, uv)
+    t = np.einsum("ij,ij->i", points - origins, normals) / np.einsum("ij,ij->i", directions, normals)
+    landed = origins + t[:, None] * directions
+    return np.linalg.norm(landed - points, axis=1)
