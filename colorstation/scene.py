@@ -116,6 +116,8 @@ class Scene:
     projectors: Mapping[str, ProjectorSpec]
     variants: Mapping[str, Mapping[str, DesiredColour]]
     warnings: tuple[str, ...] = field(default=())
+    # [fiducials]: registration targets, name → (3,) position in scene units
+    fiducials: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
 
     def desired_XYZ(self, variant: str) -> dict[str, np.ndarray]:
         """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``."""
@@ -276,7 +278,19 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
         MappingProxyType(projectors),
         MappingProxyType(variants),
         tuple(warnings),
+        _fiducials(r, data),
     )
+
+
+def _fiducials(r: _Reader, data: dict) -> Mapping[str, np.ndarray]:
+    """``[fiducials]``: NAME = [x, y, z] in scene units (cross-hair registration targets)."""
+    table = r.table(data.get("fiducials", {}), "fiducials")
+    out = {}
+    for name in table:
+        point = r.vector(table, "fiducials", name, 3)
+        point.setflags(write=False)
+        out[name] = point
+    return MappingProxyType(out)
 
 
 def _materials(r: _Reader, data: dict, mesh: Mesh):

@@ -18,7 +18,17 @@ from importlib.metadata import entry_points
 from colorstation.errors import ColorstationError, SceneWarning
 
 _PYTHON_SHOWWARNING = warnings.showwarning
-COMMAND_MODULES = ("compensate", "demo", "bench", "instrument", "measure", "track", "calibrate", "validate")
+COMMAND_MODULES = (
+    "compensate",
+    "demo",
+    "bench",
+    "instrument",
+    "measure",
+    "track",
+    "calibrate",
+    "validate",
+    "register",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

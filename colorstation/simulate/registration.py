@@ -14,12 +14,14 @@ World frame: metres, z up, the mock-up faces −y (colorstation.simulate.demo_sc
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from colorstation.geometry.camera import Intrinsics, pixel_rays, project_points
-from colorstation.poses import Pose, look_at
+from colorstation.poses import Pose, look_at, save_pose
 from colorstation.register.fit import PointSet
+from colorstation.register.points import write_points
 
 # A 1400×1050 projector with lens shift and moderate barrel distortion.
 TRUE_LENS = Intrinsics(1400, 1050, 1710.0, 1702.0, 712.3, 548.9, (-0.085, 0.11, 0.0011, -0.0007, -0.04))
@@ -136,7 +138,7 @@ def simulate_registration(
         check = rng.choice(rest, size=min(n_checks, rest.size), replace=False)
         placed = uv[pick] + rng.normal(0.0, noise_px, (n_points, 2))
         label = f"pose{f + 1}"
-        names = tuple(f"f{k:02d}" for k in range(n_points))
+        names = tuple(f"f{f * n_points + k:02d}" for k in range(n_points))
         if f == 0:
             for k in rng.choice(n_points, size=n_misplaced, replace=False):
                 angle = rng.uniform(0, 2 * np.pi)
@@ -163,3 +165,69 @@ def landing_error(
     t = np.einsum("ij,ij->i", points - origins, normals) / np.einsum("ij,ij->i", directions, normals)
     landed = origins + t[:, None] * directions
     return np.linalg.norm(landed - points, axis=1)
+
+
+def mockup_obj(path: Path, n: int = 48) -> None:
+    """Write the mock-up surface as a triangulated OBJ grid (m, vertex normals facing −y)."""
+    x, z = np.meshgrid(np.linspace(-0.9, 0.9, n + 1), np.linspace(-0.35, 0.75, n + 1), indexing="ij")
+    x, z = x.ravel(), z.ravel()
+    lines = [f"v {a:.6f} {b:.6f} {c:.6f}" for a, b, c in zip(x, surface_y(x, z), z, strict=True)]
+    lines += [f"vn {a:.6f} {b:.6f} {c:.6f}" for a, b, c in surface_normal(x, z)]
+    lines.append("g mockup")
+    for i in range(n):
+        for k in range(n):
+            a, b, c, d = i * (n + 1) + k + 1, (i + 1) * (n + 1) + k + 1, (i + 1) * (n + 1) + k + 2, i * (n + 1) + k + 2
+            lines += [f"f {a}//{a} {b}//{b} {c}//{c}", f"f {a}//{a} {c}//{c} {d}//{d}"]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_case(directory: str | Path, sim: SimulatedRegistration, scene_lens: Intrinsics | None = None) -> dict:
+    """Write a scene (lens ``scene_lens``, default the simulation's guess), its mock-up and one
+    points CSV per pose into ``directory``; returns ``{"scene": path, "points": [paths]}``.
+
+    The scene's ``[fiducials]`` table lists every fiducial at its true position;
+    its projector ``main`` has no LUT file yet (load it with ``require_measurements=False``).
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    lens = scene_lens or sim.guess
+    mockup_obj(directory / "mockup.obj")
+    (directory / "grey.csv").write_text("wavelength_nm,value\n380,0.5\n780,0.5\n")
+    save_pose(sim.poses[0], directory / "pose.json")
+    points = []
+    for s in sim.sets:
+        points.append(directory / f"{s.label}.csv")
+        write_points(points[-1], s.names, s.uv, s.xyz)
+    fiducials = "\n".join(
+        f"{n} = [{p[0]:.6f}, {p[1]:.6f}, {p[2]:.6f}]" for s in sim.sets for n, p in zip(s.names, s.xyz, strict=True)
+    )
+    text = f"""name = "simulated registration"
+units = "m"
+
+[mesh]
+path = "mockup.obj"
+
+[materials.clay]
+reflectance = "grey.csv"
+faces = "all"
+
+[design]
+illuminant = "D50"
+illuminance = 150.0
+
+[projectors.main]
+resolution = [{lens.width}, {lens.height}]
+intrinsics = {{ fx = {lens.fx!r}, fy = {lens.fy!r}, cx = {lens.cx!r}, cy = {lens.cy!r} }}
+distortion = [{", ".join(repr(d) for d in lens.distortion)}]
+measurement = "main.ti3"
+measurement_surface = {{ distance = 1.5, cos_incidence = 1.0, reflectance = "grey.csv" }}
+pose = "pose.json"
+
+[variants.grey]
+clay = {{ lab = [60.0, 0.0, 0.0] }}
+
+[fiducials]
+{fiducials}
+"""
+    (directory / "scene.toml").write_text(text)
+    return {"scene": directory / "scene.toml", "points": points}

@@ -1,0 +1,126 @@
+"""`colorstation register` end to end on a simulated station: files per contract, misplaced points named."""
+
+import json
+
+import numpy as np
+import pytest
+
+from colorstation.cli import main
+from colorstation.geometry.camera import Intrinsics
+from colorstation.poses import load_pose, look_at, projector_from_target, save_pose
+from colorstation.scene import load_scene
+from colorstation.simulate.registration import landing_error, simulate_registration, write_case
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("register")
+    sim = simulate_registration(7, n_files=2)
+    return sim, write_case(directory, sim)
+
+
+def _register(case, out, *extra):
+    _, files = case
+    argv = ["register", str(files["scene"]), "--projector", "main", "--out", str(out)]
+    for p in files["points"]:
+        argv += ["--points", str(p)]
+    return main(argv + list(extra))
+
+
+def test_solve_intrinsics_writes_poses_lens_and_report(case, tmp_path, capsys):
+    sim, _ = case
+    assert _register(case, tmp_path / "out", "--solve-intrinsics") == 0
+    captured = capsys.readouterr()
+    (label, name) = sim.misplaced[0]
+    assert f"{name} ({label}) is " in captured.err and "place it again" in captured.err
+    lens_data = json.loads((tmp_path / "out" / "intrinsics.json").read_text())
+    assert set(lens_data) >= {"fx", "fy", "cx", "cy", "distortion", "resolution"}
+    assert len(lens_data["distortion"]) == 5 and lens_data["resolution"] == [1400, 1050]
+    lens = Intrinsics(
+        *lens_data["resolution"],
+        lens_data["fx"],
+        lens_data["fy"],
+        lens_data["cx"],
+        lens_data["cy"],
+        tuple(lens_data["distortion"]),
+    )
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    points = {(p["file"], p["name"]): p for p in report["points"]}
+    assert len(points) == 32
+    assert all(set(p) >= {"file", "name", "reprojection_px", "used"} for p in points.values())
+    assert [k for k, p in points.items() if not p["used"]] == sim.misplaced
+    assert points[sim.misplaced[0]]["reprojection_px"] > 5.0
+    for i, s in enumerate(sim.sets):
+        pose = load_pose(tmp_path / "out" / f"{s.label}.pose.json")
+        mm = landing_error(sim.lens, sim.poses[i], lens, pose, *sim.checks[i]) * 1000.0
+        assert mm.mean() <= 0.6 and mm.max() <= 2.0, (s.label, mm.mean(), mm.max())
+
+
+def test_pose_only_keeps_the_scene_lens_and_writes_no_intrinsics(case, tmp_path):
+    assert _register(case, tmp_path / "out") == 0
+    assert not (tmp_path / "out" / "intrinsics.json").exists()
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["lens_terms_fitted"] == [] and report["solve_intrinsics"] is False
+    assert {f["file"] for f in report["files"]} == {"pose1", "pose2"}
+
+
+def test_body_pose_stores_the_eq1_transform(case, tmp_path):
+    sim, _ = case
+    target = look_at(sim.poses[0].position + [0.1, 0.05, 0.2], [0.0, 0.0, 0.0])
+    save_pose(target, tmp_path / "body.json")
+    assert _register(case, tmp_path / "out", "--body-pose", str(tmp_path / "body.json")) == 0
+    offset = load_pose(tmp_path / "out" / "pose1.target_to_projector.json")
+    registered = load_pose(tmp_path / "out" / "pose1.pose.json")
+    # eq. 2 from the tracked target gives back the registered pose
+    again = projector_from_target(target, offset)
+    np.testing.assert_allclose(again.position, registered.position, atol=1e-9)
+    np.testing.assert_allclose(again.rotation, registered.rotation, atol=1e-9)
+    assert not (tmp_path / "out" / "pose2.target_to_projector.json").exists()
+
+
+def test_bad_csv_is_an_error_naming_file_line_and_column(case, tmp_path, capsys):
+    _, files = case
+    bad = tmp_path / "bad.csv"
+    bad.write_text("name,u,v,x,y,z\nf00,1,2,3,4,5\nf01,1,2,3,four,5\n")
+    code = main(
+        ["register", str(files["scene"]), "--projector", "main", "--points", str(bad), "--out", str(tmp_path / "o")]
+    )
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: line 3, column y: 'four' is not a number" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_projector(case, tmp_path, capsys):
+    _, files = case
+    argv = [
+        "register",
+        str(files["scene"]),
+        "--projector",
+        "left",
+        "--points",
+        str(files["points"][0]),
+        "--out",
+        str(tmp_path),
+    ]
+    assert main(argv) == 2
+    assert "no projector 'left'" in capsys.readouterr().err
+
+
+def test_scene_fiducials_table(case):
+    sim, files = case
+    scene = load_scene(files["scene"], require_measurements=False)
+    assert len(scene.fiducials) == 32
+    np.testing.assert_allclose(scene.fiducials["f00"], sim.sets[0].xyz[0], atol=1e-6)
+
+
+def test_scene_fiducial_of_wrong_length_is_named(case, tmp_path):
+    from colorstation.errors import SceneError
+
+    _, files = case
+    text = files["scene"].read_text().replace("[fiducials]\n", "[fiducials]\nbroken = [1.0, 2.0]\n")
+    for name in ("mockup.obj", "grey.csv", "pose.json"):
+        (tmp_path / name).write_bytes((files["scene"].parent / name).read_bytes())
+    (tmp_path / "scene.toml").write_text(text)
+    with pytest.raises(SceneError, match="fiducials.broken.*3 numbers"):
+        load_scene(tmp_path / "scene.toml", require_measurements=False)
