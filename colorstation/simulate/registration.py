@@ -231,3 +231,53 @@ clay = {{ lab = [60.0, 0.0, 0.0] }}
 """
     (directory / "scene.toml").write_text(text)
     return {"scene": directory / "scene.toml", "points": points}
+
+
+def accuracy(seeds, *, n_files: int, solve_intrinsics: bool) -> dict:
+    """Landing error (mm) at the check points of simulated sessions, robust vs plain least squares.
+
+    Returns ``{"robust": (mean, worst session mean, max), "plain": (…), "found": misplaced points
+    named correctly / sessions}``; plain fits every placement with all lens terms (or none).
+    """
+    from colorstation.register.fit import LENS_TERMS, fit
+    from colorstation.register.robust import register
+
+    rows = {"robust": [], "plain": []}
+    found = 0
+    for seed in seeds:
+        sim = simulate_registration(seed, n_files=n_files)
+        lens = sim.guess if solve_intrinsics else sim.lens
+        reg = register(sim.sets, lens, solve_intrinsics=solve_intrinsics)
+        found += {(p.file, p.name) for p in reg.misplaced} == set(sim.misplaced)
+        plain = fit(sim.sets, lens, LENS_TERMS if solve_intrinsics else ())
+        for key, f in (("robust", reg.fit), ("plain", plain)):
+            mm = np.concatenate(
+                [
+                    landing_error(sim.lens, sim.poses[i], f.intrinsics, f.poses[i], *sim.checks[i])
+                    for i in range(n_files)
+                ]
+            )
+            rows[key].append((mm.mean() * 1e3, mm.max() * 1e3))
+    out = {
+        k: (float(np.mean([r[0] for r in v])), float(max(r[0] for r in v)), float(max(r[1] for r in v)))
+        for k, v in rows.items()
+    }
+    out["found"] = f"{found}/{len(seeds)}"
+    return out
+
+
+def main() -> None:
+    """Print the landing-error table of docs/registration.md (20 seeds per case)."""
+    print("case                          robust mean / worst mean / max mm   plain mean / worst mean / max mm   found")
+    for solve in (False, True):
+        for n_files in (1, 2, 3):
+            a = accuracy(range(20), n_files=n_files, solve_intrinsics=solve)
+            r, p = a["robust"], a["plain"]
+            case = f"{'lens solved' if solve else 'scene lens'}, {n_files} file(s)"
+            robust = f"{r[0]:5.2f} / {r[1]:5.2f} / {r[2]:5.2f}"
+            plain = f"{p[0]:5.2f} / {p[1]:5.2f} / {p[2]:6.2f}"
+            print(f"{case:<29} {robust}{'':17}{plain}{'':11}{a['found']}")
+
+
+if __name__ == "__main__":
+    main()
