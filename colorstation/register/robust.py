@@ -14,7 +14,8 @@ placing noise, or the noise the inliers show when that is larger.
 With ``solve_intrinsics`` the lens terms to fit are chosen by the same
 leave-one-out residuals (PRESS): fewer distortion terms extrapolate better
 from few fiducials, more fit a strong lens better; the candidate with the
-smallest sum of squared leave-one-out residuals wins.
+smallest sum of squared leave-one-out residuals (PRESS) wins, or a
+model with fewer terms whose PRESS is within ``PRESS_MARGIN`` of it.
 """
 
 from __future__ import annotations
@@ -41,6 +42,9 @@ LENS_MODELS = (
     ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"),
     ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
 )
+# A richer lens must predict the held-out points this much better to be chosen:
+# PRESS from ~16-50 points scatters by ±10-20 %, and extra terms extrapolate worse.
+PRESS_MARGIN = 1.15
 # The model that decides which points are misplaced before the lens model is chosen.
 SCREENING_MODEL = LENS_MODELS[2]
 
@@ -147,7 +151,9 @@ def _robust_fit(sets, guess, free, sigma, used=None):
             used[worst[1]][worst[2]] = False
             f = fit(sets, guess, free, used, start=f)
             continue
-        back = [(~u) & (q <= D2_THRESHOLD) for q, u in zip(scaled, used, strict=True)]
+        # re-admit only what agrees at the stated noise: a noise inflated by a poor
+        # intermediate fit must not let a misplaced point back in
+        back = [(~u) & (q <= D2_THRESHOLD) for q, u in zip(d2, used, strict=True)]
         if readmitted or not any(b.any() for b in back):
             return f, used, loo, scaled, s_eff
         readmitted = True
@@ -161,7 +167,16 @@ def _min_used(sets, free) -> int:
 
 
 def _press(loo, used) -> float:
+    """Sum of squared leave-one-out residuals of the used points (px²)."""
     return float(sum(np.sum(e[u] ** 2) for e, u in zip(loo, used, strict=True)))
+
+
+def _parsimonious(press: dict) -> tuple:
+    """The fewest lens terms whose PRESS is within ``PRESS_MARGIN`` of the best (models in ``LENS_MODELS`` order)."""
+    if not press:
+        return ()
+    best = min(press.values())
+    return tuple(next(k for k, v in press.items() if v <= best * PRESS_MARGIN).split())
 
 
 def register(
@@ -194,10 +209,9 @@ def register(
         for candidate in LENS_MODELS:
             if 2 * n_used <= 6 * len(sets) + len(candidate):
                 continue
-            f = fit(sets, guess, candidate, screened)
-            loo, _, _ = judge(f, screened, sigma_px)
+            loo, _, _ = judge(fit(sets, guess, candidate, screened), screened, sigma_px)
             press[" ".join(candidate)] = _press(loo, screened)
-        model = tuple(min(press, key=press.get).split()) if press else ()
+        model = _parsimonious(press)
         f, used, loo, d2, s_eff = _robust_fit(sets, guess, model, sigma_px, screened)
     points = []
     for s, r, e, q, u in zip(sets, f.residuals, loo, d2, used, strict=True):
