@@ -3,13 +3,19 @@
 The paper inverts the grid in drive space, where tetrahedral interpolation
 has to follow the projector's tone curve (γ ≈ 2.2) with straight segments;
 at 12 nodes that costs a few tenths of a ΔE*. Mapping every channel through
-its own measured tone curve first, ``u_c = f_c(d_c)``, makes an additive
-projector exactly linear in ``u`` and a real one nearly so. The grid, its
-six-tetrahedra subdivision and so the gamut stay the same (a monotone
-per-channel map keeps the ordering of fractional coordinates); only the
-interpolation inside a cell improves. Eq. 9 then yields ``u``, and the drive
-value is ``d_c = f_c⁻¹(u_c)`` — the 1D inverse response of eq. 11 applied
-after the 3D inversion.
+its own measured tone curve first, ``u_c = f_c(d_c)``, moves the nodes, not
+their colours. The gamut stays the same because the six tetrahedra of each
+cell are built from node indices, so they join the same measured XYZ in
+either coordinate system. What changes is the interpolation inside a cell:
+with different curves per channel a drive value's fractional coordinates
+can change order (``d_r > d_g`` in a cell while ``u_r < u_g``), so a colour
+lies in another tetrahedron of the cell than in drive space. An additive
+projector becomes exactly linear in ``u`` only when each primary keeps its
+chromaticity as it dims (its X and Z follow its Y, which f_c linearises);
+a primary whose spectrum shifts with drive, or channels that interact,
+leave a residual nonlinearity, smaller than the drive-space one. Eq. 9 then
+yields ``u``, and the drive value is ``d_c = f_c⁻¹(u_c)`` — the 1D inverse
+response of eq. 11 applied after the 3D inversion.
 """
 
 from __future__ import annotations

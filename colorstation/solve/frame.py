@@ -12,18 +12,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E, lightness_adjust
+from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.errors import ColorstationError
 from colorstation.fallback.dispatch import MODES, PixelContext, apply_fallback
 from colorstation.invert import forward, invert
 from colorstation.lut.baselines import matrix_solve
 from colorstation.lut.transport import on_object_XYZ
-from colorstation.solve.kernels import predict_fallback, scatter_group, transported_targets_kernel
+from colorstation.solve.kernels import predict_on_object, scatter_group, transported_targets_kernel
+from colorstation.solve.lightness import desired_per_material
 from colorstation.solve.luts import ProjectorLUTs
 from colorstation.solve.pixels import PixelGeometry
 
 METHODS = ("lut", "matrix", "none")
 MASK_OFF, MASK_IN_GAMUT, MASK_FALLBACK, MASK_OVERLAP = 0, 1, 2, 3
+BASELINE_IN_GAMUT_DELTA_E = 0.5
+"""A baseline's (matrix, none) pixel counts as in gamut only when the colour predicted from
+its drive is within this ΔE (options.metric) of the desired one: a drive in range that
+misses the colour is not "exact"."""
 
 
 @dataclass(frozen=True)
@@ -61,8 +66,9 @@ class ProjectorFrame:
 
     rgb : (h, w, 3) float32 drive 0…1, NaN off the object
     mask : (h, w) uint8, MASK_* classes
-    delta_E : (h, w) float32 predicted ΔE on the object: 0 in gamut, the
-        fallback's residual where out of gamut, NaN off the object
+    delta_E : (h, w) float32 predicted ΔE on the object of the drive sent
+        (g·LUT_k(u) + ambient, eq. 4–5): 0 where the LUT method inverts
+        exactly, NaN off the object
     desired_Lab, achieved_Lab : (h, w, 3) float32, NaN off the object
     """
 
@@ -86,48 +92,25 @@ class ProjectorFrame:
             )
         }
         on = counts["in_gamut"] + counts["out_of_gamut"] + counts["overlap"]
-        de = self.delta_E[self.mask == MASK_FALLBACK]
-        de = de[np.isfinite(de)]
-        fallback = (
-            {"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
-            if de.size
-            else {"mean": None, "p95": None, "max": None}
-        )
         return {
             "width": int(self.mask.shape[1]),
             "height": int(self.mask.shape[0]),
             "pixels": counts,
             "on_object": on,
             "in_gamut_fraction": (counts["in_gamut"] + counts["overlap"]) / on if on else None,
-            "fallback_delta_E": fallback,
+            "fallback_delta_E": _describe(self.delta_E[self.mask == MASK_FALLBACK]),
+            "delta_E": _describe(self.delta_E[self.mask != MASK_OFF]),
             "timings_ms": dict(self.timings_ms),
             "warnings": list(self.warnings),
         }
 
 
-def desired_per_material(
-    luts: ProjectorLUTs, variant: str, geometry: PixelGeometry, options: SolveOptions
-) -> dict[int, np.ndarray]:
-    """Desired XYZ (3,) per material index after eq. 6 (pixel-weighted mean L*)."""
-    scene = luts.scene
-    wanted = scene.desired_XYZ(variant)
-    XYZ_n = scene.white.XYZ_n
-    indices = {scene.material_names.index(m): xyz for m, xyz in wanted.items()}
-    if options.lightness_scale == 1 and options.lightness_offset == 0:
-        return indices
-    Lab = {k: XYZ_to_Lab(xyz, XYZ_n) for k, xyz in indices.items()}
-    slices = {k: geometry.material_slice(k) for k in indices}
-    counts = {k: sl.stop - sl.start for k, sl in slices.items()}
-    total = sum(counts.values())
-    if total == 0:
-        return indices
-    # every pixel of a material has its L*, so the image's mean is the count-weighted one
-    mean = sum(counts[k] * Lab[k][0] for k in indices) / total
-    out = {}
-    for k in indices:
-        L_adj = float(lightness_adjust(Lab[k][0], options.lightness_scale, options.lightness_offset, mean))
-        out[k] = Lab_to_XYZ(np.array([L_adj, Lab[k][1], Lab[k][2]]), XYZ_n) if counts[k] else indices[k]
-    return out
+def _describe(de: np.ndarray) -> dict:
+    """Mean, p95 and max of the finite values of ``de`` (n,), None each when there are none."""
+    de = de[np.isfinite(de)]
+    if not de.size:
+        return {"mean": None, "p95": None, "max": None}
+    return {"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
 
 
 class _LazyContext:
@@ -173,6 +156,26 @@ def _solve_material(luts, k, targets, context, options):
     return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None
 
 
+def _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, metric) -> None:
+    """Achieved Lab and ΔE of the material's hits ``rows`` (m,) from their LUT_k XYZ (m, 3), into the frame."""
+    if metric == "CIE 1976":
+        predict_on_object(
+            rows,
+            idx.take(rows),
+            np.ascontiguousarray(lut_xyz, dtype=np.float64),
+            amb,
+            g,
+            np.asarray(XYZ_n, dtype=np.float64),
+            Lab_k,
+            lab_ach,
+            de,
+        )
+        return
+    achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[rows], g[rows]), XYZ_n)
+    lab_ach[idx[rows]] = achieved
+    de[idx[rows]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), metric)
+
+
 def solve_frame(
     luts: ProjectorLUTs, geometry: PixelGeometry, variant: str, options: SolveOptions = SolveOptions()
 ) -> ProjectorFrame:
@@ -186,7 +189,7 @@ def solve_frame(
     de = np.full(n_pix, np.nan, dtype=np.float32)
     lab_des = np.full((n_pix, 3), np.nan, dtype=np.float32)
     lab_ach = np.full((n_pix, 3), np.nan, dtype=np.float32)
-    desired = desired_per_material(luts, variant, geometry, options)
+    desired = desired_per_material(scene, variant, options, luts.material_areas)
     timings = {"raycast": geometry.cast_ms, "targets": 0.0, "invert": 0.0, "predict": 0.0}
     up = scene.ambient.up
     for k, XYZ_des in desired.items():
@@ -213,26 +216,20 @@ def solve_frame(
         t3 = time.perf_counter()
         idx = geometry.index[sel]
         scatter_group(idx, drive, found, Lab_k, rgb, mask, de, lab_des, lab_ach, MASK_IN_GAMUT, MASK_FALLBACK)
-        bad = np.flatnonzero(~found)
-        if bad.size:
-            # the physical prediction of what the fallback drive shows (eq. 4–5)
-            lut_xyz = forward(mat.tetra, u[bad]) if fallback_XYZ is None else fallback_XYZ
-            if options.metric == "CIE 1976":
-                predict_fallback(
-                    bad,
-                    idx.take(bad),
-                    np.ascontiguousarray(lut_xyz, dtype=np.float64),
-                    amb,
-                    g,
-                    np.asarray(XYZ_n, dtype=np.float64),
-                    Lab_k,
-                    lab_ach,
-                    de,
-                )
-            else:
-                achieved = XYZ_to_Lab(on_object_XYZ(lut_xyz, amb[bad], g[bad]), XYZ_n)
-                lab_ach[idx[bad]] = achieved
-                de[idx[bad]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), options.metric)
+        if options.method == "lut":
+            # in gamut the inversion through LUT_k is exact; only the fallback's drive needs predicting
+            rows = np.flatnonzero(~found)
+            lut_xyz = fallback_XYZ if fallback_XYZ is not None or not rows.size else forward(mat.tetra, u[rows])
+        else:
+            # a baseline's drive is no inversion through LUT_k: what every pixel shows is predicted
+            # from the drive sent, through the same transport (eq. 4–5)
+            rows = np.arange(idx.size)
+            lut_xyz = forward(mat.tetra, luts.linear(np.clip(drive, 0.0, 1.0)))
+        if rows.size:
+            _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, options.metric)
+        if options.method != "lut":
+            missed = found & ~(de[idx] <= BASELINE_IN_GAMUT_DELTA_E)
+            mask[idx[missed]] = MASK_FALLBACK
         t4 = time.perf_counter()
         timings["targets"] += (t2 - t1) * 1e3
         timings["invert"] += (t3 - t2) * 1e3

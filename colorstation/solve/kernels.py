@@ -66,8 +66,10 @@ def scatter_group(
 
     index : (n,) flat pixel indices; drive : (n, 3); found : (n,) bool;
     Lab_des : (3,) the material's desired Lab. Frame arrays are flat
-    (H·W, …) float32/uint8. Out-of-gamut pixels get achieved = desired and
-    ΔE = 0 here; the caller overwrites them with the fallback's prediction.
+    (H·W, …) float32/uint8. Every pixel gets achieved = desired and ΔE = 0
+    here, which is true only of the LUT method's in-gamut pixels (exact
+    inversion through LUT_k); the caller overwrites every other pixel with
+    its prediction (:func:`predict_on_object`).
     """
     for i in numba.prange(index.shape[0]):
         p = index[i]
@@ -165,8 +167,8 @@ def gather_hits_reference(index, face, face_material, distance, cos_incidence, n
 
 
 @numba.njit(parallel=True, cache=True)
-def predict_fallback(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
-    """Eq. 4–5 then CIE 1976 L*a*b* and ΔE*ab of the fallback pixels, written into the frame.
+def predict_on_object(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
+    """Eq. 4–5 then CIE 1976 L*a*b* and ΔE*ab of the pixels whose drive is not exact, written into the frame.
 
     rows : (m,) rows of ``ambient`` (n, 3) and ``g`` (n,) (the material's hits);
     pixels : (m,) their flat pixel indices; LUT_XYZ : (m, 3) what their drive
@@ -179,7 +181,7 @@ def predict_fallback(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved
 
 @numba.njit(cache=True)
 def _predict_one(i, r, p, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
-    """Row i of :func:`predict_fallback` (a function of its own: parfors does not take the inlined maths)."""
+    """Row i of :func:`predict_on_object` (a function of its own: parfors does not take the inlined maths)."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
     X = (
         g[r] * LUT_XYZ[i, 0] + ambient[r, 0],
@@ -194,8 +196,8 @@ def _predict_one(i, r, p, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, del
     delta_E[p] = np.sqrt(s)
 
 
-def predict_fallback_reference(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
-    """numpy reference of :func:`predict_fallback` (colorstation.lut.transport and colorimetry)."""
+def predict_on_object_reference(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
+    """numpy reference of :func:`predict_on_object` (colorstation.lut.transport and colorimetry)."""
     from colorstation.colorimetry import XYZ_to_Lab
     from colorstation.colorimetry import delta_E as delta_E_Lab
     from colorstation.lut.transport import on_object_XYZ

@@ -20,6 +20,7 @@ from colorstation.invert import TetraLUT
 from colorstation.lut.linearize import ToneCurves
 from colorstation.lut.transport import MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut, xyz_calibration
 from colorstation.scene import ProjectorSpec, Scene
+from colorstation.solve.lightness import material_areas
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,11 @@ class ProjectorLUTs:
     def measured_tetra(self) -> TetraLUT:
         """The LUT as measured at pixel p (for ``--method none``)."""
         return TetraLUT.build(self.curves.u_nodes, self.measured_XYZ)
+
+    @cached_property
+    def material_areas(self) -> np.ndarray:
+        """(n_materials,) surface area of each material, scene units² (the weights of eq. 6's mean)."""
+        return material_areas(self.scene)
 
     @cached_property
     def gray_response(self):

@@ -20,7 +20,7 @@ import numpy as np
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.fallback.dispatch import PixelContext, apply_fallback
 from colorstation.lut.transport import form_factor
-from colorstation.solve.frame import desired_per_material
+from colorstation.solve.lightness import desired_per_material
 from colorstation.split.correspondence import partner_form_factor
 from colorstation.split.greedy import fill_in, greedy_split
 from colorstation.split.kernels import lut_forward
@@ -80,7 +80,7 @@ def overlap_points(
     g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)  # eq. 17 at Q
     material = geometry.material[rows]
     ambient, T, Lab_des = (np.zeros((rows.size, 3)) for _ in range(3))
-    for k, XYZ_des in desired_per_material(luts[own], variant, geometry, options).items():
+    for k, XYZ_des in desired_per_material(scene, variant, options, luts[own].material_areas).items():
         sel = material == k
         ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
         T[sel] = XYZ_des - ambient[sel]  # eq. 19

@@ -69,8 +69,8 @@ def test_gather_hits_matches_reference():
         assert np.array_equal(a, b)
 
 
-def test_predict_fallback_matches_reference():
-    from colorstation.solve.kernels import predict_fallback, predict_fallback_reference
+def test_predict_on_object_matches_reference():
+    from colorstation.solve.kernels import predict_on_object, predict_on_object_reference
 
     rng = np.random.default_rng(4)
     n, m, pixels_total = 300, 120, 1000
@@ -88,8 +88,8 @@ def test_predict_fallback_matches_reference():
     out = [
         (np.full((pixels_total, 3), np.nan, np.float32), np.full(pixels_total, np.nan, np.float32)) for _ in range(2)
     ]
-    predict_fallback(*args, *out[0])
-    predict_fallback_reference(*args, *out[1])
+    predict_on_object(*args, *out[0])
+    predict_on_object_reference(*args, *out[1])
     for a, b in zip(*out):
         assert np.allclose(a, b, rtol=1e-5, atol=1e-4, equal_nan=True)
     assert np.isnan(out[0][1]).sum() == pixels_total - m
