@@ -9,7 +9,8 @@
 writes ``DIR/<stem>.pose.json`` per points file, ``DIR/intrinsics.json``
 with ``--solve-intrinsics``, ``DIR/<stem>.target_to_projector.json`` (eq. 1)
 per ``--body-pose`` (the tracked target's pose while that file was placed,
-in ``--points`` order) and ``DIR/report.json`` (docs/formats.md). Misplaced
+in ``--points`` order), ``DIR/report.json`` (docs/formats.md) and
+``DIR/registration.html`` (the validation report's registration section). Misplaced
 points are named on stderr and left out of the fit; the command still
 succeeds.
 """
@@ -70,6 +71,7 @@ def run(args) -> int:
     from colorstation.register.points import PointsWarning, read_points
     from colorstation.register.robust import register as robust_register
     from colorstation.scene import load_scene
+    from colorstation.validation.registration import registration_section, render_registration_html
 
     scene = load_scene(args.scene, require_measurements=False)
     if args.projector not in scene.projectors:
@@ -118,6 +120,9 @@ def run(args) -> int:
         poses={s.label: f"{s.label}.pose.json" for s in sets},
         offsets={label: f"{label}.target_to_projector.json" for label in offsets},
     )
+    outputs["registration.html"] = render_registration_html(
+        registration_section(outputs["report.json"], str(args.out / "report.json"))
+    )
     write_outputs(args.out, outputs)
     for line in reg.messages():
         print(f"colorstation register: {line}", file=sys.stderr)
@@ -133,5 +138,5 @@ def run(args) -> int:
             f"cx {i.cx:.1f} cy {i.cy:.1f} distortion {', '.join(f'{d:.4g}' for d in i.distortion)}"
             f" → {args.out / 'intrinsics.json'}"
         )
-    print(f"report → {args.out / 'report.json'}")
+    print(f"report → {args.out / 'report.json'}, {args.out / 'registration.html'}")
     return 0

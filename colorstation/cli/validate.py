@@ -62,6 +62,11 @@ def register(subparsers) -> None:
         help="fallback of the solve (default: black, as compensate)",
     )
     parser.add_argument("--session", metavar="DIR", help="journal directory (default: --out)")
+    parser.add_argument(
+        "--registration",
+        metavar="REPORT.json",
+        help="add the registration section (report.json of colorstation register) to the report",
+    )
     parser.add_argument("--seed", type=int, help="seed of the point choice")
     add_connection_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -105,6 +110,11 @@ def _validate(args) -> int:
         raise ValidationError(
             "no instrument", key="--instrument", expected="--instrument MODEL --port PORT, or --simulate"
         )
+    registration = None
+    if args.registration is not None:
+        from colorstation.validation.registration import load_registration_section
+
+        registration = load_registration_section(args.registration)  # a bad file fails before measuring
     pixels = parse_pixels(args.pixels) if args.pixels is not None else None
     points = None if pixels is not None else (24 if args.points is None else args.points)
     station = Station(args.scene)
@@ -142,6 +152,11 @@ def _validate(args) -> int:
         if stop is not None:
             stop()
     report = result.report
+    if registration is not None:
+        from colorstation.validation.report import write_report
+
+        report["registration"] = registration
+        write_report(args.out, report)
     stats = report["statistics"]["in_gamut"]
     print(
         f"{len(report['points'])} points ({result.outcome.resumed_from} from earlier runs, "

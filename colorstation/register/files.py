@@ -116,13 +116,13 @@ def report_dict(
 
 
 def write_outputs(out: Path, files: dict[str, object]) -> list[Path]:
-    """Write ``{name: JSON object}`` into ``out`` (created), each via a temporary file renamed last."""
+    """Write ``{name: JSON object or text}`` into ``out`` (created), each via a temporary file renamed last."""
     try:
         out.mkdir(parents=True, exist_ok=True)
         staged = []
         for name, data in files.items():
             tmp = out / f".{name}.tmp"
-            tmp.write_text(json.dumps(data, indent=2) + "\n")
+            tmp.write_text(data if isinstance(data, str) else json.dumps(data, indent=2) + "\n", encoding="utf-8")
             staged.append((tmp, out / name))
         for tmp, final in staged:
             os.replace(tmp, final)

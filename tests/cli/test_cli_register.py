@@ -36,6 +36,7 @@ def test_solve_intrinsics_writes_poses_lens_and_report(case, tmp_path, capsys):
     lens_data = json.loads((tmp_path / "out" / "intrinsics.json").read_text())
     assert set(lens_data) >= {"fx", "fy", "cx", "cy", "distortion", "resolution"}
     assert len(lens_data["distortion"]) == 5 and lens_data["resolution"] == [1400, 1050]
+    assert "misplaced" in (tmp_path / "out" / "registration.html").read_text()
     lens = Intrinsics(
         *lens_data["resolution"],
         lens_data["fx"],

@@ -1,0 +1,100 @@
+"""The registration section of a validation report (paper Table 2 style).
+
+Built from the ``report.json`` that ``colorstation register`` writes: per
+points file the registration error of the points used (px and mm on the
+surface: mean, std, max), and every point with its residual and whether it
+was used. Rendered by ``templates/registration.html.j2``, which the
+validation report includes when its ``registration`` key is present and
+which ``registration.html`` shows on its own.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from colorstation.validation.plan import ValidationError
+
+
+def _stats(values) -> dict:
+    v = np.asarray(values, dtype=np.float64)
+    if v.size == 0:
+        return {"count": 0, "mean": None, "std": None, "max": None}
+    return {"count": int(v.size), "mean": float(v.mean()), "std": float(v.std()), "max": float(v.max())}
+
+
+def registration_section(report: dict, source: str = "") -> dict:
+    """The section's data from a registration ``report.json`` object.
+
+    Returns ``{"source", "projector", "lens_terms_fitted", "noise_px", "files": [{"file", "px", "mm",
+    "misplaced"}], "points": [{"file", "name", "used", "px", "mm", "leave_one_out_px"}]}``; ``px`` and
+    ``mm`` are statistics (count, mean, std, max) over the points used.
+    """
+    try:
+        points = [
+            {
+                "file": p["file"],
+                "name": p["name"],
+                "used": bool(p["used"]),
+                "px": float(p["reprojection_px"]),
+                "mm": None if p.get("reprojection_mm") is None else float(p["reprojection_mm"]),
+                "leave_one_out_px": float(p.get("leave_one_out_px", p["reprojection_px"])),
+            }
+            for p in report["points"]
+        ]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValidationError(
+            f"not a registration report: {exc}",
+            file=source or None,
+            key="points",
+            expected='{"points": [{"file", "name", "reprojection_px", "used"}, …]} from colorstation register',
+        ) from None
+    files = []
+    for label in dict.fromkeys(p["file"] for p in points):
+        used = [p for p in points if p["file"] == label and p["used"]]
+        files.append(
+            {
+                "file": label,
+                "px": _stats([p["px"] for p in used]),
+                "mm": _stats([p["mm"] for p in used if p["mm"] is not None]),
+                "misplaced": [p["name"] for p in points if p["file"] == label and not p["used"]],
+            }
+        )
+    return {
+        "source": source,
+        "projector": report.get("projector", ""),
+        "lens_terms_fitted": list(report.get("lens_terms_fitted", [])),
+        "noise_px": report.get("noise_px"),
+        "files": files,
+        "points": points,
+    }
+
+
+def load_registration_section(path: str | Path) -> dict:
+    """:func:`registration_section` of a registration ``report.json`` file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValidationError("file not found", file=path, expected="report.json of colorstation register") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationError(f"not valid JSON: {exc}", file=path) from None
+    if not isinstance(data, dict):
+        raise ValidationError("not a JSON object", file=path, expected="report.json of colorstation register")
+    return registration_section(data, str(path))
+
+
+def render_registration_html(section: dict) -> str:
+    """``registration.html``: the section on its own page (inline CSS, no scripts)."""
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("colorstation.validation", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        undefined=jinja2.StrictUndefined,
+    )
+    return env.get_template("registration_page.html.j2").render(
+        report={"registration": section}, fmt=lambda v, d=2: "—" if v is None else f"{v:.{d}f}"
+    )
