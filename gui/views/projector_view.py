@@ -221,6 +221,8 @@ class ProjectorPanel(QWidget):
         self.readout = QLabel(readout_text(None, -1, -1))
         self.readout.setFont(QFont("DejaVu Sans Mono", 9))
         self.readout.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        # the read-out is clipped, never widens the window: its width depends on the fonts a machine has
+        self.readout.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         top = QHBoxLayout()
         top.addWidget(self.title)
         top.addStretch(1)
