@@ -95,40 +95,88 @@ class DesignWhite:
 
     Attributes
     ----------
-    XYZ_n : (3,) float64, cd/m², with ``Y_n = illuminance / π``.
+    XYZ_n : (3,) float64, cd/m², with ``Y_n = illuminance / π``; with an
+        adaptation, the adapted-to white at the same Y_n.
     irradiance : (n_λ,) float64, W m⁻² nm⁻¹ of the design illuminant.
+    adaptation : (3, 3) float64 CAT16 matrix carrying XYZ under the design
+        illuminant to the corresponding colours under ``XYZ_n``, or None.
+    description : what reports name, e.g. ``"D50 at 150 lx"`` or
+        ``"room light (ambient.irradiance) at 20.3 lx, CAT16 to D50"``.
     """
 
     XYZ_n: np.ndarray
     irradiance: np.ndarray
+    adaptation: np.ndarray | None = None
+    description: str = ""
+
+    def adapted(self, XYZ: np.ndarray) -> np.ndarray:
+        """XYZ (..., 3) under the design illuminant as the adapted observer's corresponding colours."""
+        XYZ = np.asarray(XYZ, dtype=np.float64)
+        return XYZ if self.adaptation is None else XYZ @ self.adaptation.T
 
 
-def design_white(
-    illuminant: str | Spectrum, illuminance: float, observer: str = DEFAULT_OBSERVER, override=None
-) -> DesignWhite:
-    """Reference white for CIELAB (formats.md, ``[design]``).
+def _white_xy(illuminant: str | Spectrum, observer: str) -> tuple[np.ndarray, np.ndarray]:
+    """Relative SPD (n_λ,) and chromaticity xy (2,) of a named illuminant or an SPD.
 
     A named illuminant uses colour-science's tabulated chromaticity for the
-    observer where one exists (what other tools use); an SPD file uses the
-    chromaticity computed from the SPD.
+    observer where one exists (what other tools use); an SPD its own.
     """
     if isinstance(illuminant, Spectrum):
-        spd = illuminant.resampled()
-        xy = None
+        spd, xy = illuminant.resampled(), None
     else:
         spd = illuminant_spectrum(illuminant)
         xy = colour.CCS_ILLUMINANTS.get(observer, {}).get(illuminant)
+    if xy is None:
+        XYZ = spectral_to_XYZ(spd, observer)
+        if not XYZ.sum() > 0:
+            raise SceneError(
+                "illuminant has no luminous power", key="design.illuminant", expected="an SPD with visible energy"
+            )
+        xy = XYZ[:2] / XYZ.sum()
+    return spd, np.asarray(xy, dtype=np.float64)
+
+
+def _xy_to_XYZ(xy: np.ndarray, Y: float) -> np.ndarray:
+    x, y = xy
+    return np.array([x / y * Y, Y, (1 - x - y) / y * Y])
+
+
+def design_white(
+    illuminant: str | Spectrum,
+    illuminance: float | None,
+    observer: str = DEFAULT_OBSERVER,
+    override=None,
+    adapt_to: str | Spectrum | None = None,
+    label: str | None = None,
+) -> DesignWhite:
+    """Reference white for CIELAB (formats.md, ``[design]``).
+
+    illuminant : a colour-science name or an SPD; ``illuminance`` lx scales
+        it (None: an SPD in absolute W m⁻² nm⁻¹ keeps its own level)
+    override : (3,) absolute reference white, cd/m², instead of the illuminant's
+    adapt_to : the white the observer is adapted to (name or SPD): desired
+        colours are carried there with CAT16 (full adaptation, von Kries form
+        with the CAT16 sharpened cone space, colour-science), and CIELAB is
+        taken against it at the same Y_n
+    label : the illuminant's name in ``description`` (default: its name or source)
+    """
+    spd, xy = _white_xy(illuminant, observer)
+    if illuminance is None:
+        illuminance = float(spectral_to_XYZ(spd, observer)[1])
     E = scale_to_illuminance(spd, illuminance, observer)
-    if override is not None:
-        XYZ_n = np.asarray(override, dtype=np.float64)
-    else:
-        Y_n = illuminance / np.pi
-        if xy is None:
-            XYZ = spectral_to_XYZ(E, observer)
-            xy = XYZ[:2] / XYZ.sum()
-        x, y = np.asarray(xy, dtype=np.float64)
-        XYZ_n = np.array([x / y * Y_n, Y_n, (1 - x - y) / y * Y_n])
-    return DesignWhite(XYZ_n, E)
+    Y_n = illuminance / np.pi
+    source_white = np.asarray(override, dtype=np.float64) if override is not None else _xy_to_XYZ(xy, Y_n)
+    name = label or (illuminant if isinstance(illuminant, str) else illuminant.source)
+    description = f"{name} at {illuminance:.4g} lx"
+    if adapt_to is None:
+        return DesignWhite(source_white, E, None, description)
+    _, xy_adapted = _white_xy(adapt_to, observer)
+    XYZ_n = _xy_to_XYZ(xy_adapted, source_white[1])
+    M = colour.adaptation.matrix_chromatic_adaptation_VonKries(
+        source_white / source_white[1], XYZ_n / XYZ_n[1], transform="CAT16"
+    )
+    to = adapt_to if isinstance(adapt_to, str) else adapt_to.source
+    return DesignWhite(XYZ_n, E, np.asarray(M, dtype=np.float64), f"{description}, CAT16 to {to}")
 
 
 def XYZ_to_Lab(XYZ: np.ndarray, XYZ_n: np.ndarray) -> np.ndarray:

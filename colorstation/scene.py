@@ -120,7 +120,12 @@ class Scene:
     fiducials: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
 
     def desired_XYZ(self, variant: str) -> dict[str, np.ndarray]:
-        """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``."""
+        """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``.
+
+        ``lab`` is taken against the reference white, ``xyz`` is absolute on
+        the object, ``reflectance`` is the paint under the design illuminant,
+        carried to the adapted white when ``[design] adaptation`` is given (CAT16).
+        """
         if variant not in self.variants:
             raise SceneError(
                 f"unknown variant {variant!r}",
@@ -135,7 +140,7 @@ class Scene:
             elif colour.kind == "xyz":
                 out[material] = colour.value.copy()
             else:
-                out[material] = reflected_XYZ(self.white.irradiance, colour.value, self.observer)
+                out[material] = self.white.adapted(reflected_XYZ(self.white.irradiance, colour.value, self.observer))
         return out
 
 
@@ -251,7 +256,7 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
 
     materials, names, face_material, warnings = _materials(r, data, mesh)
     ambient = _ambient(r, data)
-    white = _design(r, data, observer)
+    white = _design(r, data, observer, ambient)
     projectors = {
         name: _projector(r, name, spec, require_measurements)
         for name, spec in r.table(data.get("projectors"), "projectors").items()
@@ -354,19 +359,37 @@ def _ambient(r: _Reader, data: dict) -> AmbientSpec:
     return AmbientSpec(E_up, up / np.linalg.norm(up), ratio)
 
 
-def _design(r: _Reader, data: dict, observer: str) -> DesignWhite:
-    table = r.table(data.get("design"), "design")
-    illuminant = r.get(table, "design", "illuminant", str, "an illuminant name or a CSV SPD", "D50")
-    illuminance = r.number(table, "design", "illuminance", positive=True)
-    override = r.vector(table, "design", "reference_white", 3) if "reference_white" in table else None
-    if illuminant.lower().endswith((".csv", ".txt", ".ti3", ".cgats")):
-        spd_path = r.file(table, "design", "illuminant")
+def _white_source(r: _Reader, table: dict, name: str, ambient: AmbientSpec):
+    """``[design] NAME`` as design_white takes it: an illuminant name, an SPD file, or the room's light."""
+    from colorstation.spectra import WAVELENGTHS, Spectrum
+
+    value = r.get(table, "design", name, str, 'an illuminant name, a CSV SPD or "room"', "D50")
+    if value == "room":
+        if not np.any(ambient.irradiance > 0):
+            raise r.error(
+                f"design.{name}", '"room" needs the room\'s light', "an [ambient] table with an irradiance file"
+            )
+        return Spectrum(WAVELENGTHS, ambient.irradiance, "irradiance", "room"), "room light"
+    if value.lower().endswith((".csv", ".txt", ".ti3", ".cgats")):
         try:
-            illuminant = read_spectrum(spd_path, "relative")
+            return read_spectrum(r.file(table, "design", name), "relative"), None
         except ColorstationError as exc:
-            raise r.wrap("design.illuminant", exc) from None
+            raise r.wrap(f"design.{name}", exc) from None
+    return value, None
+
+
+def _design(r: _Reader, data: dict, observer: str, ambient: AmbientSpec) -> DesignWhite:
+    table = r.table(data.get("design"), "design")
+    illuminant, label = _white_source(r, table, "illuminant", ambient)
+    # the room's light keeps its own level unless an illuminance is given
+    room = label is not None
+    illuminance = (
+        None if room and "illuminance" not in table else r.number(table, "design", "illuminance", positive=True)
+    )
+    override = r.vector(table, "design", "reference_white", 3) if "reference_white" in table else None
+    adapt_to = _white_source(r, table, "adaptation", ambient)[0] if "adaptation" in table else None
     try:
-        return design_white(illuminant, illuminance, observer, override)
+        return design_white(illuminant, illuminance, observer, override, adapt_to, label)
     except ColorstationError as exc:
         raise r.wrap("design.illuminant", exc) from None
 

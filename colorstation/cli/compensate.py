@@ -82,6 +82,7 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
         "method": options.method,
         "out_of_gamut": options.out_of_gamut,
         "metric": options.metric,
+        "design": scene.white.description,
         "lightness": {"S_g": options.lightness_scale, "A_g": options.lightness_offset},
         "prepare_ms": load_ms,
         "projectors": {},

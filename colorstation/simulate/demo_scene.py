@@ -160,8 +160,7 @@ up = [0, 0, 1]
 floor_ratio = {floor_ratio}
 
 [design]
-illuminant = "D50"
-illuminance = 150.0
+{design}
 {projectors}
 [variants.sand]
 clay = {{ lab = [64.0, 9.0, 26.0] }}
@@ -175,6 +174,16 @@ primer = {{ lab = [28.0, 0.0, -1.0] }}
 clay = {{ reflectance = "../paint_red.csv" }}
 primer = {{ lab = [30.0, 1.0, 0.0] }}
 """
+
+# The two choices of desired colours: the paint as it looks in a D50 booth at 150 lx (a
+# swatch from the booth held beside the mock-up matches only once the eye has adapted), and
+# the paper's: the paint under this room's own warm light, at the review's level.
+DESIGN_D50 = 'illuminant = "D50"\nilluminance = 150.0'
+DESIGN_ROOM = (
+    'illuminant = "room"              # the [ambient] light\'s colour\n'
+    "illuminance = 150.0              # at the review's level (omit: the room's own)\n"
+    '# adaptation = "D50"             # optional: CAT16 to the white the reviewers are adapted to'
+)
 
 PROJECTOR_TOML = """
 {comment}[projectors.{name}]
@@ -233,13 +242,16 @@ def build_demo(root: str | Path) -> dict[str, Path]:
     save_pose(look_at((0.0, -TILE_DISTANCE, 0.6), (0.0, 0.0, 0.6)), files["measure_pose.json"])
     files["pose_rear.json"] = demo / "pose_rear.json"
     save_pose(look_at(REAR_POSITION, REAR_TARGET), files["pose_rear.json"])
-    for stem, name, projectors in (
-        ("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR]),
-        ("two_projectors", "Door panel, clay, two projectors (demo)", [MAIN_PROJECTOR, REAR_PROJECTOR]),
+    for stem, name, projectors, design in (
+        ("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR], DESIGN_D50),
+        ("two_projectors", "Door panel, clay, two projectors (demo)", [MAIN_PROJECTOR, REAR_PROJECTOR], DESIGN_D50),
+        ("room_light", "Door panel, clay, paint under the room's light (demo)", [MAIN_PROJECTOR], DESIGN_ROOM),
     ):
         files[f"{stem}.toml"] = demo / f"{stem}.toml"
         blocks = "".join(PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE, **p) for p in projectors)
-        files[f"{stem}.toml"].write_text(SCENE_TOML.format(name=name, floor_ratio=FLOOR_RATIO, projectors=blocks))
+        files[f"{stem}.toml"].write_text(
+            SCENE_TOML.format(name=name, floor_ratio=FLOOR_RATIO, projectors=blocks, design=design)
+        )
     for stem, spec, seed, what in (
         ("demo_projector", model_spec("default"), SEED, "simulated UHP DLP"),
         ("demo_projector_rear", model_spec("random", REAR_MODEL_SEED), SEED + 1, "simulated RGB-LED DLP"),
