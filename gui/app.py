@@ -33,7 +33,8 @@ from colorstation.instruments.base import MODELS
 from gui.model.pose_sources import PoseFeeds
 from gui.model.review import KINDS, DisplaySettings, StationModel
 from gui.outputs.windows import OutputsPanel
-from gui.remote.bridge import RemoteBridge, remote_dialog
+from gui.remote.bridge import RemoteBridge
+from gui.remote.dialog import remote_dialog
 from gui.views import make_scene_view
 from gui.views.pose_panel import PosePanel
 from gui.views.projector_table import ProjectorTable
@@ -330,22 +331,23 @@ class MainWindow(QMainWindow):
         ).show()
 
     # -- tablet remote -----------------------------------------------------------
-    def start_remote(self, address: str) -> None:
-        """Serve the tablet remote on ``address`` ("HOST:PORT", no host: all interfaces);
-        raises :class:`gui.remote.server.RemoteError` (port in use, bad address)."""
+    def start_remote(self, address: str, token: str | None = None, tls: bool = False) -> None:
+        """Serve the tablet remote on ``address`` ("HOST:PORT", no host: the LAN address), the
+        pairing token pinned to ``token`` (None: random), with TLS if ``tls``; raises
+        :class:`gui.remote.server.RemoteError` (port in use, bad address, weak token)."""
         if self.remote is not None:
             self.remote.clients.disconnect(self._update_remote_label)
             self.remote.stop()
             self.remote = None
             self.remote_label.hide()
-        self.remote = RemoteBridge(self.model, address, self)
+        self.remote = RemoteBridge(self.model, address, self, token=token, tls=tls)
         self.remote.clients.connect(self._update_remote_label)
         self._update_remote_label()
         self.remote_label.show()
 
     def _update_remote_label(self, *_) -> None:
         if self.remote is not None:  # a count queued by a server just stopped
-            self.remote_label.setText(f"tablet remote {self.remote.url} · {self.remote.connected} connected")
+            self.remote_label.setText(f"tablet remote {self.remote.address} · {self.remote.connected} connected")
 
     # -- solving -----------------------------------------------------------------
     def _current_panel(self) -> ProjectorPanel | None:

@@ -55,7 +55,17 @@ def add_arguments(parser, scene_required: bool = True) -> None:
     parser.add_argument(
         "--remote",
         metavar="HOST:PORT",
-        help="serve the tablet remote here (':8765': all interfaces; the status bar shows the URL)",
+        help="serve the tablet remote here (':8765': this machine's LAN address, '0.0.0.0:8765': every "
+        "interface); prints 'remote: URL' with the pairing token",
+    )
+    parser.add_argument(
+        "--remote-token",
+        metavar="T",
+        help="pin the remote's pairing token (12+ letters, digits, - or _; default: $COLORSTATION_REMOTE_TOKEN, "
+        "else a random one per session)",
+    )
+    parser.add_argument(
+        "--remote-tls", action="store_true", help="serve the remote over https/wss with a self-signed certificate"
     )
     parser.add_argument("--screenshot", metavar="FILE.png", help="save a screenshot once solved, then exit")
     parser.add_argument("--size", default="1600x1000", metavar="WxH", help="window size (default 1600x1000)")
@@ -173,11 +183,12 @@ def run(args) -> int:
     window.resize(*size)
     if args.remote is not None:
         try:
-            window.start_remote(args.remote)
+            window.start_remote(args.remote, token=args.remote_token, tls=args.remote_tls)
         except ColorstationError:
             window.close()  # stops the workers the window started
             window.deleteLater()
             raise
+        print(f"remote: {window.remote.url}", flush=True)  # the contract: one line, once it serves
     outcome = {"code": 0, "message": None}
     window.model.events.station.connect(lambda _: _apply_pose_options(window, args))
     if args.screenshot:

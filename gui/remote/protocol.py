@@ -32,6 +32,11 @@ COMMANDS = ("set_variant", "set_options")
 OPTION_FIELDS = ("out_of_gamut", "lightness_offset")
 LIGHTNESS_OFFSET_RANGE = (-50.0, 50.0)  # the desktop's A_g spin box (gui/views/review_panel.py)
 EXAMPLE = '{"type": "set_variant", "variant": "sand"}'
+MAX_MESSAGE = 1024 * 1024  # bytes: a command is a few dozen; longer ones are refused before parsing
+MAX_DEPTH = 4  # nesting of [ and {: a command is one flat object
+MAX_DIGITS = 20  # an integer with more digits is no offset; never turned into a Python int
+MAX_FRAME = 16 * 1024 * 1024  # websocket frames up to this get an error reply; larger ones close (1009)
+SHOWN = 40  # characters of a bad value repeated in an error reply
 
 
 class ProtocolError(ValueError):
@@ -51,33 +56,87 @@ def _fail(field: str, problem: str, expected: str) -> ProtocolError:
     return ProtocolError(f"{field}: {problem} (expected {expected})")
 
 
+class _LongInteger(str):
+    """An integer literal of more than :data:`MAX_DIGITS` digits, kept as its text."""
+
+    def __repr__(self) -> str:
+        return f"an integer of {len(self.lstrip('-'))} digits"
+
+
+def _integer(text: str) -> int | _LongInteger:
+    return int(text) if len(text) <= MAX_DIGITS else _LongInteger(text)
+
+
+def _show(value) -> str:
+    """``repr(value)`` cut to :data:`SHOWN` characters: a huge string is not echoed back."""
+    text = repr(value)
+    return text if len(text) <= SHOWN else f"{text[:SHOWN]}… ({len(text)} characters)"
+
+
+def _depth(text: str) -> int:
+    """How deeply ``[`` and ``{`` nest in JSON ``text``, brackets inside strings not counted."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:  # every command: no character by character scan
+        return MAX_DEPTH
+    depth = deepest = 0
+    in_string = escaped = False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
 def parse_command(text: str | bytes, variants: list[str]) -> Command:
     """Check one tablet message.
 
     ``text`` is the raw websocket message; ``variants`` the variant names of the state
     last pushed (empty while no scene is loaded). Raises :class:`ProtocolError` naming
-    the field and what was expected."""
+    the field and what was expected, for any input: a message over :data:`MAX_MESSAGE`
+    bytes or nested deeper than :data:`MAX_DEPTH` is refused before it is parsed, an integer
+    of more than :data:`MAX_DIGITS` digits is never converted."""
+    size = len(text.encode() if isinstance(text, str) else text)
+    if size > MAX_MESSAGE:
+        raise _fail("message", f"{size} bytes", f"at most {MAX_MESSAGE} bytes, a JSON object such as {EXAMPLE}")
     try:
-        message = json.loads(text)
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise _fail("message", f"not JSON ({exc})", f"a JSON object such as {EXAMPLE}") from None
+        if isinstance(text, bytes):
+            text = text.decode()
+        depth = _depth(text)
+        if depth > MAX_DEPTH:
+            raise _fail("message", f"nested {depth} deep", f"a flat JSON object such as {EXAMPLE}")
+        message = json.loads(text, parse_int=_integer)
+    except (ValueError, RecursionError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        if isinstance(exc, ProtocolError):
+            raise
+        raise _fail("message", f"not JSON ({_show(str(exc))})", f"a JSON object such as {EXAMPLE}") from None
     if not isinstance(message, dict):
         raise _fail("message", f"a JSON {type(message).__name__}", f"a JSON object such as {EXAMPLE}")
     kind = message.get("type")
     if kind not in COMMANDS:
-        problem = "missing" if kind is None else f"unknown {kind!r}"
+        problem = "missing" if kind is None else f"unknown {_show(kind)}"
         raise _fail("type", problem, " or ".join(COMMANDS))
     extra = sorted(set(message) - {"type"} - ({"variant"} if kind == "set_variant" else set(OPTION_FIELDS)))
     if extra:
         allowed = "variant" if kind == "set_variant" else ", ".join(OPTION_FIELDS)
-        raise _fail(extra[0], f"not a field of {kind}", f"only type and {allowed}")
+        name = extra[0] if len(extra[0]) <= SHOWN else f"{extra[0][:SHOWN]}…"
+        raise _fail(name, f"not a field of {kind}", f"only type and {allowed}")
     if kind == "set_variant":
         return Command(kind, {"variant": _variant(message.get("variant"), variants)})
     fields = {}
     if "out_of_gamut" in message:
         mode = message["out_of_gamut"]
         if not isinstance(mode, str) or mode not in MODES:
-            raise _fail("out_of_gamut", f"{mode!r}", "one of " + ", ".join(MODES))
+            raise _fail("out_of_gamut", _show(mode), "one of " + ", ".join(MODES))
         fields["out_of_gamut"] = mode
     if "lightness_offset" in message:
         fields["lightness_offset"] = _offset(message["lightness_offset"])
@@ -92,15 +151,16 @@ def _variant(name, variants: list[str]) -> str:
     if not variants:
         raise _fail("variant", "no scene is loaded yet", "a scene on the station first")
     if name not in variants:
-        raise _fail("variant", f"unknown {name!r}", "one of " + ", ".join(variants))
+        raise _fail("variant", f"unknown {_show(name)}", "one of " + ", ".join(variants))
     return name
 
 
 def _offset(value) -> float:
     lo, hi = LIGHTNESS_OFFSET_RANGE
     # bool is an int in Python, but true/false from a tablet is a bug, not an offset
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail("lightness_offset", f"{value!r}", f"a number (ΔL*) from {lo:g} to {hi:g}")
+    # an int of up to MAX_DIGITS digits converts to float exactly enough; longer ones stay text
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        raise _fail("lightness_offset", _show(value), f"a number (ΔL*) from {lo:g} to {hi:g}")
     if not lo <= value <= hi:
         raise _fail("lightness_offset", f"{value:g} out of range", f"{lo:g} … {hi:g}")
     return float(value)

@@ -52,7 +52,7 @@ def bridge(qtbot):
 
 
 def ws_url(bridge) -> str:
-    return f"ws://127.0.0.1:{bridge.server.port}/ws"
+    return f"ws://127.0.0.1:{bridge.server.port}/ws?token={bridge.server.pairing.token}"
 
 
 def next_message(qtbot, ws, predicate=lambda m: True, timeout=3.0) -> dict:
@@ -194,7 +194,7 @@ def test_port_in_use_is_a_clear_error(qapp, capsys):
 def test_stop_closes_connected_tablets_promptly():
     server = RemoteServer("127.0.0.1", 0, lambda *a: None)
     server.start()
-    with connect(f"ws://127.0.0.1:{server.port}/ws") as ws:
+    with connect(f"ws://127.0.0.1:{server.port}/ws?token={server.pairing.token}") as ws:
         assert json.loads(ws.recv(timeout=3))["clients"] == 1
         t0 = time.monotonic()
         server.stop()
@@ -212,7 +212,7 @@ def test_window_shows_the_url_and_tablets_and_stops_the_server(qtbot):
     w.start_remote("127.0.0.1:0")
     server = w.remote.server
     assert w.remote_label.text() == f"tablet remote http://127.0.0.1:{server.port}/ · 0 connected"
-    with connect(f"ws://127.0.0.1:{server.port}/ws") as ws:
+    with connect(f"ws://127.0.0.1:{server.port}/ws?token={server.pairing.token}") as ws:
         qtbot.waitUntil(lambda: w.remote_label.text().endswith("· 1 connected"), timeout=3000)
         state = next_message(qtbot, ws, lambda m: m["scene"] == "Fake panel")
         assert state["variant"] == "sand"
@@ -223,22 +223,23 @@ def test_window_shows_the_url_and_tablets_and_stops_the_server(qtbot):
                 ws.recv(timeout=3)
 
 
-def test_view_menu_starts_the_remote_and_shows_its_url(qtbot, monkeypatch):
-    import gui.remote.bridge
+def test_view_menu_starts_the_remote_and_shows_its_url_and_qr_code(qtbot, monkeypatch):
+    import gui.remote.dialog
 
-    shown = []
-    monkeypatch.setattr(gui.remote.bridge.QInputDialog, "getText", lambda *a, **k: ("127.0.0.1:0", True))
-    monkeypatch.setattr(gui.remote.bridge.QMessageBox, "information", lambda parent, title, text: shown.append(text))
+    monkeypatch.setattr(gui.remote.dialog.QInputDialog, "getText", lambda *a, **k: ("127.0.0.1:0", True))
     w = MainWindow(station_factory=painted_station, split_solver=fake_split)
     qtbot.addWidget(w)
     view = next(a.menu() for a in w.menuBar().actions() if a.text() == "&View")
     action = next(a for a in view.actions() if a.text() == "Tablet &remote…")
     action.trigger()
     assert w.remote is not None and w.remote.server.running
-    assert shown and f"http://127.0.0.1:{w.remote.server.port}/" in shown[0] and "authentication" in shown[0]
     server = w.remote.server
-    action.trigger()  # running: shows the URL again, starts nothing new
-    assert len(shown) == 2 and w.remote.server is server and server.running
+    dialog = next(d for d in w.findChildren(gui.remote.dialog.RemoteDialog) if d.isVisible())
+    assert dialog.url.text() == f"http://127.0.0.1:{server.port}/?token={server.pairing.token}"
+    assert not dialog.qr.pixmap().isNull() and "review room" in dialog.note.text()
+    dialog.close()
+    action.trigger()  # running: shows the dialog again, starts nothing new
+    assert w.remote.server is server and server.running
     w.close()
     assert not w.remote.server.running
 
@@ -251,7 +252,7 @@ def test_page_renders_the_variants_in_a_headless_browser(qtbot, bridge, tmp_path
     browser = _browser()
     if browser is None:
         pytest.skip("chromium not installed")
-    url = f"http://127.0.0.1:{bridge.server.port}/"
+    url = bridge.url  # with the pairing token, as the QR code gives it
     # the server answers from its own thread while this one waits for the browser
     dom = subprocess.run(
         [
