@@ -53,6 +53,9 @@ def add_arguments(parser, scene_required: bool = True) -> None:
         "--listen", metavar="HOST:PORT", help="receive DTrack2 tracking here and use it for every tracked projector"
     )
     parser.add_argument(
+        "--tracker", metavar="HOST", help="with --listen: take tracking datagrams from this host only (the tracker)"
+    )
+    parser.add_argument(
         "--remote",
         metavar="HOST:PORT",
         help="serve the tablet remote here (':8765': this machine's LAN address, '0.0.0.0:8765': every "
@@ -267,7 +270,7 @@ def _apply_pose_options(window, args) -> None:
             model.set_source(first, "trajectory")
             player.play(model.clock())
         if args.listen:
-            feeds.connect_tracking(args.listen)
+            feeds.connect_tracking(args.listen, tracker=args.tracker)
             for name, state in model.projectors.items():
                 if state.tracked_body is not None:
                     model.set_source(name, "tracking")

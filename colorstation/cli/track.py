@@ -56,6 +56,9 @@ def register(subparsers) -> None:
     )
     listen = p.add_argument_group("listen")
     listen.add_argument("--listen", metavar="HOST:PORT", help="UDP address to receive on")
+    listen.add_argument(
+        "--tracker", metavar="HOST", help="take datagrams from this host only (the DTrack PC; default: anyone)"
+    )
     listen.add_argument("--frames", type=int, metavar="N", help="stop after N accepted frames")
     listen.add_argument("--timeout", type=float, metavar="S", help="stop after S seconds")
     listen.add_argument(
@@ -112,7 +115,7 @@ def _listen(args) -> int:
 
     host, port = parse_host_port(args.listen)
     # Bind before the (slow) scene load: datagrams sent meanwhile wait in the socket buffer.
-    with DTrackReceiver(host, port) as receiver:
+    with DTrackReceiver(host, port, tracker=args.tracker) as receiver:
         mapping = BodyMapping.from_scene(load_scene(args.scene))
         if not mapping.projectors:
             raise TrackingError(
@@ -139,7 +142,10 @@ def _listen(args) -> int:
     print(
         f"colorstation track: {s.datagrams} datagrams, {frames} frames accepted, {s.stale} older "
         f"frames dropped, {s.empty} empty, {s.junk} junk lines skipped, {s.ignored} lines of other "
-        f"types ignored" + (f" (last junk: {s.last_warning})" if s.last_warning else ""),
+        f"types ignored"
+        + (f", {s.jumps} counter jumps taken as restarts" if s.jumps else "")
+        + (f", {s.foreign} datagrams from other hosts than {args.tracker} dropped" if s.foreign else "")
+        + (f" (last junk: {s.last_warning})" if s.last_warning else ""),
         file=sys.stderr,
         flush=True,
     )

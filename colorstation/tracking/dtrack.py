@@ -15,9 +15,10 @@ A datagram holds lines separated by CR and/or LF. Three line types are read:
 
 Any other line type (``6dcal``, ``6df2``, ``3d``, ``gl``, …) is ignored, as the
 DTrack SDK does. A line that is neither (non-ASCII bytes, free text, a broken
-``fr``/``ts``/``6d`` line, a body whose matrix is not a rotation) is skipped
-and reported in :attr:`DTrackFrame.warnings`; the parser never raises on
-datagram content.
+``fr``/``ts``/``6d`` line, a counter of thousands of digits, a body whose matrix
+is not a rotation, whose quality is above 1 or whose position is farther than
+:data:`MAX_POSITION_MM` from the room's origin) is skipped and reported in
+:attr:`DTrackFrame.warnings`; the parser never raises, whatever the bytes.
 """
 
 from __future__ import annotations
@@ -33,6 +34,13 @@ from colorstation.poses import validate_rotation
 
 #: DTrack frame counters are unsigned 32-bit integers.
 FRAME_MODULUS = 2**32
+#: Farthest plausible body position from the room's origin, mm: tracking rooms span
+#: metres to tens of metres; a kilometre is a corrupt or forged datagram.
+MAX_POSITION_MM = 1.0e5
+#: Most bodies one ``6d`` line may announce (DTrack2 tracks a few dozen at most).
+MAX_BODIES = 1000
+#: Largest body id accepted (DTrack ids are small 0-based indices).
+MAX_BODY_ID = 2**31 - 1
 
 _LINE_SPLIT = re.compile(rb"[\r\n]+")
 # A DTrack line: a lowercase type token, then numbers and brackets only.
@@ -108,17 +116,18 @@ def _numbers(text: str, count: int, what: str) -> list[float]:
     try:
         values = [float(p) for p in parts[:count]]
     except ValueError:
-        raise _LineError(f"{what} is not numeric: [{text}]") from None
+        raise _LineError(f"{what} is not numeric: [{text[:60]}]") from None
     if not all(math.isfinite(v) for v in values):
-        raise _LineError(f"{what} is not finite: [{text}]")
+        raise _LineError(f"{what} is not finite: [{text[:60]}]")
     return values
 
 
 def _parse_frame_counter(args: str) -> int:
     """First value of an ``fr`` line (surplus ignored, as the SDK does)."""
     first = args.split()[0] if args.split() else ""
-    if not first.isdigit() or int(first) >= FRAME_MODULUS:
-        raise _LineError(f"'fr {args}' is not an unsigned 32-bit frame counter")
+    # a length check first: int() of thousands of digits raises (and costs) before any range check
+    if not first.isdigit() or len(first) > 10 or int(first) >= FRAME_MODULUS:
+        raise _LineError(f"'fr {args[:40]}' is not an unsigned 32-bit frame counter")
     return int(first)
 
 
@@ -129,7 +138,7 @@ def _parse_timestamp(args: str) -> float:
     except ValueError:
         ts = math.nan
     if not math.isfinite(ts):
-        raise _LineError(f"'ts {args}' is not a timestamp in seconds")
+        raise _LineError(f"'ts {args[:40]}' is not a timestamp in seconds")
     return ts
 
 
@@ -146,6 +155,8 @@ def _parse_6d(args: str) -> list[tuple[int, float, str, str]]:
     head, rest = (args.split(None, 1) + ["", ""])[:2]
     if not head.isdigit():
         raise _LineError(f"'6d {args[:40]}' has no body count")
+    if len(head) > len(str(MAX_BODIES)) or int(head) > MAX_BODIES:
+        raise _LineError(f"6d line announces {head[:12]}{'…' if len(head) > 12 else ''} bodies (at most {MAX_BODIES})")
     n = int(head)
     blocks = _BLOCK.findall(rest)
     if _BLOCK.sub("", rest).strip():
@@ -155,8 +166,8 @@ def _parse_6d(args: str) -> list[tuple[int, float, str, str]]:
     raw = []
     for k in range(n):
         id_qu = _numbers(blocks[3 * k], 2, f"6d body {k} [id qu]")
-        if id_qu[0] < 0 or id_qu[0] != int(id_qu[0]):
-            raise _LineError(f"6d body {k} has id {blocks[3 * k].split()[0]!r}, needs an integer ≥ 0")
+        if not 0 <= id_qu[0] <= MAX_BODY_ID or id_qu[0] != int(id_qu[0]):
+            raise _LineError(f"6d body {k} has id {blocks[3 * k].split()[0][:20]!r}, needs an integer ≥ 0")
         raw.append((int(id_qu[0]), id_qu[1], blocks[3 * k + 1], blocks[3 * k + 2]))
     return raw
 
@@ -191,8 +202,10 @@ def parse_datagram(data: bytes) -> DTrackFrame:
         except UnicodeDecodeError:
             warnings.append(f"line {number}: not ASCII, skipped")
             continue
-        kind, args = (line.split(None, 1) + [""])[:2]
+        kind, args = (line.split(None, 1) + ["", ""])[:2]  # str.split knows more blanks than bytes.strip
         try:
+            if not kind:
+                continue
             if kind == "fr":
                 value = _parse_frame_counter(args)
                 if frame is not None:
@@ -214,6 +227,8 @@ def parse_datagram(data: bytes) -> DTrackFrame:
                 warnings.append(f"line {number}: not a DTrack line ({line[:40]!r}), skipped")
         except _LineError as exc:
             warnings.append(f"line {number}: {exc}, skipped")
+        except (ValueError, ArithmeticError, MemoryError) as exc:  # the promise: datagram content never raises
+            warnings.append(f"line {number}: unreadable ({type(exc).__name__}), skipped")
     return DTrackFrame(frame, ts, bodies, tuple(untracked), tuple(warnings), ignored)
 
 
@@ -224,9 +239,17 @@ def _add_body(bodies, untracked, body_id, quality, pos_block, rot_block) -> str 
     if quality < 0:
         untracked.append(body_id)  # position and matrix of an untracked body are meaningless
         return None
+    if quality > 1:
+        return f"body {body_id} quality {quality:g} is outside 0…1"
     try:
         s = _numbers(pos_block, 3, f"body {body_id} position")
+        farthest = max(abs(v) for v in s)
+        if farthest > MAX_POSITION_MM:
+            return f"body {body_id} position {farthest:g} mm from the origin (at most {MAX_POSITION_MM:g} mm)"
         b = _numbers(rot_block, 9, f"body {body_id} rotation")
+        largest = max(abs(v) for v in b)
+        if largest > 1.5:  # entries of a rotation are within ±1; spares the check an overflow
+            return f"body {body_id} rotation is not orthonormal (an entry of {largest:g})"
         # column-major: b[i + 3 j] = R[i][j], i.e. reshape (j, i) and transpose
         R = validate_rotation(np.reshape(b, (3, 3)).T, key=f"6d body {body_id}")
     except _LineError as exc:

@@ -10,6 +10,14 @@ Likewise, after ``restart_after`` seconds without an accepted frame the order
 is forgotten, so a tracker restarted after a pause is followed at once.
 A datagram without ``fr`` line cannot be ordered and is accepted as it comes.
 
+A counter far *ahead* of the newest is no newer frame either: a tracker cannot
+have sent more than ``JUMP_SLACK + MAX_RATE_HZ · elapsed`` frames since the newest
+arrived. Such a jump (a forged datagram, a tracker restarted at another counter)
+is accepted as a restart, but does not become the newest: the order is forgotten,
+so the tracker's next real frame is accepted too instead of looking older than
+the forged one until ``restart_after``. With ``tracker=HOST`` only datagrams from
+that address are taken in at all (the others are counted in ``foreign``).
+
 Every socket read has a timeout; the receiver runs either in the caller's
 loop (:meth:`DTrackReceiver.receive`) or in its own thread
 (:meth:`DTrackReceiver.start`).
@@ -40,6 +48,11 @@ LOST_AFTER_S = 0.25
 #: Silence after which the frame order is forgotten, s (a tracker restart
 #: takes seconds; a reordered datagram is late by milliseconds).
 RESTART_AFTER_S = 2.0
+#: Highest frame rate a DTrack2 system runs at, Hz (ARTTRACK cameras: up to 300 Hz).
+MAX_RATE_HZ = 300.0
+#: Frames a counter may run ahead of the newest at once on top of the elapsed time's
+#: worth: a few datagrams lost in a row (UDP loss comes in short bursts).
+JUMP_SLACK = 10
 
 
 def parse_host_port(text: str) -> tuple[str, int]:
@@ -56,6 +69,16 @@ def parse_host_port(text: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def resolve_tracker(host: str) -> str:
+    """The IPv4 address of the tracker ``host`` (an address or a name), as ``recvfrom`` reports it."""
+    try:
+        return socket.gethostbyname(host)
+    except OSError as exc:
+        raise TrackingError(
+            f"cannot resolve the tracker {host!r}: {exc}", key="tracker", expected="the tracker's IPv4 address or name"
+        ) from None
+
+
 class FrameOrder:
     """Decides whether a frame counter is newer than the newest accepted one.
 
@@ -64,18 +87,25 @@ class FrameOrder:
     restart_window : int
         A counter more than this many frames behind the newest is accepted as
         a tracker restart.
+    max_rate_hz, jump_slack : float, int
+        A counter more than ``jump_slack + max_rate_hz · elapsed`` frames ahead is an
+        implausible jump: accepted as a restart, not as the newest (see the module).
     """
 
-    def __init__(self, restart_window: int = RESTART_WINDOW):
+    def __init__(self, restart_window: int = RESTART_WINDOW, max_rate_hz: float = MAX_RATE_HZ, jump_slack=JUMP_SLACK):
         self.restart_window = restart_window
+        self.max_rate_hz, self.jump_slack = max_rate_hz, jump_slack
         self.newest: int | None = None
+        self.jumps = 0
 
     def reset(self) -> None:
         """Forget the newest frame; the next counter is accepted whatever it is."""
         self.newest = None
 
-    def accept(self, frame: int | None) -> bool:
-        """True, and ``frame`` becomes the newest, when it is to be used."""
+    def accept(self, frame: int | None, elapsed: float | None = None) -> bool:
+        """True when ``frame`` is to be used; it then becomes the newest unless it jumped.
+
+        ``elapsed``: seconds since the newest was accepted (None: no jump check)."""
         if frame is None:
             return True
         if self.newest is not None:
@@ -83,6 +113,11 @@ class FrameOrder:
             behind = FRAME_MODULUS - ahead
             if ahead == 0 or (ahead >= FRAME_MODULUS // 2 and behind <= self.restart_window):
                 return False
+            if ahead < FRAME_MODULUS // 2 and elapsed is not None:
+                if ahead > self.jump_slack + self.max_rate_hz * max(elapsed, 0.0):
+                    self.jumps += 1
+                    self.newest = None
+                    return True
         self.newest = frame
         return True
 
@@ -116,9 +151,13 @@ class ReceiverStats:
     ``datagrams`` received; ``frames`` accepted; ``stale`` dropped as older than
     (or equal to) the newest; ``empty`` datagrams without frame counter or
     ``6d`` line; ``junk`` lines and bodies skipped (``last_warning`` is the
-    latest message); ``ignored`` lines of unknown type.
+    latest message); ``ignored`` lines of unknown type; ``jumps`` frames whose
+    counter jumped implausibly far ahead (taken as restarts); ``foreign``
+    datagrams from another address than the configured tracker (dropped).
     """
 
+    jumps: int = 0
+    foreign: int = 0
     datagrams: int = 0
     frames: int = 0
     stale: int = 0
@@ -143,11 +182,14 @@ class DTrackReceiver:
         Seconds without an accepted frame after which any counter is accepted.
     clock : callable
         Time source in s for receive times (default ``time.monotonic``).
+    tracker : str, optional
+        Host (IPv4 address or name) of the tracker: datagrams from any other
+        address are dropped. None takes datagrams from anyone who reaches the port.
 
     Raises
     ------
     TrackingError
-        If the address cannot be bound.
+        If the address cannot be bound or ``tracker`` cannot be resolved.
     """
 
     def __init__(
@@ -159,7 +201,9 @@ class DTrackReceiver:
         restart_window: int = RESTART_WINDOW,
         restart_after: float = RESTART_AFTER_S,
         clock: Callable[[], float] = time.monotonic,
+        tracker: str | None = None,
     ):
+        self.tracker = None if tracker is None else resolve_tracker(tracker)
         self.lost_after = lost_after
         self.restart_after = restart_after
         self._clock = clock
@@ -200,8 +244,14 @@ class DTrackReceiver:
         """
         self._socket.settimeout(max(timeout, 1e-3))
         try:
-            data = self._socket.recv(MAX_DATAGRAM)
+            data, sender = self._socket.recvfrom(MAX_DATAGRAM)
         except TimeoutError:
+            return None
+        if self.tracker is not None and sender[0] != self.tracker:
+            with self._lock:
+                self._stats = dataclasses.replace(
+                    self._stats, datagrams=self._stats.datagrams + 1, foreign=self._stats.foreign + 1
+                )
             return None
         return self._take(parse_datagram(data), self._clock())
 
@@ -216,7 +266,10 @@ class DTrackReceiver:
             )
             if self._last_accepted is not None and received - self._last_accepted > self.restart_after:
                 self._order.reset()
-            accepted = frame.has_content and self._order.accept(frame.frame)
+            elapsed = None if self._last_accepted is None else received - self._last_accepted
+            jumps = self._order.jumps
+            accepted = frame.has_content and self._order.accept(frame.frame, elapsed)
+            changes["jumps"] = s.jumps + self._order.jumps - jumps
             if not frame.has_content:
                 changes["empty"] = s.empty + 1
             elif not accepted:

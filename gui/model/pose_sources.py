@@ -106,12 +106,12 @@ class TrajectoryPlayer:
 class TrackingSource:
     """A DTrack2 receiver in its own thread plus the scene's body → projector mapping."""
 
-    def __init__(self, scene, address: str, lost_after: float = LOST_AFTER_S):
+    def __init__(self, scene, address: str, lost_after: float = LOST_AFTER_S, tracker: str | None = None):
         self.mapping = BodyMapping.from_scene(scene)
         if not self.mapping.projectors:
             raise TrackingError("no projector has a [tracking] entry", file=scene.source, key="projectors.*.tracking")
         host, port = parse_host_port(address)
-        self.receiver = DTrackReceiver(host, port, lost_after=lost_after)
+        self.receiver = DTrackReceiver(host, port, lost_after=lost_after, tracker=tracker)
         self.receiver.start()
 
     @property
@@ -166,9 +166,12 @@ class PoseFeeds:
         self._shown.pop(name, None)
         return player
 
-    def connect_tracking(self, address: str, lost_after: float = LOST_AFTER_S) -> TrackingSource:
+    def connect_tracking(
+        self, address: str, lost_after: float = LOST_AFTER_S, tracker: str | None = None
+    ) -> TrackingSource:
+        """Listen on ``address`` (HOST:PORT); ``tracker``: take datagrams from that host only."""
         self.disconnect_tracking()
-        self.tracking = TrackingSource(self.model.scene, address, lost_after)
+        self.tracking = TrackingSource(self.model.scene, address, lost_after, tracker)
         return self.tracking
 
     def disconnect_tracking(self) -> None:
