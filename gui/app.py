@@ -213,6 +213,7 @@ class MainWindow(QMainWindow):
         )
         self._action(projector, "&Measure LUT…", None, self._measure_lut)
         self._action(projector, "&Validate ΔE…", None, self._validate)
+        self._action(projector, "&Register…", None, self._register)
         help_menu = bar.addMenu("&Help")
         self._action(
             help_menu,
@@ -329,6 +330,23 @@ class MainWindow(QMainWindow):
             station=self.model.station,
             parent=self,
         ).show()
+
+    def _register(self) -> None:
+        """Cross-hair registration of the selected projector on its own output (gui/dialogs/register.py)."""
+        from gui.dialogs.register import RegisterWindow
+
+        panel, scene = self._current_panel(), self.model.scene
+        if panel is None or scene is None:
+            self.statusBar().showMessage("open a scene first: the selected projector is registered", 5000)
+            return
+        try:
+            window = RegisterWindow(
+                scene, panel.name, self.model, screen=self.outputs.rows[panel.name][0].currentIndex(), parent=self
+            )
+        except ColorstationError as exc:
+            self.model.report_error(f"cannot register: {exc}")
+            return
+        window.show()
 
     # -- tablet remote -----------------------------------------------------------
     def start_remote(self, address: str, token: str | None = None, tls: bool = False) -> None:

@@ -1,0 +1,117 @@
+"""Projector → Register…: placing with keys and mouse, live fit, misplaced point, check mode, Apply."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PyQt6.QtCore import QPointF, Qt
+
+from colorstation.errors import RegistrationError
+from colorstation.geometry.camera import undistort_normalized
+from colorstation.poses import load_pose
+from colorstation.scene import load_scene
+from colorstation.simulate.registration import simulate_registration, write_case
+from gui.dialogs.register import RegisterWindow
+from gui.model.registration import RegistrationSession
+
+
+@pytest.fixture
+def case(tmp_path):
+    sim = simulate_registration(11, n_files=1)
+    files = write_case(tmp_path, sim, scene_lens=sim.lens)
+    return sim, load_scene(files["scene"], require_measurements=False)
+
+
+def _place_all(session, sim, names=None):
+    s = sim.sets[0]
+    for k, name in enumerate(s.names):
+        if names is None or name in names:
+            session.select(session.names.index(name))
+            session.set_crosshair(s.uv[k])
+            session.place()
+
+
+def test_session_fits_live_and_names_the_misplaced_point(case):
+    sim, scene = case
+    session = RegistrationSession(scene, "main")
+    s = sim.sets[0]
+    _place_all(session, sim, s.names[:5])
+    assert session.result is None and "fit starts at 6" in session.summary()
+    _place_all(session, sim)
+    (label, name) = sim.misplaced[0]
+    assert [m.split(" ")[0] for m in session.messages()] == [name]
+    rows = {r["name"]: r for r in session.rows()}
+    assert rows[name]["used"] is False and rows[name]["residual_px"] > 5
+    np.testing.assert_allclose(session.result.fit.poses[0].position, sim.poses[0].position, atol=0.01)
+
+
+def test_cross_hair_is_predistorted_and_starts_at_the_prediction(case):
+    sim, scene = case
+    session = RegistrationSession(scene, "main", pose=sim.poses[0])
+    np.testing.assert_allclose(session.crosshair, session.predicted(session.names[0]))
+    session.set_crosshair((150.0, 120.0))  # near a corner, where the barrel lens bends most
+    horizontal, vertical = session.crosshair_lines()
+    lens = session.intrinsics
+    for arm, axis in ((horizontal, 1), (vertical, 0)):
+        assert np.min(np.linalg.norm(arm - session.crosshair, axis=1)) < 1e-6  # through the cross-hair
+        x, y = undistort_normalized(lens.distortion, (arm[:, 0] - lens.cx) / lens.fx, (arm[:, 1] - lens.cy) / lens.fy)
+        ideal = (x, y)[axis]
+        np.testing.assert_allclose(ideal, ideal[0], atol=1e-9)  # straight on the object
+        chord = 0.5 * (arm[0] + arm[-1])
+        assert np.linalg.norm(arm[len(arm) // 2] - chord) > 0.1  # bent in the image (more than a fine step)
+
+
+def test_check_markers_are_the_fiducials_not_placed(case):
+    sim, scene = case
+    session = RegistrationSession(scene, "main")
+    _place_all(session, sim, sim.sets[0].names[:10])
+    markers = dict(session.check_markers())
+    assert set(markers) == set(sim.sets[0].names[10:])
+
+
+def test_a_scene_without_fiducials_is_refused(case, tmp_path):
+    sim, scene = case
+    text = scene.source.read_text().split("[fiducials]")[0]
+    scene.source.write_text(text)
+    with pytest.raises(RegistrationError, match="fiducials.*at least 6"):
+        RegistrationSession(load_scene(scene.source, require_measurements=False), "main")
+
+
+def test_dialog_keys_mouse_place_and_apply(qtbot, case):
+    sim, scene = case
+    window = RegisterWindow(scene, "main")
+    qtbot.addWidget(window)
+    window.show()
+    session = window.session
+    start = session.crosshair.copy()
+    qtbot.keyClick(window, Qt.Key.Key_Right)
+    qtbot.keyClick(window, Qt.Key.Key_Down, Qt.KeyboardModifier.ShiftModifier)
+    np.testing.assert_allclose(session.crosshair, start + [1.0, 0.1], atol=1e-9)
+    assert f"u {start[0] + 1:.1f}" in window.position.text()
+    # the mouse on the projector's output puts the cross-hair where it is pressed
+    window.output.resize(400, 300)
+    qtbot.mouseClick(window.output, Qt.MouseButton.LeftButton, pos=QPointF(120, 80).toPoint())
+    dpr = window.output.devicePixelRatioF()
+    np.testing.assert_allclose(session.crosshair, [120 * dpr, 80 * dpr], atol=1.0)
+    s = sim.sets[0]
+    assert not window.apply_button.isEnabled()
+    for k, name in enumerate(s.names):
+        window._select(session.names.index(name))
+        session.set_crosshair(s.uv[k])
+        qtbot.keyClick(window, Qt.Key.Key_Return)
+    assert sim.misplaced[0][1] in window.warning.text() and "place it again" in window.warning.text()
+    assert window.apply_button.isEnabled()
+    window.check.setChecked(True)
+    assert window.output.check_mode
+    window.output.grab()  # paints cross-hair, placements and markers without error
+    window.apply()
+    out = scene.source.parent / "registration-main"
+    report = json.loads((out / "report.json").read_text())
+    assert [p["name"] for p in report["points"] if not p["used"]] == [sim.misplaced[0][1]]
+    assert (out / "register.csv").exists() and (out / "registration.html").exists()
+    pose = load_pose(scene.source.parent / "pose.json")
+    np.testing.assert_allclose(pose.position, session.result.fit.poses[0].position)
+    assert (scene.source.parent / "pose.json.bak").exists()
+    assert "written:" in window.status.text()
