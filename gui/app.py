@@ -341,12 +341,27 @@ class MainWindow(QMainWindow):
             return
         try:
             window = RegisterWindow(
-                scene, panel.name, self.model, screen=self.outputs.rows[panel.name][0].currentIndex(), parent=self
+                scene,
+                panel.name,
+                self.model,
+                screen=self.outputs.rows[panel.name][0].currentIndex(),
+                body_pose=lambda name=panel.name: self._tracked_target(name),
+                parent=self,
             )
         except ColorstationError as exc:
             self.model.report_error(f"cannot register: {exc}")
             return
         window.show()
+
+    def _tracked_target(self, name: str):
+        """The tracked target pose (scene units) of projector ``name``'s body now; None when not tracked or lost."""
+        tracking, state = self.feeds.tracking, self.model.projectors.get(name)
+        if tracking is None or state is None or state.tracked_body is None:
+            return None
+        sample = tracking.receiver.latest(state.tracked_body)
+        if sample is None or tracking.receiver.is_lost(state.tracked_body):
+            return None
+        return tracking.mapping.target_pose(sample.body)
 
     # -- tablet remote -----------------------------------------------------------
     def start_remote(self, address: str, token: str | None = None, tls: bool = False) -> None:

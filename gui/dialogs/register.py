@@ -92,14 +92,16 @@ class CrosshairWindow(FullScreenWindow):
 
 
 class RegisterWindow(QWidget):
-    """The registration dialog for one projector of ``scene``; ``model`` (a ReviewModel) receives the pose on Apply."""
+    """The registration dialog for one projector of ``scene``; ``model`` (a StationModel) receives the pose on
+    Apply; ``body_pose()`` (optional) gives the tracked target's pose now, or None, for eq. 1."""
 
-    def __init__(self, scene, projector: str, model=None, screen: int | None = None, parent=None):
+    def __init__(self, scene, projector: str, model=None, screen: int | None = None, body_pose=None, parent=None):
+        pose = None if model is None else model.projectors[projector].pose
+        session = RegistrationSession(scene, projector, pose)  # refuses before any widget exists
         super().__init__(parent, Qt.WindowType.Window)
         self.setWindowTitle(f"Register projector {projector}")
-        pose = None if model is None else model.projectors[projector].pose
-        self.session = RegistrationSession(scene, projector, pose)
-        self.model, self.screen_index = model, screen
+        self.session = session
+        self.model, self.screen_index, self.body_pose = model, screen, body_pose
         self.output = CrosshairWindow(self.session)
         self.output.moved.connect(self._refresh)
         self.output.key.connect(self.keyPressEvent)
@@ -197,8 +199,9 @@ class RegisterWindow(QWidget):
 
     def apply(self) -> None:
         """Write the files; the review takes the pose at once (the lens needs the scene edited: shown)."""
+        body = None if self.body_pose is None else self.body_pose()
         try:
-            paths = self.session.apply()
+            paths = self.session.apply(body_pose=body)
         except (ColorstationError, OSError) as exc:
             self.status.setText(f"not applied: {exc}")
             return
@@ -208,6 +211,11 @@ class RegisterWindow(QWidget):
             state.scene_pose = fit.poses[0]
             self.model.set_pose(self.session.projector, fit.poses[0], "scene")
         lines = [f"written: {', '.join(str(p) for p in paths.values())}"]
+        if body is not None:
+            lines.append(
+                f"tracking: target → projector (eq. 1) written; set projectors.{self.session.projector}"
+                ".tracking.target_to_projector to it"
+            )
         if self.session.solve_intrinsics:
             i = fit.intrinsics
             lines.append(

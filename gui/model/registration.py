@@ -22,7 +22,7 @@ import numpy as np
 from colorstation.errors import RegistrationError
 from colorstation.geometry.camera import Intrinsics, distort_normalized, project_points, undistort_normalized
 from colorstation.poses import Pose, save_pose
-from colorstation.register.files import intrinsics_dict, report_dict, write_outputs
+from colorstation.register.files import body_offsets, intrinsics_dict, report_dict, write_outputs
 from colorstation.register.fit import MIN_POINTS_PER_FILE, PointSet
 from colorstation.register.points import write_points
 from colorstation.register.robust import Registration, register
@@ -196,15 +196,20 @@ class RegistrationSession:
         rel = data.get("projectors", {}).get(self.projector, {}).get("pose")
         return None if not isinstance(rel, str) else Path(self.scene.source).parent / rel
 
-    def apply(self, out: Path | None = None) -> dict[str, Path]:
+    def apply(self, out: Path | None = None, body_pose: Pose | None = None) -> dict[str, Path]:
         """Write the registration into ``out`` (default ``registration-NAME`` beside the scene) and the
-        pose into the scene's pose file (the previous one kept as ``.bak``); returns the paths written."""
+        pose into the scene's pose file (the previous one kept as ``.bak``); returns the paths written.
+
+        ``body_pose``: the tracked target's pose while placing (scene units); its eq. 1
+        target-to-projector transform is written as ``<label>.target_to_projector.json``.
+        """
         if self.result is None:
             raise RegistrationError(
                 f"{len(self.placed)} points placed", key="apply", expected=f"at least {MIN_POINTS_PER_FILE}"
             )
         out = Path(out) if out is not None else Path(self.scene.source).parent / f"registration-{self.projector}"
         s, reg = self.point_set(), self.result
+        offsets = {} if body_pose is None else body_offsets(reg, [s], [body_pose])
         report = report_dict(
             reg,
             [s],
@@ -214,9 +219,10 @@ class RegistrationSession:
             placing_noise_px=self.sigma_px,
             units_scale=self.scene.units_scale,
             poses={s.label: f"{s.label}.pose.json"},
-            offsets={},
+            offsets={label: f"{label}.target_to_projector.json" for label in offsets},
         )
         files = {f"{s.label}.pose.json": reg.fit.poses[0].to_dict(), "report.json": report}
+        files.update({f"{label}.target_to_projector.json": o.to_dict() for label, o in offsets.items()})
         if self.solve_intrinsics:
             files["intrinsics.json"] = intrinsics_dict(reg.fit.intrinsics)
         files["registration.html"] = render_registration_html(registration_section(report, str(out / "report.json")))

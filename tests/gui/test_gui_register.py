@@ -10,7 +10,7 @@ from PyQt6.QtCore import QPointF, Qt
 
 from colorstation.errors import RegistrationError
 from colorstation.geometry.camera import undistort_normalized
-from colorstation.poses import load_pose
+from colorstation.poses import load_pose, look_at, projector_from_target
 from colorstation.scene import load_scene
 from colorstation.simulate.registration import simulate_registration, write_case
 from gui.dialogs.register import RegisterWindow
@@ -115,3 +115,38 @@ def test_dialog_keys_mouse_place_and_apply(qtbot, case):
     np.testing.assert_allclose(pose.position, session.result.fit.poses[0].position)
     assert (scene.source.parent / "pose.json.bak").exists()
     assert "written:" in window.status.text()
+
+
+def test_apply_at_a_tracked_pose_stores_the_eq1_transform(qtbot, case):
+    sim, scene = case
+    target = look_at(sim.poses[0].position + [0.05, 0.1, 0.25], [0.2, 0.0, 0.3])
+    window = RegisterWindow(scene, "main", body_pose=lambda: target)
+    qtbot.addWidget(window)
+    _place_all(window.session, sim)
+    window.apply()
+    out = scene.source.parent / "registration-main"
+    offset = load_pose(out / "register.target_to_projector.json")
+    again = projector_from_target(target, offset)  # eq. 2 from the tracked target: the registered pose
+    np.testing.assert_allclose(again.position, window.session.result.fit.poses[0].position, atol=1e-9)
+    report = json.loads((out / "report.json").read_text())
+    assert report["files"][0]["target_to_projector"] == "register.target_to_projector.json"
+    assert "eq. 1" in window.status.text()
+
+
+def test_register_from_the_app_without_fiducials_reports_why(qtbot):
+    from test_gui_models import FakeStation, fake_split
+
+    from gui.app import MainWindow
+
+    w = MainWindow(station_factory=lambda path: FakeStation(path), split_solver=fake_split)
+    qtbot.addWidget(w)
+    w.open_scene("fake/scene.toml")
+    qtbot.waitUntil(lambda: w.model.scene is not None and w.tabs.count() == 2, timeout=5000)
+    w.model.scene.fiducials = {}
+    errors = []
+    w.model.events.error.connect(errors.append)
+    w._register()
+    assert errors and "cannot register" in errors[0] and "fiducials" in errors[0]
+    assert not w.findChildren(RegisterWindow)
+    assert w._tracked_target("left") is None  # no tracking receiver running
+    w.close()
