@@ -24,6 +24,8 @@ from pathlib import Path
 from colorstation.errors import RegistrationError
 
 DEFAULT_PLACING_NOISE_PX = 0.4
+# A points file's fiducial further than this from the scene's [fiducials] entry of that name is reported.
+FIDUCIAL_MISMATCH_M = 0.001
 
 
 def register(subparsers) -> None:
@@ -97,6 +99,8 @@ def run(args) -> int:
         sets = [read_points(p) for p in args.points]
     for w in caught:
         print(f"colorstation register: warning: {w.message}", file=sys.stderr)
+    for line in fiducial_mismatches(sets, scene.fiducials, scene.units_scale):
+        print(f"colorstation register: warning: {line}", file=sys.stderr)
     bodies = [load_pose(p) for p in args.body_pose]
     reg = robust_register(
         sets,
@@ -140,3 +144,20 @@ def run(args) -> int:
         )
     print(f"report → {args.out / 'report.json'}, {args.out / 'registration.html'}")
     return 0
+
+
+def fiducial_mismatches(sets, fiducials, units_scale: float) -> list[str]:
+    """Lines naming points whose x, y, z disagree with the scene's ``[fiducials]`` entry of the same name."""
+    import numpy as np
+
+    lines = []
+    for s in sets:
+        for name, xyz in zip(s.names, s.xyz, strict=True):
+            if name in fiducials:
+                off = float(np.linalg.norm(xyz - fiducials[name])) * units_scale
+                if off > FIDUCIAL_MISMATCH_M:
+                    lines.append(
+                        f"{s.source}: {name} is {off * 1000:.1f} mm from the scene's fiducials.{name}; "
+                        "the points file's x, y, z are used"
+                    )
+    return lines

@@ -125,3 +125,24 @@ def test_scene_fiducial_of_wrong_length_is_named(case, tmp_path):
     (tmp_path / "scene.toml").write_text(text)
     with pytest.raises(SceneError, match="fiducials.broken.*3 numbers"):
         load_scene(tmp_path / "scene.toml", require_measurements=False)
+
+
+def test_a_point_that_disagrees_with_the_scene_fiducial_is_reported(case, tmp_path, capsys):
+    sim, files = case
+    text = files["points"][0].read_text().splitlines()
+    name, u, v, x, y, z = text[1].split(",")
+    text[1] = ",".join([name, u, v, f"{float(x) + 0.004:.6f}", y, z])
+    moved = tmp_path / "pose1.csv"
+    moved.write_text("\n".join(text) + "\n")
+    argv = [
+        "register",
+        str(files["scene"]),
+        "--projector",
+        "main",
+        "--points",
+        str(moved),
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    assert main(argv) == 0
+    assert f"{moved}: {name} is 4.0 mm from the scene's fiducials.{name}" in capsys.readouterr().err
