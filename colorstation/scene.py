@@ -8,6 +8,7 @@ is half-loaded.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
 from colorstation.io.spectrum_files import read_spectrum
 from colorstation.io.ti3 import SpectralLUT, load_lut
 from colorstation.poses import Pose, load_pose
+from colorstation.schema import limits
 from colorstation.schema.keys import warn_unknown_keys
 from colorstation.spectra import check_reflectance
 
@@ -192,14 +194,32 @@ class _Reader:
             )
         return value
 
-    def file(self, data: dict, key: str, name: str) -> Path:
+    def file(self, data: dict, key: str, name: str, max_bytes: int = limits.MAX_TEXT_BYTES) -> Path:
+        """The existing file ``data[name]`` names (relative to the scene), at most ``max_bytes`` long."""
         value = self.get(data, key, name, str, "a file path (relative to the scene file)")
-        path = (self.base / value).resolve()
-        if not path.is_file():
-            raise self.error(f"{key}.{name}", f"file not found: {path}", "an existing file")
+        try:
+            path = (self.base / value).resolve(strict=True)
+            problem = None if path.is_file() else "not a file (a directory?)"
+            problem = problem or limits.size_problem(path, max_bytes)
+        except FileNotFoundError:
+            raise self.error(f"{key}.{name}", f"file not found: {self.base / value}", "an existing file") from None
+        except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
+            loop = isinstance(exc, RuntimeError) or getattr(exc, "errno", None) == 40
+            why = "a loop of symbolic links" if loop else (getattr(exc, "strerror", None) or str(exc))
+            raise self.error(f"{key}.{name}", f"{self.base / value}: {why}", "an existing file") from None
+        if problem:
+            raise self.error(f"{key}.{name}", f"{path}: {problem}", "an existing file of a sensible size")
         return path
 
-    def wrap(self, key: str, exc: ColorstationError) -> SceneError:
+    def wrap(self, key: str, exc: ColorstationError, path: Path | None = None) -> SceneError:
+        """``exc`` as an error of this scene's ``key``. A file outside the scene's folder may be
+        anyone's (``../../etc/passwd``): its error says that it is not readable, where (a line
+        number) and what was expected, but not the reader's message, which may quote its contents."""
+        if path is not None and not path.is_relative_to(self.base):
+            line = exc.key if exc.key and re.fullmatch(r"line \d+", exc.key) else None
+            where = f" at {line}" if line else ""
+            message = f"{path}: cannot be read{where} (contents not shown: the file is outside the scene's folder)"
+            return SceneError(message, file=self.path, key=key, expected=exc.expected)
         return SceneError(str(exc), file=self.path, key=key)
 
     def reflectance(self, data: dict, key: str, name: str = "reflectance") -> np.ndarray:
@@ -207,7 +227,7 @@ class _Reader:
         try:
             return check_reflectance(read_spectrum(path, "reflectance")).resampled()
         except ColorstationError as exc:
-            raise self.wrap(f"{key}.{name}", exc) from None
+            raise self.wrap(f"{key}.{name}", exc, path) from None
 
     def pose(self, data: dict, key: str, name: str, required=True) -> Pose | None:
         if name not in data and not required:
@@ -216,7 +236,7 @@ class _Reader:
         try:
             return load_pose(path)
         except ColorstationError as exc:
-            raise self.wrap(f"{key}.{name}", exc) from None
+            raise self.wrap(f"{key}.{name}", exc, path) from None
 
 
 def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
@@ -226,13 +246,22 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     file does not exist yet (their ``lut`` is None): the scene a LUT
     measurement session is set up from, before the first measurement.
     """
-    path = Path(path).resolve()
+    expected = "a scene TOML file"
     try:
+        path = Path(path).resolve(strict=True)
+        if path.is_dir():
+            raise SceneError("is a directory", file=path, expected=f"{expected}, e.g. {path / 'scene.toml'}")
+        too_big = limits.size_problem(path, limits.MAX_TEXT_BYTES)
+        if too_big:
+            raise SceneError(too_big, file=path, expected=expected)
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise SceneError("file not found", file=path, expected="a scene TOML file") from None
+        raise SceneError("file not found", file=path, expected=expected) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SceneError(f"not valid TOML: {exc}", file=path) from None
+    except (OSError, RuntimeError) as exc:  # a symlink loop, no permission
+        why = "a loop of symbolic links" if isinstance(exc, RuntimeError) or exc.errno == 40 else exc.strerror
+        raise SceneError(f"cannot be read: {why}", file=path, expected=expected) from None
     r = _Reader(path)
     warn_unknown_keys(data, path)  # through the warnings module: every command prints them, once
     version = r.get(data, "", "schema_version", int, "an integer", SCHEMA_VERSION)
@@ -248,11 +277,11 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
         raise r.wrap("observer", exc) from None
 
     mesh_table = r.table(data.get("mesh"), "mesh")
-    mesh_path = r.file(mesh_table, "mesh", "path")
+    mesh_path = r.file(mesh_table, "mesh", "path", limits.MAX_MESH_BYTES)
     try:
         mesh = load_mesh(mesh_path)
     except ColorstationError as exc:
-        raise r.wrap("mesh.path", exc) from None
+        raise r.wrap("mesh.path", exc, mesh_path) from None
 
     materials, names, face_material, warnings = _materials(r, data, mesh)
     ambient = _ambient(r, data)
@@ -347,7 +376,7 @@ def _ambient(r: _Reader, data: dict) -> AmbientSpec:
     try:
         E_up = read_spectrum(path, "irradiance").resampled()
     except ColorstationError as exc:
-        raise r.wrap("ambient.irradiance", exc) from None
+        raise r.wrap("ambient.irradiance", exc, path) from None
     if np.any(E_up < 0):
         raise r.error("ambient.irradiance", "negative irradiance", "irradiance ≥ 0 in W m⁻² nm⁻¹")
     up = r.vector(table, "ambient", "up", 3, (0.0, 0.0, 1.0))
@@ -371,10 +400,11 @@ def _white_source(r: _Reader, table: dict, name: str, ambient: AmbientSpec):
             )
         return Spectrum(WAVELENGTHS, ambient.irradiance, "irradiance", "room"), "room light"
     if value.lower().endswith((".csv", ".txt", ".ti3", ".cgats")):
+        spd_path = r.file(table, "design", name)
         try:
-            return read_spectrum(r.file(table, "design", name), "relative"), None
+            return read_spectrum(spd_path, "relative"), None
         except ColorstationError as exc:
-            raise r.wrap(f"design.{name}", exc) from None
+            raise r.wrap(f"design.{name}", exc, spd_path) from None
     return value, None
 
 
@@ -386,6 +416,12 @@ def _design(r: _Reader, data: dict, observer: str, ambient: AmbientSpec) -> Desi
     illuminance = (
         None if room and "illuminance" not in table else r.number(table, "design", "illuminance", positive=True)
     )
+    if illuminance is not None and illuminance > limits.MAX_ILLUMINANCE:
+        raise r.error(
+            "design.illuminance",
+            f"{illuminance:g} lx is brighter than direct sunlight",
+            f"lux on the surface, at most {limits.MAX_ILLUMINANCE:g} (a review light: 500-2000)",
+        )
     override = r.vector(table, "design", "reference_white", 3) if "reference_white" in table else None
     adapt_to = _white_source(r, table, "adaptation", ambient)[0] if "adaptation" in table else None
     try:
@@ -400,19 +436,28 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
     resolution = r.vector(spec, key, "resolution", 2)
     if np.any(resolution < 1) or np.any(resolution != np.round(resolution)):
         raise r.error(f"{key}.resolution", f"invalid {resolution.tolist()}", "[width, height] positive integers")
+    too_big = limits.resolution_problem(int(resolution[0]), int(resolution[1]))
+    if too_big:  # every solve allocates a few dozen bytes per pixel: refuse before it tries
+        raise r.error(
+            f"{key}.resolution",
+            too_big,
+            f"a projector's resolution, at most {limits.MAX_SIDE} per side and {limits.MAX_PIXELS / 1e6:.0f} M pixels",
+        )
     intr = r.table(spec.get("intrinsics"), f"{key}.intrinsics")
     fx, fy = (r.number(intr, f"{key}.intrinsics", k, positive=True) for k in ("fx", "fy"))
     cx, cy = (r.number(intr, f"{key}.intrinsics", k) for k in ("cx", "cy"))
+    limits.check_intrinsics(r.error, f"{key}.intrinsics", resolution, (fx, fy), (cx, cy))
     distortion = r.vector(spec, key, "distortion", 5, (0.0,) * 5)
     intrinsics = Intrinsics(int(resolution[0]), int(resolution[1]), fx, fy, cx, cy, tuple(distortion))
     lut = None
     declared = r.get(spec, key, "measurement", str, "a .ti3 file path (relative to the scene file)")
     if require_measurement or (r.base / declared).is_file():
-        lut_path = r.file(spec, key, "measurement")
+        lut_path = r.file(spec, key, "measurement", limits.MAX_LUT_BYTES)
         try:
             lut = load_lut(lut_path)
         except ColorstationError as exc:
-            raise r.wrap(f"{key}.measurement", exc) from None
+            raise r.wrap(f"{key}.measurement", exc, lut_path) from None
+        limits.check_black_below_white(r.error, f"{key}.measurement", lut.XYZ[..., 1])
     surface = None
     if "measurement_surface" in spec:
         s = r.table(spec["measurement_surface"], f"{key}.measurement_surface")
@@ -426,6 +471,8 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
     if "tracking" in spec:
         t = r.table(spec["tracking"], f"{key}.tracking")
         body = r.get(t, f"{key}.tracking", "body", int, "an integer body id")
+        if not 0 <= body <= limits.MAX_BODY_ID:
+            raise r.error(f"{key}.tracking.body", f"body id {body}", "the 0-based id of the body in the 6d line, ≥ 0")
         tracking = TrackingSpec(body, r.pose(t, f"{key}.tracking", "target_to_projector"))
     return ProjectorSpec(name, intrinsics, lut, r.pose(spec, key, "pose"), measurement_pose, surface, tracking)
 
@@ -433,6 +480,9 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
 def _variant(r: _Reader, name: str, spec, materials: dict) -> dict[str, DesiredColour]:
     key = f"variants.{name}"
     spec = r.table(spec, key)
+    if not spec:  # it would solve to an image of NaN: nothing on the object is wanted
+        example = next(iter(materials))
+        raise r.error(key, "no material colour given", f"a colour per material, e.g. {example} = {{ lab = [L, a, b] }}")
     out = {}
     for material, colour in spec.items():
         k = f"{key}.{material}"
@@ -446,5 +496,7 @@ def _variant(r: _Reader, name: str, spec, materials: dict) -> dict[str, DesiredC
         value = r.reflectance(colour, k) if kind == "reflectance" else r.vector(colour, k, kind, 3)
         if kind == "xyz" and np.any(value < 0):
             raise r.error(f"{k}.xyz", "negative tristimulus value", "absolute XYZ ≥ 0 in cd/m²")
+        if kind == "lab":
+            limits.check_lab(r.error, f"{k}.lab", value)
         out[material] = DesiredColour(kind, value)
     return out
