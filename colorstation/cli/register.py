@@ -63,13 +63,28 @@ def register(subparsers) -> None:
         metavar="T.json",
         help="tracked target pose while placing the matching --points file: writes the eq. 1 transform",
     )
+    p.add_argument(
+        "--check",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="C.csv",
+        help="placements at check points, not fitted, at the pose of the matching --points file: "
+        "their residuals go into the report (Table 2)",
+    )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder for the pose, lens and report files")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from colorstation.poses import load_pose
-    from colorstation.register.files import body_offsets, intrinsics_dict, report_dict, write_outputs
+    from colorstation.register.files import (
+        body_offsets,
+        check_residuals,
+        intrinsics_dict,
+        report_dict,
+        write_outputs,
+    )
     from colorstation.register.points import PointsWarning, read_points
     from colorstation.register.robust import register as robust_register
     from colorstation.scene import load_scene
@@ -94,12 +109,19 @@ def run(args) -> int:
             key="--body-pose",
             expected="at most one per --points file, in the same order",
         )
+    if len(args.check) > len(args.points):
+        raise RegistrationError(
+            f"{len(args.check)} check files for {len(args.points)} points files",
+            key="--check",
+            expected="at most one per --points file, in the same order",
+        )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PointsWarning)
         sets = [read_points(p) for p in args.points]
+        checks = [read_points(p) for p in args.check]
     for w in caught:
         print(f"colorstation register: warning: {w.message}", file=sys.stderr)
-    for line in fiducial_mismatches(sets, scene.fiducials, scene.units_scale):
+    for line in fiducial_mismatches(sets + checks, scene.fiducials, scene.units_scale):
         print(f"colorstation register: warning: {line}", file=sys.stderr)
     bodies = [load_pose(p) for p in args.body_pose]
     reg = robust_register(
@@ -124,6 +146,8 @@ def run(args) -> int:
         poses={s.label: f"{s.label}.pose.json" for s in sets},
         offsets={label: f"{label}.target_to_projector.json" for label in offsets},
     )
+    if checks:
+        outputs["report.json"]["checks"] = check_residuals(reg, sets, checks, scene.units_scale)
     outputs["registration.html"] = render_registration_html(
         registration_section(outputs["report.json"], str(args.out / "report.json"))
     )

@@ -131,6 +131,32 @@ def write_outputs(out: Path, files: dict[str, object]) -> list[Path]:
     return [final for _, final in staged]
 
 
+def check_residuals(reg: Registration, sets: list[PointSet], checks: list[PointSet], units_scale: float) -> list[dict]:
+    """Placements at check points, not fitted (the paper's Table 2 method), against the fit.
+
+    ``checks[i]`` was placed at the pose of ``sets[i]``; returns per point ``file`` (the pose's
+    label), ``check`` (the check file's label), ``name``, ``reprojection_px``, ``reprojection_mm``.
+    """
+    from colorstation.geometry.camera import project_points
+
+    rows = []
+    focal = 0.5 * (reg.fit.intrinsics.fx + reg.fit.intrinsics.fy)
+    for s, c, pose in zip(sets, checks, reg.fit.poses, strict=False):
+        uv, depth = project_points(reg.fit.intrinsics, pose, c.xyz)
+        px = np.hypot(*(c.uv - uv).T)
+        for name, e, z in zip(c.names, px, depth, strict=True):
+            rows.append(
+                {
+                    "file": s.label,
+                    "check": c.label,
+                    "name": name,
+                    "reprojection_px": float(e),
+                    "reprojection_mm": float(e * z / focal * units_scale * MM_PER_M),
+                }
+            )
+    return rows
+
+
 def body_offsets(reg: Registration, sets: list[PointSet], body_poses: list[Pose]) -> dict[str, Pose]:
     """Eq. 1 per points file that has a tracked body pose (in ``--points`` order)."""
     return {s.label: target_to_projector(p, b) for s, p, b in zip(sets, reg.fit.poses, body_poses, strict=False)}

@@ -29,8 +29,10 @@ def registration_section(report: dict, source: str = "") -> dict:
     """The section's data from a registration ``report.json`` object.
 
     Returns ``{"source", "projector", "lens_terms_fitted", "noise_px", "files": [{"file", "px", "mm",
-    "misplaced"}], "points": [{"file", "name", "used", "px", "mm", "leave_one_out_px"}]}``; ``px`` and
-    ``mm`` are statistics (count, mean, std, max) over the points used.
+    "check_px", "check_mm", "misplaced"}], "points": [{"file", "name", "used", "px", "mm",
+    "leave_one_out_px"}], "checks": [{"file", "name", "px", "mm"}]}``; ``px`` and ``mm`` are
+    statistics (count, mean, std, max) over the points used, ``check_*`` over the check points
+    placed but not fitted (``colorstation register --check``).
     """
     try:
         points = [
@@ -51,14 +53,29 @@ def registration_section(report: dict, source: str = "") -> dict:
             key="points",
             expected='{"points": [{"file", "name", "reprojection_px", "used"}, …]} from colorstation register',
         ) from None
+    try:
+        checks = [
+            {"file": c["file"], "name": c["name"], "px": float(c["reprojection_px"]), "mm": float(c["reprojection_mm"])}
+            for c in report.get("checks", [])
+        ]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValidationError(
+            f"not a registration report: {exc}",
+            file=source or None,
+            key="checks",
+            expected='[{"file", "name", "reprojection_px", "reprojection_mm"}, …]',
+        ) from None
     files = []
     for label in dict.fromkeys(p["file"] for p in points):
         used = [p for p in points if p["file"] == label and p["used"]]
+        checked = [c for c in checks if c["file"] == label]
         files.append(
             {
                 "file": label,
                 "px": _stats([p["px"] for p in used]),
                 "mm": _stats([p["mm"] for p in used if p["mm"] is not None]),
+                "check_px": _stats([c["px"] for c in checked]),
+                "check_mm": _stats([c["mm"] for c in checked]),
                 "misplaced": [p["name"] for p in points if p["file"] == label and not p["used"]],
             }
         )
@@ -69,6 +86,7 @@ def registration_section(report: dict, source: str = "") -> dict:
         "noise_px": report.get("noise_px"),
         "files": files,
         "points": points,
+        "checks": checks,
     }
 
 

@@ -146,3 +146,21 @@ def test_a_point_that_disagrees_with_the_scene_fiducial_is_reported(case, tmp_pa
     ]
     assert main(argv) == 0
     assert f"{moved}: {name} is 4.0 mm from the scene's fiducials.{name}" in capsys.readouterr().err
+
+
+def test_check_placements_are_reported_not_fitted(case, tmp_path):
+    from colorstation.geometry.camera import project_points
+    from colorstation.register.points import write_points
+
+    sim, files = case
+    xyz, _ = sim.checks[0]
+    uv, _ = project_points(sim.lens, sim.poses[0], xyz[:8])
+    write_points(tmp_path / "check1.csv", [f"c{k}" for k in range(8)], uv, xyz[:8])
+    assert _register(case, tmp_path / "out", "--solve-intrinsics", "--check", str(tmp_path / "check1.csv")) == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    checks = report["checks"]
+    assert [c["name"] for c in checks] == [f"c{k}" for k in range(8)] and {c["file"] for c in checks} == {"pose1"}
+    assert all(c["reprojection_mm"] < 2.0 for c in checks)  # exact placements: only the fit's error remains
+    assert all(p["name"][0] == "f" for p in report["points"])  # not fitted
+    html = (tmp_path / "out" / "registration.html").read_text()
+    assert "Check points" in html
