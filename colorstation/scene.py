@@ -9,7 +9,6 @@ is half-loaded.
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
 from colorstation.io.spectrum_files import read_spectrum
 from colorstation.io.ti3 import SpectralLUT, load_lut
+from colorstation.io.toml_file import read_toml
 from colorstation.poses import Pose, load_pose
 from colorstation.schema import limits
 from colorstation.schema.keys import warn_unknown_keys
@@ -246,22 +246,7 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     file does not exist yet (their ``lut`` is None): the scene a LUT
     measurement session is set up from, before the first measurement.
     """
-    expected = "a scene TOML file"
-    try:
-        path = Path(path).resolve(strict=True)
-        if path.is_dir():
-            raise SceneError("is a directory", file=path, expected=f"{expected}, e.g. {path / 'scene.toml'}")
-        too_big = limits.size_problem(path, limits.MAX_TEXT_BYTES)
-        if too_big:
-            raise SceneError(too_big, file=path, expected=expected)
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SceneError("file not found", file=path, expected=expected) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SceneError(f"not valid TOML: {exc}", file=path) from None
-    except (OSError, RuntimeError) as exc:  # a symlink loop, no permission
-        why = "a loop of symbolic links" if isinstance(exc, RuntimeError) or exc.errno == 40 else exc.strerror
-        raise SceneError(f"cannot be read: {why}", file=path, expected=expected) from None
+    path, data = read_toml(path, lambda p: limits.size_problem(p, limits.MAX_TEXT_BYTES))
     r = _Reader(path)
     warn_unknown_keys(data, path)  # through the warnings module: every command prints them, once
     version = r.get(data, "", "schema_version", int, "an integer", SCHEMA_VERSION)

@@ -29,7 +29,7 @@ from PyQt6.QtWidgets import (
 )
 
 from colorstation.errors import ColorstationError
-from colorstation.instruments.base import MODELS
+from colorstation.instruments.models import MODELS
 from gui.model.pose_sources import PoseFeeds
 from gui.model.review import KINDS, DisplaySettings, StationModel
 from gui.outputs.windows import OutputsPanel

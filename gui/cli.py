@@ -109,7 +109,7 @@ def register(subparsers) -> None:
 
 
 def add_measure_arguments(parser) -> None:
-    from colorstation.instruments.base import MODELS
+    from colorstation.instruments.models import MODELS
 
     grid = parser.add_mutually_exclusive_group(required=True)
     grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
@@ -127,7 +127,7 @@ def add_measure_arguments(parser) -> None:
 
 def add_validate_arguments(parser) -> None:
     from colorstation.cli.instrument import add_connection_arguments
-    from colorstation.instruments.base import MODELS
+    from colorstation.instruments.models import MODELS
 
     parser.add_argument("scene", metavar="SCENE", help="scene TOML")
     parser.add_argument("--variant", required=True, help="variant to validate")

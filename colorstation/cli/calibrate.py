@@ -17,10 +17,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
-
 from colorstation.errors import TrackingError
-from colorstation.poses import load_pose, save_pose, target_to_projector
 
 
 def register(subparsers) -> None:
@@ -54,6 +51,10 @@ def register(subparsers) -> None:
 
 def run_target(args) -> int:
     """Load and validate both poses, apply eq. 1, write ``--out``, print a summary."""
+    import numpy as np
+
+    from colorstation.poses import load_pose, save_pose, target_to_projector
+
     out = Path(args.out)
     if out.resolve() in (Path(args.projector_pose).resolve(), Path(args.target_pose).resolve()):
         raise TrackingError("output would overwrite an input pose", file=out, key="--out", expected="a new file")

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from colorstation.instruments.base import MODELS
+from colorstation.instruments.models import MODELS
 
 FAULTS = ("timeout", "garbage", "short", "error", "disconnect", "mute")
 
@@ -112,7 +112,7 @@ def format_reading(reading) -> str:
 
 
 def _read(args) -> int:
-    from colorstation.instruments.base import open_instrument
+    from colorstation.instruments.models import open_instrument
 
     instrument = open_instrument(args.model, args.port, timeout_s=args.timeout, **driver_options(args.model, args))
     with instrument:

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
-from colorstation.instruments.base import MODELS
+from colorstation.instruments.models import MODELS
 
 SIMULATED_DEFAULT = "pr655"  # the instrument --simulate measures with when none is named
 
@@ -96,6 +96,9 @@ def _scene_context(args):
 
     name, pixel, surface, scene_path = args.projector or "projector", None, None, ""
     if args.scene:
+        from colorstation.io.toml_file import preflight_scene
+
+        preflight_scene(args.scene)  # answered before the engine is imported
         from colorstation.scene import load_scene
         from colorstation.simulate.measure import Surface
 
@@ -133,7 +136,7 @@ def _scene_context(args):
 def _lut(args) -> int:
     from colorstation.cli.instrument import driver_options
     from colorstation.errors import MeasurementError
-    from colorstation.instruments.base import open_instrument
+    from colorstation.instruments.models import open_instrument
     from colorstation.measure.plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
     from colorstation.measure.session import MeasurementSession
 

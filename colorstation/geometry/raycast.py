@@ -13,8 +13,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from embreex import rtcore_scene
-from embreex.mesh_construction import TriangleMesh
 
 from colorstation.errors import SceneError
 from colorstation.geometry.mesh import Mesh
@@ -167,6 +165,9 @@ class EmbreeCaster(_Caster):
     """
 
     def __init__(self, mesh: Mesh, threads: int | None = None):
+        from embreex import rtcore_scene  # imported here: the default raster caster needs no Embree
+        from embreex.mesh_construction import TriangleMesh
+
         super().__init__(mesh)
         available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
         self.threads = max(1, threads or available)

@@ -1,21 +1,22 @@
-"""Typed readings, the instrument interface, the model registry and errors.
+"""Typed readings, the instrument interface and errors.
 
 Every driver returns a :class:`Reading`: the spectrum exactly as the
 instrument sent it (its own wavelength grid, values parsed digit for digit),
 absolute XYZ, a status and the raw reply. Drivers are found by model name
-through :data:`MODELS`; importing this module opens no port and imports no
-driver (each is imported when it is first asked for).
+through :data:`MODELS` (``instruments/models.py``, re-exported here);
+importing this module opens no port and imports no driver (each is imported
+when it is first asked for).
 """
 
 from __future__ import annotations
 
-import importlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from colorstation.errors import InstrumentError
+from colorstation.instruments.models import MODELS, ModelInfo, model_info, open_instrument
 
 
 class InstrumentTimeout(InstrumentError):
@@ -188,82 +189,15 @@ class Instrument(ABC):
         self.close()
 
 
-@dataclass(frozen=True)
-class ModelInfo:
-    """One entry of the registry: where the driver lives and what it is."""
-
-    name: str
-    label: str
-    module: str
-    cls: str
-    port_help: str
-
-
-MODELS: dict[str, ModelInfo] = {
-    info.name: info
-    for info in (
-        ModelInfo(
-            "pr655",
-            "Photo Research PR-655",
-            "colorstation.instruments.pr6xx",
-            "PR655",
-            "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3",
-        ),
-        ModelInfo(
-            "pr670",
-            "Photo Research PR-670",
-            "colorstation.instruments.pr6xx",
-            "PR670",
-            "serial device (USB CDC), e.g. /dev/ttyACM0 or COM3",
-        ),
-        ModelInfo(
-            "cs2000",
-            "Konica Minolta CS-2000/2000A",
-            "colorstation.instruments.cs2000",
-            "CS2000",
-            "serial device (USB virtual COM or RS-232C), e.g. /dev/ttyUSB0",
-        ),
-        ModelInfo(
-            "specbos",
-            "JETI specbos 1211",
-            "colorstation.instruments.specbos",
-            "Specbos",
-            "serial device (FTDI USB-serial), e.g. /dev/ttyUSB0",
-        ),
-        ModelInfo(
-            "spotread",
-            "ArgyllCMS spotread",
-            "colorstation.instruments.spotread",
-            "Spotread",
-            "spotread's port number from `spotread -?` (1, 2, …)",
-        ),
-    )
-}
-
-
-def model_info(model: str) -> ModelInfo:
-    """Registry entry of ``model``; InstrumentError naming the known models otherwise."""
-    try:
-        return MODELS[model]
-    except KeyError:
-        raise InstrumentError(f"unknown instrument model {model!r}", expected="one of " + ", ".join(MODELS)) from None
-
-
-def open_instrument(model: str, port: str, *, timeout_s: float | None = None, **options) -> Instrument:
-    """Create (not yet connect) the driver for ``model`` on ``port``.
-
-    Parameters
-    ----------
-    model : str
-        A key of :data:`MODELS`.
-    port : str
-        Serial device path or pyserial URL (spotread: its port number).
-    timeout_s : float, optional
-        Longest wait for a measurement reply, seconds (default: the model's).
-    **options
-        Driver keywords (e.g. ``char_gap_s`` for the PR-6xx, ``executable``
-        for spotread, ``baudrate``).
-    """
-    info = model_info(model)
-    cls = getattr(importlib.import_module(info.module), info.cls)
-    return cls(port, timeout_s=timeout_s, **options)
+__all__ = [
+    "Instrument",
+    "InstrumentDisconnected",
+    "InstrumentProtocolError",
+    "InstrumentReportedError",
+    "InstrumentTimeout",
+    "MODELS",
+    "ModelInfo",
+    "Reading",
+    "model_info",
+    "open_instrument",
+]
