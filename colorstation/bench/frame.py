@@ -36,9 +36,17 @@ def build_bench_scene(directory: Path) -> Path:
     # each original face becomes four consecutive faces
     groups2 = {name: (4 * idx[:, None] + np.arange(4)).ravel() for name, idx in groups.items()}
     write_obj(directory / "door_fine.obj", v2, n2, f2, groups2)
+    text = demo_scene_text().replace(json.dumps(str(DEMO / "door.obj")), '"door_fine.obj"')
+    path = directory / "scene.toml"
+    path.write_text(text)
+    return path
+
+
+def demo_scene_text() -> str:
+    """The demo scene TOML with every file it names as an absolute path (to be written anywhere)."""
     text = (DEMO / "scene.toml").read_text()
-    text = text.replace('path = "door.obj"', 'path = "door_fine.obj"')
     for rel in (
+        "door.obj",
         "../clay.csv",
         "../primer.csv",
         "../room_warm_dim.csv",
@@ -50,9 +58,7 @@ def build_bench_scene(directory: Path) -> Path:
         "target_to_projector.json",
     ):
         text = text.replace(f'"{rel}"', json.dumps(str((DEMO / rel).resolve())))
-    path = directory / "scene.toml"
-    path.write_text(text)
-    return path
+    return text
 
 
 def tune_lightness(station, variant: str, options) -> float:
@@ -131,11 +137,3 @@ def bench_frame(args) -> int:
         for k, v in result["stages_ms"].items():
             print(f"  {k:<12} {v:8.1f} ms")
     return 0
-
-
-def add_frame_arguments(parser) -> None:
-    parser.add_argument("--repeat", type=int, default=5, help="frames to time after one warm-up frame")
-    parser.add_argument("--variant", default="sand")
-    parser.add_argument("--out-of-gamut", default="nearest", choices=("black", "clip", "nearest"))
-    parser.add_argument("--backend", default="numba")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -15,6 +15,7 @@ import sys
 import warnings
 from importlib.metadata import entry_points
 
+from colorstation.cache.location import cache_dir_text
 from colorstation.errors import ColorstationError, SceneWarning
 
 _PYTHON_SHOWWARNING = warnings.showwarning
@@ -31,14 +32,22 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser, or with ``command`` (a built-in sub-command) only that one's.
+
+    Registering one sub-command skips importing the others and scanning the
+    installed packages' entry points, which is most of a call's start-up
+    before the command itself imports what it needs.
+    """
     parser = argparse.ArgumentParser(
         prog="colorstation",
         description="Colour-critical spatial augmented reality: compensate, measure, track, review.",
+        epilog=f"Kernels compile once and LUT set-up is cached in {cache_dir_text()} "
+        "($COLORSTATION_CACHE moves it); `colorstation bench startup` shows where start-up time goes.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in COMMAND_MODULES:
+    for name in (command,) if command in COMMAND_MODULES else COMMAND_MODULES:
         try:
             module = importlib.import_module(f"colorstation.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -46,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
+    if command in COMMAND_MODULES:
+        return parser
     for ep in entry_points(group="colorstation.commands"):
         try:
             register = ep.load()
@@ -71,7 +82,8 @@ def print_warnings(prog: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     print_warnings(f"colorstation {args.command}")
     try:

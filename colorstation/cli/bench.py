@@ -1,8 +1,10 @@
 """``colorstation bench``: throughput measurements.
 
 Sub-commands: ``invert`` (our inversion backends against the paper's
-Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``)
-and ``frame`` (one whole live frame, ``colorstation.bench.frame``).
+Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``),
+``nearest`` (the nearest fallback), ``frame`` (one whole live frame,
+``colorstation.bench.frame``) and ``startup`` (one CLI call against the
+import of its dependencies, ``colorstation.bench.startup``).
 """
 
 from __future__ import annotations
@@ -51,6 +53,22 @@ def _nearest(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frame(args: argparse.Namespace) -> int:
+    from colorstation.bench.frame import bench_frame
+
+    return bench_frame(args)
+
+
+def _startup(args: argparse.Namespace) -> int:
+    import json
+
+    from colorstation.bench.startup import format_report, run_startup_bench
+
+    report = run_startup_bench(args.scene, args.variant, args.rounds, args.cold, args.out_of_gamut)
+    print(json.dumps(report, indent=1) if args.json else format_report(report))
+    return 0
+
+
 def register(subparsers) -> None:
     """Add ``bench`` and its sub-commands to the top-level parser."""
     parser = subparsers.add_parser(
@@ -89,13 +107,29 @@ def register(subparsers) -> None:
     nearest.add_argument("--json", action="store_true", help="print the report as JSON")
     nearest.set_defaults(func=_nearest)
 
-    from colorstation.bench.frame import add_frame_arguments, bench_frame
-
     fp = sub.add_parser(
         "frame",
         help="one compensated frame end to end (ray casting to fallback)",
         description="The demo door subdivided to ~136k faces at 1400×1050, about 10 % "
         "of the pixels out of gamut, solved as the live station does.",
     )
-    add_frame_arguments(fp)
-    fp.set_defaults(func=bench_frame)
+    fp.add_argument("--repeat", type=int, default=5, help="frames to time after one warm-up frame")
+    fp.add_argument("--variant", default="sand")
+    fp.add_argument("--out-of-gamut", default="nearest", choices=("black", "clip", "nearest"))
+    fp.add_argument("--backend", default="numba")
+    fp.add_argument("--json", action="store_true", help="print one JSON object")
+    fp.set_defaults(func=_frame)
+    st = sub.add_parser(
+        "startup",
+        help="one CLI call's start-up, stage by stage, beside `import numpy, scipy, colour`",
+        description="Time `colorstation compensate` (whole call and stage by stage: imports, scene, "
+        "per-material set-up, TetraLUT.build, kernel loading, frame, files) against importing its "
+        "dependencies, in fresh processes, round by round.",
+    )
+    st.add_argument("--scene", help="scene TOML (default: the demo scene at 640×480)")
+    st.add_argument("--variant", default="sand", help="variant (default sand)")
+    st.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
+    st.add_argument("--rounds", type=_positive, default=3, help="rounds of peer, call and staged call (default 3)")
+    st.add_argument("--cold", action="store_true", help="first round with empty kernel and set-up caches")
+    st.add_argument("--json", action="store_true", help="print the report as JSON")
+    st.set_defaults(func=_startup)

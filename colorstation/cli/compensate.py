@@ -120,7 +120,13 @@ def solve_projectors(station, names, variant, options, poses) -> dict:
 
 
 def _run(args) -> int:
+    from colorstation.io.toml_file import read_toml
+
+    read_toml(args.scene)  # a missing file or a syntax error is answered before the engine is imported
+    from colorstation.cache.kernels import announce_compilation
     from colorstation.station import Station
+
+    announce_compilation()
 
     options = solve_options(args)
     poses = parse_pose_overrides(args.pose)

@@ -10,8 +10,11 @@ DEMO_SCENE = Path(__file__).resolve().parents[2] / "measurements" / "demo" / "sc
 
 
 def _run(args) -> int:
+    from colorstation.cache.kernels import announce_compilation
     from colorstation.errors import ColorstationError
     from colorstation.station import Station
+
+    announce_compilation()
 
     if not DEMO_SCENE.is_file():
         raise ColorstationError(

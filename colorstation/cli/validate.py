@@ -16,7 +16,7 @@ import argparse
 import sys
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
-from colorstation.instruments.base import MODELS
+from colorstation.instruments.models import MODELS
 
 
 def register(subparsers) -> None:
@@ -99,8 +99,12 @@ def _progress(point, reading, done: int, total: int) -> None:
 
 
 def _validate(args) -> int:
+    from colorstation.io.toml_file import read_toml
+
+    read_toml(args.scene)  # answered before the engine is imported
+    from colorstation.cache.kernels import announce_compilation
     from colorstation.cli.instrument import driver_options
-    from colorstation.instruments.base import open_instrument
+    from colorstation.instruments.models import open_instrument
     from colorstation.poses import load_pose
     from colorstation.station import Station
     from colorstation.validation.plan import SEED, ValidationError, parse_pixels
@@ -115,6 +119,7 @@ def _validate(args) -> int:
         from colorstation.validation.registration import load_registration_section
 
         registration = load_registration_section(args.registration)  # a bad file fails before measuring
+    announce_compilation()
     pixels = parse_pixels(args.pixels) if args.pixels is not None else None
     points = None if pixels is not None else (24 if args.points is None else args.points)
     station = Station(args.scene)

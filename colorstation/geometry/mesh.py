@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
+from colorstation.cache.store import cached_file
 from colorstation.errors import MeshError
 
 # A face is degenerate when |e1 × e2| (twice its area) is below this fraction of
@@ -163,15 +163,22 @@ def load_mesh(path: str | Path, scale: float = 1.0) -> Mesh:
     readers = {".obj": _read_obj, ".ply": _read_ply, ".stl": _read_scene, ".gltf": _read_scene, ".glb": _read_scene}
     if suffix not in readers:
         raise MeshError(f"unsupported mesh format '{suffix}'", file=path, expected="one of " + ", ".join(readers))
-    V, F, VN, groups, attrs = readers[suffix](path)
-    return mesh_from_arrays(
-        np.asarray(V, dtype=np.float64) * scale,
-        F,
-        vertex_normals=VN,
-        groups=groups,
-        face_attributes=attrs,
-        source=str(path),
-    )
+
+    def read() -> Mesh:
+        V, F, VN, groups, attrs = readers[suffix](path)
+        return mesh_from_arrays(
+            np.asarray(V, dtype=np.float64) * scale,
+            F,
+            vertex_normals=VN,
+            groups=groups,
+            face_attributes=attrs,
+            source=str(path),
+        )
+
+    if suffix == ".gltf":  # its buffers and images are other files: always read afresh
+        return read()
+    # parsing is seconds for a big OBJ; the parsed mesh is kept in the user cache, keyed by the file's bytes
+    return cached_file("mesh", path, read, cls=Mesh, code=(__name__,), inputs={"scale": float(scale)})
 
 
 def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarray:
@@ -331,6 +338,8 @@ def _split_by_normal(V, F, Ni, normals):
 
 def _read_ply(path: Path):
     """PLY via trimesh's decoder; faces rebuilt from the raw elements in file order."""
+    import trimesh.exchange.ply  # imported here: OBJ scenes never need trimesh (1–2 s of start-up)
+
     with open(path, "rb") as handle:
         kwargs = _load_trimesh(path, lambda: trimesh.exchange.ply.load_ply(handle))
     raw = kwargs.get("metadata", {}).get("_ply_raw", {})
@@ -380,6 +389,8 @@ def _ply_columns(element: dict) -> dict:
 
 def _read_scene(path: Path):
     """STL / glTF / GLB through a trimesh scene, every instance in world coordinates."""
+    import trimesh
+
     scene = _load_trimesh(path, lambda: trimesh.load_scene(str(path), process=False))
     graph = scene.graph
     instances = [

@@ -192,6 +192,23 @@ class TetraLUT:
             index=index,
         )
 
+    @classmethod
+    def cached_build(cls, nodes, XYZ) -> TetraLUT:
+        """:meth:`build` through the user cache (``colorstation.cache``): seconds saved per LUT and run.
+
+        Keyed by the nodes, the table and the source of the build's modules;
+        the result is the same object ``build`` returns (read-only arrays).
+        """
+        from colorstation.cache.store import cached
+
+        return cached(
+            "tetra",
+            {"nodes": tuple(nodes), "XYZ": np.asarray(XYZ, dtype=np.float64)},
+            lambda: cls.build(nodes, XYZ),
+            cls=cls,
+            code=(__name__, "colorstation.invert.binindex", "colorstation.invert.tolerances"),
+        )
+
 
 def _check_nodes(nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if len(nodes) != 3:

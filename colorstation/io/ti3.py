@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from colorstation.cache.store import cached_file
 from colorstation.colorimetry import DEFAULT_OBSERVER, cmfs, spectral_to_XYZ
 from colorstation.errors import MeasurementError
 from colorstation.io.cgats import CGATSTable, read_cgats
@@ -327,8 +328,25 @@ def load_lut(path: str | Path, observer: str = DEFAULT_OBSERVER) -> SpectralLUT:
         product (listed), NaN/inf or clearly negative spectra, a malformed
         ``MEASUREMENT_PIXEL``.
     """
-    source = str(path)
     cmfs(observer)  # reject an unknown observer before any work
+    # parsing is a second or more for a big LUT; the result is kept in the user cache, keyed by the file's bytes
+    return cached_file(
+        "lut", path, lambda: _read_lut(path, observer), cls=SpectralLUT, code=_CODE, inputs={"observer": observer}
+    )
+
+
+_CODE = (
+    __name__,
+    "colorstation.io.cgats",
+    "colorstation.io.cgats_spectra",
+    "colorstation.spectra",
+    "colorstation.colorimetry",
+)
+"""Modules whose source defines a parsed LUT (the cache's code version)."""
+
+
+def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
+    source = str(path)
     table = _lut_table(read_cgats(path), source)
     pct = table.columns(RGB_FIELDS)
     pct_nodes, index, counts = _grid(pct, table)

@@ -8,6 +8,7 @@ Per frame only the pose and the targets change.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -86,6 +87,7 @@ class ProjectorLUTs:
     """
 
     def __init__(self, scene: Scene, name: str, caster, linearize: bool = True):
+        t0 = time.perf_counter()
         self.scene = scene
         self.spec = scene.projectors[name]
         lut = self.spec.lut
@@ -96,15 +98,19 @@ class ProjectorLUTs:
         self.measured_XYZ = spectral_to_XYZ(lut.radiance, scene.observer) * self.calibration
         self.curves = ToneCurves.from_lut_Y(self.nodes, self.measured_XYZ[..., 1], linearize)
         self.materials: dict[str, MaterialLUT] = {}
+        tetra_s = 0.0
         for material in scene.material_names:
             m = scene.materials[material]
             XYZ = material_lut(self.L_c, m.reflectance, scene.observer, self.calibration)
+            t1 = time.perf_counter()
+            tetra = TetraLUT.cached_build(self.curves.u_nodes, XYZ)
+            tetra_s += time.perf_counter() - t1
             self.materials[material] = MaterialLUT(
-                material,
-                XYZ,
-                TetraLUT.build(self.curves.u_nodes, XYZ),
-                ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer),
+                material, XYZ, tetra, ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer)
             )
+        total_s = time.perf_counter() - t0
+        self.timings_ms = {"materials": 1e3 * (total_s - tetra_s), "tetra": 1e3 * tetra_s}
+        """Set-up time: transport and per-material LUTs (eq. 3–5), and TetraLUT.build or its cached copy."""
 
     @property
     def name(self) -> str:
@@ -116,7 +122,7 @@ class ProjectorLUTs:
     @cached_property
     def measured_tetra(self) -> TetraLUT:
         """The LUT as measured at pixel p (for ``--method none``)."""
-        return TetraLUT.build(self.curves.u_nodes, self.measured_XYZ)
+        return TetraLUT.cached_build(self.curves.u_nodes, self.measured_XYZ)
 
     @cached_property
     def material_areas(self) -> np.ndarray:

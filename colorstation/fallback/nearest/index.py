@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from colorstation.cache.store import cached
 from colorstation.colorimetry import XYZ_to_Lab
 from colorstation.errors import ColorstationError
 from colorstation.fallback.nearest.lab import residual_CIE2000_numpy
@@ -36,6 +37,16 @@ from colorstation.fallback.nearest.model import LOOKUP
 from colorstation.fallback.nearest.scan import spread_kernel
 from colorstation.invert.forward import forward
 
+_CODE = (
+    __name__,
+    "colorstation.fallback.nearest.lab",
+    "colorstation.fallback.nearest.model",
+    "colorstation.fallback.nearest.scan",
+    "colorstation.fallback.nearest.kernels",
+    "colorstation.invert.forward",
+    "colorstation.colorimetry",
+)
+"""Modules whose source defines the indices (the disk cache's code version)."""
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _CACHE_LOCK = threading.Lock()
 _BLOCK = 1 << 17
@@ -258,19 +269,22 @@ def nearest_index(tetra, XYZ_n) -> NearestIndex:
 
     Kept in a WeakKeyDictionary keyed by the TetraLUT, so it lives as long as the LUT does.
     """
-    return _cached(tetra, XYZ_n, "boundary", lambda: build_nearest_index(tetra, XYZ_n))
+    return _cached(tetra, XYZ_n, "boundary", lambda: build_nearest_index(tetra, XYZ_n), NearestIndex)
 
 
 def interior_index(tetra, XYZ_n) -> InteriorIndex:
     """The InteriorIndex of ``tetra`` for white ``XYZ_n`` (built on first use of ΔE00, kept like nearest_index)."""
     index = nearest_index(tetra, XYZ_n)
-    return _cached(tetra, XYZ_n, "interior", lambda: build_interior_index(tetra, index))
+    return _cached(tetra, XYZ_n, "interior", lambda: build_interior_index(tetra, index), InteriorIndex)
 
 
-def _cached(tetra, XYZ_n, kind: str, build):
-    key = (kind,) + tuple(float(x) for x in np.asarray(XYZ_n, dtype=np.float64))
+def _cached(tetra, XYZ_n, kind: str, build, cls):
+    """In memory per TetraLUT, and on disk (``colorstation.cache``) across runs."""
+    XYZ_n = np.asarray(XYZ_n, dtype=np.float64)
+    key = (kind,) + tuple(float(x) for x in XYZ_n)
     with _CACHE_LOCK:
         per_lut = _CACHE.setdefault(tetra, {})
         if key not in per_lut:
-            per_lut[key] = build()
+            inputs = {"nodes": tetra.nodes, "XYZ": tetra.XYZ, "XYZ_n": XYZ_n}
+            per_lut[key] = cached(f"nearest-{kind}", inputs, build, cls=cls, code=_CODE)
         return per_lut[key]
