@@ -120,9 +120,9 @@ def solve_projectors(station, names, variant, options, poses) -> dict:
 
 
 def _run(args) -> int:
-    from colorstation.io.toml_file import read_toml
+    from colorstation.io.toml_file import preflight_scene
 
-    read_toml(args.scene)  # a missing file or a syntax error is answered before the engine is imported
+    preflight_scene(args.scene)  # a missing file or a syntax error is answered before the engine is imported
     from colorstation.cache.kernels import announce_compilation
     from colorstation.station import Station
 

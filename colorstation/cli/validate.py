@@ -99,9 +99,9 @@ def _progress(point, reading, done: int, total: int) -> None:
 
 
 def _validate(args) -> int:
-    from colorstation.io.toml_file import read_toml
+    from colorstation.io.toml_file import preflight_scene
 
-    read_toml(args.scene)  # answered before the engine is imported
+    preflight_scene(args.scene)  # answered before the engine is imported
     from colorstation.cache.kernels import announce_compilation
     from colorstation.cli.instrument import driver_options
     from colorstation.instruments.models import open_instrument
