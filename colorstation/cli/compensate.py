@@ -64,7 +64,7 @@ def parse_pose_overrides(items: list[str]) -> dict:
 
 def run_compensation(station, variant, projectors, poses, options, out_dir, quiet=False) -> dict:
     """Solve and write the outputs of ``projectors``; returns the stats written."""
-    from colorstation.io.outputs import write_projector_outputs, write_stats
+    from colorstation.io.outputs import OutputSet
 
     t0 = time.perf_counter()
     scene = station.scene
@@ -87,15 +87,16 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
         "prepare_ms": load_ms,
         "projectors": {},
     }
-    for frame in frames.values():
-        t1 = time.perf_counter()
-        write_projector_outputs(out_dir, frame)
-        frame.timings_ms["write"] = (time.perf_counter() - t1) * 1e3
-        stats["projectors"][frame.name] = frame.stats()
-        for warning in frame.warnings:
-            if not quiet:
-                print(f"warning: {frame.name}: {warning}", file=sys.stderr)
-    write_stats(out_dir, stats)
+    with OutputSet(out_dir) as out:  # all projectors' files or none: never a mixed set
+        for frame in frames.values():
+            t1 = time.perf_counter()
+            out.write_projector(frame)
+            frame.timings_ms["write"] = (time.perf_counter() - t1) * 1e3
+            stats["projectors"][frame.name] = frame.stats()
+            for warning in frame.warnings:
+                if not quiet:
+                    print(f"warning: {frame.name}: {warning}", file=sys.stderr)
+        out.write_stats(stats)
     return stats
 
 

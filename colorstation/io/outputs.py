@@ -4,14 +4,16 @@ Per projector NAME in DIR: ``NAME.rgb.npy`` (float32 (h, w, 3), NaN off the
 object), ``NAME.rgb.png`` (16-bit RGB, 0 where NaN), ``NAME.mask.png``
 (uint8 classes), ``NAME.de.npy`` (float32 predicted ΔE); ``stats.json`` for
 all. Files are written to a temporary name and renamed, so a reader never
-sees a half-written file.
+sees a half-written file; :class:`OutputSet` writes a run's files as a set.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import struct
+import tempfile
 import zlib
 from pathlib import Path
 
@@ -85,6 +87,92 @@ def write_stats(directory: str | Path, stats: dict) -> Path:
     path = Path(directory) / "stats.json"
     _atomic_write(path, (json.dumps(stats, indent=2, allow_nan=False, default=_jsonable) + "\n").encode())
     return path
+
+
+SUFFIXES = (".rgb.npy", ".rgb.png", ".mask.png", ".de.npy")
+
+
+class OutputSet:
+    """A compensation run's files, written as one set::
+
+        with OutputSet(directory) as out:
+            for frame in frames:
+                out.write_projector(frame)
+            out.write_stats(stats)
+
+    Every file is first written into a staging folder inside ``directory``; if anything
+    fails before the block ends (a solve error, a full disk) the staging folder is removed
+    and ``directory`` keeps the previous set untouched. When the block ends the files move
+    in by rename: ``stats.json`` goes first (a folder without it holds no complete set),
+    then the projectors' files, then the new ``stats.json``, which lists the set's files
+    (``"files"``) and is the mark of a complete set. Files of the previous set that the new
+    one does not replace (another projector's) are removed, so no mixed set is left; other
+    files in ``directory`` are not touched.
+    """
+
+    def __init__(self, directory: str | Path):
+        self.directory = Path(directory)
+        self._stats: dict | None = None
+        self._files: list[str] = []
+        self._staging: Path | None = None
+
+    def __enter__(self) -> OutputSet:
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            self._staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=self.directory))
+        except OSError as exc:
+            raise ColorstationError(f"cannot create output directory: {exc}", file=self.directory) from None
+        return self
+
+    def write_projector(self, frame) -> None:
+        """Stage one :class:`~colorstation.solve.frame.ProjectorFrame`'s four files."""
+        self._files += [p.name for p in write_projector_outputs(self._staging, frame)]
+
+    def write_stats(self, stats: dict) -> None:
+        """Stage ``stats.json``; it is written, with the ``files`` of the set, when the block ends."""
+        self._stats = stats
+
+    def __exit__(self, kind, value, traceback) -> None:
+        try:
+            if kind is None:
+                self._commit()
+        finally:
+            shutil.rmtree(self._staging, ignore_errors=True)
+
+    def _commit(self) -> None:
+        stats_path = self.directory / "stats.json"
+        previous = _set_files(stats_path)
+        try:
+            write_stats(self._staging, {**(self._stats or {}), "files": sorted(self._files)})
+            stats_path.unlink(missing_ok=True)
+            for name in self._files:
+                os.replace(self._staging / name, self.directory / name)
+            for name in previous - set(self._files):
+                (self.directory / name).unlink(missing_ok=True)
+            os.replace(self._staging / "stats.json", stats_path)
+        except OSError as exc:
+            raise ColorstationError(
+                f"cannot move the outputs into place: {exc}",
+                file=self.directory,
+                expected="a writable output directory (without stats.json it holds no complete set)",
+            ) from None
+
+
+def _set_files(stats_path: Path) -> set[str]:
+    """The files of the set a ``stats.json`` describes: its ``files``, or (older runs) its projectors'."""
+    try:
+        stats = json.loads(stats_path.read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(stats, dict):
+        return set()
+    files = stats.get("files")
+    if isinstance(files, list):
+        names = {f for f in files if isinstance(f, str)}
+    else:
+        projectors = stats.get("projectors") if isinstance(stats.get("projectors"), dict) else {}
+        names = {f"{p}{suffix}" for p in projectors for suffix in SUFFIXES}
+    return {n for n in names if Path(n).name == n and n.endswith(SUFFIXES)}  # never a path elsewhere
 
 
 def _jsonable(value):
