@@ -39,13 +39,16 @@ def resumable(command: str, where) -> Iterator[None]:
 
 def add_connection_arguments(parser) -> None:
     """How to talk to the instrument, for every command that reads one: --timeout, --baud,
-    --spotread, --spotread-mode."""
+    --spotread, --spotread-mode, --eol."""
     parser.add_argument(
         "--timeout", type=float, metavar="S", help="longest wait for one reading, seconds (default: the model's)"
     )
     parser.add_argument("--baud", type=int, help="bit rate (default: the model's; specbos: searched)")
     parser.add_argument("--spotread", metavar="PATH", help="spotread executable (default: on PATH)")
     parser.add_argument("--spotread-mode", choices=("emissive", "telephoto"), default="emissive")
+    parser.add_argument(
+        "--eol", choices=("cr", "lf"), help="PR-655/670 command terminator (default cr, the manual; lf as psychopy)"
+    )
 
 
 def register(subparsers) -> None:
@@ -84,6 +87,8 @@ def driver_options(model: str, args) -> dict:
     options = {}
     if getattr(args, "baud", None):
         options["baudrate"] = args.baud
+    if model.startswith("pr") and getattr(args, "eol", None):
+        options["eol"] = args.eol
     if model == "spotread":
         if getattr(args, "spotread", None):
             options["executable"] = args.spotread

@@ -41,8 +41,38 @@ def _check_grid(wavelength_nm: np.ndarray, what: str) -> None:
 
 
 # -- Photo Research PR-655 / PR-670 (§1.2) ------------------------------------------------
-#: status codes seen in public drivers; the full table is UNCONFIRMED
-PR_STATUS = {0: "ok", -1: "sync failure", -10: "sync failure", -8: "too dark", 10: "low light", 18: "low light"}
+@dataclass(frozen=True)
+class PRStatusTable:
+    """What a model's measurement status codes mean (the full tables are UNCONFIRMED).
+
+    Attributes
+    ----------
+    usable : dict[int, str]
+        Codes whose spectrum is kept, with the status phrase (``"ok"`` for 0).
+    too_dark : frozenset[int]
+        Too little light: the reading is reported as zero radiance.
+    sync_failure : frozenset[int]
+        The meter could not sync to the source: measure again with sync off (``SS0``).
+    """
+
+    usable: dict[int, str]
+    too_dark: frozenset[int]
+    sync_failure: frozenset[int]
+
+    def meaning(self, code: int) -> str:
+        if code in self.too_dark:
+            return "too little light"
+        if code in self.sync_failure:
+            return "sync failure"
+        return self.usable.get(code, "undocumented error")
+
+
+#: PR-670 (Psychtoolbox PR670measspd.m): -8 too dark, -1/-10 sync failure, anything else an error
+PR670_STATUS = PRStatusTable({0: "ok"}, frozenset({-8}), frozenset({-1, -10}))
+#: PR-655 (Psychtoolbox PR655measspd.m, from the PR-650 code): -1/10 too dark, -8 sync failure, 18 usable
+PR655_STATUS = PRStatusTable({0: "ok", 18: "low light"}, frozenset({-1, 10}), frozenset({-8}))
+#: units codes of the data-code replies: 0 cd/m² (SI), 1 fL
+PR_UNITS = {0: "cd/m^2", 1: "fL"}
 _PR_DATA_LINE = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*,\s*([-+.\deE]+)\s*$")
 
 
@@ -98,7 +128,17 @@ def parse_pr_spectrum(text: str) -> PRSpectrum:
     return PRSpectrum(status, fields[1].strip(), w, v)
 
 
-def parse_pr_xyz(line: str) -> tuple[int, str, np.ndarray]:
+def parse_pr_units(token: str) -> int:
+    """The units field of a PR reply (``"0"``, ``"0000"``, ``"1"``) as an int: 0 cd/m², 1 fL."""
+    token = token.strip()
+    if not re.fullmatch(r"\d{1,5}", token):
+        raise InstrumentProtocolError(
+            f"PR units field {token[:20]!r} is not a units code", expected="0 (cd/m²) or 1 (fL)"
+        )
+    return int(token)
+
+
+def parse_pr_xyz(line: str) -> tuple[int, int, np.ndarray]:
     """Parse a data-code-2 reply ``qqqqq,U,X,Y,Z`` into (status, units code, XYZ (3,))."""
     fields = line.strip().split(",")
     if len(fields) != 5:
@@ -106,7 +146,7 @@ def parse_pr_xyz(line: str) -> tuple[int, str, np.ndarray]:
             f"PR XYZ reply {line.strip()[:60]!r} has {len(fields)} fields", expected="qqqqq,U,X,Y,Z"
         )
     status = parse_pr_status(fields[0])
-    return status, fields[1].strip(), np.array([_float(f, "PR XYZ") for f in fields[2:]])
+    return status, parse_pr_units(fields[1]), np.array([_float(f, "PR XYZ") for f in fields[2:]])
 
 
 # -- Konica Minolta CS-2000 / CS-2000A (§2) -------------------------------------------------

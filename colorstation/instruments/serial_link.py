@@ -2,14 +2,19 @@
 
 The transport knows bytes, not commands. Every read takes a timeout (the
 longest wait for the first byte) and most take a *stall* timeout too (the
-longest silence once a reply has started), so a dead, unplugged or babbling
-instrument gives an :class:`InstrumentError` subclass, never a hang.
-Everything sent and received is kept in :attr:`SerialTransport.transcript`.
+longest silence once a reply has started). A driver wraps each whole
+exchange (connecting, one reading) in :meth:`SerialTransport.bounded`: an
+overall deadline and a byte budget that every read inside it obeys, so an
+instrument that babbles, sends endless empty lines or an endless spectrum,
+or trickles bytes one by one gives an :class:`InstrumentError` subclass on
+time, never a hang. Everything sent and received is kept in
+:attr:`SerialTransport.transcript`.
 """
 
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import serial
@@ -34,6 +39,8 @@ _POLL_S = 0.05
 MAX_REPLY_BYTES = 256 * 1024
 #: longest time a reply may take to arrive once its first byte is there (s)
 MAX_REPLY_S = 60.0
+#: no exchange of these protocols (a connection, one reading) receives more; a spectrum is < 16 kB
+MAX_EXCHANGE_BYTES = 64 * 1024
 
 
 @dataclass(frozen=True)
@@ -80,6 +87,8 @@ class SerialTransport:
         self.name = name or port
         self.transcript: list[tuple[str, bytes]] = []
         self._buffer = bytearray()
+        self._bound: tuple[float, float, int, str] | None = None  # (deadline, seconds, byte limit, what)
+        self._received = 0
         try:
             self._port = serial.serial_for_url(
                 port,
@@ -116,8 +125,54 @@ class SerialTransport:
             ) from None
 
     # -- reading --------------------------------------------------------------------------
+    @contextmanager
+    def bounded(self, seconds: float, what: str, max_bytes: int = MAX_EXCHANGE_BYTES):
+        """Every read inside the block ends by ``seconds`` from now and receives at most ``max_bytes`` in all.
+
+        Raises :class:`InstrumentTimeout` when the deadline passes and
+        :class:`InstrumentProtocolError` when more bytes arrive, naming ``what``
+        (e.g. ``"the reading"``). Blocks do not nest: the inner one applies.
+        """
+        outer = self._bound
+        self._bound, self._received = (time.monotonic() + seconds, seconds, max_bytes, what), 0
+        try:
+            yield
+        finally:
+            self._bound = outer
+
+    def remaining(self, margin_s: float = 0.3) -> float:
+        """Seconds left in the :meth:`bounded` block less ``margin_s`` (at least 0.05; inf outside a block).
+
+        An optional query with a fallback waits at most this long, so it times out
+        (and the fallback is taken) before the whole exchange does.
+        """
+        if self._bound is None:
+            return float("inf")
+        return max(self._bound[0] - time.monotonic() - margin_s, 0.05)
+
+    def _check_bound(self) -> None:
+        if self._bound is None:
+            return
+        deadline, seconds, max_bytes, what = self._bound
+        if self._received > max_bytes:
+            raise InstrumentProtocolError(
+                f"{self.name}: sent more than {max_bytes} bytes during {what} (a babbling or wrong device?)",
+                expected="replies of the instrument's protocol",
+            )
+        if time.monotonic() >= deadline:
+            raise InstrumentTimeout(
+                f"{self.name}: {what} did not finish within {seconds:g} s",
+                expected="the instrument answering its protocol in time (or a longer --timeout)",
+            )
+
     def _fill(self, deadline: float) -> bool:
-        """Wait until bytes arrive (append them, True) or ``deadline`` passes (False)."""
+        """Wait until bytes arrive (append them, True) or ``deadline`` passes (False).
+
+        Raises when the :meth:`bounded` deadline passes first or its byte budget is spent.
+        """
+        if self._bound is not None:
+            self._check_bound()
+            deadline = min(deadline, self._bound[0] + 1e-3)
         while time.monotonic() < deadline:
             try:
                 chunk = self._port.read(1)  # blocks at most _POLL_S
@@ -130,7 +185,10 @@ class SerialTransport:
             if chunk:
                 self.transcript.append(("rx", bytes(chunk)))
                 self._buffer.extend(chunk)
+                self._received += len(chunk)
+                self._check_bound()
                 return True
+        self._check_bound()
         return False
 
     def read_until(

@@ -110,12 +110,50 @@ def test_pr_reenters_remote_mode_when_photo_gets_no_answer():
         assert _wait_received(sim, expected) == expected
 
 
-def test_pr_too_dark_gives_zero_reading_on_the_native_grid():
-    with make_simulator("pr655", faults=Faults("error"), error_code=-8) as sim:
+@pytest.mark.parametrize("model, code, size", [("pr655", 10, 101), ("pr655", -1, 101), ("pr670", -8, 201)])
+def test_pr_too_dark_gives_zero_reading_on_the_native_grid(model, code, size):
+    with make_simulator(model, faults=Faults("error"), error_code=code) as sim:
+        with open_instrument(model, sim.port, **FAST_PR) as instrument:
+            reading = instrument.measure()
+        assert _wait_received(sim, b"PHOTOM5\rQ") == b"PHOTOM5\rQ"  # no retry, no D2
+    assert reading.status == f"too dark (PR code {code})"
+    assert reading.wavelength_nm.size == size and not reading.radiance.any() and not reading.XYZ.any()
+
+
+@pytest.mark.parametrize("model, code", [("pr655", -8), ("pr670", -1), ("pr670", -10)])
+def test_pr_sync_failure_codes_per_model_are_measured_again_with_sync_off(model, code):
+    with make_simulator(model, faults=Faults("error", times=1), error_code=code) as sim:
+        with open_instrument(model, sim.port, **FAST_PR) as instrument:
+            reading = instrument.measure()
+        expected = b"PHOTOM5\rSS0\rM5\rD2\rQ"
+        assert _wait_received(sim, expected) == expected
+    assert reading.status == "ok" and any(f"sync failure (code {code})" in w for w in reading.warnings)
+
+
+@pytest.mark.parametrize("model, code", [("pr670", 10), ("pr670", 18), ("pr655", -10), ("pr655", 7)])
+def test_pr_codes_the_model_does_not_document_are_errors(model, code):
+    with make_simulator(model, faults=Faults("error"), error_code=code) as sim:
+        with open_instrument(model, sim.port, **FAST_PR) as instrument:
+            with pytest.raises(InstrumentReportedError) as info:
+                instrument.measure()
+    assert info.value.code == str(code) and f"for the {instrument.label}" in str(info.value)
+
+
+def test_pr_lf_terminator_as_psychopy_sends_it():
+    with make_simulator("pr670") as sim:
+        with open_instrument("pr670", sim.port, eol="lf", **FAST_PR) as instrument:
+            assert instrument.measure().XYZ_source == "instrument"
+        assert _wait_received(sim, b"PHOTOM5\nD2\nQ") == b"PHOTOM5\nD2\nQ"
+    with pytest.raises(InstrumentError, match="terminator"):
+        open_instrument("pr670", "/dev/null", eol="crlf")
+
+
+def test_pr_four_digit_units_field_keeps_the_instrument_xyz():
+    with make_simulator("pr655", units="0000") as sim:
         with open_instrument("pr655", sim.port, **FAST_PR) as instrument:
             reading = instrument.measure()
-    assert reading.status == "too dark (PR code -8)"
-    assert reading.wavelength_nm.size == 101 and not reading.radiance.any() and not reading.XYZ.any()
+    assert reading.XYZ_source == "instrument" and not reading.warnings
+    assert np.array_equal(reading.XYZ, sim.served_XYZ)
 
 
 def test_pr_sync_failure_measures_again_with_sync_off():
@@ -128,8 +166,8 @@ def test_pr_sync_failure_measures_again_with_sync_off():
 
 
 def test_pr_flagged_status_keeps_the_data():
-    with make_simulator("pr670", status=18) as sim:
-        with open_instrument("pr670", sim.port, **FAST_PR) as instrument:
+    with make_simulator("pr655", status=18) as sim:
+        with open_instrument("pr655", sim.port, **FAST_PR) as instrument:
             reading = instrument.measure()
     assert reading.status == "low light (PR code 18)"
     assert np.array_equal(reading.radiance, sim.served)

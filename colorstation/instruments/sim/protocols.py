@@ -32,11 +32,21 @@ class _SimPR(PtySimulator):
 
     default_format = "{:.3e}"
 
-    def __init__(self, spectrum=None, *, start_remote: bool = False, status: int = 0, error_code: int = -8, **options):
+    def __init__(
+        self,
+        spectrum=None,
+        *,
+        start_remote: bool = False,
+        status: int = 0,
+        error_code: int = -8,
+        units: str = "0",
+        **options,
+    ):
         super().__init__(spectrum, **options)
         self.remote = start_remote
         self.status = status
         self.error_code = error_code
+        self.units = units  # the units field as sent: "0" or the 4-digit "0000" some firmware writes
         self._buf = b""
 
     def feed(self, byte: bytes) -> None:
@@ -52,10 +62,11 @@ class _SimPR(PtySimulator):
             return
         if self._buf == b"Q":
             self.remote, self._buf = False, b""
-        elif byte == b"\r":
+        elif byte in (b"\r", b"\n"):  # CR (the manual) or LF (psychopy)
             command, self._buf = self._buf[:-1].strip(), b""
-            self.commands.append(command)
-            self.handle(command.upper())
+            if command:
+                self.commands.append(command)
+                self.handle(command.upper())
 
     def handle(self, command: bytes) -> None:
         if command == b"M5":
@@ -63,7 +74,7 @@ class _SimPR(PtySimulator):
         elif command == b"D2":
             X, Y, Z = self.XYZ_of_served() if self.served is not None else np.zeros(3)
             self.served_XYZ = np.array([float(f"{c:.4e}") for c in (X, Y, Z)])
-            self.send(f"{self.status:05d},0,{X:.4e},{Y:.4e},{Z:.4e}\r\n".encode())
+            self.send(f"{self.status:05d},{self.units},{X:.4e},{Y:.4e},{Z:.4e}\r\n".encode())
         elif command.startswith(b"S"):
             self.send(b"0000\r\n")
         else:
@@ -84,7 +95,7 @@ class _SimPR(PtySimulator):
             return
         grid, values, text = self.native_spectrum()
         peak = grid[int(np.argmax(values))]
-        lines = [f"{self.status:05d},0,{peak:.3e},{values.sum():.3e},{0.0:.3e}"]
+        lines = [f"{self.status:05d},{self.units},{peak:.3e},{values.sum():.3e},{0.0:.3e}"]
         lines += [f"{w:g},{t}" for w, t in zip(grid, text)]
         if fault == "short":
             lines = lines[: len(lines) // 2]
@@ -92,6 +103,8 @@ class _SimPR(PtySimulator):
 
 
 class SimPR655(_SimPR):
+    """PR-655: 4 nm grid; its status codes follow the PR-650 (-8 sync failure, -1/10 too dark)."""
+
     model, grid_nm = "pr655", (380.0, 780.0, 4.0)
 
 
