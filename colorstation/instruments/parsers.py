@@ -212,6 +212,38 @@ def km_spectrum(blocks: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return np.arange(380.0, 781.0), values
 
 
+#: what the CS-2000 sends in place of a value it could not calculate (firmware 1.01 sends 0)
+KM_CALCULATION_ERROR = -9.9999e9
+#: spectral luminance (cd/m²) above which an all-zero XYZ is firmware 1.01's calculation error
+KM_ZERO_XYZ_FLOOR = 0.01
+
+
+def km_check_calculated(wavelength_nm: np.ndarray, radiance: np.ndarray, XYZ: np.ndarray | None) -> None:
+    """Refuse a reading holding the CS-2000's calculation-error value.
+
+    ``-9.9999E+09`` in the spectrum or in X, Y, Z, or (firmware 1.01) X = Y = Z = 0
+    although the spectrum holds light, raises :class:`InstrumentReportedError`
+    (code ``"calculation error"``): such a value is no radiance.
+    """
+    where = [
+        name
+        for name, values in (("the spectrum", radiance), ("XYZ", XYZ))
+        if values is not None and np.any(np.asarray(values) <= KM_CALCULATION_ERROR * 0.999)
+    ]
+    if not where and XYZ is not None and not np.any(XYZ):
+        from colorstation.colorimetry import spectral_to_XYZ
+        from colorstation.spectra import resample
+
+        if spectral_to_XYZ(resample(wavelength_nm, radiance))[1] > KM_ZERO_XYZ_FLOOR:
+            where = ["XYZ (0, as firmware 1.01 reports it, with light in the spectrum)"]
+    if where:
+        raise InstrumentReportedError(
+            f"CS-2000 reported a calculation error ({KM_CALCULATION_ERROR:.4E}) in {' and '.join(where)}",
+            code="calculation error",
+            expected="a measurable target: check the focus, the aperture, the range (ND filter) and the light level",
+        )
+
+
 def km_XYZ(reply: KMReply) -> np.ndarray:
     """XYZ (cd/m²) from ``MEDR,2,0,00``: fields Le, Lv, X, Y, Z, x, y, …"""
     if len(reply.fields) < 5:

@@ -41,6 +41,8 @@ MAX_REPLY_BYTES = 256 * 1024
 MAX_REPLY_S = 60.0
 #: no exchange of these protocols (a connection, one reading) receives more; a spectrum is < 16 kB
 MAX_EXCHANGE_BYTES = 64 * 1024
+#: a read whose own timeout ends this close after the overall deadline keeps its own timeout (s)
+_BOUND_SLACK_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -170,9 +172,12 @@ class SerialTransport:
 
         Raises when the :meth:`bounded` deadline passes first or its byte budget is spent.
         """
-        if self._bound is not None:
-            self._check_bound()
-            deadline = min(deadline, self._bound[0] + 1e-3)
+        self._check_bound()
+        # the overall deadline cuts a wait that would run clearly past it; otherwise the read's own
+        # timeout (and its more precise message) comes first
+        cut = self._bound is not None and self._bound[0] + _BOUND_SLACK_S < deadline
+        if cut:
+            deadline = self._bound[0]
         while time.monotonic() < deadline:
             try:
                 chunk = self._port.read(1)  # blocks at most _POLL_S
@@ -188,7 +193,8 @@ class SerialTransport:
                 self._received += len(chunk)
                 self._check_bound()
                 return True
-        self._check_bound()
+        if cut:
+            self._check_bound()
         return False
 
     def read_until(

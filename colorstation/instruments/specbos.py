@@ -5,9 +5,15 @@ answer ACK or NAK; queries answer a CR-terminated line; ``*init`` answers ACK
 when accepted and BELL when the measurement is done; after a NAK,
 ``*stat:err?`` gives ``Error Code: N``. ENQ bytes may appear and are dropped.
 The port speed is found by trying ``*idn?`` at 921600, 115200 and 38400 baud.
+The identity tells the models apart (``JETI_SB1211…``; a 1201 answers
+``SB05…``): the 1201 gets Argyll's longer limits (``*conf:maxtin 8000``, about
+30 s per measurement). The range ends at the predefined end wavelength, at
+most 830 nm, as Argyll does.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,8 +43,29 @@ CR = b"\r"
 BAUDRATES = (921600, 115200, 38400)
 IDN_TIMEOUT_S = 1.5
 COMMAND_TIMEOUT_S = 2.0
-MEASURE_TIMEOUT_S = 9.6 + 10.0  # Argyll: 1211 measuring budget + 10 s margin
 FETCH_TIMEOUT_S = 6.0
+CONNECT_LIMIT_S = 60.0  # the speed search and a dozen settings
+MAX_END_NM = 830.0  # Argyll stops the range here (the calibration of the 1211 ends there)
+
+
+@dataclass(frozen=True)
+class SpecbosModel:
+    """Per-model limits (Argyll specbos.c): the longest auto-exposure and the wait for BELL."""
+
+    label: str
+    max_integration_ms: int
+    measure_timeout_s: float
+
+
+SPECBOS_1211 = SpecbosModel("specbos 1211", 3000, 9.6 + 10.0)  # Argyll's 1211 budget + 10 s margin
+SPECBOS_1201 = SpecbosModel("specbos 1201", 8000, 30.0)
+
+
+def specbos_model(identity: str) -> SpecbosModel:
+    """The model an ``*idn?`` answer names (a 1201 answers ``SB05…``); the 1211 when it says nothing."""
+    return SPECBOS_1201 if identity.upper().startswith("SB05") or "1201" in identity else SPECBOS_1211
+
+
 STALL_S = 0.5
 FETCH_TRIES = 5  # the FT232R buffer can overrun; Argyll retries the fetch
 EXCEEDED_CALIBRATED_RANGE = 141
@@ -51,22 +78,31 @@ class Specbos(Instrument):
     ----------
     port : str
     timeout_s : float, optional
-        Longest wait for a measurement (default 19.6 s); caps the command timeouts.
+        Longest wait for a measurement (default: the model's, 19.6 s for the
+        1211, 30 s for the 1201); caps the command timeouts and bounds each
+        whole exchange (connecting; one reading).
     baudrate : int, optional
         Skip the speed search and use this rate.
-    max_integration_ms : int
-        Longest integration time auto-exposure may choose (Argyll: 3000).
+    max_integration_ms : int, optional
+        Longest integration time auto-exposure may choose (default: the
+        model's, 3000 ms for the 1211, 8000 ms for the 1201).
     """
 
-    model, label = "specbos", "specbos 1211"
+    model, label = "specbos", "specbos 1211"  # the label becomes the model the identity names
 
     def __init__(
-        self, port: str, *, timeout_s: float | None = None, baudrate: int | None = None, max_integration_ms: int = 3000
+        self,
+        port: str,
+        *,
+        timeout_s: float | None = None,
+        baudrate: int | None = None,
+        max_integration_ms: int | None = None,
     ):
         self.port = port
         self.timeout_s = timeout_s
         self.baudrates = (baudrate,) if baudrate else BAUDRATES
-        self.max_integration_ms = int(max_integration_ms)
+        self.max_integration_ms = None if max_integration_ms is None else int(max_integration_ms)
+        self.spec = SPECBOS_1211
         self.identity = ""
         self.transport: SerialTransport | None = None
         self.range_nm = (380.0, 780.0)
@@ -136,8 +172,11 @@ class Specbos(Instrument):
             self.port, PortSettings(baudrate=self.baudrates[0]), name=f"{self.label} on {self.port}"
         )
         try:
-            self._find_baudrate()
-            self._setup()
+            with self.transport.bounded(self._wait(CONNECT_LIMIT_S), "connecting (*idn?, setup)"):
+                self._find_baudrate()
+                self.spec = specbos_model(self.identity)
+                self.label = self.spec.label
+                self._setup()
         except BaseException:
             self.transport.close()
             self.transport = None
@@ -168,7 +207,7 @@ class Specbos(Instrument):
             "*conf:default",
             "*para:calibn 0",
             "*para:expo 1",
-            f"*conf:maxtin {self.max_integration_ms}",
+            f"*conf:maxtin {self.max_integration_ms or self.spec.max_integration_ms}",
             "*conf:func 6",
             "*conf:form 4",
         ):
@@ -185,9 +224,8 @@ class Specbos(Instrument):
         start, end = 380.0, 780.0
         try:
             start = parse_specbos_wave(self._query("*para:wavbeg?"))
-            # The whole predefined range (Argyll stops at 830 nm): an instrument that ignores
-            # *conf:wran still sends exactly the bands expected.
-            end = parse_specbos_wave(self._query("*para:wavend?"))
+            # The predefined range, ending at 830 nm at most as in Argyll.
+            end = min(parse_specbos_wave(self._query("*para:wavend?")), MAX_END_NM)
             self.range_known = True
         except (InstrumentReportedError, InstrumentProtocolError) as exc:
             self._warnings.append(
@@ -217,7 +255,7 @@ class Specbos(Instrument):
         """``*init`` until BELL; on error 141 narrow the range to 380–780 nm once (as Argyll does)."""
         self._send("*init")
         reply = self._require().read_until(
-            BELL + NAK, self._wait(MEASURE_TIMEOUT_S), what="the end of the measurement (BELL)"
+            BELL + NAK, self._wait(self.spec.measure_timeout_s), what="the end of the measurement (BELL)"
         )
         if not reply.endswith(NAK):
             return reply.decode("latin-1")
@@ -229,6 +267,12 @@ class Specbos(Instrument):
         return self._trigger(narrowed=True)
 
     def measure(self) -> Reading:
+        t = self._require()
+        limit = self.spec.measure_timeout_s + (FETCH_TRIES + 3) * FETCH_TIMEOUT_S
+        with t.bounded(self._wait(limit), "the reading (*init, *fetch)"):
+            return self._measure()
+
+    def _measure(self) -> Reading:
         warnings = list(self._warnings)
         raw = [self._trigger()]
         start, end = self.range_nm

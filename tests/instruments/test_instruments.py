@@ -21,11 +21,11 @@ FAST_PR = {"char_gap_s": 0.001, "settle_s": 0.01, "stall_s": 0.3}
 EXPECTED_BYTES = {
     "pr670": b"PHOTO" + b"M5\rD2\r" * 2 + b"Q",
     "pr655": b"PHOTO" + b"M5\rD2\r" * 2 + b"Q",
-    "cs2000": b"RMTS,1\r\nIDDR\r\n"
-    + b"MEAS,1\r\nMEDR,1,0,1\r\nMEDR,1,0,2\r\nMEDR,1,0,3\r\nMEDR,1,0,4\r\nMEDR,2,0,00\r\nMEDR,0,0,1\r\n" * 2
+    "cs2000": b"RMTS,1\r\nIDDR\r\nMSWE,0\r\n"
+    + b"MEAS,1\r\nMEDR,2,0,00\r\nMEDR,0,0,1\r\nMEDR,1,0,1\r\nMEDR,1,0,2\r\nMEDR,1,0,3\r\nMEDR,1,0,4\r\n" * 2
     + b"RMTS,0\r\n",
     "specbos": b"*idn?\r*conf:default\r*para:calibn 0\r*para:expo 1\r*conf:maxtin 3000\r*conf:func 6\r"
-    b"*conf:form 4\r*contr:mhead?\r*para:wavbeg?\r*para:wavend?\r*conf:wran 380 1000 1\r*conf:aver 1\r"
+    b"*conf:form 4\r*contr:mhead?\r*para:wavbeg?\r*para:wavend?\r*conf:wran 380 830 1\r*conf:aver 1\r"
     + b"*init\r*fetch:sprad\r*fetch:XYZ\r"
     * 2,
 }
@@ -33,7 +33,7 @@ NATIVE = {
     "pr670": (380, 780, 201),
     "pr655": (380, 780, 101),
     "cs2000": (380, 780, 401),
-    "specbos": (380, 1000, 621),
+    "specbos": (380, 830, 451),
     "spotread": (380, 780, 41),
 }
 

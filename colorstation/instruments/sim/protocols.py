@@ -113,14 +113,31 @@ class SimPR670(_SimPR):
 
 
 class SimCS2000(PtySimulator):
-    """CS-2000: RMTS, IDDR, MEAS,1 (two replies), MEDR kinds 0/1/2."""
+    """CS-2000: RMTS, IDDR, MSWE, MEAS,1 (two replies), MEDR kinds 0/1/2.
+
+    As the protocol document says, while the MEASURE key is enabled (until
+    ``MSWE,0``) reading the last spectral block clears the data, and
+    ``MEDR,2`` then answers ``ER20``. ``calculation_error`` plays the
+    instrument's calculation error: ``"spectrum"`` or ``"xyz"`` send
+    ``-9.9999E+09`` there, ``"zero"`` sends X = Y = Z = 0 as firmware 1.01 does.
+    """
 
     model, grid_nm = "cs2000", (380.0, 780.0, 1.0)
 
-    def __init__(self, spectrum=None, *, error_code: str = "ER10", integration_us: int = 500000, **options):
+    def __init__(
+        self,
+        spectrum=None,
+        *,
+        error_code: str = "ER10",
+        integration_us: int = 500000,
+        calculation_error: str | None = None,
+        **options,
+    ):
         super().__init__(spectrum, **options)
         self.error_code = error_code
         self.integration_us = integration_us
+        self.calculation_error = calculation_error
+        self.key_enabled = True
         self.remote = False
         self.short = False
         self._text: list[str] | None = None
@@ -148,6 +165,9 @@ class SimCS2000(PtySimulator):
             self.reply("ER00")
         elif command == "IDDR":
             self.reply("OK00,CS-2000,1,10001234")
+        elif command in ("MSWE,0", "MSWE,1"):
+            self.key_enabled = command.endswith("1")
+            self.reply("OK00")
         elif command == "MEAS,1":
             self.measure()
         elif command.startswith("MEDR,"):
@@ -186,13 +206,22 @@ class SimCS2000(PtySimulator):
             values = self._text[start : start + KM_BLOCK_SIZES[k]]
             if self.short and k == 1:
                 values = values[:60]
+            if self.calculation_error == "spectrum" and k == 2:
+                values = ["-9.9999E+09", *values[1:]]
             self.reply(",".join(["OK00", *values]))
+            if self.key_enabled and k == 3:
+                self._text = None  # the document: with the key enabled, reading the spectrum clears the data
         elif kind == "2":
             X, Y, Z = self.XYZ_of_served()
+            if self.calculation_error == "zero":
+                X = Y = Z = 0.0
             self.served_XYZ = np.array([float(f"{c:.4e}") for c in (X, Y, Z)])
-            s = X + Y + Z
+            s = (X + Y + Z) or 1.0
             fields = [0.0, Y, X, Y, Z, X / s, Y / s] + [0.0] * 17
-            self.reply(",".join(["OK00", *(f"{f:.4e}" for f in fields)]))
+            text = [f"{f:.4e}" for f in fields]
+            if self.calculation_error == "xyz":
+                text[2:5] = ["-9.9999E+09"] * 3
+            self.reply(",".join(["OK00", *text]))
         elif kind == "0":
             self.reply(f"OK00,0,2,{self.integration_us},0,0")
         else:
@@ -200,14 +229,18 @@ class SimCS2000(PtySimulator):
 
 
 class SimSpecbos(PtySimulator):
-    """specbos 1211: ``*`` commands ending in CR; ACK/NAK for setters, BELL after ``*init``."""
+    """specbos 1211 (or 1201): ``*`` commands ending in CR; ACK/NAK for setters, BELL after ``*init``.
+
+    Its predefined range runs to 1000 nm; ``*conf:wran`` sets the served grid.
+    """
 
     model, grid_nm = "specbos", (380.0, 1000.0, 1.0)
     default_format = "{:.6e}"
 
-    def __init__(self, spectrum=None, *, error_code: int = 120, **options):
+    def __init__(self, spectrum=None, *, error_code: int = 120, identity: str = "JETI_SB1211 sim 1.0", **options):
         super().__init__(spectrum, **options)
         self.error_code = error_code
+        self.identity = identity  # a 1201 answers "SB05…"
         self.last_error = 0
         self.measured = False
         self.short = False
@@ -231,7 +264,7 @@ class SimSpecbos(PtySimulator):
 
     def handle(self, command: str) -> None:
         queries = {
-            "*idn?": "JETI_SB1211 sim 1.0",
+            "*idn?": self.identity,
             "*contr:mhead?": "mhead: 0",
             "*para:wavbeg?": f"Predefined start wave: {self.grid_nm[0]:g}",
             "*para:wavend?": f"Predefined end wave: {self.grid_nm[1]:g}",
