@@ -34,7 +34,7 @@ from colorstation.instruments.parsers import (
     parse_km_floats,
     parse_km_reply,
 )
-from colorstation.instruments.serial_link import PortSettings, SerialTransport
+from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
 EOL = b"\r\n"
 REMOTE_ON, REMOTE_OFF, IDENTITY, MEASURE = "RMTS,1", "RMTS,0", "IDDR", "MEAS,1"
@@ -99,7 +99,8 @@ class CS2000(Instrument):
     def connect(self) -> None:
         self.transport = SerialTransport(self.port, self.settings, name=f"{self.label} on {self.port}")
         try:
-            with self.transport.bounded(self._wait(CONNECT_LIMIT_S), "connecting (RMTS, IDDR, MSWE)"):
+            limit = exchange_limit(CONNECT_LIMIT_S, self.timeout_s)
+            with self.transport.bounded(limit, "connecting (RMTS, IDDR, MSWE)"):
                 self._command(REMOTE_ON)
                 try:
                     fields = self._optional(IDENTITY).fields
@@ -129,7 +130,7 @@ class CS2000(Instrument):
 
     def measure(self) -> Reading:
         t = self._require()
-        with t.bounded(self._wait(READING_LIMIT_S), "the reading (MEAS, MEDR)"):
+        with t.bounded(exchange_limit(READING_LIMIT_S, self.timeout_s), "the reading (MEAS, MEDR)"):
             return self._measure(t)
 
     def _measure(self, t: SerialTransport) -> Reading:

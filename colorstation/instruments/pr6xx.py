@@ -36,7 +36,7 @@ from colorstation.instruments.parsers import (
     parse_pr_spectrum,
     parse_pr_xyz,
 )
-from colorstation.instruments.serial_link import PortSettings, SerialTransport
+from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
 EOLS = {"cr": b"\r", "lf": b"\n"}  # command terminators: the manual's CR, psychopy's LF
 ENTER_REMOTE = b"PHOTO"  # no CR (PR655init.m)
@@ -116,7 +116,7 @@ class PR6xx(Instrument):
     def connect(self) -> None:
         self.transport = SerialTransport(self.port, self.settings, name=f"{self.label} on {self.port}")
         try:
-            limit = self._wait(CONNECT_LIMIT_S)
+            limit = exchange_limit(CONNECT_LIMIT_S, self.timeout_s)
             with self.transport.bounded(limit, "connecting (PHOTO)"):
                 # two tries, each with its quiet tail, fit in the limit
                 self._enter_remote(min(PHOTO_TIMEOUT_S, max((limit - self.settle_s - 3 * TAIL_S) / 2, 0.1)))
@@ -222,7 +222,7 @@ class PR6xx(Instrument):
 
     def measure(self) -> Reading:
         t = self._require()
-        with t.bounded(self._wait(READING_LIMIT_S), "the reading (M5, D2)"):
+        with t.bounded(exchange_limit(READING_LIMIT_S, self.timeout_s), "the reading (M5, D2)"):
             return self._measure(t)
 
     def _measure(self, t: SerialTransport) -> Reading:

@@ -43,6 +43,13 @@ MAX_REPLY_S = 60.0
 MAX_EXCHANGE_BYTES = 64 * 1024
 #: a read whose own timeout ends this close after the overall deadline keeps its own timeout (s)
 _BOUND_SLACK_S = 0.1
+#: a user's timeout plus this bounds a whole exchange: room for the protocol's fixed pauses (s)
+EXCHANGE_GRACE_S = 1.0
+
+
+def exchange_limit(default_s: float, timeout_s: float | None) -> float:
+    """Overall limit of one exchange (connecting, a reading): the model's ``default_s``, or the user's timeout."""
+    return default_s if timeout_s is None else timeout_s + EXCHANGE_GRACE_S
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ from colorstation.instruments.parsers import (
     parse_specbos_Yxy,
     specbos_error_text,
 )
-from colorstation.instruments.serial_link import PortSettings, SerialTransport
+from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
 CR = b"\r"
 BAUDRATES = (921600, 115200, 38400)
@@ -172,7 +172,7 @@ class Specbos(Instrument):
             self.port, PortSettings(baudrate=self.baudrates[0]), name=f"{self.label} on {self.port}"
         )
         try:
-            with self.transport.bounded(self._wait(CONNECT_LIMIT_S), "connecting (*idn?, setup)"):
+            with self.transport.bounded(exchange_limit(CONNECT_LIMIT_S, self.timeout_s), "connecting (*idn?, setup)"):
                 self._find_baudrate()
                 self.spec = specbos_model(self.identity)
                 self.label = self.spec.label
@@ -269,7 +269,7 @@ class Specbos(Instrument):
     def measure(self) -> Reading:
         t = self._require()
         limit = self.spec.measure_timeout_s + (FETCH_TRIES + 3) * FETCH_TIMEOUT_S
-        with t.bounded(self._wait(limit), "the reading (*init, *fetch)"):
+        with t.bounded(exchange_limit(limit, self.timeout_s), "the reading (*init, *fetch)"):
             return self._measure()
 
     def _measure(self) -> Reading:

@@ -128,5 +128,5 @@ def test_instrument_read_with_timeout_ends_on_time_whatever_the_device_sends(mod
         assert main(argv) == 2
         elapsed = time.monotonic() - start
     err = capsys.readouterr().err
-    assert elapsed < 3.0, (elapsed, err)
+    assert elapsed < 4.0, (elapsed, err)  # 1 s to connect or to read, + 1 s of grace each
     assert "error" in err and "Traceback" not in err
