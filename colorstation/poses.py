@@ -106,6 +106,8 @@ def load_pose(path: str | Path) -> Pose:
         raise PoseError("file not found", file=path, expected="a pose JSON file") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise PoseError(f"not valid JSON: {exc}", file=path) from None
+    except RecursionError:  # thousands of nested brackets: no pose, and no traceback
+        raise PoseError("not valid JSON: nested too deeply", file=path, expected="a pose JSON file") from None
     return pose_from_dict(data, file=path)
 
 

@@ -138,3 +138,8 @@ def test_the_cli_reports_a_broken_scene_in_one_line(scene, capsys, tmp_path):
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and "projectors.main.resolution" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_pose_file_of_deeply_nested_brackets(scene):
+    (scene.parent / "pose.json").write_text("[" * 100_000)
+    _refused(scene, "projectors.main.pose", "nested too deeply")
