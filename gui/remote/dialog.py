@@ -72,6 +72,7 @@ class RemoteDialog(QDialog):
             layout.addWidget(widget)
         layout.addLayout(buttons)
         self.bridge.clients.connect(self.refresh)
+        self._listening = True
         self.tablets.itemSelectionChanged.connect(self._selection)
         self.refresh()
 
@@ -110,7 +111,9 @@ class RemoteDialog(QDialog):
             self.bridge.revoke(item.text(0))
 
     def closeEvent(self, event) -> None:
-        self.bridge.clients.disconnect(self.refresh)
+        if self._listening:  # a dialog may be closed twice (the window's close, then its own)
+            self.bridge.clients.disconnect(self.refresh)
+            self._listening = False
         super().closeEvent(event)
 
 

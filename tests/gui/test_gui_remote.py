@@ -248,27 +248,34 @@ def _browser() -> str | None:
     return next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
 
 
-def test_page_renders_the_variants_in_a_headless_browser(qtbot, bridge, tmp_path):
-    browser = _browser()
-    if browser is None:
-        pytest.skip("chromium not installed")
-    url = bridge.url  # with the pairing token, as the QR code gives it
-    # the server answers from its own thread while this one waits for the browser
-    dom = subprocess.run(
+def _dump_dom(browser: str, url: str, profile) -> str:
+    """The page's DOM after headless Chromium ran it (the server answers from its own thread)."""
+    return subprocess.run(
         [
             browser,
             "--headless=new",
             "--no-sandbox",
             "--disable-gpu",
             "--no-first-run",
-            f"--user-data-dir={tmp_path}",
-            "--virtual-time-budget=5000",
+            f"--user-data-dir={profile}",
+            "--virtual-time-budget=10000",  # the page pairs (GET /pair) before it opens the websocket
             "--dump-dom",
             url,
         ],
         capture_output=True,
         text=True,
-        timeout=30,
+        timeout=60,
     ).stdout
+
+
+def test_page_pairs_and_renders_the_variants_in_a_headless_browser(qtbot, bridge, tmp_path):
+    browser = _browser()
+    if browser is None:
+        pytest.skip("chromium not installed")
+    dom = _dump_dom(browser, bridge.url, tmp_path / "paired")  # with the pairing token, as the QR code gives it
     assert 'data-variant="sand"' in dom and 'data-variant="red"' in dom
     assert 'data-mode="nearest"' in dom and "Fake panel" in dom
+    (tablet,) = bridge.server.pairing.tablets()  # it exchanged the pairing token for a tablet token of its own
+    assert tablet.token is not None and "Chrome" in tablet.agent
+    unpaired = _dump_dom(browser, bridge.address, tmp_path / "unpaired")  # no token: no state, a hint
+    assert "not paired" in unpaired and 'data-variant="sand"' not in unpaired

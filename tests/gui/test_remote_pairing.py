@@ -270,3 +270,38 @@ def test_colorstation_gui_prints_the_remote_line_and_a_paired_tablet_switches_th
             process.kill()
             process.communicate()
         errors.close()
+
+
+def test_the_dialog_lists_paired_tablets_and_revokes_them(qtbot):
+    from test_gui_models import fake_split
+
+    from gui.app import MainWindow
+    from gui.remote.dialog import RemoteDialog
+
+    w = MainWindow(station_factory=painted_station, split_solver=fake_split)
+    qtbot.addWidget(w)
+    w.open_scene("fake/scene.toml")
+    w.start_remote("127.0.0.1:0")
+    server = w.remote.server
+    dialog = RemoteDialog(w)
+    qtbot.addWidget(dialog)
+    base = f"http://127.0.0.1:{server.port}"
+    with urllib.request.urlopen(f"{base}/pair?token={server.pairing.token}", timeout=3) as response:
+        tablet_token = json.loads(response.read())["token"]
+    first_url = dialog.url.text()
+    with ws(server, tablet_token, origin=base) as client:
+        qtbot.waitUntil(lambda: dialog.tablets.topLevelItemCount() == 1 and w.remote.connected == 1, timeout=3000)
+        row = dialog.tablets.topLevelItem(0)
+        assert (row.text(0), row.text(1), row.text(3)) == ("tablet-1", "127.0.0.1", "1")
+        assert not dialog.revoke_button.isEnabled()
+        row.setSelected(True)
+        dialog.revoke_button.click()
+        with pytest.raises(ConnectionClosed):
+            while True:
+                next_message(qtbot, client, timeout=3)
+    qtbot.waitUntil(lambda: dialog.tablets.topLevelItemCount() == 0, timeout=3000)
+    assert dialog.url.text() != first_url  # a new pairing code: the old URL pairs no one
+    dialog.renew_button.click()
+    assert dialog.url.text() == w.remote.url and not dialog.qr.pixmap().isNull()
+    dialog.close()
+    w.close()
