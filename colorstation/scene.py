@@ -8,6 +8,7 @@ is half-loaded.
 
 from __future__ import annotations
 
+import json
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -301,6 +302,28 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     )
 
 
+def _intrinsics_file(r: _Reader, spec: dict, key: str, resolution: np.ndarray) -> dict:
+    """``intrinsics = "FILE.json"``: ``{"fx", "fy", "cx", "cy", "distortion"?, "resolution"?}`` (the
+    ``intrinsics.json`` of ``colorstation register``); its resolution must be the projector's."""
+    path = r.file(spec, key, "intrinsics")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SceneError(f"not valid JSON: {exc}", file=path, expected="an intrinsics JSON file") from None
+    if not isinstance(data, dict):
+        raise SceneError("not a JSON object", file=path, expected='{"fx", "fy", "cx", "cy", "distortion"}')
+    if "distortion" in data and "distortion" in spec:
+        raise r.error(f"{key}.distortion", f"given here and in {path.name}", "the distortion in one place")
+    if "resolution" in data and list(data["resolution"]) != [int(v) for v in resolution]:
+        raise SceneError(
+            f"resolution {data['resolution']} is not the projector's {[int(v) for v in resolution]}",
+            file=path,
+            key="resolution",
+            expected="a lens calibrated at the projector's resolution",
+        )
+    return {k: data[k] for k in ("fx", "fy", "cx", "cy", "distortion") if k in data}
+
+
 def _fiducials(r: _Reader, data: dict) -> Mapping[str, np.ndarray]:
     """``[fiducials]``: NAME = [x, y, z] in scene units (cross-hair registration targets)."""
     table = r.table(data.get("fiducials", {}), "fiducials")
@@ -428,11 +451,14 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
             too_big,
             f"a projector's resolution, at most {limits.MAX_SIDE} per side and {limits.MAX_PIXELS / 1e6:.0f} M pixels",
         )
-    intr = r.table(spec.get("intrinsics"), f"{key}.intrinsics")
+    if isinstance(spec.get("intrinsics"), str):  # a lens file, e.g. colorstation register's intrinsics.json
+        intr = _intrinsics_file(r, spec, key, resolution)
+    else:
+        intr = r.table(spec.get("intrinsics"), f"{key}.intrinsics")
     fx, fy = (r.number(intr, f"{key}.intrinsics", k, positive=True) for k in ("fx", "fy"))
     cx, cy = (r.number(intr, f"{key}.intrinsics", k) for k in ("cx", "cy"))
     limits.check_intrinsics(r.error, f"{key}.intrinsics", resolution, (fx, fy), (cx, cy))
-    distortion = r.vector(spec, key, "distortion", 5, (0.0,) * 5)
+    distortion = r.vector(intr if "distortion" in intr else spec, key, "distortion", 5, (0.0,) * 5)
     intrinsics = Intrinsics(int(resolution[0]), int(resolution[1]), fx, fy, cx, cy, tuple(distortion))
     lut = None
     declared = r.get(spec, key, "measurement", str, "a .ti3 file path (relative to the scene file)")

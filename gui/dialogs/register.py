@@ -216,7 +216,7 @@ class RegisterWindow(QWidget):
                 f"tracking: target → projector (eq. 1) written; set projectors.{self.session.projector}"
                 ".tracking.target_to_projector to it"
             )
-        if self.session.solve_intrinsics:
+        if self.session.solve_intrinsics and "scene lens" not in paths:
             i = fit.intrinsics
             lines.append(
                 f"lens: put into [projectors.{self.session.projector}]: intrinsics = {{ fx = {i.fx:.2f}, "

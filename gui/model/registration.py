@@ -8,11 +8,13 @@ points are placed: the pose (and, if asked, the lens), each point's residual
 and the likely misplaced point. Fiducials not placed are check points: the
 check mode marks where the fit puts them. :meth:`RegistrationSession.apply`
 writes what ``colorstation register`` writes, plus the placements as a
-points CSV, and the pose into the scene's pose file.
+points CSV, the pose into the scene's pose file and, when the scene's lens is
+a file (``intrinsics = "FILE.json"``) and the lens was solved, the lens into it.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 import tomllib
 from pathlib import Path
@@ -190,15 +192,16 @@ class RegistrationSession:
         return f"{len(self.placed)} of {len(self.names)} placed, {len(used)} used, rms {rms:.2f} px"
 
     # -- apply ----------------------------------------------------------------------
-    def scene_pose_file(self) -> Path | None:
-        """The pose file the scene names for this projector (``projectors.NAME.pose``)."""
+    def scene_file(self, key: str) -> Path | None:
+        """The file the scene names at ``projectors.NAME.<key>`` (``pose``; ``intrinsics`` when a lens file)."""
         data = tomllib.loads(Path(self.scene.source).read_text())
-        rel = data.get("projectors", {}).get(self.projector, {}).get("pose")
+        rel = data.get("projectors", {}).get(self.projector, {}).get(key)
         return None if not isinstance(rel, str) else Path(self.scene.source).parent / rel
 
     def apply(self, out: Path | None = None, body_pose: Pose | None = None) -> dict[str, Path]:
-        """Write the registration into ``out`` (default ``registration-NAME`` beside the scene) and the
-        pose into the scene's pose file (the previous one kept as ``.bak``); returns the paths written.
+        """Write the registration into ``out`` (default ``registration-NAME`` beside the scene), the
+        pose into the scene's pose file and a solved lens into the scene's lens file if it has one
+        (previous versions kept as ``.bak``); returns the paths written.
 
         ``body_pose``: the tracked target's pose while placing (scene units); its eq. 1
         target-to-projector transform is written as ``<label>.target_to_projector.json``.
@@ -229,10 +232,20 @@ class RegistrationSession:
         paths = {p.name: p for p in write_outputs(out, files)}
         write_points(out / f"{s.label}.csv", s.names, s.uv, s.xyz)
         paths[f"{s.label}.csv"] = out / f"{s.label}.csv"
-        target = self.scene_pose_file()
+        target = self.scene_file("pose")
         if target is not None:
-            if target.exists():
-                shutil.copyfile(target, target.with_name(target.name + ".bak"))
+            _backup(target)
             save_pose(reg.fit.poses[0], target)
             paths["scene pose"] = target
+        lens = self.scene_file("intrinsics")
+        if self.solve_intrinsics and lens is not None:
+            _backup(lens)
+            lens.write_text(json.dumps(intrinsics_dict(reg.fit.intrinsics), indent=2) + "\n")
+            paths["scene lens"] = lens
         return paths
+
+
+def _backup(path: Path) -> None:
+    """Keep the previous version of a scene file as ``<name>.bak``."""
+    if path.exists():
+        shutil.copyfile(path, path.with_name(path.name + ".bak"))

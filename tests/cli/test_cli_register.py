@@ -164,3 +164,32 @@ def test_check_placements_are_reported_not_fitted(case, tmp_path):
     assert all(p["name"][0] == "f" for p in report["points"])  # not fitted
     html = (tmp_path / "out" / "registration.html").read_text()
     assert "Check points" in html
+
+
+def test_scene_lens_from_a_file_and_its_errors(case, tmp_path):
+    from colorstation.errors import SceneError
+
+    _, files = case
+    for name in ("mockup.obj", "grey.csv", "pose.json"):
+        (tmp_path / name).write_bytes((files["scene"].parent / name).read_bytes())
+    lens = {
+        "fx": 1705.0,
+        "fy": 1701.0,
+        "cx": 711.0,
+        "cy": 549.0,
+        "distortion": [-0.08, 0.1, 0, 0, 0],
+        "resolution": [1400, 1050],
+    }
+    (tmp_path / "lens.json").write_text(json.dumps(lens))
+    text = files["scene"].read_text()
+    start = text.index("intrinsics = {")
+    text = text[:start] + 'intrinsics = "lens.json"' + text[text.index("\n", start) :]
+    (tmp_path / "scene.toml").write_text(text)
+    with pytest.raises(SceneError, match="distortion: given here and in lens.json"):
+        load_scene(tmp_path / "scene.toml", require_measurements=False)
+    (tmp_path / "scene.toml").write_text(text.replace("\ndistortion = [", "\n# distortion = ["))
+    intr = load_scene(tmp_path / "scene.toml", require_measurements=False).projectors["main"].intrinsics
+    assert (intr.fx, intr.cy, intr.distortion[0]) == (1705.0, 549.0, -0.08)
+    (tmp_path / "lens.json").write_text(json.dumps({**lens, "resolution": [1920, 1080]}))
+    with pytest.raises(SceneError, match=r"lens.json: resolution: resolution \[1920, 1080\] is not the projector's"):
+        load_scene(tmp_path / "scene.toml", require_measurements=False)

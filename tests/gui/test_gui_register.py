@@ -150,3 +150,23 @@ def test_register_from_the_app_without_fiducials_reports_why(qtbot):
     assert not w.findChildren(RegisterWindow)
     assert w._tracked_target("left") is None  # no tracking receiver running
     w.close()
+
+
+def test_apply_with_a_solved_lens_writes_the_scenes_lens_file(qtbot, case):
+    sim, scene = case
+    lens_file = scene.source.parent / "lens.json"
+    lens_file.write_text(json.dumps({"fx": 1700.0, "fy": 1700.0, "cx": 700.0, "cy": 540.0, "resolution": [1400, 1050]}))
+    text = scene.source.read_text()
+    start = text.index("intrinsics = {")
+    text = text[:start] + 'intrinsics = "lens.json"' + text[text.index("\n", start) :]
+    scene.source.write_text(text.replace("\ndistortion = [", "\n# distortion = ["))
+    scene = load_scene(scene.source, require_measurements=False)
+    assert scene.projectors["main"].intrinsics.fx == 1700.0
+    session = RegistrationSession(scene, "main")
+    session.set_solve_intrinsics(True)
+    _place_all(session, sim)
+    paths = session.apply()
+    assert paths["scene lens"] == lens_file and (scene.source.parent / "lens.json.bak").exists()
+    again = load_scene(scene.source, require_measurements=False).projectors["main"].intrinsics
+    assert again.fx == pytest.approx(session.result.fit.intrinsics.fx)
+    assert again.distortion == pytest.approx(session.result.fit.intrinsics.distortion)
