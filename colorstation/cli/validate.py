@@ -28,7 +28,12 @@ def register(subparsers) -> None:
     )
     parser.add_argument("scene", help="scene TOML")
     parser.add_argument("--variant", required=True, help="variant to validate")
-    parser.add_argument("--projector", required=True, help="projector name")
+    parser.add_argument(
+        "--projector",
+        action="append",
+        required=True,
+        help="projector name; twice for a split (both light the object, the partner's light is measured too)",
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory (plan, image, report)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--points", type=int, metavar="N", help="number of stratified points (default 24)")
@@ -37,9 +42,18 @@ def register(subparsers) -> None:
     parser.add_argument("--port", help="instrument port")
     parser.add_argument(
         "--pose",
-        metavar="POSE.json",
-        help="the projector's pose to validate (default: the scene's; e.g. a tracked pose)",
+        action="append",
+        default=[],
+        metavar="[NAME=]POSE.json",
+        help="the (first) projector's pose to validate (default: the scene's; e.g. a tracked pose); "
+        "repeat for several poses in one session",
     )
+    parser.add_argument(
+        "--methods",
+        metavar="lut,matrix,none",
+        help="validate these methods at every pose, in one session (the paper's Table 1)",
+    )
+    parser.add_argument("--pdf", action="store_true", help="also write report.pdf (Table 1 and the plots)")
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
     parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
     parser.add_argument(
@@ -98,6 +112,81 @@ def _progress(point, reading, done: int, total: int) -> None:
     )
 
 
+def _poses(items: list[str]) -> dict:
+    """``--pose`` values → {name: Pose}; a bare path is named by its file stem; none → the scene's pose."""
+    from pathlib import Path
+
+    from colorstation.poses import load_pose
+    from colorstation.validation.plan import ValidationError
+
+    poses = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep:
+            name, path = Path(item).stem, item
+        if not name or not path or name in poses:
+            raise ValidationError(
+                f"bad or repeated --pose {item!r}", key="--pose", expected="NAME=POSE.json, each NAME once"
+            )
+        poses[name] = load_pose(path)
+    return poses or {"scene": None}
+
+
+def _validate_table(args, station, poses) -> int:
+    from colorstation.validation.plan import SEED, ValidationError
+    from colorstation.validation.table import parse_methods, validate_table
+
+    methods = parse_methods(args.methods or "lut")
+    instrument = aimer = None
+    if not args.simulate or args.instrument:
+        from colorstation.cli.instrument import driver_options
+        from colorstation.instruments.models import open_instrument
+
+        if args.simulate:
+            raise ValidationError(
+                "--simulate over several runs reads in-process", key="--instrument", expected="no --instrument"
+            )
+        instrument = open_instrument(
+            args.instrument, args.port, timeout_s=args.timeout, **driver_options(args.instrument, args)
+        )
+        aimer = _AskEngineer()
+    with resumable("validate", args.session or args.out):
+        report = validate_table(
+            station,
+            args.variant,
+            args.projector,
+            poses,
+            methods,
+            args.out,
+            instrument,
+            aimer,
+            points=12 if args.points is None else args.points,
+            metric=args.metric,
+            out_of_gamut=args.out_of_gamut,
+            session=args.session,
+            seed=SEED if args.seed is None else args.seed,
+            simulate=args.simulate,
+            noise=args.noise,
+            progress=None if args.quiet else _progress,
+            announce=None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True)),
+            lightness=(args.lightness_scale, args.lightness_offset),
+            pdf=args.pdf,
+        )
+    for row in report["table"] + report["summary"]:
+        m = row["measured_76"]
+        p = row["predicted_76"]
+        print(
+            f"{row['pose']:>10} {row['method']:>6}: ΔE*ab mean {m['mean']:.2f} (predicted {p['mean']:.2f}), "
+            f"max {m['max']:.2f} (predicted {p['max']:.2f})",
+            file=sys.stderr,
+        )
+    print(report["result"]["verdict"], file=sys.stderr)
+    from pathlib import Path
+
+    print(Path(args.out) / "report.html")
+    return 0 if report["result"]["passed"] else 1
+
+
 def _validate(args) -> int:
     from colorstation.io.toml_file import preflight_scene
 
@@ -105,7 +194,6 @@ def _validate(args) -> int:
     from colorstation.cache.kernels import announce_compilation
     from colorstation.cli.instrument import driver_options
     from colorstation.instruments.models import open_instrument
-    from colorstation.poses import load_pose
     from colorstation.station import Station
     from colorstation.validation.plan import SEED, ValidationError, parse_pixels
     from colorstation.validation.run import simulated_instrument, validate
@@ -120,13 +208,22 @@ def _validate(args) -> int:
 
         registration = load_registration_section(args.registration)  # a bad file fails before measuring
     announce_compilation()
+    poses = _poses(args.pose)
+    if args.methods or len(poses) > 1 or len(args.projector) > 1 or args.pdf:
+        if args.pixels is not None:
+            raise ValidationError(
+                "--pixels is for one run; several runs choose their points", key="--pixels", expected="--points N"
+            )
+        return _validate_table(args, Station(args.scene), poses)
+    (pose,) = poses.values()
+    (projector,) = args.projector
     pixels = parse_pixels(args.pixels) if args.pixels is not None else None
     points = None if pixels is not None else (24 if args.points is None else args.points)
     station = Station(args.scene)
     stop = None
     if args.simulate:
         instrument, aimer, stop = simulated_instrument(
-            station.scene, projector=args.projector, instrument_model=args.instrument, noise=args.noise
+            station.scene, projector=projector, instrument_model=args.instrument, noise=args.noise
         )
     else:
         instrument = open_instrument(
@@ -138,7 +235,7 @@ def _validate(args) -> int:
             result = validate(
                 station,
                 args.variant,
-                args.projector,
+                projector,
                 args.out,
                 instrument,
                 aimer,
@@ -150,7 +247,7 @@ def _validate(args) -> int:
                 seed=SEED if args.seed is None else args.seed,
                 simulate=args.simulate,
                 progress=None if args.quiet else _progress,
-                pose=None if args.pose is None else load_pose(args.pose),
+                pose=pose,
                 lightness=(args.lightness_scale, args.lightness_offset),
             )
     finally:
