@@ -252,7 +252,12 @@ class MainWindow(QMainWindow):
         except ColorstationError as exc:
             self._on_load_failed(str(exc))
             return
-        self.statusBar().showMessage(f"loaded {station.scene.source}", 5000)
+        notes = self.loader.warnings if self.loader is not None else []
+        if notes:  # unknown keys and the like: the user should see them without a terminal
+            more = f" (+{len(notes) - 1} more, see the terminal)" if len(notes) > 1 else ""
+            self.statusBar().showMessage(f"loaded {station.scene.source} · warning: {notes[0]}{more}", 20000)
+        else:
+            self.statusBar().showMessage(f"loaded {station.scene.source}", 5000)
 
     def _on_load_failed(self, message: str) -> None:
         self.scene_label.setText("no scene" if self.model.scene is None else self.model.scene.source.name)

@@ -16,10 +16,11 @@ from __future__ import annotations
 import sys
 import threading
 import traceback
+import warnings
 
 from PyQt6.QtCore import QThread, pyqtSignal
 
-from colorstation.errors import ColorstationError, SolveCancelled
+from colorstation.errors import ColorstationError, SceneWarning, SolveCancelled
 from gui.model.jobs import PairJob, choose_pair, solve_job, solve_pair
 
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
@@ -183,7 +184,21 @@ class SceneLoader(QThread):
         self.options = options
         self.factory = factory
         self.split_solver = split_solver
+        self.warnings: list[str] = []  # the scene's SceneWarnings (unknown keys …), for the status bar
         self.setObjectName("scene-loader")
+
+    def _load(self, factory):
+        """``factory(path)``, keeping the scene's SceneWarnings in :attr:`warnings` (they are printed too)."""
+        caught: list = []
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", SceneWarning)
+                return factory(self.path)
+        finally:  # also when the scene fails: a misspelt key may be why
+            for warning in caught:  # catch_warnings is process-wide: show every warning as usual
+                if issubclass(warning.category, SceneWarning):
+                    self.warnings.append(str(warning.message))
+                warnings.showwarning(warning.message, warning.category, warning.filename, warning.lineno)
 
     def run(self) -> None:
         try:
@@ -193,7 +208,7 @@ class SceneLoader(QThread):
                 factory = Station
             else:
                 factory = self.factory
-            station = factory(self.path)
+            station = self._load(factory)
             scene = station.scene
             if self.variant is not None and self.variant not in scene.variants:
                 raise ColorstationError(

@@ -299,6 +299,27 @@ def test_a_scene_that_cannot_be_loaded_is_reported(qtbot):
     w.close()
 
 
+def test_scene_warnings_reach_the_status_bar(qtbot, recwarn):
+    import warnings
+
+    from colorstation.errors import SceneWarning
+
+    def misspelt(path):
+        warnings.warn(
+            f"{path}: ambient.floor_raito: unknown key; did you mean 'floor_ratio'?", SceneWarning, stacklevel=2
+        )
+        return FakeStation(path)
+
+    w = MainWindow(station_factory=misspelt, split_solver=fake_split)
+    qtbot.addWidget(w)
+    w.open_scene("fake/scene.toml")
+    qtbot.waitUntil(lambda: "floor_raito" in w.statusBar().currentMessage(), timeout=5000)
+    assert "did you mean 'floor_ratio'" in w.statusBar().currentMessage()
+    # and still go out as warnings (the terminal, for colorstation gui)
+    assert any(issubclass(r.category, SceneWarning) and "floor_raito" in str(r.message) for r in recwarn)
+    w.close()
+
+
 def test_a_third_projector_is_solved_alone_and_the_review_panel_says_so(qtbot):
     def three_projectors(path):
         station = FakeStation(path)
