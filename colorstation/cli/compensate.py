@@ -103,13 +103,16 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
 def solve_projectors(station, names, variant, options, poses) -> dict:
     """One frame per projector; two projectors are split together where they overlap.
 
-    The split (paper Sec. 6) is defined for two projectors; with more, each is
-    solved alone and every frame says so in its warnings.
+    The split (paper Sec. 6) is defined for two projectors and the LUT method;
+    the baselines solve each of two alone and predict the overlap with both
+    projectors' light; with more, each is solved alone and every frame says
+    so in its warnings.
     """
     if len(names) == 2:
-        from colorstation.split.overlap import solve_overlapping
+        from colorstation.split.overlap import solve_overlapping, solve_side_by_side
 
-        return solve_overlapping(station, names, variant, options, poses)
+        split = solve_overlapping if options.method == "lut" else solve_side_by_side
+        return split(station, names, variant, options, poses)
     frames = {name: station.solve(name, variant, options, pose=poses.get(name)) for name in names}
     if len(names) > 2:
         for frame in frames.values():

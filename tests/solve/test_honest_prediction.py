@@ -113,3 +113,34 @@ def test_eq6_both_projectors_of_a_split_aim_at_the_same_lightness(tmp_path):
             assert L.size and np.ptp(L) < 1e-3
             per_projector.append(L[0])
         assert per_projector[0] == pytest.approx(per_projector[1], abs=1e-3)
+
+
+@pytest.mark.parametrize("method", ["matrix", "none"])
+def test_two_projectors_without_a_split_predict_both_lights(tmp_path, method):
+    from two_projector_factory import truth_Lab as two_truth_Lab
+
+    from colorstation.cli.compensate import solve_projectors
+    from colorstation.geometry.camera import project_points
+
+    variants = {"sand": {"clay": "lab = [55.0, 6.0, 18.0]", "primer": "lab = [60.0, -4.0, 8.0]"}}
+    station = Station(build_two_projector_scene(tmp_path, variants, box=False, scale=0.1))
+    scene = station.scene
+    frames = solve_projectors(station, ["a", "b"], "sand", SolveOptions(method=method, out_of_gamut="clip"), {})
+    models = {"a": ProjectorModel.default(), "b": ProjectorModel.default()}
+    intr = {n: scene.projectors[n].intrinsics for n in ("a", "b")}
+    geometry = station.geometry("a")
+    uv, _ = project_points(intr["b"], scene.projectors["b"].pose, geometry.point)
+    inside = (uv[:, 0] > 0) & (uv[:, 0] < intr["b"].width - 1) & (uv[:, 1] > 0) & (uv[:, 1] < intr["b"].height - 1)
+    rows = np.flatnonzero(inside)
+    assert rows.size > 50
+    refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in geometry.material[rows]])
+    images = {n: f.rgb for n, f in frames.items()}
+    normals = np.tile([0.0, 0.0, 1.0], (rows.size, 1))
+    Lab = two_truth_Lab(scene, models, images, geometry.point[rows], normals, refl, intr)
+    frame = frames["a"]
+    pixels = geometry.index[rows]
+    true = delta_E(Lab, frame.desired_Lab.reshape(-1, 3)[pixels])
+    predicted = frame.delta_E.reshape(-1)[pixels]
+    assert abs(predicted.mean() - true.mean()) <= 0.2 * true.mean() + 0.2
+    assert np.median(np.abs(predicted - true)) < 0.5
+    assert any("overlap" in w for w in frame.warnings)
