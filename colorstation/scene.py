@@ -25,6 +25,7 @@ from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
 from colorstation.io.spectrum_files import read_spectrum
 from colorstation.io.ti3 import SpectralLUT, load_lut
 from colorstation.io.toml_file import read_toml
+from colorstation.io.uniformity import UniformityMeasurement, load_uniformity
 from colorstation.poses import Pose, load_pose
 from colorstation.schema import limits
 from colorstation.schema.keys import warn_unknown_keys
@@ -75,6 +76,14 @@ class MeasurementSurface:
 
 
 @dataclass(frozen=True)
+class UniformitySpec:
+    """The projector's uniformity measurement and the reflectance (n_λ,) of the surface it was measured on."""
+
+    measurement: UniformityMeasurement
+    reflectance: np.ndarray
+
+
+@dataclass(frozen=True)
 class TrackingSpec:
     """Tracking body of a projector and the eq. 1 target-to-projector transform."""
 
@@ -93,6 +102,7 @@ class ProjectorSpec:
     measurement_pose: Pose | None
     measurement_surface: MeasurementSurface | None
     tracking: TrackingSpec | None
+    uniformity: UniformitySpec | None = None
 
 
 @dataclass(frozen=True)
@@ -485,7 +495,18 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
         if not 0 <= body <= limits.MAX_BODY_ID:
             raise r.error(f"{key}.tracking.body", f"body id {body}", "the 0-based id of the body in the 6d line, ≥ 0")
         tracking = TrackingSpec(body, r.pose(t, f"{key}.tracking", "target_to_projector"))
-    return ProjectorSpec(name, intrinsics, lut, r.pose(spec, key, "pose"), measurement_pose, surface, tracking)
+    uniformity = None
+    if "uniformity" in spec:
+        k3 = f"{key}.uniformity"
+        u = r.table(spec["uniformity"], k3)
+        path = r.file(u, k3, "measurement")
+        try:
+            measurement = load_uniformity(path)
+        except ColorstationError as exc:
+            raise r.wrap(f"{k3}.measurement", exc) from None
+        uniformity = UniformitySpec(measurement, r.reflectance(u, k3))
+    pose = r.pose(spec, key, "pose")
+    return ProjectorSpec(name, intrinsics, lut, pose, measurement_pose, surface, tracking, uniformity)
 
 
 def _variant(r: _Reader, name: str, spec, materials: dict) -> dict[str, DesiredColour]:

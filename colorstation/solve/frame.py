@@ -18,6 +18,7 @@ from colorstation.fallback.dispatch import MODES, PixelContext, apply_fallback
 from colorstation.invert import forward, invert
 from colorstation.lut.baselines import matrix_solve
 from colorstation.lut.transport import on_object_XYZ
+from colorstation.lut.uniformity import falloff_XYZ
 from colorstation.solve.kernels import predict_on_object, scatter_group, transported_targets_kernel
 from colorstation.solve.lightness import desired_per_material
 from colorstation.solve.luts import ProjectorLUTs
@@ -208,13 +209,23 @@ def solve_frame(
             np.asarray(XYZ_des, dtype=np.float64),
         )
         Lab_k = XYZ_to_Lab(XYZ_des, XYZ_n)
+        idx = geometry.index[sel]
+        corrected = None
         if options.method == "none":
             targets = np.tile(XYZ_des, (sel.stop - sel.start, 1))
+        else:
+            corrected = luts.falloff_targets(k, geometry.width, geometry.height, idx, targets)
+        if corrected is not None:
+            # the pixel's own LUT is M_k(q)·LUT_k: its target in LUT_k space is M⁻¹ T; the
+            # nearest fallback searches with the falloff's scalar part, its prediction is exact
+            targets, gain = corrected
+            g_search = g * gain
+        else:
+            g_search = g
         t2 = time.perf_counter()
-        context = _LazyContext(g, amb, Lab_k, XYZ_n, options)
+        context = _LazyContext(g_search, amb, Lab_k, XYZ_n, options)
         drive, u, found, fallback_XYZ = _solve_material(luts, k, targets, context, options)
         t3 = time.perf_counter()
-        idx = geometry.index[sel]
         scatter_group(idx, drive, found, Lab_k, rgb, mask, de, lab_des, lab_ach, MASK_IN_GAMUT, MASK_FALLBACK)
         if options.method == "lut":
             # in gamut the inversion through LUT_k is exact; only the fallback's drive needs predicting
@@ -226,6 +237,8 @@ def solve_frame(
             rows = np.arange(idx.size)
             lut_xyz = forward(mat.tetra, luts.linear(np.clip(drive, 0.0, 1.0)))
         if rows.size:
+            if mat.falloff is not None:  # what the pixel shows is the falloff's, whatever the method
+                lut_xyz = falloff_XYZ(luts.falloff_matrices(k, geometry.width, geometry.height, idx[rows]), lut_xyz)
             _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, options.metric)
         if options.method != "lut":
             missed = found & ~(de[idx] <= BASELINE_IN_GAMUT_DELTA_E)

@@ -15,12 +15,14 @@ from functools import cached_property
 import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
-from colorstation.errors import SceneError
+from colorstation.errors import ColorstationError, SceneError
 from colorstation.geometry.camera import pixel_rays
 from colorstation.invert import TetraLUT
 from colorstation.lut.linearize import ToneCurves
 from colorstation.lut.transport import MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut, xyz_calibration
+from colorstation.lut.uniformity import MaterialFalloff, SpectralFalloff, fit_falloff, material_falloff
 from colorstation.scene import ProjectorSpec, Scene
+from colorstation.solve.falloff_kernels import corrected_targets_kernel
 from colorstation.solve.lightness import material_areas
 
 
@@ -31,12 +33,37 @@ class MaterialLUT:
     XYZ : (N_r, N_g, N_b, 3) LUT_k at unit form factor, cd/m² · (scene unit)²
     tetra : TetraLUT over the linear-light node coordinates
     ambient : (3,) XYZ in cd/m² of the material under E_up (multiply by E(n)'s weight)
+    falloff : M_k(q) of the projector's uniformity measurement, None when output is uniform
     """
 
     name: str
     XYZ: np.ndarray
     tetra: TetraLUT
     ambient: np.ndarray
+    falloff: MaterialFalloff | None = None
+
+
+def spectral_falloff(scene: Scene, spec: ProjectorSpec) -> SpectralFalloff:
+    """r(q, λ) of the projector's uniformity measurement, relative to the LUT's pixel p."""
+    key = f"projectors.{spec.name}.uniformity"
+    pixel = spec.lut.measurement_pixel
+    if pixel is None:
+        raise SceneError(
+            "a uniformity measurement needs the pixel the LUT was measured at",
+            file=scene.source,
+            key=f"projectors.{spec.name}.measurement",
+            expected='a MEASUREMENT_PIXEL "u v" keyword in the .ti3 file',
+        )
+    try:
+        return fit_falloff(
+            spec.uniformity.measurement,
+            spec.uniformity.reflectance,
+            pixel,
+            spec.intrinsics.width,
+            spec.intrinsics.height,
+        )
+    except ColorstationError as exc:
+        raise SceneError(str(exc), file=scene.source, key=f"{key}.measurement") from None
 
 
 def measurement_geometry(scene: Scene, spec: ProjectorSpec, caster) -> MeasurementGeometry:
@@ -75,6 +102,13 @@ def measurement_geometry(scene: Scene, spec: ProjectorSpec, caster) -> Measureme
     return MeasurementGeometry(float(hits.distance[0]), float(hits.cos_incidence[0]), material.reflectance)
 
 
+def full_resolution_pixels(spec: ProjectorSpec, width: int, height: int, index: np.ndarray) -> np.ndarray:
+    """(u, v) (n, 2) in the projector's full image of flat indices (n,) into a width × height image."""
+    index = np.asarray(index, dtype=np.int64)
+    sx, sy = width / spec.intrinsics.width, height / spec.intrinsics.height
+    return np.stack([(index % width + 0.5) / sx - 0.5, (index // width + 0.5) / sy - 0.5], axis=1)
+
+
 class ProjectorLUTs:
     """Per-projector precomputation shared by all frames and variants.
 
@@ -97,6 +131,7 @@ class ProjectorLUTs:
         self.L_c = lens_radiance(lut, self.geometry)
         self.measured_XYZ = spectral_to_XYZ(lut.radiance, scene.observer) * self.calibration
         self.curves = ToneCurves.from_lut_Y(self.nodes, self.measured_XYZ[..., 1], linearize)
+        self.falloff = None if self.spec.uniformity is None else spectral_falloff(scene, self.spec)
         self.materials: dict[str, MaterialLUT] = {}
         tetra_s = 0.0
         for material in scene.material_names:
@@ -105,8 +140,11 @@ class ProjectorLUTs:
             t1 = time.perf_counter()
             tetra = TetraLUT.cached_build(self.curves.u_nodes, XYZ)
             tetra_s += time.perf_counter() - t1
+            falloff = None
+            if self.falloff is not None:
+                falloff = material_falloff(self.falloff, self.L_c, m.reflectance, scene.observer, self.calibration)
             self.materials[material] = MaterialLUT(
-                material, XYZ, tetra, ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer)
+                material, XYZ, tetra, ambient_XYZ(scene.ambient.irradiance, m.reflectance, scene.observer), falloff
             )
         total_s = time.perf_counter() - t0
         self.timings_ms = {"materials": 1e3 * (total_s - tetra_s), "tetra": 1e3 * tetra_s}
@@ -118,6 +156,38 @@ class ProjectorLUTs:
 
     def material(self, index: int) -> MaterialLUT:
         return self.materials[self.scene.material_names[index]]
+
+    def falloff_matrices(self, k: int, width: int, height: int, index: np.ndarray) -> np.ndarray | None:
+        """M_k(q) (n, 3, 3) at flat pixel indices (n,) of a width × height image, None if uniform.
+
+        The image may be a preview of the projector's: pixel centres map back
+        to its full resolution as in ``solve.pixels.scaled_intrinsics``.
+        """
+        falloff = self.material(k).falloff
+        if falloff is None:
+            return None
+        return falloff.matrices(full_resolution_pixels(self.spec, width, height, index))
+
+    def falloff_targets(self, k: int, width: int, height: int, index: np.ndarray, targets: np.ndarray):
+        """(M_k(q)⁻¹ T (n, 3), luminance gain (n,)) at flat pixel indices (n,), or None if uniform.
+
+        ``targets`` (n, 3) in LUT_k space without the falloff (eq. 15).
+        """
+        mat = self.material(k)
+        if mat.falloff is None:
+            return None
+        f = mat.falloff.falloff
+        uv = full_resolution_pixels(self.spec, width, height, index)
+        return corrected_targets_kernel(
+            np.ascontiguousarray(uv[:, 0]),
+            np.ascontiguousarray(uv[:, 1]),
+            f.x_scale,
+            f.y_scale,
+            f.powers,
+            mat.falloff.A,
+            np.asarray(mat.XYZ[-1, -1, -1], dtype=np.float64),
+            np.ascontiguousarray(targets, dtype=np.float64),
+        )
 
     @cached_property
     def measured_tetra(self) -> TetraLUT:
