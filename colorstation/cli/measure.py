@@ -56,6 +56,10 @@ def register(subparsers) -> None:
     lut.add_argument("--quiet", action="store_true", help="no progress lines")
     lut.set_defaults(func=_lut)
 
+    from colorstation.cli.measure_uniformity import add_parser as add_uniformity
+
+    add_uniformity(sub)
+
     imp = sub.add_parser("import", help="convert an ArgyllCMS .ti3, CSV spectra or a CxF3 file")
     imp.add_argument("source", help="file to import")
     imp.add_argument("--out", required=True, help=".ti3 for a LUT measurement, a directory for spectra")

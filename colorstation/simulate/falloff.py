@@ -114,3 +114,24 @@ def simulated_uniformity(
             raise ColorstationError("noise needs a random generator", key="rng", expected="np.random.default_rng(seed)")
         L = instrument_noise(L, noise, rng)
     return L
+
+
+class SimulatedSpotDisplay:
+    """A :class:`colorstation.measure.uniformity_session.SpotDisplay` lighting a simulated instrument.
+
+    simulator : gets the spot's radiance through ``set_spectrum``; projector : FalloffProjector;
+    geometry : {(u, v): (distance, cos_incidence)} of the wall at each pixel; reflectance (n_λ,).
+    """
+
+    def __init__(self, simulator, projector: FalloffProjector, geometry: dict, reflectance: np.ndarray):
+        self.simulator = simulator
+        self.projector = projector
+        self.geometry = geometry
+        self.reflectance = reflectance
+
+    def show_spot(self, pixel, rgb) -> None:
+        d, cos = self.geometry[tuple(pixel)]
+        L = radiance_on_surface(
+            self.projector.at(pixel), np.asarray(rgb, dtype=np.float64)[None], d, cos, self.reflectance
+        )[0]
+        self.simulator.set_spectrum(WAVELENGTHS, L)

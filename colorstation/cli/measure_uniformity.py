@@ -1,0 +1,199 @@
+"""``colorstation measure uniformity``: spots across the projector's image, for the falloff correction.
+
+``measure uniformity --scene S --projector P --lattice 5x5 [--distance D]
+(--instrument M --port P | --simulate) --session DIR`` shows a spot at each
+lattice pixel (reaching the image's edges) and at the LUT's measurement
+pixel, at full white, red, green and blue, on a wall at distance D facing
+the projector, and writes DIR/uniformity.ti3 (formats.md, "Uniformity
+measurement"). Each pixel is announced before it is measured so the operator
+can aim the instrument at it (Enter to go on, at a terminal). Every reading
+is journaled: the same command resumes after a crash, a timeout or Ctrl-C.
+``--simulate`` measures the projector simulator seen through a typical
+vignetting (corners at 72 %) with a simulated instrument.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from colorstation.cli.instrument import add_connection_arguments, resumable
+from colorstation.instruments.base import MODELS
+
+SIMULATED_INSTRUMENT = "cs2000"
+"""The instrument simulated when --simulate is given without --instrument."""
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("uniformity", help="measure (or resume measuring) spots across the image", description=__doc__)
+    p.add_argument("--scene", required=True, metavar="TOML", help="scene file (the projector's lens and LUT)")
+    p.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
+    p.add_argument("--lattice", default="5x5", metavar="CxR", help="spots per row and column (default 5x5)")
+    p.add_argument("--distance", type=float, default=None, metavar="D", help="wall distance, scene units (default 2)")
+    p.add_argument("--instrument", choices=list(MODELS), help=f"instrument (with --simulate: {SIMULATED_INSTRUMENT})")
+    p.add_argument("--port", help="instrument port (not needed with --simulate)")
+    p.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
+    p.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
+    add_connection_arguments(p)
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=run)
+
+    r = sub.add_parser("uniformity-report", help="the uniformity report (HTML and JSON) of a uniformity file")
+    r.add_argument("file", help="uniformity .ti3 file")
+    r.add_argument(
+        "--out", required=True, metavar="DIR", help="directory for uniformity.html and uniformity_report.json"
+    )
+    r.add_argument(
+        "--pixel", metavar="U,V", help="reference pixel (default: the file's MEASUREMENT_PIXEL, else the centre)"
+    )
+    r.set_defaults(func=run_report)
+
+
+def _projector(args):
+    from colorstation.errors import MeasurementError
+    from colorstation.scene import load_scene
+
+    scene = load_scene(args.scene, require_measurements=False)
+    if args.projector is None and len(scene.projectors) != 1:
+        raise MeasurementError(
+            "the scene has several projectors",
+            file=args.scene,
+            key="--projector",
+            expected="--projector " + "|".join(scene.projectors),
+        )
+    name = args.projector or next(iter(scene.projectors))
+    if name not in scene.projectors:
+        raise MeasurementError(
+            f"no projector {name!r}",
+            file=args.scene,
+            key="--projector",
+            expected="one of " + ", ".join(scene.projectors),
+        )
+    return scene, scene.projectors[name]
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from colorstation.cli.instrument import driver_options
+    from colorstation.errors import MeasurementError
+    from colorstation.instruments.base import open_instrument
+    from colorstation.measure.uniformity_plan import DEFAULT_DISTANCE, lattice_pixels, parse_lattice, wall_geometry
+    from colorstation.measure.uniformity_session import UniformityParams, UniformitySession
+
+    if not args.simulate and not (args.instrument and args.port):
+        raise MeasurementError(
+            "no instrument", key="--instrument", expected="--instrument MODEL --port PORT, or --simulate"
+        )
+    instrument_model = args.instrument or SIMULATED_INSTRUMENT
+    lattice = parse_lattice(args.lattice)
+    wall = DEFAULT_DISTANCE if args.distance is None else args.distance
+    scene, spec = _projector(args)
+    p = None if spec.lut is None else spec.lut.measurement_pixel
+    if p is None:
+        p = ((spec.intrinsics.width - 1) / 2, (spec.intrinsics.height - 1) / 2)
+    pixels = lattice_pixels(spec.intrinsics, lattice, p)
+    distance, cos = wall_geometry(spec.intrinsics, pixels, wall)
+    params = UniformityParams(
+        spec.name,
+        instrument_model,
+        lattice,
+        tuple((float(u), float(v)) for u, v in pixels),
+        tuple(float(x) for x in distance),
+        tuple(float(x) for x in cos),
+        float(wall),
+        (float(p[0]), float(p[1])),
+        str(Path(args.scene).resolve()),
+        args.simulate,
+    )
+    options = driver_options(instrument_model, args)
+    simulator, display, port = None, None, args.port
+    if args.simulate:
+        from colorstation.simulate.falloff import FalloffProjector, SimulatedSpotDisplay, Vignetting
+        from colorstation.simulate.measure import simulated_station
+        from colorstation.simulate.projector import ProjectorModel
+        from colorstation.spectra import WAVELENGTHS
+
+        simulator, _, port, sim_options = simulated_station(instrument_model)
+        options.update(sim_options)
+        projector = FalloffProjector(
+            ProjectorModel.default(), Vignetting(spec.intrinsics.width, spec.intrinsics.height)
+        )
+        geometry = {px: (d, c) for px, d, c in zip(params.pixels, params.distance, params.cos_incidence)}
+        display = SimulatedSpotDisplay(simulator, projector, geometry, np.full(WAVELENGTHS.size, 0.95))
+    else:
+        display = _OperatorSpot()
+    interactive = not args.simulate and sys.stdin.isatty()
+
+    def aim(spot) -> None:
+        print(f"aim the instrument at the spot at pixel ({spot.pixel[0]:.1f}, {spot.pixel[1]:.1f})", file=sys.stderr)
+        if interactive:
+            input("press Enter when it is aimed ")
+
+    def progress(pr) -> None:
+        if not args.quiet:
+            print(
+                f"spot {pr.done}/{pr.total}  pixel {pr.spot.pixel[0]:.1f} {pr.spot.pixel[1]:.1f}  {pr.spot.drive}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    try:
+        instrument = open_instrument(instrument_model, port, timeout_s=args.timeout, **options)
+        session = UniformitySession(args.session, params, instrument, display, aim=aim, progress=progress)
+        with resumable("measure uniformity", args.session):
+            result = session.run()
+    finally:
+        if simulator is not None:
+            simulator.stop()
+    _report(result.path, Path(args.session), params.measurement_pixel, f"Uniformity of {spec.name}")
+    print(f"{result.spots} spots ({result.resumed_from} from earlier runs, {result.measured_now} now)", file=sys.stderr)
+    print(result.path)
+    return 0
+
+
+def _report(path, directory, reference, title) -> None:
+    from colorstation.io.uniformity import load_uniformity
+    from colorstation.measure.uniformity_report import uniformity_cells, write_report
+
+    html_path, _ = write_report(directory, uniformity_cells(load_uniformity(path), reference), title)
+    print(f"report: {html_path}", file=sys.stderr)
+
+
+def run_report(args) -> int:
+    from colorstation.errors import MeasurementError
+
+    reference = _file_pixel(args.file)
+    if args.pixel:
+        try:
+            reference = tuple(float(x) for x in args.pixel.split(","))
+        except ValueError:
+            reference = ()
+        if len(reference) != 2:
+            raise MeasurementError(f"--pixel {args.pixel!r}", key="--pixel", expected="U,V, e.g. 700,525")
+    _report(args.file, Path(args.out), reference, f"Uniformity: {Path(args.file).name}")
+    print(Path(args.out) / "uniformity.html")
+    return 0
+
+
+def _file_pixel(path):
+    """The MEASUREMENT_PIXEL keyword the session writes, or None."""
+    from colorstation.io.cgats import read_cgats
+
+    for table in read_cgats(path):
+        text = table.keywords.get("MEASUREMENT_PIXEL")
+        if text:
+            try:
+                u, v = (float(x) for x in text.split())
+                return (u, v)
+            except ValueError:
+                return None
+    return None
+
+
+class _OperatorSpot:
+    """Without the app the spot is the operator's to show: say which one."""
+
+    def show_spot(self, pixel, rgb) -> None:
+        r, g, b = (100 * float(x) for x in rgb)
+        print(f"show a spot at pixel ({pixel[0]:.1f}, {pixel[1]:.1f}) with RGB {r:g} {g:g} {b:g} %", file=sys.stderr)
