@@ -17,8 +17,9 @@ import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import MeasurementError
-from colorstation.io.cgats import CGATSTable, read_cgats, write_cgats
+from colorstation.io.cgats import CGATSTable, read_cgats
 from colorstation.io.cgats_spectra import spectral_fields, table_spectra
+from colorstation.io.cgats_write import write_cgats
 from colorstation.io.ti3 import RGB_FIELDS, XYZ_FIELDS
 from colorstation.spectra import WAVELENGTHS, WORKING_SHAPE, resample
 
