@@ -212,6 +212,8 @@ class MainWindow(QMainWindow):
             projector, "&Test pattern on all outputs", "Ctrl+P", self.outputs.set_test_pattern_all, checkable=True
         )
         self._action(projector, "&Measure LUT…", None, self._measure_lut)
+        self._action(projector, "Measure &uniformity…", None, lambda: self._measure_lut("uniformity"))
+        self._action(projector, "Uniformity re&port…", None, self._uniformity_report)
         self._action(projector, "&Validate ΔE…", None, self._validate)
         self._action(projector, "&Register…", None, self._register)
         help_menu = bar.addMenu("&Help")
@@ -289,15 +291,15 @@ class MainWindow(QMainWindow):
         if path:
             self.grab().save(path)
 
-    def _measure_lut(self) -> None:
-        """The measurement dialog for the selected projector, its patches on that projector's screen."""
+    def _measure_lut(self, kind: str = "lut") -> None:
+        """The measurement dialog (LUT or uniformity) for the selected projector, shown on its screen."""
         from gui.dialogs.measure import MeasureSetup, MeasureWindow
 
         panel, scene = self._current_panel(), self.model.scene
         if panel is None or scene is None:
             self.statusBar().showMessage("open a scene first: the LUT is measured for its selected projector", 5000)
             return
-        session = Path(scene.source).parent / f"measure-{panel.name}"
+        session = Path(scene.source).parent / f"{'uniformity' if kind == 'uniformity' else 'measure'}-{panel.name}"
         MeasureWindow(
             MeasureSetup(
                 next(iter(MODELS)),
@@ -306,9 +308,23 @@ class MainWindow(QMainWindow):
                 projector=panel.name,
                 scene=str(scene.source),
                 screen=self.outputs.rows[panel.name][0].currentIndex(),
+                kind=kind,
             ),
             self,
         ).show()
+
+    def _uniformity_report(self) -> None:
+        """The uniformity report (grid of cells against the centre) of a chosen uniformity file."""
+        from colorstation.errors import ColorstationError
+        from gui.dialogs.uniformity import UniformityReportDialog
+
+        path, _ = QFileDialog.getOpenFileName(self, "Uniformity file", "", "Uniformity (*.ti3);;All files (*)")
+        if not path:
+            return
+        try:
+            UniformityReportDialog(path, parent=self).show()
+        except ColorstationError as exc:
+            QMessageBox.warning(self, "Uniformity report", str(exc))
 
     def _validate(self) -> None:
         """The ΔE validation dialog for the current variant and the selected projector, aimed on its screen."""

@@ -72,23 +72,19 @@ def _projector(args):
     return scene, scene.projectors[name]
 
 
-def run(args) -> int:
-    import numpy as np
-
-    from colorstation.cli.instrument import driver_options
+def session_parts(args):
+    """(params, projector spec) of a uniformity session from the command's options (the app reuses it)."""
     from colorstation.errors import MeasurementError
-    from colorstation.instruments.base import open_instrument
     from colorstation.measure.uniformity_plan import DEFAULT_DISTANCE, lattice_pixels, parse_lattice, wall_geometry
-    from colorstation.measure.uniformity_session import UniformityParams, UniformitySession
+    from colorstation.measure.uniformity_session import UniformityParams
 
     if not args.simulate and not (args.instrument and args.port):
         raise MeasurementError(
             "no instrument", key="--instrument", expected="--instrument MODEL --port PORT, or --simulate"
         )
-    instrument_model = args.instrument or SIMULATED_INSTRUMENT
     lattice = parse_lattice(args.lattice)
     wall = DEFAULT_DISTANCE if args.distance is None else args.distance
-    scene, spec = _projector(args)
+    _, spec = _projector(args)
     p = None if spec.lut is None else spec.lut.measurement_pixel
     if p is None:
         p = ((spec.intrinsics.width - 1) / 2, (spec.intrinsics.height - 1) / 2)
@@ -96,7 +92,7 @@ def run(args) -> int:
     distance, cos = wall_geometry(spec.intrinsics, pixels, wall)
     params = UniformityParams(
         spec.name,
-        instrument_model,
+        args.instrument or SIMULATED_INSTRUMENT,
         lattice,
         tuple((float(u), float(v)) for u, v in pixels),
         tuple(float(x) for x in distance),
@@ -106,23 +102,40 @@ def run(args) -> int:
         str(Path(args.scene).resolve()),
         args.simulate,
     )
-    options = driver_options(instrument_model, args)
-    simulator, display, port = None, None, args.port
-    if args.simulate:
-        from colorstation.simulate.falloff import FalloffProjector, SimulatedSpotDisplay, Vignetting
-        from colorstation.simulate.measure import simulated_station
-        from colorstation.simulate.projector import ProjectorModel
-        from colorstation.spectra import WAVELENGTHS
+    return params, spec
 
-        simulator, _, port, sim_options = simulated_station(instrument_model)
+
+def simulated_spots(params, spec):
+    """A started instrument simulator, the spot display that lights it, its port and driver options."""
+    import numpy as np
+
+    from colorstation.simulate.falloff import FalloffProjector, SimulatedSpotDisplay, Vignetting
+    from colorstation.simulate.measure import simulated_station
+    from colorstation.simulate.projector import ProjectorModel
+    from colorstation.spectra import WAVELENGTHS
+
+    simulator, _, port, options = simulated_station(params.instrument)
+    projector = FalloffProjector(ProjectorModel.default(), Vignetting(spec.intrinsics.width, spec.intrinsics.height))
+    geometry = {px: (d, c) for px, d, c in zip(params.pixels, params.distance, params.cos_incidence)}
+    return (
+        simulator,
+        SimulatedSpotDisplay(simulator, projector, geometry, np.full(WAVELENGTHS.size, 0.95)),
+        port,
+        options,
+    )
+
+
+def run(args) -> int:
+    from colorstation.cli.instrument import driver_options
+    from colorstation.instruments.base import open_instrument
+    from colorstation.measure.uniformity_session import UniformitySession
+
+    params, spec = session_parts(args)
+    options = driver_options(params.instrument, args)
+    simulator, display, port = None, _OperatorSpot(), args.port
+    if args.simulate:
+        simulator, display, port, sim_options = simulated_spots(params, spec)
         options.update(sim_options)
-        projector = FalloffProjector(
-            ProjectorModel.default(), Vignetting(spec.intrinsics.width, spec.intrinsics.height)
-        )
-        geometry = {px: (d, c) for px, d, c in zip(params.pixels, params.distance, params.cos_incidence)}
-        display = SimulatedSpotDisplay(simulator, projector, geometry, np.full(WAVELENGTHS.size, 0.95))
-    else:
-        display = _OperatorSpot()
     interactive = not args.simulate and sys.stdin.isatty()
 
     def aim(spot) -> None:
@@ -132,38 +145,39 @@ def run(args) -> int:
 
     def progress(pr) -> None:
         if not args.quiet:
-            print(
-                f"spot {pr.done}/{pr.total}  pixel {pr.spot.pixel[0]:.1f} {pr.spot.pixel[1]:.1f}  {pr.spot.drive}",
-                file=sys.stderr,
-                flush=True,
-            )
+            where = f"pixel {pr.spot.pixel[0]:.1f} {pr.spot.pixel[1]:.1f}"
+            print(f"spot {pr.done}/{pr.total}  {where}  {pr.spot.drive}", file=sys.stderr, flush=True)
 
     try:
-        instrument = open_instrument(instrument_model, port, timeout_s=args.timeout, **options)
+        instrument = open_instrument(params.instrument, port, timeout_s=args.timeout, **options)
         session = UniformitySession(args.session, params, instrument, display, aim=aim, progress=progress)
         with resumable("measure uniformity", args.session):
             result = session.run()
     finally:
         if simulator is not None:
             simulator.stop()
-    _report(result.path, Path(args.session), params.measurement_pixel, f"Uniformity of {spec.name}")
+    write_uniformity_report(result.path, Path(args.session), params.measurement_pixel, f"Uniformity of {spec.name}")
     print(f"{result.spots} spots ({result.resumed_from} from earlier runs, {result.measured_now} now)", file=sys.stderr)
     print(result.path)
     return 0
 
 
-def _report(path, directory, reference, title) -> None:
+def write_uniformity_report(path, directory, reference, title, quiet=False):
+    """The report of uniformity file ``path`` into ``directory``; returns its cells."""
     from colorstation.io.uniformity import load_uniformity
     from colorstation.measure.uniformity_report import uniformity_cells, write_report
 
-    html_path, _ = write_report(directory, uniformity_cells(load_uniformity(path), reference), title)
-    print(f"report: {html_path}", file=sys.stderr)
+    cells = uniformity_cells(load_uniformity(path), reference)
+    html_path, _ = write_report(directory, cells, title)
+    if not quiet:
+        print(f"report: {html_path}", file=sys.stderr)
+    return cells
 
 
 def run_report(args) -> int:
     from colorstation.errors import MeasurementError
 
-    reference = _file_pixel(args.file)
+    reference = file_measurement_pixel(args.file)
     if args.pixel:
         try:
             reference = tuple(float(x) for x in args.pixel.split(","))
@@ -171,12 +185,12 @@ def run_report(args) -> int:
             reference = ()
         if len(reference) != 2:
             raise MeasurementError(f"--pixel {args.pixel!r}", key="--pixel", expected="U,V, e.g. 700,525")
-    _report(args.file, Path(args.out), reference, f"Uniformity: {Path(args.file).name}")
+    write_uniformity_report(args.file, Path(args.out), reference, f"Uniformity: {Path(args.file).name}")
     print(Path(args.out) / "uniformity.html")
     return 0
 
 
-def _file_pixel(path):
+def file_measurement_pixel(path):
     """The MEASUREMENT_PIXEL keyword the session writes, or None."""
     from colorstation.io.cgats import read_cgats
 

@@ -20,6 +20,7 @@ from PyQt6.QtCore import pyqtSignal
 from PyQt6.QtWidgets import (
     QCheckBox,
     QComboBox,
+    QDoubleSpinBox,
     QFormLayout,
     QHBoxLayout,
     QLabel,
@@ -32,7 +33,11 @@ from PyQt6.QtWidgets import (
 
 from colorstation.instruments.base import MODELS
 from gui.dialogs.session import SessionDialog, SessionThread
+from gui.dialogs.uniformity import UniformityGrid, UniformityThread, summary_text
 from gui.outputs.patch_display import QtPatchDisplay
+from gui.outputs.spot_display import QtSpotDisplay
+
+KINDS = {"lut": "spectral 3D LUT", "uniformity": "uniformity (spots across the image)"}
 
 
 @dataclass(frozen=True)
@@ -40,7 +45,8 @@ class MeasureSetup:
     """What to measure; the names are those of ``colorstation measure lut``'s options.
 
     ``grid`` or ``nodes`` (percent list) picks the grid; ``screen`` the patch screen
-    (``None``: the last one).
+    (``None``: the last one). ``kind`` ``uniformity`` measures spots on a ``lattice``
+    on a wall at ``distance`` instead (``colorstation measure uniformity``).
     """
 
     instrument: str
@@ -61,6 +67,9 @@ class MeasureSetup:
     baud: int | None = None
     spotread: str | None = None
     spotread_mode: str = "emissive"
+    kind: str = "lut"
+    lattice: str = "5x5"
+    distance: float | None = None
 
     @classmethod
     def from_args(cls, args) -> MeasureSetup:
@@ -184,11 +193,12 @@ class MeasureThread(SessionThread):
 
 
 class MeasureWindow(SessionDialog):
-    """Set up, run, stop and resume a LUT measurement session."""
+    """Set up, run, stop and resume a LUT or uniformity measurement session."""
 
     def __init__(self, setup: MeasureSetup, parent=None):
         super().__init__(parent)
-        self.setWindowTitle("colorstation — measure LUT" + (f": {setup.projector}" if setup.projector else ""))
+        what = "uniformity" if setup.kind == "uniformity" else "LUT"
+        self.setWindowTitle(f"colorstation — measure {what}" + (f": {setup.projector}" if setup.projector else ""))
         self.setup = setup
         self.display: QtPatchDisplay | None = None
         self._build()
@@ -207,13 +217,22 @@ class MeasureWindow(SessionDialog):
         self.screen.setSpecialValueText("last screen")
         self.simulate = QCheckBox("simulated projector and instrument")
         self.simulate.setChecked(s.simulate)
+        self.kind = QComboBox()
+        for key, text in KINDS.items():
+            self.kind.addItem(text, key)
+        self.kind.setCurrentIndex(list(KINDS).index(s.kind))
+        self.lattice = QLineEdit(s.lattice)
+        self.distance = QDoubleSpinBox(minimum=0.1, maximum=100.0, value=s.distance or 2.0, decimals=3)
         form = QFormLayout()
         for label, widget in (
+            ("Measure", self.kind),
             ("Instrument", self.instrument),
             ("Port", self.port),
             ("Session", self.session_dir),
             ("Grid nodes", self.grid),
             ("Nodes", self.nodes),
+            ("Uniformity lattice", self.lattice),
+            ("Wall distance", self.distance),
             ("Patch screen", self.screen),
             ("", self.simulate),
         ):
@@ -235,6 +254,9 @@ class MeasureWindow(SessionDialog):
         layout.addWidget(self.bar)
         for label in (self.patches, self.per_patch, self.left, self.last_Y, self.drift, self.status):
             layout.addWidget(label)
+        self.report = UniformityGrid()
+        self.report.hide()
+        layout.addWidget(self.report)
         layout.addLayout(buttons)
 
     def current_setup(self) -> MeasureSetup:
@@ -249,6 +271,9 @@ class MeasureWindow(SessionDialog):
             nodes=nodes,
             screen=None if self.screen.value() < 0 else self.screen.value(),
             simulate=self.simulate.isChecked(),
+            kind=self.kind.currentData(),
+            lattice=self.lattice.text().strip(),
+            distance=self.distance.value(),
         )
 
     def start(self) -> None:
@@ -259,16 +284,26 @@ class MeasureWindow(SessionDialog):
         if not setup.session:
             self.show_status("no session directory", error=True)
             return
-        if self.display is None or self.display.screen_index != setup.screen:
+        spots = setup.kind == "uniformity"
+        kind = QtSpotDisplay if spots else QtPatchDisplay
+        if type(self.display) is not kind or self.display.screen_index != setup.screen:
             if self.display is not None:
                 self.display.close()
-            self.display = QtPatchDisplay(setup.screen, self)
+            self.display = (
+                QtSpotDisplay(self._resolution(setup), setup.screen, self) if spots else kind(setup.screen, self)
+            )
         self.result = None
-        worker = MeasureThread(setup, self.display, self)
-        worker.progressed.connect(self._on_progress)
-        worker.drifted.connect(self._on_drift)
-        worker.reading.connect(self._on_reading)
-        worker.succeeded.connect(self._on_success)
+        if spots:
+            worker = UniformityThread(setup, self.display, self)
+            worker.progressed.connect(self._on_spot)
+            worker.aiming.connect(self._on_aim)
+            worker.succeeded.connect(self._on_uniformity)
+        else:
+            worker = MeasureThread(setup, self.display, self)
+            worker.progressed.connect(self._on_progress)
+            worker.drifted.connect(self._on_drift)
+            worker.reading.connect(self._on_reading)
+            worker.succeeded.connect(self._on_success)
         self.start_button.setEnabled(False)
         self.stop_button.setEnabled(True)
         self.start_worker(worker, "measuring…")
@@ -292,6 +327,43 @@ class MeasureWindow(SessionDialog):
         self.patches.setText(f"patches {p.done} / {p.total}")
         self.per_patch.setText(f"{p.seconds_per_patch:.2f} s per patch (last {p.seconds_last:.2f} s)")
         self.left.setText(f"{_duration(p.seconds_left)} left")
+
+    @staticmethod
+    def _resolution(setup: MeasureSetup) -> tuple[int, int]:
+        """The projector's image size, for placing the spot (the screen's when there is no scene)."""
+        if setup.scene:
+            from colorstation.errors import ColorstationError
+            from colorstation.scene import load_scene
+
+            try:
+                scene = load_scene(setup.scene, require_measurements=False)
+                spec = scene.projectors.get(setup.projector) or next(iter(scene.projectors.values()))
+                return spec.intrinsics.width, spec.intrinsics.height
+            except (ColorstationError, StopIteration):
+                pass  # the session reports the scene's error itself
+        return 1400, 1050
+
+    def _on_spot(self, p) -> None:
+        self.bar.setMaximum(p.total)
+        self.bar.setValue(p.done)
+        self.patches.setText(
+            f"spots {p.done} / {p.total}: pixel ({p.spot.pixel[0]:.0f}, {p.spot.pixel[1]:.0f}), {p.spot.drive}"
+        )
+
+    def _on_aim(self, spot) -> None:
+        self.left.setText(f"aim the instrument at the spot at pixel ({spot.pixel[0]:.0f}, {spot.pixel[1]:.0f})")
+
+    def _on_uniformity(self, outcome) -> None:
+        result, cells = outcome
+        self.result = result
+        self.bar.setMaximum(result.spots)
+        self.bar.setValue(result.spots)
+        self.report.set_cells(cells)
+        self.report.show()
+        self.show_status(
+            f"done: {result.path} ({result.resumed_from} from earlier runs, {result.measured_now} now)\n"
+            + summary_text(cells)
+        )
 
     def _on_reading(self, reading) -> None:
         self.last_Y.setText(f"last Y {float(reading.XYZ[1]):.5g} cd/m² ({reading.status})")
