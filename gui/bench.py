@@ -25,6 +25,7 @@ import numpy as np
 from colorstation.poses import look_at
 from colorstation.solve.frame import SolveOptions
 from colorstation.tracking.replay import TrajectorySample
+from colorstation.vocabulary import OUT_OF_GAMUT
 from gui.model.imaging import compose
 from gui.model.jobs import choose_pair
 from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer
@@ -316,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--rate", type=float, default=60.0, help="pose rate, Hz")
     parser.add_argument("--preview-scale", type=float, default=DEFAULT_PREVIEW_SCALE)
-    parser.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
+    parser.add_argument("--out-of-gamut", default="black", choices=OUT_OF_GAMUT.names)
     parser.add_argument("--no-full", action="store_true", help="without the full-resolution and split workers")
     parser.add_argument("--no-split", action="store_true", help="each projector alone (no pair jobs)")
     parser.add_argument(

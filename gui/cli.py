@@ -17,6 +17,7 @@ import sys
 import traceback
 
 from colorstation.errors import ColorstationError
+from colorstation.vocabulary import OUT_OF_GAMUT
 
 VIEWS = ("appearance", "drive", "heatmap")
 SETTLE_MS = 400  # after the last frame: lets the throttled 3D view and the table repaint
@@ -32,7 +33,7 @@ def add_arguments(parser, scene_required: bool = True) -> None:
     parser.add_argument("--variant", metavar="V", help="variant to show first (default: the scene's first)")
     parser.add_argument(
         "--out-of-gamut",
-        choices=("black", "nearest", "clip"),
+        choices=OUT_OF_GAMUT.names,
         default="black",
         help="what out-of-gamut pixels get (default black, the paper's first option)",
     )
@@ -139,7 +140,7 @@ def add_validate_arguments(parser) -> None:
     parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
     parser.add_argument(
         "--out-of-gamut",
-        choices=("black", "clip", "nearest"),
+        choices=OUT_OF_GAMUT.names,
         default="black",
         help="fallback of the solve (default black)",
     )

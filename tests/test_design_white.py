@@ -39,7 +39,9 @@ def test_room_light_is_the_design_illuminant(scene_path):
     assert xy(scene.white.XYZ_n) == pytest.approx(xy(spectral_to_XYZ(room)), abs=1e-7)
     assert scene.white.XYZ_n[1] == pytest.approx(150.0 / np.pi)
     E = room * 150.0 / spectral_to_XYZ(room)[1]
-    assert scene.desired_XYZ("paint")["clay"] == pytest.approx(reflected_XYZ(E, SPECTRA["paint"]), rel=1e-6)  # CSV: 8 digits
+    assert scene.desired_XYZ("paint")["clay"] == pytest.approx(
+        reflected_XYZ(E, SPECTRA["paint"]), rel=1e-6
+    )  # CSV: 8 digits
     assert scene.white.description == "room light at 150 lx"
 
 

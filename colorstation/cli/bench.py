@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from colorstation.vocabulary import DELTA_E, OUT_OF_GAMUT
+
 
 def _positive(text: str) -> int:
     value = int(text)
@@ -103,7 +105,7 @@ def register(subparsers) -> None:
     nearest.add_argument(
         "--reference", type=_positive, default=2000, help="pixels checked against the brute force (default 2000)"
     )
-    nearest.add_argument("--metric", choices=("CIE 1976", "CIE 2000"), default="CIE 1976")
+    nearest.add_argument("--metric", choices=DELTA_E.names, default="CIE 1976")
     nearest.add_argument("--json", action="store_true", help="print the report as JSON")
     nearest.set_defaults(func=_nearest)
 
@@ -115,7 +117,7 @@ def register(subparsers) -> None:
     )
     fp.add_argument("--repeat", type=int, default=5, help="frames to time after one warm-up frame")
     fp.add_argument("--variant", default="sand")
-    fp.add_argument("--out-of-gamut", default="nearest", choices=("black", "clip", "nearest"))
+    fp.add_argument("--out-of-gamut", default="nearest", choices=OUT_OF_GAMUT.names)
     fp.add_argument("--backend", default="numba")
     fp.add_argument("--json", action="store_true", help="print one JSON object")
     fp.set_defaults(func=_frame)
@@ -128,7 +130,7 @@ def register(subparsers) -> None:
     )
     st.add_argument("--scene", help="scene TOML (default: the demo scene at 640×480)")
     st.add_argument("--variant", default="sand", help="variant (default sand)")
-    st.add_argument("--out-of-gamut", default="black", choices=("black", "clip", "nearest"))
+    st.add_argument("--out-of-gamut", default="black", choices=OUT_OF_GAMUT.names)
     st.add_argument("--rounds", type=_positive, default=3, help="rounds of peer, call and staged call (default 3)")
     st.add_argument("--cold", action="store_true", help="first round with empty kernel and set-up caches")
     st.add_argument("--json", action="store_true", help="print the report as JSON")

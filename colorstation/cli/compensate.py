@@ -6,6 +6,8 @@ import argparse
 import sys
 import time
 
+from colorstation.vocabulary import BACKENDS, DELTA_E, OUT_OF_GAMUT, SOLVE_METHODS
+
 # stages that add up to a frame's time (the others are parts of these)
 TIMED_STAGES = ("raycast", "solve_total", "correspondence", "split")
 
@@ -14,13 +16,13 @@ def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``compensate`` and ``demo``."""
     parser.add_argument(
         "--out-of-gamut",
-        choices=("black", "clip", "nearest"),
+        choices=OUT_OF_GAMUT.names,
         default="black",
         help="what out-of-gamut pixels show (default: black, the paper's first option)",
     )
     parser.add_argument(
         "--method",
-        choices=("lut", "matrix", "none"),
+        choices=SOLVE_METHODS.names,
         default="lut",
         help="lut: spectral 3D LUT (default); matrix: eq. 11-13 baseline; none: uncompensated",
     )
@@ -28,11 +30,11 @@ def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
     parser.add_argument(
         "--metric",
-        choices=("CIE 1976", "CIE 2000", "de76", "de2000"),
+        choices=(*DELTA_E.names, *DELTA_E.aliases),
         default="CIE 1976",
         help="ΔE formula for the fallback and reports",
     )
-    parser.add_argument("--backend", default="numba", help="inversion backend: numba, opencl, numpy")
+    parser.add_argument("--backend", choices=BACKENDS.names, default="numba", help="inversion backend")
 
 
 def solve_options(args):

@@ -17,6 +17,7 @@ import sys
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
 from colorstation.instruments.models import MODELS
+from colorstation.vocabulary import DELTA_E, OUT_OF_GAMUT
 
 
 def register(subparsers) -> None:
@@ -68,10 +69,12 @@ def register(subparsers) -> None:
         metavar="REL",
         help="with --simulate and no --instrument: relative instrument noise per band",
     )
-    parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
+    parser.add_argument(
+        "--metric", choices=(*DELTA_E.aliases, *DELTA_E.names), default="de76", help="ΔE formula (default de76)"
+    )
     parser.add_argument(
         "--out-of-gamut",
-        choices=("black", "clip", "nearest"),
+        choices=OUT_OF_GAMUT.names,
         default="black",
         help="fallback of the solve (default: black, as compensate)",
     )

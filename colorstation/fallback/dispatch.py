@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.errors import ColorstationError
-from colorstation.invert import forward, invert
+from colorstation.invert import forward, get_backend, invert
+from colorstation.vocabulary import OUT_OF_GAMUT
 
 # Bisection steps along the clip line: 2⁻²⁴ of the line is far below a ΔE of 0.01.
 CLIP_STEPS = 24
-MODES = ("black", "clip", "nearest")
 
 
 def fallback_black(tetra, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -25,7 +25,7 @@ def fallback_black(tetra, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, forward(tetra, u)
 
 
-def fallback_clip(tetra, targets: np.ndarray, backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+def fallback_clip(tetra, targets: np.ndarray, backend="numba") -> tuple[np.ndarray, np.ndarray]:
     """Last in-gamut point on the segment from LUT black B to each target T (n, 3).
 
     Bisection on t ∈ [0, 1] of B + t (T − B); B itself (u = 0) is a vertex of
@@ -48,7 +48,7 @@ def fallback_clip(tetra, targets: np.ndarray, backend: str = "numba") -> tuple[n
     return u, forward(tetra, u)
 
 
-def apply_fallback(mode: str, tetra, targets: np.ndarray, context, backend: str = "numba"):
+def apply_fallback(mode: str, tetra, targets: np.ndarray, context, backend="numba"):
     """Dispatch to a fallback; ``context`` carries per-pixel data for ``nearest``.
 
     ``context`` is a :class:`colorstation.fallback.nearest.search.PixelContext` (form factor,
@@ -66,10 +66,9 @@ def apply_fallback(mode: str, tetra, targets: np.ndarray, context, backend: str 
             raise ColorstationError(
                 "--out-of-gamut nearest is not available in this build", key="--out-of-gamut", expected="black or clip"
             ) from None
-        # nearest has numba and numpy kernels; with --backend opencl the exact
-        # inversion runs on OpenCL and the (identical-result) search on numba
-        return nearest(tetra, targets, context, backend="numba" if backend == "opencl" else backend)
-    raise ColorstationError(f"unknown out-of-gamut mode {mode!r}", key="--out-of-gamut", expected=" | ".join(MODES))
+        return nearest(tetra, targets, context, backend=get_backend(backend) if isinstance(backend, str) else backend)
+    OUT_OF_GAMUT.validate(mode)
+    raise AssertionError(f"{mode!r} is in OUT_OF_GAMUT but has no fallback here")
 
 
 class PixelContext:

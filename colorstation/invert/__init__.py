@@ -23,6 +23,8 @@ in ``invert.cl``.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -33,6 +35,8 @@ from colorstation.invert.tolerances import TOL, InversionTolerances
 
 __all__ = [
     "BACKENDS",
+    "Backend",
+    "get_backend",
     "TOL",
     "InversionError",
     "InversionTolerances",
@@ -83,7 +87,48 @@ def available_backends() -> list[str]:
     return names
 
 
-def invert_with_tetra(tlut: TetraLUT, targets, backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class Backend:
+    """The kernels a solver runs with, fixed when it is built (as OpenColorIO fixes a processor's).
+
+    name : the exact inversion's kernels: "numba", "opencl" or "numpy"
+    search : the kernels of the CPU-only searches (the nearest fallback): "numba", or "numpy" with the
+        numpy reference; with "opencl" the inversion runs on the device and the search on numba (same results)
+    """
+
+    name: str
+    search: str
+
+    def invert_flat(self, tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(coords (n, 3), tetra (n,) int32) of contiguous float64 targets (n, 3)."""
+        return BACKENDS[self.name](tlut, targets)
+
+
+@cache
+def get_backend(name: str = "numba") -> Backend:
+    """The :class:`Backend` called ``name`` (colorstation.vocabulary.BACKENDS); "opencl" needs a device now.
+
+    >>> get_backend("numpy")
+    Backend(name='numpy', search='numpy')
+    """
+    from colorstation.vocabulary import BACKENDS as NAMES
+
+    name = NAMES.validate(name)
+    if name == "opencl":
+        from colorstation.invert.opencl_backend import find_devices
+
+        if not find_devices():
+            raise InversionError(
+                "no OpenCL device found", key="--backend", expected="numba or numpy, or an OpenCL driver"
+            )
+    return Backend(name, "numpy" if name == "numpy" else "numba")
+
+
+def _backend(backend: Backend | str) -> Backend:
+    return backend if isinstance(backend, Backend) else get_backend(backend)
+
+
+def invert_with_tetra(tlut: TetraLUT, targets, backend: Backend | str = "numba") -> tuple[np.ndarray, np.ndarray]:
     """``invert`` that also returns the chosen tetrahedron.
 
     Returns
@@ -93,17 +138,16 @@ def invert_with_tetra(tlut: TetraLUT, targets, backend: str = "numba") -> tuple[
     tetra : (...,) int32
         Index of the chosen tetrahedron, −1 where not found.
     """
-    if backend not in BACKENDS:
-        raise InversionError(f"unknown inversion backend {backend!r}", key="backend", expected=", ".join(BACKENDS))
+    backend = _backend(backend)
     targets = np.asarray(targets, dtype=np.float64)
     if targets.shape[-1:] != (3,):
         raise InversionError(f"targets have shape {targets.shape}", key="targets", expected="(..., 3) XYZ")
     flat = np.ascontiguousarray(targets.reshape(-1, 3))
-    coords, tetra = BACKENDS[backend](tlut, flat)
+    coords, tetra = backend.invert_flat(tlut, flat)
     return coords.reshape(targets.shape), tetra.reshape(targets.shape[:-1])
 
 
-def invert(tlut: TetraLUT, targets, backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
+def invert(tlut: TetraLUT, targets, backend: Backend | str = "numba") -> tuple[np.ndarray, np.ndarray]:
     """Node coordinates of every target XYZ, by exact tetrahedral inversion (eq. 7–10).
 
     Parameters
@@ -112,7 +156,7 @@ def invert(tlut: TetraLUT, targets, backend: str = "numba") -> tuple[np.ndarray,
         Built once per LUT.
     targets : (n, 3) float (any leading shape)
         Desired XYZ in the unit of the LUT. NaN rows are not found.
-    backend : {"numba", "opencl", "numpy"}
+    backend : :class:`Backend`, or its name ("numba", "opencl", "numpy") for a one-off call
 
     Returns
     -------

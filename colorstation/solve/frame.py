@@ -13,9 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
-from colorstation.errors import ColorstationError
-from colorstation.fallback.dispatch import MODES, PixelContext, apply_fallback
-from colorstation.invert import forward, invert
+from colorstation.fallback.dispatch import PixelContext, apply_fallback
+from colorstation.invert import Backend, forward, get_backend, invert
 from colorstation.lut.baselines import matrix_solve
 from colorstation.lut.transport import on_object_XYZ
 from colorstation.lut.uniformity import falloff_XYZ
@@ -23,8 +22,8 @@ from colorstation.solve.kernels import predict_on_object, scatter_group, transpo
 from colorstation.solve.lightness import desired_per_material
 from colorstation.solve.luts import ProjectorLUTs
 from colorstation.solve.pixels import PixelGeometry
+from colorstation.vocabulary import BACKENDS, DELTA_E, OUT_OF_GAMUT, SOLVE_METHODS
 
-METHODS = ("lut", "matrix", "none")
 MASK_OFF, MASK_IN_GAMUT, MASK_FALLBACK, MASK_OVERLAP = 0, 1, 2, 3
 BASELINE_IN_GAMUT_DELTA_E = 0.5
 """A baseline's (matrix, none) pixel counts as in gamut only when the colour predicted from
@@ -51,14 +50,16 @@ class SolveOptions:
     backend: str = "numba"
 
     def __post_init__(self):
-        if self.method not in METHODS:
-            raise ColorstationError(f"unknown method {self.method!r}", key="--method", expected=" | ".join(METHODS))
-        if self.out_of_gamut not in MODES:
-            raise ColorstationError(
-                f"unknown out-of-gamut mode {self.out_of_gamut!r}", key="--out-of-gamut", expected=" | ".join(MODES)
-            )
-        if self.metric not in ("CIE 1976", "CIE 2000"):
-            raise ColorstationError(f"unknown metric {self.metric!r}", key="--metric", expected="CIE 1976 or CIE 2000")
+        # the one vocabulary (colorstation.vocabulary) validates and normalises every name
+        object.__setattr__(self, "method", SOLVE_METHODS.validate(self.method))
+        object.__setattr__(self, "out_of_gamut", OUT_OF_GAMUT.validate(self.out_of_gamut))
+        object.__setattr__(self, "metric", DELTA_E.validate(self.metric))
+        object.__setattr__(self, "backend", BACKENDS.validate(self.backend))
+
+    @property
+    def kernels(self) -> Backend:
+        """The :class:`colorstation.invert.Backend` of ``backend``, resolved once per name."""
+        return get_backend(self.backend)
 
 
 @dataclass
@@ -146,12 +147,12 @@ def _solve_material(luts, k, targets, context, options):
         u = luts.linear(drive)
         return drive, u, found, None
     tetra = luts.measured_tetra if options.method == "none" else mat.tetra
-    u, found = invert(tetra, targets, backend=options.backend)
+    u, found = invert(tetra, targets, backend=options.kernels)
     bad = np.flatnonzero(~found)
     fallback_XYZ = None
     if bad.size:
         u[bad], fallback_XYZ = apply_fallback(
-            options.out_of_gamut, tetra, targets.take(bad, axis=0), context.subset(bad), options.backend
+            options.out_of_gamut, tetra, targets.take(bad, axis=0), context.subset(bad), options.kernels
         )
     # the fallback's LUT XYZ is LUT_k's only for the full method ("none" falls back in the measured LUT)
     return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None

@@ -42,7 +42,8 @@ from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows
-from colorstation.split.points import METHODS, SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
+from colorstation.split.points import SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
+from colorstation.vocabulary import SPLIT_METHODS
 
 POLISH_ROUNDS = 2
 """Rounds of the pair repair in :func:`_pair`; a repaired pair is consistent after one."""
@@ -112,8 +113,7 @@ def solve_overlapping(
             key="--projector",
             expected="exactly two --projector names",
         )
-    if method not in METHODS:
-        raise ColorstationError(f"unknown split method {method!r}", key="method", expected=" | ".join(METHODS))
+    method = SPLIT_METHODS.validate(method, key="method")
     if options.method != "lut":
         raise ColorstationError(
             f"two projectors are split with the LUT method, not {options.method!r}", key="--method", expected="lut"
@@ -154,7 +154,7 @@ def solve_overlapping(
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
-        counts = {f"{name}_solved": int(_solved(results[name][1][i], P[i], options).sum()) for name in METHODS}
+        counts = {f"{name}_solved": int(_solved(results[name][1][i], P[i], options).sum()) for name in SPLIT_METHODS}
         frame.overlap.update(
             partner=names[1 - i],
             role=role,

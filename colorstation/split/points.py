@@ -25,8 +25,8 @@ from colorstation.split.correspondence import partner_form_factor
 from colorstation.split.greedy import fill_in, greedy_split
 from colorstation.split.kernels import lut_forward
 from colorstation.split.search import search_split
+from colorstation.vocabulary import SPLIT_METHODS
 
-METHODS = ("search", "greedy")
 SOLVED_DELTA_E = 0.5
 """A pair makes the colour when its ΔE* (options.metric) on the object is within this. A pair
 is exact at one of its two points; at the other the nearest-pixel registration leaves the
@@ -105,10 +105,10 @@ def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
     (``split_search.search_split``).
     """
     m = P.rows.size
-    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in METHODS}
+    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in SPLIT_METHODS}
     for idx, tetra in materials(P, luts):
-        u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.backend)
-        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.backend, check)
+        u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.kernels)
+        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.kernels, check)
         # the search never does worse than the greedy: where it finds nothing, the greedy's split
         # (or, unsolved, its colour) is taken
         u_s[~ok_s] = u_g[~ok_s]
@@ -139,7 +139,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
     split.u[:, 1 - own] = u_other
     XYZ_n = luts[0].scene.white.XYZ_n
     for idx, tetra in materials(P, luts):
-        coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.backend)
+        coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels)
         split.u[idx[found], own] = coords[found]
         split.solved[idx] = found
         bad = idx[~found]
@@ -149,14 +149,14 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
         ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * lut_forward(tetra[1 - own], u_other[bad])
         remainder = (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None]
         context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
-        u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.backend)
+        u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.kernels)
         close = (
             delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad], options.metric) <= SOLVED_DELTA_E
         )
         far = ~close
         if options.out_of_gamut != "nearest" and far.any():
             context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)
-            u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.backend)
+            u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.kernels)
         split.u[bad, own] = u
         split.solved[bad] = close
     return split

@@ -30,20 +30,14 @@ import colour
 import numpy as np
 
 from colorstation.colorimetry import delta_E
+from colorstation.vocabulary import DELTA_E
 
-METRICS = {"de76": "CIE 1976", "de2000": "CIE 2000"}
-METRIC_LABELS = {"CIE 1976": "ΔE*76", "CIE 2000": "ΔE00"}
+METRIC_LABELS = {name: DELTA_E.label(name) for name in DELTA_E}
 
 
 def metric_name(name: str) -> str:
     """``de76`` / ``de2000`` (or the colour-science names) → ``"CIE 1976"`` / ``"CIE 2000"``."""
-    from colorstation.validation.plan import ValidationError
-
-    if name in METRICS.values():
-        return name
-    if name not in METRICS:
-        raise ValidationError(f"unknown metric {name!r}", key="--metric", expected="de76 or de2000")
-    return METRICS[name]
+    return DELTA_E.validate(name)
 
 
 def delta_LCH_CIE1976(Lab_1: np.ndarray, Lab_2: np.ndarray) -> np.ndarray:

@@ -33,10 +33,9 @@ from PyQt6.QtWidgets import (
 )
 
 from colorstation.instruments.base import MODELS
+from colorstation.vocabulary import OUT_OF_GAMUT
 from gui.dialogs.aimer import QtAimer, ValidationStopped
 from gui.dialogs.session import SessionDialog, SessionThread
-
-OUT_OF_GAMUT = ("black", "clip", "nearest")
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab
-from colorstation.fallback.dispatch import MODES
+from colorstation.vocabulary import OUT_OF_GAMUT
 from gui.model.imaging import Lab_to_sRGB8
 
 COMMANDS = ("set_variant", "set_options")
@@ -135,8 +135,8 @@ def parse_command(text: str | bytes, variants: list[str]) -> Command:
     fields = {}
     if "out_of_gamut" in message:
         mode = message["out_of_gamut"]
-        if not isinstance(mode, str) or mode not in MODES:
-            raise _fail("out_of_gamut", _show(mode), "one of " + ", ".join(MODES))
+        if not isinstance(mode, str) or mode not in OUT_OF_GAMUT.names:
+            raise _fail("out_of_gamut", _show(mode), "one of " + ", ".join(OUT_OF_GAMUT.names))
         fields["out_of_gamut"] = mode
     if "lightness_offset" in message:
         fields["lightness_offset"] = _offset(message["lightness_offset"])
@@ -222,7 +222,7 @@ def state_message(model, swatches: dict[str, str]) -> dict:
         "variants": [] if scene is None else [{"name": v, "swatch": swatches.get(v)} for v in scene.variants],
         "variant": model.variant,
         "out_of_gamut": model.options.out_of_gamut,
-        "out_of_gamut_modes": list(MODES),
+        "out_of_gamut_modes": list(OUT_OF_GAMUT.names),
         "lightness_offset": model.options.lightness_offset,
         "lightness_offset_range": list(LIGHTNESS_OFFSET_RANGE),
         "projectors": [projector_state(model, name) for name in model.projectors],

@@ -218,15 +218,17 @@ class ProjectorPanel(QWidget):
         self.title = QLabel()
         self.title.setStyleSheet("font-weight: bold;")
         self.shown = QLabel()
+        self.shown.setAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         self.readout = QLabel(readout_text(None, -1, -1))
         self.readout.setFont(QFont("DejaVu Sans Mono", 9))
         self.readout.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
-        # the read-out is clipped, never widens the window: its width depends on the fonts a machine has
-        self.readout.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+        # the text lines are clipped, never widen the window: their width changes with the fonts a machine
+        # has and with every solve time shown
+        for label in (self.title, self.shown, self.readout):
+            label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         top = QHBoxLayout()
-        top.addWidget(self.title)
-        top.addStretch(1)
-        top.addWidget(self.shown)
+        top.addWidget(self.title, 1)
+        top.addWidget(self.shown, 1)
         layout = QVBoxLayout(self)
         layout.setContentsMargins(2, 2, 2, 2)
         layout.addLayout(top)

@@ -26,21 +26,24 @@ from colorstation.fallback.nearest import reference as gamut_numpy
 from colorstation.fallback.nearest import scan as gamut_scan
 from colorstation.fallback.nearest.index import NO_INTERIOR, interior_index, kernel_grid, nearest_index, subdivided
 from colorstation.invert.forward import forward
+from colorstation.vocabulary import DELTA_E
 
-METRICS = {"CIE 1976": 0, "CIE 2000": 1}
-BACKENDS = ("numba", "numpy")
+KERNELS = ("numba", "numpy")
+"""The CPU kernel sets of the search: the parallel numba kernel and its vectorised numpy reference."""
 ITERATIONS = 16
 """Gauss-Newton iterations at most per run (about 3 are used for unrelated pixels, 1 in a frame)."""
 
 
-def _kernel(backend: str, numba_kernel, numpy_reference):
-    if backend not in BACKENDS:
+def _kernel(backend, numba_kernel, numpy_reference):
+    """The kernel of ``backend``: a :class:`colorstation.invert.Backend` (its ``search`` kernels) or a KERNELS name."""
+    name = getattr(backend, "search", backend)
+    if name not in KERNELS:
         raise ColorstationError(
-            f"the nearest fallback has no {backend!r} backend (it runs on the CPU)",
+            f"the nearest fallback has no {name!r} kernels (it runs on the CPU)",
             key="--backend",
-            expected=" | ".join(BACKENDS),
+            expected=" | ".join(KERNELS),
         )
-    return numba_kernel if backend == "numba" else numpy_reference
+    return numba_kernel if name == "numba" else numpy_reference
 
 
 def _pixels(targets, context) -> tuple:
@@ -49,8 +52,7 @@ def _pixels(targets, context) -> tuple:
     if targets.ndim != 2 or targets.shape[1] != 3:
         raise ColorstationError(f"targets have shape {targets.shape}", key="targets", expected="(n, 3)")
     n = targets.shape[0]
-    if context.metric not in METRICS:
-        raise ColorstationError(f"unknown metric {context.metric!r}", key="--metric", expected=" or ".join(METRICS))
+    metric = DELTA_E.code(context.metric)
     try:
         g = np.ascontiguousarray(np.broadcast_to(context.g, (n,)), dtype=np.float64)
         ambient = np.ascontiguousarray(np.broadcast_to(context.ambient, (n, 3)), dtype=np.float64)
@@ -61,7 +63,7 @@ def _pixels(targets, context) -> tuple:
             key="context",
             expected=f"g ({n},), ambient ({n}, 3), desired_Lab ({n}, 3)",
         ) from None
-    return np.ascontiguousarray(targets), g, ambient, Lab_des, METRICS[context.metric]
+    return np.ascontiguousarray(targets), g, ambient, Lab_des, metric
 
 
 def nearest(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +92,7 @@ def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tup
     kernel = _kernel(backend, gamut_kernels.nearest_kernel, gamut_numpy.nearest_numpy)
     targets, g, ambient, Lab_des, metric = _pixels(targets, context)
     index = nearest_index(tetra, context.XYZ_n)
-    inner = interior_index(tetra, context.XYZ_n) if metric == METRICS["CIE 2000"] else NO_INTERIOR
+    inner = interior_index(tetra, context.XYZ_n) if metric == DELTA_E.code("CIE 2000") else NO_INTERIOR
     n = targets.shape[0]
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
