@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from colorstation.solve.frame import METHODS, ProjectorFrame, SolveOptions
+from colorstation.solve.frame import ProjectorFrame, SolveOptions
 from colorstation.station import Station
 from colorstation.validation.measure import Aimer, SpectrumInstrument, run_session, session_params
 from colorstation.validation.plan import SEED, ValidationError, ValidationPoint, choose_points, points_at_pixels
 from colorstation.validation.plan import write_plan as write_plan_file
+from colorstation.vocabulary import SOLVE_METHODS
 
 
 @dataclass(frozen=True)
@@ -49,12 +50,12 @@ class Run:
 
 
 def parse_methods(text: str) -> list[str]:
-    """``lut,matrix,none`` → the list, checked against METHODS."""
+    """``lut,matrix,none`` → the list, checked against the vocabulary's SOLVE_METHODS."""
     methods = [m.strip() for m in text.split(",") if m.strip()]
-    bad = [m for m in methods if m not in METHODS]
+    bad = [m for m in methods if m not in SOLVE_METHODS.names]
     if not methods or bad or len(set(methods)) != len(methods):
         raise ValidationError(
-            f"bad --methods {text!r}", key="--methods", expected="distinct names of " + ", ".join(METHODS)
+            f"bad --methods {text!r}", key="--methods", expected="distinct names of " + ", ".join(SOLVE_METHODS.names)
         )
     return methods
 
