@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,8 +33,7 @@ COMMANDS = ("set_variant", "set_options")
 OPTION_FIELDS = ("out_of_gamut", "lightness_offset")
 LIGHTNESS_OFFSET_RANGE = (-50.0, 50.0)  # the desktop's A_g spin box (gui/views/review_panel.py)
 EXAMPLE = '{"type": "set_variant", "variant": "sand"}'
-MAX_MESSAGE = 1024 * 1024  # bytes: a command is a few dozen; longer ones are refused before parsing
-MAX_DEPTH = 4  # nesting of [ and {: a command is one flat object
+MAX_MESSAGE = 256 * 1024  # bytes: a command is a few dozen; longer ones are refused before parsing
 MAX_DIGITS = 20  # an integer with more digits is no offset; never turned into a Python int
 MAX_FRAME = 16 * 1024 * 1024  # websocket frames up to this get an error reply; larger ones close (1009)
 SHOWN = 40  # characters of a bad value repeated in an error reply
@@ -63,38 +63,20 @@ class _LongInteger(str):
         return f"an integer of {len(self.lstrip('-'))} digits"
 
 
+_LONG_DIGITS = re.compile(rf"\d{{{MAX_DIGITS + 1},}}")
+
+
 def _integer(text: str) -> int | _LongInteger:
     return int(text) if len(text) <= MAX_DIGITS else _LongInteger(text)
 
 
 def _show(value) -> str:
-    """``repr(value)`` cut to :data:`SHOWN` characters: a huge string is not echoed back."""
+    """``repr(value)`` cut to :data:`SHOWN` characters: a huge string is not echoed back, and a
+    list or object is named, not printed (its repr could recurse as deeply as it nests)."""
+    if isinstance(value, (list, dict)):
+        return f"a JSON {'list' if isinstance(value, list) else 'object'} of {len(value)} items"
     text = repr(value)
     return text if len(text) <= SHOWN else f"{text[:SHOWN]}… ({len(text)} characters)"
-
-
-def _depth(text: str) -> int:
-    """How deeply ``[`` and ``{`` nest in JSON ``text``, brackets inside strings not counted."""
-    if text.count("[") + text.count("{") <= MAX_DEPTH:  # every command: no character by character scan
-        return MAX_DEPTH
-    depth = deepest = 0
-    in_string = escaped = False
-    for char in text:
-        if in_string:
-            if escaped:
-                escaped = False
-            elif char == "\\":
-                escaped = True
-            elif char == '"':
-                in_string = False
-        elif char == '"':
-            in_string = True
-        elif char in "[{":
-            depth += 1
-            deepest = max(deepest, depth)
-        elif char in "]}":
-            depth -= 1
-    return deepest
 
 
 def parse_command(text: str | bytes, variants: list[str]) -> Command:
@@ -103,21 +85,20 @@ def parse_command(text: str | bytes, variants: list[str]) -> Command:
     ``text`` is the raw websocket message; ``variants`` the variant names of the state
     last pushed (empty while no scene is loaded). Raises :class:`ProtocolError` naming
     the field and what was expected, for any input: a message over :data:`MAX_MESSAGE`
-    bytes or nested deeper than :data:`MAX_DEPTH` is refused before it is parsed, an integer
-    of more than :data:`MAX_DIGITS` digits is never converted."""
+    bytes is refused before it is parsed, nesting deeper than the interpreter's recursion
+    limit (about 1000) is caught as the parser reaches it, an integer of more than
+    :data:`MAX_DIGITS` digits is never converted, and no field takes a list or an object."""
     size = len(text.encode() if isinstance(text, str) else text)
     if size > MAX_MESSAGE:
         raise _fail("message", f"{size} bytes", f"at most {MAX_MESSAGE} bytes, a JSON object such as {EXAMPLE}")
     try:
-        if isinstance(text, bytes):
+        if isinstance(text, bytes):  # a binary frame
             text = text.decode()
-        depth = _depth(text)
-        if depth > MAX_DEPTH:
-            raise _fail("message", f"nested {depth} deep", f"a flat JSON object such as {EXAMPLE}")
-        message = json.loads(text, parse_int=_integer)
-    except (ValueError, RecursionError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
-        if isinstance(exc, ProtocolError):
-            raise
+        # the hook costs a Python call per integer: only where a long one may be
+        message = json.loads(text, parse_int=_integer) if _LONG_DIGITS.search(text) else json.loads(text)
+    except RecursionError:  # raised by the C parser as it nests: no Python frames are left deep
+        raise _fail("message", "nested too deeply", f"a flat JSON object such as {EXAMPLE}") from None
+    except ValueError as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise _fail("message", f"not JSON ({_show(str(exc))})", f"a JSON object such as {EXAMPLE}") from None
     if not isinstance(message, dict):
         raise _fail("message", f"a JSON {type(message).__name__}", f"a JSON object such as {EXAMPLE}")
