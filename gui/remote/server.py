@@ -210,6 +210,7 @@ class RemoteServer:
             self.host or None,
             self.port,
             process_request=self._http,
+            process_response=self._handshake_done,
             max_size=MAX_FRAME,
             ssl=self.tls,
             close_timeout=CLOSE_TIMEOUT_S,
@@ -243,6 +244,13 @@ class RemoteServer:
         if url.path not in ("/", "/index.html"):
             return connection.respond(404, "not found: the tablet page is at /\n")
         return Response(200, "OK", self._headers("text/html; charset=utf-8", self._page), self._page)
+
+    def _handshake_done(self, connection: ServerConnection, request: Request, response: Response) -> None:
+        """A handshake that passed the token check but failed later (a malformed upgrade) leaves no tablet."""
+        if response.status_code != 101:
+            tablet = self._handshakes.pop(connection, None)
+            if tablet is not None and tablet.token is None:
+                self.pairing.revoke(tablet.id)
 
     @staticmethod
     def _headers(content_type: str, body: bytes) -> Headers:

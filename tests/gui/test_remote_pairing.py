@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import select
+import socket
 import ssl
 import subprocess
 import sys
@@ -141,6 +142,16 @@ def test_a_client_with_the_pairing_token_is_listed_while_connected(server):
     while server.tablets() and time.monotonic() < deadline:
         time.sleep(0.02)
     assert server.tablets() == []
+
+
+def test_a_malformed_upgrade_with_the_token_leaves_no_tablet(server):
+    with socket.create_connection(("127.0.0.1", server.port), timeout=3) as raw:
+        raw.sendall(
+            f"GET /ws?token={server.pairing.token} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: Upgrade\r\n"
+            "Upgrade: websocket\r\nSec-WebSocket-Version: 13\r\n\r\n".encode()  # no Sec-WebSocket-Key
+        )
+        assert raw.recv(200).startswith(b"HTTP/1.1 400")
+    assert server.tablets() == [] and server._handshakes == {}
 
 
 HOSTILE = [
