@@ -166,6 +166,7 @@ def _info(
         "variant": variant,
         "projector": projector,
         "observer": scene.observer,
+        "design": scene.white.description,
         "reference_white_XYZ": [float(x) for x in scene.white.XYZ_n],
         "lut": {
             "file": str(lut.source),
