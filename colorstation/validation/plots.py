@@ -28,7 +28,7 @@ def bars_figure(report: dict) -> Figure:
     """Measured ΔE per point as bars (colour: method), the predicted ΔE as a black tick, the JND dashed."""
     pts = report["points"]
     key = "delta_E76" if report["metric"] == "CIE 1976" else "delta_E00"
-    fig = Figure(figsize=(10, 3.6), layout="constrained")
+    fig = Figure(figsize=(10, 3.9), layout="constrained")
     ax = fig.add_subplot()
     x = np.arange(len(pts))
     ax.bar(x, [p[key] for p in pts], color=[_colour(p["method"]) for p in pts], width=0.8)
@@ -38,10 +38,23 @@ def bars_figure(report: dict) -> Figure:
         Patch(color=_colour(m), label=f"measured, {METHOD_NAMES.get(m, m)}") for m in report["methods"]
     ] + ax.get_legend_handles_labels()[0]
     ax.set_xticks(x, [str(p["index"]) for p in pts], fontsize=6 if len(pts) > 40 else 8)
-    ax.set_xlabel("point (pose / method in the table)")
+    start = 0
+    for run in report["table"]:  # points are numbered run by run, in the table's order
+        if start:
+            ax.axvline(start - 0.5, color="#999", linewidth=0.8)
+        ax.text(
+            start - 0.4,
+            1.0,
+            f" {run['pose']}/{run['method']}",
+            transform=ax.get_xaxis_transform(),
+            fontsize=7,
+            va="bottom",
+        )
+        start += run["points"]
+    ax.set_xlabel("point")
     ax.set_ylabel(report["metric_label"])
-    ax.set_title("ΔE per point, measured (bars) and predicted (ticks)")
-    ax.legend(handles=handles, fontsize=8, ncols=2)
+    ax.set_title("ΔE per point, measured (bars) and predicted (ticks)", pad=16)
+    fig.legend(handles=handles, fontsize=8, ncols=len(handles), loc="outside lower center")
     return fig
 
 
@@ -49,7 +62,7 @@ def ab_figure(report: dict) -> Figure:
     """Desired (circle) → achieved (dot) on the a*b* plane, one panel per method, shared axes."""
     methods = report["methods"]
     fig = Figure(figsize=(4 * len(methods), 4.2), layout="constrained")
-    axes = fig.subplots(1, len(methods), sharex=True, sharey=True, squeeze=False)[0]
+    axes = fig.subplots(1, len(methods), squeeze=False)[0]
     for ax, method in zip(axes, methods):
         pts = [p for p in report["points"] if p["method"] == method]
         for p in pts:
@@ -73,9 +86,9 @@ def ab_figure(report: dict) -> Figure:
         ax.axvline(0, color="#bbb", linewidth=0.8)
         ax.set_title(METHOD_NAMES.get(method, method))
         ax.set_xlabel("a*")
-        ax.set_aspect("equal", adjustable="box")
+        ax.set_ylabel("b*")
+        ax.set_aspect("equal", adjustable="datalim")
         ax.legend(fontsize=8)
-    axes[0].set_ylabel("b*")
     return fig
 
 
