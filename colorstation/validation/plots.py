@@ -164,13 +164,14 @@ def html_images(figs: dict[str, Figure]) -> dict[str, str]:
 
 def table_figure(report: dict) -> Figure:
     """Table 1 as a page: per pose and method, mean / max measured and predicted ΔE*ab and ΔE00."""
-    header = ["pose", "method", "points", "ΔE*ab mean", "max", "pred. mean", "pred. max", "ΔE00 mean", "max", "honest"]
+    header = ["pose", "method", "points", "ΔE*ab mean", "ΔE*ab max", "predicted mean", "predicted max"]
+    header += ["ΔE00 mean", "ΔE00 max", "honest"]
     rows = []
     for r in report["table"] + report["summary"]:
         rows.append(
             [
                 r["pose"],
-                METHOD_NAMES.get(r["method"], r["method"]),
+                r["method"],
                 str(r["points"]),
                 *(f"{r[k][s]:.2f}" for k in ("measured_76", "predicted_76") for s in ("mean", "max")),
                 *(f"{r['measured_00'][s]:.2f}" for s in ("mean", "max")),
