@@ -16,6 +16,7 @@ to the same session; the lock dies with the process.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -28,19 +29,17 @@ except ImportError:  # Windows: no advisory lock; one process per session is the
     fcntl = None
 
 
-def scan_journal(data: bytes, source: str = "") -> tuple[list[dict], int, str | None]:
-    """Parse journal bytes.
+def checksum(record: dict) -> str:
+    """The ``sum`` of a record: 16 hex digits of SHA-256 over its canonical JSON without ``sum``."""
+    body = {k: v for k, v in record.items() if k != "sum"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
-    Returns
-    -------
-    records : list of dict
-        The complete, valid records in order.
-    valid_length : int
-        Byte length of the part holding them (truncate the file to it).
-    dropped : str or None
-        Why a tail was dropped (torn or invalid last line), None if clean.
-    """
-    records, valid_length, bad_line = [], 0, None
+
+def _scan(data: bytes, source: str):
+    """(records, their line numbers, valid length, what was dropped or skipped) of journal bytes."""
+    records, lines, notes = [], [], []
+    valid_length, bad_line, seen = 0, None, {}
     pos, lineno = 0, 0
     while pos < len(data):
         lineno += 1
@@ -54,21 +53,84 @@ def scan_journal(data: bytes, source: str = "") -> tuple[list[dict], int, str | 
         except (UnicodeDecodeError, ValueError):
             bad_line = bad_line or lineno
         else:
+            if record.get("sum") != checksum(record):
+                raise MeasurementError(
+                    "journal record was edited or damaged (its checksum does not match)",
+                    file=source,
+                    key=f"line {lineno}",
+                    expected="the journal as colorstation wrote it: undo the edit, or delete the line to measure "
+                    "that patch again",
+                )
             if bad_line is not None:
                 raise MeasurementError(
                     "journal line is corrupt", file=source, key=f"line {bad_line}", expected="one JSON record per line"
                 )
-            records.append(record)
+            seq = record.get("seq")
+            if seq in seen:
+                first, earlier = seen[seq]
+                if earlier != record:
+                    raise MeasurementError(
+                        f"journal record {seq} appears twice with different contents (lines {first} and {lineno})",
+                        file=source,
+                        key=f"line {lineno}",
+                        expected="each record once: keep the line that is right and delete the other",
+                    )
+                notes.append(f"line {lineno} repeats line {first} and is counted once")
+            else:
+                seen[seq] = (lineno, record)
+                records.append(record)
+                lines.append(lineno)
             valid_length = end + 1
         pos = end + 1
-    if valid_length == len(data):
-        return records, valid_length, None
-    first = bad_line or lineno
-    return (
-        records,
-        valid_length,
-        (f"{len(data) - valid_length} bytes after the last complete record (line {first} on) dropped"),
-    )
+    if valid_length != len(data):
+        first = bad_line or lineno
+        notes.append(f"{len(data) - valid_length} bytes after the last complete record (line {first} on) dropped")
+    return records, lines, valid_length, "; ".join(notes) or None
+
+
+def scan_journal(data: bytes, source: str = "") -> tuple[list[dict], int, str | None]:
+    """Parse journal bytes.
+
+    Returns
+    -------
+    records : list of dict
+        The complete, valid records in order (a repeated record once).
+    valid_length : int
+        Byte length of the part holding them (truncate the file to it).
+    dropped : str or None
+        What was dropped (a torn or invalid tail) or skipped (repeated
+        lines), None if clean.
+
+    Raises
+    ------
+    MeasurementError
+        Naming the line: a record whose checksum does not match, an invalid
+        line before valid ones, a record number used twice for different
+        contents.
+    """
+    records, _, valid_length, dropped = _scan(data, source)
+    return records, valid_length, dropped
+
+
+def _check_owner(data: bytes, format: str, path: Path) -> None:
+    """Refuse a file that is not this kind of journal (its first line is not our header)."""
+    prefix = json.dumps({"type": "header", "format": format}, separators=(",", ":"))[:-1].encode()
+    end = data.find(b"\n")
+    if end < 0:
+        ours = data.startswith(prefix) or prefix.startswith(data)  # a header torn by a kill
+    else:
+        try:
+            first = json.loads(data[:end].decode("utf-8"))
+            ours = isinstance(first, dict) and first.get("type") == "header" and first.get("format") == format
+        except (UnicodeDecodeError, ValueError):
+            ours = False
+    if not ours:
+        raise MeasurementError(
+            f"{path.name} is not a {format} (another program's file?); it is left untouched",
+            file=path,
+            key="line 1",
+            expected="a session directory of its own: give a new --session DIR, or move the file away",
+        )
 
 
 class Journal:
@@ -78,16 +140,21 @@ class Journal:
     ----------
     path : str or Path
         The journal file (created with its directory if missing).
+    format : str, optional
+        The ``format`` of this journal's header: a file that starts with
+        anything else is refused, untouched.
 
     Attributes
     ----------
     records : list of dict
         Everything read at opening plus everything appended since.
+    lines : list of int
+        The line of each record in the file.
     dropped : str or None
-        What the opening repair dropped, if anything.
+        What the opening repair dropped or skipped, if anything.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, format: str | None = None):
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -108,7 +175,11 @@ class Journal:
                         expected="one measurement process per session directory",
                     ) from None
             data = self.path.read_bytes()
-            self.records, valid, self.dropped = scan_journal(data, str(self.path))
+            if data and format is not None:
+                _check_owner(data, format, self.path)
+            self.records, self.lines, valid, self.dropped = _scan(data, str(self.path))
+            self._seq = max((r.get("seq", 0) for r in self.records), default=0)
+            self._line = data[:valid].count(b"\n")
             if valid < len(data):
                 os.ftruncate(self._fd, valid)
                 os.fsync(self._fd)
@@ -132,7 +203,9 @@ class Journal:
             os.close(fd)
 
     def append(self, record: dict) -> None:
-        """Write one record as one line and fsync it."""
+        """Write one record as one line, numbered and checksummed, and fsync it."""
+        record = {**record, "seq": self._seq + 1}
+        record["sum"] = checksum(record)
         line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
         view = memoryview(line)
         try:
@@ -145,7 +218,10 @@ class Journal:
                 file=self.path,
                 expected="space on a writable disk; the session resumes from here",
             ) from None
+        self._seq += 1
+        self._line += 1
         self.records.append(record)
+        self.lines.append(self._line)
 
     def close(self) -> None:
         if self._fd >= 0:

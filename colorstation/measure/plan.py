@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from colorstation.errors import MeasurementError
+from colorstation.errors import ColorstationError, MeasurementError
 from colorstation.instruments.base import Reading
 
 
@@ -151,9 +151,11 @@ class SessionState:
     since_drift: int = 0
 
     @classmethod
-    def from_records(cls, params: SessionParams, records: list[dict], source: str) -> SessionState:
+    def from_records(cls, params: SessionParams, records: list[dict], source: str, lines=None) -> SessionState:
+        """The state a journal's records describe; ``lines`` are their line numbers (default 1, 2, …)."""
         state = cls(params)
-        for n, record in enumerate(records[1:], start=2):
+        lines = range(1, len(records) + 1) if lines is None else lines
+        for n, record in zip(lines[1:], records[1:]):
             kind = record.get("type")
             try:
                 if kind == "remeasure":
@@ -169,12 +171,14 @@ class SessionState:
                     state.readings.setdefault(key, []).append(Reading.from_json(record["reading"]))
                     state.patch_readings += 1
                     state.since_drift += 1
-            except (KeyError, TypeError, ValueError) as exc:
+            except (KeyError, TypeError, ValueError, ColorstationError) as exc:
+                why = exc.message if isinstance(exc, ColorstationError) else str(exc)
                 raise MeasurementError(
-                    f"journal record is incomplete ({exc})",
+                    f"journal record has no usable reading ({why})",
                     file=source,
                     key=f"line {n}",
-                    expected="records written by colorstation",
+                    expected="delete this line to measure that patch again (the other readings are kept), "
+                    "or start a new --session",
                 ) from None
         return state
 

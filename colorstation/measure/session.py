@@ -162,7 +162,7 @@ class MeasurementSession:
                 file=journal.path,
                 expected="the same grid, instrument, repeat and projector, or a new --session",
             )
-        return SessionState.from_records(self.params, journal.records, str(journal.path))
+        return SessionState.from_records(self.params, journal.records, str(journal.path), journal.lines)
 
     def _record(self, journal: Journal, role: str, node, rgb, request: int, reading: Reading) -> None:
         journal.append(
@@ -190,7 +190,7 @@ class MeasurementSession:
 
     def run(self, remeasure=()) -> SessionResult:
         """Measure what is missing (plus ``remeasure`` nodes), then write the .ti3."""
-        with Journal(self.directory / JOURNAL_NAME) as journal:
+        with Journal(self.directory / JOURNAL_NAME, FORMAT) as journal:
             self.dropped = journal.dropped
             state = self._start(journal)
             nodes = tuple(tuple(int(i) for i in node) for node in remeasure)

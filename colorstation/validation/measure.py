@@ -123,7 +123,7 @@ def run_session(
     aimer : aims the instrument at each point
     progress : called after each reading with (point, reading, done, total)
     """
-    with Journal(Path(directory) / JOURNAL_NAME) as journal:
+    with Journal(Path(directory) / JOURNAL_NAME, FORMAT) as journal:
         if journal.records:
             readings = _replay(journal, params)
         else:
