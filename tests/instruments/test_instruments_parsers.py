@@ -9,13 +9,17 @@ import pytest
 
 from colorstation.instruments.base import InstrumentProtocolError, InstrumentReportedError, Reading
 from colorstation.instruments.parsers import (
+    PR655_STATUS,
+    PR670_STATUS,
     KMReply,
+    km_check_calculated,
     km_spectrum,
     km_XYZ,
     parse_km_floats,
     parse_km_reply,
     parse_pr_spectrum,
     parse_pr_status,
+    parse_pr_units,
     parse_pr_xyz,
     parse_specbos_error,
     parse_specbos_sprad,
@@ -177,3 +181,36 @@ def test_reading_record_validates_and_round_trips_json():
     with pytest.raises(InstrumentProtocolError, match="incomplete"):
         Reading.from_json({"model": "x"})
     assert not r.radiance.flags.writeable
+
+
+def test_pr655_sync_failure_transcript_and_the_four_digit_units_field():
+    talk = exchanges("pr655_sync_failure.txt")
+    assert [sent for sent, _ in talk] == [b"PHOTO", b"M5\r", b"SS0\r", b"M5\r", b"D2\r"]
+    first = parse_pr_spectrum(talk[1][1].decode())
+    assert first.status == -8 and first.status in PR655_STATUS.sync_failure and first.wavelength_nm.size == 0
+    assert -8 in PR670_STATUS.too_dark  # the same code means too little light on a PR-670
+    second = parse_pr_spectrum(talk[3][1].decode())
+    assert second.status == 0 and parse_pr_units(second.units) == 0 and second.wavelength_nm.size == 101
+    status, units, XYZ = parse_pr_xyz(talk[4][1].decode())
+    assert (status, units) == (0, 0) and XYZ.tolist() == [103.41, 102.26, 83.169]
+    with pytest.raises(InstrumentProtocolError, match="units code"):
+        parse_pr_units("cd")
+
+
+def test_cs2000_calculation_error_transcript_is_refused():
+    talk = exchanges("cs2000_calculation_error.txt")
+    blocks = [
+        parse_km_floats(parse_km_reply(reply.decode(), sent.decode().strip()), sent.decode().strip())
+        for sent, reply in talk
+        if sent.startswith(b"MEDR,1,0,")
+    ]
+    wavelength_nm, radiance = km_spectrum(blocks)
+    assert radiance[200] == -9.9999e9  # block 3 starts at 580 nm
+    XYZ = km_XYZ(parse_km_reply(dict(talk)[b"MEDR,2,0,00\r\n"].decode(), "MEDR,2,0,00"))
+    with pytest.raises(InstrumentReportedError, match="calculation error") as info:
+        km_check_calculated(wavelength_nm, radiance, XYZ)
+    assert info.value.code == "calculation error"
+    radiance[200] = radiance[199]
+    km_check_calculated(wavelength_nm, radiance, XYZ)  # the same reading without the error value passes
+    with pytest.raises(InstrumentReportedError, match="firmware 1.01"):
+        km_check_calculated(wavelength_nm, radiance, np.zeros(3))
