@@ -79,5 +79,5 @@ def test_the_demo_offers_both_design_whites():
     d50 = load_scene(DEMO / "scene.toml")
     room = load_scene(DEMO / "room_light.toml")
     assert d50.white.description == "D50 at 150 lx"
-    assert room.white.description == "room light at 150 lx"
+    assert room.white.description == "room light at 120 lx"
     assert xy(room.white.XYZ_n)[0] > xy(d50.white.XYZ_n)[0] + 0.02  # the room is warm

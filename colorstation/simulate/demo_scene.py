@@ -177,11 +177,13 @@ primer = {{ lab = [30.0, 1.0, 0.0] }}
 
 # The two choices of desired colours: the paint as it looks in a D50 booth at 150 lx (a
 # swatch from the booth held beside the mock-up matches only once the eye has adapted), and
-# the paper's: the paint under this room's own warm light, at the review's level.
+# the paper's: the paint under this room's own warm light (at 120 lx, see DESIGN_ROOM).
 DESIGN_D50 = 'illuminant = "D50"\nilluminance = 150.0'
 DESIGN_ROOM = (
     'illuminant = "room"              # the [ambient] light\'s colour\n'
-    "illuminance = 150.0              # at the review's level (omit: the room's own)\n"
+    "illuminance = 120.0              # its colour at this level (omit: the room's own); brighter, the\n"
+    "                                 # lamp runs out of warm light for sand, dimmer, the room's own\n"
+    "                                 # light on the clay outweighs what the red paint reflects\n"
     '# adaptation = "D50"             # optional: CAT16 to the white the reviewers are adapted to'
 )
 
