@@ -135,7 +135,7 @@ def _poses(items: list[str]) -> dict:
     return poses or {"scene": None}
 
 
-def _validate_table(args, station, poses) -> int:
+def _validate_table(args, station, poses, registration) -> int:
     from colorstation.validation.plan import SEED, ValidationError
     from colorstation.validation.table import parse_methods, validate_table
 
@@ -174,6 +174,7 @@ def _validate_table(args, station, poses) -> int:
             announce=None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True)),
             lightness=(args.lightness_scale, args.lightness_offset),
             pdf=args.pdf,
+            registration=registration,
         )
     for row in report["table"] + report["summary"]:
         m = row["measured_76"]
@@ -217,7 +218,7 @@ def _validate(args) -> int:
             raise ValidationError(
                 "--pixels is for one run; several runs choose their points", key="--pixels", expected="--points N"
             )
-        return _validate_table(args, Station(args.scene), poses)
+        return _validate_table(args, Station(args.scene), poses, registration)
     (pose,) = poses.values()
     (projector,) = args.projector
     pixels = parse_pixels(args.pixels) if args.pixels is not None else None

@@ -227,11 +227,13 @@ def validate_table(
     announce: Callable[[str], None] | None = None,
     lightness: tuple[float, float] = (1.0, 0.0),
     pdf: bool = False,
+    registration: dict | None = None,
 ) -> dict:
     """Plan, measure (one journal) and report every run; returns the report (report.json's data).
 
     With ``simulate`` and no ``instrument``, an in-process simulated
     spectroradiometer (``noise``) reads the simulated projectors.
+    ``registration`` (validation.registration's section) is added to the report.
     """
     from colorstation.io.outputs import write_projector_outputs
     from colorstation.validation.criteria import metric_name
@@ -291,6 +293,8 @@ def validate_table(
             "resumed_from": outcome.resumed_from,
         },
     }
+    if registration is not None:
+        info["registration"] = registration
     report = build_table_report(runs, outcome.readings, station.scene, metric, info)
     write_table_report(out, report, runs, station.scene, pdf=pdf)
     return report
