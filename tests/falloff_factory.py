@@ -29,9 +29,11 @@ def falloff_projector(corner=0.72, tilt=0.03) -> FalloffProjector:
     return FalloffProjector(ProjectorModel.default(), Vignetting(*RESOLUTION, corner=corner, tilt=tilt))
 
 
-def write_uniformity_file(path: Path, projector: FalloffProjector, intrinsics: Intrinsics, lattice=(5, 5), noise=0.0):
+def write_uniformity_file(
+    path: Path, projector: FalloffProjector, intrinsics: Intrinsics, lattice=(5, 5), noise=0.0, pixel=PIXEL_P
+):
     """The simulated session's file: every lattice pixel and p at each drive, on the default wall."""
-    plan = spots(lattice_pixels(intrinsics, lattice, PIXEL_P))
+    plan = spots(lattice_pixels(intrinsics, lattice, pixel))
     pixels = np.array([s.pixel for s in plan])
     rgb = np.array([s.rgb for s in plan])
     d, cos = wall_geometry(intrinsics, pixels, WALL_DISTANCE)

@@ -19,7 +19,9 @@ import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.fallback.dispatch import PixelContext, apply_fallback
+from colorstation.invert import invert
 from colorstation.lut.transport import form_factor
+from colorstation.lut.uniformity import falloff_XYZ, luminance_gain
 from colorstation.solve.lightness import desired_per_material
 from colorstation.split.correspondence import partner_form_factor
 from colorstation.split.greedy import fill_in, greedy_split
@@ -42,7 +44,10 @@ class OverlapPoints:
     the other projector's (its nearest pixel, correspondence.partner_rows);
     material : (m,); g : (m, 2) form factors of (leader, follower) at the
     points; ambient, T : (m, 3) XYZ_amb and T' = XYZ_des − XYZ_amb (eq. 19),
-    cd/m²; Lab_des : (m, 3).
+    cd/m²; Lab_des : (m, 3); shift : (m, 2, 3, 3) or None, each projector's
+    falloff at the point (its uniformity file, colorstation.lut.uniformity) less
+    its scalar part, which is in ``g``: the light of projector i there is
+    g_i · shift_i · LUT_i(u_i). None when neither projector has a file.
     """
 
     rows: np.ndarray
@@ -52,10 +57,12 @@ class OverlapPoints:
     ambient: np.ndarray
     T: np.ndarray
     Lab_des: np.ndarray
+    shift: np.ndarray | None = None
 
     def take(self, keep: np.ndarray) -> OverlapPoints:
         """The points selected by ``keep`` (bool or indices)."""
-        return OverlapPoints(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return OverlapPoints(**{k: v if v is None else v[keep] for k, v in values.items()})
 
 
 @dataclass
@@ -86,7 +93,27 @@ def overlap_points(
         T[sel] = XYZ_des - ambient[sel]  # eq. 19
         Lab_des[sel] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
     g = np.stack([g_own, g_other] if own == 0 else [g_other, g_own], axis=1)
-    return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des)
+    shift = _falloff(luts, own, geometry, other_geometry, rows, partner[rows], material, g)
+    return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des, shift)
+
+
+def _falloff(luts, own, geometry, other_geometry, rows, partner, material, g) -> np.ndarray | None:
+    """Each projector's M_k at the point (own pixel, partner pixel): its scalar part multiplies ``g``
+    (in place), the rest is returned as (m, 2, 3, 3), or None when neither projector has a file."""
+    if all(lut.falloff is None for lut in luts):
+        return None
+    shift = np.broadcast_to(np.eye(3), (rows.size, 2, 3, 3)).copy()
+    other = 1 - own
+    for k in np.unique(material):
+        sel = np.flatnonzero(material == k)
+        for i, geo, at in ((own, geometry, rows[sel]), (other, other_geometry, partner[sel])):
+            M = luts[i].falloff_matrices(int(k), geo.width, geo.height, geo.index[at])
+            if M is None:
+                continue
+            gain = luminance_gain(M, luts[i].material(int(k)).XYZ[-1, -1, -1])
+            g[sel, i] *= gain
+            shift[sel, i] = M / gain[:, None, None]
+    return shift
 
 
 def materials(P: OverlapPoints, luts):
@@ -139,17 +166,26 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
     split.u[:, 1 - own] = u_other
     XYZ_n = luts[0].scene.white.XYZ_n
     for idx, tetra in materials(P, luts):
-        coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels)
+        if P.shift is None:
+            coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels)
+        else:  # eq. 22–23 with the falloff's colour shift of both projectors
+            rest = P.T[idx] - P.g[idx, 1 - own, None] * _light(P, idx, 1 - own, tetra, u_other[idx])
+            coords, found = invert(
+                tetra[own], _unshift(P, idx, own, rest / P.g[idx, own, None]), backend=options.kernels
+            )
         split.u[idx[found], own] = coords[found]
         split.solved[idx] = found
         bad = idx[~found]
         if bad.size == 0:
             continue
         g_own = P.g[bad, own]
-        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * lut_forward(tetra[1 - own], u_other[bad])
-        remainder = (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None]
+        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_other[bad])
+        remainder = _unshift(P, bad, own, (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None])
+        # the nearest search scores with the scalar part of the falloff; the check below is exact
         context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
         u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.kernels)
+        if P.shift is not None:
+            XYZ = falloff_XYZ(P.shift[bad, own], XYZ)
         close = (
             delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad], options.metric) <= SOLVED_DELTA_E
         )
@@ -167,5 +203,16 @@ def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
     XYZ = P.ambient.copy()
     for idx, tetra in materials(P, luts):
         for i in (0, 1):
-            XYZ[idx] += P.g[idx, i, None] * lut_forward(tetra[i], u[idx, i])
+            XYZ[idx] += P.g[idx, i, None] * _light(P, idx, i, tetra, u[idx, i])
     return XYZ
+
+
+def _light(P: OverlapPoints, idx, i: int, tetra, u) -> np.ndarray:
+    """Projector i's LUT-space light (n, 3) at points ``idx`` for values u (n, 3), its colour shift applied."""
+    XYZ = lut_forward(tetra[i], u)
+    return XYZ if P.shift is None else falloff_XYZ(P.shift[idx, i], XYZ)
+
+
+def _unshift(P: OverlapPoints, idx, i: int, XYZ) -> np.ndarray:
+    """LUT_i-space targets (n, 3) of light XYZ wanted from projector i at points ``idx`` (its shift undone)."""
+    return XYZ if P.shift is None else np.linalg.solve(P.shift[idx, i], XYZ[..., None])[..., 0]
