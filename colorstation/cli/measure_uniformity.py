@@ -82,6 +82,8 @@ def session_parts(args):
         raise MeasurementError(
             "no instrument", key="--instrument", expected="--instrument MODEL --port PORT, or --simulate"
         )
+    if not args.scene:
+        raise MeasurementError("no scene", key="--scene", expected="--scene TOML: the projector's lens and LUT")
     lattice = parse_lattice(args.lattice)
     wall = DEFAULT_DISTANCE if args.distance is None else args.distance
     _, spec = _projector(args)
