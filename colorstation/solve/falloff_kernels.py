@@ -28,31 +28,41 @@ def corrected_targets_kernel(u, v, x_scale, y_scale, powers, A, white, targets):
     out = np.empty((n, 3))
     gain = np.empty(n)
     for q in numba.prange(n):
-        x = (u[q] - x_scale[0]) / x_scale[1]
-        y = (v[q] - y_scale[0]) / y_scale[1]
-        M = np.zeros((3, 3))
-        for t in range(powers.shape[0]):
-            w = x ** powers[t, 0] * y ** powers[t, 1]
-            for a in range(3):
-                for b in range(3):
-                    M[a, b] += w * A[t, a, b]
-        out[q] = _solve3(M, targets[q])
-        gain[q] = (M[1, 0] * white[0] + M[1, 1] * white[1] + M[1, 2] * white[2]) / white[1]
+        _correct_one(q, u, v, x_scale, y_scale, powers, A, white, targets, out, gain)
     return out, gain
 
 
 @numba.njit(cache=True)
-def _solve3(M, b):
-    """M⁻¹ b of a 3 × 3 matrix by Cramer's rule (M is close to a multiple of the identity)."""
-    c0 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
-    c1 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
-    c2 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
-    det = M[0, 0] * c0 + M[0, 1] * c1 + M[0, 2] * c2
-    x = np.empty(3)
-    x[0] = (b[0] * c0 + M[0, 1] * (M[1, 2] * b[2] - b[1] * M[2, 2]) + M[0, 2] * (b[1] * M[2, 1] - M[1, 1] * b[2])) / det
-    x[1] = (M[0, 0] * (b[1] * M[2, 2] - M[1, 2] * b[2]) + b[0] * c1 + M[0, 2] * (M[1, 0] * b[2] - b[1] * M[2, 0])) / det
-    x[2] = (M[0, 0] * (M[1, 1] * b[2] - b[1] * M[2, 1]) + M[0, 1] * (b[1] * M[2, 0] - M[1, 0] * b[2]) + b[0] * c2) / det
-    return x
+def _correct_one(q, u, v, x_scale, y_scale, powers, A, white, targets, out, gain):
+    """Pixel q of :func:`corrected_targets_kernel`, in scalars (no allocation per pixel)."""
+    x = (u[q] - x_scale[0]) / x_scale[1]
+    y = (v[q] - y_scale[0]) / y_scale[1]
+    m00 = m01 = m02 = m10 = m11 = m12 = m20 = m21 = m22 = 0.0
+    for t in range(powers.shape[0]):
+        w = 1.0
+        for _ in range(powers[t, 0]):
+            w *= x
+        for _ in range(powers[t, 1]):
+            w *= y
+        m00 += w * A[t, 0, 0]
+        m01 += w * A[t, 0, 1]
+        m02 += w * A[t, 0, 2]
+        m10 += w * A[t, 1, 0]
+        m11 += w * A[t, 1, 1]
+        m12 += w * A[t, 1, 2]
+        m20 += w * A[t, 2, 0]
+        m21 += w * A[t, 2, 1]
+        m22 += w * A[t, 2, 2]
+    b0, b1, b2 = targets[q, 0], targets[q, 1], targets[q, 2]
+    # Cramer's rule: M is close to a multiple of the identity
+    c0 = m11 * m22 - m12 * m21
+    c1 = m12 * m20 - m10 * m22
+    c2 = m10 * m21 - m11 * m20
+    det = m00 * c0 + m01 * c1 + m02 * c2
+    out[q, 0] = (b0 * c0 + m01 * (m12 * b2 - b1 * m22) + m02 * (b1 * m21 - m11 * b2)) / det
+    out[q, 1] = (m00 * (b1 * m22 - m12 * b2) + b0 * c1 + m02 * (m10 * b2 - b1 * m20)) / det
+    out[q, 2] = (m00 * (m11 * b2 - b1 * m21) + m01 * (b1 * m20 - m10 * b2) + b0 * c2) / det
+    gain[q] = (m10 * white[0] + m11 * white[1] + m12 * white[2]) / white[1]
 
 
 def corrected_targets_reference(u, v, x_scale, y_scale, powers, A, white, targets):
