@@ -499,12 +499,15 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
     if "uniformity" in spec:
         k3 = f"{key}.uniformity"
         u = r.table(spec["uniformity"], k3)
-        path = r.file(u, k3, "measurement")
-        try:
-            measurement = load_uniformity(path)
-        except ColorstationError as exc:
-            raise r.wrap(f"{k3}.measurement", exc) from None
-        uniformity = UniformitySpec(measurement, r.reflectance(u, k3))
+        declared = r.get(u, k3, "measurement", str, "a uniformity .ti3 file path (relative to the scene file)")
+        # a scene may name the file before `measure uniformity` has written it
+        if require_measurement or (r.base / declared).is_file():
+            path = r.file(u, k3, "measurement")
+            try:
+                measurement = load_uniformity(path)
+            except ColorstationError as exc:
+                raise r.wrap(f"{k3}.measurement", exc) from None
+            uniformity = UniformitySpec(measurement, r.reflectance(u, k3))
     pose = r.pose(spec, key, "pose")
     return ProjectorSpec(name, intrinsics, lut, pose, measurement_pose, surface, tracking, uniformity)
 

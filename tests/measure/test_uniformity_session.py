@@ -86,6 +86,8 @@ def test_scene_names_a_missing_uniformity_file(scene, tmp_path):
     bad.write_text(text)
     with pytest.raises(SceneError, match="uniformity.measurement"):
         load_scene(bad)
+    # before `measure uniformity` has written it, the measuring commands still read the scene
+    assert load_scene(bad, require_measurements=False).projectors["main"].uniformity is None
 
 
 def test_simulated_session_writes_the_file_and_report_and_resumes(scene, tmp_path, capsys):
