@@ -180,13 +180,21 @@ def design_white(
 
 
 def XYZ_to_Lab(XYZ: np.ndarray, XYZ_n: np.ndarray) -> np.ndarray:
-    """CIE 1976 L*a*b* of absolute XYZ (..., 3) against absolute white ``XYZ_n`` (3,)."""
+    """CIE 1976 L*a*b* of absolute XYZ (..., 3) cd/m² against absolute white ``XYZ_n`` (3,) cd/m².
+
+    >>> round(float(XYZ_to_Lab(np.array([47.5, 50.0, 54.4]), np.array([95.0, 100.0, 108.8]))[0]), 2)
+    76.07
+    """
     XYZ_n = np.asarray(XYZ_n, dtype=np.float64)
     return colour.XYZ_to_Lab(np.asarray(XYZ, dtype=np.float64) / XYZ_n[1], colour.XYZ_to_xy(XYZ_n))
 
 
 def Lab_to_XYZ(Lab: np.ndarray, XYZ_n: np.ndarray) -> np.ndarray:
-    """Absolute XYZ (..., 3) of CIE 1976 L*a*b* against absolute white ``XYZ_n``."""
+    """Absolute XYZ (..., 3) cd/m² of CIE 1976 L*a*b* (..., 3) against absolute white ``XYZ_n`` (3,) cd/m².
+
+    >>> Lab_to_XYZ(np.array([100.0, 0.0, 0.0]), np.array([95.0, 100.0, 108.8])).round(6).tolist()
+    [95.0, 100.0, 108.8]
+    """
     XYZ_n = np.asarray(XYZ_n, dtype=np.float64)
     return colour.Lab_to_XYZ(np.asarray(Lab, dtype=np.float64), colour.XYZ_to_xy(XYZ_n)) * XYZ_n[1]
 
@@ -201,6 +209,9 @@ def lightness_adjust(L: np.ndarray, S_g: float, A_g: float, mean: float | None =
 
     ``mean`` is the mean L* of the image when ``L`` holds its distinct values
     rather than every pixel's (default: the NaN-mean of ``L``).
+
+    >>> lightness_adjust(np.array([40.0, 60.0]), S_g=1.5, A_g=2.0).tolist()
+    [37.0, 67.0]
     """
     L = np.asarray(L, dtype=np.float64)
     if mean is None:

@@ -120,6 +120,10 @@ def look_at(position, target, up=(0.0, 0.0, 1.0)) -> Pose:
 
     The device's y axis points down (OpenCV), i.e. as close to ``-up`` as the
     viewing direction allows.
+
+    >>> pose = look_at((0.0, -2.0, 0.0), (0.0, 0.0, 0.0))
+    >>> pose.rotation[:, 2].tolist(), pose.rotation[:, 1].tolist()
+    ([0.0, 1.0, 0.0], [0.0, 0.0, -1.0])
     """
     C = np.asarray(position, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - C

@@ -8,11 +8,13 @@ then project them with the simulator to see the true colour on the object.
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
+from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
 from colorstation.simulate.physics import measure_lut_spectra
@@ -70,11 +72,11 @@ def plane_obj(path: Path, size=2.0, n=24, bend=0.0) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def variants_toml(variants: dict) -> str:
-    """``[variants.V]`` tables of ``{variant: {material: "lab = [...]"}}``."""
-    return "\n".join(
-        f"[variants.{v}]\n" + "\n".join(f"{m} = {{ {c} }}" for m, c in cols.items()) for v, cols in variants.items()
-    )
+def variants_data(variants: dict) -> dict:
+    """``{variant: {material: desired}}`` with each desired colour a dict or a TOML fragment ("lab = [...]")."""
+    return {
+        v: {m: tomllib.loads(c) if isinstance(c, str) else c for m, c in cols.items()} for v, cols in variants.items()
+    }
 
 
 def default_pose(distance=1.6, offset=(0.0, 0.0)) -> Pose:
@@ -118,13 +120,13 @@ def build_scene(
         normal /= np.linalg.norm(normal)
         cos = float(-(point[0] - measure_pose.position) @ normal / d)
         reflectance = SPECTRA["clay"]
-        surface = ""
-        measurement_pose = 'measurement_pose = "measure_pose.json"'
+        surface = None
+        measurement_pose = {"measurement_pose": "measure_pose.json"}
     else:
         pixel = np.array([700.0, 525.0])
         d, cos, reflectance = 1.5, 1.0, SPECTRA["tile"]
-        surface = 'measurement_surface = { distance = 1.5, cos_incidence = 1.0, reflectance = "tile.csv" }'
-        measurement_pose = ""
+        surface = {"measurement_surface": {"distance": 1.5, "cos_incidence": 1.0, "reflectance": "tile.csv"}}
+        measurement_pose = None
     rgb, radiance = measure_lut_spectra(
         model, nodes, d, cos, reflectance, noise=noise, rng=rng, noise_floor=noise * 1e-5
     )
@@ -141,37 +143,25 @@ def build_scene(
         "paint": {"clay": 'reflectance = "paint.csv"', "primer": "xyz = [12.0, 12.5, 11.0]"},
         "vivid": {"clay": "lab = [62.0, 62.0, 55.0]", "primer": "lab = [50.0, -55.0, 10.0]"},
     }
-    variant_text = variants_toml(variants)
-    ambient_text = '[ambient]\nirradiance = "room.csv"\nup = [0, 1, 0]\nfloor_ratio = 0.3\n' if ambient else ""
-    text = f"""name = "test panel"
-units = "m"
-
-[mesh]
-path = "panel.obj"
-
-[materials.clay]
-reflectance = "clay.csv"
-faces = "group:clay"
-
-[materials.primer]
-reflectance = "primer.csv"
-faces = "group:primer"
-
-{ambient_text}
-[design]
-illuminant = "D50"
-illuminance = 100.0
-
-[projectors.main]
-resolution = [{RESOLUTION[0]}, {RESOLUTION[1]}]
-intrinsics = {{ fx = {INTRINSICS["fx"]}, fy = {INTRINSICS["fy"]}, cx = {INTRINSICS["cx"]}, cy = {INTRINSICS["cy"]} }}
-measurement = "projector.ti3"
-{measurement_pose}
-{surface}
-pose = "pose.json"
-
-{variant_text}
-"""
-    path = directory / "scene.toml"
-    path.write_text(text)
-    return path
+    main = {
+        "resolution": list(RESOLUTION),
+        "intrinsics": INTRINSICS,
+        "measurement": "projector.ti3",
+        **(measurement_pose or {}),
+        **(surface or {}),
+        "pose": "pose.json",
+    }
+    scene = {
+        "name": "test panel",
+        "units": "m",
+        "mesh": {"path": "panel.obj"},
+        "materials": {
+            "clay": {"reflectance": "clay.csv", "faces": "group:clay"},
+            "primer": {"reflectance": "primer.csv", "faces": "group:primer"},
+        },
+        **({"ambient": {"irradiance": "room.csv", "up": [0, 1, 0], "floor_ratio": 0.3}} if ambient else {}),
+        "design": {"illuminant": "D50", "illuminance": 100.0},
+        "projectors": {"main": main},
+        "variants": variants_data(variants),
+    }
+    return write_scene_toml(directory / "scene.toml", scene)

@@ -17,12 +17,13 @@ import itertools
 from pathlib import Path
 
 import numpy as np
-from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, variants_toml, write_csv, write_pose
+from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, variants_data, write_csv, write_pose
 from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 
 from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.geometry.camera import project_points
+from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
 from colorstation.simulate.physics import ambient_radiance, measure_lut_spectra, radiance_on_surface
@@ -105,47 +106,31 @@ def build_two_projector_scene(
     sx, sy = width / RESOLUTION[0], height / RESOLUTION[1]
     fx, fy = INTRINSICS["fx"] * sx, INTRINSICS["fy"] * sy
     cx, cy = (INTRINSICS["cx"] + 0.5) * sx - 0.5, (INTRINSICS["cy"] + 0.5) * sy - 0.5
-    projectors = []
+    projectors = {}
     for name in ("a", "b"):
         write_pose(directory / f"pose_{name}.json", poses[name])
         write_projector_lut(directory / f"projector_{name}.ti3", models[name], grid)
-        projectors.append(f"""[projectors.{name}]
-resolution = [{width}, {height}]
-intrinsics = {{ fx = {fx}, fy = {fy}, cx = {cx}, cy = {cy} }}
-measurement = "projector_{name}.ti3"
-measurement_surface = {{ distance = 1.5, cos_incidence = 1.0, reflectance = "tile.csv" }}
-pose = "pose_{name}.json"
-""")
-    variant_text = variants_toml(variants)
-    text = f"""name = "two projectors on a panel"
-units = "m"
-
-[mesh]
-path = "panel.obj"
-
-[materials.clay]
-reflectance = "clay.csv"
-faces = "group:clay"
-
-[materials.primer]
-reflectance = "primer.csv"
-faces = "group:primer"
-
-[ambient]
-irradiance = "room.csv"
-up = [0, 1, 0]
-floor_ratio = 0.3
-
-[design]
-illuminant = "D50"
-illuminance = 100.0
-
-{chr(10).join(projectors)}
-{variant_text}
-"""
-    path = directory / "scene.toml"
-    path.write_text(text)
-    return path
+        projectors[name] = {
+            "resolution": [width, height],
+            "intrinsics": {"fx": fx, "fy": fy, "cx": cx, "cy": cy},
+            "measurement": f"projector_{name}.ti3",
+            "measurement_surface": {"distance": 1.5, "cos_incidence": 1.0, "reflectance": "tile.csv"},
+            "pose": f"pose_{name}.json",
+        }
+    scene = {
+        "name": "two projectors on a panel",
+        "units": "m",
+        "mesh": {"path": "panel.obj"},
+        "materials": {
+            "clay": {"reflectance": "clay.csv", "faces": "group:clay"},
+            "primer": {"reflectance": "primer.csv", "faces": "group:primer"},
+        },
+        "ambient": {"irradiance": "room.csv", "up": [0, 1, 0], "floor_ratio": 0.3},
+        "design": {"illuminant": "D50", "illuminance": 100.0},
+        "projectors": projectors,
+        "variants": variants_data(variants),
+    }
+    return write_scene_toml(directory / "scene.toml", scene)
 
 
 def led_and_lamp() -> dict[str, ProjectorModel]:

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from colorstation.colorimetry import spectral_to_XYZ
+from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at, save_pose
 from colorstation.simulate.physics import measure_lut_spectra
@@ -137,83 +138,65 @@ def write_spectrum(path: Path, values: np.ndarray) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-SCENE_TOML = """\
-schema_version = 1
-name = "{name}"
-units = "m"
-observer = "CIE 1931 2 Degree Standard Observer"
-
-[mesh]
-path = "door.obj"
-
-[materials.clay]
-reflectance = "../clay.csv"
-faces = "group:skin"
-
-[materials.primer]
-reflectance = "../primer.csv"
-faces = "group:primer"
-
-[ambient]
-irradiance = "../room_warm_dim.csv"
-up = [0, 0, 1]
-floor_ratio = {floor_ratio}
-
-[design]
-{design}
-{projectors}
-[variants.sand]
-clay = {{ lab = [64.0, 9.0, 26.0] }}
-primer = {{ lab = [32.0, 0.0, -1.0] }}
-
-[variants.graphite]
-clay = {{ xyz = [3.0, 3.1, 3.3] }}
-primer = {{ lab = [28.0, 0.0, -1.0] }}
-
-[variants.red]
-clay = {{ reflectance = "../paint_red.csv" }}
-primer = {{ lab = [30.0, 1.0, 0.0] }}
-"""
-
+VARIANTS = {
+    "sand": {"clay": {"lab": [64.0, 9.0, 26.0]}, "primer": {"lab": [32.0, 0.0, -1.0]}},
+    "graphite": {"clay": {"xyz": [3.0, 3.1, 3.3]}, "primer": {"lab": [28.0, 0.0, -1.0]}},
+    "red": {"clay": {"reflectance": "../paint_red.csv"}, "primer": {"lab": [30.0, 1.0, 0.0]}},
+}
 # The two choices of desired colours: the paint as it looks in a D50 booth at 150 lx (a
 # swatch from the booth held beside the mock-up matches only once the eye has adapted), and
-# the paper's: the paint under this room's own warm light (at 120 lx, see DESIGN_ROOM).
-DESIGN_D50 = 'illuminant = "D50"\nilluminance = 150.0'
-DESIGN_ROOM = (
-    'illuminant = "room"              # the [ambient] light\'s colour\n'
-    "illuminance = 120.0              # its colour at this level (omit: the room's own); brighter, the\n"
-    "                                 # lamp runs out of warm light for sand, dimmer, the room's own\n"
-    "                                 # light on the clay outweighs what the red paint reflects\n"
-    '# adaptation = "D50"             # optional: CAT16 to the white the reviewers are adapted to'
-)
+# the paper's: the paint under this room's own warm light (at 120 lx, see DESIGN_ROOM_COMMENTS).
+DESIGN_D50 = {"illuminant": "D50", "illuminance": 150.0}
+DESIGN_ROOM = {"illuminant": "room", "illuminance": 120.0}
+DESIGN_ROOM_COMMENTS = {
+    "design": 'desired colours as the paint looks under this room\'s light; adaptation = "D50" (optional)\n'
+    "carries them with CAT16 to the white the reviewers are adapted to",
+    "design.illuminant": "the [ambient] light's colour",
+    "design.illuminance": "its colour at this level (omit: the room's own); brighter, the lamp runs out of warm\n"
+    "light for sand, dimmer, the room's own light on the clay outweighs what the red paint reflects",
+}
+MAIN_PROJECTOR = ("main", "demo_projector.ti3", "pose.json", 1)
+REAR_PROJECTOR = ("rear", "demo_projector_rear.ti3", "pose_rear.json", 2)
+PROJECTOR_COMMENTS = {
+    "projectors.main.tracking": "a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens",
+    "projectors.rear": "an RGB-LED projector closer in, on the rear half of the door: the two overlap there",
+}
 
-PROJECTOR_TOML = """
-{comment}[projectors.{name}]
-resolution = [1400, 1050]
-intrinsics = {{ fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5 }}
-distortion = [0.0, 0.0, 0.0, 0.0, 0.0]
-measurement = "../../luts/{lut}"
-measurement_pose = "measure_pose.json"
-measurement_surface = {{ distance = {tile_distance}, cos_incidence = 1.0, reflectance = "../white_tile.csv" }}
-pose = "{pose}"
-{tracking_comment}tracking = {{ body = {body}, target_to_projector = "target_to_projector.json" }}
-"""
-MAIN_PROJECTOR = dict(
-    name="main",
-    lut="demo_projector.ti3",
-    pose="pose.json",
-    body=1,
-    comment="",
-    tracking_comment="# a DTrack body on the projector housing, 12 cm above and 5 cm behind the lens\n",
-)
-REAR_PROJECTOR = dict(
-    name="rear",
-    lut="demo_projector_rear.ti3",
-    pose="pose_rear.json",
-    body=2,
-    comment="# an RGB-LED projector closer in, on the rear half of the door: the two overlap there\n",
-    tracking_comment="",
-)
+
+def demo_scene(name: str, projectors, design: dict) -> dict:
+    """The demo's scene file as data (formats.md "Scene file"), for :func:`write_scene_toml`."""
+    return {
+        "schema_version": 1,
+        "name": name,
+        "units": "m",
+        "observer": "CIE 1931 2 Degree Standard Observer",
+        "mesh": {"path": "door.obj"},
+        "materials": {
+            "clay": {"reflectance": "../clay.csv", "faces": "group:skin"},
+            "primer": {"reflectance": "../primer.csv", "faces": "group:primer"},
+        },
+        "ambient": {"irradiance": "../room_warm_dim.csv", "up": [0, 0, 1], "floor_ratio": FLOOR_RATIO},
+        "design": design,
+        "projectors": {
+            projector: {
+                "resolution": [1400, 1050],
+                "intrinsics": {"fx": 1650.0, "fy": 1650.0, "cx": 699.5, "cy": 524.5},
+                "distortion": [0.0, 0.0, 0.0, 0.0, 0.0],
+                "measurement": f"../../luts/{lut}",
+                "measurement_pose": "measure_pose.json",
+                "measurement_surface": {
+                    "distance": TILE_DISTANCE,
+                    "cos_incidence": 1.0,
+                    "reflectance": "../white_tile.csv",
+                },
+                "pose": pose,
+                "tracking": {"body": body, "target_to_projector": "target_to_projector.json"},
+            }
+            for projector, lut, pose, body in projectors
+        },
+        "variants": VARIANTS,
+    }
+
 
 PROJECTOR_POSITION = (-0.25, -1.55, 0.85)
 PROJECTOR_TARGET = (0.0, 0.0, 0.58)
@@ -244,15 +227,25 @@ def build_demo(root: str | Path) -> dict[str, Path]:
     save_pose(look_at((0.0, -TILE_DISTANCE, 0.6), (0.0, 0.0, 0.6)), files["measure_pose.json"])
     files["pose_rear.json"] = demo / "pose_rear.json"
     save_pose(look_at(REAR_POSITION, REAR_TARGET), files["pose_rear.json"])
-    for stem, name, projectors, design in (
-        ("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR], DESIGN_D50),
-        ("two_projectors", "Door panel, clay, two projectors (demo)", [MAIN_PROJECTOR, REAR_PROJECTOR], DESIGN_D50),
-        ("room_light", "Door panel, clay, paint under the room's light (demo)", [MAIN_PROJECTOR], DESIGN_ROOM),
+    for stem, name, projectors, design, comments in (
+        ("scene", "Door panel, clay (demo)", [MAIN_PROJECTOR], DESIGN_D50, {}),
+        (
+            "two_projectors",
+            "Door panel, clay, two projectors (demo)",
+            [MAIN_PROJECTOR, REAR_PROJECTOR],
+            DESIGN_D50,
+            {},
+        ),
+        (
+            "room_light",
+            "Door panel, clay, paint under the room's light (demo)",
+            [MAIN_PROJECTOR],
+            DESIGN_ROOM,
+            DESIGN_ROOM_COMMENTS,
+        ),
     ):
-        files[f"{stem}.toml"] = demo / f"{stem}.toml"
-        blocks = "".join(PROJECTOR_TOML.format(tile_distance=TILE_DISTANCE, **p) for p in projectors)
-        files[f"{stem}.toml"].write_text(
-            SCENE_TOML.format(name=name, floor_ratio=FLOOR_RATIO, projectors=blocks, design=design)
+        files[f"{stem}.toml"] = write_scene_toml(
+            demo / f"{stem}.toml", demo_scene(name, projectors, design), {**PROJECTOR_COMMENTS, **comments}
         )
     for stem, spec, seed, what in (
         ("demo_projector", model_spec("default"), SEED, "simulated UHP DLP"),

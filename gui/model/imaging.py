@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import colour
 import numpy as np
 
 from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF, MASK_OVERLAP
@@ -22,10 +23,8 @@ OVERLAP_COLOUR = np.array([0, 220, 255], np.uint8)
 DEFAULT_DE_MAX = 10.0  # ΔE at the top of the heat-map scale
 HATCH_PERIOD = 20  # projector pixels per hatch stripe pair (≈ 13 screen px when fitted)
 
-# Bradford cone response (Lam 1985) and the sRGB matrix (IEC 61966-2-1) for D65.
-_BRADFORD = np.array([[0.8951, 0.2664, -0.1614], [-0.7502, 1.7135, 0.0367], [0.0389, -0.0685, 1.0296]])
-_XYZ_TO_SRGB = np.array([[3.2406, -1.5372, -0.4986], [-0.9689, 1.8758, 0.0415], [0.0557, -0.2040, 1.0570]])
-_D65 = np.array([0.95047, 1.0, 1.08883])
+_SRGB = colour.RGB_COLOURSPACES["sRGB"]  # IEC 61966-2-1: D65 white, its XYZ → linear RGB matrix
+_D65 = colour.xy_to_XYZ(_SRGB.whitepoint)
 # Inferno control points (matplotlib, CC0), sampled evenly: dark for ΔE 0, yellow at the top.
 _INFERNO = np.array(
     [
@@ -53,14 +52,12 @@ HEAT_LUT = (
 def _Lab_white_to_sRGB(XYZ_n: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
     """Relative white (3,) and the matrix (3, 3) from relative XYZ under it to linear sRGB."""
     white = np.asarray(XYZ_n, dtype=np.float64) / XYZ_n[1]
-    cone_w, cone_d65 = _BRADFORD @ white, _BRADFORD @ _D65
-    adapt = np.linalg.inv(_BRADFORD) @ np.diag(cone_d65 / cone_w) @ _BRADFORD
-    return white.astype(np.float32), (_XYZ_TO_SRGB @ adapt).astype(np.float32)
+    adapt = colour.adaptation.matrix_chromatic_adaptation_VonKries(white, _D65, transform="Bradford")
+    return white.astype(np.float32), (_SRGB.matrix_XYZ_to_RGB @ adapt).astype(np.float32)
 
 
 def _srgb_encode(linear: np.ndarray) -> np.ndarray:
-    linear = np.clip(linear, 0.0, 1.0)
-    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
+    return colour.models.eotf_inverse_sRGB(np.clip(linear, 0.0, 1.0))
 
 
 # Linear light 0…1 in 4096 steps → 8-bit sRGB; a step is < 1 code value everywhere.

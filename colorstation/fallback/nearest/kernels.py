@@ -16,7 +16,7 @@ previous one smoothly (same colour, close g and ambient: a region of a
 frame) skips 1 and 3 and starts 2 from the previous optimum, except every
 RESCORE-th, which runs 1–3 with the previous optimum as one more candidate.
 
-The numpy reference with the same signature is gamut_numpy.nearest_numpy.
+Its reference is the independent brute force of reference.py (``brute_force_numpy``), not a copy.
 """
 
 from __future__ import annotations

@@ -31,11 +31,13 @@ from colorstation.vocabulary import DELTA_E
 KERNELS = ("numba", "numpy")
 """The CPU kernel sets of the search: the parallel numba kernel and its vectorised numpy reference."""
 ITERATIONS = 16
+REFERENCE_SAMPLES = 3
+"""Samples per cell and axis of the brute-force reference that serves the "numpy" kernels."""
 """Gauss-Newton iterations at most per run (about 3 are used for unrelated pixels, 1 in a frame)."""
 
 
-def _kernel(backend, numba_kernel, numpy_reference):
-    """The kernel of ``backend``: a :class:`colorstation.invert.Backend` (its ``search`` kernels) or a KERNELS name."""
+def _kernels(backend) -> str:
+    """The kernel set of ``backend``: a :class:`colorstation.invert.Backend` (its ``search``) or a KERNELS name."""
     name = getattr(backend, "search", backend)
     if name not in KERNELS:
         raise ColorstationError(
@@ -43,7 +45,7 @@ def _kernel(backend, numba_kernel, numpy_reference):
             key="--backend",
             expected=" | ".join(KERNELS),
         )
-    return numba_kernel if name == "numba" else numpy_reference
+    return name
 
 
 def _pixels(targets, context) -> tuple:
@@ -88,15 +90,32 @@ def nearest(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray
 
 
 def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """As :func:`nearest`, also returning ΔE (n,) on the object at u (the metric of ``context``)."""
-    kernel = _kernel(backend, gamut_kernels.nearest_kernel, gamut_numpy.nearest_numpy)
+    """As :func:`nearest`, also returning ΔE (n,) on the object at u (the metric of ``context``).
+
+    The numba kernels search from the index's candidates; the "numpy" kernels are the brute-force
+    reference (:func:`brute_force_nearest`, slow: for tests and checks, not for frames).
+    """
+    kernels = _kernels(backend)
     targets, g, ambient, Lab_des, metric = _pixels(targets, context)
+    n = targets.shape[0]
+    if kernels == "numpy":
+        u, de = (
+            brute_force_nearest(tetra, context, samples_per_cell=REFERENCE_SAMPLES, backend="numpy")
+            if n
+            else (
+                np.empty((0, 3)),
+                np.empty(0),
+            )
+        )
+        XYZ = np.full((n, 3), np.nan)
+        ok = np.all(np.isfinite(u), axis=1)
+        XYZ[ok] = forward(tetra, u[ok])
+        return u, XYZ, de
     index = nearest_index(tetra, context.XYZ_n)
     inner = interior_index(tetra, context.XYZ_n) if metric == DELTA_E.code("CIE 2000") else NO_INTERIOR
-    n = targets.shape[0]
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
-        kernel(
+        gamut_kernels.nearest_kernel(
             targets,
             g,
             ambient,
@@ -132,7 +151,7 @@ def brute_force_nearest(
     -------
     u : (n, 3) node coordinates; ΔE : (n,) on the object at u
     """
-    kernel = _kernel(backend, gamut_scan.brute_force_kernel, gamut_numpy.brute_force_numpy)
+    kernel = gamut_scan.brute_force_kernel if _kernels(backend) == "numba" else gamut_numpy.brute_force_numpy
     _, g, ambient, Lab_des, metric = _pixels(np.zeros((np.size(context.g), 3)), context)
     grid, XYZ, box = kernel_grid(tetra)
     axes = [subdivided(a, samples_per_cell) for a in tetra.nodes]
