@@ -67,6 +67,17 @@ def ambient_weight(normals: np.ndarray, up: np.ndarray, floor_ratio: float) -> n
 
 
 @dataclass(frozen=True)
+class InterreflectionSpec:
+    """``[interreflection]``: diffuse bounces between the mesh's own faces (0 = off)."""
+
+    bounces: int = 0
+
+
+# more bounces add less than the spread of a LUT measurement (each one is ≲ 0.3 of the last)
+MAX_BOUNCES = 8
+
+
+@dataclass(frozen=True)
 class MeasurementSurface:
     """The surface the LUT was measured on, when it is not the mesh."""
 
@@ -131,6 +142,7 @@ class Scene:
     warnings: tuple[str, ...] = field(default=())
     # [fiducials]: registration targets, name → (3,) position in scene units
     fiducials: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
+    interreflection: InterreflectionSpec = field(default=InterreflectionSpec())
 
     def desired_XYZ(self, variant: str) -> dict[str, np.ndarray]:
         """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``.
@@ -281,6 +293,7 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
 
     materials, names, face_material, warnings = _materials(r, data, mesh)
     ambient = _ambient(r, data)
+    interreflection = _interreflection(r, data)
     white = _design(r, data, observer, ambient)
     projectors = {
         name: _projector(r, name, spec, require_measurements)
@@ -309,6 +322,7 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
         MappingProxyType(variants),
         tuple(warnings),
         _fiducials(r, data),
+        interreflection,
     )
 
 
@@ -404,6 +418,14 @@ def _ambient(r: _Reader, data: dict) -> AmbientSpec:
     if ratio < 0:
         raise r.error("ambient.floor_ratio", f"negative ({ratio})", "a ratio ≥ 0")
     return AmbientSpec(E_up, up / np.linalg.norm(up), ratio)
+
+
+def _interreflection(r: _Reader, data: dict) -> InterreflectionSpec:
+    table = r.table(data.get("interreflection"), "interreflection", required=False)
+    bounces = r.get(table, "interreflection", "bounces", int, f"an integer 0…{MAX_BOUNCES}", 0)
+    if not 0 <= bounces <= MAX_BOUNCES:
+        raise r.error("interreflection.bounces", f"{bounces} bounces", f"an integer 0…{MAX_BOUNCES} (0 = off)")
+    return InterreflectionSpec(bounces)
 
 
 def _white_source(r: _Reader, table: dict, name: str, ambient: AmbientSpec):

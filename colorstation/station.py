@@ -7,6 +7,7 @@ variant costs one frame solve. The GUI and the CLI both use it.
 
 from __future__ import annotations
 
+import time
 from functools import cached_property
 
 from colorstation.errors import SceneError
@@ -16,6 +17,7 @@ from colorstation.scene import Scene, load_scene
 from colorstation.solve.frame import ProjectorFrame, SolveOptions, solve_frame
 from colorstation.solve.luts import ProjectorLUTs
 from colorstation.solve.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
+from colorstation.stray.compensation import StrayLight
 
 
 class Station:
@@ -33,6 +35,11 @@ class Station:
         self.raycast = raycast
         self.linearize = linearize
         self._luts: dict[str, ProjectorLUTs] = {}
+
+    @cached_property
+    def stray(self) -> StrayLight:
+        """Interreflection and other projectors' black (colorstation.stray), built on first use."""
+        return StrayLight(self)
 
     @cached_property
     def caster(self):
@@ -70,10 +77,22 @@ class Station:
         scale: float = 1.0,
         geometry: PixelGeometry | None = None,
     ) -> ProjectorFrame:
-        """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry)."""
+        """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry).
+
+        The other scene projectors show black and their black level is part of
+        the light; with ``[interreflection]`` so is the light the mock-up
+        throws on itself (colorstation.stray).
+        """
         luts = self.luts(name)
         if geometry is None:
             geometry = self.geometry(name, pose, scale)
-        frame = solve_frame(luts, geometry, variant, options)
+        extra, timings = None, {}
+        if self.stray.active:
+            field = self.stray.converge([name], variant, options, {name: geometry.pose or pose})
+            t0 = time.perf_counter()
+            extra = self.stray.extra_XYZ(name, geometry, field)
+            timings = dict(field.timings_ms, stray_pixels=(time.perf_counter() - t0) * 1e3)
+        frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra)
+        frame.timings_ms.update(timings)
         frame.warnings = tuple(self.scene.warnings) + tuple(luts.spec.lut.warnings)
         return frame

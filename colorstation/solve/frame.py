@@ -179,9 +179,18 @@ def _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, metric) -> N
 
 
 def solve_frame(
-    luts: ProjectorLUTs, geometry: PixelGeometry, variant: str, options: SolveOptions = SolveOptions()
+    luts: ProjectorLUTs,
+    geometry: PixelGeometry,
+    variant: str,
+    options: SolveOptions = SolveOptions(),
+    extra_XYZ: np.ndarray | None = None,
 ) -> ProjectorFrame:
-    """Solve one projector image for ``variant`` on the given pixel geometry."""
+    """Solve one projector image for ``variant`` on the given pixel geometry.
+
+    extra_XYZ : (n, 3) cd/m², optional: light on each hit of ``geometry`` that
+        is neither this projector's nor the room's (interreflection, other
+        projectors' black; colorstation.stray), added to XYZ_amb of eq. 15.
+    """
     t0 = time.perf_counter()
     scene = luts.scene
     XYZ_n = scene.white.XYZ_n
@@ -209,6 +218,10 @@ def solve_frame(
             mat.ambient,
             np.asarray(XYZ_des, dtype=np.float64),
         )
+        if extra_XYZ is not None and options.method != "none":
+            extra = extra_XYZ[sel]
+            amb = amb + extra
+            targets = targets - extra / g[:, None]
         Lab_k = XYZ_to_Lab(XYZ_des, XYZ_n)
         idx = geometry.index[sel]
         corrected = None

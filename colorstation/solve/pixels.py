@@ -32,6 +32,7 @@ class PixelGeometry:
     occluded : (m,) int64 flat indices that hit a face of no material
     cast_ms : time spent ray casting and keeping the compensable hits
     pose : the projector pose cast from
+    face : (n,) int64 mesh face of each hit (None where a caller built the geometry without it)
     """
 
     width: int
@@ -45,6 +46,7 @@ class PixelGeometry:
     occluded: np.ndarray
     cast_ms: float
     pose: Pose | None = None
+    face: np.ndarray | None = None
 
     @property
     def size(self) -> int:
@@ -65,6 +67,7 @@ class PixelGeometry:
             cos_incidence=self.cos_incidence[keep],
             normal=self.normal[keep],
             point=self.point[keep],
+            face=None if self.face is None else self.face[keep],
         )
 
 
@@ -103,11 +106,8 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
 
     def keep(hits):
         index, occluded = compact_hits(hits.face, face_material, hits.cos_incidence, n_materials)
-        return (
-            index,
-            occluded,
-            gather_hits(index, hits.face, face_material, hits.distance, hits.cos_incidence, hits.normal, hits.point),
-        )
+        gathered = gather_hits(index, hits.face, face_material, hits.distance, hits.cos_incidence, hits.normal, hits.point)
+        return index, occluded, (*gathered, hits.face.take(index))
 
     if hasattr(caster, "cast_image"):
         index, occluded, gathered = caster.cast_image(intr, pose, keep)
@@ -117,7 +117,7 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
         hits = caster.cast(origins, directions)
         cast_ms = (time.perf_counter() - t0) * 1e3
         index, occluded, gathered = keep(replace(hits, face=np.ascontiguousarray(hits.face, dtype=np.int64)))
-    material, distance, cos_incidence, normal, point = gathered
+    material, distance, cos_incidence, normal, point, face = gathered
     return PixelGeometry(
-        intr.width, intr.height, index, material, distance, cos_incidence, normal, point, occluded, cast_ms, pose
+        intr.width, intr.height, index, material, distance, cos_incidence, normal, point, occluded, cast_ms, pose, face
     )

@@ -1,0 +1,87 @@
+"""Spectral radiosity of the mock-up: the light its surfaces throw on each other.
+
+With E_0(λ) the direct irradiance of a patch (projectors and room light),
+m_p(λ) its reflectance and F the form factors (formats in formfactors.py),
+the patches' radiosity after b bounces is (Siegl et al. eq. 2–3, spectral)
+
+    B^(1) = m ⊙ E_0,   B^(j+1) = m ⊙ (E_0 + F_PP B^(j)),
+
+and the indirect irradiance at a receiver is E_ind = F_RP B^(b). Its colour
+on the receiver's material k is the ambient-like term
+``XYZ_ind = K_m Σ cmf · m_k E_ind / π`` added to eq. 15's XYZ_amb.
+Faces of no material reflect nothing here (their reflectance is unknown).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from colorstation.colorimetry import spectral_to_XYZ
+from colorstation.spectra import WAVELENGTHS
+from colorstation.stray.formfactors import form_factor_matrix, patch_visibility
+from colorstation.stray.patches import Patches, build_patches, interpolate_receivers
+
+class Interreflection:
+    """Patches, visibility and form factors of a scene's mesh (pose-independent, built once).
+
+    Parameters
+    ----------
+    scene : Scene; caster : its ray caster (for visibility)
+    """
+
+    def __init__(self, scene, caster):
+        t0 = time.perf_counter()
+        mesh = scene.mesh
+        self.scene = scene
+        self.mesh = mesh
+        eyes = np.array([spec.pose.position for spec in scene.projectors.values()])
+        self.patches: Patches = build_patches(mesh.vertices, mesh.faces, mesh.face_normals, eyes)
+        pt = self.patches
+        reflectance = np.array([scene.materials[name].reflectance for name in scene.material_names] + [0 * WAVELENGTHS])
+        self.patch_reflectance = reflectance[scene.face_material[pt.patch_face]]  # (P, n_λ); −1 → the zero row
+        self.receiver_material = scene.face_material[pt.receiver_face]
+        self.receiver_reflectance = reflectance[self.receiver_material]
+        w = scene.ambient.weight(pt.normal)
+        self.ambient = w[:, None] * scene.ambient.irradiance[None, :]
+        radius = np.linalg.norm(pt.triangle - pt.centroid[:, None, :], axis=2).max(axis=1)
+        t1 = time.perf_counter()
+        visible = patch_visibility(caster, pt.centroid, pt.normal, pt.h)
+        t2 = time.perf_counter()
+        rows = np.arange(pt.n_patches, dtype=np.int64)
+        args = (pt.triangle, pt.centroid, pt.normal, pt.area, radius, rows, visible)
+        self.F_RP = form_factor_matrix(pt.receiver_point, pt.receiver_normal, pt.receiver_patch, *args)
+        self.F_PP = form_factor_matrix(pt.centroid, pt.normal, rows, *args)
+        self.timings_ms = {
+            "patches": (t1 - t0) * 1e3,
+            "visibility": (t2 - t1) * 1e3,
+            "form_factors": (time.perf_counter() - t2) * 1e3,
+        }
+
+    def indirect_irradiance(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
+        """E_ind (R, n_λ) W m⁻² nm⁻¹ at the receivers after ``bounces`` ≥ 1 of the direct (P, n_λ) light."""
+        E0 = E_direct + self.ambient
+        m = self.patch_reflectance
+        B = (m * E0).astype(np.float32)
+        for _ in range(bounces - 1):
+            B = (m * (E0 + self.F_PP @ B)).astype(np.float32)
+        return (self.F_RP @ B).astype(np.float64)
+
+    def receiver_XYZ(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
+        """XYZ (R, 3) cd/m² the indirect light gives on each receiver's own material."""
+        E = self.indirect_irradiance(E_direct, bounces)
+        return spectral_to_XYZ(E * self.receiver_reflectance / np.pi, self.scene.observer)
+
+    def at_hits(self, face: np.ndarray, point: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """Receiver values (R, c) interpolated at hits (face (n,), point (n, 3)) -> (n, c)."""
+        pt = self.patches
+        return interpolate_receivers(
+            np.ascontiguousarray(face, dtype=np.int64),
+            np.ascontiguousarray(point, dtype=np.float64),
+            self.mesh.vertices,
+            self.mesh.faces,
+            pt.level,
+            pt.receiver_offset,
+            np.ascontiguousarray(values, dtype=np.float64),
+        )
