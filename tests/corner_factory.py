@@ -38,7 +38,10 @@ TRUTH_ELEMENT = 0.025  # element size of the truth's radiosity (m)
 def corner_obj(path: Path, n: int = 12) -> None:
     """Two grids, ``g clay`` (the panel) and ``g primer`` (the sill), wound toward the corner."""
     lines, faces, offset = [], [], 1
-    for group, direction, length, m in (("clay", np.array([0.0, 1.0, 0.0]), PANEL, n), ("primer", SILL_DIR, SILL, n // 2)):
+    for group, direction, length, m in (
+        ("clay", np.array([0.0, 1.0, 0.0]), PANEL, n),
+        ("primer", SILL_DIR, SILL, n // 2),
+    ):
         xs = np.linspace(-WIDTH / 2, WIDTH / 2, n + 1)
         ss = np.linspace(0.0, length, m + 1)
         for x in xs:
@@ -55,7 +58,9 @@ def corner_obj(path: Path, n: int = 12) -> None:
     path.write_text("\n".join(lines + faces) + "\n")
 
 
-def build_corner(directory: Path, *, bounces: int = 2, model: ProjectorModel | None = None, extra_projector=False) -> Path:
+def build_corner(
+    directory: Path, *, bounces: int = 2, model: ProjectorModel | None = None, extra_projector=False
+) -> Path:
     """Write the corner scene into ``directory``; returns the scene TOML path."""
     directory.mkdir(parents=True, exist_ok=True)
     model = model or ProjectorModel.default()
@@ -127,6 +132,8 @@ def _lit_normals(scene) -> np.ndarray:
 def truth_Lab(scene, model, images, geometry, rows, bounces=6):
     """Lab (m, 3) on the corner at hits ``rows`` of ``geometry`` with every projector showing its image.
 
+    ``bounces`` of interreflection in the truth (0: none, the paper's physics).
+
     images : {name: (pose, scale, rgb (h, w, 3))}; a scene projector not in it shows black at its pose.
     """
     mesh = scene.mesh
@@ -150,9 +157,19 @@ def truth_Lab(scene, model, images, geometry, rows, bounces=6):
         E_elem += projected_irradiance(model, intr, pose, rgb, elements[0], elements[1])
         E_point += projected_irradiance(model, intr, pose, rgb, point, normal)
     amb = scene.ambient
-    E_ind = interreflected_irradiance(
-        elements, elem_refl, E_elem, point, normal, bounces, E_up=amb.irradiance, up=amb.up, floor_ratio=amb.floor_ratio
-    )
+    E_ind = 0.0
+    if bounces:
+        E_ind = interreflected_irradiance(
+            elements,
+            elem_refl,
+            E_elem,
+            point,
+            normal,
+            bounces,
+            E_up=amb.irradiance,
+            up=amb.up,
+            floor_ratio=amb.floor_ratio,
+        )
     E = E_point + ambient_irradiance(amb.irradiance, amb.up, amb.floor_ratio, normal) + E_ind
     L = E * refl[geometry.material[rows]] / np.pi
     return XYZ_to_Lab(spectral_to_XYZ(L, scene.observer), scene.white.XYZ_n)

@@ -40,7 +40,11 @@ def surface_elements(triangles: np.ndarray, normals: np.ndarray, size: float):
                 out["t"].append(corners)
                 if i + j <= m - 2:
                     out["t"].append(
-                        [tri[0] + (i + 1) * e1 + j * e2, tri[0] + (i + 1) * e1 + (j + 1) * e2, tri[0] + i * e1 + (j + 1) * e2]
+                        [
+                            tri[0] + (i + 1) * e1 + j * e2,
+                            tri[0] + (i + 1) * e1 + (j + 1) * e2,
+                            tri[0] + i * e1 + (j + 1) * e2,
+                        ]
                     )
         count = m * m
         out["f"] += [f] * count

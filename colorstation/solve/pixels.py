@@ -106,7 +106,9 @@ def cast_pixels(caster, face_material: np.ndarray, intr: Intrinsics, pose: Pose)
 
     def keep(hits):
         index, occluded = compact_hits(hits.face, face_material, hits.cos_incidence, n_materials)
-        gathered = gather_hits(index, hits.face, face_material, hits.distance, hits.cos_incidence, hits.normal, hits.point)
+        gathered = gather_hits(
+            index, hits.face, face_material, hits.distance, hits.cos_incidence, hits.normal, hits.point
+        )
         return index, occluded, (*gathered, hits.face.take(index))
 
     if hasattr(caster, "cast_image"):

@@ -17,7 +17,7 @@ import numpy as np
 from colorstation.stray.patches import Patches, patch_of_hits
 
 # Pixels taken per patch and direction at least: a patch is hit by ~(h / footprint)² pixels.
-SAMPLES_PER_PATCH = 6
+SAMPLES_PER_PATCH = 12
 
 
 @numba.njit(cache=True)

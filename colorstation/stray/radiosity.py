@@ -23,6 +23,7 @@ from colorstation.spectra import WAVELENGTHS
 from colorstation.stray.formfactors import form_factor_matrix, patch_visibility
 from colorstation.stray.patches import Patches, build_patches, interpolate_receivers
 
+
 class Interreflection:
     """Patches, visibility and form factors of a scene's mesh (pose-independent, built once).
 
