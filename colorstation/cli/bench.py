@@ -71,6 +71,16 @@ def _startup(args: argparse.Namespace) -> int:
     return 0
 
 
+def _interreflection(args: argparse.Namespace) -> int:
+    import json
+
+    from colorstation.bench.stray import bench_interreflection, format_report
+
+    report = bench_interreflection(args.scene, args.projector, args.variant, args.repeat, args.preview_scale)
+    print(json.dumps(report, indent=1) if args.json else format_report(report))
+    return 0
+
+
 def register(subparsers) -> None:
     """Add ``bench`` and its sub-commands to the top-level parser."""
     parser = subparsers.add_parser(
@@ -135,3 +145,16 @@ def register(subparsers) -> None:
     st.add_argument("--cold", action="store_true", help="first round with empty kernel and set-up caches")
     st.add_argument("--json", action="store_true", help="print the report as JSON")
     st.set_defaults(func=_startup)
+    ir = sub.add_parser(
+        "interreflection",
+        help="a solve with interreflection against the same solve without (full resolution, moving preview)",
+        description="Solve a scene's projector with its [interreflection] bounces (2 when the scene has none) "
+        "and with 0, on the same pose; then re-solve at preview scale while the pose moves.",
+    )
+    ir.add_argument("scene", help="scene TOML")
+    ir.add_argument("--projector", help="projector (default: the scene's first)")
+    ir.add_argument("--variant", help="variant (default: the scene's first)")
+    ir.add_argument("--repeat", type=_positive, default=3, help="timed solves, best taken (default 3)")
+    ir.add_argument("--preview-scale", type=float, default=0.5, help="resolution of the moving preview (default 0.5)")
+    ir.add_argument("--json", action="store_true", help="print the report as JSON")
+    ir.set_defaults(func=_interreflection)

@@ -9,7 +9,15 @@ import time
 from colorstation.vocabulary import BACKENDS, DELTA_E, OUT_OF_GAMUT, SOLVE_METHODS
 
 # stages that add up to a frame's time (the others are parts of these)
-TIMED_STAGES = ("raycast", "solve_total", "correspondence", "split")
+TIMED_STAGES = (
+    "raycast",
+    "solve_total",
+    "correspondence",
+    "split",
+    "interreflection_setup",
+    "interreflection",
+    "stray_pixels",
+)
 
 
 def add_solve_arguments(parser: argparse.ArgumentParser) -> None:

@@ -125,7 +125,6 @@ class StrayLight:
         t0 = time.perf_counter()
         model = self.model
         t1 = time.perf_counter()
-        mesh = self.scene.mesh
         others = [o for o in self.scene.projectors if o not in names]
         E_black = np.zeros((model.patches.n_patches, len(self.scene.ambient.irradiance)))
         for other in others:
@@ -134,7 +133,7 @@ class StrayLight:
             geometry = self.station.geometry(other, spec.pose, COARSE_SCALE)
             luts = self.station.luts(other)
             E_black += patch_irradiance(
-                model.patches, mesh, luts, geometry, intr, None, stride_for(model.patches, geometry, intr)
+                model.patches, luts, geometry, intr, None, stride_for(model.patches, geometry, intr)
             )
         coarse = {}
         for name in names:
@@ -154,7 +153,7 @@ class StrayLight:
                 extra = black + model.at_hits(geometry.face, geometry.point, field)
                 frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra)
                 E += patch_irradiance(
-                    model.patches, mesh, luts, geometry, intr, frame.rgb, stride_for(model.patches, geometry, intr)
+                    model.patches, luts, geometry, intr, frame.rgb, stride_for(model.patches, geometry, intr)
                 )
             field = model.receiver_XYZ(E, bounces)
         self._fields[key] = field

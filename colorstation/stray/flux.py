@@ -75,7 +75,7 @@ def stride_for(patches: Patches, geometry, intr) -> int:
     return max(1, int(patches.h / footprint / SAMPLES_PER_PATCH))
 
 
-def patch_irradiance(patches: Patches, mesh, luts, geometry, intr, drive, stride: int = 1) -> np.ndarray:
+def patch_irradiance(patches: Patches, luts, geometry, intr, drive, stride: int = 1) -> np.ndarray:
     """Irradiance (P, n_λ) W m⁻² nm⁻¹ (scene units) that one projector image puts on each patch.
 
     luts : the projector's ProjectorLUTs; geometry : its PixelGeometry (with
@@ -100,7 +100,7 @@ def patch_irradiance(patches: Patches, mesh, luts, geometry, intr, drive, stride
         d = np.asarray(drive, dtype=np.float64).reshape(-1, 3)[pix]
         lin = luts.linear(np.nan_to_num(d, nan=0.0))
     patch = patch_of_hits(
-        geometry.face[rows], geometry.point[rows], mesh.vertices, mesh.faces, patches.level, patches.patch_offset
+        geometry.face[rows], geometry.point[rows], patches.frames, patches.level, patches.patch_offset
     )
     n0, n1, n2 = (np.ascontiguousarray(a, dtype=np.float64) for a in luts.curves.u_nodes)
     accumulate_flux(np.ascontiguousarray(lin), omega, patch, n0, n1, n2, np.ascontiguousarray(luts.L_c), out)

@@ -51,6 +51,7 @@ class Patches:
     triangle : (P, 3, 3) patch corners, world
     centroid : (P, 3); normal : (P, 3) unit, lit side; area : (P,) scene units²
     patch_face : (P,) int64
+    frames : (F, 4, 3) face frames for locating hits (:func:`face_frames`)
     """
 
     h: float
@@ -66,6 +67,7 @@ class Patches:
     normal: np.ndarray
     area: np.ndarray
     patch_face: np.ndarray
+    frames: np.ndarray
 
     @property
     def n_patches(self) -> int:
@@ -121,7 +123,7 @@ def build_patches(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndar
     inward = centroid[face] - arrays[0]
     length = np.linalg.norm(inward, axis=1, keepdims=True)
     arrays[0] = arrays[0] + RECEIVER_INSET * h * inward / np.maximum(length, 1e-300)
-    return Patches(h, level, receiver_offset, patch_offset, *arrays)
+    return Patches(h, level, receiver_offset, patch_offset, *arrays, face_frames(vertices, faces))
 
 
 @numba.njit(cache=True)
@@ -196,20 +198,29 @@ def _fill(tri, normal, level, receiver_offset, patch_offset):
     return r_point, r_normal, r_face, r_patch, p_tri, centroid, p_normal, area, p_face
 
 
-@numba.njit(cache=True)
-def _locate(x, A, B, C, n):
-    """Lattice coordinates (i, j, fx, fy) of point x in face (A, B, C) cut n times."""
-    e1 = B - A
-    e2 = C - A
-    d = x - A
-    a11 = e1 @ e1
-    a12 = e1 @ e2
-    a22 = e2 @ e2
-    b1 = d @ e1
-    b2 = d @ e2
+def face_frames(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per face (F, 4, 3): corner A, edges B − A and C − A, and the inverse Gram matrix (a22, −a12, a11)/det.
+
+    Locating a hit in its face is then a few multiplications (no per-pixel arrays).
+    """
+    tri = vertices[faces].astype(np.float64)
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    a11, a12, a22 = (np.einsum("ij,ij->i", x, y) for x, y in ((e1, e1), (e1, e2), (e2, e2)))
     det = a11 * a22 - a12 * a12
-    s = (a22 * b1 - a12 * b2) / det if det > 0 else 0.0
-    t = (a11 * b2 - a12 * b1) / det if det > 0 else 0.0
+    inv = np.where(det[:, None] > 0, np.column_stack([a22, -a12, a11]) / np.where(det > 0, det, 1)[:, None], 0.0)
+    return np.ascontiguousarray(np.stack([tri[:, 0], e1, e2, inv], axis=1))
+
+
+@numba.njit(cache=True)
+def _locate(x, frame, n):
+    """Lattice coordinates (i, j, fx, fy) of point x (3,) in a face (its frame (4, 3)) cut n times."""
+    d0 = x[0] - frame[0, 0]
+    d1 = x[1] - frame[0, 1]
+    d2 = x[2] - frame[0, 2]
+    b1 = d0 * frame[1, 0] + d1 * frame[1, 1] + d2 * frame[1, 2]
+    b2 = d0 * frame[2, 0] + d1 * frame[2, 1] + d2 * frame[2, 2]
+    s = frame[3, 0] * b1 + frame[3, 1] * b2
+    t = frame[3, 1] * b1 + frame[3, 2] * b2
     s = min(max(s, 0.0), 1.0)
     t = min(max(t, 0.0), 1.0 - s)
     xs = s * n
@@ -220,14 +231,17 @@ def _locate(x, A, B, C, n):
 
 
 @numba.njit(parallel=True, cache=True)
-def interpolate_receivers(face, point, vertices, faces, level, receiver_offset, values):
-    """Values (n, c) at hits (face (n,) int64, point (n, 3)) from receiver values (R, c), linear per sub-triangle."""
+def interpolate_receivers(face, point, frames, level, receiver_offset, values):
+    """Values (n, c) at hits (face (n,) int64, point (n, 3)) from receiver values (R, c), linear per sub-triangle.
+
+    frames : (F, 4, 3) from :func:`face_frames`; level, receiver_offset as in :class:`Patches`.
+    """
     n_hits = face.shape[0]
     out = np.empty((n_hits, values.shape[1]))
     for h in numba.prange(n_hits):
         f = face[h]
         n = level[f]
-        i, j, fx, fy = _locate(point[h], vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]], n)
+        i, j, fx, fy = _locate(point[h], frames[f], n)
         base = receiver_offset[f]
         if fx + fy <= 1.0:
             r0, w0 = base + lattice_index(i, j, n), 1.0 - fx - fy
@@ -242,14 +256,34 @@ def interpolate_receivers(face, point, vertices, faces, level, receiver_offset, 
     return out
 
 
+def interpolate_receivers_reference(face, point, frames, level, receiver_offset, values):
+    """numpy reference of :func:`interpolate_receivers` (barycentrics by least squares per hit)."""
+    out = np.empty((len(face), values.shape[1]))
+    for h, (f, x) in enumerate(zip(face, point)):
+        n = int(level[f])
+        A, e1, e2 = frames[f, 0], frames[f, 1], frames[f, 2]
+        (s, t), *_ = np.linalg.lstsq(np.column_stack([e1, e2]), x - A, rcond=None)
+        s = min(max(s, 0.0), 1.0)
+        t = min(max(t, 0.0), 1.0 - s)
+        i, j = min(int(s * n), n - 1), 0
+        j = min(int(t * n), n - 1 - i)
+        fx, fy = s * n - i, t * n - j
+        if fx + fy <= 1.0:
+            corners = [((i, j), 1 - fx - fy), ((i + 1, j), fx), ((i, j + 1), fy)]
+        else:
+            corners = [((i + 1, j + 1), fx + fy - 1), ((i + 1, j), 1 - fy), ((i, j + 1), 1 - fx)]
+        out[h] = sum(w * values[receiver_offset[f] + lattice_index(a, b, n)] for (a, b), w in corners)
+    return out
+
+
 @numba.njit(cache=True)
-def patch_of_hits(face, point, vertices, faces, level, patch_offset):
-    """The patch (n,) int64 that each hit (face (n,), point (n, 3)) lies in."""
+def patch_of_hits(face, point, frames, level, patch_offset):
+    """The patch (n,) int64 that each hit (face (n,), point (n, 3)) lies in; frames from :func:`face_frames`."""
     out = np.empty(face.shape[0], np.int64)
     for h in range(face.shape[0]):
         f = face[h]
         n = level[f]
-        i, j, fx, fy = _locate(point[h], vertices[faces[f, 0]], vertices[faces[f, 1]], vertices[faces[f, 2]], n)
+        i, j, fx, fy = _locate(point[h], frames[f], n)
         local = up_index(i, j, n) if (fx + fy <= 1.0 or i + j > n - 2) else down_index(i, j, n)
         out[h] = patch_offset[f] + local
     return out

@@ -54,25 +54,43 @@ class Interreflection:
         args = (pt.triangle, pt.centroid, pt.normal, pt.area, radius, rows, visible)
         self.F_RP = form_factor_matrix(pt.receiver_point, pt.receiver_normal, pt.receiver_patch, *args)
         self.F_PP = form_factor_matrix(pt.centroid, pt.normal, rows, *args)
+        # F_RP's rows per receiving material, cut once
+        self._material_rows = {
+            name: (rows, np.ascontiguousarray(self.F_RP[rows]))
+            for k, name in enumerate(scene.material_names)
+            if (rows := np.flatnonzero(self.receiver_material == k)).size
+        }
         self.timings_ms = {
             "patches": (t1 - t0) * 1e3,
             "visibility": (t2 - t1) * 1e3,
             "form_factors": (time.perf_counter() - t2) * 1e3,
         }
 
-    def indirect_irradiance(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
-        """E_ind (R, n_λ) W m⁻² nm⁻¹ at the receivers after ``bounces`` ≥ 1 of the direct (P, n_λ) light."""
+    def last_radiosity(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
+        """B^(bounces) (P, n_λ) float32 of the direct (P, n_λ) light plus the room's."""
         E0 = E_direct + self.ambient
         m = self.patch_reflectance
         B = (m * E0).astype(np.float32)
         for _ in range(bounces - 1):
             B = (m * (E0 + self.F_PP @ B)).astype(np.float32)
-        return (self.F_RP @ B).astype(np.float64)
+        return B
+
+    def indirect_irradiance(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
+        """E_ind (R, n_λ) W m⁻² nm⁻¹ at the receivers after ``bounces`` ≥ 1 of the direct (P, n_λ) light."""
+        return (self.F_RP @ self.last_radiosity(E_direct, bounces)).astype(np.float64)
 
     def receiver_XYZ(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
-        """XYZ (R, 3) cd/m² the indirect light gives on each receiver's own material."""
-        E = self.indirect_irradiance(E_direct, bounces)
-        return spectral_to_XYZ(E * self.receiver_reflectance / np.pi, self.scene.observer)
+        """XYZ (R, 3) cd/m² the indirect light gives on each receiver's own material.
+
+        The last gather is linear in B, so it is done in XYZ per receiving
+        material: ``XYZ_k(B_p)`` (P, 3) first, then F_RP over those rows.
+        """
+        B = self.last_radiosity(E_direct, bounces)
+        out = np.zeros((self.patches.n_receivers, 3))
+        for name, (rows, F) in self._material_rows.items():
+            m_k = self.scene.materials[name].reflectance
+            out[rows] = F @ spectral_to_XYZ(B * m_k / np.pi, self.scene.observer).astype(np.float32)
+        return out
 
     def at_hits(self, face: np.ndarray, point: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Receiver values (R, c) interpolated at hits (face (n,), point (n, 3)) -> (n, c)."""
@@ -80,8 +98,7 @@ class Interreflection:
         return interpolate_receivers(
             np.ascontiguousarray(face, dtype=np.int64),
             np.ascontiguousarray(point, dtype=np.float64),
-            self.mesh.vertices,
-            self.mesh.faces,
+            pt.frames,
             pt.level,
             pt.receiver_offset,
             np.ascontiguousarray(values, dtype=np.float64),

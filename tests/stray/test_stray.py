@@ -20,7 +20,12 @@ from colorstation.stray.formfactors import (
     point_triangle_form_factor,
     point_triangle_form_factor_reference,
 )
-from colorstation.stray.patches import build_patches, interpolate_receivers, patch_of_hits
+from colorstation.stray.patches import (
+    build_patches,
+    interpolate_receivers,
+    interpolate_receivers_reference,
+    patch_of_hits,
+)
 
 SCALE = 0.25
 TRI = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
@@ -61,11 +66,12 @@ def test_patches_cover_the_mesh_and_interpolate_linear_fields_exactly():
     pts = np.column_stack([rng.random((200, 2)), np.zeros(200)])
     face = np.where(pts[:, 0] + pts[:, 1] < 1, 0, 1)
     field = p.receiver_point @ np.array([[1.0, 2.0], [-3.0, 0.5], [0.0, 0.0]])
-    got = interpolate_receivers(face, pts, V, F, p.level, p.receiver_offset, field)
+    got = interpolate_receivers(face, pts, p.frames, p.level, p.receiver_offset, field)
+    assert np.allclose(got, interpolate_receivers_reference(face, pts, p.frames, p.level, p.receiver_offset, field))
     assert np.allclose(
         got, pts @ np.array([[1.0, 2.0], [-3.0, 0.5], [0.0, 0.0]]), atol=1e-3
     )  # receivers sit 1e-3·h inside
-    inside = patch_of_hits(face, pts, V, F, p.level, p.patch_offset)
+    inside = patch_of_hits(face, pts, p.frames, p.level, p.patch_offset)
     for k, q in zip(inside, pts):
         T = p.triangle[k]
         b = np.linalg.solve(np.column_stack([T[1] - T[0], T[2] - T[0]])[:2], (q - T[0])[:2])
