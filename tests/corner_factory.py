@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, variants_toml, write_csv, write_pose
+from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, write_csv, write_pose
 
 from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.io.ti3 import write_lut
@@ -89,7 +89,7 @@ pose = "{pose}"
     projectors = projector.format(name="main", pose="pose0.json", **fmt)
     if extra_projector:
         projectors += projector.format(name="spare", pose="pose2.json", **fmt)
-    variants = variants_toml({"sand": {"clay": "lab = [58.0, 6.0, 18.0]", "primer": "lab = [66.0, -3.0, 8.0]"}})
+    variants = "[variants.sand]\nclay = { lab = [58.0, 6.0, 18.0] }\nprimer = { lab = [66.0, -3.0, 8.0] }\n"
     text = f"""name = "inner corner"
 units = "m"
 
