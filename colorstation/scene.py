@@ -114,6 +114,7 @@ class ProjectorSpec:
     measurement_surface: MeasurementSurface | None
     tracking: TrackingSpec | None
     uniformity: UniformitySpec | None = None
+    lut_model: str = "auto"  # "auto" | "on" | "off": invert a model fitted to a sparse LUT (docs/lut_model.md)
 
 
 @dataclass(frozen=True)
@@ -530,8 +531,11 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
             except ColorstationError as exc:
                 raise r.wrap(f"{k3}.measurement", exc) from None
             uniformity = UniformitySpec(measurement, r.reflectance(u, k3))
+    lut_model = r.get(spec, key, "lut_model", str, '"auto", "on" or "off"', "auto")
+    if lut_model not in ("auto", "on", "off"):
+        raise r.error(f"{key}.lut_model", f"unknown value {lut_model!r}", '"auto", "on" or "off"')
     pose = r.pose(spec, key, "pose")
-    return ProjectorSpec(name, intrinsics, lut, pose, measurement_pose, surface, tracking, uniformity)
+    return ProjectorSpec(name, intrinsics, lut, pose, measurement_pose, surface, tracking, uniformity, lut_model)
 
 
 def _variant(r: _Reader, name: str, spec, materials: dict) -> dict[str, DesiredColour]:

@@ -28,12 +28,17 @@ class Station:
     scene : Scene or path of a scene TOML
     raycast : primary-visibility backend: "raster" (exact z-buffer, default), "embree" or "numpy"
     linearize : invert in linear-light coordinates (colorstation.lut.linearize)
+    lut_model : "auto", "on" or "off" for every projector (colorstation.lut.model.sparse);
+        None: each projector's ``lut_model`` scene key
     """
 
-    def __init__(self, scene: Scene | str, raycast: str = "raster", linearize: bool = True):
+    def __init__(
+        self, scene: Scene | str, raycast: str = "raster", linearize: bool = True, lut_model: str | None = None
+    ):
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.raycast = raycast
         self.linearize = linearize
+        self.lut_model = lut_model
         self._luts: dict[str, ProjectorLUTs] = {}
 
     @cached_property
@@ -57,7 +62,7 @@ class Station:
     def luts(self, name: str) -> ProjectorLUTs:
         self.check_projector(name)
         if name not in self._luts:
-            self._luts[name] = ProjectorLUTs(self.scene, name, self.caster, self.linearize)
+            self._luts[name] = ProjectorLUTs(self.scene, name, self.caster, self.linearize, self.lut_model)
         return self._luts[name]
 
     def geometry(self, name: str, pose: Pose | None = None, scale: float = 1.0) -> PixelGeometry:

@@ -43,6 +43,13 @@ def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
         help="ΔE formula for the fallback and reports",
     )
     parser.add_argument("--backend", choices=BACKENDS.names, default="numba", help="inversion backend")
+    parser.add_argument(
+        "--lut-model",
+        choices=("auto", "on", "off"),
+        default=None,
+        help="invert a projector model fitted to the LUT readings: auto (default: the scene's lut_model, "
+        "itself auto = when a channel has < 9 grid nodes), on, off",
+    )
 
 
 def solve_options(args):
@@ -103,6 +110,7 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
             out.write_projector(frame)
             frame.timings_ms["write"] = (time.perf_counter() - t1) * 1e3
             stats["projectors"][frame.name] = frame.stats()
+            stats["projectors"][frame.name]["lut_model"] = station.luts(frame.name).lut_fit.to_dict()
             for warning in frame.warnings:
                 if not quiet:
                     print(f"warning: {frame.name}: {warning}", file=sys.stderr)
@@ -144,7 +152,9 @@ def _run(args) -> int:
 
     options = solve_options(args)
     poses = parse_pose_overrides(args.pose)
-    stats = run_compensation(Station(args.scene), args.variant, args.projector, poses, options, args.out)
+    stats = run_compensation(
+        Station(args.scene, lut_model=args.lut_model), args.variant, args.projector, poses, options, args.out
+    )
     for name, s in stats["projectors"].items():
         share = s["in_gamut_fraction"]
         print(

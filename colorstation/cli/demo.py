@@ -32,7 +32,7 @@ def _run(args) -> int:
                 file=path,
                 expected="a checkout with measurements/demo/ (python -m colorstation.simulate.demo_scene rebuilds it)",
             )
-        _summary(Station(path), args, Path(args.out) / sub if sub else Path(args.out))
+        _summary(Station(path, lut_model=args.lut_model), args, Path(args.out) / sub if sub else Path(args.out))
     print(f"wrote {{NAME}}.rgb.npy, .rgb.png, .mask.png, .de.npy and stats.json per variant under {args.out}")
     return 0
 

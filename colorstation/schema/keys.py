@@ -56,6 +56,7 @@ SCENE_KEYS: dict[str, frozenset[str]] = {
             "pose",
             "tracking",
             "uniformity",  # issue 11b: per-pixel falloff correction
+            "lut_model",  # issue 16: invert a model fitted to a sparse LUT
         ),
         "projectors.*.intrinsics": ("fx", "fy", "cx", "cy"),
         "projectors.*.measurement_surface": ("distance", "cos_incidence", "reflectance"),

@@ -19,6 +19,7 @@ from colorstation.errors import ColorstationError, SceneError
 from colorstation.geometry.camera import pixel_rays
 from colorstation.invert import TetraLUT
 from colorstation.lut.linearize import ToneCurves
+from colorstation.lut.model.sparse import model_lut
 from colorstation.lut.transport import MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut, xyz_calibration
 from colorstation.lut.uniformity import MaterialFalloff, SpectralFalloff, fit_falloff, material_falloff
 from colorstation.scene import ProjectorSpec, Scene
@@ -118,13 +119,21 @@ class ProjectorLUTs:
     name : projector name in ``scene.projectors``
     caster : ray caster of ``scene.mesh`` (needed when pixel p is cast into the mesh)
     linearize : invert in per-channel linear-light coordinates (see linearize.py)
+    lut_model : "auto", "on" or "off" (colorstation.lut.model.sparse); None: the scene's ``lut_model``
+
+    Attributes
+    ----------
+    lut : the LUT inverted: the measured one, or the dense LUT sampled from the model fitted to it
+    lut_fit : FitReport of the model (``fitted`` False when the measured LUT is inverted)
     """
 
-    def __init__(self, scene: Scene, name: str, caster, linearize: bool = True):
+    def __init__(self, scene: Scene, name: str, caster, linearize: bool = True, lut_model: str | None = None):
         t0 = time.perf_counter()
         self.scene = scene
         self.spec = scene.projectors[name]
-        lut = self.spec.lut
+        modelled = model_lut(self.spec.lut, lut_model or self.spec.lut_model)
+        self.lut = lut = modelled.lut
+        self.lut_fit = modelled.report
         self.nodes = lut.nodes
         self.geometry = measurement_geometry(scene, self.spec, caster)
         self.calibration = xyz_calibration(lut, scene.observer)
