@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from colorstation.colorimetry import spectral_to_XYZ
+from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
-from colorstation.simulate.physics import measure_lut_spectra
+from colorstation.simulate.physics import measure_lut_spectra, observed_XYZ
 from colorstation.simulate.projector import ProjectorModel
 from colorstation.spectra import WAVELENGTHS
 
@@ -165,3 +165,28 @@ def build_scene(
         "variants": variants_data(variants),
     }
     return write_scene_toml(directory / "scene.toml", scene)
+
+
+def truth_Lab(station, model, frame, geometry, sel):
+    """Lab on the object of the solved drive values at pixels ``sel`` (indices into geometry)."""
+    scene = station.scene
+    idx = geometry.index[sel]
+    rgb = frame.rgb.reshape(-1, 3)[idx].astype(np.float64)
+    point = geometry.point[sel]
+    eye = geometry.pose.position
+    to_lens = eye - point
+    d = np.linalg.norm(to_lens, axis=1)
+    cos = to_lens[:, 2] / d  # the plane's normal is +z
+    refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in geometry.material[sel]])
+    XYZ = observed_XYZ(
+        model,
+        rgb,
+        d,
+        cos,
+        refl,
+        normal=np.tile([0.0, 0.0, 1.0], (len(idx), 1)),
+        E_up=scene.ambient.irradiance,
+        up=scene.ambient.up,
+        floor_ratio=scene.ambient.floor_ratio,
+    )
+    return XYZ_to_Lab(XYZ, scene.white.XYZ_n)

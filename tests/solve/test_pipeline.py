@@ -6,11 +6,10 @@ not the engine's transport code.
 
 import numpy as np
 import pytest
-from scene_factory import build_scene
+from scene_factory import build_scene, truth_Lab
 
-from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation.colorimetry import delta_E
 from colorstation.poses import look_at
-from colorstation.simulate.physics import observed_XYZ
 from colorstation.simulate.projector import ProjectorModel
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, SolveOptions
 from colorstation.station import Station
@@ -32,31 +31,6 @@ def model():
 @pytest.fixture(scope="module")
 def station(tmp_path_factory, model):
     return Station(build_scene(tmp_path_factory.mktemp("plane"), model=model))
-
-
-def truth_Lab(station, model, frame, geometry, sel):
-    """Lab on the object of the solved drive values at pixels ``sel`` (indices into geometry)."""
-    scene = station.scene
-    idx = geometry.index[sel]
-    rgb = frame.rgb.reshape(-1, 3)[idx].astype(np.float64)
-    point = geometry.point[sel]
-    eye = geometry.pose.position
-    to_lens = eye - point
-    d = np.linalg.norm(to_lens, axis=1)
-    cos = to_lens[:, 2] / d  # the plane's normal is +z
-    refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in geometry.material[sel]])
-    XYZ = observed_XYZ(
-        model,
-        rgb,
-        d,
-        cos,
-        refl,
-        normal=np.tile([0.0, 0.0, 1.0], (len(idx), 1)),
-        E_up=scene.ambient.irradiance,
-        up=scene.ambient.up,
-        floor_ratio=scene.ambient.floor_ratio,
-    )
-    return XYZ_to_Lab(XYZ, scene.white.XYZ_n)
 
 
 def solve(station, pose, variant="sand", scale=SCALE, **kw):

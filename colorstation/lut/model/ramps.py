@@ -56,7 +56,7 @@ class ChannelRamp:
 
     @classmethod
     def fit(cls, d: np.ndarray, lift: np.ndarray, primaries: np.ndarray, channel: int) -> ChannelRamp:
-        """Fit from drive values (m,) 0…1 and lifts over black (m, n_λ), repeats averaged, and the primaries (3, n_λ)."""
+        """Fit from drive values (m,) 0…1, lifts over black (m, n_λ) (repeats averaged) and primaries (3, n_λ)."""
         keys, index = np.unique(np.round(d, 9), return_inverse=True)
         mean = np.zeros((keys.size, lift.shape[1]))
         np.add.at(mean, index, lift)
@@ -134,9 +134,7 @@ class Ramps:
             axes.append(on_axis)
         black = spectra[black_rows].mean(axis=0)
         primaries = np.stack([spectra[axes[c] & full[:, c]].mean(axis=0) - black for c in range(3)])
-        channels = tuple(
-            ChannelRamp.fit(rgb[axes[c], c], spectra[axes[c]] - black, primaries, c) for c in range(3)
-        )
+        channels = tuple(ChannelRamp.fit(rgb[axes[c], c], spectra[axes[c]] - black, primaries, c) for c in range(3))
         return cls(black, primaries, channels)
 
     def linear(self, rgb: np.ndarray) -> np.ndarray:
