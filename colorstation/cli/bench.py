@@ -55,6 +55,21 @@ def _nearest(args: argparse.Namespace) -> int:
     return 0
 
 
+def _lut_model(args: argparse.Namespace) -> int:
+    import json
+
+    from colorstation.bench.lut_model import format_report, run_lut_model_bench
+
+    report = run_lut_model_bench(
+        grids=tuple(int(g) for g in args.grids.split(",")),
+        projector=args.projector,
+        samples=args.samples,
+        noise=args.noise,
+    )
+    print(json.dumps(report, indent=1) if args.json else format_report(report))
+    return 0
+
+
 def _frame(args: argparse.Namespace) -> int:
     from colorstation.bench.frame import bench_frame
 
@@ -118,6 +133,18 @@ def register(subparsers) -> None:
     nearest.add_argument("--metric", choices=DELTA_E.names, default="CIE 1976")
     nearest.add_argument("--json", action="store_true", help="print the report as JSON")
     nearest.set_defaults(func=_nearest)
+    lm = sub.add_parser(
+        "lut-model",
+        help="accuracy of the inverted LUT vs grid size, measured grid vs fitted model",
+        description="Simulated measurements of several grid sizes, each inverted as measured and through "
+        "the fitted projector model; ΔE*ab against the simulator at random drive values.",
+    )
+    lm.add_argument("--grids", default="3,4,5,6,8,12", help="nodes per channel, comma-separated")
+    lm.add_argument("--projector", default="default", help="simulated projector: default, random seed=N, …")
+    lm.add_argument("--samples", type=_positive, default=20000, help="random drive values (default 20000)")
+    lm.add_argument("--noise", type=float, default=0.0, help="relative instrument noise of each reading")
+    lm.add_argument("--json", action="store_true", help="print the report as JSON")
+    lm.set_defaults(func=_lut_model)
 
     fp = sub.add_parser(
         "frame",

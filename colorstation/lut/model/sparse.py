@@ -155,7 +155,7 @@ def model_lut(lut: SpectralLUT, mode: str = "auto", dense: int = DENSE_NODES, re
     observer = lut.observer
     rgb, radiance = _readings(lut)
     fit = fit_projector(rgb, radiance, observer)
-    nodes = tuple(dense_nodes(np.asarray(n)) for n in lut.nodes)
+    nodes = tuple(dense_nodes(np.asarray(n), dense) for n in lut.nodes)
     grid = np.stack([g.ravel() for g in np.meshgrid(*nodes, indexing="ij")], axis=1)
     shape = tuple(n.size for n in nodes)
     dense_radiance = fit.radiance(grid)
