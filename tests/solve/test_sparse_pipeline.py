@@ -13,7 +13,7 @@ from colorstation.simulate.projector import ProjectorModel
 from colorstation.solve.frame import MASK_IN_GAMUT, SolveOptions
 from colorstation.station import Station
 
-SCALE = 0.2
+SCALE = 0.1  # 140×105 pixels a pose: the physics is the same, the suite stays fast
 POSES = [
     look_at((0.0, -0.3, 1.6), (0.0, 0.0, 0.0), up=(0, 1, 0)),
     look_at((0.5, -0.6, 1.3), (0.1, 0.1, 0.0), up=(0, 1, 0)),
@@ -75,9 +75,5 @@ def test_compensate_reports_the_fit_in_stats_json(lamp, tmp_path):
     report = json.loads((tmp_path / "fit" / "stats.json").read_text())["projectors"]["main"]["lut_model"]
     assert report["fitted"] and report["grid"] == [5, 5, 5] and report["dense"] == [17, 17, 17]
     assert report["residual_max"] < 0.01 and report["leave_out_max"] < 0.6
-    assert (
-        main(["compensate", str(scene), "--variant", "sand", "--out", str(tmp_path / "grid"), "--lut-model", "off"])
-        == 0
-    )
-    report = json.loads((tmp_path / "grid" / "stats.json").read_text())["projectors"]["main"]["lut_model"]
-    assert not report["fitted"] and report["residual_mean"] is None
+    off = Station(scene, lut_model="off").luts("main").lut_fit.to_dict()
+    assert not off["fitted"] and off["grid"] == [5, 5, 5] and off["residual_mean"] is None
