@@ -38,6 +38,12 @@ def register(subparsers) -> None:
     grid = lut.add_mutually_exclusive_group(required=True)
     grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
     grid.add_argument("--nodes", metavar="LIST", help="node drive values in percent, e.g. 0,2,5,10,18,30,50,75,100")
+    grid.add_argument(
+        "--plan",
+        choices=("sparse",),
+        help="sparse: the grid, ramp mid-steps and mixed colours that constrain the LUT model best (with --budget)",
+    )
+    lut.add_argument("--budget", type=int, metavar="N", help="readings of a --plan sparse session (e.g. 150)")
     lut.add_argument(
         "--instrument", choices=list(MODELS), help=f"instrument model (with --simulate: default {SIMULATED_DEFAULT})"
     )
@@ -152,7 +158,21 @@ def _lut(args) -> int:
         args.instrument = SIMULATED_DEFAULT
     if not args.simulate and not args.port:
         raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
-    nodes = uniform_nodes(args.grid) if args.grid is not None else (parse_percent_list(args.nodes, "--nodes"),) * 3
+    extra = ()
+    if args.plan == "sparse":
+        from colorstation.measure.sparse_plan import sparse_plan
+
+        if args.budget is None:
+            raise MeasurementError("--plan sparse needs a budget", key="--budget", expected="--budget N, e.g. 150")
+        nodes, extra = sparse_plan(args.budget)
+    elif args.budget is not None:
+        raise MeasurementError(
+            "--budget is only for --plan sparse", key="--budget", expected="--plan sparse --budget N"
+        )
+    elif args.grid is not None:
+        nodes = uniform_nodes(args.grid)
+    else:
+        nodes = (parse_percent_list(args.nodes, "--nodes"),) * 3
     name, pixel, surface, scene_path = _scene_context(args)
     params = SessionParams(
         nodes,
@@ -163,6 +183,7 @@ def _lut(args) -> int:
         scene=scene_path,
         measurement_pixel=pixel,
         simulate=args.simulate,
+        extra=extra,
     )
     remeasure = parse_remeasure(args.remeasure, params) if args.remeasure else ()
     options = driver_options(args.instrument, args)

@@ -11,7 +11,7 @@ file so that ``load_lut`` reads it back to float precision.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from functools import cached_property
 from pathlib import Path
@@ -78,6 +78,10 @@ class SpectralLUT:
     xyz_agreement : float or None
         ``max ‖XYZ_file − XYZ(radiance)‖ / (Y_n + 0.2·Y_max)`` over the nodes;
         ≤ 0.01 is within tolerance. None without XYZ columns.
+    extra_rgb : (m, 3) float64, extra_radiance : (m, n_λ) float64
+        Readings off the grid (extra ramp steps, mixed colours of a sparse
+        plan), drive values 0…1 and radiance as ``radiance``; used by the
+        LUT model (colorstation.lut.model), not by the grid's inversion.
     """
 
     nodes: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -91,6 +95,8 @@ class SpectralLUT:
     warnings: tuple[str, ...]
     observer: str = DEFAULT_OBSERVER
     xyz_agreement: float | None = None
+    extra_rgb: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    extra_radiance: np.ndarray = field(default_factory=lambda: np.zeros((0, WAVELENGTHS.size)))
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -144,8 +150,23 @@ def _lut_table(tables: list[CGATSTable], source: str) -> CGATSTable:
     )
 
 
+def _grid_rows(pct: np.ndarray) -> np.ndarray:
+    """Which rows (n_sets,) bool belong to the grid; the others are extra readings.
+
+    A grid value of a channel is met in every row of its plane of the grid; a
+    value met in fewer than half as many rows as the most frequent one is an
+    extra reading's (an extra ramp step, a mixed colour). A grid with missing
+    nodes keeps its values (and is reported missing, not taken for extras).
+    """
+    grid = np.ones(len(pct), dtype=bool)
+    for c in range(3):
+        _, inverse, counts = np.unique(np.round(pct[:, c], GRID_DECIMALS), return_inverse=True, return_counts=True)
+        grid &= counts[inverse] * 2 >= counts.max()
+    return grid
+
+
 def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
-    """Grid nodes (percent) per channel, flat node index of each row (n_sets,), readings per node (N_r, N_g, N_b)."""
+    """Grid nodes (percent) per channel, flat node index of each grid row, readings per node (N_r, N_g, N_b)."""
     source = table.source
     bad = ~np.isfinite(pct) | (pct < -(10.0**-GRID_DECIMALS)) | (pct > 100 + 10.0**-GRID_DECIMALS)
     if np.any(bad):
@@ -156,6 +177,7 @@ def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], n
             key=f"{_row(table, r)}, field {RGB_FIELDS[c]}",
             expected="percent 0…100",
         )
+    pct = pct[_grid_rows(pct)]
     nodes, index = [], np.empty(pct.shape, dtype=np.int64)
     for c, name in enumerate(RGB_FIELDS):
         keys, index[:, c] = np.unique(np.round(pct[:, c], GRID_DECIMALS), return_inverse=True)
@@ -354,6 +376,9 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
     xyz_scale, spec_scale = _absolute_scale(table)
     _check_spectra(values, names, table)
     rows = resample(wavelength, values * spec_scale, WORKING_SHAPE, source=source)
+    on_grid = _grid_rows(pct)
+    extra_rgb, extra_radiance = pct[~on_grid] / 100.0, rows[~on_grid]
+    rows = rows[on_grid]
     radiance = _node_mean(index, rows, counts)
     shape = counts.shape
     warnings = []
@@ -369,7 +394,7 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
                 key=f"{_row(table, r)}, field {XYZ_FIELDS[c]}",
                 expected="finite XYZ in cd/m²",
             )
-        XYZ_rows = XYZ_rows * xyz_scale
+        XYZ_rows = XYZ_rows[on_grid] * xyz_scale
         XYZ_file = _node_mean(index, XYZ_rows, counts).reshape(*shape, 3)
         y = XYZ_rows[:, 1]
     else:
@@ -384,6 +409,11 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
         agreement, message = _xyz_check(XYZ_file, spectral_to_XYZ(radiance, observer), pct_nodes)
         if message:
             warnings.append(message)
+    if len(extra_rgb):
+        warnings.append(
+            f"{len(extra_rgb)} readings off the {' × '.join(map(str, shape))} grid: used by the LUT model "
+            "(lut_model), not by the grid itself"
+        )
     return SpectralLUT(
         nodes=tuple(_readonly(n / 100.0) for n in pct_nodes),
         radiance=_readonly(radiance),
@@ -396,6 +426,8 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
         warnings=tuple(warnings),
         observer=observer,
         xyz_agreement=agreement,
+        extra_rgb=_readonly(np.clip(extra_rgb, 0.0, 1.0)),
+        extra_radiance=_readonly(extra_radiance),
     )
 
 

@@ -38,6 +38,9 @@ class SessionParams:
         Projector pixel measured, written as ``MEASUREMENT_PIXEL``.
     simulate : bool
         Measured against the projector simulator.
+    extra : tuple of (r, g, b)
+        Readings off the grid, drive values 0…1 (``--plan sparse``: extra ramp
+        steps and mixed colours for the LUT model); patch key ``(k,)``.
     """
 
     nodes: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
@@ -48,8 +51,9 @@ class SessionParams:
     scene: str = ""
     measurement_pixel: tuple[float, float] | None = None
     simulate: bool = False
+    extra: tuple[tuple[float, float, float], ...] = ()
 
-    IDENTITY = ("nodes", "instrument", "repeat", "projector", "scene", "measurement_pixel", "simulate")
+    IDENTITY = ("nodes", "instrument", "repeat", "projector", "scene", "measurement_pixel", "simulate", "extra")
 
     def __post_init__(self):
         nodes = tuple(tuple(float(x) for x in axis) for axis in self.nodes)
@@ -64,6 +68,10 @@ class SessionParams:
                     key="nodes",
                     expected="at least 2 strictly increasing drive values from 0 to 100 %",
                 )
+        extra = tuple(tuple(float(x) for x in rgb) for rgb in self.extra)
+        object.__setattr__(self, "extra", extra)
+        if any(len(rgb) != 3 or not all(0.0 <= x <= 1.0 for x in rgb) for rgb in extra):
+            raise MeasurementError("extra patches must be R, G, B drive values 0…1", key="extra")
         if self.repeat < 1 or self.drift_every < 0:
             raise MeasurementError("repeat must be ≥ 1 and drift_every ≥ 0", key="repeat")
 
@@ -71,18 +79,22 @@ class SessionParams:
         data = asdict(self)
         data["nodes"] = [list(axis) for axis in self.nodes]
         data["measurement_pixel"] = None if self.measurement_pixel is None else list(self.measurement_pixel)
+        data["extra"] = [list(rgb) for rgb in self.extra]
         return data
 
     @classmethod
     def from_json(cls, data: dict) -> SessionParams:
         return cls(**{k: data[k] for k in cls.__dataclass_fields__ if k in data})
 
-    def patches(self) -> list[tuple[int, int, int]]:
-        """Every grid node as (i_r, i_g, i_b), in C order (R slowest)."""
-        return list(itertools.product(*(range(len(axis)) for axis in self.nodes)))
+    def patches(self) -> list[tuple[int, ...]]:
+        """Every grid node as (i_r, i_g, i_b), in C order (R slowest), then each extra patch as (k,)."""
+        grid = list(itertools.product(*(range(len(axis)) for axis in self.nodes)))
+        return grid + [(k,) for k in range(len(self.extra))]
 
     def rgb(self, node) -> np.ndarray:
-        """Drive values (3,) 0…1 of a node."""
+        """Drive values (3,) 0…1 of a node (or extra patch)."""
+        if len(node) == 1:
+            return np.array(self.extra[node[0]])
         return np.array([self.nodes[c][i] for c, i in enumerate(node)])
 
 

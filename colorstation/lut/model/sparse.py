@@ -99,8 +99,9 @@ def dense_nodes(measured: np.ndarray, n: int = DENSE_NODES) -> np.ndarray:
 
 
 def _readings(lut: SpectralLUT) -> tuple[np.ndarray, np.ndarray]:
+    """Every reading of the LUT: grid nodes (repeats averaged) then the extra ones; (n, 3), (n, n_λ)."""
     rgb, radiance, _ = lut_to_rows(lut)
-    return rgb, radiance
+    return np.concatenate([rgb, lut.extra_rgb]), np.concatenate([radiance, lut.extra_radiance])
 
 
 def _delta_E(fit_radiance: np.ndarray, radiance: np.ndarray, white_XYZ: np.ndarray, observer: str) -> np.ndarray:
