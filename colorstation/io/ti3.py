@@ -153,16 +153,17 @@ def _lut_table(tables: list[CGATSTable], source: str) -> CGATSTable:
 def _grid_rows(pct: np.ndarray) -> np.ndarray:
     """Which rows (n_sets,) bool belong to the grid; the others are extra readings.
 
-    A grid value of a channel is met in every row of its plane of the grid; a
-    value met in fewer than half as many rows as the most frequent one is an
+    A grid value of a channel is met in every colour of its plane of the grid;
+    a value met in fewer than half as many colours as the most frequent one is an
     extra reading's (an extra ramp step, a mixed colour). A grid with missing
     nodes keeps its values (and is reported missing, not taken for extras).
     """
-    grid = np.ones(len(pct), dtype=bool)
-    for c in range(3):
-        _, inverse, counts = np.unique(np.round(pct[:, c], GRID_DECIMALS), return_inverse=True, return_counts=True)
+    distinct, row_of = np.unique(np.round(pct, GRID_DECIMALS), axis=0, return_inverse=True)
+    grid = np.ones(len(distinct), dtype=bool)
+    for c in range(3):  # distinct colours, not rows: repeats of some nodes must not outweigh the others
+        _, inverse, counts = np.unique(distinct[:, c], return_inverse=True, return_counts=True)
         grid &= counts[inverse] * 2 >= counts.max()
-    return grid
+    return grid[row_of.ravel()]
 
 
 def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:

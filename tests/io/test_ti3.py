@@ -261,3 +261,17 @@ def test_argyll_normalised_file_is_made_absolute(tmp_path):
     write_cgats(path, [CGATSTable("CTI3", keywords, fields, rows)])
     with pytest.raises(MeasurementError, match="LUMINANCE_XYZ_CDM2"):
         load_lut(path)
+
+
+def test_readings_off_the_grid_are_kept_apart(tmp_path):
+    rgb = _grid_rows()
+    extra = np.array([[0.25, 0.0, 0.0], [0.4, 0.6, 0.2], [0.4, 0.6, 0.2]])
+    repeats = np.repeat(rgb[-1:], 5, axis=0)  # white read 5 more times must not make other nodes look extra
+    rows = np.concatenate([rgb, extra, repeats])
+    path = tmp_path / "extra.ti3"
+    write_lut(path, rows, _projector(rows))
+    lut = load_lut(path)
+    assert [n.size for n in lut.nodes] == [7, 3, 2] and lut.repeats[-1, -1, -1] == 6
+    np.testing.assert_allclose(lut.extra_rgb, extra)
+    np.testing.assert_allclose(lut.extra_radiance, _projector(extra), rtol=1e-7)
+    assert any("3 readings off the 7 × 3 × 2 grid" in w for w in lut.warnings)
