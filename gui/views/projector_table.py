@@ -1,5 +1,6 @@
 """Per-projector figures: pose source, status, in-gamut share, fallback ΔE, rates, latency,
-the image shown (split or alone) and the overlap figures of a split frame."""
+the image shown (split or alone), the overlap figures of a split frame and the LUT inverted
+(measured grid, or the model fitted to a sparse one with its leave-out ΔE; full report in the tooltip)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ COLUMNS = (
     "Latency ms",
     "Image shown",
     "Overlap reproduced",
+    "LUT",
 )
 REFRESH_MS = 250
 
@@ -47,7 +49,25 @@ def projector_row(model, name: str) -> list[str]:
         f"{latency:.0f}" if live else "—",
         shown_text(state),
         overlap_text(solved),
+        lut_text(model, name)[0],
     ]
+
+
+def lut_text(model, name: str) -> tuple[str, str]:
+    """The LUT inverted and its model fit: short text for the table, the full report for the tooltip.
+
+    Read once a frame is solved (the projector's LUTs exist then; nothing is built here).
+    """
+    state = model.projectors[name]
+    if state.display_frame() is None or model.station is None:
+        return "—", ""
+    fit = model.station.luts(name).lut_fit
+    grid = "×".join(map(str, fit.grid))
+    if not fit.fitted:
+        return f"{grid} measured", fit.summary()
+    if fit.leave_out_mean is None:
+        return f"{grid} model", fit.summary()
+    return f"{grid} model · leave-out ΔE {fit.leave_out_mean:.2f} / {fit.leave_out_max:.2f}", fit.summary()
 
 
 def shown_text(state) -> str:
@@ -112,6 +132,7 @@ class ProjectorTable(QTableWidget):
                     )
                     self.setItem(r, c, item)
                 item.setText(text)
+            self.item(r, len(COLUMNS) - 1).setToolTip(lut_text(self.model, name)[1])
             lost = self.item(r, 2)
             lost.setForeground(QColor(220, 40, 40) if row[2] == "TRACKING LOST" else self.palette().text().color())
         self.setFixedHeight(

@@ -50,6 +50,10 @@ def test_window_opens_the_scene_and_shows_both_projectors(window):
     row = [w.table.item(0, c).text() for c in range(w.table.columnCount())]
     assert row[:3] == ["left", "scene", "ready"]
     assert row[3].endswith("%") and row[4] == "20.0 / 20.0 / 20.0"
+    assert row[COLUMNS.index("LUT")] == "12×12×12 measured"
+    lut = w.table.item(1, COLUMNS.index("LUT"))
+    assert lut.text() == "5×5×5 model · leave-out ΔE 0.05 / 0.20"
+    assert "0.05 / 0.20 between them (leave-out)" in lut.toolTip()
     panel = w.panels["left"]
     assert panel.shown.text().startswith("full 80 × 60")
     assert panel.view.item.pixmap().width() == 80

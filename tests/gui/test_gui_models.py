@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from colorstation.errors import ColorstationError, SolveCancelled, TrackingError
+from colorstation.lut.model.sparse import FitReport
 from colorstation.poses import Pose, look_at
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import PixelGeometry
@@ -79,6 +80,13 @@ class FakeStation:
         self.solved: list[tuple[str, str, float]] = []  # (projector, variant, scale)
         self.pairs: list[tuple[tuple[str, str], str, float]] = []  # split by fake_split: (names, variant, scale)
         self._lock = threading.Lock()
+
+    def luts(self, name):
+        """Per-projector LUTs: only the fit report the projector table shows (a 5³ LUT for "right")."""
+        if name == "left":
+            return SimpleNamespace(lut_fit=FitReport(False, (12, 12, 12), 1728))
+        report = FitReport(True, (5, 5, 5), 125, (17, 17, 17), 0.0, 0.0, 0.3, 0.9, 0.05, 0.1, 0.2, 111)
+        return SimpleNamespace(lut_fit=report)
 
     def geometry(self, name, pose=None, scale=1.0):
         pose = pose or self.scene.projectors[name].pose

@@ -74,6 +74,11 @@ class FitReport:
         grid = "×".join(map(str, self.grid))
         if not self.fitted:
             return f"{grid} grid inverted as measured"
+        if self.leave_out_mean is None:
+            return (
+                f"{grid} grid + {self.readings - int(np.prod(self.grid))} readings, model fit: ΔE*ab "
+                f"{self.residual_mean:.2f} mean / {self.residual_max:.2f} max at the readings; {self.notes[0]}"
+            )
         return (
             f"{grid} grid, model fit: ΔE*ab {self.residual_mean:.2f} mean / {self.residual_max:.2f} max at the "
             f"readings, {self.leave_out_mean:.2f} / {self.leave_out_max:.2f} between them (leave-out)"
