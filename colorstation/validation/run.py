@@ -173,6 +173,7 @@ def _info(
             "created": lut.keywords.get("CREATED"),
             "keywords": {k: lut.keywords[k] for k in LUT_KEYWORDS if k in lut.keywords},
         },
+        "lut_model": station.luts(projector).lut_fit.to_dict(),
         "instrument": {
             "model": instrument.model,
             "label": instrument.label,
