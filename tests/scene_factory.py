@@ -190,3 +190,10 @@ def truth_Lab(station, model, frame, geometry, sel):
         floor_ratio=scene.ambient.floor_ratio,
     )
     return XYZ_to_Lab(XYZ, scene.white.XYZ_n)
+
+
+def edit_file(path: Path, old: str, new: str) -> None:
+    """Replace the first ``old`` in the text file at ``path`` with ``new``; ``old`` must be there."""
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))

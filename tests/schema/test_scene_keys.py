@@ -1,33 +1,14 @@
 """Unknown scene keys and tables warn with the nearest valid name; known ones stay quiet."""
 
-import shutil
 import subprocess
 import sys
 
 import pytest
-from scene_factory import build_scene
+from scene_factory import edit_file
 
 from colorstation.errors import SceneWarning
 from colorstation.scene import load_scene
 from colorstation.schema.keys import SCENE_KEYS, unknown_keys
-
-
-@pytest.fixture(scope="module")
-def scene_dir(tmp_path_factory):
-    return build_scene(tmp_path_factory.mktemp("keys"), grid=3).parent
-
-
-@pytest.fixture
-def scene(tmp_path, scene_dir):
-    target = tmp_path / "scene"
-    shutil.copytree(scene_dir, target)
-    return target / "scene.toml"
-
-
-def _edit(path, old, new):
-    text = path.read_text()
-    assert old in text
-    path.write_text(text.replace(old, new, 1))
 
 
 def test_the_factory_scene_has_no_unknown_key(scene, recwarn):
@@ -46,7 +27,7 @@ def test_the_factory_scene_has_no_unknown_key(scene, recwarn):
     ],
 )
 def test_a_misspelt_key_warns_with_the_nearest_name(scene, old, new, key, near):
-    _edit(scene, old, new)
+    edit_file(scene, old, new)
     with pytest.warns(SceneWarning) as record:
         load_scene(scene)
     texts = [str(w.message) for w in record if issubclass(w.category, SceneWarning)]
@@ -80,7 +61,7 @@ def test_keys_other_issues_add_are_known():
 
 
 def test_the_cli_prints_one_warning_line(scene):
-    _edit(scene, "floor_ratio", "floor_raito")
+    edit_file(scene, "floor_ratio", "floor_raito")
     code = (
         "import sys, colorstation.cli as c, colorstation.scene as s\n"
         "c.print_warnings('colorstation test')\n"

@@ -7,31 +7,13 @@ import time
 
 import numpy as np
 import pytest
-from scene_factory import build_scene
+from scene_factory import edit_file
 
 from colorstation.cli import main as colorstation_main
 from colorstation.errors import SceneError
 from colorstation.io.ti3 import load_lut, write_lut
 from colorstation.scene import load_scene
 from colorstation.schema import limits
-
-
-@pytest.fixture(scope="module")
-def scene_dir(tmp_path_factory):
-    return build_scene(tmp_path_factory.mktemp("limits"), grid=3).parent
-
-
-@pytest.fixture
-def scene(tmp_path, scene_dir):
-    target = tmp_path / "scene"
-    shutil.copytree(scene_dir, target)
-    return target / "scene.toml"
-
-
-def _edit(path, old, new):
-    text = path.read_text()
-    assert old in text, old
-    path.write_text(text.replace(old, new, 1))
 
 
 def _refused(path, key, *words):
@@ -72,15 +54,15 @@ INTRINSICS = "intrinsics = { fx = 1650.0, fy = 1650.0, cx = 699.5, cy = 524.5 }"
     ],
 )
 def test_absurd_values_are_refused_naming_the_key(scene, old, new, key, words):
-    _edit(scene, old, new)
+    edit_file(scene, old, new)
     _refused(scene, key, *words)
 
 
 def test_physical_extremes_still_load(scene):
-    _edit(scene, INTRINSICS, INTRINSICS.replace("cy = 524.5", "cy = 1575.0"))  # full lens shift
-    _edit(scene, "lab = [55.0, 6.0, 18.0]", "lab = [100.0, 6.0, 18.0]")
-    _edit(scene, "illuminance = 100.0", "illuminance = 2000.0")
-    _edit(scene, RESOLUTION, "resolution = [8192, 4320]")
+    edit_file(scene, INTRINSICS, INTRINSICS.replace("cy = 524.5", "cy = 1575.0"))  # full lens shift
+    edit_file(scene, "lab = [55.0, 6.0, 18.0]", "lab = [100.0, 6.0, 18.0]")
+    edit_file(scene, "illuminance = 100.0", "illuminance = 2000.0")
+    edit_file(scene, RESOLUTION, "resolution = [8192, 4320]")
     assert load_scene(scene).projectors["main"].intrinsics.width == 8192
 
 
@@ -88,11 +70,11 @@ def test_symlink_loops_for_mesh_and_lut(scene):
     folder = scene.parent
     os.symlink(folder / "b.obj", folder / "a.obj")
     os.symlink(folder / "a.obj", folder / "b.obj")
-    _edit(scene, 'path = "panel.obj"', 'path = "a.obj"')
+    edit_file(scene, 'path = "panel.obj"', 'path = "a.obj"')
     _refused(scene, "mesh.path", "loop of symbolic links")
-    _edit(scene, 'path = "a.obj"', 'path = "panel.obj"')
+    edit_file(scene, 'path = "a.obj"', 'path = "panel.obj"')
     os.symlink(folder / "self.ti3", folder / "self.ti3")
-    _edit(scene, 'measurement = "projector.ti3"', 'measurement = "self.ti3"')
+    edit_file(scene, 'measurement = "projector.ti3"', 'measurement = "self.ti3"')
     _refused(scene, "projectors.main.measurement", "loop of symbolic links")
 
 
@@ -100,7 +82,7 @@ def test_a_2_gb_obj_is_refused_before_it_is_read(scene):
     big = scene.parent / "big.obj"
     with big.open("wb") as f:  # sparse: no disk space, no time
         f.truncate(2 * 1024**3)
-    _edit(scene, 'path = "panel.obj"', 'path = "big.obj"')
+    edit_file(scene, 'path = "panel.obj"', 'path = "big.obj"')
     _refused(scene, "mesh.path", "2,048 MiB", f"{limits.MAX_MESH_BYTES // limits.MiB:,} MiB")
 
 
@@ -123,17 +105,17 @@ def test_a_lut_whose_black_is_brighter_than_its_white(scene):
 def test_a_spectrum_outside_the_scene_folder_is_not_quoted(scene, tmp_path):
     secret = tmp_path / "secret.csv"
     secret.write_text("wavelength_nm,SECRET-HEADER\n380,SECRET-VALUE-1\n780,hunter2\n")
-    _edit(scene, 'reflectance = "clay.csv"', f'reflectance = "{secret}"')
+    edit_file(scene, 'reflectance = "clay.csv"', f'reflectance = "{secret}"')
     text = _refused(scene, "materials.clay.reflectance", "outside the scene's folder")
     assert "SECRET" not in text and "hunter2" not in text
     inside = scene.parent / "broken.csv"  # inside the folder the reader's message is kept
     shutil.copy(secret, inside)
-    _edit(scene, f'reflectance = "{secret}"', 'reflectance = "broken.csv"')
+    edit_file(scene, f'reflectance = "{secret}"', 'reflectance = "broken.csv"')
     assert "outside the scene's folder" not in _refused(scene, "materials.clay.reflectance")
 
 
 def test_the_cli_reports_a_broken_scene_in_one_line(scene, capsys, tmp_path):
-    _edit(scene, RESOLUTION, "resolution = [200000, 150000]")
+    edit_file(scene, RESOLUTION, "resolution = [200000, 150000]")
     code = colorstation_main(["compensate", str(scene), "--variant", "sand", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err and "projectors.main.resolution" in err
