@@ -68,6 +68,17 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def add_command_with_actions(subparsers, name: str, help: str, description: str | None):
+    """Add sub-command ``name`` whose first word is a required ACTION (``args.action``); returns the
+    action subparsers. ``description`` (the command module's docstring) keeps its line breaks."""
+    parser = subparsers.add_parser(
+        name, help=help, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    actions = parser.add_subparsers(dest="action", metavar="ACTION")
+    actions.required = True
+    return actions
+
+
 def print_warnings(prog: str) -> None:
     """Show :class:`SceneWarning` (unknown keys, doubtful values) as one ``PROG: warning: ...``
     line on stderr instead of Python's two-line ``file:line: SceneWarning`` form; other

@@ -10,12 +10,12 @@ until interrupted. ``instrument list`` names the models.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+from colorstation.cli import add_command_with_actions
 from colorstation.instruments.models import MODELS
 
 FAULTS = ("timeout", "garbage", "short", "error", "disconnect", "mute")
@@ -52,14 +52,7 @@ def add_connection_arguments(parser) -> None:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "instrument",
-        help="read or simulate a spectroradiometer",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = parser.add_subparsers(dest="action", metavar="ACTION")
-    sub.required = True
+    sub = add_command_with_actions(subparsers, "instrument", "read or simulate a spectroradiometer", __doc__)
 
     read = sub.add_parser("read", help="take one reading and print it")
     read.add_argument("--model", required=True, choices=list(MODELS))
