@@ -78,6 +78,32 @@ class InstrumentError(ColorstationError):
     """An instrument did not answer, answered garbage, or reported an error."""
 
 
+class InstrumentTimeout(InstrumentError):
+    """The instrument did not answer (or stopped answering) within the timeout."""
+
+
+class InstrumentDisconnected(InstrumentError):
+    """The port went away (cable pulled, instrument switched off)."""
+
+
+class InstrumentProtocolError(InstrumentError):
+    """The instrument answered something that is not a valid reply."""
+
+
+class InstrumentReportedError(InstrumentError):
+    """The instrument answered with one of its own error codes.
+
+    Attributes
+    ----------
+    code : str
+        The instrument's code as it sent it (``"ER10"``, ``"-8"``, ``"120"``).
+    """
+
+    def __init__(self, message: str, *, code: str, **kwargs):
+        self.code = code
+        super().__init__(message, **kwargs)
+
+
 class TrackingError(ColorstationError):
     """A tracking stream or calibration is invalid."""
 

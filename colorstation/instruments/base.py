@@ -15,34 +15,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from colorstation.errors import InstrumentError
+from colorstation.errors import (
+    InstrumentDisconnected,
+    InstrumentProtocolError,
+    InstrumentReportedError,
+    InstrumentTimeout,
+)
 from colorstation.instruments.models import MODELS, ModelInfo, model_info, open_instrument
-
-
-class InstrumentTimeout(InstrumentError):
-    """The instrument did not answer (or stopped answering) within the timeout."""
-
-
-class InstrumentDisconnected(InstrumentError):
-    """The port went away (cable pulled, instrument switched off)."""
-
-
-class InstrumentProtocolError(InstrumentError):
-    """The instrument answered something that is not a valid reply."""
-
-
-class InstrumentReportedError(InstrumentError):
-    """The instrument answered with one of its own error codes.
-
-    Attributes
-    ----------
-    code : str
-        The instrument's code as it sent it (``"ER10"``, ``"-8"``, ``"120"``).
-    """
-
-    def __init__(self, message: str, *, code: str, **kwargs):
-        self.code = code
-        super().__init__(message, **kwargs)
 
 
 def _frozen(values) -> np.ndarray:

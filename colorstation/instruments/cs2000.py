@@ -18,14 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorstation.instruments.base import (
-    Instrument,
-    InstrumentError,
-    InstrumentProtocolError,
-    InstrumentReportedError,
-    InstrumentTimeout,
-    Reading,
-)
+from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
+from colorstation.instruments.base import Instrument, Reading
 from colorstation.instruments.parsers import (
     KMReply,
     km_check_calculated,

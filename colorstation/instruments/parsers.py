@@ -16,7 +16,7 @@ from decimal import Decimal, InvalidOperation
 
 import numpy as np
 
-from colorstation.instruments.base import InstrumentProtocolError, InstrumentReportedError
+from colorstation.errors import InstrumentProtocolError, InstrumentReportedError
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 

@@ -19,14 +19,8 @@ import time
 
 import numpy as np
 
-from colorstation.instruments.base import (
-    Instrument,
-    InstrumentError,
-    InstrumentProtocolError,
-    InstrumentReportedError,
-    InstrumentTimeout,
-    Reading,
-)
+from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
+from colorstation.instruments.base import Instrument, Reading
 from colorstation.instruments.parsers import (
     PR655_STATUS,
     PR670_STATUS,

@@ -26,12 +26,7 @@ try:
 except ImportError:  # Windows: pyserial raises SerialException/OSError only
     _PORT_ERRORS = (serial.SerialException, OSError)
 
-from colorstation.instruments.base import (
-    InstrumentDisconnected,
-    InstrumentError,
-    InstrumentProtocolError,
-    InstrumentTimeout,
-)
+from colorstation.errors import InstrumentDisconnected, InstrumentError, InstrumentProtocolError, InstrumentTimeout
 
 #: longest single blocking read of the port (s); reads loop on it to check deadlines
 _POLL_S = 0.05

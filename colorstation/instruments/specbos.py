@@ -17,14 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from colorstation.instruments.base import (
-    Instrument,
-    InstrumentError,
-    InstrumentProtocolError,
-    InstrumentReportedError,
-    InstrumentTimeout,
-    Reading,
-)
+from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
+from colorstation.instruments.base import Instrument, Reading
 from colorstation.instruments.parsers import (
     ACK,
     BELL,

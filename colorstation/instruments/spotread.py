@@ -14,14 +14,8 @@ import os
 import shutil
 import subprocess
 
-from colorstation.instruments.base import (
-    Instrument,
-    InstrumentError,
-    InstrumentProtocolError,
-    InstrumentReportedError,
-    InstrumentTimeout,
-    Reading,
-)
+from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
+from colorstation.instruments.base import Instrument, Reading
 from colorstation.instruments.parsers import parse_spotread
 
 MEASURE_TIMEOUT_S = 120.0
