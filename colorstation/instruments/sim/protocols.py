@@ -16,6 +16,7 @@ import os
 import stat
 import sys
 import tempfile
+from abc import abstractmethod
 from decimal import Decimal
 from pathlib import Path
 
@@ -112,7 +113,41 @@ class SimPR670(_SimPR):
     model, grid_nm = "pr670", (380.0, 780.0, 2.0)
 
 
-class SimCS2000(PtySimulator):
+class _AcknowledgingSimulator(PtySimulator):
+    """An instrument that acknowledges the measure command, measures for ``measure_seconds`` and
+    then says it is done (CS-2000, specbos); :meth:`measure` plays the fault scheduled for it."""
+
+    def measure(self) -> None:
+        fault = self.next_fault()
+        if fault == "timeout":
+            return
+        if fault == "garbage":
+            self.send(GARBAGE)
+            return
+        self.acknowledge()
+        if not self.wait(self.measure_seconds):
+            return
+        if fault == "disconnect":
+            self.disconnect()
+        elif fault == "error":
+            self.report_error()
+        else:
+            self.finish(short=fault == "short")
+
+    @abstractmethod
+    def acknowledge(self) -> None:
+        """Answer the measure command before measuring."""
+
+    @abstractmethod
+    def report_error(self) -> None:
+        """Answer the finished measurement with the instrument's error code."""
+
+    @abstractmethod
+    def finish(self, short: bool) -> None:
+        """Keep the spectrum to serve (``short``: serve it cut off) and say the measurement is done."""
+
+
+class SimCS2000(_AcknowledgingSimulator):
     """CS-2000: RMTS, IDDR, MSWE, MEAS,1 (two replies), MEDR kinds 0/1/2.
 
     As the protocol document says, while the MEASURE key is enabled (until
@@ -175,24 +210,16 @@ class SimCS2000(PtySimulator):
         else:
             self.reply("ER00")
 
-    def measure(self) -> None:
-        fault = self.next_fault()
-        if fault == "timeout":
-            return
-        if fault == "garbage":
-            self.send(GARBAGE)
-            return
+    def acknowledge(self) -> None:
         self.reply(f"OK00,{int(np.ceil(self.measure_seconds))}")
-        if not self.wait(self.measure_seconds):
-            return
-        if fault == "disconnect":
-            self.disconnect()
-        elif fault == "error":
-            self.reply(self.error_code)
-        else:
-            _, _, self._text = self.native_spectrum()
-            self.short = fault == "short"
-            self.reply("OK00")
+
+    def report_error(self) -> None:
+        self.reply(self.error_code)
+
+    def finish(self, short: bool) -> None:
+        _, _, self._text = self.native_spectrum()
+        self.short = short
+        self.reply("OK00")
 
     def read_data(self, command: str) -> None:
         if self._text is None:
@@ -228,7 +255,7 @@ class SimCS2000(PtySimulator):
             self.reply("ER17")
 
 
-class SimSpecbos(PtySimulator):
+class SimSpecbos(_AcknowledgingSimulator):
     """specbos 1211 (or 1201): ``*`` commands ending in CR; ACK/NAK for setters, BELL after ``*init``.
 
     Its predefined range runs to 1000 nm; ``*conf:wran`` sets the served grid.
@@ -289,24 +316,16 @@ class SimSpecbos(PtySimulator):
         else:
             self.nak(4 if not command.startswith("*fetch") else 24)
 
-    def measure(self) -> None:
-        fault = self.next_fault()
-        if fault == "timeout":
-            return
-        if fault == "garbage":
-            self.send(GARBAGE)
-            return
+    def acknowledge(self) -> None:
         self.send(ACK)
-        if not self.wait(self.measure_seconds):
-            return
-        if fault == "disconnect":
-            self.disconnect()
-        elif fault == "error":
-            self.nak(self.error_code)
-        else:
-            self.measured = True
-            self.short = fault == "short"
-            self.send(BELL)
+
+    def report_error(self) -> None:
+        self.nak(self.error_code)
+
+    def finish(self, short: bool) -> None:
+        self.measured = True
+        self.short = short
+        self.send(BELL)
 
     def send_spectrum(self) -> None:
         _, _, text = self.native_spectrum()
