@@ -66,6 +66,10 @@ def register(subparsers) -> None:
 
     add_uniformity(sub)
 
+    from colorstation.cli.measure_ambient import add_parser as add_ambient
+
+    add_ambient(sub)
+
     imp = sub.add_parser("import", help="convert an ArgyllCMS .ti3, CSV spectra or a CxF3 file")
     imp.add_argument("source", help="file to import")
     imp.add_argument("--out", required=True, help=".ti3 for a LUT measurement, a directory for spectra")
