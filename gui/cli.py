@@ -170,8 +170,10 @@ def run(args) -> int:
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     from PyQt6.QtWidgets import QApplication
 
+    from colorstation.cache.kernels import announce_compilation
     from gui.app import MainWindow, apply_theme
 
+    announce_compilation()  # the terminal says why a first run's window waits for its frames
     app = QApplication.instance() or QApplication([sys.argv[0]])
     app.setApplicationName("colorstation")
     apply_theme(app)

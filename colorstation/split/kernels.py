@@ -37,16 +37,17 @@ def _locate(axis, x):
     return lo, (x - axis[lo]) / (axis[lo + 1] - axis[lo])
 
 
-@numba.njit(cache=True)
-def _interpolate(n0, n1, n2, XYZ, u0, u1, u2, out):
-    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at (u0, u1, u2) into ``out``.
+@numba.njit(cache=True, inline="always")
+def _interpolate(n0, n1, n2, XYZ, u0, u1, u2):
+    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at (u0, u1, u2): (X, Y, Z).
 
     The same value as :func:`colorstation.invert.forward` (the six-tetrahedra
     rule is continuous, so how ties are broken does not matter), for the hot
     loop of :func:`split_search._linearise`. ``n0, n1, n2`` are the node axes.
     The path runs 000 → +e_a0 → +e_a0 + e_a1 → 111 in decreasing order of
     the fractional coordinates t, with weights 1 − t_a0, t_a0 − t_a1,
-    t_a1 − t_a2, t_a2.
+    t_a1 − t_a2, t_a2. Scalars only: an array allocated per call cost more
+    than the interpolation.
     """
     i, t0 = _locate(n0, u0)
     j, t1 = _locate(n1, u1)
@@ -59,41 +60,35 @@ def _interpolate(n0, n1, n2, XYZ, u0, u1, u2, out):
         a1, a2, tb, tc = a2, a1, tc, tb
         if tb > ta:
             a0, a1, ta, tb = a1, a0, tb, ta
-    d = np.zeros(3, dtype=np.int64)
-    for c in range(3):
-        out[c] = (1.0 - ta) * XYZ[i, j, k, c]
-    d[a0] = 1
-    for c in range(3):
-        out[c] += (ta - tb) * XYZ[i + d[0], j + d[1], k + d[2], c]
-    d[a1] = 1
-    for c in range(3):
-        out[c] += (tb - tc) * XYZ[i + d[0], j + d[1], k + d[2], c]
-    for c in range(3):
-        out[c] += tc * XYZ[i + 1, j + 1, k + 1, c]
+    i1, j1, k1 = i + (a0 == 0), j + (a0 == 1), k + (a0 == 2)  # the path's second vertex
+    i2, j2, k2 = i1 + (a1 == 0), j1 + (a1 == 1), k1 + (a1 == 2)  # and its third
+    w0, w1, w2 = 1.0 - ta, ta - tb, tb - tc
+    x = w0 * XYZ[i, j, k, 0] + w1 * XYZ[i1, j1, k1, 0] + w2 * XYZ[i2, j2, k2, 0] + tc * XYZ[i + 1, j + 1, k + 1, 0]
+    y = w0 * XYZ[i, j, k, 1] + w1 * XYZ[i1, j1, k1, 1] + w2 * XYZ[i2, j2, k2, 1] + tc * XYZ[i + 1, j + 1, k + 1, 1]
+    z = w0 * XYZ[i, j, k, 2] + w1 * XYZ[i1, j1, k1, 2] + w2 * XYZ[i2, j2, k2, 2] + tc * XYZ[i + 1, j + 1, k + 1, 2]
+    return x, y, z
 
 
 @numba.njit(cache=True, parallel=True)
 def secant_kernel(n0, n1, n2, XYZ, u, F, J):
     """LUT(u) into F (n, 3) and its secant over ±SECANT_STEP into J (n, 3, 3), for u (n, 3)."""
     for n in numba.prange(u.shape[0]):
-        hi_v, lo_v, p, q = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
-        _interpolate(n0, n1, n2, XYZ, u[n, 0], u[n, 1], u[n, 2], F[n])
+        u0, u1, u2 = u[n, 0], u[n, 1], u[n, 2]
+        F[n, 0], F[n, 1], F[n, 2] = _interpolate(n0, n1, n2, XYZ, u0, u1, u2)
         for c in range(3):
-            p[:] = u[n]
-            q[:] = u[n]
-            p[c] = min(u[n, c] + SECANT_STEP, 1.0)
-            q[c] = max(u[n, c] - SECANT_STEP, 0.0)
-            _interpolate(n0, n1, n2, XYZ, p[0], p[1], p[2], hi_v)
-            _interpolate(n0, n1, n2, XYZ, q[0], q[1], q[2], lo_v)
+            hi = min(u[n, c] + SECANT_STEP, 1.0)
+            lo = max(u[n, c] - SECANT_STEP, 0.0)
+            up = _interpolate(n0, n1, n2, XYZ, hi if c == 0 else u0, hi if c == 1 else u1, hi if c == 2 else u2)
+            down = _interpolate(n0, n1, n2, XYZ, lo if c == 0 else u0, lo if c == 1 else u1, lo if c == 2 else u2)
             for r in range(3):
-                J[n, r, c] = (hi_v[r] - lo_v[r]) / (p[c] - q[c])
+                J[n, r, c] = (up[r] - down[r]) / (hi - lo)
 
 
 @numba.njit(cache=True, parallel=True)
 def interpolate_kernel(n0, n1, n2, XYZ, u, out):
     """LUT(u) into ``out`` (n, 3) for u (n, 3); node axes n0, n1, n2, XYZ (N_r, N_g, N_b, 3)."""
     for n in numba.prange(u.shape[0]):
-        _interpolate(n0, n1, n2, XYZ, u[n, 0], u[n, 1], u[n, 2], out[n])
+        out[n, 0], out[n, 1], out[n, 2] = _interpolate(n0, n1, n2, XYZ, u[n, 0], u[n, 1], u[n, 2])
 
 
 def lut_forward(tlut, u) -> np.ndarray:

@@ -97,7 +97,9 @@ def solve_overlapping(
     method : ``search`` or ``greedy``, the split the images carry
     geometries : {name: PixelGeometry} already cast at ``scale`` (and the
         pose), used instead of casting again (a caller that keeps them)
-    cancelled : called between the stages of the solve and between the
+    cancelled : called between the stages of the solve, before each fill of
+        the edge chains and the pair repair, between blocks of
+        ``split_points.BLOCK`` points of the leader's split and between the
         search's linearisations; when it returns True the solve stops with
         :class:`SolveCancelled` (a caller that has a newer pose for the
         pair, or is closing)
@@ -138,13 +140,13 @@ def solve_overlapping(
     ]
     check()
     t1 = time.perf_counter()
-    u_known, pending = _edge_chains(luts, P, u_solo, options)
+    u_known, pending = _edge_chains(luts, P, u_solo, options, check)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
     splits = split_lead(luts, P[0].take(todo[0]), options, check)
     results = {}
     for name, split in splits.items():
         check()
-        results[name] = _pair(luts, P, u_known, todo, split, options)
+        results[name] = _pair(luts, P, u_known, todo, split, options, check)
     t2 = time.perf_counter()
     out = {}
     u, achieved = results[method]
@@ -222,7 +224,7 @@ def _predict(luts, P, own: int, u) -> np.ndarray:
     return XYZ_to_Lab(on_object_XYZ(luts, P, pair), luts[0].scene.white.XYZ_n)
 
 
-def _pair(luts, P, u_known, todo, split: Split, options):
+def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     """Both images from the leader's splits ``split`` at its pending pixels ``todo[0]``.
 
     The follower's pending pixels ``todo[1]`` fill in the leader's values.
@@ -247,12 +249,14 @@ def _pair(luts, P, u_known, todo, split: Split, options):
         for i in (0, 1):
             bad = np.flatnonzero(~_solved(_predict(luts, P[i], i, u), P[i], options))
             sub = P[i].take(bad)
+            if check is not None:
+                check()
             fixed = fill(luts, sub, u[1 - i][sub.partner], i, options)
             u[i][sub.rows[fixed.solved]] = fixed.u[fixed.solved, i]
     return u, [_predict(luts, P[i], i, u) for i in (0, 1)]
 
 
-def _edge_chains(luts, P, u_solo, options):
+def _edge_chains(luts, P, u_solo, options, check=None):
     """Overlap pixels whose partner's value does not depend on them, resolved in order.
 
     Where the overlap ends, a pixel's partner may be solved alone, or follow
@@ -277,6 +281,8 @@ def _edge_chains(luts, P, u_solo, options):
             if ready.size == 0:
                 continue
             sub = P[i].take(ready)
+            if check is not None:
+                check()
             split = fill(luts, sub, u[1 - i][sub.partner], i, options)
             u[i][sub.rows] = split.u[:, i]
             known[i][sub.rows] = True

@@ -34,6 +34,10 @@ SOLVED_DELTA_E = 0.5
 is exact at one of its two points; at the other the nearest-pixel registration leaves the
 change of both contributions over up to half a pixel, a few tenths for saturated colours on a
 280-pixel preview; a fifth of the just-noticeable difference (2.3) allows that."""
+BLOCK = 1 << 15
+"""Points of the leader's split solved together between two cancellation checks. The search
+and the greedy split solve every point on its own, so the blocks change no result; a block's
+linearisation takes milliseconds, so a cancelled split stops within one."""
 
 
 @dataclass(frozen=True)
@@ -116,10 +120,20 @@ def _falloff(luts, own, geometry, other_geometry, rows, partner, material, g) ->
     return shift
 
 
-def materials(P: OverlapPoints, luts):
-    """(indices into P, the (leader, follower) TetraLUTs) per material present."""
+def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
+    """(indices into P, the (leader, follower) TetraLUTs) per material present, BLOCK points at most.
+
+    ``check()`` is called before each block (a caller's way to stop by raising);
+    ``whole=True`` gives each material in one piece.
+    """
     for k in np.unique(P.material):
-        yield np.flatnonzero(P.material == k), tuple(lut.material(int(k)).tetra for lut in luts)
+        idx = np.flatnonzero(P.material == k)
+        tetra = tuple(lut.material(int(k)).tetra for lut in luts)
+        step = max(idx.size, 1) if whole else BLOCK
+        for start in range(0, idx.size, step):
+            if check is not None:
+                check()
+            yield idx[start : start + step], tetra
 
 
 def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
@@ -128,12 +142,13 @@ def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
     ``search`` (split_search) and ``greedy`` (split_greedy, the paper's
     eq. 19–23). Where no split is found the leader shows its greedy colour
     (step 4 of split_greedy), or black with ``out_of_gamut = black``, and the
-    follower's value is left to :func:`fill`. ``check`` is passed to the search
+    follower's value is left to :func:`fill`. ``check`` is called before each
+    block of points (:func:`materials`) and passed to the search
     (``split_search.search_split``).
     """
     m = P.rows.size
     out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in SPLIT_METHODS}
-    for idx, tetra in materials(P, luts):
+    for idx, tetra in materials(P, luts, check):
         u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.kernels)
         u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.kernels, check)
         # the search never does worse than the greedy: where it finds nothing, the greedy's split
@@ -159,13 +174,16 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
     light counted as ambient, is as good: it counts as solved within
     ``SOLVED_DELTA_E``. Beyond that the colour is out of reach and
     ``options.out_of_gamut`` decides ``own``'s value: black, clip (the last
-    in-gamut point towards the remainder) or that nearest colour.
+    in-gamut point towards the remainder) or that nearest colour. Not cut
+    into blocks: the nearest fallback starts each pixel from its
+    predecessor's optimum, so blocks would move its results (within its
+    tolerance).
     """
     m = P.rows.size
     split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool))
     split.u[:, 1 - own] = u_other
     XYZ_n = luts[0].scene.white.XYZ_n
-    for idx, tetra in materials(P, luts):
+    for idx, tetra in materials(P, luts, whole=True):
         if P.shift is None:
             coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels)
         else:  # eq. 22–23 with the falloff's colour shift of both projectors

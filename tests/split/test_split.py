@@ -345,3 +345,30 @@ def test_given_geometries_are_used_and_a_cancelled_split_stops(station, geometry
             cancelled=cancel_second_time,
         )
     assert len(asked) == 2
+
+
+def test_blocks_change_no_result_and_each_block_asks_whether_to_stop(station, geometry, solved, monkeypatch):
+    import colorstation.split.points as split_points
+
+    def split(block):
+        monkeypatch.setattr(split_points, "BLOCK", block)
+        asked = []
+        frames = solve_overlapping(
+            station,
+            NAMES,
+            "vivid",
+            SolveOptions(out_of_gamut="nearest"),
+            geometries=geometry,
+            cancelled=lambda: asked.append(1) is None and False,
+        )
+        return frames, len(asked)
+
+    small, asked_small = split(400)
+    whole, asked_whole = split(1 << 30)
+    reference = solved("vivid")
+    for frames in (small, whole):
+        for name in NAMES:
+            assert np.array_equal(frames[name].mask, reference[name].mask), name
+            assert np.allclose(frames[name].rgb, reference[name].rgb, atol=1e-12, rtol=0, equal_nan=True), name
+    assert small[NAMES[0]].overlap["pixels"] > 4 * 400
+    assert asked_small > asked_whole + 4  # every block of the leader's split asks once more
