@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
-from colorstation.instruments.base import MODELS
+from colorstation.instruments.models import MODELS
 
 SIMULATED_INSTRUMENT = "cs2000"
 """The instrument simulated when --simulate is given without --instrument."""
