@@ -58,15 +58,14 @@ class Registry:
         """The position of ``name``: the integer a numba kernel takes for it."""
         return self.names.index(self.validate(name))
 
-    def validate(self, name: str, *, key: str | None = None, file=None) -> str:
-        """``name`` (or the name an alias stands for); a :class:`ColorstationError` naming ``key`` otherwise."""
+    def validate(self, name: str, *, key: str | None = None, file=None, error=ColorstationError) -> str:
+        """``name`` (or the name an alias stands for); an ``error`` (a :class:`ColorstationError`
+        subclass) naming ``key`` otherwise."""
         if name in self.names:
             return name
         if name in self.aliases:
             return self.aliases[name]
-        raise ColorstationError(
-            f"unknown {self.what} {name!r}", file=file, key=key or self.key, expected=" | ".join(self.names)
-        )
+        raise error(f"unknown {self.what} {name!r}", file=file, key=key or self.key, expected=" | ".join(self.names))
 
 
 DELTA_E = Registry(

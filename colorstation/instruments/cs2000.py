@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
-from colorstation.instruments.base import Instrument, Reading
+from colorstation.errors import InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
+from colorstation.instruments.base import Reading
 from colorstation.instruments.parsers import (
     KMReply,
     km_check_calculated,
@@ -28,6 +28,7 @@ from colorstation.instruments.parsers import (
     parse_km_floats,
     parse_km_reply,
 )
+from colorstation.instruments.serial_instrument import SerialInstrument
 from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
 EOL = b"\r\n"
@@ -43,7 +44,7 @@ CONNECT_LIMIT_S = 2 * COMMAND_TIMEOUT_S + OPTIONAL_TIMEOUT_S
 READING_LIMIT_S = 300.0  # the longest manual integration is 120 s; 7 exchanges besides
 
 
-class CS2000(Instrument):
+class CS2000(SerialInstrument):
     """CS-2000 and CS-2000A (the identity reply tells them apart).
 
     Parameters
@@ -72,9 +73,6 @@ class CS2000(Instrument):
         self._warnings: list[str] = []
         self._silent: set[str] = set()  # optional queries that got no answer: not asked again
 
-    def _wait(self, default_s: float) -> float:
-        return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
-
     def _command(self, command: str, timeout_s: float | None = None) -> KMReply:
         t = self._require()
         t.flush_input()
@@ -83,44 +81,22 @@ class CS2000(Instrument):
             t.read_line(timeout_s or self._wait(COMMAND_TIMEOUT_S), what=f"the reply to {command}"), command
         )
 
-    def _require(self) -> SerialTransport:
-        if self.transport is None:
-            raise InstrumentError(
-                f"{self.label} on {self.port} is not connected", expected="connect() (or a with-block) before measure()"
-            )
-        return self.transport
-
     def connect(self) -> None:
-        self.transport = SerialTransport(self.port, self.settings, name=f"{self.label} on {self.port}")
-        try:
-            limit = exchange_limit(CONNECT_LIMIT_S, self.timeout_s)
-            with self.transport.bounded(limit, "connecting (RMTS, IDDR, MSWE)"):
-                self._command(REMOTE_ON)
-                try:
-                    fields = self._optional(IDENTITY).fields
-                    variant = {"1": "CS-2000", "2": "CS-2000A"}.get(fields[1] if len(fields) > 1 else "", "")
-                    self.identity = " ".join(filter(None, (variant or ",".join(fields[:1]), *fields[2:3])))
-                except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
-                    self._warnings.append(f"no identity ({exc.message})")
-                try:
-                    self._command(KEY_OFF)
-                except InstrumentReportedError as exc:
-                    self._warnings.append(f"the MEASURE key stays enabled ({exc.message})")
-        except BaseException:
-            self.transport.close()
-            self.transport = None
-            raise
+        with self._connecting(self.settings, CONNECT_LIMIT_S, "connecting (RMTS, IDDR, MSWE)"):
+            self._command(REMOTE_ON)
+            try:
+                fields = self._optional(IDENTITY).fields
+                variant = {"1": "CS-2000", "2": "CS-2000A"}.get(fields[1] if len(fields) > 1 else "", "")
+                self.identity = " ".join(filter(None, (variant or ",".join(fields[:1]), *fields[2:3])))
+            except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
+                self._warnings.append(f"no identity ({exc.message})")
+            try:
+                self._command(KEY_OFF)
+            except InstrumentReportedError as exc:
+                self._warnings.append(f"the MEASURE key stays enabled ({exc.message})")
 
-    def close(self) -> None:
-        if self.transport is None:
-            return
-        try:
-            self._command(REMOTE_OFF, timeout_s=self._wait(2.0))
-        except InstrumentError:
-            pass
-        finally:
-            self.transport.close()
-            self.transport = None
+    def _leave_remote(self) -> None:
+        self._command(REMOTE_OFF, timeout_s=self._wait(2.0))
 
     def measure(self) -> Reading:
         t = self._require()

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
-from colorstation.instruments.base import Instrument, Reading
+from colorstation.instruments.base import Reading
 from colorstation.instruments.parsers import (
     PR655_STATUS,
     PR670_STATUS,
@@ -30,6 +30,7 @@ from colorstation.instruments.parsers import (
     parse_pr_spectrum,
     parse_pr_xyz,
 )
+from colorstation.instruments.serial_instrument import SerialInstrument
 from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
 EOLS = {"cr": b"\r", "lf": b"\n"}  # command terminators: the manual's CR, psychopy's LF
@@ -47,7 +48,7 @@ CONNECT_LIMIT_S = 2 * PHOTO_TIMEOUT_S + 10.0  # two PHOTO tries and the settle p
 READING_LIMIT_S = 2 * MEASURE_TIMEOUT_S + 30.0  # a sync-off retry included
 
 
-class PR6xx(Instrument):
+class PR6xx(SerialInstrument):
     """Common driver of the PR-6xx family; subclasses fix the native grid.
 
     Parameters
@@ -100,24 +101,14 @@ class PR6xx(Instrument):
         self.transport: SerialTransport | None = None
         self._d2_silent = False  # D2 went unanswered once: XYZ from the spectrum from then on
 
-    def _wait(self, default_s: float) -> float:
-        return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
-
     def _command(self, command: bytes) -> None:
         self._require().write(command + self.eol)
 
     # -- session --------------------------------------------------------------------------
     def connect(self) -> None:
-        self.transport = SerialTransport(self.port, self.settings, name=f"{self.label} on {self.port}")
-        try:
-            limit = exchange_limit(CONNECT_LIMIT_S, self.timeout_s)
-            with self.transport.bounded(limit, "connecting (PHOTO)"):
-                # two tries, each with its quiet tail, fit in the limit
-                self._enter_remote(min(PHOTO_TIMEOUT_S, max((limit - self.settle_s - 3 * TAIL_S) / 2, 0.1)))
-        except BaseException:
-            self.transport.close()
-            self.transport = None
-            raise
+        with self._connecting(self.settings, CONNECT_LIMIT_S, "connecting (PHOTO)") as limit:
+            # two tries, each with its quiet tail, fit in the limit
+            self._enter_remote(min(PHOTO_TIMEOUT_S, max((limit - self.settle_s - 3 * TAIL_S) / 2, 0.1)))
 
     def _enter_remote(self, wait_s: float) -> None:
         """``PHOTO``, and once more after ``Q`` if unanswered; each try waits ``wait_s``."""
@@ -143,25 +134,10 @@ class PR6xx(Instrument):
                 ) from None
         self.identity = reply.decode("latin-1").strip()
 
-    def close(self) -> None:
-        if self.transport is None:
-            return
-        try:
-            self.transport.write(LEAVE_REMOTE)
-        except InstrumentError:
-            pass
-        finally:
-            self.transport.close()
-            self.transport = None
+    def _leave_remote(self) -> None:
+        self.transport.write(LEAVE_REMOTE)
 
     # -- measuring ------------------------------------------------------------------------
-    def _require(self) -> SerialTransport:
-        if self.transport is None:
-            raise InstrumentError(
-                f"{self.label} on {self.port} is not connected", expected="connect() (or a with-block) before measure()"
-            )
-        return self.transport
-
     def _read_spectrum(self, what: str) -> tuple[PRSpectrum, str]:
         """Read an ``M5`` reply line by line; stop once the grid has reached its end."""
         t = self._require()

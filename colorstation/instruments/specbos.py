@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from colorstation.errors import InstrumentError, InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
-from colorstation.instruments.base import Instrument, Reading
+from colorstation.instruments.base import Reading
 from colorstation.instruments.parsers import (
     ACK,
     BELL,
@@ -31,6 +31,7 @@ from colorstation.instruments.parsers import (
     parse_specbos_Yxy,
     specbos_error_text,
 )
+from colorstation.instruments.serial_instrument import SerialInstrument
 from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
 CR = b"\r"
@@ -65,7 +66,7 @@ FETCH_TRIES = 5  # the FT232R buffer can overrun; Argyll retries the fetch
 EXCEEDED_CALIBRATED_RANGE = 141
 
 
-class Specbos(Instrument):
+class Specbos(SerialInstrument):
     """specbos 1201/1211 in emissive (radiance) mode.
 
     Parameters
@@ -102,16 +103,6 @@ class Specbos(Instrument):
         self.range_nm = (380.0, 780.0)
         self.range_known = False
         self._warnings: list[str] = []
-
-    def _wait(self, default_s: float) -> float:
-        return default_s if self.timeout_s is None else min(default_s, self.timeout_s)
-
-    def _require(self) -> SerialTransport:
-        if self.transport is None:
-            raise InstrumentError(
-                f"{self.label} on {self.port} is not connected", expected="connect() (or a with-block) before measure()"
-            )
-        return self.transport
 
     # -- exchanges ------------------------------------------------------------------------
     def _send(self, command: str) -> None:
@@ -162,19 +153,11 @@ class Specbos(Instrument):
 
     # -- session --------------------------------------------------------------------------
     def connect(self) -> None:
-        self.transport = SerialTransport(
-            self.port, PortSettings(baudrate=self.baudrates[0]), name=f"{self.label} on {self.port}"
-        )
-        try:
-            with self.transport.bounded(exchange_limit(CONNECT_LIMIT_S, self.timeout_s), "connecting (*idn?, setup)"):
-                self._find_baudrate()
-                self.spec = specbos_model(self.identity)
-                self.label = self.spec.label
-                self._setup()
-        except BaseException:
-            self.transport.close()
-            self.transport = None
-            raise
+        with self._connecting(PortSettings(baudrate=self.baudrates[0]), CONNECT_LIMIT_S, "connecting (*idn?, setup)"):
+            self._find_baudrate()
+            self.spec = specbos_model(self.identity)
+            self.label = self.spec.label
+            self._setup()
 
     def _find_baudrate(self) -> None:
         t = self._require()
@@ -238,11 +221,6 @@ class Specbos(Instrument):
     def _set_range(self, start: float, end: float) -> None:
         self.range_nm = (float(round(start)), float(round(end)))
         self._try(self._set, f"*conf:wran {self.range_nm[0]:.0f} {self.range_nm[1]:.0f} 1")
-
-    def close(self) -> None:
-        if self.transport is not None:
-            self.transport.close()
-            self.transport = None
 
     # -- measuring ------------------------------------------------------------------------
     def _trigger(self, narrowed: bool = False) -> str:

@@ -113,7 +113,7 @@ def get_backend(name: str = "numba") -> Backend:
     """
     from colorstation.vocabulary import BACKENDS as NAMES
 
-    name = NAMES.validate(name)
+    name = NAMES.validate(name, error=InversionError)
     if name == "opencl":
         from colorstation.invert.opencl_backend import find_devices
 

@@ -144,19 +144,9 @@ def _invert_kernel(
 
 
 def invert_numba(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Invert through the bin index in parallel; same contract as ``invert``.
-
-    Parameters
-    ----------
-    tlut : TetraLUT
-    targets : (n, 3) float64, C-contiguous
-        XYZ.
-
-    Returns
-    -------
-    coords : (n, 3) float64, NaN where not found
-    tetra : (n,) int32, the containing tetrahedron or −1
-    """
+    """Invert through the bin index in parallel, as :func:`~colorstation.invert.invert_with_tetra`: targets
+    (n, 3) float64 XYZ, C-contiguous → coords (n, 3) float64 (NaN where not found) and the containing
+    tetrahedron (n,) int32 (−1 where not found)."""
     n = targets.shape[0]
     coords = np.empty((n, 3), dtype=np.float64)
     found = np.empty(n, dtype=np.int32)

@@ -18,19 +18,9 @@ CHUNK_ELEMENTS = 1 << 18
 
 
 def invert_numpy(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Brute-force inversion; same contract as ``invert``.
-
-    Parameters
-    ----------
-    tlut : TetraLUT
-    targets : (n, 3) float64
-        XYZ.
-
-    Returns
-    -------
-    coords : (n, 3) float64, NaN where not found
-    tetra : (n,) int32, the chosen tetrahedron or −1
-    """
+    """Brute-force inversion against every tetrahedron, as :func:`~colorstation.invert.invert_with_tetra`:
+    targets (n, 3) float64 XYZ → coords (n, 3) float64 (NaN where not found) and the chosen tetrahedron
+    (n,) int32 (−1 where not found)."""
     n = targets.shape[0]
     coords = np.full((n, 3), np.nan)
     chosen = np.full(n, -1, dtype=np.int32)
