@@ -8,6 +8,7 @@ variant costs one frame solve. The GUI and the CLI both use it.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from functools import cached_property
 
 from colorstation.errors import SceneError
@@ -49,6 +50,20 @@ class Station:
     @cached_property
     def caster(self):
         return make_caster(self.scene.mesh, self.raycast)
+
+    def under_room(self, irradiance) -> Station:
+        """This station in another room light: E_up (n_λ,) W m⁻² nm⁻¹ replaces ``[ambient] irradiance``
+        (a re-read of the room, colorstation.measure.ambient). The ray caster and the LUTs' transport
+        and inversion structures are shared; the design white stays the scene's, so desired colours
+        do not move with the room."""
+        import numpy as np
+
+        ambient = replace(self.scene.ambient, irradiance=np.asarray(irradiance, dtype=np.float64))
+        other = Station(replace(self.scene, ambient=ambient), self.raycast, self.linearize, self.lut_model)
+        if "caster" in self.__dict__:
+            other.__dict__["caster"] = self.caster
+        other._luts = {name: luts.under_room(other.scene) for name, luts in self._luts.items()}
+        return other
 
     def check_projector(self, name: str) -> None:
         if name not in self.scene.projectors:

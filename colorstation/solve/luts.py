@@ -8,8 +8,9 @@ Per frame only the pose and the targets change.
 
 from __future__ import annotations
 
+import copy
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -158,6 +159,19 @@ class ProjectorLUTs:
         total_s = time.perf_counter() - t0
         self.timings_ms = {"materials": 1e3 * (total_s - tetra_s), "tetra": 1e3 * tetra_s}
         """Set-up time: transport and per-material LUTs (eq. 3–5), and TetraLUT.build or its cached copy."""
+
+    def under_room(self, scene: Scene) -> ProjectorLUTs:
+        """These LUTs for ``scene``, the same scene under another room light (``[ambient]`` re-read):
+        transport and inversion structures are shared, each material's ambient XYZ is recomputed."""
+        other = copy.copy(self)
+        other.scene = scene
+        other.materials = {
+            name: replace(
+                m, ambient=ambient_XYZ(scene.ambient.irradiance, scene.materials[name].reflectance, scene.observer)
+            )
+            for name, m in self.materials.items()
+        }
+        return other
 
     @property
     def name(self) -> str:

@@ -126,3 +126,29 @@ def test_killed_session_resumes(scene, tmp_path):
     assert done.returncode == 0, done.stderr
     assert f"({taken} from earlier runs, {6 - taken} now)" in done.stderr
     assert (session / "ambient.csv").is_file()
+
+
+def test_a_station_under_a_re_read_room_solves_as_a_scene_with_that_room(scene, tmp_path):
+    from dataclasses import replace
+
+    from colorstation.station import Station
+
+    station = Station(scene)
+    name, variant = next(iter(station.scene.projectors)), next(iter(station.scene.variants))
+    before = station.solve(name, variant, scale=0.2)
+    E = 3.0 * station.scene.ambient.irradiance
+    moved = station.under_room(E)
+    assert moved.caster is station.caster and moved.scene.white is station.scene.white
+    after = moved.solve(name, variant, scale=0.2)
+    # the same scene loaded with that room from the start
+    fresh = Station(replace(station.scene, ambient=replace(station.scene.ambient, irradiance=E))).solve(
+        name, variant, scale=0.2
+    )
+    on = np.isfinite(after.delta_E)
+    assert on.any()
+    assert np.allclose(after.rgb[on], fresh.rgb[on], atol=1e-5)
+    assert np.allclose(after.delta_E[on], fresh.delta_E[on], atol=1e-4)
+    # more room light, less projector light for the same colours
+    assert np.nanmean(after.rgb[on]) < np.nanmean(before.rgb[on])
+    # the original station is untouched
+    assert np.allclose(station.solve(name, variant, scale=0.2).rgb[on], before.rgb[on], atol=1e-6)
