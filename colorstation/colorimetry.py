@@ -19,16 +19,23 @@ K_m = 683.0  # lm/W, maximum luminous efficacy (CIE 015)
 DEFAULT_OBSERVER = "CIE 1931 2 Degree Standard Observer"
 
 
+def _on_working_shape(table, name: str, what: str, key: str, expected: str) -> np.ndarray:
+    """colour-science's ``table[name]`` aligned to the working shape, float64 (n_λ,) or (n_λ, k);
+    a :class:`SceneError` naming ``key`` when the table has no ``name``."""
+    if name not in table:
+        raise SceneError(f"unknown {what} {name!r}", key=key, expected=expected)
+    return np.asarray(table[name].copy().align(WORKING_SHAPE).values, dtype=np.float64)
+
+
 @lru_cache(maxsize=8)
 def _cmfs(observer: str) -> np.ndarray:
-    if observer not in colour.MSDS_CMFS:
-        raise SceneError(
-            f"unknown observer {observer!r}",
-            key="observer",
-            expected="a colour-science CMFS name, e.g. 'CIE 1931 2 Degree Standard Observer'",
-        )
-    cmfs = colour.MSDS_CMFS[observer].copy().align(WORKING_SHAPE)
-    values = np.asarray(cmfs.values, dtype=np.float64)
+    values = _on_working_shape(
+        colour.MSDS_CMFS,
+        observer,
+        "observer",
+        "observer",
+        "a colour-science CMFS name, e.g. 'CIE 1931 2 Degree Standard Observer'",
+    )
     values.setflags(write=False)
     return values
 
@@ -57,13 +64,13 @@ def spectral_to_XYZ(values: np.ndarray, observer: str = DEFAULT_OBSERVER) -> np.
 
 def illuminant_spectrum(name: str) -> np.ndarray:
     """Relative SPD of a colour-science illuminant on the working shape, (n_λ,)."""
-    if name not in colour.SDS_ILLUMINANTS:
-        raise SceneError(
-            f"unknown illuminant {name!r}",
-            key="design.illuminant",
-            expected="a colour-science illuminant name (D50, D65, A, …) or a CSV SPD",
-        )
-    return np.asarray(colour.SDS_ILLUMINANTS[name].copy().align(WORKING_SHAPE).values, dtype=np.float64)
+    return _on_working_shape(
+        colour.SDS_ILLUMINANTS,
+        name,
+        "illuminant",
+        "design.illuminant",
+        "a colour-science illuminant name (D50, D65, A, …) or a CSV SPD",
+    )
 
 
 def scale_to_illuminance(spd: np.ndarray, illuminance: float, observer: str = DEFAULT_OBSERVER) -> np.ndarray:

@@ -199,12 +199,7 @@ def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarra
     kind, _, name = selector.partition(":")
     if kind == "group" and name:
         if name not in mesh.groups:
-            raise MeshError(
-                f"mesh {mesh.source} has no group '{name}'",
-                file=file,
-                key=key,
-                expected="one of: " + (", ".join(sorted(mesh.groups)) or "(no groups)"),
-            )
+            raise _not_in_mesh(mesh, "group", name, mesh.groups, file, key)
         return np.isin(np.arange(mesh.n_faces), mesh.groups[name])
     attribute, eq, text = name.partition("=")
     if kind != "attribute" or not eq or not attribute:
@@ -215,12 +210,7 @@ def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarra
             expected='"all" | "group:NAME" | "attribute:NAME=VALUE"',
         )
     if attribute not in mesh.face_attributes:
-        raise MeshError(
-            f"mesh {mesh.source} has no face attribute '{attribute}'",
-            file=file,
-            key=key,
-            expected="one of: " + (", ".join(sorted(mesh.face_attributes)) or "(no face attributes)"),
-        )
+        raise _not_in_mesh(mesh, "face attribute", attribute, mesh.face_attributes, file, key)
     column = mesh.face_attributes[attribute]
     if column.dtype.kind in "biuf":
         try:
@@ -241,6 +231,16 @@ def select_faces(mesh: Mesh, selector: str, *, file=None, key=None) -> np.ndarra
             f"no face has {attribute}={text}", file=file, key=key, expected=f"one of the values present: {present}"
         )
     return chosen
+
+
+def _not_in_mesh(mesh: Mesh, what: str, name: str, names, file, key) -> MeshError:
+    """The error for a selector naming a ``what`` (group, face attribute) the mesh lacks; lists ``names``."""
+    return MeshError(
+        f"mesh {mesh.source} has no {what} '{name}'",
+        file=file,
+        key=key,
+        expected="one of: " + (", ".join(sorted(names)) or f"(no {what}s)"),
+    )
 
 
 def _read_obj(path: Path):

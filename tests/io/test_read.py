@@ -81,6 +81,13 @@ def test_csv_spectra_with_several_columns(tmp_path):
     np.testing.assert_array_equal(spectra[1][1].values, [0.8, 0.5, 0.1])
 
 
+def _refused(reader, path, text, match):
+    """``reader`` refuses the file ``path`` holding ``text`` with a SpectrumError matching ``match``."""
+    path.write_text(text)
+    with pytest.raises(SpectrumError, match=match):
+        reader(path)
+
+
 @pytest.mark.parametrize(
     "text, match",
     [
@@ -91,10 +98,7 @@ def test_csv_spectra_with_several_columns(tmp_path):
     ],
 )
 def test_csv_errors_name_the_problem(tmp_path, text, match):
-    path = tmp_path / "bad.csv"
-    path.write_text(text)
-    with pytest.raises(SpectrumError, match=match):
-        read_csv_spectra(path)
+    _refused(read_csv_spectra, tmp_path / "bad.csv", text, match)
 
 
 def test_cgats_spectra_are_named_by_sample_name(tmp_path):
@@ -176,10 +180,7 @@ def test_cxf3_percent_values_are_rescaled_with_a_warning(tmp_path):
     ],
 )
 def test_cxf_errors_are_clear(tmp_path, text, match):
-    path = tmp_path / "bad.cxf"
-    path.write_text(text)
-    with pytest.raises(SpectrumError, match=match):
-        read_cxf(path)
+    _refused(read_cxf, tmp_path / "bad.cxf", text, match)
 
 
 def test_import_file_writes_spectrum_csvs_and_luts(tmp_path):
