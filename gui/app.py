@@ -206,6 +206,7 @@ class MainWindow(QMainWindow):
         self._action(view, "Tablet &remote…", None, lambda: remote_dialog(self))
         pose = bar.addMenu("&Pose")
         self._action(pose, "&Play / pause trajectory", "Space", self.pose_panel.toggle_play)
+        self._action(pose, "&Suggest poses…", None, self._suggest_poses)
         projector = bar.addMenu("Pro&jector")
         self._action(projector, "&Outputs full screen", "F11", self.outputs.toggle_all)
         self._action(
@@ -373,6 +374,16 @@ class MainWindow(QMainWindow):
             self.model.report_error(f"cannot register: {exc}")
             return
         window.show()
+
+    def _suggest_poses(self) -> None:
+        """Where to put the selected projector (gui/dialogs/suggest.py: search, heat map, ghost frusta)."""
+        from gui.dialogs.suggest import SuggestPosesDialog
+
+        panel = self._current_panel()
+        if panel is None or self.model.station is None:
+            self.statusBar().showMessage("open a scene first: poses are suggested for the selected projector", 5000)
+            return
+        SuggestPosesDialog(self.model, panel.name, self.scene_view, parent=self).show()
 
     def _tracked_target(self, name: str):
         """The tracked target pose (scene units) of projector ``name``'s body now; None when not tracked or lost."""

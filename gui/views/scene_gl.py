@@ -60,6 +60,7 @@ from gui.model.projective import (
     projector_images,
     view_frustum,
 )
+from gui.views.plan_overlay import draw_plan_overlay
 from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
 
 GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
@@ -181,6 +182,7 @@ class GLSceneView(QOpenGLWidget):
         self.camera = None
         self.error: str | None = None  # why the GL content cannot be drawn
         self.render_ms = 0.0
+        self.plan_overlay = None  # gui.model.planning.PlanOverlay while Suggest poses… shows one
         self._drag = None
         self._gl = None  # functions, programs, mesh vertex array: made in initializeGL
         self._mesh = None  # (vertex data, indices) of the station's mesh, uploaded on the next paint
@@ -311,6 +313,9 @@ class GLSceneView(QOpenGLWidget):
             p.endNativePainting()
         for i, name in enumerate(self.model.projectors):
             self._label(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
+        if self.plan_overlay is not None:
+            intr = self.model.scene.projectors[self.plan_overlay.projector].intrinsics
+            draw_plan_overlay(p, self.camera, self.plan_overlay, intr, w, h)
         p.setPen(QColor(150, 150, 150))
         p.drawText(
             QRectF(8, h - 22, w - 16, 18),

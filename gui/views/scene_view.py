@@ -21,6 +21,7 @@ from PyQt6.QtWidgets import QSizePolicy, QWidget
 
 from gui.model.imaging import surface_colours
 from gui.model.surface import MAX_SPLATS, OrbitCamera, frustum, sample_surface, shade, splat, splat_radius
+from gui.views.plan_overlay import draw_plan_overlay
 
 PROJECTOR_COLOURS = [(255, 196, 0), (0, 190, 255), (140, 230, 120), (255, 120, 90)]
 LOST_COLOUR = (230, 40, 40)
@@ -44,6 +45,7 @@ class SceneView(QWidget):
         self._timer = QTimer(self, singleShot=True, interval=MIN_REPAINT_MS)
         self._timer.timeout.connect(self.update)
         self.render_ms = 0.0
+        self.plan_overlay = None  # gui.model.planning.PlanOverlay while Suggest poses… shows one
         model.events.station.connect(self._on_station)
         model.events.frame.connect(lambda name, kind: self.schedule())
         model.events.pose.connect(lambda name: self.schedule())
@@ -127,6 +129,9 @@ class SceneView(QWidget):
         p.drawImage(0, 0, QImage(layer.data, w, h, 4 * w, QImage.Format.Format_RGBA8888))
         for i, name in enumerate(self.model.projectors):
             self._draw_frustum(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
+        if self.plan_overlay is not None:
+            intr = self.model.scene.projectors[self.plan_overlay.projector].intrinsics
+            draw_plan_overlay(p, self.camera, self.plan_overlay, intr, w, h)
         p.setPen(QColor(150, 150, 150))
         p.drawText(
             QRectF(8, h - 22, w - 16, 18),
