@@ -4,7 +4,8 @@ Sub-commands: ``invert`` (our inversion backends against the paper's
 Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``),
 ``nearest`` (the nearest fallback), ``frame`` (one whole live frame,
 ``colorstation.bench.frame``) and ``startup`` (one CLI call against the
-import of its dependencies, ``colorstation.bench.startup``).
+import of its dependencies, ``colorstation.bench.startup``) and ``plan`` (pose
+guidance, ``colorstation.bench.plan``).
 """
 
 from __future__ import annotations
@@ -82,6 +83,24 @@ def _startup(args: argparse.Namespace) -> int:
     from colorstation.bench.startup import format_report, run_startup_bench
 
     report = run_startup_bench(args.scene, args.variant, args.rounds, args.cold, args.out_of_gamut)
+    print(json.dumps(report, indent=1) if args.json else format_report(report))
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> int:
+    import json
+
+    from colorstation.bench.plan import DEMO_VARIANTS, format_report, run_plan_bench
+
+    report = run_plan_bench(
+        args.scene,
+        args.projector,
+        args.variant or DEMO_VARIANTS,
+        args.region,
+        poses=args.poses,
+        quality=args.quality,
+        grid=args.grid,
+    )
     print(json.dumps(report, indent=1) if args.json else format_report(report))
     return 0
 
@@ -185,3 +204,18 @@ def register(subparsers) -> None:
     ir.add_argument("--preview-scale", type=float, default=0.5, help="resolution of the moving preview (default 0.5)")
     ir.add_argument("--json", action="store_true", help="print the report as JSON")
     ir.set_defaults(func=_interreflection)
+    pl = sub.add_parser(
+        "plan",
+        help="pose guidance: poses scored per second (preview vs full resolution), search vs exhaustive",
+        description="Score random poses of a region at the search's preview scale and at full resolution; "
+        "with --quality, compare the search's answer with 48 random poses and a dense exhaustive grid.",
+    )
+    pl.add_argument("--scene", help="scene TOML (default: the demo scene)")
+    pl.add_argument("--projector", default="main")
+    pl.add_argument("--variant", action="append", help="variant (repeatable; default sand, graphite, red)")
+    pl.add_argument("--region", help="region TOML (default: a box in front of the demo door)")
+    pl.add_argument("--poses", type=_positive, default=20, help="poses timed at preview scale (default 20)")
+    pl.add_argument("--quality", action="store_true", help="also run the search against random and exhaustive")
+    pl.add_argument("--grid", type=_grid, default=7, help="exhaustive grid points per axis (default 7)")
+    pl.add_argument("--json", action="store_true", help="print the report as JSON")
+    pl.set_defaults(func=_plan)

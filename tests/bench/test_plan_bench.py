@@ -1,0 +1,21 @@
+"""`colorstation bench plan` measures what it says: both rates, and the search against the rest."""
+
+import numpy as np
+from scene_factory import build_scene
+
+from colorstation.bench.plan import format_report, run_plan_bench
+
+
+def test_plan_bench_reports_rates_and_quality(tmp_path):
+    scene = build_scene(tmp_path / "scene", grid=6)
+    region = tmp_path / "region.toml"
+    region.write_text("position_min = [-1.0, -1.0, 1.2]\nposition_max = [1.0, 1.0, 2.4]\naim = [0.0, 0.0, 0.0]\n")
+    report = run_plan_bench(scene, "main", ["sand"], region, poses=2, quality=True, grid=2)
+    rates = report["poses_per_s"]
+    assert rates["preview"] > 0 and rates["full_resolution"] > 0
+    assert np.isclose(report["speedup"], rates["preview"] / rates["full_resolution"])
+    q = report["quality"]
+    assert q["exhaustive"]["poses"] == 8 and q["search"]["poses"] > 48
+    assert 0 <= q["random_48"]["median"] <= q["random_48"]["best"] <= 1
+    text = format_report(report)
+    assert "poses/s" in text and "search / exhaustive" in text
