@@ -3,7 +3,7 @@
 Sub-commands: ``invert`` (our inversion backends against the paper's
 Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``),
 ``nearest`` (the nearest fallback), ``frame`` (one whole live frame,
-``colorstation.bench.frame``) and ``startup`` (one CLI call against the
+``colorstation.bench.frame``), ``startup`` (one CLI call against the
 import of its dependencies, ``colorstation.bench.startup``) and ``plan`` (pose
 guidance, ``colorstation.bench.plan``).
 """

@@ -10,8 +10,10 @@ area it covers so that the preview's coarser pixels do not bias the share.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -26,6 +28,23 @@ COS_FLOOR = 0.05
 """Smallest cos θ a pixel's area is computed with: a pixel whose centre grazes the
 surface (cos θ → 0) would otherwise stand for an unbounded area; below 3° the
 strip it hits is a negligible share of a mock-up."""
+
+
+SINGLE_THREAD_SCALE = 0.3
+"""Frames at or below this scale (≤ 130k pixels for 1400 × 1050) are solved with one numba
+thread: in a frame that small the parallel kernels spend more on waking and joining their
+threads than they save — 13× fewer poses per second on two busy cores (docs/planning.md)."""
+
+
+@contextmanager
+def _threads(count: int):
+    """Run the block with ``count`` numba threads for this thread's parallel kernels."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(count, before))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 @dataclass(frozen=True)
@@ -119,6 +138,10 @@ class PoseScorer:
         if not isinstance(positions, dict):
             positions = dict(zip(self.names, np.atleast_2d(positions)))
         scale = self.scale if scale is None else float(scale)
+        with _threads(1 if scale <= SINGLE_THREAD_SCALE else numba.config.NUMBA_NUM_THREADS):
+            return self._score(positions, scale)
+
+    def _score(self, positions: dict, scale: float) -> PoseScore:
         poses = {name: self.pose(positions[name]) for name in self.names}
         intr = {name: scaled_intrinsics(self.station.scene.projectors[name].intrinsics, scale) for name in self.names}
         geos = {name: self.station.geometry(name, poses[name], scale) for name in self.names}
