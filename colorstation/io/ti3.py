@@ -123,6 +123,19 @@ def _row(table: CGATSTable, r: int) -> str:
     return table.where(r)
 
 
+def _refuse_flagged(table: CGATSTable, values: np.ndarray, flagged: np.ndarray, fields, message: str, expected: str):
+    """Raise a MeasurementError naming the first cell of ``values`` (n_rows, k) that ``flagged``
+    (n_rows, k) bool marks, by its row and its name in ``fields`` (k); ``message`` formats its value."""
+    if np.any(flagged):
+        r, c = np.argwhere(flagged)[0]
+        raise MeasurementError(
+            message.format(values[r, c]),
+            file=table.source,
+            key=f"{_row(table, r)}, field {fields[c]}",
+            expected=expected,
+        )
+
+
 def _node_text(pct) -> str:
     return "(" + ", ".join(f"{p:g}" for p in pct) + ") %"
 
@@ -170,14 +183,7 @@ def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], n
     """Grid nodes (percent) per channel, flat node index of each grid row, readings per node (N_r, N_g, N_b)."""
     source = table.source
     bad = ~np.isfinite(pct) | (pct < -(10.0**-GRID_DECIMALS)) | (pct > 100 + 10.0**-GRID_DECIMALS)
-    if np.any(bad):
-        r, c = np.argwhere(bad)[0]
-        raise MeasurementError(
-            f"drive value {pct[r, c]:g} outside 0…100",
-            file=source,
-            key=f"{_row(table, r)}, field {RGB_FIELDS[c]}",
-            expected="percent 0…100",
-        )
+    _refuse_flagged(table, pct, bad, RGB_FIELDS, "drive value {:g} outside 0…100", "percent 0…100")
     pct = pct[_grid_rows(pct)]
     nodes, index = [], np.empty(pct.shape, dtype=np.int64)
     for c, name in enumerate(RGB_FIELDS):
@@ -250,15 +256,14 @@ def _absolute_scale(table: CGATSTable) -> tuple[float, float]:
 
 
 def _check_spectra(values: np.ndarray, names: list[str], table: CGATSTable) -> None:
-    bad = ~np.isfinite(values)
-    if np.any(bad):
-        r, b = np.argwhere(bad)[0]
-        raise MeasurementError(
-            f"spectral value {values[r, b]} is not a finite number",
-            file=table.source,
-            key=f"{_row(table, r)}, field {names[b]}",
-            expected="finite spectral radiance",
-        )
+    _refuse_flagged(
+        table,
+        values,
+        ~np.isfinite(values),
+        names,
+        "spectral value {} is not a finite number",
+        "finite spectral radiance",
+    )
     peak = values.max()
     if not peak > 0:
         raise MeasurementError(
@@ -267,15 +272,14 @@ def _check_spectra(values: np.ndarray, names: list[str], table: CGATSTable) -> N
             key=names[0],
             expected="positive spectral radiance at the lit nodes",
         )
-    low = values < -NEGATIVE_NOISE * peak
-    if np.any(low):
-        r, b = np.argwhere(low)[0]
-        raise MeasurementError(
-            f"negative radiance {values[r, b]:g}, beyond the noise floor ({NEGATIVE_NOISE:.0%} of the peak {peak:g})",
-            file=table.source,
-            key=f"{_row(table, r)}, field {names[b]}",
-            expected="radiance ≥ 0",
-        )
+    _refuse_flagged(
+        table,
+        values,
+        values < -NEGATIVE_NOISE * peak,
+        names,
+        f"negative radiance {{:g}}, beyond the noise floor ({NEGATIVE_NOISE:.0%} of the peak {peak:g})",
+        "radiance ≥ 0",
+    )
 
 
 def _pixel(table: CGATSTable) -> tuple[float, float] | None:
@@ -386,15 +390,14 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
     XYZ_file = agreement = None
     if any(table.has(f) for f in XYZ_FIELDS):
         XYZ_rows = table.columns(XYZ_FIELDS)
-        bad = ~np.isfinite(XYZ_rows)
-        if np.any(bad):
-            r, c = np.argwhere(bad)[0]
-            raise MeasurementError(
-                f"XYZ value {XYZ_rows[r, c]} is not a finite number",
-                file=source,
-                key=f"{_row(table, r)}, field {XYZ_FIELDS[c]}",
-                expected="finite XYZ in cd/m²",
-            )
+        _refuse_flagged(
+            table,
+            XYZ_rows,
+            ~np.isfinite(XYZ_rows),
+            XYZ_FIELDS,
+            "XYZ value {} is not a finite number",
+            "finite XYZ in cd/m²",
+        )
         XYZ_rows = XYZ_rows[on_grid] * xyz_scale
         XYZ_file = _node_mean(index, XYZ_rows, counts).reshape(*shape, 3)
         y = XYZ_rows[:, 1]
