@@ -30,6 +30,7 @@ from PyQt6.QtWidgets import (
 
 from colorstation.errors import ColorstationError
 from colorstation.instruments.models import MODELS
+from gui.dialogs.ambient import RoomBanner, RoomLight, RoomLightDialog
 from gui.model.pose_sources import PoseFeeds
 from gui.model.review import KINDS, DisplaySettings, StationModel
 from gui.outputs.windows import OutputsPanel
@@ -91,7 +92,14 @@ class MainWindow(QMainWindow):
         splitter.addWidget(self.tabs)
         splitter.addWidget(self.scene_view)
         splitter.setSizes([700, 500])
-        self.setCentralWidget(splitter)
+        self.room_banner = RoomBanner()
+        central = QWidget()
+        stack = QVBoxLayout(central)
+        stack.setContentsMargins(0, 0, 0, 0)
+        stack.addWidget(self.room_banner)
+        stack.addWidget(splitter, 1)
+        self.setCentralWidget(central)
+        self.room = RoomLight(self.model, self.room_banner, lambda text: self.statusBar().showMessage(text, 15000))
 
         self.review = ReviewPanel(self.model, self.display)
         self.pose_panel = PosePanel(self.model, self.feeds)
@@ -217,6 +225,7 @@ class MainWindow(QMainWindow):
         self._action(projector, "Uniformity re&port…", None, self._uniformity_report)
         self._action(projector, "&Validate ΔE…", None, self._validate)
         self._action(projector, "&Register…", None, self._register)
+        self._action(projector, "Re-read room &light…", None, self._reread_room)
         help_menu = bar.addMenu("&Help")
         self._action(
             help_menu,
@@ -384,6 +393,15 @@ class MainWindow(QMainWindow):
             self.statusBar().showMessage("open a scene first: poses are suggested for the selected projector", 5000)
             return
         SuggestPosesDialog(self.model, panel.name, self.scene_view, parent=self).show()
+
+    def _reread_room(self) -> None:
+        """Measure the room light again (gui/dialogs/ambient.py); the review is solved under the reading."""
+        if self.model.scene is None:
+            self.statusBar().showMessage("open a scene first: its room light is re-read", 5000)
+            return
+        dialog = RoomLightDialog(self.model.scene, parent=self)
+        dialog.read.connect(self.room.apply)
+        dialog.show()
 
     def _tracked_target(self, name: str):
         """The tracked target pose (scene units) of projector ``name``'s body now; None when not tracked or lost."""

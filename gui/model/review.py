@@ -223,6 +223,15 @@ class StationModel:
         self.events.station.emit(station)
         self._request_all()
 
+    def set_room(self, station) -> None:
+        """Take the same scene under another room light (``Station.under_room``): poses, variant and
+        split stay; every projector is solved again (frames of the old station are stale)."""
+        if self.station is None or station.scene.source != self.scene.source:
+            raise ColorstationError("no scene, or another scene", key="station", expected="the open scene re-lit")
+        if station is not self.station:
+            self.station = station
+            self._request_all()
+
     def set_variant(self, variant: str) -> None:
         if self.scene is None or variant not in self.scene.variants:
             raise ColorstationError(f"unknown variant {variant!r}", key="variant", expected="a variant of the scene")

@@ -1,0 +1,89 @@
+"""Station → Re-read room light…: the simulated session in the dialog, the drift banner, adopt and back."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from PyQt6.QtCore import Qt
+from scene_factory import build_scene
+
+from colorstation.errors import ColorstationError
+from colorstation.scene import load_scene
+from gui.dialogs.ambient import RoomBanner, RoomLight, RoomLightDialog
+from gui.model.review import StationModel
+
+
+class ReLitStation:
+    """The station's part the room light uses: a scene, and itself under another room (no solving here)."""
+
+    def __init__(self, scene):
+        self.scene = scene
+
+    def under_room(self, irradiance):
+        return ReLitStation(replace(self.scene, ambient=replace(self.scene.ambient, irradiance=irradiance)))
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    return load_scene(build_scene(tmp_path_factory.mktemp("gui_room"), grid=3))
+
+
+def read(qtbot, scene, directory, level):
+    """Run the dialog's simulated session at ``level`` % of the scene's room; returns what ``read`` carried."""
+    dialog = RoomLightDialog(scene, session_dir=str(directory))
+    qtbot.addWidget(dialog)
+    dialog.level.setValue(level)
+    dialog.repeat.setValue(2)
+    with qtbot.waitSignal(dialog.read, timeout=60000) as signal:
+        qtbot.mouseClick(dialog.start_button, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: not dialog.running(), timeout=10000)
+    assert "2 readings" in dialog.status.text()
+    return signal.args
+
+
+def test_re_read_room_solves_under_it_and_the_banner_follows_the_drift(qtbot, scene, tmp_path):
+    model = StationModel()
+    original = ReLitStation(scene)
+    model.set_station(original)
+    requests = []
+    model.events.request.connect(requests.append)
+    banner = RoomBanner()
+    qtbot.addWidget(banner)
+    notes = []
+    room = RoomLight(model, banner, notes.append)
+
+    # the same room: solved again under the reading, no banner
+    same = read(qtbot, scene, tmp_path / "same", 100.0)
+    room.apply(*same)
+    assert banner.isHidden() and "within" in notes[-1]
+    assert model.station is not original and set(requests) == set(scene.projectors)
+    assert np.allclose(model.scene.ambient.irradiance, scene.ambient.irradiance, rtol=0.01)
+
+    # a brighter room: the banner names the drift; back to the reference room
+    brighter = read(qtbot, scene, tmp_path / "brighter", 130.0)
+    room.apply(*brighter)
+    assert not banner.isHidden() and "ΔE*ab" in banner.text.text() and "threshold 1" in banner.text.text()
+    assert np.allclose(model.scene.ambient.irradiance, 1.3 * scene.ambient.irradiance, rtol=0.01)
+    qtbot.mouseClick(banner.revert_button, Qt.MouseButton.LeftButton)
+    assert model.station is original and banner.isHidden()
+
+    # adopt it: the banner goes, the scene line is offered, the reading is the new reference
+    room.apply(*brighter)
+    qtbot.mouseClick(banner.adopt_button, Qt.MouseButton.LeftButton)
+    assert banner.isHidden() and '[ambient] irradiance = "' in notes[-1] and "brighter" in notes[-1]
+    room.apply(*brighter)
+    assert banner.isHidden() and room.drift.delta_E < 0.05
+    # a looser threshold: the scene's own room is no drift from the brighter one either
+    result, reflectance, _ = same
+    room.apply(result, reflectance, 50.0)
+    assert banner.isHidden() and room.drift.delta_E > 1
+
+
+def test_set_room_refuses_another_scene(scene, tmp_path):
+    model = StationModel()
+    model.set_station(ReLitStation(scene))
+    other = load_scene(build_scene(tmp_path / "other", grid=3))
+    with pytest.raises(ColorstationError, match="another scene"):
+        model.set_room(ReLitStation(other))
