@@ -87,7 +87,7 @@ class AmbientThread(SessionThread):
 
 
 class RoomLightDialog(SessionDialog):
-    """Station → Re-read room light…: instrument (or simulated), readings, threshold; ``read`` on success.
+    """Projector → Re-read room light…: instrument (or simulated), readings, threshold; ``read`` on success.
 
     ``read`` carries (AmbientResult, tile reflectance (n_λ,), threshold ΔE*ab).
     """
