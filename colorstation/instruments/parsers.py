@@ -88,12 +88,7 @@ class PRSpectrum:
 
 def parse_pr_status(token: str) -> int:
     """The status field of a PR reply (``"00000"``, ``"0000"``, ``"-0008"``) as an int."""
-    token = token.strip()
-    if not re.fullmatch(r"[-+]?\d{1,6}", token):
-        raise InstrumentProtocolError(
-            f"PR reply status {token[:40]!r} is not a status code", expected="a 4–5 digit status such as 00000"
-        )
-    return int(token)
+    return _pr_code(token, r"[-+]?\d{1,6}", "reply status", "status", "a 4–5 digit status such as 00000", shown=40)
 
 
 def parse_pr_spectrum(text: str) -> PRSpectrum:
@@ -130,11 +125,14 @@ def parse_pr_spectrum(text: str) -> PRSpectrum:
 
 def parse_pr_units(token: str) -> int:
     """The units field of a PR reply (``"0"``, ``"0000"``, ``"1"``) as an int: 0 cd/m², 1 fL."""
+    return _pr_code(token, r"\d{1,5}", "units field", "units", "0 (cd/m²) or 1 (fL)", shown=20)
+
+
+def _pr_code(token: str, pattern: str, field: str, kind: str, expected: str, *, shown: int) -> int:
+    """A PR reply's integer code field matching ``pattern``; the error quotes ``shown`` characters."""
     token = token.strip()
-    if not re.fullmatch(r"\d{1,5}", token):
-        raise InstrumentProtocolError(
-            f"PR units field {token[:20]!r} is not a units code", expected="0 (cd/m²) or 1 (fL)"
-        )
+    if not re.fullmatch(pattern, token):
+        raise InstrumentProtocolError(f"PR {field} {token[:shown]!r} is not a {kind} code", expected=expected)
     return int(token)
 
 
