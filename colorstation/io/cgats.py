@@ -292,23 +292,22 @@ class _Parser:
                 self.pos -= 1
                 break
             if word in RESERVED:
-                raise _error(
-                    f"{token.text} inside the data format",
-                    self.source,
-                    token.line,
-                    f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin.line}",
-                )
+                raise self._unclosed("DATA_FORMAT", begin, token)
             fields.append(token.text)
         else:
-            raise _error(
-                "file ends inside the data format",
-                self.source,
-                self.tokens[-1].line,
-                f"END_DATA_FORMAT to close BEGIN_DATA_FORMAT of line {begin.line}",
-            )
+            raise self._unclosed("DATA_FORMAT", begin, None)
         if not fields:
             raise _error("data format lists no fields", self.source, begin.line, "at least one field name")
         return fields
+
+    def _unclosed(self, block: str, begin: _Token, token: _Token | None) -> CGATSError:
+        """The error for a ``BEGIN_<block>`` (``DATA``, ``DATA_FORMAT``) at ``begin`` that ``END_<block>``
+        does not close: ``token`` is the reserved word met inside it, None the end of the file."""
+        expected = f"END_{block} to close BEGIN_{block} of line {begin.line}"
+        inside = block.lower().replace("_", " ")
+        if token is None:
+            return _error(f"file ends inside the {inside}", self.source, self.tokens[-1].line, expected)
+        return _error(f"{token.text} inside the {inside}", self.source, token.line, expected)
 
     def data(self, table: CGATSTable, begin: _Token, expected_sets) -> None:
         values: list[_Token] = []
@@ -317,20 +316,10 @@ class _Parser:
             if word == "END_DATA":
                 break
             if word in RESERVED:
-                raise _error(
-                    f"{token.text} inside the data",
-                    self.source,
-                    token.line,
-                    f"END_DATA to close BEGIN_DATA of line {begin.line}",
-                )
+                raise self._unclosed("DATA", begin, token)
             values.append(token)
         else:
-            raise _error(
-                "file ends inside the data",
-                self.source,
-                self.tokens[-1].line,
-                f"END_DATA to close BEGIN_DATA of line {begin.line}",
-            )
+            raise self._unclosed("DATA", begin, None)
         n = len(table.fields)
         if len(values) % n:
             per_line: dict[int, int] = {}
