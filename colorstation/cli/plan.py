@@ -19,6 +19,16 @@ def _share(text: str) -> float:
     return value
 
 
+SEARCH_WIDTH, VERIFY_WIDTH = 140, 350
+"""Frame widths (pixels) the search and the verification solve at by default: 0.1 and 0.25
+of a 1400-pixel projector, all of a small one (a 280-pixel image at 0.1 would be 28 pixels)."""
+
+
+def auto_scale(width: int, pixels: int) -> float:
+    """The scale that gives a ``pixels``-wide frame of a ``width``-pixel projector (at most 1)."""
+    return min(1.0, pixels / width)
+
+
 def _count(text: str) -> int:
     value = int(text)
     if value < 0:
@@ -70,14 +80,15 @@ def _poses(args) -> int:
     station = Station(args.scene)
     for name in names:
         station.check_projector(name)
-    scorer = PoseScorer(
-        station, names, list(dict.fromkeys(args.variant)), region.aim, solve_options(args), scale=args.scale
-    )
+    width = station.scene.projectors[names[0]].intrinsics.width
+    scale = args.scale or auto_scale(width, SEARCH_WIDTH)
+    verify = args.verify_scale or max(scale, auto_scale(width, VERIFY_WIDTH))
+    scorer = PoseScorer(station, names, list(dict.fromkeys(args.variant)), region.aim, solve_options(args), scale=scale)
     settings = SearchSettings(
         initial=max(1, args.initial),
         rounds=args.rounds,
         population=args.population,
-        verify_scale=args.verify_scale,
+        verify_scale=verify,
         seed=args.seed,
     )
     start = {name: station.scene.projectors[name].pose.position for name in names}
@@ -113,8 +124,12 @@ def register(sub) -> None:
     q.add_argument("--variant", action="append", required=True, help="variant name (repeatable, equally weighted)")
     q.add_argument("--region", required=True, help="region TOML: position_min, position_max, aim (+ constraints)")
     q.add_argument("--out", required=True, help="output directory")
-    q.add_argument("--scale", type=_share, default=0.1, help="search resolution relative to the projector's (0.1)")
-    q.add_argument("--verify-scale", type=_share, default=0.25, help="resolution the best are re-scored at (0.25)")
+    q.add_argument(
+        "--scale", type=_share, help=f"search resolution relative to the projector's (default: {SEARCH_WIDTH} px wide)"
+    )
+    q.add_argument(
+        "--verify-scale", type=_share, help=f"resolution the best are re-scored at (default: {VERIFY_WIDTH} px wide)"
+    )
     q.add_argument("--initial", type=_count, default=48, help="Latin hypercube poses of the first stage (48)")
     q.add_argument("--rounds", type=_count, default=8, help="evolution rounds around the best (8)")
     q.add_argument("--population", type=_count, default=12, help="poses per evolution round (12)")

@@ -8,6 +8,7 @@ import pytest
 from scene_factory import build_scene
 
 from colorstation.cli import main
+from colorstation.cli.plan import SEARCH_WIDTH, VERIFY_WIDTH, auto_scale
 from colorstation.plan.score import PoseScorer
 from colorstation.poses import load_pose
 from colorstation.station import Station
@@ -41,8 +42,15 @@ def test_writes_best_pose_and_candidates_best_first(planned):
     assert scores == sorted(scores, reverse=True)
     np.testing.assert_allclose(lines[0]["pose"]["position"], best.position, atol=1e-12)
     np.testing.assert_allclose(lines[0]["pose"]["rotation"], best.rotation, atol=1e-9)
+    assert lines[0]["scale"] == pytest.approx(0.25) and {line["scale"] for line in lines[1:]} >= {0.1}
     lo, hi = np.array([-1.5, -1.5, 0.9]), np.array([1.5, 1.5, 3.0])
     assert np.all(best.position >= lo) and np.all(best.position <= hi)
+
+
+def test_default_scales_keep_small_projectors_resolved():
+    assert auto_scale(1400, SEARCH_WIDTH) == pytest.approx(0.1)
+    assert auto_scale(280, SEARCH_WIDTH) == pytest.approx(0.5)  # not a 28-pixel frame
+    assert auto_scale(280, VERIFY_WIDTH) == 1.0
 
 
 def test_claimed_score_is_the_full_resolution_prediction(planned):
