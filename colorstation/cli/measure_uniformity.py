@@ -1,10 +1,13 @@
 """``colorstation measure uniformity``: spots across the projector's image, for the falloff correction.
 
-``measure uniformity --scene S --projector P --lattice 5x5 [--distance D]
-(--instrument M --port P | --simulate) --session DIR`` shows a spot at each
-lattice pixel (reaching the image's edges) and at the LUT's measurement
-pixel, at full white, red, green and blue, on a wall at distance D facing
-the projector, and writes DIR/uniformity.ti3 (formats.md, "Uniformity
+``measure uniformity --scene S --projector P --lattice 5x5 [--distance D |
+--wall-pose WALL.json [--projector-pose POSE.json]] (--instrument M --port P |
+--simulate) --session DIR`` shows a spot at each lattice pixel (reaching the
+image's edges) and at the LUT's measurement pixel, at full white, red, green
+and blue, on a wall at distance D facing the projector (or on a registered
+wall: the plane of WALL.json, its z axis the normal, met by each pixel's ray
+from the projector's pose: the scene's, or POSE.json such as the one
+``colorstation register`` wrote), and writes DIR/uniformity.ti3 (formats.md, "Uniformity
 measurement"). Each pixel is announced before it is measured so the operator
 can aim the instrument at it (Enter to go on, at a terminal). Every reading
 is journaled: the same command resumes after a crash, a timeout or Ctrl-C.
@@ -30,6 +33,12 @@ def add_parser(sub) -> None:
     p.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
     p.add_argument("--lattice", default="5x5", metavar="CxR", help="spots per row and column (default 5x5)")
     p.add_argument("--distance", type=float, default=None, metavar="D", help="wall distance, scene units (default 2)")
+    p.add_argument(
+        "--wall-pose", metavar="JSON", help="a registered wall: pose file, z axis = wall normal (instead of --distance)"
+    )
+    p.add_argument(
+        "--projector-pose", metavar="JSON", help="the projector's pose for --wall-pose (default: the scene's pose)"
+    )
     p.add_argument("--instrument", choices=list(MODELS), help=f"instrument (with --simulate: {SIMULATED_INSTRUMENT})")
     p.add_argument("--port", help="instrument port (not needed with --simulate)")
     p.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
@@ -74,9 +83,18 @@ def _projector(args):
 
 def session_parts(args):
     """(params, projector spec) of a uniformity session from the command's options (the app reuses it)."""
+    import numpy as np
+
     from colorstation.errors import MeasurementError
-    from colorstation.measure.uniformity_plan import DEFAULT_DISTANCE, lattice_pixels, parse_lattice, wall_geometry
+    from colorstation.measure.uniformity_plan import (
+        DEFAULT_DISTANCE,
+        lattice_pixels,
+        parse_lattice,
+        registered_wall_geometry,
+        wall_geometry,
+    )
     from colorstation.measure.uniformity_session import UniformityParams
+    from colorstation.poses import load_pose
 
     if not args.simulate and not (args.instrument and args.port):
         raise MeasurementError(
@@ -84,14 +102,33 @@ def session_parts(args):
         )
     if not args.scene:
         raise MeasurementError("no scene", key="--scene", expected="--scene TOML: the projector's lens and LUT")
+    wall_pose_file = getattr(args, "wall_pose", None)
+    projector_pose_file = getattr(args, "projector_pose", None)
+    if wall_pose_file and args.distance is not None:
+        raise MeasurementError(
+            "--distance and --wall-pose both given", key="--wall-pose", expected="one wall: --distance D or --wall-pose"
+        )
+    if projector_pose_file and not wall_pose_file:
+        raise MeasurementError(
+            "--projector-pose without --wall-pose", key="--projector-pose", expected="--wall-pose WALL.json with it"
+        )
     lattice = parse_lattice(args.lattice)
-    wall = DEFAULT_DISTANCE if args.distance is None else args.distance
     _, spec = _projector(args)
     p = None if spec.lut is None else spec.lut.measurement_pixel
     if p is None:
         p = ((spec.intrinsics.width - 1) / 2, (spec.intrinsics.height - 1) / 2)
     pixels = lattice_pixels(spec.intrinsics, lattice, p)
-    distance, cos = wall_geometry(spec.intrinsics, pixels, wall)
+    wall_pose = projector_pose = None
+    if wall_pose_file:
+        wall_pose = load_pose(wall_pose_file)
+        projector_pose = load_pose(projector_pose_file) if projector_pose_file else spec.pose
+        distance, cos = registered_wall_geometry(
+            spec.intrinsics, projector_pose, wall_pose, pixels, file=Path(wall_pose_file)
+        )
+        wall = distance[np.argmin(np.linalg.norm(pixels - np.asarray(p), axis=1))]
+    else:
+        wall = DEFAULT_DISTANCE if args.distance is None else args.distance
+        distance, cos = wall_geometry(spec.intrinsics, pixels, wall)
     params = UniformityParams(
         spec.name,
         args.instrument or SIMULATED_INSTRUMENT,
@@ -103,6 +140,8 @@ def session_parts(args):
         (float(p[0]), float(p[1])),
         str(Path(args.scene).resolve()),
         args.simulate,
+        None if wall_pose is None else wall_pose.to_dict(),
+        None if projector_pose is None else projector_pose.to_dict(),
     )
     return params, spec
 

@@ -47,6 +47,8 @@ class UniformityParams:
     """What a session measures; all of it must match to resume.
 
     pixels : ((u, v), …) the lattice and p; distance, cos_incidence : per pixel, from the wall.
+    wall : the default wall's distance (scene units), or with a registered wall the distance of p's spot.
+    wall_pose, projector_pose : a registered wall's pose and the projector's (pose-file dicts), else None.
     """
 
     projector: str
@@ -59,6 +61,8 @@ class UniformityParams:
     measurement_pixel: tuple[float, float] | None = None
     scene: str = ""
     simulate: bool = False
+    wall_pose: dict | None = None
+    projector_pose: dict | None = None
 
     def to_json(self) -> dict:
         def lists(v):
@@ -208,9 +212,14 @@ class UniformitySession:
             "INSTRUMENT_IDENTITY": first.identity or "unknown",
             "PROJECTOR": p.projector,
             "LATTICE": f"{p.lattice[0]}x{p.lattice[1]}",
-            "WALL_DISTANCE": f"{p.wall:g}",
             "SIMULATED": "YES" if p.simulate else "NO",
         }
+        if p.wall_pose is None:
+            keywords["WALL_DISTANCE"] = f"{p.wall:g}"
+        else:
+            for key, pose in (("WALL_POSE", p.wall_pose), ("PROJECTOR_POSE", p.projector_pose)):
+                numbers = [*np.ravel(pose["rotation"]), *pose["position"]]
+                keywords[key] = " ".join(f"{x:.9g}" for x in numbers)
         if p.measurement_pixel is not None:
             keywords["MEASUREMENT_PIXEL"] = " ".join(f"{x:g}" for x in p.measurement_pixel)
         if p.scene:
