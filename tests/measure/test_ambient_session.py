@@ -133,7 +133,7 @@ def test_a_station_under_a_re_read_room_solves_as_a_scene_with_that_room(scene, 
 
     from colorstation.station import Station
 
-    station = Station(scene)
+    station = Station(scene, lut_model="off")  # grid 3 would fit the LUT model (a minute); not what is tested
     name, variant = next(iter(station.scene.projectors)), next(iter(station.scene.variants))
     before = station.solve(name, variant, scale=0.2)
     E = 3.0 * station.scene.ambient.irradiance
@@ -141,9 +141,8 @@ def test_a_station_under_a_re_read_room_solves_as_a_scene_with_that_room(scene, 
     assert moved.caster is station.caster and moved.scene.white is station.scene.white
     after = moved.solve(name, variant, scale=0.2)
     # the same scene loaded with that room from the start
-    fresh = Station(replace(station.scene, ambient=replace(station.scene.ambient, irradiance=E))).solve(
-        name, variant, scale=0.2
-    )
+    relit = replace(station.scene, ambient=replace(station.scene.ambient, irradiance=E))
+    fresh = Station(relit, lut_model="off").solve(name, variant, scale=0.2)
     on = np.isfinite(after.delta_E)
     assert on.any()
     assert np.allclose(after.rgb[on], fresh.rgb[on], atol=1e-5)
