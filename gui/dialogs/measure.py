@@ -46,7 +46,9 @@ class MeasureSetup:
 
     ``grid`` or ``nodes`` (percent list) picks the grid; ``screen`` the patch screen
     (``None``: the last one). ``kind`` ``uniformity`` measures spots on a ``lattice``
-    on a wall at ``distance`` instead (``colorstation measure uniformity``).
+    on a wall at ``distance`` instead (``colorstation measure uniformity``), or on
+    the registered wall of pose file ``wall_pose`` seen from ``projector_pose``
+    (``None``: the scene's pose).
     """
 
     instrument: str
@@ -70,6 +72,8 @@ class MeasureSetup:
     kind: str = "lut"
     lattice: str = "5x5"
     distance: float | None = None
+    wall_pose: str | None = None
+    projector_pose: str | None = None
 
     @classmethod
     def from_args(cls, args) -> MeasureSetup:
@@ -223,6 +227,10 @@ class MeasureWindow(SessionDialog):
         self.kind.setCurrentIndex(list(KINDS).index(s.kind))
         self.lattice = QLineEdit(s.lattice)
         self.distance = QDoubleSpinBox(minimum=0.1, maximum=100.0, value=s.distance or 2.0, decimals=3)
+        self.wall_pose = QLineEdit(s.wall_pose or "")
+        self.wall_pose.setPlaceholderText("registered wall: pose JSON, z axis = normal (instead of the distance)")
+        self.wall_pose.textChanged.connect(lambda text: self.distance.setEnabled(not text.strip()))
+        self.distance.setEnabled(not s.wall_pose)
         form = QFormLayout()
         for label, widget in (
             ("Measure", self.kind),
@@ -233,6 +241,7 @@ class MeasureWindow(SessionDialog):
             ("Nodes", self.nodes),
             ("Uniformity lattice", self.lattice),
             ("Wall distance", self.distance),
+            ("Registered wall", self.wall_pose),
             ("Patch screen", self.screen),
             ("", self.simulate),
         ):
@@ -273,7 +282,8 @@ class MeasureWindow(SessionDialog):
             simulate=self.simulate.isChecked(),
             kind=self.kind.currentData(),
             lattice=self.lattice.text().strip(),
-            distance=self.distance.value(),
+            distance=None if self.wall_pose.text().strip() else self.distance.value(),
+            wall_pose=self.wall_pose.text().strip() or None,
         )
 
     def start(self) -> None:

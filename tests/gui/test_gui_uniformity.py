@@ -61,3 +61,30 @@ def test_dialog_runs_a_simulated_uniformity_session_and_shows_the_grid(qtbot, tm
     dialog = UniformityReportDialog(tmp_path / "session" / "uniformity.ti3")
     qtbot.addWidget(dialog)
     assert dialog.grid.rowCount() == 3 and "cells" in dialog.summary.text()
+
+
+def test_dialog_measures_on_a_registered_wall(qtbot, tmp_path, scene):
+    import json
+
+    import numpy as np
+    from scene_factory import default_pose
+
+    from colorstation.io.uniformity import load_uniformity
+
+    pose = default_pose()
+    wall = {"rotation": pose.rotation.tolist(), "position": (pose.position + 1.7 * pose.rotation[:, 2]).tolist()}
+    (tmp_path / "wall.json").write_text(json.dumps(wall))
+    setup = MeasureSetup(
+        "cs2000", str(tmp_path / "s"), simulate=True, scene=str(scene), kind="uniformity", lattice="2x2"
+    )
+    window = MeasureWindow(setup)
+    qtbot.addWidget(window)
+    window.wall_pose.setText(str(tmp_path / "wall.json"))
+    assert not window.distance.isEnabled()
+    window.start()
+    qtbot.waitUntil(
+        lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(), timeout=60000
+    )
+    assert window.result is not None, window.status.text()
+    m = load_uniformity(tmp_path / "s" / "uniformity.ti3")
+    assert np.allclose(m.distance * m.cos_incidence, 1.7)  # the wall faces the projector 1.7 units ahead
