@@ -400,7 +400,8 @@ class MainWindow(QMainWindow):
             self.statusBar().showMessage("open a scene first: its room light is re-read", 5000)
             return
         dialog = RoomLightDialog(self.model.scene, parent=self)
-        dialog.read.connect(self.room.apply)
+        source = self.model.scene.source
+        dialog.read.connect(lambda result, tile, threshold: self.room.apply(result, tile, threshold, source))
         dialog.show()
 
     def _tracked_target(self, name: str):

@@ -242,10 +242,18 @@ class RoomLight:
         self.latest, self.drift = None, None
         self.banner.hide()
 
-    def apply(self, result, reflectance, threshold: float = DRIFT_THRESHOLD) -> None:
-        """Solve under a new reading; raise the banner when it drifted past ``threshold`` from the reference."""
+    def apply(self, result, reflectance, threshold: float = DRIFT_THRESHOLD, scene_source=None) -> None:
+        """Solve under a new reading; raise the banner when it drifted past ``threshold`` from the reference.
+
+        ``scene_source``: the scene the reading was taken for; a reading for another scene (one opened
+        while it was read) is not applied."""
         from colorstation.measure.ambient import room_drift
 
+        if self.reference_station is None or (
+            scene_source is not None and self.reference_station.scene.source != scene_source
+        ):
+            self.notify(f"the room light was read for another scene; it stays in {result.path.parent}")
+            return
         scene = self.reference_station.scene
         self.latest = (result, np.asarray(reflectance), float(threshold))
         self.drift = room_drift(

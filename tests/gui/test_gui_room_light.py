@@ -79,6 +79,10 @@ def test_re_read_room_solves_under_it_and_the_banner_follows_the_drift(qtbot, sc
     result, reflectance, _ = same
     room.apply(result, reflectance, 50.0)
     assert banner.isHidden() and room.drift.delta_E > 1
+    # a reading taken for another scene (opened while it was read) is not applied
+    before = model.station
+    room.apply(*brighter, scene_source=scene.source.parent / "other.toml")
+    assert model.station is before and "another scene" in notes[-1]
 
 
 def test_set_room_refuses_another_scene(scene, tmp_path):
