@@ -91,11 +91,14 @@ def plan_poses(
     settings: SearchSettings = SearchSettings(),
     start: dict | None = None,
     progress: Callable[[str], None] | None = None,
+    cancelled: Callable[[], bool] = lambda: False,
 ) -> list[PoseScore]:
     """Every evaluated pose (set), best first (:func:`rank_key`); the first is the answer.
 
     ``start`` ({name: (3,)}) is evaluated too where allowed (the scene's
     current poses: the answer is never worse than where the projectors are).
+    ``cancelled`` is asked between poses: once it returns True the search
+    stops and returns what it has scored (at least one pose).
 
     Raises
     ------
@@ -117,21 +120,35 @@ def plan_poses(
             key="position_min/position_max",
             expected="a box not covered by [[avoid]] boxes and farther than min_distance from the object",
         )
-    results: list[tuple[np.ndarray, PoseScore]] = [(x, scorer.score(x.reshape(-1, 3))) for x in x0]
+    results = _evaluate(scorer, x0, cancelled, at_least=1)
     _say(progress, f"{len(results)} Latin hypercube poses, best {max(results, key=lambda r: key(r[1]))[1].score:.3f}")
     step = settings.step * (space.hi - space.lo)
     best = max(key(r[1]) for r in results)
     for round_ in range(settings.rounds):
+        if cancelled():
+            break
         results.sort(key=lambda r: key(r[1]), reverse=True)
         parents = np.array([r[0] for r in results[: settings.elite]])
         children = _children(space, parents, step, settings.population, rng)
-        results += [(x, scorer.score(x.reshape(-1, 3))) for x in children]
+        results += _evaluate(scorer, children, cancelled)
         now = max(key(r[1]) for r in results)
         if now <= best:
             step = step * settings.shrink
         best = max(best, now)
         _say(progress, f"round {round_ + 1}/{settings.rounds}: best {best[1]:.3f}")
+    if cancelled():  # no verification either: the caller is leaving
+        return [r[1] for r in sorted(results, key=lambda r: key(r[1]), reverse=True)]
     return _verify(scorer, results, settings, key)
+
+
+def _evaluate(scorer: PoseScorer, xs: np.ndarray, cancelled, at_least: int = 0) -> list[tuple[np.ndarray, PoseScore]]:
+    """(position, score) of each of ``xs`` (m, 3·n) until ``cancelled`` (after ``at_least``)."""
+    out = []
+    for x in xs:
+        if len(out) >= at_least and cancelled():
+            break
+        out.append((x, scorer.score(x.reshape(-1, 3))))
+    return out
 
 
 def _children(space: _Space, parents: np.ndarray, step: np.ndarray, count: int, rng) -> np.ndarray:

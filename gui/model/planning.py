@@ -97,7 +97,7 @@ def suggest_poses(
 ) -> Suggestion:
     """Search ``region`` for ``scorer``'s single projector and score the slice at ``height``."""
     (name,) = scorer.names
-    results = plan_poses(scorer, region, settings, start=start, progress=progress)
+    results = plan_poses(scorer, region, settings, start=start, progress=progress, cancelled=cancelled)
     top = _distinct(results, rank_key(region), min_gap=0.05 * float(np.linalg.norm(region.size)))
     if progress is not None:
         progress("scoring the heat map slice")

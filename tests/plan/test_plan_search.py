@@ -47,3 +47,11 @@ def test_no_allowed_position_is_an_error(scorer):
     with pytest.raises(ColorstationError, match="no allowed projector position") as info:
         plan_poses(scorer, region, SearchSettings(initial=4, rounds=0))
     assert info.value.file == "region.toml"
+
+
+def test_a_cancelled_search_returns_what_it_scored(scorer):
+    before = scorer.evaluations
+    stop = lambda: scorer.evaluations - before >= 3  # noqa: E731
+    results = plan_poses(scorer, Region(LO, HI, np.zeros(3)), SearchSettings(initial=10, rounds=3), cancelled=stop)
+    assert len(results) == 3 and scorer.evaluations - before == 3
+    assert [r.score for r in results] == sorted((r.score for r in results), reverse=True)
