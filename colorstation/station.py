@@ -15,10 +15,15 @@ from colorstation.errors import SceneError
 from colorstation.geometry.raycast import make_caster
 from colorstation.poses import Pose
 from colorstation.scene import Scene, load_scene
-from colorstation.solve.frame import ProjectorFrame, SolveOptions, solve_frame
+from colorstation.solve.frame import ProjectorFrame, SolveOptions, auto_offset, solve_frame
 from colorstation.solve.luts import ProjectorLUTs
+from colorstation.solve.offset import AUTO
 from colorstation.solve.pixels import PixelGeometry, cast_pixels, scaled_intrinsics
 from colorstation.stray.compensation import StrayLight
+
+OFFSET_PASSES = 3
+OFFSET_TOLERANCE = 0.05
+"""ΔL*: A_g "auto" is final once a re-estimate moves it less than this."""
 
 
 class Station:
@@ -106,6 +111,10 @@ class Station:
         luts = self.luts(name)
         if geometry is None:
             geometry = self.geometry(name, pose, scale)
+        if options.lightness_offset == AUTO:
+            options = replace(
+                options, lightness_offset=self.lightness_offset([name], variant, options, {}, {name: geometry})
+            )
         extra, timings = None, {}
         if self.stray.active:
             field = self.stray.converge([name], variant, options, {name: geometry.pose or pose})
@@ -115,4 +124,39 @@ class Station:
         frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra)
         frame.timings_ms.update(timings)
         frame.warnings = tuple(self.scene.warnings) + tuple(luts.spec.lut.warnings)
+        frame.lightness_offset = options.lightness_offset
         return frame
+
+    def lightness_offset(
+        self, names, variant: str, options: SolveOptions, poses: dict, geometries: dict | None = None
+    ) -> float:
+        """A_g "auto" of ``names`` solved together: the largest any of their pixels needs (Siegl eq. 7–8).
+
+        A numeric ``options.lightness_offset`` is returned as it is. The floor
+        each pixel must clear includes the stray light, and interreflection
+        grows with A_g, so the offset is re-estimated with the stray light of
+        the last one (:data:`OFFSET_PASSES` times at most, until it moves
+        less than :data:`OFFSET_TOLERANCE` ΔL*).
+        """
+        if options.lightness_offset != AUTO:
+            return float(options.lightness_offset)
+        geometries = dict(geometries or {})
+        for name in names:
+            if name not in geometries:
+                geometries[name] = self.geometry(name, poses.get(name))
+        offset = 0.0
+        for _ in range(OFFSET_PASSES):
+            trial = replace(options, lightness_offset=offset)
+            need = 0.0
+            for name in names:
+                geometry = geometries[name]
+                extra = None
+                if self.stray.active:
+                    field = self.stray.converge([name], variant, trial, {name: geometry.pose or poses.get(name)})
+                    extra = self.stray.extra_XYZ(name, geometry, field)
+                need = max(need, auto_offset(self.luts(name), geometry, variant, trial, extra))
+            converged = abs(need - offset) < OFFSET_TOLERANCE or self.scene.interreflection.bounces == 0
+            offset = need
+            if converged:
+                break
+        return offset

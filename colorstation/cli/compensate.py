@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 
 from colorstation.vocabulary import BACKENDS, DELTA_E, OUT_OF_GAMUT, SOLVE_METHODS
 
@@ -18,6 +19,16 @@ TIMED_STAGES = (
     "interreflection",
     "stray_pixels",
 )
+
+
+def lightness_offset_arg(text: str) -> float | str:
+    """``--lightness-offset``: a number or "auto"."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number (ΔL*) or "auto", got {text!r}') from None
 
 
 def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +46,13 @@ def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
         help="lut: spectral 3D LUT (default); matrix: eq. 11-13 baseline; none: uncompensated",
     )
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
-    parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
+    parser.add_argument(
+        "--lightness-offset",
+        type=lightness_offset_arg,
+        default=0.0,
+        metavar="A_g",
+        help='eq. 6 offset in ΔL*, or "auto": the smallest that needs no negative light (Siegl eq. 7-8)',
+    )
     parser.add_argument(
         "--metric",
         choices=(*DELTA_E.names, *DELTA_E.aliases),
@@ -91,6 +108,9 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
     scene.desired_XYZ(variant)
     for name in names:
         station.luts(name)
+    auto = options.lightness_offset == "auto"
+    # one A_g for every projector: the pixels that need the most set it for all (Siegl eq. 7)
+    options = replace(options, lightness_offset=station.lightness_offset(names, variant, options, poses))
     load_ms = (time.perf_counter() - t0) * 1e3
     frames = solve_projectors(station, names, variant, options, poses)
     stats = {
@@ -100,7 +120,7 @@ def run_compensation(station, variant, projectors, poses, options, out_dir, quie
         "out_of_gamut": options.out_of_gamut,
         "metric": options.metric,
         "design": scene.white.description,
-        "lightness": {"S_g": options.lightness_scale, "A_g": options.lightness_offset},
+        "lightness": {"S_g": options.lightness_scale, "A_g": options.lightness_offset, "A_g_auto": auto},
         "prepare_ms": load_ms,
         "projectors": {},
     }

@@ -8,11 +8,12 @@ through LUT_k (eq. 7–10) → drive value, or an out-of-gamut fallback.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation.errors import ColorstationError
 from colorstation.fallback.dispatch import PixelContext, apply_fallback
 from colorstation.invert import Backend, forward, get_backend, invert
 from colorstation.lut.baselines import matrix_solve
@@ -21,6 +22,7 @@ from colorstation.lut.uniformity import falloff_XYZ
 from colorstation.solve.kernels import predict_on_object, scatter_group, transported_targets_kernel
 from colorstation.solve.lightness import desired_per_material
 from colorstation.solve.luts import ProjectorLUTs
+from colorstation.solve.offset import AUTO, frame_offset
 from colorstation.solve.pixels import PixelGeometry
 from colorstation.vocabulary import BACKENDS, DELTA_E, OUT_OF_GAMUT, SOLVE_METHODS
 
@@ -37,7 +39,8 @@ class SolveOptions:
 
     method : lut (the paper's method, spectral) | matrix (eq. 11–13) | none
     out_of_gamut : black | clip | nearest
-    lightness_scale, lightness_offset : S_g and A_g of eq. 6
+    lightness_scale, lightness_offset : S_g and A_g of eq. 6; A_g "auto" is the smallest
+        offset that needs no negative light (Siegl eq. 7–8, colorstation.solve.offset)
     metric : ΔE formula for the fallback and the reported ΔE ("CIE 1976" or "CIE 2000")
     backend : inversion backend (numba, opencl, numpy)
     """
@@ -45,7 +48,7 @@ class SolveOptions:
     method: str = "lut"
     out_of_gamut: str = "black"
     lightness_scale: float = 1.0
-    lightness_offset: float = 0.0
+    lightness_offset: float | str = 0.0
     metric: str = "CIE 1976"
     backend: str = "numba"
 
@@ -55,11 +58,26 @@ class SolveOptions:
         object.__setattr__(self, "out_of_gamut", OUT_OF_GAMUT.validate(self.out_of_gamut))
         object.__setattr__(self, "metric", DELTA_E.validate(self.metric))
         object.__setattr__(self, "backend", BACKENDS.validate(self.backend))
+        object.__setattr__(self, "lightness_offset", _offset(self.lightness_offset))
 
     @property
     def kernels(self) -> Backend:
         """The :class:`colorstation.invert.Backend` of ``backend``, resolved once per name."""
         return get_backend(self.backend)
+
+
+def _offset(value) -> float | str:
+    """A_g as a number of ΔL*, or "auto"."""
+    if isinstance(value, str):
+        if value.strip().lower() == AUTO:
+            return AUTO
+        try:
+            return float(value)
+        except ValueError:
+            raise ColorstationError(
+                f"bad lightness offset {value!r}", key="lightness_offset", expected='a ΔL* number or "auto"'
+            ) from None
+    return float(value)
 
 
 @dataclass
@@ -82,6 +100,7 @@ class ProjectorFrame:
     achieved_Lab: np.ndarray
     timings_ms: dict = field(default_factory=dict)
     warnings: tuple = ()
+    lightness_offset: float = 0.0
 
     def stats(self) -> dict:
         counts = {
@@ -104,6 +123,7 @@ class ProjectorFrame:
             "delta_E": _describe(self.delta_E[self.mask != MASK_OFF]),
             "timings_ms": dict(self.timings_ms),
             "warnings": list(self.warnings),
+            "lightness_offset": float(self.lightness_offset),
         }
 
 
@@ -178,6 +198,13 @@ def _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, metric) -> N
     de[idx[rows]] = delta_E(achieved, np.broadcast_to(Lab_k, achieved.shape), metric)
 
 
+def auto_offset(luts, geometry, variant: str, options: SolveOptions, extra_XYZ=None) -> float:
+    """The smallest A_g (ΔL*) with which no hit of ``geometry`` needs negative light (eq. 7–8)."""
+    base = replace(options, lightness_offset=0.0)
+    desired = desired_per_material(luts.scene, variant, base, luts.material_areas)
+    return frame_offset(luts, geometry, desired, extra_XYZ if options.method != "none" else None)
+
+
 def solve_frame(
     luts: ProjectorLUTs,
     geometry: PixelGeometry,
@@ -190,7 +217,12 @@ def solve_frame(
     extra_XYZ : (n, 3) cd/m², optional: light on each hit of ``geometry`` that
         is neither this projector's nor the room's (interreflection, other
         projectors' black; colorstation.stray), added to XYZ_amb of eq. 15.
+
+    A_g "auto" is resolved on this frame's own pixels; callers that solve
+    several projectors resolve it once for all (Station.lightness_offset).
     """
+    if options.lightness_offset == AUTO:
+        options = replace(options, lightness_offset=auto_offset(luts, geometry, variant, options, extra_XYZ))
     t0 = time.perf_counter()
     scene = luts.scene
     XYZ_n = scene.white.XYZ_n
@@ -271,4 +303,5 @@ def solve_frame(
         lab_des.reshape(h, w, 3),
         lab_ach.reshape(h, w, 3),
         timings,
+        lightness_offset=float(options.lightness_offset),
     )

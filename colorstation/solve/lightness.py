@@ -47,6 +47,8 @@ def desired_per_material(scene, variant: str, options, areas: np.ndarray | None 
     ``options`` carries S_g (``lightness_scale``) and A_g (``lightness_offset``);
     ``areas`` as for :func:`mean_lightness`.
     """
+    if isinstance(options.lightness_offset, str):  # "auto" depends on the pixels: resolved by the solve
+        raise ValueError('A_g "auto" must be resolved first (colorstation.solve.offset, Station.lightness_offset)')
     indices = {scene.material_names.index(m): xyz for m, xyz in scene.desired_XYZ(variant).items()}
     if options.lightness_scale == 1 and options.lightness_offset == 0:
         return indices
