@@ -16,6 +16,7 @@ import os
 import sys
 import traceback
 
+from colorstation.cli.compensate import lightness_offset_arg
 from colorstation.errors import ColorstationError
 from colorstation.vocabulary import OUT_OF_GAMUT
 
@@ -38,7 +39,13 @@ def add_arguments(parser, scene_required: bool = True) -> None:
         help="what out-of-gamut pixels get (default black, the paper's first option)",
     )
     parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 S_g (default 1)")
-    parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 A_g (default 0)")
+    parser.add_argument(
+        "--lightness-offset",
+        type=lightness_offset_arg,
+        default=0.0,
+        metavar="A_g",
+        help='eq. 6 A_g (default 0), or "auto": the smallest that needs no negative light',
+    )
     parser.add_argument("--view", choices=VIEWS, default="appearance", help="what the 2D view shows")
     parser.add_argument("--no-overlay", action="store_true", help="do not mark out-of-gamut areas")
     parser.add_argument("--preview-scale", type=float, metavar="S", help="overlay resolution (0.2 … 0.5)")

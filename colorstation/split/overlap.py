@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -128,6 +128,9 @@ def solve_overlapping(
 
     luts = [station.luts(name) for name in names]
     geo = [geometries.get(name) or station.geometry(name, poses.get(name), scale) for name in names]
+    # A_g "auto": one offset for both images (Siegl eq. 7), before the split aims at it
+    offset = station.lightness_offset(names, variant, options, poses, dict(zip(names, geo)))
+    options = replace(options, lightness_offset=offset)
     solo = [station.solve(name, variant, options, geometry=geo[i]) for i, name in enumerate(names)]
     check()
     t0 = time.perf_counter()
@@ -187,6 +190,8 @@ def solve_side_by_side(
     names, poses = list(names), poses or {}
     luts = [station.luts(name) for name in names]
     geo = [station.geometry(name, poses.get(name), scale) for name in names]
+    offset = station.lightness_offset(names, variant, options, poses, dict(zip(names, geo)))
+    options = replace(options, lightness_offset=offset)
     frames = [station.solve(name, variant, options, geometry=geo[i]) for i, name in enumerate(names)]
     intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
     partner = [partner_rows(geo[0], geo[1], intr[1]), partner_rows(geo[1], geo[0], intr[0])]

@@ -58,6 +58,11 @@ class ReviewPanel(QWidget):
             )
         self.S_g = _spin(0.2, 2.0, 0.05, 2, "S_g, eq. 6: scales lightness contrast about the mean L*")
         self.A_g = _spin(-50.0, 50.0, 1.0, 1, "A_g, eq. 6: shifts all lightness (ΔL*)")
+        self.A_g_auto = QCheckBox("auto")
+        self.A_g_auto.setToolTip(
+            "A_g chosen by the solve: the smallest lift with which no pixel needs negative light "
+            "(its black, the room and the stray light exceed no colour; Siegl eq. 7–8)"
+        )
         reset = QPushButton("Reset")
         reset.setToolTip("S_g = 1, A_g = 0: the variant's own lightness")
         self.split = QCheckBox("Split colour where projectors overlap")
@@ -79,6 +84,7 @@ class ReviewPanel(QWidget):
         light = QHBoxLayout()
         light.addWidget(self.S_g)
         light.addWidget(self.A_g)
+        light.addWidget(self.A_g_auto)
         light.addWidget(reset)
         form.addRow("Lightness S_g, A_g", light)
         form.addRow(self.split)
@@ -98,6 +104,7 @@ class ReviewPanel(QWidget):
         self.out_of_gamut.currentIndexChanged.connect(lambda i: self._apply(out_of_gamut=self.out_of_gamut.itemData(i)))
         self.S_g.valueChanged.connect(lambda v: self._apply(lightness_scale=v))
         self.A_g.valueChanged.connect(lambda v: self._apply(lightness_offset=v))
+        self.A_g_auto.toggled.connect(lambda on: self._apply(lightness_offset="auto" if on else self.A_g.value()))
         reset.clicked.connect(lambda: self._apply(lightness_scale=1.0, lightness_offset=0.0))
         self.split.toggled.connect(model.set_split)
         self.mode.currentIndexChanged.connect(lambda i: display.set_mode(self.mode.itemData(i)))
@@ -108,6 +115,7 @@ class ReviewPanel(QWidget):
         model.events.station.connect(self._on_station)
         model.events.variant.connect(self._on_variant)
         model.events.options.connect(self._on_options)
+        model.events.frame.connect(self._on_frame)
         model.events.preview_scale.connect(self._on_preview_scale)
         model.events.split.connect(lambda _: self._on_split())
         display.events.mode.connect(self._on_display)
@@ -153,13 +161,28 @@ class ReviewPanel(QWidget):
         self.variant.blockSignals(False)
 
     def _on_options(self, options) -> None:
-        for box, value in ((self.S_g, options.lightness_scale), (self.A_g, options.lightness_offset)):
+        auto = options.lightness_offset == "auto"
+        boxes = [(self.S_g, options.lightness_scale)] + ([] if auto else [(self.A_g, options.lightness_offset)])
+        for box, value in boxes:
             box.blockSignals(True)
             box.setValue(value)
             box.blockSignals(False)
+        self.A_g.setEnabled(not auto)
+        self.A_g_auto.blockSignals(True)
+        self.A_g_auto.setChecked(auto)
+        self.A_g_auto.blockSignals(False)
         self.out_of_gamut.blockSignals(True)
         self.out_of_gamut.setCurrentIndex(self.out_of_gamut.findData(options.out_of_gamut))
         self.out_of_gamut.blockSignals(False)
+
+    def _on_frame(self, projector: str, kind: str) -> None:
+        """With A_g "auto", the spin box shows the offset the frame on screen was solved with."""
+        state = self.model.projectors.get(projector)
+        shown = state.display_frame() if state is not None else None
+        if self.A_g_auto.isChecked() and shown is not None:
+            self.A_g.blockSignals(True)
+            self.A_g.setValue(float(shown.frame.lightness_offset))
+            self.A_g.blockSignals(False)
 
     def _on_preview_scale(self, scale: float) -> None:
         self.preview_scale.blockSignals(True)

@@ -9,7 +9,7 @@ import pytest
 from PyQt6.QtCore import QPoint, QPointF, Qt
 from PyQt6.QtGui import QColor
 from PyQt6.QtTest import QTest
-from test_gui_models import VARIANTS, FakeStation, fake_split
+from test_gui_models import AUTO_OFFSET, VARIANTS, FakeStation, fake_split
 
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose, look_at
@@ -76,6 +76,17 @@ def test_review_controls_change_the_model_and_the_frames(qtbot, window):
     assert (w.review.S_g.value(), w.review.A_g.value()) == (1.0, 0.0)
     w.review.step_variant(+1)
     assert w.model.variant == "sand"
+
+
+def test_lightness_offset_auto_is_chosen_by_the_solve_and_shown(qtbot, window):
+    w = window
+    w.review.A_g_auto.setChecked(True)
+    assert w.model.options.lightness_offset == "auto"
+    assert not w.review.A_g.isEnabled()
+    qtbot.waitUntil(lambda: w.model.projectors["left"].display_frame().job.options == w.model.options, timeout=3000)
+    qtbot.waitUntil(lambda: w.review.A_g.value() == AUTO_OFFSET, timeout=3000)
+    w.review.A_g_auto.setChecked(False)
+    assert w.model.options.lightness_offset == AUTO_OFFSET and w.review.A_g.isEnabled()
 
 
 def _pixels(image) -> np.ndarray:

@@ -71,6 +71,10 @@ def fake_scene(tracked: bool = True):
     )
 
 
+AUTO_OFFSET = 3.0
+"""The A_g a FakeStation resolves "auto" to."""
+
+
 class FakeStation:
     """Engine Station look-alike; ``delay`` s per solve; records what it solved."""
 
@@ -126,7 +130,8 @@ class FakeStation:
         desired = np.full((n, 3), np.nan, np.float32)
         pose_x = geometry.point[:, 0].mean() if len(geometry.index) else 0.0
         bad = geometry.point[:, 0] < pose_x - 0.15
-        lab = np.array(VARIANTS[variant]) + [options.lightness_offset, 0, 0]
+        offset = AUTO_OFFSET if options.lightness_offset == "auto" else options.lightness_offset
+        lab = np.array(VARIANTS[variant]) + [offset, 0, 0]
         idx = geometry.index
         desired[idx] = lab
         achieved = desired.copy()
@@ -146,6 +151,7 @@ class FakeStation:
             desired.reshape(h, w, 3),
             achieved.reshape(h, w, 3),
             {"solve_total": 1.0},
+            lightness_offset=offset,
         )
 
 
