@@ -66,7 +66,7 @@ def fake_scene(tracked: bool = True):
         variants={v: {} for v in VARIANTS},
         mesh=SimpleNamespace(vertices=vertices, faces=faces),
         material_names=("clay",),
-        ambient=SimpleNamespace(up=np.array([0.0, 0.0, 1.0])),
+        ambient=SimpleNamespace(up=np.array([0.0, 0.0, 1.0]), irradiance=np.zeros(81)),
         white=SimpleNamespace(XYZ_n=XYZ_D50),
     )
 
