@@ -91,3 +91,32 @@ def test_set_room_refuses_another_scene(scene, tmp_path):
     other = load_scene(build_scene(tmp_path / "other", grid=3))
     with pytest.raises(ColorstationError, match="another scene"):
         model.set_room(ReLitStation(other))
+
+
+def test_window_re_solves_under_a_brighter_room_and_raises_the_banner(qtbot, scene, tmp_path):
+    from colorstation.station import Station
+    from gui.app import MainWindow
+
+    # the real engine (grid 3 would fit the LUT model on load: a minute, not what is tested)
+    w = MainWindow(station_factory=lambda path: Station(path, lut_model="off"))
+    qtbot.addWidget(w)
+    w.open_scene(str(scene.source))
+    name = next(iter(scene.projectors))
+
+    def full():
+        state = w.model.projectors.get(name)
+        solved = None if state is None else state.frames.get("full")
+        return solved if solved is not None and solved.job.station is w.model.station else None
+
+    qtbot.waitUntil(lambda: full() is not None, timeout=120000)
+    before = full().frame
+    w.room.apply(*read(qtbot, scene, tmp_path / "bright", 1000.0))
+    assert not w.room_banner.isHidden() and "ΔE*ab" in w.room_banner.text.text()
+    qtbot.waitUntil(lambda: full() is not None, timeout=120000)
+    after = full().frame
+    on = np.isfinite(before.delta_E) & np.isfinite(after.delta_E)
+    assert np.nanmean(after.rgb[on]) < np.nanmean(before.rgb[on])
+    # ten times the room light: more than the desired colours reflect, so the projector cannot take it
+    # away; the prediction and the ΔE heat map show it
+    assert np.nanmean(before.delta_E[on]) < 0.5 and np.nanmean(after.delta_E[on]) > 5
+    w.shutdown()
