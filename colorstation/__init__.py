@@ -19,12 +19,6 @@ light, so the command line answers at once)::
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("colorstation")
-except PackageNotFoundError:  # run from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
 
 _API = {
     "ColorstationError": "colorstation.errors",
@@ -61,7 +55,20 @@ _API = {
 __all__ = ["__version__", *_API]
 
 
+def _version() -> str:
+    # importlib.metadata costs ~0.5 s of start-up, so the version is looked up when asked for
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("colorstation")
+    except PackageNotFoundError:  # run from a source tree that is not installed
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     if name in _API:
         value = getattr(importlib.import_module(_API[name]), name)
         globals()[name] = value

@@ -117,18 +117,12 @@ def register(subparsers) -> None:
 
 
 def add_measure_arguments(parser) -> None:
-    from colorstation.instruments.models import MODELS
+    """``measure-gui``: the session options of ``measure lut`` (declared once there), the screen and the start."""
+    from colorstation.cli.measure import add_grid_arguments, add_session_arguments
 
-    grid = parser.add_mutually_exclusive_group(required=True)
-    grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
-    grid.add_argument("--nodes", metavar="LIST", help="node drive values in percent, e.g. 0,5,18,50,100")
-    parser.add_argument("--instrument", required=True, choices=list(MODELS))
-    parser.add_argument("--port", help="instrument port (not needed with --simulate)")
-    parser.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
+    add_session_arguments(parser, instrument_required=True)
+    add_grid_arguments(parser)
     parser.add_argument("--screen", type=int, metavar="N", help="screen index for the patches (default: the last)")
-    parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
-    parser.add_argument("--scene", metavar="TOML", help="scene file (projector, measurement pixel and surface)")
-    parser.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
     parser.add_argument("--settle", type=float, default=0.0, metavar="S", help="wait after showing a patch")
     parser.add_argument("--start", action="store_true", help="start measuring at once")
 

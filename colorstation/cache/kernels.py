@@ -59,12 +59,16 @@ def announce_compilation(stream=None) -> None:
     event.register("numba:compile", _Notice())
 
     def summary() -> None:
-        if _state["count"]:
+        if not _state["count"]:
+            return
+        try:
             print(
                 f"colorstation: kernels compiled in {_state['seconds']:.0f} s and cached; the next run loads them",
                 file=out,
                 flush=True,
             )
+        except (ValueError, OSError):  # the stream is closed (a test runner's capture, a closed pipe)
+            pass
 
     atexit.register(summary)
 

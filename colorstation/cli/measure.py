@@ -33,23 +33,8 @@ def register(subparsers) -> None:
     sub.required = True
 
     lut = sub.add_parser("lut", help="measure (or resume measuring) a spectral 3D LUT")
-    lut.add_argument("--scene", metavar="TOML", help="scene file (projector resolution, measurement surface)")
-    lut.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
-    grid = lut.add_mutually_exclusive_group(required=True)
-    grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
-    grid.add_argument("--nodes", metavar="LIST", help="node drive values in percent, e.g. 0,2,5,10,18,30,50,75,100")
-    grid.add_argument(
-        "--plan",
-        choices=("sparse",),
-        help="sparse: the grid, ramp mid-steps and mixed colours that constrain the LUT model best (with --budget)",
-    )
-    lut.add_argument("--budget", type=int, metavar="N", help="readings of a --plan sparse session (e.g. 150)")
-    lut.add_argument(
-        "--instrument", choices=list(MODELS), help=f"instrument model (with --simulate: default {SIMULATED_DEFAULT})"
-    )
-    lut.add_argument("--port", help="instrument port (not needed with --simulate)")
-    lut.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
-    lut.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
+    add_session_arguments(lut)
+    add_grid_arguments(lut, plans=True)
     lut.add_argument(
         "--patch-seconds", type=float, default=0.0, metavar="S", help="with --simulate: seconds per simulated reading"
     )
@@ -74,6 +59,64 @@ def register(subparsers) -> None:
     imp.add_argument("source", help="file to import")
     imp.add_argument("--out", required=True, help=".ti3 for a LUT measurement, a directory for spectra")
     imp.set_defaults(func=_import)
+
+
+def add_session_arguments(
+    parser, *, scene_required: bool = False, instrument_required: bool = False, simulated: str = SIMULATED_DEFAULT
+) -> None:
+    """The options of every measuring session (``measure lut``, ``measure uniformity``, ``measure-gui``).
+
+    ``simulated`` is the instrument model ``--simulate`` measures with when ``--instrument`` names none.
+    """
+    parser.add_argument(
+        "--scene",
+        required=scene_required,
+        metavar="TOML",
+        help="scene file (the projector's lens, measurement surface)",
+    )
+    parser.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
+    parser.add_argument(
+        "--instrument",
+        required=instrument_required,
+        choices=list(MODELS),
+        help="instrument model" + ("" if instrument_required else f" (with --simulate: default {simulated})"),
+    )
+    parser.add_argument("--port", help="instrument port (not needed with --simulate)")
+    parser.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
+    parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
+
+
+def add_grid_arguments(parser, *, plans: bool = False) -> None:
+    """The LUT's nodes: ``--grid N`` or ``--nodes LIST`` (and, with ``plans``, ``--plan sparse --budget N``)."""
+    grid = parser.add_mutually_exclusive_group(required=True)
+    grid.add_argument("--grid", type=int, metavar="N", help="N evenly spaced nodes per channel")
+    grid.add_argument("--nodes", metavar="LIST", help="node drive values in percent, e.g. 0,2,5,10,18,30,50,75,100")
+    if plans:
+        grid.add_argument(
+            "--plan",
+            choices=("sparse",),
+            help="sparse: the grid, ramp mid-steps and mixed colours that constrain the LUT model best (with --budget)",
+        )
+        parser.add_argument("--budget", type=int, metavar="N", help="readings of a --plan sparse session (e.g. 150)")
+
+
+def scene_projector(scene, name: str | None, file):
+    """The projector spec of ``--projector name`` (default: the scene's only one); a MeasurementError otherwise."""
+    from colorstation.errors import MeasurementError
+
+    if name is None and len(scene.projectors) != 1:
+        raise MeasurementError(
+            "the scene has several projectors",
+            file=file,
+            key="--projector",
+            expected="--projector " + "|".join(scene.projectors),
+        )
+    name = name or next(iter(scene.projectors))
+    if name not in scene.projectors:
+        raise MeasurementError(
+            f"no projector {name!r}", file=file, key="--projector", expected="one of " + ", ".join(scene.projectors)
+        )
+    return scene.projectors[name]
 
 
 def _duration(seconds: float) -> str:
@@ -118,22 +161,8 @@ def _scene_context(args):
 
         scene = load_scene(args.scene, require_measurements=False)
         scene_path = str(Path(args.scene).resolve())
-        if args.projector is None and len(scene.projectors) != 1:
-            raise MeasurementError(
-                "the scene has several projectors",
-                file=args.scene,
-                key="--projector",
-                expected="--projector " + "|".join(scene.projectors),
-            )
-        name = args.projector or next(iter(scene.projectors))
-        if name not in scene.projectors:
-            raise MeasurementError(
-                f"no projector {name!r}",
-                file=args.scene,
-                key="--projector",
-                expected="one of " + ", ".join(scene.projectors),
-            )
-        spec = scene.projectors[name]
+        spec = scene_projector(scene, args.projector, args.scene)
+        name = spec.name
         pixel = (spec.intrinsics.width // 2, spec.intrinsics.height // 2)
         if spec.measurement_surface is not None:
             s = spec.measurement_surface

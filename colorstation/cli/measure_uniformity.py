@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
-from colorstation.instruments.models import MODELS
+from colorstation.cli.measure import add_session_arguments
 
 SIMULATED_INSTRUMENT = "cs2000"
 """The instrument simulated when --simulate is given without --instrument."""
@@ -29,8 +29,7 @@ SIMULATED_INSTRUMENT = "cs2000"
 
 def add_parser(sub) -> None:
     p = sub.add_parser("uniformity", help="measure (or resume measuring) spots across the image", description=__doc__)
-    p.add_argument("--scene", required=True, metavar="TOML", help="scene file (the projector's lens and LUT)")
-    p.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
+    add_session_arguments(p, scene_required=True, simulated=SIMULATED_INSTRUMENT)
     p.add_argument("--lattice", default="5x5", metavar="CxR", help="spots per row and column (default 5x5)")
     p.add_argument("--distance", type=float, default=None, metavar="D", help="wall distance, scene units (default 2)")
     p.add_argument(
@@ -39,10 +38,6 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--projector-pose", metavar="JSON", help="the projector's pose for --wall-pose (default: the scene's pose)"
     )
-    p.add_argument("--instrument", choices=list(MODELS), help=f"instrument (with --simulate: {SIMULATED_INSTRUMENT})")
-    p.add_argument("--port", help="instrument port (not needed with --simulate)")
-    p.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
-    p.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
     add_connection_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
@@ -59,26 +54,11 @@ def add_parser(sub) -> None:
 
 
 def _projector(args):
-    from colorstation.errors import MeasurementError
+    from colorstation.cli.measure import scene_projector
     from colorstation.scene import load_scene
 
     scene = load_scene(args.scene, require_measurements=False)
-    if args.projector is None and len(scene.projectors) != 1:
-        raise MeasurementError(
-            "the scene has several projectors",
-            file=args.scene,
-            key="--projector",
-            expected="--projector " + "|".join(scene.projectors),
-        )
-    name = args.projector or next(iter(scene.projectors))
-    if name not in scene.projectors:
-        raise MeasurementError(
-            f"no projector {name!r}",
-            file=args.scene,
-            key="--projector",
-            expected="one of " + ", ".join(scene.projectors),
-        )
-    return scene, scene.projectors[name]
+    return scene, scene_projector(scene, args.projector, args.scene)
 
 
 def session_parts(args):

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.invert.linalg import solve3
+
 MID = 0.5
 """c: the preferred linear-light value of every channel (mid-light)."""
 SECANT_STEP = 0.05
@@ -122,24 +124,6 @@ def _residual(A, b, u, r):
             r[i] += A[i, j] * u[j]
 
 
-@numba.njit(cache=True, inline="always")
-def _solve3(H, r, out):
-    """out = H⁻¹ r for a 3 × 3 matrix by Cramer's rule (H regularised, so never singular)."""
-    c00 = H[1, 1] * H[2, 2] - H[1, 2] * H[2, 1]
-    c01 = H[1, 2] * H[2, 0] - H[1, 0] * H[2, 2]
-    c02 = H[1, 0] * H[2, 1] - H[1, 1] * H[2, 0]
-    det = H[0, 0] * c00 + H[0, 1] * c01 + H[0, 2] * c02
-    c10 = H[0, 2] * H[2, 1] - H[0, 1] * H[2, 2]
-    c11 = H[0, 0] * H[2, 2] - H[0, 2] * H[2, 0]
-    c12 = H[0, 1] * H[2, 0] - H[0, 0] * H[2, 1]
-    c20 = H[0, 1] * H[1, 2] - H[0, 2] * H[1, 1]
-    c21 = H[0, 2] * H[1, 0] - H[0, 0] * H[1, 2]
-    c22 = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
-    out[0] = (c00 * r[0] + c10 * r[1] + c20 * r[2]) / det
-    out[1] = (c01 * r[0] + c11 * r[1] + c21 * r[2]) / det
-    out[2] = (c02 * r[0] + c12 * r[1] + c22 * r[2]) / det
-
-
 @numba.njit(cache=True)
 def _separates(A, b, lo, hi, y):
     """True when min over the box of yᵀ(A u − b) > 0: a Farkas certificate that A u = b has no solution."""
@@ -183,7 +167,7 @@ def _project_one(A, b, lo, hi, u):
                         H[i, k] += A[i, j] * A[k, j]
         for i in range(3):
             H[i, i] += 1e-12 * scale * scale  # no free coordinate: a gradient step
-        _solve3(H, r, step)
+        step[0], step[1], step[2] = solve3(H, r)
         slope = 2.0 * (r[0] * step[0] + r[1] * step[1] + r[2] * step[2])
         t = 1.0
         value = phi

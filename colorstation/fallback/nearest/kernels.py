@@ -33,6 +33,7 @@ from colorstation.fallback.nearest.model import (
     pixel_row,
     reference_Lab,
 )
+from colorstation.invert.linalg import solve3
 
 TRUST_START = 0.25
 """First Gauss-Newton step bound (node units, ∞-norm): a quarter of the cube,
@@ -114,28 +115,6 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _solve3(A, b):
-    """A⁻¹ b for a symmetric positive semi-definite A (three rows) by Cramer's rule; 0 if singular."""
-    c00 = A[1][1] * A[2][2] - A[1][2] * A[2][1]
-    c01 = A[1][2] * A[2][0] - A[1][0] * A[2][2]
-    c02 = A[1][0] * A[2][1] - A[1][1] * A[2][0]
-    det = A[0][0] * c00 + A[0][1] * c01 + A[0][2] * c02
-    if not abs(det) > 1e-14 * abs(A[0][0] * A[1][1] * A[2][2]):
-        return (0.0, 0.0, 0.0)
-    i01 = A[0][2] * A[2][1] - A[0][1] * A[2][2]
-    i11 = A[0][0] * A[2][2] - A[0][2] * A[2][0]
-    i21 = A[0][1] * A[2][0] - A[0][0] * A[2][1]
-    i02 = A[0][1] * A[1][2] - A[0][2] * A[1][1]
-    i12 = A[0][2] * A[1][0] - A[0][0] * A[1][2]
-    i22 = A[0][0] * A[1][1] - A[0][1] * A[1][0]
-    return (
-        (c00 * b[0] + i01 * b[1] + i02 * b[2]) / det,
-        (c01 * b[0] + i11 * b[1] + i12 * b[2]) / det,
-        (c02 * b[0] + i21 * b[1] + i22 * b[2]) / det,
-    )
-
-
 @nb.njit(cache=True, error_model="numpy")
 def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E²).
@@ -167,7 +146,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         )
         A1 = (A0[1], _dot(q1, q1) if free[1] else 1.0, _dot(q1, q2) if free[1] and free[2] else 0.0)
         A2 = (A0[2], A1[2], _dot(q2, q2) if free[2] else 1.0)
-        step = _solve3(
+        step = solve3(
             (A0, A1, A2), (-grad[0] if free[0] else 0.0, -grad[1] if free[1] else 0.0, -grad[2] if free[2] else 0.0)
         )
         length = max(abs(step[0]), abs(step[1]), abs(step[2]))
