@@ -378,6 +378,7 @@ class MainWindow(QMainWindow):
                 screen=self.outputs.rows[panel.name][0].currentIndex(),
                 body_pose=lambda name=panel.name: self._tracked_target(name),
                 parent=self,
+                scene_view=self.scene_view,
             )
         except ColorstationError as exc:
             self.model.report_error(f"cannot register: {exc}")

@@ -93,9 +93,19 @@ class CrosshairWindow(FullScreenWindow):
 
 class RegisterWindow(QWidget):
     """The registration dialog for one projector of ``scene``; ``model`` (a StationModel) receives the pose on
-    Apply; ``body_pose()`` (optional) gives the tracked target's pose now, or None, for eq. 1."""
+    Apply; ``body_pose()`` (optional) gives the tracked target's pose now, or None, for eq. 1; with
+    ``scene_view`` (the 3D view) *Pick on 3D view* adds a fiducial where the operator clicks on the mesh."""
 
-    def __init__(self, scene, projector: str, model=None, screen: int | None = None, body_pose=None, parent=None):
+    def __init__(
+        self,
+        scene,
+        projector: str,
+        model=None,
+        screen: int | None = None,
+        body_pose=None,
+        parent=None,
+        scene_view=None,
+    ):
         pose = None if model is None else model.projectors[projector].pose
         session = RegistrationSession(scene, projector, pose)  # refuses before any widget exists
         super().__init__(parent, Qt.WindowType.Window)
@@ -133,11 +143,27 @@ class RegisterWindow(QWidget):
         self.unplace_button.clicked.connect(self.unplace)
         self.apply_button = QPushButton("Apply")
         self.apply_button.clicked.connect(self.apply)
-        for b in (self.show_button, self.place_button, self.unplace_button, self.apply_button, self.solve, self.check):
+        self.scene_view = scene_view
+        self.pick_button = QPushButton("Pick on 3D view")
+        self.pick_button.setCheckable(True)
+        self.pick_button.setToolTip("click on the mock-up in the 3D view: the point becomes a new fiducial")
+        self.pick_button.setEnabled(scene_view is not None)
+        self.pick_button.toggled.connect(self._pick_toggled)
+        if scene_view is not None:
+            scene_view.picked.connect(self.add_picked)
+        for b in (
+            self.pick_button,
+            self.show_button,
+            self.place_button,
+            self.unplace_button,
+            self.apply_button,
+            self.solve,
+            self.check,
+        ):
             b.setFocusPolicy(Qt.FocusPolicy.NoFocus)  # the arrow keys move the cross-hair, not the focus
 
         buttons = QHBoxLayout()
-        for b in (self.show_button, self.place_button, self.unplace_button, self.apply_button):
+        for b in (self.pick_button, self.show_button, self.place_button, self.unplace_button, self.apply_button):
             buttons.addWidget(b)
         layout = QVBoxLayout(self)
         layout.addWidget(
@@ -176,6 +202,22 @@ class RegisterWindow(QWidget):
         self.session.unplace(self.session.current_name)
         self.session.select(self.session.current)
         self._refresh()
+
+    def _pick_toggled(self, on: bool) -> None:
+        self.scene_view.picking = on
+        if on:
+            self.status.setText("click on the mock-up in the 3D view to add a fiducial there")
+
+    def add_picked(self, point) -> str | None:
+        """Add the point (3,) picked in the 3D view as a fiducial (while picking is on); returns its name."""
+        if not self.pick_button.isChecked():
+            return None
+        name = self.session.add_fiducial(point)
+        self.table.setRowCount(len(self.session.names))
+        x, y, z = point
+        self.status.setText(f"{name} picked at x {x:.4f}, y {y:.4f}, z {z:.4f}: move the cross-hair onto it")
+        self._refresh()
+        return name
 
     def _select(self, row: int) -> None:
         self.session.select(row)
@@ -253,5 +295,9 @@ class RegisterWindow(QWidget):
         self.output.update()
 
     def closeEvent(self, event) -> None:
+        if self.scene_view is not None and self.pick_button.isEnabled():
+            self.pick_button.setChecked(False)  # the view orbits again on a click
+            self.pick_button.setEnabled(False)
+            self.scene_view.picked.disconnect(self.add_picked)
         self.output.close()
         super().closeEvent(event)

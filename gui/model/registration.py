@@ -63,8 +63,9 @@ class RegistrationSession:
         spec = scene.projectors[projector]
         self.guess: Intrinsics = spec.intrinsics
         self.pose: Pose = pose or spec.pose
-        self.names = tuple(scene.fiducials)
-        self.xyz = np.array([scene.fiducials[n] for n in self.names])
+        self.fiducials: dict[str, np.ndarray] = {n: np.asarray(x, dtype=np.float64) for n, x in scene.fiducials.items()}
+        self.names = tuple(self.fiducials)
+        self.xyz = np.array([self.fiducials[n] for n in self.names])
         self.placed: dict[str, np.ndarray] = {}
         self.solve_intrinsics = False
         self.sigma_px = 0.4
@@ -84,7 +85,7 @@ class RegistrationSession:
 
     def predicted(self, name: str) -> np.ndarray:
         """(2,) pixel where the current lens and pose put fiducial ``name``."""
-        uv, _ = project_points(self.intrinsics, self.current_pose, self.scene.fiducials[name][None])
+        uv, _ = project_points(self.intrinsics, self.current_pose, self.fiducials[name][None])
         return uv[0] if np.all(np.isfinite(uv[0])) else np.array([self.guess.cx, self.guess.cy])
 
     def crosshair_lines(self, centre=None) -> tuple[np.ndarray, np.ndarray]:
@@ -112,6 +113,22 @@ class RegistrationSession:
         self.current = int(index) % len(self.names)
         name = self.current_name
         self.crosshair = self.placed[name].copy() if name in self.placed else self.predicted(name)
+
+    def add_fiducial(self, xyz, name: str | None = None) -> str:
+        """Add a fiducial at ``xyz`` (3,) scene units (picked on the mesh in the 3D view) and work on it.
+
+        ``name`` defaults to the first free ``pick01``, ``pick02``, …; a name already in use is refused.
+        """
+        if name is None:
+            name = next(f"pick{k:02d}" for k in range(1, len(self.names) + 2) if f"pick{k:02d}" not in self.fiducials)
+        if name in self.fiducials:
+            raise RegistrationError(f"fiducial {name!r} exists", key="name", expected="a name not yet in the list")
+        point = np.asarray(xyz, dtype=np.float64).reshape(3)
+        self.fiducials[name] = point
+        self.names += (name,)
+        self.xyz = np.vstack([self.xyz, point])
+        self.select(len(self.names) - 1)
+        return name
 
     def move(self, du: float, dv: float) -> None:
         self.set_crosshair(self.crosshair + (du, dv))
@@ -145,7 +162,7 @@ class RegistrationSession:
             self.label,
             tuple(names),
             np.array([self.placed[n] for n in names]).reshape(-1, 2),
-            np.array([self.scene.fiducials[n] for n in names]).reshape(-1, 3),
+            np.array([self.fiducials[n] for n in names]).reshape(-1, 3),
         )
 
     def refit(self) -> None:

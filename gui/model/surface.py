@@ -86,6 +86,14 @@ class OrbitCamera:
         xy[depth <= 1e-6] = np.nan
         return xy, depth
 
+    def ray(self, xy, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """The eye (3,) and unit world direction (3,) through screen point ``xy`` (pixels, y down): the inverse of
+        :meth:`project`."""
+        eye, right, upv, forward = self.basis()
+        f = self.focal_px(width, height)
+        d = forward + ((xy[0] - width / 2) / f) * right - ((xy[1] - height / 2) / f) * upv
+        return eye, d / np.linalg.norm(d)
+
     @classmethod
     def looking_at(cls, vertices: np.ndarray, up: np.ndarray, towards: np.ndarray | None = None):
         """A camera framing ``vertices`` and, when given, the point ``towards`` (a projector),

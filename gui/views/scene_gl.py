@@ -25,7 +25,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
+from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer, pyqtSignal
 from PyQt6.QtGui import (
     QColor,
     QLinearGradient,
@@ -170,6 +170,8 @@ class GLSceneView(QOpenGLWidget):
     mouseReleaseEvent = SceneView.mouseReleaseEvent
     mouseMoveEvent = SceneView.mouseMoveEvent
     wheelEvent = SceneView.wheelEvent
+    pick_at = SceneView.pick_at
+    picked = pyqtSignal(object)
     _light = SceneView._light
 
     def __init__(self, model, display, parent=None):
@@ -184,6 +186,7 @@ class GLSceneView(QOpenGLWidget):
         self.render_ms = 0.0
         self.plan_overlay = None  # gui.model.planning.PlanOverlay while Suggest poses… shows one
         self._drag = None
+        self.picking, self._picker, self._press = False, None, None
         self._gl = None  # functions, programs, mesh vertex array: made in initializeGL
         self._mesh = None  # (vertex data, indices) of the station's mesh, uploaded on the next paint
         self._textures: dict[str, _Uploaded] = {}  # per projector, its displayed frame on the GPU

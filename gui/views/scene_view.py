@@ -7,7 +7,10 @@ Rendered in software (depth-buffered point splats in numpy, see
 OpenGL 4.1 core context can be made: on Qt's offscreen platform (tests,
 ``--screenshot`` without a display) and on PCs without a capable driver.
 :func:`gui.views.make_scene_view` chooses; ``COLORSTATION_3D=software`` forces this one.
-Drag orbits, Shift+drag pans, the wheel zooms, R resets.
+Drag orbits, Shift+drag pans, the wheel zooms, R resets. While ``picking`` is on
+(the registration dialog's *Pick on 3D view*), a click (a press and release
+without a drag) casts the view's ray on the mesh and emits ``picked`` with
+the point (3,) scene units.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer
+from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer, pyqtSignal
 from PyQt6.QtGui import QColor, QImage, QLinearGradient, QPainter, QPen
 from PyQt6.QtWidgets import QSizePolicy, QWidget
 
@@ -27,10 +30,13 @@ PROJECTOR_COLOURS = [(255, 196, 0), (0, 190, 255), (140, 230, 120), (255, 120, 9
 LOST_COLOUR = (230, 40, 40)
 CLAY = np.array([168, 160, 150], float)
 MIN_REPAINT_MS = 100  # the 3D view follows streaming frames at ≤ 10 Hz; the 2D view at full rate
+CLICK_SLOP_PX = 4  # a press and release closer than this is a click (a pick), not a drag
 
 
 class SceneView(QWidget):
     """Software-rendered 3D view of a :class:`gui.model.review.StationModel`."""
+
+    picked = pyqtSignal(object)  # (3,) mesh point clicked while picking is on
 
     def __init__(self, model, display, parent=None):
         super().__init__(parent)
@@ -42,6 +48,7 @@ class SceneView(QWidget):
         self.surface = None  # (points, normals, spacing) of the mock-up
         self._surface_cache = None  # (camera and size, layer, depth buffer)
         self._drag = None
+        self.picking, self._picker, self._press = False, None, None
         self._timer = QTimer(self, singleShot=True, interval=MIN_REPAINT_MS)
         self._timer.timeout.connect(self.update)
         self.render_ms = 0.0
@@ -79,9 +86,26 @@ class SceneView(QWidget):
     # -- interaction -------------------------------------------------------------
     def mousePressEvent(self, event) -> None:
         self._drag = (event.position(), event.modifiers())
+        self._press = event.position()
 
     def mouseReleaseEvent(self, event) -> None:
         self._drag = None
+        press, self._press = self._press, None
+        if self.picking and press is not None and (event.position() - press).manhattanLength() < CLICK_SLOP_PX:
+            point = self.pick_at(event.position().x(), event.position().y())
+            if point is not None:
+                self.picked.emit(point)
+
+    def pick_at(self, x: float, y: float):
+        """The mesh point (3,) under widget position (x, y) px, or None (a miss, no scene)."""
+        from gui.model.picking import SurfacePicker
+
+        scene = self.model.scene
+        if scene is None or self.camera is None:
+            return None
+        if self._picker is None or self._picker.mesh is not scene.mesh:
+            self._picker = SurfacePicker(scene.mesh)
+        return self._picker.pick(self.camera, (x, y), self.width(), self.height())
 
     def mouseMoveEvent(self, event) -> None:
         if self._drag is None or self.camera is None:
