@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from datetime import datetime
 from pathlib import Path
 
 from colorstation.errors import MeasurementError
@@ -222,6 +223,27 @@ class Journal:
         self._line += 1
         self.records.append(record)
         self.lines.append(self._line)
+
+    def header(self, format: str, version: int, params: dict, what: str, hint: str = "") -> dict | None:
+        """Start a new journal with its header, or check the header of one being resumed.
+
+        ``params`` (JSON-ready) goes into a new header; ``what`` names the journal kind and
+        ``hint`` adds to the expectation in the error. Returns the existing header, or None
+        when the journal was new.
+        """
+        if not self.records:
+            created = datetime.now().isoformat(timespec="seconds")
+            self.append({"type": "header", "format": format, "version": version, "created": created, "params": params})
+            return None
+        header = self.records[0]
+        if header.get("type") != "header" or header.get("format") != format or header.get("version") != version:
+            raise MeasurementError(
+                f"not a colorstation {what} journal",
+                file=self.path,
+                key="line 1",
+                expected=f"a {format} version {version} header{hint}",
+            )
+        return header
 
     def close(self) -> None:
         if self._fd >= 0:

@@ -125,25 +125,9 @@ class MeasurementSession:
         self._stop.set()
 
     def _start(self, journal: Journal) -> SessionState:
-        if not journal.records:
-            journal.append(
-                {
-                    "type": "header",
-                    "format": FORMAT,
-                    "version": VERSION,
-                    "created": datetime.now().isoformat(timespec="seconds"),
-                    "params": self.params.to_json(),
-                }
-            )
+        header = journal.header(FORMAT, VERSION, self.params.to_json(), "measurement")
+        if header is None:
             return SessionState(self.params)
-        header = journal.records[0]
-        if header.get("type") != "header" or header.get("format") != FORMAT or header.get("version") != VERSION:
-            raise MeasurementError(
-                "not a colorstation measurement journal",
-                file=journal.path,
-                key="line 1",
-                expected=f"a {FORMAT} version {VERSION} header",
-            )
         try:
             stored = SessionParams.from_json(header["params"]).to_json()
         except (KeyError, TypeError, ValueError):

@@ -128,25 +128,11 @@ class UniformitySession:
         self._stop.set()
 
     def _readings(self, journal: Journal) -> dict[int, Reading]:
-        if not journal.records:
-            journal.append(
-                {
-                    "type": "header",
-                    "format": FORMAT,
-                    "version": VERSION,
-                    "created": datetime.now().isoformat(timespec="seconds"),
-                    "params": self.params.to_json(),
-                }
-            )
+        header = journal.header(
+            FORMAT, VERSION, self.params.to_json(), "uniformity", " (a LUT session is not a uniformity session)"
+        )
+        if header is None:
             return {}
-        header = journal.records[0]
-        if header.get("type") != "header" or header.get("format") != FORMAT or header.get("version") != VERSION:
-            raise MeasurementError(
-                "not a colorstation uniformity journal",
-                file=journal.path,
-                key="line 1",
-                expected=f"a {FORMAT} version {VERSION} header (a LUT session is not a uniformity session)",
-            )
         stored = header.get("params", {})
         wanted = self.params.to_json()
         differ = [k for k in wanted if k != "scene" and stored.get(k) != wanted[k]]
