@@ -25,10 +25,9 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from PyQt6.QtCore import QPointF, QRectF, Qt, QTimer, pyqtSignal
+from PyQt6.QtCore import QPointF, Qt, QTimer, pyqtSignal
 from PyQt6.QtGui import (
     QColor,
-    QLinearGradient,
     QMatrix3x3,
     QMatrix4x4,
     QOffscreenSurface,
@@ -60,7 +59,6 @@ from gui.model.projective import (
     projector_images,
     view_frustum,
 )
-from gui.views.plan_overlay import draw_plan_overlay
 from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
 
 GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
@@ -163,7 +161,7 @@ class GLSceneView(QOpenGLWidget):
     """OpenGL 3D view of a :class:`gui.model.review.StationModel` ``model`` under the
     :class:`gui.model.review.DisplaySettings` ``display`` (mode, overlay, heat-map ΔE max)."""
 
-    # the software view's camera, throttle and mouse handling, unchanged
+    # the software view's camera, throttle, mouse handling, backdrop and labels, unchanged
     reset_camera = SceneView.reset_camera
     schedule = SceneView.schedule
     mousePressEvent = SceneView.mousePressEvent
@@ -173,6 +171,8 @@ class GLSceneView(QOpenGLWidget):
     pick_at = SceneView.pick_at
     picked = pyqtSignal(object)
     _light = SceneView._light
+    _backdrop = SceneView._backdrop
+    _annotate = SceneView._annotate
 
     def __init__(self, model, display, parent=None):
         super().__init__(parent)
@@ -298,34 +298,15 @@ class GLSceneView(QOpenGLWidget):
     # -- rendering ---------------------------------------------------------------
     def paintGL(self) -> None:
         t0 = time.perf_counter()
-        w, h = self.width(), self.height()
-        p = QPainter(self)
-        gradient = QLinearGradient(0, 0, 0, h)
-        gradient.setColorAt(0, QColor(52, 56, 62))
-        gradient.setColorAt(1, QColor(22, 23, 26))
-        p.fillRect(self.rect(), gradient)
-        if self._gl is None or self.camera is None:
-            p.setPen(QColor(180, 180, 180))
-            p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self.error or "No scene loaded")
-            p.end()
+        p = self._backdrop(self._gl is not None and self.camera is not None, self.error or "No scene loaded")
+        if p is None:
             return
         p.beginNativePainting()
         try:
-            self._draw(w, h)
+            self._draw(self.width(), self.height())
         finally:
             p.endNativePainting()
-        for i, name in enumerate(self.model.projectors):
-            self._label(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
-        if self.plan_overlay is not None:
-            intr = self.model.scene.projectors[self.plan_overlay.projector].intrinsics
-            draw_plan_overlay(p, self.camera, self.plan_overlay, intr, w, h)
-        p.setPen(QColor(150, 150, 150))
-        p.drawText(
-            QRectF(8, h - 22, w - 16, 18),
-            Qt.AlignmentFlag.AlignLeft,
-            "drag: orbit · shift+drag: pan · wheel: zoom · R: reset",
-        )
-        p.end()
+        self._annotate(p, self._label)
         self.render_ms = (time.perf_counter() - t0) * 1e3  # CPU side: the GPU finishes later
 
     def _draw(self, w: int, h: int) -> None:

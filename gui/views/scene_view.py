@@ -136,23 +136,37 @@ class SceneView(QWidget):
     # -- rendering ---------------------------------------------------------------
     def paintEvent(self, event) -> None:
         t0 = time.perf_counter()
-        p = QPainter(self)
-        gradient = QLinearGradient(0, 0, 0, self.height())
-        gradient.setColorAt(0, QColor(52, 56, 62))
-        gradient.setColorAt(1, QColor(22, 23, 26))
-        p.fillRect(self.rect(), gradient)
-        if self.camera is None or self.surface is None:
-            p.setPen(QColor(180, 180, 180))
-            p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "No scene loaded")
-            p.end()
+        p = self._backdrop(self.camera is not None and self.surface is not None, "No scene loaded")
+        if p is None:
             return
         w, h = self.width(), self.height()
         layer, zbuffer = (a.copy() for a in self._surface_layer(w, h))
         for name in self.model.projectors:
             self._splat_projector(layer, zbuffer, name, w, h)
         p.drawImage(0, 0, QImage(layer.data, w, h, 4 * w, QImage.Format.Format_RGBA8888))
+        self._annotate(p, self._draw_frustum)
+        self.render_ms = (time.perf_counter() - t0) * 1e3
+
+    def _backdrop(self, ready: bool, message: str) -> QPainter | None:
+        """A painter on the backdrop gradient; None once ``message`` is shown instead (not ``ready``)."""
+        p = QPainter(self)
+        gradient = QLinearGradient(0, 0, 0, self.height())
+        gradient.setColorAt(0, QColor(52, 56, 62))
+        gradient.setColorAt(1, QColor(22, 23, 26))
+        p.fillRect(self.rect(), gradient)
+        if ready:
+            return p
+        p.setPen(QColor(180, 180, 180))
+        p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, message)
+        p.end()
+        return None
+
+    def _annotate(self, p: QPainter, mark) -> None:
+        """``mark(p, name, colour, w, h)`` for each projector in its colour, the pose plan's overlay
+        when one is shown, then the controls' hint; ends ``p``."""
+        w, h = self.width(), self.height()
         for i, name in enumerate(self.model.projectors):
-            self._draw_frustum(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
+            mark(p, name, PROJECTOR_COLOURS[i % len(PROJECTOR_COLOURS)], w, h)
         if self.plan_overlay is not None:
             intr = self.model.scene.projectors[self.plan_overlay.projector].intrinsics
             draw_plan_overlay(p, self.camera, self.plan_overlay, intr, w, h)
@@ -163,7 +177,6 @@ class SceneView(QWidget):
             "drag: orbit · shift+drag: pan · wheel: zoom · R: reset",
         )
         p.end()
-        self.render_ms = (time.perf_counter() - t0) * 1e3
 
     def _light(self) -> np.ndarray:
         """A head light, a little above and to the left of the eye (unit vector)."""
