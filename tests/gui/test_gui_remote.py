@@ -29,8 +29,6 @@ from gui.app import MainWindow
 from gui.cli import main as gui_main
 from gui.model import imaging
 from gui.model.jobs import solve_job
-from gui.model.review import StationModel
-from gui.remote.bridge import RemoteBridge
 from gui.remote.server import RemoteError, RemoteServer, page_url, parse_address
 
 
@@ -39,16 +37,6 @@ def painted_station(path=None) -> FakeStation:
     station = FakeStation(path)
     station.scene.desired_XYZ = lambda v: {"clay": Lab_to_XYZ(np.array(VARIANTS[v]), XYZ_D50)}
     return station
-
-
-@pytest.fixture
-def bridge(qtbot):
-    model = StationModel()
-    model.set_station(painted_station())
-    bridge = RemoteBridge(model, "127.0.0.1:0")
-    yield bridge
-    bridge.stop()
-    assert not bridge.server.running
 
 
 def ws_url(bridge) -> str:

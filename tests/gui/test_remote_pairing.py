@@ -37,15 +37,6 @@ def server():
     server.stop()
 
 
-@pytest.fixture
-def bridge(qtbot):
-    model = StationModel()
-    model.set_station(painted_station())
-    bridge = RemoteBridge(model, "127.0.0.1:0")
-    yield bridge
-    bridge.stop()
-
-
 def ws(server, token, **kw):
     query = "" if token is None else f"?token={token}"
     return connect(f"ws://127.0.0.1:{server.port}/ws{query}", open_timeout=3, **kw)
