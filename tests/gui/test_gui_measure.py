@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import threading
 
 import pytest
 from PyQt6.QtGui import QColor
+from session_dialogs import journal_readings, wait_until_idle
 
 from colorstation.cli import build_parser
 from gui import cli as gui_cli
@@ -49,21 +49,14 @@ def _window(qtbot, tmp_path, **options) -> MeasureWindow:
     return window
 
 
-def _wait(qtbot, window) -> None:
-    qtbot.waitUntil(
-        lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(), timeout=20000
-    )
-
-
 def _patch_nodes(session) -> list:
-    records = [json.loads(line) for line in (session / "journal.jsonl").read_text().splitlines()]
-    return [tuple(r["node"]) for r in records if r["type"] == "reading" and r["role"] == "patch"]
+    return [tuple(r["node"]) for r in journal_readings(session) if r["role"] == "patch"]
 
 
 def test_simulated_session_runs_to_completion(qtbot, tmp_path):
     window = _window(qtbot, tmp_path)
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is not None, window.status.text()
     assert window.bar.value() == window.bar.maximum() == 8
     assert (tmp_path / "session" / "measurement.ti3").exists()
@@ -77,13 +70,13 @@ def test_stop_then_resume_measures_every_patch_once(qtbot, tmp_path):
     window = _window(qtbot, tmp_path, patch_seconds=0.05, drift_every=4)
     window.start()
     window.worker.progressed.connect(lambda p: window.stop())
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is None
     assert "Start resumes" in window.status.text() and window.start_button.text() == "Resume"
     first = _patch_nodes(tmp_path / "session")
     assert 1 <= len(first) < 8
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is not None, window.status.text()
     assert window.result.resumed_from == len(first)
     nodes = _patch_nodes(tmp_path / "session")
@@ -96,12 +89,12 @@ def test_errors_are_shown_in_the_dialog(qtbot, tmp_path):
     window = _window(qtbot, tmp_path)
     window.simulate.setChecked(False)  # a real instrument without a port
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is None and "no instrument port" in window.status.text()
     window.simulate.setChecked(True)
     window.nodes.setText("0,abc")
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is None and "--nodes" in window.status.text()
 
 
@@ -116,20 +109,9 @@ def test_closing_while_measuring_stops_first(qtbot, tmp_path):
 
 
 def test_measure_gui_command_is_registered_and_builds_the_setup(tmp_path):
-    args = build_parser().parse_args(
-        [
-            "measure-gui",
-            "--instrument",
-            "cs2000",
-            "--session",
-            str(tmp_path),
-            "--grid",
-            "3",
-            "--screen",
-            "1",
-            "--simulate",
-        ]
-    )
+    options = "--instrument cs2000 --grid 3 --screen 1 --simulate"
+    argv = ["measure-gui", "--session", str(tmp_path), *options.split()]
+    args = build_parser().parse_args(argv)
     assert args.func is gui_cli.run_measure
     setup = MeasureSetup.from_args(args)
     assert (setup.instrument, setup.grid, setup.nodes, setup.screen, setup.simulate) == ("cs2000", 3, None, 1, True)

@@ -7,6 +7,7 @@ import threading
 import pytest
 from PyQt6.QtGui import QColor
 from scene_factory import build_scene
+from session_dialogs import wait_until_idle
 
 from gui.dialogs.measure import MeasureSetup, MeasureWindow
 from gui.dialogs.uniformity import UniformityReportDialog
@@ -47,9 +48,7 @@ def test_dialog_runs_a_simulated_uniformity_session_and_shows_the_grid(qtbot, tm
     window.show()
     assert window.kind.currentData() == "uniformity" and "uniformity" in window.windowTitle()
     window.start()
-    qtbot.waitUntil(
-        lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(), timeout=60000
-    )
+    wait_until_idle(qtbot, window, timeout_ms=60000)
     assert window.result is not None, window.status.text()
     assert (tmp_path / "session" / "uniformity.ti3").is_file()
     assert window.bar.value() == window.bar.maximum() == 40

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from session_dialogs import journal_readings, wait_until_idle
 
 from colorstation.cli import build_parser
 from colorstation.validation.measure import SpectrumInstrument
@@ -33,15 +33,8 @@ def _window(qtbot, tmp_path, station, **options) -> ValidateWindow:
     return window
 
 
-def _wait(qtbot, window) -> None:
-    qtbot.waitUntil(
-        lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(), timeout=20000
-    )
-
-
 def _journal_points(out: Path) -> list[int]:
-    records = [json.loads(line) for line in (out / "journal.jsonl").read_text().splitlines()]
-    return [r["point"] for r in records if r["type"] == "reading"]
+    return [r["point"] for r in journal_readings(out)]
 
 
 def _array(image) -> np.ndarray:
@@ -55,7 +48,7 @@ def _array(image) -> np.ndarray:
 def test_simulated_validation_runs_to_the_report(qtbot, tmp_path, station, monkeypatch):
     window = _window(qtbot, tmp_path, station)
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is not None, window.status.text()
     assert window.verdict.text().startswith("passed")
     for name in ("report.html", "report.json", "points.csv", "plan.json", "main.rgb.png"):
@@ -101,7 +94,7 @@ def test_pause_waits_for_measure_and_reads_the_plain_image(qtbot, tmp_path, stat
         qtbot.waitUntil(lambda k=k: len(seen) == k + 1, timeout=10000)
         marker, image = seen[k]
         assert marker is None and np.array_equal(image, plain)
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is not None, window.status.text()
     assert window.verdict.text().startswith("passed")
 
@@ -110,13 +103,13 @@ def test_stop_then_start_resumes_without_measuring_again(qtbot, tmp_path, statio
     window = _window(qtbot, tmp_path, station, points=5)
     window.start()
     window.worker.measured.connect(lambda *_: window.stop())
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is None and "Start resumes" in window.status.text()
     assert window.start_button.text() == "Resume"
     first = _journal_points(tmp_path / "out")
     assert 1 <= len(first) < 5
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is not None, window.status.text()
     outcome = window.result.outcome
     assert (outcome.resumed_from, outcome.measured_now) == (len(first), 5 - len(first))
@@ -129,34 +122,19 @@ def test_instrument_errors_are_shown_in_the_dialog(qtbot, tmp_path, station):
     window.simulate.setChecked(False)
     window.instrument.setCurrentText("cs2000")
     window.start()  # no port
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     assert window.result is None and "no instrument port" in window.status.text()
     window.port.setText(str(tmp_path / "no-such-port"))
     window.start()
-    _wait(qtbot, window)
+    wait_until_idle(qtbot, window)
     text = window.status.text()
     assert window.result is None and "no-such-port" in text and "Traceback" not in text
     assert "#d33" in window.status.styleSheet() and window.start_button.isEnabled()
 
 
 def test_validate_gui_command_builds_the_setup(tmp_path):
-    args = build_parser().parse_args(
-        [
-            "validate-gui",
-            str(SCENE),
-            "--variant",
-            "sand",
-            "--projector",
-            "main",
-            "--simulate",
-            "--points",
-            "6",
-            "--screen",
-            "1",
-            "--metric",
-            "de2000",
-        ]
-    )
+    options = "--variant sand --projector main --simulate --points 6 --screen 1 --metric de2000"
+    args = build_parser().parse_args(["validate-gui", str(SCENE), *options.split()])
     assert args.func is gui_cli.run_validate
     setup = ValidateSetup.from_args(args)
     assert (setup.variant, setup.projector, setup.simulate, setup.points, setup.screen, setup.metric) == (
