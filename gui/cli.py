@@ -90,30 +90,37 @@ def add_arguments(parser, scene_required: bool = True) -> None:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "gui",
-        help="open the review station (desktop app)",
-        description="Open the colorstation review station on a scene.",
+    """The app's sub-commands: ``gui``, ``measure-gui`` and ``validate-gui``."""
+    commands = (
+        (
+            "gui",
+            "open the review station (desktop app)",
+            "Open the colorstation review station on a scene.",
+            add_arguments,
+            run,
+        ),
+        (
+            "measure-gui",
+            "measure a projector's LUT with patches shown full screen",
+            "Open the LUT measurement dialog: the patches go full screen on "
+            "--screen, the session is that of `colorstation measure lut`.",
+            add_measure_arguments,
+            run_measure,
+        ),
+        (
+            "validate-gui",
+            "measure ΔE on the object, aiming with the projector",
+            "Open the ΔE validation dialog: the compensated image goes full screen "
+            "on --screen with a marker at each point; the validation is that of "
+            "`colorstation validate`.",
+            add_validate_arguments,
+            run_validate,
+        ),
     )
-    add_arguments(p)
-    p.set_defaults(func=run)
-    m = subparsers.add_parser(
-        "measure-gui",
-        help="measure a projector's LUT with patches shown full screen",
-        description="Open the LUT measurement dialog: the patches go full screen on "
-        "--screen, the session is that of `colorstation measure lut`.",
-    )
-    add_measure_arguments(m)
-    m.set_defaults(func=run_measure)
-    v = subparsers.add_parser(
-        "validate-gui",
-        help="measure ΔE on the object, aiming with the projector",
-        description="Open the ΔE validation dialog: the compensated image goes full screen "
-        "on --screen with a marker at each point; the validation is that of "
-        "`colorstation validate`.",
-    )
-    add_validate_arguments(v)
-    v.set_defaults(func=run_validate)
+    for name, summary, description, add, func in commands:
+        parser = subparsers.add_parser(name, help=summary, description=description)
+        add(parser)
+        parser.set_defaults(func=func)
 
 
 def add_measure_arguments(parser) -> None:
