@@ -70,6 +70,14 @@ class SessionDialog(QDialog):
         self.show_status(status)
         worker.start()
 
+    def request_stop(self, session, what: str) -> None:
+        """While running, ask ``session`` (the worker, or what it waits on) to stop after the
+        ``what`` in progress; Stop is disabled until the worker has ended."""
+        if self.running():
+            session.request_stop()
+            self.stop_button.setEnabled(False)
+            self.show_status(f"stopping after this {what}…")
+
     def show_status(self, text: str, error: bool = False) -> None:
         self.status.setStyleSheet("color: #d33;" if error else "")
         self.status.setText(text)

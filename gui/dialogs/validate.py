@@ -279,10 +279,7 @@ class ValidateWindow(SessionDialog):
 
     def stop(self) -> None:
         """Stop after the reading in progress (or now, while waiting for Measure)."""
-        if self.running():
-            self.aimer.request_stop()
-            self.stop_button.setEnabled(False)
-            self.show_status("stopping after this reading…")
+        self.request_stop(self.aimer, "reading")
 
     def open_report(self) -> None:
         if self.result is not None:
