@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from colorstation.validation.documents import render_template
 from colorstation.validation.plan import ValidationError
 
 
@@ -23,6 +24,17 @@ def _stats(values) -> dict:
     if v.size == 0:
         return {"count": 0, "mean": None, "std": None, "max": None}
     return {"count": int(v.size), "mean": float(v.mean()), "std": float(v.std()), "max": float(v.max())}
+
+
+def _entries(read, source: str, key: str, expected: str) -> list[dict]:
+    """``read()``, the entries of the report's ``key`` list; a missing or malformed field is a
+    ValidationError naming ``source``, ``key`` and the ``expected`` shape."""
+    try:
+        return read()
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValidationError(
+            f"not a registration report: {exc}", file=source or None, key=key, expected=expected
+        ) from None
 
 
 def registration_section(report: dict, source: str = "") -> dict:
@@ -34,8 +46,8 @@ def registration_section(report: dict, source: str = "") -> dict:
     statistics (count, mean, std, max) over the points used, ``check_*`` over the check points
     placed but not fitted (``colorstation register --check``).
     """
-    try:
-        points = [
+    points = _entries(
+        lambda: [
             {
                 "file": p["file"],
                 "name": p["name"],
@@ -45,26 +57,20 @@ def registration_section(report: dict, source: str = "") -> dict:
                 "leave_one_out_px": float(p.get("leave_one_out_px", p["reprojection_px"])),
             }
             for p in report["points"]
-        ]
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValidationError(
-            f"not a registration report: {exc}",
-            file=source or None,
-            key="points",
-            expected='{"points": [{"file", "name", "reprojection_px", "used"}, …]} from colorstation register',
-        ) from None
-    try:
-        checks = [
+        ],
+        source,
+        "points",
+        '{"points": [{"file", "name", "reprojection_px", "used"}, …]} from colorstation register',
+    )
+    checks = _entries(
+        lambda: [
             {"file": c["file"], "name": c["name"], "px": float(c["reprojection_px"]), "mm": float(c["reprojection_mm"])}
             for c in report.get("checks", [])
-        ]
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValidationError(
-            f"not a registration report: {exc}",
-            file=source or None,
-            key="checks",
-            expected='[{"file", "name", "reprojection_px", "reprojection_mm"}, …]',
-        ) from None
+        ],
+        source,
+        "checks",
+        '[{"file", "name", "reprojection_px", "reprojection_mm"}, …]',
+    )
     files = []
     for label in dict.fromkeys(p["file"] for p in points):
         used = [p for p in points if p["file"] == label and p["used"]]
@@ -106,13 +112,4 @@ def load_registration_section(path: str | Path) -> dict:
 
 def render_registration_html(section: dict) -> str:
     """``registration.html``: the section on its own page (inline CSS, no scripts)."""
-    import jinja2
-
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("colorstation.validation", "templates"),
-        autoescape=jinja2.select_autoescape(["html", "j2"]),
-        undefined=jinja2.StrictUndefined,
-    )
-    return env.get_template("registration_page.html.j2").render(
-        report={"registration": section}, fmt=lambda v, d=2: "—" if v is None else f"{v:.{d}f}"
-    )
+    return render_template("registration_page.html.j2", report={"registration": section})

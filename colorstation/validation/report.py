@@ -9,15 +9,14 @@ Field meanings are documented in docs/validation.md.
 
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 
 import colour
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
-from colorstation.validation.criteria import JND, METRIC_LABELS, RULES, delta_LCH_CIE1976, describe, evaluate, verdict
+from colorstation.validation.criteria import RULES, delta_LCH_CIE1976, describe, evaluate, verdict
+from colorstation.validation.documents import render_template, report_head, write_json_and_csv
 from colorstation.validation.plan import ValidationPoint
 
 FORMAT = "colorstation-validation-report"
@@ -120,12 +119,7 @@ def build_report(rows: list[dict], metric: str, info: dict) -> dict:
     }
     results = evaluate(RULES, statistics, metric)
     return {
-        "format": FORMAT,
-        "version": VERSION,
-        **info,
-        "metric": metric,
-        "metric_label": METRIC_LABELS[metric],
-        "tolerance": JND[metric],
+        **report_head(FORMAT, VERSION, info, metric),
         "points": rows,
         "statistics": statistics,
         "criteria": [r.to_json() for r in results],
@@ -146,19 +140,8 @@ def _bar(delta: float, tolerance: float) -> dict:
 
 def render_html(report: dict) -> str:
     """``report.html``: self-contained (inline CSS, no scripts, no external assets)."""
-    import jinja2
-
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("colorstation.validation", "templates"),
-        autoescape=jinja2.select_autoescape(["html", "j2"]),
-        undefined=jinja2.StrictUndefined,
-    )
     bars = [_bar(r["delta_E"], report["tolerance"]) for r in report["points"]]
-    return env.get_template("report.html.j2").render(report=report, bars=bars, fmt=_fmt)
-
-
-def _fmt(value, digits: int = 2) -> str:
-    return "—" if value is None else f"{value:.{digits}f}"
+    return render_template("report.html.j2", report=report, bars=bars)
 
 
 def _csv_row(r: dict) -> list:
@@ -183,13 +166,6 @@ def _csv_row(r: dict) -> list:
 
 def write_report(directory: str | Path, report: dict) -> dict[str, Path]:
     """Write ``report.json``, ``points.csv`` and ``report.html`` into ``directory``; returns their paths."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = {name: directory / name for name in ("report.json", "points.csv", "report.html")}
-    paths["report.json"].write_text(json.dumps(report, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    with paths["points.csv"].open("w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(CSV_FIELDS)
-        writer.writerows(_csv_row(r) for r in report["points"])
+    paths = write_json_and_csv(directory, report, CSV_FIELDS, (_csv_row(r) for r in report["points"]))
     paths["report.html"].write_text(render_html(report), encoding="utf-8")
     return paths

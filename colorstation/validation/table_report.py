@@ -14,14 +14,13 @@ prediction's honesty: no point may be more than ``HONESTY_TOLERANCE``
 
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 
 import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
 from colorstation.validation.criteria import JND, METRIC_LABELS, RULES, describe, evaluate
+from colorstation.validation.documents import render_template, report_head, write_json_and_csv
 
 FORMAT = "colorstation-validation-table"
 VERSION = 1
@@ -133,12 +132,7 @@ def build_table_report(runs, readings, scene, metric: str, info: dict) -> dict:
                 )
     passed = all(c["status"] != "ko" for c in criteria)
     return {
-        "format": FORMAT,
-        "version": VERSION,
-        **info,
-        "metric": metric,
-        "metric_label": METRIC_LABELS[metric],
-        "tolerance": JND[metric],
+        **report_head(FORMAT, VERSION, info, metric),
         "table": table,
         "summary": summary,
         "points": points,
@@ -151,19 +145,13 @@ def write_table_report(directory, report: dict, runs, scene, pdf: bool = False) 
     """Write ``report.json``, ``points.csv``, ``report.html`` (and ``report.pdf``); returns their paths."""
     from colorstation.validation.plots import figures, html_images, write_pdf
 
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = {name: directory / name for name in ("report.json", "points.csv", "report.html")}
-    paths["report.json"].write_text(json.dumps(report, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    with paths["points.csv"].open("w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(CSV_FIELDS)
-        for r in report["points"]:
-            writer.writerow(
-                [r["index"], r["pose"], r["method"], *r["pixel"], r["material"], r["gamut"]]
-                + [*r["nominal_Lab"], *r["predicted_Lab"], *r["measured_Lab"]]
-                + [r[k] for k in CSV_FIELDS[-5:]]
-            )
+    rows = (
+        [r["index"], r["pose"], r["method"], *r["pixel"], r["material"], r["gamut"]]
+        + [*r["nominal_Lab"], *r["predicted_Lab"], *r["measured_Lab"]]
+        + [r[k] for k in CSV_FIELDS[-5:]]
+        for r in report["points"]
+    )
+    paths = write_json_and_csv(directory, report, CSV_FIELDS, rows)
     figs = figures(report, runs, scene)
     paths["report.html"].write_text(render_table_html(report, html_images(figs)), encoding="utf-8")
     if pdf:
@@ -173,15 +161,4 @@ def write_table_report(directory, report: dict, runs, scene, pdf: bool = False) 
 
 def render_table_html(report: dict, images: dict[str, str]) -> str:
     """Self-contained HTML (inline CSS, plots as data: URIs, no scripts) of the table report."""
-    import jinja2
-
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("colorstation.validation", "templates"),
-        autoescape=jinja2.select_autoescape(["html", "j2"]),
-        undefined=jinja2.StrictUndefined,
-    )
-    return env.get_template("table.html.j2").render(report=report, images=images, fmt=_fmt)
-
-
-def _fmt(value, digits: int = 2) -> str:
-    return "—" if value is None else f"{value:.{digits}f}"
+    return render_template("table.html.j2", report=report, images=images)
