@@ -205,6 +205,17 @@ class SpectrumInstrument(Instrument):
         return Reading(self.model, wavelength, L, spectral_to_XYZ(L), XYZ_source="spectrum")
 
 
+def lut_model(scene, projector: str | None):
+    """The :class:`~colorstation.simulate.projector.ProjectorModel` that made ``projector``'s LUT,
+    as its ``SIMULATED_PROJECTOR`` keyword names it (the demo's LUTs do); else, and for no or an
+    unknown projector, :meth:`ProjectorModel.default` (``measure lut --simulate``'s)."""
+    from colorstation.simulate.projector import SIMULATED_PROJECTOR_KEY, ProjectorModel, model_from_spec
+
+    lut = scene.projectors[projector].lut if projector in scene.projectors else None
+    spec = None if lut is None else lut.keywords.get(SIMULATED_PROJECTOR_KEY)
+    return ProjectorModel.default() if spec is None else model_from_spec(spec, lut.source)
+
+
 class SimulatedProjection:
     """An :class:`Aimer` for ``--simulate``: the simulated projector lights the point, plus the room.
 

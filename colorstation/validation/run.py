@@ -24,6 +24,7 @@ from colorstation.validation.measure import (
     SessionOutcome,
     SimulatedProjection,
     SpectrumInstrument,
+    lut_model,
     run_session,
     session_params,
 )
@@ -61,6 +62,14 @@ class ValidationResult:
     points: list[ValidationPoint]
 
 
+def _require_one_of(what: str, name: str, choices, source) -> None:
+    """A ValidationError naming the option ``--what`` unless ``name`` is one of the scene's ``choices``."""
+    if name not in choices:
+        raise ValidationError(
+            f"unknown {what} {name!r}", file=source, key=f"--{what}", expected="one of " + ", ".join(sorted(choices))
+        )
+
+
 def plan_points(
     station: Station,
     variant: str,
@@ -80,20 +89,8 @@ def plan_points(
     adjusted one), ``lightness`` (S_g, A_g) the eq. 6 adjustment the review uses.
     """
     scene = station.scene
-    if projector not in scene.projectors:
-        raise ValidationError(
-            f"unknown projector {projector!r}",
-            file=scene.source,
-            key="--projector",
-            expected="one of " + ", ".join(sorted(scene.projectors)),
-        )
-    if variant not in scene.variants:
-        raise ValidationError(
-            f"unknown variant {variant!r}",
-            file=scene.source,
-            key="--variant",
-            expected="one of " + ", ".join(sorted(scene.variants)),
-        )
+    _require_one_of("projector", projector, scene.projectors, scene.source)
+    _require_one_of("variant", variant, scene.variants, scene.source)
     if (points is None) == (pixels is None):
         raise ValidationError(
             "give either a number of points or pixels", key="--points", expected="--points N or --pixels u,v;u,v…"
@@ -121,19 +118,14 @@ def simulated_instrument(
     """``--simulate``: an instrument, its aimer and a ``stop()`` to call when done.
 
     ``model`` is the :class:`~colorstation.simulate.projector.ProjectorModel`
-    that made the LUT; by default the one projector ``projector``'s LUT names
-    in its ``SIMULATED_PROJECTOR`` keyword (the demo's LUTs do), else
-    :meth:`ProjectorModel.default` (``measure lut --simulate``'s). Without
+    that made the LUT; by default
+    :func:`~colorstation.validation.measure.lut_model` of ``projector``. Without
     ``instrument_model`` the reading is taken in-process
     (:class:`SpectrumInstrument`, with ``gain`` and ``noise``); with one,
     through that model's pty simulator and real driver.
     """
-    from colorstation.simulate.projector import SIMULATED_PROJECTOR_KEY, ProjectorModel, model_from_spec
-
     if model is None:
-        lut = scene.projectors[projector].lut if projector in scene.projectors else None
-        spec = None if lut is None else lut.keywords.get(SIMULATED_PROJECTOR_KEY)
-        model = ProjectorModel.default() if spec is None else model_from_spec(spec, lut.source)
+        model = lut_model(scene, projector)
     if instrument_model is None:
         instrument = SpectrumInstrument(gain, noise, seed)
         return instrument, SimulatedProjection(scene, model, instrument), lambda: None

@@ -19,7 +19,7 @@ import numpy as np
 
 from colorstation.solve.frame import ProjectorFrame, SolveOptions
 from colorstation.station import Station
-from colorstation.validation.measure import Aimer, SpectrumInstrument, run_session, session_params
+from colorstation.validation.measure import Aimer, SpectrumInstrument, lut_model, run_session, session_params
 from colorstation.validation.plan import SEED, ValidationError, ValidationPoint, choose_points, points_at_pixels
 from colorstation.validation.plan import write_plan as write_plan_file
 from colorstation.vocabulary import SOLVE_METHODS
@@ -194,18 +194,6 @@ class AnnounceRuns:
         self.aimer.aim(point, done, total)
 
 
-def simulated_models(scene, projectors: list[str]) -> dict:
-    """The ProjectorModel each projector's LUT names (SIMULATED_PROJECTOR), else the default unit."""
-    from colorstation.simulate.projector import SIMULATED_PROJECTOR_KEY, ProjectorModel, model_from_spec
-
-    out = {}
-    for name in projectors:
-        lut = scene.projectors[name].lut
-        spec = lut.keywords.get(SIMULATED_PROJECTOR_KEY)
-        out[name] = ProjectorModel.default() if spec is None else model_from_spec(spec, lut.source)
-    return out
-
-
 def validate_table(
     station: Station,
     variant: str,
@@ -261,7 +249,8 @@ def validate_table(
         write_plan_file(run_dir / "plan.json", run.points, {**context, "projectors": projectors})
     if simulate and instrument is None:
         instrument = SpectrumInstrument(noise=noise, seed=seed)
-        aimer = SimulatedRuns(station.scene, projectors, simulated_models(station.scene, projectors), instrument, runs)
+        models = {name: lut_model(station.scene, name) for name in projectors}  # the truth of each LUT
+        aimer = SimulatedRuns(station.scene, projectors, models, instrument, runs)
     if instrument is None or aimer is None:
         raise ValidationError(
             "no instrument", key="--instrument", expected="--instrument MODEL --port PORT, or --simulate"
