@@ -29,8 +29,8 @@ from gui.model.surface import OrbitCamera, frustum, sample_surface
 from gui.views import SCENE_VIEW_ENV, make_scene_view
 from gui.views.scene_view import LOST_COLOUR, PROJECTOR_COLOURS, SceneView
 
-CHECK = Path(__file__).with_name("gl_scene_check.py")
-ROOT = CHECK.parents[2]
+CHECK = Path(__file__).parents[1] / "gl_scene_check.py"
+ROOT = CHECK.parents[1]
 
 
 def test_offscreen_the_factory_falls_back_to_the_software_view(qtbot, monkeypatch):
@@ -65,7 +65,7 @@ def test_the_environment_variable_forces_software_and_is_checked(qtbot, monkeypa
 
 
 def test_projective_module_is_qt_free():
-    tree = ast.parse((ROOT / "gui" / "projective.py").read_text())
+    tree = ast.parse((ROOT / "gui" / "model" / "projective.py").read_text())
     imported = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
     imported += [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     assert not [m for m in imported if m and "Qt" in m]
