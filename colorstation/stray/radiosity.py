@@ -15,13 +15,72 @@ Faces of no material reflect nothing here (their reflectance is unknown).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
+from colorstation.cache.store import cached
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.spectra import WAVELENGTHS
 from colorstation.stray.formfactors import form_factor_matrix, patch_visibility
 from colorstation.stray.patches import Patches, build_patches, interpolate_receivers
+
+# the modules whose source defines the cached patches, visibility and form factors
+GEOMETRY_CODE = ("colorstation.stray.patches", "colorstation.stray.formfactors", "colorstation.stray.radiosity")
+
+
+@dataclass(frozen=True)
+class RadiosityGeometry:
+    """What a mesh's interreflection needs that no drive image, material or pose changes.
+
+    patches : Patches; F_RP : (R, P) float32 receiver → patch form factors with
+    visibility; F_PP : (P, P) float32 patch → patch. Kept in the user cache
+    (colorstation.cache, kind ``interreflection``), keyed by the mesh, the
+    scene's projector positions (they pick each face's lit side), the ray
+    caster and the source of :data:`GEOMETRY_CODE` (patch parameters included).
+    """
+
+    patches: Patches
+    F_RP: np.ndarray
+    F_PP: np.ndarray
+
+
+def radiosity_geometry(scene, caster, timings: dict | None = None) -> RadiosityGeometry:
+    """The :class:`RadiosityGeometry` of ``scene``'s mesh, from the cache when a run stored it.
+
+    ``timings`` (dict, optional) receives the stages in ms: patches,
+    visibility, form_factors when built; cache_load when read back.
+    """
+    mesh = scene.mesh
+    eyes = np.array([spec.pose.position for spec in scene.projectors.values()], dtype=np.float64)
+    built: dict = {}
+
+    def build() -> RadiosityGeometry:
+        t0 = time.perf_counter()
+        pt = build_patches(mesh.vertices, mesh.faces, mesh.face_normals, eyes)
+        radius = np.linalg.norm(pt.triangle - pt.centroid[:, None, :], axis=2).max(axis=1)
+        t1 = time.perf_counter()
+        visible = patch_visibility(caster, pt.centroid, pt.normal, pt.h)
+        t2 = time.perf_counter()
+        rows = np.arange(pt.n_patches, dtype=np.int64)
+        args = (pt.triangle, pt.centroid, pt.normal, pt.area, radius, rows, visible)
+        F_RP = form_factor_matrix(pt.receiver_point, pt.receiver_normal, pt.receiver_patch, *args)
+        F_PP = form_factor_matrix(pt.centroid, pt.normal, rows, *args)
+        built.update(patches=(t1 - t0) * 1e3, visibility=(t2 - t1) * 1e3, form_factors=(time.perf_counter() - t2) * 1e3)
+        return RadiosityGeometry(pt, F_RP, F_PP)
+
+    t0 = time.perf_counter()
+    inputs = {
+        "vertices": np.asarray(mesh.vertices, dtype=np.float64),
+        "faces": np.asarray(mesh.faces, dtype=np.int64),
+        "face_normals": np.asarray(mesh.face_normals, dtype=np.float64),
+        "eyes": eyes,
+        "caster": type(caster).__name__,
+    }
+    geometry = cached("interreflection", inputs, build, cls=RadiosityGeometry, code=GEOMETRY_CODE)
+    if timings is not None:
+        timings.update(built or {"cache_load": (time.perf_counter() - t0) * 1e3})
+    return geometry
 
 
 class Interreflection:
@@ -33,12 +92,12 @@ class Interreflection:
     """
 
     def __init__(self, scene, caster):
-        t0 = time.perf_counter()
-        mesh = scene.mesh
         self.scene = scene
-        self.mesh = mesh
-        eyes = np.array([spec.pose.position for spec in scene.projectors.values()])
-        self.patches: Patches = build_patches(mesh.vertices, mesh.faces, mesh.face_normals, eyes)
+        self.mesh = scene.mesh
+        self.timings_ms: dict = {}
+        geometry = radiosity_geometry(scene, caster, self.timings_ms)
+        self.patches: Patches = geometry.patches
+        self.F_RP, self.F_PP = geometry.F_RP, geometry.F_PP
         pt = self.patches
         reflectance = np.array([scene.materials[name].reflectance for name in scene.material_names] + [0 * WAVELENGTHS])
         self.patch_reflectance = reflectance[scene.face_material[pt.patch_face]]  # (P, n_λ); −1 → the zero row
@@ -46,24 +105,11 @@ class Interreflection:
         self.receiver_reflectance = reflectance[self.receiver_material]
         w = scene.ambient.weight(pt.normal)
         self.ambient = w[:, None] * scene.ambient.irradiance[None, :]
-        radius = np.linalg.norm(pt.triangle - pt.centroid[:, None, :], axis=2).max(axis=1)
-        t1 = time.perf_counter()
-        visible = patch_visibility(caster, pt.centroid, pt.normal, pt.h)
-        t2 = time.perf_counter()
-        rows = np.arange(pt.n_patches, dtype=np.int64)
-        args = (pt.triangle, pt.centroid, pt.normal, pt.area, radius, rows, visible)
-        self.F_RP = form_factor_matrix(pt.receiver_point, pt.receiver_normal, pt.receiver_patch, *args)
-        self.F_PP = form_factor_matrix(pt.centroid, pt.normal, rows, *args)
         # F_RP's rows per receiving material, cut once
         self._material_rows = {
             name: (rows, np.ascontiguousarray(self.F_RP[rows]))
             for k, name in enumerate(scene.material_names)
             if (rows := np.flatnonzero(self.receiver_material == k)).size
-        }
-        self.timings_ms = {
-            "patches": (t1 - t0) * 1e3,
-            "visibility": (t2 - t1) * 1e3,
-            "form_factors": (time.perf_counter() - t2) * 1e3,
         }
 
     def last_radiosity(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
