@@ -38,6 +38,7 @@ from colorstation.validation.plan import (
     write_plan,
 )
 from colorstation.validation.report import build_report, evaluate_points, write_report
+from colorstation.validation.stray import stray_summary
 
 LUT_KEYWORDS = (
     "CREATED",
@@ -271,6 +272,10 @@ def validate(
             "rotation": [[float(x) for x in row] for row in used.rotation],
         },
         lightness={"S_g": float(lightness[0]), "A_g": float(lightness[1])},
+    )
+    options = SolveOptions(out_of_gamut=out_of_gamut, lightness_scale=lightness[0], lightness_offset=lightness[1])
+    info["stray"] = stray_summary(
+        station, projector, variant, options, station.geometry(projector, pose), frame, [p.pixel for p in chosen]
     )
     report = build_report(rows, metric, info)
     return ValidationResult(report, write_report(out, report), outcome, frame, chosen)
