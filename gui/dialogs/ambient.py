@@ -238,7 +238,7 @@ class RoomLight:
 
     def _on_station(self, station) -> None:
         self.reference_station = station
-        self.reference = station.scene.ambient.irradiance
+        self.reference = None  # the scene's own room light until a reading is adopted (read when first needed)
         self.latest, self.drift = None, None
         self.banner.hide()
 
@@ -255,6 +255,8 @@ class RoomLight:
             self.notify(f"the room light was read for another scene; it stays in {result.path.parent}")
             return
         scene = self.reference_station.scene
+        if self.reference is None:
+            self.reference = scene.ambient.irradiance
         self.latest = (result, np.asarray(reflectance), float(threshold))
         self.drift = room_drift(
             self.reference, result.irradiance, reflectance, scene.white.XYZ_n, threshold, scene.observer
