@@ -32,6 +32,32 @@ def _hue(a, b):
     return np.degrees(np.arctan2(b, a)) % 360.0
 
 
+def _weighted_residual(L_1, L_2, C_p_1, C_p_2, dH, h_bar):
+    """The residual r from the primed differences, for scalars (numba) and arrays (numpy) alike.
+
+    L_1, L_2 : L*; C_p_1, C_p_2 : C'; dH : ΔH'; h_bar : mean hue h̄' in degrees -> (r_L, r_C, r_H)
+    """
+    T = (
+        1.0
+        - 0.17 * np.cos(np.radians(h_bar - 30.0))
+        + 0.24 * np.cos(np.radians(2.0 * h_bar))
+        + 0.32 * np.cos(np.radians(3.0 * h_bar + 6.0))
+        - 0.20 * np.cos(np.radians(4.0 * h_bar - 63.0))
+    )
+    d_theta = 30.0 * np.exp(-(((h_bar - 275.0) / 25.0) ** 2))
+    C_bar_p = (C_p_1 + C_p_2) / 2.0
+    C_bar_p_7 = C_bar_p**7
+    R_T = -np.sin(np.radians(2.0 * d_theta)) * 2.0 * np.sqrt(C_bar_p_7 / (C_bar_p_7 + 25.0**7))
+    L_2m = ((L_1 + L_2) / 2.0 - 50.0) ** 2
+    S_L = 1.0 + 0.015 * L_2m / np.sqrt(20.0 + L_2m)
+    c = (C_p_2 - C_p_1) / (1.0 + 0.045 * C_bar_p)
+    h = dH / (1.0 + 0.015 * C_bar_p * T)
+    return (L_2 - L_1) / S_L, c + 0.5 * R_T * h, np.sqrt(np.maximum(1.0 - 0.25 * R_T * R_T, 0.0)) * h
+
+
+_weighted_residual_nb = nb.njit(cache=True, inline="always", error_model="numpy")(_weighted_residual)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def residual_CIE2000(Lab_1, Lab_2):
     """r (3-tuple) with r·r = ΔE00(Lab_1, Lab_2)², for 3-tuples Lab_1 and Lab_2."""
@@ -58,22 +84,7 @@ def residual_CIE2000(Lab_1, Lab_2):
         h_bar = (s + 360.0) / 2.0
     else:
         h_bar = (s - 360.0) / 2.0
-    T = (
-        1.0
-        - 0.17 * np.cos(np.radians(h_bar - 30.0))
-        + 0.24 * np.cos(np.radians(2.0 * h_bar))
-        + 0.32 * np.cos(np.radians(3.0 * h_bar + 6.0))
-        - 0.20 * np.cos(np.radians(4.0 * h_bar - 63.0))
-    )
-    d_theta = 30.0 * np.exp(-(((h_bar - 275.0) / 25.0) ** 2))
-    C_bar_p = (C_p_1 + C_p_2) / 2.0
-    C_bar_p_7 = C_bar_p**7
-    R_T = -np.sin(np.radians(2.0 * d_theta)) * 2.0 * np.sqrt(C_bar_p_7 / (C_bar_p_7 + 25.0**7))
-    L_2 = ((Lab_1[0] + Lab_2[0]) / 2.0 - 50.0) ** 2
-    S_L = 1.0 + 0.015 * L_2 / np.sqrt(20.0 + L_2)
-    c = (C_p_2 - C_p_1) / (1.0 + 0.045 * C_bar_p)
-    h = dH / (1.0 + 0.015 * C_bar_p * T)
-    return ((Lab_2[0] - Lab_1[0]) / S_L, c + 0.5 * R_T * h, np.sqrt(max(1.0 - 0.25 * R_T * R_T, 0.0)) * h)
+    return _weighted_residual_nb(Lab_1[0], Lab_2[0], C_p_1, C_p_2, dH, h_bar)
 
 
 def residual_CIE2000_numpy(Lab_1: np.ndarray, Lab_2: np.ndarray) -> np.ndarray:
@@ -93,21 +104,4 @@ def residual_CIE2000_numpy(Lab_1: np.ndarray, Lab_2: np.ndarray) -> np.ndarray:
     s = h_p_1 + h_p_2
     wide = np.abs(h_p_1 - h_p_2) > 180.0
     h_bar = np.select([CC == 0, ~wide, s < 360.0], [s, s / 2.0, (s + 360.0) / 2.0], (s - 360.0) / 2.0)
-    T = (
-        1.0
-        - 0.17 * np.cos(np.radians(h_bar - 30.0))
-        + 0.24 * np.cos(np.radians(2.0 * h_bar))
-        + 0.32 * np.cos(np.radians(3.0 * h_bar + 6.0))
-        - 0.20 * np.cos(np.radians(4.0 * h_bar - 63.0))
-    )
-    d_theta = 30.0 * np.exp(-(((h_bar - 275.0) / 25.0) ** 2))
-    C_bar_p = (C_p_1 + C_p_2) / 2.0
-    C_bar_p_7 = C_bar_p**7
-    R_T = -np.sin(np.radians(2.0 * d_theta)) * 2.0 * np.sqrt(C_bar_p_7 / (C_bar_p_7 + 25.0**7))
-    L_2m = ((L_1 + L_2) / 2.0 - 50.0) ** 2
-    S_L = 1.0 + 0.015 * L_2m / np.sqrt(20.0 + L_2m)
-    c = (C_p_2 - C_p_1) / (1.0 + 0.045 * C_bar_p)
-    h = dH / (1.0 + 0.015 * C_bar_p * T)
-    return np.stack(
-        [(L_2 - L_1) / S_L, c + 0.5 * R_T * h, np.sqrt(np.maximum(1.0 - 0.25 * R_T * R_T, 0.0)) * h], axis=-1
-    )
+    return np.stack(_weighted_residual(L_1, L_2, C_p_1, C_p_2, dH, h_bar), axis=-1)
