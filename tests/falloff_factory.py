@@ -11,14 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scene_factory import RESOLUTION, SPECTRA, build_scene, write_csv
+from scene_factory import RESOLUTION, SPECTRA, build_scene, plane_Lab, write_csv
 
-from colorstation.colorimetry import XYZ_to_Lab
 from colorstation.geometry.camera import Intrinsics
 from colorstation.io.uniformity import write_uniformity
 from colorstation.measure.uniformity_plan import lattice_pixels, spots, wall_geometry
 from colorstation.simulate.falloff import FalloffProjector, Vignetting, simulated_uniformity
-from colorstation.simulate.physics import observed_XYZ
 from colorstation.simulate.projector import ProjectorModel
 
 PIXEL_P = (700.0, 525.0)
@@ -59,18 +57,4 @@ def build_falloff_scene(directory: Path, projector: FalloffProjector, *, with_fi
 
 def truth_Lab(scene, projector: FalloffProjector, rgb, pixels, point, eye, material) -> np.ndarray:
     """Lab (n, 3) on the plane z = 0 (normal +z) of drive values (n, 3) sent at pixels (n, 2)."""
-    to_lens = eye - point
-    d = np.linalg.norm(to_lens, axis=1)
-    refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in material])
-    XYZ = observed_XYZ(
-        projector.at(pixels),
-        rgb,
-        d,
-        to_lens[:, 2] / d,
-        refl,
-        normal=np.tile([0.0, 0.0, 1.0], (len(rgb), 1)),
-        E_up=scene.ambient.irradiance,
-        up=scene.ambient.up,
-        floor_ratio=scene.ambient.floor_ratio,
-    )
-    return XYZ_to_Lab(XYZ, scene.white.XYZ_n)
+    return plane_Lab(scene, projector.at(pixels), rgb, point, eye, material)

@@ -151,8 +151,14 @@ def build_scene(
         **(surface or {}),
         "pose": "pose.json",
     }
+    return write_panel_scene(directory, "test panel", {"main": main}, variants, ambient)
+
+
+def write_panel_scene(directory: Path, name: str, projectors: dict, variants: dict, ambient: bool = True) -> Path:
+    """Write directory/scene.toml: the panel (panel.obj, clay and primer), room light if ``ambient``,
+    a D50 100 lx design and the given projector and variant tables."""
     scene = {
-        "name": "test panel",
+        "name": name,
         "units": "m",
         "mesh": {"path": "panel.obj"},
         "materials": {
@@ -161,7 +167,7 @@ def build_scene(
         },
         **({"ambient": {"irradiance": "room.csv", "up": [0, 1, 0], "floor_ratio": 0.3}} if ambient else {}),
         "design": {"illuminant": "D50", "illuminance": 100.0},
-        "projectors": {"main": main},
+        "projectors": projectors,
         "variants": variants_data(variants),
     }
     return write_scene_toml(directory / "scene.toml", scene)
@@ -172,19 +178,22 @@ def truth_Lab(station, model, frame, geometry, sel):
     scene = station.scene
     idx = geometry.index[sel]
     rgb = frame.rgb.reshape(-1, 3)[idx].astype(np.float64)
-    point = geometry.point[sel]
-    eye = geometry.pose.position
+    return plane_Lab(scene, model, rgb, geometry.point[sel], geometry.pose.position, geometry.material[sel])
+
+
+def plane_Lab(scene, model, rgb, point, eye, material) -> np.ndarray:
+    """Lab (n, 3) on the plane z = 0 (normal +z) of drive values rgb (n, 3) sent by ``model`` from the lens at
+    ``eye`` (3,) m to points (n, 3) m of material indices (n,), in the scene's room light."""
     to_lens = eye - point
     d = np.linalg.norm(to_lens, axis=1)
-    cos = to_lens[:, 2] / d  # the plane's normal is +z
-    refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in geometry.material[sel]])
+    refl = np.stack([scene.materials[scene.material_names[k]].reflectance for k in material])
     XYZ = observed_XYZ(
         model,
         rgb,
         d,
-        cos,
+        to_lens[:, 2] / d,
         refl,
-        normal=np.tile([0.0, 0.0, 1.0], (len(idx), 1)),
+        normal=np.tile([0.0, 0.0, 1.0], (len(rgb), 1)),
         E_up=scene.ambient.irradiance,
         up=scene.ambient.up,
         floor_ratio=scene.ambient.floor_ratio,

@@ -17,13 +17,12 @@ import itertools
 from pathlib import Path
 
 import numpy as np
-from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, variants_data, write_csv, write_pose
+from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, plane_obj, write_csv, write_panel_scene, write_pose
 from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 
 from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
 from colorstation.geometry.camera import project_points
-from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import Pose, look_at
 from colorstation.simulate.physics import ambient_radiance, measure_lut_spectra, radiance_on_surface
@@ -117,20 +116,7 @@ def build_two_projector_scene(
             "measurement_surface": {"distance": 1.5, "cos_incidence": 1.0, "reflectance": "tile.csv"},
             "pose": f"pose_{name}.json",
         }
-    scene = {
-        "name": "two projectors on a panel",
-        "units": "m",
-        "mesh": {"path": "panel.obj"},
-        "materials": {
-            "clay": {"reflectance": "clay.csv", "faces": "group:clay"},
-            "primer": {"reflectance": "primer.csv", "faces": "group:primer"},
-        },
-        "ambient": {"irradiance": "room.csv", "up": [0, 1, 0], "floor_ratio": 0.3},
-        "design": {"illuminant": "D50", "illuminance": 100.0},
-        "projectors": projectors,
-        "variants": variants_data(variants),
-    }
-    return write_scene_toml(directory / "scene.toml", scene)
+    return write_panel_scene(directory, "two projectors on a panel", projectors, variants)
 
 
 def led_and_lamp() -> dict[str, ProjectorModel]:
