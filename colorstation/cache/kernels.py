@@ -36,7 +36,13 @@ def announce_compilation(stream=None) -> None:
         if _state["installed"]:
             return
         _state["installed"] = True
-    out = stream if stream is not None else sys.stderr
+
+    def say(text: str) -> None:
+        # stderr as it is now: a test runner or a caller may have swapped or closed the one of the first call
+        try:
+            print(text, file=stream if stream is not None else sys.stderr, flush=True)
+        except (ValueError, OSError):
+            pass
 
     class _Notice(event.Listener):
         def on_start(self, ev) -> None:
@@ -48,7 +54,7 @@ def announce_compilation(stream=None) -> None:
                 first = _state["count"] == 0
                 _state["count"] += 1
             if first:
-                print(MESSAGE, file=out, flush=True)
+                say(MESSAGE)
 
         def on_end(self, ev) -> None:
             with _lock:
@@ -61,14 +67,7 @@ def announce_compilation(stream=None) -> None:
     def summary() -> None:
         if not _state["count"]:
             return
-        try:
-            print(
-                f"colorstation: kernels compiled in {_state['seconds']:.0f} s and cached; the next run loads them",
-                file=out,
-                flush=True,
-            )
-        except (ValueError, OSError):  # the stream is closed (a test runner's capture, a closed pipe)
-            pass
+        say(f"colorstation: kernels compiled in {_state['seconds']:.0f} s and cached; the next run loads them")
 
     atexit.register(summary)
 
