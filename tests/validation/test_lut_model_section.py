@@ -3,7 +3,7 @@
 import jinja2
 
 from colorstation.lut.model.sparse import FitReport
-from colorstation.validation.report import _fmt
+from colorstation.validation.documents import fmt
 
 
 def render(fit: FitReport) -> str:
@@ -12,7 +12,7 @@ def render(fit: FitReport) -> str:
         autoescape=True,
         undefined=jinja2.StrictUndefined,
     )
-    return env.get_template("lut_model.html.j2").render(report={"lut_model": fit.to_dict()}, fmt=_fmt)
+    return env.get_template("lut_model.html.j2").render(report={"lut_model": fit.to_dict()}, fmt=fmt)
 
 
 def test_fitted_lut_shows_the_residual_and_the_leave_out_estimate():

@@ -6,7 +6,7 @@ from corner_factory import build_corner, crease_distance
 
 from colorstation.solve.frame import SolveOptions
 from colorstation.station import Station
-from colorstation.validation.report import _fmt
+from colorstation.validation.documents import fmt
 from colorstation.validation.stray import stray_summary
 
 SCALE = 0.25
@@ -56,7 +56,7 @@ def test_the_template_renders_the_shares():
             "room": {"mean": None, "max": None},
         },
     }
-    html = env.get_template("stray.html.j2").render(report={"stray": stray}, fmt=_fmt)
+    html = env.get_template("stray.html.j2").render(report={"stray": stray}, fmt=fmt)
     assert "interreflection on (2 bounces)" in html and "on (spare)" in html
     assert '<td class="num">12.5 %</td>' in html and "—" in html
 
