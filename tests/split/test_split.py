@@ -265,7 +265,7 @@ def test_cli_writes_both_images_with_the_overlap_class(scene_path, station, tmp_
     # the command builds its Station from the path; hand it the one already built (its LUTs)
     import colorstation.station
 
-    monkeypatch.setattr(colorstation.station, "Station", lambda path: station)
+    monkeypatch.setattr(colorstation.station, "Station", lambda path, **options: station)
     out = tmp_path / "out"
     assert (
         main(
