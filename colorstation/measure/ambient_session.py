@@ -98,18 +98,10 @@ class AmbientSession:
         self._stop.set()
 
     def _readings(self, journal: Journal) -> dict[int, Reading]:
-        if not journal.records:
-            journal.append(
-                {
-                    "type": "header",
-                    "format": FORMAT,
-                    "version": VERSION,
-                    "created": datetime.now().isoformat(timespec="seconds"),
-                    "params": self.params.to_json(),
-                }
-            )
+        header = journal.header(FORMAT, VERSION, self.params.to_json(), "room light")
+        if header is None:
             return {}
-        stored = journal.records[0].get("params", {})
+        stored = header.get("params", {})
         wanted = self.params.to_json()
         differ = [k for k in wanted if k != "scene" and stored.get(k) != wanted[k]]
         if differ:
