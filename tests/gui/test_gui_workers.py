@@ -82,7 +82,8 @@ def test_pair_jobs_latest_wins_per_pair_and_answer_per_projector(qtbot):
     for x in [0.0025 * i for i in range(20)]:
         model.set_pose("left", look_at((x, -0.2, 1.5), (x, 0, 0)), "manual")
         jobs.append(model.job("right", "split"))  # asked for either projector: the pair's job
-        thread.submit(jobs[-1])
+    for job in jobs:  # submitted in a burst: faster than a solve on any machine
+        thread.submit(job)
     try:
         qtbot.waitUntil(
             lambda: (
