@@ -30,27 +30,30 @@ def _ro(dtype, ndim):
     return nb.types.Array(dtype, ndim, "C", readonly=True)
 
 
+_F1, _F2 = _ro(nb.float64, 1), _ro(nb.float64, 2)
+_I1, _I2 = _ro(nb.int32, 1), _ro(nb.int32, 2)
+
 # one explicit signature (writable arrays convert to read-only ones), so the
 # cache holds a single compiled kernel whatever the callers' array flags
 _SIGNATURE = nb.void(
-    _ro(nb.float64, 2),
-    _ro(nb.float64, 2),
-    _ro(nb.boolean, 1),
-    _ro(nb.float64, 2),
-    _ro(nb.float64, 1),
-    _ro(nb.float64, 1),
-    _ro(nb.float64, 1),
-    _ro(nb.int32, 2),
-    _ro(nb.int64, 1),
-    _ro(nb.int32, 1),
-    _ro(nb.int32, 1),
-    _ro(nb.int32, 2),
-    _ro(nb.float64, 2),
-    nb.float64,
-    nb.float64,
-    nb.int64,
-    nb.float64[:, ::1],
-    nb.int32[::1],
+    _F2,  # targets
+    _F2,  # packed
+    _ro(nb.boolean, 1),  # exclusive
+    _F2,  # P
+    _F1,  # origin
+    _F1,  # lo
+    _F1,  # fine_scale
+    _I2,  # fine_to_bin
+    _ro(nb.int64, 1),  # shape
+    _I1,  # start
+    _I1,  # tetra
+    _I2,  # neighbours
+    _F2,  # bounds
+    nb.float64,  # eps
+    nb.float64,  # shortcut
+    nb.int64,  # block
+    nb.float64[:, ::1],  # coords (out)
+    nb.int32[::1],  # found_tetra (out)
 )
 
 

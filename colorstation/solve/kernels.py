@@ -82,6 +82,19 @@ def scatter_group(
         delta_E[p] = 0.0
 
 
+_MISSED, _OCCLUDED = -2, -1
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_material(face, face_material, cos_incidence, p):
+    """Material of the hit of pixel p when it is compensable (as in compact_hits), else _OCCLUDED or _MISSED."""
+    f = face[p]
+    if f < 0:
+        return _MISSED
+    k = face_material[f]
+    return k if k >= 0 and cos_incidence[p] > 0 else _OCCLUDED
+
+
 @numba.njit(cache=True)
 def compact_hits(face, face_material, cos_incidence, n_materials):
     """Flat indices of compensable hits, sorted (stably) by material — a counting sort.
@@ -98,13 +111,10 @@ def compact_hits(face, face_material, cos_incidence, n_materials):
     counts = np.zeros(n_materials + 1, np.int64)
     n_occluded = 0
     for p in range(N):
-        f = face[p]
-        if f < 0:
-            continue
-        k = face_material[f]
-        if k >= 0 and cos_incidence[p] > 0:
+        k = _hit_material(face, face_material, cos_incidence, p)
+        if k >= 0:
             counts[k + 1] += 1
-        else:
+        elif k == _OCCLUDED:
             n_occluded += 1
     for k in range(n_materials):
         counts[k + 1] += counts[k]
@@ -113,14 +123,11 @@ def compact_hits(face, face_material, cos_incidence, n_materials):
     fill = counts[:n_materials].copy()
     j = 0
     for p in range(N):
-        f = face[p]
-        if f < 0:
-            continue
-        k = face_material[f]
-        if k >= 0 and cos_incidence[p] > 0:
+        k = _hit_material(face, face_material, cos_incidence, p)
+        if k >= 0:
             index[fill[k]] = p
             fill[k] += 1
-        else:
+        elif k == _OCCLUDED:
             occluded[j] = p
             j += 1
     return index, occluded

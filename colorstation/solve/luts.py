@@ -45,22 +45,26 @@ class MaterialLUT:
     falloff: MaterialFalloff | None = None
 
 
-def spectral_falloff(scene: Scene, spec: ProjectorSpec) -> SpectralFalloff:
-    """r(q, λ) of the projector's uniformity measurement, relative to the LUT's pixel p."""
-    key = f"projectors.{spec.name}.uniformity"
-    pixel = spec.lut.measurement_pixel
-    if pixel is None:
+def _measurement_pixel(scene: Scene, spec: ProjectorSpec, problem: str) -> tuple[float, float]:
+    """Pixel p (u, v) the LUT was measured at; a SceneError saying ``problem`` when the .ti3 file has none."""
+    if spec.lut.measurement_pixel is None:
         raise SceneError(
-            "a uniformity measurement needs the pixel the LUT was measured at",
+            problem,
             file=scene.source,
             key=f"projectors.{spec.name}.measurement",
             expected='a MEASUREMENT_PIXEL "u v" keyword in the .ti3 file',
         )
+    return spec.lut.measurement_pixel
+
+
+def spectral_falloff(scene: Scene, spec: ProjectorSpec) -> SpectralFalloff:
+    """r(q, λ) of the projector's uniformity measurement, relative to the LUT's pixel p."""
+    key = f"projectors.{spec.name}.uniformity"
     try:
         return fit_falloff(
             spec.uniformity.measurement,
             spec.uniformity.reflectance,
-            pixel,
+            _measurement_pixel(scene, spec, "a uniformity measurement needs the pixel the LUT was measured at"),
             spec.intrinsics.width,
             spec.intrinsics.height,
         )
@@ -74,14 +78,7 @@ def measurement_geometry(scene: Scene, spec: ProjectorSpec, caster) -> Measureme
         s = spec.measurement_surface
         return MeasurementGeometry(s.distance, s.cos_incidence, s.reflectance)
     key = f"projectors.{spec.name}"
-    pixel = spec.lut.measurement_pixel
-    if pixel is None:
-        raise SceneError(
-            "the LUT has no MEASUREMENT_PIXEL and no measurement_surface is given",
-            file=scene.source,
-            key=f"{key}.measurement",
-            expected='a MEASUREMENT_PIXEL "u v" keyword in the .ti3 file',
-        )
+    pixel = _measurement_pixel(scene, spec, "the LUT has no MEASUREMENT_PIXEL and no measurement_surface is given")
     origins, directions = pixel_rays(spec.intrinsics, spec.measurement_pose, np.asarray([pixel], dtype=np.float64))
     hits = caster.cast(origins, directions)
     face = int(hits.face[0])
