@@ -68,13 +68,15 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def add_command_with_actions(subparsers, name: str, help: str, description: str | None):
-    """Add sub-command ``name`` whose first word is a required ACTION (``args.action``); returns the
-    action subparsers. ``description`` (the command module's docstring) keeps its line breaks."""
+def add_command_with_actions(
+    subparsers, name: str, help: str, description: str | None, *, dest: str = "action", metavar: str = "ACTION"
+):
+    """Add sub-command ``name`` whose first word is a required ACTION (``args.action``, or ``dest``); returns
+    the action subparsers. ``description`` (the command module's docstring) keeps its line breaks."""
     parser = subparsers.add_parser(
         name, help=help, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    actions = parser.add_subparsers(dest="action", metavar="ACTION")
+    actions = parser.add_subparsers(dest=dest, metavar=metavar)
     actions.required = True
     return actions
 

@@ -21,11 +21,16 @@ from colorstation.errors import TrackingError
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
-        "calibrate", help="calibration helpers (tracking target → projector, eq. 1)", description="Calibration helpers."
+    from colorstation.cli import add_command_with_actions
+
+    sub = add_command_with_actions(
+        subparsers,
+        "calibrate",
+        "calibration helpers (tracking target → projector, eq. 1)",
+        "Calibration helpers.",
+        dest="calibration",
+        metavar="WHAT",
     )
-    sub = p.add_subparsers(dest="calibration", metavar="WHAT")
-    sub.required = True
     t = sub.add_parser(
         "target",
         help="target-to-projector transform from two poses (eq. 1)",

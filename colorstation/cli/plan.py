@@ -108,11 +108,12 @@ def _poses(args) -> int:
 
 
 def register(sub) -> None:
+    from colorstation.cli import add_command_with_actions
     from colorstation.cli.compensate import add_solve_arguments
 
-    p = sub.add_parser("plan", help="plan a review: where to put the projectors")
-    plan_sub = p.add_subparsers(dest="plan_command", metavar="WHAT")
-    plan_sub.required = True
+    plan_sub = add_command_with_actions(
+        sub, "plan", "plan a review: where to put the projectors", None, dest="plan_command", metavar="WHAT"
+    )
     q = plan_sub.add_parser(
         "poses",
         help="search the allowed positions for the projector pose that shows the variants best",
