@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
@@ -176,40 +177,39 @@ def _scene_context(args):
     return name, pixel, surface, scene_path
 
 
-def _lut(args) -> int:
-    from colorstation.cli.instrument import driver_options
+def session_parts(args):
+    """(SessionParams, measurement surface or None) of a LUT session from ``measure lut``'s options
+    (the app's measurement dialog reuses it; its setup has no --plan, --budget or --remeasure)."""
     from colorstation.errors import MeasurementError
-    from colorstation.instruments.models import open_instrument
-    from colorstation.measure.plan import SessionParams, parse_percent_list, parse_remeasure, uniform_nodes
-    from colorstation.measure.session import MeasurementSession
+    from colorstation.measure.plan import SessionParams, parse_percent_list, uniform_nodes
 
-    if args.instrument is None:
-        if not args.simulate:
-            models = "|".join(MODELS)
-            expected = f"--instrument {models}, or --simulate"
-            raise MeasurementError("no instrument model", key="--instrument", expected=expected)
-        args.instrument = SIMULATED_DEFAULT
+    if args.instrument is None and not args.simulate:
+        expected = f"--instrument {'|'.join(MODELS)}, or --simulate"
+        raise MeasurementError("no instrument model", key="--instrument", expected=expected)
     if not args.simulate and not args.port:
         raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
+    plan, budget = getattr(args, "plan", None), getattr(args, "budget", None)
     extra = ()
-    if args.plan == "sparse":
+    if plan == "sparse":
         from colorstation.measure.sparse_plan import sparse_plan
 
-        if args.budget is None:
+        if budget is None:
             raise MeasurementError("--plan sparse needs a budget", key="--budget", expected="--budget N, e.g. 150")
-        nodes, extra = sparse_plan(args.budget)
-    elif args.budget is not None:
+        nodes, extra = sparse_plan(budget)
+    elif budget is not None:
         raise MeasurementError(
             "--budget is only for --plan sparse", key="--budget", expected="--plan sparse --budget N"
         )
     elif args.grid is not None:
         nodes = uniform_nodes(args.grid)
-    else:
+    elif args.nodes:
         nodes = (parse_percent_list(args.nodes, "--nodes"),) * 3
+    else:
+        raise MeasurementError("no grid", key="--grid", expected="--grid N or --nodes LIST")
     name, pixel, surface, scene_path = _scene_context(args)
     params = SessionParams(
         nodes,
-        args.instrument,
+        args.instrument or SIMULATED_DEFAULT,
         repeat=args.repeat,
         drift_every=args.drift_every,
         projector=name,
@@ -218,32 +218,82 @@ def _lut(args) -> int:
         simulate=args.simulate,
         extra=extra,
     )
-    remeasure = parse_remeasure(args.remeasure, params) if args.remeasure else ()
-    options = driver_options(args.instrument, args)
-    simulator, display, port = None, None, args.port
+    return params, surface
+
+
+class _BothDisplays:
+    """With ``--simulate`` and a display of the caller's: the patch goes on it and lights the simulated instrument."""
+
+    def __init__(self, *displays):
+        self.displays = displays
+
+    def show(self, rgb) -> None:
+        for display in self.displays:
+            display.show(rgb)
+
+
+class _WatchedInstrument:
+    """The instrument, reporting each reading to ``on_reading``."""
+
+    def __init__(self, instrument, on_reading):
+        self.instrument, self.on_reading = instrument, on_reading
+
+    def __enter__(self):
+        self.instrument.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.instrument.__exit__(*exc)
+
+    def measure(self):
+        reading = self.instrument.measure()
+        self.on_reading(reading)
+        return reading
+
+
+@contextmanager
+def lut_session(args, params, surface, *, display=None, on_reading=None, progress=None, on_drift=None):
+    """The :class:`MeasurementSession` of ``params`` in ``args.session``, on the instrument ``args`` names.
+
+    With ``args.simulate`` a simulated station (lit at ``surface``) measures the projector
+    simulator, and stops when the block ends; ``display``, when given, shows the patches too.
+    ``on_reading(reading)`` follows each reading (the app's last Y).
+    """
+    from colorstation.cli.instrument import driver_options
+    from colorstation.instruments.models import open_instrument
+    from colorstation.measure.session import MeasurementSession
+
+    options = driver_options(params.instrument, args)
+    simulator, port = None, args.port
     if args.simulate:
         from colorstation.simulate.measure import simulated_station
 
-        simulator, display, port, sim_options = simulated_station(
-            args.instrument, surface, patch_seconds=args.patch_seconds
+        simulator, sim_display, port, sim_options = simulated_station(
+            params.instrument, surface, patch_seconds=args.patch_seconds
         )
         options.update(sim_options)
+        display = sim_display if display is None else _BothDisplays(display, sim_display)
     try:
-        instrument = open_instrument(args.instrument, port, timeout_s=args.timeout, **options)
-        session = MeasurementSession(
-            args.session,
-            params,
-            instrument,
-            display,
-            settle_s=args.settle,
-            progress=None if args.quiet else _print_progress,
-            on_drift=_print_drift,
+        instrument = open_instrument(params.instrument, port, timeout_s=args.timeout, **options)
+        if on_reading is not None:
+            instrument = _WatchedInstrument(instrument, on_reading)
+        yield MeasurementSession(
+            args.session, params, instrument, display, settle_s=args.settle, progress=progress, on_drift=on_drift
         )
-        with resumable("measure", args.session):
-            result = session.run(remeasure)
     finally:
         if simulator is not None:
             simulator.stop()
+
+
+def _lut(args) -> int:
+    from colorstation.measure.plan import parse_remeasure
+
+    params, surface = session_parts(args)
+    remeasure = parse_remeasure(args.remeasure, params) if args.remeasure else ()
+    progress = None if args.quiet else _print_progress
+    with lut_session(args, params, surface, progress=progress, on_drift=_print_drift) as session:
+        with resumable("measure", args.session):
+            result = session.run(remeasure)
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(

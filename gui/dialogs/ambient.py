@@ -34,12 +34,12 @@ from PyQt6.QtWidgets import (
 )
 
 from colorstation.measure.ambient import DRIFT_THRESHOLD
-from gui.dialogs.session import SessionDialog, SessionThread
+from gui.dialogs.session import MeasuringThread, SessionDialog
 
 SIMULATED = "simulated"
 
 
-class AmbientThread(SessionThread):
+class AmbientThread(MeasuringThread):
     """Runs an ambient session; ``succeeded`` carries (AmbientResult, tile reflectance (n_λ,))."""
 
     progressed = pyqtSignal(int, int)
@@ -47,23 +47,6 @@ class AmbientThread(SessionThread):
     def __init__(self, scene, args: argparse.Namespace, parent=None):
         super().__init__(parent)
         self.scene, self.args = scene, args
-        self.session = None
-        self._stop_requested = False
-
-    def request_stop(self) -> None:
-        self._stop_requested = True
-        if self.session is not None:
-            self.session.request_stop()
-
-    def stop_exceptions(self):
-        from colorstation.measure.session import SessionStopped
-
-        return (SessionStopped,)
-
-    def _hook(self, session) -> None:
-        self.session = session
-        if self._stop_requested:
-            session.request_stop()
 
     def _run(self):
         from colorstation.cli.instrument import driver_options
@@ -81,7 +64,7 @@ class AmbientThread(SessionThread):
             room=room,
             seconds=a.simulate_seconds,
             progress=lambda done, total: self.progressed.emit(done, total),
-            session_hook=self._hook,
+            session_hook=self.keep,
         )
         return result, reflectance
 

@@ -32,7 +32,7 @@ from PyQt6.QtWidgets import (
 )
 
 from colorstation.instruments.base import MODELS
-from gui.dialogs.session import SessionDialog, SessionThread
+from gui.dialogs.session import MeasuringThread, SessionDialog
 from gui.dialogs.uniformity import UniformityGrid, UniformityThread, summary_text
 from gui.outputs.patch_display import QtPatchDisplay
 from gui.outputs.spot_display import QtSpotDisplay
@@ -83,37 +83,7 @@ class MeasureSetup:
         return argparse.Namespace(**{f.name: getattr(self, f.name) for f in fields(self)})
 
 
-class _BothDisplays:
-    """With ``--simulate``: the patch goes on the screen and lights the simulated instrument."""
-
-    def __init__(self, *displays):
-        self.displays = displays
-
-    def show(self, rgb) -> None:
-        for display in self.displays:
-            display.show(rgb)
-
-
-class _WatchedInstrument:
-    """The instrument, reporting each reading to ``on_reading`` (for the dialog's last Y)."""
-
-    def __init__(self, instrument, on_reading):
-        self.instrument, self.on_reading = instrument, on_reading
-
-    def __enter__(self):
-        self.instrument.__enter__()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.instrument.__exit__(*exc)
-
-    def measure(self):
-        reading = self.instrument.measure()
-        self.on_reading(reading)
-        return reading
-
-
-class MeasureThread(SessionThread):
+class MeasureThread(MeasuringThread):
     """Builds the instrument and the session from a :class:`MeasureSetup` and runs it.
 
     Exactly one of ``succeeded(SessionResult)``, ``stopped(str)``, ``failed(str)`` is
@@ -127,73 +97,22 @@ class MeasureThread(SessionThread):
     def __init__(self, setup: MeasureSetup, display, parent=None):
         super().__init__(parent)
         self.setup, self.display = setup, display
-        self.session = None
-        self._stop_requested = False
-
-    def request_stop(self) -> None:
-        self._stop_requested = True
-        if self.session is not None:
-            self.session.request_stop()
-
-    def stop_exceptions(self):
-        from colorstation.measure.session import SessionStopped
-
-        return (SessionStopped,)
 
     def _run(self):
-        from colorstation.cli.instrument import driver_options
-        from colorstation.cli.measure import _scene_context
-        from colorstation.errors import MeasurementError
-        from colorstation.instruments.base import open_instrument
-        from colorstation.measure.plan import SessionParams, parse_percent_list, uniform_nodes
-        from colorstation.measure.session import MeasurementSession
+        from colorstation.cli.measure import lut_session, session_parts
 
         args = self.setup.namespace()
-        if not args.simulate and not args.port:
-            raise MeasurementError("no instrument port", key="--port", expected="--port PORT, or --simulate")
-        if args.grid is None and not args.nodes:
-            raise MeasurementError("no grid", key="--grid", expected="--grid N or --nodes LIST")
-        nodes = uniform_nodes(args.grid) if args.grid is not None else (parse_percent_list(args.nodes, "--nodes"),) * 3
-        name, pixel, surface, scene_path = _scene_context(args)
-        params = SessionParams(
-            nodes,
-            args.instrument,
-            repeat=args.repeat,
-            drift_every=args.drift_every,
-            projector=name,
-            scene=scene_path,
-            measurement_pixel=pixel,
-            simulate=args.simulate,
-        )
-        options = driver_options(args.instrument, args)
-        simulator, display, port = None, self.display, args.port
-        if args.simulate:
-            from colorstation.simulate.measure import simulated_station
-
-            simulator, sim_display, port, sim_options = simulated_station(
-                args.instrument, surface, patch_seconds=args.patch_seconds
-            )
-            options.update(sim_options)
-            display = _BothDisplays(self.display, sim_display)
-        try:
-            instrument = _WatchedInstrument(
-                open_instrument(args.instrument, port, timeout_s=args.timeout, **options), self.reading.emit
-            )
-            self.session = MeasurementSession(
-                args.session,
-                params,
-                instrument,
-                display,
-                settle_s=args.settle,
-                progress=self.progressed.emit,
-                on_drift=self.drifted.emit,
-            )
-            if self._stop_requested:
-                self.session.request_stop()
-            return self.session.run()
-        finally:
-            if simulator is not None:
-                simulator.stop()
+        params, surface = session_parts(args)
+        with lut_session(
+            args,
+            params,
+            surface,
+            display=self.display,
+            on_reading=self.reading.emit,
+            progress=self.progressed.emit,
+            on_drift=self.drifted.emit,
+        ) as session:
+            return self.keep(session).run()
 
 
 class MeasureWindow(SessionDialog):

@@ -4,6 +4,8 @@
 ends with exactly one of ``succeeded(result)``, ``stopped(message)`` or
 ``failed(message)``: a worker must never take the application down, and a
 stop or an instrument error is news for the dialog, not a traceback.
+:class:`MeasuringThread` is one around a journaled measuring session (LUT,
+uniformity, room light) that Stop asks to end after the reading in progress.
 :class:`SessionDialog` holds the worker, the status line and the close
 rule: a running session may be waiting for the UI thread (a patch or an
 aiming marker on the projector), so closing stops it first and the dialog
@@ -42,6 +44,36 @@ class SessionThread(QThread):
         except Exception as exc:  # a worker thread must not take the application down
             traceback.print_exc()
             self.failed.emit(f"internal error, see the terminal: {type(exc).__name__}: {exc}")
+
+
+class MeasuringThread(SessionThread):
+    """A :class:`SessionThread` around a journaled measuring session, kept by :meth:`keep`.
+
+    A Stop that comes before the session exists (while the instrument is opened) applies
+    once it is kept; the session then ends with ``SessionStopped``.
+    """
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.session = None
+        self._stop_requested = False
+
+    def keep(self, session):
+        """Hold ``session`` for :meth:`request_stop` (passing on a Stop asked earlier); returns it."""
+        self.session = session
+        if self._stop_requested:
+            session.request_stop()
+        return session
+
+    def request_stop(self) -> None:
+        self._stop_requested = True
+        if self.session is not None:
+            self.session.request_stop()
+
+    def stop_exceptions(self):
+        from colorstation.measure.session import SessionStopped
+
+        return (SessionStopped,)
 
 
 class SessionDialog(QDialog):

@@ -22,7 +22,7 @@ from PyQt6.QtCore import pyqtSignal
 from PyQt6.QtGui import QColor
 from PyQt6.QtWidgets import QDialog, QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout
 
-from gui.dialogs.session import SessionThread
+from gui.dialogs.session import MeasuringThread
 
 PASS_COLOUR = QColor(200, 235, 200)
 WARN_COLOUR = QColor(250, 220, 160)
@@ -40,7 +40,7 @@ class _Both:
             display.show_spot(pixel, rgb)
 
 
-class UniformityThread(SessionThread):
+class UniformityThread(MeasuringThread):
     """Runs the uniformity session of a MeasureSetup; ``succeeded`` carries (result, cells)."""
 
     progressed = pyqtSignal(object)  # UniformityProgress
@@ -49,18 +49,6 @@ class UniformityThread(SessionThread):
     def __init__(self, setup, display, parent=None):
         super().__init__(parent)
         self.setup, self.display = setup, display
-        self.session = None
-        self._stop_requested = False
-
-    def request_stop(self) -> None:
-        self._stop_requested = True
-        if self.session is not None:
-            self.session.request_stop()
-
-    def stop_exceptions(self):
-        from colorstation.measure.session import SessionStopped
-
-        return (SessionStopped,)
 
     def _run(self):
         from colorstation.cli.instrument import driver_options
@@ -79,12 +67,10 @@ class UniformityThread(SessionThread):
             display = _Both(self.display, sim_display)
         try:
             instrument = open_instrument(params.instrument, port, timeout_s=s.timeout, **options)
-            self.session = UniformitySession(
+            session = UniformitySession(
                 s.session, params, instrument, display, aim=self.aiming.emit, progress=self.progressed.emit
             )
-            if self._stop_requested:
-                self.session.request_stop()
-            result = self.session.run()
+            result = self.keep(session).run()
         finally:
             if simulator is not None:
                 simulator.stop()
