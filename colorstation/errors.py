@@ -1,10 +1,12 @@
 """One exception type per layer, each carrying file, key and expectation.
 
 The CLI prints ``str(error)`` and exits non-zero; no traceback reaches a user.
+:func:`read_json` reads a JSON file into these errors for every layer.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 
@@ -118,3 +120,22 @@ class SolveCancelled(ColorstationError):
 
 class RegistrationError(ColorstationError):
     """Cross-hair placements cannot be read or no projector pose fits them."""
+
+
+def read_json(path: str | Path, error: type[ColorstationError], expected: str):
+    """The parsed content of the JSON file ``path``.
+
+    Raises ``error`` naming the file, with ``expected`` (what the file should
+    be, e.g. ``"a pose JSON file"``), when it is missing, unreadable, not UTF-8
+    or not valid JSON (thousands of nested brackets included: no traceback).
+    """
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise error("file not found", file=path, expected=expected) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"not valid JSON: {exc}", file=path, expected=expected) from None
+    except RecursionError:
+        raise error("not valid JSON: nested too deeply", file=path, expected=expected) from None
+    except OSError as exc:  # a directory, no permission
+        raise error(f"cannot be read: {exc.strerror}", file=path, expected=expected) from None

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from colorstation.errors import PoseError
+from colorstation.errors import PoseError, read_json
 
 # A measured or tracked rotation is orthonormal to float precision only after
 # re-orthonormalisation; 1e-4 admits rounding in hand-written files (4-5 digits)
@@ -99,15 +99,7 @@ def pose_from_dict(data: dict, *, file=None) -> Pose:
 
 def load_pose(path: str | Path) -> Pose:
     """Read a pose JSON file (contract: ``{"rotation": 3x3, "position": 3}``)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise PoseError("file not found", file=path, expected="a pose JSON file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise PoseError(f"not valid JSON: {exc}", file=path) from None
-    except RecursionError:  # thousands of nested brackets: no pose, and no traceback
-        raise PoseError("not valid JSON: nested too deeply", file=path, expected="a pose JSON file") from None
+    data = read_json(path, PoseError, "a pose JSON file")
     return pose_from_dict(data, file=path)
 
 

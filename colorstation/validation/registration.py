@@ -10,11 +10,11 @@ which ``registration.html`` shows on its own.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from colorstation.errors import read_json
 from colorstation.validation.documents import render_template
 from colorstation.validation.plan import ValidationError
 
@@ -98,13 +98,7 @@ def registration_section(report: dict, source: str = "") -> dict:
 
 def load_registration_section(path: str | Path) -> dict:
     """:func:`registration_section` of a registration ``report.json`` file."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValidationError("file not found", file=path, expected="report.json of colorstation register") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValidationError(f"not valid JSON: {exc}", file=path) from None
+    data = read_json(path, ValidationError, "report.json of colorstation register")
     if not isinstance(data, dict):
         raise ValidationError("not a JSON object", file=path, expected="report.json of colorstation register")
     return registration_section(data, str(path))
