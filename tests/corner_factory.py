@@ -14,6 +14,7 @@ import numpy as np
 from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, write_csv, write_pose
 
 from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
+from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import look_at
 from colorstation.simulate.interreflection import interreflected_irradiance, projected_irradiance, surface_elements
@@ -78,50 +79,35 @@ def build_corner(
         spectral_to_XYZ(radiance),
         {"MEASUREMENT_PIXEL": "700.000000 525.000000", "INSTRUMENT": "simulated"},
     )
-    projector = """[projectors.{name}]
-resolution = [{w}, {h}]
-intrinsics = {{ fx = {fx}, fy = {fy}, cx = {cx}, cy = {cy} }}
-measurement = "projector.ti3"
-measurement_surface = {{ distance = 1.5, cos_incidence = 1.0, reflectance = "tile.csv" }}
-pose = "{pose}"
-"""
-    fmt = dict(w=RESOLUTION[0], h=RESOLUTION[1], **INTRINSICS)
-    projectors = projector.format(name="main", pose="pose0.json", **fmt)
+    projectors = {"main": _projector("pose0.json")}
     if extra_projector:
-        projectors += projector.format(name="spare", pose="pose2.json", **fmt)
-    variants = "[variants.sand]\nclay = { lab = [58.0, 6.0, 18.0] }\nprimer = { lab = [66.0, -3.0, 8.0] }\n"
-    text = f"""name = "inner corner"
-units = "m"
+        projectors["spare"] = _projector("pose2.json")
+    scene = {
+        "name": "inner corner",
+        "units": "m",
+        "mesh": {"path": "corner.obj"},
+        "materials": {
+            "clay": {"reflectance": "clay.csv", "faces": "group:clay"},
+            "primer": {"reflectance": "primer.csv", "faces": "group:primer"},
+        },
+        "ambient": {"irradiance": "room.csv", "up": [0, 0, 1], "floor_ratio": 0.3},
+        "interreflection": {"bounces": bounces},
+        "design": {"illuminant": "D50", "illuminance": 100.0},
+        "projectors": projectors,
+        "variants": {"sand": {"clay": {"lab": [58.0, 6.0, 18.0]}, "primer": {"lab": [66.0, -3.0, 8.0]}}},
+    }
+    return write_scene_toml(directory / "scene.toml", scene)
 
-[mesh]
-path = "corner.obj"
 
-[materials.clay]
-reflectance = "clay.csv"
-faces = "group:clay"
-
-[materials.primer]
-reflectance = "primer.csv"
-faces = "group:primer"
-
-[ambient]
-irradiance = "room.csv"
-up = [0, 0, 1]
-floor_ratio = 0.3
-
-[interreflection]
-bounces = {bounces}
-
-[design]
-illuminant = "D50"
-illuminance = 100.0
-
-{projectors}
-{variants}
-"""
-    path = directory / "scene.toml"
-    path.write_text(text)
-    return path
+def _projector(pose: str) -> dict:
+    """A projector table of the corner scene: the test LUT, measured on the tile, at ``pose``."""
+    return {
+        "resolution": list(RESOLUTION),
+        "intrinsics": INTRINSICS,
+        "measurement": "projector.ti3",
+        "measurement_surface": {"distance": 1.5, "cos_incidence": 1.0, "reflectance": "tile.csv"},
+        "pose": pose,
+    }
 
 
 def _lit_normals(scene) -> np.ndarray:

@@ -19,15 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.errors import InstrumentProtocolError, InstrumentReportedError, InstrumentTimeout
+from colorstation.instruments import parsers
 from colorstation.instruments.base import Reading
-from colorstation.instruments.parsers import (
-    KMReply,
-    km_check_calculated,
-    km_spectrum,
-    km_XYZ,
-    parse_km_floats,
-    parse_km_reply,
-)
 from colorstation.instruments.serial_instrument import SerialInstrument
 from colorstation.instruments.serial_link import PortSettings, SerialTransport, exchange_limit
 
@@ -73,11 +66,11 @@ class CS2000(SerialInstrument):
         self._warnings: list[str] = []
         self._silent: set[str] = set()  # optional queries that got no answer: not asked again
 
-    def _command(self, command: str, timeout_s: float | None = None) -> KMReply:
+    def _command(self, command: str, timeout_s: float | None = None) -> parsers.KMReply:
         t = self._require()
         t.flush_input()
         t.write(command.encode("ascii") + EOL)
-        return parse_km_reply(
+        return parsers.parse_km_reply(
             t.read_line(timeout_s or self._wait(COMMAND_TIMEOUT_S), what=f"the reply to {command}"), command
         )
 
@@ -106,11 +99,11 @@ class CS2000(SerialInstrument):
     def _measure(self, t: SerialTransport) -> Reading:
         warnings = list(self._warnings)
         first = self._command(MEASURE)
-        estimate = parse_km_floats(first, MEASURE)
+        estimate = parsers.parse_km_floats(first, MEASURE)
         seconds = max(float(estimate[0]), 0.0) if estimate.size else 0.0  # OK00 alone: no estimate
         margin = MARGIN_S if self.timeout_s is None else self.timeout_s
         done = t.read_line(seconds + margin, what="the end of the measurement (second MEAS,1 reply)")
-        parse_km_reply(done, MEASURE)
+        parsers.parse_km_reply(done, MEASURE)
         raw = [first.code + "".join("," + f for f in first.fields), done]
         colorimetric = self._colorimetric(warnings, raw)
         integration_s = self._integration_time(warnings)
@@ -118,8 +111,8 @@ class CS2000(SerialInstrument):
         for command in SPECTRUM_BLOCKS:
             reply = self._command(command)
             raw.append(",".join((reply.code, *reply.fields)))
-            blocks.append(parse_km_floats(reply, command))
-        wavelength_nm, radiance = km_spectrum(blocks)
+            blocks.append(parsers.parse_km_floats(reply, command))
+        wavelength_nm, radiance = parsers.km_spectrum(blocks)
         if colorimetric is None:
             from colorstation.colorimetry import spectral_to_XYZ
             from colorstation.spectra import resample
@@ -127,7 +120,7 @@ class CS2000(SerialInstrument):
             XYZ, source = spectral_to_XYZ(resample(wavelength_nm, radiance)), "spectrum"
         else:
             XYZ, source = colorimetric, "instrument"
-        km_check_calculated(wavelength_nm, radiance, XYZ if colorimetric is not None else None)
+        parsers.km_check_calculated(wavelength_nm, radiance, XYZ if colorimetric is not None else None)
         return Reading(
             self.model,
             wavelength_nm,
@@ -140,7 +133,7 @@ class CS2000(SerialInstrument):
             warnings=tuple(warnings),
         )
 
-    def _optional(self, command: str) -> KMReply:
+    def _optional(self, command: str) -> parsers.KMReply:
         """A query with a fallback: quick timeout, and no second try once it went unanswered."""
         if command in self._silent:
             raise InstrumentTimeout(f"{command} went unanswered before")
@@ -155,7 +148,7 @@ class CS2000(SerialInstrument):
         try:
             reply = self._optional(COLORIMETRIC)
             raw.append(",".join((reply.code, *reply.fields)))
-            return km_XYZ(reply)
+            return parsers.km_XYZ(reply)
         except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
             warnings.append(f"no XYZ from {COLORIMETRIC} ({exc.message}); XYZ computed from the spectrum")
             return None
@@ -165,7 +158,7 @@ class CS2000(SerialInstrument):
             reply = self._optional(CONDITIONS)
             if len(reply.fields) < 3:
                 raise InstrumentProtocolError(f"{len(reply.fields)} fields", expected="3 or more")
-            return float(parse_km_floats(KMReply(reply.code, reply.fields[2:3]), CONDITIONS)[0]) * 1e-6
+            return float(parsers.parse_km_floats(parsers.KMReply(reply.code, reply.fields[2:3]), CONDITIONS)[0]) * 1e-6
         except (InstrumentReportedError, InstrumentProtocolError, InstrumentTimeout) as exc:
             warnings.append(f"no integration time from {CONDITIONS} ({exc.message})")
             return None

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from colorstation.geometry.camera import Intrinsics, pixel_rays, project_points
+from colorstation.io.scene_toml import write_scene_toml
 from colorstation.poses import Pose, look_at, save_pose
 from colorstation.register.fit import PointSet
 from colorstation.register.points import write_points
@@ -198,38 +199,26 @@ def write_case(directory: str | Path, sim: SimulatedRegistration, scene_lens: In
     for s in sim.sets:
         points.append(directory / f"{s.label}.csv")
         write_points(points[-1], s.names, s.uv, s.xyz)
-    fiducials = "\n".join(
-        f"{n} = [{p[0]:.6f}, {p[1]:.6f}, {p[2]:.6f}]" for s in sim.sets for n, p in zip(s.names, s.xyz, strict=True)
-    )
-    text = f"""name = "simulated registration"
-units = "m"
-
-[mesh]
-path = "mockup.obj"
-
-[materials.clay]
-reflectance = "grey.csv"
-faces = "all"
-
-[design]
-illuminant = "D50"
-illuminance = 150.0
-
-[projectors.main]
-resolution = [{lens.width}, {lens.height}]
-intrinsics = {{ fx = {lens.fx!r}, fy = {lens.fy!r}, cx = {lens.cx!r}, cy = {lens.cy!r} }}
-distortion = [{", ".join(repr(d) for d in lens.distortion)}]
-measurement = "main.ti3"
-measurement_surface = {{ distance = 1.5, cos_incidence = 1.0, reflectance = "grey.csv" }}
-pose = "pose.json"
-
-[variants.grey]
-clay = {{ lab = [60.0, 0.0, 0.0] }}
-
-[fiducials]
-{fiducials}
-"""
-    (directory / "scene.toml").write_text(text)
+    scene = {
+        "name": "simulated registration",
+        "units": "m",
+        "mesh": {"path": "mockup.obj"},
+        "materials": {"clay": {"reflectance": "grey.csv", "faces": "all"}},
+        "design": {"illuminant": "D50", "illuminance": 150.0},
+        "projectors": {
+            "main": {
+                "resolution": [lens.width, lens.height],
+                "intrinsics": {k: float(getattr(lens, k)) for k in ("fx", "fy", "cx", "cy")},
+                "distortion": [float(d) for d in lens.distortion],
+                "measurement": "main.ti3",
+                "measurement_surface": {"distance": 1.5, "cos_incidence": 1.0, "reflectance": "grey.csv"},
+                "pose": "pose.json",
+            }
+        },
+        "variants": {"grey": {"clay": {"lab": [60.0, 0.0, 0.0]}}},
+        "fiducials": {n: [float(v) for v in p] for s in sim.sets for n, p in zip(s.names, s.xyz, strict=True)},
+    }
+    write_scene_toml(directory / "scene.toml", scene)
     return {"scene": directory / "scene.toml", "points": points}
 
 

@@ -22,7 +22,7 @@ from colorstation.fallback.nearest.search import brute_force_nearest, nearest, n
 from colorstation.invert.forward import forward
 from colorstation.invert.tetra import TetraLUT
 from colorstation.lut.linearize import ToneCurves
-from colorstation.simulate import ProjectorModel
+from colorstation.simulate.projector import ProjectorModel
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,7 @@ import pytest
 from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import ColorstationError
 from colorstation.io.spectrum_files import read_spectrum_csv
-from colorstation.simulate import (
-    ProjectorModel,
+from colorstation.simulate.physics import (
     ambient_irradiance,
     ambient_radiance,
     instrument_noise,
@@ -22,7 +21,7 @@ from colorstation.simulate import (
     observed_XYZ,
     radiance_on_surface,
 )
-from colorstation.simulate.projector import reference_luminance
+from colorstation.simulate.projector import ProjectorModel, reference_luminance
 from colorstation.spectra import WAVELENGTHS
 
 N_L = WAVELENGTHS.size
