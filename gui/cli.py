@@ -179,7 +179,8 @@ def run(args) -> int:
     from PyQt6.QtWidgets import QApplication
 
     from colorstation.cache.kernels import announce_compilation
-    from gui.app import MainWindow, apply_theme
+    from gui.app import MainWindow
+    from gui.window.layout import apply_theme
 
     announce_compilation()  # the terminal says why a first run's window waits for its frames
     app = QApplication.instance() or QApplication([sys.argv[0]])
@@ -231,7 +232,7 @@ def _run_dialog(dialog_factory, start: bool):
     ``start``, and return it once it is closed."""
     from PyQt6.QtWidgets import QApplication
 
-    from gui.app import apply_theme
+    from gui.window.layout import apply_theme
 
     app = QApplication.instance() or QApplication([sys.argv[0]])
     app.setApplicationName("colorstation")
