@@ -11,10 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, write_csv, write_pose
+from scene_factory import INTRINSICS, RESOLUTION, SPECTRA, write_csv, write_panel_scene, write_pose
 
 from colorstation.colorimetry import XYZ_to_Lab, spectral_to_XYZ
-from colorstation.io.scene_toml import write_scene_toml
 from colorstation.io.ti3 import write_lut
 from colorstation.poses import look_at
 from colorstation.simulate.interreflection import interreflected_irradiance, projected_irradiance, surface_elements
@@ -82,21 +81,16 @@ def build_corner(
     projectors = {"main": _projector("pose0.json")}
     if extra_projector:
         projectors["spare"] = _projector("pose2.json")
-    scene = {
-        "name": "inner corner",
-        "units": "m",
-        "mesh": {"path": "corner.obj"},
-        "materials": {
-            "clay": {"reflectance": "clay.csv", "faces": "group:clay"},
-            "primer": {"reflectance": "primer.csv", "faces": "group:primer"},
-        },
-        "ambient": {"irradiance": "room.csv", "up": [0, 0, 1], "floor_ratio": 0.3},
-        "interreflection": {"bounces": bounces},
-        "design": {"illuminant": "D50", "illuminance": 100.0},
-        "projectors": projectors,
-        "variants": {"sand": {"clay": {"lab": [58.0, 6.0, 18.0]}, "primer": {"lab": [66.0, -3.0, 8.0]}}},
-    }
-    return write_scene_toml(directory / "scene.toml", scene)
+    variants = {"sand": {"clay": "lab = [58.0, 6.0, 18.0]", "primer": "lab = [66.0, -3.0, 8.0]"}}
+    return write_panel_scene(
+        directory,
+        "inner corner",
+        projectors,
+        variants,
+        mesh="corner.obj",
+        up=(0, 0, 1),
+        interreflection={"bounces": bounces},
+    )
 
 
 def _projector(pose: str) -> dict:

@@ -154,21 +154,32 @@ def build_scene(
     return write_panel_scene(directory, "test panel", {"main": main}, variants, ambient)
 
 
-def write_panel_scene(directory: Path, name: str, projectors: dict, variants: dict, ambient: bool = True) -> Path:
-    """Write directory/scene.toml: the panel (panel.obj, clay and primer), room light if ``ambient``,
-    a D50 100 lx design and the given projector and variant tables."""
+def write_panel_scene(
+    directory: Path,
+    name: str,
+    projectors: dict,
+    variants: dict,
+    ambient: bool = True,
+    *,
+    mesh: str = "panel.obj",
+    up=(0, 1, 0),
+    **tables,
+) -> Path:
+    """Write directory/scene.toml: the mesh (groups clay and primer), room light from ``up`` if
+    ``ambient``, a D50 100 lx design, the given projector and variant tables and any other ``tables``."""
     scene = {
         "name": name,
         "units": "m",
-        "mesh": {"path": "panel.obj"},
+        "mesh": {"path": mesh},
         "materials": {
             "clay": {"reflectance": "clay.csv", "faces": "group:clay"},
             "primer": {"reflectance": "primer.csv", "faces": "group:primer"},
         },
-        **({"ambient": {"irradiance": "room.csv", "up": [0, 1, 0], "floor_ratio": 0.3}} if ambient else {}),
+        **({"ambient": {"irradiance": "room.csv", "up": list(up), "floor_ratio": 0.3}} if ambient else {}),
         "design": {"illuminant": "D50", "illuminance": 100.0},
         "projectors": projectors,
         "variants": variants_data(variants),
+        **tables,
     }
     return write_scene_toml(directory / "scene.toml", scene)
 
