@@ -14,10 +14,8 @@ Journal records: ``header`` (``format``, ``version``, ``params``), ``reading``
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +24,7 @@ from colorstation.errors import MeasurementError
 from colorstation.instruments.base import Instrument, Reading
 from colorstation.measure.ambient import irradiance_from_tile
 from colorstation.measure.journal import Journal
-from colorstation.measure.session import JOURNAL_NAME, SessionStopped
+from colorstation.measure.session import JOURNAL_NAME, StoppableSession
 
 RESULT_NAME = "ambient.csv"
 FORMAT = "colorstation-ambient-journal"
@@ -65,7 +63,7 @@ class AmbientResult:
     spread: float
 
 
-class AmbientSession:
+class AmbientSession(StoppableSession):
     """Read (or resume reading) the white tile ``repeat`` times with the projectors black.
 
     ``reflectance`` (n_λ,) is the tile's; ``prepare()`` is called once before the first
@@ -91,28 +89,11 @@ class AmbientSession:
         self.reflectance = np.asarray(reflectance, dtype=np.float64)
         self.prepare = prepare
         self.progress = progress
-        self._stop = threading.Event()
-
-    def request_stop(self) -> None:
-        """Ask a running session (in another thread) to stop after the reading in progress."""
-        self._stop.set()
+        super().__init__()
 
     def _readings(self, journal: Journal) -> dict[int, Reading]:
-        header = journal.header(FORMAT, VERSION, self.params.to_json(), "room light")
-        if header is None:
-            return {}
-        stored = header.get("params", {})
-        wanted = self.params.to_json()
-        differ = [k for k in wanted if k != "scene" and stored.get(k) != wanted[k]]
-        if differ:
-            raise MeasurementError(
-                "session was started with other parameters (" + ", ".join(differ) + ")",
-                file=journal.path,
-                expected="the same instrument, repeat, tile and facing, or a new --session",
-            )
-        return {
-            int(r["index"]): Reading.from_json(r["reading"]) for r in journal.records[1:] if r.get("type") == "reading"
-        }
+        same = "the same instrument, repeat, tile and facing"
+        return journal.resume(FORMAT, VERSION, self.params.to_json(), "room light", same=same, by="index")
 
     def run(self) -> AmbientResult:
         """Take the readings not yet journaled, then write ambient.csv."""
@@ -126,28 +107,16 @@ class AmbientSession:
                     self.prepare()
                 with self.instrument:
                     for k, index in enumerate(pending):
-                        if self._stop.is_set():
-                            raise SessionStopped(
-                                f"stopped with {resumed_from + k} of {total} readings taken",
-                                file=journal.path,
-                                expected="the same session run again to resume",
-                            )
+                        self._stop_point(journal, resumed_from + k, total, "readings taken")
                         reading = self.instrument.measure()
-                        journal.append(
-                            {
-                                "type": "reading",
-                                "index": index,
-                                "t": datetime.now().isoformat(timespec="milliseconds"),
-                                "reading": reading.to_json(),
-                            }
-                        )
+                        journal.append_reading(reading, index=index)
                         readings[index] = reading
                         if self.progress is not None:
                             self.progress(resumed_from + k + 1, total)
             L = np.array([readings[i].radiance_on() for i in range(total)])
             E_up = irradiance_from_tile(L.mean(axis=0), self.reflectance, self.params.weight, source=self.params.tile)
             path = self._write(E_up)
-            journal.append({"type": "finished", "file": RESULT_NAME, "t": datetime.now().isoformat(timespec="seconds")})
+            journal.finish(RESULT_NAME)
         return AmbientResult(path, E_up, total, len(pending), resumed_from, _spread(readings))
 
     def _write(self, E_up: np.ndarray) -> Path:

@@ -245,6 +245,36 @@ class Journal:
             )
         return header
 
+    def append_reading(self, reading, **fields) -> None:
+        """Journal one instrument reading: a ``reading`` record of ``fields``, the time and the reading's JSON."""
+        now = datetime.now().isoformat(timespec="milliseconds")
+        self.append({"type": "reading", **fields, "t": now, "reading": reading.to_json()})
+
+    def finish(self, file: str) -> None:
+        """The last record: the session has written its result ``file``."""
+        self.append({"type": "finished", "file": file, "t": datetime.now().isoformat(timespec="seconds")})
+
+    def resume(self, format: str, version: int, params: dict, what: str, *, same: str, by: str, hint: str = ""):
+        """The readings journaled so far, by their record's ``by`` field ({} for a new journal).
+
+        A new journal gets its header (:meth:`header`); a resumed one whose parameters differ
+        from ``params`` (the scene file's path aside) is refused, ``same`` saying what must match.
+        """
+        from colorstation.instruments.base import Reading
+
+        header = self.header(format, version, params, what, hint)
+        if header is None:
+            return {}
+        stored = header.get("params", {})
+        differ = [k for k in params if k != "scene" and stored.get(k) != params[k]]
+        if differ:
+            raise MeasurementError(
+                "session was started with other parameters (" + ", ".join(differ) + ")",
+                file=self.path,
+                expected=f"{same}, or a new --session",
+            )
+        return {int(r[by]): Reading.from_json(r["reading"]) for r in self.records[1:] if r.get("type") == "reading"}
+
     def close(self) -> None:
         if self._fd >= 0:
             os.close(self._fd)

@@ -21,7 +21,6 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import datetime
 from pathlib import Path
 from typing import Protocol
 
@@ -69,6 +68,26 @@ class SessionStopped(MeasurementError):
     """:meth:`MeasurementSession.request_stop` was called; the journal holds every reading taken."""
 
 
+class StoppableSession:
+    """A journaled session that another thread may stop between readings (LUT, uniformity, room light)."""
+
+    def __init__(self) -> None:
+        self._stop = threading.Event()
+
+    def request_stop(self) -> None:
+        """Ask a running session (in another thread) to stop after the reading in progress."""
+        self._stop.set()
+
+    def _stop_point(self, journal: Journal, done: int, total: int, what: str) -> None:
+        """Raise :class:`SessionStopped` here if a stop was asked (``what``: e.g. "patches measured")."""
+        if self._stop.is_set():
+            raise SessionStopped(
+                f"stopped with {done} of {total} {what}",
+                file=journal.path,
+                expected="the same session run again to resume",
+            )
+
+
 @dataclass(frozen=True)
 class SessionResult:
     """A finished session: the .ti3 written, what this run did, the drift seen."""
@@ -81,7 +100,7 @@ class SessionResult:
     warnings: tuple[str, ...]
 
 
-class MeasurementSession:
+class MeasurementSession(StoppableSession):
     """Measure (or resume measuring) a LUT grid into a session directory.
 
     Parameters
@@ -118,11 +137,7 @@ class MeasurementSession:
         self.on_drift = on_drift
         self.settle_s = settle_s
         self.dropped: str | None = None
-        self._stop = threading.Event()
-
-    def request_stop(self) -> None:
-        """Ask a running session (in another thread) to stop after the patch in progress."""
-        self._stop.set()
+        super().__init__()
 
     def _start(self, journal: Journal) -> SessionState:
         header = journal.header(FORMAT, VERSION, self.params.to_json(), "measurement")
@@ -149,17 +164,8 @@ class MeasurementSession:
         return SessionState.from_records(self.params, journal.records, str(journal.path), journal.lines)
 
     def _record(self, journal: Journal, role: str, node, rgb, request: int, reading: Reading) -> None:
-        journal.append(
-            {
-                "type": "reading",
-                "role": role,
-                "node": None if node is None else list(node),
-                "rgb": [float(x) for x in rgb],
-                "request": request,
-                "t": datetime.now().isoformat(timespec="milliseconds"),
-                "reading": reading.to_json(),
-            }
-        )
+        node = None if node is None else list(node)
+        journal.append_reading(reading, role=role, node=node, rgb=[float(x) for x in rgb], request=request)
 
     def _drift(self, journal: Journal, state: SessionState) -> None:
         self.display.show(WHITE)
@@ -197,12 +203,7 @@ class MeasurementSession:
             if every and not state.drift:
                 self._drift(journal, state)
             for k, (node, needed) in enumerate(pending):
-                if self._stop.is_set():
-                    raise SessionStopped(
-                        f"stopped with {total - len(pending) + k} of {total} patches measured",
-                        file=journal.path,
-                        expected="the same session run again to resume",
-                    )
+                self._stop_point(journal, total - len(pending) + k, total, "patches measured")
                 if every and state.since_drift >= every * self.params.repeat:
                     self._drift(journal, state)
                 start = time.monotonic()
@@ -235,7 +236,7 @@ class MeasurementSession:
         rgb, radiance, XYZ, keywords, warnings = assemble(state)
         path = self.directory / RESULT_NAME
         write_lut(path, rgb, radiance, XYZ, keywords)
-        journal.append({"type": "finished", "file": RESULT_NAME, "t": datetime.now().isoformat(timespec="seconds")})
+        journal.finish(RESULT_NAME)
         if self.dropped:
             warnings.insert(0, f"journal repaired: {self.dropped}")
         return SessionResult(path, total, measured, resumed_from, tuple(drift_checks(state)), tuple(warnings))

@@ -15,19 +15,16 @@ Journal records: ``header`` (``format``, ``version``, ``params``),
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from datetime import datetime
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from colorstation.errors import MeasurementError
 from colorstation.instruments.base import Instrument, Reading, model_info
 from colorstation.measure.journal import Journal
-from colorstation.measure.session import JOURNAL_NAME, SessionStopped
+from colorstation.measure.session import JOURNAL_NAME, StoppableSession
 from colorstation.measure.uniformity_plan import Spot, spots
 
 RESULT_NAME = "uniformity.ti3"
@@ -98,7 +95,7 @@ class UniformityResult:
     resumed_from: int
 
 
-class UniformitySession:
+class UniformitySession(StoppableSession):
     """Measure (or resume measuring) the uniformity spots into a session directory.
 
     ``aim(spot)`` is called before the first drive of each pixel (the CLI
@@ -121,30 +118,18 @@ class UniformitySession:
         self.display = display
         self.aim = aim
         self.progress = progress
-        self._stop = threading.Event()
-
-    def request_stop(self) -> None:
-        """Ask a running session (in another thread) to stop after the spot in progress."""
-        self._stop.set()
+        super().__init__()
 
     def _readings(self, journal: Journal) -> dict[int, Reading]:
-        header = journal.header(
-            FORMAT, VERSION, self.params.to_json(), "uniformity", " (a LUT session is not a uniformity session)"
+        return journal.resume(
+            FORMAT,
+            VERSION,
+            self.params.to_json(),
+            "uniformity",
+            same="the same projector, instrument, lattice and wall",
+            by="spot",
+            hint=" (a LUT session is not a uniformity session)",
         )
-        if header is None:
-            return {}
-        stored = header.get("params", {})
-        wanted = self.params.to_json()
-        differ = [k for k in wanted if k != "scene" and stored.get(k) != wanted[k]]
-        if differ:
-            raise MeasurementError(
-                "session was started with other parameters (" + ", ".join(differ) + ")",
-                file=journal.path,
-                expected="the same projector, instrument, lattice and wall, or a new --session",
-            )
-        return {
-            int(r["spot"]): Reading.from_json(r["reading"]) for r in journal.records[1:] if r.get("type") == "reading"
-        }
 
     def run(self) -> UniformityResult:
         """Measure the spots not yet journaled, then write uniformity.ti3."""
@@ -157,33 +142,19 @@ class UniformitySession:
                 with self.instrument:
                     aimed = None
                     for k, spot in enumerate(pending):
-                        if self._stop.is_set():
-                            raise SessionStopped(
-                                f"stopped with {resumed_from + k} of {len(plan)} spots measured",
-                                file=journal.path,
-                                expected="the same session run again to resume",
-                            )
+                        self._stop_point(journal, resumed_from + k, len(plan), "spots measured")
                         if spot.pixel != aimed and self.aim is not None:
                             self.display.show_spot(spot.pixel, np.ones(3))
                             self.aim(spot)
                         aimed = spot.pixel
                         self.display.show_spot(spot.pixel, np.asarray(spot.rgb))
                         reading = self.instrument.measure()
-                        journal.append(
-                            {
-                                "type": "reading",
-                                "spot": spot.index,
-                                "pixel": list(spot.pixel),
-                                "rgb": list(spot.rgb),
-                                "t": datetime.now().isoformat(timespec="milliseconds"),
-                                "reading": reading.to_json(),
-                            }
-                        )
+                        journal.append_reading(reading, spot=spot.index, pixel=list(spot.pixel), rgb=list(spot.rgb))
                         readings[spot.index] = reading
                         if self.progress is not None:
                             self.progress(UniformityProgress(resumed_from + k + 1, len(plan), spot))
             path = self._write(plan, readings)
-            journal.append({"type": "finished", "file": RESULT_NAME, "t": datetime.now().isoformat(timespec="seconds")})
+            journal.finish(RESULT_NAME)
         return UniformityResult(path, len(plan), len(pending), resumed_from)
 
     def _write(self, plan: list[Spot], readings: dict[int, Reading]) -> Path:
