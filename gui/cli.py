@@ -16,9 +16,8 @@ import os
 import sys
 import traceback
 
-from colorstation.cli.compensate import lightness_offset_arg
+from colorstation.cli.compensate import add_lightness_arguments, add_out_of_gamut_argument
 from colorstation.errors import ColorstationError
-from colorstation.vocabulary import OUT_OF_GAMUT
 
 VIEWS = ("appearance", "drive", "heatmap")
 SETTLE_MS = 400  # after the last frame: lets the throttled 3D view and the table repaint
@@ -32,20 +31,8 @@ def add_arguments(parser, scene_required: bool = True) -> None:
         help="scene TOML (e.g. measurements/demo/scene.toml)",
     )
     parser.add_argument("--variant", metavar="V", help="variant to show first (default: the scene's first)")
-    parser.add_argument(
-        "--out-of-gamut",
-        choices=OUT_OF_GAMUT.names,
-        default="black",
-        help="what out-of-gamut pixels get (default black, the paper's first option)",
-    )
-    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 S_g (default 1)")
-    parser.add_argument(
-        "--lightness-offset",
-        type=lightness_offset_arg,
-        default=0.0,
-        metavar="A_g",
-        help='eq. 6 A_g (default 0), or "auto": the smallest that needs no negative light',
-    )
+    add_out_of_gamut_argument(parser)
+    add_lightness_arguments(parser)
     parser.add_argument("--view", choices=VIEWS, default="appearance", help="what the 2D view shows")
     parser.add_argument("--no-overlay", action="store_true", help="do not mark out-of-gamut areas")
     parser.add_argument("--preview-scale", type=float, metavar="S", help="overlay resolution (0.2 … 0.5)")
@@ -146,12 +133,7 @@ def add_validate_arguments(parser) -> None:
     parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
     parser.add_argument("--points", type=int, default=24, metavar="N", help="number of points (default 24)")
     parser.add_argument("--metric", choices=("de76", "de2000"), default="de76", help="ΔE formula (default de76)")
-    parser.add_argument(
-        "--out-of-gamut",
-        choices=OUT_OF_GAMUT.names,
-        default="black",
-        help="fallback of the solve (default black)",
-    )
+    add_out_of_gamut_argument(parser)
     parser.add_argument(
         "--out", metavar="DIR", help="output directory (default: validation-VARIANT-PROJECTOR next to the scene)"
     )

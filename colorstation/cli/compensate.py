@@ -31,28 +31,38 @@ def lightness_offset_arg(text: str) -> float | str:
         raise argparse.ArgumentTypeError(f'expected a number (ΔL*) or "auto", got {text!r}') from None
 
 
-def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options shared by ``compensate`` and ``demo``."""
+def add_out_of_gamut_argument(parser: argparse.ArgumentParser) -> None:
+    """``--out-of-gamut``, as every command that solves (and the app) declares it."""
     parser.add_argument(
         "--out-of-gamut",
         choices=OUT_OF_GAMUT.names,
         default="black",
         help="what out-of-gamut pixels show (default: black, the paper's first option)",
     )
+
+
+def add_lightness_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--lightness-scale`` S_g and ``--lightness-offset`` A_g (a number or "auto") of eq. 6."""
+    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale (default 1)")
+    parser.add_argument(
+        "--lightness-offset",
+        type=lightness_offset_arg,
+        default=0.0,
+        metavar="A_g",
+        help='eq. 6 offset in ΔL* (default 0), or "auto": the smallest that needs no negative light (Siegl eq. 7-8)',
+    )
+
+
+def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``compensate``, ``demo`` and ``plan poses``."""
+    add_out_of_gamut_argument(parser)
     parser.add_argument(
         "--method",
         choices=SOLVE_METHODS.names,
         default="lut",
         help="lut: spectral 3D LUT (default); matrix: eq. 11-13 baseline; none: uncompensated",
     )
-    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
-    parser.add_argument(
-        "--lightness-offset",
-        type=lightness_offset_arg,
-        default=0.0,
-        metavar="A_g",
-        help='eq. 6 offset in ΔL*, or "auto": the smallest that needs no negative light (Siegl eq. 7-8)',
-    )
+    add_lightness_arguments(parser)
     parser.add_argument(
         "--metric",
         choices=(*DELTA_E.names, *DELTA_E.aliases),

@@ -12,11 +12,11 @@ converts an ArgyllCMS .ti3, CSV spectra or a CxF3 file.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from contextlib import contextmanager
 from pathlib import Path
 
+from colorstation.cli import add_command_with_actions
 from colorstation.cli.instrument import add_connection_arguments, resumable
 from colorstation.instruments.models import MODELS
 
@@ -24,14 +24,7 @@ SIMULATED_DEFAULT = "pr655"  # the instrument --simulate measures with when none
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "measure",
-        help="measure a spectral LUT or import measurements",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = parser.add_subparsers(dest="action", metavar="ACTION")
-    sub.required = True
+    sub = add_command_with_actions(subparsers, "measure", "measure a spectral LUT or import measurements", __doc__)
 
     lut = sub.add_parser("lut", help="measure (or resume measuring) a spectral 3D LUT")
     add_session_arguments(lut)
@@ -63,19 +56,26 @@ def register(subparsers) -> None:
 
 
 def add_session_arguments(
-    parser, *, scene_required: bool = False, instrument_required: bool = False, simulated: str = SIMULATED_DEFAULT
+    parser,
+    *,
+    scene_required: bool = False,
+    instrument_required: bool = False,
+    simulated: str = SIMULATED_DEFAULT,
+    projector: bool = True,
+    scene_help: str = "scene file (the projector's lens, measurement surface)",
+    simulate_help: str = "measure the projector simulator instead",
+    result: str = "result",
 ) -> None:
-    """The options of every measuring session (``measure lut``, ``measure uniformity``, ``measure-gui``).
+    """The options of every measuring session (``measure lut``, ``measure uniformity``, ``measure ambient``,
+    ``measure-gui``).
 
-    ``simulated`` is the instrument model ``--simulate`` measures with when ``--instrument`` names none.
+    ``simulated`` is the instrument model ``--simulate`` measures with when ``--instrument`` names none;
+    ``projector`` adds ``--projector`` (the room light is read with every projector black); ``result``
+    names what the session directory receives besides the journal.
     """
-    parser.add_argument(
-        "--scene",
-        required=scene_required,
-        metavar="TOML",
-        help="scene file (the projector's lens, measurement surface)",
-    )
-    parser.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
+    parser.add_argument("--scene", required=scene_required, metavar="TOML", help=scene_help)
+    if projector:
+        parser.add_argument("--projector", metavar="NAME", help="projector name (default: the scene's only one)")
     parser.add_argument(
         "--instrument",
         required=instrument_required,
@@ -83,8 +83,8 @@ def add_session_arguments(
         help="instrument model" + ("" if instrument_required else f" (with --simulate: default {simulated})"),
     )
     parser.add_argument("--port", help="instrument port (not needed with --simulate)")
-    parser.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and result)")
-    parser.add_argument("--simulate", action="store_true", help="measure the projector simulator instead")
+    parser.add_argument("--session", required=True, metavar="DIR", help=f"session directory (journal and {result})")
+    parser.add_argument("--simulate", action="store_true", help=simulate_help)
 
 
 def add_grid_arguments(parser, *, plans: bool = False) -> None:

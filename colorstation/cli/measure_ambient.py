@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from colorstation.cli.instrument import add_connection_arguments, resumable
-from colorstation.instruments.models import MODELS
+from colorstation.cli.measure import add_session_arguments
 
 SIMULATED_INSTRUMENT = "cs2000"
 """The instrument simulated when --simulate is given without --instrument."""
@@ -27,11 +27,15 @@ SIMULATED_INSTRUMENT = "cs2000"
 
 def add_parser(sub) -> None:
     p = sub.add_parser("ambient", help="read the room light on the white tile (projectors black)", description=__doc__)
-    p.add_argument("--scene", required=True, metavar="TOML", help="scene file (its [ambient] up and design white)")
-    p.add_argument("--instrument", choices=list(MODELS), help=f"instrument (with --simulate: {SIMULATED_INSTRUMENT})")
-    p.add_argument("--port", help="instrument port (not needed with --simulate)")
-    p.add_argument("--simulate", action="store_true", help="read a simulated instrument in a simulated room")
-    p.add_argument("--session", required=True, metavar="DIR", help="session directory (journal and ambient.csv)")
+    add_session_arguments(
+        p,
+        scene_required=True,
+        simulated=SIMULATED_INSTRUMENT,
+        projector=False,
+        scene_help="scene file (its [ambient] up and design white)",
+        simulate_help="read a simulated instrument in a simulated room",
+        result="ambient.csv",
+    )
     p.add_argument("--tile", metavar="CSV", help="the tile's reflectance (default: the LUT's measurement_surface)")
     p.add_argument("--facing", metavar="X,Y,Z", help="the tile's normal in scene coordinates (default: [ambient] up)")
     p.add_argument("--repeat", type=int, default=3, metavar="K", help="readings, averaged (default 3)")
