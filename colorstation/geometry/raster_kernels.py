@@ -253,34 +253,18 @@ def raster_bands(
     Bands differ in work (the object fills part of the frame): call it under
     ``numba.parallel_chunksize(1)`` so that threads take them one by one.
     """
+    hits = (face, distance, point, normal, cos_incidence)
     for b in nb.prange(start.size - 1):
         r0 = b * band_rows
-        _band(
-            items[start[b] : start[b + 1]],
-            ranges,
-            edges,
-            absdet,
-            q,
-            width,
-            r0,
-            min(height, r0 + band_rows),
-            R,
-            C,
-            normals,
-            has_vn,
-            face,
-            distance,
-            point,
-            normal,
-            cos_incidence,
-        )
+        r1 = min(height, r0 + band_rows)
+        _band(items[start[b] : start[b + 1]], ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, hits)
 
 
 @nb.njit(cache=True)
-def _band(
-    faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, face, distance, point, normal, cos_incidence
-):
-    """Rows r0 … r1 − 1 of :func:`raster_bands`, over ``faces`` (those meeting them)."""
+def _band(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, hits):
+    """Rows r0 … r1 − 1 of :func:`raster_bands`, over ``faces`` (those meeting them); ``hits`` is the
+    tuple of its five out arrays (face, distance, point, normal, cos_incidence)."""
+    face, distance, point, normal, cos_incidence = hits
     for i in range(r0 * width, r1 * width):
         face[i] = -1
         distance[i] = np.inf

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from falloff_factory import build_falloff_scene, falloff_projector, truth_Lab
 
-from colorstation.colorimetry import XYZ_to_Lab, delta_E
+from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E
 from colorstation.solve.falloff_kernels import corrected_targets_kernel, corrected_targets_reference
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, SolveOptions
 from colorstation.solve.luts import full_resolution_pixels
@@ -43,12 +43,13 @@ def uniform(tmp_path_factory):
     }
 
 
-def measure(station, projector, variant="sand", **kw):
-    """Per in-gamut pixel ΔE*ab on the object, and ΔE*ab of the mean colour in each spot."""
+def shown(station, projector, variant, mask_class, **kw):
+    """Solve ``variant`` at the scene's pose; the frame, its geometry, the hits ``sel`` whose mask is
+    ``mask_class``, their flat pixel indices and the true Lab (m, 3) the projector shows there."""
     geometry = station.geometry("main", None, scale=SCALE)
     frame = station.solve("main", variant, SolveOptions(**kw), geometry=geometry)
     mask = frame.mask.reshape(-1)[geometry.index]
-    sel = np.flatnonzero(mask == MASK_IN_GAMUT)
+    sel = np.flatnonzero(mask == mask_class)
     idx = geometry.index[sel]
     spec = station.scene.projectors["main"]
     pixels = full_resolution_pixels(spec, geometry.width, geometry.height, idx)
@@ -56,6 +57,12 @@ def measure(station, projector, variant="sand", **kw):
     Lab = truth_Lab(
         station.scene, projector, rgb, pixels, geometry.point[sel], geometry.pose.position, geometry.material[sel]
     )
+    return frame, geometry, sel, idx, Lab
+
+
+def measure(station, projector, variant="sand", **kw):
+    """Per in-gamut pixel ΔE*ab on the object, and ΔE*ab of the mean colour in each spot."""
+    frame, geometry, sel, idx, Lab = shown(station, projector, variant, MASK_IN_GAMUT, **kw)
     desired = frame.desired_Lab.reshape(-1, 3)[idx]
     pixel_dE = delta_E(Lab, desired)
     x, y = idx % geometry.width, idx // geometry.width
@@ -67,8 +74,6 @@ def measure(station, projector, variant="sand", **kw):
             if inside.sum() < 5 or np.any(material != material[0]):
                 continue
             XYZ_n = station.scene.white.XYZ_n
-            from colorstation.colorimetry import Lab_to_XYZ
-
             mean = XYZ_to_Lab(Lab_to_XYZ(Lab[inside], XYZ_n).mean(axis=0), XYZ_n)
             spots.append(delta_E(mean, desired[inside][0]))
     return pixel_dE, np.array(spots), frame, geometry
@@ -104,19 +109,8 @@ def test_a_uniform_projector_with_a_flat_file_gives_the_same_image(uniform):
 
 
 def test_nearest_fallback_predicts_what_the_falloff_projector_shows(stations, projector):
-    station = stations["file"]
-    geometry = station.geometry("main", None, scale=SCALE)
-    frame = station.solve("main", "vivid", SolveOptions(out_of_gamut="nearest"), geometry=geometry)
-    mask = frame.mask.reshape(-1)[geometry.index]
-    sel = np.flatnonzero(mask == MASK_FALLBACK)
+    frame, _, sel, idx, truth = shown(stations["file"], projector, "vivid", MASK_FALLBACK, out_of_gamut="nearest")
     assert sel.size > 100
-    idx = geometry.index[sel]
-    spec = station.scene.projectors["main"]
-    pixels = full_resolution_pixels(spec, geometry.width, geometry.height, idx)
-    rgb = frame.rgb.reshape(-1, 3)[idx].astype(np.float64)
-    truth = truth_Lab(
-        station.scene, projector, rgb, pixels, geometry.point[sel], geometry.pose.position, geometry.material[sel]
-    )
     predicted = frame.achieved_Lab.reshape(-1, 3)[idx]
     assert np.percentile(delta_E(truth, predicted), 99) < 0.3
 
