@@ -22,7 +22,8 @@ import numpy as np
 
 from colorstation.cache.location import ENV
 from colorstation.poses import Pose
-from colorstation.scene import InterreflectionSpec, load_scene
+from colorstation.scene import load_scene
+from colorstation.scene.model import InterreflectionSpec
 from colorstation.solve.frame import SolveOptions
 from colorstation.station import Station
 

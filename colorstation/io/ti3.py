@@ -5,15 +5,14 @@ order, any non-uniform spacing), the spectral radiance at the measurement
 pixel p. :func:`load_lut` turns it into a :class:`SpectralLUT` on the grid:
 repeats averaged with their spread, spectra resampled to the working shape,
 file XYZ checked against the spectra. :func:`write_lut` writes the contract's
-file so that ``load_lut`` reads it back to float precision.
+file so that ``load_lut`` reads it back to float precision. The checks of
+the table are :mod:`colorstation.io.ti3_checks`; the LUT itself is
+:class:`colorstation.io.spectral_lut.SpectralLUT`.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, field
 from datetime import datetime
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -22,16 +21,24 @@ from colorstation.cache.store import cached_file
 from colorstation.colorimetry import DEFAULT_OBSERVER, cmfs, spectral_to_XYZ
 from colorstation.errors import MeasurementError
 from colorstation.io.cgats import CGATSTable, read_cgats
-from colorstation.io.cgats_spectra import spectral_fields, table_spectra
+from colorstation.io.cgats_spectra import table_spectra
 from colorstation.io.cgats_write import write_cgats
+from colorstation.io.spectral_lut import SpectralLUT
+from colorstation.io.ti3_checks import (
+    RGB_FIELDS,
+    XYZ_FIELDS,
+    absolute_scale,
+    check_spectra,
+    lut_table,
+    measurement_pixel,
+    node_text,
+    refuse_flagged,
+    repeat_warning,
+    xyz_check,
+)
 from colorstation.spectra import WAVELENGTHS, WORKING_SHAPE, resample
 
-RGB_FIELDS = ("RGB_R", "RGB_G", "RGB_B")
-XYZ_FIELDS = ("XYZ_X", "XYZ_Y", "XYZ_Z")
 GRID_DECIMALS = 6  # drive percent rounded to 1e-6 % to merge float noise of other writers
-NEGATIVE_NOISE = 0.01  # negative radiance tolerated, fraction of the file's peak (radiometer dark noise)
-XYZ_REL_TOL = 0.01  # ‖ΔXYZ‖ ≤ 1 % of the node's Y …
-XYZ_ABS_TOL = 0.002  # … + 0.2 % of the file's max Y (dark nodes)
 # Keywords write_lut sets itself: the data it writes are absolute, on the working shape.
 _WRITTEN = frozenset(
     {
@@ -47,120 +54,10 @@ _WRITTEN = frozenset(
 )
 
 
-@dataclass(frozen=True, eq=False)
-class SpectralLUT:
-    """A measured spectral 3D LUT on a rectilinear drive grid (arrays read-only).
-
-    Attributes
-    ----------
-    nodes : tuple of 3 (N_c,) float64
-        Drive values 0…1 per channel R, G, B, strictly increasing, from 0 to 1.
-    radiance : (N_r, N_g, N_b, n_λ) float64
-        Spectral radiance at the measurement pixel, W sr⁻¹ m⁻² nm⁻¹, on
-        ``WORKING_SHAPE``; repeats averaged.
-    XYZ_file : (N_r, N_g, N_b, 3) float64 or None
-        The file's XYZ columns (cd/m²), repeats averaged.
-    repeats : (N_r, N_g, N_b) int64
-        Readings per node.
-    spread : (N_r, N_g, N_b) float64
-        Relative standard deviation of Y over the repeats (of the spectral
-        integral when the file has no XYZ); 0 where measured once.
-    measurement_pixel : (u, v) or None
-        Projector pixel p of the measurement (``MEASUREMENT_PIXEL``).
-    keywords : dict[str, str]
-        Header keywords of the file.
-    source : str
-        The file.
-    warnings : tuple[str, ...]
-        Repeats averaged, XYZ/spectrum disagreement.
-    observer : str
-        CMFS used for :attr:`XYZ` and the XYZ check.
-    xyz_agreement : float or None
-        ``max ‖XYZ_file − XYZ(radiance)‖ / (Y_n + 0.2·Y_max)`` over the nodes;
-        ≤ 0.01 is within tolerance. None without XYZ columns.
-    extra_rgb : (m, 3) float64, extra_radiance : (m, n_λ) float64
-        Readings off the grid (extra ramp steps, mixed colours of a sparse
-        plan), drive values 0…1 and radiance as ``radiance``; used by the
-        LUT model (colorstation.lut.model), not by the grid's inversion.
-    """
-
-    nodes: tuple[np.ndarray, np.ndarray, np.ndarray]
-    radiance: np.ndarray
-    XYZ_file: np.ndarray | None
-    repeats: np.ndarray
-    spread: np.ndarray
-    measurement_pixel: tuple[float, float] | None
-    keywords: dict[str, str]
-    source: str
-    warnings: tuple[str, ...]
-    observer: str = DEFAULT_OBSERVER
-    xyz_agreement: float | None = None
-    extra_rgb: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    extra_radiance: np.ndarray = field(default_factory=lambda: np.zeros((0, WAVELENGTHS.size)))
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        """Grid size (N_r, N_g, N_b)."""
-        return self.radiance.shape[:3]
-
-    @cached_property
-    def XYZ(self) -> np.ndarray:
-        """Absolute XYZ of each node from its spectrum, (N_r, N_g, N_b, 3) cd/m², read-only."""
-        XYZ = spectral_to_XYZ(self.radiance, self.observer)
-        XYZ.setflags(write=False)
-        return XYZ
-
-
 def _readonly(a: np.ndarray | None) -> np.ndarray | None:
     if a is not None:
         a.setflags(write=False)
     return a
-
-
-def _row(table: CGATSTable, r: int) -> str:
-    if table.has("SAMPLE_ID"):
-        return f"SAMPLE_ID {table.rows[r][table.index('SAMPLE_ID')]} ({table.where(r)})"
-    return table.where(r)
-
-
-def _refuse_flagged(table: CGATSTable, values: np.ndarray, flagged: np.ndarray, fields, message: str, expected: str):
-    """Raise a MeasurementError naming the first cell of ``values`` (n_rows, k) that ``flagged``
-    (n_rows, k) bool marks, by its row and its name in ``fields`` (k); ``message`` formats its value."""
-    if np.any(flagged):
-        r, c = np.argwhere(flagged)[0]
-        raise MeasurementError(
-            message.format(values[r, c]),
-            file=table.source,
-            key=f"{_row(table, r)}, field {fields[c]}",
-            expected=expected,
-        )
-
-
-def _node_text(pct) -> str:
-    return "(" + ", ".join(f"{p:g}" for p in pct) + ") %"
-
-
-def _lut_table(tables: list[CGATSTable], source: str) -> CGATSTable:
-    for table in tables:
-        if all(table.has(f) for f in RGB_FIELDS):
-            if not spectral_fields(table):
-                raise MeasurementError(
-                    "the table has no spectra",
-                    file=source,
-                    key=table.file_type,
-                    expected="SPEC_nnn fields: a spectral LUT needs spectral radiance",
-                )
-            if not table.rows:
-                raise MeasurementError(
-                    "the table has no data sets",
-                    file=source,
-                    key=table.file_type,
-                    expected="one data set per grid node",
-                )
-            return table
-    raise MeasurementError(
-        "no table has RGB_R, RGB_G and RGB_B fields", file=source, expected="a .ti3 table of drive values in percent"
-    )
 
 
 def _grid_rows(pct: np.ndarray) -> np.ndarray:
@@ -183,7 +80,7 @@ def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], n
     """Grid nodes (percent) per channel, flat node index of each grid row, readings per node (N_r, N_g, N_b)."""
     source = table.source
     bad = ~np.isfinite(pct) | (pct < -(10.0**-GRID_DECIMALS)) | (pct > 100 + 10.0**-GRID_DECIMALS)
-    _refuse_flagged(table, pct, bad, RGB_FIELDS, "drive value {:g} outside 0…100", "percent 0…100")
+    refuse_flagged(table, pct, bad, RGB_FIELDS, "drive value {:g} outside 0…100", "percent 0…100")
     pct = pct[_grid_rows(pct)]
     nodes, index = [], np.empty(pct.shape, dtype=np.int64)
     for c, name in enumerate(RGB_FIELDS):
@@ -211,7 +108,7 @@ def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], n
     counts = np.bincount(np.ravel_multi_index(index.T, shape), minlength=int(np.prod(shape)))
     missing = np.flatnonzero(counts == 0)
     if missing.size:
-        first = [_node_text([nodes[c][i] for c, i in enumerate(np.unravel_index(m, shape))]) for m in missing[:5]]
+        first = [node_text([nodes[c][i] for c, i in enumerate(np.unravel_index(m, shape))]) for m in missing[:5]]
         raise MeasurementError(
             f"{missing.size} of the {counts.size} grid nodes "
             f"({' × '.join(map(str, shape))}) are not measured: {'; '.join(first)}"
@@ -221,81 +118,6 @@ def _grid(pct: np.ndarray, table: CGATSTable) -> tuple[tuple[np.ndarray, ...], n
             expected="every node of the full R × G × B product",
         )
     return tuple(nodes), np.ravel_multi_index(index.T, shape), counts.reshape(shape)
-
-
-def _absolute_scale(table: CGATSTable) -> tuple[float, float]:
-    """Factors (for XYZ, for spectra) from the file's values to cd/m² and W sr⁻¹ m⁻² nm⁻¹."""
-    scale = 1.0
-    if table.keywords.get("NORMALIZED_TO_Y_100", "NO").upper() == "YES":
-        # Argyll dispread scales XYZ and spectra so that white Y = 100 (instruments.md §4.2).
-        white = re.split(r"[\s,]+", table.keywords.get("LUMINANCE_XYZ_CDM2", "").strip())
-        try:
-            scale = float(white[1]) / 100.0
-        except (IndexError, ValueError):
-            raise MeasurementError(
-                "values are normalised to Y = 100 but the absolute white is not given",
-                file=table.source,
-                key="LUMINANCE_XYZ_CDM2",
-                expected='LUMINANCE_XYZ_CDM2 "X Y Z" in cd/m²',
-            ) from None
-    units = table.keywords.get("SPECTRAL_UNITS")
-    if units is None:
-        # ArgyllCMS writes emissive spectra in mW/(m² sr nm) without saying so; the contract is W.
-        argyll = table.keywords.get("ORIGINATOR", "").upper().startswith("ARGYLL")
-        return scale, scale * (1e-3 if argyll else 1.0)
-    compact = re.sub(r"[\s·*]", "", units).replace("²", "^2")
-    m = re.fullmatch(r"(m?)W/\((?:sr\.?m\^2|m\^2\.?sr)\.?nm\)", compact, flags=re.IGNORECASE)
-    if not m:
-        raise MeasurementError(
-            f"unknown spectral unit {units!r}",
-            file=table.source,
-            key="SPECTRAL_UNITS",
-            expected="W/(sr m^2 nm) or mW/(sr m^2 nm)",
-        )
-    return scale, scale * (1e-3 if m.group(1) else 1.0)
-
-
-def _check_spectra(values: np.ndarray, names: list[str], table: CGATSTable) -> None:
-    _refuse_flagged(
-        table,
-        values,
-        ~np.isfinite(values),
-        names,
-        "spectral value {} is not a finite number",
-        "finite spectral radiance",
-    )
-    peak = values.max()
-    if not peak > 0:
-        raise MeasurementError(
-            "no data set has any spectral power",
-            file=table.source,
-            key=names[0],
-            expected="positive spectral radiance at the lit nodes",
-        )
-    _refuse_flagged(
-        table,
-        values,
-        values < -NEGATIVE_NOISE * peak,
-        names,
-        f"negative radiance {{:g}}, beyond the noise floor ({NEGATIVE_NOISE:.0%} of the peak {peak:g})",
-        "radiance ≥ 0",
-    )
-
-
-def _pixel(table: CGATSTable) -> tuple[float, float] | None:
-    text = table.keywords.get("MEASUREMENT_PIXEL")
-    if text is None:
-        return None
-    parts = re.split(r"[\s,]+", text.strip())
-    try:
-        u, v = (float(p) for p in parts)
-    except ValueError:
-        u = v = float("nan")
-    if not (np.isfinite(u) and np.isfinite(v)):
-        raise MeasurementError(
-            f"{text!r} is not a pixel", file=table.source, key="MEASUREMENT_PIXEL", expected='two numbers "u v"'
-        )
-    return u, v
 
 
 def _node_mean(index: np.ndarray, rows: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -312,35 +134,6 @@ def _spread(index: np.ndarray, y: np.ndarray, counts: np.ndarray) -> np.ndarray:
     std = np.sqrt(ss / np.maximum(n - 1, 1))
     spread = np.divide(std, np.abs(mean), out=np.where(std > 0, np.inf, 0.0), where=mean != 0)
     return spread.reshape(counts.shape)
-
-
-def _repeat_warning(counts: np.ndarray, spread: np.ndarray, pct_nodes, what: str) -> str:
-    repeated = counts > 1
-    worst = np.unravel_index(np.argmax(np.where(repeated, spread, -1.0)), counts.shape)
-    return (
-        f"{int(repeated.sum())} of {counts.size} nodes measured more than once "
-        f"({int((counts - 1)[repeated].sum())} extra readings) and averaged; worst spread "
-        f"{spread[worst]:.2%} of {what} at RGB {_node_text([pct_nodes[c][i] for c, i in enumerate(worst)])}"
-    )
-
-
-def _xyz_check(XYZ_file, XYZ_spec, pct_nodes) -> tuple[float, str | None]:
-    """Relative disagreement (see SpectralLUT.xyz_agreement) and a warning when out of tolerance."""
-    Y = np.abs(XYZ_file[..., 1])
-    floor = XYZ_ABS_TOL / XYZ_REL_TOL * Y.max()
-    diff = np.linalg.norm(XYZ_file - XYZ_spec, axis=-1)
-    rel = np.divide(diff, Y + floor, out=np.where(diff > 0, np.inf, 0.0), where=(Y + floor) > 0)
-    worst = np.unravel_index(np.argmax(rel), rel.shape)
-    out = int(np.count_nonzero(rel > XYZ_REL_TOL))
-    if not out:
-        return float(rel.max()), None
-    node = _node_text([pct_nodes[c][i] for c, i in enumerate(worst)])
-    f, s = XYZ_file[worst], XYZ_spec[worst]
-    return float(rel.max()), (
-        f"XYZ columns disagree with the spectra at {out} of {rel.size} nodes (tolerance 1 % of Y + 0.2 % of "
-        f"max Y); worst at RGB {node}: file XYZ ({f[0]:.4g}, {f[1]:.4g}, {f[2]:.4g}), from the spectrum "
-        f"({s[0]:.4g}, {s[1]:.4g}, {s[2]:.4g}) cd/m²"
-    )
 
 
 def load_lut(path: str | Path, observer: str = DEFAULT_OBSERVER) -> SpectralLUT:
@@ -364,6 +157,8 @@ def load_lut(path: str | Path, observer: str = DEFAULT_OBSERVER) -> SpectralLUT:
 
 _CODE = (
     __name__,
+    "colorstation.io.spectral_lut",
+    "colorstation.io.ti3_checks",
     "colorstation.io.cgats",
     "colorstation.io.cgats_spectra",
     "colorstation.spectra",
@@ -374,12 +169,12 @@ _CODE = (
 
 def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
     source = str(path)
-    table = _lut_table(read_cgats(path), source)
+    table = lut_table(read_cgats(path), source)
     pct = table.columns(RGB_FIELDS)
     pct_nodes, index, counts = _grid(pct, table)
     names, wavelength, values = table_spectra(table)
-    xyz_scale, spec_scale = _absolute_scale(table)
-    _check_spectra(values, names, table)
+    xyz_scale, spec_scale = absolute_scale(table)
+    check_spectra(values, names, table)
     rows = resample(wavelength, values * spec_scale, WORKING_SHAPE, source=source)
     on_grid = _grid_rows(pct)
     extra_rgb, extra_radiance = pct[~on_grid] / 100.0, rows[~on_grid]
@@ -390,7 +185,7 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
     XYZ_file = agreement = None
     if any(table.has(f) for f in XYZ_FIELDS):
         XYZ_rows = table.columns(XYZ_FIELDS)
-        _refuse_flagged(
+        refuse_flagged(
             table,
             XYZ_rows,
             ~np.isfinite(XYZ_rows),
@@ -407,10 +202,10 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
     spread = _spread(index, y, counts)
     if np.any(counts > 1):
         warnings.append(
-            _repeat_warning(counts, spread, pct_nodes, "Y" if XYZ_file is not None else "the spectral integral")
+            repeat_warning(counts, spread, pct_nodes, "Y" if XYZ_file is not None else "the spectral integral")
         )
     if XYZ_file is not None:
-        agreement, message = _xyz_check(XYZ_file, spectral_to_XYZ(radiance, observer), pct_nodes)
+        agreement, message = xyz_check(XYZ_file, spectral_to_XYZ(radiance, observer), pct_nodes)
         if message:
             warnings.append(message)
     if len(extra_rgb):
@@ -424,7 +219,7 @@ def _read_lut(path: str | Path, observer: str) -> SpectralLUT:
         XYZ_file=_readonly(XYZ_file),
         repeats=_readonly(counts),
         spread=_readonly(spread),
-        measurement_pixel=_pixel(table),
+        measurement_pixel=measurement_pixel(table),
         keywords=dict(table.keywords),
         source=source,
         warnings=tuple(warnings),

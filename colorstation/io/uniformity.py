@@ -20,7 +20,7 @@ from colorstation.errors import MeasurementError
 from colorstation.io.cgats import CGATSTable, read_cgats
 from colorstation.io.cgats_spectra import spectral_fields, table_spectra
 from colorstation.io.cgats_write import write_cgats
-from colorstation.io.ti3 import RGB_FIELDS, XYZ_FIELDS
+from colorstation.io.ti3_checks import RGB_FIELDS, XYZ_FIELDS
 from colorstation.spectra import WAVELENGTHS, WORKING_SHAPE, resample
 
 GEOMETRY_FIELDS = ("PIXEL_U", "PIXEL_V", "DISTANCE", "COS_INCIDENCE")

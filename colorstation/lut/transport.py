@@ -25,7 +25,7 @@ import numpy as np
 
 from colorstation.colorimetry import reflected_XYZ, spectral_to_XYZ
 from colorstation.errors import SceneError
-from colorstation.io.ti3 import SpectralLUT
+from colorstation.io.spectral_lut import SpectralLUT
 
 # Reflectance below which eq. 3 would divide by almost nothing: a measurement
 # surface that dark at some wavelength carries no information there.

@@ -50,7 +50,7 @@ def transported_targets_kernel(distance, cos_incidence, normal, up, floor_ratio,
 def transported_targets_reference(distance, cos_incidence, normal, up, floor_ratio, ambient_k, XYZ_des):
     """numpy reference of :func:`transported_targets_kernel`, from colorstation.lut.transport."""
     from colorstation.lut.transport import form_factor, transported_targets
-    from colorstation.scene import ambient_weight
+    from colorstation.scene.model import ambient_weight
 
     w = ambient_weight(normal, up, floor_ratio)
     g = form_factor(distance, cos_incidence)

@@ -23,7 +23,7 @@ from colorstation.lut.linearize import ToneCurves
 from colorstation.lut.model.sparse import model_lut
 from colorstation.lut.transport import MeasurementGeometry, ambient_XYZ, lens_radiance, material_lut, xyz_calibration
 from colorstation.lut.uniformity import MaterialFalloff, SpectralFalloff, fit_falloff, material_falloff
-from colorstation.scene import ProjectorSpec, Scene
+from colorstation.scene.model import ProjectorSpec, Scene
 from colorstation.solve.falloff_kernels import corrected_targets_kernel
 from colorstation.solve.lightness import material_areas
 

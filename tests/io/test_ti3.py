@@ -12,7 +12,8 @@ from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.errors import MeasurementError
 from colorstation.io.cgats import CGATSTable, read_cgats
 from colorstation.io.cgats_write import write_cgats
-from colorstation.io.ti3 import SpectralLUT, load_lut, lut_to_rows, write_lut
+from colorstation.io.spectral_lut import SpectralLUT
+from colorstation.io.ti3 import load_lut, lut_to_rows, write_lut
 from colorstation.spectra import WAVELENGTHS
 
 R_NODES = [0, 2, 5, 10, 18, 50, 100]

@@ -8,7 +8,7 @@ import pytest
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
 from colorstation.errors import ColorstationError, MeasurementError
-from colorstation.io.ti3 import SpectralLUT
+from colorstation.io.spectral_lut import SpectralLUT
 from colorstation.lut.model.fit import fit_projector, smooth_min
 from colorstation.lut.model.sparse import dense_nodes, is_sparse, leave_out, model_lut, uses_model
 from colorstation.simulate.physics import radiance_on_surface

@@ -22,7 +22,8 @@ from scipy.interpolate import RegularGridInterpolator
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E, spectral_to_XYZ
 from colorstation.errors import ColorstationError
-from colorstation.io.ti3 import SpectralLUT, lut_to_rows
+from colorstation.io.spectral_lut import SpectralLUT
+from colorstation.io.ti3 import lut_to_rows
 from colorstation.lut.model.fit import ProjectorFit, fit_projector
 from colorstation.lut.model.ramps import AXIS_TOL
 

@@ -1,266 +1,44 @@
 """Scene loading and validation (scene TOML, docs/formats.md).
 
-A :class:`Scene` is plain, immutable data: the solvers take it and a pose and
-return results. Loading either returns a complete scene or raises
-:class:`SceneError` naming the file, the key and what was expected; nothing
-is half-loaded.
+Loading either returns a complete :class:`~colorstation.scene.model.Scene`
+or raises :class:`SceneError` naming the file, the key and what was
+expected; nothing is half-loaded.
 """
 
 from __future__ import annotations
 
-import json
-import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
 
 import numpy as np
 
-from colorstation.colorimetry import DEFAULT_OBSERVER, DesignWhite, Lab_to_XYZ, cmfs, design_white, reflected_XYZ
-from colorstation.errors import ColorstationError, SceneError
+from colorstation.colorimetry import DEFAULT_OBSERVER, DesignWhite, cmfs, design_white
+from colorstation.errors import ColorstationError, SceneError, read_json
 from colorstation.geometry.camera import Intrinsics
 from colorstation.geometry.mesh import Mesh, load_mesh, select_faces
 from colorstation.io.spectrum_files import read_spectrum
-from colorstation.io.ti3 import SpectralLUT, load_lut
+from colorstation.io.ti3 import load_lut
 from colorstation.io.toml_file import read_toml
-from colorstation.io.uniformity import UniformityMeasurement, load_uniformity
-from colorstation.poses import Pose, load_pose
+from colorstation.io.uniformity import load_uniformity
+from colorstation.scene.model import (
+    MAX_BOUNCES,
+    AmbientSpec,
+    DesiredColour,
+    InterreflectionSpec,
+    MaterialSpec,
+    MeasurementSurface,
+    ProjectorSpec,
+    Scene,
+    TrackingSpec,
+    UniformitySpec,
+)
+from colorstation.scene.reader import TableReader
 from colorstation.schema import limits
 from colorstation.schema.keys import warn_unknown_keys
-from colorstation.spectra import check_reflectance
 
 SCHEMA_VERSION = 1
 UNITS = {"m": 1.0, "mm": 0.001}
-
-
-@dataclass(frozen=True)
-class MaterialSpec:
-    """A diffuse material: ``reflectance`` (n_λ,) 0…1 on the working shape."""
-
-    name: str
-    reflectance: np.ndarray
-    selector: str
-
-
-@dataclass(frozen=True)
-class AmbientSpec:
-    """Room light: ``E(n) = E_up(λ)·((1 + n·up)/2 + floor_ratio·(1 − n·up)/2)``.
-
-    ``irradiance`` is E_up (n_λ,) in W m⁻² nm⁻¹; ``up`` a unit vector (3,).
-    """
-
-    irradiance: np.ndarray
-    up: np.ndarray
-    floor_ratio: float
-
-    def weight(self, normals: np.ndarray) -> np.ndarray:
-        """The geometric factor of E(n) for unit normals (n, 3) -> (n,)."""
-        return ambient_weight(normals, self.up, self.floor_ratio)
-
-
-def ambient_weight(normals: np.ndarray, up: np.ndarray, floor_ratio: float) -> np.ndarray:
-    """The contract's ambient model: E(n) / E_up = (1 + n·up)/2 + floor_ratio · (1 − n·up)/2, (n, 3) -> (n,)."""
-    c = np.asarray(normals) @ np.asarray(up)
-    return (1 + c) / 2 + floor_ratio * (1 - c) / 2
-
-
-@dataclass(frozen=True)
-class InterreflectionSpec:
-    """``[interreflection]``: diffuse bounces between the mesh's own faces (0 = off)."""
-
-    bounces: int = 0
-
-
-# more bounces add less than the spread of a LUT measurement (each one is ≲ 0.3 of the last)
-MAX_BOUNCES = 8
-
-
-@dataclass(frozen=True)
-class MeasurementSurface:
-    """The surface the LUT was measured on, when it is not the mesh."""
-
-    distance: float
-    cos_incidence: float
-    reflectance: np.ndarray
-
-
-@dataclass(frozen=True)
-class UniformitySpec:
-    """The projector's uniformity measurement and the reflectance (n_λ,) of the surface it was measured on."""
-
-    measurement: UniformityMeasurement
-    reflectance: np.ndarray
-
-
-@dataclass(frozen=True)
-class TrackingSpec:
-    """Tracking body of a projector and the eq. 1 target-to-projector transform."""
-
-    body: int
-    target_to_projector: Pose
-
-
-@dataclass(frozen=True)
-class ProjectorSpec:
-    """A projector; ``lut`` is None only in scenes loaded with ``require_measurements=False``."""
-
-    name: str
-    intrinsics: Intrinsics
-    lut: SpectralLUT | None
-    pose: Pose
-    measurement_pose: Pose | None
-    measurement_surface: MeasurementSurface | None
-    tracking: TrackingSpec | None
-    uniformity: UniformitySpec | None = None
-    lut_model: str = "auto"  # "auto" | "on" | "off": invert a model fitted to a sparse LUT (docs/lut_model.md)
-
-
-@dataclass(frozen=True)
-class DesiredColour:
-    """A variant's colour for one material: ``kind`` is lab, xyz or reflectance."""
-
-    kind: str
-    value: np.ndarray
-
-
-@dataclass(frozen=True)
-class Scene:
-    source: Path
-    schema_version: int
-    name: str
-    units_scale: float
-    observer: str
-    mesh: Mesh
-    materials: Mapping[str, MaterialSpec]
-    material_names: tuple[str, ...]
-    face_material: np.ndarray
-    ambient: AmbientSpec
-    white: DesignWhite
-    projectors: Mapping[str, ProjectorSpec]
-    variants: Mapping[str, Mapping[str, DesiredColour]]
-    warnings: tuple[str, ...] = field(default=())
-    # [fiducials]: registration targets, name → (3,) position in scene units
-    fiducials: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
-    interreflection: InterreflectionSpec = field(default=InterreflectionSpec())
-
-    def desired_XYZ(self, variant: str) -> dict[str, np.ndarray]:
-        """Absolute XYZ (3,) in cd/m² wanted on each material of ``variant``.
-
-        ``lab`` is taken against the reference white, ``xyz`` is absolute on
-        the object, ``reflectance`` is the paint under the design illuminant,
-        carried to the adapted white when ``[design] adaptation`` is given (CAT16).
-        """
-        if variant not in self.variants:
-            raise SceneError(
-                f"unknown variant {variant!r}",
-                file=self.source,
-                key="variants",
-                expected=f"one of {sorted(self.variants)}",
-            )
-        out = {}
-        for material, colour in self.variants[variant].items():
-            if colour.kind == "lab":
-                out[material] = Lab_to_XYZ(colour.value, self.white.XYZ_n)
-            elif colour.kind == "xyz":
-                out[material] = colour.value.copy()
-            else:
-                out[material] = self.white.adapted(reflected_XYZ(self.white.irradiance, colour.value, self.observer))
-        return out
-
-
-class _Reader:
-    """Typed access to the TOML tree with errors that name file and key."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.base = path.parent
-
-    def error(self, key: str, message: str, expected: str | None = None) -> SceneError:
-        return SceneError(message, file=self.path, key=key, expected=expected)
-
-    def table(self, data: Any, key: str, required: bool = True) -> dict:
-        if data is None and not required:
-            return {}
-        if not isinstance(data, dict):
-            raise self.error(key, "missing" if data is None else "not a table", "a [table]")
-        return data
-
-    def get(self, data: dict, key: str, name: str, types, expected: str, default=...):
-        if name not in data:
-            if default is ...:
-                raise self.error(f"{key}.{name}" if key else name, "missing", expected)
-            return default
-        value = data[name]
-        if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
-            raise self.error(f"{key}.{name}" if key else name, f"wrong type {value!r}", expected)
-        if not isinstance(value, types):
-            raise self.error(f"{key}.{name}" if key else name, f"wrong type {value!r}", expected)
-        return value
-
-    def vector(self, data: dict, key: str, name: str, n: int, default=...) -> np.ndarray:
-        value = self.get(data, key, name, list, f"a list of {n} numbers", default)
-        if value is default and default is not ...:
-            return np.asarray(default, dtype=np.float64)
-        if len(value) != n or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            raise self.error(f"{key}.{name}", f"wrong array length or type {value!r}", f"a list of {n} numbers")
-        arr = np.asarray(value, dtype=np.float64)
-        if not np.all(np.isfinite(arr)):
-            raise self.error(f"{key}.{name}", "not finite", f"{n} finite numbers")
-        return arr
-
-    def number(self, data: dict, key: str, name: str, default=..., positive=False) -> float:
-        value = float(self.get(data, key, name, (int, float), "a number", default))
-        if not np.isfinite(value) or (positive and value <= 0):
-            raise self.error(
-                f"{key}.{name}", f"invalid value {value!r}", "a positive number" if positive else "a finite number"
-            )
-        return value
-
-    def file(self, data: dict, key: str, name: str, max_bytes: int = limits.MAX_TEXT_BYTES) -> Path:
-        """The existing file ``data[name]`` names (relative to the scene), at most ``max_bytes`` long."""
-        value = self.get(data, key, name, str, "a file path (relative to the scene file)")
-        try:
-            path = (self.base / value).resolve(strict=True)
-            problem = None if path.is_file() else "not a file (a directory?)"
-            problem = problem or limits.size_problem(path, max_bytes)
-        except FileNotFoundError:
-            raise self.error(f"{key}.{name}", f"file not found: {self.base / value}", "an existing file") from None
-        except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
-            loop = isinstance(exc, RuntimeError) or getattr(exc, "errno", None) == 40
-            why = "a loop of symbolic links" if loop else (getattr(exc, "strerror", None) or str(exc))
-            raise self.error(f"{key}.{name}", f"{self.base / value}: {why}", "an existing file") from None
-        if problem:
-            raise self.error(f"{key}.{name}", f"{path}: {problem}", "an existing file of a sensible size")
-        return path
-
-    def wrap(self, key: str, exc: ColorstationError, path: Path | None = None) -> SceneError:
-        """``exc`` as an error of this scene's ``key``. A file outside the scene's folder may be
-        anyone's (``../../etc/passwd``): its error says that it is not readable, where (a line
-        number) and what was expected, but not the reader's message, which may quote its contents."""
-        if path is not None and not path.is_relative_to(self.base):
-            line = exc.key if exc.key and re.fullmatch(r"line \d+", exc.key) else None
-            where = f" at {line}" if line else ""
-            message = f"{path}: cannot be read{where} (contents not shown: the file is outside the scene's folder)"
-            return SceneError(message, file=self.path, key=key, expected=exc.expected)
-        return SceneError(str(exc), file=self.path, key=key)
-
-    def reflectance(self, data: dict, key: str, name: str = "reflectance") -> np.ndarray:
-        path = self.file(data, key, name)
-        try:
-            return check_reflectance(read_spectrum(path, "reflectance")).resampled()
-        except ColorstationError as exc:
-            raise self.wrap(f"{key}.{name}", exc, path) from None
-
-    def pose(self, data: dict, key: str, name: str, required=True) -> Pose | None:
-        if name not in data and not required:
-            return None
-        path = self.file(data, key, name)
-        try:
-            return load_pose(path)
-        except ColorstationError as exc:
-            raise self.wrap(f"{key}.{name}", exc, path) from None
 
 
 def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
@@ -271,7 +49,7 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     measurement session is set up from, before the first measurement.
     """
     path, data = read_toml(path, lambda p: limits.size_problem(p, limits.MAX_TEXT_BYTES))
-    r = _Reader(path)
+    r = TableReader(path)
     warn_unknown_keys(data, path)  # through the warnings module: every command prints them, once
     version = r.get(data, "", "schema_version", int, "an integer", SCHEMA_VERSION)
     if version != SCHEMA_VERSION:
@@ -327,14 +105,11 @@ def load_scene(path: str | Path, *, require_measurements: bool = True) -> Scene:
     )
 
 
-def _intrinsics_file(r: _Reader, spec: dict, key: str, resolution: np.ndarray) -> dict:
+def _intrinsics_file(r: TableReader, spec: dict, key: str, resolution: np.ndarray) -> dict:
     """``intrinsics = "FILE.json"``: ``{"fx", "fy", "cx", "cy", "distortion"?, "resolution"?}`` (the
     ``intrinsics.json`` of ``colorstation register``); its resolution must be the projector's."""
     path = r.file(spec, key, "intrinsics")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise SceneError(f"not valid JSON: {exc}", file=path, expected="an intrinsics JSON file") from None
+    data = read_json(path, SceneError, "an intrinsics JSON file")
     if not isinstance(data, dict):
         raise SceneError("not a JSON object", file=path, expected='{"fx", "fy", "cx", "cy", "distortion"}')
     if "distortion" in data and "distortion" in spec:
@@ -349,7 +124,7 @@ def _intrinsics_file(r: _Reader, spec: dict, key: str, resolution: np.ndarray) -
     return {k: data[k] for k in ("fx", "fy", "cx", "cy", "distortion") if k in data}
 
 
-def _fiducials(r: _Reader, data: dict) -> Mapping[str, np.ndarray]:
+def _fiducials(r: TableReader, data: dict) -> Mapping[str, np.ndarray]:
     """``[fiducials]``: NAME = [x, y, z] in scene units (cross-hair registration targets)."""
     table = r.table(data.get("fiducials", {}), "fiducials")
     out = {}
@@ -360,7 +135,7 @@ def _fiducials(r: _Reader, data: dict) -> Mapping[str, np.ndarray]:
     return MappingProxyType(out)
 
 
-def _materials(r: _Reader, data: dict, mesh: Mesh):
+def _materials(r: TableReader, data: dict, mesh: Mesh):
     tables = r.table(data.get("materials"), "materials")
     if not tables:
         raise r.error("materials", "no material defined", "at least one [materials.NAME] table")
@@ -399,7 +174,7 @@ def _materials(r: _Reader, data: dict, mesh: Mesh):
     return {n: materials[n] for n in names}, names, face_material, warnings
 
 
-def _ambient(r: _Reader, data: dict) -> AmbientSpec:
+def _ambient(r: TableReader, data: dict) -> AmbientSpec:
     from colorstation.spectra import WAVELENGTHS
 
     if "ambient" not in data:
@@ -421,7 +196,7 @@ def _ambient(r: _Reader, data: dict) -> AmbientSpec:
     return AmbientSpec(E_up, up / np.linalg.norm(up), ratio)
 
 
-def _interreflection(r: _Reader, data: dict) -> InterreflectionSpec:
+def _interreflection(r: TableReader, data: dict) -> InterreflectionSpec:
     table = r.table(data.get("interreflection"), "interreflection", required=False)
     bounces = r.get(table, "interreflection", "bounces", int, f"an integer 0…{MAX_BOUNCES}", 0)
     if not 0 <= bounces <= MAX_BOUNCES:
@@ -429,7 +204,7 @@ def _interreflection(r: _Reader, data: dict) -> InterreflectionSpec:
     return InterreflectionSpec(bounces)
 
 
-def _white_source(r: _Reader, table: dict, name: str, ambient: AmbientSpec):
+def _white_source(r: TableReader, table: dict, name: str, ambient: AmbientSpec):
     """``[design] NAME`` as design_white takes it: an illuminant name, an SPD file, or the room's light."""
     from colorstation.spectra import WAVELENGTHS, Spectrum
 
@@ -449,7 +224,7 @@ def _white_source(r: _Reader, table: dict, name: str, ambient: AmbientSpec):
     return value, None
 
 
-def _design(r: _Reader, data: dict, observer: str, ambient: AmbientSpec) -> DesignWhite:
+def _design(r: TableReader, data: dict, observer: str, ambient: AmbientSpec) -> DesignWhite:
     table = r.table(data.get("design"), "design")
     illuminant, label = _white_source(r, table, "illuminant", ambient)
     # the room's light keeps its own level unless an illuminance is given
@@ -471,7 +246,7 @@ def _design(r: _Reader, data: dict, observer: str, ambient: AmbientSpec) -> Desi
         raise r.wrap("design.illuminant", exc) from None
 
 
-def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) -> ProjectorSpec:
+def _projector(r: TableReader, name: str, spec, require_measurement: bool = True) -> ProjectorSpec:
     key = f"projectors.{name}"
     spec = r.table(spec, key)
     resolution = r.vector(spec, key, "resolution", 2)
@@ -538,7 +313,7 @@ def _projector(r: _Reader, name: str, spec, require_measurement: bool = True) ->
     return ProjectorSpec(name, intrinsics, lut, pose, measurement_pose, surface, tracking, uniformity, lut_model)
 
 
-def _variant(r: _Reader, name: str, spec, materials: dict) -> dict[str, DesiredColour]:
+def _variant(r: TableReader, name: str, spec, materials: dict) -> dict[str, DesiredColour]:
     key = f"variants.{name}"
     spec = r.table(spec, key)
     if not spec:  # it would solve to an image of NaN: nothing on the object is wanted
