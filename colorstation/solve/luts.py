@@ -77,25 +77,22 @@ def measurement_geometry(scene: Scene, spec: ProjectorSpec, caster) -> Measureme
     if spec.measurement_surface is not None:
         s = spec.measurement_surface
         return MeasurementGeometry(s.distance, s.cos_incidence, s.reflectance)
-    key = f"projectors.{spec.name}"
     pixel = _measurement_pixel(scene, spec, "the LUT has no MEASUREMENT_PIXEL and no measurement_surface is given")
     origins, directions = pixel_rays(spec.intrinsics, spec.measurement_pose, np.asarray([pixel], dtype=np.float64))
     hits = caster.cast(origins, directions)
     face = int(hits.face[0])
-    if face < 0:
-        raise SceneError(
-            f"measurement pixel {pixel} misses the mesh from the measurement pose",
-            file=scene.source,
-            key=f"{key}.measurement_pose",
-            expected="a pose whose pixel p hits the object",
-        )
-    k = int(scene.face_material[face])
+    k = int(scene.face_material[face]) if face >= 0 else -1
     if k < 0:
+        what, expected = (
+            ("misses the mesh from the measurement pose", "a pose whose pixel p hits the object")
+            if face < 0
+            else ("hits a face of no material", "pixel p on a surface with a known reflectance")
+        )
         raise SceneError(
-            f"measurement pixel {pixel} hits a face of no material",
+            f"measurement pixel {pixel} {what}",
             file=scene.source,
-            key=f"{key}.measurement_pose",
-            expected="pixel p on a surface with a known reflectance",
+            key=f"projectors.{spec.name}.measurement_pose",
+            expected=expected,
         )
     material = scene.materials[scene.material_names[k]]
     return MeasurementGeometry(float(hits.distance[0]), float(hits.cos_incidence[0]), material.reflectance)
