@@ -23,23 +23,44 @@ XYZ_amb(q) (``solve_frame(extra_XYZ=…)``):
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from colorstation.geometry.camera import project_points
 from colorstation.solve.frame import SolveOptions, solve_frame
 from colorstation.solve.pixels import scaled_intrinsics
-from colorstation.stray.flux import patch_irradiance, stride_for
+from colorstation.stray.flux import PatchView, patch_irradiance, patch_view
 from colorstation.stray.radiosity import Interreflection
 
+# The patches' centroids are solved as hits of an image this much coarser than the projector's
+# (it places the falloff; centroids sharing one of its pixels are solved in separate passes).
 COARSE_SCALE = 0.25
 # Black-level visibility is judged on a depth image this much coarser than the projector's.
 BLACK_SCALE = 0.5
-ITERATIONS = 3
-WARM_ITERATIONS = 1
+MAX_ITERATIONS = 8
+# Over-relaxation of the fixed point. The light a field takes away comes back as
+# indirect light times λ ∈ [0, ρ] (ρ the largest indirect share, ≲ 0.3 on clay and
+# primer), so a plain iteration errs by −λ times the last error and alternates; the
+# step ω = 2 / (2 + ρ) errs by at most ρ / (2 + ρ) = 0.13 of it, whatever λ.
+RELAXATION = 2.0 / (2.0 + 0.3)
+# The fixed point stops when an iteration moves the indirect Y by less than this share of its largest.
+TOLERANCE = 5e-3
 # A point is seen by another projector when its depth there agrees this well (share of the distance).
 DEPTH_TOLERANCE = 0.01
+
+
+@contextmanager
+def _threads(count: int):
+    """Run the block with at most ``count`` numba threads for this thread's parallel kernels."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(count, before))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 @dataclass
@@ -68,6 +89,7 @@ class StrayLight:
         self._model: Interreflection | None = None
         self._fields: dict = {}
         self._depth: dict = {}
+        self._views: dict = {}
 
     @property
     def active(self) -> bool:
@@ -117,48 +139,79 @@ class StrayLight:
             self._depth[name] = (depth.reshape(intr.height, intr.width), intr)
         return self._depth[name]
 
+    def _view(self, name: str, pose) -> PatchView:
+        """The patches projector ``name`` lights from ``pose`` (kept for the scene pose of a projector not solved)."""
+        spec = self.scene.projectors[name]
+        intr = scaled_intrinsics(spec.intrinsics, COARSE_SCALE)
+        if pose is not None and pose is not spec.pose:
+            return patch_view(self.model.patches, self.model.patch_material, self.station.caster, intr, pose)
+        if name not in self._views:
+            self._views[name] = patch_view(
+                self.model.patches, self.model.patch_material, self.station.caster, intr, spec.pose
+            )
+        return self._views[name]
+
     def converge(self, names, variant: str, options: SolveOptions, poses: dict) -> StrayField:
-        """The indirect light of ``names`` solved together for ``variant`` (others show black)."""
+        """The indirect light of ``names`` solved together for ``variant`` (others show black).
+
+        The fixed point is solved at the patches' centroids (flux.py), from
+        the field kept for the same projectors, variant and options when there
+        is one; it stops once an iteration moves the field by less than
+        :data:`TOLERANCE` of its largest Y, after :data:`MAX_ITERATIONS` at most.
+        """
         bounces = self.scene.interreflection.bounces
         if bounces == 0:
             return StrayField(None, {})
         t0 = time.perf_counter()
         model = self.model
         t1 = time.perf_counter()
+        n_patches = model.patches.n_patches
         others = [o for o in self.scene.projectors if o not in names]
-        E_black = np.zeros((model.patches.n_patches, len(self.scene.ambient.irradiance)))
+        E_black = np.zeros((n_patches, len(self.scene.ambient.irradiance)))
         for other in others:
-            spec = self.scene.projectors[other]
-            intr = scaled_intrinsics(spec.intrinsics, COARSE_SCALE)
-            geometry = self.station.geometry(other, spec.pose, COARSE_SCALE)
-            luts = self.station.luts(other)
-            E_black += patch_irradiance(
-                model.patches, luts, geometry, intr, None, stride_for(model.patches, geometry, intr)
-            )
-        coarse = {}
+            E_black += patch_irradiance(self._view(other, None), self.station.luts(other), None, n_patches)
+        views = {}
         for name in names:
-            spec = self.scene.projectors[name]
-            geometry = self.station.geometry(name, poses.get(name) or spec.pose, COARSE_SCALE)
-            intr = scaled_intrinsics(spec.intrinsics, COARSE_SCALE)
-            coarse[name] = (geometry, intr, self.black_XYZ(name, geometry, others))
+            view = self._view(name, poses.get(name))
+            blacks = [self.black_XYZ(name, geometry, others) for geometry in view.passes]
+            views[name] = (view, blacks)
         key = (tuple(names), variant, options)
         field = self._fields.get(key)
-        iterations = ITERATIONS if field is None else WARM_ITERATIONS
-        if field is None:
-            field = np.zeros((model.patches.n_receivers, 3))
-        for _ in range(iterations):
-            E = E_black.copy()
-            for name, (geometry, intr, black) in coarse.items():
-                luts = self.station.luts(name)
-                extra = black + model.at_hits(geometry.face, geometry.point, field)
-                frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra)
-                E += patch_irradiance(
-                    model.patches, luts, geometry, intr, frame.rgb, stride_for(model.patches, geometry, intr)
-                )
-            field = model.receiver_XYZ(E, bounces)
+        field = np.zeros((model.patches.n_receivers, 3)) if field is None else field
+        iterations = 0
+        with _threads(1):  # a few thousand centroids: waking the kernels' threads would cost more
+            while iterations < MAX_ITERATIONS:
+                iterations += 1
+                step = model.receiver_XYZ(E_black + self._direct(views, field, variant, options), bounces) - field
+                field = field + RELAXATION * step
+                if np.max(np.abs(step[:, 1]), initial=0.0) <= TOLERANCE * np.max(np.abs(field[:, 1]), initial=0.0):
+                    break
         self._fields[key] = field
-        timings = {"interreflection_setup": (t1 - t0) * 1e3, "interreflection": (time.perf_counter() - t1) * 1e3}
+        timings = {
+            "interreflection_setup": (t1 - t0) * 1e3,
+            "interreflection": (time.perf_counter() - t1) * 1e3,
+            "interreflection_iterations": iterations,
+        }
         return StrayField(field, timings)
+
+    def _direct(self, views: dict, field: np.ndarray, variant: str, options: SolveOptions) -> np.ndarray:
+        """(P, n_λ) the patches' irradiance from the projectors ``views`` solved with the indirect ``field``."""
+        model = self.model
+        E = np.zeros((model.patches.n_patches, len(self.scene.ambient.irradiance)))
+        for name, (view, blacks) in views.items():
+            luts = self.station.luts(name)
+            frames = [
+                solve_frame(
+                    luts,
+                    geometry,
+                    variant,
+                    options,
+                    extra_XYZ=black + model.at_hits(geometry.face, geometry.point, field),
+                )
+                for geometry, black in zip(view.passes, blacks)
+            ]
+            E += patch_irradiance(view, luts, view.drive(frames), model.patches.n_patches)
+        return E
 
     def extra_XYZ(self, name: str, geometry, field: StrayField) -> np.ndarray:
         """(n, 3) cd/m² of stray light on the hits of ``geometry`` (projector ``name``, solved alone)."""

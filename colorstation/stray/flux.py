@@ -1,23 +1,29 @@
 """Projector light falling on the patches: the direct irradiance that bounces.
 
-Each projector pixel sends the radiant intensity L_c(I, λ) (eq. 3's lens
-radiance, W sr⁻¹ nm⁻¹ per unit reflectance) into its solid angle
-Ω = cos³θ / (f_x f_y) (θ off the optical axis, pinhole); its flux lands on
-the patch its ray hits. A patch's irradiance is the flux it receives over
-its area — the same average of ``L_c · cos / d²`` as integrating eq. 4 over
-the patch, without needing the pixel footprints. Pixels are taken every
-``stride`` in u and v, each standing for ``stride²`` pixels.
+Each patch is lit at its centroid: a projector of lens radiant intensity
+L_c(I, λ) (eq. 3, W sr⁻¹ nm⁻¹ per unit reflectance) puts
+``E(λ) = L_c(I, λ) · cos θ / d²`` on it (the irradiance inside eq. 4), with
+I the drive the solve gives the centroid itself. The patches are what the
+radiosity resolves (shadows and light to ``h``), so one sample each is the
+midpoint rule of their mean irradiance; the drive images vary far more slowly.
+
+:func:`patch_view` is the pose-dependent part (which patches a projector
+sees, from where: one visibility ray per patch); the solve at the centroids
+(a sparse image of the patches, :class:`PatchView`) replaces a coarse image
+of the whole frame in the fixed point (compensation.py).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 
-from colorstation.stray.patches import Patches, patch_of_hits
-
-# Pixels taken per patch and direction at least: a patch is hit by ~(h / footprint)² pixels.
-SAMPLES_PER_PATCH = 12
+from colorstation.geometry.camera import project_points
+from colorstation.solve.pixels import PixelGeometry
+from colorstation.stray.formfactors import RAY_OFFSET
+from colorstation.stray.patches import Patches
 
 
 @numba.njit(cache=True)
@@ -37,8 +43,8 @@ def accumulate_flux(u, weight, patch, n0, n1, n2, L_c, out):
     """out[patch] += weight · L_c(u) (trilinear in the linear-light node space).
 
     u : (n, 3) linear-light coordinates of the drive values; weight : (n,)
-    solid angle per sample (sr); patch : (n,) int64; n0, n1, n2 : node
-    coordinates per channel; L_c : (N_r, N_g, N_b, n_λ); out : (P, n_λ).
+    geometric factor per sample (cos θ / d², m⁻²); patch : (n,) int64; n0, n1,
+    n2 : node coordinates per channel; L_c : (N_r, N_g, N_b, n_λ); out : (P, n_λ).
     """
     n_lambda = L_c.shape[3]
     for s in range(u.shape[0]):
@@ -67,41 +73,98 @@ def accumulate_flux_reference(u, weight, patch, n0, n1, n2, L_c, out):
     np.add.at(out, patch, weight[:, None] * L)
 
 
-def stride_for(patches: Patches, geometry, intr) -> int:
-    """Every how many pixels a sample is taken so each patch still gets ~SAMPLES_PER_PATCH² of them."""
-    if geometry.index.size == 0:
-        return 1
-    footprint = float(np.median(geometry.distance)) / intr.fx
-    return max(1, int(patches.h / footprint / SAMPLES_PER_PATCH))
+@dataclass(frozen=True)
+class PatchView:
+    """The patches one projector pose lights, as sparse images to solve.
 
-
-def patch_irradiance(patches: Patches, luts, geometry, intr, drive, stride: int = 1) -> np.ndarray:
-    """Irradiance (P, n_λ) W m⁻² nm⁻¹ (scene units) that one projector image puts on each patch.
-
-    luts : the projector's ProjectorLUTs; geometry : its PixelGeometry (with
-    ``face``); intr : the intrinsics it was cast with; drive : (H·W, 3) or
-    (h, w, 3) drive values 0…1 (NaN off the object), or None for black.
+    patch : (n,) int64 the lit patches; weight : (n,) cos θ / d² (m⁻²) of each;
+    passes : PixelGeometry per pass over rows ``rows[i]`` of ``patch``: the
+    centroids as hits of a coarse image of the projector (its pixel indices
+    place the falloff); centroids that share a pixel go to separate passes,
+    since a frame holds one drive per pixel.
     """
-    out = np.zeros((patches.n_patches, luts.L_c.shape[3]))
-    rows = np.arange(geometry.index.size)
-    if stride > 1:
-        v, u = np.divmod(geometry.index, geometry.width)
-        rows = np.flatnonzero((u % stride == 0) & (v % stride == 0))
-    if rows.size == 0:
+
+    patch: np.ndarray
+    weight: np.ndarray
+    passes: tuple
+    rows: tuple
+
+    def drive(self, frames) -> np.ndarray:
+        """(n, 3) drive values of the lit patches from the solved frames of :attr:`passes` (NaN → 0)."""
+        out = np.zeros((self.patch.size, 3))
+        for geometry, rows, frame in zip(self.passes, self.rows, frames):
+            out[rows] = frame.rgb.reshape(-1, 3)[geometry.index]
+        return np.nan_to_num(out, nan=0.0)
+
+
+def _ranks(pixel: np.ndarray) -> np.ndarray:
+    """(n,) how many earlier entries share each entry's pixel."""
+    order = np.argsort(pixel, kind="stable")
+    sorted_pixel = pixel[order]
+    start = np.r_[True, sorted_pixel[1:] != sorted_pixel[:-1]]
+    first = np.maximum.accumulate(np.where(start, np.arange(pixel.size), 0))
+    rank = np.empty(pixel.size, dtype=np.int64)
+    rank[order] = np.arange(pixel.size) - first
+    return rank
+
+
+def patch_view(patches: Patches, patch_material: np.ndarray, caster, intr, pose) -> PatchView:
+    """Which patches a projector at ``pose`` (intrinsics ``intr``, a coarse image) lights, and how.
+
+    patch_material : (P,) int64 material of each patch (−1: none; such patches
+    reflect nothing and are left out). A patch is lit when its lit side faces
+    the projector, its centroid falls in the image and the ray to it is free.
+    """
+    c = patches.centroid
+    to_eye = pose.position[None, :] - c
+    d = np.linalg.norm(to_eye, axis=1)
+    cos = np.einsum("ij,ij->i", patches.normal, to_eye) / d
+    uv, _ = project_points(intr, pose, c)
+    with np.errstate(invalid="ignore"):
+        u, v = np.round(uv[:, 0]), np.round(uv[:, 1])
+        ok = (cos > 0) & (patch_material >= 0) & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
+    cand = np.flatnonzero(ok)
+    if cand.size:
+        hits = caster.cast(np.tile(pose.position, (cand.size, 1)), -to_eye[cand] / d[cand, None])
+        cand = cand[hits.distance >= d[cand] - RAY_OFFSET * patches.h]
+    pixel = (v[cand] * intr.width + u[cand]).astype(np.int64)
+    rank = _ranks(pixel)
+    passes, rows = [], []
+    for r in range(int(rank.max()) + 1 if cand.size else 0):
+        sel = np.flatnonzero(rank == r)
+        sel = sel[np.argsort(patch_material[cand[sel]], kind="stable")]
+        p = cand[sel]
+        passes.append(
+            PixelGeometry(
+                intr.width,
+                intr.height,
+                pixel[sel],
+                patch_material[p].astype(np.int64),
+                d[p],
+                cos[p],
+                patches.normal[p],
+                patches.centroid[p],
+                np.zeros(0, dtype=np.int64),
+                0.0,
+                pose,
+                patches.patch_face[p],
+            )
+        )
+        rows.append(sel)
+    return PatchView(cand, cos[cand] / d[cand] ** 2, tuple(passes), tuple(rows))
+
+
+def patch_irradiance(view: PatchView, luts, drive, n_patches: int) -> np.ndarray:
+    """Irradiance (P, n_λ) W m⁻² nm⁻¹ (scene units) one projector puts on each patch (eq. 4 at the centroids).
+
+    luts : the projector's ProjectorLUTs; drive : (n, 3) drive values 0…1 of
+    ``view.patch``, or None for black.
+    """
+    out = np.zeros((n_patches, luts.L_c.shape[3]))
+    if view.patch.size == 0:
         return out
-    pix = geometry.index[rows]
-    v, u = np.divmod(pix, geometry.width)
-    x = (u - intr.cx) / intr.fx
-    y = (v - intr.cy) / intr.fy
-    omega = (1.0 + x * x + y * y) ** -1.5 / (intr.fx * intr.fy) * stride**2
-    if drive is None:
-        lin = np.tile(luts.linear(np.zeros((1, 3)))[0], (rows.size, 1))
-    else:
-        d = np.asarray(drive, dtype=np.float64).reshape(-1, 3)[pix]
-        lin = luts.linear(np.nan_to_num(d, nan=0.0))
-    patch = patch_of_hits(
-        geometry.face[rows], geometry.point[rows], patches.frames, patches.level, patches.patch_offset
-    )
+    d = np.zeros((view.patch.size, 3)) if drive is None else drive
+    lin = np.ascontiguousarray(luts.linear(d), dtype=np.float64)
     n0, n1, n2 = (np.ascontiguousarray(a, dtype=np.float64) for a in luts.curves.u_nodes)
-    accumulate_flux(np.ascontiguousarray(lin), omega, patch, n0, n1, n2, np.ascontiguousarray(luts.L_c), out)
-    return out / patches.area[:, None]
+    accumulate_flux(lin, view.weight, view.patch, n0, n1, n2, np.ascontiguousarray(luts.L_c), out)
+    return out

@@ -100,17 +100,23 @@ class Interreflection:
         self.F_RP, self.F_PP = geometry.F_RP, geometry.F_PP
         pt = self.patches
         reflectance = np.array([scene.materials[name].reflectance for name in scene.material_names] + [0 * WAVELENGTHS])
-        self.patch_reflectance = reflectance[scene.face_material[pt.patch_face]]  # (P, n_λ); −1 → the zero row
+        self.patch_material = scene.face_material[pt.patch_face]
+        self.patch_reflectance = reflectance[self.patch_material]  # (P, n_λ); −1 → the zero row
         self.receiver_material = scene.face_material[pt.receiver_face]
         self.receiver_reflectance = reflectance[self.receiver_material]
         w = scene.ambient.weight(pt.normal)
         self.ambient = w[:, None] * scene.ambient.irradiance[None, :]
         # F_RP's rows per receiving material, cut once
         self._material_rows = {
-            name: (rows, np.ascontiguousarray(self.F_RP[rows]))
-            for k, name in enumerate(scene.material_names)
+            k: (rows, np.ascontiguousarray(self.F_RP[rows]))
+            for k in range(len(scene.material_names))
             if (rows := np.flatnonzero(self.receiver_material == k)).size
         }
+        self._material_reflectance = reflectance[:-1]  # (K, n_λ)
+        # XYZ of a radiosity on material k: K_m Δλ Σ cmf m_k B / π (eq. 5), (n_λ, K, 3)
+        self._xyz_weights = spectral_to_XYZ(np.eye(len(WAVELENGTHS)), scene.observer)[:, None, :] * (
+            self._material_reflectance.T[:, :, None] / np.pi
+        )
 
     def last_radiosity(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
         """B^(bounces) (P, n_λ) float32 of the direct (P, n_λ) light plus the room's."""
@@ -122,20 +128,36 @@ class Interreflection:
         return B
 
     def indirect_irradiance(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
-        """E_ind (R, n_λ) W m⁻² nm⁻¹ at the receivers after ``bounces`` ≥ 1 of the direct (P, n_λ) light."""
+        """E_ind (R, n_λ) W m⁻² nm⁻¹ at the receivers after ``bounces`` ≥ 1 of the direct (P, n_λ) light.
+
+        The spectral reference of :meth:`receiver_XYZ`.
+        """
         return (self.F_RP @ self.last_radiosity(E_direct, bounces)).astype(np.float64)
 
     def receiver_XYZ(self, E_direct: np.ndarray, bounces: int) -> np.ndarray:
         """XYZ (R, 3) cd/m² the indirect light gives on each receiver's own material.
 
-        The last gather is linear in B, so it is done in XYZ per receiving
-        material: ``XYZ_k(B_p)`` (P, 3) first, then F_RP over those rows.
+        Everything after the last spectral bounce is linear, so it is done in
+        XYZ: ``XYZ_k(B^(b))`` of each patch q for each receiving material k
+        needs the last ``F_PP`` product only through the K·K·3 weighted sums
+        ``Σ_λ m_j(λ) w_k(λ) B^(b−1)(λ)`` (j the material of q, w_k the CMFs
+        times m_k/π), so that product has K²·3 columns, not n_λ. The same sums
+        as :meth:`indirect_irradiance`, reassociated.
         """
-        B = self.last_radiosity(E_direct, bounces)
+        m = self.patch_reflectance
+        B_own = m * (E_direct + self.ambient)  # m ⊙ E_0 (P, n_λ)
+        weights = self._xyz_weights  # (n_λ, K, 3)
+        own = (B_own @ weights.reshape(len(weights), -1)).reshape(len(B_own), -1, 3)
+        if bounces > 1:
+            B = self.last_radiosity(E_direct, bounces - 1)
+            K = weights.shape[1]
+            U = self._material_reflectance.T[:, None, :, None] * weights[:, :, None, :]  # (n_λ, K, J, 3)
+            Y = (self.F_PP @ (B @ U.reshape(len(U), -1)).astype(np.float32)).reshape(-1, K, K, 3)
+            valid = self.patch_material >= 0
+            own[valid] += Y[np.flatnonzero(valid), :, self.patch_material[valid], :]
         out = np.zeros((self.patches.n_receivers, 3))
-        for name, (rows, F) in self._material_rows.items():
-            m_k = self.scene.materials[name].reflectance
-            out[rows] = F @ spectral_to_XYZ(B * m_k / np.pi, self.scene.observer).astype(np.float32)
+        for k, (rows, F) in self._material_rows.items():
+            out[rows] = F @ own[:, k, :].astype(np.float32)
         return out
 
     def at_hits(self, face: np.ndarray, point: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from corner_factory import build_corner
 
+from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.station import Station
 
 
@@ -31,3 +32,15 @@ def test_a_second_station_reads_the_form_factors_back_and_a_moved_projector_rebu
     # another projector's position can change which side of a face is lit: a new entry, built
     other = Station(build_corner(tmp_path / "b", bounces=2, extra_projector=True)).stray.model
     assert "form_factors" in other.timings_ms
+
+
+def test_the_indirect_XYZ_gather_equals_the_spectral_radiosity(tmp_path, cache):
+    """receiver_XYZ contracts the last bounce in XYZ; the spectral E_ind of the same bounces must agree."""
+    station = Station(build_corner(tmp_path, bounces=2))
+    model = station.stray.model
+    rng = np.random.default_rng(5)
+    E = rng.random((model.patches.n_patches, len(model.ambient[0])))
+    R = np.array([station.scene.materials[n].reflectance for n in station.scene.material_names])
+    for bounces in (1, 2, 3):
+        want = spectral_to_XYZ(model.indirect_irradiance(E, bounces) * R[model.receiver_material] / np.pi)
+        np.testing.assert_allclose(model.receiver_XYZ(E, bounces), want, rtol=1e-4, atol=1e-6 * want.max())
