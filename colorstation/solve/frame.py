@@ -19,7 +19,7 @@ from colorstation.invert import Backend, forward, get_backend, invert
 from colorstation.lut.baselines import matrix_solve
 from colorstation.lut.transport import on_object_XYZ
 from colorstation.lut.uniformity import falloff_XYZ
-from colorstation.solve.kernels import predict_on_object, scatter_group, transported_targets_kernel
+from colorstation.solve.kernels import add_stray_kernel, predict_on_object, scatter_group, transported_targets_kernel
 from colorstation.solve.lightness import desired_per_material
 from colorstation.solve.luts import ProjectorLUTs
 from colorstation.solve.offset import AUTO, frame_offset
@@ -251,9 +251,7 @@ def solve_frame(
             np.asarray(XYZ_des, dtype=np.float64),
         )
         if extra_XYZ is not None and options.method != "none":
-            extra = extra_XYZ[sel]
-            amb = amb + extra
-            targets = targets - extra / g[:, None]
+            add_stray_kernel(targets, g, amb, np.ascontiguousarray(extra_XYZ[sel], dtype=np.float64))
         Lab_k = XYZ_to_Lab(XYZ_des, XYZ_n)
         idx = geometry.index[sel]
         corrected = None

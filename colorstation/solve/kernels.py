@@ -59,6 +59,25 @@ def transported_targets_reference(distance, cos_incidence, normal, up, floor_rat
 
 
 @numba.njit(parallel=True, cache=True)
+def add_stray_kernel(targets, g, ambient, extra):
+    """Stray light as part of the ambient (eq. 15), in place: ambient += extra, targets −= extra / g.
+
+    targets, ambient : (n, 3) from :func:`transported_targets_kernel` (changed in place);
+    g : (n,) its form factors; extra : (n, 3) cd/m² (interreflection, other projectors' black).
+    """
+    for i in numba.prange(targets.shape[0]):
+        for j in range(3):
+            ambient[i, j] += extra[i, j]
+            targets[i, j] -= extra[i, j] / g[i]
+
+
+def add_stray_reference(targets, g, ambient, extra):
+    """numpy reference of :func:`add_stray_kernel`."""
+    ambient += extra
+    targets -= extra / g[:, None]
+
+
+@numba.njit(parallel=True, cache=True)
 def scatter_group(
     index, drive, found, Lab_des, rgb, mask, delta_E, desired_Lab, achieved_Lab, in_gamut_class, fallback_class
 ):

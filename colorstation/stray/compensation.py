@@ -25,6 +25,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numba
 import numpy as np
@@ -52,13 +53,25 @@ TOLERANCE = 5e-3
 DEPTH_TOLERANCE = 0.01
 
 
+@lru_cache(maxsize=1)
+def _blas():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
 @contextmanager
 def _threads(count: int):
-    """Run the block with at most ``count`` numba threads for this thread's parallel kernels."""
+    """Run the block with at most ``count`` numba and BLAS threads (this thread's numba kernels).
+
+    The fixed point's products are small (a few thousand rows): on a busy
+    machine, waking and joining threads costs more than they share.
+    """
     before = numba.get_num_threads()
     numba.set_num_threads(min(count, before))
     try:
-        yield
+        with _blas().limit(limits=count, user_api="blas"):
+            yield
     finally:
         numba.set_num_threads(before)
 
@@ -156,8 +169,9 @@ class StrayLight:
 
         The fixed point is solved at the patches' centroids (flux.py), from
         the field kept for the same projectors, variant and options when there
-        is one; it stops once an iteration moves the field by less than
-        :data:`TOLERANCE` of its largest Y, after :data:`MAX_ITERATIONS` at most.
+        is one; it stops once the error left (estimated from the last two
+        steps) is below :data:`TOLERANCE` of the field's largest Y, after
+        :data:`MAX_ITERATIONS` at most.
         """
         bounces = self.scene.interreflection.bounces
         if bounces == 0:
@@ -178,14 +192,18 @@ class StrayLight:
         key = (tuple(names), variant, options)
         field = self._fields.get(key)
         field = np.zeros((model.patches.n_receivers, 3)) if field is None else field
-        iterations = 0
-        with _threads(1):  # a few thousand centroids: waking the kernels' threads would cost more
+        iterations, last = 0, np.inf
+        with _threads(1):
             while iterations < MAX_ITERATIONS:
                 iterations += 1
                 step = model.receiver_XYZ(E_black + self._direct(views, field, variant, options), bounces) - field
                 field = field + RELAXATION * step
-                if np.max(np.abs(step[:, 1]), initial=0.0) <= TOLERANCE * np.max(np.abs(field[:, 1]), initial=0.0):
+                size = float(np.max(np.abs(step[:, 1]), initial=0.0))
+                # the error left is at most q / (1 − q) of the step, q the contraction seen (≤ ½ assumed)
+                q = min(size / last, 0.5) if np.isfinite(last) else 0.5
+                if size * q / (1 - q) <= TOLERANCE * float(np.max(np.abs(field[:, 1]), initial=0.0)):
                     break
+                last = size
         self._fields[key] = field
         timings = {
             "interreflection_setup": (t1 - t0) * 1e3,
@@ -216,7 +234,9 @@ class StrayLight:
     def extra_XYZ(self, name: str, geometry, field: StrayField) -> np.ndarray:
         """(n, 3) cd/m² of stray light on the hits of ``geometry`` (projector ``name``, solved alone)."""
         others = [o for o in self.scene.projectors if o != name]
-        extra = self.black_XYZ(name, geometry, others)
-        if field.receiver_XYZ is not None and geometry.index.size:
-            extra += self.model.at_hits(geometry.face, geometry.point, field.receiver_XYZ)
+        if field.receiver_XYZ is None or geometry.index.size == 0:
+            return self.black_XYZ(name, geometry, others)
+        extra = self.model.at_hits(geometry.face, geometry.point, field.receiver_XYZ)
+        if others:
+            extra += self.black_XYZ(name, geometry, others)
         return extra

@@ -2,6 +2,8 @@ import numpy as np
 
 from colorstation.lut.linearize import uniform_table_lookup, uniform_table_lookup_reference
 from colorstation.solve.kernels import (
+    add_stray_kernel,
+    add_stray_reference,
     transported_targets_kernel,
     transported_targets_reference,
 )
@@ -23,6 +25,17 @@ def test_targets_kernel_matches_reference():
     )
     for a, b in zip(transported_targets_kernel(*args), transported_targets_reference(*args)):
         assert np.allclose(a, b, rtol=1e-12, atol=0)
+
+
+def test_stray_light_kernel_matches_reference():
+    rng = np.random.default_rng(4)
+    targets, ambient, extra = (rng.uniform(0, 5, (300, 3)) for _ in range(3))
+    g = rng.uniform(0.01, 0.3, 300)
+    got_t, got_a, want_t, want_a = targets.copy(), ambient.copy(), targets.copy(), ambient.copy()
+    add_stray_kernel(got_t, g, got_a, extra)
+    add_stray_reference(want_t, g, want_a, extra)
+    assert np.allclose(got_t, want_t, rtol=1e-12, atol=0) and np.allclose(got_a, want_a, rtol=1e-12, atol=0)
+    assert not np.allclose(got_t, targets)  # the light was taken off the targets
 
 
 def test_uniform_lookup_matches_interp_and_keeps_nan():
