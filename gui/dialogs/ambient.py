@@ -23,7 +23,6 @@ from PyQt6.QtCore import pyqtSignal
 from PyQt6.QtWidgets import (
     QComboBox,
     QDoubleSpinBox,
-    QFormLayout,
     QFrame,
     QHBoxLayout,
     QLabel,
@@ -34,7 +33,7 @@ from PyQt6.QtWidgets import (
 )
 
 from colorstation.measure.ambient import DRIFT_THRESHOLD
-from gui.dialogs.session import MeasuringThread, SessionDialog
+from gui.dialogs.session import MeasuringThread, SessionDialog, form
 
 SIMULATED = "simulated"
 
@@ -96,26 +95,21 @@ class RoomLightDialog(SessionDialog):
         self.level.setToolTip("simulated room: the scene's room light at this level")
         self.threshold = QDoubleSpinBox(minimum=0.0, maximum=50.0, value=DRIFT_THRESHOLD, decimals=2, singleStep=0.1)
         self.threshold.setToolTip("ΔE*ab of the white tile from the reference room that raises the banner")
-        form = QFormLayout()
-        form.addRow("Session", self.session)
-        form.addRow("Instrument", self.source)
-        form.addRow("Port", self.port)
-        form.addRow("Readings", self.repeat)
-        form.addRow("Simulated room level", self.level)
-        form.addRow("Drift threshold ΔE*ab", self.threshold)
+        fields = form(
+            (
+                ("Session", self.session),
+                ("Instrument", self.source),
+                ("Port", self.port),
+                ("Readings", self.repeat),
+                ("Simulated room level", self.level),
+                ("Drift threshold ΔE*ab", self.threshold),
+            )
+        )
         note = QLabel("Black every projector (or cap the lenses) and aim the instrument at the white tile.")
         note.setWordWrap(True)
-        self.status = QLabel()
-        self.status.setWordWrap(True)
-        self.start_button = QPushButton("Start")
-        self.stop_button = QPushButton("Stop", enabled=False)
-        self.start_button.clicked.connect(self.start)
-        self.stop_button.clicked.connect(self.stop)
-        buttons = QHBoxLayout()
-        buttons.addWidget(self.start_button)
-        buttons.addWidget(self.stop_button)
+        buttons = self.build_controls()
         layout = QVBoxLayout(self)
-        layout.addLayout(form)
+        layout.addLayout(fields)
         layout.addWidget(note)
         layout.addWidget(self.status)
         layout.addLayout(buttons)

@@ -21,18 +21,22 @@ from PyQt6.QtWidgets import (
     QCheckBox,
     QComboBox,
     QDoubleSpinBox,
-    QFormLayout,
-    QHBoxLayout,
     QLabel,
     QLineEdit,
     QProgressBar,
-    QPushButton,
     QSpinBox,
     QVBoxLayout,
 )
 
-from colorstation.instruments.base import MODELS
-from gui.dialogs.session import MeasuringThread, SessionDialog
+from gui.dialogs.session import (
+    InstrumentLink,
+    MeasuringThread,
+    SessionDialog,
+    form,
+    instrument_fields,
+    screen_field,
+    screen_value,
+)
 from gui.dialogs.uniformity import UniformityGrid, UniformityThread, summary_text
 from gui.outputs.patch_display import QtPatchDisplay
 from gui.outputs.spot_display import QtSpotDisplay
@@ -41,7 +45,7 @@ KINDS = {"lut": "spectral 3D LUT", "uniformity": "uniformity (spots across the i
 
 
 @dataclass(frozen=True)
-class MeasureSetup:
+class MeasureSetup(InstrumentLink):
     """What to measure; the names are those of ``colorstation measure lut``'s options.
 
     ``grid`` or ``nodes`` (percent list) picks the grid; ``screen`` the patch screen
@@ -64,11 +68,7 @@ class MeasureSetup:
     repeat: int = 1
     drift_every: int = 0
     settle: float = 0.0
-    timeout: float | None = None
     patch_seconds: float = 0.0
-    baud: int | None = None
-    spotread: str | None = None
-    spotread_mode: str = "emissive"
     kind: str = "lut"
     lattice: str = "5x5"
     distance: float | None = None
@@ -128,16 +128,12 @@ class MeasureWindow(SessionDialog):
 
     def _build(self) -> None:
         s = self.setup
-        self.instrument = QComboBox()
-        self.instrument.addItems(list(MODELS))
-        self.instrument.setCurrentText(s.instrument)
-        self.port = QLineEdit(s.port or "")
+        self.instrument, self.port = instrument_fields(s.instrument, s.port)
         self.session_dir = QLineEdit(s.session)
         self.grid = QSpinBox(minimum=2, maximum=64, value=s.grid or 9)
         self.nodes = QLineEdit(s.nodes or "")
         self.nodes.setPlaceholderText("percent list, e.g. 0,5,18,50,100 (instead of the grid)")
-        self.screen = QSpinBox(minimum=-1, maximum=16, value=-1 if s.screen is None else s.screen)
-        self.screen.setSpecialValueText("last screen")
+        self.screen = screen_field(s.screen)
         self.simulate = QCheckBox("simulated projector and instrument")
         self.simulate.setChecked(s.simulate)
         self.kind = QComboBox()
@@ -150,35 +146,27 @@ class MeasureWindow(SessionDialog):
         self.wall_pose.setPlaceholderText("registered wall: pose JSON, z axis = normal (instead of the distance)")
         self.wall_pose.textChanged.connect(lambda text: self.distance.setEnabled(not text.strip()))
         self.distance.setEnabled(not s.wall_pose)
-        form = QFormLayout()
-        for label, widget in (
-            ("Measure", self.kind),
-            ("Instrument", self.instrument),
-            ("Port", self.port),
-            ("Session", self.session_dir),
-            ("Grid nodes", self.grid),
-            ("Nodes", self.nodes),
-            ("Uniformity lattice", self.lattice),
-            ("Wall distance", self.distance),
-            ("Registered wall", self.wall_pose),
-            ("Patch screen", self.screen),
-            ("", self.simulate),
-        ):
-            form.addRow(label, widget)
+        fields = form(
+            (
+                ("Measure", self.kind),
+                ("Instrument", self.instrument),
+                ("Port", self.port),
+                ("Session", self.session_dir),
+                ("Grid nodes", self.grid),
+                ("Nodes", self.nodes),
+                ("Uniformity lattice", self.lattice),
+                ("Wall distance", self.distance),
+                ("Registered wall", self.wall_pose),
+                ("Patch screen", self.screen),
+                ("", self.simulate),
+            )
+        )
         self.bar = QProgressBar(minimum=0, maximum=100, value=0)
         self.patches, self.per_patch, self.left = QLabel("patches —"), QLabel("— per patch"), QLabel("— left")
-        self.last_Y, self.drift, self.status = QLabel("last Y —"), QLabel("drift —"), QLabel("")
-        self.status.setWordWrap(True)
-        self.start_button, self.stop_button = QPushButton("Start"), QPushButton("Stop")
-        self.stop_button.setEnabled(False)
-        self.start_button.clicked.connect(self.start)
-        self.stop_button.clicked.connect(self.stop)
-        buttons = QHBoxLayout()
-        buttons.addStretch(1)
-        buttons.addWidget(self.start_button)
-        buttons.addWidget(self.stop_button)
+        self.last_Y, self.drift = QLabel("last Y —"), QLabel("drift —")
+        buttons = self.build_controls()
         layout = QVBoxLayout(self)
-        layout.addLayout(form)
+        layout.addLayout(fields)
         layout.addWidget(self.bar)
         for label in (self.patches, self.per_patch, self.left, self.last_Y, self.drift, self.status):
             layout.addWidget(label)
@@ -197,7 +185,7 @@ class MeasureWindow(SessionDialog):
             session=self.session_dir.text().strip(),
             grid=None if nodes else self.grid.value(),
             nodes=nodes,
-            screen=None if self.screen.value() < 0 else self.screen.value(),
+            screen=screen_value(self.screen),
             simulate=self.simulate.isChecked(),
             kind=self.kind.currentData(),
             lattice=self.lattice.text().strip(),

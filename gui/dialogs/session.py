@@ -15,11 +15,25 @@ closes once it has ended.
 from __future__ import annotations
 
 import traceback
+from dataclasses import dataclass
 
 from PyQt6.QtCore import QThread, pyqtSignal
-from PyQt6.QtWidgets import QDialog
+from PyQt6.QtWidgets import QComboBox, QDialog, QFormLayout, QHBoxLayout, QLabel, QLineEdit, QPushButton, QSpinBox
 
 from colorstation.errors import ColorstationError
+from colorstation.instruments.models import MODELS
+
+
+@dataclass(frozen=True, kw_only=True)
+class InstrumentLink:
+    """How a dialog's session talks to its instrument: the options of ``add_connection_arguments``,
+    by their names (``driver_options`` reads them). A setup dataclass of a dialog extends it."""
+
+    timeout: float | None = None
+    baud: int | None = None
+    spotread: str | None = None
+    spotread_mode: str = "emissive"
+    eol: str | None = None
 
 
 class SessionThread(QThread):
@@ -79,9 +93,9 @@ class MeasuringThread(SessionThread):
 class SessionDialog(QDialog):
     """A dialog that runs a :class:`SessionThread`.
 
-    Subclasses build ``self.status`` (a QLabel), ``self.start_button`` and
-    ``self.stop_button``, and give ``stop()`` (ask the running session to end)
-    and ``release()`` (hide what it shows on the projector).
+    Subclasses build ``self.status``, ``self.start_button`` and ``self.stop_button``
+    with :meth:`build_controls`, and give ``start()``, ``stop()`` (ask the running
+    session to end) and ``release()`` (hide what it shows on the projector).
     """
 
     def __init__(self, parent=None):
@@ -89,6 +103,23 @@ class SessionDialog(QDialog):
         self.worker: SessionThread | None = None
         self.result = None
         self._close_when_done = False
+
+    def build_controls(self, *first) -> QHBoxLayout:
+        """``self.status`` (word-wrapped), Start and Stop (off until a run) and their row: ``first``
+        (e.g. Open report) on the left, Start and Stop on the right."""
+        self.status = QLabel("")
+        self.status.setWordWrap(True)
+        self.start_button, self.stop_button = QPushButton("Start"), QPushButton("Stop")
+        self.stop_button.setEnabled(False)
+        self.start_button.clicked.connect(self.start)
+        self.stop_button.clicked.connect(self.stop)
+        row = QHBoxLayout()
+        for widget in first:
+            row.addWidget(widget)
+        row.addStretch(1)
+        row.addWidget(self.start_button)
+        row.addWidget(self.stop_button)
+        return row
 
     def running(self) -> bool:
         return self.worker is not None and self.worker.isRunning()
@@ -133,3 +164,31 @@ class SessionDialog(QDialog):
             return
         self.release()
         super().reject()
+
+
+def instrument_fields(model: str | None, port: str | None) -> tuple[QComboBox, QLineEdit]:
+    """The instrument model picker (``model``, default the first model) and the port field."""
+    instrument = QComboBox()
+    instrument.addItems(list(MODELS))
+    instrument.setCurrentText(model or next(iter(MODELS)))
+    return instrument, QLineEdit(port or "")
+
+
+def screen_field(screen: int | None) -> QSpinBox:
+    """The screen index of the projector's output, −1 shown as "last screen" (``None``)."""
+    field = QSpinBox(minimum=-1, maximum=16, value=-1 if screen is None else screen)
+    field.setSpecialValueText("last screen")
+    return field
+
+
+def screen_value(field: QSpinBox) -> int | None:
+    """The screen :func:`screen_field` holds (``None``: the last one)."""
+    return None if field.value() < 0 else field.value()
+
+
+def form(rows) -> QFormLayout:
+    """A form of (label, widget) rows."""
+    layout = QFormLayout()
+    for label, widget in rows:
+        layout.addRow(label, widget)
+    return layout

@@ -22,8 +22,6 @@ from PyQt6.QtGui import QDesktopServices, QKeySequence
 from PyQt6.QtWidgets import (
     QCheckBox,
     QComboBox,
-    QFormLayout,
-    QHBoxLayout,
     QLabel,
     QLineEdit,
     QProgressBar,
@@ -32,14 +30,21 @@ from PyQt6.QtWidgets import (
     QVBoxLayout,
 )
 
-from colorstation.instruments.base import MODELS
 from colorstation.vocabulary import OUT_OF_GAMUT
 from gui.dialogs.aimer import QtAimer, ValidationStopped
-from gui.dialogs.session import SessionDialog, SessionThread
+from gui.dialogs.session import (
+    InstrumentLink,
+    SessionDialog,
+    SessionThread,
+    form,
+    instrument_fields,
+    screen_field,
+    screen_value,
+)
 
 
 @dataclass(frozen=True)
-class ValidateSetup:
+class ValidateSetup(InstrumentLink):
     """What to validate; the names are those of ``colorstation validate``'s options.
 
     ``scene`` is the scene TOML, ``out`` the output (and journal) directory,
@@ -62,10 +67,6 @@ class ValidateSetup:
     metric: str = "de76"
     out_of_gamut: str = "black"
     screen: int | None = None
-    timeout: float | None = None
-    baud: int | None = None
-    spotread: str | None = None
-    spotread_mode: str = "emissive"
     pose: Any = None
     lightness: tuple[float, float] = (1.0, 0.0)
 
@@ -165,10 +166,7 @@ class ValidateWindow(SessionDialog):
 
     def _build(self) -> None:
         s = self.setup
-        self.instrument = QComboBox()
-        self.instrument.addItems(list(MODELS))
-        self.instrument.setCurrentText(s.instrument or next(iter(MODELS)))
-        self.port = QLineEdit(s.port or "")
+        self.instrument, self.port = instrument_fields(s.instrument, s.port)
         self.simulate = QCheckBox("simulated projector and instrument")
         self.simulate.setChecked(s.simulate)
         self.pause = QCheckBox("pause on each point (simulated)")
@@ -181,9 +179,7 @@ class ValidateWindow(SessionDialog):
         self.out_of_gamut.addItems(list(OUT_OF_GAMUT))
         self.out_of_gamut.setCurrentText(s.out_of_gamut)
         self.out_dir = QLineEdit(s.out)
-        self.screen = QSpinBox(minimum=-1, maximum=16, value=-1 if s.screen is None else s.screen)
-        self.screen.setSpecialValueText("last screen")
-        form = QFormLayout()
+        self.screen = screen_field(s.screen)
         self._fields = (
             ("Instrument", self.instrument),
             ("Port", self.port),
@@ -195,8 +191,6 @@ class ValidateWindow(SessionDialog):
             ("Output directory", self.out_dir),
             ("Projector screen", self.screen),
         )
-        for label, widget in self._fields:
-            form.addRow(label, widget)
         self.where = QLabel("—")
         self.where.setWordWrap(True)
         self.measure_button = QPushButton("Measure (Space)")
@@ -205,22 +199,13 @@ class ValidateWindow(SessionDialog):
         self.measure_button.clicked.connect(self.measure)
         self.bar = QProgressBar(minimum=0, maximum=100, value=0)
         self.done_label, self.last_label, self.stats_label = QLabel("points —"), QLabel("last ΔE —"), QLabel("")
-        self.status, self.verdict = QLabel(""), QLabel("")
-        self.status.setWordWrap(True)
+        self.verdict = QLabel("")
         self.report_button = QPushButton("Open report")
         self.report_button.setEnabled(False)
         self.report_button.clicked.connect(self.open_report)
-        self.start_button, self.stop_button = QPushButton("Start"), QPushButton("Stop")
-        self.stop_button.setEnabled(False)
-        self.start_button.clicked.connect(self.start)
-        self.stop_button.clicked.connect(self.stop)
-        buttons = QHBoxLayout()
-        buttons.addWidget(self.report_button)
-        buttons.addStretch(1)
-        buttons.addWidget(self.start_button)
-        buttons.addWidget(self.stop_button)
+        buttons = self.build_controls(self.report_button)
         layout = QVBoxLayout(self)
-        layout.addLayout(form)
+        layout.addLayout(form(self._fields))
         layout.addWidget(self.where)
         layout.addWidget(self.measure_button)
         layout.addWidget(self.bar)
@@ -240,7 +225,7 @@ class ValidateWindow(SessionDialog):
             metric=self.metric.currentText(),
             out_of_gamut=self.out_of_gamut.currentText(),
             out=self.out_dir.text().strip(),
-            screen=None if self.screen.value() < 0 else self.screen.value(),
+            screen=screen_value(self.screen),
         )
 
     def start(self) -> None:
