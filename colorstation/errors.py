@@ -1,12 +1,15 @@
 """One exception type per layer, each carrying file, key and expectation.
 
 The CLI prints ``str(error)`` and exits non-zero; no traceback reaches a user.
-:func:`read_json` reads a JSON file into these errors for every layer.
+:func:`read_json` reads a JSON file into these errors for every layer, and
+:func:`os_errors` turns a failing system call into one.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -139,3 +142,15 @@ def read_json(path: str | Path, error: type[ColorstationError], expected: str):
         raise error("not valid JSON: nested too deeply", file=path, expected=expected) from None
     except OSError as exc:  # a directory, no permission
         raise error(f"cannot be read: {exc.strerror}", file=path, expected=expected) from None
+
+
+@contextmanager
+def os_errors(
+    error: type[ColorstationError], what: str, *, file: str | Path, key: str | None = None, expected: str | None = None
+) -> Iterator[None]:
+    """An OSError inside the block becomes ``error``: ``what`` (e.g. ``"cannot write the journal"``)
+    with the system's reason, naming ``file``, ``key`` and ``expected``."""
+    try:
+        yield
+    except OSError as exc:
+        raise error(f"{what} ({exc.strerror or exc})", file=file, key=key, expected=expected) from None

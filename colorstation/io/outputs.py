@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, os_errors
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -59,10 +59,8 @@ def png16_bytes(rgb: np.ndarray) -> bytes:
 def write_projector_outputs(directory: str | Path, frame) -> list[Path]:
     """Write one :class:`~colorstation.solve.frame.ProjectorFrame`'s files; returns their paths."""
     directory = Path(directory)
-    try:
+    with os_errors(ColorstationError, "cannot create output directory", file=directory):
         directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ColorstationError(f"cannot create output directory: {exc}", file=directory) from None
     name = frame.name
     paths = {
         "rgb.npy": directory / f"{name}.rgb.npy",
@@ -117,11 +115,9 @@ class OutputSet:
         self._staging: Path | None = None
 
     def __enter__(self) -> OutputSet:
-        try:
+        with os_errors(ColorstationError, "cannot create output directory", file=self.directory):
             self.directory.mkdir(parents=True, exist_ok=True)
             self._staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=self.directory))
-        except OSError as exc:
-            raise ColorstationError(f"cannot create output directory: {exc}", file=self.directory) from None
         return self
 
     def write_projector(self, frame) -> None:
@@ -142,7 +138,12 @@ class OutputSet:
     def _commit(self) -> None:
         stats_path = self.directory / "stats.json"
         previous = _set_files(stats_path)
-        try:
+        with os_errors(
+            ColorstationError,
+            "cannot move the outputs into place",
+            file=self.directory,
+            expected="a writable output directory (without stats.json it holds no complete set)",
+        ):
             write_stats(self._staging, {**(self._stats or {}), "files": sorted(self._files)})
             stats_path.unlink(missing_ok=True)
             for name in self._files:
@@ -150,12 +151,6 @@ class OutputSet:
             for name in previous - set(self._files):
                 (self.directory / name).unlink(missing_ok=True)
             os.replace(self._staging / "stats.json", stats_path)
-        except OSError as exc:
-            raise ColorstationError(
-                f"cannot move the outputs into place: {exc}",
-                file=self.directory,
-                expected="a writable output directory (without stats.json it holds no complete set)",
-            ) from None
 
 
 def _set_files(stats_path: Path) -> set[str]:

@@ -22,7 +22,7 @@ import os
 from datetime import datetime
 from pathlib import Path
 
-from colorstation.errors import MeasurementError
+from colorstation.errors import MeasurementError, os_errors
 
 try:
     import fcntl
@@ -157,14 +157,12 @@ class Journal:
 
     def __init__(self, path: str | Path, format: str | None = None):
         self.path = Path(path)
-        try:
+        with os_errors(
+            MeasurementError, "cannot open the journal", file=self.path, expected="a writable session directory"
+        ):
             self.path.parent.mkdir(parents=True, exist_ok=True)
             created = not self.path.exists()
             self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise MeasurementError(
-                f"cannot open the journal ({exc.strerror})", file=self.path, expected="a writable session directory"
-            ) from None
         try:
             if fcntl is not None:
                 try:
@@ -209,16 +207,15 @@ class Journal:
         record["sum"] = checksum(record)
         line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
         view = memoryview(line)
-        try:
+        with os_errors(
+            MeasurementError,
+            "cannot write the journal",
+            file=self.path,
+            expected="space on a writable disk; the session resumes from here",
+        ):
             while view:
                 view = view[os.write(self._fd, view) :]
             os.fsync(self._fd)
-        except OSError as exc:
-            raise MeasurementError(
-                f"cannot write the journal ({exc.strerror})",
-                file=self.path,
-                expected="space on a writable disk; the session resumes from here",
-            ) from None
         self._seq += 1
         self._line += 1
         self.records.append(record)

@@ -1,8 +1,8 @@
-"""errors.read_json: every way a JSON file can be unreadable is an error naming the file."""
+"""errors.read_json and errors.os_errors: a file that cannot be read or written is an error naming it."""
 
 import pytest
 
-from colorstation.errors import PoseError, read_json
+from colorstation.errors import MeasurementError, PoseError, os_errors, read_json
 from colorstation.poses import load_pose
 
 
@@ -36,3 +36,10 @@ def test_a_json_file_reads_as_its_content(tmp_path):
     path = tmp_path / "data.json"
     path.write_text('{"a": [1, 2.5]}')
     assert read_json(path, PoseError, "data") == {"a": [1, 2.5]}
+
+
+def test_os_errors_turn_a_failing_call_into_an_error_naming_the_file(tmp_path):
+    with pytest.raises(MeasurementError, match=r"cannot open the journal \(") as error:
+        with os_errors(MeasurementError, "cannot open the journal", file=tmp_path / "j", expected="a writable dir"):
+            (tmp_path / "missing" / "j").open()
+    assert error.value.file == str(tmp_path / "j") and error.value.expected == "a writable dir"
