@@ -7,7 +7,6 @@ through :func:`test_pipeline.truth_Lab`, not the engine's transport code.
 
 import numpy as np
 import pytest
-from scene_factory import build_scene
 from test_pipeline import POSES, solve, truth_Lab
 from two_projector_factory import build_two_projector_scene
 
@@ -16,16 +15,6 @@ from colorstation.simulate.projector import ProjectorModel
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, SolveOptions
 from colorstation.solve.lightness import material_areas, mean_lightness
 from colorstation.station import Station
-
-
-@pytest.fixture(scope="module")
-def model():
-    return ProjectorModel.default()
-
-
-@pytest.fixture(scope="module")
-def station(tmp_path_factory, model):
-    return Station(build_scene(tmp_path_factory.mktemp("honest"), model=model))
 
 
 def predicted_and_true(station, model, pose, **kw):

@@ -10,7 +10,6 @@ from scene_factory import build_scene, truth_Lab
 
 from colorstation.colorimetry import delta_E
 from colorstation.poses import look_at
-from colorstation.simulate.projector import ProjectorModel
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, SolveOptions
 from colorstation.station import Station
 
@@ -21,16 +20,6 @@ POSES = [
     look_at((-0.6, 0.3, 1.9), (-0.1, 0.0, 0.0), up=(0, 1, 0)),
     look_at((0.2, 0.5, 1.1), (0.0, -0.1, 0.0), up=(0, 1, 0)),
 ]
-
-
-@pytest.fixture(scope="module")
-def model():
-    return ProjectorModel.default()
-
-
-@pytest.fixture(scope="module")
-def station(tmp_path_factory, model):
-    return Station(build_scene(tmp_path_factory.mktemp("plane"), model=model))
 
 
 def solve(station, pose, variant="sand", scale=SCALE, **kw):
