@@ -80,17 +80,13 @@ def add_solve_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def solve_options(args):
+    """The :class:`SolveOptions` of :func:`add_solve_arguments`' options: each option is named as the
+    field it sets, and SolveOptions validates the names (a metric alias such as de2000 included)."""
+    from dataclasses import fields
+
     from colorstation.solve.frame import SolveOptions
 
-    metric = {"de76": "CIE 1976", "de2000": "CIE 2000"}.get(args.metric, args.metric)
-    return SolveOptions(
-        method=args.method,
-        out_of_gamut=args.out_of_gamut,
-        lightness_scale=args.lightness_scale,
-        lightness_offset=args.lightness_offset,
-        metric=metric,
-        backend=args.backend,
-    )
+    return SolveOptions(**{f.name: getattr(args, f.name) for f in fields(SolveOptions) if hasattr(args, f.name)})
 
 
 def parse_pose_overrides(items: list[str]) -> dict:
