@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 from PyQt6.QtGui import QImage
+from PyQt6.QtWidgets import QDoubleSpinBox
 
 from colorstation.errors import ColorstationError
 
@@ -24,6 +25,22 @@ def qimage(rgb: np.ndarray) -> QImage:
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     h, w, _ = rgb.shape
     return QImage(rgb.data, w, h, 3 * w, QImage.Format.Format_RGB888).copy()
+
+
+def spin_box(lo: float, hi: float, step: float, decimals: int, *, suffix: str = "", tip: str = "") -> QDoubleSpinBox:
+    """A number field of the control panels: ``lo`` … ``hi`` in steps of ``step``, ``decimals`` shown.
+
+    It reports a typed value once it is entered, not digit by digit: typing "1.2" solves
+    once, not for "1" and "1." too.
+    """
+    box = QDoubleSpinBox()
+    box.setRange(lo, hi)
+    box.setSingleStep(step)
+    box.setDecimals(decimals)
+    box.setSuffix(suffix)
+    box.setKeyboardTracking(False)
+    box.setToolTip(tip)
+    return box
 
 
 def make_scene_view(model, display, parent=None):

@@ -10,7 +10,6 @@ from PyQt6.QtWidgets import (
     QButtonGroup,
     QCheckBox,
     QComboBox,
-    QDoubleSpinBox,
     QFileDialog,
     QFormLayout,
     QGridLayout,
@@ -29,18 +28,10 @@ from PyQt6.QtWidgets import (
 
 from colorstation.errors import ColorstationError
 from gui.model.review import POSE_SOURCES
+from gui.views import spin_box
 
 SOURCE_LABELS = {"scene": "Scene", "manual": "Manual", "trajectory": "Trajectory", "tracking": "Live tracking"}
 DEFAULT_LISTEN = "0.0.0.0:5000"
-
-
-def _spin(lo, hi, step, decimals, suffix) -> QDoubleSpinBox:
-    box = QDoubleSpinBox()
-    box.setRange(lo, hi)
-    box.setSingleStep(step)
-    box.setDecimals(decimals)
-    box.setSuffix(suffix)
-    return box
 
 
 class PosePanel(QWidget):
@@ -90,8 +81,8 @@ class PosePanel(QWidget):
     def _manual_page(self) -> QWidget:
         page = QWidget()
         grid = QGridLayout(page)
-        self.translation = [_spin(-10, 10, 0.005, 3, " m") for _ in range(3)]
-        self.angles = [_spin(-60, 60, 0.5, 1, " °") for _ in range(3)]
+        self.translation = [spin_box(-10, 10, 0.005, 3, suffix=" m") for _ in range(3)]
+        self.angles = [spin_box(-60, 60, 0.5, 1, suffix=" °") for _ in range(3)]
         for i, (axis, box) in enumerate(zip("xyz", self.translation)):
             grid.addWidget(QLabel(f"Δ{axis}"), 0, 2 * i)
             grid.addWidget(box, 0, 2 * i + 1)
@@ -137,7 +128,7 @@ class PosePanel(QWidget):
         self.address = QLineEdit(DEFAULT_LISTEN)
         self.address.setToolTip("UDP address the DTrack2 controller sends to (HOST:PORT)")
         self.listen_button = QPushButton("Listen")
-        self.lost_after = _spin(20, 5000, 10, 0, " ms")
+        self.lost_after = spin_box(20, 5000, 10, 0, suffix=" ms")
         self.lost_after.setValue(250)
         self.lost_after.setToolTip("A pose older than this marks the projector 'tracking lost' and freezes its image")
         self.tracking_label = QLabel("not listening")

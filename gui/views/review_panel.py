@@ -6,7 +6,6 @@ from PyQt6.QtCore import Qt
 from PyQt6.QtWidgets import (
     QCheckBox,
     QComboBox,
-    QDoubleSpinBox,
     QFormLayout,
     QGroupBox,
     QHBoxLayout,
@@ -19,6 +18,7 @@ from PyQt6.QtWidgets import (
 from colorstation.errors import ColorstationError
 from gui.model.imaging import DISPLAY_MODES
 from gui.model.review import PREVIEW_SCALES
+from gui.views import spin_box
 
 OUT_OF_GAMUT = {"black": "Black (paper)", "nearest": "Nearest colour (min ΔE)", "clip": "Clip toward black"}
 OUT_OF_GAMUT_TIPS = {
@@ -30,16 +30,6 @@ SPLIT_TIP = (
     "Where two projectors light the same point, solve both images together (paper Sec. 6): "
     "the live overlay stays one projector alone, the split follows at idle priority"
 )
-
-
-def _spin(lo: float, hi: float, step: float, decimals: int, tip: str) -> QDoubleSpinBox:
-    box = QDoubleSpinBox()
-    box.setRange(lo, hi)
-    box.setSingleStep(step)
-    box.setDecimals(decimals)
-    box.setKeyboardTracking(False)  # typing "1.2" solves once, not for "1" and "1."
-    box.setToolTip(tip)
-    return box
 
 
 class ReviewPanel(QWidget):
@@ -56,8 +46,8 @@ class ReviewPanel(QWidget):
             self.out_of_gamut.setItemData(
                 self.out_of_gamut.count() - 1, OUT_OF_GAMUT_TIPS[key], Qt.ItemDataRole.ToolTipRole
             )
-        self.S_g = _spin(0.2, 2.0, 0.05, 2, "S_g, eq. 6: scales lightness contrast about the mean L*")
-        self.A_g = _spin(-50.0, 50.0, 1.0, 1, "A_g, eq. 6: shifts all lightness (ΔL*)")
+        self.S_g = spin_box(0.2, 2.0, 0.05, 2, tip="S_g, eq. 6: scales lightness contrast about the mean L*")
+        self.A_g = spin_box(-50.0, 50.0, 1.0, 1, tip="A_g, eq. 6: shifts all lightness (ΔL*)")
         self.A_g_auto = QCheckBox("auto")
         self.A_g_auto.setToolTip(
             "A_g chosen by the solve: the smallest lift with which no pixel needs negative light "
@@ -74,8 +64,10 @@ class ReviewPanel(QWidget):
         for key, text in DISPLAY_MODES.items():
             self.mode.addItem(text, key)
         self.overlay = QCheckBox("Mark out-of-gamut areas (hatch and outline)")
-        self.de_max = _spin(0.5, 50.0, 0.5, 1, "ΔE at the top of the heat-map colour scale")
-        self.preview_scale = _spin(*PREVIEW_SCALES, 0.05, 2, "Resolution of the live overlay relative to the projector")
+        self.de_max = spin_box(0.5, 50.0, 0.5, 1, tip="ΔE at the top of the heat-map colour scale")
+        self.preview_scale = spin_box(
+            *PREVIEW_SCALES, 0.05, 2, tip="Resolution of the live overlay relative to the projector"
+        )
 
         review = QGroupBox("Review")
         form = QFormLayout(review)
