@@ -67,42 +67,18 @@ def test_claimed_score_is_the_full_resolution_prediction(planned):
 def test_bad_region_and_projector_are_clear_errors(planned, tmp_path, capsys):
     scene, _ = planned
     region = tmp_path / "region.toml"
+
+    def plan_poses(projector):
+        argv = ["plan", "poses", str(scene), "--projector", projector, "--variant", "sand"]
+        return main([*argv, "--region", str(region), "--out", str(tmp_path / "o")])
+
     region.write_text(REGION.replace("aim", "aimm"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        code = main(
-            [
-                "plan",
-                "poses",
-                str(scene),
-                "--projector",
-                "main",
-                "--variant",
-                "sand",
-                "--region",
-                str(region),
-                "--out",
-                str(tmp_path / "o"),
-            ]
-        )
+        code = plan_poses("main")
     assert code == 2
     err = capsys.readouterr().err
     assert "aim" in err and "region.toml" in err
     region.write_text(REGION)
-    code = main(
-        [
-            "plan",
-            "poses",
-            str(scene),
-            "--projector",
-            "nope",
-            "--variant",
-            "sand",
-            "--region",
-            str(region),
-            "--out",
-            str(tmp_path / "o"),
-        ]
-    )
-    assert code == 2 and "unknown projector 'nope'" in capsys.readouterr().err
+    assert plan_poses("nope") == 2 and "unknown projector 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
