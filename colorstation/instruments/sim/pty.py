@@ -226,13 +226,14 @@ class PtySimulator(ABC):
 def make_simulator(model: str, spectrum=None, **options):
     """The simulator class for a registry model name, instantiated (not started)."""
     from colorstation.instruments.sim import protocols as sim_devices
+    from colorstation.instruments.sim.spotread import SimSpotread
 
     classes = {
         "pr655": sim_devices.SimPR655,
         "pr670": sim_devices.SimPR670,
         "cs2000": sim_devices.SimCS2000,
         "specbos": sim_devices.SimSpecbos,
-        "spotread": sim_devices.SimSpotread,
+        "spotread": SimSpotread,
     }
     if model not in classes:
         raise InstrumentError(f"no simulator for {model!r}", expected="one of " + ", ".join(classes))
