@@ -147,3 +147,12 @@ def test_validate_gui_command_builds_the_setup(tmp_path):
     )
     with pytest.raises(SystemExit):
         build_parser().parse_args(["validate-gui", str(SCENE), "--variant", "sand"])
+
+
+def test_validate_gui_connection_options_reach_the_driver():
+    from colorstation.cli.instrument import driver_options
+
+    options = "--variant sand --projector main --instrument pr670 --port /dev/ttyACM0 --eol lf --baud 19200 --timeout 7"
+    setup = ValidateSetup.from_args(build_parser().parse_args(["validate-gui", str(SCENE), *options.split()]))
+    assert setup.timeout == pytest.approx(7.0)
+    assert driver_options(setup.instrument, setup) == {"baudrate": 19200, "eol": "lf"}
