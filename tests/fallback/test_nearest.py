@@ -43,9 +43,8 @@ def _on_object_delta_E(tetra, u, ctx):
 
 def _forward_numba(grid, XYZ, U):
     """F (n, 3) and dF/du (n, 3, 3) from the kernels' own compiled functions."""
-    F = np.array([gamut_kernels._forward_at(tuple(u), grid, XYZ) for u in U])
-    J = np.array([[gamut_kernels._probe(tuple(u), a, 0.0, grid, XYZ) for a in range(3)] for u in U])
-    return F, np.swapaxes(J, 1, 2)
+    F, J = zip(*(gamut_kernels.forward_at(tuple(u), grid, XYZ) for u in U))
+    return np.array(F), np.swapaxes(np.array(J), 1, 2)
 
 
 def test_within_0_3_of_brute_force_for_99_percent(tetra):

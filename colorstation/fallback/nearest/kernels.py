@@ -29,7 +29,7 @@ from colorstation.fallback.nearest.model import (
     clip,
     evaluate,
     forward_jacobian,
-    objective,
+    objective_above,
     pixel_row,
     reference_Lab,
 )
@@ -78,22 +78,24 @@ def _evaluate_at(u, pixel, grid, XYZ):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _forward_at(u, grid, XYZ):
-    """F(u), as a function of its own."""
-    return forward_jacobian(grid, XYZ, u)[0]
+def forward_at(u, grid, XYZ):
+    """F(u) and dF/du (``forward_jacobian``) at node coordinates u (3-tuple): the second compiled
+    copy of the interpolation (``evaluate`` holds the first), for probes and tests."""
+    F, J, _ = forward_jacobian(grid, XYZ, u)
+    return F, J
 
 
 @nb.njit(cache=True, error_model="numpy")
-def objective_at(u, pixel, grid, XYZ):
-    """E² at node coordinates u (3-tuple), as a function of its own."""
-    return objective(forward_jacobian(grid, XYZ, u)[0], pixel)
+def objective_at(u, pixel, grid, XYZ, bound):
+    """E² at node coordinates u (3-tuple), or a lower bound of it that reaches ``bound`` (``objective_above``)."""
+    return objective_above(forward_at(u, grid, XYZ)[0], pixel, bound)
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _probe(u, a, step, grid, XYZ):
     """dF/du_a at u + step·e_a (the tetrahedron entered by moving u_a alone)."""
     p = (u[0] + step * (a == 0), u[1] + step * (a == 1), u[2] + step * (a == 2))
-    return forward_jacobian(grid, XYZ, p)[1][a]
+    return forward_at(p, grid, XYZ)[1][a]
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -117,7 +119,7 @@ def _dot(a, b):
 
 @nb.njit(cache=True, error_model="numpy")
 def gauss_newton(u, pixel, grid, XYZ, box, iterations):
-    """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E²).
+    """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E², F(u)).
 
     A coordinate on a bound whose one-sided derivative points out of the box
     is held (the active set); the normal equations are solved for the
@@ -127,7 +129,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     vanish and the step is Newton's, so an in-gamut target converges to its
     exact inversion.
     """
-    f, r, M, J, t = _evaluate_at(u, pixel, grid, XYZ)
+    f, r, M, J, t, F = _evaluate_at(u, pixel, grid, XYZ)
     trust, trusted = TRUST_START, False
     for _ in range(iterations):
         q0 = apply(M, _column(u, 0, J, t, box, grid, XYZ))  # columns of dr/du
@@ -164,12 +166,12 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
             break  # converged: a model that was right promises no progress
         # one search loop: halvings until E² falls, then (if the model was too pessimistic) doublings
         accepted, expanding, halvings, doublings = False, False, 0, 0
-        best = (u, f, r, M, J, t)
+        best = (u, f, r, M, J, t, F)
         while True:
             trial = clip(u, step, s, box)
-            f_t, r_t, M_t, J_t, t_t = _evaluate_at(trial, pixel, grid, XYZ)
+            f_t, r_t, M_t, J_t, t_t, F_t = _evaluate_at(trial, pixel, grid, XYZ)
             if f_t < best[1]:
-                best = (trial, f_t, r_t, M_t, J_t, t_t)
+                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t)
                 if not accepted:
                     accepted = True
                     e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
@@ -197,30 +199,30 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         trial, f_t = best[0], best[1]
         moved = max(abs(trial[0] - u[0]), abs(trial[1] - u[1]), abs(trial[2] - u[2]))
         progress = f - f_t
-        u, f, r, M, J, t = best
+        u, f, r, M, J, t, F = best
         trust = min(1.0, 2.0 * max(moved, trust))
         if moved < U_TOLERANCE or progress <= PROGRESS * f:
             break
-    return u, f
+    return u, f, F
 
 
 @nb.njit(cache=True, error_model="numpy")
 def refine(u, pixel, grid, XYZ, box, iterations):
-    """``gauss_newton`` from u, then from the escape probe of the first cell while it improves."""
+    """``gauss_newton`` from u, then from the escape probe of the first cell while it improves: (u, E², F(u))."""
     nodes, counts = grid[0], grid[2]
-    u, f = gauss_newton(u, pixel, grid, XYZ, box, iterations)
+    u, f, F = gauss_newton(u, pixel, grid, XYZ, box, iterations)
     for _ in range(RESTARTS):
         escaped = False
         for a in range(3):
             if counts[a] > 2 and u[a] < nodes[a, 1]:
                 p = (nodes[0, 2] if a == 0 else u[0], nodes[1, 2] if a == 1 else u[1], nodes[2, 2] if a == 2 else u[2])
-                if objective_at(p, pixel, grid, XYZ) < f:
-                    u, f = gauss_newton(p, pixel, grid, XYZ, box, iterations)
+                if objective_at(p, pixel, grid, XYZ, f) < f:
+                    u, f, F = gauss_newton(p, pixel, grid, XYZ, box, iterations)
                     escaped = True
                     break
         if not escaped:
             break
-    return u, f
+    return u, f, F
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -248,7 +250,7 @@ def _best_candidate(q, pixel, candidates, best_u, f_best):
     )
     for j in range(R[3]):
         m = table[v0, v1, v2, j]
-        f = objective((sample_XYZ[m, 0], sample_XYZ[m, 1], sample_XYZ[m, 2]), pixel)
+        f = objective_above((sample_XYZ[m, 0], sample_XYZ[m, 1], sample_XYZ[m, 2]), pixel, f_best)
         if f < f_best:
             best_u, f_best = (sample_u[m, 0], sample_u[m, 1], sample_u[m, 2]), f
     return best_u, f_best
@@ -290,6 +292,7 @@ def _nearest_block(
     take the inlined maths)."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
     u = (box[0, 0], box[0, 1], box[0, 2])
+    F = (0.0, 0.0, 0.0)
     warm, since = False, 0
     previous, _ = pixel_row(b * BLOCK, g, ambient, Lab_des, inv_white, metric)
     for i in range(b * BLOCK, min(targets.shape[0], (b + 1) * BLOCK)):
@@ -301,19 +304,19 @@ def _nearest_block(
             continue
         similar = warm and _similar(pixel, previous, XYZ_n[1])
         if similar and since < RESCORE:
-            u, f = gauss_newton(u, pixel, grid, XYZ, box, iterations)
+            u, f, F = gauss_newton(u, pixel, grid, XYZ, box, iterations)
             since += 1
         else:
             q = reference_Lab((targets[i, 0], targets[i, 1], targets[i, 2]), k, inv_white)
             start, f = _best_candidate(q, pixel, boundary, (box[0, 0], box[0, 1], box[0, 2]), np.inf)
             start, f = _best_candidate(q, pixel, inner, start, f)
-            if similar and objective_at(u, pixel, grid, XYZ) < f:
+            if similar and objective_at(u, pixel, grid, XYZ, f) < f:
                 start = u
-            u, f = refine(start, pixel, grid, XYZ, box, iterations)
+            u, f, F = refine(start, pixel, grid, XYZ, box, iterations)
             since = 1
         previous, warm = pixel, True
         u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
-        XYZ_out[i, 0], XYZ_out[i, 1], XYZ_out[i, 2] = _forward_at(u, grid, XYZ)
+        XYZ_out[i, 0], XYZ_out[i, 1], XYZ_out[i, 2] = F
         de_out[i] = np.sqrt(f)
 
 

@@ -54,29 +54,27 @@ def forward_jacobian(grid, XYZ, u):
     The tetrahedron runs from the cell's vertex 000 along the axes in
     decreasing order of t (ties to the lower axis); F is continuous, so the
     tie rule of invert/forward.py gives the same value. The Jacobian is that
-    tetrahedron's (one-sided on its faces).
+    tetrahedron's (one-sided on its faces). The order is taken as 0/1 masks
+    (first f*, middle m*, last l* axis) and the t's by min/max, not by
+    indexing tuples at run time: random pixels make such jumps unpredictable.
     """
-    counts = grid[2]
+    counts, inv_width = grid[2], grid[1]
     i0, x = _cell(grid, 0, u[0])
     i1, y = _cell(grid, 1, u[1])
     i2, z = _cell(grid, 2, u[2])
-    p0 = (y > x) + (z > x)  # rank of each axis
-    p1 = (x >= y) + (z > y)
-    p2 = (x >= z) + (y >= z)
-    a0 = (p1 == 0) * 1 + (p2 == 0) * 2  # axis at each rank
-    a1 = (p1 == 1) * 1 + (p2 == 1) * 2
-    a2 = (p1 == 2) * 1 + (p2 == 2) * 2
-    t = (x, y, z)
-    cell = (i0, i1, i2)
-    stride = (3 * counts[1] * counts[2], 3 * counts[2], 3)
+    fx = 1.0 if x >= y and x >= z else 0.0
+    fy = 1.0 if y > x and y >= z else 0.0
+    fz = 1.0 - fx - fy
+    lx = 1.0 if y > x and z > x else 0.0
+    ly = 1.0 if x >= y and z > y else 0.0
+    lz = 1.0 - lx - ly
+    mx, my, mz = 1.0 - fx - lx, 1.0 - fy - ly, 1.0 - fz - lz
+    s0, s1 = 3 * counts[1] * counts[2], 3 * counts[2]  # strides of the r and g axes in XYZ
     v0 = (i0 * counts[1] + i1) * counts[2] * 3 + i2 * 3
-    v1 = v0 + stride[a0]
-    v2 = v1 + stride[a1]
-    v3 = v0 + stride[0] + stride[1] + stride[2]
-    w0 = grid[1][a0, cell[a0]]
-    w1 = grid[1][a1, cell[a1]]
-    w2 = grid[1][a2, cell[a2]]
-    ta, tb, tc = t[a0], t[a1], t[a2]
+    v3 = v0 + s0 + s1 + 3
+    v1 = v0 + int(fx * s0 + fy * s1 + fz * 3)
+    v2 = v3 - int(lx * s0 + ly * s1 + lz * 3)
+    ta, tb, tc = max(x, y, z), max(min(x, y), min(max(x, y), z)), min(x, y, z)
     d0 = (XYZ[v1] - XYZ[v0], XYZ[v1 + 1] - XYZ[v0 + 1], XYZ[v1 + 2] - XYZ[v0 + 2])
     d1 = (XYZ[v2] - XYZ[v1], XYZ[v2 + 1] - XYZ[v1 + 1], XYZ[v2 + 2] - XYZ[v1 + 2])
     d2 = (XYZ[v3] - XYZ[v2], XYZ[v3 + 1] - XYZ[v2 + 1], XYZ[v3 + 2] - XYZ[v2 + 2])
@@ -85,12 +83,26 @@ def forward_jacobian(grid, XYZ, u):
         XYZ[v0 + 1] + d0[1] * ta + d1[1] * tb + d2[1] * tc,
         XYZ[v0 + 2] + d0[2] * ta + d1[2] * tb + d2[2] * tc,
     )
-    cols = (
-        (d0[0] * w0, d0[1] * w0, d0[2] * w0),
-        (d1[0] * w1, d1[1] * w1, d1[2] * w1),
-        (d2[0] * w2, d2[1] * w2, d2[2] * w2),
+    w = (inv_width[0, i0], inv_width[1, i1], inv_width[2, i2])
+    return (
+        F,
+        (
+            _edge(w[0], fx, mx, lx, d0, d1, d2),
+            _edge(w[1], fy, my, ly, d0, d1, d2),
+            _edge(w[2], fz, mz, lz, d0, d1, d2),
+        ),
+        (x, y, z),
     )
-    return F, (cols[p0], cols[p1], cols[p2]), t
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _edge(w, first, middle, last, d0, d1, d2):
+    """dF/du_a: the tetrahedron's edge along axis a (the first, middle or last, masks 0/1) times 1 / cell width."""
+    return (
+        w * (first * d0[0] + middle * d1[0] + last * d2[0]),
+        w * (first * d0[1] + middle * d1[1] + last * d2[1]),
+        w * (first * d0[2] + middle * d1[2] + last * d2[2]),
+    )
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -134,6 +146,23 @@ def objective(F, pixel):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def objective_above(F, pixel, bound):
+    """E² of ``objective``, or for CIE 1976 ΔL*² alone where that reaches ``bound`` (a lower bound:
+    one cube root instead of three for a candidate that cannot win). Bitwise ``objective`` otherwise."""
+    g, ambient, Lab_des, inv_white, metric = pixel
+    if metric != 0:
+        return objective(F, pixel)
+    fy, _ = _f_lab((g * F[1] + ambient[1]) * inv_white[1])
+    r0 = 116.0 * fy - 16.0 - Lab_des[0]
+    if r0 * r0 >= bound:
+        return r0 * r0
+    fx, _ = _f_lab((g * F[0] + ambient[0]) * inv_white[0])
+    fz, _ = _f_lab((g * F[2] + ambient[2]) * inv_white[2])
+    r1, r2 = 500.0 * (fx - fy) - Lab_des[1], 200.0 * (fy - fz) - Lab_des[2]
+    return r0 * r0 + r1 * r1 + r2 * r2
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def apply(M, c):
     """M c for M given as three rows."""
     return (
@@ -145,7 +174,7 @@ def apply(M, c):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def evaluate(u, pixel, grid, XYZ):
-    """E²(u), r, the rows of M = dr/dF = G · dLab/dXYZ · g, the columns of dF/du, and t.
+    """E²(u), r, the rows of M = dr/dF = G · dLab/dXYZ · g, the columns of dF/du, t and F(u).
 
     G = dr/dLab is the identity for CIE 1976 and forward differences
     (FD_STEP) of the CIE 2000 residual.
@@ -174,7 +203,7 @@ def evaluate(u, pixel, grid, XYZ):
         c1 = apply(G, (D[0][1], D[1][1], D[2][1]))
         c2 = apply(G, (D[0][2], D[1][2], D[2][2]))
         M = ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
-    return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M, J, t
+    return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M, J, t, F
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")

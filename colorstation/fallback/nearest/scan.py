@@ -37,7 +37,7 @@ def _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, 
             if d == 13:
                 continue  # (0, 0, 0)
             trial = clip(u, (d // 9 - 1.0, (d // 3) % 3 - 1.0, d % 3 - 1.0), h, box)
-            f = objective_at(trial, pixel, grid, XYZ)
+            f = objective_at(trial, pixel, grid, XYZ, f_best)
             if f < f_best:
                 u, f_best, improved = trial, f, True
         if not improved:
