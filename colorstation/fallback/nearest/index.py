@@ -53,8 +53,17 @@ _BLOCK = 1 << 17
 """Voxel–sample pairs per block of the ΔE00 ranking (bounds its temporary arrays)."""
 
 
+class _CandidateTable:
+    """Base of the indices: their voxel_lo, voxel_scale, voxel_candidates, sample_u and sample_XYZ fields."""
+
+    @property
+    def candidates(self) -> tuple:
+        """The candidate table as the kernels take it (kernels._best_candidate)."""
+        return self.voxel_lo, self.voxel_scale, self.voxel_candidates, self.sample_u, self.sample_XYZ
+
+
 @dataclass(frozen=True, eq=False)
-class NearestIndex:
+class NearestIndex(_CandidateTable):
     """Once-per-LUT data of the nearest fallback.
 
     grid, XYZ, box : the LUT for the kernels (``kernel_grid``)
@@ -74,11 +83,6 @@ class NearestIndex:
     voxel_lo: np.ndarray
     voxel_scale: np.ndarray
     voxel_candidates: np.ndarray
-
-    @property
-    def candidates(self) -> tuple:
-        """The candidate table as the kernels take it (gamut_kernels._best_candidate)."""
-        return self.voxel_lo, self.voxel_scale, self.voxel_candidates, self.sample_u, self.sample_XYZ
 
 
 def subdivided(nodes: np.ndarray, per_cell: int) -> np.ndarray:
@@ -180,22 +184,11 @@ def build_nearest_index(
     )
     table = table.reshape(voxels, voxels, voxels, candidates)
     _readonly(XYZ_n, sample_u, sample_XYZ, lo, scale, table)
-    return NearestIndex(
-        grid=grid,
-        XYZ=XYZ,
-        box=box,
-        XYZ_n=XYZ_n,
-        k=k,
-        sample_u=sample_u,
-        sample_XYZ=sample_XYZ,
-        voxel_lo=lo,
-        voxel_scale=scale,
-        voxel_candidates=table,
-    )
+    return NearestIndex(grid, XYZ, box, XYZ_n, k, sample_u, sample_XYZ, lo, scale, table)
 
 
 @dataclass(frozen=True, eq=False)
-class InteriorIndex:
+class InteriorIndex(_CandidateTable):
     """Candidates inside the node box, for ΔE00, whose optimum need not lie on the boundary.
 
     ΔE00 weighs chroma differences by the pair's mean chroma, so for a target
@@ -213,11 +206,6 @@ class InteriorIndex:
     voxel_candidates: np.ndarray
     sample_u: np.ndarray
     sample_XYZ: np.ndarray
-
-    @property
-    def candidates(self) -> tuple:
-        """The candidate table as the kernels take it (gamut_kernels._best_candidate)."""
-        return self.voxel_lo, self.voxel_scale, self.voxel_candidates, self.sample_u, self.sample_XYZ
 
 
 def _readonly(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -269,27 +269,12 @@ def _similar(pixel, previous, white_Y):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _nearest_block(
-    b,
-    targets,
-    g,
-    ambient,
-    Lab_des,
-    XYZ_n,
-    metric,
-    grid,
-    XYZ,
-    box,
-    k,
-    boundary,
-    inner,
-    iterations,
-    u_out,
-    XYZ_out,
-    de_out,
-):
+def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterations, out):
     """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
-    take the inlined maths)."""
+    take the inlined maths). pixels = (targets, g, ambient, Lab_des, XYZ_n) and out = (u_out,
+    XYZ_out, de_out), the rest as ``nearest_kernel`` (flat tuples: parfors takes no nested ones)."""
+    targets, g, ambient, Lab_des, XYZ_n = pixels
+    u_out, XYZ_out, de_out = out
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
     u = (box[0, 0], box[0, 1], box[0, 2])
     F = (0.0, 0.0, 0.0)
@@ -335,23 +320,7 @@ def nearest_kernel(
     u_out : (n, 3) node coordinates; XYZ_out : (n, 3) F(u); de_out : (n,) ΔE there;
     NaN for unusable pixels
     """
+    pixels = (targets, g, ambient, Lab_des, XYZ_n)
+    out = (u_out, XYZ_out, de_out)
     for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
-        _nearest_block(
-            b,
-            targets,
-            g,
-            ambient,
-            Lab_des,
-            XYZ_n,
-            metric,
-            grid,
-            XYZ,
-            box,
-            k,
-            boundary,
-            inner,
-            iterations,
-            u_out,
-            XYZ_out,
-            de_out,
-        )
+        _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterations, out)
