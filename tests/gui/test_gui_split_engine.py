@@ -18,7 +18,7 @@ from gui.workers import SolveThread
 SCALE = 0.2  # the projectors are written at 280 × 210
 PREVIEW_SCALE = 0.2
 VARIANTS = {"vivid": {"clay": "lab = [55.0, 75.0, 30.0]", "primer": "lab = [60.0, -60.0, -20.0]"}}
-SPLIT_TIMEOUT_MS = 60_000  # the first split of a process loads its kernels (a few seconds on 2 busy cores)
+SPLIT_TIMEOUT_MS = 240_000  # a hang guard: a first split fills a cold user cache (45 s at load 9)
 
 
 @pytest.fixture(scope="module")
