@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from colorstation.cli.compensate import add_lightness_arguments
 from colorstation.cli.instrument import add_connection_arguments, resumable
 from colorstation.instruments.models import MODELS
 from colorstation.vocabulary import DELTA_E, OUT_OF_GAMUT
@@ -55,8 +56,7 @@ def register(subparsers) -> None:
         help="validate these methods at every pose, in one session (the paper's Table 1)",
     )
     parser.add_argument("--pdf", action="store_true", help="also write report.pdf (Table 1 and the plots)")
-    parser.add_argument("--lightness-scale", type=float, default=1.0, metavar="S_g", help="eq. 6 scale")
-    parser.add_argument("--lightness-offset", type=float, default=0.0, metavar="A_g", help="eq. 6 offset")
+    add_lightness_arguments(parser)
     parser.add_argument(
         "--simulate",
         action="store_true",

@@ -17,6 +17,7 @@ from colorstation.colorimetry import spectral_to_XYZ
 from colorstation.instruments.base import Instrument
 from colorstation.poses import Pose
 from colorstation.solve.frame import ProjectorFrame, SolveOptions
+from colorstation.solve.offset import AUTO
 from colorstation.station import Station
 from colorstation.validation.criteria import metric_name
 from colorstation.validation.measure import (
@@ -82,12 +83,13 @@ def plan_points(
     seed: int = SEED,
     margin: int | None = None,
     pose: Pose | None = None,
-    lightness: tuple[float, float] = (1.0, 0.0),
+    lightness: tuple[float, float | str] = (1.0, 0.0),
 ) -> tuple[ProjectorFrame, list[ValidationPoint]]:
     """Solve ``variant`` at full resolution and choose the validation points (``points`` N, or ``pixels``).
 
     ``pose`` is the projector's pose (default: the scene's; the app passes the tracked or
-    adjusted one), ``lightness`` (S_g, A_g) the eq. 6 adjustment the review uses.
+    adjusted one), ``lightness`` (S_g, A_g) the eq. 6 adjustment the review uses (A_g a
+    number or "auto", resolved on this frame: ``frame.lightness_offset``).
     """
     scene = station.scene
     _require_one_of("projector", projector, scene.projectors, scene.source)
@@ -208,7 +210,7 @@ def validate(
     simulate: bool = False,
     progress=None,
     pose: Pose | None = None,
-    lightness: tuple[float, float] = (1.0, 0.0),
+    lightness: tuple[float, float | str] = (1.0, 0.0),
     on_plan=None,
 ) -> ValidationResult:
     """Run (or resume) a validation and write its report into ``out``; ``pose`` and
@@ -271,9 +273,12 @@ def validate(
             "position": [float(x) for x in used.position],
             "rotation": [[float(x) for x in row] for row in used.rotation],
         },
-        lightness={"S_g": float(lightness[0]), "A_g": float(lightness[1])},
+        # A_g "auto" (Siegl eq. 7–8) is resolved by the solve: the report gives the offset used
+        lightness={"S_g": float(lightness[0]), "A_g": frame.lightness_offset, "A_g_auto": lightness[1] == AUTO},
     )
-    options = SolveOptions(out_of_gamut=out_of_gamut, lightness_scale=lightness[0], lightness_offset=lightness[1])
+    options = SolveOptions(
+        out_of_gamut=out_of_gamut, lightness_scale=lightness[0], lightness_offset=frame.lightness_offset
+    )
     info["stray"] = stray_summary(
         station, projector, variant, options, station.geometry(projector, pose), frame, [p.pixel for p in chosen]
     )

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from colorstation.solve.frame import ProjectorFrame, SolveOptions
+from colorstation.solve.offset import AUTO
 from colorstation.station import Station
 from colorstation.validation.measure import Aimer, SpectrumInstrument, lut_model, run_session, session_params
 from colorstation.validation.plan import SEED, ValidationError, ValidationPoint, choose_points, points_at_pixels
@@ -114,7 +115,7 @@ def plan_runs(
     points: int = 12,
     seed: int = SEED,
     out_of_gamut: str = "black",
-    lightness: tuple[float, float] = (1.0, 0.0),
+    lightness: tuple[float, float | str] = (1.0, 0.0),
 ) -> list[Run]:
     """Every pose × method solved, with the same pixels per pose; ``poses`` {name: Pose or None (the scene's)}."""
     for name in projectors:
@@ -194,6 +195,14 @@ class AnnounceRuns:
         self.aimer.aim(point, done, total)
 
 
+def _lightness_record(lightness: tuple, runs: list[Run], lead: str) -> dict:
+    """report.json's ``lightness``: S_g, A_g used (with "auto", each run's in A_g_by_run, A_g their largest)."""
+    used = {run.key: run.frames[lead].lightness_offset for run in runs}
+    auto = lightness[1] == AUTO
+    offset = max(used.values(), default=0.0) if auto else float(lightness[1])
+    return {"S_g": float(lightness[0]), "A_g": offset, "A_g_auto": auto, "A_g_by_run": used}
+
+
 def validate_table(
     station: Station,
     variant: str,
@@ -213,7 +222,7 @@ def validate_table(
     noise: float = 0.0,
     progress=None,
     announce: Callable[[str], None] | None = None,
-    lightness: tuple[float, float] = (1.0, 0.0),
+    lightness: tuple[float, float | str] = (1.0, 0.0),
     pdf: bool = False,
     registration: dict | None = None,
 ) -> dict:
@@ -274,7 +283,7 @@ def validate_table(
         "observer": station.scene.observer,
         "reference_white_XYZ": [float(x) for x in station.scene.white.XYZ_n],
         "out_of_gamut": out_of_gamut,
-        "lightness": {"S_g": float(lightness[0]), "A_g": float(lightness[1])},
+        "lightness": _lightness_record(lightness, runs, projectors[0]),
         "instrument": {"model": instrument.model, "label": instrument.label, "simulated": simulate},
         "session": {
             "directory": str(session),

@@ -259,8 +259,25 @@ def test_a_given_pose_and_lightness_are_validated_and_named_in_the_report(statio
     )
     report = result.report
     assert report["pose"]["given"] and report["pose"]["position"] == pytest.approx(list(moved.position))
-    assert report["lightness"] == {"S_g": 1.0, "A_g": -3.0}
+    assert report["lightness"] == {"S_g": 1.0, "A_g": -3.0, "A_g_auto": False}
     assert report["result"]["passed"]  # the simulator lights the object from that pose
     nominal_L = [p["nominal_Lab"][0] for p in report["points"] if p["material"] == "clay"]
     assert nominal_L and all(L == pytest.approx(64.0 - 3.0, abs=1e-6) for L in nominal_L)  # eq. 6 offset
     assert "as reviewed" in (tmp_path / "moved" / "report.html").read_text()
+
+
+def test_cli_validate_solves_with_the_auto_offset_and_reports_it(tmp_path, capsys):
+    """``--lightness-offset auto`` (Siegl eq. 7–8): the points' nominal L* carry the offset the solve chose."""
+    from scene_factory import build_scene
+
+    scene = build_scene(tmp_path / "scene", variants={"dark": {"clay": "lab = [4.0, 3.0, 2.0]"}})
+    out = tmp_path / "validation"
+    cmd = ["validate", str(scene), "--variant", "dark", "--projector", "main", "--points", "6", "--simulate"]
+    assert main([*cmd, "--lightness-offset", "auto", "--out", str(out), "--quiet"]) in (0, 1)
+    report = json.loads((out / "report.json").read_text())
+    lightness = report["lightness"]
+    want = Station(scene).lightness_offset(["main"], "dark", SolveOptions(lightness_offset="auto"), {})
+    assert lightness["A_g_auto"] is True and lightness["A_g"] > 0
+    assert lightness["A_g"] == pytest.approx(want, abs=1e-6)
+    clay = [p["nominal_Lab"][0] for p in report["points"] if p["material"] == "clay"]
+    assert clay and all(L == pytest.approx(4.0 + want, abs=1e-6) for L in clay)
