@@ -11,6 +11,8 @@ import time
 from dataclasses import replace
 from functools import cached_property
 
+import numpy as np
+
 from colorstation.errors import SceneError
 from colorstation.geometry.raycast import make_caster
 from colorstation.poses import Pose
@@ -61,8 +63,6 @@ class Station:
         (a re-read of the room, colorstation.measure.ambient). The ray caster and the LUTs' transport
         and inversion structures are shared; the design white stays the scene's, so desired colours
         do not move with the room."""
-        import numpy as np
-
         ambient = replace(self.scene.ambient, irradiance=np.asarray(irradiance, dtype=np.float64))
         other = Station(replace(self.scene, ambient=ambient), self.raycast, self.linearize, self.lut_model)
         if "caster" in self.__dict__:
@@ -101,12 +101,16 @@ class Station:
         pose: Pose | None = None,
         scale: float = 1.0,
         geometry: PixelGeometry | None = None,
+        together: dict | None = None,
     ) -> ProjectorFrame:
         """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry).
 
         The other scene projectors show black and their black level is part of
         the light; with ``[interreflection]`` so is the light the mock-up
-        throws on itself (colorstation.stray).
+        throws on itself (colorstation.stray). ``together`` {projector: Pose
+        or None (the scene's)}: the projectors lit with it (a split, ``name``
+        among them), whose light bounces together; where their images do not
+        overlap, the partner's black is stray light as any other's.
         """
         luts = self.luts(name)
         if geometry is None:
@@ -115,13 +119,18 @@ class Station:
             options = replace(
                 options, lightness_offset=self.lightness_offset([name], variant, options, {}, {name: geometry})
             )
-        extra, timings = None, {}
+        extra, indirect, timings = None, None, {}
         if self.stray.active:
-            field = self.stray.converge([name], variant, options, {name: geometry.pose or pose})
+            poses = {**(together or {}), name: geometry.pose or pose}
+            field = self.stray.converge(tuple(together or (name,)), variant, options, poses)
             t0 = time.perf_counter()
-            extra = self.stray.extra_XYZ(name, geometry, field)
+            extra, indirect = self.stray.parts(name, geometry, field)
             timings = dict(field.timings_ms, stray_pixels=(time.perf_counter() - t0) * 1e3)
         frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra)
+        if indirect is not None:
+            image = np.full(geometry.size, np.nan, dtype=np.float32)
+            image[geometry.index] = indirect[:, 1]
+            frame.indirect_Y = image.reshape(geometry.height, geometry.width)
         frame.timings_ms.update(timings)
         frame.warnings = tuple(self.scene.warnings) + tuple(luts.spec.lut.warnings)
         frame.lightness_offset = options.lightness_offset
@@ -145,15 +154,15 @@ class Station:
             if name not in geometries:
                 geometries[name] = self.geometry(name, poses.get(name))
         offset = 0.0
+        names = tuple(names)
+        at = {name: geometries[name].pose or poses.get(name) for name in names}
         for _ in range(OFFSET_PASSES):
             trial = replace(options, lightness_offset=offset)
             need = 0.0
+            field = self.stray.converge(names, variant, trial, at) if self.stray.active else None
             for name in names:
                 geometry = geometries[name]
-                extra = None
-                if self.stray.active:
-                    field = self.stray.converge([name], variant, trial, {name: geometry.pose or poses.get(name)})
-                    extra = self.stray.extra_XYZ(name, geometry, field)
+                extra = self.stray.extra_XYZ(name, geometry, field) if field is not None else None
                 need = max(need, auto_offset(self.luts(name), geometry, variant, trial, extra))
             converged = abs(need - offset) < OFFSET_TOLERANCE or self.scene.interreflection.bounces == 0
             offset = need

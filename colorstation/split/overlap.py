@@ -131,12 +131,14 @@ def solve_overlapping(
     # A_g "auto": one offset for both images (Siegl eq. 7), before the split aims at it
     offset = station.lightness_offset(names, variant, options, poses, dict(zip(names, geo)))
     options = replace(options, lightness_offset=offset)
-    solo = [station.solve(name, variant, options, geometry=geo[i]) for i, name in enumerate(names)]
+    together = {name: g.pose for name, g in zip(names, geo)}
+    solo = [station.solve(name, variant, options, geometry=geo[i], together=together) for i, name in enumerate(names)]
     check()
     t0 = time.perf_counter()
     intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
     partner = [partner_rows(geo[0], geo[1], intr[1]), partner_rows(geo[1], geo[0], intr[0])]
     P = [overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i]) for i in (0, 1)]
+    P = [_with_stray(station, names, i, variant, options, geo, together, P[i]) for i in (0, 1)]
     u_solo = [
         lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64)))
         for lut, f, g in zip(luts, solo, geo)
@@ -175,6 +177,20 @@ def solve_overlapping(
         frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3)
         out[names[i]] = frame
     return out
+
+
+def _with_stray(station, names, i: int, variant: str, options, geo, together: dict, P):
+    """Overlap points of projector ``names[i]`` with the pair's stray light in XYZ_amb and T (eq. 19).
+
+    The stray light is the black of the scene's other projectors and the
+    light the mock-up throws on itself from both images (colorstation.stray),
+    as in each projector's solo image.
+    """
+    if not station.stray.active or P.rows.size == 0:
+        return P
+    field = station.stray.converge(tuple(names), variant, options, together)
+    extra = station.stray.extra_XYZ(names[i], geo[i].subset(P.rows), field, tuple(names))
+    return replace(P, ambient=P.ambient + extra, T=P.T - extra)
 
 
 def solve_side_by_side(

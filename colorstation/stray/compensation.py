@@ -216,6 +216,12 @@ class StrayLight:
         """(P, n_λ) the patches' irradiance from the projectors ``views`` solved with the indirect ``field``."""
         model = self.model
         E = np.zeros((model.patches.n_patches, len(self.scene.ambient.irradiance)))
+        # each image is solved for the whole colour; where several light a patch they share it
+        # (a split gives each a part), so each brings its share of the light there
+        lit = np.zeros(model.patches.n_patches)
+        for view, _ in views.values():
+            lit[view.patch] += 1
+        share = 1.0 / np.maximum(lit, 1.0)
         for name, (view, blacks) in views.items():
             luts = self.station.luts(name)
             frames = [
@@ -228,15 +234,23 @@ class StrayLight:
                 )
                 for geometry, black in zip(view.passes, blacks)
             ]
-            E += patch_irradiance(view, luts, view.drive(frames), model.patches.n_patches)
+            E += share[:, None] * patch_irradiance(view, luts, view.drive(frames), model.patches.n_patches)
         return E
 
-    def extra_XYZ(self, name: str, geometry, field: StrayField) -> np.ndarray:
-        """(n, 3) cd/m² of stray light on the hits of ``geometry`` (projector ``name``, solved alone)."""
-        others = [o for o in self.scene.projectors if o != name]
+    def extra_XYZ(self, name: str, geometry, field: StrayField, together=None) -> np.ndarray:
+        """(n, 3) cd/m² of stray light on the hits of ``geometry`` (projector ``name``).
+
+        ``together`` : the projectors solved with ``name`` (default: it alone);
+        the others show black.
+        """
+        return self.parts(name, geometry, field, together)[0]
+
+    def parts(self, name: str, geometry, field: StrayField, together=None):
+        """(:meth:`extra_XYZ`, its interreflected part (n, 3) cd/m² or None when interreflection is off)."""
+        others = [o for o in self.scene.projectors if o not in (together or (name,))]
         if field.receiver_XYZ is None or geometry.index.size == 0:
-            return self.black_XYZ(name, geometry, others)
-        extra = self.model.at_hits(geometry.face, geometry.point, field.receiver_XYZ)
-        if others:
-            extra += self.black_XYZ(name, geometry, others)
-        return extra
+            return self.black_XYZ(name, geometry, others), None
+        indirect = self.model.at_hits(geometry.face, geometry.point, field.receiver_XYZ)
+        if not others:
+            return indirect, indirect
+        return indirect + self.black_XYZ(name, geometry, others), indirect
