@@ -19,7 +19,7 @@ import traceback
 from colorstation.cli.compensate import add_lightness_arguments, add_out_of_gamut_argument
 from colorstation.errors import ColorstationError
 
-VIEWS = ("appearance", "drive", "heatmap")
+VIEWS = ("appearance", "drive", "heatmap", "indirect")
 SETTLE_MS = 400  # after the last frame: lets the throttled 3D view and the table repaint
 
 

@@ -90,6 +90,9 @@ class ProjectorFrame:
         (g·LUT_k(u) + ambient, eq. 4–5): 0 where the LUT method inverts
         exactly, NaN off the object
     desired_Lab, achieved_Lab : (h, w, 3) float32, NaN off the object
+    indirect_Y : (h, w) float32 cd/m², the luminance of the light the mock-up throws on
+        itself at each pixel's point (interreflection, colorstation.stray), NaN off the
+        object; None where interreflection is off
     """
 
     name: str
@@ -101,6 +104,7 @@ class ProjectorFrame:
     timings_ms: dict = field(default_factory=dict)
     warnings: tuple = ()
     lightness_offset: float = 0.0
+    indirect_Y: np.ndarray | None = None
 
     def stats(self) -> dict:
         counts = {

@@ -16,12 +16,19 @@ import numpy as np
 
 from colorstation.solve.frame import MASK_FALLBACK, MASK_OFF, MASK_OVERLAP
 
-DISPLAY_MODES = {"appearance": "Appearance (achieved colour)", "drive": "Projector drive RGB", "heatmap": "ΔE heat map"}
+DISPLAY_MODES = {
+    "appearance": "Appearance (achieved colour)",
+    "drive": "Projector drive RGB",
+    "heatmap": "ΔE heat map",
+    "indirect": "Indirect light share (interreflection)",
+}
+INDIRECT_SHARE_MAX = 0.5  # indirect Y / total Y at the top of the indirect-share colour scale
 BACKGROUND = np.array([58, 61, 66], np.uint8)  # off the object: a neutral grey, not black
 FALLBACK_COLOUR = np.array([255, 0, 200], np.uint8)  # magenta: no paint looks like it
 OVERLAP_COLOUR = np.array([0, 220, 255], np.uint8)
 DEFAULT_DE_MAX = 10.0  # ΔE at the top of the heat-map scale
 HATCH_PERIOD = 20  # projector pixels per hatch stripe pair (≈ 13 screen px when fitted)
+HEAT_MODES = ("heatmap", "indirect")  # modes drawn through the heat map: no hatch over them
 
 _SRGB = colour.RGB_COLOURSPACES["sRGB"]  # IEC 61966-2-1: D65 white, its XYZ → linear RGB matrix
 _D65 = colour.xy_to_XYZ(_SRGB.whitepoint)
@@ -135,7 +142,31 @@ def appearance_image(frame, XYZ_n) -> np.ndarray:
     return out.reshape(*frame.mask.shape, 3)
 
 
+def indirect_share(frame, XYZ_n, index: np.ndarray) -> np.ndarray:
+    """Indirect Y / total Y (n,) at flat pixels ``index``: how much of the light there the mock-up
+    throws on itself (``frame.indirect_Y``; 0 where interreflection is off). The total is the
+    achieved colour's Y (eq. 4–5 with the room and the stray light), from its L*."""
+    if frame.indirect_Y is None:
+        return np.zeros(index.size, np.float32)
+    fy = (frame.achieved_Lab.reshape(-1, 3)[index, 0] + 16) / 116
+    delta = np.float32(6 / 29)
+    Y = np.where(fy > delta, fy**3, 3 * delta**2 * (fy - np.float32(4 / 29))) * np.float32(XYZ_n[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = frame.indirect_Y.reshape(-1)[index] / Y
+    return np.where(Y > 0, share, 0.0).astype(np.float32)
+
+
+def indirect_image(frame, XYZ_n) -> np.ndarray:
+    """Each pixel's indirect share through the heat map, 0 … INDIRECT_SHARE_MAX; grey off the object."""
+    on = _on_object(frame)
+    out = _image(frame, BACKGROUND)
+    out[on] = heat_colours(indirect_share(frame, XYZ_n, on), INDIRECT_SHARE_MAX)
+    return out.reshape(*frame.mask.shape, 3)
+
+
 def base_image(frame, mode: str, XYZ_n, de_max: float = DEFAULT_DE_MAX) -> np.ndarray:
+    if mode == "indirect":
+        return indirect_image(frame, XYZ_n)
     if mode == "appearance":
         return appearance_image(frame, XYZ_n)
     if mode == "drive":
@@ -178,7 +209,7 @@ def compose(
     if not overlay:
         return image
     fallback = frame.mask == MASK_FALLBACK
-    if mode != "heatmap":
+    if mode not in HEAT_MODES:
         stripes = fallback & hatch(fallback.shape, scale)
         image[stripes] = (0.35 * image[stripes] + 0.65 * FALLBACK_COLOUR).astype(np.uint8)
     edge = region_edge(fallback)
@@ -194,6 +225,8 @@ def surface_colours(frame, index: np.ndarray, mode: str, XYZ_n, de_max: float = 
     the mode's colour, solid magenta where out of gamut (except in heat-map mode)."""
     if mode == "heatmap":
         return heat_colours(frame.delta_E.reshape(-1)[index], de_max)
+    if mode == "indirect":
+        return heat_colours(indirect_share(frame, XYZ_n, index), INDIRECT_SHARE_MAX)
     if mode == "drive":
         colours = drive_to_uint8(frame.rgb.reshape(-1, 3)[index])
     else:
@@ -213,4 +246,5 @@ def pixel_readout(frame, u: int, v: int) -> dict | None:
         "achieved_Lab": frame.achieved_Lab[v, u].astype(float),
         "rgb": frame.rgb[v, u].astype(float),
         "delta_E": float(frame.delta_E[v, u]),
+        "indirect_Y": None if frame.indirect_Y is None else float(frame.indirect_Y[v, u]),
     }

@@ -22,7 +22,15 @@ from PyQt6.QtWidgets import (
 )
 
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP
-from gui.model.imaging import FALLBACK_COLOUR, HEAT_LUT, OVERLAP_COLOUR, compose, pixel_readout
+from gui.model.imaging import (
+    FALLBACK_COLOUR,
+    HEAT_LUT,
+    HEAT_MODES,
+    INDIRECT_SHARE_MAX,
+    OVERLAP_COLOUR,
+    compose,
+    pixel_readout,
+)
 from gui.views import qimage
 
 MASK_NAMES = {
@@ -152,16 +160,20 @@ class Legend(QWidget):
         p.setPen(self.palette().windowText().color())
         x, h = 4, self.height()
         magenta = QColor(*FALLBACK_COLOUR)
-        if self.display.mode == "heatmap":
-            p.drawText(QRectF(x, 0, 40, h), Qt.AlignmentFlag.AlignVCenter, "ΔE 0")
-            x += 40
+        if self.display.mode in HEAT_MODES:
+            heat = self.display.mode == "heatmap"
+            low, high = (
+                ("ΔE 0", f"≥ {self.display.de_max:g}") if heat else ("indirect 0 %", f"≥ {INDIRECT_SHARE_MAX:.0%}")
+            )
+            p.drawText(QRectF(x, 0, 80, h), Qt.AlignmentFlag.AlignVCenter, low)
+            x += 40 if heat else 80
             for i in range(160):
                 p.fillRect(QRectF(x + i, 5, 1, h - 10), QColor(*HEAT_LUT[int(i * 255 / 159)]))
             x += 166
-            p.drawText(QRectF(x, 0, 60, h), Qt.AlignmentFlag.AlignVCenter, f"≥ {self.display.de_max:g}")
+            p.drawText(QRectF(x, 0, 60, h), Qt.AlignmentFlag.AlignVCenter, high)
             x += 64
         if self.display.overlay:
-            if self.display.mode != "heatmap":
+            if self.display.mode not in HEAT_MODES:
                 p.fillRect(QRectF(x, 4, 28, h - 8), QBrush(magenta, Qt.BrushStyle.BDiagPattern))
             p.setPen(QPen(magenta, 2))
             p.drawRect(QRectF(x, 4, 28, h - 8))
@@ -201,9 +213,11 @@ def readout_text(values: dict | None, u: int, v: int) -> str:
     rgb = values["rgb"]
     drive = "—" if not np.all(np.isfinite(rgb)) else " ".join(f"{c:.3f}" for c in rgb)
     de = values["delta_E"]
+    indirect = values.get("indirect_Y")
     return (
         f"{head} · desired L*a*b* {lab(values['desired_Lab'])} · achieved {lab(values['achieved_Lab'])}"
         f" · drive RGB {drive} · ΔE {'—' if not np.isfinite(de) else f'{de:.2f}'}"
+        + ("" if indirect is None or not np.isfinite(indirect) else f" · indirect Y {indirect:.2f} cd/m²")
     )
 
 

@@ -72,7 +72,12 @@ class MenusMixin:
         view = bar.addMenu("&View")
         modes = QActionGroup(self)
         for i, (mode, text) in enumerate(
-            (("appearance", "&Appearance"), ("drive", "&Drive RGB"), ("heatmap", "ΔE &heat map"))
+            (
+                ("appearance", "&Appearance"),
+                ("drive", "&Drive RGB"),
+                ("heatmap", "ΔE &heat map"),
+                ("indirect", "&Indirect light share"),
+            )
         ):
             modes.addAction(
                 self._action(

@@ -9,11 +9,12 @@ import pytest
 from PyQt6.QtCore import QPoint, QPointF, Qt
 from PyQt6.QtGui import QColor
 from PyQt6.QtTest import QTest
+from PyQt6.QtWidgets import QMenu
 from test_gui_models import AUTO_OFFSET, VARIANTS, FakeStation, fake_split
 
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose, look_at
-from colorstation.solve.frame import MASK_FALLBACK
+from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui.app import MainWindow
 from gui.model import imaging
@@ -113,6 +114,20 @@ def test_display_mode_heat_map_and_overlay_toggle(qtbot, window):
     shown = _pixels(panel.view.item.pixmap().toImage())
     assert np.array_equal(shown, imaging.compose(frame, "appearance", XYZ_n, 1.0, overlay=False))
     assert not (shown == imaging.FALLBACK_COLOUR).all(axis=-1).any()
+
+
+def test_display_mode_indirect_share_from_the_view_menu(qtbot, window):
+    w = window
+    panel = w.panels["left"]
+    frame = w.model.projectors["left"].display_frame().frame
+    actions = {a.text(): a for menu in w.menuBar().findChildren(QMenu) for a in menu.actions()}
+    actions["&Indirect light share"].trigger()
+    assert w.display.mode == "indirect" and w.review.mode.currentData() == "indirect"
+    shown = _pixels(panel.view.item.pixmap().toImage())
+    assert np.array_equal(shown, imaging.compose(frame, "indirect", w.model.scene.white.XYZ_n, 1.0))
+    assert (shown[frame.mask == MASK_IN_GAMUT] == imaging.HEAT_LUT[0]).all()  # no interreflection here
+    panel.legend.grab()  # the legend paints its indirect-share scale
+    w.display.set_mode("appearance")
 
 
 def test_pixel_readout_under_the_mouse(qtbot, window):

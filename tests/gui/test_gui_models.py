@@ -489,6 +489,27 @@ def test_pixel_readout_and_surface_colours():
     assert np.all(colours == imaging.FALLBACK_COLOUR)
 
 
+def test_the_indirect_share_overlay_shows_indirect_Y_over_the_pixels_total():
+    frame = _frame()
+    on = frame.mask != MASK_OFF
+    off_colour = imaging.indirect_image(frame, XYZ_D50)[on][0]
+    assert np.all(off_colour == imaging.HEAT_LUT[0])  # interreflection off: no indirect light
+    L = frame.achieved_Lab[..., 0]
+    Y = XYZ_D50[1] * ((L + 16) / 116) ** 3  # L* > 8 on the object here
+    share = np.where(np.indices(L.shape)[1] < W // 2, 0.1, 0.4)  # left half 10 %, right half 40 %
+    frame.indirect_Y = (share * Y).astype(np.float32)
+    index = np.flatnonzero(on.reshape(-1))
+    np.testing.assert_allclose(imaging.indirect_share(frame, XYZ_D50, index), share.reshape(-1)[index], rtol=1e-4)
+    image = imaging.compose(frame, "indirect", XYZ_D50, 1.0, overlay=False)
+    for rows, value in ((share == 0.1) & on, 0.1), ((share == 0.4) & on, 0.4):
+        want = imaging.HEAT_LUT[int(value * 255 / imaging.INDIRECT_SHARE_MAX)]
+        assert np.all(np.abs(image[rows].astype(int) - want) <= 3)
+    assert np.all(image[~on] == imaging.BACKGROUND)
+    colours = imaging.surface_colours(frame, index, "indirect", XYZ_D50)
+    assert np.array_equal(colours, image.reshape(-1, 3)[index])
+    assert imaging.pixel_readout(frame, 70, 30)["indirect_Y"] == pytest.approx(0.4 * Y[30, 70], rel=1e-5)
+
+
 # -- 3D maths ------------------------------------------------------------------------
 def test_surface_samples_cover_the_mesh_by_area():
     st = FakeStation()
