@@ -102,6 +102,7 @@ class Station:
         scale: float = 1.0,
         geometry: PixelGeometry | None = None,
         together: dict | None = None,
+        refine_stray: bool = True,
     ) -> ProjectorFrame:
         """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry).
 
@@ -111,6 +112,9 @@ class Station:
         or None (the scene's)}: the projectors lit with it (a split, ``name``
         among them), whose light bounces together; where their images do not
         overlap, the partner's black is stray light as any other's.
+        ``refine_stray=False`` reuses the last interreflection field as it is
+        (a coarse estimate for a preview while a projector moves; the next
+        refined solve converges it from there).
         """
         luts = self.luts(name)
         if geometry is None:
@@ -122,7 +126,7 @@ class Station:
         extra, indirect, timings = None, None, {}
         if self.stray.active:
             poses = {**(together or {}), name: geometry.pose or pose}
-            field = self.stray.converge(tuple(together or (name,)), variant, options, poses)
+            field = self.stray.converge(tuple(together or (name,)), variant, options, poses, refine_stray)
             t0 = time.perf_counter()
             extra, indirect = self.stray.parts(name, geometry, field)
             timings = dict(field.timings_ms, stray_pixels=(time.perf_counter() - t0) * 1e3)

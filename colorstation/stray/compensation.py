@@ -164,8 +164,12 @@ class StrayLight:
             )
         return self._views[name]
 
-    def converge(self, names, variant: str, options: SolveOptions, poses: dict) -> StrayField:
+    def converge(self, names, variant: str, options: SolveOptions, poses: dict, refine: bool = True) -> StrayField:
         """The indirect light of ``names`` solved together for ``variant`` (others show black).
+
+        ``refine=False`` (a preview while a projector moves): the field kept
+        from the last solve of the same projectors, variant and options as it
+        is, without an iteration — converged only when there is none yet.
 
         The fixed point is solved at the patches' centroids (flux.py), from
         the field kept for the same projectors, variant and options when there
@@ -176,6 +180,9 @@ class StrayLight:
         bounces = self.scene.interreflection.bounces
         if bounces == 0:
             return StrayField(None, {})
+        key = (tuple(names), variant, options)
+        if not refine and key in self._fields:
+            return StrayField(self._fields[key], {"interreflection_iterations": 0})
         t0 = time.perf_counter()
         model = self.model
         t1 = time.perf_counter()
@@ -189,7 +196,6 @@ class StrayLight:
             view = self._view(name, poses.get(name))
             blacks = [self.black_XYZ(name, geometry, others) for geometry in view.passes]
             views[name] = (view, blacks)
-        key = (tuple(names), variant, options)
         field = self._fields.get(key)
         field = np.zeros((model.patches.n_receivers, 3)) if field is None else field
         iterations, last = 0, np.inf

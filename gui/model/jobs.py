@@ -122,10 +122,16 @@ def cached_geometry(station, name: str, pose: Pose, scale: float, cache: dict):
 
 
 def solve_job(job: SolveJob, cache: dict, clock=time.monotonic) -> SolvedFrame:
-    """Solve one projector alone on its station; ``cache`` as in :func:`cached_geometry`."""
+    """Solve one projector alone on its station; ``cache`` as in :func:`cached_geometry`.
+
+    A preview keeps the last interreflection field as it is (a coarse estimate while the
+    projector moves); the full-resolution solve converges it when the pose rests.
+    """
     t0 = time.perf_counter()
     geometry = cached_geometry(job.station, job.projector, job.pose, job.scale, cache)
-    frame = job.station.solve(job.projector, job.variant, job.options, geometry=geometry)
+    frame = job.station.solve(
+        job.projector, job.variant, job.options, geometry=geometry, refine_stray=job.kind != "preview"
+    )
     stats = frame.stats()
     return SolvedFrame(job, frame, geometry, stats, clock(), (time.perf_counter() - t0) * 1e3)
 

@@ -12,7 +12,7 @@ import ast
 import socket
 import threading
 import time
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -81,6 +81,7 @@ class FakeStation:
     def __init__(self, path=None, delay: float = 0.0, tracked: bool = True):
         self.scene = fake_scene(tracked)
         self.delay = delay
+        self.refined: list[bool] = []  # refine_stray of each solve (a preview keeps the last stray field)
         self.solved: list[tuple[str, str, float]] = []  # (projector, variant, scale)
         self.pairs: list[tuple[tuple[str, str], str, float]] = []  # split by fake_split: (names, variant, scale)
         self._lock = threading.Lock()
@@ -120,7 +121,8 @@ class FakeStation:
             0.1,
         )
 
-    def solve(self, name, variant, options=SolveOptions(), pose=None, scale=1.0, geometry=None):
+    def solve(self, name, variant, options=SolveOptions(), pose=None, scale=1.0, geometry=None, refine_stray=True):
+        self.refined.append(refine_stray)
         time.sleep(self.delay)
         geometry = geometry or self.geometry(name, pose, scale)
         n = geometry.width * geometry.height
@@ -282,6 +284,15 @@ def test_tracking_lost_freezes_jobs_and_frames():
 
 def _solved(station, job):
     return solve_job(job, {})
+
+
+def test_a_preview_keeps_the_last_stray_field_and_the_full_image_refines_it():
+    model = StationModel()
+    model.set_station(FakeStation())
+    preview = model.job("left", "preview")
+    for job in (preview, replace(preview, kind="full", scale=1.0)):
+        _solved(model.station, job)
+    assert model.station.refined == [False, True]
 
 
 def test_accept_frame_drops_stale_results():

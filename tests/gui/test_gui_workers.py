@@ -185,10 +185,10 @@ def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):
 
 
 class BrokenStation(FakeStation):
-    def solve(self, name, variant, options=SolveOptions(), pose=None, scale=1.0, geometry=None):
+    def solve(self, name, variant, options=SolveOptions(), pose=None, scale=1.0, geometry=None, refine_stray=True):
         if variant == "red":
             raise ColorstationError("no LUT for red", key="variants.red")
-        return super().solve(name, variant, options, pose, scale, geometry)
+        return super().solve(name, variant, options, pose, scale, geometry, refine_stray)
 
 
 def test_failures_are_reported_and_the_thread_goes_on(qtbot, worker):
