@@ -6,8 +6,9 @@ one-off set-up (patches, visibility, form factors: once per mesh, then read
 back from the user cache — both measured here, in an empty cache of the
 run's own so an earlier run's entry cannot flatter the cold figure), the
 full-resolution solve with and without and their ratio, and the tracked
-case: re-solves at preview scale while the pose moves a little each frame
-(the previous field warm-starts each), as frames per second.
+case: re-solves at preview scale while the pose moves a little each frame,
+with the fixed point warm-started from the previous field and with that field
+kept as it is (the app's preview while a projector moves), as frames per second.
 """
 
 from __future__ import annotations
@@ -81,14 +82,14 @@ def bench_interreflection(scene_path, projector=None, variant=None, repeat=3, pr
     with_ir = _time(lambda: (on.stray._fields.clear(), on.solve(name, variant, options, geometry=geometry)), repeat)
     without = _time(lambda: off.solve(name, variant, options, geometry=geometry), repeat)
     pose = scene.projectors[name].pose
-    t1 = time.perf_counter()
-    for step in range(1, moves + 1):
-        on.solve(name, variant, options, pose=_moved(pose, step), scale=preview_scale)
-    moving = (time.perf_counter() - t1) / moves
-    t2 = time.perf_counter()
-    for step in range(1, moves + 1):
-        off.solve(name, variant, options, pose=_moved(pose, step), scale=preview_scale)
-    moving_off = (time.perf_counter() - t2) / moves
+
+    def moving(station, **kw) -> float:
+        t = time.perf_counter()
+        for step in range(1, moves + 1):
+            station.solve(name, variant, options, pose=_moved(pose, step), scale=preview_scale, **kw)
+        return (time.perf_counter() - t) / moves
+
+    refined, kept, moving_off = moving(on), moving(on, refine_stray=False), moving(off)
     model = on.stray.model
     return {
         "scene": str(scene.source),
@@ -103,7 +104,12 @@ def bench_interreflection(scene_path, projector=None, variant=None, repeat=3, pr
         "setup_cached_ms": dict(cached.timings_ms),
         "solve_s": {"with": with_ir, "without": without},
         "ratio": with_ir / without,
-        "preview": {"scale": preview_scale, "fps_with": 1 / moving, "fps_without": 1 / moving_off},
+        "preview": {
+            "scale": preview_scale,
+            "fps_with": 1 / refined,
+            "fps_with_kept_field": 1 / kept,
+            "fps_without": 1 / moving_off,
+        },
     }
 
 
@@ -118,6 +124,8 @@ def format_report(r: dict) -> str:
             f"  set-up from the cache (a second run): {r['setup_cached_s']:.2f} s: "
             f"{r['setup_s'] / r['setup_cached_s']:.0f}× faster",
             f"  full-resolution solve: {s['with']:.3f} s with, {s['without']:.3f} s without: ratio {r['ratio']:.2f}×",
-            f"  moving preview (scale {p['scale']}): {p['fps_with']:.1f} fps with, {p['fps_without']:.1f} fps without",
+            f"  moving preview (scale {p['scale']}): {p['fps_with']:.1f} fps with (field refined each frame), "
+            f"{p['fps_with_kept_field']:.1f} fps with the last field kept (the app's preview), "
+            f"{p['fps_without']:.1f} fps without",
         ]
     )
