@@ -48,6 +48,7 @@ class Station:
         self.linearize = linearize
         self.lut_model = lut_model
         self._luts: dict[str, ProjectorLUTs] = {}
+        self._geometry: dict[tuple[str, float], tuple] = {}  # (name, scale) → (projector spec, geometry)
 
     @cached_property
     def stray(self) -> StrayLight:
@@ -67,6 +68,7 @@ class Station:
         other = Station(replace(self.scene, ambient=ambient), self.raycast, self.linearize, self.lut_model)
         if "caster" in self.__dict__:
             other.__dict__["caster"] = self.caster
+        other._geometry = self._geometry  # same mesh and poses: the same hits
         other._luts = {name: luts.under_room(other.scene) for name, luts in self._luts.items()}
         return other
 
@@ -86,12 +88,22 @@ class Station:
         return self._luts[name]
 
     def geometry(self, name: str, pose: Pose | None = None, scale: float = 1.0) -> PixelGeometry:
-        """Per-pixel geometry of projector ``name`` at ``pose`` (default: the scene's)."""
+        """Per-pixel geometry of projector ``name`` at ``pose`` (default: the scene's).
+
+        The scene's own pose is cast once per scale and kept (the variants of a demo or a batch
+        share it: the cast is a third of a frame); a pose given is cast afresh (tracking moves it).
+        """
         self.check_projector(name)
         spec = self.scene.projectors[name]
-        return cast_pixels(
+        kept = self._geometry.get((name, scale)) if pose is None else None
+        if kept is not None and kept[0] is spec:  # the same projector entry (a replaced one is cast again)
+            return kept[1]
+        geometry = cast_pixels(
             self.caster, self.scene.face_material, scaled_intrinsics(spec.intrinsics, scale), pose or spec.pose
         )
+        if pose is None:
+            self._geometry[(name, scale)] = (spec, geometry)
+        return geometry
 
     def solve(
         self,
