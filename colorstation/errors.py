@@ -59,6 +59,11 @@ class SceneWarning(UserWarning):
     The message names the file and the key; the CLI prints it as ``colorstation CMD: warning: ...``."""
 
 
+class JournalWarning(UserWarning):
+    """A session journal was repaired on opening (a torn tail dropped, a repeated line skipped) or is
+    read without checksums (version 1); the CLI prints it as ``colorstation CMD: warning: ...``."""
+
+
 class SpectrumError(ColorstationError):
     """A spectrum file cannot be read or holds invalid values."""
 

@@ -16,7 +16,7 @@ import warnings
 from importlib.metadata import entry_points
 
 from colorstation.cache.location import cache_dir_text
-from colorstation.errors import ColorstationError, SceneWarning
+from colorstation.errors import ColorstationError, JournalWarning, SceneWarning
 
 _PYTHON_SHOWWARNING = warnings.showwarning
 COMMAND_MODULES = (
@@ -82,12 +82,13 @@ def add_command_with_actions(
 
 
 def print_warnings(prog: str) -> None:
-    """Show :class:`SceneWarning` (unknown keys, doubtful values) as one ``PROG: warning: ...``
+    """Show :class:`SceneWarning` (unknown keys, doubtful values) and :class:`JournalWarning` (a session's
+    journal repaired) as one ``PROG: warning: ...``
     line on stderr instead of Python's two-line ``file:line: SceneWarning`` form; other
     warnings keep Python's form. Calling it again only changes ``prog``."""
 
     def show(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, SceneWarning):
+        if issubclass(category, (SceneWarning, JournalWarning)):
             print(f"{prog}: warning: {message}", file=sys.stderr, flush=True)
         else:
             _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)

@@ -6,9 +6,12 @@ patch is shown, so a killed process, a pulled cable or a power cut loses at
 most the reading in flight. On opening:
 
 - whatever follows the last complete, valid record (a line torn by a kill,
-  NUL blocks after a power cut) is dropped and the file truncated there;
+  NUL blocks after a power cut) is dropped, reported, and the file truncated
+  there: the session resumes from the good records;
 - an invalid line followed by valid records is corruption and raises
-  :class:`MeasurementError` (nothing is guessed).
+  :class:`MeasurementError` (nothing is guessed);
+- a version 1 journal (before checksums) is read with a warning and resumed
+  (:mod:`colorstation.measure.journal_scan`).
 
 The file is locked (``flock``) while open, so two processes cannot append
 to the same session; the lock dies with the process.
@@ -16,13 +19,16 @@ to the same session; the lock dies with the process.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
+import warnings
 from datetime import datetime
 from pathlib import Path
 
-from colorstation.errors import MeasurementError, os_errors
+from colorstation.errors import ColorstationError, JournalWarning, MeasurementError, os_errors
+from colorstation.measure.journal_scan import check_owner, checksum, scan, scan_journal
+
+__all__ = ["Journal", "checksum", "scan_journal", "unusable_record"]
 
 try:
     import fcntl
@@ -30,108 +36,25 @@ except ImportError:  # Windows: no advisory lock; one process per session is the
     fcntl = None
 
 
-def checksum(record: dict) -> str:
-    """The ``sum`` of a record: 16 hex digits of SHA-256 over its canonical JSON without ``sum``."""
-    body = {k: v for k, v in record.items() if k != "sum"}
-    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
-
-
-def _scan(data: bytes, source: str):
-    """(records, their line numbers, valid length, what was dropped or skipped) of journal bytes."""
-    records, lines, notes = [], [], []
-    valid_length, bad_line, seen = 0, None, {}
-    pos, lineno = 0, 0
-    while pos < len(data):
-        lineno += 1
-        end = data.find(b"\n", pos)
-        if end < 0:
-            break
-        try:
-            record = json.loads(data[pos:end].decode("utf-8"))
-            if not isinstance(record, dict) or "type" not in record:
-                raise ValueError("not a journal record")
-        except (UnicodeDecodeError, ValueError):
-            bad_line = bad_line or lineno
-        else:
-            if record.get("sum") != checksum(record):
-                raise MeasurementError(
-                    "journal record was edited or damaged (its checksum does not match)",
-                    file=source,
-                    key=f"line {lineno}",
-                    expected="the journal as colorstation wrote it: undo the edit, or delete the line to measure "
-                    "that patch again",
-                )
-            if bad_line is not None:
-                raise MeasurementError(
-                    "journal line is corrupt", file=source, key=f"line {bad_line}", expected="one JSON record per line"
-                )
-            seq = record.get("seq")
-            if seq in seen:
-                first, earlier = seen[seq]
-                if earlier != record:
-                    raise MeasurementError(
-                        f"journal record {seq} appears twice with different contents (lines {first} and {lineno})",
-                        file=source,
-                        key=f"line {lineno}",
-                        expected="each record once: keep the line that is right and delete the other",
-                    )
-                notes.append(f"line {lineno} repeats line {first} and is counted once")
-            else:
-                seen[seq] = (lineno, record)
-                records.append(record)
-                lines.append(lineno)
-            valid_length = end + 1
-        pos = end + 1
-    if valid_length != len(data):
-        first = bad_line or lineno
-        notes.append(f"{len(data) - valid_length} bytes after the last complete record (line {first} on) dropped")
-    return records, lines, valid_length, "; ".join(notes) or None
-
-
-def scan_journal(data: bytes, source: str = "") -> tuple[list[dict], int, str | None]:
-    """Parse journal bytes.
-
-    Returns
-    -------
-    records : list of dict
-        The complete, valid records in order (a repeated record once).
-    valid_length : int
-        Byte length of the part holding them (truncate the file to it).
-    dropped : str or None
-        What was dropped (a torn or invalid tail) or skipped (repeated
-        lines), None if clean.
-
-    Raises
-    ------
-    MeasurementError
-        Naming the line: a record whose checksum does not match, an invalid
-        line before valid ones, a record number used twice for different
-        contents.
-    """
-    records, _, valid_length, dropped = _scan(data, source)
-    return records, valid_length, dropped
-
-
-def _check_owner(data: bytes, format: str, path: Path) -> None:
-    """Refuse a file that is not this kind of journal (its first line is not our header)."""
-    prefix = json.dumps({"type": "header", "format": format}, separators=(",", ":"))[:-1].encode()
-    end = data.find(b"\n")
-    if end < 0:
-        ours = data.startswith(prefix) or prefix.startswith(data)  # a header torn by a kill
+def unusable_record(
+    exc: Exception, source, line: int, what: str = "patch", error: type[ColorstationError] = MeasurementError
+) -> ColorstationError:
+    """The error for a journal record without a usable reading (``exc`` says what is wrong with it)."""
+    if isinstance(exc, KeyError):
+        why = f"no field {exc.args[0]!r}"
     else:
-        try:
-            first = json.loads(data[:end].decode("utf-8"))
-            ours = isinstance(first, dict) and first.get("type") == "header" and first.get("format") == format
-        except (UnicodeDecodeError, ValueError):
-            ours = False
-    if not ours:
-        raise MeasurementError(
-            f"{path.name} is not a {format} (another program's file?); it is left untouched",
-            file=path,
-            key="line 1",
-            expected="a session directory of its own: give a new --session DIR, or move the file away",
-        )
+        why = exc.message if isinstance(exc, ColorstationError) else str(exc)
+    return error(
+        f"journal record has no usable reading ({why})",
+        file=source,
+        key=f"line {line}",
+        expected=f"delete this line to measure that {what} again (the other readings are kept), "
+        "or start a new --session",
+    )
+
+
+def _now(timespec: str) -> str:
+    return datetime.now().isoformat(timespec=timespec)
 
 
 class Journal:
@@ -144,6 +67,11 @@ class Journal:
     format : str, optional
         The ``format`` of this journal's header: a file that starts with
         anything else is refused, untouched.
+    error : ColorstationError subclass
+        What the journal raises (a validation's journal: ValidationError).
+    announce : bool
+        Warn (:class:`JournalWarning`) what the opening repaired or read
+        unchecked; False when the caller reports :attr:`dropped` itself.
 
     Attributes
     ----------
@@ -152,14 +80,21 @@ class Journal:
     lines : list of int
         The line of each record in the file.
     dropped : str or None
-        What the opening repair dropped or skipped, if anything.
+        What the opening repair dropped or skipped, or that the journal is
+        version 1 (unchecked), if anything.
     """
 
-    def __init__(self, path: str | Path, format: str | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        format: str | None = None,
+        *,
+        error: type[ColorstationError] = MeasurementError,
+        announce: bool = True,
+    ):
         self.path = Path(path)
-        with os_errors(
-            MeasurementError, "cannot open the journal", file=self.path, expected="a writable session directory"
-        ):
+        self.error = error
+        with os_errors(error, "cannot open the journal", file=self.path, expected="a writable session directory"):
             self.path.parent.mkdir(parents=True, exist_ok=True)
             created = not self.path.exists()
             self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -168,19 +103,20 @@ class Journal:
                 try:
                     fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 except OSError:
-                    raise MeasurementError(
+                    raise error(
                         "session is in use by another process",
                         file=self.path,
                         expected="one measurement process per session directory",
                     ) from None
             data = self.path.read_bytes()
             if data and format is not None:
-                _check_owner(data, format, self.path)
-            self.records, self.lines, valid, self.dropped = _scan(data, str(self.path))
-            self._seq = max((r.get("seq", 0) for r in self.records), default=0)
-            self._line = data[:valid].count(b"\n")
-            if valid < len(data):
-                os.ftruncate(self._fd, valid)
+                check_owner(data, format, self.path, error)
+            found = scan(data, str(self.path), error)
+            self.records, self.lines, self.dropped = found.records, found.lines, found.dropped
+            self._seq = found.last_seq
+            self._line = data[: found.valid_length].count(b"\n")
+            if found.valid_length < len(data):
+                os.ftruncate(self._fd, found.valid_length)
                 os.fsync(self._fd)
             os.lseek(self._fd, 0, os.SEEK_END)
             if created:
@@ -188,6 +124,8 @@ class Journal:
         except BaseException:
             os.close(self._fd)
             raise
+        if announce and self.dropped:
+            warnings.warn(f"{self.path}: journal repaired: {self.dropped}", JournalWarning, stacklevel=2)
 
     def _sync_directory(self) -> None:
         try:
@@ -208,7 +146,7 @@ class Journal:
         line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
         view = memoryview(line)
         with os_errors(
-            MeasurementError,
+            self.error,
             "cannot write the journal",
             file=self.path,
             expected="space on a writable disk; the session resumes from here",
@@ -229,12 +167,12 @@ class Journal:
         when the journal was new.
         """
         if not self.records:
-            created = datetime.now().isoformat(timespec="seconds")
+            created = _now("seconds")
             self.append({"type": "header", "format": format, "version": version, "created": created, "params": params})
             return None
         header = self.records[0]
         if header.get("type") != "header" or header.get("format") != format or header.get("version") != version:
-            raise MeasurementError(
+            raise self.error(
                 f"not a colorstation {what} journal",
                 file=self.path,
                 key="line 1",
@@ -244,33 +182,64 @@ class Journal:
 
     def append_reading(self, reading, **fields) -> None:
         """Journal one instrument reading: a ``reading`` record of ``fields``, the time and the reading's JSON."""
-        now = datetime.now().isoformat(timespec="milliseconds")
-        self.append({"type": "reading", **fields, "t": now, "reading": reading.to_json()})
+        self.append({"type": "reading", **fields, "t": _now("milliseconds"), "reading": reading.to_json()})
 
-    def finish(self, file: str) -> None:
-        """The last record: the session has written its result ``file``."""
-        self.append({"type": "finished", "file": file, "t": datetime.now().isoformat(timespec="seconds")})
+    def finish(self, file: str | None = None) -> None:
+        """The last record: the session is complete (and has written its result ``file``)."""
+        self.append({"type": "finished", **({} if file is None else {"file": file}), "t": _now("seconds")})
 
-    def resume(self, format: str, version: int, params: dict, what: str, *, same: str, by: str, hint: str = ""):
+    def resume(
+        self,
+        format: str,
+        version: int,
+        params: dict,
+        what: str,
+        *,
+        same: str,
+        by: str,
+        hint: str = "",
+        ignore: tuple[str, ...] = ("scene",),
+    ) -> dict:
         """The readings journaled so far, by their record's ``by`` field ({} for a new journal).
 
         A new journal gets its header (:meth:`header`); a resumed one whose parameters differ
-        from ``params`` (the scene file's path aside) is refused, ``same`` saying what must match.
+        from ``params`` (those in ``ignore`` aside: the scene file's path) is refused, ``same``
+        saying what must match. A record without a usable reading is refused naming its line.
+        When a ``by`` number was read twice (a re-measure), the latest reading stands.
         """
         from colorstation.instruments.base import Reading
 
         header = self.header(format, version, params, what, hint)
         if header is None:
             return {}
-        stored = header.get("params", {})
-        differ = [k for k in params if k != "scene" and stored.get(k) != params[k]]
+        stored = header.get("params")
+        if not isinstance(stored, dict):
+            raise self.error(
+                "journal header has no session parameters",
+                file=self.path,
+                key="line 1",
+                expected="a header written by colorstation, or a new --session",
+            )
+        differ = [k for k in params if k not in ignore and stored.get(k) != params[k]]
         if differ:
-            raise MeasurementError(
+            raise self.error(
                 "session was started with other parameters (" + ", ".join(differ) + ")",
                 file=self.path,
+                key="--session",
                 expected=f"{same}, or a new --session",
             )
-        return {int(r[by]): Reading.from_json(r["reading"]) for r in self.records[1:] if r.get("type") == "reading"}
+        readings = {}
+        for line, record in zip(self.lines[1:], self.records[1:]):
+            if record.get("type") != "reading":
+                continue
+            try:
+                number = record[by]
+                if type(number) is not int:
+                    raise TypeError(f"{by} {number!r} is not a whole number")
+                readings[number] = Reading.from_json(record["reading"])  # the latest reading stands
+            except (KeyError, TypeError, ValueError, ColorstationError) as exc:
+                raise unusable_record(exc, self.path, line, by, self.error) from None
+        return readings
 
     def close(self) -> None:
         if self._fd >= 0:

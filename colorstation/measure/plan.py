@@ -16,6 +16,7 @@ import numpy as np
 
 from colorstation.errors import ColorstationError, MeasurementError
 from colorstation.instruments.base import Reading
+from colorstation.measure.journal import unusable_record
 
 
 @dataclass(frozen=True)
@@ -184,14 +185,7 @@ class SessionState:
                     state.patch_readings += 1
                     state.since_drift += 1
             except (KeyError, TypeError, ValueError, ColorstationError) as exc:
-                why = exc.message if isinstance(exc, ColorstationError) else str(exc)
-                raise MeasurementError(
-                    f"journal record has no usable reading ({why})",
-                    file=source,
-                    key=f"line {n}",
-                    expected="delete this line to measure that patch again (the other readings are kept), "
-                    "or start a new --session",
-                ) from None
+                raise unusable_record(exc, source, n) from None
         return state
 
     def current(self, node) -> list[Reading]:

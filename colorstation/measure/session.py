@@ -180,7 +180,7 @@ class MeasurementSession(StoppableSession):
 
     def run(self, remeasure=()) -> SessionResult:
         """Measure what is missing (plus ``remeasure`` nodes), then write the .ti3."""
-        with Journal(self.directory / JOURNAL_NAME, FORMAT) as journal:
+        with Journal(self.directory / JOURNAL_NAME, FORMAT, announce=False) as journal:  # result.warnings say it
             self.dropped = journal.dropped
             state = self._start(journal)
             nodes = tuple(tuple(int(i) for i in node) for node in remeasure)

@@ -13,20 +13,20 @@ Journal records: ``header`` (``format`` ``colorstation-validation-journal``,
 ``version`` 1, ``created``, ``params``: scene, variant, projector,
 instrument, simulate and every point's pixel and drive RGB — they must match
 on resume), ``reading`` (``point`` number, ``pixel``, ``t``, ``reading`` as
-:meth:`Reading.to_json`) and ``finished``.
+:meth:`Reading.to_json`) and ``finished``. A point read twice (a
+re-measure appended to the journal) counts with its latest reading, as in
+every session journal (:meth:`Journal.resume`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import datetime
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from colorstation.errors import InstrumentError
 from colorstation.instruments.base import Instrument, Reading
 from colorstation.measure.journal import Journal
 from colorstation.spectra import WAVELENGTHS
@@ -68,42 +68,6 @@ class SessionOutcome:
     dropped: str | None
 
 
-def _replay(journal: Journal, params: dict) -> dict[int, Reading]:
-    header = journal.records[0]
-    if header.get("type") != "header" or header.get("format") != FORMAT or header.get("version") != VERSION:
-        raise ValidationError(
-            "not a colorstation validation journal",
-            file=journal.path,
-            key="line 1",
-            expected=f"a {FORMAT} version {VERSION} header; use a new --session",
-        )
-    stored = header.get("params", {})
-    differ = [k for k in params if stored.get(k) != params[k]]
-    if differ:
-        raise ValidationError(
-            f"session was started with other parameters ({', '.join(differ)} differ)",
-            file=journal.path,
-            key="--session",
-            expected="the same scene, variant, projector, instrument and points, or a new --session directory",
-        )
-    readings: dict[int, Reading] = {}
-    for n, record in enumerate(journal.records[1:], start=2):
-        if record.get("type") != "reading":
-            continue
-        try:
-            number = int(record["point"])
-            reading = Reading.from_json(record["reading"])
-        except (KeyError, TypeError, ValueError, InstrumentError) as exc:
-            raise ValidationError(
-                f"journal record is incomplete ({exc})",
-                file=journal.path,
-                key=f"line {n}",
-                expected="records written by colorstation validate",
-            ) from None
-        readings.setdefault(number, reading)  # a point is measured once; the first reading stands
-    return readings
-
-
 def run_session(
     directory: str | Path,
     params: dict,
@@ -123,20 +87,17 @@ def run_session(
     aimer : aims the instrument at each point
     progress : called after each reading with (point, reading, done, total)
     """
-    with Journal(Path(directory) / JOURNAL_NAME, FORMAT) as journal:
-        if journal.records:
-            readings = _replay(journal, params)
-        else:
-            journal.append(
-                {
-                    "type": "header",
-                    "format": FORMAT,
-                    "version": VERSION,
-                    "created": datetime.now().isoformat(timespec="seconds"),
-                    "params": params,
-                }
-            )
-            readings = {}
+    with Journal(Path(directory) / JOURNAL_NAME, FORMAT, error=ValidationError) as journal:
+        readings = journal.resume(
+            FORMAT,
+            VERSION,
+            params,
+            "validation",
+            same="the same scene, variant, projector, instrument and points",
+            by="point",
+            hint="; use a new --session",
+            ignore=(),
+        )
         pending = [p for p in points if p.index not in readings]
         resumed_from = len(points) - len(pending)
         if pending:
@@ -144,19 +105,11 @@ def run_session(
                 for k, point in enumerate(pending):
                     aimer.aim(point, resumed_from + k, len(points))
                     reading = instrument.measure()
-                    journal.append(
-                        {
-                            "type": "reading",
-                            "point": point.index,
-                            "pixel": list(point.pixel),
-                            "t": datetime.now().isoformat(timespec="milliseconds"),
-                            "reading": reading.to_json(),
-                        }
-                    )
+                    journal.append_reading(reading, point=point.index, pixel=list(point.pixel))
                     readings[point.index] = reading
                     if progress is not None:
                         progress(point, reading, resumed_from + k + 1, len(points))
-            journal.append({"type": "finished", "t": datetime.now().isoformat(timespec="seconds")})
+            journal.finish()
         return SessionOutcome(readings, len(pending), resumed_from, journal.dropped)
 
 
