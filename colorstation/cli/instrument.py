@@ -89,6 +89,14 @@ def driver_options(model: str, args) -> dict:
     return options
 
 
+def open_from_args(model: str, port: str, args):
+    """The (not yet connected) driver for ``model`` on ``port`` with the command line's --timeout and
+    connection options (:func:`driver_options`)."""
+    from colorstation.instruments.models import open_instrument
+
+    return open_instrument(model, port, timeout_s=getattr(args, "timeout", None), **driver_options(model, args))
+
+
 def format_reading(reading) -> str:
     """Human-readable reading; spectral values printed repr-exact."""
     X, Y, Z = (float(v) for v in reading.XYZ)
@@ -110,9 +118,7 @@ def format_reading(reading) -> str:
 
 
 def _read(args) -> int:
-    from colorstation.instruments.models import open_instrument
-
-    instrument = open_instrument(args.model, args.port, timeout_s=args.timeout, **driver_options(args.model, args))
+    instrument = open_from_args(args.model, args.port, args)
     with instrument:
         reading = instrument.measure()
     if args.json:

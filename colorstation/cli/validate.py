@@ -107,6 +107,13 @@ class _AskEngineer:
             raise KeyboardInterrupt
 
 
+def _real_instrument(args):
+    """(the spectroradiometer of --instrument on --port, not yet connected; the engineer who aims it)."""
+    from colorstation.cli.instrument import open_from_args
+
+    return open_from_args(args.instrument, args.port, args), _AskEngineer()
+
+
 def _progress(point, reading, done: int, total: int) -> None:
     print(
         f"measured {done}/{total}: pixel {point.pixel[0]},{point.pixel[1]}  Y {reading.XYZ[1]:.4g} cd/m²",
@@ -142,17 +149,11 @@ def _validate_table(args, station, poses, registration) -> int:
     methods = parse_methods(args.methods or "lut")
     instrument = aimer = None
     if not args.simulate or args.instrument:
-        from colorstation.cli.instrument import driver_options
-        from colorstation.instruments.models import open_instrument
-
         if args.simulate:
             raise ValidationError(
                 "--simulate over several runs reads in-process", key="--instrument", expected="no --instrument"
             )
-        instrument = open_instrument(
-            args.instrument, args.port, timeout_s=args.timeout, **driver_options(args.instrument, args)
-        )
-        aimer = _AskEngineer()
+        instrument, aimer = _real_instrument(args)
     with resumable("validate", args.session or args.out):
         report = validate_table(
             station,
@@ -196,8 +197,6 @@ def _validate(args) -> int:
 
     preflight_scene(args.scene)  # answered before the engine is imported
     from colorstation.cache.kernels import announce_compilation
-    from colorstation.cli.instrument import driver_options
-    from colorstation.instruments.models import open_instrument
     from colorstation.station import Station
     from colorstation.validation.plan import SEED, ValidationError, parse_pixels
     from colorstation.validation.run import simulated_instrument, validate
@@ -230,10 +229,7 @@ def _validate(args) -> int:
             station.scene, projector=projector, instrument_model=args.instrument, noise=args.noise
         )
     else:
-        instrument = open_instrument(
-            args.instrument, args.port, timeout_s=args.timeout, **driver_options(args.instrument, args)
-        )
-        aimer = _AskEngineer()
+        instrument, aimer = _real_instrument(args)
     try:
         with resumable("validate", args.session or args.out):
             result = validate(
