@@ -3,7 +3,9 @@
 ``bench_nearest(n)`` is what ``colorstation bench`` calls for the fallback:
 it times ``gamut.nearest`` on the out-of-gamut pixels of a frame-like image
 and on unrelated random pixels, and compares a random subset of each with
-``gamut.brute_force_nearest`` on the same model.
+``gamut.brute_force_nearest`` on the same model. Its peer, timed on the same
+pixels in the same run, is the paper's fallback (Sec. 4.3): a kd-tree over
+about 256·256·6 boundary colours in the LUT's own XYZ (:func:`paper_kdtree`).
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab
+from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E
 from colorstation.fallback.dispatch import PixelContext
-from colorstation.fallback.nearest.index import nearest_index
+from colorstation.fallback.nearest.index import boundary_samples, nearest_index
 from colorstation.fallback.nearest.search import brute_force_nearest, nearest, nearest_with_delta_E
 from colorstation.invert import invert
 from colorstation.invert.forward import forward
@@ -28,6 +31,9 @@ WHITE_SEGMENT = np.array([0.97, 1.0, 1.12])
 """XYZ of the white-segment boost per unit Y (a cooler white than the primaries' sum)."""
 D65_WHITE = np.array([95.047, 100.0, 108.883])
 """Reference white of the synthetic pixels, cd/m²."""
+PAPER_PER_CELL = 23
+"""Boundary samples per cell and axis of the paper's kd-tree: 254 per axis on the 12 synthetic nodes,
+about the paper's 256·256·6 interpolated boundary colours."""
 FRAME_COLOURS = np.array([[45.0, 78.0, 58.0], [72.0, -80.0, 62.0], [32.0, 38.0, -88.0]])
 """Desired L*a*b* of the three materials of :func:`frame_pixels`: saturated red, green and violet."""
 
@@ -112,6 +118,14 @@ def frame_pixels(
     return targets[out], PixelContext(g[out], ambient[out], Lab[out], XYZ_n, metric)
 
 
+def paper_kdtree(tetra: TetraLUT) -> tuple[cKDTree, np.ndarray]:
+    """The paper's nearest fallback (Menk & Koch Sec. 4.3) as a peer: a kd-tree over the boundary of
+    the node box in the LUT's XYZ; a target T (eq. 15) takes the node coordinates (m, 3) of the
+    boundary colour nearest T, at unit form factor and without ambient light."""
+    u = boundary_samples(tetra.nodes, PAPER_PER_CELL)
+    return cKDTree(forward(tetra, u)), u
+
+
 def bench_nearest(
     n: int = 1_000_000, reference: int = 2000, metric: str = "CIE 1976", backend: str = "numba", seed: int = 0
 ) -> dict:
@@ -134,12 +148,16 @@ def bench_nearest(
     ``cases``: per case ``pixels``, ``mpx_per_s`` (out-of-gamut pixels per
     second, best of three runs, index built), ``reference_pixels``,
     ``within_0_3`` (share with ΔE ≤ brute-force ΔE + 0.3), ``excess_p99``,
-    ``excess_max`` (ΔE − brute-force ΔE) and ``mean_delta_E``.
+    ``excess_max`` (ΔE − brute-force ΔE), ``mean_delta_E``, and the peer's
+    ``paper_kdtree_mpx_per_s`` (best of three queries on both cores),
+    ``paper_kdtree_within_0_3`` (its on-object ΔE against the same brute force) and
+    ``ratio_vs_paper_kdtree`` (our pixels per second ÷ the peer's); ``paper_kdtree_points``.
     """
     tetra = synthetic_tetra()
     t0 = time.perf_counter()
     nearest_index(tetra, D65_WHITE)
     build = time.perf_counter() - t0
+    tree, tree_u = paper_kdtree(tetra)
     rng = np.random.default_rng(seed)
     cases = {}
     for name, (targets, pixels) in (
@@ -154,9 +172,19 @@ def bench_nearest(
             t0 = time.perf_counter()
             nearest(tetra, targets, pixels, backend)
             times.append(time.perf_counter() - t0)
+        peer_times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            _, pick = tree.query(targets, workers=-1)
+            peer_times.append(time.perf_counter() - t0)
         _, _, de = nearest_with_delta_E(tetra, targets, pixels, backend)
         rows = np.sort(rng.choice(m, min(m, reference), replace=False))
-        excess = de[rows] - brute_force_nearest(tetra, _subset(pixels, rows))[1]
+        optimum = brute_force_nearest(tetra, _subset(pixels, rows))[1]
+        excess = de[rows] - optimum
+        peer_Lab = XYZ_to_Lab(
+            pixels.g[rows, None] * forward(tetra, tree_u[pick[rows]]) + pixels.ambient[rows], pixels.XYZ_n
+        )
+        peer_excess = delta_E(peer_Lab, pixels.desired_Lab[rows], metric) - optimum
         cases[name] = {
             "pixels": m,
             "mpx_per_s": m / min(times) / 1e6,
@@ -165,11 +193,15 @@ def bench_nearest(
             "excess_p99": float(np.percentile(excess, 99)),
             "excess_max": float(excess.max()),
             "mean_delta_E": float(de.mean()),
+            "paper_kdtree_mpx_per_s": m / min(peer_times) / 1e6,
+            "paper_kdtree_within_0_3": float(np.mean(peer_excess <= 0.3)),
+            "ratio_vs_paper_kdtree": min(peer_times) / min(times),
         }
     return {
         "metric": metric,
         "backend": backend,
         "index_build_s": build,
+        "paper_kdtree_points": len(tree_u),
         "pixels": cases["frame"]["pixels"],
         "mpx_per_s": cases["frame"]["mpx_per_s"],
         "within_0_3": min(c["within_0_3"] for c in cases.values()),

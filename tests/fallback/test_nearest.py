@@ -242,3 +242,7 @@ def test_bench_nearest_reports_speed_and_accuracy():
     assert frame["reference_pixels"] == random["reference_pixels"] == 50
     assert result["mpx_per_s"] == frame["mpx_per_s"] > 0 and random["mpx_per_s"] > 0
     assert result["within_0_3"] >= 0.95
+    assert result["paper_kdtree_points"] > 300_000  # about the paper's 256·256·6
+    for case in (frame, random):
+        assert case["paper_kdtree_mpx_per_s"] > 0 and case["ratio_vs_paper_kdtree"] > 0
+        assert 0.0 <= case["paper_kdtree_within_0_3"] <= case["within_0_3"]  # why eq. 14 is solved, not looked up
