@@ -13,7 +13,8 @@ hidden behind the mock-up; the labels are QPainter text on top.
 
 Needs an OpenGL 4.1 core context (:func:`opengl_available`): Qt's offscreen platform
 has none, and :func:`gui.views.make_scene_view` then picks the software
-:class:`gui.views.scene_view.SceneView`. Shaders: ``shaders/*.glsl`` next to this file.
+:class:`gui.views.scene_view.SceneView`. Shaders: ``shaders/*.glsl`` next to this file;
+programs, buffers and textures are made in :mod:`gui.views.gl_objects`.
 Interaction as the software view: drag orbits, Shift+drag pans, the wheel zooms, R resets.
 """
 
@@ -21,31 +22,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import cache
-from pathlib import Path
 
 import numpy as np
 from PyQt6.QtCore import QPointF, Qt, QTimer, pyqtSignal
-from PyQt6.QtGui import (
-    QColor,
-    QMatrix3x3,
-    QMatrix4x4,
-    QOffscreenSurface,
-    QOpenGLContext,
-    QPainter,
-    QSurfaceFormat,
-    QVector3D,
-    QVector4D,
-)
-from PyQt6.QtOpenGL import (
-    QOpenGLBuffer,
-    QOpenGLShader,
-    QOpenGLShaderProgram,
-    QOpenGLTexture,
-    QOpenGLVersionFunctionsFactory,
-    QOpenGLVersionProfile,
-    QOpenGLVertexArrayObject,
-)
+from PyQt6.QtGui import QColor, QMatrix3x3, QMatrix4x4, QPainter, QVector3D, QVector4D
+from PyQt6.QtOpenGL import QOpenGLTexture
 from PyQt6.QtOpenGLWidgets import QOpenGLWidget
 from PyQt6.QtWidgets import QSizePolicy
 
@@ -59,102 +40,29 @@ from gui.model.projective import (
     projector_images,
     view_frustum,
 )
+from gui.views.gl_objects import (
+    GL_ALIASED_LINE_WIDTH_RANGE,
+    GL_DEPTH_BUFFER_BIT,
+    GL_DEPTH_TEST,
+    GL_LEQUAL,
+    GL_LINES,
+    GL_TRIANGLES,
+    GL_UNSIGNED_INT,
+    destroy,
+    gl_functions,
+    opengl_available,
+    program,
+    surface_format,
+    texture,
+    vertex_array,
+)
 from gui.views.scene_view import CLAY, LOST_COLOUR, MIN_REPAINT_MS, PROJECTOR_COLOURS, SceneView
 
-GL_VERSION = (4, 1)  # core profile: the newest macOS offers, and what PyQt6's function tables cover
-SHADERS = Path(__file__).with_name("shaders")
+__all__ = ["GLSceneView", "opengl_available"]  # gui.views.make_scene_view asks this module
+
 AMBIENT = 0.28  # as gui.model.surface.shade
-# GL enums (PyQt6 exposes the functions, not the constants)
-GL_FLOAT, GL_UNSIGNED_INT, GL_TRIANGLES, GL_LINES = 0x1406, 0x1405, 0x0004, 0x0001
-GL_DEPTH_TEST, GL_DEPTH_BUFFER_BIT, GL_LEQUAL, GL_ALIASED_LINE_WIDTH_RANGE = 0x0B71, 0x0100, 0x0203, 0x846E
 LINE_WIDTH = 1.5  # frustum lines, logical pixels (where the driver draws wide lines; else 1)
 DASHES = 24  # dash periods along a frustum edge of a projector whose tracking is lost
-
-
-def surface_format() -> QSurfaceFormat:
-    fmt = QSurfaceFormat()
-    fmt.setVersion(*GL_VERSION)
-    fmt.setProfile(QSurfaceFormat.OpenGLContextProfile.CoreProfile)
-    fmt.setDepthBufferSize(24)
-    return fmt
-
-
-def gl_functions(context: QOpenGLContext):
-    """The GL 4.1 core function table of ``context`` (current), or None."""
-    profile = QOpenGLVersionProfile()
-    profile.setVersion(*GL_VERSION)
-    profile.setProfile(QSurfaceFormat.OpenGLContextProfile.CoreProfile)
-    return QOpenGLVersionFunctionsFactory.get(profile, context)
-
-
-@cache
-def opengl_available() -> bool:
-    """Whether this process can make the view's OpenGL context (tried once; needs a
-    QGuiApplication). False on Qt's offscreen platform."""
-    context, surface = QOpenGLContext(), QOffscreenSurface()
-    context.setFormat(surface_format())
-    surface.setFormat(surface_format())
-    surface.create()
-    if not (context.create() and context.makeCurrent(surface)):
-        return False
-    try:
-        fmt = context.format()
-        return (fmt.majorVersion(), fmt.minorVersion()) >= GL_VERSION and gl_functions(context) is not None
-    finally:
-        context.doneCurrent()
-
-
-def _program(vertex: str, fragment: str) -> QOpenGLShaderProgram:
-    """The linked program of two files in :data:`SHADERS`; RuntimeError with the driver's log."""
-    program = QOpenGLShaderProgram()
-    for kind, name in ((QOpenGLShader.ShaderTypeBit.Vertex, vertex), (QOpenGLShader.ShaderTypeBit.Fragment, fragment)):
-        if not program.addShaderFromSourceFile(kind, str(SHADERS / name)):
-            raise RuntimeError(f"{name}: {program.log()}")
-    if not program.link():
-        raise RuntimeError(f"linking {vertex} + {fragment}: {program.log()}")
-    return program
-
-
-def _vao(program: QOpenGLShaderProgram, data: np.ndarray, layout, indices: np.ndarray | None = None):
-    """A vertex array over ``data`` (n, k) float32 with attributes ``layout`` = ((location,
-    first column, width), …), and an element buffer of ``indices`` (m,) uint32 when given."""
-    data = np.ascontiguousarray(data, np.float32)
-    vao = QOpenGLVertexArrayObject()
-    vao.create()
-    vao.bind()
-    buffers = [QOpenGLBuffer(QOpenGLBuffer.Type.VertexBuffer)]
-    buffers[0].create()
-    buffers[0].bind()
-    buffers[0].allocate(data, data.nbytes)
-    for location, first, width in layout:
-        program.enableAttributeArray(location)
-        program.setAttributeBuffer(location, GL_FLOAT, 4 * first, width, 4 * data.shape[1])
-    if indices is not None:
-        buffers.append(QOpenGLBuffer(QOpenGLBuffer.Type.IndexBuffer))
-        buffers[1].create()
-        buffers[1].bind()
-        indices = np.ascontiguousarray(indices, np.uint32)
-        buffers[1].allocate(indices, indices.nbytes)
-    vao.release()
-    return vao, buffers
-
-
-def _texture(image: np.ndarray) -> QOpenGLTexture:
-    """An (h, w, 4) uint8 RGBA or (h, w) float32 image as a texture for texelFetch."""
-    texture = QOpenGLTexture(QOpenGLTexture.Target.Target2D)
-    rgba = image.ndim == 3
-    texture.setFormat(QOpenGLTexture.TextureFormat.RGBA8_UNorm if rgba else QOpenGLTexture.TextureFormat.R32F)
-    texture.setSize(image.shape[1], image.shape[0])
-    texture.setMipLevels(1)
-    texture.setMinMagFilters(QOpenGLTexture.Filter.Nearest, QOpenGLTexture.Filter.Nearest)
-    texture.setWrapMode(QOpenGLTexture.WrapMode.ClampToEdge)
-    texture.allocateStorage()
-    texture.setData(
-        QOpenGLTexture.PixelFormat.RGBA if rgba else QOpenGLTexture.PixelFormat.Red,
-        QOpenGLTexture.PixelType.UInt8 if rgba else QOpenGLTexture.PixelType.Float32,
-        np.ascontiguousarray(image),
-    )
-    return texture
 
 
 class GLSceneView(QOpenGLWidget):
@@ -225,8 +133,8 @@ class GLSceneView(QOpenGLWidget):
             self.error = f"OpenGL {fmt.majorVersion()}.{fmt.minorVersion()}: the 3D view needs 4.1 core"
             return
         try:
-            surface = _program("surface.vert.glsl", "surface.frag.glsl")
-            lines = _program("frustum.vert.glsl", "frustum.frag.glsl")
+            surface = program("surface.vert.glsl", "surface.frag.glsl")
+            lines = program("frustum.vert.glsl", "frustum.frag.glsl")
         except RuntimeError as exc:
             self.error = f"OpenGL shaders: {exc}"
             return
@@ -237,7 +145,7 @@ class GLSceneView(QOpenGLWidget):
             "lines": lines,
             "mesh": None,
             "count": 0,
-            "frusta": _vao(lines, np.zeros((16, 4), np.float32), ((0, 0, 3), (1, 3, 1))),
+            "frusta": vertex_array(lines, np.zeros((16, 4), np.float32), ((0, 0, 3), (1, 3, 1))),
             "line_width": float(np.clip(LINE_WIDTH * self.devicePixelRatioF(), low, high)),
         }
         self.context().aboutToBeDestroyed.connect(self._release)
@@ -249,9 +157,9 @@ class GLSceneView(QOpenGLWidget):
         self.makeCurrent()
         self._drop_textures(list(self._textures))
         if self._gl is not None:
-            for vertex_array in (self._gl["mesh"], self._gl["frusta"]):
-                if vertex_array is not None:
-                    _destroy(vertex_array)
+            for arrays in (self._gl["mesh"], self._gl["frusta"]):
+                if arrays is not None:
+                    destroy(arrays)
         self._gl = None
         self.doneCurrent()
 
@@ -263,9 +171,9 @@ class GLSceneView(QOpenGLWidget):
 
     def _upload_mesh(self) -> None:
         if self._gl["mesh"] is not None:
-            _destroy(self._gl["mesh"])
+            destroy(self._gl["mesh"])
         data, indices = self._mesh
-        self._gl["mesh"] = _vao(self._gl["surface"], data, ((0, 0, 3), (1, 3, 3)), indices)
+        self._gl["mesh"] = vertex_array(self._gl["surface"], data, ((0, 0, 3), (1, 3, 3)), indices)
         self._gl["count"] = len(indices)
         self._mesh = None
         self._drop_textures(list(self._textures))
@@ -288,8 +196,8 @@ class GLSceneView(QOpenGLWidget):
         self._textures[name] = _Uploaded(
             solved,
             settings,
-            _texture(image),
-            _texture(distance),
+            texture(image),
+            texture(distance),
             Projection.of(self.model.scene.projectors[name].intrinsics, solved),
             float(np.median(hits)) if len(hits) else None,
         )
@@ -413,11 +321,3 @@ class _Uploaded:
     distance: QOpenGLTexture
     projection: Projection
     median_distance: float | None
-
-
-def _destroy(vertex_array) -> None:
-    """Free a (vertex array, buffers) pair of :func:`_vao`."""
-    vao, buffers = vertex_array
-    for buffer in buffers:
-        buffer.destroy()
-    vao.destroy()
