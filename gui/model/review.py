@@ -5,7 +5,8 @@ solved; it never imports Qt. Each change is announced on an :class:`Event`
 of ``model.events`` (napari style: one event per field, callbacks get the
 new value or the projector name; gui.model.events). Widgets listen; the application connects
 ``events.request`` to its solve workers. The jobs and frames themselves
-are in :mod:`gui.model.jobs`.
+are in :mod:`gui.model.jobs`; each projector's state and the display settings in
+:mod:`gui.model.review_state`.
 
 Clocks are ``time.monotonic`` seconds unless a test passes its own.
 """
@@ -14,133 +15,21 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 from colorstation.errors import ColorstationError
 from colorstation.poses import Pose
 from colorstation.solve.frame import SolveOptions
-from gui.model.events import Events, RateMeter
-from gui.model.imaging import DEFAULT_DE_MAX, DISPLAY_MODES
+from gui.model.events import Events
 from gui.model.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
+from gui.model.review_state import KINDS, DisplaySettings, ProjectorState
+
+__all__ = ["DEFAULT_PREVIEW_SCALE", "KINDS", "POSE_SOURCES", "PREVIEW_SCALES", "DisplaySettings", "StationModel"]
 
 POSE_SOURCES = ("scene", "manual", "trajectory", "tracking")
-# preview: the live overlay, each projector alone at the preview scale; split: the pair solved
-# together at the preview scale; full: the projector image at full resolution (the pair together
-# while the split is on)
-KINDS = ("preview", "split", "full")
 PAIR_KINDS = ("split", "full")
 DEFAULT_PREVIEW_SCALE = 0.25  # 350 × 262 for the demo's 1400 × 1050: ≥ 20 fps on 2 cores
 PREVIEW_SCALES = (0.2, 0.5)  # range offered in the UI
-
-
-@dataclass
-class ProjectorState:
-    """What the station knows about one projector. Set by the model: ``partner``, the other
-    projector's state while the two are split (else None); ``matches_settings(job)``, whether
-    a job has the current scene, variant, options and scale; ``frozen``, the frames on
-    screen ("display", "overlay") when tracking was lost, kept while it is."""
-
-    name: str
-    scene_pose: Pose
-    pose: Pose
-    tracked_body: int | None
-    source: str = "scene"
-    pose_stamp: float = 0.0
-    tracking_lost: bool = False
-    frames: dict[str, SolvedFrame] = field(default_factory=dict)
-    rates: dict[str, RateMeter] = field(default_factory=lambda: {k: RateMeter() for k in KINDS})
-    latency_ms: dict[str, float] = field(default_factory=dict)
-    partner: ProjectorState | None = field(default=None, repr=False)
-    matches_settings: Callable[[SolveJob], bool] = field(default=lambda job: True, repr=False)
-    frozen: dict[str, SolvedFrame | None] = field(default_factory=dict, repr=False)
-
-    def split_frame(self, kind: str) -> SolvedFrame | None:
-        """The pair-solved frame of ``kind`` ("split" or "full") if it shows the current state:
-        solved for this pair with this projector's and the partner's current poses and the
-        current settings; else None."""
-        solved = self.frames.get(kind)
-        if solved is None or self.partner is None:
-            return None
-        job = solved.job
-        return (
-            solved
-            if (
-                job.pair is not None
-                and job.pose_stamp == self.pose_stamp
-                and job.partner_stamp == self.partner.pose_stamp
-                and self.matches_settings(job)
-            )
-            else None
-        )
-
-    def display_frame(self) -> SolvedFrame | None:
-        """The frame to show. Split with a partner: the current full-resolution split, else the
-        current preview-scale split, else the preview. Alone: full resolution when it is as new
-        as the preview. While tracking is lost: the frame shown when it was lost."""
-        if self.tracking_lost and "display" in self.frozen:
-            return self.frozen["display"]
-        preview = self.frames.get("preview")
-        if self.partner is not None:
-            return self.split_frame("full") or self.split_frame("split") or preview
-        full = self.frames.get("full")
-        if (
-            full is not None
-            and full.job.pair is None
-            and (preview is None or full.job.pose_stamp >= preview.job.pose_stamp)
-        ):
-            return full
-        return preview
-
-    def status(self) -> str:
-        """ "tracking lost", "solving" (nothing to show yet), "live" (trajectory or tracking) or "ready"."""
-        if self.tracking_lost:
-            return "tracking lost"
-        if self.display_frame() is None:
-            return "solving"
-        return "live" if self.source in ("trajectory", "tracking") else "ready"
-
-    def overlay_frame(self) -> SolvedFrame | None:
-        """The preview-scale frame (the 3D view's): the current split, else the preview."""
-        if self.tracking_lost and "overlay" in self.frozen:
-            return self.frozen["overlay"]
-        return self.split_frame("split") or self.frames.get("preview") or self.display_frame()
-
-    def split_pending(self) -> bool:
-        """Split with a partner, but no current split frame on screen yet (a pair job is on its way)."""
-        if self.partner is None or self.tracking_lost:
-            return False
-        shown = self.display_frame()
-        return shown is None or shown.job.pair is None
-
-
-class DisplaySettings:
-    """How frames are shown (shared by the 2D and 3D views). Events: ``mode`` (mode),
-    ``overlay`` (bool), ``de_max`` (ΔE at the top of the heat-map scale)."""
-
-    MODES = tuple(DISPLAY_MODES)
-
-    def __init__(self, mode: str = "appearance", overlay: bool = True, de_max: float = DEFAULT_DE_MAX):
-        self.events = Events("mode", "overlay", "de_max")
-        self.mode, self.overlay, self.de_max = mode, overlay, de_max
-
-    def set_mode(self, mode: str) -> None:
-        if mode not in self.MODES:
-            raise ColorstationError(f"unknown display mode {mode!r}", expected=" | ".join(self.MODES))
-        if mode != self.mode:
-            self.mode = mode
-            self.events.mode.emit(mode)
-
-    def set_overlay(self, on: bool) -> None:
-        if bool(on) != self.overlay:
-            self.overlay = bool(on)
-            self.events.overlay.emit(self.overlay)
-
-    def set_de_max(self, de_max: float) -> None:
-        if not de_max > 0:
-            raise ColorstationError(f"ΔE scale {de_max}", expected="a ΔE > 0")
-        if de_max != self.de_max:
-            self.de_max = float(de_max)
-            self.events.de_max.emit(self.de_max)
 
 
 class StationModel:
