@@ -4,8 +4,9 @@ Sub-commands: ``invert`` (our inversion backends against the paper's
 Algorithm 1, scipy and colour-science, see ``colorstation.bench.invert``),
 ``nearest`` (the nearest fallback), ``frame`` (one whole live frame,
 ``colorstation.bench.frame``), ``startup`` (one CLI call against the
-import of its dependencies, ``colorstation.bench.startup``) and ``plan`` (pose
-guidance, ``colorstation.bench.plan``).
+import of its dependencies, ``colorstation.bench.startup``), ``plan`` (pose
+guidance, ``colorstation.bench.plan``) and ``split`` (two projectors,
+``colorstation.bench.split``).
 
 Each bench is a function declared with :func:`_bench`: its name, help,
 description and options stand above the code that reads them; every bench
@@ -206,6 +207,33 @@ def _plan(args: argparse.Namespace) -> int:
         poses=args.poses,
         quality=args.quality,
         grid=args.grid,
+    )
+    return _show(args, report, format_report)
+
+
+@_bench(
+    "split",
+    "two projectors: the fused split search vs the vectorised path and the greedy, whole split, cancel",
+    "On the two-projector demo (or --scene with two --projector): the leader's search by the fused kernel, "
+    "the vectorised path and the paper's greedy split in one run, as ratios; the whole split at each --scales; "
+    "the latency of a cancelled split at each.",
+    _option("--scene", help="scene TOML (default: measurements/demo/two_projectors.toml)"),
+    _option("--projector", action="append", help="the two projectors, leader first (default main, rear)"),
+    _option("--variant", default="red", help="variant (default red)"),
+    _option("--scales", default="0.25,1.0", help="comma-separated resolutions of the split (default 0.25,1.0)"),
+    _count("--repeat", 3, "timed runs, median taken"),
+    _option("--cancel-trials", type=int, default=10, help="cancelled splits per scale (default 10; 0: none)"),
+)
+def _split(args: argparse.Namespace) -> int:
+    from colorstation.bench.split import DEMO_SCENE, format_report, run_split_bench
+
+    report = run_split_bench(
+        args.scene or DEMO_SCENE,
+        args.projector or ("main", "rear"),
+        args.variant,
+        tuple(float(s) for s in args.scales.split(",")),
+        args.repeat,
+        args.cancel_trials,
     )
     return _show(args, report, format_report)
 

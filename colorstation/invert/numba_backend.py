@@ -69,6 +69,67 @@ def _min_bary(packed, t, y0, y1, y2):
     return min(min(a, b), min(g, 1.0 - a - b - g)), a, b, g
 
 
+@nb.njit(cache=True, inline="always", fastmath={"contract"})
+def scan_bin(packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra, eps, shortcut, y0, y1, y2):
+    """The tetrahedron of target y (finite) from its bin: (index or −1, α, β, γ).
+
+    The bin's candidates in increasing tetrahedron order, keeping the largest
+    min barycentric (ties to the lower index) and stopping at an exclusive one
+    holding y strictly; −1 where the best is below −eps or y is outside the index.
+    """
+    n_fine = fine_to_bin.shape[1]
+    best, a, b, g = -1, 0.0, 0.0, 0.0
+    z0, z1, z2 = y0 - origin[0], y1 - origin[1], y2 - origin[2]
+    f0 = ((P[0, 0] * z0 + P[0, 1] * z1 + P[0, 2] * z2) - lo[0]) * fine_scale[0]
+    f1 = ((P[1, 0] * z0 + P[1, 1] * z1 + P[1, 2] * z2) - lo[1]) * fine_scale[1]
+    f2 = ((P[2, 0] * z0 + P[2, 1] * z1 + P[2, 2] * z2) - lo[2]) * fine_scale[2]
+    if not (f0 >= 0 and f0 < n_fine and f1 >= 0 and f1 < n_fine and f2 >= 0 and f2 < n_fine):
+        return best, a, b, g
+    bin_ = (fine_to_bin[0, int(f0)] * shape[1] + fine_to_bin[1, int(f1)]) * shape[2] + fine_to_bin[2, int(f2)]
+    best_m = -np.inf
+    for e in range(start[bin_], start[bin_ + 1]):
+        t = tetra[e]
+        m, ta, tb, tg = _min_bary(packed, t, y0, y1, y2)
+        if m > best_m:  # strict: ties keep the lower index
+            best_m, best, a, b, g = m, t, ta, tb, tg
+            if m > shortcut and exclusive[t]:
+                break
+    if best_m < -eps:
+        best = -1
+    return best, a, b, g
+
+
+@nb.njit(cache=True, inline="always", fastmath={"contract"})
+def tetra_coords(packed, bounds, t, a, b, g):
+    """eq. 9: I = M_RGB (α, β, γ)ᵀ + I_0 of tetrahedron t, clipped to the node bounds (2, 3): a 3-tuple."""
+    c0 = packed[t, 12] + packed[t, 15] * a + packed[t, 16] * b + packed[t, 17] * g
+    c1 = packed[t, 13] + packed[t, 18] * a + packed[t, 19] * b + packed[t, 20] * g
+    c2 = packed[t, 14] + packed[t, 21] * a + packed[t, 22] * b + packed[t, 23] * g
+    return (
+        min(max(c0, bounds[0, 0]), bounds[1, 0]),
+        min(max(c1, bounds[0, 1]), bounds[1, 1]),
+        min(max(c2, bounds[0, 2]), bounds[1, 2]),
+    )
+
+
+def kernel_index(tlut: TetraLUT) -> tuple:
+    """The arrays :func:`scan_bin` and :func:`tetra_coords` read, in their order, then the node bounds."""
+    ix = tlut.index
+    return (
+        tlut.packed,
+        tlut.exclusive,
+        ix.P,
+        ix.origin,
+        ix.lo,
+        ix.fine_scale,
+        ix.fine_to_bin,
+        ix.shape,
+        ix.start,
+        ix.tetra,
+        tlut.node_bounds,
+    )
+
+
 @nb.njit(_SIGNATURE, parallel=True, cache=True, fastmath={"contract"})
 def _invert_kernel(
     targets,
@@ -92,7 +153,6 @@ def _invert_kernel(
 ):
     """Fill coords (n, 3) and found_tetra (n,) (−1: not found) for targets (n, 3)."""
     n = targets.shape[0]
-    n_fine = fine_to_bin.shape[1]
     for ib in nb.prange((n + block - 1) // block):
         prev = -1
         for q in range(ib * block, min(n, (ib + 1) * block)):
@@ -113,37 +173,29 @@ def _invert_kernel(
                 if t < 0:
                     break
             if best < 0 and finite:
-                z0, z1, z2 = y0 - origin[0], y1 - origin[1], y2 - origin[2]
-                f0 = ((P[0, 0] * z0 + P[0, 1] * z1 + P[0, 2] * z2) - lo[0]) * fine_scale[0]
-                f1 = ((P[1, 0] * z0 + P[1, 1] * z1 + P[1, 2] * z2) - lo[1]) * fine_scale[1]
-                f2 = ((P[2, 0] * z0 + P[2, 1] * z1 + P[2, 2] * z2) - lo[2]) * fine_scale[2]
-                if f0 >= 0 and f0 < n_fine and f1 >= 0 and f1 < n_fine and f2 >= 0 and f2 < n_fine:
-                    bin_ = (fine_to_bin[0, int(f0)] * shape[1] + fine_to_bin[1, int(f1)]) * shape[2] + fine_to_bin[
-                        2, int(f2)
-                    ]
-                    best_m = -np.inf
-                    for e in range(start[bin_], start[bin_ + 1]):
-                        t = tetra[e]
-                        m, ta, tb, tg = _min_bary(packed, t, y0, y1, y2)
-                        if m > best_m:  # strict: ties keep the lower index
-                            best_m, best, a, b, g = m, t, ta, tb, tg
-                            if m > shortcut and exclusive[t]:
-                                break
-                    if best_m < -eps:
-                        best = -1
+                best, a, b, g = scan_bin(
+                    packed,
+                    exclusive,
+                    P,
+                    origin,
+                    lo,
+                    fine_scale,
+                    fine_to_bin,
+                    shape,
+                    start,
+                    tetra,
+                    eps,
+                    shortcut,
+                    y0,
+                    y1,
+                    y2,
+                )
             found_tetra[q] = best
             if best < 0:
                 coords[q, 0] = coords[q, 1] = coords[q, 2] = np.nan
                 continue
             prev = best
-            for r in range(3):  # eq. 9: I = M_RGB (α, β, γ)ᵀ + I_0
-                v = (
-                    packed[best, 12 + r]
-                    + packed[best, 15 + 3 * r] * a
-                    + packed[best, 16 + 3 * r] * b
-                    + packed[best, 17 + 3 * r] * g
-                )
-                coords[q, r] = min(max(v, bounds[0, r]), bounds[1, r])
+            coords[q, 0], coords[q, 1], coords[q, 2] = tetra_coords(packed, bounds, best, a, b, g)
 
 
 def invert_numba(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -153,25 +205,8 @@ def invert_numba(tlut: TetraLUT, targets: np.ndarray) -> tuple[np.ndarray, np.nd
     n = targets.shape[0]
     coords = np.empty((n, 3), dtype=np.float64)
     found = np.empty(n, dtype=np.int32)
-    ix = tlut.index
+    index = kernel_index(tlut)
     _invert_kernel(
-        targets,
-        tlut.packed,
-        tlut.exclusive,
-        ix.P,
-        ix.origin,
-        ix.lo,
-        ix.fine_scale,
-        ix.fine_to_bin,
-        ix.shape,
-        ix.start,
-        ix.tetra,
-        tlut.neighbours,
-        tlut.node_bounds,
-        TOL.inside_float64,
-        TOL.shortcut,
-        BLOCK,
-        coords,
-        found,
+        targets, *index[:-1], tlut.neighbours, index[-1], TOL.inside_float64, TOL.shortcut, BLOCK, coords, found
     )
     return coords, found

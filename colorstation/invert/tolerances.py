@@ -85,6 +85,15 @@ class InversionTolerances:
     are the short ones) gives ≤ 3e-5; measured 2e-6 on the synthetic LUT.
     """
 
+    split_float64: float = 1e-9
+    """Agreement of the split's fused kernels (colorstation.split.fused) with its vectorised path (linear light).
+
+    Both run the same steps in the same order; only the inversion's fused
+    multiply-adds differ (~1e-16). A settle or stall test landing on the
+    other side of its threshold would move a split by ~1e-4 (SETTLED_RTOL):
+    this tolerance says that did not happen.
+    """
+
     roundtrip_XYZ: float = 1e-9
     """Relative agreement of forward(invert(x)) with x (of max |XYZ| of the LUT)."""
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from colorstation.fallback.dispatch import fallback_clip
 from colorstation.invert import TetraLUT, forward, invert
+from colorstation.split.fused import fill_points, fused
 from colorstation.split.kernels import lut_forward
 
 
@@ -77,14 +78,19 @@ def fill_in(
     u_other: np.ndarray,
     own: int,
     backend: str = "numba",
+    check=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Projector ``own``'s value that completes T' given the other's, eq. 22–23.
 
     The remainder (T' − g_other · LUT_other(u_other)) / g_own is inverted
     exactly through ``own``'s LUT. Arguments as :func:`greedy_split`;
     ``u_other`` (n, 3). Returns coords (n, 3) (NaN where not found) and
-    found (n,) bool.
+    found (n,) bool. With a numba search backend in one pass per point
+    (``split.fused.fill_points``, which calls ``check`` between its blocks);
+    with ``numpy`` here, over arrays.
     """
+    if fused(backend):
+        return fill_points(tetra, T, g, u_other, own, check)
     other = 1 - own
     remainder = (T - g[:, other, None] * lut_forward(tetra[other], u_other)) / g[:, own, None]
     return invert(tetra[own], remainder, backend=backend)

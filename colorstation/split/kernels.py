@@ -1,9 +1,11 @@
 """Numba kernels of the split search (colorstation.split.search): the LUT and its secant, the QP.
 
 Per point and independent, parallel over points. The tetrahedral
-interpolation here gives the same value as colorstation.invert.forward (the
-six-tetrahedra rule is continuous, so how ties between orderings are broken
-does not matter) without its temporaries; it is tested against it.
+interpolation is colorstation.invert.interpolate's (the value of
+colorstation.invert.forward without its temporaries, tested against it).
+The vectorised search (``search.search_split_reference``) calls these
+kernels once per linearisation; the fused kernel (``split.fused``) inlines
+their per-point parts.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.invert.interpolate import interpolate
 from colorstation.invert.linalg import solve3
 
 MID = 0.5
@@ -22,53 +25,23 @@ NEWTON_STEPS = 60
 """Dual Newton steps at most per QP; a feasible one converges in under 10."""
 RESIDUAL_RTOL = 1e-11
 """QP converged when |A u − b|∞ ≤ this × (|b|∞ + max |A|)."""
-
-
-@numba.njit(cache=True, inline="always")
-def _locate(axis, x):
-    """Cell index and fractional coordinate of x on a strictly increasing node axis (clipped)."""
-    n = axis.shape[0]
-    x = min(max(x, axis[0]), axis[n - 1])
-    lo, hi = 0, n - 2
-    while lo < hi:  # last cell whose lower node is ≤ x
-        mid = (lo + hi + 1) // 2
-        if axis[mid] <= x:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo, (x - axis[lo]) / (axis[lo + 1] - axis[lo])
-
-
-@numba.njit(cache=True, inline="always")
-def _interpolate(n0, n1, n2, XYZ, u0, u1, u2):
-    """Tetrahedral interpolation of the grid ``XYZ`` (N_r, N_g, N_b, 3) at (u0, u1, u2): (X, Y, Z).
-
-    The same value as :func:`colorstation.invert.forward` (the six-tetrahedra
-    rule is continuous, so how ties are broken does not matter), for the hot
-    loop of :func:`split_search._linearise`. ``n0, n1, n2`` are the node axes.
-    The path runs 000 → +e_a0 → +e_a0 + e_a1 → 111 in decreasing order of
-    the fractional coordinates t, with weights 1 − t_a0, t_a0 − t_a1,
-    t_a1 − t_a2, t_a2. Scalars only: an array allocated per call cost more
-    than the interpolation.
-    """
-    i, t0 = _locate(n0, u0)
-    j, t1 = _locate(n1, u1)
-    k, t2 = _locate(n2, u2)
-    a0, a1, a2 = 0, 1, 2  # sort the axes by t, largest first
-    ta, tb, tc = t0, t1, t2
-    if tb > ta:
-        a0, a1, ta, tb = a1, a0, tb, ta
-    if tc > tb:
-        a1, a2, tb, tc = a2, a1, tc, tb
-        if tb > ta:
-            a0, a1, ta, tb = a1, a0, tb, ta
-    i1, j1, k1 = i + (a0 == 0), j + (a0 == 1), k + (a0 == 2)  # the path's second vertex
-    i2, j2, k2 = i1 + (a1 == 0), j1 + (a1 == 1), k1 + (a1 == 2)  # and its third
-    w0, w1, w2 = 1.0 - ta, ta - tb, tb - tc
-    x = w0 * XYZ[i, j, k, 0] + w1 * XYZ[i1, j1, k1, 0] + w2 * XYZ[i2, j2, k2, 0] + tc * XYZ[i + 1, j + 1, k + 1, 0]
-    y = w0 * XYZ[i, j, k, 1] + w1 * XYZ[i1, j1, k1, 1] + w2 * XYZ[i2, j2, k2, 1] + tc * XYZ[i + 1, j + 1, k + 1, 1]
-    z = w0 * XYZ[i, j, k, 2] + w1 * XYZ[i1, j1, k1, 2] + w2 * XYZ[i2, j2, k2, 2] + tc * XYZ[i + 1, j + 1, k + 1, 2]
-    return x, y, z
+LINEARISATIONS = 20
+"""Linearisations at most; the secant iteration gains about a digit per step at first, less
+where the split sits on a crease (the iteration then creeps along it)."""
+SETTLED_RTOL = 1e-4
+"""Settled when the split residual is below this × |T'|∞ (ΔE* ≈ 0.01). The final exact
+inversion of the follower's value removes what is left, so only the choice of split, not
+its accuracy, depends on this; neighbours settling a step apart differ by ~1e-4 in u."""
+FOLLOWER_MARGIN = 0.02
+"""Linear light the other projector is kept from its limits where the colour allows: its value
+is recomputed at its own pixels, a pixel away, and must still fit its cube there (the split
+moves by ~0.5 % of T' per pixel on a panel seen at 1.5 m from 1400 pixels)."""
+STALL_STEPS = 3
+STALL_RATIO = 0.5
+"""A point leaves the iteration when its residual has not halved over STALL_STEPS steps: a
+feasible split converges at least that fast (from far away, through linearisations with no
+split at all, the residual still falls by orders of magnitude), while a colour out of reach
+cycles at a residual of several per cent."""
 
 
 @numba.njit(cache=True, parallel=True)
@@ -76,12 +49,12 @@ def secant_kernel(n0, n1, n2, XYZ, u, F, J):
     """LUT(u) into F (n, 3) and its secant over ±SECANT_STEP into J (n, 3, 3), for u (n, 3)."""
     for n in numba.prange(u.shape[0]):
         u0, u1, u2 = u[n, 0], u[n, 1], u[n, 2]
-        F[n, 0], F[n, 1], F[n, 2] = _interpolate(n0, n1, n2, XYZ, u0, u1, u2)
+        F[n, 0], F[n, 1], F[n, 2] = interpolate(n0, n1, n2, XYZ, u0, u1, u2)
         for c in range(3):
             hi = min(u[n, c] + SECANT_STEP, 1.0)
             lo = max(u[n, c] - SECANT_STEP, 0.0)
-            up = _interpolate(n0, n1, n2, XYZ, hi if c == 0 else u0, hi if c == 1 else u1, hi if c == 2 else u2)
-            down = _interpolate(n0, n1, n2, XYZ, lo if c == 0 else u0, lo if c == 1 else u1, lo if c == 2 else u2)
+            up = interpolate(n0, n1, n2, XYZ, hi if c == 0 else u0, hi if c == 1 else u1, hi if c == 2 else u2)
+            down = interpolate(n0, n1, n2, XYZ, lo if c == 0 else u0, lo if c == 1 else u1, lo if c == 2 else u2)
             for r in range(3):
                 J[n, r, c] = (up[r] - down[r]) / (hi - lo)
 
@@ -90,7 +63,38 @@ def secant_kernel(n0, n1, n2, XYZ, u, F, J):
 def interpolate_kernel(n0, n1, n2, XYZ, u, out):
     """LUT(u) into ``out`` (n, 3) for u (n, 3); node axes n0, n1, n2, XYZ (N_r, N_g, N_b, 3)."""
     for n in numba.prange(u.shape[0]):
-        out[n, 0], out[n, 1], out[n, 2] = _interpolate(n0, n1, n2, XYZ, u[n, 0], u[n, 1], u[n, 2])
+        out[n, 0], out[n, 1], out[n, 2] = interpolate(n0, n1, n2, XYZ, u[n, 0], u[n, 1], u[n, 2])
+
+
+@numba.njit(cache=True, inline="always")
+def _add_light(XYZ, p, g, M, n0, n1, n2, grid, u0, u1, u2):
+    """XYZ[p] += g · M · LUT(u) for one projector; M (3, 3) its colour shift, or an empty array for none."""
+    F = interpolate(n0, n1, n2, grid, u0, u1, u2)
+    for r in range(3):
+        if M.shape[0] == 0:
+            XYZ[p, r] += g * F[r]
+        else:
+            XYZ[p, r] += g * (M[r, 0] * F[0] + M[r, 1] * F[1] + M[r, 2] * F[2])
+
+
+@numba.njit(cache=True, parallel=True)
+def pair_light_kernel(
+    idx,  # (k,) int64 rows of one material
+    u,  # (m, 2, 3) linear-light values of both projectors
+    g,  # (m, 2) form factors
+    shift,  # (m, 2, 3, 3) each projector's falloff colour shift, or (0, 2, 3, 3) for none
+    XYZ,  # (m, 3) in and out: gains both projectors' light at rows idx, cd/m²
+    a0, a1, a2, XYZ_0,  # leader: node axes and grid (N_r, N_g, N_b, 3)
+    b0, b1, b2, XYZ_1,  # follower: the same
+):  # fmt: skip
+    """eq. 4–5 for a pair: XYZ += g_1 M_1 LUT_1(u_1) + g_2 M_2 LUT_2(u_2) at the rows ``idx``, in one pass."""
+    none = np.empty((0, 3))
+    for q in numba.prange(idx.shape[0]):
+        p = idx[q]
+        M0 = shift[p, 0] if shift.shape[0] else none
+        M1 = shift[p, 1] if shift.shape[0] else none
+        _add_light(XYZ, p, g[p, 0], M0, a0, a1, a2, XYZ_0, u[p, 0, 0], u[p, 0, 1], u[p, 0, 2])
+        _add_light(XYZ, p, g[p, 1], M1, b0, b1, b2, XYZ_1, u[p, 1, 0], u[p, 1, 1], u[p, 1, 2])
 
 
 def lut_forward(tlut, u) -> np.ndarray:
@@ -134,24 +138,31 @@ def _separates(A, b, lo, hi, y):
     return total > y[0] * b[0] + y[1] * b[1] + y[2] * b[2]
 
 
+@numba.njit(cache=True, inline="always")
+def _abs_max(A):
+    """max |A_ij| of A (3, 6) without a temporary."""
+    m = 0.0
+    for i in range(3):
+        for j in range(6):
+            m = max(m, abs(A[i, j]))
+    return m
+
+
 @numba.njit(cache=True)
-def _project_one(A, b, lo, hi, u):
-    """Projection of c onto {A u = b} ∩ [lo, hi] (A (3, 6), b (3,), lo, hi (6,)) into ``u``.
+def project_one(A, b, lo, hi, u, scratch):
+    """Projection of c onto {A u = b} ∩ [lo, hi] (A (3, 6), b (3,), lo, hi (6,)) into ``u`` (6,).
 
     Returns True when feasible. Newton on the concave dual φ: its gradient is
     2 (A u(μ) − b), its generalised Hessian −2 A_F A_Fᵀ over the free
     coordinates F (lo_j < u_j < hi_j), with Armijo backtracking. An
     infeasible problem has an unbounded dual, and as μ grows its direction
     becomes a Farkas certificate (:func:`_separates`): then it returns False
-    at once.
+    at once. ``scratch`` holds the work arrays (:func:`qp_scratch`), reused
+    from point to point by the fused kernel.
     """
-    mu = np.zeros(3)
-    trial = np.zeros(3)
-    step = np.zeros(3)
-    v = np.zeros(6)
-    r = np.zeros(3)
-    H = np.zeros((3, 3))
-    scale = np.abs(b).max() + np.abs(A).max()
+    mu, trial, step, v, r, H = scratch
+    mu[:] = 0.0
+    scale = max(abs(b[0]), abs(b[1]), abs(b[2])) + _abs_max(A)
     phi = _dual_value(A, b, lo, hi, mu, u)
     for _ in range(NEWTON_STEPS):
         _residual(A, b, u, r)
@@ -185,8 +196,15 @@ def _project_one(A, b, lo, hi, u):
     return max(abs(r[0]), abs(r[1]), abs(r[2])) <= RESIDUAL_RTOL * scale
 
 
+@numba.njit(cache=True, inline="always")
+def qp_scratch():
+    """The work arrays of :func:`project_one`: μ, trial μ, Newton step (3,) each, trial u (6,), residual (3,),
+    dual Hessian (3, 3)."""
+    return np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(6), np.zeros(3), np.zeros((3, 3))
+
+
 @numba.njit(cache=True, parallel=True)
 def project(A, b, lo, hi, u, ok):
-    """_project_one for every row: A (n, 3, 6), b (n, 3), bounds lo, hi (6,); writes u (n, 6), ok (n,)."""
+    """project_one for every row: A (n, 3, 6), b (n, 3), bounds lo, hi (6,); writes u (n, 6), ok (n,)."""
     for n in numba.prange(A.shape[0]):
-        ok[n] = _project_one(A[n], b[n], lo, hi, u[n])
+        ok[n] = project_one(A[n], b[n], lo, hi, u[n], qp_scratch())

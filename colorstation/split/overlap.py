@@ -264,7 +264,7 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     lead_P, follow_P = P[0].take(todo[0]), P[1].take(todo[1])
     u = [u_known[0].copy(), u_known[1].copy()]
     u[0][lead_P.rows] = split.u[:, 0]
-    tail = fill(luts, follow_P, u[0][follow_P.partner], 1, options)
+    tail = fill(luts, follow_P, u[0][follow_P.partner], 1, options, check)
     u[1][follow_P.rows] = tail.u[:, 1]
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
@@ -272,7 +272,7 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
             sub = P[i].take(bad)
             if check is not None:
                 check()
-            fixed = fill(luts, sub, u[1 - i][sub.partner], i, options)
+            fixed = fill(luts, sub, u[1 - i][sub.partner], i, options, check)
             u[i][sub.rows[fixed.solved]] = fixed.u[fixed.solved, i]
     return u, [_predict(luts, P[i], i, u) for i in (0, 1)]
 
@@ -304,7 +304,7 @@ def _edge_chains(luts, P, u_solo, options, check=None):
             sub = P[i].take(ready)
             if check is not None:
                 check()
-            split = fill(luts, sub, u[1 - i][sub.partner], i, options)
+            split = fill(luts, sub, u[1 - i][sub.partner], i, options, check)
             u[i][sub.rows] = split.u[:, i]
             known[i][sub.rows] = True
             progress = True

@@ -25,7 +25,7 @@ from colorstation.lut.uniformity import falloff_XYZ, luminance_gain
 from colorstation.solve.lightness import desired_per_material
 from colorstation.split.correspondence import partner_form_factor
 from colorstation.split.greedy import fill_in, greedy_split
-from colorstation.split.kernels import lut_forward
+from colorstation.split.kernels import lut_forward, pair_light_kernel
 from colorstation.split.search import search_split
 from colorstation.vocabulary import SPLIT_METHODS
 
@@ -163,7 +163,7 @@ def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
     return out
 
 
-def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Split:
+def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=None) -> Split:
     """Projector ``own``'s values completing the other's given values ``u_other`` (m, 3), eq. 22–23.
 
     The remainder (T' − g_other · LUT_other(u_other)) / g_own is inverted
@@ -174,9 +174,10 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
     light counted as ambient, is as good: it counts as solved within
     ``SOLVED_DELTA_E``. Beyond that the colour is out of reach and
     ``options.out_of_gamut`` decides ``own``'s value: black, clip (the last
-    in-gamut point towards the remainder) or that nearest colour. Not cut
-    into blocks: the nearest fallback starts each pixel from its
-    predecessor's optimum, so blocks would move its results (within its
+    in-gamut point towards the remainder) or that nearest colour. The exact
+    part runs in blocks with ``check`` before each (``split.fused.fill_points``);
+    the nearest fallback of the rest is not cut: it starts each pixel from
+    its predecessor's optimum, so blocks would move its results (within its
     tolerance).
     """
     m = P.rows.size
@@ -185,7 +186,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
     XYZ_n = luts[0].scene.white.XYZ_n
     for idx, tetra in materials(P, luts, whole=True):
         if P.shift is None:
-            coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels)
+            coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels, check)
         else:  # eq. 22–23 with the falloff's colour shift of both projectors
             rest = P.T[idx] - P.g[idx, 1 - own, None] * _light(P, idx, 1 - own, tetra, u_other[idx])
             coords, found = invert(
@@ -219,9 +220,11 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options) -> Spli
 def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
     """(m, 3) XYZ on the object of pairs u (m, 2, 3): g_1 LUT_1(u_1) + g_2 LUT_2(u_2) + XYZ_amb (eq. 4–5)."""
     XYZ = P.ambient.copy()
-    for idx, tetra in materials(P, luts):
-        for i in (0, 1):
-            XYZ[idx] += P.g[idx, i, None] * _light(P, idx, i, tetra, u[idx, i])
+    shift = np.zeros((0, 2, 3, 3)) if P.shift is None else np.ascontiguousarray(P.shift)
+    u, g = np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(P.g)
+    for idx, tetra in materials(P, luts, whole=True):
+        grids = [a for t in tetra for a in (*t.nodes, t.XYZ)]
+        pair_light_kernel(idx, u, g, shift, XYZ, *grids)
     return XYZ
 
 

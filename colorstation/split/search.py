@@ -36,6 +36,12 @@ search's leader value, so a found split is exact to the LUT. The paper's
 1-D family (a share s of the target to each projector) is one line through
 this feasible set; the search covers all of it, including splits where the
 two projectors make different hues.
+
+Two implementations of the same steps, in the same order: the fused kernel
+(``split.fused``: each point's whole search in one numba pass, the default)
+and :func:`search_split_reference` (over arrays, one kernel call per
+linearisation; the ``numpy`` backend, and what the tests compare the kernel
+with, to ``TOL.split_float64``).
 """
 
 from __future__ import annotations
@@ -43,26 +49,22 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.invert import TetraLUT
+from colorstation.split.fused import fused, search_points
 from colorstation.split.greedy import fill_in
-from colorstation.split.kernels import MID, project, secant_kernel
+from colorstation.split.kernels import (
+    FOLLOWER_MARGIN,
+    LINEARISATIONS,
+    MID,
+    SETTLED_RTOL,
+    STALL_RATIO,
+    STALL_STEPS,
+    project,
+    secant_kernel,
+)
 
-LINEARISATIONS = 20
-"""Linearisations at most; the secant iteration gains about a digit per step at first, less
-where the split sits on a crease (the iteration then creeps along it)."""
-SETTLED_RTOL = 1e-4
-"""Settled when the split residual is below this × |T'|∞ (ΔE* ≈ 0.01). The final exact
-inversion of the follower's value removes what is left, so only the choice of split, not
-its accuracy, depends on this; neighbours settling a step apart differ by ~1e-4 in u."""
-FOLLOWER_MARGIN = 0.02
-"""Linear light the other projector is kept from its limits where the colour allows: its value
-is recomputed at its own pixels, a pixel away, and must still fit its cube there (the split
-moves by ~0.5 % of T' per pixel on a panel seen at 1.5 m from 1400 pixels)."""
-STALL_STEPS = 3
-STALL_RATIO = 0.5
-"""A point leaves the iteration when its residual has not halved over STALL_STEPS steps: a
-feasible split converges at least that fast (from far away, through linearisations with no
-split at all, the residual still falls by orders of magnitude), while a colour out of reach
-cycles at a residual of several per cent."""
+BLOCK = 4096
+"""Points the fused kernel solves between two calls of ``check``: a few milliseconds of work,
+so a cancelled search stops well within 50 ms."""
 
 
 def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -76,6 +78,29 @@ def search_split(
     tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, backend: str = "numba", check=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target between two projectors.
+
+    Arguments and result as :func:`search_split_reference`. With a numba
+    search backend (``numba``, ``opencl``) the fused kernel
+    (``split.fused.search_points``) solves blocks of ``BLOCK`` points,
+    calling ``check`` before each; with ``numpy`` the vectorised reference.
+    """
+    if not fused(backend):
+        return search_split_reference(tetra, T, g, keep, backend, check)
+    T = np.asarray(T, dtype=np.float64)
+    g = np.asarray(g, dtype=np.float64)
+    u, solved = np.empty((T.shape[0], 2, 3)), np.zeros(T.shape[0], dtype=bool)
+    for start in range(0, T.shape[0], BLOCK):
+        if check is not None:
+            check()
+        block = slice(start, start + BLOCK)
+        u[block], solved[block] = search_points(tetra, T[block], g[block], keep)
+    return u, solved
+
+
+def search_split_reference(
+    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, backend: str = "numba", check=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The mid-light exact split of each target, over arrays: one kernel call per step for all points.
 
     Parameters
     ----------
@@ -135,7 +160,11 @@ def _iterate(tetra, T, g, u, keep, margin, backend, check=None):
         if active.size == 0:
             break
         A = np.concatenate([g[active, i, None, None] * J[i][rest] for i in range(2)], axis=2)
-        b = residual + np.einsum("nij,nj->ni", A, u[active].reshape(-1, 6))
+        x = u[active].reshape(-1, 6)
+        Ax = A[:, :, 0] * x[:, 0, None]
+        for j in range(1, 6):  # summed in the fused kernel's order, so both paths agree to the bit
+            Ax += A[:, :, j] * x[:, j, None]
+        b = residual + Ax
         u[active] = _project_with_margin(np.ascontiguousarray(A), b, other, margin).reshape(-1, 2, 3)
     return u, solved
 

@@ -1,0 +1,203 @@
+"""``colorstation bench split``: the two-projector split, its search against the vectorised path, cancellation.
+
+On the bundled two-projector demo (measurements/demo/two_projectors.toml,
+``main`` leading ``rear``) or any scene with two named projectors:
+
+- **search**: the leader's overlap points at the preview scale, split by the
+  fused kernel (``split.fused``), by the vectorised path it replaces
+  (``search.search_split_reference``, the same algorithm, one kernel call
+  per linearisation) and by the paper's greedy split (``greedy.greedy_split``)
+  in the same run; ratios of wall and CPU time, and how far the two searches'
+  results are apart;
+- **split**: the whole ``solve_overlapping`` (both images, both methods, as
+  the CLI and the app run it) at each scale asked for;
+- **cancel**: a split at each scale cancelled at spread-out moments;
+  the latency from the moment ``cancelled()`` first returns True to
+  ``SolveCancelled`` reaching the caller.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+DEMO_SCENE = REPO / "measurements" / "demo" / "two_projectors.toml"
+
+
+def _timed(fn, repeats: int) -> tuple[float, float, object]:
+    """Median wall and CPU seconds of ``repeats`` calls of fn (after one warm-up call) and its last result."""
+    fn()
+    walls, cpus, result = [], [], None
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        result = fn()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return statistics.median(walls), statistics.median(cpus), result
+
+
+def leader_points(station, names, variant: str, options, scale: float):
+    """The leader's OverlapPoints at ``scale`` (correspondence and targets as solve_overlapping makes them)."""
+    from colorstation.solve.pixels import scaled_intrinsics
+    from colorstation.split.correspondence import partner_rows
+    from colorstation.split.points import overlap_points
+
+    luts = [station.luts(name) for name in names]
+    geo = [station.geometry(name, None, scale) for name in names]
+    intr = scaled_intrinsics(station.scene.projectors[names[1]].intrinsics, scale)
+    partner = partner_rows(geo[0], geo[1], intr)
+    return luts, overlap_points(station, luts, 0, variant, options, geo[0], geo[1], partner)
+
+
+def bench_search(station, names, variant: str, options, scale: float, repeats: int) -> dict:
+    """The three splits of the leader's points at ``scale``: seconds, ratios and agreement."""
+    from colorstation.split.greedy import greedy_split
+    from colorstation.split.points import materials
+    from colorstation.split.search import search_split, search_split_reference
+
+    luts, P = leader_points(station, names, variant, options, scale)
+    pieces = list(materials(P, luts, whole=True))
+
+    def run(split):
+        return [split(tetra, P.T[idx], P.g[idx]) for idx, tetra in pieces]
+
+    paths = {
+        "fused": lambda t, T, g: search_split(t, T, g, 0, options.kernels),
+        "vectorised": lambda t, T, g: search_split_reference(t, T, g, 0, options.kernels),
+        "greedy": lambda t, T, g: greedy_split(t, T, g, options.kernels),
+    }
+    report, results = {"points": int(P.rows.size)}, {}
+    for name, split in paths.items():
+        wall, cpu, results[name] = _timed(lambda split=split: run(split), repeats)
+        solved = sum(int(ok.sum()) for _, ok in results[name])
+        report[name] = {"wall_s": wall, "cpu_s": cpu, "solved": solved}
+    for peer in ("vectorised", "greedy"):
+        report[f"vs_{peer}"] = {
+            "wall": report[peer]["wall_s"] / report["fused"]["wall_s"],
+            "cpu": report[peer]["cpu_s"] / report["fused"]["cpu_s"],
+        }
+    both = [(u_f, u_v, ok_f & ok_v) for (u_f, ok_f), (u_v, ok_v) in zip(results["fused"], results["vectorised"])]
+    report["max_abs_du"] = max((float(np.abs(f - v)[ok].max()) for f, v, ok in both if ok.any()), default=0.0)
+    return report
+
+
+def bench_whole(station, names, variant: str, options, scale: float, repeats: int) -> dict:
+    """``solve_overlapping`` at ``scale`` (geometry cast once, as the app keeps it): seconds and pixel counts."""
+    from colorstation.split.overlap import solve_overlapping
+
+    geometries = {name: station.geometry(name, None, scale) for name in names}
+    wall, cpu, frames = _timed(
+        lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries), repeats
+    )
+    return {
+        "scale": scale,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "overlap_pixels": {name: frames[name].overlap["pixels"] for name in names},
+        "solved": {name: frames[name].overlap["solved"] for name in names},
+        "split_ms": {name: round(frames[name].timings_ms["split"], 1) for name in names},
+    }
+
+
+def bench_cancel(station, names, variant: str, options, scale: float, trials: int) -> dict:
+    """Cancel a split at ``trials`` moments spread over its run; latency from the cancel to the raise, ms."""
+    from colorstation.errors import SolveCancelled
+    from colorstation.split.overlap import solve_overlapping
+
+    geometries = {name: station.geometry(name, None, scale) for name in names}
+    t = time.perf_counter()
+    solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries)
+    whole = time.perf_counter() - t
+    latencies = []
+    for k in range(trials):
+        at = {"t": None}
+        deadline = time.perf_counter() + whole * (k + 0.5) / trials
+
+        def cancelled(deadline=deadline, at=at) -> bool:
+            now = time.perf_counter()
+            if now < deadline:
+                return False
+            if at["t"] is None:
+                at["t"] = now
+            return True
+
+        try:
+            solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries, cancelled=cancelled)
+        except SolveCancelled:
+            # the split only asks at its checks: the wait runs from the deadline (the moment a
+            # caller's flag would have been set) to the raise
+            latencies.append((time.perf_counter() - deadline) * 1e3)
+    return {
+        "scale": scale,
+        "split_s": whole,
+        "trials": len(latencies),
+        "mean_ms": statistics.fmean(latencies) if latencies else None,
+        "max_ms": max(latencies) if latencies else None,
+    }
+
+
+def run_split_bench(
+    scene: Path = DEMO_SCENE,
+    names=("main", "rear"),
+    variant: str = "red",
+    scales=(0.25, 1.0),
+    repeats: int = 3,
+    cancel_trials: int = 10,
+) -> dict:
+    """All three parts (module docstring); the search at the first scale, the rest at each."""
+    from colorstation.solve.frame import SolveOptions
+    from colorstation.station import Station
+
+    station = Station(Path(scene))
+    names = list(names)
+    options = SolveOptions(out_of_gamut="nearest")
+    start = os.times()
+    report = {
+        "scene": str(scene),
+        "projectors": names,
+        "variant": variant,
+        "search": bench_search(station, names, variant, options, scales[0], repeats),
+        "split": [bench_whole(station, names, variant, options, s, repeats) for s in scales],
+        "cancel": [bench_cancel(station, names, variant, options, s, cancel_trials) for s in scales if cancel_trials],
+    }
+    end = os.times()
+    report["load_average"] = os.getloadavg()[0]
+    report["cpus_used"] = (end.user + end.system - start.user - start.system) / max(end.elapsed - start.elapsed, 1e-9)
+    return report
+
+
+def format_report(report: dict) -> str:
+    """The report as the lines ``colorstation bench split`` prints."""
+    s = report["search"]
+    lines = [
+        f"split of {' + '.join(report['projectors'])}, variant {report['variant']} ({report['scene']})",
+        f"search at the first scale, {s['points']} leader overlap points (median of repeats):",
+    ]
+    for name in ("fused", "vectorised", "greedy"):
+        r = s[name]
+        lines.append(
+            f"  {name:<10} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}"
+        )
+    for peer in ("vectorised", "greedy"):
+        ratio = s[f"vs_{peer}"]
+        lines.append(f"  fused is {ratio['wall']:.2f}× faster than {peer} in wall time, {ratio['cpu']:.2f}× in CPU")
+    lines.append(f"  fused vs vectorised, largest |Δu| where both solve: {s['max_abs_du']:.2e}")
+    for w in report["split"]:
+        pixels = " + ".join(str(p) for p in w["overlap_pixels"].values())
+        lines.append(
+            f"whole split at scale {w['scale']}: {w['wall_s'] * 1e3:.0f} ms wall, {w['cpu_s'] * 1e3:.0f} ms CPU "
+            f"({pixels} overlap pixels)"
+        )
+    for c in report["cancel"]:
+        if c["trials"]:
+            lines.append(
+                f"cancel at scale {c['scale']} (split {c['split_s'] * 1e3:.0f} ms): {c['trials']} trials, "
+                f"latency mean {c['mean_ms']:.1f} ms, max {c['max_ms']:.1f} ms"
+            )
+    lines.append(f"load average {report['load_average']:.1f}, the process used {report['cpus_used']:.2f} CPUs")
+    return "\n".join(lines)

@@ -1,0 +1,264 @@
+"""The split search fused into one numba kernel: every point's whole search in one call.
+
+Does per point what :func:`colorstation.split.search.search_split_reference`
+does over arrays (module docstring of ``split.search``): sequential
+linearisation from mid-light with the secant J_i, the QP projection (with
+the follower's margin, then without), the stall test, the exact fill of the
+follower's value once settled (eq. 22–23), and at the end the completion of
+``complete_split``. The vectorised path makes ~20 numpy ↔ numba round trips
+over fancy-indexed arrays per linearisation; here a point's state stays in
+registers and a few per-thread work arrays, allocated once per chunk of
+points, never in the loop.
+
+Inside, a LUT is ``lut = (n0, n1, n2, XYZ)`` (node axes (N_r,), (N_g,),
+(N_b,), grid (N_r, N_g, N_b, 3)) and an inversion index
+``invert.numba_backend.kernel_index``'s tuple; ``luts`` and ``invs`` hold
+the leader's and the follower's.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from colorstation.invert import Backend, TetraLUT, get_backend
+from colorstation.invert.interpolate import interpolate
+from colorstation.invert.numba_backend import kernel_index, scan_bin, tetra_coords
+from colorstation.invert.tolerances import TOL
+from colorstation.split.kernels import (
+    FOLLOWER_MARGIN,
+    LINEARISATIONS,
+    MID,
+    SECANT_STEP,
+    SETTLED_RTOL,
+    STALL_RATIO,
+    project_one,
+    qp_scratch,
+)
+
+CHUNK = 64
+"""Points per parallel work unit: each allocates its work arrays once."""
+FILL_BLOCK = 1 << 16
+"""Points of a fill between two cancellation checks: a fill costs well under a microsecond a
+point, so a block takes a few tens of milliseconds on two loaded cores."""
+
+
+@numba.njit(cache=True, inline="always")
+def _secant_columns(lut, x, off, g, A):
+    """LUT(x[off:off+3]) as a 3-tuple; writes g · J (the secant over ±SECANT_STEP) into A[:, off:off+3]."""
+    n0, n1, n2, XYZ = lut
+    u0, u1, u2 = x[off], x[off + 1], x[off + 2]
+    F = interpolate(n0, n1, n2, XYZ, u0, u1, u2)
+    for c in range(3):
+        hi = min(x[off + c] + SECANT_STEP, 1.0)
+        lo = max(x[off + c] - SECANT_STEP, 0.0)
+        up = interpolate(n0, n1, n2, XYZ, hi if c == 0 else u0, hi if c == 1 else u1, hi if c == 2 else u2)
+        down = interpolate(n0, n1, n2, XYZ, lo if c == 0 else u0, lo if c == 1 else u1, lo if c == 2 else u2)
+        for r in range(3):
+            A[r, off + c] = g * ((up[r] - down[r]) / (hi - lo))
+    return F
+
+
+@numba.njit(cache=True, inline="always")
+def _invert_point(inv, eps, shortcut, y0, y1, y2):
+    """Exact inversion of one target (eq. 7–10): (found, c0, c1, c2), the rule of invert.invert."""
+    packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra, bounds = inv
+    if not (abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf):  # False for NaN too
+        return False, 0.0, 0.0, 0.0
+    t, a, b, g = scan_bin(
+        packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra, eps, shortcut, y0, y1, y2
+    )
+    if t < 0:
+        return False, 0.0, 0.0, 0.0
+    c = tetra_coords(packed, bounds, t, a, b, g)
+    return True, c[0], c[1], c[2]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _fill_point(luts, invs, eps, shortcut, T, g, x, own):
+    """eq. 22–23 at one point: projector ``own``'s value completing the other's x[3·other:] exactly.
+
+    Writes it into x[3·own:] and returns True where the remainder is in
+    ``own``'s gamut; leaves x alone otherwise.
+    """
+    other = 1 - own
+    n0, n1, n2, XYZ = luts[other]
+    F = interpolate(n0, n1, n2, XYZ, x[3 * other], x[3 * other + 1], x[3 * other + 2])
+    y0 = (T[0] - g[other] * F[0]) / g[own]
+    y1 = (T[1] - g[other] * F[1]) / g[own]
+    y2 = (T[2] - g[other] * F[2]) / g[own]
+    found, c0, c1, c2 = _invert_point(invs[own], eps, shortcut, y0, y1, y2)
+    if found:
+        x[3 * own], x[3 * own + 1], x[3 * own + 2] = c0, c1, c2
+    return found
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch):
+    """The sequential linearisation of one point from x (6,), as search._iterate; True when settled and exact."""
+    other = 1 - keep
+    for j in range(6):
+        lo[j], hi[j] = 0.0, 1.0
+    for j in range(3):
+        lo[3 * other + j], hi[3 * other + j] = margin, 1.0 - margin
+    scale = max(abs(T[0]), abs(T[1]), abs(T[2]))
+    h0 = h1 = h2 = np.inf  # relative residuals of the last STALL_STEPS steps
+    for _ in range(LINEARISATIONS):
+        F0 = _secant_columns(luts[0], x, 0, g[0], A)
+        F1 = _secant_columns(luts[1], x, 3, g[1], A)
+        r0 = T[0] - g[0] * F0[0] - g[1] * F1[0]
+        r1 = T[1] - g[0] * F0[1] - g[1] * F1[1]
+        r2 = T[2] - g[0] * F0[2] - g[1] * F1[2]
+        relative = max(abs(r0), abs(r1), abs(r2)) / scale
+        stalled = relative > STALL_RATIO * h0
+        h0, h1, h2 = h1, h2, relative
+        # close enough: the other's value by exact inversion; where that is just outside its
+        # gamut (it sits at a limit) the iteration goes on, so the remainder comes ever closer
+        if relative <= SETTLED_RTOL and _fill_point(luts, invs, eps, shortcut, T, g, x, other):
+            return True
+        if stalled:
+            return False
+        for i in range(3):
+            s = 0.0
+            for j in range(6):
+                s += A[i, j] * x[j]
+            b[i] = (r0 if i == 0 else (r1 if i == 1 else r2)) + s
+        # where even the whole cube has no solution, the diverged dual's clipped point: a corner
+        # of the cube in the direction the colour lies, from which the next linearisation starts
+        if not project_one(A, b, lo, hi, v, scratch):
+            project_one(A, b, whole_lo, whole_hi, v, scratch)
+        x[:] = v
+    return False
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def search_kernel(
+    T,  # (n, 3) T' = XYZ_des − XYZ_amb, cd/m² (eq. 19)
+    g,  # (n, 2) form factors g_1, g_2 (eq. 4–5, 17)
+    keep,  # 0 or 1: the projector whose searched value is kept (the other's is recomputed exactly)
+    eps,  # TOL.inside_float64 of the exact inversion
+    shortcut,  # TOL.shortcut of the exact inversion
+    u,  # (n, 2, 3) out: linear-light values of both projectors
+    solved,  # (n,) bool out: u makes T' exactly (to the LUTs)
+    a0, a1, a2, XYZ_0,  # leader: node axes and grid (N_r, N_g, N_b, 3)
+    b0, b1, b2, XYZ_1,  # follower: the same
+    p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0,  # leader's inversion index (numba_backend.kernel_index)
+    p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1,  # follower's
+):  # fmt: skip
+    """The mid-light exact split of every target (search_split_reference's result), in parallel over points.
+
+    A parallel kernel takes no tuples of arrays, so the LUTs and indexes come
+    one array each (:func:`search_points` passes them) and are tupled per chunk.
+    """
+    n = T.shape[0]
+    for chunk in numba.prange((n + CHUNK - 1) // CHUNK):
+        luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
+        invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
+        x, v = np.empty(6), np.empty(6)
+        A, b = np.empty((3, 6)), np.empty(3)
+        lo, hi = np.empty(6), np.empty(6)
+        whole_lo, whole_hi = np.zeros(6), np.ones(6)
+        scratch = qp_scratch()
+        for p in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            Tp, gp = T[p], g[p]
+            x[:] = MID
+            ok = False
+            # with the margin first; where that does not settle (the colour needs the other
+            # projector at a limit), again without it from where the first pass stopped
+            for margin in (FOLLOWER_MARGIN, 0.0):
+                ok = _iterate_point(
+                    luts, invs, eps, shortcut, Tp, gp, keep, margin, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
+                )
+                if ok:
+                    break
+            if not ok:  # complete_split: the other's value recomputed, else keep's
+                ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1 - keep)
+                if not ok:
+                    ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, keep)
+            for j in range(3):
+                u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
+            solved[p] = ok
+
+
+def search_points(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0):
+    """:func:`search_kernel` on TetraLUTs: T (n, 3), g (n, 2) → u (n, 2, 3), solved (n,) bool."""
+    n = T.shape[0]
+    u, solved = np.empty((n, 2, 3)), np.zeros(n, dtype=bool)
+    T, g = (np.ascontiguousarray(a, dtype=np.float64) for a in (T, g))
+    search_kernel(T, g, keep, TOL.inside_float64, TOL.shortcut, u, solved, *kernel_arrays(tetra))
+    return u, solved
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    """A read-only C-contiguous view: both projectors' tuples then have one numba type (one compiled kernel)."""
+    view = np.ascontiguousarray(a).view()
+    view.flags.writeable = False
+    return view
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def fill_kernel(
+    T,  # (n, 3) T' = XYZ_des − XYZ_amb, cd/m² (eq. 19)
+    g,  # (n, 2) form factors g_1, g_2
+    u_other,  # (n, 3) the other projector's given linear-light values
+    own,  # 0 or 1: the projector whose value is computed
+    eps,  # TOL.inside_float64 of the exact inversion
+    shortcut,  # TOL.shortcut of the exact inversion
+    coords,  # (n, 3) out: own's values, NaN where the remainder is outside its gamut
+    found,  # (n,) bool out
+    a0, a1, a2, XYZ_0,  # leader: node axes and grid (N_r, N_g, N_b, 3)
+    b0, b1, b2, XYZ_1,  # follower: the same
+    p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0,  # leader's inversion index (numba_backend.kernel_index)
+    p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1,  # follower's
+):  # fmt: skip
+    """greedy.fill_in's eq. 22–23 per point in one pass: the other's light, the remainder, its exact inversion."""
+    n = T.shape[0]
+    for chunk in numba.prange((n + CHUNK - 1) // CHUNK):
+        luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
+        invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
+        x = np.empty(6)
+        for p in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            for j in range(3):
+                x[3 * (1 - own) + j] = u_other[p, j]
+            found[p] = _fill_point(luts, invs, eps, shortcut, T[p], g[p], x, own)
+            for j in range(3):
+                coords[p, j] = x[3 * own + j] if found[p] else np.nan
+
+
+def fused(backend: Backend | str) -> bool:
+    """True where the split's per-point work runs in these kernels: a numba search backend (numba, opencl);
+    ``numpy`` keeps the vectorised reference paths."""
+    return (backend if isinstance(backend, Backend) else get_backend(backend)).search == "numba"
+
+
+def kernel_arrays(tetra: tuple[TetraLUT, TetraLUT]) -> list[np.ndarray]:
+    """The LUT and index arrays :func:`search_kernel` and :func:`fill_kernel` take, in their order."""
+    arrays = [_readonly(a) for t in tetra for a in (*t.nodes, t.XYZ)]
+    return arrays + [_readonly(a) for t in tetra for a in kernel_index(t)]
+
+
+def fill_points(tetra: tuple[TetraLUT, TetraLUT], T, g, u_other, own: int, check=None):
+    """:func:`fill_kernel` on TetraLUTs: coords (n, 3) (NaN where not found) and found (n,) bool.
+
+    In blocks of FILL_BLOCK points, ``check`` called before each (a caller's way to stop by raising).
+    """
+    n = len(T)
+    coords, found = np.empty((n, 3)), np.zeros(n, dtype=bool)
+    T, g, u_other = (np.ascontiguousarray(a, dtype=np.float64) for a in (T, g, u_other))
+    arrays = kernel_arrays(tetra)
+    for start in range(0, n, FILL_BLOCK):
+        if check is not None:
+            check()
+        block = slice(start, start + FILL_BLOCK)
+        fill_kernel(
+            T[block],
+            g[block],
+            u_other[block],
+            own,
+            TOL.inside_float64,
+            TOL.shortcut,
+            coords[block],
+            found[block],
+            *arrays,
+        )
+    return coords, found
