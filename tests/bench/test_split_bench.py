@@ -1,0 +1,35 @@
+"""`colorstation bench split` measures what it says: the fused search beside its peers, the split, cancels."""
+
+import json
+
+import numpy as np
+
+from colorstation.bench.split import DEMO_SCENE, format_report, run_split_bench
+from colorstation.cli import main
+from colorstation.invert import TOL
+
+
+def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
+    report = run_split_bench(DEMO_SCENE, ("main", "rear"), "red", scales=(0.05,), repeats=1, cancel_trials=3)
+    s = report["search"]
+    assert s["points"] > 100
+    assert s["fused"]["solved"] == s["vectorised"]["solved"] > 0  # the same splits
+    assert s["max_abs_du"] <= TOL.split_float64
+    for peer in ("vectorised", "greedy"):
+        assert np.isclose(s[f"vs_{peer}"]["wall"], s[peer]["wall_s"] / s["fused"]["wall_s"])
+    (whole,) = report["split"]
+    assert whole["scale"] == 0.05 and whole["wall_s"] > 0
+    assert set(whole["overlap_pixels"]) == {"main", "rear"}
+    assert 0 < whole["solved"]["main"] <= whole["overlap_pixels"]["main"]
+    (cancel,) = report["cancel"]
+    assert cancel["trials"] >= 2 and 0 <= cancel["mean_ms"] <= cancel["max_ms"]
+    text = format_report(report)
+    assert "faster than vectorised" in text and "cancel at scale 0.05" in text
+
+
+def test_split_bench_command_prints_json(capsys):
+    args = ["bench", "split", "--scales", "0.04", "--repeat", "1", "--cancel-trials", "0", "--json"]
+    assert main(args) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["projectors"] == ["main", "rear"] and report["cancel"] == []
+    assert report["search"]["fused"]["solved"] == report["search"]["vectorised"]["solved"]
