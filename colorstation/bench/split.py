@@ -174,10 +174,9 @@ def run_split_bench(
 def format_report(report: dict) -> str:
     """The report as the lines ``colorstation bench split`` prints."""
     s = report["search"]
-    lines = [
-        f"split of {' + '.join(report['projectors'])}, variant {report['variant']} ({report['scene']})",
-        f"search at the first scale, {s['points']} leader overlap points (median of repeats):",
-    ]
+    pair = " + ".join(report["projectors"])
+    lines = [f"split of {pair}, variant {report['variant']} ({report['scene']})"]
+    lines.append(f"search at the first scale, {s['points']} leader overlap points (median of repeats):")
     for name in ("fused", "vectorised", "greedy"):
         r = s[name]
         lines.append(

@@ -214,9 +214,8 @@ def _plan(args: argparse.Namespace) -> int:
 @_bench(
     "split",
     "two projectors: the fused split search vs the vectorised path and the greedy, whole split, cancel",
-    "On the two-projector demo (or --scene with two --projector): the leader's search by the fused kernel, "
-    "the vectorised path and the paper's greedy split in one run, as ratios; the whole split at each --scales; "
-    "the latency of a cancelled split at each.",
+    "The leader's search by the fused kernel, the vectorised path and the paper's greedy split in one run "
+    "(ratios); the whole split and the latency of a cancelled split at each --scales.",
     _option("--scene", help="scene TOML (default: measurements/demo/two_projectors.toml)"),
     _option("--projector", action="append", help="the two projectors, leader first (default main, rear)"),
     _option("--variant", default="red", help="variant (default red)"),
@@ -227,14 +226,8 @@ def _plan(args: argparse.Namespace) -> int:
 def _split(args: argparse.Namespace) -> int:
     from colorstation.bench.split import DEMO_SCENE, format_report, run_split_bench
 
-    report = run_split_bench(
-        args.scene or DEMO_SCENE,
-        args.projector or ("main", "rear"),
-        args.variant,
-        tuple(float(s) for s in args.scales.split(",")),
-        args.repeat,
-        args.cancel_trials,
-    )
+    names, scales = args.projector or ("main", "rear"), tuple(float(s) for s in args.scales.split(","))
+    report = run_split_bench(args.scene or DEMO_SCENE, names, args.variant, scales, args.repeat, args.cancel_trials)
     return _show(args, report, format_report)
 
 

@@ -70,13 +70,15 @@ def _min_bary(packed, t, y0, y1, y2):
 
 
 @nb.njit(cache=True, inline="always", fastmath={"contract"})
-def scan_bin(packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra, eps, shortcut, y0, y1, y2):
+def scan_bin(index, eps, shortcut, y0, y1, y2):
     """The tetrahedron of target y (finite) from its bin: (index or −1, α, β, γ).
 
+    ``index`` is :func:`kernel_index`'s tuple without the node bounds.
     The bin's candidates in increasing tetrahedron order, keeping the largest
     min barycentric (ties to the lower index) and stopping at an exclusive one
     holding y strictly; −1 where the best is below −eps or y is outside the index.
     """
+    packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra = index
     n_fine = fine_to_bin.shape[1]
     best, a, b, g = -1, 0.0, 0.0, 0.0
     z0, z1, z2 = y0 - origin[0], y1 - origin[1], y2 - origin[2]
@@ -173,23 +175,8 @@ def _invert_kernel(
                 if t < 0:
                     break
             if best < 0 and finite:
-                best, a, b, g = scan_bin(
-                    packed,
-                    exclusive,
-                    P,
-                    origin,
-                    lo,
-                    fine_scale,
-                    fine_to_bin,
-                    shape,
-                    start,
-                    tetra,
-                    eps,
-                    shortcut,
-                    y0,
-                    y1,
-                    y2,
-                )
+                index = (packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra)
+                best, a, b, g = scan_bin(index, eps, shortcut, y0, y1, y2)
             found_tetra[q] = best
             if best < 0:
                 coords[q, 0] = coords[q, 1] = coords[q, 2] = np.nan

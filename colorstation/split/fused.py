@@ -62,15 +62,12 @@ def _secant_columns(lut, x, off, g, A):
 @numba.njit(cache=True, inline="always")
 def _invert_point(inv, eps, shortcut, y0, y1, y2):
     """Exact inversion of one target (eq. 7–10): (found, c0, c1, c2), the rule of invert.invert."""
-    packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra, bounds = inv
     if not (abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf):  # False for NaN too
         return False, 0.0, 0.0, 0.0
-    t, a, b, g = scan_bin(
-        packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra, eps, shortcut, y0, y1, y2
-    )
+    t, a, b, g = scan_bin(inv[:10], eps, shortcut, y0, y1, y2)
     if t < 0:
         return False, 0.0, 0.0, 0.0
-    c = tetra_coords(packed, bounds, t, a, b, g)
+    c = tetra_coords(inv[0], inv[10], t, a, b, g)
     return True, c[0], c[1], c[2]
 
 

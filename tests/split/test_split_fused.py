@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_split_kernels import BLACK, synthetic_lut
+from test_split_kernels import BLACK, primary_pair_targets, synthetic_lut
 
 import colorstation.split.search as split_search
 from colorstation.invert import TOL, forward
@@ -17,14 +17,9 @@ def tetra():
 
 
 def _targets(tetra, n: int, seed: int):
-    """Targets made by drive pairs near different primaries, the same pushed beyond reach, and random ones."""
+    """primary_pair_targets, the same pushed beyond reach, and random ones: T' (3n, 3), g (3n, 2)."""
     rng = np.random.default_rng(seed)
-    pairs = rng.uniform(0.0, 0.15, (n, 2, 3))
-    c = rng.integers(0, 3, n)
-    pairs[np.arange(n), 0, c] = rng.uniform(0.7, 1.0, n)
-    pairs[np.arange(n), 1, (c + rng.integers(1, 3, n)) % 3] = rng.uniform(0.7, 1.0, n)
-    g = rng.uniform(0.5, 1.5, (n, 2))
-    T = g[:, 0, None] * forward(tetra[0], pairs[:, 0]) + g[:, 1, None] * forward(tetra[1], pairs[:, 1])
+    T, g = primary_pair_targets(tetra, n, rng)
     T = np.vstack([T, 1.6 * T, rng.uniform(0.0, 120.0, (n, 3))])
     return T, np.vstack([g, g, rng.uniform(0.5, 1.5, (n, 2))])
 

@@ -71,17 +71,19 @@ def test_projection_matches_a_general_solver():
     assert not ok[0]
 
 
-def test_search_finds_splits_the_greedy_misses_and_they_are_exact(tetra):
-    # each projector near one of its primaries, a different one for each: the sum's hue is one
-    # neither makes at that strength, so projector 1 must not follow the target's hue
-    rng = np.random.default_rng(2)
-    n = 4000
+def primary_pair_targets(tetra, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """T' (n, 3) and g (n, 2) made by each projector near one of its primaries, a different one for each:
+    the sum's hue is one neither makes at that strength, so projector 1 must not follow the target's hue."""
     pairs = rng.uniform(0.0, 0.15, (n, 2, 3))
     c = rng.integers(0, 3, n)
     pairs[np.arange(n), 0, c] = rng.uniform(0.7, 1.0, n)
     pairs[np.arange(n), 1, (c + rng.integers(1, 3, n)) % 3] = rng.uniform(0.7, 1.0, n)
     g = rng.uniform(0.5, 1.5, (n, 2))
-    T = g[:, 0, None] * forward(tetra[0], pairs[:, 0]) + g[:, 1, None] * forward(tetra[1], pairs[:, 1])
+    return g[:, 0, None] * forward(tetra[0], pairs[:, 0]) + g[:, 1, None] * forward(tetra[1], pairs[:, 1]), g
+
+
+def test_search_finds_splits_the_greedy_misses_and_they_are_exact(tetra):
+    T, g = primary_pair_targets(tetra, 4000, np.random.default_rng(2))
     u_g, ok_g = greedy_split(tetra, T, g)
     u_s, ok_s = search_split(tetra, T, g)
     assert ok_s.mean() > 0.99  # every target has a split by construction
