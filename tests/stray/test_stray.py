@@ -14,7 +14,7 @@ from colorstation.scene import load_scene
 from colorstation.simulate.projector import ProjectorModel
 from colorstation.solve.frame import SolveOptions
 from colorstation.station import Station
-from colorstation.stray.flux import accumulate_flux, accumulate_flux_reference
+from colorstation.stray.flux import _ranks, accumulate_flux, accumulate_flux_reference
 from colorstation.stray.formfactors import (
     form_factor_matrix,
     point_triangle_form_factor,
@@ -123,6 +123,12 @@ def test_flux_accumulation_matches_the_reference():
     accumulate_flux(u, weight, patch, *nodes, L_c, a)
     accumulate_flux_reference(u, weight, patch, *nodes, L_c, b)
     assert np.allclose(a, b, rtol=1e-10)
+
+
+def test_centroids_sharing_a_pixel_are_solved_in_separate_passes():
+    # a frame holds one drive per pixel: the n-th centroid in a pixel goes to pass n
+    assert _ranks(np.array([5, 3, 5, 5, 3, 9])).tolist() == [0, 0, 1, 2, 1, 0]
+    assert _ranks(np.array([], dtype=np.int64)).size == 0
 
 
 def test_bounces_are_checked_with_the_key_named(tmp_path):
