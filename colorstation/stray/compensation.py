@@ -9,15 +9,14 @@ XYZ_amb(q) (``solve_frame(extra_XYZ=…)``):
   depth image at q's projection meets q.
 - **Interreflection** (``[interreflection] bounces``): the indirect light
   depends on the drive images, which depend on it. The fixed point is found
-  at a coarse resolution (:data:`COARSE_SCALE` of the projector's pixels;
-  the patches average far more than a coarse pixel's footprint): solve,
-  put the images' light on the patches, bounce it (radiosity.py), re-solve
-  with the new indirect light — Siegl et al.'s iterative target correction,
-  spectral and with the exact LUT inversion in the loop. Each iteration
-  shrinks the error by the share of indirect light (≲ 0.3), so
-  :data:`ITERATIONS` leave < 1 % of it; a field kept from the previous
-  solve of the same variant (a tracked projector moving) needs one. The
-  full-resolution image is then solved once with the converged field.
+  on the patches (flux.py: each lit centroid solved as a pixel): solve, put
+  the drives' light on the patches, bounce it (radiosity.py), re-solve with
+  the new indirect light — Siegl et al.'s iterative target correction,
+  spectral and with the exact LUT inversion in the loop, over-relaxed
+  (:data:`RELAXATION`) and stopped when the error left is below
+  :data:`TOLERANCE`; a field kept from the previous solve of the same
+  projectors, variant and options starts it (a tracked projector moving).
+  The full-resolution image is then solved once with the converged field.
 """
 
 from __future__ import annotations
