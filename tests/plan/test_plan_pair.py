@@ -20,8 +20,8 @@ def station(tmp_path_factory):
     )
 
 
-def scorers(station):
-    make = lambda names: PoseScorer(station, names, ["vivid"], [0.0, 0.0, 0.0], scale=0.5)  # noqa: E731
+def scorers(station, scale=0.5):
+    make = lambda names: PoseScorer(station, names, ["vivid"], [0.0, 0.0, 0.0], scale=scale)  # noqa: E731
     return make(["a", "b"]), make(["a"]), make(["b"])
 
 
@@ -45,10 +45,11 @@ def test_a_pair_apart_counts_either_and_the_split(station):
 
 
 def test_the_pair_search_moves_both(station):
-    pair, _, _ = scorers(station)
+    """Where the search goes, not how finely it scores: 70 × 52 frames."""
+    pair, _, _ = scorers(station, scale=0.25)
     lo, hi = np.array([-1.2, -0.8, 1.2]), np.array([1.2, 0.8, 2.0])
     results = plan_poses(
-        pair, Region(lo, hi, np.zeros(3)), SearchSettings(initial=6, rounds=1, population=3, verify_scale=0.5)
+        pair, Region(lo, hi, np.zeros(3)), SearchSettings(initial=6, rounds=1, population=3, verify_scale=0.25)
     )
     assert len(results) == 9
     for r in results:
