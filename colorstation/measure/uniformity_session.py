@@ -134,7 +134,7 @@ class UniformitySession(StoppableSession):
     def run(self) -> UniformityResult:
         """Measure the spots not yet journaled, then write uniformity.ti3."""
         plan = self.params.spots()
-        with Journal(self.directory / JOURNAL_NAME) as journal:
+        with Journal(self.directory / JOURNAL_NAME, FORMAT) as journal:
             readings = self._readings(journal)
             pending = [s for s in plan if s.index not in readings]
             resumed_from = len(plan) - len(pending)

@@ -147,3 +147,20 @@ def test_a_version_1_lut_session_resumes_and_finishes(tmp_path):
     result = run(tmp_path, params, FakeInstrument())
     check_complete(result.path, params)
     assert 0 < result.resumed_from < result.patches and any("version 1 journal" in w for w in result.warnings)
+
+
+def test_the_command_line_prints_a_repair_as_one_warning_line(tmp_path, capsys, monkeypatch):
+    import warnings
+
+    from colorstation.cli import print_warnings
+
+    monkeypatch.setattr(warnings, "showwarning", warnings.showwarning)  # print_warnings replaces it
+    path = _journal(tmp_path, {"index": 0, "reading": _reading(1.0)})
+    path.write_bytes(path.read_bytes() + b'{"type":"rea')
+    print_warnings("colorstation measure ambient")
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        _resume(path)
+    err = capsys.readouterr().err
+    assert err.startswith(f"colorstation measure ambient: warning: {path}: journal repaired: 12 bytes")
+    assert err.count("\n") == 1

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from colorstation.cli import main
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, JournalWarning
+from colorstation.measure.journal import checksum
 from colorstation.simulate.projector import ProjectorModel
 from colorstation.solve.frame import MASK_OFF, SolveOptions
 from colorstation.station import Station
 from colorstation.validation.measure import JOURNAL_NAME
-from colorstation.validation.plan import choose_points, default_margin, parse_pixels
+from colorstation.validation.plan import ValidationError, choose_points, default_margin, parse_pixels
 from colorstation.validation.run import simulated_instrument, validate
 
 DEMO = "measurements/demo/scene.toml"
@@ -91,7 +92,8 @@ def test_a_killed_validation_resumes_and_measures_only_the_missing_points(statio
     assert len(lines) == 1 + POINTS + 1  # header, readings, finished
     kept = 4
     journal.write_bytes(b"".join(lines[: 1 + kept]) + lines[1 + kept][:40])  # killed while writing reading 5
-    second, instrument = run(station, tmp_path, session=tmp_path / "session")
+    with pytest.warns(JournalWarning, match=r"journal repaired: 40 bytes after .*\(line 6 on\) dropped"):
+        second, instrument = run(station, tmp_path, session=tmp_path / "session")
     assert instrument.readings == POINTS - kept
     assert second.outcome.resumed_from == kept and second.outcome.measured_now == POINTS - kept
     assert second.outcome.dropped is not None
@@ -102,6 +104,18 @@ def test_a_killed_validation_resumes_and_measures_only_the_missing_points(statio
     assert sum(r["type"] == "reading" for r in records) == POINTS
     third, instrument = run(station, tmp_path, session=tmp_path / "session")
     assert instrument.readings == 0 and third.outcome.resumed_from == POINTS
+
+
+def test_a_damaged_reading_is_a_validation_error_naming_file_and_line(station, tmp_path):
+    run(station, tmp_path, session=tmp_path / "session")
+    journal = tmp_path / "session" / JOURNAL_NAME
+    lines = journal.read_text().splitlines()
+    record = json.loads(lines[2])
+    del record["point"]
+    record["sum"] = checksum(record)
+    journal.write_text("\n".join([*lines[:2], json.dumps(record), *lines[3:-1]]) + "\n")
+    with pytest.raises(ValidationError, match="line 3: journal record has no usable reading \\(no field 'point'\\)"):
+        run(station, tmp_path, session=tmp_path / "session")
 
 
 def test_a_session_refuses_other_parameters(station, tmp_path):
