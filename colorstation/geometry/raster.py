@@ -100,6 +100,11 @@ class RasterCaster:
         self._hits: Hits | None = None  # whole-frame hits of cast_image(select=…)
         self._scratch = threading.Lock()  # one frame at a time uses the scratch
 
+    def raster_arrays(self) -> tuple:
+        """(vertices (V, 3), faces (F, 3) int64, castable (F,) bool, normals (F, 12), has_vn): the mesh as
+        the raster kernels take it (``normals``: face normal, then the corners' vertex normals)."""
+        return self._vertices, self._faces, self._castable, self._normals, self._has_vn
+
     @cached_property
     def _embree(self) -> EmbreeCaster:
         return EmbreeCaster(self.mesh)

@@ -116,74 +116,92 @@ def setup_triangles(P, faces, castable, dist, K, box, width, height, guard, edge
     convex polygon) plus ``guard``, holds every pixel whose ray can hit.
     """
     n = faces.shape[0]
-    fx, fy, cx, cy = K[0], K[1], K[2], K[3]
-    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
-    distorted = k1 != 0.0 or k2 != 0.0 or p1 != 0.0 or p2 != 0.0 or k3 != 0.0
     for chunk in nb.prange((n + SETUP_CHUNK - 1) // SETUP_CHUNK):
-        px = np.empty(MAX_POLYGON)
-        py = np.empty(MAX_POLYGON)
-        qx = np.empty(MAX_POLYGON)
-        qy = np.empty(MAX_POLYGON)
-        for f in range(chunk * SETUP_CHUNK, min(n, (chunk + 1) * SETUP_CHUNK)):
-            ranges[f, 0], ranges[f, 1], ranges[f, 2], ranges[f, 3] = 0, -1, 0, -1
-            absdet[f] = 0.0
-            if not castable[f]:
+        f0, f1 = chunk * SETUP_CHUNK, min(n, (chunk + 1) * SETUP_CHUNK)
+        setup_faces(f0, f1, P, faces, castable, dist, K, box, width, height, guard, edges, absdet, ranges)
+
+
+@nb.njit(cache=True)
+def setup_faces(f0, f1, P, faces, castable, dist, K, box, width, height, guard, edges, absdet, ranges):
+    """Faces f0 … f1 − 1 of :func:`setup_triangles` (same arguments), serially with one scratch polygon."""
+    distorted = dist[0] != 0.0 or dist[1] != 0.0 or dist[2] != 0.0 or dist[3] != 0.0 or dist[4] != 0.0
+    px = np.empty(MAX_POLYGON)
+    py = np.empty(MAX_POLYGON)
+    qx = np.empty(MAX_POLYGON)
+    qy = np.empty(MAX_POLYGON)
+    for f in range(f0, f1):
+        ranges[f, 0], ranges[f, 1], ranges[f, 2], ranges[f, 3] = 0, -1, 0, -1
+        absdet[f] = 0.0
+        if not castable[f]:
+            continue
+        ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+        ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
+        bx, by, bz = P[ib, 0], P[ib, 1], P[ib, 2]
+        cx_, cy_, cz = P[ic, 0], P[ic, 1], P[ic, 2]
+        inside = False
+        if az > 0.0 and bz > 0.0 and cz > 0.0:
+            px[0], py[0] = ax / az, ay / az
+            px[1], py[1] = bx / bz, by / bz
+            px[2], py[2] = cx_ / cz, cy_ / cz
+            x0, x1 = min(px[0], px[1], px[2]), max(px[0], px[1], px[2])
+            y0, y1 = min(py[0], py[1], py[2]), max(py[0], py[1], py[2])
+            if x1 < box[0] or x0 > box[1] or y1 < box[2] or y0 > box[3]:
                 continue
-            ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
-            ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
-            bx, by, bz = P[ib, 0], P[ib, 1], P[ib, 2]
-            cx_, cy_, cz = P[ic, 0], P[ic, 1], P[ic, 2]
-            n0 = (by * cz - bz * cy_, bz * cx_ - bx * cz, bx * cy_ - by * cx_)  # b × c
-            n1 = (cy_ * az - cz * ay, cz * ax - cx_ * az, cx_ * ay - cy_ * ax)  # c × a
-            n2 = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)  # a × b
-            det = ax * n0[0] + ay * n0[1] + az * n0[2]
-            if det == 0.0:  # plane through the lens: seen edge-on
+            inside = x0 >= box[0] and x1 <= box[1] and y0 >= box[2] and y1 <= box[3]
+        if inside:
+            # the projected triangle is the footprint: a range holding no pixel centre (most faces of a
+            # dense mesh in a preview) needs no edge functions
+            u0, u1, v0, v1 = _pixel_range(px, py, 3, distorted, dist, K, width, height, guard)
+            if not (u0 <= u1 and v0 <= v1):
                 continue
-            sg = 1.0 if det > 0.0 else -1.0
+        n0 = (by * cz - bz * cy_, bz * cx_ - bx * cz, bx * cy_ - by * cx_)  # b × c
+        n1 = (cy_ * az - cz * ay, cz * ax - cx_ * az, cx_ * ay - cy_ * ax)  # c × a
+        n2 = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)  # a × b
+        det = ax * n0[0] + ay * n0[1] + az * n0[2]
+        if det == 0.0:  # plane through the lens: seen edge-on
+            continue
+        sg = 1.0 if det > 0.0 else -1.0
+        for j in range(3):
+            edges[f, j], edges[f, 3 + j], edges[f, 6 + j] = sg * n0[j], sg * n1[j], sg * n2[j]
+        absdet[f] = abs(det)
+        if not inside:
+            px[0], py[0], px[1], py[1] = box[0], box[2], box[1], box[2]
+            px[2], py[2], px[3], py[3] = box[1], box[3], box[0], box[3]
+            m = 4
             for j in range(3):
-                edges[f, j], edges[f, 3 + j], edges[f, 6 + j] = sg * n0[j], sg * n1[j], sg * n2[j]
-            absdet[f] = abs(det)
-            inside = False
-            if az > 0.0 and bz > 0.0 and cz > 0.0:
-                px[0], py[0] = ax / az, ay / az
-                px[1], py[1] = bx / bz, by / bz
-                px[2], py[2] = cx_ / cz, cy_ / cz
-                x0, x1 = min(px[0], px[1], px[2]), max(px[0], px[1], px[2])
-                y0, y1 = min(py[0], py[1], py[2]), max(py[0], py[1], py[2])
-                if x1 < box[0] or x0 > box[1] or y1 < box[2] or y0 > box[3]:
-                    continue
-                inside = x0 >= box[0] and x1 <= box[1] and y0 >= box[2] and y1 <= box[3]
-            m = 3
-            if not inside:
-                px[0], py[0], px[1], py[1] = box[0], box[2], box[1], box[2]
-                px[2], py[2], px[3], py[3] = box[1], box[3], box[0], box[3]
-                m = 4
-                for j in range(3):
-                    m = _clip(px, py, m, edges[f, 3 * j], edges[f, 3 * j + 1], edges[f, 3 * j + 2], qx, qy)
-                    for k in range(m):
-                        px[k], py[k] = qx[k], qy[k]
-                if m == 0:
-                    continue
-            x0 = x1 = px[0]
-            y0 = y1 = py[0]
-            for k in range(1, m):
-                x0, x1, y0, y1 = min(x0, px[k]), max(x1, px[k]), min(y0, py[k]), max(y1, py[k])
-            mx = my = 0.0
-            if distorted:
-                hx, hy = curvature_bound(k1, k2, p1, p2, k3, max(-x0, x1), max(-y0, y1))
-                d2 = (x1 - x0) ** 2 + (y1 - y0) ** 2
-                mx, my = 0.5 * hx * d2, 0.5 * hy * d2
-                x0, y0 = _distort(k1, k2, p1, p2, k3, px[0], py[0])
-                x1, y1 = x0, y0
-                for k in range(1, m):
-                    xd, yd = _distort(k1, k2, p1, p2, k3, px[k], py[k])
-                    x0, x1, y0, y1 = min(x0, xd), max(x1, xd), min(y0, yd), max(y1, yd)
-            u0 = max(np.ceil(fx * (x0 - mx) + cx - guard), 0.0)
-            u1 = min(np.floor(fx * (x1 + mx) + cx + guard), width - 1.0)
-            v0 = max(np.ceil(fy * (y0 - my) + cy - guard), 0.0)
-            v1 = min(np.floor(fy * (y1 + my) + cy + guard), height - 1.0)
-            if u0 <= u1 and v0 <= v1:
-                ranges[f, 0], ranges[f, 1], ranges[f, 2], ranges[f, 3] = int(u0), int(u1), int(v0), int(v1)
+                m = _clip(px, py, m, edges[f, 3 * j], edges[f, 3 * j + 1], edges[f, 3 * j + 2], qx, qy)
+                for k in range(m):
+                    px[k], py[k] = qx[k], qy[k]
+            if m == 0:
+                continue
+            u0, u1, v0, v1 = _pixel_range(px, py, m, distorted, dist, K, width, height, guard)
+        if u0 <= u1 and v0 <= v1:
+            ranges[f, 0], ranges[f, 1], ranges[f, 2], ranges[f, 3] = int(u0), int(u1), int(v0), int(v1)
+
+
+@nb.njit(cache=True, inline="always")
+def _pixel_range(px, py, m, distorted, dist, K, width, height, guard):
+    """u0, u1, v0, v1 (floats, inclusive; empty when u0 > u1 or v0 > v1) of footprint polygon px, py (m corners)."""
+    k1, k2, p1, p2, k3 = dist[0], dist[1], dist[2], dist[3], dist[4]
+    x0 = x1 = px[0]
+    y0 = y1 = py[0]
+    for k in range(1, m):
+        x0, x1, y0, y1 = min(x0, px[k]), max(x1, px[k]), min(y0, py[k]), max(y1, py[k])
+    mx = my = 0.0
+    if distorted:
+        hx, hy = curvature_bound(k1, k2, p1, p2, k3, max(-x0, x1), max(-y0, y1))
+        d2 = (x1 - x0) ** 2 + (y1 - y0) ** 2
+        mx, my = 0.5 * hx * d2, 0.5 * hy * d2
+        x0, y0 = _distort(k1, k2, p1, p2, k3, px[0], py[0])
+        x1, y1 = x0, y0
+        for k in range(1, m):
+            xd, yd = _distort(k1, k2, p1, p2, k3, px[k], py[k])
+            x0, x1, y0, y1 = min(x0, xd), max(x1, xd), min(y0, yd), max(y1, yd)
+    u0 = max(np.ceil(K[0] * (x0 - mx) + K[2] - guard), 0.0)
+    u1 = min(np.floor(K[0] * (x1 + mx) + K[2] + guard), width - 1.0)
+    v0 = max(np.ceil(K[1] * (y0 - my) + K[3] - guard), 0.0)
+    v1 = min(np.floor(K[1] * (y1 + my) + K[3] + guard), height - 1.0)
+    return u0, u1, v0, v1
 
 
 @nb.njit(cache=True)
@@ -257,11 +275,12 @@ def raster_bands(
     for b in nb.prange(start.size - 1):
         r0 = b * band_rows
         r1 = min(height, r0 + band_rows)
-        _band(items[start[b] : start[b + 1]], ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, hits)
+        rows = items[start[b] : start[b + 1]]
+        raster_rows(rows, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, hits)
 
 
 @nb.njit(cache=True)
-def _band(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, hits):
+def raster_rows(faces, ranges, edges, absdet, q, width, r0, r1, R, C, normals, has_vn, hits):
     """Rows r0 … r1 − 1 of :func:`raster_bands`, over ``faces`` (those meeting them); ``hits`` is the
     tuple of its five out arrays (face, distance, point, normal, cos_incidence)."""
     face, distance, point, normal, cos_incidence = hits

@@ -114,6 +114,36 @@ def tetra_coords(packed, bounds, t, a, b, g):
     )
 
 
+@nb.njit(cache=True, inline="always", fastmath={"contract"})
+def locate(y0, y1, y2, prev, index, neighbours, eps, shortcut):
+    """The tetrahedron holding target y under the selection rule: (index or −1, α, β, γ).
+
+    Walks up to ``WALK`` tetrahedra across ``neighbours`` (n_tet, 4) from ``prev``
+    (the previous target's; −1: none), accepting only an exclusive one that
+    holds y strictly — so the result does not depend on ``prev`` — then scans
+    y's bin (:func:`scan_bin`, ``index`` its tuple). NaN or infinite y: −1.
+    """
+    packed, exclusive = index[0], index[1]
+    best = -1
+    a = b = g = 0.0
+    finite = abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf  # False for NaN too
+    t = prev if finite else -1
+    for _ in range(WALK if t >= 0 else 0):
+        m, a, b, g = _min_bary(packed, t, y0, y1, y2)
+        if m > shortcut:
+            if exclusive[t]:
+                best = t
+            break
+        d = 1.0 - a - b - g  # cross the face opposite the vertex of the
+        k = 0 if d == m else (1 if a == m else (2 if b == m else 3))  # smallest barycentric
+        t = neighbours[t, k]
+        if t < 0:
+            break
+    if best < 0 and finite:
+        best, a, b, g = scan_bin(index, eps, shortcut, y0, y1, y2)
+    return best, a, b, g
+
+
 def kernel_index(tlut: TetraLUT) -> tuple:
     """The arrays :func:`scan_bin` and :func:`tetra_coords` read, in their order, then the node bounds."""
     ix = tlut.index
@@ -155,28 +185,11 @@ def _invert_kernel(
 ):
     """Fill coords (n, 3) and found_tetra (n,) (−1: not found) for targets (n, 3)."""
     n = targets.shape[0]
+    index = (packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra)
     for ib in nb.prange((n + block - 1) // block):
         prev = -1
         for q in range(ib * block, min(n, (ib + 1) * block)):
-            y0, y1, y2 = targets[q, 0], targets[q, 1], targets[q, 2]
-            best = -1
-            a = b = g = 0.0
-            finite = abs(y0) < np.inf and abs(y1) < np.inf and abs(y2) < np.inf  # False for NaN too
-            t = prev if finite else -1
-            for _ in range(WALK if t >= 0 else 0):
-                m, a, b, g = _min_bary(packed, t, y0, y1, y2)
-                if m > shortcut:
-                    if exclusive[t]:
-                        best = t
-                    break
-                d = 1.0 - a - b - g  # cross the face opposite the vertex of the
-                k = 0 if d == m else (1 if a == m else (2 if b == m else 3))  # smallest barycentric
-                t = neighbours[t, k]
-                if t < 0:
-                    break
-            if best < 0 and finite:
-                index = (packed, exclusive, P, origin, lo, fine_scale, fine_to_bin, shape, start, tetra)
-                best, a, b, g = scan_bin(index, eps, shortcut, y0, y1, y2)
+            best, a, b, g = locate(targets[q, 0], targets[q, 1], targets[q, 2], prev, index, neighbours, eps, shortcut)
             found_tetra[q] = best
             if best < 0:
                 coords[q, 0] = coords[q, 1] = coords[q, 2] = np.nan
