@@ -6,6 +6,14 @@ the variants. It is read off the frames ``compensate`` would solve (same
 transport, falloff, ambient, LUT inversion; the split for two projectors), at
 ``scale`` × the projectors' resolution, each pixel weighted by the surface
 area it covers so that the preview's coarser pixels do not bias the share.
+
+Where the frames' in-gamut class is the LUT's containment test and nothing
+else (one projector, the LUT method, no per-pixel light but the room's:
+:func:`colorstation.plan.gamut.unsupported`), many poses are scored in one
+parallel call of the fused in-gamut kernel (:mod:`colorstation.plan.gamut`),
+which marks exactly the pixels ``solve_frame`` marks in gamut without solving
+their drives; otherwise, and always in :meth:`PoseScorer.frame_score`, the
+frames themselves are solved.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from colorstation.geometry.raster import undistorted_grid
+from colorstation.plan.gamut import gamut_model, in_gamut_areas, unsupported
 from colorstation.poses import Pose, look_at
 from colorstation.solve.frame import MASK_IN_GAMUT, MASK_OVERLAP, SolveOptions
 from colorstation.solve.pixels import PixelGeometry, scaled_intrinsics
@@ -34,6 +43,11 @@ SINGLE_THREAD_SCALE = 0.3
 """Frames at or below this scale (≤ 130k pixels for 1400 × 1050) are solved with one numba
 thread: in a frame that small the parallel kernels spend more on waking and joining their
 threads than they save — 13× fewer poses per second on two busy cores (docs/planning.md)."""
+
+
+KERNEL_BATCH = 16
+"""Poses per call of the in-gamut kernel in the search: enough to keep both cores busy, few enough
+that a cancelled search stops within ~0.1 s on a loaded machine (it is asked between calls)."""
 
 
 @contextmanager
@@ -108,9 +122,24 @@ class PoseScorer:
     aim : (3,) the point every pose looks at
     options : SolveOptions of the frames (default: the LUT method, ``compensate``'s default)
     scale : frame resolution relative to the projectors'
+    kernel : score with the fused in-gamut kernel where it stands for the frames (False: always solve frames)
+
+    Attributes
+    ----------
+    frames_reason : why poses are scored by solving frames (None: by the in-gamut kernel)
+    batch : poses worth scoring in one :meth:`score_many` call (a kernel call is cheap per pose; a frame is not)
     """
 
-    def __init__(self, station, names, variants, aim, options: SolveOptions = SolveOptions(), scale: float = 0.1):
+    def __init__(
+        self,
+        station,
+        names,
+        variants,
+        aim,
+        options: SolveOptions = SolveOptions(),
+        scale: float = 0.1,
+        kernel: bool = True,
+    ):
         self.station, self.names, self.variants = station, list(names), list(variants)
         self.aim = np.asarray(aim, dtype=np.float64)
         self.options, self.scale = options, float(scale)
@@ -124,6 +153,11 @@ class PoseScorer:
         mesh = scene.mesh
         self._surface = cKDTree(np.vstack([mesh.vertices, mesh.vertices[mesh.faces].mean(axis=1)]))
         self.evaluations = 0
+        self.frames_reason = unsupported(station, self.names, options) if kernel else "frames asked for"
+        self.gamut = None
+        if self.frames_reason is None:
+            self.gamut = gamut_model(station, self.names[0], self.variants, options, COS_FLOOR)
+        self.batch = KERNEL_BATCH if self.gamut is not None else 1
 
     def pose(self, position) -> Pose:
         """The pose at ``position`` (3,) looking at the aim point, no roll (y towards −up)."""
@@ -135,8 +169,30 @@ class PoseScorer:
 
     def score(self, positions, scale: float | None = None) -> PoseScore:
         """Score projectors at ``positions`` ({name: (3,)} or (n_projectors, 3), in ``names`` order)."""
-        if not isinstance(positions, dict):
-            positions = dict(zip(self.names, np.atleast_2d(positions)))
+        return self.score_many([positions], scale)[0]
+
+    def score_many(self, positions_list, scale: float | None = None) -> list[PoseScore]:
+        """:meth:`score` of each of ``positions_list``; with the in-gamut kernel all in one parallel call."""
+        if self.gamut is None:
+            return [self.frame_score(p, scale) for p in positions_list]
+        scale = self.scale if scale is None else float(scale)
+        name = self.names[0]
+        positions = [self._positions(p)[name] for p in positions_list]
+        poses = [self.pose(p) for p in positions]
+        intr = scaled_intrinsics(self.station.scene.projectors[name].intrinsics, scale)
+        lit, shown = in_gamut_areas(
+            self.gamut, np.stack([p.rotation for p in poses]), np.stack([p.position for p in poses]), intr
+        )
+        self.evaluations += len(poses)
+        out = []
+        for pose, lit_area, shown_area in zip(poses, lit, shown):
+            per_variant = {v: min(float(a) / self.total_area, 1.0) for v, a in zip(self.variants, shown_area)}
+            out.append(self._result({name: pose}, per_variant, float(lit_area) / self.total_area, scale))
+        return out
+
+    def frame_score(self, positions, scale: float | None = None) -> PoseScore:
+        """:meth:`score` from the frames ``compensate`` would solve (the in-gamut kernel's peer)."""
+        positions = self._positions(positions)
         scale = self.scale if scale is None else float(scale)
         with _threads(1 if scale <= SINGLE_THREAD_SCALE else numba.config.NUMBA_NUM_THREADS):
             return self._score(positions, scale)
@@ -161,6 +217,15 @@ class PoseScorer:
                 shown += float(area[name][ok].sum())
             per_variant[variant] = min(shown / self.total_area, 1.0)
         self.evaluations += 1
+        return self._result(poses, per_variant, lit, scale)
+
+    def _positions(self, positions) -> dict:
+        if not isinstance(positions, dict):
+            positions = dict(zip(self.names, np.atleast_2d(positions)))
+        return positions
+
+    @staticmethod
+    def _result(poses: dict, per_variant: dict, lit: float, scale: float) -> PoseScore:
         score = float(np.mean(list(per_variant.values())))
         lit = min(lit, 1.0)
         return PoseScore(poses, score, lit, score / lit if lit > 0 else 0.0, per_variant, scale)

@@ -10,8 +10,9 @@ Two stages, both on the station's own prediction (:class:`PoseScorer`):
    that shrinks when a round finds nothing better — the score is piecewise
    constant at pixel level, which a gradient or simplex method stalls on.
 
-The best few are then scored again at ``verify_scale`` so that the score the
-command reports for its answer comes from the finer frames.
+The best few are then scored again at ``verify_scale`` from solved frames
+(:meth:`PoseScorer.frame_score`) so that the score the command reports for
+its answer comes from the finer frames ``compensate`` would write.
 """
 
 from __future__ import annotations
@@ -29,23 +30,24 @@ from colorstation.plan.score import PoseScore, PoseScorer
 
 @dataclass(frozen=True)
 class SearchSettings:
-    """How hard :func:`plan_poses` searches.
-
-    initial : Latin hypercube positions (feasible ones) of the first stage
-    rounds, population, elite : evolution rounds, positions per round, parents
-    step, shrink : first Gaussian step as a share of the box's edges; its factor after a round without gain
-    verify_scale, verify_top : resolution and number of the best re-scored at the end
-    seed : random seed (the search is reproducible)
-    """
+    """How hard :func:`plan_poses` searches (the search is reproducible for a ``seed``)."""
 
     initial: int = 48
+    """Latin hypercube positions (feasible ones) of the first stage."""
     rounds: int = 8
+    """Evolution rounds."""
     population: int = 12
+    """Positions drawn per round."""
     elite: int = 4
+    """Parents each round draws around, the best most often."""
     step: float = 0.15
+    """First Gaussian step as a share of the box's edges."""
     shrink: float = 0.6
+    """Factor of the step after a round without gain."""
     verify_scale: float = 0.25
+    """Resolution the best are re-scored at, from solved frames."""
     verify_top: int = 3
+    """How many of the best may be re-scored."""
     seed: int = 0
 
 
@@ -142,12 +144,14 @@ def plan_poses(
 
 
 def _evaluate(scorer: PoseScorer, xs: np.ndarray, cancelled, at_least: int = 0) -> list[tuple[np.ndarray, PoseScore]]:
-    """(position, score) of each of ``xs`` (m, 3·n) until ``cancelled`` (after ``at_least``)."""
+    """(position, score) of each of ``xs`` (m, 3·n), ``scorer.batch`` at a time, until ``cancelled``
+    (asked between batches, once ``at_least`` are scored)."""
     out = []
-    for x in xs:
+    for i in range(0, len(xs), scorer.batch):
         if len(out) >= at_least and cancelled():
             break
-        out.append((x, scorer.score(x.reshape(-1, 3))))
+        batch = xs[i : i + scorer.batch]
+        out.extend(zip(batch, scorer.score_many([x.reshape(-1, 3) for x in batch])))
     return out
 
 
@@ -167,12 +171,12 @@ def _children(space: _Space, parents: np.ndarray, step: np.ndarray, count: int, 
 
 
 def _verify(scorer: PoseScorer, results, settings: SearchSettings, key) -> list[PoseScore]:
-    """Re-score the best at ``verify_scale`` until the top of the list is a verified one."""
+    """Re-score the best at ``verify_scale`` from solved frames until the top of the list is a verified one."""
     verified = 0
     results.sort(key=lambda r: key(r[1]), reverse=True)
     while verified < settings.verify_top and results[0][1].scale != settings.verify_scale:
         x, _ = results.pop(0)
-        results.append((x, scorer.score(x.reshape(-1, 3), scale=settings.verify_scale)))
+        results.append((x, scorer.frame_score(x.reshape(-1, 3), scale=settings.verify_scale)))
         results.sort(key=lambda r: key(r[1]), reverse=True)
         verified += 1
     return [r[1] for r in results]

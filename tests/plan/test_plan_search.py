@@ -49,9 +49,15 @@ def test_no_allowed_position_is_an_error(scorer):
     assert info.value.file == "region.toml"
 
 
-def test_a_cancelled_search_returns_what_it_scored(scorer):
+@pytest.mark.parametrize("kernel", [True, False])
+def test_a_cancelled_search_returns_what_it_scored(scorer, kernel):
+    """Cancel is asked between batches: the kernel's (scorer.batch poses a call) or single frames."""
+    scorer = PoseScorer(scorer.station, ["main"], ["sand", "vivid"], [0.0, 0.0, 0.0], scale=0.1, kernel=kernel)
     before = scorer.evaluations
     stop = lambda: scorer.evaluations - before >= 3  # noqa: E731
     results = plan_poses(scorer, Region(LO, HI, np.zeros(3)), SearchSettings(initial=10, rounds=3), cancelled=stop)
-    assert len(results) == 3 and scorer.evaluations - before == 3
+    stopped = scorer.evaluations - before
+    assert len(results) == stopped  # nothing verified once cancelled
+    assert 3 <= stopped <= min(10, 3 + scorer.batch - 1)  # the batch under way is finished, no round starts
+    assert stopped == 3 or kernel
     assert [r.score for r in results] == sorted((r.score for r in results), reverse=True)
