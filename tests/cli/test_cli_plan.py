@@ -59,7 +59,7 @@ def test_claimed_score_is_the_full_resolution_prediction(planned):
     best = load_pose(out / "best.pose.json")
     claimed = json.loads((out / "candidates.jsonl").read_text().splitlines()[0])
     scorer = PoseScorer(Station(scene), ["main"], ["sand", "vivid"], [0.0, 0.0, 0.0])
-    truth = scorer.score(best.position[None], scale=1.0)
+    truth = scorer.frame_score(best.position[None], scale=1.0)
     assert claimed["score"] == pytest.approx(truth.score, abs=0.01)
     assert claimed["lit"] == pytest.approx(truth.lit, abs=0.01)
 
