@@ -67,6 +67,14 @@ def undistorted_grid(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
     return q, box
 
 
+def raster_lens(intr: Intrinsics) -> tuple:
+    """The lens as ``raster_kernels.setup_triangles`` takes it: distortion (5,), K (4,) fx fy cx cy,
+    box (4,) of the undistorted pixel coordinates, width, height, and the range guard in px."""
+    _, box = undistorted_grid(intr)
+    K = np.array([intr.fx, intr.fy, intr.cx, intr.cy])
+    return np.array(intr.distortion, dtype=np.float64), K, np.asarray(box), intr.width, intr.height, RANGE_GUARD_PX
+
+
 class RasterCaster:
     """Whole-frame first hits of a pinhole by z-buffered rasterisation (numba).
 
@@ -133,33 +141,23 @@ class RasterCaster:
             (width·height,) rows, row-major (index v·width + u): the rays of
             ``pixel_rays(intr, pose)``; or ``select(hits)``.
         """
-        q, box = undistorted_grid(intr)
+        q, _ = undistorted_grid(intr)
         R = np.ascontiguousarray(pose.rotation, dtype=np.float64)
         C = np.ascontiguousarray(pose.position, dtype=np.float64)
         n = intr.n_pixels
         with self._scratch:
             if select is None:
-                return self._cast_image(intr, q, box, R, C, _new_hits(n))
+                return self._cast_image(intr, q, R, C, _new_hits(n))
             if self._hits is None or self._hits.face.shape[0] != n:
                 self._hits = _new_hits(n)
-            return select(self._cast_image(intr, q, box, R, C, self._hits))
+            return select(self._cast_image(intr, q, R, C, self._hits))
 
-    def _cast_image(self, intr, q, box, R, C, hits: Hits) -> Hits:
+    def _cast_image(self, intr, q, R, C, hits: Hits) -> Hits:
         """:meth:`cast_image` into ``hits`` on the scratch arrays, pose as R (3, 3), C (3,)."""
         kernels.device_vertices(self._vertices, R, C, self._device)
+        lens = raster_lens(intr)
         kernels.setup_triangles(
-            self._device,
-            self._faces,
-            self._castable,
-            np.array(intr.distortion, dtype=np.float64),
-            np.array([intr.fx, intr.fy, intr.cx, intr.cy]),
-            np.asarray(box),
-            intr.width,
-            intr.height,
-            RANGE_GUARD_PX,
-            self._edges,
-            self._absdet,
-            self._ranges,
+            self._device, self._faces, self._castable, *lens, self._edges, self._absdet, self._ranges
         )
         n_bands = -(-intr.height // BAND_ROWS)
         start, items = kernels.band_lists(self._ranges, BAND_ROWS, n_bands)

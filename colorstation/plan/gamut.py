@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from colorstation.geometry.camera import Intrinsics, pixel_rays
-from colorstation.geometry.raster import RANGE_GUARD_PX, RasterCaster, undistorted_grid
+from colorstation.geometry.raster import RasterCaster, raster_lens, undistorted_grid
 from colorstation.geometry.raycast import NumpyCaster
 from colorstation.invert import invert
 from colorstation.invert.tolerances import TOL
@@ -162,15 +162,8 @@ def in_gamut_areas(model: GamutModel, rotations, positions, intr: Intrinsics) ->
     """
     R = np.ascontiguousarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
     C = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
-    q, box = undistorted_grid(intr)
-    lens = (
-        np.array(intr.distortion, dtype=np.float64),
-        np.array([intr.fx, intr.fy, intr.cx, intr.cy]),
-        np.asarray(box),
-        intr.width,
-        intr.height,
-        RANGE_GUARD_PX,
-    )
+    q, _ = undistorted_grid(intr)
+    lens = raster_lens(intr)
     lit = np.zeros(len(R))
     shown = np.zeros((len(R), model.desired.shape[0]))
     chunks = max(1, min(len(R), numba.get_num_threads()))

@@ -101,46 +101,17 @@ def score_poses(
                 if rg[f, 2] <= rg[f, 3] and rg[f, 0] <= rg[f, 1]:
                     order[c, m] = f
                     m += 1
-            raster_rows(
-                order[c, :m],
-                rg,
-                edges[c],
-                absdet[c],
-                q,
-                width,
-                0,
-                height,
-                Rp,
-                Cp,
-                normals,
-                has_vn,
-                face[c],
-                distance[c],
-                point[c],
-                normal[c],
-                cos[c],
-            )
-            lit[p], area = _areas(
-                face[c],
-                distance[c],
-                normal[c],
-                cos[c],
-                face_material,
-                q,
-                K,
-                room,
-                ambient,
-                desired,
-                wanted,
-                gamut,
-                bins,
-            )
+            hits = (face[c], distance[c], point[c], normal[c], cos[c])
+            raster_rows(order[c, :m], rg, edges[c], absdet[c], q, width, 0, height, Rp, Cp, normals, has_vn, hits)
+            lit[p], area = _areas(hits, face_material, q, K, room, ambient, desired, wanted, gamut, bins)
             shown[p, :] = area
 
 
 @nb.njit(inline="always", fastmath={"contract"})  # inlined: in the parallel loop's body it runs ~7× faster
-def _areas(face, distance, normal, cos, face_material, q, K, room, ambient, desired, wanted, gamut, bins):
-    """(lit area, (n_v,) in-gamut area) of one pose's whole-frame hits (see :func:`score_poses`)."""
+def _areas(hits, face_material, q, K, room, ambient, desired, wanted, gamut, bins):
+    """(lit area, (n_v,) in-gamut area) of one pose's whole-frame ``hits`` (face, distance, point, normal,
+    cos_incidence; see :func:`score_poses`)."""
+    face, distance, _, normal, cos = hits
     up, floor_ratio, cos_floor = room
     packed, exclusive, neighbours, offsets = gamut
     P_bin, origin, lo, fine_scale, fine_to_bin, shape, start, start_off, tetra, tetra_off, eps, shortcut = bins
@@ -157,7 +128,7 @@ def _areas(face, distance, normal, cos, face_material, q, K, room, ambient, desi
         t0, t1 = offsets[k], offsets[k + 1]
         pk, xk, nk = packed[t0:t1], exclusive[t0:t1], neighbours[t0:t1]
         sk, tk = start[start_off[k] : start_off[k + 1]], tetra[tetra_off[k] : tetra_off[k + 1]]
-        Pk, ok, lk, fk, bk, hk = P_bin[k], origin[k], lo[k], fine_scale[k], fine_to_bin[k], shape[k]
+        index_k = (pk, xk, P_bin[k], origin[k], lo[k], fine_scale[k], fine_to_bin[k], shape[k], sk, tk)
         a0, a1, a2 = ambient[k, 0], ambient[k, 1], ambient[k, 2]
         prev = np.full(n_v, -1)
         for i in index[s:e]:
@@ -171,7 +142,7 @@ def _areas(face, distance, normal, cos, face_material, q, K, room, ambient, desi
                 y0, y1, y2 = transported_target(
                     c_up, c, d, floor_ratio, a0, a1, a2, desired[v, k, 0], desired[v, k, 1], desired[v, k, 2]
                 )
-                t, _, _, _ = locate(y0, y1, y2, prev[v], pk, xk, Pk, ok, lk, fk, bk, hk, sk, tk, nk, eps, shortcut)
+                t, _, _, _ = locate(y0, y1, y2, prev[v], index_k, nk, eps, shortcut)
                 if t >= 0:
                     prev[v] = t
                     shown[v] += area
