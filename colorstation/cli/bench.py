@@ -185,14 +185,15 @@ def _interreflection(args: argparse.Namespace) -> int:
 
 @_bench(
     "plan",
-    "pose guidance: poses scored per second (preview vs full resolution), search vs exhaustive",
-    "Score random poses of a region at the search's preview scale and at full resolution; "
-    "with --quality, compare the search's answer with 48 random poses and a dense exhaustive grid.",
+    "pose guidance: poses/s of the in-gamut kernel vs solved frames (its peer), search vs exhaustive",
+    "Score random poses of a region at the search's preview scale with the in-gamut kernel and from solved "
+    "frames (their largest difference), and from full-resolution frames; with --quality, compare the "
+    "search's answer (defaults and 4x the poses) with 48 random poses and a dense exhaustive grid.",
     _option("--scene", help="scene TOML (default: the demo scene)"),
     _option("--projector", default="main"),
     _option("--variant", action="append", help="variant (repeatable; default sand, graphite, red)"),
     _option("--region", help="region TOML (default: a box in front of the demo door)"),
-    _count("--poses", 20, "poses timed at preview scale"),
+    _count("--poses", 20, "poses the frames are timed on at preview scale (the kernel: at least 256)"),
     _option("--quality", action="store_true", help="also run the search against random and exhaustive"),
     _option("--grid", type=_grid, default=7, help="exhaustive grid points per axis (default 7)"),
 )
