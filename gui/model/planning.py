@@ -78,10 +78,12 @@ def heat_slice(
     if region.min_distance > 0:
         allowed &= scorer.distance_to_object(positions) >= region.min_distance
     scores = np.full(len(positions), np.nan)
-    for i in np.flatnonzero(allowed):
+    cells_allowed = np.flatnonzero(allowed)
+    for start in range(0, cells_allowed.size, scorer.batch):  # the in-gamut kernel scores a batch in one call
         if cancelled():
             break
-        scores[i] = scorer.score(positions[i][None]).score
+        batch = cells_allowed[start : start + scorer.batch]
+        scores[batch] = [r.score for r in scorer.score_many([p[None] for p in positions[batch]])]
     return positions, scores
 
 
