@@ -20,6 +20,9 @@ from gui.app import MainWindow
 from gui.model import imaging
 from gui.views.projector_table import COLUMNS
 
+# A wait for the window's worker threads, not a speed figure: another test worker may hold the other core.
+READY_MS = 30_000
+
 
 def _ready(w) -> bool:
     states = w.model.projectors.values()
@@ -32,7 +35,7 @@ def window(qtbot):
     qtbot.addWidget(w)
     w.show()
     w.open_scene("fake/scene.toml")
-    qtbot.waitUntil(lambda: _ready(w), timeout=5000)
+    qtbot.waitUntil(lambda: _ready(w), timeout=READY_MS)
     yield w
     w.close()
     assert not any(t.isRunning() for t in w.workers.values())
@@ -309,7 +312,7 @@ def test_opening_another_scene_replaces_the_panels(qtbot, window):
     listeners = len(w.model.events.frame._callbacks)
     w.open_scene("fake/other.toml", "red")
     qtbot.waitUntil(lambda: w.panels.keys() == old.keys() and w.panels["left"] is not old["left"], timeout=3000)
-    qtbot.waitUntil(lambda: _ready(w), timeout=5000)
+    qtbot.waitUntil(lambda: _ready(w), timeout=READY_MS)
     assert len(w.model.events.frame._callbacks) == listeners  # the old panels stopped listening
     assert w.model.variant == "red" and w.tabs.count() == 2
 
@@ -343,7 +346,7 @@ def test_scene_warnings_reach_the_status_bar(qtbot, recwarn):
     w = MainWindow(station_factory=misspelt, split_solver=fake_split)
     qtbot.addWidget(w)
     w.open_scene("fake/scene.toml")
-    qtbot.waitUntil(lambda: "floor_raito" in w.statusBar().currentMessage(), timeout=5000)
+    qtbot.waitUntil(lambda: "floor_raito" in w.statusBar().currentMessage(), timeout=READY_MS)
     assert "did you mean 'floor_ratio'" in w.statusBar().currentMessage()
     # and still go out as warnings (the terminal, for colorstation gui)
     assert any(issubclass(r.category, SceneWarning) and "floor_raito" in str(r.message) for r in recwarn)
@@ -360,7 +363,7 @@ def test_a_third_projector_is_solved_alone_and_the_review_panel_says_so(qtbot):
     qtbot.addWidget(w)
     w.show()
     w.open_scene("fake/three.toml")
-    qtbot.waitUntil(lambda: _ready(w), timeout=5000)
+    qtbot.waitUntil(lambda: _ready(w), timeout=READY_MS)
     note = w.review.split_note
     assert note.isVisibleTo(w.review) and "left and right are split" in note.text() and "middle" in note.text()
     assert w.model.projectors["left"].display_frame().job.pair == ("left", "right")
