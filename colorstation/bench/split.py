@@ -184,7 +184,7 @@ def format_report(report: dict) -> str:
         )
     for peer in ("vectorised", "greedy"):
         ratio = s[f"vs_{peer}"]
-        lines.append(f"  fused is {ratio['wall']:.2f}× faster than {peer} in wall time, {ratio['cpu']:.2f}× in CPU")
+        lines.append(f"  {peer} / fused: {ratio['wall']:.2f}× in wall time, {ratio['cpu']:.2f}× in CPU")
     lines.append(f"  fused vs vectorised, largest |Δu| where both solve: {s['max_abs_du']:.2e}")
     for w in report["split"]:
         pixels = " + ".join(str(p) for p in w["overlap_pixels"].values())

@@ -24,7 +24,7 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     (cancel,) = report["cancel"]
     assert cancel["trials"] >= 2 and 0 <= cancel["mean_ms"] <= cancel["max_ms"]
     text = format_report(report)
-    assert "faster than vectorised" in text and "cancel at scale 0.05" in text
+    assert "vectorised / fused" in text and "cancel at scale 0.05" in text
 
 
 def test_split_bench_command_prints_json(capsys):
