@@ -7,8 +7,9 @@ import json
 from pathlib import Path
 
 
-def wait_until_idle(qtbot, window, timeout_ms: int = 20000) -> None:
-    """Run the Qt loop until ``window``'s session has ended and Start is enabled again."""
+def wait_until_idle(qtbot, window, timeout_ms: int = 120_000) -> None:
+    """Run the Qt loop until ``window``'s session has ended and Start is enabled again (a hang guard:
+    a simulated validation takes 20 s and more on two busy cores)."""
     qtbot.waitUntil(
         lambda: window.worker is not None and not window.running() and window.start_button.isEnabled(),
         timeout=timeout_ms,

@@ -79,7 +79,7 @@ def test_pause_waits_for_measure_and_reads_the_plain_image(qtbot, tmp_path, stat
     monkeypatch.setattr(SpectrumInstrument, "measure", watched)
     window.start()
     for k, point in enumerate(points):
-        qtbot.waitUntil(window.measure_button.isEnabled, timeout=15000)
+        qtbot.waitUntil(window.measure_button.isEnabled, timeout=60_000)
         qtbot.wait(50)
         assert len(seen) == k  # waiting: nothing read yet
         assert window.aimer.window.marker == (point.pixel, point.index)
