@@ -34,6 +34,9 @@ D65_WHITE = np.array([95.047, 100.0, 108.883])
 PAPER_PER_CELL = 23
 """Boundary samples per cell and axis of the paper's kd-tree: 254 per axis on the 12 synthetic nodes,
 about the paper's 256·256·6 interpolated boundary colours."""
+PEER_PIXELS = 5000
+"""Pixels of each case the kd-tree peer is timed on: a target far outside the gamut makes a query
+visit much of the tree (~0.3 ms of CPU), so the peer on all of them would take minutes."""
 FRAME_COLOURS = np.array([[45.0, 78.0, 58.0], [72.0, -80.0, 62.0], [32.0, 38.0, -88.0]])
 """Desired L*a*b* of the three materials of :func:`frame_pixels`: saturated red, green and violet."""
 
@@ -149,7 +152,7 @@ def bench_nearest(
     second, best of three runs, index built), ``reference_pixels``,
     ``within_0_3`` (share with ΔE ≤ brute-force ΔE + 0.3), ``excess_p99``,
     ``excess_max`` (ΔE − brute-force ΔE), ``mean_delta_E``, and the peer's
-    ``paper_kdtree_mpx_per_s`` (best of three queries on both cores),
+    ``paper_kdtree_mpx_per_s`` (one query of PEER_PIXELS of them on both cores),
     ``paper_kdtree_within_0_3`` (its on-object ΔE against the same brute force) and
     ``ratio_vs_paper_kdtree`` (our pixels per second ÷ the peer's); ``paper_kdtree_points``.
     """
@@ -172,18 +175,16 @@ def bench_nearest(
             t0 = time.perf_counter()
             nearest(tetra, targets, pixels, backend)
             times.append(time.perf_counter() - t0)
-        peer_times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            _, pick = tree.query(targets, workers=-1)
-            peer_times.append(time.perf_counter() - t0)
+        timed = targets[: min(m, PEER_PIXELS)]
+        t0 = time.perf_counter()
+        tree.query(timed, workers=-1)
+        peer_s = time.perf_counter() - t0
         _, _, de = nearest_with_delta_E(tetra, targets, pixels, backend)
         rows = np.sort(rng.choice(m, min(m, reference), replace=False))
         optimum = brute_force_nearest(tetra, _subset(pixels, rows))[1]
         excess = de[rows] - optimum
-        peer_Lab = XYZ_to_Lab(
-            pixels.g[rows, None] * forward(tetra, tree_u[pick[rows]]) + pixels.ambient[rows], pixels.XYZ_n
-        )
+        pick = tree.query(targets[rows], workers=-1)[1]
+        peer_Lab = XYZ_to_Lab(pixels.g[rows, None] * forward(tetra, tree_u[pick]) + pixels.ambient[rows], pixels.XYZ_n)
         peer_excess = delta_E(peer_Lab, pixels.desired_Lab[rows], metric) - optimum
         cases[name] = {
             "pixels": m,
@@ -193,9 +194,9 @@ def bench_nearest(
             "excess_p99": float(np.percentile(excess, 99)),
             "excess_max": float(excess.max()),
             "mean_delta_E": float(de.mean()),
-            "paper_kdtree_mpx_per_s": m / min(peer_times) / 1e6,
+            "paper_kdtree_mpx_per_s": len(timed) / peer_s / 1e6,
             "paper_kdtree_within_0_3": float(np.mean(peer_excess <= 0.3)),
-            "ratio_vs_paper_kdtree": min(peer_times) / min(times),
+            "ratio_vs_paper_kdtree": (m / min(times)) / (len(timed) / peer_s),
         }
     return {
         "metric": metric,
