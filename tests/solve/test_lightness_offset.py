@@ -19,6 +19,17 @@ DARK = {"dark": {"clay": "lab = [4.0, 3.0, 2.0]", "primer": "lab = [6.0, -2.0, 1
 BRIGHT = {"sand": {"clay": "lab = [55.0, 6.0, 18.0]", "primer": "lab = [60.0, -4.0, 8.0]"}}
 
 
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """The test panel with a dark variant that needs negative light and a bright one that does not."""
+    return build_scene(tmp_path_factory.mktemp("offset"), variants={**DARK, **BRIGHT})
+
+
+@pytest.fixture(scope="module")
+def station(scene):
+    return Station(scene)
+
+
 @pytest.mark.parametrize("Lab", [(20.0, 30.0, -40.0), (50.0, -20.0, 60.0), (5.0, 0.0, 0.0)])
 def test_the_closed_form_offset_is_the_smallest_that_clears_the_floor(Lab):
     rng = np.random.default_rng(3)
@@ -32,8 +43,7 @@ def test_the_closed_form_offset_is_the_smallest_that_clears_the_floor(Lab):
         assert below_black(floor[i : i + 1], short)[0]
 
 
-def test_auto_lifts_every_pixel_above_its_floor_and_frees_them(tmp_path):
-    station = Station(build_scene(tmp_path, variants=DARK))
+def test_auto_lifts_every_pixel_above_its_floor_and_frees_them(station):
     luts = station.luts("main")
     geometry = station.geometry("main", scale=0.25)
     manual = SolveOptions(out_of_gamut="black")
@@ -53,8 +63,7 @@ def test_auto_lifts_every_pixel_above_its_floor_and_frees_them(tmp_path):
     assert np.sum(after.mask == MASK_FALLBACK) < np.sum(before.mask == MASK_FALLBACK)
 
 
-def test_auto_is_zero_when_no_pixel_needs_negative_light(tmp_path):
-    station = Station(build_scene(tmp_path, variants=BRIGHT))
+def test_auto_is_zero_when_no_pixel_needs_negative_light(station):
     geometry = station.geometry("main", scale=0.25)
     options = SolveOptions(lightness_offset="auto")
     assert station.lightness_offset(["main"], "sand", options, {}, {"main": geometry}) == 0.0
@@ -67,8 +76,7 @@ def test_a_bad_offset_is_named():
     assert SolveOptions(lightness_offset=" AUTO ").lightness_offset == "auto"
 
 
-def test_compensate_reports_the_offset_it_used(tmp_path, capsys):
-    scene = build_scene(tmp_path / "scene", variants=DARK)
+def test_compensate_reports_the_offset_it_used(scene, tmp_path, capsys):
     out = tmp_path / "out"
     cmd = ["compensate", str(scene), "--variant", "dark", "--out", str(out)]
     assert main([*cmd, "--lightness-offset", "auto"]) == 0
