@@ -3,7 +3,10 @@
 :class:`SessionThread` runs a subclass's ``_run()`` off the UI thread and
 ends with exactly one of ``succeeded(result)``, ``stopped(message)`` or
 ``failed(message)``: a worker must never take the application down, and a
-stop or an instrument error is news for the dialog, not a traceback.
+stop or an instrument error is news for the dialog, not a traceback. What
+the session warns for the user (:class:`JournalWarning`: a journal repaired
+or read without checksums; :class:`SceneWarning`) comes as ``warned(message)``
+while it runs, and the dialog keeps it in its status area until the next run.
 :class:`MeasuringThread` is one around a journaled measuring session (LUT,
 uniformity, room light) that Stop asks to end after the reading in progress.
 :class:`SessionDialog` holds the worker, the status line and the close
@@ -15,12 +18,13 @@ closes once it has ended.
 from __future__ import annotations
 
 import traceback
+import warnings
 from dataclasses import dataclass
 
 from PyQt6.QtCore import QThread, pyqtSignal
 from PyQt6.QtWidgets import QComboBox, QDialog, QFormLayout, QHBoxLayout, QLabel, QLineEdit, QPushButton, QSpinBox
 
-from colorstation.errors import ColorstationError
+from colorstation.errors import ColorstationError, JournalWarning, SceneWarning
 from colorstation.instruments.models import MODELS
 
 
@@ -46,8 +50,29 @@ class SessionThread(QThread):
     succeeded = pyqtSignal(object)
     stopped = pyqtSignal(str)
     failed = pyqtSignal(str)
+    warned = pyqtSignal(str)
+
+    #: The warnings a dialog shows; others keep Python's form on stderr.
+    SHOWN = (JournalWarning, SceneWarning)
 
     def run(self) -> None:
+        # catch_warnings restores the filters and showwarning when the session ends; the queued
+        # warned() signals reach the UI thread before the end signal emitted after them
+        with warnings.catch_warnings():
+            for category in self.SHOWN:
+                warnings.simplefilter("always", category)  # a second resume of one journal warns again
+            self._show_elsewhere, warnings.showwarning = warnings.showwarning, self._show_warning
+            self._end()
+
+    def _show_warning(self, message, category, filename, lineno, file=None, line=None) -> None:
+        """``warnings.showwarning`` while the session runs: the dialog's categories go to ``warned``."""
+        if issubclass(category, self.SHOWN):
+            self.warned.emit(str(message))
+        else:
+            self._show_elsewhere(message, category, filename, lineno, file, line)
+
+    def _end(self) -> None:
+        """Run the session and emit the signal that ends it."""
         stop = self.stop_exceptions()
         try:
             self.succeeded.emit(self._run())
@@ -102,6 +127,7 @@ class SessionDialog(QDialog):
         super().__init__(parent)
         self.worker: SessionThread | None = None
         self.result = None
+        self.warnings: list[str] = []
         self._close_when_done = False
 
     def build_controls(self, *first) -> QHBoxLayout:
@@ -125,8 +151,10 @@ class SessionDialog(QDialog):
         return self.worker is not None and self.worker.isRunning()
 
     def start_worker(self, worker: SessionThread, status: str) -> None:
-        """Run ``worker``: its end goes to the status line and to :meth:`finish`."""
+        """Run ``worker``: its end and its warnings go to the status line, its end to :meth:`finish`."""
         self.worker = worker
+        self.warnings = []
+        worker.warned.connect(self._on_warned)
         worker.stopped.connect(lambda message: self.show_status(f"{message} — Start resumes"))
         worker.failed.connect(lambda message: self.show_status(message, error=True))
         worker.finished.connect(self.finish)
@@ -142,8 +170,15 @@ class SessionDialog(QDialog):
             self.show_status(f"stopping after this {what}…")
 
     def show_status(self, text: str, error: bool = False) -> None:
+        """Show ``text``, then a ``warning: ...`` line for each of this run's warnings ``text`` lacks."""
         self.status.setStyleSheet("color: #d33;" if error else "")
-        self.status.setText(text)
+        lines = [text] if text else []
+        self.status.setText("\n".join(lines + [f"warning: {w}" for w in self.warnings if w not in text]))
+
+    def _on_warned(self, message: str) -> None:
+        if message not in self.warnings:
+            self.warnings.append(message)
+            self.show_status(self.status.text(), error=bool(self.status.styleSheet()))
 
     def finish(self) -> None:
         """The worker has ended: Start resumes an unfinished session; a pending close happens now."""

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from PyQt6.QtCore import Qt
 from scene_factory import build_scene
+from session_dialogs import journal_readings, wait_until_idle
 
 from colorstation.errors import ColorstationError
 from colorstation.scene import load_scene
@@ -120,3 +121,24 @@ def test_window_re_solves_under_a_brighter_room_and_raises_the_banner(qtbot, sce
     # away; the prediction and the ΔE heat map show it
     assert np.nanmean(before.delta_E[on]) < 0.5 and np.nanmean(after.delta_E[on]) > 5
     w.shutdown()
+
+
+def test_a_resumed_session_whose_journal_was_repaired_says_so_in_the_dialog(qtbot, scene, tmp_path):
+    directory = tmp_path / "torn"
+    dialog = RoomLightDialog(scene, session_dir=str(directory))
+    qtbot.addWidget(dialog)
+    dialog.repeat.setValue(2)
+    qtbot.mouseClick(dialog.start_button, Qt.MouseButton.LeftButton)
+    wait_until_idle(qtbot, dialog)
+    assert "2 readings" in dialog.status.text() and "warning" not in dialog.status.text()
+
+    # a power cut tore the last line: the resume drops it, reads on and the dialog shows the repair
+    journal = directory / "journal.jsonl"
+    journal.write_bytes(journal.read_bytes() + b'{"type":"rea')
+    with qtbot.waitSignal(dialog.read, timeout=60000):
+        qtbot.mouseClick(dialog.start_button, Qt.MouseButton.LeftButton)
+    wait_until_idle(qtbot, dialog)
+    lines = dialog.status.text().splitlines()
+    assert lines[0].startswith("2 readings"), lines
+    assert len(lines) == 2 and lines[1].startswith(f"warning: {journal}: journal repaired: 12 bytes"), lines
+    assert len(journal_readings(directory)) == 2
