@@ -41,13 +41,19 @@ MIN_COS = 0.05
 """Cosine below which tan θ of the tolerance is capped (grazing incidence, ≈ 87°)."""
 
 
-def partner_rows(geometry_a: PixelGeometry, geometry_b: PixelGeometry, intrinsics_b: Intrinsics) -> np.ndarray:
+def partner_rows(
+    geometry_a: PixelGeometry, geometry_b: PixelGeometry, intrinsics_b: Intrinsics, *, same_material: bool = True
+) -> np.ndarray:
     """Row in ``geometry_b`` of the pixel of b that lights each point of ``geometry_a``.
 
     Parameters
     ----------
     geometry_a, geometry_b : PixelGeometry of projectors a and b (their poses set)
     intrinsics_b : Intrinsics of b at the resolution ``geometry_b`` was cast at
+    same_material : keep only partners whose own hit is a's material (the
+        split's overlap); False also keeps b's pixels whose ray ends on the
+        other side of a material edge within the depth tolerance — they
+        light Q all the same (the border band of ``split.overlap``)
 
     Returns
     -------
@@ -76,11 +82,9 @@ def partner_rows(geometry_a: PixelGeometry, geometry_b: PixelGeometry, intrinsic
     footprint = d / (0.5 * (intrinsics_b.fx + intrinsics_b.fy))
     c = np.clip(cos_b, MIN_COS, 1.0)
     tolerance = DEPTH_TOLERANCE_PIXELS * footprint * (1.0 + np.sqrt(1.0 - c**2) / c)
-    same = (
-        (geometry_b.material[rows] == geometry_a.material[cand])
-        & (cos_b > 0)
-        & (np.abs(geometry_b.distance[rows] - d) <= tolerance)
-    )
+    same = (cos_b > 0) & (np.abs(geometry_b.distance[rows] - d) <= tolerance)
+    if same_material:
+        same &= geometry_b.material[rows] == geometry_a.material[cand]
     out[cand[same]] = rows[same]
     return out
 

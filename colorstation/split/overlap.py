@@ -155,9 +155,11 @@ def solve_overlapping(
     t2 = time.perf_counter()
     out = {}
     u, achieved = results[method]
+    band, band_Lab = _border(station, names, luts, variant, options, geo, intr, together, partner, u, check)
     for i, role in enumerate(("lead", "follow")):
         solved = _solved(achieved[i], P[i], options)
         frame = _frame(luts, i, solo[i], geo[i], P[i], u, achieved[i], solved, options)
+        frame = _frame(luts, i, frame, geo[i], band[i], u, band_Lab[i], _solved(band_Lab[i], band[i], options), options)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
@@ -171,6 +173,7 @@ def solve_overlapping(
             **counts,
             alone=int(alone.sum()),
             gained=gained,
+            border=int(band[i].rows.size),
             solved_fraction=n_solved / m if m else None,
             gained_fraction=gained / m if m else None,
         )
@@ -191,6 +194,38 @@ def _with_stray(station, names, i: int, variant: str, options, geo, together: di
     field = station.stray.converge(tuple(names), variant, options, together)
     extra = station.stray.extra_XYZ(names[i], geo[i].subset(P.rows), field, tuple(names))
     return replace(P, ambient=P.ambient + extra, T=P.T - extra)
+
+
+def _border(station, names, luts, variant: str, options, geo, intr, together: dict, partner, u, check=None):
+    """Pixels outside the overlap that the other projector lights all the same, filled in with its light.
+
+    At a material edge (the crease between two paints) the other projector's
+    pixel nearest to a point straddles the edge: the correspondence gives the
+    point no partner (its hit is the other material), yet that pixel's drive
+    lands on it. Each such pixel fills in what the other's actual value
+    leaves (``split_points.fill``), the follower's band first, then the
+    leader's: where two band pixels light each other no value makes both
+    materials, and the leader leads. ``u`` (per projector, (n_i, 3) linear
+    light) is updated in place.
+
+    Returns
+    -------
+    band : per projector, OverlapPoints of its border band
+    achieved : per projector, (m_i, 3) predicted Lab there with both projectors' final values
+    """
+    band = []
+    for i in (0, 1):
+        lit = partner_rows(geo[i], geo[1 - i], intr[1 - i], same_material=False)
+        lit[partner[i] >= 0] = -1
+        points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], lit)
+        band.append(_with_stray(station, names, i, variant, options, geo, together, points))
+    for i in (1, 0):
+        if check is not None:
+            check()
+        if band[i].rows.size:
+            filled = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
+            u[i][band[i].rows] = filled.u[:, i]
+    return band, [_predict(luts, band[i], i, u) for i in (0, 1)]
 
 
 def solve_side_by_side(
