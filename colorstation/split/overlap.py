@@ -159,7 +159,8 @@ def solve_overlapping(
     for i, role in enumerate(("lead", "follow")):
         solved = _solved(achieved[i], P[i], options)
         frame = _frame(luts, i, solo[i], geo[i], P[i], u, achieved[i], solved, options)
-        frame = _frame(luts, i, frame, geo[i], band[i], u, band_Lab[i], _solved(band_Lab[i], band[i], options), options)
+        solved_band = _solved(band_Lab[i], band[i], options)
+        frame = _frame(luts, i, frame, geo[i], band[i], u, band_Lab[i], solved_band, options, MASK_IN_GAMUT)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
@@ -348,8 +349,13 @@ def _edge_chains(luts, P, u_solo, options, check=None):
     return u, [~known[i][P[i].rows] for i in (0, 1)]
 
 
-def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, achieved, solved, options) -> SplitFrame:
+def _frame(
+    luts, own: int, solo: ProjectorFrame, geometry, P, u, achieved, solved, options, solved_class=MASK_OVERLAP
+) -> SplitFrame:
     """``solo`` with the overlap pixels replaced by projector ``own``'s values ``u[own]``.
+
+    A solved pixel gets mask class ``solved_class`` (3 in the overlap; 1 in the
+    border band, which has no split), the others class 2.
 
     ``achieved`` (m, 3) is the Lab predicted at each overlap point from this
     pixel's value and the other projector's actual value at the partner
@@ -362,7 +368,7 @@ def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, achieved, solve
     lab = solo.achieved_Lab.reshape(-1, 3).copy()
     pixels = geometry.index[P.rows]
     rgb[pixels] = np.clip(luts[own].drive(u[own][P.rows]), 0.0, 1.0)
-    mask[pixels] = np.where(solved, MASK_OVERLAP, MASK_FALLBACK)
+    mask[pixels] = np.where(solved, solved_class, MASK_FALLBACK)
     de[pixels] = delta_E(achieved, P.Lab_des, options.metric)
     lab[pixels] = achieved
     h, w = solo.mask.shape

@@ -81,13 +81,14 @@ def _partner_light(station, lead_geometry, partner: str, frame: ProjectorFrame, 
     """Which points the partner projector also lights, and with what drive.
 
     The partner pixel is the split's (:func:`colorstation.split.correspondence.partner_rows`:
-    nearest pixel, depth test), so what is measured is what the split solved for.
+    nearest pixel, depth test), so what is measured is what the split solved for,
+    across a material edge too (the split's border band is solved with that light).
     """
     from colorstation.split.correspondence import partner_rows
 
     spec = station.scene.projectors[partner]
     geometry = station.geometry(partner)
-    partner_of = partner_rows(lead_geometry, geometry, spec.intrinsics)
+    partner_of = partner_rows(lead_geometry, geometry, spec.intrinsics, same_material=False)
     row_of = np.full(lead_geometry.size, -1, dtype=np.int64)
     row_of[lead_geometry.index] = np.arange(lead_geometry.index.size)
     rgb = frame.rgb.reshape(-1, 3)

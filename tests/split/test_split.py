@@ -205,13 +205,16 @@ def test_pixels_outside_the_overlap_are_solved_as_alone(station, geometry, solve
     for name, other in (("a", "b"), ("b", "a")):
         alone = station.solve(name, "vivid", SolveOptions(out_of_gamut="nearest"), geometry=geometry[name])
         partner = partner_rows(geometry[name], geometry[other], intrinsics(station)[other])
-        pixels = geometry[name].index[partner < 0]
+        # the other projector's light reaches none of them, across a material edge neither (the border band)
+        lit = partner_rows(geometry[name], geometry[other], intrinsics(station)[other], same_material=False)
+        pixels = geometry[name].index[lit < 0]
         assert pixels.size > 1000
         rgb, rgb_alone = frames[name].rgb.reshape(-1, 3), alone.rgb.reshape(-1, 3)
         assert np.array_equal(rgb[pixels], rgb_alone[pixels])
         assert np.array_equal(frames[name].mask.reshape(-1)[pixels], alone.mask.reshape(-1)[pixels])
         overlap = frames[name].stats()["overlap"]
         assert overlap["pixels"] == int(np.sum(partner >= 0))
+        assert overlap["border"] == int(np.sum((lit >= 0) & (partner < 0)))
         assert overlap["solved"] == int(np.sum(frames[name].mask == MASK_OVERLAP))
         assert overlap["gained"] <= overlap["solved"] and overlap["partner"] == other
 
