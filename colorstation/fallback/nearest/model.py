@@ -27,6 +27,7 @@ import numba as nb
 import numpy as np
 
 from colorstation.fallback.nearest.lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000
+from colorstation.invert.interpolate import tetra_path
 
 LOOKUP = 1024
 """Entries per axis of the cell look-up table: table[j] is the cell holding the lower
@@ -54,27 +55,21 @@ def forward_jacobian(grid, XYZ, u):
     The tetrahedron runs from the cell's vertex 000 along the axes in
     decreasing order of t (ties to the lower axis); F is continuous, so the
     tie rule of invert/forward.py gives the same value. The Jacobian is that
-    tetrahedron's (one-sided on its faces). The order is taken as 0/1 masks
-    (first f*, middle m*, last l* axis) and the t's by min/max, not by
-    indexing tuples at run time: random pixels make such jumps unpredictable.
+    tetrahedron's (one-sided on its faces). The tetrahedron is
+    invert/interpolate.tetra_path's, as 0/1 masks (first f*, middle m*, last
+    l* axis); the cell comes from the look-up table, not a bisection.
     """
     counts, inv_width = grid[2], grid[1]
     i0, x = _cell(grid, 0, u[0])
     i1, y = _cell(grid, 1, u[1])
     i2, z = _cell(grid, 2, u[2])
-    fx = 1.0 if x >= y and x >= z else 0.0
-    fy = 1.0 if y > x and y >= z else 0.0
-    fz = 1.0 - fx - fy
-    lx = 1.0 if y > x and z > x else 0.0
-    ly = 1.0 if x >= y and z > y else 0.0
-    lz = 1.0 - lx - ly
+    fx, fy, fz, lx, ly, lz, ta, tb, tc = tetra_path(x, y, z)
     mx, my, mz = 1.0 - fx - lx, 1.0 - fy - ly, 1.0 - fz - lz
     s0, s1 = 3 * counts[1] * counts[2], 3 * counts[2]  # strides of the r and g axes in XYZ
     v0 = (i0 * counts[1] + i1) * counts[2] * 3 + i2 * 3
     v3 = v0 + s0 + s1 + 3
     v1 = v0 + int(fx * s0 + fy * s1 + fz * 3)
     v2 = v3 - int(lx * s0 + ly * s1 + lz * 3)
-    ta, tb, tc = max(x, y, z), max(min(x, y), min(max(x, y), z)), min(x, y, z)
     d0 = (XYZ[v1] - XYZ[v0], XYZ[v1 + 1] - XYZ[v0 + 1], XYZ[v1 + 2] - XYZ[v0 + 2])
     d1 = (XYZ[v2] - XYZ[v1], XYZ[v2 + 1] - XYZ[v1 + 1], XYZ[v2 + 2] - XYZ[v1 + 2])
     d2 = (XYZ[v3] - XYZ[v2], XYZ[v3 + 1] - XYZ[v2 + 1], XYZ[v3 + 2] - XYZ[v2 + 2])
