@@ -110,10 +110,16 @@ def bench_cancel(station, names, variant: str, options, scale: float, trials: in
     from colorstation.split.overlap import solve_overlapping
 
     geometries = {name: station.geometry(name, None, scale) for name in names}
-    t = time.perf_counter()
-    solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries)
-    whole = time.perf_counter() - t
+    runs = []
+    # the fastest of two runs: the first may still compile or fill caches, and a deadline
+    # past the end of a faster run would cancel nothing
+    for _ in range(2):
+        t = time.perf_counter()
+        solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries)
+        runs.append(time.perf_counter() - t)
+    whole = min(runs)
     latencies = []
+    finished = 0
     for k in range(trials):
         at = {"t": None}
         deadline = time.perf_counter() + whole * (k + 0.5) / trials
@@ -132,10 +138,13 @@ def bench_cancel(station, names, variant: str, options, scale: float, trials: in
             # the split only asks at its checks: the wait runs from the deadline (the moment a
             # caller's flag would have been set) to the raise
             latencies.append((time.perf_counter() - deadline) * 1e3)
+        else:
+            finished += 1
     return {
         "scale": scale,
         "split_s": whole,
         "trials": len(latencies),
+        "finished_first": finished,
         "mean_ms": statistics.fmean(latencies) if latencies else None,
         "max_ms": max(latencies) if latencies else None,
     }

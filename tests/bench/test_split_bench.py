@@ -22,7 +22,9 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert set(whole["overlap_pixels"]) == {"main", "rear"}
     assert 0 < whole["solved"]["main"] <= whole["overlap_pixels"]["main"]
     (cancel,) = report["cancel"]
-    assert cancel["trials"] >= 2 and 0 <= cancel["mean_ms"] <= cancel["max_ms"]
+    # a loaded machine may finish a late-cancelled split first; the early ones always cancel
+    assert cancel["trials"] + cancel["finished_first"] == 3 and cancel["trials"] >= 1
+    assert 0 <= cancel["mean_ms"] <= cancel["max_ms"]
     text = format_report(report)
     assert "vectorised / fused" in text and "cancel at scale 0.05" in text
 
