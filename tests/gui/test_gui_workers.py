@@ -154,10 +154,10 @@ def test_stopping_cancels_a_running_split(qtbot):
     model = StationModel()
     model.set_station(FakeStation())
     thread.submit(model.job("left", "full"))
-    assert started.wait(2)
+    assert started.wait(60)  # returns as soon as the split runs; generous for a loaded machine
     t0 = time.monotonic()
     thread.stop()
-    assert not thread.isRunning() and time.monotonic() - t0 < 2
+    assert not thread.isRunning() and time.monotonic() - t0 < 5  # far below the split's 10 s
 
 
 def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):

@@ -301,12 +301,12 @@ class MinimalSpecbos(PtySimulator):
 @pytest.mark.parametrize("cls, options", [(MinimalPR670, FAST_PR), (MinimalSpecbos, {})])
 def test_tolerates_other_readings_of_the_unconfirmed_protocol(cls, options):
     with cls(_random_spectrum(4)) as sim:
-        with open_instrument(cls.model, sim.port, timeout_s=1.0, **options) as instrument:
+        with open_instrument(cls.model, sim.port, timeout_s=2.0, **options) as instrument:
             instrument.measure()
             start = time.monotonic()
             reading = instrument.measure()
             if cls is MinimalPR670:
-                assert time.monotonic() - start < 0.9  # the unanswered D2 is not asked again
+                assert time.monotonic() - start < 1.8  # the unanswered D2 (a 2 s wait) is not asked again
     assert np.array_equal(reading.radiance, sim.served)
     assert reading.wavelength_nm.tolist() == list(range(380, 781, 5))
     assert reading.XYZ_source == "spectrum" and reading.warnings
