@@ -3,12 +3,17 @@ the solve workers, without a window (a QCoreApplication event loop, as in the ap
 
 Per accepted preview frame the overlay image is composed as the 2D view does,
 and the time from the pose being due to the overlay being ready is recorded.
-The full-resolution and split workers run meanwhile, as in the app; ``--window``
-runs the same replay through the whole main window instead; ``--still`` times,
-with nothing moving, how long each kind of frame (the split ones included)
-takes to be solved and on screen after a request::
+The full-resolution and split workers run meanwhile, as in the app, and their
+frames of the moving projector are counted too (the split's at a moving scale
+among them); then the projector stops and the report gives the time from its
+last pose to the full-quality frames (for a pair: the split at the preview
+scale, then at full resolution). ``--window`` runs the same replay through the
+whole main window instead; ``--still`` times, with nothing moving, how long
+each kind of frame (the split ones included) takes to be solved and on screen
+after a request::
 
     uv run python -m gui.bench measurements/demo/scene.toml --seconds 10 [--window]
+    uv run python -m gui.bench measurements/demo/two_projectors.toml --seconds 6 --window
     uv run python -m gui.bench measurements/demo/two_projectors.toml --still
 """
 
@@ -68,9 +73,14 @@ def run_benchmark(
     warm_up_s: float = 1.5,
     split: bool = True,
     split_solver=None,
+    rest_timeout_s: float = 60.0,
 ) -> dict:
     """Replay :func:`demo_trajectory` at ``rate`` Hz for ``warm_up_s`` + ``seconds`` and report
-    the last ``seconds``: overlay fps, pose-to-overlay latency (ms), full-resolution fps.
+    the last ``seconds``: per kind fps, pose-to-image latency (ms) and solve time, and how many
+    frames (and at which median scale) the split thread solved at a moving scale; then stop the
+    projector and report ``rest_ms``: per kind after the preview, the ms from the last pose to its
+    frame at full quality (the preview-scale and the full-resolution split for a pair; None if
+    not within ``rest_timeout_s``).
 
     Headless (default): model, pose feeds and workers on a QCoreApplication, the overlay
     composed per frame as the 2D view does; ``full=False`` leaves the full-resolution
@@ -130,7 +140,8 @@ def run_benchmark(
         if kind == "preview" and not window:
             compose(solved.frame, "appearance", XYZ_n, solved.job.scale)
         now = model.clock()
-        records[kind].append((now, (now - solved.job.pose_stamp) * 1e3, solved.solve_ms))
+        job = solved.job
+        records[kind].append((now, (now - job.pose_stamp) * 1e3, solved.solve_ms, job.scale, job.moving))
 
     model.events.frame.connect(on_frame)
     timer = QTimer(interval=int(POSE_TICK_S * 1000))
@@ -147,9 +158,9 @@ def run_benchmark(
     QTimer.singleShot(int((warm_up_s + seconds) * 1000), loop.quit)
     loop.exec()
     cpu["used"] = time.process_time() - cpu["start"]
-    timer.stop()
-    # frames still queued when the workers stop (after waiting for a split in progress) came late
     model.events.frame.disconnect(on_frame)
+    rest = _rest_latency(model, feeds.players[name], name, [k for k in workers if k != "preview"], rest_timeout_s)
+    timer.stop()
     if window:
         win.close()
     else:
@@ -172,20 +183,58 @@ def run_benchmark(
         "process_cpu_per_s": cpu["used"] / seconds,
         "load_average": [load_before, os.getloadavg()[0]],
         "superseded_preview_jobs": workers["preview"].superseded,
+        "rest_ms": rest,
     }
     for kind in workers:
-        rows = np.array([r for r in records[kind] if r[0] >= t0]).reshape(-1, 3)
-        latency, solve = rows[:, 1], rows[:, 2]
+        rows = np.array([r for r in records[kind] if r[0] >= t0], float).reshape(-1, 5)
+        latency, solve, scale, moving = rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4].astype(bool)
         report[kind] = {
             "frames": len(rows),
             "fps": len(rows) / seconds,
             "latency_ms": _summary(latency),
             "solve_ms": _summary(solve),
+            "moving_frames": int(moving.sum()),
+            "moving_scale": float(np.median(scale[moving])) if moving.any() else None,
         }
+    if "split" in workers:
+        w = workers["split"]
+        report["split_jobs"] = {"submitted": w.submitted, "completed": w.completed, "cancelled": w.cancelled}
     frame = model.projectors[name].frames.get("preview")
     if frame is not None:
         report["preview_size"] = list(frame.frame.mask.shape[::-1])
     return report
+
+
+def _rest_latency(model, player, name: str, kinds: list[str], timeout_s: float) -> dict:
+    """Stop ``player`` and wait, up to ``timeout_s``, until every kind of ``kinds`` the model
+    solves for ``name`` has a frame of the last pose at full quality (not at a moving scale);
+    ms from that pose being due to each frame being accepted (None: not within ``timeout_s``)."""
+    from PyQt6.QtCore import QEventLoop, QTimer
+
+    state = model.projectors[name]
+    player.pause(model.clock())
+    wanted = [k for k in kinds if model.job(name, k) is not None]
+    rest: dict = dict.fromkeys(wanted)
+    loop = QEventLoop()
+
+    def at_rest(kind: str) -> bool:
+        solved = state.frames.get(kind)
+        if solved is None or solved.job.moving or solved.job.pose_stamp != state.pose_stamp:
+            return False
+        return state.partner is None or state.split_frame(kind) is solved
+
+    def on_frame(projector_name: str, kind: str) -> None:
+        if projector_name == name and kind in rest and rest[kind] is None and at_rest(kind):
+            rest[kind] = (model.clock() - state.pose_stamp) * 1e3
+        if all(v is not None for v in rest.values()):
+            loop.quit()
+
+    if wanted:
+        model.events.frame.connect(on_frame)
+        QTimer.singleShot(int(timeout_s * 1000), loop.quit)
+        loop.exec()
+        model.events.frame.disconnect(on_frame)
+    return rest
 
 
 def run_still(
@@ -292,13 +341,25 @@ def format_report(r: dict) -> str:
         k = r[kind]
         size = f" {r['preview_size'][0]}×{r['preview_size'][1]}" if kind == "preview" and r["preview_size"] else ""
         if k["latency_ms"] is None:
-            lines.append(f"  {kind}{size}: no frames")
+            lines.append(f"  {kind}{size}: no frames while moving")
             continue
         lat, solve = k["latency_ms"], k["solve_ms"]
+        moving = (
+            f" · {k['moving_frames']} at a moving scale (median {k['moving_scale']:.3g}×)" if k["moving_frames"] else ""
+        )
         lines.append(
             f"  {kind}{size}: {k['fps']:.1f} fps · pose→image latency mean {lat['mean']:.0f} ms, "
-            f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean"
+            f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean{moving}"
         )
+    if r.get("split_jobs"):
+        j = r["split_jobs"]
+        lines.append(f"  split jobs: {j['submitted']} submitted, {j['completed']} solved, {j['cancelled']} cancelled")
+    if r.get("rest_ms"):
+        after = ", ".join(
+            f"{kind} {'not within the timeout' if ms is None else f'{ms / 1e3:.2f} s'}"
+            for kind, ms in r["rest_ms"].items()
+        )
+        lines.append(f"  at rest, from the last pose to full quality: {after}")
     lines.append(
         f"  preview jobs superseded (latest wins): {r['superseded_preview_jobs']}; this process used "
         f"{r['process_cpu_per_s']:.2f} of {r['cpus']} CPUs; load average {r['load_average'][0]:.1f} → "
@@ -325,6 +386,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--still", action="store_true", help="nothing moving: time each kind's first frame (the split ones included)"
+    )
+    parser.add_argument(
+        "--rest-timeout",
+        type=float,
+        default=60.0,
+        help="after the motion, wait at most this long (s) for the full-quality frames of the last pose",
     )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     args = parser.parse_args(argv)
@@ -357,6 +424,7 @@ def main(argv: list[str] | None = None) -> int:
         full=not args.no_full,
         window=args.window,
         split=not args.no_split,
+        rest_timeout_s=args.rest_timeout,
     )
     print(json.dumps(report, indent=2) if args.json else format_report(report))
     return 0

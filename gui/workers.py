@@ -7,14 +7,19 @@ so when poses stream faster than frames are solved only the newest pose is
 solved and the queue never grows. The application runs one thread per kind:
 the preview overlay, the pair split at the preview scale, and the
 full-resolution projector image; the last two at idle priority, so the slow
-solves never delay the overlay. Results come back through Qt signals,
-delivered on the UI thread.
+solves never delay the overlay. Pair jobs are paced by a
+:class:`gui.model.pacing.SplitPacer`: while a pose moves the split thread
+solves at a reduced scale that keeps up and lets a split nearly done finish;
+when the poses rest it solves them again at the full preview scale, and the
+full-resolution thread starts the pair only then. Results come back through
+Qt signals, delivered on the UI thread.
 """
 
 from __future__ import annotations
 
 import sys
 import threading
+import time
 import traceback
 import warnings
 
@@ -22,9 +27,11 @@ from PyQt6.QtCore import QThread, pyqtSignal
 
 from colorstation.errors import ColorstationError, SceneWarning, SolveCancelled
 from gui.model.jobs import PairJob, choose_pair, solve_job, solve_pair
+from gui.model.pacing import SplitPacer
 
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
 IDLE_KINDS = ("split", "full")  # solved with the CPU the overlay and the UI leave
+HOLD_POLL_S = 0.05  # a pair job held for another thread looks again this often
 
 
 def engine_split_solver():
@@ -39,37 +46,62 @@ class SolveThread(QThread):
     """A worker thread that solves the newest job per projector or pair.
 
     ``kind`` names the jobs it takes ("preview", "split", "full"); ``split_solver``
-    solves a :class:`gui.model.jobs.PairJob` (default :func:`engine_split_solver`).
+    solves a :class:`gui.model.jobs.PairJob` (default :func:`engine_split_solver`);
+    ``pacer`` paces pair jobs (default :meth:`SplitPacer.for_kind`); ``yield_to``, another
+    SolveThread, holds this thread's pair jobs while that one has work for the pair
+    (the full-resolution split waits for the preview-scale one at rest).
     Signals: ``solved(SolvedFrame)`` (one per projector of a pair job),
-    ``failed(job, message)``.
+    ``failed(job, message)``. Counters: ``submitted``, ``superseded``, ``completed``,
+    ``cancelled``, ``moving`` (pair jobs solved at a reduced scale), ``rested``
+    (pair jobs solved again at the full preview scale when the poses rest).
     """
 
     solved = pyqtSignal(object)
     failed = pyqtSignal(object, str)
 
-    def __init__(self, kind: str, parent=None, split_solver=None):
+    def __init__(self, kind: str, parent=None, split_solver=None, pacer: SplitPacer | None = None):
         super().__init__(parent)
         self.kind = kind
         self.split_solver = split_solver
+        self.pacer = pacer if pacer is not None else SplitPacer.for_kind(kind)
+        self.yield_to: SolveThread | None = None
         self.setObjectName(f"solve-{kind}")
         self._cond = threading.Condition()
         self._pending: dict = {}  # job key → job
-        self._running_key = None  # key of the job being solved
-        self._cancel_running = False  # a newer job of that key came, or the thread stops
+        self._arrived: dict = {}  # pair → clock time its newest job came
+        self._moving: dict = {}  # pair → whether its newest job is moving (SplitPacer.note)
+        self._rest: dict = {}  # pair → (job at the full preview scale, clock time it is due)
+        self._running = None  # the job being solved, as solved
+        self._running_since = 0.0
+        self._cancel_running = False  # a newer job of that key cancels it, or the thread stops
         self._stopping = False
         self._cache: dict = {}
-        self.submitted = self.superseded = self.completed = self.cancelled = 0
+        self.submitted = self.superseded = self.completed = self.cancelled = self.moving = self.rested = 0
 
     def submit(self, job) -> None:
-        """Queue ``job``, replacing a waiting job of the same key (thread-safe)."""
+        """Queue ``job``, replacing a waiting job of the same key (thread-safe); a pair job may
+        cancel the pair's split in progress (:meth:`SplitPacer.cancels`)."""
         with self._cond:
             self.submitted += 1
+            if isinstance(job, PairJob) and not self._cancel_running and _same_work(self._running, job):
+                self.superseded += 1  # both projectors of the pair asked: the split in progress answers it
+                return
             if self._pending.pop(job.key, None) is not None:
                 self.superseded += 1
-            if isinstance(job, PairJob) and job.key == self._running_key:
-                # a pair solve takes seconds: the one running is stale, start the newest sooner
-                self._cancel_running = True
-                self.cancelled += 1
+            if isinstance(job, PairJob):
+                now = time.monotonic()
+                moving = self._moving[job.key] = self.pacer.note(job)
+                self._arrived[job.key] = now
+                self._rest.pop(job.key, None)
+                running = self._running
+                if (
+                    running is not None
+                    and running.key == job.key
+                    and not self._cancel_running
+                    and self.pacer.cancels(running, now - self._running_since, moving)
+                ):
+                    self._cancel_running = True  # the newer job's frame comes sooner than the running one's
+                    self.cancelled += 1
             self._pending[job.key] = job  # re-inserted last: projectors take turns
             self._cond.notify()
 
@@ -78,6 +110,8 @@ class SolveThread(QThread):
         with self._cond:
             for key in [k for k, job in self._pending.items() if unwanted(job)]:
                 del self._pending[key]
+            for key in [k for k, (job, _due) in self._rest.items() if unwanted(job)]:
+                del self._rest[key]
 
     def start(self, priority=None) -> None:
         """Start the thread; the split and full-resolution ones at idle priority (Linux: SCHED_IDLE),
@@ -90,25 +124,57 @@ class SolveThread(QThread):
         with self._cond:
             return len(self._pending)
 
+    def busy(self, key) -> bool:
+        """Whether the thread has work for ``key``: waiting, running, or due when the poses rest."""
+        with self._cond:
+            running = self._running is not None and self._running.key == key
+            return running or key in self._pending or key in self._rest
+
+    def _next(self, now: float):
+        """(the job to solve now, as solved; None) or (None, seconds to wait; None: until a submit)."""
+        wait = None
+        for key, job in self._pending.items():
+            if not isinstance(job, PairJob):
+                return self._pending.pop(key), None
+            if self.pacer.wait_for_rest:
+                left = self._arrived[key] + self.pacer.rest_s - now
+                if left <= 0 and self.yield_to is not None and self.yield_to.busy(key):
+                    left = HOLD_POLL_S
+                if left > 0:
+                    wait = left if wait is None else min(wait, left)
+                    continue
+                return self._pending.pop(key), None
+            moving = self._moving.get(key, False) and now - self._arrived[key] < self.pacer.rest_s
+            return self.pacer.solving(self._pending.pop(key), moving), None
+        for key, (job, due) in self._rest.items():
+            if now >= due:
+                del self._rest[key]
+                self.rested += 1
+                return job, None
+            wait = due - now if wait is None else min(wait, due - now)
+        return None, wait
+
+    def _solve(self, job) -> list:
+        if isinstance(job, PairJob):
+            return solve_pair(
+                job, self._cache, self.split_solver or engine_split_solver(), cancelled=lambda: self._cancel_running
+            )
+        return [solve_job(job, self._cache)]
+
     def run(self) -> None:
         while True:
             with self._cond:
-                while not self._pending and not self._stopping:
-                    self._cond.wait()
+                job = None
+                while not self._stopping:
+                    job, wait = self._next(time.monotonic())
+                    if job is not None:
+                        break
+                    self._cond.wait(wait)
                 if self._stopping:
                     return
-                job = self._pending.pop(next(iter(self._pending)))
-                self._running_key, self._cancel_running = job.key, False
+                self._running, self._running_since, self._cancel_running = job, time.monotonic(), False
             try:
-                if isinstance(job, PairJob):
-                    results = solve_pair(
-                        job,
-                        self._cache,
-                        self.split_solver or engine_split_solver(),
-                        cancelled=lambda: self._cancel_running,
-                    )
-                else:
-                    results = [solve_job(job, self._cache)]
+                results = self._solve(job)
             except SolveCancelled:
                 continue  # superseded: its newer job is waiting
             except ColorstationError as exc:
@@ -120,9 +186,15 @@ class SolveThread(QThread):
                 continue
             finally:
                 with self._cond:
-                    self._running_key = None  # a job of that key arriving now has nothing to cancel
+                    self._running = None  # a job of that key arriving now has nothing to cancel
             with self._cond:
                 self.completed += 1
+                if isinstance(job, PairJob):
+                    self.pacer.record(job.scale, results[0].solve_ms / 1e3)
+                    self.moving += job.moving
+                    if job.moving and job.key not in self._pending:  # the newest poses, coarse: again when they rest
+                        self._rest[job.key] = (self.pacer.at_rest(job), self._arrived[job.key] + self.pacer.rest_s)
+                        self._cond.notify()
             for result in results:
                 self.solved.emit(result)
 
@@ -132,8 +204,23 @@ class SolveThread(QThread):
             self._stopping = True
             self._cancel_running = True
             self._pending.clear()
+            self._rest.clear()
             self._cond.notify_all()
         self.wait()
+
+
+def _same_work(running, job: PairJob) -> bool:
+    """Whether the pair job in progress (perhaps at a moving scale) solves what ``job`` asks."""
+    return (
+        isinstance(running, PairJob)
+        and running.key == job.key
+        and running.kind == job.kind
+        and running.station is job.station
+        and running.variant == job.variant
+        and running.options == job.options
+        and running.pose_stamps == job.pose_stamps
+        and (running.reduced_from or running.scale) == job.scale
+    )
 
 
 def job_label(job) -> str:
@@ -145,7 +232,8 @@ def job_label(job) -> str:
 def connect_workers(model, workers: dict[str, SolveThread]) -> None:
     """Wire a :class:`gui.model.review.StationModel` to its solve threads (by kind): the model's
     ``request`` submits one job per kind, results and failures go back to the model; a
-    change of the split setting drops the waiting jobs that no longer fit it."""
+    change of the split setting drops the waiting jobs that no longer fit it. With both a
+    "split" and a "full" thread, the full-resolution split waits for the preview-scale one."""
 
     def submit(name: str) -> None:
         for kind, worker in workers.items():
@@ -157,6 +245,8 @@ def connect_workers(model, workers: dict[str, SolveThread]) -> None:
         for worker in workers.values():
             worker.discard(lambda job: not model.expects(job))
 
+    if "split" in workers and "full" in workers:
+        workers["full"].yield_to = workers["split"]
     model.events.request.connect(submit)
     model.events.split.connect(drop_misfits)
     for worker in workers.values():

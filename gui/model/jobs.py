@@ -24,7 +24,9 @@ class SolveJob:
     ``pose_stamp`` is when the pose arrived (receive time for tracking),
     ``submitted`` when the job was made; both on the model's clock. A frame
     solved as part of a pair has ``pair`` (leader, follower) and
-    ``partner_stamp``, the pose stamp of the other projector it was solved with.
+    ``partner_stamp``, the pose stamp of the other projector it was solved with;
+    ``reduced_from`` is the preview scale a split solved while moving was
+    reduced from (``scale`` is the one it was solved at; None: not reduced).
     """
 
     station: Any = field(compare=False, repr=False)
@@ -38,6 +40,12 @@ class SolveJob:
     submitted: float
     pair: tuple[str, str] | None = None
     partner_stamp: float | None = None
+    reduced_from: float | None = None
+
+    @property
+    def moving(self) -> bool:
+        """Solved at a reduced scale while the pose moved (gui.model.pacing)."""
+        return self.reduced_from is not None
 
     @property
     def key(self) -> str:
@@ -51,7 +59,8 @@ class PairJob:
 
     ``names`` is (leader, follower); ``poses`` and ``pose_stamps`` map each
     name to the pose it is solved at and when that pose arrived; ``kind`` is
-    "split" (preview scale) or "full"; the rest as in :class:`SolveJob`.
+    "split" (preview scale) or "full"; the rest, ``reduced_from`` included (set by the
+    split thread while the pose moves), as in :class:`SolveJob`.
     """
 
     station: Any = field(compare=False, repr=False)
@@ -63,6 +72,12 @@ class PairJob:
     scale: float
     pose_stamps: dict[str, float]
     submitted: float
+    reduced_from: float | None = None
+
+    @property
+    def moving(self) -> bool:
+        """Solved at a reduced scale while the pose moved (gui.model.pacing)."""
+        return self.reduced_from is not None
 
     @property
     def key(self) -> tuple[str, str]:
@@ -84,6 +99,7 @@ class PairJob:
             self.submitted,
             self.names,
             self.pose_stamps[partner],
+            self.reduced_from,
         )
 
 

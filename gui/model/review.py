@@ -44,7 +44,9 @@ class StationModel:
 
     With ``split`` on (the default) the first two projectors (:attr:`split_pair`)
     are solved together where they overlap: their "split" and "full" jobs are
-    one :class:`PairJob` each; the live "preview" stays one projector alone.
+    one :class:`PairJob` each; the live "preview" stays one projector alone. A
+    "split" frame the split thread solved at a reduced scale while the pose moved
+    (``job.moving``) is accepted like one at the preview scale (gui.model.pacing).
     """
 
     def __init__(self, clock: Callable[[], float] = time.monotonic):
@@ -273,11 +275,12 @@ class StationModel:
         return 1.0 if kind == "full" else self.preview_scale
 
     def _matches_settings(self, job: SolveJob) -> bool:
+        """Same station, variant, options and scale (a split solved while moving: reduced from this scale)."""
         return (
             job.station is self.station
             and job.variant == self.variant
             and job.options == self.options
-            and job.scale == self._scale(job.kind)
+            and (job.reduced_from if job.moving else job.scale) == self._scale(job.kind)
         )
 
     def _pair_for(self, name: str, kind: str) -> tuple[str, str] | None:
@@ -303,7 +306,12 @@ class StationModel:
 
 
 def _older(job: SolveJob, than: SolveJob) -> bool:
-    """``job`` was solved at an older pose than ``than`` (for one pair: or an older partner pose)."""
+    """``job`` was solved at an older pose than ``than`` (for one pair: or an older partner pose,
+    or the same poses at a reduced scale while ``than`` has the full one)."""
     if job.pose_stamp != than.pose_stamp:
         return job.pose_stamp < than.pose_stamp
-    return job.pair is not None and job.pair == than.pair and job.partner_stamp < than.partner_stamp
+    if job.pair is None or job.pair != than.pair:
+        return False
+    if job.partner_stamp != than.partner_stamp:
+        return job.partner_stamp < than.partner_stamp
+    return job.moving and not than.moving

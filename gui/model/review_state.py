@@ -18,6 +18,9 @@ from gui.model.jobs import SolvedFrame, SolveJob
 # together at the preview scale; full: the projector image at full resolution (the pair together
 # while the split is on)
 KINDS = ("preview", "split", "full")
+# while a projector of the pair moves, a split frame this much older (pose time) than the current
+# poses still beats the projector alone: the overlap colours are right, the image a split solve behind
+SPLIT_LAG_S = 1.0
 
 
 @dataclass
@@ -60,15 +63,35 @@ class ProjectorState:
             else None
         )
 
+    def following_split(self) -> SolvedFrame | None:
+        """While the pair moves: the newest preview-scale split (one solved at a reduced scale
+        included) of the current settings whose poses are at most :data:`SPLIT_LAG_S` older
+        than this projector's and the partner's current poses; else None."""
+        solved = self.frames.get("split")
+        if solved is None or self.partner is None:
+            return None
+        job = solved.job
+        return (
+            solved
+            if (
+                job.pair is not None
+                and self.pose_stamp - job.pose_stamp <= SPLIT_LAG_S
+                and self.partner.pose_stamp - job.partner_stamp <= SPLIT_LAG_S
+                and self.matches_settings(job)
+            )
+            else None
+        )
+
     def display_frame(self) -> SolvedFrame | None:
         """The frame to show. Split with a partner: the current full-resolution split, else the
-        current preview-scale split, else the preview. Alone: full resolution when it is as new
+        current preview-scale split, else the split following the motion
+        (:meth:`following_split`), else the preview. Alone: full resolution when it is as new
         as the preview. While tracking is lost: the frame shown when it was lost."""
         if self.tracking_lost and "display" in self.frozen:
             return self.frozen["display"]
         preview = self.frames.get("preview")
         if self.partner is not None:
-            return self.split_frame("full") or self.split_frame("split") or preview
+            return self.split_frame("full") or self.split_frame("split") or self.following_split() or preview
         full = self.frames.get("full")
         if (
             full is not None
@@ -90,7 +113,21 @@ class ProjectorState:
         """The preview-scale frame (the 3D view's): the current split, else the preview."""
         if self.tracking_lost and "overlay" in self.frozen:
             return self.frozen["overlay"]
-        return self.split_frame("split") or self.frames.get("preview") or self.display_frame()
+        return self.split_frame("split") or self.following_split() or self.frames.get("preview") or self.display_frame()
+
+    def moving_note(self, solved: SolvedFrame | None = None) -> str | None:
+        """What a split frame (default: the one on screen) shows while the pair moves, for labels:
+        "moving 0.13× · 80 ms behind" (solved at a reduced scale, its poses that much older than
+        the current ones), "80 ms behind"; None for a current split at full quality or a frame alone."""
+        solved = self.display_frame() if solved is None else solved
+        if solved is None or solved.job.pair is None or self.partner is None:
+            return None
+        job = solved.job
+        behind_ms = 1e3 * max(self.pose_stamp - job.pose_stamp, self.partner.pose_stamp - job.partner_stamp)
+        notes = [f"moving {job.scale:.2g}×"] if job.moving else []
+        if behind_ms >= 0.5:
+            notes.append(f"{behind_ms:.0f} ms behind")
+        return " · ".join(notes) or None
 
     def split_pending(self) -> bool:
         """Split with a partner, but no current split frame on screen yet (a pair job is on its way)."""

@@ -71,13 +71,15 @@ def lut_text(model, name: str) -> tuple[str, str]:
 
 
 def shown_text(state) -> str:
-    """Which image is on screen: split with the partner, or the projector alone."""
+    """Which image is on screen: split with the partner (while the pair moves: at which reduced
+    scale, how far behind the poses), or the projector alone."""
     solved = state.display_frame()
     if solved is None:
         return "—"
     if solved.job.pair is not None:
         partner = solved.job.pair[1] if solved.job.pair[0] == state.name else solved.job.pair[0]
-        return f"split with {partner} ({solved.job.kind})"
+        note = state.moving_note(solved)
+        return f"split with {partner} ({solved.job.kind}{'' if note is None else ' · ' + note})"
     return "alone · split pending…" if state.split_pending() else "alone"
 
 

@@ -188,10 +188,11 @@ class Legend(QWidget):
 
 
 def shown_label(state, solved) -> str:
-    """The line over the view: kind, size, split or alone (split pending…), solve time."""
+    """The line over the view: kind, size, split (moving: reduced scale, lag) or alone (split pending…), solve time."""
     h, w = solved.frame.mask.shape
     if solved.job.pair is not None:
-        how = " · split"
+        note = state.moving_note(solved)
+        how = " · split" + ("" if note is None else f" · {note}")
     elif state.split_pending():
         how = " · split pending…"
     else:

@@ -102,7 +102,9 @@ class LayoutMixin:
             solved = state.frames.get(kind)
             if solved is not None:
                 h, w = solved.frame.mask.shape
-                parts.append(f"{kind} {w}×{h}: {solved.solve_ms:.0f} ms, {self.model.rate(panel.name, kind):.1f} fps")
+                moving = " (moving)" if solved.job.moving else ""
+                rate = self.model.rate(panel.name, kind)
+                parts.append(f"{kind}{moving} {w}×{h}: {solved.solve_ms:.0f} ms, {rate:.1f} fps")
         self.solve_label.setText(f"{panel.name} · " + " · ".join(parts) if parts else f"{panel.name} · solving…")
 
 

@@ -33,6 +33,11 @@ def test_benchmark_reports_overlay_rate_and_latency(qapp, window):
     assert 0 < preview["latency_ms"]["mean"] < 500
     assert report["preview_size"] == [20, 15]  # 80 × 60 at the default preview scale 0.25
     assert "pose→image latency" in format_report(report)
+    split = report["split"]  # the pair's split of the moving projector, counted like the preview
+    assert split["frames"] >= split["moving_frames"] >= 0 and report["split_jobs"]["completed"] >= 1
+    rest = report["rest_ms"]  # after the motion: the last pose's split, then its full-resolution split
+    assert set(rest) == {"split", "full"} and 0 < rest["split"] <= rest["full"]
+    assert "at rest, from the last pose to full quality: split" in format_report(report)
 
 
 def test_still_times_the_first_frame_of_every_kind_split_or_not(qapp):

@@ -14,6 +14,7 @@ from test_gui_models import FakeStation, Recorder
 from colorstation.poses import look_at
 from gui.model.jobs import PairJob, SolvedFrame, SolveJob, choose_pair, pair_note
 from gui.model.review import StationModel
+from gui.model.review_state import SPLIT_LAG_S
 
 
 class Clock:
@@ -91,7 +92,7 @@ def test_a_split_frame_is_shown_only_while_both_poses_and_the_settings_are_curre
     full = made_pair(model.job("left", "full"))
     assert model.accept_frame(full["left"])
     assert left.display_frame() is full["left"]  # equally current: full over split over preview
-    move(model, "right", 0.12, t=11.0)  # the partner moves: both split frames are stale
+    move(model, "right", 0.12, t=10.0 + SPLIT_LAG_S + 0.5)  # the partner jumps: both split frames are stale
     assert left.display_frame() is preview and left.split_pending()
     newer = made_pair(model.job("right", "split"))
     assert model.accept_frame(newer["left"])
@@ -135,7 +136,7 @@ def test_tracking_lost_on_one_projector_freezes_it_and_the_partner_goes_on(model
     assert left.display_frame() is split["left"]
     model.set_tracking_lost("left", True)
     assert model.job("left", "preview") is None
-    move(model, "right", 0.12, t=11.0)
+    move(model, "right", 0.12, t=12.0)
     pair = model.job("right", "split")  # still solved: the frozen projector at its last pose
     assert pair.poses["left"] is left.pose and pair.pose_stamps["left"] == left.pose_stamp
     answer = made_pair(pair)
@@ -146,3 +147,27 @@ def test_tracking_lost_on_one_projector_freezes_it_and_the_partner_goes_on(model
     model.set_tracking_lost("left", False)
     assert left.display_frame() is None  # unfrozen: its split is stale (the partner moved), no preview yet
     assert model.accept_frame(answer["left"]) and left.display_frame() is answer["left"]
+
+
+def test_while_the_pair_moves_the_split_follows_a_reduced_scale_one_included(model):
+    from dataclasses import replace
+
+    left = model.projectors["left"]
+    assert model.accept_frame(made(model.job("left", "preview")))
+    rest = made_pair(model.job("left", "split"))
+    assert model.accept_frame(rest["left"])
+    move(model, "left", 0.01, t=10.1)  # the next pose of a sweep: the split a tenth of a second behind
+    assert left.display_frame() is rest["left"] and left.overlay_frame() is rest["left"]
+    assert not left.split_pending() and left.moving_note() == "100 ms behind"
+    job = model.job("left", "split")
+    reduced = made_pair(replace(job, scale=0.125, reduced_from=job.scale))  # what the split thread solves
+    assert model.accept_frame(reduced["left"]) and left.display_frame() is reduced["left"]
+    assert left.moving_note() == "moving 0.12×"  # the current poses, coarser
+    again = made_pair(job)  # the same poses at the preview scale when they rest: it replaces the coarse one
+    assert model.accept_frame(again["left"]) and left.display_frame() is again["left"]
+    assert not model.accept_frame(reduced["left"])  # and a late coarse one of the same poses does not
+    assert left.moving_note() is None
+    model.set_preview_scale(0.5)  # reduced from another preview scale: not of the current settings
+    assert not model.accept_frame(made_pair(replace(job, scale=0.125, reduced_from=0.25))["left"])
+    move(model, "left", 0.02, t=10.2 + SPLIT_LAG_S)  # further behind than SPLIT_LAG_S: alone, split pending
+    assert left.display_frame() is left.frames["preview"] and left.split_pending()

@@ -6,6 +6,7 @@ import threading
 import time
 
 import pytest
+from PyQt6.QtCore import QTimer
 from test_gui_models import FakeStation, fake_split
 
 from colorstation.errors import ColorstationError, SolveCancelled
@@ -84,18 +85,19 @@ def test_pair_jobs_latest_wins_per_pair_and_answer_per_projector(qtbot):
         jobs.append(model.job("right", "split"))  # asked for either projector: the pair's job
     for job in jobs:  # submitted in a burst: faster than a solve on any machine
         thread.submit(job)
-    try:
+    try:  # the newest poses at the preview scale (a loaded machine may first solve them at a moving scale)
         qtbot.waitUntil(
             lambda: (
                 len(results) >= 2
                 and results[-1].job.pose_stamp == jobs[-1].pose_stamps["right"]
                 and results[-2].job.pose_stamp == jobs[-1].pose_stamps["left"]
+                and not results[-1].job.moving
             ),
             timeout=3000,
         )
     finally:
         thread.stop()
-    assert thread.superseded >= len(jobs) - 3 and len(station.pairs) <= 3
+    assert thread.superseded >= len(jobs) - 3 and len(station.pairs) <= 3 + thread.rested
     assert len(results) == 2 * thread.completed  # one SolvedFrame per projector per pair job
     left, right = results[-2:]
     assert (left.job.projector, right.job.projector) == ("left", "right")
@@ -137,6 +139,141 @@ def test_a_newer_pair_job_cancels_the_running_split(qtbot):
         thread.stop()
     assert stopped.is_set() and thread.cancelled == 1 and not failures  # cancelled, not an error
     assert results[0].job.pose_stamp == newest.pose_stamps["left"]
+
+
+def test_a_split_nearly_done_is_not_cancelled_by_a_newer_pose(qtbot):
+    started, release = threading.Event(), threading.Event()
+    seen_cancel = []
+
+    def gated_split(station, names, *args, cancelled=None, **kwargs):
+        if not started.is_set():  # the first solve runs until the test releases it
+            started.set()
+            deadline = time.monotonic() + 60
+            while not release.is_set() and time.monotonic() < deadline:
+                if cancelled():
+                    seen_cancel.append(True)
+                    raise SolveCancelled("cancelled")
+                time.sleep(0.005)
+        return fake_split(station, names, *args, cancelled=cancelled, **kwargs)
+
+    model = StationModel()
+    model.set_station(FakeStation())
+    model.set_source("left", "manual")
+    thread = SolveThread("split", split_solver=gated_split)
+    thread.pacer.record(model.preview_scale, 0.2)  # splits at the preview scale take 0.2 s
+    results = []
+    thread.solved.connect(results.append)
+    thread.start()
+    first = model.job("left", "split")
+    thread.submit(first)
+    try:
+        assert started.wait(60)
+        time.sleep(0.15)  # past half its expected 0.2 s (a loaded machine only makes it later)
+        for i in range(1, 6):  # poses keep coming: none cancels it
+            model.set_pose("left", look_at((0.01 * i, -0.2, 1.5), (0.01 * i, 0, 0)), "manual")
+            newest = model.job("left", "split")
+            thread.submit(newest)
+        release.set()
+        qtbot.waitUntil(lambda: any(r.job.pose_stamp == newest.pose_stamps["left"] for r in results), timeout=30_000)
+    finally:
+        thread.stop()
+    assert not seen_cancel and thread.cancelled == 0
+    assert results[0].job.pose_stamp == first.pose_stamps["left"]  # the first split's frame came
+    assert thread.superseded == 4  # the waiting ones replaced each other: latest wins
+
+
+def test_a_split_just_started_with_long_to_go_is_cancelled_by_a_newer_pose(qtbot):
+    started, stopped = threading.Event(), threading.Event()
+
+    def slow_split(station, names, *args, cancelled=None, **kwargs):
+        if not started.is_set():
+            started.set()
+            deadline = time.monotonic() + 60
+            while not cancelled() and time.monotonic() < deadline:
+                time.sleep(0.005)
+            stopped.set()
+            raise SolveCancelled("cancelled")
+        return fake_split(station, names, *args, cancelled=cancelled, **kwargs)
+
+    model = StationModel()
+    model.set_station(FakeStation())
+    model.set_source("left", "manual")
+    thread = SolveThread("split", split_solver=slow_split)
+    thread.pacer.record(model.preview_scale, 120.0)  # expected two minutes: a newer pose comes far sooner
+    results = []
+    thread.solved.connect(results.append)
+    thread.start()
+    thread.submit(model.job("left", "split"))
+    try:
+        assert started.wait(60)
+        model.set_pose("left", look_at((0.05, -0.2, 1.5), (0.05, 0, 0)), "manual")
+        newest = model.job("left", "split")
+        thread.submit(newest)
+        qtbot.waitUntil(lambda: any(r.job.pose_stamp == newest.pose_stamps["left"] for r in results), timeout=30_000)
+    finally:
+        thread.stop()
+    assert stopped.is_set() and thread.cancelled == 1
+
+
+def scaled_split(seconds_at_quarter: float):
+    """A fake split that takes ``seconds_at_quarter`` at scale 0.25, in proportion to the pixels
+    (scale²) elsewhere but at most 0.5 s (the full resolution), stopping when cancelled; records
+    the scales it solved."""
+    scales = []
+
+    def split(station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0, **kwargs):
+        scales.append(scale)
+        deadline = time.monotonic() + min(seconds_at_quarter * (scale / 0.25) ** 2, 0.5)
+        while time.monotonic() < deadline:
+            if kwargs.get("cancelled") is not None and kwargs["cancelled"]():
+                raise SolveCancelled("cancelled")
+            time.sleep(0.002)
+        return fake_split(station, names, variant, options, poses, scale=scale, **kwargs)
+
+    split.scales = scales
+    return split
+
+
+def test_split_frames_keep_coming_while_poses_stream_and_the_full_quality_follows_at_rest(qtbot):
+    split = scaled_split(0.3)  # 0.3 s at the preview scale: 18 poses of a 60 Hz stream
+    model = StationModel()
+    workers = {kind: SolveThread(kind, split_solver=split) for kind in ("split", "full")}
+    connect_workers(model, workers)
+    frames = []
+    model.events.frame.connect(lambda name, kind: frames.append(model.projectors[name].frames[kind]))
+    for worker in workers.values():
+        worker.start()
+    model.set_station(FakeStation())
+    left = model.projectors["left"]
+    poses = QTimer(interval=16)  # 60 Hz, on the event loop as the app's pose feeds
+    x = iter(range(1, 100_000))
+    poses.timeout.connect(lambda: model.set_pose("left", look_at((next(x) * 1e-4, -0.2, 1.5), (0, 0, 0)), "manual"))
+
+    def moving_split_frames():
+        return [f for f in frames if f.job.projector == "left" and f.job.kind == "split" and f.job.moving]
+
+    try:
+        qtbot.waitUntil(lambda: left.split_frame("full") is not None, timeout=60_000)  # at rest first
+        model.set_source("left", "manual")
+        poses.start()
+        qtbot.waitUntil(lambda: len(moving_split_frames()) >= 5, timeout=60_000)
+        moving = moving_split_frames()
+        stamps = [f.job.pose_stamp for f in moving]
+        assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)  # each a newer pose
+        assert all(f.job.scale < model.preview_scale and f.job.reduced_from == model.preview_scale for f in moving)
+        assert left.following_split() is not None  # the view shows the split, not the projector alone
+        assert workers["split"].submitted > 2 * len(moving)  # poses came faster than splits were solved
+        poses.stop()  # the pose rests: the preview-scale split, then the full-resolution one, of the last pose
+        qtbot.waitUntil(lambda: left.split_frame("full") is not None, timeout=60_000)
+    finally:
+        poses.stop()
+        for worker in workers.values():
+            worker.stop()
+    rest = left.split_frame("split")
+    assert rest is not None and not rest.job.moving and rest.job.scale == model.preview_scale
+    assert left.display_frame() is left.frames["full"] and left.moving_note() is None
+    last = [f for f in frames if f.job.projector == "left" and f.job.pose_stamp == left.pose_stamp]
+    assert [f.job.kind for f in last][-2:] == ["split", "full"]  # the full-resolution split came after
 
 
 def test_stopping_cancels_a_running_split(qtbot):
