@@ -94,6 +94,13 @@ class InversionTolerances:
     this tolerance says that did not happen.
     """
 
+    lab_float64: float = 1e-9
+    """Agreement in CIELAB and ΔE* of a numba colour prediction with colour-science's (split.predict).
+
+    The same formulas; a cube root (numba's cbrt against colour's sign-preserving
+    power) and the white's division differ by a few ulps, ~1e-13 in L*a*b*.
+    """
+
     roundtrip_XYZ: float = 1e-9
     """Relative agreement of forward(invert(x)) with x (of max |XYZ| of the LUT)."""
 

@@ -66,37 +66,6 @@ def interpolate_kernel(n0, n1, n2, XYZ, u, out):
         out[n, 0], out[n, 1], out[n, 2] = interpolate(n0, n1, n2, XYZ, u[n, 0], u[n, 1], u[n, 2])
 
 
-@numba.njit(cache=True, inline="always")
-def _add_light(XYZ, p, g, M, n0, n1, n2, grid, u0, u1, u2):
-    """XYZ[p] += g · M · LUT(u) for one projector; M (3, 3) its colour shift, or an empty array for none."""
-    F = interpolate(n0, n1, n2, grid, u0, u1, u2)
-    for r in range(3):
-        if M.shape[0] == 0:
-            XYZ[p, r] += g * F[r]
-        else:
-            XYZ[p, r] += g * (M[r, 0] * F[0] + M[r, 1] * F[1] + M[r, 2] * F[2])
-
-
-@numba.njit(cache=True, parallel=True)
-def pair_light_kernel(
-    idx,  # (k,) int64 rows of one material
-    u,  # (m, 2, 3) linear-light values of both projectors
-    g,  # (m, 2) form factors
-    shift,  # (m, 2, 3, 3) each projector's falloff colour shift, or (0, 2, 3, 3) for none
-    XYZ,  # (m, 3) in and out: gains both projectors' light at rows idx, cd/m²
-    a0, a1, a2, XYZ_0,  # leader: node axes and grid (N_r, N_g, N_b, 3)
-    b0, b1, b2, XYZ_1,  # follower: the same
-):  # fmt: skip
-    """eq. 4–5 for a pair: XYZ += g_1 M_1 LUT_1(u_1) + g_2 M_2 LUT_2(u_2) at the rows ``idx``, in one pass."""
-    none = np.empty((0, 3))
-    for q in numba.prange(idx.shape[0]):
-        p = idx[q]
-        M0 = shift[p, 0] if shift.shape[0] else none
-        M1 = shift[p, 1] if shift.shape[0] else none
-        _add_light(XYZ, p, g[p, 0], M0, a0, a1, a2, XYZ_0, u[p, 0, 0], u[p, 0, 1], u[p, 0, 2])
-        _add_light(XYZ, p, g[p, 1], M1, b0, b1, b2, XYZ_1, u[p, 1, 0], u[p, 1, 1], u[p, 1, 2])
-
-
 def lut_forward(tlut, u) -> np.ndarray:
     """LUT(u) (n, 3) of a TetraLUT at finite node coordinates u (n, 3): invert.forward, in parallel."""
     out = np.empty((len(u), 3))

@@ -37,12 +37,13 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows
-from colorstation.split.points import SOLVED_DELTA_E, Split, fill, on_object_XYZ, overlap_points, split_lead
+from colorstation.split.points import SOLVED_DELTA_E, Split, fill, material_groups, overlap_points, split_lead
+from colorstation.split.predict import BLOCK as PREDICT_BLOCK
+from colorstation.split.predict import predict_kernel
 from colorstation.vocabulary import SPLIT_METHODS
 
 POLISH_ROUNDS = 2
@@ -154,17 +155,16 @@ def solve_overlapping(
         results[name] = _pair(luts, P, u_known, todo, split, options, check)
     t2 = time.perf_counter()
     out = {}
-    u, achieved = results[method]
-    band, band_Lab = _border(station, names, luts, variant, options, geo, intr, together, partner, u, check)
+    u, predicted = results[method]
+    band, band_predicted = _border(station, names, luts, variant, options, geo, intr, together, partner, u, check)
     for i, role in enumerate(("lead", "follow")):
-        solved = _solved(achieved[i], P[i], options)
-        frame = _frame(luts, i, solo[i], geo[i], P[i], u, achieved[i], solved, options)
-        solved_band = _solved(band_Lab[i], band[i], options)
-        frame = _frame(luts, i, frame, geo[i], band[i], u, band_Lab[i], solved_band, options, MASK_IN_GAMUT)
+        solved = predicted[i].solved
+        frame = _frame(luts, i, solo[i], geo[i], P[i], u, predicted[i])
+        frame = _frame(luts, i, frame, geo[i], band[i], u, band_predicted[i], MASK_IN_GAMUT)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
-        counts = {f"{name}_solved": int(_solved(results[name][1][i], P[i], options).sum()) for name in SPLIT_METHODS}
+        counts = {f"{name}_solved": int(results[name][1][i].solved.sum()) for name in SPLIT_METHODS}
         frame.overlap.update(
             partner=names[1 - i],
             role=role,
@@ -212,7 +212,7 @@ def _border(station, names, luts, variant: str, options, geo, intr, together: di
     Returns
     -------
     band : per projector, OverlapPoints of its border band
-    achieved : per projector, (m_i, 3) predicted Lab there with both projectors' final values
+    predicted : per projector, Predicted there with both projectors' final values
     """
     band = []
     for i in (0, 1):
@@ -226,7 +226,7 @@ def _border(station, names, luts, variant: str, options, geo, intr, together: di
         if band[i].rows.size:
             filled = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
             u[i][band[i].rows] = filled.u[:, i]
-    return band, [_predict(luts, band[i], i, u) for i in (0, 1)]
+    return band, [_predict(luts, band[i], i, u, options, check) for i in (0, 1)]
 
 
 def solve_side_by_side(
@@ -255,12 +255,11 @@ def solve_side_by_side(
         P = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i])
         if P.rows.size == 0:
             continue
-        achieved = _predict(luts, P, i, u)
-        de = delta_E(achieved, P.Lab_des, options.metric)
+        predicted = _predict(luts, P, i, u, options)
         pixels = geo[i].index[P.rows]
-        frames[i].delta_E.reshape(-1)[pixels] = de
-        frames[i].achieved_Lab.reshape(-1, 3)[pixels] = achieved
-        frames[i].mask.reshape(-1)[pixels] = np.where(de <= SOLVED_DELTA_E, MASK_OVERLAP, MASK_FALLBACK)
+        frames[i].delta_E.reshape(-1)[pixels] = predicted.dE
+        frames[i].achieved_Lab.reshape(-1, 3)[pixels] = predicted.Lab
+        frames[i].mask.reshape(-1)[pixels] = np.where(predicted.solved, MASK_OVERLAP, MASK_FALLBACK)
         frames[i].warnings += (
             f"--method {options.method} has no split: {names[i]} and {names[1 - i]} both light "
             f"{P.rows.size} overlap pixels, predicted with both projectors' light",
@@ -268,17 +267,53 @@ def solve_side_by_side(
     return dict(zip(names, frames))
 
 
-def _solved(achieved, P, options) -> np.ndarray:
-    """(m,) bool: the predicted colour is within SOLVED_DELTA_E of the desired one."""
-    return delta_E(achieved, P.Lab_des, options.metric) <= SOLVED_DELTA_E
+@dataclass
+class Predicted:
+    """The colour at m overlap points from both projectors' values: Lab (m, 3) and ΔE* (m,) to the desired one."""
+
+    Lab: np.ndarray
+    dE: np.ndarray
+
+    @property
+    def solved(self) -> np.ndarray:
+        """(m,) bool: within SOLVED_DELTA_E of the desired colour (NaN is not)."""
+        return self.dE <= SOLVED_DELTA_E
 
 
-def _predict(luts, P, own: int, u) -> np.ndarray:
-    """Lab (m, 3) at the points of projector ``own``: its pixel's value plus the partner pixel's."""
-    pair = np.zeros((P.rows.size, 2, 3))
-    pair[:, own] = u[own][P.rows]
-    pair[:, 1 - own] = u[1 - own][P.partner]
-    return XYZ_to_Lab(on_object_XYZ(luts, P, pair), luts[0].scene.white.XYZ_n)
+def _predict(luts, P, own: int, u, options, check=None, at=None, out: Predicted | None = None) -> Predicted:
+    """The colour at the points ``at`` (default all) of projector ``own``: its pixel's value plus the partner pixel's.
+
+    One pass per material (``split.predict``), ``predict.BLOCK`` points
+    between checks; written into ``out`` (the points not in ``at`` kept)
+    when given.
+    """
+    m = P.rows.size
+    out = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan)) if out is None else out
+    at = np.arange(m) if at is None else at
+    rows = (P.rows, P.partner) if own == 0 else (P.partner, P.rows)
+    XYZ_n = luts[0].scene.white.XYZ_n
+    for k, sel in material_groups(P.material[at]):
+        tetra = tuple(lut.material(k).tetra for lut in luts)
+        pts = at[sel]
+        for start in range(0, pts.size, PREDICT_BLOCK):
+            if check is not None:
+                check()
+            block = pts[start : start + PREDICT_BLOCK]
+            predict_kernel(
+                tetra, block, u, rows, P.g, P.shift, P.ambient, P.Lab_des, XYZ_n, options.metric, out.Lab, out.dE
+            )
+    return out
+
+
+def _repredict(luts, P, i: int, changed_rows, u, predicted, options, check=None) -> None:
+    """After projector i's values changed at ``changed_rows``: the predictions of both sides' points they light."""
+    if changed_rows.size == 0:
+        return
+    changed = np.zeros(u[i].shape[0], dtype=bool)
+    changed[changed_rows] = True
+    for side, rows in ((i, P[i].rows), (1 - i, P[1 - i].partner)):
+        at = np.flatnonzero(changed[rows])
+        _predict(luts, P[side], side, u, options, check, at, predicted[side])
 
 
 def _pair(luts, P, u_known, todo, split: Split, options, check=None):
@@ -290,27 +325,30 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     its partner's value instead, leader first: this repairs a follower pixel
     whose remainder left its gamut a pixel away from where the split was
     made, and a leader pixel whose split changes fast (near where the colour
-    stops being feasible), making each such pair consistent.
+    stops being feasible), making each such pair consistent. Each point's
+    colour is predicted once and again only where a value it depends on
+    changed.
 
     Returns
     -------
     u : per projector, (n_i, 3) linear-light values of every hit
-    achieved : per projector, (m_i, 3) predicted Lab at its overlap points
+    predicted : per projector, Predicted at its overlap points
     """
-    lead_P, follow_P = P[0].take(todo[0]), P[1].take(todo[1])
     u = [u_known[0].copy(), u_known[1].copy()]
-    u[0][lead_P.rows] = split.u[:, 0]
-    tail = fill(luts, follow_P, u[0][follow_P.partner], 1, options, check)
-    u[1][follow_P.rows] = tail.u[:, 1]
+    u[0][P[0].rows[todo[0]]] = split.u[:, 0]
+    tail = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
+    u[1][P[1].rows[todo[1]]] = tail.u[:, 1]
+    predicted = [_predict(luts, P[i], i, u, options, check) for i in (0, 1)]
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
-            bad = np.flatnonzero(~_solved(_predict(luts, P[i], i, u), P[i], options))
-            sub = P[i].take(bad)
+            bad = np.flatnonzero(~predicted[i].solved)
             if check is not None:
                 check()
-            fixed = fill(luts, sub, u[1 - i][sub.partner], i, options, check)
-            u[i][sub.rows[fixed.solved]] = fixed.u[fixed.solved, i]
-    return u, [_predict(luts, P[i], i, u) for i in (0, 1)]
+            fixed = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
+            rows = P[i].rows[bad[fixed.solved]]
+            u[i][rows] = fixed.u[fixed.solved, i]
+            _repredict(luts, P, i, rows, u, predicted, options, check)
+    return u, predicted
 
 
 def _edge_chains(luts, P, u_solo, options, check=None):
@@ -337,28 +375,26 @@ def _edge_chains(luts, P, u_solo, options, check=None):
             ready = np.flatnonzero(~known[i][P[i].rows] & known[1 - i][P[i].partner])
             if ready.size == 0:
                 continue
-            sub = P[i].take(ready)
             if check is not None:
                 check()
-            split = fill(luts, sub, u[1 - i][sub.partner], i, options, check)
-            u[i][sub.rows] = split.u[:, i]
-            known[i][sub.rows] = True
+            split = fill(luts, P[i], u[1 - i][P[i].partner[ready]], i, options, check, at=ready)
+            rows = P[i].rows[ready]
+            u[i][rows] = split.u[:, i]
+            known[i][rows] = True
             progress = True
         if not progress:
             break
     return u, [~known[i][P[i].rows] for i in (0, 1)]
 
 
-def _frame(
-    luts, own: int, solo: ProjectorFrame, geometry, P, u, achieved, solved, options, solved_class=MASK_OVERLAP
-) -> SplitFrame:
+def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, predicted, solved_class=MASK_OVERLAP) -> SplitFrame:
     """``solo`` with the overlap pixels replaced by projector ``own``'s values ``u[own]``.
 
     A solved pixel gets mask class ``solved_class`` (3 in the overlap; 1 in the
     border band, which has no split), the others class 2.
 
-    ``achieved`` (m, 3) is the Lab predicted at each overlap point from this
-    pixel's value and the other projector's actual value at the partner
+    ``predicted`` holds the Lab and ΔE* predicted at each overlap point from
+    this pixel's value and the other projector's actual value at the partner
     pixel, so ``delta_E`` shows what the nearest-pixel registration leaves,
     also where the pixel is solved (mask class 3).
     """
@@ -368,9 +404,9 @@ def _frame(
     lab = solo.achieved_Lab.reshape(-1, 3).copy()
     pixels = geometry.index[P.rows]
     rgb[pixels] = np.clip(luts[own].drive(u[own][P.rows]), 0.0, 1.0)
-    mask[pixels] = np.where(solved, solved_class, MASK_FALLBACK)
-    de[pixels] = delta_E(achieved, P.Lab_des, options.metric)
-    lab[pixels] = achieved
+    mask[pixels] = np.where(predicted.solved, solved_class, MASK_FALLBACK)
+    de[pixels] = predicted.dE
+    lab[pixels] = predicted.Lab
     h, w = solo.mask.shape
     values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
     values.update(

@@ -19,13 +19,15 @@ import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.fallback.dispatch import PixelContext, apply_fallback
-from colorstation.invert import invert
+from colorstation.fallback.nearest.kernels import BLOCK as NEAREST_KERNEL_BLOCK
+from colorstation.fallback.nearest.search import nearest_with_delta_E
+from colorstation.invert import get_backend, invert
 from colorstation.lut.transport import form_factor
 from colorstation.lut.uniformity import falloff_XYZ, luminance_gain
 from colorstation.solve.lightness import desired_per_material
 from colorstation.split.correspondence import partner_form_factor
 from colorstation.split.greedy import fill_in, greedy_split
-from colorstation.split.kernels import lut_forward, pair_light_kernel
+from colorstation.split.kernels import lut_forward
 from colorstation.split.search import search_split
 from colorstation.vocabulary import SPLIT_METHODS
 
@@ -38,6 +40,9 @@ BLOCK = 1 << 15
 """Points of the leader's split solved together between two cancellation checks. The search
 and the greedy split solve every point on its own, so the blocks change no result; a block's
 linearisation takes milliseconds, so a cancelled split stops within one."""
+NEAREST_BLOCK = 1024 * NEAREST_KERNEL_BLOCK
+"""Points of a fill's nearest search between two cancellation checks (32 768: ~20 ms on two cores);
+a multiple of the kernel's blocks, each of which starts afresh, so the result is the same."""
 
 
 @dataclass(frozen=True)
@@ -120,15 +125,31 @@ def _falloff(luts, own, geometry, other_geometry, rows, partner, material, g) ->
     return shift
 
 
+def material_groups(material: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """(k, positions (n_k,) int64 of material k in ``material`` (m,)) for each material present, k increasing.
+
+    Overlap points come sorted by material (a PixelGeometry's hits are, and
+    every subset keeps their order), so the groups are the runs found in one
+    pass; otherwise one stable argsort finds them.
+    """
+    m = material.size
+    if m == 0:
+        return []
+    order = None if np.all(material[1:] >= material[:-1]) else np.argsort(material, kind="stable")
+    ordered = material if order is None else material[order]
+    cuts = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
+    bounds = zip(np.r_[0, cuts], np.r_[cuts, m])
+    return [(int(ordered[a]), np.arange(a, b) if order is None else order[a:b]) for a, b in bounds]
+
+
 def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
     """(indices into P, the (leader, follower) TetraLUTs) per material present, BLOCK points at most.
 
     ``check()`` is called before each block (a caller's way to stop by raising);
     ``whole=True`` gives each material in one piece.
     """
-    for k in np.unique(P.material):
-        idx = np.flatnonzero(P.material == k)
-        tetra = tuple(lut.material(int(k)).tetra for lut in luts)
+    for k, idx in material_groups(P.material):
+        tetra = tuple(lut.material(k).tetra for lut in luts)
         step = max(idx.size, 1) if whole else BLOCK
         for start in range(0, idx.size, step):
             if check is not None:
@@ -163,69 +184,76 @@ def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
     return out
 
 
-def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=None) -> Split:
-    """Projector ``own``'s values completing the other's given values ``u_other`` (m, 3), eq. 22–23.
+def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=None, at=None) -> Split:
+    """Projector ``own``'s values completing the other's given values ``u_other`` (k, 3), eq. 22–23.
 
-    The remainder (T' − g_other · LUT_other(u_other)) / g_own is inverted
-    exactly where it lies in ``own``'s gamut. Where it lies just outside
-    (the other's value was chosen for a point a fraction of a pixel away,
-    with ``own`` at a limit there), the colour of smallest ΔE* on the object
-    (eq. 14, ``colorstation.fallback.nearest.search`` through ``apply_fallback``), the other's
-    light counted as ambient, is as good: it counts as solved within
-    ``SOLVED_DELTA_E``. Beyond that the colour is out of reach and
-    ``options.out_of_gamut`` decides ``own``'s value: black, clip (the last
-    in-gamut point towards the remainder) or that nearest colour. The exact
-    part runs in blocks with ``check`` before each (``split.fused.fill_points``);
-    the nearest fallback of the rest is not cut: it starts each pixel from
-    its predecessor's optimum, so blocks would move its results (within its
-    tolerance).
+    ``at`` (k,) int64: the points of P to fill (default all of them, k = m);
+    ``u_other`` and the result follow it. The remainder
+    (T' − g_other · LUT_other(u_other)) / g_own is inverted exactly where it
+    lies in ``own``'s gamut. Where it lies just outside (the other's value
+    was chosen for a point a fraction of a pixel away, with ``own`` at a
+    limit there), the colour of smallest ΔE* on the object (eq. 14,
+    ``colorstation.fallback.nearest.search``), the other's light counted as
+    ambient, is as good: it counts as solved within ``SOLVED_DELTA_E``.
+    Beyond that the colour is out of reach and ``options.out_of_gamut``
+    decides ``own``'s value: black, clip (the last in-gamut point towards
+    the remainder) or that nearest colour. ``check`` is called between
+    blocks of the exact part (``split.fused.fill_points``) and of the
+    nearest search (:data:`NEAREST_BLOCK`, a multiple of the nearest
+    kernel's own blocks, so the cut changes no result).
     """
-    m = P.rows.size
+    at = np.arange(P.rows.size) if at is None else np.asarray(at)
+    m = at.size
     split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool))
     split.u[:, 1 - own] = u_other
     XYZ_n = luts[0].scene.white.XYZ_n
-    for idx, tetra in materials(P, luts, whole=True):
+    for k, sel in material_groups(P.material[at]):
+        pts = at[sel]
+        tetra = tuple(lut.material(k).tetra for lut in luts)
+        T, g, u_k = P.T[pts], P.g[pts], split.u[sel, 1 - own]
         if P.shift is None:
-            coords, found = fill_in(tetra, P.T[idx], P.g[idx], u_other[idx], own, options.kernels, check)
+            coords, found = fill_in(tetra, T, g, u_k, own, options.kernels, check)
         else:  # eq. 22–23 with the falloff's colour shift of both projectors
-            rest = P.T[idx] - P.g[idx, 1 - own, None] * _light(P, idx, 1 - own, tetra, u_other[idx])
-            coords, found = invert(
-                tetra[own], _unshift(P, idx, own, rest / P.g[idx, own, None]), backend=options.kernels
-            )
-        split.u[idx[found], own] = coords[found]
-        split.solved[idx] = found
-        bad = idx[~found]
-        if bad.size == 0:
+            rest = T - g[:, 1 - own, None] * _light(P, pts, 1 - own, tetra, u_k)
+            coords, found = invert(tetra[own], _unshift(P, pts, own, rest / g[:, own, None]), backend=options.kernels)
+        split.u[sel[found], own] = coords[found]
+        split.solved[sel] = found
+        miss = np.flatnonzero(~found)
+        if miss.size == 0:
             continue
-        g_own = P.g[bad, own]
-        ambient = P.ambient[bad] + P.g[bad, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_other[bad])
-        remainder = _unshift(P, bad, own, (P.T[bad] + P.ambient[bad] - ambient) / g_own[:, None])
+        bad = pts[miss]
+        g_own = g[miss, own]
+        ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])
+        remainder = _unshift(P, bad, own, (T[miss] + P.ambient[bad] - ambient) / g_own[:, None])
         # the nearest search scores with the scalar part of the falloff; the check below is exact
-        context = PixelContext(g_own, ambient, P.Lab_des[bad], XYZ_n, options.metric)
-        u, XYZ = apply_fallback("nearest", tetra[own], remainder, context, options.kernels)
-        if P.shift is not None:
+        u, XYZ, de = _nearest(tetra[own], remainder, g_own, ambient, P.Lab_des[bad], XYZ_n, options, check)
+        if P.shift is None:
+            close = de <= SOLVED_DELTA_E
+        else:
             XYZ = falloff_XYZ(P.shift[bad, own], XYZ)
-        close = (
-            delta_E(XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n), P.Lab_des[bad], options.metric) <= SOLVED_DELTA_E
-        )
+            Lab = XYZ_to_Lab(g_own[:, None] * XYZ + ambient, XYZ_n)
+            close = delta_E(Lab, P.Lab_des[bad], options.metric) <= SOLVED_DELTA_E
         far = ~close
         if options.out_of_gamut != "nearest" and far.any():
             context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)
             u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.kernels)
-        split.u[bad, own] = u
-        split.solved[bad] = close
+        split.u[sel[miss], own] = u
+        split.solved[sel[miss]] = close
     return split
 
 
-def on_object_XYZ(luts, P: OverlapPoints, u: np.ndarray) -> np.ndarray:
-    """(m, 3) XYZ on the object of pairs u (m, 2, 3): g_1 LUT_1(u_1) + g_2 LUT_2(u_2) + XYZ_amb (eq. 4–5)."""
-    XYZ = P.ambient.copy()
-    shift = np.zeros((0, 2, 3, 3)) if P.shift is None else np.ascontiguousarray(P.shift)
-    u, g = np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(P.g)
-    for idx, tetra in materials(P, luts, whole=True):
-        grids = [a for t in tetra for a in (*t.nodes, t.XYZ)]
-        pair_light_kernel(idx, u, g, shift, XYZ, *grids)
-    return XYZ
+def _nearest(tetra, remainder, g, ambient, Lab_des, XYZ_n, options, check=None):
+    """u (n, 3), LUT-space XYZ (n, 3) and ΔE* (n,) of eq. 14 at n points, NEAREST_BLOCK points between checks."""
+    n = remainder.shape[0]
+    u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    backend = get_backend(options.kernels) if isinstance(options.kernels, str) else options.kernels
+    for start in range(0, n, NEAREST_BLOCK):
+        if check is not None:
+            check()
+        b = slice(start, start + NEAREST_BLOCK)
+        context = PixelContext(g[b], ambient[b], Lab_des[b], XYZ_n, options.metric)
+        u[b], XYZ[b], de[b] = nearest_with_delta_E(tetra, remainder[b], context, backend)
+    return u, XYZ, de
 
 
 def _light(P: OverlapPoints, idx, i: int, tetra, u) -> np.ndarray:

@@ -1,13 +1,12 @@
-"""The fused split kernels (colorstation.split.fused, pair_light_kernel) against the vectorised reference paths."""
+"""The fused split kernels (colorstation.split.fused) against the vectorised reference paths."""
 
 import numpy as np
 import pytest
-from test_split_kernels import BLACK, primary_pair_targets, synthetic_lut
+from test_split_kernels import primary_pair_targets, synthetic_lut
 
 import colorstation.split.search as split_search
 from colorstation.invert import TOL, forward
 from colorstation.split.greedy import fill_in
-from colorstation.split.points import OverlapPoints, on_object_XYZ
 from colorstation.split.search import search_split, search_split_reference
 
 
@@ -79,37 +78,3 @@ def test_the_fused_fill_is_the_vectorised_fill(tetra, own):
     assert np.array_equal(found_f, found_r) and not found_f[:10].any()
     assert np.allclose(coords_f[found_f], coords_r[found_r], rtol=0, atol=TOL.split_float64)
     assert np.isnan(coords_f[~found_f]).all()
-
-
-class _Material:
-    def __init__(self, tlut):
-        self.tetra = tlut
-
-
-class _Luts:
-    def __init__(self, tlut):
-        self._material = _Material(tlut)
-
-    def material(self, k):
-        return self._material
-
-
-@pytest.mark.parametrize("with_shift", [False, True])
-def test_the_pair_light_kernel_is_both_projectors_forward_light(tetra, with_shift):
-    rng = np.random.default_rng(11)
-    m = 700
-    u = rng.random((m, 2, 3))
-    g = rng.uniform(0.5, 1.5, (m, 2))
-    ambient = np.tile(BLACK[0], (m, 1))
-    shift = np.eye(3) + rng.uniform(-0.05, 0.05, (m, 2, 3, 3)) if with_shift else None
-    P = OverlapPoints(
-        np.arange(m), np.arange(m), np.zeros(m, dtype=int), g, ambient, np.zeros((m, 3)), np.zeros((m, 3)), shift
-    )
-    expected = ambient.copy()
-    for i in (0, 1):
-        light = forward(tetra[i], u[:, i])
-        if with_shift:
-            light = np.einsum("nij,nj->ni", shift[:, i], light)
-        expected += g[:, i, None] * light
-    XYZ = on_object_XYZ([_Luts(tetra[0]), _Luts(tetra[1])], P, u)
-    assert np.allclose(XYZ, expected, rtol=1e-12, atol=1e-12)
