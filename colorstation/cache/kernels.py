@@ -5,23 +5,54 @@ in ``__pycache__`` beside the modules (numba's own rule; ``$NUMBA_CACHE_DIR``
 moves them); later runs load them in well under a second. A first run in a
 fresh clone compiles the kernels its command uses, which takes tens of
 seconds, so commands that solve call :func:`announce_compilation` and the
-user sees one line on stderr instead of a silent terminal.
+user sees one line on stderr instead of a silent terminal; a kernel that a
+second process compiles meanwhile (cache.precompile) is announced with it.
 """
 
 from __future__ import annotations
 
 import atexit
+import os
 import sys
 import threading
 import time
 
 MESSAGE = (
     "colorstation: compiling kernels, once: this takes up to a minute on a small machine; "
-    "numba keeps them beside the code (__pycache__), so later runs start in seconds …"
+    "numba keeps them in {where}, so later runs start in seconds …"
 )
 
 _lock = threading.Lock()
-_state = {"installed": False, "started": None, "depth": 0, "seconds": 0.0, "count": 0}
+_state = {"installed": False, "announced": False, "started": None, "depth": 0, "seconds": 0.0, "count": 0}
+
+
+def numba_cache_text() -> str:
+    """Where numba keeps the compiled kernels, for messages: ``$NUMBA_CACHE_DIR`` or beside the code."""
+    where = os.environ.get("NUMBA_CACHE_DIR", "").strip()
+    return where if where else "__pycache__ beside the code"
+
+
+def say(text: str, stream=None) -> None:
+    """Print a line to ``stream`` (stderr as it is now), ignoring a closed stream."""
+    # a test runner or a caller may have swapped or closed the stderr of the first call
+    try:
+        print(text, file=stream if stream is not None else sys.stderr, flush=True)
+    except (ValueError, OSError):
+        pass
+
+
+def _announce_once(stream=None) -> None:
+    with _lock:
+        if _state["announced"]:
+            return
+        _state["announced"] = True
+    say(MESSAGE.format(where=numba_cache_text()), stream)
+
+
+def announce_helper(text: str, stream=None) -> None:
+    """Print ``text`` (what a second process compiles) after :data:`MESSAGE`, which comes first once."""
+    _announce_once(stream)
+    say(text, stream)
 
 
 def announce_compilation(stream=None) -> None:
@@ -37,13 +68,6 @@ def announce_compilation(stream=None) -> None:
             return
         _state["installed"] = True
 
-    def say(text: str) -> None:
-        # stderr as it is now: a test runner or a caller may have swapped or closed the one of the first call
-        try:
-            print(text, file=stream if stream is not None else sys.stderr, flush=True)
-        except (ValueError, OSError):
-            pass
-
     class _Notice(event.Listener):
         def on_start(self, ev) -> None:
             with _lock:
@@ -51,10 +75,8 @@ def announce_compilation(stream=None) -> None:
                 if _state["depth"] > 1:
                     return
                 _state["started"] = time.perf_counter()
-                first = _state["count"] == 0
                 _state["count"] += 1
-            if first:
-                say(MESSAGE)
+            _announce_once(stream)
 
         def on_end(self, ev) -> None:
             with _lock:
@@ -65,9 +87,16 @@ def announce_compilation(stream=None) -> None:
     event.register("numba:compile", _Notice())
 
     def summary() -> None:
-        if not _state["count"]:
+        from colorstation.cache.precompile import helper_seconds
+
+        elsewhere = helper_seconds()
+        if not _state["count"] and not elsewhere:
             return
-        say(f"colorstation: kernels compiled in {_state['seconds']:.0f} s and cached; the next run loads them")
+        both = f" here, {elsewhere:.0f} s in a second process meanwhile," if elsewhere else ""
+        say(
+            f"colorstation: kernels compiled in {_state['seconds']:.0f} s{both} and cached; the next run loads them",
+            stream,
+        )
 
     atexit.register(summary)
 

@@ -89,6 +89,16 @@ def solve_options(args):
     return SolveOptions(**{f.name: getattr(args, f.name) for f in fields(SolveOptions) if hasattr(args, f.name)})
 
 
+def precompile_fallback(args) -> None:
+    """When the call falls back to ``nearest``, have a second process compile its kernel meanwhile
+    (fallback/nearest/compiled.py), unless numba's cache holds it: half of a first run's compiling."""
+    if args.out_of_gamut == "nearest" and args.method != "matrix":
+        from colorstation.fallback.nearest.compiled import precompile
+        from colorstation.vocabulary import DELTA_E
+
+        precompile(DELTA_E.validate(args.metric, key="--metric"))
+
+
 def parse_pose_overrides(items: list[str]) -> dict:
     from colorstation.errors import ColorstationError
     from colorstation.poses import load_pose
@@ -172,9 +182,10 @@ def _run(args) -> int:
 
     preflight_scene(args.scene)  # a missing file or a syntax error is answered before the engine is imported
     from colorstation.cache.kernels import announce_compilation
-    from colorstation.station import Station
 
     announce_compilation()
+    precompile_fallback(args)
+    from colorstation.station import Station
 
     options = solve_options(args)
     poses = parse_pose_overrides(args.pose)

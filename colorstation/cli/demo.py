@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from colorstation.cli.compensate import add_solve_arguments, run_compensation, solve_options
+from colorstation.cli.compensate import add_solve_arguments, precompile_fallback, run_compensation, solve_options
 
 DEMO_DIR = Path(__file__).resolve().parents[2] / "measurements" / "demo"
 DEMO_SCENE = DEMO_DIR / "scene.toml"
@@ -20,9 +20,10 @@ DESIGNS = {"d50": (DEMO_SCENE, ""), "room": (DEMO_DIR / "room_light.toml", "room
 def _run(args) -> int:
     from colorstation.cache.kernels import announce_compilation
     from colorstation.errors import ColorstationError
-    from colorstation.station import Station
 
     announce_compilation()
+    precompile_fallback(args)
+    from colorstation.station import Station
 
     for design in ("d50", "room") if args.design == "both" else (args.design,):
         path, sub = DESIGNS[design]

@@ -191,7 +191,7 @@ def _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, metric) -> N
             np.ascontiguousarray(lut_xyz, dtype=np.float64),
             amb,
             g,
-            np.asarray(XYZ_n, dtype=np.float64),
+            np.array(XYZ_n, dtype=np.float64),  # writable: read-only when set up afresh, a second signature
             Lab_k,
             lab_ach,
             de,

@@ -27,10 +27,8 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from colorstation.cache.store import cached
-from colorstation.colorimetry import XYZ_to_Lab
 from colorstation.errors import ColorstationError
 from colorstation.fallback.nearest.lab import residual_CIE2000_numpy
 from colorstation.fallback.nearest.model import LOOKUP
@@ -147,6 +145,10 @@ def build_nearest_index(
     slack : relative distance beyond the nearest within which the spread candidates lie
     margin : growth of the grid box beyond the samples' box, per side, relative
     """
+    from scipy.spatial import cKDTree  # imported when built: the kernel's helper (compiled.py) needs only kernel_grid
+
+    from colorstation.colorimetry import XYZ_to_Lab
+
     XYZ_n = np.asarray(XYZ_n, dtype=np.float64)
     grid, XYZ, box = kernel_grid(tetra)
     white_Y = forward(tetra, box[1][None])[0, 1]
@@ -225,6 +227,8 @@ def build_interior_index(
     tetra, index: NearestIndex, voxels: int = 16, every: int = 2, candidates: int = 4
 ) -> InteriorIndex:
     """Rank the coarse node grid by ΔE00 at each voxel centre of the reference Lab (numpy, once)."""
+    from colorstation.colorimetry import XYZ_to_Lab
+
     axes = [np.union1d(a[::every], a[-1:]) for a in tetra.nodes]
     sample_u = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     sample_XYZ = forward(tetra, sample_u)

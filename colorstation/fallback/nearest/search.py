@@ -21,9 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.errors import ColorstationError
-from colorstation.fallback.nearest import kernels as gamut_kernels
 from colorstation.fallback.nearest import reference as gamut_numpy
 from colorstation.fallback.nearest import scan as gamut_scan
+from colorstation.fallback.nearest.compiled import call_kernel, kernel_arguments
 from colorstation.fallback.nearest.index import NO_INTERIOR, interior_index, kernel_grid, nearest_index, subdivided
 from colorstation.invert.forward import forward
 from colorstation.vocabulary import DELTA_E
@@ -115,24 +115,7 @@ def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tup
     inner = interior_index(tetra, context.XYZ_n) if metric == DELTA_E.code("CIE 2000") else NO_INTERIOR
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
-        gamut_kernels.nearest_kernel(
-            targets,
-            g,
-            ambient,
-            Lab_des,
-            index.XYZ_n,
-            metric,
-            index.grid,
-            index.XYZ,
-            index.box,
-            index.k,
-            index.candidates,
-            inner.candidates,
-            ITERATIONS,
-            u,
-            XYZ,
-            de,
-        )
+        call_kernel(kernel_arguments(targets, g, ambient, Lab_des, metric, index, inner, ITERATIONS, (u, XYZ, de)))
     return u, XYZ, de
 
 
