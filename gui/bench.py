@@ -128,7 +128,7 @@ def run_benchmark(
     feeds.players[name] = TrajectoryPlayer(
         demo_trajectory(station.scene, name, warm_up_s + seconds + 1, rate), rate=rate, loop=True
     )
-    records = {kind: [] for kind in KINDS}
+    records = {kind: [] for kind in (*KINDS, "overlay")}  # overlay: a preview or split frame put on screen
     errors: list[str] = []
     model.events.error.connect(errors.append)
     XYZ_n = station.scene.white.XYZ_n
@@ -141,7 +141,11 @@ def run_benchmark(
             compose(solved.frame, "appearance", XYZ_n, solved.job.scale)
         now = model.clock()
         job = solved.job
-        records[kind].append((now, (now - job.pose_stamp) * 1e3, solved.solve_ms, job.scale, job.moving))
+        cpu = np.nan if solved.cpu_ms is None else solved.cpu_ms
+        row = (now, (now - job.pose_stamp) * 1e3, solved.solve_ms, job.scale, job.moving, cpu)
+        records[kind].append(row)
+        if kind != "full" and model.projectors[projector_name].overlay_frame() is solved:
+            records["overlay"].append(row)
 
     model.events.frame.connect(on_frame)
     timer = QTimer(interval=int(POSE_TICK_S * 1000))
@@ -185,14 +189,15 @@ def run_benchmark(
         "superseded_preview_jobs": workers["preview"].superseded,
         "rest_ms": rest,
     }
-    for kind in workers:
-        rows = np.array([r for r in records[kind] if r[0] >= t0], float).reshape(-1, 5)
-        latency, solve, scale, moving = rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4].astype(bool)
+    for kind in (*workers, "overlay"):
+        rows = np.array([r for r in records[kind] if r[0] >= t0], float).reshape(-1, 6)
+        latency, solve, scale, moving, cpu = rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4].astype(bool), rows[:, 5]
         report[kind] = {
             "frames": len(rows),
             "fps": len(rows) / seconds,
             "latency_ms": _summary(latency),
             "solve_ms": _summary(solve),
+            "thread_cpu_ms": _summary(cpu[np.isfinite(cpu)]),
             "moving_frames": int(moving.sum()),
             "moving_scale": float(np.median(scale[moving])) if moving.any() else None,
         }
@@ -334,12 +339,13 @@ def format_report(r: dict) -> str:
         f"poses at {r['pose_rate_hz']:g} Hz for {r['seconds']:g} s, "
         + (f"{' and '.join(r['split_pair'])} split" if r["split_pair"] else "no split")
     ]
-    for kind in KINDS:
+    for kind in (*KINDS, "overlay"):
         if kind not in r:
             lines.append(f"  {kind}: not run")
             continue
         k = r[kind]
         size = f" {r['preview_size'][0]}×{r['preview_size'][1]}" if kind == "preview" and r["preview_size"] else ""
+        size = " on screen (preview alone or split)" if kind == "overlay" else size
         if k["latency_ms"] is None:
             lines.append(f"  {kind}{size}: no frames while moving")
             continue
@@ -347,9 +353,10 @@ def format_report(r: dict) -> str:
         moving = (
             f" · {k['moving_frames']} at a moving scale (median {k['moving_scale']:.3g}×)" if k["moving_frames"] else ""
         )
+        cpu = f" (thread CPU {k['thread_cpu_ms']['mean']:.0f} ms)" if k.get("thread_cpu_ms") else ""
         lines.append(
             f"  {kind}{size}: {k['fps']:.1f} fps · pose→image latency mean {lat['mean']:.0f} ms, "
-            f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean{moving}"
+            f"p95 {lat['p95']:.0f} ms, max {lat['max']:.0f} ms · solve {solve['mean']:.0f} ms mean{cpu}{moving}"
         )
     if r.get("split_jobs"):
         j = r["split_jobs"]

@@ -22,6 +22,7 @@ import threading
 import time
 import traceback
 import warnings
+from contextlib import contextmanager
 
 from PyQt6.QtCore import QThread, pyqtSignal
 
@@ -32,6 +33,12 @@ from gui.model.pacing import SplitPacer
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
 IDLE_KINDS = ("split", "full")  # solved with the CPU the overlay and the UI leave
 HOLD_POLL_S = 0.05  # a pair job held for another thread looks again this often
+SINGLE_THREAD_SCALE = 0.3
+"""Jobs at or below this scale (the preview, the split at the preview and moving scales) run their
+kernels on one numba thread (this thread's only: numba's count is thread-local), so each solve
+thread holds one core: in frames that small the parallel kernels spend more CPU waking and joining
+OpenMP threads than they save — 4× for the preview, 12× for the split at the smallest moving
+scale on two busy cores, as the pose search found (colorstation/plan/score.py; docs/performance.md, GUI)."""
 
 
 def engine_split_solver():
@@ -155,11 +162,12 @@ class SolveThread(QThread):
         return None, wait
 
     def _solve(self, job) -> list:
-        if isinstance(job, PairJob):
-            return solve_pair(
-                job, self._cache, self.split_solver or engine_split_solver(), cancelled=lambda: self._cancel_running
-            )
-        return [solve_job(job, self._cache)]
+        with _numba_threads(1 if job.scale <= SINGLE_THREAD_SCALE else None):
+            if isinstance(job, PairJob):
+                return solve_pair(
+                    job, self._cache, self.split_solver or engine_split_solver(), cancelled=lambda: self._cancel_running
+                )
+            return [solve_job(job, self._cache)]
 
     def run(self) -> None:
         while True:
@@ -207,6 +215,22 @@ class SolveThread(QThread):
             self._rest.clear()
             self._cond.notify_all()
         self.wait()
+
+
+@contextmanager
+def _numba_threads(count: int | None):
+    """Run the block with ``count`` numba threads for this thread's parallel kernels (None: as set)."""
+    if count is None:
+        yield
+        return
+    import numba  # loaded with the engine by then; not at the app's start
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(count, before))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 def _same_work(running, job: PairJob) -> bool:

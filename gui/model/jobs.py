@@ -112,7 +112,9 @@ class SolvedFrame:
     :class:`colorstation.solve.pixels.PixelGeometry` it was solved on; ``stats`` is
     ``frame.stats()`` (computed off the UI thread); ``solved`` the clock time
     the solve ended; ``solve_ms`` geometry + solve time (of the whole pair
-    for a pair job).
+    for a pair job); ``cpu_ms`` the CPU time the solving thread spent on it
+    (its numba kernels included where it runs them on one thread; not the ray
+    caster's own threads): a figure the machine's load does not change.
     """
 
     job: SolveJob
@@ -121,6 +123,7 @@ class SolvedFrame:
     stats: dict
     solved: float
     solve_ms: float
+    cpu_ms: float | None = None
 
 
 def cached_geometry(station, name: str, pose: Pose, scale: float, cache: dict):
@@ -143,13 +146,14 @@ def solve_job(job: SolveJob, cache: dict, clock=time.monotonic) -> SolvedFrame:
     A preview keeps the last interreflection field as it is (a coarse estimate while the
     projector moves); the full-resolution solve converges it when the pose rests.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     geometry = cached_geometry(job.station, job.projector, job.pose, job.scale, cache)
     frame = job.station.solve(
         job.projector, job.variant, job.options, geometry=geometry, refine_stray=job.kind != "preview"
     )
     stats = frame.stats()
-    return SolvedFrame(job, frame, geometry, stats, clock(), (time.perf_counter() - t0) * 1e3)
+    cpu_ms = (time.thread_time() - c0) * 1e3
+    return SolvedFrame(job, frame, geometry, stats, clock(), (time.perf_counter() - t0) * 1e3, cpu_ms)
 
 
 def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None, clock=time.monotonic) -> list[SolvedFrame]:
@@ -160,7 +164,7 @@ def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None, clock=ti
     → {name: SplitFrame}; ``cache`` as in :func:`cached_geometry`; ``cancelled``
     () → bool stops the solve between its stages (``SolveCancelled``).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     geometries = {name: cached_geometry(job.station, name, job.poses[name], job.scale, cache) for name in job.names}
     frames = split_solver(
         job.station,
@@ -173,9 +177,10 @@ def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None, clock=ti
         cancelled=cancelled,
     )
     stats = {name: frames[name].stats() for name in job.names}
-    solve_ms, now = (time.perf_counter() - t0) * 1e3, clock()
+    solve_ms, cpu_ms, now = (time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3, clock()
     return [
-        SolvedFrame(job.view(name), frames[name], geometries[name], stats[name], now, solve_ms) for name in job.names
+        SolvedFrame(job.view(name), frames[name], geometries[name], stats[name], now, solve_ms, cpu_ms)
+        for name in job.names
     ]
 
 

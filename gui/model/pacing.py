@@ -10,13 +10,16 @@ split's own durations per scale:
   after a pause, or a change of variant or options, is a change at rest;
 - **the scale while moving** (:meth:`moving_scale`): the largest of the preview
   scale × ``step``^k (down to ``min_scale``) whose expected split time is within
-  one frame of ``moving_fps``, like the preview's ``refine_stray=False`` policy:
-  a coarser frame that keeps up, the full quality when the pose rests;
+  one frame of ``moving_fps`` (the smallest while nothing is measured), then one
+  step down after a missed frame and one up while the larger scale fits with a
+  margin, like the preview's ``refine_stray=False`` policy: a coarser frame that
+  keeps up, the full quality when the pose rests;
 - **cancelling** (:meth:`cancels`): a newer job cancels the running one only when
   that brings a frame sooner, never a split past ``near_done`` of its expected
-  time; while moving, a running split is cancelled only when the newer (moving)
-  one is expected before the running one's end (a slow split at rest quality when
-  the motion starts); the newest pose waits, latest wins among waiting jobs;
+  time; while moving, a running split is cancelled only when it is larger than the
+  moving scale and the newer one is expected before its end (the split at rest
+  quality when the motion starts); a split at the moving scale finishes and the
+  newest pose waits, latest wins among waiting jobs;
 - **at rest**: after ``rest_s`` without a newer job the thread solves the last
   poses again at the full preview scale (:attr:`rest_s`), and the full-resolution
   thread starts its pair job only then (``wait_for_rest``).
@@ -113,8 +116,8 @@ class SplitPacer:
             return base
         if base not in self._moving_scale:  # the first moving job: the largest expected within a frame
             ladder = self.scales(base)
-            fits = [s for s in ladder if (self.expected(s) or 0.0) <= self.frame_s]
-            self._moving_scale[base] = fits[0] if fits else ladder[-1]
+            fits = [s for s in ladder if self.expected(s) is not None and self.expected(s) <= self.frame_s]
+            self._moving_scale[base] = fits[0] if fits else ladder[-1]  # unmeasured: start coarse, step up
         return self._moving_scale[base]
 
     def _adjust(self, base: float, current: float) -> float:
@@ -140,21 +143,22 @@ class SplitPacer:
     def cancels(self, running, elapsed: float, newer_moving: bool) -> bool:
         """Whether a newer job of ``running``'s pair should cancel it after ``elapsed`` seconds.
 
-        Never past ``near_done`` of its expected time. While moving, only when the newer job,
-        at the moving scale, is expected to finish before the running one (else cancelling
-        only throws work away: the newest pose waits instead). At rest, as before: a change
-        cancels the split in progress. Nothing measured yet: a moving pose lets the first
-        split finish (its time sets the pace), a change at rest cancels it.
+        Never past ``near_done`` of its expected time. A change at rest, and any newer pose of a
+        full-resolution split, cancel it as before (stale, and seconds to go). While moving, only
+        a split larger than the moving scale is cancelled, and only when the newer one is expected
+        to finish before it (or nothing says otherwise); a split at the moving scale finishes and
+        the newest pose waits instead, so a 60 Hz stream never starves the split.
         """
         expected = self.expected(running.scale)
-        if expected is None:
-            return self.wait_for_rest or not newer_moving
-        if elapsed >= self.near_done * expected:
+        if expected is not None and elapsed >= self.near_done * expected:
             return False
-        if newer_moving and not self.wait_for_rest:
-            newer = self.expected(self.moving_scale(running.reduced_from or running.scale))
-            return newer is not None and expected - elapsed > newer
-        return True
+        if not newer_moving or self.wait_for_rest:
+            return True
+        newer_scale = self.moving_scale(running.reduced_from or running.scale)
+        if running.scale <= newer_scale:
+            return False
+        newer = self.expected(newer_scale)
+        return expected is None or newer is None or expected - elapsed > newer
 
     def solving(self, job, moving: bool):
         """The job as the thread solves it: while moving at the moving scale (its preview scale

@@ -202,7 +202,10 @@ class StationModel:
         and for "split" of a projector solved alone.
 
         A pair is solved while either projector is tracked, a frozen one at its last
-        pose; only the other one's frame is accepted (see :meth:`accept_frame`).
+        pose; only the other one's frame is accepted (see :meth:`accept_frame`). No
+        "preview" either while a split solved at a moving scale follows the motion on
+        screen (:meth:`ProjectorState.moving_split_follows`): the preview alone would
+        not be shown, and the split thread gets its CPU.
         """
         pair = self._pair_for(name, kind)
         if pair is not None:
@@ -223,6 +226,8 @@ class StationModel:
         state = self.projectors[name]
         if state.tracking_lost or kind == "split":
             return None
+        if kind == "preview" and state.moving_split_follows():
+            return None  # the split solved while moving is on screen: its CPU, not a preview nobody sees
         return SolveJob(
             self.station,
             name,
@@ -270,6 +275,16 @@ class StationModel:
 
     def rate(self, name: str, kind: str) -> float:
         return self.projectors[name].rates[kind].rate(self.clock())
+
+    def overlay_kind(self, name: str) -> str:
+        """The kind of the live overlay on screen: "split" while a split follows the motion
+        (or is current), else "preview"."""
+        solved = self.projectors[name].overlay_frame()
+        return "split" if solved is not None and solved.job.kind == "split" else "preview"
+
+    def overlay_rate(self, name: str) -> float:
+        """Frames per second of the overlay on screen (:meth:`overlay_kind`)."""
+        return self.rate(name, self.overlay_kind(name))
 
     def _scale(self, kind: str) -> float:
         return 1.0 if kind == "full" else self.preview_scale

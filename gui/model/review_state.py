@@ -82,6 +82,11 @@ class ProjectorState:
             else None
         )
 
+    def moving_split_follows(self) -> bool:
+        """Whether the split on screen follows the motion at a moving scale (the split thread keeps up)."""
+        solved = self.following_split()
+        return solved is not None and solved.job.moving
+
     def display_frame(self) -> SolvedFrame | None:
         """The frame to show. Split with a partner: the current full-resolution split, else the
         current preview-scale split, else the split following the motion

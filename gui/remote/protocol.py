@@ -188,7 +188,7 @@ def projector_state(model, name: str) -> dict:
         "status": status,
         "in_gamut": None if stats is None else _round(stats["in_gamut_fraction"], 4),
         "fallback_delta_E": None if de is None else {k: _round(de[k], 2) for k in ("mean", "p95", "max")},
-        "overlay_fps": round(model.rate(name, "preview"), 1),
+        "overlay_fps": round(model.overlay_rate(name), 1),
         "image_fps": round(model.rate(name, "full"), 1),
     }
 

@@ -36,7 +36,8 @@ def projector_row(model, name: str) -> list[str]:
             share = f"{100 * s['in_gamut_fraction']:.1f} %"
         de = s["fallback_delta_E"]
         fallback = "none" if de["mean"] is None else f"{de['mean']:.1f} / {de['p95']:.1f} / {de['max']:.1f}"
-    latency = state.latency_ms.get("preview")  # pose due → overlay accepted; meaningful while moving
+    overlay = model.overlay_kind(name)  # the preview, or the split while it follows the motion
+    latency = state.latency_ms.get(overlay)  # pose due → overlay accepted; meaningful while moving
     live = latency is not None and state.source in ("trajectory", "tracking") and not state.tracking_lost
     return [
         name,
@@ -44,7 +45,7 @@ def projector_row(model, name: str) -> list[str]:
         status,
         share,
         fallback,
-        f"{model.rate(name, 'preview'):.1f}",
+        f"{model.rate(name, overlay):.1f}",
         f"{model.rate(name, 'full'):.1f}",
         f"{latency:.0f}" if live else "—",
         shown_text(state),

@@ -49,7 +49,7 @@ def test_expected_time_is_the_moving_average_else_scaled_by_pixels():
 
 
 def test_the_moving_scale_keeps_up_steps_down_on_a_miss_and_up_with_room():
-    assert SplitPacer().moving_scale(0.25) == 0.25  # nothing measured: the preview scale
+    assert SplitPacer().moving_scale(0.25) == pytest.approx(0.065536)  # nothing measured: coarse first
     assert SplitPacer(moving_scales=False).moving_scale(0.25) == 0.25
     pacer = SplitPacer(moving_fps=10.0)  # 100 ms a frame
     pacer.record(0.25, 0.4)  # the split at rest: 4 frames
@@ -70,8 +70,10 @@ def test_the_moving_scale_keeps_up_steps_down_on_a_miss_and_up_with_room():
 def test_cancel_only_when_that_brings_a_frame_sooner(model):
     pacer = SplitPacer(moving_fps=10.0)
     rest = model.job("left", "split")
-    assert not pacer.cancels(rest, 0.0, newer_moving=True)  # nothing measured: the first finishes
+    assert pacer.cancels(rest, 0.0, newer_moving=True)  # nothing measured: a moving split is coarser, sooner
     assert pacer.cancels(rest, 0.0, newer_moving=False)  # a change at rest cancels, as before
+    coarse = pacer.solving(rest, moving=True)
+    assert not pacer.cancels(coarse, 0.0, newer_moving=True)  # the moving scale itself finishes: no starving
     pacer.record(0.25, 1.0)
     assert pacer.cancels(rest, 0.1, newer_moving=False)
     assert not pacer.cancels(rest, 0.6, newer_moving=False)  # past half its time: it finishes

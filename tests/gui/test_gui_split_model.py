@@ -163,10 +163,13 @@ def test_while_the_pair_moves_the_split_follows_a_reduced_scale_one_included(mod
     reduced = made_pair(replace(job, scale=0.125, reduced_from=job.scale))  # what the split thread solves
     assert model.accept_frame(reduced["left"]) and left.display_frame() is reduced["left"]
     assert left.moving_note() == "moving 0.12×"  # the current poses, coarser
+    assert model.job("left", "preview") is None and model.overlay_kind("left") == "split"  # nobody sees a preview
+    assert isinstance(model.job("right", "preview"), SolveJob)  # the partner has no split frame yet
+    assert model.accept_frame(reduced["right"]) and model.job("right", "preview") is None
     again = made_pair(job)  # the same poses at the preview scale when they rest: it replaces the coarse one
     assert model.accept_frame(again["left"]) and left.display_frame() is again["left"]
     assert not model.accept_frame(reduced["left"])  # and a late coarse one of the same poses does not
-    assert left.moving_note() is None
+    assert left.moving_note() is None and isinstance(model.job("left", "preview"), SolveJob)
     model.set_preview_scale(0.5)  # reduced from another preview scale: not of the current settings
     assert not model.accept_frame(made_pair(replace(job, scale=0.125, reduced_from=0.25))["left"])
     move(model, "left", 0.02, t=10.2 + SPLIT_LAG_S)  # further behind than SPLIT_LAG_S: alone, split pending

@@ -297,6 +297,31 @@ def test_stopping_cancels_a_running_split(qtbot):
     assert not thread.isRunning() and time.monotonic() - t0 < 5  # far below the split's 10 s
 
 
+def test_small_jobs_run_their_kernels_on_one_numba_thread(qtbot):
+    import numba
+
+    seen = {}
+
+    def counting_split(station, names, *args, scale=1.0, **kwargs):
+        seen[scale] = numba.get_num_threads()  # what this thread's parallel kernels would use
+        return fake_split(station, names, *args, scale=scale, **kwargs)
+
+    model = StationModel()
+    model.set_station(FakeStation())
+    threads = [SolveThread(kind, split_solver=counting_split) for kind in ("split", "full")]
+    results = []
+    for thread, kind in zip(threads, ("split", "full")):
+        thread.solved.connect(results.append)
+        thread.start()
+        thread.submit(model.job("left", kind))
+    try:
+        qtbot.waitUntil(lambda: len(results) == 4, timeout=30_000)
+    finally:
+        for thread in threads:
+            thread.stop()
+    assert seen == {model.preview_scale: 1, 1.0: numba.get_num_threads()}  # the full resolution: all of them
+
+
 def test_toggling_the_split_drops_waiting_jobs_that_no_longer_fit(qtbot):
     model = StationModel()
     station = FakeStation()
