@@ -6,8 +6,10 @@ with the same key is still waiting replaces it (counted in ``superseded``),
 so when poses stream faster than frames are solved only the newest pose is
 solved and the queue never grows. The application runs one thread per kind:
 the preview overlay, the pair split at the preview scale, and the
-full-resolution projector image; the last two at idle priority, so the slow
-solves never delay the overlay. Pair jobs are paced by a
+full-resolution projector image, the last at idle priority, so it never delays
+the overlay; the split at normal priority: while a pair projector moves its
+split is the overlay on screen (the preview alone is not solved then), and at
+idle priority any other process on the machine would stop it. Pair jobs are paced by a
 :class:`gui.model.pacing.SplitPacer`: while a pose moves the split thread
 solves at a reduced scale that keeps up and lets a split nearly done finish;
 when the poses rest it solves them again at the full preview scale, and the
@@ -31,7 +33,7 @@ from gui.model.jobs import PairJob, choose_pair, solve_job, solve_pair
 from gui.model.pacing import SplitPacer
 
 WARM_UP_SCALE = 0.05  # a tiny solve per projector compiles the kernels before the first frame
-IDLE_KINDS = ("split", "full")  # solved with the CPU the overlay and the UI leave
+IDLE_KINDS = ("full",)  # solved with the CPU the overlay and the UI leave
 HOLD_POLL_S = 0.05  # a pair job held for another thread looks again this often
 SINGLE_THREAD_SCALE = 0.3
 """Jobs at or below this scale (the preview, the split at the preview and moving scales) run their
@@ -121,8 +123,8 @@ class SolveThread(QThread):
                 del self._rest[key]
 
     def start(self, priority=None) -> None:
-        """Start the thread; the split and full-resolution ones at idle priority (Linux: SCHED_IDLE),
-        so they take only the CPU the overlay and the UI leave and never slow the overlay down."""
+        """Start the thread; the full-resolution one at idle priority (Linux: SCHED_IDLE), so it
+        takes only the CPU the overlay and the UI leave and never slows the overlay down."""
         if priority is None:
             priority = QThread.Priority.IdlePriority if self.kind in IDLE_KINDS else QThread.Priority.InheritPriority
         super().start(priority)

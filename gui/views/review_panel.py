@@ -28,7 +28,7 @@ OUT_OF_GAMUT_TIPS = {
 }
 SPLIT_TIP = (
     "Where two projectors light the same point, solve both images together (paper Sec. 6): "
-    "the live overlay stays one projector alone, the split follows at idle priority"
+    "while a projector moves the split follows at a coarser scale, at rest it is solved in full"
 )
 
 
