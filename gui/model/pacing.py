@@ -33,7 +33,10 @@ from __future__ import annotations
 from dataclasses import replace
 
 MOVING_FPS = 15.0  # issue 14: the split preview while a projector moves
-REST_S = 0.15  # no newer pose for this long: the pose rests (9 poses of a 60 Hz stream)
+# no newer pose for this long: the pose rests. Not a few 60 Hz periods: a pose source that is
+# slower or starved (a busy UI thread delivered poses 0.2-0.3 s apart at load 8), or a user stepping
+# a control, is a motion too, and taking each of its poses for a change at rest cancelled every split
+REST_S = 0.5
 NEAR_DONE = 0.5  # a split past this share of its expected time finishes: its frame comes first
 SCALE_STEP = 0.8  # moving scales: the preview scale × 0.8^k (0.64× the pixels per step)
 MIN_MOVING_SCALE = 0.0625  # 88 × 66 of a 1400 × 1050 projector: coarser shows no split worth seeing
