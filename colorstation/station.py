@@ -115,6 +115,7 @@ class Station:
         geometry: PixelGeometry | None = None,
         together: dict | None = None,
         refine_stray: bool = True,
+        check=None,
     ) -> ProjectorFrame:
         """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry).
 
@@ -126,7 +127,9 @@ class Station:
         overlap, the partner's black is stray light as any other's.
         ``refine_stray=False`` reuses the last interreflection field as it is
         (a coarse estimate for a preview while a projector moves; the next
-        refined solve converges it from there).
+        refined solve converges it from there). ``check`` is called between
+        the stages and blocks of the solve (``solve_frame``); raising from it
+        stops the solve.
         """
         luts = self.luts(name)
         if geometry is None:
@@ -140,9 +143,9 @@ class Station:
             poses = {**(together or {}), name: geometry.pose or pose}
             field = self.stray.converge(tuple(together or (name,)), variant, options, poses, refine_stray)
             t0 = time.perf_counter()
-            extra, indirect = self.stray.parts(name, geometry, field)
+            extra, indirect = self.stray.parts(name, geometry, field, check=check)
             timings = dict(field.timings_ms, stray_pixels=(time.perf_counter() - t0) * 1e3)
-        frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra)
+        frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra, check=check)
         if indirect is not None:
             image = np.full(geometry.size, np.nan, dtype=np.float32)
             image[geometry.index] = indirect[:, 1]

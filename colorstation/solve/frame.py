@@ -27,6 +27,11 @@ from colorstation.solve.pixels import PixelGeometry
 from colorstation.vocabulary import BACKENDS, DELTA_E, OUT_OF_GAMUT, SOLVE_METHODS
 
 MASK_OFF, MASK_IN_GAMUT, MASK_FALLBACK, MASK_OVERLAP = 0, 1, 2, 3
+INVERT_BLOCK = 1 << 17
+"""Pixels inverted between two cancellation checks of a solve that has them (~20 ms on two cores);
+a multiple of the inversion kernel's blocks (invert.numba_backend.BLOCK)."""
+FALLBACK_BLOCK = 1 << 15
+"""Out-of-gamut pixels between two checks; a multiple of the nearest kernel's blocks."""
 BASELINE_IN_GAMUT_DELTA_E = 0.5
 """A baseline's (matrix, none) pixel counts as in gamut only when the colour predicted from
 its drive is within this ΔE (options.metric) of the desired one: a drive in range that
@@ -161,8 +166,14 @@ class _LazyContext:
         )
 
 
-def _solve_material(luts, k, targets, context, options):
-    """Drive values, linear coordinates, found flags and (lut method) the fallback's LUT_k XYZ."""
+def _solve_material(luts, k, targets, context, options, check=None):
+    """Drive values, linear coordinates, found flags and (lut method) the fallback's LUT_k XYZ.
+
+    ``check`` (a caller's way to stop by raising) is called before each
+    block of :data:`INVERT_BLOCK` inversions and :data:`FALLBACK_BLOCK`
+    fallback pixels; both are multiples of their kernels' own blocks, so the
+    result is the one of a single call.
+    """
     mat = luts.material(k)
     if options.method == "matrix":
         drive, found = matrix_solve(mat.XYZ, luts.gray_response, targets)
@@ -171,13 +182,26 @@ def _solve_material(luts, k, targets, context, options):
         u = luts.linear(drive)
         return drive, u, found, None
     tetra = luts.measured_tetra if options.method == "none" else mat.tetra
-    u, found = invert(tetra, targets, backend=options.kernels)
+    if check is None:
+        u, found = invert(tetra, targets, backend=options.kernels)
+    else:
+        u, found = np.empty((len(targets), 3)), np.empty(len(targets), dtype=bool)
+        for start in range(0, len(targets), INVERT_BLOCK):
+            check()
+            block = slice(start, start + INVERT_BLOCK)
+            u[block], found[block] = invert(tetra, targets[block], backend=options.kernels)
     bad = np.flatnonzero(~found)
     fallback_XYZ = None
     if bad.size:
-        u[bad], fallback_XYZ = apply_fallback(
-            options.out_of_gamut, tetra, targets.take(bad, axis=0), context.subset(bad), options.kernels
-        )
+        step = bad.size if check is None else FALLBACK_BLOCK
+        fallback_XYZ = np.empty((bad.size, 3))
+        for start in range(0, bad.size, step):
+            if check is not None:
+                check()
+            rows = bad[start : start + step]
+            u[rows], fallback_XYZ[start : start + step] = apply_fallback(
+                options.out_of_gamut, tetra, targets.take(rows, axis=0), context.subset(rows), options.kernels
+            )
     # the fallback's LUT XYZ is LUT_k's only for the full method ("none" falls back in the measured LUT)
     return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None
 
@@ -215,12 +239,16 @@ def solve_frame(
     variant: str,
     options: SolveOptions = SolveOptions(),
     extra_XYZ: np.ndarray | None = None,
+    check=None,
 ) -> ProjectorFrame:
     """Solve one projector image for ``variant`` on the given pixel geometry.
 
     extra_XYZ : (n, 3) cd/m², optional: light on each hit of ``geometry`` that
         is neither this projector's nor the room's (interreflection, other
         projectors' black; colorstation.stray), added to XYZ_amb of eq. 15.
+    check : optional, called between blocks of the inversion and the
+        fallback (``_solve_material``); raising from it stops the solve (a
+        split that was cancelled).
 
     A_g "auto" is resolved on this frame's own pixels; callers that solve
     several projectors resolve it once for all (Station.lightness_offset).
@@ -272,7 +300,7 @@ def solve_frame(
             g_search = g
         t2 = time.perf_counter()
         context = _LazyContext(g_search, amb, Lab_k, XYZ_n, options)
-        drive, u, found, fallback_XYZ = _solve_material(luts, k, targets, context, options)
+        drive, u, found, fallback_XYZ = _solve_material(luts, k, targets, context, options, check)
         t3 = time.perf_counter()
         scatter_group(idx, drive, found, Lab_k, rgb, mask, de, lab_des, lab_ach, MASK_IN_GAMUT, MASK_FALLBACK)
         if options.method == "lut":

@@ -39,10 +39,17 @@ is rejected.
 
 MIN_COS = 0.05
 """Cosine below which tan θ of the tolerance is capped (grazing incidence, ≈ 87°)."""
+BLOCK = 1 << 18
+"""Points of a between two cancellation checks (~15 ms of projection and tests on two cores)."""
 
 
 def partner_rows(
-    geometry_a: PixelGeometry, geometry_b: PixelGeometry, intrinsics_b: Intrinsics, *, same_material: bool = True
+    geometry_a: PixelGeometry,
+    geometry_b: PixelGeometry,
+    intrinsics_b: Intrinsics,
+    *,
+    same_material: bool = True,
+    check=None,
 ) -> np.ndarray:
     """Row in ``geometry_b`` of the pixel of b that lights each point of ``geometry_a``.
 
@@ -54,6 +61,9 @@ def partner_rows(
         split's overlap); False also keeps b's pixels whose ray ends on the
         other side of a material edge within the depth tolerance — they
         light Q all the same (the border band of ``split.overlap``)
+    check : called before each block of :data:`BLOCK` points (a caller's way
+        to stop by raising); every point is tested on its own, so the blocks
+        change no result
 
     Returns
     -------
@@ -62,8 +72,21 @@ def partner_rows(
         the point (outside its image, behind it, occluded, another material,
         or the surface facing away from b).
     """
+    out = np.full(geometry_a.point.shape[0], -1, dtype=np.int64)
+    row_of_pixel = np.full(geometry_b.size, -1, dtype=np.int64)
+    row_of_pixel[geometry_b.index] = np.arange(geometry_b.index.size)
+    for start in range(0, out.size, BLOCK):
+        if check is not None:
+            check()
+        block = slice(start, start + BLOCK)
+        out[block] = _partners(geometry_a, geometry_b, intrinsics_b, same_material, row_of_pixel, block)
+    return out
+
+
+def _partners(geometry_a, geometry_b, intrinsics_b, same_material: bool, row_of_pixel, block: slice) -> np.ndarray:
+    """:func:`partner_rows` of the points ``block`` of a; ``row_of_pixel`` (H_b · W_b,) b's row of each pixel or −1."""
     pose_b = geometry_b.pose
-    point = geometry_a.point
+    point = geometry_a.point[block]
     uv, depth = project_points(intrinsics_b, pose_b, point)
     out = np.full(point.shape[0], -1, dtype=np.int64)
     with np.errstate(invalid="ignore"):
@@ -71,21 +94,30 @@ def partner_rows(
         v = np.round(uv[:, 1])
         inside = (depth > 0) & (u >= 0) & (u < geometry_b.width) & (v >= 0) & (v < geometry_b.height)
     cand = np.flatnonzero(inside)
-    row_of_pixel = np.full(geometry_b.size, -1, dtype=np.int64)
-    row_of_pixel[geometry_b.index] = np.arange(geometry_b.index.size)
     rows = row_of_pixel[v[cand].astype(np.int64) * geometry_b.width + u[cand].astype(np.int64)]
     hit = rows >= 0
     cand, rows = cand[hit], rows[hit]
     to_b = pose_b.position - point[cand]
-    d = np.linalg.norm(to_b, axis=1)
-    cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[cand]) / d
+    d = np.sqrt(np.einsum("ij,ij->i", to_b, to_b))
+    cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[block][cand]) / d
     footprint = d / (0.5 * (intrinsics_b.fx + intrinsics_b.fy))
     c = np.clip(cos_b, MIN_COS, 1.0)
     tolerance = DEPTH_TOLERANCE_PIXELS * footprint * (1.0 + np.sqrt(1.0 - c**2) / c)
     same = (cos_b > 0) & (np.abs(geometry_b.distance[rows] - d) <= tolerance)
     if same_material:
-        same &= geometry_b.material[rows] == geometry_a.material[cand]
+        same &= geometry_b.material[rows] == geometry_a.material[block][cand]
     out[cand[same]] = rows[same]
+    return out
+
+
+def same_material(rows: np.ndarray, geometry_a: PixelGeometry, geometry_b: PixelGeometry) -> np.ndarray:
+    """``rows`` (n_a,) of :func:`partner_rows` with ``same_material=False``, −1 where b's hit is another material.
+
+    The same as ``partner_rows(..., same_material=True)``, without projecting again.
+    """
+    out = rows.copy()
+    hit = np.flatnonzero(rows >= 0)
+    out[hit[geometry_b.material[rows[hit]] != geometry_a.material[hit]]] = -1
     return out
 
 

@@ -40,7 +40,7 @@ import numpy as np
 from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
-from colorstation.split.correspondence import partner_rows
+from colorstation.split.correspondence import partner_rows, same_material
 from colorstation.split.points import SOLVED_DELTA_E, Split, fill, material_groups, overlap_points, split_lead
 from colorstation.split.predict import BLOCK as PREDICT_BLOCK
 from colorstation.split.predict import predict_kernel
@@ -133,17 +133,25 @@ def solve_overlapping(
     offset = station.lightness_offset(names, variant, options, poses, dict(zip(names, geo)))
     options = replace(options, lightness_offset=offset)
     together = {name: g.pose for name, g in zip(names, geo)}
-    solo = [station.solve(name, variant, options, geometry=geo[i], together=together) for i, name in enumerate(names)]
-    check()
+    solo = []
+    for i, name in enumerate(names):
+        check()
+        solo.append(station.solve(name, variant, options, geometry=geo[i], together=together, check=check))
     t0 = time.perf_counter()
     intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
-    partner = [partner_rows(geo[0], geo[1], intr[1]), partner_rows(geo[1], geo[0], intr[0])]
-    P = [overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i]) for i in (0, 1)]
-    P = [_with_stray(station, names, i, variant, options, geo, together, P[i]) for i in (0, 1)]
-    u_solo = [
-        lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64)))
-        for lut, f, g in zip(luts, solo, geo)
-    ]
+    # b's pixels whose ray ends at each point of a, whatever their material (the border band's), and
+    # of those the split's partners: the same material
+    lit = [partner_rows(geo[i], geo[1 - i], intr[1 - i], same_material=False, check=check) for i in (0, 1)]
+    partner = [same_material(lit[i], geo[i], geo[1 - i]) for i in (0, 1)]
+    P = []
+    for i in (0, 1):
+        check()
+        points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i], check)
+        P.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
+    u_solo = []
+    for lut, f, g in zip(luts, solo, geo):
+        check()
+        u_solo.append(lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64))))
     check()
     t1 = time.perf_counter()
     u_known, pending = _edge_chains(luts, P, u_solo, options, check)
@@ -156,10 +164,12 @@ def solve_overlapping(
     t2 = time.perf_counter()
     out = {}
     u, predicted = results[method]
-    band, band_predicted = _border(station, names, luts, variant, options, geo, intr, together, partner, u, check)
+    band, band_predicted = _border(station, names, luts, variant, options, geo, together, lit, partner, u, check)
     for i, role in enumerate(("lead", "follow")):
+        check()
         solved = predicted[i].solved
         frame = _frame(luts, i, solo[i], geo[i], P[i], u, predicted[i])
+        check()
         frame = _frame(luts, i, frame, geo[i], band[i], u, band_predicted[i], MASK_IN_GAMUT)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
@@ -183,7 +193,7 @@ def solve_overlapping(
     return out
 
 
-def _with_stray(station, names, i: int, variant: str, options, geo, together: dict, P):
+def _with_stray(station, names, i: int, variant: str, options, geo, together: dict, P, check=None):
     """Overlap points of projector ``names[i]`` with the pair's stray light in XYZ_amb and T (eq. 19).
 
     The stray light is the black of the scene's other projectors and the
@@ -193,11 +203,11 @@ def _with_stray(station, names, i: int, variant: str, options, geo, together: di
     if not station.stray.active or P.rows.size == 0:
         return P
     field = station.stray.converge(tuple(names), variant, options, together)
-    extra = station.stray.extra_XYZ(names[i], geo[i].subset(P.rows), field, tuple(names))
+    extra = station.stray.extra_XYZ(names[i], geo[i].subset(P.rows), field, tuple(names), check)
     return replace(P, ambient=P.ambient + extra, T=P.T - extra)
 
 
-def _border(station, names, luts, variant: str, options, geo, intr, together: dict, partner, u, check=None):
+def _border(station, names, luts, variant: str, options, geo, together: dict, lit, partner, u, check=None):
     """Pixels outside the overlap that the other projector lights all the same, filled in with its light.
 
     At a material edge (the crease between two paints) the other projector's
@@ -206,8 +216,9 @@ def _border(station, names, luts, variant: str, options, geo, intr, together: di
     lands on it. Each such pixel fills in what the other's actual value
     leaves (``split_points.fill``), the follower's band first, then the
     leader's: where two band pixels light each other no value makes both
-    materials, and the leader leads. ``u`` (per projector, (n_i, 3) linear
-    light) is updated in place.
+    materials, and the leader leads. ``lit`` and ``partner`` are each
+    projector's ``partner_rows`` without and with the material test; ``u``
+    (per projector, (n_i, 3) linear light) is updated in place.
 
     Returns
     -------
@@ -216,10 +227,11 @@ def _border(station, names, luts, variant: str, options, geo, intr, together: di
     """
     band = []
     for i in (0, 1):
-        lit = partner_rows(geo[i], geo[1 - i], intr[1 - i], same_material=False)
-        lit[partner[i] >= 0] = -1
-        points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], lit)
-        band.append(_with_stray(station, names, i, variant, options, geo, together, points))
+        if check is not None:
+            check()
+        across = np.where(partner[i] >= 0, -1, lit[i])
+        points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], across, check)
+        band.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
     for i in (1, 0):
         if check is not None:
             check()
@@ -336,6 +348,8 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     """
     u = [u_known[0].copy(), u_known[1].copy()]
     u[0][P[0].rows[todo[0]]] = split.u[:, 0]
+    if check is not None:
+        check()
     tail = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
     u[1][P[1].rows[todo[1]]] = tail.u[:, 1]
     predicted = [_predict(luts, P[i], i, u, options, check) for i in (0, 1)]

@@ -87,17 +87,25 @@ class Split:
 
 
 def overlap_points(
-    station, luts, own: int, variant: str, options, geometry, other_geometry, partner: np.ndarray
+    station, luts, own: int, variant: str, options, geometry, other_geometry, partner: np.ndarray, check=None
 ) -> OverlapPoints:
-    """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0."""
+    """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0.
+
+    ``check`` is called before each material's targets (a caller's way to stop by raising).
+    """
     scene = station.scene
     rows = np.flatnonzero(partner >= 0)
     g_own = form_factor(geometry.distance[rows], geometry.cos_incidence[rows])
     g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)  # eq. 17 at Q
     material = geometry.material[rows]
     ambient, T, Lab_des = (np.zeros((rows.size, 3)) for _ in range(3))
+    groups = dict(material_groups(material))
     for k, XYZ_des in desired_per_material(scene, variant, options, luts[own].material_areas).items():
-        sel = material == k
+        if k not in groups:
+            continue
+        if check is not None:
+            check()
+        sel = groups[k]
         ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
         T[sel] = XYZ_des - ambient[sel]  # eq. 19
         Lab_des[sel] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
@@ -208,6 +216,8 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
     split.u[:, 1 - own] = u_other
     XYZ_n = luts[0].scene.white.XYZ_n
     for k, sel in material_groups(P.material[at]):
+        if check is not None:
+            check()
         pts = at[sel]
         tetra = tuple(lut.material(k).tetra for lut in luts)
         T, g, u_k = P.T[pts], P.g[pts], split.u[sel, 1 - own]
@@ -221,6 +231,8 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
         miss = np.flatnonzero(~found)
         if miss.size == 0:
             continue
+        if check is not None:
+            check()
         bad = pts[miss]
         g_own = g[miss, own]
         ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])

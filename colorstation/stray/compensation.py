@@ -50,6 +50,15 @@ RELAXATION = 2.0 / (2.0 + 0.3)
 TOLERANCE = 5e-3
 # A point is seen by another projector when its depth there agrees this well (share of the distance).
 DEPTH_TOLERANCE = 0.01
+# Hits whose black level is added between two cancellation checks (~15 ms on two cores).
+BLACK_BLOCK = 1 << 18
+
+
+def _present(material: np.ndarray) -> np.ndarray:
+    """The materials (k,) present in ``material`` (n,), increasing: runs where it is sorted (a PixelGeometry's is)."""
+    if np.all(material[1:] >= material[:-1]):
+        return material[np.r_[0, np.flatnonzero(material[1:] != material[:-1]) + 1]]
+    return np.unique(material)
 
 
 @lru_cache(maxsize=1)
@@ -114,30 +123,44 @@ class StrayLight:
             self._model = Interreflection(self.scene, self.station.caster)
         return self._model
 
-    def black_XYZ(self, name: str, geometry, others) -> np.ndarray:
-        """(n, 3) cd/m² the black level of projectors ``others`` puts on the hits of ``geometry``."""
+    def black_XYZ(self, name: str, geometry, others, check=None) -> np.ndarray:
+        """(n, 3) cd/m² the black level of projectors ``others`` puts on the hits of ``geometry``.
+
+        ``check`` is called before each block of :data:`BLACK_BLOCK` hits (a
+        caller's way to stop by raising); every hit is computed on its own.
+        """
         out = np.zeros((geometry.index.size, 3))
         if geometry.index.size == 0:
             return out
         for other in others:
             luts = self.station.luts(other)
-            spec = self.scene.projectors[other]
             depth, intr = self._depth_image(other)
-            uv, _ = project_points(intr, spec.pose, geometry.point)
-            to_eye = spec.pose.position - geometry.point
-            d = np.linalg.norm(to_eye, axis=1)
-            cos = np.einsum("ij,ij->i", geometry.normal, to_eye) / d
-            ok = np.isfinite(uv).all(axis=1)
-            u = np.where(ok, np.round(uv[:, 0]), -1).astype(np.int64)
-            v = np.where(ok, np.round(uv[:, 1]), -1).astype(np.int64)
-            ok &= (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height) & (cos > 0)
-            seen = np.zeros(len(d), dtype=bool)
-            seen[ok] = np.abs(depth[v[ok], u[ok]] - d[ok]) < DEPTH_TOLERANCE * d[ok]
-            g = np.where(seen, cos / (np.pi * d**2), 0.0)
-            for k in np.unique(geometry.material):
-                rows = geometry.material == k
-                out[rows] += g[rows, None] * luts.material(int(k)).XYZ[0, 0, 0]
+            ks = _present(geometry.material)
+            black = np.zeros((int(ks[-1]) + 1, 3))
+            for k in ks:
+                black[k] = luts.material(int(k)).XYZ[0, 0, 0]
+            for start in range(0, out.shape[0], BLACK_BLOCK):
+                if check is not None:
+                    check()
+                block = slice(start, start + BLACK_BLOCK)
+                g = self._black_form_factor(other, depth, intr, geometry.point[block], geometry.normal[block])
+                out[block] += g[:, None] * black[geometry.material[block]]
         return out
+
+    def _black_form_factor(self, other: str, depth, intr, point, normal) -> np.ndarray:
+        """(n,) cos θ / (π d²) of projector ``other`` at points and normals (n, 3); 0 where it does not see them."""
+        spec = self.scene.projectors[other]
+        uv, _ = project_points(intr, spec.pose, point)
+        to_eye = spec.pose.position - point
+        d = np.sqrt(np.einsum("ij,ij->i", to_eye, to_eye))
+        cos = np.einsum("ij,ij->i", normal, to_eye) / d
+        ok = np.isfinite(uv).all(axis=1)
+        u = np.where(ok, np.round(uv[:, 0]), -1).astype(np.int64)
+        v = np.where(ok, np.round(uv[:, 1]), -1).astype(np.int64)
+        ok &= (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height) & (cos > 0)
+        seen = np.zeros(len(d), dtype=bool)
+        seen[ok] = np.abs(depth[v[ok], u[ok]] - d[ok]) < DEPTH_TOLERANCE * d[ok]
+        return np.where(seen, cos / (np.pi * d**2), 0.0)
 
     def _depth_image(self, name: str):
         """Distance (h, w) from projector ``name`` at its scene pose to what each pixel hits (inf: nothing)."""
@@ -242,20 +265,23 @@ class StrayLight:
             E += share[:, None] * patch_irradiance(view, luts, view.drive(frames), model.patches.n_patches)
         return E
 
-    def extra_XYZ(self, name: str, geometry, field: StrayField, together=None) -> np.ndarray:
+    def extra_XYZ(self, name: str, geometry, field: StrayField, together=None, check=None) -> np.ndarray:
         """(n, 3) cd/m² of stray light on the hits of ``geometry`` (projector ``name``).
 
         ``together`` : the projectors solved with ``name`` (default: it alone);
-        the others show black.
+        the others show black. ``check`` is passed to :meth:`black_XYZ`.
         """
-        return self.parts(name, geometry, field, together)[0]
+        return self.parts(name, geometry, field, together, check)[0]
 
-    def parts(self, name: str, geometry, field: StrayField, together=None):
-        """(:meth:`extra_XYZ`, its interreflected part (n, 3) cd/m² or None when interreflection is off)."""
+    def parts(self, name: str, geometry, field: StrayField, together=None, check=None):
+        """(:meth:`extra_XYZ`, its interreflected part (n, 3) cd/m² or None when interreflection is off).
+
+        ``check`` is passed to :meth:`black_XYZ`.
+        """
         others = [o for o in self.scene.projectors if o not in (together or (name,))]
         if field.receiver_XYZ is None or geometry.index.size == 0:
-            return self.black_XYZ(name, geometry, others), None
+            return self.black_XYZ(name, geometry, others, check), None
         indirect = self.model.at_hits(geometry.face, geometry.point, field.receiver_XYZ)
         if not others:
             return indirect, indirect
-        return indirect + self.black_XYZ(name, geometry, others), indirect
+        return indirect + self.black_XYZ(name, geometry, others, check), indirect
