@@ -26,6 +26,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from colorstation.fallback.nearest.cbrt import cbrt_pair
 from colorstation.fallback.nearest.lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000
 from colorstation.invert.interpolate import tetra_path
 
@@ -102,10 +103,9 @@ def _edge(w, first, middle, last, d0, d1, d2):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _f_lab(t):
-    """CIE 1976 f(t) and df/dt."""
+    """CIE 1976 f(t) and df/dt (the cube root inlined: cbrt.cbrt_pair)."""
     if t > LAB_EPSILON:
-        c = np.cbrt(t)
-        return c, 1.0 / (3.0 * c * c)
+        return cbrt_pair(t)
     return LAB_KAPPA * t + 16.0 / 116.0, LAB_KAPPA
 
 
