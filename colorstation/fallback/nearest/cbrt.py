@@ -48,6 +48,15 @@ def _from_bits(typingctx, i):
     return types.float64(types.int64), codegen
 
 
+if nb.config.DISABLE_JIT:  # intrinsics do not run as Python: the same bit casts by numpy
+
+    def _bits(x):
+        return int(np.float64(x).view(np.int64))
+
+    def _from_bits(i):
+        return float(np.int64(i).view(np.float64))
+
+
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def cbrt_pair(t):
     """(t^(1/3), d t^(1/3)/dt) of a float64 t > 0, finite: ``cbrt_pair_numpy``'s values to ≤ 1e-15 relative."""
