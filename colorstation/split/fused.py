@@ -37,18 +37,31 @@ from colorstation.split.kernels import (
 )
 
 CHUNK = 64
-"""Points per parallel work unit: each allocates its work arrays once."""
+"""Points per parallel work unit of the fill: each allocates its work arrays once."""
+CHAIN = 64
+"""Points per chain of the search (its parallel work unit, :func:`search_kernel`): the first starts from
+mid-light, each other from its predecessor's split."""
+WARM_RTOL = 0.05
+"""A point starts from its predecessor's split where their T' and g differ by at most this (relative):
+neighbouring pixels on one surface (the colour moves by ~0.5 % of T' a pixel); a row's end, a
+material's edge or a jump in the target start from mid-light."""
 FILL_BLOCK = 1 << 16
 """Points of a fill between two cancellation checks: a fill costs well under a microsecond a
 point, so a block takes a few tens of milliseconds on two loaded cores."""
 
 
 @numba.njit(cache=True, inline="always")
+def _light(lut, x, off):
+    """LUT(x[off:off+3]) as a 3-tuple (eq. 8, 10)."""
+    n0, n1, n2, XYZ = lut
+    return interpolate(n0, n1, n2, XYZ, x[off], x[off + 1], x[off + 2])
+
+
+@numba.njit(cache=True, inline="always")
 def _secant_columns(lut, x, off, g, A):
-    """LUT(x[off:off+3]) as a 3-tuple; writes g · J (the secant over ±SECANT_STEP) into A[:, off:off+3]."""
+    """Writes g · J (the secant of LUT at x[off:off+3] over ±SECANT_STEP) into A[:, off:off+3]."""
     n0, n1, n2, XYZ = lut
     u0, u1, u2 = x[off], x[off + 1], x[off + 2]
-    F = interpolate(n0, n1, n2, XYZ, u0, u1, u2)
     for c in range(3):
         hi = min(x[off + c] + SECANT_STEP, 1.0)
         lo = max(x[off + c] - SECANT_STEP, 0.0)
@@ -56,7 +69,6 @@ def _secant_columns(lut, x, off, g, A):
         down = interpolate(n0, n1, n2, XYZ, lo if c == 0 else u0, lo if c == 1 else u1, lo if c == 2 else u2)
         for r in range(3):
             A[r, off + c] = g * ((up[r] - down[r]) / (hi - lo))
-    return F
 
 
 @numba.njit(cache=True, inline="always")
@@ -91,8 +103,18 @@ def _fill_point(luts, invs, eps, shortcut, T, g, x, own):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch):
-    """The sequential linearisation of one point from x (6,), as search._iterate; True when settled and exact."""
+def _iterate_point(
+    luts, invs, eps, shortcut, T, g, keep, margin, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
+):
+    """The sequential linearisation of one point from x (6,), as search._iterate.
+
+    With ``warm`` each QP starts from the last one's μ (``scratch[0]``),
+    otherwise from zeros.
+
+    Returns (settled, steps): True when settled and exact, and the LUT
+    evaluations it took (each but a settled or stalled last one followed by a
+    secant and a QP projection).
+    """
     other = 1 - keep
     for j in range(6):
         lo[j], hi[j] = 0.0, 1.0
@@ -100,9 +122,9 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, x, A, b, lo, h
         lo[3 * other + j], hi[3 * other + j] = margin, 1.0 - margin
     scale = max(abs(T[0]), abs(T[1]), abs(T[2]))
     h0 = h1 = h2 = np.inf  # relative residuals of the last STALL_STEPS steps
-    for _ in range(LINEARISATIONS):
-        F0 = _secant_columns(luts[0], x, 0, g[0], A)
-        F1 = _secant_columns(luts[1], x, 3, g[1], A)
+    for step in range(LINEARISATIONS):
+        F0 = _light(luts[0], x, 0)
+        F1 = _light(luts[1], x, 3)
         r0 = T[0] - g[0] * F0[0] - g[1] * F1[0]
         r1 = T[1] - g[0] * F0[1] - g[1] * F1[1]
         r2 = T[2] - g[0] * F0[2] - g[1] * F1[2]
@@ -112,9 +134,12 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, x, A, b, lo, h
         # close enough: the other's value by exact inversion; where that is just outside its
         # gamut (it sits at a limit) the iteration goes on, so the remainder comes ever closer
         if relative <= SETTLED_RTOL and _fill_point(luts, invs, eps, shortcut, T, g, x, other):
-            return True
+            return True, step + 1
         if stalled:
-            return False
+            return False, step + 1
+        # the secant only where the point goes on: a settled point's last step is two LUT values
+        _secant_columns(luts[0], x, 0, g[0], A)
+        _secant_columns(luts[1], x, 3, g[1], A)
         for i in range(3):
             s = 0.0
             for j in range(6):
@@ -122,10 +147,40 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, x, A, b, lo, h
             b[i] = (r0 if i == 0 else (r1 if i == 1 else r2)) + s
         # where even the whole cube has no solution, the diverged dual's clipped point: a corner
         # of the cube in the direction the colour lies, from which the next linearisation starts
+        if not warm:
+            scratch[0][:] = 0.0
         if not project_one(A, b, lo, hi, v, scratch):
             project_one(A, b, whole_lo, whole_hi, v, scratch)
         x[:] = v
-    return False
+    return False, LINEARISATIONS
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _search_point(luts, invs, eps, shortcut, T, g, keep, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch):
+    """Both passes of one point from x (6,): with the follower's margin, then without from where the first
+    stopped. Returns (settled, steps) as :func:`_iterate_point`, steps summed over the passes."""
+    steps = 0
+    for margin in (FOLLOWER_MARGIN, 0.0):
+        ok, n = _iterate_point(
+            luts, invs, eps, shortcut, T, g, keep, margin, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
+        )
+        steps += n
+        if ok:
+            return True, steps
+    return False, steps
+
+
+@numba.njit(cache=True, inline="always")
+def warm_from(T, g, p, q):
+    """True when point q's split may start point p's search: T' and both g within WARM_RTOL of p's (eq. 19)."""
+    scale = max(abs(T[p, 0]), abs(T[p, 1]), abs(T[p, 2]))
+    for c in range(3):
+        if abs(T[p, c] - T[q, c]) > WARM_RTOL * scale:
+            return False
+    for i in range(2):
+        if abs(g[p, i] - g[q, i]) > WARM_RTOL * g[p, i]:
+            return False
+    return True
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -133,22 +188,28 @@ def search_kernel(
     T,  # (n, 3) T' = XYZ_des − XYZ_amb, cd/m² (eq. 19)
     g,  # (n, 2) form factors g_1, g_2 (eq. 4–5, 17)
     keep,  # 0 or 1: the projector whose searched value is kept (the other's is recomputed exactly)
+    warm,  # True: a point starts from its predecessor's split (WARM_RTOL); False: every point from mid-light
     eps,  # TOL.inside_float64 of the exact inversion
     shortcut,  # TOL.shortcut of the exact inversion
     u,  # (n, 2, 3) out: linear-light values of both projectors
     solved,  # (n,) bool out: u makes T' exactly (to the LUTs)
+    steps,  # (n,) int64 out: LUT evaluations of the point's search (_iterate_point's steps, all passes)
     a0, a1, a2, XYZ_0,  # leader: node axes and grid (N_r, N_g, N_b, 3)
     b0, b1, b2, XYZ_1,  # follower: the same
     p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0,  # leader's inversion index (numba_backend.kernel_index)
     p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1,  # follower's
 ):  # fmt: skip
-    """The mid-light exact split of every target (search_split_reference's result), in parallel over points.
+    """The mid-light exact split of every target (search_split_reference's result), in parallel over chains.
 
-    A parallel kernel takes no tuples of arrays, so the LUTs and indexes come
-    one array each (:func:`search_points` passes them) and are tupled per chunk.
+    A chain is CHAIN consecutive points (neighbouring pixels in image order):
+    its first starts from mid-light, every other, with ``warm``, from its
+    predecessor's split and QP multipliers where :func:`warm_from` allows,
+    and from mid-light again where that start does not settle. A parallel kernel takes no
+    tuples of arrays, so the LUTs and indexes come one array each
+    (:func:`search_points` passes them) and are tupled per chain.
     """
     n = T.shape[0]
-    for chunk in numba.prange((n + CHUNK - 1) // CHUNK):
+    for chain in numba.prange((n + CHAIN - 1) // CHAIN):
         luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
         invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
         x, v = np.empty(6), np.empty(6)
@@ -156,18 +217,24 @@ def search_kernel(
         lo, hi = np.empty(6), np.empty(6)
         whole_lo, whole_hi = np.zeros(6), np.ones(6)
         scratch = qp_scratch()
-        for p in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+        start = chain * CHAIN
+        for p in range(start, min(n, start + CHAIN)):
             Tp, gp = T[p], g[p]
-            x[:] = MID
-            ok = False
-            # with the margin first; where that does not settle (the colour needs the other
-            # projector at a limit), again without it from where the first pass stopped
-            for margin in (FOLLOWER_MARGIN, 0.0):
-                ok = _iterate_point(
-                    luts, invs, eps, shortcut, Tp, gp, keep, margin, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
+            # x still holds the predecessor's split
+            started = warm and p > start and solved[p - 1] and warm_from(T, g, p, p - 1)
+            if not started:
+                x[:] = MID
+                scratch[0][:] = 0.0
+            ok, count = _search_point(
+                luts, invs, eps, shortcut, Tp, gp, keep, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
+            )
+            if not ok and started:  # the cold search, as if there were no predecessor
+                x[:] = MID
+                scratch[0][:] = 0.0
+                ok, more = _search_point(
+                    luts, invs, eps, shortcut, Tp, gp, keep, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
                 )
-                if ok:
-                    break
+                count += more
             if not ok:  # complete_split: the other's value recomputed, else keep's
                 ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1 - keep)
                 if not ok:
@@ -175,15 +242,16 @@ def search_kernel(
             for j in range(3):
                 u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
             solved[p] = ok
+            steps[p] = count
 
 
-def search_points(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0):
-    """:func:`search_kernel` on TetraLUTs: T (n, 3), g (n, 2) → u (n, 2, 3), solved (n,) bool."""
+def search_points(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, warm: bool = True):
+    """:func:`search_kernel` on TetraLUTs: T (n, 3), g (n, 2) → u (n, 2, 3), solved (n,) bool, steps (n,) int."""
     n = T.shape[0]
-    u, solved = np.empty((n, 2, 3)), np.zeros(n, dtype=bool)
+    u, solved, steps = np.empty((n, 2, 3)), np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
     T, g = (np.ascontiguousarray(a, dtype=np.float64) for a in (T, g))
-    search_kernel(T, g, keep, TOL.inside_float64, TOL.shortcut, u, solved, *kernel_arrays(tetra))
-    return u, solved
+    search_kernel(T, g, keep, warm, TOL.inside_float64, TOL.shortcut, u, solved, steps, *kernel_arrays(tetra))
+    return u, solved, steps
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

@@ -127,10 +127,13 @@ def project_one(A, b, lo, hi, u, scratch):
     infeasible problem has an unbounded dual, and as μ grows its direction
     becomes a Farkas certificate (:func:`_separates`): then it returns False
     at once. ``scratch`` holds the work arrays (:func:`qp_scratch`), reused
-    from point to point by the fused kernel.
+    from point to point by the fused kernel. Newton starts from the μ in
+    ``scratch[0]`` (zeros for a cold start; a neighbouring problem's μ, which
+    has the same active set, converges in a step) and leaves the solution's
+    μ there, or zeros where infeasible. The solution is unique, so the start
+    changes how many steps it takes, not the result.
     """
     mu, trial, step, v, r, H = scratch
-    mu[:] = 0.0
     scale = max(abs(b[0]), abs(b[1]), abs(b[2])) + _abs_max(A)
     phi = _dual_value(A, b, lo, hi, mu, u)
     for _ in range(NEWTON_STEPS):
@@ -138,6 +141,7 @@ def project_one(A, b, lo, hi, u, scratch):
         if max(abs(r[0]), abs(r[1]), abs(r[2])) <= RESIDUAL_RTOL * scale:
             return True
         if _separates(A, b, lo, hi, mu):
+            mu[:] = 0.0
             return False
         H[:] = 0.0
         for j in range(6):
@@ -162,7 +166,10 @@ def project_one(A, b, lo, hi, u, scratch):
         u[:] = v
         phi = value
     _residual(A, b, u, r)
-    return max(abs(r[0]), abs(r[1]), abs(r[2])) <= RESIDUAL_RTOL * scale
+    if max(abs(r[0]), abs(r[1]), abs(r[2])) <= RESIDUAL_RTOL * scale:
+        return True
+    mu[:] = 0.0
+    return False
 
 
 @numba.njit(cache=True, inline="always")
@@ -173,7 +180,13 @@ def qp_scratch():
 
 
 @numba.njit(cache=True, parallel=True)
-def project(A, b, lo, hi, u, ok):
-    """project_one for every row: A (n, 3, 6), b (n, 3), bounds lo, hi (6,); writes u (n, 6), ok (n,)."""
+def project(A, b, lo, hi, u, ok, mu):
+    """project_one for every row: A (n, 3, 6), b (n, 3), bounds lo, hi (6,); writes u (n, 6), ok (n,).
+
+    mu (n, 3), in and out: each row's dual start (zeros: cold), then its solution's μ (zeros where infeasible).
+    """
     for n in numba.prange(A.shape[0]):
-        ok[n] = project_one(A[n], b[n], lo, hi, u[n], qp_scratch())
+        scratch = qp_scratch()
+        scratch[0][:] = mu[n]
+        ok[n] = project_one(A[n], b[n], lo, hi, u[n], scratch)
+        mu[n] = scratch[0]

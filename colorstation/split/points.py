@@ -37,9 +37,10 @@ is exact at one of its two points; at the other the nearest-pixel registration l
 change of both contributions over up to half a pixel, a few tenths for saturated colours on a
 280-pixel preview; a fifth of the just-noticeable difference (2.3) allows that."""
 BLOCK = 1 << 15
-"""Points of the leader's split solved together between two cancellation checks. The search
-and the greedy split solve every point on its own, so the blocks change no result; a block's
-linearisation takes milliseconds, so a cancelled split stops within one."""
+"""Points of the leader's split solved together between two cancellation checks. The greedy
+split solves every point on its own and the search chains of ``split.fused.CHAIN`` neighbours
+(each from its predecessor's split), so blocks of a multiple of CHAIN change no result; a
+block's linearisation takes milliseconds, so a cancelled split stops within one."""
 NEAREST_BLOCK = 1024 * NEAREST_KERNEL_BLOCK
 """Points of a fill's nearest search between two cancellation checks (32 768: ~20 ms on two cores);
 a multiple of the kernel's blocks, each of which starts afresh, so the result is the same."""

@@ -49,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.invert import TetraLUT
-from colorstation.split.fused import fused, search_points
+from colorstation.split.fused import CHAIN, WARM_RTOL, fused, search_points
 from colorstation.split.greedy import fill_in
 from colorstation.split.kernels import (
     FOLLOWER_MARGIN,
@@ -64,7 +64,8 @@ from colorstation.split.kernels import (
 
 BLOCK = 4096
 """Points the fused kernel solves between two calls of ``check``: a few milliseconds of work,
-so a cancelled search stops well within 50 ms."""
+so a cancelled search stops well within 50 ms. A multiple of ``fused.CHAIN``, so blocks cut
+no chain and change no result."""
 
 
 def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +76,14 @@ def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def search_split(
-    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, backend: str = "numba", check=None
+    tetra: tuple[TetraLUT, TetraLUT],
+    T: np.ndarray,
+    g: np.ndarray,
+    keep: int = 0,
+    backend: str = "numba",
+    check=None,
+    warm: bool = True,
+    steps: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target between two projectors.
 
@@ -85,7 +93,7 @@ def search_split(
     calling ``check`` before each; with ``numpy`` the vectorised reference.
     """
     if not fused(backend):
-        return search_split_reference(tetra, T, g, keep, backend, check)
+        return search_split_reference(tetra, T, g, keep, backend, check, warm, steps)
     T = np.asarray(T, dtype=np.float64)
     g = np.asarray(g, dtype=np.float64)
     u, solved = np.empty((T.shape[0], 2, 3)), np.zeros(T.shape[0], dtype=bool)
@@ -93,14 +101,32 @@ def search_split(
         if check is not None:
             check()
         block = slice(start, start + BLOCK)
-        u[block], solved[block] = search_points(tetra, T[block], g[block], keep)
+        u[block], solved[block], count = search_points(tetra, T[block], g[block], keep, warm)
+        if steps is not None:
+            steps[block] = count
     return u, solved
 
 
 def search_split_reference(
-    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, backend: str = "numba", check=None
+    tetra: tuple[TetraLUT, TetraLUT],
+    T: np.ndarray,
+    g: np.ndarray,
+    keep: int = 0,
+    backend: str = "numba",
+    check=None,
+    warm: bool = True,
+    steps: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target, over arrays: one kernel call per step for all points.
+
+    The points are taken in chains of ``fused.CHAIN`` consecutive ones
+    (neighbouring pixels): the first of each starts from mid-light, every
+    other, with ``warm``, from its predecessor's split and QP multipliers
+    where ``fused.warm_from`` allows (and from mid-light again where that
+    start does not settle). The neighbour's split is close to the point's,
+    so a warm start settles in a step or two where mid-light takes several,
+    and its QPs in a Newton step; the chains go position by position, all
+    chains at once.
 
     Parameters
     ----------
@@ -112,6 +138,8 @@ def search_split_reference(
     backend : inversion backend
     check : called before every linearisation (a caller's way to stop a long
         search by raising, colorstation.split.overlap's ``cancelled``)
+    warm : False starts every point from mid-light (the search before warm starts)
+    steps : (n,) int array or None; filled with each point's LUT evaluations, all passes
 
     Returns
     -------
@@ -123,26 +151,61 @@ def search_split_reference(
     n = T.shape[0]
     u = np.full((n, 2, 3), MID)
     solved = np.zeros(n, dtype=bool)
-    # with the margin first; where that does not settle (the colour needs the other projector
-    # at a limit), again without it from where the first pass stopped
-    for margin in (FOLLOWER_MARGIN, 0.0):
-        rest = np.flatnonzero(~solved)
-        u[rest], solved[rest] = _iterate(tetra, T[rest], g[rest], u[rest], keep, margin, backend, check)
-    rest = np.flatnonzero(~solved)
-    u[rest], solved[rest] = complete_split(tetra, T[rest], g[rest], u[rest], keep, backend)
+    count = np.zeros(n, dtype=np.int64)
+    mu = np.zeros((n, 3))  # each point's last QP multipliers (kernels.project_one)
+    for position in range(CHAIN if warm else 1):
+        rows = np.arange(position, n, CHAIN) if warm else np.arange(n)
+        started = np.zeros(rows.size, dtype=bool)
+        if position > 0:
+            before = rows - 1
+            started = solved[before] & _warm_from(T, g, rows, before)
+            u[rows[started]] = u[before[started]]
+            mu[rows[started]] = mu[before[started]]
+        _solve(tetra, T, g, u, mu, solved, count, rows, keep, warm, backend, check)
+        # the cold search where the warm start did not settle, as if there were no predecessor
+        again = rows[started & ~solved[rows]]
+        u[again], mu[again] = MID, 0.0
+        _solve(tetra, T, g, u, mu, solved, count, again, keep, warm, backend, check)
+        rest = rows[~solved[rows]]
+        u[rest], solved[rest] = complete_split(tetra, T[rest], g[rest], u[rest], keep, backend)
+    if steps is not None:
+        steps[:] = count
     return u, solved
 
 
-def _iterate(tetra, T, g, u, keep, margin, backend, check=None):
-    """Sequential linearisation from ``u`` (n, 2, 3); returns (u, settled) with settled splits exact."""
-    u = u.copy()
+def _warm_from(T, g, p, q):
+    """fused.warm_from over arrays: (len(p),) bool, point q's split may start point p's search."""
+    scale = np.abs(T[p]).max(axis=1)
+    near_T = (np.abs(T[p] - T[q]) <= WARM_RTOL * scale[:, None]).all(axis=1)
+    return near_T & (np.abs(g[p] - g[q]) <= WARM_RTOL * g[p]).all(axis=1)
+
+
+def _solve(tetra, T, g, u, mu, solved, count, rows, keep, warm, backend, check):
+    """Both passes at ``rows`` from their u and mu: with the follower's margin, then without from where the
+    first stopped (where that does not settle, the colour needs the other projector at a limit). In place."""
+    for margin in (FOLLOWER_MARGIN, 0.0):
+        rest = rows[~solved[rows]]
+        u[rest], mu[rest], solved[rest], n = _iterate(
+            tetra, T[rest], g[rest], u[rest], mu[rest], keep, margin, warm, backend, check
+        )
+        count[rest] += n
+
+
+def _iterate(tetra, T, g, u, mu, keep, margin, warm, backend, check=None):
+    """Sequential linearisation from ``u`` (n, 2, 3); returns (u, mu, settled, steps), settled splits exact.
+
+    mu (n, 3): each point's QP multipliers to start from; ``warm`` False starts every QP from zeros.
+    """
+    u, mu = u.copy(), mu.copy()
     solved = np.zeros(T.shape[0], dtype=bool)
+    steps = np.zeros(T.shape[0], dtype=np.int64)
     other = 1 - keep
     active = np.arange(T.shape[0])
     history = np.full((T.shape[0], STALL_STEPS), np.inf)  # relative residuals of the last steps
     for _ in range(LINEARISATIONS):
         if check is not None:
             check()
+        steps[active] += 1
         F, J = zip(*(_linearise(tetra[i], u[active, i]) for i in range(2)))
         residual = T[active] - g[active, 0, None] * F[0] - g[active, 1, None] * F[1]
         relative = np.abs(residual).max(axis=1) / np.abs(T[active]).max(axis=1)
@@ -165,12 +228,16 @@ def _iterate(tetra, T, g, u, keep, margin, backend, check=None):
         for j in range(1, 6):  # summed in the fused kernel's order, so both paths agree to the bit
             Ax += A[:, :, j] * x[:, j, None]
         b = residual + Ax
-        u[active] = _project_with_margin(np.ascontiguousarray(A), b, other, margin).reshape(-1, 2, 3)
-    return u, solved
+        if not warm:
+            mu[active] = 0.0
+        v, mu[active] = _project_with_margin(np.ascontiguousarray(A), b, other, margin, mu[active])
+        u[active] = v.reshape(-1, 2, 3)
+    return u, mu, solved, steps
 
 
-def _project_with_margin(A, b, other, margin):
-    """QP solutions (n, 6), the other projector kept ``margin`` inside its cube where possible.
+def _project_with_margin(A, b, other, margin, mu):
+    """QP solutions (n, 6) and their multipliers (n, 3), the other projector kept ``margin`` inside its cube
+    where possible; each QP starts from ``mu`` (n, 3).
 
     Where even the whole cube has no solution, the diverged dual's clipped
     point: a corner of the cube in the direction the colour lies, from which
@@ -178,11 +245,11 @@ def _project_with_margin(A, b, other, margin):
     """
     lo, hi = np.zeros((2, 3)), np.ones((2, 3))
     lo[other], hi[other] = margin, 1.0 - margin
-    v, ok = np.empty((A.shape[0], 6)), np.zeros(A.shape[0], dtype=bool)
-    project(A, b, lo.reshape(6), hi.reshape(6), v, ok)
+    v, ok, mu = np.empty((A.shape[0], 6)), np.zeros(A.shape[0], dtype=bool), np.ascontiguousarray(mu)
+    project(A, b, lo.reshape(6), hi.reshape(6), v, ok, mu)
     if not ok.all():
         bad = np.flatnonzero(~ok)
-        w = np.empty((bad.size, 6))
+        w, mu_bad = np.empty((bad.size, 6)), np.zeros((bad.size, 3))  # an infeasible QP left zeros
         project(
             np.ascontiguousarray(A[bad]),
             np.ascontiguousarray(b[bad]),
@@ -190,9 +257,10 @@ def _project_with_margin(A, b, other, margin):
             np.ones(6),
             w,
             np.zeros(bad.size, dtype=bool),
+            mu_bad,
         )
-        v[bad] = w
-    return v
+        v[bad], mu[bad] = w, mu_bad
+    return v, mu
 
 
 def complete_split(tetra, T, g, u, keep, backend="numba"):

@@ -30,6 +30,7 @@ from colorstation.geometry.camera import project_points
 from colorstation.simulate.physics import ambient_radiance
 from colorstation.solve.frame import MASK_FALLBACK, MASK_OVERLAP, SolveOptions
 from colorstation.split.correspondence import partner_rows
+from colorstation.split.fused import CHAIN
 from colorstation.split.overlap import solve_overlapping
 from colorstation.station import Station
 
@@ -366,12 +367,12 @@ def test_blocks_change_no_result_and_each_block_asks_whether_to_stop(station, ge
         )
         return frames, len(asked)
 
-    small, asked_small = split(400)
+    small, asked_small = split(6 * CHAIN)  # the search's chains are not cut
     whole, asked_whole = split(1 << 30)
     reference = solved("vivid")
     for frames in (small, whole):
         for name in NAMES:
             assert np.array_equal(frames[name].mask, reference[name].mask), name
             assert np.allclose(frames[name].rgb, reference[name].rgb, atol=1e-12, rtol=0, equal_nan=True), name
-    assert small[NAMES[0]].overlap["pixels"] > 4 * 400
+    assert small[NAMES[0]].overlap["pixels"] > 4 * 6 * CHAIN
     assert asked_small > asked_whole + 4  # every block of the leader's split asks once more

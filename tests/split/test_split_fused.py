@@ -6,6 +6,7 @@ from test_split_kernels import primary_pair_targets, synthetic_lut
 
 import colorstation.split.search as split_search
 from colorstation.invert import TOL, forward
+from colorstation.split.fused import CHAIN
 from colorstation.split.greedy import fill_in
 from colorstation.split.search import search_split, search_split_reference
 
@@ -33,6 +34,47 @@ def test_the_fused_search_is_the_vectorised_search(tetra, keep):
     assert np.allclose(u_f, u_r, rtol=0, atol=TOL.split_float64)
     made = g[ok_f, 0, None] * forward(tetra[0], u_f[ok_f, 0]) + g[ok_f, 1, None] * forward(tetra[1], u_f[ok_f, 1])
     assert np.allclose(made, T[ok_f], rtol=1e-8, atol=1e-9)
+
+
+def _neighbours(tetra, chains: int, seed: int):
+    """Targets along smooth paths, as neighbouring pixels give them: per chain of CHAIN points a pair of
+    drives moving a little a point, some paths pushed beyond reach part of the way. T' (n, 3), g (n, 2)."""
+    rng = np.random.default_rng(seed)
+    n = chains * CHAIN
+    start, end = rng.uniform(0.0, 1.0, (2, chains, 1, 2, 3))
+    t = np.linspace(0.0, 1.0, CHAIN)[None, :, None, None]
+    pairs = np.clip(start + 0.15 * t * (end - start), 0.0, 1.0).reshape(n, 2, 3)
+    g = np.repeat(rng.uniform(0.5, 1.5, (chains, 2)), CHAIN, axis=0)
+    T = g[:, 0, None] * forward(tetra[0], pairs[:, 0]) + g[:, 1, None] * forward(tetra[1], pairs[:, 1])
+    T *= np.repeat(np.where(rng.random(chains) < 0.2, 1.4, 1.0), CHAIN)[:, None] ** t.reshape(1, CHAIN, 1).repeat(
+        chains, axis=0
+    ).reshape(n, 1)
+    return T, g
+
+
+@pytest.mark.parametrize("keep", [0, 1])
+def test_warm_starts_take_fewer_steps_to_the_same_kind_of_split(tetra, keep):
+    T, g = _neighbours(tetra, 40, seed=12 + keep)
+    steps = {}
+    runs = {}
+    for warm in (False, True):
+        steps[warm] = np.zeros(len(T), dtype=np.int64)
+        runs[warm] = search_split(tetra, T, g, keep, "numba", warm=warm, steps=steps[warm])
+    ref_steps = np.zeros(len(T), dtype=np.int64)
+    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", warm=True, steps=ref_steps)
+    (u_c, ok_c), (u_w, ok_w) = runs[False], runs[True]
+    # the reference takes the warm starts' very steps
+    assert np.array_equal(ok_w, ok_r) and np.array_equal(steps[True], ref_steps)
+    assert np.allclose(u_w, u_r, rtol=0, atol=TOL.split_float64)
+    assert 0.5 < ok_c.mean() < 1.0  # solved and unsolved points both exercised
+    assert (ok_w | ~ok_c).all()  # a warm start that does not settle is searched cold again
+    assert steps[True].mean() < 0.75 * steps[False].mean()
+    made = g[ok_w, 0, None] * forward(tetra[0], u_w[ok_w, 0]) + g[ok_w, 1, None] * forward(tetra[1], u_w[ok_w, 1])
+    assert np.allclose(made, T[ok_w], rtol=1e-8, atol=1e-9)
+    # mostly the same choice of split where both settle (the settle test leaves ~1e-4 in u; on these
+    # paths a point moves ~1e-3 a step, and the cold search's settled point lags as much)
+    both = ok_w & ok_c
+    assert np.median(np.abs(u_w - u_c)[both].max(axis=(1, 2))) < 2e-4
 
 
 def test_the_numpy_backend_runs_the_vectorised_search(tetra, monkeypatch):

@@ -52,7 +52,7 @@ def test_projection_matches_a_general_solver():
         x_true = rng.uniform(0.05, 0.95, 6)
         b = A @ x_true
         u, ok = np.empty((1, 6)), np.zeros(1, dtype=bool)
-        project(A[None], b[None], np.zeros(6), np.ones(6), u, ok)
+        project(A[None], b[None], np.zeros(6), np.ones(6), u, ok, np.zeros((1, 3)))
         ref = minimize(
             lambda x: np.sum((x - MID) ** 2),
             np.full(6, MID),
@@ -67,7 +67,7 @@ def test_projection_matches_a_general_solver():
     # out of reach: more than the whole cube gives
     A = rng.uniform(5.0, 60.0, (3, 6))
     u, ok = np.empty((1, 6)), np.zeros(1, dtype=bool)
-    project(A[None], (A @ np.full(6, 1.2))[None], np.zeros(6), np.ones(6), u, ok)
+    project(A[None], (A @ np.full(6, 1.2))[None], np.zeros(6), np.ones(6), u, ok, np.zeros((1, 3)))
     assert not ok[0]
 
 
