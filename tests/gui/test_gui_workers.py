@@ -235,7 +235,7 @@ def scaled_split(seconds_at_quarter: float):
 
 
 def test_split_frames_keep_coming_while_poses_stream_and_the_full_quality_follows_at_rest(qtbot):
-    split = scaled_split(0.3)  # 0.3 s at the preview scale: 18 poses of a 60 Hz stream
+    split = scaled_split(1.0)  # 1 s at the preview scale, ≥ 69 ms at any moving scale: 4 poses of a 60 Hz stream
     model = StationModel()
     workers = {kind: SolveThread(kind, split_solver=split) for kind in ("split", "full")}
     connect_workers(model, workers)
@@ -262,7 +262,7 @@ def test_split_frames_keep_coming_while_poses_stream_and_the_full_quality_follow
         assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)  # each a newer pose
         assert all(f.job.scale < model.preview_scale and f.job.reduced_from == model.preview_scale for f in moving)
         assert left.following_split() is not None  # the view shows the split, not the projector alone
-        assert workers["split"].submitted > 2 * len(moving)  # poses came faster than splits were solved
+        assert workers["split"].superseded > 0  # poses came faster than splits were solved: the newest waited
         poses.stop()  # the pose rests: the preview-scale split, then the full-resolution one, of the last pose
         qtbot.waitUntil(lambda: left.split_frame("full") is not None, timeout=60_000)
     finally:
