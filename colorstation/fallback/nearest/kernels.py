@@ -33,6 +33,7 @@ from colorstation.fallback.nearest.model import (
     pixel_row,
     reference_Lab,
 )
+from colorstation.fallback.nearest.prefetch import prefetch
 from colorstation.invert.linalg import solve3
 
 TRUST_START = 0.25
@@ -234,6 +235,27 @@ def _voxel(q, lo, scale, count):
     return int(min(max(x, 0.0), count - 1.0))
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _voxel_of(q, candidates):
+    """The voxel (3-tuple of indices) of candidate-space point q in a candidate table (``_best_candidate``)."""
+    lo, scale, table = candidates[0], candidates[1], candidates[2]
+    R = table.shape
+    return (
+        _voxel(q[0], lo[0], scale[0], R[0]),
+        _voxel(q[1], lo[1], scale[1], R[1]),
+        _voxel(q[2], lo[2], scale[2], R[2]),
+    )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _prefetch_samples(q, candidates):
+    """Prefetch the samples listed in q's voxel (its table line was prefetched a pixel before)."""
+    table, sample_XYZ = candidates[2], candidates[4]
+    v0, v1, v2 = _voxel_of(q, candidates)
+    for j in range(table.shape[3]):
+        prefetch(sample_XYZ, (table[v0, v1, v2, j], 0))
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _best_candidate(q, pixel, candidates, best_u, f_best):
     """The lowest-E² sample listed in q's voxel if lower than f_best, else (best_u, f_best).
@@ -241,14 +263,9 @@ def _best_candidate(q, pixel, candidates, best_u, f_best):
     candidates : (voxel_lo (3,), voxel_scale (3,), voxel_candidates (R, R, R, K) int32,
     sample_u (m, 3), sample_XYZ (m, 3)).
     """
-    lo, scale, table, sample_u, sample_XYZ = candidates
-    R = table.shape
-    v0, v1, v2 = (
-        _voxel(q[0], lo[0], scale[0], R[0]),
-        _voxel(q[1], lo[1], scale[1], R[1]),
-        _voxel(q[2], lo[2], scale[2], R[2]),
-    )
-    for j in range(R[3]):
+    table, sample_u, sample_XYZ = candidates[2], candidates[3], candidates[4]
+    v0, v1, v2 = _voxel_of(q, candidates)
+    for j in range(table.shape[3]):
         m = table[v0, v1, v2, j]
         f = objective_above((sample_XYZ[m, 0], sample_XYZ[m, 1], sample_XYZ[m, 2]), pixel, f_best)
         if f < f_best:
@@ -280,7 +297,18 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterat
     F = (0.0, 0.0, 0.0)
     warm, since = False, 0
     previous, _ = pixel_row(b * BLOCK, g, ambient, Lab_des, inv_white, metric)
-    for i in range(b * BLOCK, min(targets.shape[0], (b + 1) * BLOCK)):
+    n = targets.shape[0]
+    q_next = reference_Lab((targets[b * BLOCK, 0], targets[b * BLOCK, 1], targets[b * BLOCK, 2]), k, inv_white)
+    j = min(b * BLOCK + 1, n - 1)
+    q_after = reference_Lab((targets[j, 0], targets[j, 1], targets[j, 2]), k, inv_white)
+    for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+        # candidates two pixels ahead: the table line of row i + 2, the samples of row i + 1
+        q, q_next = q_next, q_after
+        if i + 2 < n:
+            q_after = reference_Lab((targets[i + 2, 0], targets[i + 2, 1], targets[i + 2, 2]), k, inv_white)
+            v = _voxel_of(q_after, boundary)
+            prefetch(boundary[2], (v[0], v[1], v[2], 0))
+        _prefetch_samples(q_next, boundary)
         pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
         if not ok:
             u_out[i, 0] = u_out[i, 1] = u_out[i, 2] = np.nan
@@ -292,7 +320,6 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterat
             u, f, F = gauss_newton(u, pixel, grid, XYZ, box, iterations)
             since += 1
         else:
-            q = reference_Lab((targets[i, 0], targets[i, 1], targets[i, 2]), k, inv_white)
             start, f = _best_candidate(q, pixel, boundary, (box[0, 0], box[0, 1], box[0, 2]), np.inf)
             start, f = _best_candidate(q, pixel, inner, start, f)
             if similar and objective_at(u, pixel, grid, XYZ, f) < f:
