@@ -4,7 +4,6 @@ data shaped or broadcast, the metric ΔE*ab or ΔE00."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 
@@ -18,7 +17,9 @@ from colorstation.fallback.nearest.kernels import nearest_kernel
 def calls(monkeypatch):
     """The argument types of every kernel call, instead of running the kernel."""
     seen = []
-    monkeypatch.setattr(search, "call_kernel", lambda arguments: seen.append(tuple(map(numba.typeof, arguments))))
+    monkeypatch.setattr(
+        search, "call_kernel", lambda arguments, metric: seen.append(compiled.argument_types(arguments))
+    )
     return seen
 
 
@@ -45,3 +46,24 @@ def test_the_provider_names_the_kernel_and_its_signature():
     assert dispatcher is nearest_kernel
     assert signature == compiled.signature("CIE 1976")
     assert len(signature) == nearest_kernel.py_func.__code__.co_argcount
+
+
+def test_a_literal_metric_compiles_that_metric_alone():
+    """model._residual on a literal metric types one formula (no ΔE00 maths in a ΔE*ab kernel); on a
+    plain int both, chosen at run time; all three agree with the formulas."""
+    from numba import njit, types
+
+    from colorstation.fallback.nearest.lab import residual_CIE2000_numpy
+    from colorstation.fallback.nearest.model import _residual
+
+    residual = njit(lambda Lab, Lab_des, metric: _residual(Lab, Lab_des, metric))
+    Lab, Lab_des = (52.0, 41.0, -17.0), (48.0, 30.0, 5.0)
+    pair = types.UniTuple(types.float64, 3)
+    expected = {0: np.subtract(Lab, Lab_des), 1: residual_CIE2000_numpy(np.array(Lab_des), np.array(Lab))}
+    for code in (0, 1):
+        specialised = residual.compile((pair, pair, types.literal(code)))
+        assert np.allclose(specialised(Lab, Lab_des, code), expected[code], rtol=0, atol=1e-12)
+        assert np.allclose(residual(Lab, Lab_des, code), expected[code], rtol=0, atol=1e-12)
+    ir = {sig[2]: text for sig, text in residual.inspect_llvm().items()}
+    assert "atan2" not in ir[types.literal(0)]  # the hue angle of ΔE00
+    assert "atan2" in ir[types.literal(1)] and "atan2" in ir[types.int64]

@@ -16,6 +16,8 @@ signature is that of the same function's result on placeholders
 
 from __future__ import annotations
 
+import functools
+import inspect
 from types import SimpleNamespace
 
 import numpy as np
@@ -58,10 +60,10 @@ def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, inner, it
     )
 
 
+@functools.cache
 def signature(metric: str = "CIE 1976") -> tuple:
-    """The numba types of :func:`kernel_arguments` for ``metric`` (a DELTA_E name), from placeholders."""
-    import numba
-
+    """The numba types of :func:`kernel_arguments` for ``metric`` (a DELTA_E name), from placeholders;
+    the metric's type is a literal, so that the kernel compiles that metric's code alone (model._residual)."""
     from colorstation.fallback.nearest.index import NO_INTERIOR, NearestIndex, kernel_grid
     from colorstation.vocabulary import DELTA_E
 
@@ -70,8 +72,19 @@ def signature(metric: str = "CIE 1976") -> tuple:
     index = NearestIndex(grid, XYZ, box, np.ones(3), 1.0, *NO_INTERIOR.candidates[3:], *NO_INTERIOR.candidates[:3])
     rows, vectors = np.zeros(1), np.zeros((1, 3))
     out = (np.empty((1, 3)), np.empty((1, 3)), np.empty(1))
-    arguments = kernel_arguments(vectors, rows, vectors, vectors, DELTA_E.code(metric), index, NO_INTERIOR, 1, out)
-    return tuple(numba.typeof(a) for a in arguments)
+    code = DELTA_E.code(metric)
+    return argument_types(kernel_arguments(vectors, rows, vectors, vectors, code, index, NO_INTERIOR, 1, out))
+
+
+def argument_types(arguments: tuple) -> tuple:
+    """The numba types of the kernel's ``arguments``, the metric's a literal of its value."""
+    import numba
+
+    from colorstation.fallback.nearest.kernels import nearest_kernel
+
+    at = list(inspect.signature(nearest_kernel.py_func).parameters).index("metric")
+    types = tuple(numba.typeof(a) for a in arguments)
+    return types[:at] + (numba.types.literal(arguments[at]),) + types[at + 1 :]
 
 
 def kernels(metric: str = "CIE 1976") -> list[tuple]:
@@ -88,10 +101,16 @@ def precompile(metric: str = "CIE 1976") -> bool:
     return start(NAME, PROVIDER, {"metric": metric}, WHAT)
 
 
-def call_kernel(arguments: tuple) -> None:
-    """``nearest_kernel(*arguments)`` (from :func:`kernel_arguments`), once the helper, if any, is done."""
+def call_kernel(arguments: tuple, metric: str) -> None:
+    """``nearest_kernel`` on ``arguments`` (from :func:`kernel_arguments`), compiled for ``metric`` alone, once
+    the helper, if any, is done: numba loads what the helper compiled, or compiles it here."""
     from colorstation.cache.precompile import ready
     from colorstation.fallback.nearest.kernels import nearest_kernel
 
     ready(NAME)
-    nearest_kernel(*arguments)
+    expected = signature(metric)
+    if argument_types(arguments) != expected:  # kernel_arguments makes this so; a change it misses compiles anew
+        nearest_kernel(*arguments)
+        return
+    # the compiled function itself: the dispatcher, called with an int, would compile the plain-int kernel
+    nearest_kernel.compile(expected)(*arguments)

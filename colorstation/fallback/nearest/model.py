@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from colorstation.fallback.nearest.cbrt import cbrt_pair
 from colorstation.fallback.nearest.lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000
@@ -124,11 +126,37 @@ def lab_jacobian(X, inv_white):
     )
 
 
+def _literal_metric(metric):
+    """The metric code (0 | 1) a numba type fixes when a kernel is compiled, or None for a plain int.
+
+    The nearest kernel is compiled for a literal metric (fallback/nearest/compiled.py), so that
+    :func:`_residual` and :func:`_metric_jacobian` type only that metric's code: a ΔE*ab kernel
+    never compiles the ΔE00 residual (a quarter of its compile time). A plain int types both, chosen
+    per pixel (the brute-force reference, tests).
+    """
+    return metric.literal_value if isinstance(metric, types.IntegerLiteral) else None
+
+
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _residual_CIE1976(Lab, Lab_des):
+    return (Lab[0] - Lab_des[0], Lab[1] - Lab_des[1], Lab[2] - Lab_des[2])
+
+
 def _residual(Lab, Lab_des, metric):
+    """The residual r (3-tuple, r·r = ΔE²) of Lab against Lab_des for metric 0 (CIE 1976) or 1 (CIE 2000)."""
     if metric == 0:
-        return (Lab[0] - Lab_des[0], Lab[1] - Lab_des[1], Lab[2] - Lab_des[2])
+        return _residual_CIE1976(Lab, Lab_des)
     return residual_CIE2000(Lab_des, Lab)
+
+
+@overload(_residual, inline="always", jit_options={"error_model": "numpy"})
+def _residual_typed(Lab, Lab_des, metric):
+    code = _literal_metric(metric)
+    if code == 0:
+        return lambda Lab, Lab_des, metric: _residual_CIE1976(Lab, Lab_des)
+    if code == 1:
+        return lambda Lab, Lab_des, metric: residual_CIE2000(Lab_des, Lab)
+    return _residual
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -168,6 +196,40 @@ def apply(M, c):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _jacobian_CIE2000(D, Lab, Lab_des, r):
+    """G·D, G = dr/dLab by forward differences (FD_STEP) of the CIE 2000 residual r at Lab; D and the result as rows."""
+    e0 = residual_CIE2000(Lab_des, (Lab[0] + FD_STEP, Lab[1], Lab[2]))
+    e1 = residual_CIE2000(Lab_des, (Lab[0], Lab[1] + FD_STEP, Lab[2]))
+    e2 = residual_CIE2000(Lab_des, (Lab[0], Lab[1], Lab[2] + FD_STEP))
+    G = (
+        ((e0[0] - r[0]) / FD_STEP, (e1[0] - r[0]) / FD_STEP, (e2[0] - r[0]) / FD_STEP),
+        ((e0[1] - r[1]) / FD_STEP, (e1[1] - r[1]) / FD_STEP, (e2[1] - r[1]) / FD_STEP),
+        ((e0[2] - r[2]) / FD_STEP, (e1[2] - r[2]) / FD_STEP, (e2[2] - r[2]) / FD_STEP),
+    )
+    c0 = apply(G, (D[0][0], D[1][0], D[2][0]))  # columns of G·D
+    c1 = apply(G, (D[0][1], D[1][1], D[2][1]))
+    c2 = apply(G, (D[0][2], D[1][2], D[2][2]))
+    return ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
+
+
+def _metric_jacobian(D, Lab, Lab_des, r, metric):
+    """M = dr/dF (rows) from D = dLab/dF: D itself for CIE 1976 (G = I), G·D for CIE 2000."""
+    if metric == 0:
+        return D
+    return _jacobian_CIE2000(D, Lab, Lab_des, r)
+
+
+@overload(_metric_jacobian, inline="always", jit_options={"error_model": "numpy"})
+def _metric_jacobian_typed(D, Lab, Lab_des, r, metric):
+    code = _literal_metric(metric)
+    if code == 0:
+        return lambda D, Lab, Lab_des, r, metric: D
+    if code == 1:
+        return lambda D, Lab, Lab_des, r, metric: _jacobian_CIE2000(D, Lab, Lab_des, r)
+    return _metric_jacobian
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def evaluate(u, pixel, grid, XYZ):
     """E²(u), r, the rows of M = dr/dF = G · dLab/dXYZ · g, the columns of dF/du, t and F(u).
 
@@ -183,21 +245,7 @@ def evaluate(u, pixel, grid, XYZ):
         (500.0 * g * d[0], -500.0 * g * d[1], 0.0),
         (0.0, 200.0 * g * d[1], -200.0 * g * d[2]),
     )
-    if metric == 0:
-        M = D
-    else:
-        e0 = residual_CIE2000(Lab_des, (Lab[0] + FD_STEP, Lab[1], Lab[2]))
-        e1 = residual_CIE2000(Lab_des, (Lab[0], Lab[1] + FD_STEP, Lab[2]))
-        e2 = residual_CIE2000(Lab_des, (Lab[0], Lab[1], Lab[2] + FD_STEP))
-        G = (
-            ((e0[0] - r[0]) / FD_STEP, (e1[0] - r[0]) / FD_STEP, (e2[0] - r[0]) / FD_STEP),
-            ((e0[1] - r[1]) / FD_STEP, (e1[1] - r[1]) / FD_STEP, (e2[1] - r[1]) / FD_STEP),
-            ((e0[2] - r[2]) / FD_STEP, (e1[2] - r[2]) / FD_STEP, (e2[2] - r[2]) / FD_STEP),
-        )
-        c0 = apply(G, (D[0][0], D[1][0], D[2][0]))  # columns of G·D
-        c1 = apply(G, (D[0][1], D[1][1], D[2][1]))
-        c2 = apply(G, (D[0][2], D[1][2], D[2][2]))
-        M = ((c0[0], c1[0], c2[0]), (c0[1], c1[1], c2[1]), (c0[2], c1[2], c2[2]))
+    M = _metric_jacobian(D, Lab, Lab_des, r, metric)
     return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M, J, t, F
 
 

@@ -115,7 +115,8 @@ def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tup
     inner = interior_index(tetra, context.XYZ_n) if metric == DELTA_E.code("CIE 2000") else NO_INTERIOR
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
-        call_kernel(kernel_arguments(targets, g, ambient, Lab_des, metric, index, inner, ITERATIONS, (u, XYZ, de)))
+        arguments = kernel_arguments(targets, g, ambient, Lab_des, metric, index, inner, ITERATIONS, (u, XYZ, de))
+        call_kernel(arguments, DELTA_E.validate(context.metric))
     return u, XYZ, de
 
 
