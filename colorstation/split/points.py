@@ -26,6 +26,8 @@ from colorstation.lut.transport import form_factor
 from colorstation.lut.uniformity import falloff_XYZ, luminance_gain
 from colorstation.solve.lightness import desired_per_material
 from colorstation.split.correspondence import partner_form_factor
+from colorstation.split.fill import fill_indexed
+from colorstation.split.fused import fused
 from colorstation.split.greedy import fill_in, greedy_split
 from colorstation.split.kernels import lut_forward
 from colorstation.split.search import search_split
@@ -221,23 +223,32 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
             check()
         pts = at[sel]
         tetra = tuple(lut.material(k).tetra for lut in luts)
-        T, g, u_k = P.T[pts], P.g[pts], split.u[sel, 1 - own]
-        if P.shift is None:
-            coords, found = fill_in(tetra, T, g, u_k, own, options.kernels, check)
-        else:  # eq. 22–23 with the falloff's colour shift of both projectors
-            rest = T - g[:, 1 - own, None] * _light(P, pts, 1 - own, tetra, u_k)
-            coords, found = invert(tetra[own], _unshift(P, pts, own, rest / g[:, own, None]), backend=options.kernels)
+        u_k = split.u[sel, 1 - own]
+        if P.shift is None and fused(options.kernels):
+            coords, found, ambient_miss, remainder_miss = fill_indexed(tetra, pts, P.T, P.g, P.ambient, u_k, own, check)
+            miss = np.flatnonzero(~found)
+            ambient, remainder = ambient_miss[miss], remainder_miss[miss]
+        else:
+            T, g = P.T[pts], P.g[pts]
+            if P.shift is None:
+                coords, found = fill_in(tetra, T, g, u_k, own, options.kernels, check)
+            else:  # eq. 22–23 with the falloff's colour shift of both projectors
+                rest = T - g[:, 1 - own, None] * _light(P, pts, 1 - own, tetra, u_k)
+                coords, found = invert(
+                    tetra[own], _unshift(P, pts, own, rest / g[:, own, None]), backend=options.kernels
+                )
+            miss = np.flatnonzero(~found)
+            bad = pts[miss]
+            ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])
+            remainder = _unshift(P, bad, own, (T[miss] + P.ambient[bad] - ambient) / g[miss, own, None])
         split.u[sel[found], own] = coords[found]
         split.solved[sel] = found
-        miss = np.flatnonzero(~found)
         if miss.size == 0:
             continue
         if check is not None:
             check()
         bad = pts[miss]
-        g_own = g[miss, own]
-        ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])
-        remainder = _unshift(P, bad, own, (T[miss] + P.ambient[bad] - ambient) / g_own[:, None])
+        g_own = P.g[bad, own]
         # the nearest search scores with the scalar part of the falloff; the check below is exact
         u, XYZ, de = _nearest(tetra[own], remainder, g_own, ambient, P.Lab_des[bad], XYZ_n, options, check)
         if P.shift is None:

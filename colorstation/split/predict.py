@@ -38,6 +38,8 @@ from colorstation.vocabulary import DELTA_E
 
 BLOCK = 1 << 18
 """Points predicted between two cancellation checks: ~20 ns a point, a few milliseconds a block."""
+SERIAL_BELOW = 1 << 13
+"""Points below which the serial kernel runs."""
 
 
 @numba.njit(cache=True, inline="always")
@@ -113,13 +115,20 @@ def predict_points(
         )
 
 
+predict_points_serial = numba.njit(cache=True)(predict_points.py_func)
+"""The serial build of :func:`predict_points`, for the pair repair's few changed points: a parallel launch
+costs more than they do."""
+
+
 def predict_kernel(tetra: tuple[TetraLUT, TetraLUT], idx, u, rows, g, shift, ambient, Lab_des, XYZ_n, metric, Lab, dE):
     """:func:`predict_points` on the material's (leader, follower) TetraLUTs ``tetra`` (arguments: module docstring)."""
     shift = np.zeros((0, 2, 3, 3)) if shift is None else shift
     grids = [a for t in tetra for a in (*t.nodes, t.XYZ)]
     inv_white = 1.0 / np.asarray(XYZ_n, dtype=np.float64)
-    predict_points(
-        np.asarray(idx, dtype=np.int64),
+    idx = np.asarray(idx, dtype=np.int64)
+    kernel = predict_points_serial if idx.size < SERIAL_BELOW else predict_points
+    kernel(
+        idx,
         *u,
         *rows,
         g,
