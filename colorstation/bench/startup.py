@@ -12,7 +12,11 @@ so the difference is the kernel loading) and the output files. Ratios are
 taken within a round, so a busy machine slows both sides alike.
 
 With ``--cold`` the first round runs with empty caches (numba's and ours,
-in temporary directories): what a first run in a fresh clone costs.
+in temporary directories): what a first run in a fresh clone costs. With
+``--demo`` each round also runs a whole ``colorstation demo`` (six frames,
+out of gamut nearest), its CPU including the second process that compiles
+the nearest kernel meanwhile (cache.precompile); cold in the first round
+with ``--cold``, with caches of its own.
 """
 
 from __future__ import annotations
@@ -71,9 +75,15 @@ def _run(argv: list[str], env: dict) -> dict:
 
 
 def run_startup_bench(
-    scene: Path | None = None, variant: str = "sand", rounds: int = 3, cold: bool = False, out_of_gamut: str = "black"
+    scene: Path | None = None,
+    variant: str = "sand",
+    rounds: int = 3,
+    cold: bool = False,
+    out_of_gamut: str = "black",
+    demo: bool = False,
 ) -> dict:
-    """Time ``rounds`` rounds of peer import, whole CLI call and staged call; returns the report dict."""
+    """Time ``rounds`` rounds of peer import, whole CLI call and staged call (and with ``demo`` a whole
+    ``colorstation demo``: every variant of both designs, out of gamut nearest); returns the report dict."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         scene = Path(scene) if scene is not None else demo_scene_at(tmp, 640, 480)
@@ -110,6 +120,14 @@ def run_startup_bench(
             whole = _run(cli, env)
             if cold and r == 0:
                 whole["compiled_notice"] = "compiling kernels, once" in whole["stderr"]
+            if demo:
+                # cold in a first --cold round: its own empty caches, so the compensate call compiled nothing for it
+                if cold and r == 0:
+                    env["NUMBA_CACHE_DIR"] = str(tmp / "numba-cold-demo")
+                    env["COLORSTATION_CACHE"] = str(tmp / "cache-cold-demo")
+                shown = _run([*cli[:3], "demo", "--out", str(tmp / "demo")], env)
+                shown["second_process"] = "in a second process" in shown["stderr"]
+            if cold and r == 0:
                 for key in ("NUMBA_CACHE_DIR", "COLORSTATION_CACHE"):
                     env.pop(key)
             stages = json.loads(_run(staged, env)["stdout"])
@@ -123,6 +141,16 @@ def run_startup_bench(
                     "ratio_wall": whole["wall_s"] / peer["wall_s"],
                     "ratio_cpu": whole["cpu_s"] / peer["cpu_s"],
                     **({"compiled_notice": whole["compiled_notice"]} if "compiled_notice" in whole else {}),
+                    **(
+                        {
+                            "demo_wall_s": shown["wall_s"],
+                            "demo_cpu_s": shown["cpu_s"],
+                            "demo_ratio_wall": shown["wall_s"] / peer["wall_s"],
+                            "demo_second_process": shown["second_process"],
+                        }
+                        if demo
+                        else {}
+                    ),
                     "stages_s": stages["stages_s"],
                     "kernels_compiled": stages["kernels_compiled"],
                 }
@@ -134,6 +162,11 @@ def run_startup_bench(
                 "cli_wall_s": statistics.median(x["cli_wall_s"] for x in warm),
                 "ratio_wall": statistics.median(x["ratio_wall"] for x in warm),
                 "ratio_cpu": statistics.median(x["ratio_cpu"] for x in warm),
+                **(
+                    {k: statistics.median(x[k] for x in warm) for k in ("demo_wall_s", "demo_cpu_s", "demo_ratio_wall")}
+                    if demo
+                    else {}
+                ),
                 "stages_s": {k: statistics.median(x["stages_s"][k] for x in warm) for k, _ in STAGES},
             }
         report["load_average_end"] = os.getloadavg()[0]
@@ -156,6 +189,10 @@ def format_report(report: dict) -> str:
     row("colorstation compensate, whole call s", "cli_wall_s")
     row("× peer (wall)", "ratio_wall")
     row("× peer (CPU)", "ratio_cpu")
+    if "demo_wall_s" in rounds[0]:
+        row("colorstation demo (6 frames), wall s", "demo_wall_s")
+        row("colorstation demo, CPU s (with a second process)", "demo_cpu_s")
+        row("colorstation demo × peer (wall)", "demo_ratio_wall")
     for key, label in STAGES:
         row(f"  {label} s", key, "{:.3f}", stage=True)
     rows.append(("  kernels compiled", [str(x["kernels_compiled"]) for x in rounds]))

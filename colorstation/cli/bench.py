@@ -157,11 +157,12 @@ def _frame(args: argparse.Namespace) -> int:
     _option("--out-of-gamut", default="black", choices=OUT_OF_GAMUT.names),
     _count("--rounds", 3, "rounds of peer, call and staged call"),
     _option("--cold", action="store_true", help="first round with empty kernel and set-up caches"),
+    _option("--demo", action="store_true", help="each round also times a whole `colorstation demo` (cold with --cold)"),
 )
 def _startup(args: argparse.Namespace) -> int:
     from colorstation.bench.startup import format_report, run_startup_bench
 
-    report = run_startup_bench(args.scene, args.variant, args.rounds, args.cold, args.out_of_gamut)
+    report = run_startup_bench(args.scene, args.variant, args.rounds, args.cold, args.out_of_gamut, args.demo)
     return _show(args, report, format_report)
 
 
