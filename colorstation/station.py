@@ -72,6 +72,24 @@ class Station:
         other._luts = {name: luts.under_room(other.scene) for name, luts in self._luts.items()}
         return other
 
+    def share_geometry(self, other: Station) -> None:
+        """Take ``other``'s ray caster and cast scene poses where both scenes cast alike: the same mesh and
+        face materials, and per projector the same intrinsics and pose (two designs of one scene, as the
+        demo's): the cast is a third of a frame. Anything different is cast afresh on use."""
+        mine, theirs = self.scene, other.scene
+        if not (
+            np.array_equal(mine.mesh.vertices, theirs.mesh.vertices)
+            and np.array_equal(mine.mesh.faces, theirs.mesh.faces)
+            and np.array_equal(mine.face_material, theirs.face_material)
+        ):
+            return
+        if self.raycast == other.raycast and "caster" in other.__dict__:
+            self.__dict__["caster"] = other.caster
+        for (name, scale), (spec, geometry) in other._geometry.items():
+            own = mine.projectors.get(name)
+            if own is not None and _same_view(own, spec):
+                self._geometry[(name, scale)] = (own, geometry)
+
     def check_projector(self, name: str) -> None:
         if name not in self.scene.projectors:
             raise SceneError(
@@ -188,3 +206,12 @@ class Station:
             if converged:
                 break
         return offset
+
+
+def _same_view(a, b) -> bool:
+    """Whether projector entries ``a`` and ``b`` see the mesh alike (intrinsics and pose)."""
+    return (
+        a.intrinsics == b.intrinsics
+        and np.array_equal(a.pose.rotation, b.pose.rotation)
+        and np.array_equal(a.pose.position, b.pose.position)
+    )

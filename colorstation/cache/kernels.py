@@ -89,10 +89,11 @@ def announce_compilation(stream=None) -> None:
     def summary() -> None:
         from colorstation.cache.precompile import helper_seconds
 
-        elsewhere = helper_seconds()
+        elsewhere, elsewhere_cpu = helper_seconds()
         if not _state["count"] and not elsewhere:
             return
-        both = f" here, {elsewhere:.0f} s in a second process meanwhile," if elsewhere else ""
+        both = f" here, {elsewhere:.0f} s ({elsewhere_cpu:.0f} s of CPU) in a second process meanwhile,"
+        both = both if elsewhere else ""
         say(
             f"colorstation: kernels compiled in {_state['seconds']:.0f} s{both} and cached; the next run loads them",
             stream,

@@ -46,7 +46,7 @@ PARENT_POLL_S = 0.5
 
 _lock = threading.Lock()
 _helpers: dict[str, _Helper] = {}
-_finished = {"seconds": 0.0}
+_finished = {"seconds": 0.0, "cpu_seconds": 0.0}
 
 
 class _Helper:
@@ -113,7 +113,7 @@ def start(name: str, provider: str, options: dict, what: str) -> bool:
     log = tempfile.TemporaryFile()
     argv = [sys.executable, "-m", __name__, name, provider, json.dumps(options), str(os.getpid())]
     try:
-        process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log)
+        process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log)
     except OSError:
         log.close()
         return False
@@ -135,12 +135,13 @@ def ready(name: str) -> bool:
     if helper.process.poll() is None:
         say(f"colorstation: waiting for the second process to finish compiling {helper.what} …")
     try:
-        code = helper.process.wait(timeout=WAIT_S)
+        report, _ = helper.process.communicate(timeout=WAIT_S)
+        code = helper.process.returncode
     except subprocess.TimeoutExpired:
         code = None
     if code == 0:
         helper.log.close()
-        _record(helper)
+        _record(helper, report)
         return True
     reason = f"still running after {WAIT_S:.0f} s" if code is None else helper.error_tail()
     helper.stop()
@@ -157,15 +158,19 @@ def stop_all() -> None:
         helper.stop()
 
 
-def helper_seconds() -> float:
-    """Wall seconds of the helpers that finished compiling, in this process's lifetime."""
+def helper_seconds() -> tuple[float, float]:
+    """(wall, CPU) seconds of the helpers that finished compiling, in this process's lifetime."""
     with _lock:
-        return _finished["seconds"]
+        return _finished["seconds"], _finished["cpu_seconds"]
 
 
-def _record(helper: _Helper) -> None:
+def _record(helper: _Helper, report: bytes) -> None:
+    """Count a finished helper's wall time and the CPU time it reported (its last line, ``cpu_s N``)."""
+    words = report.decode("ascii", "replace").split()
+    cpu = float(words[-1]) if words[-2:-1] == ["cpu_s"] else 0.0
     with _lock:
         _finished["seconds"] += time.perf_counter() - helper.started
+        _finished["cpu_seconds"] += cpu
 
 
 atexit.register(stop_all)
@@ -188,6 +193,7 @@ def main(argv: list[str]) -> int:
     threading.Thread(target=_watch_parent, args=(int(parent),), daemon=True).start()
     for dispatcher, signature in kernels_of(provider, json.loads(options)):
         dispatcher.compile(tuple(signature))
+    print(f"cpu_s {time.process_time():.3f}", flush=True)  # for the caller's summary (_record)
     return 0
 
 

@@ -25,6 +25,7 @@ def _run(args) -> int:
     precompile_fallback(args)
     from colorstation.station import Station
 
+    previous = None
     for design in ("d50", "room") if args.design == "both" else (args.design,):
         path, sub = DESIGNS[design]
         if not path.is_file():
@@ -33,7 +34,11 @@ def _run(args) -> int:
                 file=path,
                 expected="a checkout with measurements/demo/ (python -m colorstation.simulate.demo_scene rebuilds it)",
             )
-        _summary(Station(path, lut_model=args.lut_model), args, Path(args.out) / sub if sub else Path(args.out))
+        station = Station(path, lut_model=args.lut_model)
+        if previous is not None:
+            station.share_geometry(previous)  # the designs differ in [design] only: the same hits
+        _summary(station, args, Path(args.out) / sub if sub else Path(args.out))
+        previous = station
     print(f"wrote {{NAME}}.rgb.npy, .rgb.png, .mask.png, .de.npy and stats.json per variant under {args.out}")
     return 0
 

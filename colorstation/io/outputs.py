@@ -32,6 +32,13 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def _deflate(data: bytes) -> bytes:
+    """zlib stream of ``data`` at level 1 with run-length matches only (Z_RLE): 0.06 s against 0.10 s
+    for a 1400 × 1050 frame (level 6 took 1.6× level 1), the file 11 % larger (black off the object)."""
+    packer = zlib.compressobj(1, zlib.DEFLATED, 15, 9, zlib.Z_RLE)
+    return packer.compress(data) + packer.flush()
+
+
 def png16_bytes(rgb: np.ndarray) -> bytes:
     """A 16-bit RGB PNG of drive values (h, w, 3) 0…1 (NaN → 0).
 
@@ -48,12 +55,7 @@ def png16_bytes(rgb: np.ndarray) -> bytes:
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
     header = struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)
-    return (
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", header)
-        + chunk(b"IDAT", zlib.compress(raw.tobytes(), 1))  # level 6 took 1.6× the CPU for no smaller a file
-        + chunk(b"IEND", b"")
-    )
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", _deflate(raw.tobytes())) + chunk(b"IEND", b"")
 
 
 def write_projector_outputs(directory: str | Path, frame) -> list[Path]:

@@ -88,7 +88,7 @@ def test_the_helper_compiles_and_the_caller_loads_its_result(tmp_path):
     assert compiled_here == "0" and hits == "1"  # loaded from the helper's cache entry, not compiled here
     assert "compiling kernels, once" in done.stderr
     assert "compiling the tiny kernel in a second process" in done.stderr
-    assert "in a second process meanwhile" in done.stderr.splitlines()[-1]
+    assert "of CPU) in a second process meanwhile" in done.stderr.splitlines()[-1]
 
 
 def test_a_failing_helper_leaves_the_compilation_to_the_caller(tmp_path):
