@@ -3,7 +3,7 @@ point) and the options shared with the ``colorstation-gui`` script.
 
 With ``--screenshot FILE.png`` the window opens, waits until every projector's
 preview and full-resolution frames are solved (with the split on, the split
-ones of the pair too), saves a screenshot of itself
+ones of the pair too; while the pair moves, the split following it), saves a screenshot of itself
 and exits (0, or 2 with a message on the first error: the scene cannot be
 loaded, a frame cannot be solved, or the frames do not come within
 ``--timeout`` s). Without a display it runs on Qt's
@@ -275,16 +275,21 @@ def _apply_pose_options(window, args) -> None:
 def _screenshot_when_ready(window, app, args, outcome) -> None:
     from PyQt6.QtCore import QTimer
 
-    def ready() -> bool:  # a split pair waits for its current split frames, so the shot shows them
+    def shown(s) -> bool:
+        """Projector ``s`` shows what the shot should: alone its preview and full image; split at
+        rest the current split frames, while the pair moves (a trajectory plays) the split following it."""
+        if s.tracking_lost:
+            return True
+        if s.partner is None:
+            return all(k in s.frames for k in ("preview", "full"))
+        if all(s.split_frame(k) for k in ("split", "full")):
+            return True
+        live = any(p.source in ("trajectory", "tracking") for p in (s, s.partner))
+        return live and "preview" in s.frames and s.following_split() is not None
+
+    def ready() -> bool:  # a split pair waits for its split frames, so the shot shows them
         states = window.model.projectors.values()
-        return bool(states) and all(
-            s.tracking_lost
-            or (
-                all(k in s.frames for k in ("preview", "full"))
-                and (s.partner is None or all(s.split_frame(k) for k in ("split", "full")))
-            )
-            for s in states
-        )
+        return bool(states) and all(shown(s) for s in states)
 
     def save() -> None:
         window.table.refresh()
