@@ -136,12 +136,13 @@ def _falloff(luts, own, geometry, other_geometry, rows, partner, material, g) ->
     return shift
 
 
-def material_groups(material: np.ndarray) -> list[tuple[int, np.ndarray]]:
-    """(k, positions (n_k,) int64 of material k in ``material`` (m,)) for each material present, k increasing.
+def material_groups(material: np.ndarray) -> list[tuple[int, slice | np.ndarray]]:
+    """(k, the positions of material k in ``material`` (m,)) for each material present, k increasing.
 
     Overlap points come sorted by material (a PixelGeometry's hits are, and
-    every subset keeps their order), so the groups are the runs found in one
-    pass; otherwise one stable argsort finds them.
+    every subset keeps their order), so the positions are a slice of each
+    run, found in one pass; otherwise (k,) int64 indices from one stable
+    argsort.
     """
     m = material.size
     if m == 0:
@@ -149,8 +150,8 @@ def material_groups(material: np.ndarray) -> list[tuple[int, np.ndarray]]:
     order = None if np.all(material[1:] >= material[:-1]) else np.argsort(material, kind="stable")
     ordered = material if order is None else material[order]
     cuts = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
-    bounds = zip(np.r_[0, cuts], np.r_[cuts, m])
-    return [(int(ordered[a]), np.arange(a, b) if order is None else order[a:b]) for a, b in bounds]
+    bounds = zip(np.r_[0, cuts].tolist(), np.r_[cuts, m].tolist())
+    return [(int(ordered[a]), slice(a, b) if order is None else order[a:b]) for a, b in bounds]
 
 
 def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
@@ -159,7 +160,8 @@ def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
     ``check()`` is called before each block (a caller's way to stop by raising);
     ``whole=True`` gives each material in one piece.
     """
-    for k, idx in material_groups(P.material):
+    for k, sel in material_groups(P.material):
+        idx = np.arange(P.rows.size)[sel]
         tetra = tuple(lut.material(k).tetra for lut in luts)
         step = max(idx.size, 1) if whole else BLOCK
         for start in range(0, idx.size, step):
@@ -215,7 +217,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
     """
     at = np.arange(P.rows.size) if at is None else np.asarray(at)
     m = at.size
-    split = Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool))
+    split = Split(np.empty((m, 2, 3)), np.zeros(m, dtype=bool))
     split.u[:, 1 - own] = u_other
     XYZ_n = luts[0].scene.white.XYZ_n
     for k, sel in material_groups(P.material[at]):
@@ -223,7 +225,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
             check()
         pts = at[sel]
         tetra = tuple(lut.material(k).tetra for lut in luts)
-        u_k = split.u[sel, 1 - own]
+        u_k = u_other[sel]
         if P.shift is None and fused(options.kernels):
             coords, found, ambient_miss, remainder_miss = fill_indexed(tetra, pts, P.T, P.g, P.ambient, u_k, own, check)
             miss = np.flatnonzero(~found)
@@ -241,10 +243,11 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
             bad = pts[miss]
             ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])
             remainder = _unshift(P, bad, own, (T[miss] + P.ambient[bad] - ambient) / g[miss, own, None])
-        split.u[sel[found], own] = coords[found]
+        split.u[sel, own] = coords  # NaN at the misses, each of which gets a value below
         split.solved[sel] = found
         if miss.size == 0:
             continue
+        at_miss = np.arange(m)[sel][miss]
         if check is not None:
             check()
         bad = pts[miss]
@@ -261,8 +264,8 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
         if options.out_of_gamut != "nearest" and far.any():
             context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)
             u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.kernels)
-        split.u[sel[miss], own] = u
-        split.solved[sel[miss]] = close
+        split.u[at_miss, own] = u
+        split.solved[at_miss] = close
     return split
 
 
