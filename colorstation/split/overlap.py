@@ -48,6 +48,8 @@ from colorstation.vocabulary import SPLIT_METHODS
 
 POLISH_ROUNDS = 2
 """Rounds of the pair repair in :func:`_pair`; a repaired pair is consistent after one."""
+LINEAR_BLOCK = 1 << 18
+"""Hits whose solo drive is linearised between two cancellation checks."""
 MAX_CHAIN = 8
 """Rounds of :func:`_edge_chains`: a chain runs from where the overlap ends into it, one
 pixel per round; past a few pixels the round trip a → b → a returns to its start."""
@@ -148,10 +150,7 @@ def solve_overlapping(
         check()
         points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i], check)
         P.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
-    u_solo = []
-    for lut, f, g in zip(luts, solo, geo):
-        check()
-        u_solo.append(lut.linear(np.nan_to_num(f.rgb.reshape(-1, 3)[g.index].astype(np.float64))))
+    u_solo = [_linear(lut, f, g, check) for lut, f, g in zip(luts, solo, geo)]
     check()
     t1 = time.perf_counter()
     u_known, pending = _edge_chains(luts, P, u_solo, options, check)
@@ -168,9 +167,9 @@ def solve_overlapping(
     for i, role in enumerate(("lead", "follow")):
         check()
         solved = predicted[i].solved
-        frame = _frame(luts, i, solo[i], geo[i], P[i], u, predicted[i])
+        frame = _frame(luts, i, solo[i], geo[i], P[i], u, predicted[i], check=check)
         check()
-        frame = _frame(luts, i, frame, geo[i], band[i], u, band_predicted[i], MASK_IN_GAMUT)
+        frame = _frame(luts, i, frame, geo[i], band[i], u, band_predicted[i], MASK_IN_GAMUT, check)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
@@ -191,6 +190,17 @@ def solve_overlapping(
         frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3)
         out[names[i]] = frame
     return out
+
+
+def _linear(lut, frame: ProjectorFrame, geometry, check) -> np.ndarray:
+    """(n, 3) linear light of ``frame``'s drive values at the hits of ``geometry``, LINEAR_BLOCK hits a check."""
+    rgb = frame.rgb.reshape(-1, 3)
+    u = np.empty((geometry.index.size, 3))
+    for start in range(0, u.shape[0], LINEAR_BLOCK):
+        check()
+        block = slice(start, start + LINEAR_BLOCK)
+        u[block] = lut.linear(np.nan_to_num(rgb[geometry.index[block]].astype(np.float64)))
+    return u
 
 
 def _with_stray(station, names, i: int, variant: str, options, geo, together: dict, P, check=None):
@@ -236,8 +246,7 @@ def _border(station, names, luts, variant: str, options, geo, together: dict, li
         if check is not None:
             check()
         if band[i].rows.size:
-            filled = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
-            u[i][band[i].rows] = filled.u[:, i]
+            u[i][band[i].rows], _ = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
     return band, [_predict(luts, band[i], i, u, options, check) for i in (0, 1)]
 
 
@@ -350,17 +359,16 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     u[0][P[0].rows[todo[0]]] = split.u[:, 0]
     if check is not None:
         check()
-    tail = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
-    u[1][P[1].rows[todo[1]]] = tail.u[:, 1]
+    u[1][P[1].rows[todo[1]]], _ = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
     predicted = [_predict(luts, P[i], i, u, options, check) for i in (0, 1)]
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
             bad = np.flatnonzero(~predicted[i].solved)
             if check is not None:
                 check()
-            fixed = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
-            rows = P[i].rows[bad[fixed.solved]]
-            u[i][rows] = fixed.u[fixed.solved, i]
+            fixed, ok = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
+            rows = P[i].rows[bad[ok]]
+            u[i][rows] = fixed[ok]
             _repredict(luts, P, i, rows, u, predicted, options, check)
     return u, predicted
 
@@ -391,9 +399,8 @@ def _edge_chains(luts, P, u_solo, options, check=None):
                 continue
             if check is not None:
                 check()
-            split = fill(luts, P[i], u[1 - i][P[i].partner[ready]], i, options, check, at=ready)
             rows = P[i].rows[ready]
-            u[i][rows] = split.u[:, i]
+            u[i][rows], _ = fill(luts, P[i], u[1 - i][P[i].partner[ready]], i, options, check, at=ready)
             known[i][rows] = True
             progress = True
         if not progress:
@@ -401,7 +408,9 @@ def _edge_chains(luts, P, u_solo, options, check=None):
     return u, [~known[i][P[i].rows] for i in (0, 1)]
 
 
-def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, predicted, solved_class=MASK_OVERLAP) -> SplitFrame:
+def _frame(
+    luts, own: int, solo: ProjectorFrame, geometry, P, u, predicted, solved_class=MASK_OVERLAP, check=None
+) -> SplitFrame:
     """``solo`` with the overlap pixels replaced by projector ``own``'s values ``u[own]``.
 
     A solved pixel gets mask class ``solved_class`` (3 in the overlap; 1 in the
@@ -416,8 +425,13 @@ def _frame(luts, own: int, solo: ProjectorFrame, geometry, P, u, predicted, solv
     mask = solo.mask.reshape(-1).copy()
     de = solo.delta_E.reshape(-1).copy()
     lab = solo.achieved_Lab.reshape(-1, 3).copy()
+    if check is not None:
+        check()
     pixels = geometry.index[P.rows]
-    rgb[pixels] = np.clip(luts[own].drive(u[own][P.rows]), 0.0, 1.0)
+    drive = luts[own].drive(u[own][P.rows])
+    if check is not None:
+        check()
+    rgb[pixels] = np.clip(drive, 0.0, 1.0)
     mask[pixels] = np.where(predicted.solved, solved_class, MASK_FALLBACK)
     de[pixels] = predicted.dE
     lab[pixels] = predicted.Lab

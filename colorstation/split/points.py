@@ -94,7 +94,7 @@ def overlap_points(
 ) -> OverlapPoints:
     """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0.
 
-    ``check`` is called before each material's targets (a caller's way to stop by raising).
+    ``check`` is called before each BLOCK points' targets (a caller's way to stop by raising).
     """
     scene = station.scene
     rows = np.flatnonzero(partner >= 0)
@@ -106,12 +106,15 @@ def overlap_points(
     for k, XYZ_des in desired_per_material(scene, variant, options, luts[own].material_areas).items():
         if k not in groups:
             continue
-        if check is not None:
-            check()
-        sel = groups[k]
-        ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
-        T[sel] = XYZ_des - ambient[sel]  # eq. 19
-        Lab_des[sel] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
+        Lab_k = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
+        idx = np.arange(rows.size)[groups[k]]
+        for start in range(0, idx.size, BLOCK):
+            if check is not None:
+                check()
+            sel = idx[start : start + BLOCK]
+            ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
+            T[sel] = XYZ_des - ambient[sel]  # eq. 19
+            Lab_des[sel] = Lab_k
     g = np.stack([g_own, g_other] if own == 0 else [g_other, g_own], axis=1)
     shift = _falloff(luts, own, geometry, other_geometry, rows, partner[rows], material, g)
     return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des, shift)
@@ -197,11 +200,12 @@ def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
     return out
 
 
-def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=None, at=None) -> Split:
-    """Projector ``own``'s values completing the other's given values ``u_other`` (k, 3), eq. 22–23.
+def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=None, at=None):
+    """Projector ``own``'s values u (k, 3) completing the other's given values ``u_other`` (k, 3), eq. 22–23.
 
-    ``at`` (k,) int64: the points of P to fill (default all of them, k = m);
-    ``u_other`` and the result follow it. The remainder
+    Returns u and solved (k,) bool. ``at`` (k,) int64: the points of P to
+    fill (default all of them, k = m); ``u_other`` and the result follow it.
+    The remainder
     (T' − g_other · LUT_other(u_other)) / g_own is inverted exactly where it
     lies in ``own``'s gamut. Where it lies just outside (the other's value
     was chosen for a point a fraction of a pixel away, with ``own`` at a
@@ -217,8 +221,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
     """
     at = np.arange(P.rows.size) if at is None else np.asarray(at)
     m = at.size
-    split = Split(np.empty((m, 2, 3)), np.zeros(m, dtype=bool))
-    split.u[:, 1 - own] = u_other
+    u_own, solved = np.empty((m, 3)), np.zeros(m, dtype=bool)
     XYZ_n = luts[0].scene.white.XYZ_n
     for k, sel in material_groups(P.material[at]):
         if check is not None:
@@ -243,8 +246,8 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
             bad = pts[miss]
             ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])
             remainder = _unshift(P, bad, own, (T[miss] + P.ambient[bad] - ambient) / g[miss, own, None])
-        split.u[sel, own] = coords  # NaN at the misses, each of which gets a value below
-        split.solved[sel] = found
+        u_own[sel] = coords  # NaN at the misses, each of which gets a value below
+        solved[sel] = found
         if miss.size == 0:
             continue
         at_miss = np.arange(m)[sel][miss]
@@ -264,9 +267,9 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
         if options.out_of_gamut != "nearest" and far.any():
             context = PixelContext(g_own[far], ambient[far], P.Lab_des[bad[far]], XYZ_n, options.metric)
             u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.kernels)
-        split.u[at_miss, own] = u
-        split.solved[at_miss] = close
-    return split
+        u_own[at_miss] = u
+        solved[at_miss] = close
+    return u_own, solved
 
 
 def _nearest(tetra, remainder, g, ambient, Lab_des, XYZ_n, options, check=None):

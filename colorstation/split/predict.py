@@ -36,8 +36,8 @@ from colorstation.invert.interpolate import interpolate
 from colorstation.lut.uniformity import falloff_XYZ
 from colorstation.vocabulary import DELTA_E
 
-BLOCK = 1 << 18
-"""Points predicted between two cancellation checks: ~20 ns a point, a few milliseconds a block."""
+BLOCK = 1 << 16
+"""Points predicted between two cancellation checks: ~0.1 µs of CPU a point, a few milliseconds a block."""
 SERIAL_BELOW = 1 << 13
 """Points below which the serial kernel runs."""
 
