@@ -4,11 +4,13 @@ On the bundled two-projector demo (measurements/demo/two_projectors.toml,
 ``main`` leading ``rear``) or any scene with two named projectors:
 
 - **search**: the leader's overlap points at the preview scale, split by the
-  fused kernel (``split.fused``), by the vectorised path it replaces
-  (``search.search_split_reference``, the same algorithm, one kernel call
-  per linearisation) and by the paper's greedy split (``greedy.greedy_split``)
-  in the same run; ratios of wall and CPU time, and how far the two searches'
-  results are apart;
+  fused kernel (``split.fused``, warm starts along chains of neighbours), by
+  the same kernel with every point started cold from mid-light (the search
+  before warm starts), by the vectorised path (``search.search_split_reference``,
+  the same steps as the fused kernel, one kernel call per linearisation) and
+  by the paper's greedy split (``greedy.greedy_split``) in the same run;
+  ratios of wall and CPU time, LUT evaluations a point (warm and cold), and
+  how far the results are apart;
 - **split**: the whole ``solve_overlapping`` (both images, both methods, as
   the CLI and the app run it) at each scale asked for;
 - **cancel**: a split at each scale cancelled at spread-out moments;
@@ -55,35 +57,56 @@ def leader_points(station, names, variant: str, options, scale: float):
 
 
 def bench_search(station, names, variant: str, options, scale: float, repeats: int) -> dict:
-    """The three splits of the leader's points at ``scale``: seconds, ratios and agreement."""
+    """The splits of the leader's points at ``scale``: seconds, steps a point, ratios and agreement."""
     from colorstation.split.greedy import greedy_split
     from colorstation.split.points import materials
     from colorstation.split.search import search_split, search_split_reference
 
     luts, P = leader_points(station, names, variant, options, scale)
     pieces = list(materials(P, luts, whole=True))
+    steps = {name: np.zeros(P.rows.size, dtype=np.int64) for name in ("fused", "cold")}
 
     def run(split):
-        return [split(tetra, P.T[idx], P.g[idx]) for idx, tetra in pieces]
+        return [split(idx, tetra, P.T[idx], P.g[idx]) for idx, tetra in pieces]
+
+    def counted(name, warm, fn):
+        def split(idx, t, T, g):
+            count = np.zeros(idx.size, dtype=np.int64)
+            result = fn(t, T, g, 0, options.kernels, warm=warm, steps=count)
+            steps[name][idx] = count
+            return result
+
+        return split
 
     paths = {
-        "fused": lambda t, T, g: search_split(t, T, g, 0, options.kernels),
-        "vectorised": lambda t, T, g: search_split_reference(t, T, g, 0, options.kernels),
-        "greedy": lambda t, T, g: greedy_split(t, T, g, options.kernels),
+        "fused": counted("fused", True, search_split),
+        "cold": counted("cold", False, search_split),
+        "vectorised": lambda idx, t, T, g: search_split_reference(t, T, g, 0, options.kernels),
+        "greedy": lambda idx, t, T, g: greedy_split(t, T, g, options.kernels),
     }
     report, results = {"points": int(P.rows.size)}, {}
     for name, split in paths.items():
         wall, cpu, results[name] = _timed(lambda split=split: run(split), repeats)
         solved = sum(int(ok.sum()) for _, ok in results[name])
         report[name] = {"wall_s": wall, "cpu_s": cpu, "solved": solved}
-    for peer in ("vectorised", "greedy"):
+        if name in steps:
+            report[name]["steps_mean"] = float(steps[name].mean()) if steps[name].size else 0.0
+    for peer in ("cold", "vectorised", "greedy"):
         report[f"vs_{peer}"] = {
             "wall": report[peer]["wall_s"] / report["fused"]["wall_s"],
             "cpu": report[peer]["cpu_s"] / report["fused"]["cpu_s"],
         }
-    both = [(u_f, u_v, ok_f & ok_v) for (u_f, ok_f), (u_v, ok_v) in zip(results["fused"], results["vectorised"])]
-    report["max_abs_du"] = max((float(np.abs(f - v)[ok].max()) for f, v, ok in both if ok.any()), default=0.0)
+    report["max_abs_du"] = _largest_du(results["fused"], results["vectorised"])
+    both = [(f - c, ok_f & ok_c) for (f, ok_f), (c, ok_c) in zip(results["fused"], results["cold"])]
+    du = np.concatenate([np.abs(d)[ok].max(axis=(1, 2)) for d, ok in both]) if both else np.zeros(0)
+    report["cold_du_median"] = float(np.median(du)) if du.size else 0.0
     return report
+
+
+def _largest_du(a, b) -> float:
+    """Largest |Δu| between two lists of (u, solved) where both solve."""
+    both = [(u_a, u_b, ok_a & ok_b) for (u_a, ok_a), (u_b, ok_b) in zip(a, b)]
+    return max((float(np.abs(x - y)[ok].max()) for x, y, ok in both if ok.any()), default=0.0)
 
 
 def bench_whole(station, names, variant: str, options, scale: float, repeats: int) -> dict:
@@ -186,14 +209,19 @@ def format_report(report: dict) -> str:
     pair = " + ".join(report["projectors"])
     lines = [f"split of {pair}, variant {report['variant']} ({report['scene']})"]
     lines.append(f"search at the first scale, {s['points']} leader overlap points (median of repeats):")
-    for name in ("fused", "vectorised", "greedy"):
+    for name in ("fused", "cold", "vectorised", "greedy"):
         r = s[name]
+        steps = f"  {r['steps_mean']:.2f} steps a point" if "steps_mean" in r else ""
         lines.append(
-            f"  {name:<10} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}"
+            f"  {name:<10} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}{steps}"
         )
-    for peer in ("vectorised", "greedy"):
+    for peer in ("cold", "vectorised", "greedy"):
         ratio = s[f"vs_{peer}"]
         lines.append(f"  {peer} / fused: {ratio['wall']:.2f}× in wall time, {ratio['cpu']:.2f}× in CPU")
+    lines.append(
+        f"  fused (warm starts) vs cold: {s['cold']['steps_mean'] / max(s['fused']['steps_mean'], 1e-9):.2f}× fewer "
+        f"LUT evaluations, median |Δu| where both solve {s['cold_du_median']:.1e}"
+    )
     lines.append(f"  fused vs vectorised, largest |Δu| where both solve: {s['max_abs_du']:.2e}")
     for w in report["split"]:
         pixels = " + ".join(str(p) for p in w["overlap_pixels"].values())

@@ -215,9 +215,11 @@ def _plan(args: argparse.Namespace) -> int:
 
 @_bench(
     "split",
-    "two projectors: the fused split search vs the vectorised path and the greedy, whole split, cancel",
-    "The leader's search by the fused kernel, the vectorised path and the paper's greedy split in one run "
-    "(ratios); the whole split and the latency of a cancelled split at each --scales.",
+    "two projectors: the split search (warm starts) vs cold starts, the vectorised path and the greedy, "
+    "whole split, cancel",
+    "The leader's search by the fused kernel with warm starts, the same with cold starts, the vectorised path "
+    "and the paper's greedy split in one run (ratios, LUT evaluations a point); the whole split and the "
+    "latency of a cancelled split at each --scales.",
     _option("--scene", help="scene TOML (default: measurements/demo/two_projectors.toml)"),
     _option("--projector", action="append", help="the two projectors, leader first (default main, rear)"),
     _option("--variant", default="red", help="variant (default red)"),

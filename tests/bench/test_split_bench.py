@@ -15,7 +15,10 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert s["points"] > 100
     assert s["fused"]["solved"] == s["vectorised"]["solved"] > 0  # the same splits
     assert s["max_abs_du"] <= TOL.split_float64
-    for peer in ("vectorised", "greedy"):
+    # warm starts: fewer LUT evaluations a point than cold ones, never fewer splits
+    assert 1.0 <= s["fused"]["steps_mean"] < s["cold"]["steps_mean"]
+    assert s["fused"]["solved"] >= s["cold"]["solved"] and s["cold_du_median"] < 1e-3
+    for peer in ("cold", "vectorised", "greedy"):
         assert np.isclose(s[f"vs_{peer}"]["wall"], s[peer]["wall_s"] / s["fused"]["wall_s"])
     (whole,) = report["split"]
     assert whole["scale"] == 0.05 and whole["wall_s"] > 0
@@ -26,7 +29,7 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert cancel["trials"] + cancel["finished_first"] == 3 and cancel["trials"] >= 1
     assert 0 <= cancel["mean_ms"] <= cancel["max_ms"]
     text = format_report(report)
-    assert "vectorised / fused" in text and "cancel at scale 0.05" in text
+    assert "vectorised / fused" in text and "cold / fused" in text and "cancel at scale 0.05" in text
 
 
 def test_split_bench_command_prints_json(capsys):
