@@ -88,13 +88,15 @@ def is_cached(dispatcher, signature: tuple) -> bool:
     """Whether numba's cache holds ``dispatcher`` compiled for ``signature`` (a tuple of numba types) on
     this machine and for the current source.
 
-    numba has no public call for this; its cache's own index look-up is used, and anything
-    unexpected reads as not cached (a helper then finds the kernel in the cache and exits).
+    numba has no public call for this; its cache's own index is read (empty when the source
+    changed), and anything unexpected reads as not cached (a helper then finds the kernel in the
+    cache and exits). The index keys' CPU part is not compared: that would initialise numba's
+    CPU target here first (~0.5 s), delaying the helper; a cache copied from another CPU reads as
+    cached, and the call then compiles here, as without a helper.
     """
     try:
-        cache = dispatcher._cache
-        key = cache._index_key(tuple(signature), dispatcher.targetctx.codegen())
-        return key in cache._cache_file._load_index()
+        index = dispatcher._cache._cache_file._load_index()
+        return any(key[0] == tuple(signature) for key in index)
     except Exception:
         return False
 
