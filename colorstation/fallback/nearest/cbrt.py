@@ -1,4 +1,4 @@
-"""An inlined cube root for CIE L*a*b*'s f(t) in the nearest kernels: no libm call, no division.
+"""A cube root for CIE L*a*b*'s f(t) in the nearest kernels: no libm call, no division.
 
 glibc's ``cbrt`` (with its ``frexp``, ``scalbn`` and exception checks) was
 a fifth of the nearest kernel's time: a random pixel takes ~23 cube roots.
@@ -8,7 +8,9 @@ e = 1 − t y³ (y ← y (1 + e/3 + 2e²/9 + 14e³/81), the series of
 (1 − e)^(−1/3)) bring it to full double precision; then t^(1/3) = t y² and
 d t^(1/3)/dt = y²/3 without a division. Relative error ≤ 1e-15 against
 ``np.cbrt`` for every normal t up to CBRT_LIMIT (tests/fallback/test_cbrt.py);
-elsewhere (subnormal, huge, inf) ``np.cbrt`` answers.
+elsewhere (subnormal, huge, inf) ``np.cbrt`` answers. One compiled function,
+not inlined by numba (LLVM still may): inlined at each of f(t)'s call sites it
+added ~10 s of CPU to the kernel's first compilation, for no measurable speed.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ if nb.config.DISABLE_JIT:  # intrinsics do not run as Python: the same bit casts
         return float(np.int64(i).view(np.float64))
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def cbrt_pair(t):
     """(t^(1/3), d t^(1/3)/dt) of a float64 t > 0, finite: ``cbrt_pair_numpy``'s values to ≤ 1e-15 relative."""
     if not (t >= CBRT_FLOOR and t <= CBRT_LIMIT):

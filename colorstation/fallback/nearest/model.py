@@ -105,7 +105,7 @@ def _edge(w, first, middle, last, d0, d1, d2):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _f_lab(t):
-    """CIE 1976 f(t) and df/dt (the cube root inlined: cbrt.cbrt_pair)."""
+    """CIE 1976 f(t) and df/dt (the cube root without libm: cbrt.cbrt_pair)."""
     if t > LAB_EPSILON:
         return cbrt_pair(t)
     return LAB_KAPPA * t + 16.0 / 116.0, LAB_KAPPA
@@ -249,9 +249,10 @@ def evaluate(u, pixel, grid, XYZ):
     return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M, J, t, F
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def reference_Lab(T, k, inv_white):
-    """Candidate-space point (3-tuple) of a LUT-space target T: Lab of k·T against XYZ_n."""
+    """Candidate-space point (3-tuple) of a LUT-space target T: Lab of k·T against XYZ_n (one compiled
+    copy for the kernel's three call sites: inlined, they lengthened its first compilation)."""
     Lab, _ = lab_jacobian((k * T[0], k * T[1], k * T[2]), inv_white)
     return Lab
 
