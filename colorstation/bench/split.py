@@ -124,6 +124,7 @@ def bench_whole(station, names, variant: str, options, scale: float, repeats: in
         "overlap_pixels": {name: frames[name].overlap["pixels"] for name in names},
         "solved": {name: frames[name].overlap["solved"] for name in names},
         "split_ms": {name: round(frames[name].timings_ms["split"], 1) for name in names},
+        "lead_split_ms": round(frames[names[0]].timings_ms["lead_split"], 1),
     }
 
 
@@ -227,7 +228,8 @@ def format_report(report: dict) -> str:
         pixels = " + ".join(str(p) for p in w["overlap_pixels"].values())
         lines.append(
             f"whole split at scale {w['scale']}: {w['wall_s'] * 1e3:.0f} ms wall, {w['cpu_s'] * 1e3:.0f} ms CPU "
-            f"({pixels} overlap pixels)"
+            f"({pixels} overlap pixels); the leader's split (search and greedy) {w['lead_split_ms']:.0f} ms wall "
+            f"of the last run, the rest {w['wall_s'] * 1e3 - w['lead_split_ms']:.0f} ms"
         )
     for c in report["cancel"]:
         if c["trials"]:

@@ -155,7 +155,9 @@ def solve_overlapping(
     t1 = time.perf_counter()
     u_known, pending = _edge_chains(luts, P, u_solo, options, check)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
+    t_lead = time.perf_counter()
     splits = split_lead(luts, P[0].take(todo[0]), options, check)
+    t_lead = time.perf_counter() - t_lead
     results = {}
     for name, split in splits.items():
         check()
@@ -187,7 +189,7 @@ def solve_overlapping(
             solved_fraction=n_solved / m if m else None,
             gained_fraction=gained / m if m else None,
         )
-        frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3)
+        frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3, lead_split=t_lead * 1e3)
         out[names[i]] = frame
     return out
 

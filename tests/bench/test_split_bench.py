@@ -24,12 +24,15 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert whole["scale"] == 0.05 and whole["wall_s"] > 0
     assert set(whole["overlap_pixels"]) == {"main", "rear"}
     assert 0 < whole["solved"]["main"] <= whole["overlap_pixels"]["main"]
+    # the leader's split is a part of the whole split's time
+    assert 0 < whole["lead_split_ms"] <= 1e3 * whole["wall_s"] * 2
     (cancel,) = report["cancel"]
     # a loaded machine may finish a late-cancelled split first; the early ones always cancel
     assert cancel["trials"] + cancel["finished_first"] == 3 and cancel["trials"] >= 1
     assert 0 <= cancel["mean_ms"] <= cancel["max_ms"]
     text = format_report(report)
     assert "vectorised / fused" in text and "cold / fused" in text and "cancel at scale 0.05" in text
+    assert "the leader's split (search and greedy)" in text
 
 
 def test_split_bench_command_prints_json(capsys):
