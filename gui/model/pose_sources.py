@@ -23,6 +23,13 @@ from colorstation.tracking.receiver import LOST_AFTER_S, DTrackReceiver, parse_h
 from colorstation.tracking.replay import TrajectorySample, read_trajectory
 
 DEFAULT_RATE = 60.0  # Hz, for trajectory lines without "t"
+# A tracked projector standing still streams poses that differ by the tracker's noise (DTrack:
+# ~0.1 mm and ~0.01°, 0.35 mm on the object at 2 m). Each would be a new pose to solve, so the
+# pair never rests and its full-resolution split never starts. A tracked pose is taken only
+# once it moves the projected content by more than this from the pose the station holds: a
+# dead band, not a filter, so a slow drift is followed in steps of at most this much.
+STILL_SHIFT_M = 0.5e-3  # below the registration's 0.6 mm mean error (issue 11)
+LEVER_M = 2.0  # throw at which a turn is turned into a shift on the object (the design's 1.6-2.2 m)
 
 
 def rotation_xyz(angles_deg: Sequence[float]) -> np.ndarray:
@@ -40,6 +47,15 @@ def manual_pose(base: Pose, translation: Sequence[float], angles_deg: Sequence[f
     """``base`` moved by ``translation`` (3,) along the world axes (scene units) and turned
     by (pan, tilt, roll) degrees about its own axes."""
     return Pose(base.rotation @ rotation_xyz(angles_deg), base.position + np.asarray(translation, float))
+
+
+def content_shift_m(a: Pose, b: Pose, units_scale: float, lever_m: float = LEVER_M) -> float:
+    """Upper bound, in metres, of how far content projected from pose ``a`` lands from where
+    pose ``b`` puts it at distance ``lever_m``: |ΔC| + lever · θ, θ the angle of R_b R_aᵀ.
+    ``units_scale``: metres per scene unit."""
+    cos_theta = np.clip((np.trace(b.rotation @ a.rotation.T) - 1.0) / 2.0, -1.0, 1.0)
+    moved = float(np.linalg.norm(b.position - a.position)) * units_scale
+    return moved + lever_m * float(np.arccos(cos_theta))
 
 
 @dataclass
@@ -137,21 +153,28 @@ class TrackingSource:
 class PoseFeeds:
     """Trajectory players and the tracking source of a session, pushed into the model."""
 
-    def __init__(self, model, clock: Callable[[], float] = time.monotonic):
+    def __init__(self, model, clock: Callable[[], float] = time.monotonic, still_shift_m: float = STILL_SHIFT_M):
         self.model = model
         self.clock = clock
+        self.still_shift_m = still_shift_m  # tracked poses closer than this to the held one are noise
         self.players: dict[str, TrajectoryPlayer] = {}
         self.manual_offsets: dict[str, tuple[tuple, tuple]] = {}  # (translation, angles) per projector
         self.tracking: TrackingSource | None = None
         self._shown: dict[str, object] = {}  # last sample index / tracking frame pushed per projector
+        self._held: dict[str, Pose] = {}  # the last tracked pose pushed per projector
         model.events.station.connect(self._on_station)
-        model.events.source.connect(lambda name: self._shown.pop(name, None))
+        model.events.source.connect(self._on_source)
 
     def _on_station(self, _station) -> None:
         self.players.clear()
         self.manual_offsets.clear()
         self._shown.clear()
+        self._held.clear()
         self.disconnect_tracking()
+
+    def _on_source(self, name: str) -> None:
+        self._shown.pop(name, None)
+        self._held.pop(name, None)
 
     def manual(self, name: str, translation, angles_deg) -> None:
         """Projector ``name`` at its scene pose moved by ``translation`` and turned by
@@ -204,7 +227,15 @@ class PoseFeeds:
                 key = ("track", track.frame, track.received)
                 if self._shown.get(name) != key:
                     self._shown[name] = key
-                    self.model.set_pose(name, track.pose, "tracking", track.received)
+                    if not self._still(name, track.pose):
+                        self._held[name] = track.pose
+                        self.model.set_pose(name, track.pose, "tracking", track.received)
+
+    def _still(self, name: str, pose: Pose) -> bool:
+        """Whether a tracked ``pose`` is within the dead band of the last tracked pose pushed
+        for ``name`` (the first one since tracking started is always taken)."""
+        held = self._held.get(name)
+        return held is not None and content_shift_m(held, pose, self.model.scene.units_scale) <= self.still_shift_m
 
     def close(self) -> None:
         self.disconnect_tracking()

@@ -29,7 +29,7 @@ from colorstation.tracking.replay import TrajectorySample, encode_datagram, writ
 from gui.model import imaging
 from gui.model.events import Event, RateMeter
 from gui.model.jobs import solve_job
-from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer, manual_pose, rotation_xyz
+from gui.model.pose_sources import PoseFeeds, TrajectoryPlayer, content_shift_m, manual_pose, rotation_xyz
 from gui.model.review import DisplaySettings, StationModel
 from gui.model.surface import MAX_RADIUS, OrbitCamera, frustum, sample_surface, splat, splat_radius
 
@@ -397,8 +397,9 @@ def test_feeds_play_a_trajectory_file_into_the_model(tmp_path):
     assert model.projectors["left"].pose_stamp == pytest.approx(50.1)  # when it was due
 
 
-def _send(port: int, frame: int, position_m) -> None:
-    data = encode_datagram(frame, None, {1: Pose(np.eye(3), np.asarray(position_m, float))})
+def _send(port: int, frame: int, position_m, rotation=None) -> None:
+    rotation = np.eye(3) if rotation is None else rotation
+    data = encode_datagram(frame, None, {1: Pose(rotation, np.asarray(position_m, float))})
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.sendto(data, ("127.0.0.1", port))
 
@@ -439,6 +440,43 @@ def test_feeds_follow_live_tracking_and_mark_it_lost():
     finally:
         feeds.close()
     assert feeds.tracking is None
+
+
+def test_content_shift_bounds_a_move_and_a_turn_on_the_object():
+    a = Pose(np.eye(3), np.array([0.0, 0.0, 1.0]))
+    assert content_shift_m(a, Pose(np.eye(3), np.array([0.0, 0.3, 1.4])), units_scale=1e-3) == pytest.approx(5e-4)
+    turned = Pose(rotation_xyz((0.01, 0.0, 0.0)), a.position)  # 0.01° of pan
+    assert content_shift_m(a, turned, units_scale=1.0) == pytest.approx(2.0 * np.radians(0.01), rel=1e-6)
+
+
+def test_a_still_tracked_projector_does_not_stream_its_noise():
+    """Tracker noise (0.1 mm, 0.005°) is not a new pose, so a still pair rests and its full split
+    starts; a real move, or a drift past the dead band, is taken at once."""
+    model = StationModel()
+    model.set_station(FakeStation())
+    feeds = PoseFeeds(model)
+    tracking = feeds.connect_tracking("127.0.0.1:0")
+    seen = []
+    model.events.pose.connect(seen.append)
+    try:
+        model.set_source("left", "tracking")
+        port, state = tracking.address[1], model.projectors["left"]
+        steps = [
+            (10, [0.25, -0.2, 1.5], None, True),  # the first tracked pose is taken
+            (11, [0.2501, -0.2, 1.5], None, False),  # 0.1 mm of noise
+            (12, [0.25, -0.1999, 1.5001], rotation_xyz((0.005, 0.0, 0.0)), False),  # 0.14 + 0.17 mm
+            (13, [0.252, -0.2, 1.5], None, True),  # 2 mm: a move
+        ]
+        for frame, position, rotation, taken in steps:
+            before = len(seen)
+            _send(port, frame, position, rotation)
+            assert _wait_until(lambda frame=frame: getattr(tracking.receiver.latest(1), "frame", None) == frame)
+            feeds.tick()
+            assert len(seen) - before == int(taken), frame
+            if taken:
+                assert np.allclose(state.pose.position, position)
+    finally:
+        feeds.close()
 
 
 # -- imaging -------------------------------------------------------------------------
