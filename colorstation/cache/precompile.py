@@ -50,10 +50,10 @@ _finished = {"seconds": 0.0, "cpu_seconds": 0.0}
 
 
 class _Helper:
-    """One running helper process: its name, what it compiles (for messages) and its stderr file."""
+    """One running helper process: what it compiles (for messages), its stderr file and start time."""
 
-    def __init__(self, name: str, what: str, process: subprocess.Popen, log, started: float):
-        self.name, self.what, self.process, self.log, self.started = name, what, process, log, started
+    def __init__(self, what: str, process: subprocess.Popen, log, started: float):
+        self.what, self.process, self.log, self.started = what, process, log, started
 
     def stop(self) -> None:
         """End the process if it still runs, and reap it."""
@@ -120,7 +120,7 @@ def start(name: str, provider: str, options: dict, what: str) -> bool:
         log.close()
         return False
     with _lock:
-        _helpers[name] = _Helper(name, what, process, log, time.perf_counter())
+        _helpers[name] = _Helper(what, process, log, time.perf_counter())
     announce_helper(f"colorstation: compiling {what} in a second process (pid {process.pid}) meanwhile")
     return True
 
