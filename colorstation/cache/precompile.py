@@ -50,10 +50,11 @@ _finished = {"seconds": 0.0, "cpu_seconds": 0.0}
 
 
 class _Helper:
-    """One running helper process: what it compiles (for messages), its stderr file and start time."""
+    """One running helper process: what it compiles (for messages), its stderr file, start time and
+    the provider of what this process compiles while it waits (or None)."""
 
-    def __init__(self, what: str, process: subprocess.Popen, log, started: float):
-        self.what, self.process, self.log, self.started = what, process, log, started
+    def __init__(self, what: str, process: subprocess.Popen, log, started: float, meanwhile: str | None):
+        self.what, self.process, self.log, self.started, self.meanwhile = what, process, log, started, meanwhile
 
     def stop(self) -> None:
         """End the process if it still runs, and reap it."""
@@ -101,11 +102,13 @@ def is_cached(dispatcher, signature: tuple) -> bool:
         return False
 
 
-def start(name: str, provider: str, options: dict, what: str) -> bool:
+def start(name: str, provider: str, options: dict, what: str, meanwhile: str | None = None) -> bool:
     """Start helper ``name`` compiling ``provider``'s kernels for ``options`` unless they are cached.
 
-    ``what`` names them in the messages on stderr. Returns whether a helper was started: not when
-    everything is cached, the machine has one core, or helper ``name`` already runs.
+    ``what`` names them in the messages on stderr; ``meanwhile`` (``module:function``, no options)
+    provides kernels this process compiles if :func:`ready` has to wait for the helper. Returns
+    whether a helper was started: not when everything is cached, the machine has one core, or
+    helper ``name`` already runs.
     """
     with _lock:
         if name in _helpers or cores() < 2:
@@ -120,7 +123,7 @@ def start(name: str, provider: str, options: dict, what: str) -> bool:
         log.close()
         return False
     with _lock:
-        _helpers[name] = _Helper(what, process, log, time.perf_counter())
+        _helpers[name] = _Helper(what, process, log, time.perf_counter(), meanwhile)
     announce_helper(f"colorstation: compiling {what} in a second process (pid {process.pid}) meanwhile")
     return True
 
@@ -136,6 +139,9 @@ def ready(name: str) -> bool:
         return False
     if helper.process.poll() is None:
         say(f"colorstation: waiting for the second process to finish compiling {helper.what} …")
+        if helper.meanwhile is not None:
+            for dispatcher, signature in kernels_of(helper.meanwhile, {}):
+                dispatcher.compile(tuple(signature))  # needed next; this core would idle otherwise
     try:
         report, _ = helper.process.communicate(timeout=WAIT_S)
         code = helper.process.returncode

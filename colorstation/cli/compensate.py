@@ -96,7 +96,8 @@ def precompile_fallback(args) -> None:
         from colorstation.fallback.nearest.compiled import precompile
         from colorstation.vocabulary import DELTA_E
 
-        precompile(DELTA_E.validate(args.metric, key="--metric"))
+        # the frame's kernels after the fallback are compiled here while the search waits for the helper
+        precompile(DELTA_E.validate(args.metric, key="--metric"), meanwhile="colorstation.solve.compiled:late_kernels")
 
 
 def parse_pose_overrides(items: list[str]) -> dict:

@@ -39,9 +39,18 @@ def in_helper():
     return getattr(main.__spec__, "name", None) == "colorstation.cache.precompile"
 
 
+@numba.njit(cache=True)
+def thrice(x):
+    return 3.0 * x
+
+
+def later():
+    return [(thrice, (numba.float64,))]
+
+
 def kernels(mode="ok"):
-    if in_helper() and mode == "hang":
-        time.sleep(600)
+    if in_helper() and mode in ("hang", "slow"):
+        time.sleep(600 if mode == "hang" else 3)
     # "broken": the helper is asked for a signature that does not type (2.0 * a string)
     return [(twice, (numba.types.unicode_type,) if mode == "broken" else (numba.float64,))]
 """
@@ -144,3 +153,20 @@ def test_a_helper_exits_when_its_parent_is_killed(tmp_path):
     while not _gone(pid) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _gone(pid), f"helper {pid} outlived its parent"
+
+
+def test_the_caller_compiles_what_it_needs_next_while_it_waits(tmp_path):
+    done = _run(
+        tmp_path,
+        """
+        from colorstation.cache import precompile
+        import tinykernel
+
+        precompile.start("tiny", "tinykernel:kernels", {"mode": "slow"}, "the tiny kernel", "tinykernel:later")
+        compiled_there = precompile.ready("tiny")
+        print(compiled_there, len(tinykernel.thrice.signatures), len(tinykernel.twice.signatures))
+        """,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "1", "0"]  # thrice compiled here while waiting; twice is the helper's
+    assert "waiting for the second process" in done.stderr

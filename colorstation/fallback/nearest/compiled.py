@@ -94,11 +94,14 @@ def kernels(metric: str = "CIE 1976") -> list[tuple]:
     return [(nearest_kernel, signature(metric))]
 
 
-def precompile(metric: str = "CIE 1976") -> bool:
-    """Have a second process compile the kernel for ``metric`` unless numba's cache holds it; True if started."""
+def precompile(metric: str = "CIE 1976", meanwhile: str | None = None) -> bool:
+    """Have a second process compile the kernel for ``metric`` unless numba's cache holds it; True if started.
+
+    ``meanwhile``: the provider of kernels to compile here while the search waits (cache.precompile.start).
+    """
     from colorstation.cache.precompile import start
 
-    return start(NAME, PROVIDER, {"metric": metric}, WHAT)
+    return start(NAME, PROVIDER, {"metric": metric}, WHAT, meanwhile)
 
 
 def call_kernel(arguments: tuple, metric: str) -> None:
