@@ -41,9 +41,8 @@ from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows, same_material
-from colorstation.split.points import SOLVED_DELTA_E, Split, fill, material_groups, overlap_points, split_lead
-from colorstation.split.predict import BLOCK as PREDICT_BLOCK
-from colorstation.split.predict import predict_kernel
+from colorstation.split.points import Split, fill, overlap_points, split_lead
+from colorstation.split.predict import predict, repredict
 from colorstation.vocabulary import SPLIT_METHODS
 
 POLISH_ROUNDS = 2
@@ -100,10 +99,11 @@ def solve_overlapping(
     method : ``search`` or ``greedy``, the split the images carry
     geometries : {name: PixelGeometry} already cast at ``scale`` (and the
         pose), used instead of casting again (a caller that keeps them)
-    cancelled : called between the stages of the solve, before each fill of
-        the edge chains and the pair repair, between blocks of
-        ``split_points.BLOCK`` points of the leader's split and between the
-        search's linearisations; when it returns True the solve stops with
+    cancelled : called between the stages of the solve and between the
+        blocks of every pass over the whole overlap (the solo solves, the
+        correspondence, the overlap points, the leader's split, each fill
+        and its nearest search, the predictions, the images: docs/split.md,
+        "Cancellation"); when it returns True the solve stops with
         :class:`SolveCancelled` (a caller that has a newer pose for the
         pair, or is closing)
 
@@ -249,7 +249,7 @@ def _border(station, names, luts, variant: str, options, geo, together: dict, li
             check()
         if band[i].rows.size:
             u[i][band[i].rows], _ = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
-    return band, [_predict(luts, band[i], i, u, options, check) for i in (0, 1)]
+    return band, [predict(luts, band[i], i, u, options, check) for i in (0, 1)]
 
 
 def solve_side_by_side(
@@ -278,7 +278,7 @@ def solve_side_by_side(
         P = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i])
         if P.rows.size == 0:
             continue
-        predicted = _predict(luts, P, i, u, options)
+        predicted = predict(luts, P, i, u, options)
         pixels = geo[i].index[P.rows]
         frames[i].delta_E.reshape(-1)[pixels] = predicted.dE
         frames[i].achieved_Lab.reshape(-1, 3)[pixels] = predicted.Lab
@@ -288,55 +288,6 @@ def solve_side_by_side(
             f"{P.rows.size} overlap pixels, predicted with both projectors' light",
         )
     return dict(zip(names, frames))
-
-
-@dataclass
-class Predicted:
-    """The colour at m overlap points from both projectors' values: Lab (m, 3) and ΔE* (m,) to the desired one."""
-
-    Lab: np.ndarray
-    dE: np.ndarray
-
-    @property
-    def solved(self) -> np.ndarray:
-        """(m,) bool: within SOLVED_DELTA_E of the desired colour (NaN is not)."""
-        return self.dE <= SOLVED_DELTA_E
-
-
-def _predict(luts, P, own: int, u, options, check=None, at=None, out: Predicted | None = None) -> Predicted:
-    """The colour at the points ``at`` (default all) of projector ``own``: its pixel's value plus the partner pixel's.
-
-    One pass per material (``split.predict``), ``predict.BLOCK`` points
-    between checks; written into ``out`` (the points not in ``at`` kept)
-    when given.
-    """
-    m = P.rows.size
-    out = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan)) if out is None else out
-    at = np.arange(m) if at is None else at
-    rows = (P.rows, P.partner) if own == 0 else (P.partner, P.rows)
-    XYZ_n = luts[0].scene.white.XYZ_n
-    for k, sel in material_groups(P.material[at]):
-        tetra = tuple(lut.material(k).tetra for lut in luts)
-        pts = at[sel]
-        for start in range(0, pts.size, PREDICT_BLOCK):
-            if check is not None:
-                check()
-            block = pts[start : start + PREDICT_BLOCK]
-            predict_kernel(
-                tetra, block, u, rows, P.g, P.shift, P.ambient, P.Lab_des, XYZ_n, options.metric, out.Lab, out.dE
-            )
-    return out
-
-
-def _repredict(luts, P, i: int, changed_rows, u, predicted, options, check=None) -> None:
-    """After projector i's values changed at ``changed_rows``: the predictions of both sides' points they light."""
-    if changed_rows.size == 0:
-        return
-    changed = np.zeros(u[i].shape[0], dtype=bool)
-    changed[changed_rows] = True
-    for side, rows in ((i, P[i].rows), (1 - i, P[1 - i].partner)):
-        at = np.flatnonzero(changed[rows])
-        _predict(luts, P[side], side, u, options, check, at, predicted[side])
 
 
 def _pair(luts, P, u_known, todo, split: Split, options, check=None):
@@ -362,7 +313,7 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     if check is not None:
         check()
     u[1][P[1].rows[todo[1]]], _ = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
-    predicted = [_predict(luts, P[i], i, u, options, check) for i in (0, 1)]
+    predicted = [predict(luts, P[i], i, u, options, check) for i in (0, 1)]
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
             bad = np.flatnonzero(~predicted[i].solved)
@@ -371,7 +322,7 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
             fixed, ok = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
             rows = P[i].rows[bad[ok]]
             u[i][rows] = fixed[ok]
-            _repredict(luts, P, i, rows, u, predicted, options, check)
+            repredict(luts, P, i, rows, u, predicted, options, check)
     return u, predicted
 
 

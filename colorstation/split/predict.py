@@ -14,7 +14,11 @@ over arrays took three quarters of it); :func:`predict_reference` does them
 over arrays with colour-science, and the test holds the kernel to it
 (``TOL.lab_float64``).
 
-Both take the same arguments: ``idx`` (k,) int64, the points to predict
+:func:`predict` runs the kernel over a projector's OverlapPoints (one call a
+material, blocks between cancellation checks) and :func:`repredict` again
+at the points a change of values touches.
+
+Both kernels take the same arguments: ``idx`` (k,) int64, the points to predict
 (one material's); ``u`` the two projectors' (n_i, 3) linear-light values of
 every hit, ``rows`` the two (m,) int64 rows lighting each point (the
 leader's first); g (m, 2); shift (m, 2, 3, 3) or (0, 2, 3, 3) for none;
@@ -25,6 +29,8 @@ ambient and Lab_des (m, 3); XYZ_n (3,) cd/m²; ``metric`` a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 
@@ -34,6 +40,7 @@ from colorstation.fallback.nearest.model import lab_jacobian
 from colorstation.invert import TetraLUT, forward
 from colorstation.invert.interpolate import interpolate
 from colorstation.lut.uniformity import falloff_XYZ
+from colorstation.split.points import SOLVED_DELTA_E, material_groups
 from colorstation.vocabulary import DELTA_E
 
 BLOCK = 1 << 16
@@ -155,3 +162,52 @@ def predict_reference(
         XYZ += g[idx, i, None] * F
     Lab[idx] = XYZ_to_Lab(XYZ, XYZ_n)
     dE[idx] = delta_E(Lab[idx], Lab_des[idx], metric)
+
+
+@dataclass
+class Predicted:
+    """The colour at m overlap points from both projectors' values: Lab (m, 3) and ΔE* (m,) to the desired one."""
+
+    Lab: np.ndarray
+    dE: np.ndarray
+
+    @property
+    def solved(self) -> np.ndarray:
+        """(m,) bool: within SOLVED_DELTA_E of the desired colour (NaN is not)."""
+        return self.dE <= SOLVED_DELTA_E
+
+
+def predict(luts, P, own: int, u, options, check=None, at=None, out: Predicted | None = None) -> Predicted:
+    """The colour at the points ``at`` (default all) of projector ``own``: its pixel's value plus the partner pixel's.
+
+    One pass per material (:func:`predict_kernel`), :data:`BLOCK` points
+    between checks; written into ``out`` (the points not in ``at`` kept)
+    when given.
+    """
+    m = P.rows.size
+    out = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan)) if out is None else out
+    at = np.arange(m) if at is None else at
+    rows = (P.rows, P.partner) if own == 0 else (P.partner, P.rows)
+    XYZ_n = luts[0].scene.white.XYZ_n
+    for k, sel in material_groups(P.material[at]):
+        tetra = tuple(lut.material(k).tetra for lut in luts)
+        pts = at[sel]
+        for start in range(0, pts.size, BLOCK):
+            if check is not None:
+                check()
+            block = pts[start : start + BLOCK]
+            predict_kernel(
+                tetra, block, u, rows, P.g, P.shift, P.ambient, P.Lab_des, XYZ_n, options.metric, out.Lab, out.dE
+            )
+    return out
+
+
+def repredict(luts, P, i: int, changed_rows, u, predicted, options, check=None) -> None:
+    """After projector i's values changed at ``changed_rows``: the predictions of both sides' points they light."""
+    if changed_rows.size == 0:
+        return
+    changed = np.zeros(u[i].shape[0], dtype=bool)
+    changed[changed_rows] = True
+    for side, rows in ((i, P[i].rows), (1 - i, P[1 - i].partner)):
+        at = np.flatnonzero(changed[rows])
+        predict(luts, P[side], side, u, options, check, at, predicted[side])
