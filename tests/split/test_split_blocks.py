@@ -1,0 +1,70 @@
+"""The split's cancellation blocks change no result: the correspondence, the solo solve and the black level,
+cut into small blocks with a check before each, equal the uncut passes (the demo pair at scale 0.1)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import colorstation.solve.frame as frame_module
+import colorstation.split.correspondence as correspondence
+import colorstation.stray.compensation as compensation
+from colorstation.solve.frame import SolveOptions, solve_frame
+from colorstation.solve.pixels import scaled_intrinsics
+from colorstation.station import Station
+
+SCENE = Path(__file__).resolve().parents[2] / "measurements" / "demo" / "two_projectors.toml"
+SCALE = 0.1
+
+
+@pytest.fixture(scope="module")
+def demo():
+    station = Station(SCENE)
+    return station, {name: station.geometry(name, None, SCALE) for name in ("main", "rear")}
+
+
+class Counter:
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self):
+        self.calls += 1
+
+
+def test_the_correspondence_in_blocks_is_the_whole(demo, monkeypatch):
+    station, geo = demo
+    intr = scaled_intrinsics(station.scene.projectors["rear"].intrinsics, SCALE)
+    whole = correspondence.partner_rows(geo["main"], geo["rear"], intr, same_material=False)
+    monkeypatch.setattr(correspondence, "BLOCK", 997)
+    check = Counter()
+    blocks = correspondence.partner_rows(geo["main"], geo["rear"], intr, same_material=False, check=check)
+    assert np.array_equal(blocks, whole) and (whole >= 0).sum() > 1000
+    assert check.calls == -(-geo["main"].index.size // 997)
+    # the split's partners are the same-material ones, without projecting again
+    same = correspondence.partner_rows(geo["main"], geo["rear"], intr)
+    assert np.array_equal(correspondence.same_material(whole, geo["main"], geo["rear"]), same)
+
+
+def test_a_solve_in_blocks_is_the_whole_solve(demo, monkeypatch):
+    station, geo = demo
+    luts = station.luts("rear")
+    options = SolveOptions(out_of_gamut="nearest")
+    whole = solve_frame(luts, geo["rear"], "red", options)
+    monkeypatch.setattr(frame_module, "INVERT_BLOCK", 2048)
+    monkeypatch.setattr(frame_module, "FALLBACK_BLOCK", 32)  # multiples of the kernels' own blocks
+    check = Counter()
+    blocks = solve_frame(luts, geo["rear"], "red", options, check=check)
+    assert (whole.mask == 2).sum() > 32  # the red door has out-of-gamut pixels: the fallback runs in blocks
+    assert check.calls > geo["rear"].index.size // 2048
+    for a, b in ((whole.rgb, blocks.rgb), (whole.mask, blocks.mask), (whole.delta_E, blocks.delta_E)):
+        assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_the_black_level_in_blocks_is_the_whole(demo, monkeypatch):
+    station, geo = demo
+    whole = station.stray.black_XYZ("main", geo["main"], ["rear"])
+    monkeypatch.setattr(compensation, "BLACK_BLOCK", 1000)
+    check = Counter()
+    blocks = station.stray.black_XYZ("main", geo["main"], ["rear"], check)
+    assert np.array_equal(blocks, whole) and (whole[:, 1] > 0).sum() > 1000
+    assert check.calls == -(-geo["main"].index.size // 1000)
