@@ -234,4 +234,7 @@ class PoseScorer:
         if len(self.names) == 1:
             name = self.names[0]
             return {name: self.station.solve(name, variant, self.options, geometry=geos[name])}
-        return solve_overlapping(self.station, self.names, variant, self.options, poses, scale=scale, geometries=geos)
+        # the score reads the images' masks only: no second method's repair for the counts
+        return solve_overlapping(
+            self.station, self.names, variant, self.options, poses, scale=scale, geometries=geos, compare=False
+        )

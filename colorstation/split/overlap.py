@@ -24,7 +24,9 @@ nearest colour on the object where it is just outside (``split_points.fill``).
 
 A pixel is reproduced (mask class 3) when the colour predicted at its point
 from its own value and its partner pixel's is within ``SOLVED_DELTA_E``.
-Both methods are run and counted in each frame's ``overlap`` stats; where no
+Both methods are run and counted in each frame's ``overlap`` stats (unless
+``compare=False``: the other method's pair repair doubles the fills and
+predictions, which a moving preview cannot afford); where no
 split makes the colour, ``options.out_of_gamut`` decides (the leader shows
 its greedy colour or black, the follower what ``split_points.fill`` gives).
 """
@@ -85,6 +87,7 @@ def solve_overlapping(
     method: str = "search",
     geometries: dict | None = None,
     cancelled: Callable[[], bool] | None = None,
+    compare: bool = True,
 ) -> dict[str, SplitFrame]:
     """Solve two projectors' images together.
 
@@ -106,6 +109,9 @@ def solve_overlapping(
         "Cancellation"); when it returns True the solve stops with
         :class:`SolveCancelled` (a caller that has a newer pose for the
         pair, or is closing)
+    compare : also repair and count the other method's split (its
+        ``*_solved`` count; None without), as ``compensate`` reports it;
+        the images are the same either way
 
     Returns
     -------
@@ -160,8 +166,9 @@ def solve_overlapping(
     t_lead = time.perf_counter() - t_lead
     results = {}
     for name, split in splits.items():
-        check()
-        results[name] = _pair(luts, P, u_known, todo, split, options, check)
+        if compare or name == method:
+            check()
+            results[name] = _pair(luts, P, u_known, todo, split, options, check)
     t2 = time.perf_counter()
     out = {}
     u, predicted = results[method]
@@ -175,7 +182,10 @@ def solve_overlapping(
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
-        counts = {f"{name}_solved": int(results[name][1][i].solved.sum()) for name in SPLIT_METHODS}
+        counts = {
+            f"{name}_solved": int(results[name][1][i].solved.sum()) if name in results else None
+            for name in SPLIT_METHODS
+        }
         frame.overlap.update(
             partner=names[1 - i],
             role=role,

@@ -160,7 +160,7 @@ def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None, clock=ti
     """Solve both projectors of ``job`` together; one :class:`SolvedFrame` per projector.
 
     ``split_solver`` has the signature of ``colorstation.split.overlap.solve_overlapping``
-    (station, names, variant, options, poses, scale=…, geometries=…, cancelled=…)
+    (station, names, variant, options, poses, scale=…, geometries=…, cancelled=…, compare=…)
     → {name: SplitFrame}; ``cache`` as in :func:`cached_geometry`; ``cancelled``
     () → bool stops the solve between its stages (``SolveCancelled``).
     """
@@ -175,6 +175,7 @@ def solve_pair(job: PairJob, cache: dict, split_solver, cancelled=None, clock=ti
         scale=job.scale,
         geometries=geometries,
         cancelled=cancelled,
+        compare=not job.moving,  # the other method's count only at rest: it doubles the split's repair
     )
     stats = {name: frames[name].stats() for name in job.names}
     solve_ms, cpu_ms, now = (time.perf_counter() - t0) * 1e3, (time.thread_time() - c0) * 1e3, clock()

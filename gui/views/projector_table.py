@@ -93,10 +93,12 @@ def overlap_text(solved) -> str:
     if not overlap["pixels"]:
         return f"{overlap['role']}: no overlap"
     share = 100 * overlap["solved_fraction"]
-    return (
-        f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({share:.1f} %)"
-        f" · search {overlap['search_solved']} · greedy {overlap['greedy_solved']}"
+    counts = "".join(
+        f" · {method} {overlap[f'{method}_solved']}"
+        for method in ("search", "greedy")
+        if overlap.get(f"{method}_solved") is not None  # a moving split counts its own method only
     )
+    return f"{overlap['role']}: {overlap['solved']} / {overlap['pixels']} px ({share:.1f} %){counts}"
 
 
 class ProjectorTable(QTableWidget):

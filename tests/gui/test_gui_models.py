@@ -158,10 +158,20 @@ class FakeStation:
 
 
 def fake_split(
-    station, names, variant, options=SolveOptions(), poses=None, *, scale=1.0, geometries=None, cancelled=None
+    station,
+    names,
+    variant,
+    options=SolveOptions(),
+    poses=None,
+    *,
+    scale=1.0,
+    geometries=None,
+    cancelled=None,
+    compare=True,
 ):
     """``solve_overlapping`` look-alike on a FakeStation: each projector solved alone, then its
-    in-gamut pixels on the strip |x| < OVERLAP_X become class 3; ``station.pairs`` records it."""
+    in-gamut pixels on the strip |x| < OVERLAP_X become class 3; ``station.pairs`` records it
+    (the greedy count only with ``compare``, as the real split)."""
     poses, geometries = poses or {}, geometries or {}
     frames = {}
     for i, name in enumerate(names):
@@ -179,7 +189,7 @@ def fake_split(
             method="search",
             pixels=m,
             solved=m,
-            greedy_solved=m // 2,
+            greedy_solved=m // 2 if compare else None,
             search_solved=m,
             alone=0,
             gained=m,

@@ -88,3 +88,24 @@ def test_cancel_only_when_that_brings_a_frame_sooner(model):
     full = SplitPacer.for_kind("full")
     assert full.wait_for_rest and not full.moving_scales
     assert full.cancels(model.job("left", "full"), 0.0, newer_moving=True)  # at full resolution: stale, cancel
+
+
+def test_a_moving_split_skips_the_other_methods_repair(model):
+    """The moving split asks the engine for its own method only (compare=False); at rest, both."""
+    from test_gui_models import fake_split
+
+    from gui.model.jobs import solve_pair
+
+    asked = []
+
+    def recording_split(*args, compare=True, **kwargs):
+        asked.append(compare)
+        return fake_split(*args, compare=compare, **kwargs)
+
+    job = at(model, 10.0)
+    moving = SplitPacer().solving(job, moving=True)
+    assert moving.moving and not job.moving
+    for pair in (moving, job):
+        frames = solve_pair(pair, {}, recording_split)
+        assert (frames[0].stats["overlap"]["greedy_solved"] is None) == pair.moving
+    assert asked == [False, True]

@@ -164,6 +164,19 @@ def test_the_greedy_split_misses_what_the_search_finds(solved):
     assert np.sum(search["a"].mask == MASK_OVERLAP) > np.sum(greedy["a"].mask == MASK_OVERLAP)
 
 
+def test_a_split_without_the_comparison_gives_the_same_images(station, solved):
+    """compare=False (the app's moving split) repairs the chosen method's split only: the same
+    images and counts, the other method's count unknown."""
+    alone = solve_overlapping(station, NAMES, "vivid", SolveOptions(out_of_gamut="nearest"), compare=False)
+    both = solved("vivid")
+    for name in NAMES:
+        assert np.allclose(alone[name].rgb, both[name].rgb, atol=1e-12)
+        assert np.array_equal(alone[name].mask, both[name].mask)
+        a, b = alone[name].stats()["overlap"], both[name].stats()["overlap"]
+        assert a["greedy_solved"] is None and b["greedy_solved"] is not None
+        assert a["search_solved"] == b["search_solved"] == a["solved"]
+
+
 def _box_hides(points, eye, pad=0.0):
     """(n,) bool: the segment from each point to ``eye`` crosses the box grown by ``pad`` (slab test)."""
     lo, hi = np.array([b[0] for b in BOX]) - pad, np.array([b[1] for b in BOX]) + pad
