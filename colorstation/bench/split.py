@@ -117,10 +117,15 @@ def bench_whole(station, names, variant: str, options, scale: float, repeats: in
     wall, cpu, frames = _timed(
         lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries), repeats
     )
+    one_wall, one_cpu, _ = _timed(
+        lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries, compare=False),
+        repeats,
+    )
     return {
         "scale": scale,
         "wall_s": wall,
         "cpu_s": cpu,
+        "own_method": {"wall_s": one_wall, "cpu_s": one_cpu},
         "overlap_pixels": {name: frames[name].overlap["pixels"] for name in names},
         "solved": {name: frames[name].overlap["solved"] for name in names},
         "split_ms": {name: round(frames[name].timings_ms["split"], 1) for name in names},
@@ -230,6 +235,11 @@ def format_report(report: dict) -> str:
             f"whole split at scale {w['scale']}: {w['wall_s'] * 1e3:.0f} ms wall, {w['cpu_s'] * 1e3:.0f} ms CPU "
             f"({pixels} overlap pixels); the leader's split (search and greedy) {w['lead_split_ms']:.0f} ms wall "
             f"of the last run, the rest {w['wall_s'] * 1e3 - w['lead_split_ms']:.0f} ms"
+        )
+        own = w["own_method"]
+        lines.append(
+            f"  without the greedy's repair for its count (compare=False, the app's moving split): "
+            f"{own['wall_s'] * 1e3:.0f} ms wall, {own['cpu_s'] * 1e3:.0f} ms CPU"
         )
     for c in report["cancel"]:
         if c["trials"]:

@@ -21,7 +21,7 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     for peer in ("cold", "vectorised", "greedy"):
         assert np.isclose(s[f"vs_{peer}"]["wall"], s[peer]["wall_s"] / s["fused"]["wall_s"])
     (whole,) = report["split"]
-    assert whole["scale"] == 0.05 and whole["wall_s"] > 0
+    assert whole["scale"] == 0.05 and whole["wall_s"] > 0 and whole["own_method"]["cpu_s"] > 0
     assert set(whole["overlap_pixels"]) == {"main", "rear"}
     assert 0 < whole["solved"]["main"] <= whole["overlap_pixels"]["main"]
     # the leader's split is a part of the whole split's time
