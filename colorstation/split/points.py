@@ -38,11 +38,12 @@ SOLVED_DELTA_E = 0.5
 is exact at one of its two points; at the other the nearest-pixel registration leaves the
 change of both contributions over up to half a pixel, a few tenths for saturated colours on a
 280-pixel preview; a fifth of the just-noticeable difference (2.3) allows that."""
-BLOCK = 1 << 15
+BLOCK = 1 << 13
 """Points of the leader's split solved together between two cancellation checks. The greedy
 split solves every point on its own and the search chains of ``split.fused.CHAIN`` neighbours
-(each from its predecessor's split), so blocks of a multiple of CHAIN change no result; a
-block's linearisation takes milliseconds, so a cancelled split stops within one."""
+(each from its predecessor's split), so blocks of a multiple of CHAIN change no result. The
+greedy split of a block runs uncut: 8192 points take ~10 ms on two quiet cores (32 768 took
+120-230 ms of CPU at load 7, past the 50 ms a cancel may take)."""
 NEAREST_BLOCK = 1024 * NEAREST_KERNEL_BLOCK
 """Points of a fill's nearest search between two cancellation checks (32 768: ~20 ms on two cores);
 a multiple of the kernel's blocks, each of which starts afresh, so the result is the same."""
