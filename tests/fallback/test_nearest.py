@@ -246,3 +246,11 @@ def test_bench_nearest_reports_speed_and_accuracy():
     for case in (frame, random):
         assert case["paper_kdtree_mpx_per_s"] > 0 and case["ratio_vs_paper_kdtree"] > 0
         assert 0.0 <= case["paper_kdtree_within_0_3"] <= case["within_0_3"]  # why eq. 14 is solved, not looked up
+
+
+@pytest.mark.parametrize("n", [0, 1, 7])
+def test_black_fallback_is_the_luts_black_at_every_pixel(n):
+    tetra = synthetic_tetra()
+    u, XYZ = apply_fallback("black", tetra, np.ones((n, 3)), None)
+    assert u.shape == XYZ.shape == (n, 3) and not u.any()
+    assert np.allclose(XYZ, forward(tetra, np.zeros((n, 3))), rtol=0, atol=1e-12)

@@ -4,6 +4,7 @@ data shaped or broadcast, the metric ΔE*ab or ΔE00."""
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -67,3 +68,17 @@ def test_a_literal_metric_compiles_that_metric_alone():
     ir = {sig[2]: text for sig, text in residual.inspect_llvm().items()}
     assert "atan2" not in ir[types.literal(0)]  # the hue angle of ΔE00
     assert "atan2" in ir[types.literal(1)] and "atan2" in ir[types.int64]
+
+
+def test_the_layout_key_tells_apart_what_numba_types_apart():
+    """call_kernel checks numba's types once per _layout: equal layouts must mean equal types."""
+    a, b = np.zeros((4, 3)), np.ones((9, 3))
+    frozen = a.view()
+    frozen.setflags(write=False)
+    variants = [a, b, frozen, a.astype(np.float32), a.T, a[::2], np.zeros(4), (a, a), (a, frozen), 1, 2, 1.0]
+    for x in variants:
+        for y in variants:
+            same_layout = compiled._layout(x) == compiled._layout(y)
+            assert same_layout == (numba.typeof(x) == numba.typeof(y)) or (
+                isinstance(x, int) and isinstance(y, int)  # ints differ by value: the metric is a literal
+            ), (x, y)

@@ -104,6 +104,21 @@ def precompile(metric: str = "CIE 1976", meanwhile: str | None = None) -> bool:
     return start(NAME, PROVIDER, {"metric": metric}, WHAT, meanwhile)
 
 
+_MATCHES: dict = {}
+"""(metric, :func:`_layout` of the arguments) → whether their numba types are :func:`signature`'s."""
+
+
+def _layout(a):
+    """What numba's type of ``a`` depends on: an array's dtype, dimensions, contiguity, flags; a
+    tuple's elements; a scalar's Python type (and an int's value, as the metric is a literal)."""
+    if isinstance(a, np.ndarray):
+        f = a.flags
+        return (a.dtype.str, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+    if isinstance(a, tuple):
+        return tuple(_layout(x) for x in a)
+    return (type(a), a) if isinstance(a, int) else type(a)
+
+
 def call_kernel(arguments: tuple, metric: str) -> None:
     """``nearest_kernel`` on ``arguments`` (from :func:`kernel_arguments`), compiled for ``metric`` alone, once
     the helper, if any, is done: numba loads what the helper compiled, or compiles it here."""
@@ -112,7 +127,10 @@ def call_kernel(arguments: tuple, metric: str) -> None:
 
     ready(NAME)
     expected = signature(metric)
-    if argument_types(arguments) != expected:  # kernel_arguments makes this so; a change it misses compiles anew
+    key = (metric, _layout(arguments))
+    if key not in _MATCHES:  # numba.typeof of every argument costs ~0.5 ms a call: once per layout
+        _MATCHES[key] = argument_types(arguments) == expected
+    if not _MATCHES[key]:  # kernel_arguments makes this so; a change it misses compiles anew
         nearest_kernel(*arguments)
         return
     # the compiled function itself: the dispatcher, called with an int, would compile the plain-int kernel
