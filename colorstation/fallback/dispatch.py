@@ -22,8 +22,8 @@ CLIP_STEPS = 24
 def fallback_black(tetra, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drive black (u = 0) everywhere; returns (u (n,3), LUT XYZ (n,3))."""
     u = np.zeros((len(targets), 3))
-    # u = 0 is one node, the LUT's black: interpolated once, not once per pixel
-    return u, np.repeat(forward(tetra, u[:1] if len(u) else np.zeros((1, 3))), len(u), axis=0)
+    # u = 0 is the first node, the LUT's black: read once, not interpolated at every pixel
+    return u, np.repeat(tetra.XYZ[:1, 0, 0], len(u), axis=0)
 
 
 def fallback_clip(tetra, targets: np.ndarray, backend="numba") -> tuple[np.ndarray, np.ndarray]:
