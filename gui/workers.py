@@ -24,11 +24,11 @@ import threading
 import time
 import traceback
 import warnings
-from contextlib import contextmanager
 
 from PyQt6.QtCore import QThread, pyqtSignal
 
 from colorstation.errors import ColorstationError, SceneWarning, SolveCancelled
+from colorstation.invert.threads import kernel_threads
 from gui.model.jobs import PairJob, choose_pair, solve_job, solve_pair
 from gui.model.pacing import SplitPacer
 
@@ -164,7 +164,7 @@ class SolveThread(QThread):
         return None, wait
 
     def _solve(self, job) -> list:
-        with _numba_threads(1 if job.scale <= SINGLE_THREAD_SCALE else None):
+        with kernel_threads(1 if job.scale <= SINGLE_THREAD_SCALE else None):
             if isinstance(job, PairJob):
                 return solve_pair(
                     job, self._cache, self.split_solver or engine_split_solver(), cancelled=lambda: self._cancel_running
@@ -217,22 +217,6 @@ class SolveThread(QThread):
             self._rest.clear()
             self._cond.notify_all()
         self.wait()
-
-
-@contextmanager
-def _numba_threads(count: int | None):
-    """Run the block with ``count`` numba threads for this thread's parallel kernels (None: as set)."""
-    if count is None:
-        yield
-        return
-    import numba  # loaded with the engine by then; not at the app's start
-
-    before = numba.get_num_threads()
-    numba.set_num_threads(min(count, before))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(before)
 
 
 def _same_work(running, job: PairJob) -> bool:

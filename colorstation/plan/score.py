@@ -18,7 +18,6 @@ frames themselves are solved.
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numba
@@ -26,6 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from colorstation.geometry.raster import undistorted_grid
+from colorstation.invert.threads import kernel_threads
 from colorstation.plan.gamut import gamut_model, in_gamut_areas, unsupported
 from colorstation.poses import Pose, look_at
 from colorstation.solve.frame import MASK_IN_GAMUT, MASK_OVERLAP, SolveOptions
@@ -48,17 +48,6 @@ threads than they save — 13× fewer poses per second on two busy cores (docs/p
 KERNEL_BATCH = 16
 """Poses per call of the in-gamut kernel in the search: enough to keep both cores busy, few enough
 that a cancelled search stops within ~0.1 s on a loaded machine (it is asked between calls)."""
-
-
-@contextmanager
-def _threads(count: int):
-    """Run the block with ``count`` numba threads for this thread's parallel kernels."""
-    before = numba.get_num_threads()
-    numba.set_num_threads(min(count, before))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(before)
 
 
 @dataclass(frozen=True)
@@ -194,7 +183,7 @@ class PoseScorer:
         """:meth:`score` from the frames ``compensate`` would solve (the in-gamut kernel's peer)."""
         positions = self._positions(positions)
         scale = self.scale if scale is None else float(scale)
-        with _threads(1 if scale <= SINGLE_THREAD_SCALE else numba.config.NUMBA_NUM_THREADS):
+        with kernel_threads(1 if scale <= SINGLE_THREAD_SCALE else numba.config.NUMBA_NUM_THREADS):
             return self._score(positions, scale)
 
     def _score(self, positions: dict, scale: float) -> PoseScore:

@@ -22,14 +22,12 @@ XYZ_amb(q) (``solve_frame(extra_XYZ=…)``):
 from __future__ import annotations
 
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import lru_cache
 
-import numba
 import numpy as np
 
 from colorstation.geometry.camera import project_points
+from colorstation.invert.threads import kernel_threads
 from colorstation.solve.frame import SolveOptions, solve_frame
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.stray.flux import PatchView, patch_irradiance, patch_view
@@ -59,29 +57,6 @@ def _present(material: np.ndarray) -> np.ndarray:
     if np.all(material[1:] >= material[:-1]):
         return material[np.r_[0, np.flatnonzero(material[1:] != material[:-1]) + 1]]
     return np.unique(material)
-
-
-@lru_cache(maxsize=1)
-def _blas():
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
-
-
-@contextmanager
-def _threads(count: int):
-    """Run the block with at most ``count`` numba and BLAS threads (this thread's numba kernels).
-
-    The fixed point's products are small (a few thousand rows): on a busy
-    machine, waking and joining threads costs more than they share.
-    """
-    before = numba.get_num_threads()
-    numba.set_num_threads(min(count, before))
-    try:
-        with _blas().limit(limits=count, user_api="blas"):
-            yield
-    finally:
-        numba.set_num_threads(before)
 
 
 @dataclass
@@ -221,7 +196,7 @@ class StrayLight:
         field = self._fields.get(key)
         field = np.zeros((model.patches.n_receivers, 3)) if field is None else field
         iterations, last = 0, np.inf
-        with _threads(1):
+        with kernel_threads(1, blas=True):  # small products: no thread wake-ups on a busy machine
             while iterations < MAX_ITERATIONS:
                 iterations += 1
                 step = model.receiver_XYZ(E_black + self._direct(views, field, variant, options), bounces) - field
