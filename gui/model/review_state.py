@@ -48,39 +48,29 @@ class ProjectorState:
         """The pair-solved frame of ``kind`` ("split" or "full") if it shows the current state:
         solved for this pair with this projector's and the partner's current poses and the
         current settings; else None."""
-        solved = self.frames.get(kind)
-        if solved is None or self.partner is None:
-            return None
-        job = solved.job
-        return (
-            solved
-            if (
-                job.pair is not None
-                and job.pose_stamp == self.pose_stamp
-                and job.partner_stamp == self.partner.pose_stamp
-                and self.matches_settings(job)
-            )
-            else None
+        return self._pair_frame(
+            kind, lambda job: job.pose_stamp == self.pose_stamp and job.partner_stamp == self.partner.pose_stamp
         )
 
     def following_split(self) -> SolvedFrame | None:
         """While the pair moves: the newest preview-scale split (one solved at a reduced scale
         included) of the current settings whose poses are at most :data:`SPLIT_LAG_S` older
         than this projector's and the partner's current poses; else None."""
-        solved = self.frames.get("split")
+        return self._pair_frame(
+            "split",
+            lambda job: (
+                self.pose_stamp - job.pose_stamp <= SPLIT_LAG_S
+                and self.partner.pose_stamp - job.partner_stamp <= SPLIT_LAG_S
+            ),
+        )
+
+    def _pair_frame(self, kind: str, poses_fit) -> SolvedFrame | None:
+        """The frame of ``kind`` if a pair solved it, ``poses_fit(job)`` and the settings match."""
+        solved = self.frames.get(kind)
         if solved is None or self.partner is None:
             return None
         job = solved.job
-        return (
-            solved
-            if (
-                job.pair is not None
-                and self.pose_stamp - job.pose_stamp <= SPLIT_LAG_S
-                and self.partner.pose_stamp - job.partner_stamp <= SPLIT_LAG_S
-                and self.matches_settings(job)
-            )
-            else None
-        )
+        return solved if job.pair is not None and poses_fit(job) and self.matches_settings(job) else None
 
     def moving_split_follows(self) -> bool:
         """Whether the split on screen follows the motion at a moving scale (the split thread keeps up)."""

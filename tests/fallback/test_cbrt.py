@@ -14,19 +14,13 @@ CBRT_RTOL = 1e-15
 
 
 @nb.njit(cache=True)
-def _pairs(t):
-    c, d = np.empty_like(t), np.empty_like(t)
+def _roots(t):
+    """cbrt_pair and _f_lab at every t: (∛t, d∛t/dt, f(t), f'(t)), each (n,)."""
+    c, dc, f, df = np.empty_like(t), np.empty_like(t), np.empty_like(t), np.empty_like(t)
     for i in range(t.size):
-        c[i], d[i] = cbrt_pair(t[i])
-    return c, d
-
-
-@nb.njit(cache=True)
-def _f_lab_all(t):
-    f, d = np.empty_like(t), np.empty_like(t)
-    for i in range(t.size):
-        f[i], d[i] = _f_lab(t[i])
-    return f, d
+        c[i], dc[i] = cbrt_pair(t[i])
+        f[i], df[i] = _f_lab(t[i])
+    return c, dc, f, df
 
 
 def _edges() -> np.ndarray:
@@ -44,7 +38,7 @@ def test_cube_root_is_np_cbrt_to_full_precision():
     wide = 2.0 ** rng.uniform(-1000, 1000, 200_000)
     truth_rtol = CBRT_RTOL + 4.0 * float(np.finfo(np.longdouble).eps)  # where longdouble is double, its own error
     for t in (domain, wide, _edges()):
-        c, d = _pairs(t)
+        c, d = _roots(t)[:2]
         c_ref, d_ref = cbrt_pair_numpy(t)
         assert np.max(np.abs(c / c_ref - 1.0)) <= CBRT_RTOL
         assert np.max(np.abs(d / d_ref - 1.0)) <= 2.0 * CBRT_RTOL
@@ -55,14 +49,14 @@ def test_cube_root_is_np_cbrt_to_full_precision():
 
 def test_outside_the_inlined_range_np_cbrt_answers():
     t = np.array([CBRT_FLOOR / 4, 5e-324, 2.0**1020, np.finfo(float).max, np.inf])
-    c, _ = _pairs(t)
+    c = _roots(t)[0]
     assert np.array_equal(c, np.cbrt(t))
 
 
 def test_f_lab_both_segments():
     """f(t) of CIE 1976 with its derivative: the cube root above LAB_EPSILON, the line below, NaN stays NaN."""
     t = np.concatenate([np.linspace(-0.1, 2.0, 200_001), [LAB_EPSILON, np.nextafter(LAB_EPSILON, 1.0), np.nan]])
-    f, d = _f_lab_all(t)
+    f, d = _roots(t)[2:]
     above = t > LAB_EPSILON
     kappa = 841.0 / 108.0
     f_ref = np.where(above, np.cbrt(np.abs(t)), kappa * t + 16.0 / 116.0)
