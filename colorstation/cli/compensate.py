@@ -164,7 +164,8 @@ def solve_projectors(station, names, variant, options, poses) -> dict:
     so in its warnings.
     """
     if len(names) == 2:
-        from colorstation.split.overlap import solve_overlapping, solve_side_by_side
+        from colorstation.split.overlap import solve_overlapping
+        from colorstation.split.side_by_side import solve_side_by_side
 
         split = solve_overlapping if options.method == "lut" else solve_side_by_side
         return split(station, names, variant, options, poses)
