@@ -12,3 +12,7 @@ if "COLORSTATION_CACHE" not in os.environ:
     _cache = tempfile.mkdtemp(prefix="colorstation-test-cache-")
     os.environ["COLORSTATION_CACHE"] = _cache
     atexit.register(shutil.rmtree, _cache, True)
+
+# --doctest-modules would collect each directory's conftest.py as a module named "conftest"; two
+# of them in one run (`pytest tests/gui tests/schema`) then clash. They hold fixtures, not doctests.
+collect_ignore_glob = ["*/conftest.py"]
