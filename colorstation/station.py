@@ -134,6 +134,7 @@ class Station:
         together: dict | None = None,
         refine_stray: bool = True,
         check=None,
+        black_at=None,
     ) -> ProjectorFrame:
         """Solve projector ``name`` for ``variant`` (a new pose or a cached geometry).
 
@@ -147,7 +148,8 @@ class Station:
         (a coarse estimate for a preview while a projector moves; the next
         refined solve converges it from there). ``check`` is called between
         the stages and blocks of the solve (``solve_frame``); raising from it
-        stops the solve.
+        stops the solve. ``black_at`` (n,) bool over the geometry's hits: out
+        of gamut there, black instead of the fallback (``solve_frame``).
         """
         luts = self.luts(name)
         if geometry is None:
@@ -163,7 +165,7 @@ class Station:
             t0 = time.perf_counter()
             extra, indirect = self.stray.parts(name, geometry, field, check=check)
             timings = dict(field.timings_ms, stray_pixels=(time.perf_counter() - t0) * 1e3)
-        frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra, check=check)
+        frame = solve_frame(luts, geometry, variant, options, extra_XYZ=extra, check=check, black_at=black_at)
         if indirect is not None:
             image = np.full(geometry.size, np.nan, dtype=np.float32)
             image[geometry.index] = indirect[:, 1]

@@ -14,7 +14,7 @@ import numpy as np
 
 from colorstation.colorimetry import XYZ_to_Lab, delta_E
 from colorstation.errors import ColorstationError
-from colorstation.fallback.dispatch import PixelContext, apply_fallback
+from colorstation.fallback.dispatch import PixelContext, apply_fallback, fallback_black
 from colorstation.invert import Backend, forward, get_backend, invert
 from colorstation.lut.baselines import matrix_solve
 from colorstation.lut.transport import on_object_XYZ
@@ -166,13 +166,16 @@ class _LazyContext:
         )
 
 
-def _solve_material(luts, k, targets, context, options, check=None):
+def _solve_material(luts, k, targets, context, options, check=None, black_at=None):
     """Drive values, linear coordinates, found flags and (lut method) the fallback's LUT_k XYZ.
 
     ``check`` (a caller's way to stop by raising) is called before each
     block of :data:`INVERT_BLOCK` inversions and :data:`FALLBACK_BLOCK`
     fallback pixels; both are multiples of their kernels' own blocks, so the
-    result is the one of a single call.
+    result is the one of a single call. ``black_at`` (n,) bool: hits whose
+    fallback is black whatever ``options.out_of_gamut`` (their value is the
+    caller's to replace), in whole blocks of the nearest kernel
+    (:func:`_whole_blocks`) so that the other misses' results do not move.
     """
     mat = luts.material(k)
     if options.method == "matrix":
@@ -190,20 +193,41 @@ def _solve_material(luts, k, targets, context, options, check=None):
             check()
             block = slice(start, start + INVERT_BLOCK)
             u[block], found[block] = invert(tetra, targets[block], backend=options.kernels)
-    bad = np.flatnonzero(~found)
+    miss = np.flatnonzero(~found)
     fallback_XYZ = None
-    if bad.size:
-        step = bad.size if check is None else FALLBACK_BLOCK
-        fallback_XYZ = np.empty((bad.size, 3))
-        for start in range(0, bad.size, step):
+    if miss.size:
+        fallback_XYZ = np.empty((miss.size, 3))
+        todo = np.arange(miss.size)
+        if black_at is not None:
+            black = _whole_blocks(black_at[miss])
+            u[miss[black]], fallback_XYZ[black] = fallback_black(tetra, targets.take(miss[black], axis=0))
+            todo = todo[~black]
+        step = max(todo.size, 1) if check is None else FALLBACK_BLOCK
+        for start in range(0, todo.size, step):
             if check is not None:
                 check()
-            rows = bad[start : start + step]
-            u[rows], fallback_XYZ[start : start + step] = apply_fallback(
+            at = todo[start : start + step]
+            rows = miss[at]
+            u[rows], fallback_XYZ[at] = apply_fallback(
                 options.out_of_gamut, tetra, targets.take(rows, axis=0), context.subset(rows), options.kernels
             )
     # the fallback's LUT XYZ is LUT_k's only for the full method ("none" falls back in the measured LUT)
     return luts.drive(u), u, found, fallback_XYZ if options.method == "lut" else None
+
+
+def _whole_blocks(black: np.ndarray) -> np.ndarray:
+    """``black`` (n,) bool over a material's misses, kept only in whole blocks of the nearest kernel.
+
+    The kernel solves each block of consecutive misses from its predecessor's
+    optimum and every block afresh: leaving out whole blocks leaves every
+    other miss's result as it was.
+    """
+    from colorstation.fallback.nearest.kernels import BLOCK
+
+    n = black.size
+    padded = np.ones(-(-n // BLOCK) * BLOCK, dtype=bool)
+    padded[:n] = black
+    return np.repeat(padded.reshape(-1, BLOCK).all(axis=1), BLOCK)[:n]
 
 
 def _predict(rows, idx, lut_xyz, amb, g, XYZ_n, Lab_k, lab_ach, de, metric) -> None:
@@ -240,6 +264,7 @@ def solve_frame(
     options: SolveOptions = SolveOptions(),
     extra_XYZ: np.ndarray | None = None,
     check=None,
+    black_at: np.ndarray | None = None,
 ) -> ProjectorFrame:
     """Solve one projector image for ``variant`` on the given pixel geometry.
 
@@ -249,6 +274,10 @@ def solve_frame(
     check : optional, called between blocks of the inversion and the
         fallback (``_solve_material``); raising from it stops the solve (a
         split that was cancelled).
+    black_at : optional (n,) bool over the hits of ``geometry``: out-of-gamut
+        hits there show black instead of ``options.out_of_gamut``'s fallback
+        (a split's overlap, whose values the split replaces: the nearest
+        search there would be thrown away); their mask class is the same.
 
     A_g "auto" is resolved on this frame's own pixels; callers that solve
     several projectors resolve it once for all (Station.lightness_offset).
@@ -300,7 +329,8 @@ def solve_frame(
             g_search = g
         t2 = time.perf_counter()
         context = _LazyContext(g_search, amb, Lab_k, XYZ_n, options)
-        drive, u, found, fallback_XYZ = _solve_material(luts, k, targets, context, options, check)
+        skip = None if black_at is None else black_at[sel]
+        drive, u, found, fallback_XYZ = _solve_material(luts, k, targets, context, options, check, skip)
         t3 = time.perf_counter()
         scatter_group(idx, drive, found, Lab_k, rgb, mask, de, lab_des, lab_ach, MASK_IN_GAMUT, MASK_FALLBACK)
         if options.method == "lut":

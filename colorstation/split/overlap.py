@@ -141,34 +141,45 @@ def solve_overlapping(
     offset = station.lightness_offset(names, variant, options, poses, dict(zip(names, geo)))
     options = replace(options, lightness_offset=offset)
     together = {name: g.pose for name, g in zip(names, geo)}
-    solo = []
-    for i, name in enumerate(names):
-        check()
-        solo.append(station.solve(name, variant, options, geometry=geo[i], together=together, check=check))
     t0 = time.perf_counter()
     intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
     # b's pixels whose ray ends at each point of a, whatever their material (the border band's), and
     # of those the split's partners: the same material
     lit = [partner_rows(geo[i], geo[1 - i], intr[1 - i], same_material=False, check=check) for i in (0, 1)]
     partner = [same_material(lit[i], geo[i], geo[1 - i]) for i in (0, 1)]
+    t_corr = time.perf_counter() - t0
+    solo = []
+    for i, name in enumerate(names):
+        check()
+        # the overlap's values are the split's: its solo fallback would be thrown away
+        solo.append(
+            station.solve(
+                name, variant, options, geometry=geo[i], together=together, check=check, black_at=partner[i] >= 0
+            )
+        )
+    t0 = time.perf_counter()
     P = []
     for i in (0, 1):
         check()
         points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i], check)
         P.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
-    u_solo = [_linear(lut, f, g, check) for lut, f, g in zip(luts, solo, geo)]
+    # a solo value is read only where it lights a point of the other (its partner or across a border)
+    u_solo = [_linear(luts[i], solo[i], geo[i], _lit_rows(lit[1 - i], geo[i].index.size), check) for i in (0, 1)]
     check()
     t1 = time.perf_counter()
+    t_corr += t1 - t0
     u_known, pending = _edge_chains(luts, P, u_solo, options, check)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
     t_lead = time.perf_counter()
     splits = split_lead(luts, P[0].take(todo[0]), options, check)
     t_lead = time.perf_counter() - t_lead
+    methods = [name for name in splits if compare or name == method]
     results = {}
-    for name, split in splits.items():
-        if compare or name == method:
-            check()
-            results[name] = _pair(luts, P, u_known, todo, split, options, check)
+    for j, name in enumerate(methods):
+        check()
+        # the last repair may change the known values in place; the others each take a copy
+        last = j == len(methods) - 1
+        results[name] = _pair(luts, P, u_known, todo, splits[name], options, check, copy=not last)
     t2 = time.perf_counter()
     out = {}
     u, predicted = results[method]
@@ -176,9 +187,8 @@ def solve_overlapping(
     for i, role in enumerate(("lead", "follow")):
         check()
         solved = predicted[i].solved
-        frame = _frame(luts, i, solo[i], geo[i], P[i], u, predicted[i], check=check)
-        check()
-        frame = _frame(luts, i, frame, geo[i], band[i], u, band_predicted[i], MASK_IN_GAMUT, check)
+        parts = ((P[i], predicted[i], MASK_OVERLAP), (band[i], band_predicted[i], MASK_IN_GAMUT))
+        frame = _frame(luts, i, solo[i], geo[i], parts, u, check)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
@@ -199,18 +209,29 @@ def solve_overlapping(
             solved_fraction=n_solved / m if m else None,
             gained_fraction=gained / m if m else None,
         )
-        frame.timings_ms.update(correspondence=(t1 - t0) * 1e3, split=(t2 - t1) * 1e3, lead_split=t_lead * 1e3)
+        frame.timings_ms.update(correspondence=t_corr * 1e3, split=(t2 - t1) * 1e3, lead_split=t_lead * 1e3)
         out[names[i]] = frame
     return out
 
 
-def _linear(lut, frame: ProjectorFrame, geometry, check) -> np.ndarray:
-    """(n, 3) linear light of ``frame``'s drive values at the hits of ``geometry``, LINEAR_BLOCK hits a check."""
+def _lit_rows(rows: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool: the hits of a projector's n that ``rows`` (the other's ``partner_rows``, −1 for none) name."""
+    out = np.zeros(n, dtype=bool)
+    out[rows[rows >= 0]] = True
+    return out
+
+
+def _linear(lut, frame: ProjectorFrame, geometry, needed: np.ndarray, check) -> np.ndarray:
+    """(n, 3) linear light of ``frame``'s drive values at the hits ``needed`` (n,) bool of ``geometry``.
+
+    NaN at the other hits (the split replaces or never reads them); LINEAR_BLOCK hits a check.
+    """
     rgb = frame.rgb.reshape(-1, 3)
-    u = np.empty((geometry.index.size, 3))
-    for start in range(0, u.shape[0], LINEAR_BLOCK):
+    u = np.full((geometry.index.size, 3), np.nan)
+    rows = np.flatnonzero(needed)
+    for start in range(0, rows.size, LINEAR_BLOCK):
         check()
-        block = slice(start, start + LINEAR_BLOCK)
+        block = rows[start : start + LINEAR_BLOCK]
         u[block] = lut.linear(np.nan_to_num(rgb[geometry.index[block]].astype(np.float64)))
     return u
 
@@ -262,7 +283,7 @@ def _border(station, names, luts, variant: str, options, geo, together: dict, li
     return band, [predict(luts, band[i], i, u, options, check) for i in (0, 1)]
 
 
-def _pair(luts, P, u_known, todo, split: Split, options, check=None):
+def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool = True):
     """Both images from the leader's splits ``split`` at its pending pixels ``todo[0]``.
 
     The follower's pending pixels ``todo[1]`` fill in the leader's values.
@@ -273,14 +294,14 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None):
     made, and a leader pixel whose split changes fast (near where the colour
     stops being feasible), making each such pair consistent. Each point's
     colour is predicted once and again only where a value it depends on
-    changed.
+    changed. ``copy=False`` writes into ``u_known`` (its last use).
 
     Returns
     -------
     u : per projector, (n_i, 3) linear-light values of every hit
     predicted : per projector, Predicted at its overlap points
     """
-    u = [u_known[0].copy(), u_known[1].copy()]
+    u = [u_known[0].copy(), u_known[1].copy()] if copy else list(u_known)
     u[0][P[0].rows[todo[0]]] = split.u[:, 0]
     if check is not None:
         check()
@@ -312,7 +333,7 @@ def _edge_chains(luts, P, u_solo, options, check=None):
     u : per projector, (n_i, 3) linear-light values of every hit known so far
     pending : per projector, (m_i,) bool, overlap pixels still to solve
     """
-    u = [a.copy() for a in u_solo]
+    u = list(u_solo)  # written in place: the solo values are not read again
     known = [np.ones(a.shape[0], dtype=bool) for a in u_solo]
     for i in (0, 1):
         known[i][P[i].rows] = False
@@ -333,16 +354,15 @@ def _edge_chains(luts, P, u_solo, options, check=None):
     return u, [~known[i][P[i].rows] for i in (0, 1)]
 
 
-def _frame(
-    luts, own: int, solo: ProjectorFrame, geometry, P, u, predicted, solved_class=MASK_OVERLAP, check=None
-) -> SplitFrame:
-    """``solo`` with the overlap pixels replaced by projector ``own``'s values ``u[own]``.
+def _frame(luts, own: int, solo: ProjectorFrame, geometry, parts, u, check=None) -> SplitFrame:
+    """``solo`` with the pixels of ``parts`` replaced by projector ``own``'s values ``u[own]``.
 
-    A solved pixel gets mask class ``solved_class`` (3 in the overlap; 1 in the
-    border band, which has no split), the others class 2.
+    ``parts``: (OverlapPoints, Predicted, solved_class) for disjoint sets of
+    pixels (the overlap, class 3 when solved; the border band, which has no
+    split, class 1); a pixel not solved gets class 2.
 
-    ``predicted`` holds the Lab and ΔE* predicted at each overlap point from
-    this pixel's value and the other projector's actual value at the partner
+    Each Predicted holds the Lab and ΔE* predicted at the points from this
+    pixel's value and the other projector's actual value at the partner
     pixel, so ``delta_E`` shows what the nearest-pixel registration leaves,
     also where the pixel is solved (mask class 3).
     """
@@ -350,16 +370,17 @@ def _frame(
     mask = solo.mask.reshape(-1).copy()
     de = solo.delta_E.reshape(-1).copy()
     lab = solo.achieved_Lab.reshape(-1, 3).copy()
-    if check is not None:
-        check()
-    pixels = geometry.index[P.rows]
-    drive = luts[own].drive(u[own][P.rows])
-    if check is not None:
-        check()
-    rgb[pixels] = np.clip(drive, 0.0, 1.0)
-    mask[pixels] = np.where(predicted.solved, solved_class, MASK_FALLBACK)
-    de[pixels] = predicted.dE
-    lab[pixels] = predicted.Lab
+    for P, predicted, solved_class in parts:
+        if check is not None:
+            check()
+        pixels = geometry.index[P.rows]
+        drive = luts[own].drive(u[own][P.rows])
+        if check is not None:
+            check()
+        rgb[pixels] = np.clip(drive, 0.0, 1.0)
+        mask[pixels] = np.where(predicted.solved, solved_class, MASK_FALLBACK)
+        de[pixels] = predicted.dE
+        lab[pixels] = predicted.Lab
     h, w = solo.mask.shape
     values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
     values.update(

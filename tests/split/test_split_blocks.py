@@ -68,3 +68,26 @@ def test_the_black_level_in_blocks_is_the_whole(demo, monkeypatch):
     blocks = station.stray.black_XYZ("main", geo["main"], ["rear"], check)
     assert np.array_equal(blocks, whole) and (whole[:, 1] > 0).sum() > 1000
     assert check.calls == -(-geo["main"].index.size // 1000)
+
+
+def test_the_solo_solve_blacks_out_whole_fallback_blocks_of_the_overlap_only(demo):
+    """The split's solo solve skips the fallback at its overlap (``black_at``) in whole blocks of the nearest
+    kernel, so every other pixel's value, and every mask class, is the one of the full solve."""
+    station, geo = demo
+    luts = station.luts("main")
+    options = SolveOptions(out_of_gamut="nearest")
+    intr = scaled_intrinsics(station.scene.projectors["rear"].intrinsics, SCALE)
+    overlap = correspondence.partner_rows(geo["main"], geo["rear"], intr) >= 0
+    whole = solve_frame(luts, geo["main"], "red", options)
+    part = solve_frame(luts, geo["main"], "red", options, black_at=overlap)
+    assert np.array_equal(whole.mask, part.mask)
+    pixels = geo["main"].index
+    at = np.zeros(geo["main"].size, dtype=bool)
+    at[pixels[overlap]] = True
+    at = at.reshape(whole.mask.shape)
+    for a, b in ((whole.rgb, part.rgb), (whole.delta_E, part.delta_E)):
+        assert np.array_equal(a[~at], b[~at], equal_nan=True)
+    changed = np.any(whole.rgb != part.rgb, axis=-1) & at
+    assert changed.sum() > 32  # the red door's overlap has whole blocks out of main's gamut
+    assert np.all(whole.mask[changed] == 2)
+    assert np.allclose(part.rgb[changed], luts.drive(np.zeros((1, 3))).astype(np.float32), atol=1e-6)
