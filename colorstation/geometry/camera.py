@@ -190,6 +190,8 @@ def project_points(intr: Intrinsics, pose: Pose, points) -> tuple[np.ndarray, np
 
 def distort_normalized(distortion, x, y) -> tuple[np.ndarray, np.ndarray]:
     """Apply the OpenCV distortion to normalised coordinates (n,), (n,)."""
+    if not any(distortion):  # the identity, exactly: no passes over a frame's points
+        return x, y
     _, _, p1, p2, _ = distortion
     r2 = x * x + y * y
     c = _radial(distortion, r2)

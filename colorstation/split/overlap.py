@@ -188,8 +188,8 @@ def solve_overlapping(
         check()
         solved = predicted[i].solved
         parts = ((P[i], predicted[i], MASK_OVERLAP), (band[i], band_predicted[i], MASK_IN_GAMUT))
-        frame = _frame(luts, i, solo[i], geo[i], parts, u, check)
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
+        frame = _frame(luts, i, solo[i], geo[i], parts, u, check)
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
         counts = {
@@ -355,7 +355,7 @@ def _edge_chains(luts, P, u_solo, options, check=None):
 
 
 def _frame(luts, own: int, solo: ProjectorFrame, geometry, parts, u, check=None) -> SplitFrame:
-    """``solo`` with the pixels of ``parts`` replaced by projector ``own``'s values ``u[own]``.
+    """``solo`` with the pixels of ``parts`` replaced by projector ``own``'s values ``u[own]``, in place.
 
     ``parts``: (OverlapPoints, Predicted, solved_class) for disjoint sets of
     pixels (the overlap, class 3 when solved; the border band, which has no
@@ -364,12 +364,13 @@ def _frame(luts, own: int, solo: ProjectorFrame, geometry, parts, u, check=None)
     Each Predicted holds the Lab and ΔE* predicted at the points from this
     pixel's value and the other projector's actual value at the partner
     pixel, so ``delta_E`` shows what the nearest-pixel registration leaves,
-    also where the pixel is solved (mask class 3).
+    also where the pixel is solved (mask class 3). ``solo``'s images are
+    written, not copied: the split's own solo solve, not used after this.
     """
-    rgb = solo.rgb.reshape(-1, 3).copy()
-    mask = solo.mask.reshape(-1).copy()
-    de = solo.delta_E.reshape(-1).copy()
-    lab = solo.achieved_Lab.reshape(-1, 3).copy()
+    rgb = solo.rgb.reshape(-1, 3)
+    mask = solo.mask.reshape(-1)
+    de = solo.delta_E.reshape(-1)
+    lab = solo.achieved_Lab.reshape(-1, 3)
     for P, predicted, solved_class in parts:
         if check is not None:
             check()

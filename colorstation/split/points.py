@@ -44,6 +44,8 @@ split solves every point on its own and the search chains of ``split.fused.CHAIN
 (each from its predecessor's split), so blocks of a multiple of CHAIN change no result. The
 greedy split of a block runs uncut: 8192 points take ~10 ms on two quiet cores (32 768 took
 120-230 ms of CPU at load 7, past the 50 ms a cancel may take)."""
+TARGET_BLOCK = 1 << 16
+"""Overlap points whose targets are set between two cancellation checks (slices of a material's run: ~2 ms)."""
 NEAREST_BLOCK = 1024 * NEAREST_KERNEL_BLOCK
 """Points of a fill's nearest search between two cancellation checks (32 768: ~20 ms on two cores);
 a multiple of the kernel's blocks, each of which starts afresh, so the result is the same."""
@@ -95,7 +97,7 @@ def overlap_points(
 ) -> OverlapPoints:
     """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0.
 
-    ``check`` is called before each BLOCK points' targets (a caller's way to stop by raising).
+    ``check`` is called before each TARGET_BLOCK points' targets (a caller's way to stop by raising).
     """
     scene = station.scene
     rows = np.flatnonzero(partner >= 0)
@@ -108,11 +110,9 @@ def overlap_points(
         if k not in groups:
             continue
         Lab_k = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
-        idx = np.arange(rows.size)[groups[k]]
-        for start in range(0, idx.size, BLOCK):
+        for sel in _blocks(groups[k], TARGET_BLOCK):
             if check is not None:
                 check()
-            sel = idx[start : start + BLOCK]
             ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
             T[sel] = XYZ_des - ambient[sel]  # eq. 19
             Lab_des[sel] = Lab_k
@@ -156,6 +156,16 @@ def material_groups(material: np.ndarray) -> list[tuple[int, slice | np.ndarray]
     cuts = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
     bounds = zip(np.r_[0, cuts].tolist(), np.r_[cuts, m].tolist())
     return [(int(ordered[a]), slice(a, b) if order is None else order[a:b]) for a, b in bounds]
+
+
+def _blocks(sel: slice | np.ndarray, step: int):
+    """``sel`` (a material's run: a slice, or indices) in pieces of ``step`` points, slices where it is one."""
+    if isinstance(sel, slice):
+        for start in range(sel.start, sel.stop, step):
+            yield slice(start, min(start + step, sel.stop))
+    else:
+        for start in range(0, sel.size, step):
+            yield sel[start : start + step]
 
 
 def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
