@@ -19,6 +19,7 @@ from functools import lru_cache
 import numpy as np
 
 from colorstation.errors import SceneError
+from colorstation.geometry.pinhole import NUMPY_BELOW, pinhole_project
 from colorstation.poses import Pose
 
 # Undistortion stops when the re-distorted point is this close (normalised
@@ -177,7 +178,19 @@ def project_points(intr: Intrinsics, pose: Pose, points) -> tuple[np.ndarray, np
         Pixel coordinates (u, v); NaN for points with depth ≤ 0.
     depth : (n,) float64
         z in the device frame (scene units).
+
+    Without distortion and for ``pinhole.NUMPY_BELOW`` points or more, the
+    numba pass of ``geometry.pinhole`` (the same pixels); otherwise
+    :func:`project_points_reference`.
     """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if not any(intr.distortion) and points.shape[0] >= NUMPY_BELOW:
+        return pinhole_project(intr, pose, points)
+    return project_points_reference(intr, pose, points)
+
+
+def project_points_reference(intr: Intrinsics, pose: Pose, points) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`project_points` over numpy arrays, any distortion: the same arguments and result."""
     p = pose.world_to_device(np.asarray(points, dtype=np.float64).reshape(-1, 3))
     depth = p[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -37,3 +37,26 @@ def _blas():
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()
+
+
+def serial_build(py_func, **options):
+    """A serial ``numba.njit(cache=True, **options)`` build of a parallel kernel's Python function ``py_func``.
+
+    numba's cache names a kernel's files after its function's qualified name
+    and keys the entries by bytecode and signature, not by ``parallel``: two
+    builds of one function share one entry, and a later process loads the
+    one saved last for both (the "serial" build of a small fill ran the
+    parallel code, or the parallel kernel the serial one). The serial build
+    compiles a copy of the function named ``<name>_serial``, cached apart.
+    """
+    import types
+
+    import numba
+
+    serial = types.FunctionType(
+        py_func.__code__, py_func.__globals__, py_func.__name__ + "_serial", py_func.__defaults__, py_func.__closure__
+    )
+    serial.__qualname__ = py_func.__qualname__ + "_serial"
+    serial.__module__ = py_func.__module__
+    serial.__doc__ = py_func.__doc__
+    return numba.njit(cache=True, **options)(serial)

@@ -26,6 +26,7 @@ import numpy as np
 from colorstation.geometry.camera import Intrinsics, project_points
 from colorstation.lut.transport import form_factor
 from colorstation.solve.pixels import PixelGeometry
+from colorstation.split.match import match_kernel
 
 DEPTH_TOLERANCE_PIXELS = 2.0
 """Allowed |d_b(q_b) − |Q − c_b|| in pixel footprints of b at Q.
@@ -85,28 +86,27 @@ def partner_rows(
 
 def _partners(geometry_a, geometry_b, intrinsics_b, same_material: bool, row_of_pixel, block: slice) -> np.ndarray:
     """:func:`partner_rows` of the points ``block`` of a; ``row_of_pixel`` (H_b · W_b,) b's row of each pixel or −1."""
-    pose_b = geometry_b.pose
     point = geometry_a.point[block]
-    uv, depth = project_points(intrinsics_b, pose_b, point)
-    out = np.full(point.shape[0], -1, dtype=np.int64)
-    with np.errstate(invalid="ignore"):
-        u = np.round(uv[:, 0])
-        v = np.round(uv[:, 1])
-        inside = (depth > 0) & (u >= 0) & (u < geometry_b.width) & (v >= 0) & (v < geometry_b.height)
-    cand = np.flatnonzero(inside)
-    rows = row_of_pixel[v[cand].astype(np.int64) * geometry_b.width + u[cand].astype(np.int64)]
-    hit = rows >= 0
-    cand, rows = cand[hit], rows[hit]
-    to_b = pose_b.position - point[cand]
-    d = np.sqrt(np.einsum("ij,ij->i", to_b, to_b))
-    cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[block][cand]) / d
-    footprint = d / (0.5 * (intrinsics_b.fx + intrinsics_b.fy))
-    c = np.clip(cos_b, MIN_COS, 1.0)
-    tolerance = DEPTH_TOLERANCE_PIXELS * footprint * (1.0 + np.sqrt(1.0 - c**2) / c)
-    same = (cos_b > 0) & (np.abs(geometry_b.distance[rows] - d) <= tolerance)
-    if same_material:
-        same &= geometry_b.material[rows] == geometry_a.material[block][cand]
-    out[cand[same]] = rows[same]
+    uv, depth = project_points(intrinsics_b, geometry_b.pose, point)
+    out = np.empty(point.shape[0], dtype=np.int64)
+    match_kernel(
+        uv,
+        depth,
+        point,
+        geometry_a.normal[block],
+        geometry_a.material[block],
+        row_of_pixel,
+        geometry_b.distance,
+        geometry_b.material,
+        np.asarray(geometry_b.pose.position, dtype=np.float64),
+        geometry_b.width,
+        geometry_b.height,
+        0.5 * (intrinsics_b.fx + intrinsics_b.fy),
+        MIN_COS,
+        DEPTH_TOLERANCE_PIXELS,
+        same_material,
+        out,
+    )
     return out
 
 

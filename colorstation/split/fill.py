@@ -23,6 +23,7 @@ import numpy as np
 from colorstation.invert import TetraLUT, invert
 from colorstation.invert.interpolate import interpolate
 from colorstation.invert.numba_backend import kernel_index
+from colorstation.invert.threads import serial_build
 from colorstation.invert.tolerances import TOL
 from colorstation.split.fused import FILL_BLOCK, _invert_point, _readonly
 from colorstation.split.kernels import lut_forward
@@ -69,7 +70,7 @@ def _fill_indexed(
 
 
 fill_indexed_kernel = numba.njit(cache=True, parallel=True, error_model="numpy")(_fill_indexed)
-fill_indexed_serial = numba.njit(cache=True, error_model="numpy")(_fill_indexed)
+fill_indexed_serial = serial_build(_fill_indexed, error_model="numpy")
 
 
 def fill_indexed(tetra: tuple[TetraLUT, TetraLUT], at, T, g, ambient, u_other, own: int, check=None):

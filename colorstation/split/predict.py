@@ -39,6 +39,7 @@ from colorstation.fallback.nearest.lab import residual_CIE2000
 from colorstation.fallback.nearest.model import lab_jacobian
 from colorstation.invert import TetraLUT, forward
 from colorstation.invert.interpolate import interpolate
+from colorstation.invert.threads import serial_build
 from colorstation.lut.uniformity import falloff_XYZ
 from colorstation.split.points import SOLVED_DELTA_E, material_groups
 from colorstation.vocabulary import DELTA_E
@@ -122,7 +123,7 @@ def predict_points(
         )
 
 
-predict_points_serial = numba.njit(cache=True)(predict_points.py_func)
+predict_points_serial = serial_build(predict_points.py_func)
 """The serial build of :func:`predict_points`, for the pair repair's few changed points: a parallel launch
 costs more than they do."""
 

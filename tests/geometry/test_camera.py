@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+import colorstation.geometry.pinhole as pinhole
 from colorstation.errors import SceneError
 from colorstation.geometry import Intrinsics, pixel_rays, project_points
-from colorstation.geometry.camera import distort_normalized, undistort_normalized
+from colorstation.geometry.camera import distort_normalized, project_points_reference, undistort_normalized
 from colorstation.poses import Pose, look_at
 
 LENS = (-0.28, 0.09, 0.0012, -0.0008, -0.012)
@@ -93,6 +94,22 @@ def test_points_behind_are_nan():
     np.testing.assert_allclose(uv[0], [69.5, 52.5])
     assert np.isnan(uv[1]).all()
     np.testing.assert_allclose(depth, [1.0, -1.0])
+
+
+@pytest.mark.parametrize("n", [pinhole.NUMPY_BELOW + 7])
+def test_the_pinhole_kernel_projects_as_the_numpy_model(n):
+    """Without distortion the numba pass gives the numpy model's pixels to the bit, NaN behind the lens included."""
+    intr = intrinsics()
+    rng = np.random.default_rng(3)
+    # in the device frame: ahead (z 1…3, a wide field), every fifth behind the lens
+    device = np.column_stack([rng.normal(0, 0.8, n), rng.normal(0, 0.8, n), rng.uniform(1.0, 3.0, n)])
+    device[::5, 2] *= -1
+    points = POSE.position + device @ POSE.rotation.T
+    uv, depth = pinhole.pinhole_project(intr, POSE, points)
+    assert np.array_equal(project_points(intr, POSE, points)[0], uv, equal_nan=True)
+    uv_ref, depth_ref = project_points_reference(intr, POSE, points)
+    assert np.isnan(uv[::5]).all() and np.isfinite(uv[1::5]).all()
+    assert np.array_equal(uv, uv_ref, equal_nan=True) and np.array_equal(depth, depth_ref)
 
 
 @pytest.mark.parametrize(

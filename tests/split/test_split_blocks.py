@@ -91,3 +91,26 @@ def test_the_solo_solve_blacks_out_whole_fallback_blocks_of_the_overlap_only(dem
     assert changed.sum() > 32  # the red door's overlap has whole blocks out of main's gamut
     assert np.all(whole.mask[changed] == 2)
     assert np.allclose(part.rgb[changed], luts.drive(np.zeros((1, 3))).astype(np.float32), atol=1e-6)
+
+
+def test_the_depth_test_kernel_matches_its_numpy_reference(demo):
+    """split.match: the numba pass and the numpy reference give the same partners, with and without the
+    material test (the demo pair at scale 0.1, both directions)."""
+    from colorstation.geometry.camera import project_points
+    from colorstation.split.match import match_kernel, match_reference
+
+    station, geo = demo
+    for a, b in (("main", "rear"), ("rear", "main")):
+        intr = scaled_intrinsics(station.scene.projectors[b].intrinsics, SCALE)
+        ga, gb = geo[a], geo[b]
+        row_of_pixel = np.full(gb.size, -1, dtype=np.int64)
+        row_of_pixel[gb.index] = np.arange(gb.index.size)
+        uv, depth = project_points(intr, gb.pose, ga.point)
+        for same in (False, True):
+            found = []
+            for match in (match_kernel, match_reference):
+                out = np.empty(ga.index.size, dtype=np.int64)
+                args = (ga.point, ga.normal, ga.material, row_of_pixel, gb.distance, gb.material, gb.pose.position)
+                match(uv, depth, *args, gb.width, gb.height, 0.5 * (intr.fx + intr.fy), 0.05, 2.0, same, out)
+                found.append(out)
+            assert np.array_equal(*found) and (found[0] >= 0).sum() > 1000
