@@ -4,13 +4,16 @@ On the bundled two-projector demo (measurements/demo/two_projectors.toml,
 ``main`` leading ``rear``) or any scene with two named projectors:
 
 - **search**: the leader's overlap points at the preview scale, split by the
-  fused kernel (``split.fused``, warm starts along chains of neighbours), by
-  the same kernel with every point started cold from mid-light (the search
-  before warm starts), by the vectorised path (``search.search_split_reference``,
+  fused kernel (``split.fused``, warm starts along chains of neighbours with
+  chord steps), by the same kernel with a fresh secant at every step (the
+  search before chord steps, ``chord=False``), by the same kernel with every
+  point started cold from mid-light (the search before warm starts), by the
+  vectorised path (``search.search_split_reference``,
   the same steps as the fused kernel, one kernel call per linearisation) and
   by the paper's greedy split (``greedy.greedy_split``) in the same run;
-  ratios of wall and CPU time, LUT evaluations a point (warm and cold), and
-  how far the results are apart;
+  ratios of wall and CPU time, LUT evaluations, fresh secants and LUT
+  interpolations a point (2 an evaluation, 12 a secant) with the histogram
+  of evaluations a point, and how far the results are apart;
 - **split**: the whole ``solve_overlapping`` (both images, both methods, as
   the CLI and the app run it) at each scale asked for;
 - **cancel**: a split at each scale cancelled at spread-out moments;
@@ -64,22 +67,25 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
 
     luts, P = leader_points(station, names, variant, options, scale)
     pieces = list(materials(P, luts, whole=True))
-    steps = {name: np.zeros(P.rows.size, dtype=np.int64) for name in ("fused", "cold")}
+    counted_paths = ("fused", "warm", "cold")
+    steps = {name: np.zeros(P.rows.size, dtype=np.int64) for name in counted_paths}
+    secants = {name: np.zeros(P.rows.size, dtype=np.int64) for name in counted_paths}
 
     def run(split):
         return [split(idx, tetra, P.T[idx], P.g[idx]) for idx, tetra in pieces]
 
-    def counted(name, warm, fn):
+    def counted(name, warm, fn, chord=True):
         def split(idx, t, T, g):
-            count = np.zeros(idx.size, dtype=np.int64)
-            result = fn(t, T, g, 0, options.kernels, warm=warm, steps=count)
-            steps[name][idx] = count
+            count, fresh = np.zeros((2, idx.size), dtype=np.int64)
+            result = fn(t, T, g, 0, options.kernels, warm=warm, steps=count, chord=chord, secants=fresh)
+            steps[name][idx], secants[name][idx] = count, fresh
             return result
 
         return split
 
     paths = {
         "fused": counted("fused", True, search_split),
+        "warm": counted("warm", True, search_split, chord=False),
         "cold": counted("cold", False, search_split),
         "vectorised": lambda idx, t, T, g: search_split_reference(t, T, g, 0, options.kernels),
         "greedy": lambda idx, t, T, g: greedy_split(t, T, g, options.kernels),
@@ -90,8 +96,8 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
         solved = sum(int(ok.sum()) for _, ok in results[name])
         report[name] = {"wall_s": wall, "cpu_s": cpu, "solved": solved}
         if name in steps:
-            report[name]["steps_mean"] = float(steps[name].mean()) if steps[name].size else 0.0
-    for peer in ("cold", "vectorised", "greedy"):
+            report[name].update(_work(steps[name], secants[name]))
+    for peer in ("warm", "cold", "vectorised", "greedy"):
         report[f"vs_{peer}"] = {
             "wall": report[peer]["wall_s"] / report["fused"]["wall_s"],
             "cpu": report[peer]["cpu_s"] / report["fused"]["cpu_s"],
@@ -100,7 +106,22 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
     both = [(f - c, ok_f & ok_c) for (f, ok_f), (c, ok_c) in zip(results["fused"], results["cold"])]
     du = np.concatenate([np.abs(d)[ok].max(axis=(1, 2)) for d, ok in both]) if both else np.zeros(0)
     report["cold_du_median"] = float(np.median(du)) if du.size else 0.0
+    both = [(f - w, ok_f & ok_w) for (f, ok_f), (w, ok_w) in zip(results["fused"], results["warm"])]
+    du = np.concatenate([np.abs(d[:, 0])[ok].max(axis=1) for d, ok in both]) if both else np.zeros(0)
+    report["warm_du"] = {q: float(np.quantile(du, v)) if du.size else 0.0 for q, v in (("median", 0.5), ("p99", 0.99))}
     return report
+
+
+def _work(steps: np.ndarray, secants: np.ndarray) -> dict:
+    """Per point means of LUT evaluations, fresh secants and LUT interpolations, and the evaluations' histogram."""
+    if steps.size == 0:
+        return {"steps_mean": 0.0, "secants_mean": 0.0, "interpolations_mean": 0.0, "steps_histogram": []}
+    return {
+        "steps_mean": float(steps.mean()),
+        "secants_mean": float(secants.mean()),
+        "interpolations_mean": float((2 * steps + 12 * secants).mean()),
+        "steps_histogram": np.bincount(steps).tolist(),
+    }
 
 
 def _largest_du(a, b) -> float:
@@ -117,7 +138,7 @@ def bench_whole(station, names, variant: str, options, scale: float, repeats: in
     wall, cpu, frames = _timed(
         lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries), repeats
     )
-    one_wall, one_cpu, _ = _timed(
+    one_wall, one_cpu, one = _timed(
         lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries, compare=False),
         repeats,
     )
@@ -125,7 +146,11 @@ def bench_whole(station, names, variant: str, options, scale: float, repeats: in
         "scale": scale,
         "wall_s": wall,
         "cpu_s": cpu,
-        "own_method": {"wall_s": one_wall, "cpu_s": one_cpu},
+        "own_method": {
+            "wall_s": one_wall,
+            "cpu_s": one_cpu,
+            "lead_split_ms": round(one[names[0]].timings_ms["lead_split"], 1),
+        },
         "overlap_pixels": {name: frames[name].overlap["pixels"] for name in names},
         "solved": {name: frames[name].overlap["solved"] for name in names},
         "split_ms": {name: round(frames[name].timings_ms["split"], 1) for name in names},
@@ -215,19 +240,32 @@ def format_report(report: dict) -> str:
     pair = " + ".join(report["projectors"])
     lines = [f"split of {pair}, variant {report['variant']} ({report['scene']})"]
     lines.append(f"search at the first scale, {s['points']} leader overlap points (median of repeats):")
-    for name in ("fused", "cold", "vectorised", "greedy"):
+    for name in ("fused", "warm", "cold", "vectorised", "greedy"):
         r = s[name]
-        steps = f"  {r['steps_mean']:.2f} steps a point" if "steps_mean" in r else ""
+        steps = (
+            f"  {r['steps_mean']:.2f} steps, {r['secants_mean']:.2f} secants, "
+            f"{r['interpolations_mean']:.1f} LUT values a point"
+            if "steps_mean" in r
+            else ""
+        )
         lines.append(
             f"  {name:<10} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}{steps}"
         )
-    for peer in ("cold", "vectorised", "greedy"):
+    for peer in ("warm", "cold", "vectorised", "greedy"):
         ratio = s[f"vs_{peer}"]
         lines.append(f"  {peer} / fused: {ratio['wall']:.2f}× in wall time, {ratio['cpu']:.2f}× in CPU")
     lines.append(
         f"  fused (warm starts) vs cold: {s['cold']['steps_mean'] / max(s['fused']['steps_mean'], 1e-9):.2f}× fewer "
         f"LUT evaluations, median |Δu| where both solve {s['cold_du_median']:.1e}"
     )
+    fewer = s["warm"]["interpolations_mean"] / max(s["fused"]["interpolations_mean"], 1e-9)
+    lines.append(
+        f"  fused (chord steps) vs warm: {fewer:.2f}× fewer LUT values, the leader's |Δu| where both solve "
+        f"median {s['warm_du']['median']:.1e}, "
+        f"p99 {s['warm_du']['p99']:.1e}"
+    )
+    for name in ("fused", "warm"):
+        lines.append(f"  LUT evaluations a point, {name}: {_histogram(s[name]['steps_histogram'])}")
     lines.append(f"  fused vs vectorised, largest |Δu| where both solve: {s['max_abs_du']:.2e}")
     for w in report["split"]:
         pixels = " + ".join(str(p) for p in w["overlap_pixels"].values())
@@ -239,7 +277,8 @@ def format_report(report: dict) -> str:
         own = w["own_method"]
         lines.append(
             f"  without the greedy's repair for its count (compare=False, the app's moving split): "
-            f"{own['wall_s'] * 1e3:.0f} ms wall, {own['cpu_s'] * 1e3:.0f} ms CPU"
+            f"{own['wall_s'] * 1e3:.0f} ms wall, {own['cpu_s'] * 1e3:.0f} ms CPU; the leader's split (the greedy "
+            f"only where the search finds none) {own['lead_split_ms']:.0f} ms wall of the last run"
         )
     for c in report["cancel"]:
         if c["trials"]:
@@ -249,3 +288,9 @@ def format_report(report: dict) -> str:
             )
     lines.append(f"load average {report['load_average']:.1f}, the process used {report['cpus_used']:.2f} CPUs")
     return "\n".join(lines)
+
+
+def _histogram(counts: list[int]) -> str:
+    """'k: n' for every count of evaluations a point that occurs, the share of points in per cent."""
+    total = max(sum(counts), 1)
+    return ", ".join(f"{k}: {100 * n / total:.1f}%" for k, n in enumerate(counts) if n)

@@ -26,8 +26,11 @@ from colorstation.invert.interpolate import interpolate
 from colorstation.invert.numba_backend import kernel_index, scan_bin, tetra_coords
 from colorstation.invert.tolerances import TOL
 from colorstation.split.kernels import (
+    CHORD_RATIO,
+    CHORD_REACH,
     FOLLOWER_MARGIN,
     LINEARISATIONS,
+    MARGIN_RISE,
     MID,
     SECANT_STEP,
     SETTLED_RTOL,
@@ -58,8 +61,9 @@ def _light(lut, x, off):
 
 
 @numba.njit(cache=True, inline="always")
-def _secant_columns(lut, x, off, g, A):
-    """Writes g · J (the secant of LUT at x[off:off+3] over ±SECANT_STEP) into A[:, off:off+3]."""
+def _secant_columns(lut, x, off, J):
+    """Writes the secant of LUT at x[off:off+3] over ±SECANT_STEP (one-sided at the cube's faces) into
+    J[:, off:off+3]."""
     n0, n1, n2, XYZ = lut
     u0, u1, u2 = x[off], x[off + 1], x[off + 2]
     for c in range(3):
@@ -68,7 +72,7 @@ def _secant_columns(lut, x, off, g, A):
         up = interpolate(n0, n1, n2, XYZ, hi if c == 0 else u0, hi if c == 1 else u1, hi if c == 2 else u2)
         down = interpolate(n0, n1, n2, XYZ, lo if c == 0 else u0, lo if c == 1 else u1, lo if c == 2 else u2)
         for r in range(3):
-            A[r, off + c] = g * ((up[r] - down[r]) / (hi - lo))
+            J[r, off + c] = (up[r] - down[r]) / (hi - lo)
 
 
 @numba.njit(cache=True, inline="always")
@@ -102,19 +106,46 @@ def _fill_point(luts, invs, eps, shortcut, T, g, x, own):
     return found
 
 
+@numba.njit(cache=True, inline="always")
+def _within(x, at, reach):
+    """True when every coordinate of x (6,) is within ``reach`` of at (6,)."""
+    for j in range(6):
+        if abs(x[j] - at[j]) > reach:
+            return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _on_margin(x, other, margin):
+    """True when a coordinate of the other projector's x[3·other:] is on or beyond its margin."""
+    for j in range(3 * other, 3 * other + 3):
+        if x[j] <= margin or x[j] >= 1.0 - margin:
+            return True
+    return False
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _iterate_point(
-    luts, invs, eps, shortcut, T, g, keep, margin, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
-):
+def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, work, scratch):
     """The sequential linearisation of one point from x (6,), as search._iterate.
 
-    With ``warm`` each QP starts from the last one's μ (``scratch[0]``),
-    otherwise from zeros.
+    ``work`` is the chain's work arrays (:func:`search_kernel`): x (6,) the
+    point's split, in and out, then x0, v (6,), A (3, 6), b (3,), J (3, 6),
+    at, lo, hi, whole_lo, whole_hi (6,).
 
-    Returns (settled, steps): True when settled and exact, and the LUT
-    evaluations it took (each but a settled or stalled last one followed by a
-    secant and a QP projection).
+    With ``warm`` each QP starts from the last one's μ (``scratch[0]``),
+    otherwise from zeros. J (3, 6) holds the last secant of both LUTs and
+    at (6,) where it was taken (inf: none yet); with ``chord`` a step
+    reuses it where x is within CHORD_REACH of ``at`` and the last step cut
+    the residual by CHORD_RATIO, and a margin pass ends where the margin
+    binds (:func:`_on_margin`) and the last step raised the residual
+    MARGIN_RISE-fold.
+
+    Returns (settled, steps, secants, rose): True when settled and exact,
+    the LUT evaluations it took (each but a settled or stalled last one
+    followed by a QP projection), the secants it took afresh, and True where
+    the residual it stopped at is above the one it started from.
     """
+    x, _, v, A, b, J, at, lo, hi, whole_lo, whole_hi = work
     other = 1 - keep
     for j in range(6):
         lo[j], hi[j] = 0.0, 1.0
@@ -122,6 +153,8 @@ def _iterate_point(
         lo[3 * other + j], hi[3 * other + j] = margin, 1.0 - margin
     scale = max(abs(T[0]), abs(T[1]), abs(T[2]))
     h0 = h1 = h2 = np.inf  # relative residuals of the last STALL_STEPS steps
+    secants = 0
+    first = np.inf
     for step in range(LINEARISATIONS):
         F0 = _light(luts[0], x, 0)
         F1 = _light(luts[1], x, 3)
@@ -130,19 +163,33 @@ def _iterate_point(
         r2 = T[2] - g[0] * F0[2] - g[1] * F1[2]
         relative = max(abs(r0), abs(r1), abs(r2)) / scale
         stalled = relative > STALL_RATIO * h0
+        diverged = relative > MARGIN_RISE * h2
+        fell = relative <= CHORD_RATIO * h2
         h0, h1, h2 = h1, h2, relative
+        if step == 0:
+            first = relative
         # close enough: the other's value by exact inversion; where that is just outside its
         # gamut (it sits at a limit) the iteration goes on, so the remainder comes ever closer
         if relative <= SETTLED_RTOL and _fill_point(luts, invs, eps, shortcut, T, g, x, other):
-            return True, step + 1
+            return True, step + 1, secants, False
         if stalled:
-            return False, step + 1
-        # the secant only where the point goes on: a settled point's last step is two LUT values
-        _secant_columns(luts[0], x, 0, g[0], A)
-        _secant_columns(luts[1], x, 3, g[1], A)
+            return False, step + 1, secants, relative > first
+        # a warm start whose follower sat beyond the margin jumps when the margin pushes it back in
+        # (near black its LUT creases): the pass without it takes over at once rather than after
+        # STALL_STEPS steps of cycling between infeasible linearisations
+        if chord and margin > 0.0 and diverged and _on_margin(x, other, margin):
+            return False, step + 1, secants, relative > first
+        # the secant only where the point goes on (a settled point's last step is two LUT values),
+        # and with ``chord`` only where the chain's last one is too far or no longer converges
+        if not (chord and fell and _within(x, at, CHORD_REACH)):
+            _secant_columns(luts[0], x, 0, J)
+            _secant_columns(luts[1], x, 3, J)
+            at[:] = x
+            secants += 1
         for i in range(3):
             s = 0.0
             for j in range(6):
+                A[i, j] = g[0 if j < 3 else 1] * J[i, j]
                 s += A[i, j] * x[j]
             b[i] = (r0 if i == 0 else (r1 if i == 1 else r2)) + s
         # where even the whole cube has no solution, the diverged dual's clipped point: a corner
@@ -152,22 +199,26 @@ def _iterate_point(
         if not project_one(A, b, lo, hi, v, scratch):
             project_one(A, b, whole_lo, whole_hi, v, scratch)
         x[:] = v
-    return False, LINEARISATIONS
+    return False, LINEARISATIONS, secants, False
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _search_point(luts, invs, eps, shortcut, T, g, keep, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch):
-    """Both passes of one point from x (6,): with the follower's margin, then without from where the first
-    stopped. Returns (settled, steps) as :func:`_iterate_point`, steps summed over the passes."""
-    steps = 0
+def _search_point(luts, invs, eps, shortcut, T, g, keep, warm, chord, work, scratch):
+    """Both passes of one point from x = work[0] (6,): with the follower's margin, then without from where the
+    first stopped (with ``chord``: from where it started, where its residual was lower there). Returns
+    (settled, steps, secants) as :func:`_iterate_point`, summed over the passes."""
+    x, x0 = work[0], work[1]
+    steps = secants = 0
+    x0[:] = x
     for margin in (FOLLOWER_MARGIN, 0.0):
-        ok, n = _iterate_point(
-            luts, invs, eps, shortcut, T, g, keep, margin, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
-        )
+        ok, n, m, rose = _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, work, scratch)
         steps += n
+        secants += m
         if ok:
-            return True, steps
-    return False, steps
+            return True, steps, secants
+        if chord and rose:
+            x[:] = x0
+    return False, steps, secants
 
 
 @numba.njit(cache=True, inline="always")
@@ -189,11 +240,13 @@ def search_kernel(
     g,  # (n, 2) form factors g_1, g_2 (eq. 4–5, 17)
     keep,  # 0 or 1: the projector whose searched value is kept (the other's is recomputed exactly)
     warm,  # True: a point starts from its predecessor's split (WARM_RTOL); False: every point from mid-light
+    chord,  # True (with warm): the chain's last secant reused while near and converging, the margin left early
     eps,  # TOL.inside_float64 of the exact inversion
     shortcut,  # TOL.shortcut of the exact inversion
     u,  # (n, 2, 3) out: linear-light values of both projectors
     solved,  # (n,) bool out: u makes T' exactly (to the LUTs)
     steps,  # (n,) int64 out: LUT evaluations of the point's search (_iterate_point's steps, all passes)
+    secants,  # (n,) int64 out: secants of both LUTs the point's search took afresh (12 LUT values each)
     a0, a1, a2, XYZ_0,  # leader: node axes and grid (N_r, N_g, N_b, 3)
     b0, b1, b2, XYZ_1,  # follower: the same
     p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0,  # leader's inversion index (numba_backend.kernel_index)
@@ -204,18 +257,20 @@ def search_kernel(
     A chain is CHAIN consecutive points (neighbouring pixels in image order):
     its first starts from mid-light, every other, with ``warm``, from its
     predecessor's split and QP multipliers where :func:`warm_from` allows,
-    and from mid-light again where that start does not settle. A parallel kernel takes no
-    tuples of arrays, so the LUTs and indexes come one array each
-    (:func:`search_points` passes them) and are tupled per chain.
+    and from mid-light again where that start does not settle; with ``chord``
+    (and ``warm``) the chain's last secant carries over from point to point
+    (J and where it was taken, ``at``). A parallel kernel takes no tuples of
+    arrays, so the LUTs and indexes come one array each (:func:`search_points`
+    passes them) and are tupled per chain.
     """
     n = T.shape[0]
     for chain in numba.prange((n + CHAIN - 1) // CHAIN):
         luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
         invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
-        x, v = np.empty(6), np.empty(6)
-        A, b = np.empty((3, 6)), np.empty(3)
-        lo, hi = np.empty(6), np.empty(6)
-        whole_lo, whole_hi = np.zeros(6), np.ones(6)
+        x, A, b, J = np.empty(6), np.empty((3, 6)), np.empty(3), np.empty((3, 6))
+        at = np.full(6, np.inf)  # where J was taken: none yet
+        work = (x, np.empty(6), np.empty(6), A, b, J, at, np.empty(6), np.empty(6), np.zeros(6), np.ones(6))
+        lean = chord and warm
         scratch = qp_scratch()
         start = chain * CHAIN
         for p in range(start, min(n, start + CHAIN)):
@@ -225,16 +280,14 @@ def search_kernel(
             if not started:
                 x[:] = MID
                 scratch[0][:] = 0.0
-            ok, count = _search_point(
-                luts, invs, eps, shortcut, Tp, gp, keep, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
-            )
+            rules = lean and started  # a cold start searches as it always did
+            ok, count, fresh = _search_point(luts, invs, eps, shortcut, Tp, gp, keep, warm, rules, work, scratch)
             if not ok and started:  # the cold search, as if there were no predecessor
                 x[:] = MID
                 scratch[0][:] = 0.0
-                ok, more = _search_point(
-                    luts, invs, eps, shortcut, Tp, gp, keep, warm, x, A, b, lo, hi, whole_lo, whole_hi, v, scratch
-                )
+                ok, more, again = _search_point(luts, invs, eps, shortcut, Tp, gp, keep, warm, False, work, scratch)
                 count += more
+                fresh += again
             if not ok:  # complete_split: the other's value recomputed, else keep's
                 ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1 - keep)
                 if not ok:
@@ -243,15 +296,22 @@ def search_kernel(
                 u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
             solved[p] = ok
             steps[p] = count
+            secants[p] = fresh
 
 
-def search_points(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, warm: bool = True):
-    """:func:`search_kernel` on TetraLUTs: T (n, 3), g (n, 2) → u (n, 2, 3), solved (n,) bool, steps (n,) int."""
+def search_points(
+    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, warm: bool = True, chord=True
+):
+    """:func:`search_kernel` on TetraLUTs: T (n, 3), g (n, 2) → u (n, 2, 3), solved (n,) bool, and per point the
+    LUT evaluations and the secants taken, (n,) int each."""
     n = T.shape[0]
-    u, solved, steps = np.empty((n, 2, 3)), np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    u, solved = np.empty((n, 2, 3)), np.zeros(n, dtype=bool)
+    steps, secants = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     T, g = (np.ascontiguousarray(a, dtype=np.float64) for a in (T, g))
-    search_kernel(T, g, keep, warm, TOL.inside_float64, TOL.shortcut, u, solved, steps, *kernel_arrays(tetra))
-    return u, solved, steps
+    search_kernel(
+        T, g, keep, warm, chord, TOL.inside_float64, TOL.shortcut, u, solved, steps, secants, *kernel_arrays(tetra)
+    )
+    return u, solved, steps, secants
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

@@ -36,6 +36,17 @@ FOLLOWER_MARGIN = 0.02
 """Linear light the other projector is kept from its limits where the colour allows: its value
 is recomputed at its own pixels, a pixel away, and must still fit its cube there (the split
 moves by ~0.5 % of T' per pixel on a panel seen at 1.5 m from 1400 pixels)."""
+CHORD_REACH = 0.01
+"""A warm-started point's step reuses the chain's last secant (the chord method) while every coordinate
+of both projectors is within this of where that secant was taken: a neighbour's split lies ~1e-3
+away, and over 0.01 the secant of ±SECANT_STEP moves by a tenth of its width at most."""
+CHORD_RATIO = 0.1
+"""... and while the residual keeps falling by this factor a step (a chord step from a neighbour's split
+gains two digits; where it gains less the secant is taken afresh)."""
+MARGIN_RISE = 10.0
+"""A warm-started margin pass ends, for the pass without the margin, at a step that raised the residual
+by this factor with the follower on its margin: the margin has pushed it off its neighbour's split
+at a limit, and the pass would only cycle until the stall test ends it."""
 STALL_STEPS = 3
 STALL_RATIO = 0.5
 """A point leaves the iteration when its residual has not halved over STALL_STEPS steps: a

@@ -171,7 +171,7 @@ def solve_overlapping(
     u_known, pending = _edge_chains(luts, P, u_solo, options, check)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
     t_lead = time.perf_counter()
-    splits = split_lead(luts, P[0].take(todo[0]), options, check)
+    splits = split_lead(luts, P[0].take(todo[0]), options, check, tuple(SPLIT_METHODS) if compare else (method,))
     t_lead = time.perf_counter() - t_lead
     methods = [name for name in splits if compare or name == method]
     results = {}

@@ -184,30 +184,41 @@ def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
             yield idx[start : start + step], tetra
 
 
-def split_lead(luts, P: OverlapPoints, options, check=None) -> dict[str, Split]:
-    """Split the colour at each point between leader and follower, for each method.
+def split_lead(luts, P: OverlapPoints, options, check=None, methods=tuple(SPLIT_METHODS)) -> dict[str, Split]:
+    """Split the colour at each point between leader and follower, for each method of ``methods``.
 
     ``search`` (split_search) and ``greedy`` (split_greedy, the paper's
     eq. 19–23). Where no split is found the leader shows its greedy colour
     (step 4 of split_greedy), or black with ``out_of_gamut = black``, and the
-    follower's value is left to :func:`fill`. ``check`` is called before each
+    follower's value is left to :func:`fill`. Without ``greedy`` in
+    ``methods`` (solve_overlapping's ``compare=False``) the greedy split runs
+    only where the search finds none, for its split or colour there; without
+    ``search``, the search does not run. ``check`` is called before each
     block of points (:func:`materials`) and passed to the search
     (``split_search.search_split``).
     """
     m = P.rows.size
-    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in SPLIT_METHODS}
+    out = {name: Split(np.zeros((m, 2, 3)), np.zeros(m, dtype=bool)) for name in methods}
     for idx, tetra in materials(P, luts, check):
-        u_g, ok_g = greedy_split(tetra, P.T[idx], P.g[idx], options.kernels)
-        u_s, ok_s = search_split(tetra, P.T[idx], P.g[idx], 0, options.kernels, check)
-        # the search never does worse than the greedy: where it finds nothing, the greedy's split
-        # (or, unsolved, its colour) is taken
-        u_s[~ok_s] = u_g[~ok_s]
-        ok_s |= ok_g
+        T, g = P.T[idx], P.g[idx]
+        if "search" in methods:
+            u_s, ok_s = search_split(tetra, T, g, 0, options.kernels, check)
+            # per point the greedy's result does not depend on the others': where it is not counted,
+            # only the search's misses need it
+            at = np.arange(idx.size) if "greedy" in methods else np.flatnonzero(~ok_s)
+        else:
+            at = np.arange(idx.size)
+        u_g, ok_g = greedy_split(tetra, T[at], g[at], options.kernels)
         if options.out_of_gamut == "black":
             u_g[~ok_g] = 0.0
-            u_s[~ok_s] = 0.0
-        for name, u, ok in (("greedy", u_g, ok_g), ("search", u_s, ok_s)):
-            out[name].u[idx], out[name].solved[idx] = u, ok
+        if "search" in methods:
+            # the search never does worse than the greedy: where it finds nothing, the greedy's split
+            # (or, unsolved, its colour) is taken
+            miss = ~ok_s[at]
+            u_s[at[miss]], ok_s[at[miss]] = u_g[miss], ok_g[miss]
+            out["search"].u[idx], out["search"].solved[idx] = u_s, ok_s
+        if "greedy" in methods:
+            out["greedy"].u[idx], out["greedy"].solved[idx] = u_g, ok_g
     return out
 
 

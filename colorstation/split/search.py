@@ -52,8 +52,11 @@ from colorstation.invert import TetraLUT
 from colorstation.split.fused import CHAIN, WARM_RTOL, fused, search_points
 from colorstation.split.greedy import fill_in
 from colorstation.split.kernels import (
+    CHORD_RATIO,
+    CHORD_REACH,
     FOLLOWER_MARGIN,
     LINEARISATIONS,
+    MARGIN_RISE,
     MID,
     SETTLED_RTOL,
     STALL_RATIO,
@@ -84,6 +87,8 @@ def search_split(
     check=None,
     warm: bool = True,
     steps: np.ndarray | None = None,
+    chord: bool = True,
+    secants: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target between two projectors.
 
@@ -93,7 +98,7 @@ def search_split(
     calling ``check`` before each; with ``numpy`` the vectorised reference.
     """
     if not fused(backend):
-        return search_split_reference(tetra, T, g, keep, backend, check, warm, steps)
+        return search_split_reference(tetra, T, g, keep, backend, check, warm, steps, chord, secants)
     T = np.asarray(T, dtype=np.float64)
     g = np.asarray(g, dtype=np.float64)
     u, solved = np.empty((T.shape[0], 2, 3)), np.zeros(T.shape[0], dtype=bool)
@@ -101,9 +106,11 @@ def search_split(
         if check is not None:
             check()
         block = slice(start, start + BLOCK)
-        u[block], solved[block], count = search_points(tetra, T[block], g[block], keep, warm)
+        u[block], solved[block], count, fresh = search_points(tetra, T[block], g[block], keep, warm, chord)
         if steps is not None:
             steps[block] = count
+        if secants is not None:
+            secants[block] = fresh
     return u, solved
 
 
@@ -116,6 +123,8 @@ def search_split_reference(
     check=None,
     warm: bool = True,
     steps: np.ndarray | None = None,
+    chord: bool = True,
+    secants: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target, over arrays: one kernel call per step for all points.
 
@@ -126,7 +135,13 @@ def search_split_reference(
     start does not settle). The neighbour's split is close to the point's,
     so a warm start settles in a step or two where mid-light takes several,
     and its QPs in a Newton step; the chains go position by position, all
-    chains at once.
+    chains at once. With ``chord`` (and ``warm``) a warm-started point's
+    steps reuse the chain's last secant while they stay within
+    ``kernels.CHORD_REACH`` of where it was taken and cut the residual by
+    ``kernels.CHORD_RATIO`` a step, its margin pass ends at a step that
+    raised the residual ``kernels.MARGIN_RISE``-fold with the follower on
+    its margin, and the pass without the margin starts from the better of
+    the margin pass's start and end (docs/split.md, "Chord steps").
 
     Parameters
     ----------
@@ -140,6 +155,10 @@ def search_split_reference(
         search by raising, colorstation.split.overlap's ``cancelled``)
     warm : False starts every point from mid-light (the search before warm starts)
     steps : (n,) int array or None; filled with each point's LUT evaluations, all passes
+    chord : False takes a fresh secant at every step and leaves the margin pass by
+        the stall test only (the warm search before chord steps)
+    secants : (n,) int array or None; filled with each point's fresh secants
+        (12 LUT evaluations each), all passes
 
     Returns
     -------
@@ -149,28 +168,44 @@ def search_split_reference(
     T = np.asarray(T, dtype=np.float64)
     g = np.asarray(g, dtype=np.float64)
     n = T.shape[0]
-    u = np.full((n, 2, 3), MID)
-    solved = np.zeros(n, dtype=bool)
-    count = np.zeros(n, dtype=np.int64)
-    mu = np.zeros((n, 3))  # each point's last QP multipliers (kernels.project_one)
+    state = _State(n)
     for position in range(CHAIN if warm else 1):
         rows = np.arange(position, n, CHAIN) if warm else np.arange(n)
         started = np.zeros(rows.size, dtype=bool)
         if position > 0:
             before = rows - 1
-            started = solved[before] & _warm_from(T, g, rows, before)
-            u[rows[started]] = u[before[started]]
-            mu[rows[started]] = mu[before[started]]
-        _solve(tetra, T, g, u, mu, solved, count, rows, keep, warm, backend, check)
+            # the chain's last secant carries over whatever the point starts from (the kernel's work arrays)
+            state.J[rows], state.at[rows] = state.J[before], state.at[before]
+            started = state.solved[before] & _warm_from(T, g, rows, before)
+            state.u[rows[started]] = state.u[before[started]]
+            state.mu[rows[started]] = state.mu[before[started]]
+        _solve(tetra, T, g, state, rows, started & (chord and warm), keep, warm, backend, check)
         # the cold search where the warm start did not settle, as if there were no predecessor
-        again = rows[started & ~solved[rows]]
-        u[again], mu[again] = MID, 0.0
-        _solve(tetra, T, g, u, mu, solved, count, again, keep, warm, backend, check)
-        rest = rows[~solved[rows]]
-        u[rest], solved[rest] = complete_split(tetra, T[rest], g[rest], u[rest], keep, backend)
+        again = rows[started & ~state.solved[rows]]
+        state.u[again], state.mu[again] = MID, 0.0
+        _solve(tetra, T, g, state, again, np.zeros(again.size, dtype=bool), keep, warm, backend, check)
+        rest = rows[~state.solved[rows]]
+        state.u[rest], state.solved[rest] = complete_split(tetra, T[rest], g[rest], state.u[rest], keep, backend)
     if steps is not None:
-        steps[:] = count
-    return u, solved
+        steps[:] = state.steps
+    if secants is not None:
+        secants[:] = state.secants
+    return state.u, state.solved
+
+
+class _State:
+    """Every point's search state over arrays, as the fused kernel keeps it per chain: the split u (n, 2, 3),
+    the last QP's μ (n, 3), the chain's last secant J (n, 3, 6) of both LUTs and where it was taken, at
+    (n, 6) (inf: none yet), solved (n,) and the counts of LUT evaluations and fresh secants (n,)."""
+
+    def __init__(self, n: int):
+        self.u = np.full((n, 2, 3), MID)
+        self.mu = np.zeros((n, 3))
+        self.J = np.zeros((n, 3, 6))
+        self.at = np.full((n, 6), np.inf)
+        self.solved = np.zeros(n, dtype=bool)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.secants = np.zeros(n, dtype=np.int64)
 
 
 def _warm_from(T, g, p, q):
@@ -180,37 +215,56 @@ def _warm_from(T, g, p, q):
     return near_T & (np.abs(g[p] - g[q]) <= WARM_RTOL * g[p]).all(axis=1)
 
 
-def _solve(tetra, T, g, u, mu, solved, count, rows, keep, warm, backend, check):
+def _solve(tetra, T, g, state, rows, chord, keep, warm, backend, check):
     """Both passes at ``rows`` from their u and mu: with the follower's margin, then without from where the
-    first stopped (where that does not settle, the colour needs the other projector at a limit). In place."""
+    first stopped (where that does not settle, the colour needs the other projector at a limit); ``chord``
+    (len(rows),) bool: the rows searched with chord steps, which start the second pass from where the first
+    started where its residual was lower there. In place."""
+    start = state.u[rows].copy()
     for margin in (FOLLOWER_MARGIN, 0.0):
-        rest = rows[~solved[rows]]
-        u[rest], mu[rest], solved[rest], n = _iterate(
-            tetra, T[rest], g[rest], u[rest], mu[rest], keep, margin, warm, backend, check
-        )
-        count[rest] += n
+        left = ~state.solved[rows]
+        rest = rows[left]
+        s = state
+        s.u[rest], s.mu[rest], s.J[rest], s.at[rest], s.solved[rest], n, m, rose = _iterate(
+            tetra, T[rest], g[rest], s.u[rest], s.mu[rest], s.J[rest], s.at[rest], chord[left], keep, margin, warm,
+            backend, check,
+        )  # fmt: skip
+        s.steps[rest] += n
+        s.secants[rest] += m
+        back = chord[left] & rose
+        s.u[rest[back]] = start[left][back]
 
 
-def _iterate(tetra, T, g, u, mu, keep, margin, warm, backend, check=None):
-    """Sequential linearisation from ``u`` (n, 2, 3); returns (u, mu, settled, steps), settled splits exact.
+def _iterate(tetra, T, g, u, mu, J, at, chord, keep, margin, warm, backend, check=None):
+    """Sequential linearisation from ``u`` (n, 2, 3); returns (u, mu, J, at, settled, steps, secants, rose),
+    settled splits exact.
 
     mu (n, 3): each point's QP multipliers to start from; ``warm`` False starts every QP from zeros.
+    J (n, 3, 6), at (n, 6): each point's last secant and where it was taken; ``chord`` (n,) bool: the points
+    whose steps reuse it (fused._iterate_point's rule). rose (n,) bool: stopped unsettled at a residual above
+    the one the pass started from.
     """
-    u, mu = u.copy(), mu.copy()
-    solved = np.zeros(T.shape[0], dtype=bool)
-    steps = np.zeros(T.shape[0], dtype=np.int64)
+    u, mu, J, at = u.copy(), mu.copy(), J.copy(), at.copy()
+    n = T.shape[0]
+    solved, rose = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    steps, secants = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     other = 1 - keep
-    active = np.arange(T.shape[0])
-    history = np.full((T.shape[0], STALL_STEPS), np.inf)  # relative residuals of the last steps
-    for _ in range(LINEARISATIONS):
+    active = np.arange(n)
+    history = np.full((n, STALL_STEPS), np.inf)  # relative residuals of the last steps
+    first = np.full(n, np.inf)
+    for step in range(LINEARISATIONS):
         if check is not None:
             check()
         steps[active] += 1
-        F, J = zip(*(_linearise(tetra[i], u[active, i]) for i in range(2)))
+        F, Jn = zip(*(_linearise(tetra[i], u[active, i]) for i in range(2)))
         residual = T[active] - g[active, 0, None] * F[0] - g[active, 1, None] * F[1]
         relative = np.abs(residual).max(axis=1) / np.abs(T[active]).max(axis=1)
         stalled = relative > STALL_RATIO * history[active, 0]
+        diverged = relative > MARGIN_RISE * history[active, -1]
+        fell = relative <= CHORD_RATIO * history[active, -1]
         history[active] = np.column_stack([history[active, 1:], relative])
+        if step == 0:
+            first[:] = relative
         # close enough: the other's value by exact inversion; where that is just outside its
         # gamut (it sits at a limit) the iteration goes on, so the remainder comes ever closer
         close = np.flatnonzero(relative <= SETTLED_RTOL)
@@ -218,12 +272,25 @@ def _iterate(tetra, T, g, u, mu, keep, margin, warm, backend, check=None):
         done = close[found]
         u[active[done], other] = coords[found]
         solved[active[done]] = True
-        rest = np.setdiff1d(np.flatnonzero(~stalled), done, assume_unique=True)
-        active, residual = active[rest], residual[rest]
+        leave = stalled
+        if margin > 0.0:
+            follower = u[active, other]
+            on_margin = ((follower <= margin) | (follower >= 1.0 - margin)).any(axis=1)
+            leave = leave | (chord[active] & diverged & on_margin)
+        gone = np.setdiff1d(np.flatnonzero(leave), done, assume_unique=True)
+        rose[active[gone]] = relative[gone] > first[active[gone]]
+        rest = np.setdiff1d(np.flatnonzero(~leave), done, assume_unique=True)
+        active, residual, fell = active[rest], residual[rest], fell[rest]
         if active.size == 0:
             break
-        A = np.concatenate([g[active, i, None, None] * J[i][rest] for i in range(2)], axis=2)
         x = u[active].reshape(-1, 6)
+        near = (np.abs(x - at[active]) <= CHORD_REACH).all(axis=1)
+        fresh = active[~(chord[active] & fell & near)]
+        taken = ~(chord[active] & fell & near)
+        J[fresh] = np.concatenate([Jn[0][rest][taken], Jn[1][rest][taken]], axis=2)
+        at[fresh] = x[taken]
+        secants[fresh] += 1
+        A = np.repeat(g[active], 3, axis=1)[:, None, :] * J[active]
         Ax = A[:, :, 0] * x[:, 0, None]
         for j in range(1, 6):  # summed in the fused kernel's order, so both paths agree to the bit
             Ax += A[:, :, j] * x[:, j, None]
@@ -232,7 +299,7 @@ def _iterate(tetra, T, g, u, mu, keep, margin, warm, backend, check=None):
             mu[active] = 0.0
         v, mu[active] = _project_with_margin(np.ascontiguousarray(A), b, other, margin, mu[active])
         u[active] = v.reshape(-1, 2, 3)
-    return u, mu, solved, steps
+    return u, mu, J, at, solved, steps, secants, rose
 
 
 def _project_with_margin(A, b, other, margin, mu):

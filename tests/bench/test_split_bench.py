@@ -18,7 +18,11 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     # warm starts: fewer LUT evaluations a point than cold ones, never fewer splits
     assert 1.0 <= s["fused"]["steps_mean"] < s["cold"]["steps_mean"]
     assert s["fused"]["solved"] >= s["cold"]["solved"] and s["cold_du_median"] < 1e-3
-    for peer in ("cold", "vectorised", "greedy"):
+    # chord steps: fewer LUT values a point than a fresh secant every step, nearly the same splits
+    assert s["fused"]["interpolations_mean"] < s["warm"]["interpolations_mean"]
+    assert np.isclose(s["fused"]["interpolations_mean"], 2 * s["fused"]["steps_mean"] + 12 * s["fused"]["secants_mean"])
+    assert sum(s["fused"]["steps_histogram"]) == s["points"] and s["warm_du"]["median"] < 1e-3
+    for peer in ("warm", "cold", "vectorised", "greedy"):
         assert np.isclose(s[f"vs_{peer}"]["wall"], s[peer]["wall_s"] / s["fused"]["wall_s"])
     (whole,) = report["split"]
     assert whole["scale"] == 0.05 and whole["wall_s"] > 0 and whole["own_method"]["cpu_s"] > 0
@@ -32,7 +36,9 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert 0 <= cancel["mean_ms"] <= cancel["max_ms"]
     text = format_report(report)
     assert "vectorised / fused" in text and "cold / fused" in text and "cancel at scale 0.05" in text
-    assert "the leader's split (search and greedy)" in text
+    assert "the leader's split (search and greedy)" in text and "warm / fused" in text
+    assert "LUT evaluations a point, fused" in text
+    assert 0 < whole["own_method"]["lead_split_ms"] <= 1e3 * whole["own_method"]["wall_s"] * 2
 
 
 def test_split_bench_command_prints_json(capsys):

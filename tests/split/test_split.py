@@ -177,6 +177,19 @@ def test_a_split_without_the_comparison_gives_the_same_images(station, solved):
         assert a["search_solved"] == b["search_solved"] == a["solved"]
 
 
+def test_a_greedy_split_without_the_comparison_gives_the_same_images(station):
+    """compare=False with the greedy method runs no search: the same images as with the comparison."""
+    options = SolveOptions(out_of_gamut="nearest")
+    alone = solve_overlapping(station, NAMES, "vivid", options, method="greedy", compare=False)
+    both = solve_overlapping(station, NAMES, "vivid", options, method="greedy")
+    for name in NAMES:
+        assert np.allclose(alone[name].rgb, both[name].rgb, atol=1e-12)
+        assert np.array_equal(alone[name].mask, both[name].mask)
+        a, b = alone[name].stats()["overlap"], both[name].stats()["overlap"]
+        assert a["search_solved"] is None and b["search_solved"] is not None
+        assert a["greedy_solved"] == b["greedy_solved"] == a["solved"]
+
+
 def _box_hides(points, eye, pad=0.0):
     """(n,) bool: the segment from each point to ``eye`` crosses the box grown by ``pad`` (slab test)."""
     lo, hi = np.array([b[0] for b in BOX]) - pad, np.array([b[1] for b in BOX]) + pad

@@ -59,9 +59,9 @@ def test_warm_starts_take_fewer_steps_to_the_same_kind_of_split(tetra, keep):
     runs = {}
     for warm in (False, True):
         steps[warm] = np.zeros(len(T), dtype=np.int64)
-        runs[warm] = search_split(tetra, T, g, keep, "numba", warm=warm, steps=steps[warm])
+        runs[warm] = search_split(tetra, T, g, keep, "numba", warm=warm, steps=steps[warm], chord=False)
     ref_steps = np.zeros(len(T), dtype=np.int64)
-    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", warm=True, steps=ref_steps)
+    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", warm=True, steps=ref_steps, chord=False)
     (u_c, ok_c), (u_w, ok_w) = runs[False], runs[True]
     # the reference takes the warm starts' very steps
     assert np.array_equal(ok_w, ok_r) and np.array_equal(steps[True], ref_steps)
@@ -75,6 +75,33 @@ def test_warm_starts_take_fewer_steps_to_the_same_kind_of_split(tetra, keep):
     # paths a point moves ~1e-3 a step, and the cold search's settled point lags as much)
     both = ok_w & ok_c
     assert np.median(np.abs(u_w - u_c)[both].max(axis=(1, 2))) < 2e-4
+
+
+@pytest.mark.parametrize("keep", [0, 1])
+def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
+    T, g = _neighbours(tetra, 40, seed=22 + keep)
+    runs, steps, secants = {}, {}, {}
+    for chord in (False, True):
+        steps[chord], secants[chord] = np.zeros((2, len(T)), dtype=np.int64)
+        runs[chord] = search_split(tetra, T, g, keep, "numba", steps=steps[chord], chord=chord, secants=secants[chord])
+    ref_steps, ref_secants = np.zeros((2, len(T)), dtype=np.int64)
+    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", steps=ref_steps, secants=ref_secants)
+    (u_o, ok_o), (u_n, ok_n) = runs[False], runs[True]
+    # the reference takes the chord's very steps and secants
+    assert np.array_equal(ok_n, ok_r)
+    assert np.array_equal(steps[True], ref_steps) and np.array_equal(secants[True], ref_secants)
+    assert np.allclose(u_n, u_r, rtol=0, atol=TOL.split_float64)
+    assert 0.5 < ok_o.mean() < 1.0
+    # without chord steps a secant follows every evaluation but a settled or stalled pass's last
+    assert (secants[False] <= steps[False] - 1).all() and (secants[False] >= 1).any()
+    assert secants[True].mean() < 0.6 * secants[False].mean()
+    assert abs(int(ok_n.sum()) - int(ok_o.sum())) <= 0.01 * len(T)
+    made = g[ok_n, 0, None] * forward(tetra[0], u_n[ok_n, 0]) + g[ok_n, 1, None] * forward(tetra[1], u_n[ok_n, 1])
+    assert np.allclose(made, T[ok_n], rtol=1e-8, atol=1e-9)
+    # the chord's secant was taken up to CHORD_REACH away, so the projection's direction differs a
+    # little: the same split within the settle test's spread for most points
+    both = ok_n & ok_o
+    assert np.median(np.abs(u_n - u_o)[both].max(axis=(1, 2))) < 2e-4
 
 
 def test_the_numpy_backend_runs_the_vectorised_search(tetra, monkeypatch):
