@@ -241,9 +241,10 @@ def _with_stray(station, names, i: int, variant: str, options, geo, together: di
 
     The stray light is the black of the scene's other projectors and the
     light the mock-up throws on itself from both images (colorstation.stray),
-    as in each projector's solo image.
+    as in each projector's solo image; none (P as it is) where the pair is the scene's only projectors
+    and nothing interreflects.
     """
-    if not station.stray.active or P.rows.size == 0:
+    if not station.stray.active_for(names) or P.rows.size == 0:
         return P
     field = station.stray.converge(tuple(names), variant, options, together)
     extra = station.stray.extra_XYZ(names[i], geo[i].subset(P.rows), field, tuple(names), check)

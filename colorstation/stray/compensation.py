@@ -92,6 +92,10 @@ class StrayLight:
         """Whether a solve has light other than its own projector's and the room's."""
         return self.scene.interreflection.bounces > 0 or len(self.scene.projectors) > 1
 
+    def active_for(self, names) -> bool:
+        """Whether projectors ``names`` solved together get stray light: interreflection, or another's black."""
+        return self.scene.interreflection.bounces > 0 or any(o not in names for o in self.scene.projectors)
+
     @property
     def model(self) -> Interreflection:
         if self._model is None:
