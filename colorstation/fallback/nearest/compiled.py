@@ -54,6 +54,7 @@ def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, inner, it
         _frozen(index.box),
         float(index.k),
         tuple(_frozen(a) for a in index.candidates),
+        _frozen(index.voxel_start),
         tuple(_frozen(a) for a in inner.candidates),
         int(iterations),
         *out,
@@ -64,12 +65,14 @@ def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, inner, it
 def signature(metric: str = "CIE 1976") -> tuple:
     """The numba types of :func:`kernel_arguments` for ``metric`` (a DELTA_E name), from placeholders;
     the metric's type is a literal, so that the kernel compiles that metric's code alone (model._residual)."""
-    from colorstation.fallback.nearest.index import NO_INTERIOR, NearestIndex, kernel_grid
+    from colorstation.fallback.nearest.index import NO_INTERIOR, NO_START, NearestIndex, kernel_grid
     from colorstation.vocabulary import DELTA_E
 
     nodes = np.array([0.0, 1.0])
     grid, XYZ, box = kernel_grid(SimpleNamespace(nodes=(nodes, nodes, nodes), XYZ=np.zeros((2, 2, 2, 3))))
-    index = NearestIndex(grid, XYZ, box, np.ones(3), 1.0, *NO_INTERIOR.candidates[3:], *NO_INTERIOR.candidates[:3])
+    index = NearestIndex(
+        grid, XYZ, box, np.ones(3), 1.0, *NO_INTERIOR.candidates[3:], *NO_INTERIOR.candidates[:3], NO_START
+    )
     rows, vectors = np.zeros(1), np.zeros((1, 3))
     out = (np.empty((1, 3)), np.empty((1, 3)), np.empty(1))
     code = DELTA_E.code(metric)

@@ -36,6 +36,8 @@ from colorstation.fallback.nearest.model import (
 from colorstation.fallback.nearest.prefetch import prefetch
 from colorstation.invert.linalg import solve3
 
+ITERATIONS = 16
+"""Gauss-Newton iterations at most per run (about 2 are used for unrelated pixels, 1 in a frame)."""
 TRUST_START = 0.25
 """First Gauss-Newton step bound (node units, ∞-norm): a quarter of the cube,
 so that the unreachable full step of a far target does not jump across it."""
@@ -48,6 +50,9 @@ EXPANSIONS = 4
 """Doublings of such a step at most (16 times the accepted step)."""
 U_TOLERANCE = 1e-5
 """A step shorter than this (node units, 2/3 of a 16-bit drive level) ends the refinement."""
+VANISHING = 0.5
+"""... unless it removes this share of E² or more: a vanishing residual (an in-gamut target), whose
+last step, however short, is taken, so that it converges to its exact inversion."""
 PROGRESS = 1e-4
 """A step lowering E² by less than this share ends it (E changes by 5e-5 of itself: 0.002 at ΔE 40)."""
 PROBE = 1e-9
@@ -163,7 +168,10 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
             r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
             r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2],
         )
-        if max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE or (trusted and f - _dot(model, model) <= PROGRESS * f):
+        fall = f - _dot(model, model)
+        if (max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE and fall < VANISHING * f) or (
+            trusted and fall <= PROGRESS * f
+        ):
             break  # converged: a model that was right promises no progress
         # one search loop: halvings until E² falls, then (if the model was too pessimistic) doublings
         accepted, expanding, halvings, doublings = False, False, 0, 0
@@ -208,10 +216,10 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def refine(u, pixel, grid, XYZ, box, iterations):
-    """``gauss_newton`` from u, then from the escape probe of the first cell while it improves: (u, E², F(u))."""
+def escape(u, f, F, pixel, grid, XYZ, box, iterations):
+    """From the optimum (u, E², F(u)) of ``gauss_newton``, its run from the escape probe of the first cell
+    while that improves: (u, E², F(u))."""
     nodes, counts = grid[0], grid[2]
-    u, f, F = gauss_newton(u, pixel, grid, XYZ, box, iterations)
     for _ in range(RESTARTS):
         escaped = False
         for a in range(3):
@@ -274,6 +282,28 @@ def _best_candidate(q, pixel, candidates, best_u, f_best):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _table_start(q, v, candidates, starts, box):
+    """The start of voxel v (3-tuple) for candidate-space point q: u_c + du/dq (q − q_c) clipped to the node
+    box, from the start table (R, R, R, 12) (gamut_index.start_table); NaN in its first element for none."""
+    lo, scale = candidates[0], candidates[1]
+    if starts.shape[0] != candidates[2].shape[0]:
+        return (np.nan, np.nan, np.nan)
+    v0, v1, v2 = v
+    d = (
+        q[0] - lo[0] - (v0 + 0.5) / scale[0],
+        q[1] - lo[1] - (v1 + 0.5) / scale[1],
+        q[2] - lo[2] - (v2 + 0.5) / scale[2],
+    )
+    slope = (
+        starts[v0, v1, v2, 3] * d[0] + starts[v0, v1, v2, 4] * d[1] + starts[v0, v1, v2, 5] * d[2],
+        starts[v0, v1, v2, 6] * d[0] + starts[v0, v1, v2, 7] * d[1] + starts[v0, v1, v2, 8] * d[2],
+        starts[v0, v1, v2, 9] * d[0] + starts[v0, v1, v2, 10] * d[1] + starts[v0, v1, v2, 11] * d[2],
+    )
+    u_c = (float(starts[v0, v1, v2, 0]), float(starts[v0, v1, v2, 1]), float(starts[v0, v1, v2, 2]))
+    return clip(u_c, slope, 1.0, box)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _similar(pixel, previous, white_Y):
     """Whether ``pixel`` is a smooth continuation of ``previous`` (same material and colour, close geometry)."""
     g, amb, des = pixel[0], pixel[1], pixel[2]
@@ -286,14 +316,15 @@ def _similar(pixel, previous, white_Y):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterations, out):
+def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner, iterations, out):
     """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
     take the inlined maths). pixels = (targets, g, ambient, Lab_des, XYZ_n) and out = (u_out,
     XYZ_out, de_out), the rest as ``nearest_kernel`` (flat tuples: parfors takes no nested ones)."""
     targets, g, ambient, Lab_des, XYZ_n = pixels
     u_out, XYZ_out, de_out = out
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
-    u = (box[0, 0], box[0, 1], box[0, 2])
+    lowest = (box[0, 0], box[0, 1], box[0, 2])
+    u = lowest
     F = (0.0, 0.0, 0.0)
     warm, since = False, 0
     previous, _ = pixel_row(b * BLOCK, g, ambient, Lab_des, inv_white, metric)
@@ -302,12 +333,15 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterat
     j = min(b * BLOCK + 1, n - 1)
     q_after = reference_Lab((targets[j, 0], targets[j, 1], targets[j, 2]), k, inv_white)
     for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
-        # candidates two pixels ahead: the table line of row i + 2, the samples of row i + 1
+        # candidates two pixels ahead: the table lines of row i + 2, the samples of row i + 1
         q, q_next = q_next, q_after
         if i + 2 < n:
             q_after = reference_Lab((targets[i + 2, 0], targets[i + 2, 1], targets[i + 2, 2]), k, inv_white)
             v = _voxel_of(q_after, boundary)
             prefetch(boundary[2], (v[0], v[1], v[2], 0))
+            if starts.shape[0] == boundary[2].shape[0]:
+                prefetch(starts, (v[0], v[1], v[2], 0))
+                prefetch(starts, (v[0], v[1], v[2], 11))
         _prefetch_samples(q_next, boundary)
         pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
         if not ok:
@@ -320,11 +354,16 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterat
             u, f, F = gauss_newton(u, pixel, grid, XYZ, box, iterations)
             since += 1
         else:
-            start, f = _best_candidate(q, pixel, boundary, (box[0, 0], box[0, 1], box[0, 2]), np.inf)
-            start, f = _best_candidate(q, pixel, inner, start, f)
-            if similar and objective_at(u, pixel, grid, XYZ, f) < f:
-                start = u
-            u, f, F = refine(start, pixel, grid, XYZ, box, iterations)
+            # the first run from the previous optimum or the start table, then the candidates against it
+            first = u if similar else _table_start(q, _voxel_of(q, boundary), boundary, starts, box)
+            f = np.inf
+            if np.isfinite(first[0]):
+                u, f, F = gauss_newton(first, pixel, grid, XYZ, box, iterations)
+            start, f_c = _best_candidate(q, pixel, boundary, lowest, f)
+            start, f_c = _best_candidate(q, pixel, inner, start, f_c)
+            if f_c < f:
+                u, f, F = gauss_newton(start, pixel, grid, XYZ, box, iterations)
+            u, f, F = escape(u, f, F, pixel, grid, XYZ, box, iterations)
             since = 1
         previous, warm = pixel, True
         u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
@@ -334,7 +373,23 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterat
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def nearest_kernel(
-    targets, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, k, boundary, inner, iterations, u_out, XYZ_out, de_out
+    targets,
+    g,
+    ambient,
+    Lab_des,
+    XYZ_n,
+    metric,
+    grid,
+    XYZ,
+    box,
+    k,
+    boundary,
+    starts,
+    inner,
+    iterations,
+    u_out,
+    XYZ_out,
+    de_out,
 ):
     """Eq. 14 for every pixel, in parallel over blocks of BLOCK consecutive rows.
 
@@ -343,6 +398,7 @@ def nearest_kernel(
     grid, XYZ : the LUT (gamut_model); box : (2, 3) lowest and highest node
     k : Lab scale of the reference Lab (``reference_Lab``)
     boundary, inner : candidate tables (``_best_candidate``); ``inner`` with K = 0 for none
+    starts : (R, R, R, 12) float32 start table on ``boundary``'s voxels (``_table_start``); another R for none
     iterations : Gauss-Newton iterations at most per run
     u_out : (n, 3) node coordinates; XYZ_out : (n, 3) F(u); de_out : (n,) ΔE there;
     NaN for unusable pixels
@@ -350,4 +406,4 @@ def nearest_kernel(
     pixels = (targets, g, ambient, Lab_des, XYZ_n)
     out = (u_out, XYZ_out, de_out)
     for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
-        _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, inner, iterations, out)
+        _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner, iterations, out)

@@ -25,15 +25,14 @@ from colorstation.fallback.nearest import reference as gamut_numpy
 from colorstation.fallback.nearest import scan as gamut_scan
 from colorstation.fallback.nearest.compiled import call_kernel, kernel_arguments
 from colorstation.fallback.nearest.index import NO_INTERIOR, interior_index, kernel_grid, nearest_index, subdivided
+from colorstation.fallback.nearest.kernels import ITERATIONS
 from colorstation.invert.forward import forward
 from colorstation.vocabulary import DELTA_E
 
 KERNELS = ("numba", "numpy")
 """The CPU kernel sets of the search: the parallel numba kernel and its vectorised numpy reference."""
-ITERATIONS = 16
 REFERENCE_SAMPLES = 3
 """Samples per cell and axis of the brute-force reference that serves the "numpy" kernels."""
-"""Gauss-Newton iterations at most per run (about 3 are used for unrelated pixels, 1 in a frame)."""
 
 
 def _kernels(backend) -> str:
