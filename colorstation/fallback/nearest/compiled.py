@@ -35,12 +35,12 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return view
 
 
-def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, inner, iterations: int, out) -> tuple:
+def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, starts, inner, iterations: int, out) -> tuple:
     """The arguments of ``kernels.nearest_kernel``, in the types of its one signature.
 
     targets (n, 3), g (n,), ambient (n, 3), Lab_des (n, 3) float64; metric : DELTA_E code;
-    index : NearestIndex; inner : InteriorIndex (NO_INTERIOR for none); out : (u (n, 3), XYZ (n, 3),
-    ΔE (n,)) float64 C arrays the kernel fills.
+    index : NearestIndex; starts : StartTable (NO_START for none); inner : InteriorIndex (NO_INTERIOR
+    for none); out : (u (n, 3), XYZ (n, 3), ΔE (n,)) float64 C arrays the kernel fills.
     """
     return (
         _frozen(targets),
@@ -54,7 +54,7 @@ def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, inner, it
         _frozen(index.box),
         float(index.k),
         tuple(_frozen(a) for a in index.candidates),
-        _frozen(index.voxel_start),
+        _frozen(starts.voxel_start),
         tuple(_frozen(a) for a in inner.candidates),
         int(iterations),
         *out,
@@ -65,18 +65,17 @@ def kernel_arguments(targets, g, ambient, Lab_des, metric: int, index, inner, it
 def signature(metric: str = "CIE 1976") -> tuple:
     """The numba types of :func:`kernel_arguments` for ``metric`` (a DELTA_E name), from placeholders;
     the metric's type is a literal, so that the kernel compiles that metric's code alone (model._residual)."""
-    from colorstation.fallback.nearest.index import NO_INTERIOR, NO_START, NearestIndex, kernel_grid
+    from colorstation.fallback.nearest.index import NO_INTERIOR, NearestIndex, kernel_grid
+    from colorstation.fallback.nearest.start import NO_START
     from colorstation.vocabulary import DELTA_E
 
     nodes = np.array([0.0, 1.0])
     grid, XYZ, box = kernel_grid(SimpleNamespace(nodes=(nodes, nodes, nodes), XYZ=np.zeros((2, 2, 2, 3))))
-    index = NearestIndex(
-        grid, XYZ, box, np.ones(3), 1.0, *NO_INTERIOR.candidates[3:], *NO_INTERIOR.candidates[:3], NO_START
-    )
+    index = NearestIndex(grid, XYZ, box, np.ones(3), 1.0, *NO_INTERIOR.candidates[3:], *NO_INTERIOR.candidates[:3])
     rows, vectors = np.zeros(1), np.zeros((1, 3))
     out = (np.empty((1, 3)), np.empty((1, 3)), np.empty(1))
     code = DELTA_E.code(metric)
-    return argument_types(kernel_arguments(vectors, rows, vectors, vectors, code, index, NO_INTERIOR, 1, out))
+    return argument_types(kernel_arguments(vectors, rows, vectors, vectors, code, index, NO_START, NO_INTERIOR, 1, out))
 
 
 def argument_types(arguments: tuple) -> tuple:

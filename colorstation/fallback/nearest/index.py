@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import threading
 import weakref
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,6 +41,7 @@ _CODE = (
     "colorstation.fallback.nearest.model",
     "colorstation.fallback.nearest.scan",
     "colorstation.fallback.nearest.kernels",
+    "colorstation.fallback.nearest.lookup",
     "colorstation.invert.forward",
     "colorstation.colorimetry",
 )
@@ -56,7 +57,7 @@ class _CandidateTable:
 
     @property
     def candidates(self) -> tuple:
-        """The candidate table as the kernels take it (kernels._best_candidate)."""
+        """The candidate table as the kernels take it (lookup.best_candidate)."""
         return self.voxel_lo, self.voxel_scale, self.voxel_candidates, self.sample_u, self.sample_XYZ
 
 
@@ -69,9 +70,6 @@ class NearestIndex(_CandidateTable):
     sample_u, sample_XYZ : (m, 3) boundary samples (node units) and their LUT XYZ
     voxel_lo, voxel_scale : (3,) grid origin in reference Lab and voxels per Lab unit
     voxel_candidates : (R, R, R, K) int32 sample indices per voxel
-    voxel_start : (R, R, R, 12) float32 per voxel: u_c (3,), the optimum of eq. 14 for the target at
-        its centre without ambient light, and du/dq (3 × 3, row-major) there (``start_table``); a
-        (1, 1, 1, 12) NaN table (NO_START) while the index is built
     """
 
     grid: tuple
@@ -84,16 +82,6 @@ class NearestIndex(_CandidateTable):
     voxel_lo: np.ndarray
     voxel_scale: np.ndarray
     voxel_candidates: np.ndarray
-    voxel_start: np.ndarray
-
-
-NO_START = np.full((1, 1, 1, 12), np.nan, dtype=np.float32)
-"""No start table (kernels._table_start takes the candidates alone): the index's while it is built."""
-NO_START.setflags(write=False)
-SLOPE_STEP = 0.25
-"""Step (voxels) of the start table's central differences."""
-JUMP = 0.25
-"""Optima at q_c ± SLOPE_STEP farther apart than this (node units, ∞-norm) lie in two basins: no slope."""
 
 
 def subdivided(nodes: np.ndarray, per_cell: int) -> np.ndarray:
@@ -199,39 +187,7 @@ def build_nearest_index(
     )
     table = table.reshape(voxels, voxels, voxels, candidates)
     _readonly(XYZ_n, sample_u, sample_XYZ, lo, scale, table)
-    index = NearestIndex(grid, XYZ, box, XYZ_n, k, sample_u, sample_XYZ, lo, scale, table, NO_START)
-    return replace(index, voxel_start=start_table(index, centres.reshape(voxels, voxels, voxels, 3)))
-
-
-def start_table(index: NearestIndex, centres: np.ndarray) -> np.ndarray:
-    """The kernels' start per voxel (NearestIndex.voxel_start): the optimum u_c of eq. 14 at each voxel
-    centre q_c, solved by the kernel itself for a pixel without ambient light (g = k, Lab_des = q_c; the
-    optimum does not depend on g: gamut_index), and du/dq by central differences of the optima at
-    q_c ± SLOPE_STEP of a voxel (zero across a basin's edge, JUMP). A pixel starts from
-    u_c + du/dq (q − q_c); its own ambient light moves its optimum, which Gauss-Newton then follows.
-
-    centres : (R, R, R, 3) reference Lab of the voxel centres -> (R, R, R, 12) float32
-    """
-    from colorstation.colorimetry import Lab_to_XYZ
-    from colorstation.fallback.nearest.compiled import call_kernel, kernel_arguments
-    from colorstation.fallback.nearest.kernels import ITERATIONS
-
-    h = SLOPE_STEP / index.voxel_scale
-    q = centres.reshape(1, -1, 3) + np.concatenate([np.zeros((1, 3)), np.diag(h), -np.diag(h)])[:, None]
-    q = q.reshape(-1, 3)
-    n = len(q)
-    out = (np.empty((n, 3)), np.empty((n, 3)), np.empty(n))
-    targets = Lab_to_XYZ(q, index.XYZ_n) / index.k
-    pixels = (np.full(n, index.k), np.zeros((n, 3)), q)
-    call_kernel(kernel_arguments(targets, *pixels, 0, index, NO_INTERIOR, ITERATIONS, out), "CIE 1976")
-    u = out[0].reshape(7, -1, 3)
-    step = u[1:4] - u[4:7]  # (axis, voxel, u)
-    slope = step / (2.0 * h[:, None, None])
-    slope[np.abs(step).max(axis=-1) > JUMP] = 0.0
-    table = np.concatenate([u[0], np.transpose(slope, (1, 2, 0)).reshape(-1, 9)], axis=-1)
-    table = table.reshape(centres.shape[:3] + (12,)).astype(np.float32)
-    table.setflags(write=False)
-    return table
+    return NearestIndex(grid, XYZ, box, XYZ_n, k, sample_u, sample_XYZ, lo, scale, table)
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,22 +262,22 @@ def nearest_index(tetra, XYZ_n) -> NearestIndex:
 
     Kept in a WeakKeyDictionary keyed by the TetraLUT, so it lives as long as the LUT does.
     """
-    return _cached(tetra, XYZ_n, "boundary", lambda: build_nearest_index(tetra, XYZ_n), NearestIndex)
+    return cached_per_lut(tetra, XYZ_n, "boundary", lambda: build_nearest_index(tetra, XYZ_n), NearestIndex)
 
 
 def interior_index(tetra, XYZ_n) -> InteriorIndex:
     """The InteriorIndex of ``tetra`` for white ``XYZ_n`` (built on first use of ΔE00, kept like nearest_index)."""
     index = nearest_index(tetra, XYZ_n)
-    return _cached(tetra, XYZ_n, "interior", lambda: build_interior_index(tetra, index), InteriorIndex)
+    return cached_per_lut(tetra, XYZ_n, "interior", lambda: build_interior_index(tetra, index), InteriorIndex)
 
 
-def _cached(tetra, XYZ_n, kind: str, build, cls):
-    """In memory per TetraLUT, and on disk (``colorstation.cache``) across runs."""
+def cached_per_lut(tetra, XYZ_n, kind: str, build, cls, code: tuple = _CODE):
+    """In memory per TetraLUT and white, and on disk (``colorstation.cache``) across runs."""
     XYZ_n = np.asarray(XYZ_n, dtype=np.float64)
     key = (kind,) + tuple(float(x) for x in XYZ_n)
     with _CACHE_LOCK:
         per_lut = _CACHE.setdefault(tetra, {})
         if key not in per_lut:
             inputs = {"nodes": tetra.nodes, "XYZ": tetra.XYZ, "XYZ_n": XYZ_n}
-            per_lut[key] = cached(f"nearest-{kind}", inputs, build, cls=cls, code=_CODE)
+            per_lut[key] = cached(f"nearest-{kind}", inputs, build, cls=cls, code=code)
         return per_lut[key]

@@ -1,20 +1,22 @@
-"""Numba kernel of the nearest-ΔE* fallback (eq. 14): candidates, then projected Gauss-Newton.
+"""Numba kernel of the nearest-ΔE* fallback (eq. 14): a tabled start, candidates, projected Gauss-Newton.
 
 Per pixel (gamut_model has the model and the argument conventions):
 
-1. the target of eq. 15 is mapped to the reference Lab (``reference_Lab``);
-   its voxel's boundary candidates (and, for ΔE00, interior ones) are scored
-   with the pixel's own E² and the best is kept (gamut_index explains why
-   they are a spread, not just the nearest);
-2. ``gauss_newton`` refines it on the node box with the true residual;
-3. an escape probe (``refine``) tries the second node of any coordinate left
+1. the target of eq. 15 is mapped to the reference Lab q (``reference_Lab``);
+   its voxel's start (``lookup.table_start``: the optimum at the voxel centre without
+   ambient light, moved along its slope to q) is refined by ``gauss_newton``
+   on the node box with the pixel's own residual;
+2. the voxel's boundary candidates (and, for ΔE00, interior ones) are scored
+   against that optimum's E² (gamut_index explains why they are a spread);
+   one that is lower, another basin, is refined too and kept if better;
+3. an escape probe (``escape``) tries the second node of any coordinate left
    in its first cell, where a real projector's crosstalk sets in and the
-   black bound often holds a local minimum; if E² is lower there, 2 runs again.
+   black bound often holds a local minimum; if E² is lower there, Gauss-Newton runs again.
 
 Pixels come in blocks of consecutive rows; a pixel that continues the
 previous one smoothly (same colour, close g and ambient: a region of a
-frame) skips 1 and 3 and starts 2 from the previous optimum, except every
-RESCORE-th, which runs 1–3 with the previous optimum as one more candidate.
+frame) skips 2 and 3 and starts 1 from the previous optimum, except every
+RESCORE-th, which runs 1–3 from the previous optimum instead of the table's.
 
 Its reference is the independent brute force of reference.py (``brute_force_numpy``), not a copy.
 """
@@ -24,6 +26,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from colorstation.fallback.nearest.lookup import best_candidate, prefetch_samples, table_start, voxel_of
 from colorstation.fallback.nearest.model import (
     apply,
     clip,
@@ -235,75 +238,6 @@ def escape(u, f, F, pixel, grid, XYZ, box, iterations):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _voxel(q, lo, scale, count):
-    """Voxel index of coordinate q, clamped to [0, count − 1]; 0 for NaN."""
-    x = (q - lo) * scale
-    if not np.isfinite(x):
-        return 0
-    return int(min(max(x, 0.0), count - 1.0))
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _voxel_of(q, candidates):
-    """The voxel (3-tuple of indices) of candidate-space point q in a candidate table (``_best_candidate``)."""
-    lo, scale, table = candidates[0], candidates[1], candidates[2]
-    R = table.shape
-    return (
-        _voxel(q[0], lo[0], scale[0], R[0]),
-        _voxel(q[1], lo[1], scale[1], R[1]),
-        _voxel(q[2], lo[2], scale[2], R[2]),
-    )
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _prefetch_samples(q, candidates):
-    """Prefetch the samples listed in q's voxel (its table line was prefetched a pixel before)."""
-    table, sample_XYZ = candidates[2], candidates[4]
-    v0, v1, v2 = _voxel_of(q, candidates)
-    for j in range(table.shape[3]):
-        prefetch(sample_XYZ, (table[v0, v1, v2, j], 0))
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _best_candidate(q, pixel, candidates, best_u, f_best):
-    """The lowest-E² sample listed in q's voxel if lower than f_best, else (best_u, f_best).
-
-    candidates : (voxel_lo (3,), voxel_scale (3,), voxel_candidates (R, R, R, K) int32,
-    sample_u (m, 3), sample_XYZ (m, 3)).
-    """
-    table, sample_u, sample_XYZ = candidates[2], candidates[3], candidates[4]
-    v0, v1, v2 = _voxel_of(q, candidates)
-    for j in range(table.shape[3]):
-        m = table[v0, v1, v2, j]
-        f = objective_above((sample_XYZ[m, 0], sample_XYZ[m, 1], sample_XYZ[m, 2]), pixel, f_best)
-        if f < f_best:
-            best_u, f_best = (sample_u[m, 0], sample_u[m, 1], sample_u[m, 2]), f
-    return best_u, f_best
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _table_start(q, v, candidates, starts, box):
-    """The start of voxel v (3-tuple) for candidate-space point q: u_c + du/dq (q − q_c) clipped to the node
-    box, from the start table (R, R, R, 12) (gamut_index.start_table); NaN in its first element for none."""
-    lo, scale = candidates[0], candidates[1]
-    if starts.shape[0] != candidates[2].shape[0]:
-        return (np.nan, np.nan, np.nan)
-    v0, v1, v2 = v
-    d = (
-        q[0] - lo[0] - (v0 + 0.5) / scale[0],
-        q[1] - lo[1] - (v1 + 0.5) / scale[1],
-        q[2] - lo[2] - (v2 + 0.5) / scale[2],
-    )
-    slope = (
-        starts[v0, v1, v2, 3] * d[0] + starts[v0, v1, v2, 4] * d[1] + starts[v0, v1, v2, 5] * d[2],
-        starts[v0, v1, v2, 6] * d[0] + starts[v0, v1, v2, 7] * d[1] + starts[v0, v1, v2, 8] * d[2],
-        starts[v0, v1, v2, 9] * d[0] + starts[v0, v1, v2, 10] * d[1] + starts[v0, v1, v2, 11] * d[2],
-    )
-    u_c = (float(starts[v0, v1, v2, 0]), float(starts[v0, v1, v2, 1]), float(starts[v0, v1, v2, 2]))
-    return clip(u_c, slope, 1.0, box)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
 def _similar(pixel, previous, white_Y):
     """Whether ``pixel`` is a smooth continuation of ``previous`` (same material and colour, close geometry)."""
     g, amb, des = pixel[0], pixel[1], pixel[2]
@@ -337,12 +271,12 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner
         q, q_next = q_next, q_after
         if i + 2 < n:
             q_after = reference_Lab((targets[i + 2, 0], targets[i + 2, 1], targets[i + 2, 2]), k, inv_white)
-            v = _voxel_of(q_after, boundary)
+            v = voxel_of(q_after, boundary)
             prefetch(boundary[2], (v[0], v[1], v[2], 0))
             if starts.shape[0] == boundary[2].shape[0]:
                 prefetch(starts, (v[0], v[1], v[2], 0))
                 prefetch(starts, (v[0], v[1], v[2], 11))
-        _prefetch_samples(q_next, boundary)
+        prefetch_samples(q_next, boundary)
         pixel, ok = pixel_row(i, g, ambient, Lab_des, inv_white, metric)
         if not ok:
             u_out[i, 0] = u_out[i, 1] = u_out[i, 2] = np.nan
@@ -355,12 +289,12 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner
             since += 1
         else:
             # the first run from the previous optimum or the start table, then the candidates against it
-            first = u if similar else _table_start(q, _voxel_of(q, boundary), boundary, starts, box)
+            first = u if similar else table_start(q, voxel_of(q, boundary), boundary, starts, box)
             f = np.inf
             if np.isfinite(first[0]):
                 u, f, F = gauss_newton(first, pixel, grid, XYZ, box, iterations)
-            start, f_c = _best_candidate(q, pixel, boundary, lowest, f)
-            start, f_c = _best_candidate(q, pixel, inner, start, f_c)
+            start, f_c = best_candidate(q, pixel, boundary, lowest, f)
+            start, f_c = best_candidate(q, pixel, inner, start, f_c)
             if f_c < f:
                 u, f, F = gauss_newton(start, pixel, grid, XYZ, box, iterations)
             u, f, F = escape(u, f, F, pixel, grid, XYZ, box, iterations)
@@ -397,8 +331,8 @@ def nearest_kernel(
     g (n,), ambient (n, 3) cd/m², Lab_des (n, 3), XYZ_n (3,) cd/m², metric 0 | 1
     grid, XYZ : the LUT (gamut_model); box : (2, 3) lowest and highest node
     k : Lab scale of the reference Lab (``reference_Lab``)
-    boundary, inner : candidate tables (``_best_candidate``); ``inner`` with K = 0 for none
-    starts : (R, R, R, 12) float32 start table on ``boundary``'s voxels (``_table_start``); another R for none
+    boundary, inner : candidate tables (``lookup.best_candidate``); ``inner`` with K = 0 for none
+    starts : (R, R, R, 12) float32 start table on ``boundary``'s voxels (``lookup.table_start``); another R for none
     iterations : Gauss-Newton iterations at most per run
     u_out : (n, 3) node coordinates; XYZ_out : (n, 3) F(u); de_out : (n,) ΔE there;
     NaN for unusable pixels

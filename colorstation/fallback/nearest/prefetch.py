@@ -1,6 +1,6 @@
 """A software prefetch for the nearest kernels: ask for a cache line a pixel or two before it is read.
 
-A random pixel's candidates (kernels._best_candidate) are one line of the
+A random pixel's candidates (lookup.best_candidate) are one line of the
 voxel table and, through it, the lines of K samples, both far apart in
 tables of ~0.3 MB each that the other cores' work keeps evicting: two
 dependent cache misses that the out-of-order core cannot overlap with the

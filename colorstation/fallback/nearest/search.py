@@ -26,6 +26,7 @@ from colorstation.fallback.nearest import scan as gamut_scan
 from colorstation.fallback.nearest.compiled import call_kernel, kernel_arguments
 from colorstation.fallback.nearest.index import NO_INTERIOR, interior_index, kernel_grid, nearest_index, subdivided
 from colorstation.fallback.nearest.kernels import ITERATIONS
+from colorstation.fallback.nearest.start import start_table
 from colorstation.invert.forward import forward
 from colorstation.vocabulary import DELTA_E
 
@@ -114,7 +115,9 @@ def nearest_with_delta_E(tetra, targets, context, backend: str = "numba") -> tup
     inner = interior_index(tetra, context.XYZ_n) if metric == DELTA_E.code("CIE 2000") else NO_INTERIOR
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     if n:
-        arguments = kernel_arguments(targets, g, ambient, Lab_des, metric, index, inner, ITERATIONS, (u, XYZ, de))
+        starts = start_table(tetra, context.XYZ_n, context.metric)
+        out = (u, XYZ, de)
+        arguments = kernel_arguments(targets, g, ambient, Lab_des, metric, index, starts, inner, ITERATIONS, out)
         call_kernel(arguments, DELTA_E.validate(context.metric))
     return u, XYZ, de
 
