@@ -19,6 +19,7 @@ from colorstation.colorimetry import Lab_to_XYZ, XYZ_to_Lab, delta_E
 from colorstation.fallback.dispatch import PixelContext
 from colorstation.fallback.nearest.index import boundary_samples, nearest_index
 from colorstation.fallback.nearest.search import brute_force_nearest, nearest, nearest_with_delta_E
+from colorstation.fallback.nearest.start import start_table
 from colorstation.invert import invert
 from colorstation.invert.forward import forward
 from colorstation.invert.tetra import TetraLUT
@@ -146,8 +147,9 @@ def bench_nearest(
 
     Returns
     -------
-    dict: ``metric``, ``backend``, ``index_build_s``, ``mpx_per_s`` and ``pixels``
-    of the frame case, ``within_0_3`` (the lower of the two cases), and
+    dict: ``metric``, ``backend``, ``index_build_s`` (the index and the start table, or their loading
+    from the disk cache), ``mpx_per_s`` and ``pixels`` of the frame case, ``within_0_3`` (the lower of
+    the two cases), and
     ``cases``: per case ``pixels``, ``mpx_per_s`` (out-of-gamut pixels per
     second, best of three runs, index built), ``reference_pixels``,
     ``within_0_3`` (share with ΔE ≤ brute-force ΔE + 0.3), ``excess_p99``,
@@ -159,6 +161,7 @@ def bench_nearest(
     tetra = synthetic_tetra()
     t0 = time.perf_counter()
     nearest_index(tetra, D65_WHITE)
+    start_table(tetra, D65_WHITE, metric)
     build = time.perf_counter() - t0
     tree, tree_u = paper_kdtree(tetra)
     rng = np.random.default_rng(seed)
