@@ -30,6 +30,7 @@ from colorstation.geometry.camera import project_points
 from colorstation.invert.threads import kernel_threads
 from colorstation.solve.frame import SolveOptions, solve_frame
 from colorstation.solve.pixels import scaled_intrinsics
+from colorstation.stray.black import black_form_factor_kernel
 from colorstation.stray.flux import PatchView, patch_irradiance, patch_view
 from colorstation.stray.radiosity import Interreflection
 
@@ -130,16 +131,10 @@ class StrayLight:
         """(n,) cos θ / (π d²) of projector ``other`` at points and normals (n, 3); 0 where it does not see them."""
         spec = self.scene.projectors[other]
         uv, _ = project_points(intr, spec.pose, point)
-        to_eye = spec.pose.position - point
-        d = np.sqrt(np.einsum("ij,ij->i", to_eye, to_eye))
-        cos = np.einsum("ij,ij->i", normal, to_eye) / d
-        ok = np.isfinite(uv).all(axis=1)
-        u = np.where(ok, np.round(uv[:, 0]), -1).astype(np.int64)
-        v = np.where(ok, np.round(uv[:, 1]), -1).astype(np.int64)
-        ok &= (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height) & (cos > 0)
-        seen = np.zeros(len(d), dtype=bool)
-        seen[ok] = np.abs(depth[v[ok], u[ok]] - d[ok]) < DEPTH_TOLERANCE * d[ok]
-        return np.where(seen, cos / (np.pi * d**2), 0.0)
+        out = np.empty(len(uv))
+        position = np.asarray(spec.pose.position, dtype=np.float64)
+        black_form_factor_kernel(uv, point, normal, position, depth, DEPTH_TOLERANCE, out)
+        return out
 
     def _depth_image(self, name: str):
         """Distance (h, w) from projector ``name`` at its scene pose to what each pixel hits (inf: nothing)."""

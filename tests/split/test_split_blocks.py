@@ -70,6 +70,23 @@ def test_the_black_level_in_blocks_is_the_whole(demo, monkeypatch):
     assert check.calls == -(-geo["main"].index.size // 1000)
 
 
+def test_the_black_level_kernel_matches_its_numpy_reference(demo, monkeypatch):
+    """stray.black: the numba pass gives the numpy reference's form factors to the bit (main's hits seen by
+    rear, and rear's by main, the demo pair at scale 0.1)."""
+    from colorstation.stray import black
+
+    station, geo = demo
+    unseen = 0
+    for name, other in (("main", "rear"), ("rear", "main")):
+        whole = station.stray.black_XYZ(name, geo[name], [other])
+        monkeypatch.setattr(compensation, "black_form_factor_kernel", black.black_form_factor_reference)
+        reference = station.stray.black_XYZ(name, geo[name], [other])
+        monkeypatch.undo()
+        assert np.array_equal(whole, reference) and (whole[:, 1] > 0).sum() > 1000
+        unseen += int((whole[:, 1] == 0).sum())
+    assert unseen > 100  # hits the other does not see
+
+
 def test_the_solo_solve_blacks_out_whole_fallback_blocks_of_the_overlap_only(demo):
     """The split's solo solve skips the fallback at its overlap (``black_at``) in whole blocks of the nearest
     kernel, so every other pixel's value, and every mask class, is the one of the full solve."""
