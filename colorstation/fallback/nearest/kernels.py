@@ -58,9 +58,6 @@ VANISHING = 0.5
 last step, however short, is taken, so that it converges to its exact inversion."""
 PROGRESS = 1e-4
 """A step lowering E² by less than this share ends it (E changes by 5e-5 of itself: 0.002 at ΔE 40)."""
-PROBE = 1e-9
-"""Offset (node units) into the box at which a coordinate on a bound takes its one-sided
-derivative: the tetrahedron entered by moving that coordinate alone."""
 TRUSTED = 0.1
 """The model is trusted to say convergence once its last prediction of the fall of E² was this close."""
 RESTARTS = 2
@@ -90,7 +87,7 @@ def _evaluate_at(u, pixel, grid, XYZ):
 def forward_at(u, grid, XYZ):
     """F(u) and dF/du (``forward_jacobian``) at node coordinates u (3-tuple): the second compiled
     copy of the interpolation (``evaluate`` holds the first), for probes and tests."""
-    F, J, _ = forward_jacobian(grid, XYZ, u)
+    F, J, _, _ = forward_jacobian(grid, XYZ, u)
     return F, J
 
 
@@ -100,25 +97,30 @@ def objective_at(u, pixel, grid, XYZ, bound):
     return objective_above(forward_at(u, grid, XYZ)[0], pixel, bound)
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _probe(u, a, step, grid, XYZ):
-    """dF/du_a at u + step·e_a (the tetrahedron entered by moving u_a alone)."""
-    p = (u[0] + step * (a == 0), u[1] + step * (a == 1), u[2] + step * (a == 2))
-    return forward_at(p, grid, XYZ)[1][a]
-
-
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _column(u, a, J, t, box, grid, XYZ):
-    """dF/du_a at u, one-sided into the box where u_a is on a bound.
+def _column(u, a, J, t, v, box, grid, XYZ):
+    """dF/du_a at u, one-sided into the box where u_a is on a bound (v: the cell's vertex 000 in XYZ).
 
     On a bound t_a is 0 (1), and the tetrahedron at u is the one entered by
-    moving u_a alone unless another t equals it; then it is probed.
+    moving u_a alone unless another t equals it. Then the entered one's edge
+    along a is taken from the cell's vertices: it starts where the axes that
+    precede a on that tetrahedron's path (those with t above 0, resp. at 1)
+    have been walked.
     """
     if u[a] > box[0, a] and u[a] < box[1, a]:
         return J[a]
     if not ((a != 0 and t[0] == t[a]) or (a != 1 and t[1] == t[a]) or (a != 2 and t[2] == t[a])):
         return J[a]
-    return _probe(u, a, PROBE if u[a] <= box[0, a] else -PROBE, grid, XYZ)
+    inv_width, counts = grid[1], grid[2]
+    lower = u[a] <= box[0, a]
+    stride = (3 * counts[1] * counts[2], 3 * counts[2], 3)
+    s = v
+    for b in range(3):
+        if b != a and ((lower and t[b] > 0.0) or (not lower and t[b] >= 1.0)):
+            s += stride[b]
+    e = s + stride[a]
+    w = inv_width[a, 0 if lower else counts[a] - 2]
+    return (w * (XYZ[e] - XYZ[s]), w * (XYZ[e + 1] - XYZ[s + 1]), w * (XYZ[e + 2] - XYZ[s + 2]))
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -138,12 +140,12 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     vanish and the step is Newton's, so an in-gamut target converges to its
     exact inversion.
     """
-    f, r, M, J, t, F = _evaluate_at(u, pixel, grid, XYZ)
+    f, r, M, J, t, F, v = _evaluate_at(u, pixel, grid, XYZ)
     trust, trusted = TRUST_START, False
     for _ in range(iterations):
-        q0 = apply(M, _column(u, 0, J, t, box, grid, XYZ))  # columns of dr/du
-        q1 = apply(M, _column(u, 1, J, t, box, grid, XYZ))
-        q2 = apply(M, _column(u, 2, J, t, box, grid, XYZ))
+        q0 = apply(M, _column(u, 0, J, t, v, box, grid, XYZ))  # columns of dr/du
+        q1 = apply(M, _column(u, 1, J, t, v, box, grid, XYZ))
+        q2 = apply(M, _column(u, 2, J, t, v, box, grid, XYZ))
         grad = (_dot(q0, r), _dot(q1, r), _dot(q2, r))
         free = (
             not ((u[0] <= box[0, 0] and grad[0] > 0.0) or (u[0] >= box[1, 0] and grad[0] < 0.0)),
@@ -178,12 +180,12 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
             break  # converged: a model that was right promises no progress
         # one search loop: halvings until E² falls, then (if the model was too pessimistic) doublings
         accepted, expanding, halvings, doublings = False, False, 0, 0
-        best = (u, f, r, M, J, t, F)
+        best = (u, f, r, M, J, t, F, v)
         while True:
             trial = clip(u, step, s, box)
-            f_t, r_t, M_t, J_t, t_t, F_t = _evaluate_at(trial, pixel, grid, XYZ)
+            f_t, r_t, M_t, J_t, t_t, F_t, v_t = _evaluate_at(trial, pixel, grid, XYZ)
             if f_t < best[1]:
-                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t)
+                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t)
                 if not accepted:
                     accepted = True
                     e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
@@ -211,7 +213,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         trial, f_t = best[0], best[1]
         moved = max(abs(trial[0] - u[0]), abs(trial[1] - u[1]), abs(trial[2] - u[2]))
         progress = f - f_t
-        u, f, r, M, J, t, F = best
+        u, f, r, M, J, t, F, v = best
         trust = min(1.0, 2.0 * max(moved, trust))
         if moved < U_TOLERANCE or progress <= PROGRESS * f:
             break
