@@ -7,11 +7,13 @@ has the smallest ΔE (CIE 1976 or CIE 2000) to the desired colour:
     u*(q) = argmin_{u ∈ node box} ΔE(Lab(g(q) F(u) + XYZ_amb(q)), Lab_des(q)).    (14)
 
 The paper's kd-tree over the boundary in the LUT's own XYZ finds the
-nearest point at unit form factor and no ambient, not this optimum. Here a
-candidate index built once per TetraLUT and white (gamut_index) proposes a
-few boundary samples per pixel; the pixel scores them with its own g,
-ambient, white and metric and refines the best by projected Gauss-Newton on
-the node box (gamut_kernels). ``brute_force_nearest`` is the reference: a
+nearest point at unit form factor and no ambient, not this optimum. Here,
+built once per TetraLUT and white, a start table (start.py: the ΔE*ab
+optimum per voxel without ambient light) gives each pixel its start for
+projected Gauss-Newton on the node box with its own g, ambient, white and
+metric, and a candidate index (gamut_index) proposes a few boundary samples
+that the pixel scores against that optimum, another basin where one is lower
+(gamut_kernels; ΔE00 starts from the best candidate). ``brute_force_nearest`` is the reference: a
 dense grid of the whole box and a pattern search. docs/gamut.md has the
 algorithm and the measured speed and accuracy.
 """
