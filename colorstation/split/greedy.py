@@ -14,6 +14,10 @@ At a point Q of material k lit by both projectors, with form factors g_i
    remainder stays at or above projector 2's black in every component;
 5. eq. 22–23: the remainder (T' − g_1 X_1) / g_2 is inverted through LUT_2k.
 
+With a numba search backend each point's whole split runs in one kernel pass
+(``split.greedy_fused``); :func:`greedy_split_reference` is the array path
+it follows, the reference its tests compare to.
+
 It is greedy: projector 1's share is fixed before projector 2 is asked, so
 colours that need projector 1 to make a different hue than the target's are
 missed (the paper's Sec. 6.2); ``split_search`` finds those.
@@ -26,6 +30,7 @@ import numpy as np
 from colorstation.fallback.dispatch import fallback_clip
 from colorstation.invert import TetraLUT, forward, invert
 from colorstation.split.fused import fill_points, fused
+from colorstation.split.greedy_fused import greedy_points
 from colorstation.split.kernels import lut_forward
 
 
@@ -39,6 +44,8 @@ def greedy_split(
     tetra : the TetraLUTs of material k of projectors 1 and 2 (linear-light nodes)
     T : (n, 3) T' = XYZ_des − XYZ_amb on the object, cd/m² (eq. 19)
     g : (n, 2) form factors g_1, g_2 at the points
+    backend : a numba search backend (numba, opencl) runs ``greedy_fused.greedy_points``,
+        ``numpy`` the array path
 
     Returns
     -------
@@ -46,6 +53,16 @@ def greedy_split(
         value is its step-4 colour and projector 2's is black
     solved : (n,) bool
     """
+    if fused(backend):
+        return greedy_points(tetra, T, g)
+    return greedy_split_reference(tetra, T, g, backend)
+
+
+def greedy_split_reference(
+    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, backend: str = "numba"
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`greedy_split` over arrays, each step one inversion call over the points (step 4:
+    ``fallback_clip``'s CLIP_STEPS calls); arguments and result as there."""
     T = np.asarray(T, dtype=np.float64)
     n = T.shape[0]
     u = np.zeros((n, 2, 3))
