@@ -10,7 +10,8 @@ On the bundled two-projector demo (measurements/demo/two_projectors.toml,
   point started cold from mid-light (the search before warm starts), by the
   vectorised path (``search.search_split_reference``,
   the same steps as the fused kernel, one kernel call per linearisation) and
-  by the paper's greedy split (``greedy.greedy_split``) in the same run;
+  by the paper's greedy split (``greedy.greedy_split``, one kernel pass a
+  point, and ``greedy_split_reference``, its array path) in the same run;
   ratios of wall and CPU time, LUT evaluations, fresh secants and LUT
   interpolations a point (2 an evaluation, 12 a secant) with the histogram
   of evaluations a point, and how far the results are apart;
@@ -61,7 +62,7 @@ def leader_points(station, names, variant: str, options, scale: float):
 
 def bench_search(station, names, variant: str, options, scale: float, repeats: int) -> dict:
     """The splits of the leader's points at ``scale``: seconds, steps a point, ratios and agreement."""
-    from colorstation.split.greedy import greedy_split
+    from colorstation.split.greedy import greedy_split, greedy_split_reference
     from colorstation.split.points import materials
     from colorstation.split.search import search_split, search_split_reference
 
@@ -89,6 +90,7 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
         "cold": counted("cold", False, search_split),
         "vectorised": lambda idx, t, T, g: search_split_reference(t, T, g, 0, options.kernels),
         "greedy": lambda idx, t, T, g: greedy_split(t, T, g, options.kernels),
+        "greedy_arrays": lambda idx, t, T, g: greedy_split_reference(t, T, g, options.kernels),
     }
     report, results = {"points": int(P.rows.size)}, {}
     for name, split in paths.items():
@@ -102,6 +104,11 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
             "wall": report[peer]["wall_s"] / report["fused"]["wall_s"],
             "cpu": report[peer]["cpu_s"] / report["fused"]["cpu_s"],
         }
+    report["greedy_vs_arrays"] = {
+        "wall": report["greedy_arrays"]["wall_s"] / report["greedy"]["wall_s"],
+        "cpu": report["greedy_arrays"]["cpu_s"] / report["greedy"]["cpu_s"],
+        "max_abs_du": _largest_du(results["greedy"], results["greedy_arrays"]),
+    }
     report["max_abs_du"] = _largest_du(results["fused"], results["vectorised"])
     both = [(f - c, ok_f & ok_c) for (f, ok_f), (c, ok_c) in zip(results["fused"], results["cold"])]
     du = np.concatenate([np.abs(d)[ok].max(axis=(1, 2)) for d, ok in both]) if both else np.zeros(0)
@@ -240,7 +247,7 @@ def format_report(report: dict) -> str:
     pair = " + ".join(report["projectors"])
     lines = [f"split of {pair}, variant {report['variant']} ({report['scene']})"]
     lines.append(f"search at the first scale, {s['points']} leader overlap points (median of repeats):")
-    for name in ("fused", "warm", "cold", "vectorised", "greedy"):
+    for name in ("fused", "warm", "cold", "vectorised", "greedy", "greedy_arrays"):
         r = s[name]
         steps = (
             f"  {r['steps_mean']:.2f} steps, {r['secants_mean']:.2f} secants, "
@@ -249,11 +256,16 @@ def format_report(report: dict) -> str:
             else ""
         )
         lines.append(
-            f"  {name:<10} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}{steps}"
+            f"  {name:<13} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}{steps}"
         )
     for peer in ("warm", "cold", "vectorised", "greedy"):
         ratio = s[f"vs_{peer}"]
         lines.append(f"  {peer} / fused: {ratio['wall']:.2f}× in wall time, {ratio['cpu']:.2f}× in CPU")
+    ratio = s["greedy_vs_arrays"]
+    lines.append(
+        f"  greedy_arrays / greedy (its array path / one pass a point): {ratio['wall']:.2f}× in wall time, "
+        f"{ratio['cpu']:.2f}× in CPU, largest |Δu| {ratio['max_abs_du']:.1e}"
+    )
     lines.append(
         f"  fused (warm starts) vs cold: {s['cold']['steps_mean'] / max(s['fused']['steps_mean'], 1e-9):.2f}× fewer "
         f"LUT evaluations, median |Δu| where both solve {s['cold_du_median']:.1e}"

@@ -24,6 +24,10 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert sum(s["fused"]["steps_histogram"]) == s["points"] and s["warm_du"]["median"] < 1e-3
     for peer in ("warm", "cold", "vectorised", "greedy"):
         assert np.isclose(s[f"vs_{peer}"]["wall"], s[peer]["wall_s"] / s["fused"]["wall_s"])
+    # the greedy's one pass a point against its array path: the same splits
+    assert s["greedy"]["solved"] == s["greedy_arrays"]["solved"] > 0
+    assert s["greedy_vs_arrays"]["max_abs_du"] <= TOL.split_float64
+    assert np.isclose(s["greedy_vs_arrays"]["cpu"], s["greedy_arrays"]["cpu_s"] / s["greedy"]["cpu_s"])
     (whole,) = report["split"]
     assert whole["scale"] == 0.05 and whole["wall_s"] > 0 and whole["own_method"]["cpu_s"] > 0
     assert set(whole["overlap_pixels"]) == {"main", "rear"}
@@ -38,6 +42,7 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert "vectorised / fused" in text and "cold / fused" in text and "cancel at scale 0.05" in text
     assert "the leader's split (search and greedy)" in text and "warm / fused" in text
     assert "LUT evaluations a point, fused" in text
+    assert "greedy_arrays / greedy" in text
     assert 0 < whole["own_method"]["lead_split_ms"] <= 1e3 * whole["own_method"]["wall_s"] * 2
 
 
