@@ -128,6 +128,16 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _modelled(r, q0, q1, q2, d):
+    """r + J·d, J's columns q0, q1, q2 (3-tuples): the residual the linear model predicts after the step d."""
+    return (
+        r[0] + q0[0] * d[0] + q1[0] * d[1] + q2[0] * d[2],
+        r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
+        r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2],
+    )
+
+
 @nb.njit(cache=True, error_model="numpy")
 def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E², F(u)).
@@ -168,11 +178,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         s = min(1.0, trust / length)
         first = clip(u, step, s, box)
         d = (first[0] - u[0], first[1] - u[1], first[2] - u[2])
-        model = (
-            r[0] + q0[0] * d[0] + q1[0] * d[1] + q2[0] * d[2],
-            r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
-            r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2],
-        )
+        model = _modelled(r, q0, q1, q2, d)
         fall = f - _dot(model, model)
         if (max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE and fall < VANISHING * f) or (
             trusted and fall <= PROGRESS * f
@@ -189,11 +195,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
                 if not accepted:
                     accepted = True
                     e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
-                    model = (
-                        r[0] + q0[0] * e[0] + q1[0] * e[1] + q2[0] * e[2],
-                        r[1] + q0[1] * e[0] + q1[1] * e[1] + q2[1] * e[2],
-                        r[2] + q0[2] * e[0] + q1[2] * e[1] + q2[2] * e[2],
-                    )
+                    model = _modelled(r, q0, q1, q2, e)
                     predicted = f - _dot(model, model)
                     expanding = f - f_t > EXPAND * predicted
                     trusted = abs(f - f_t - predicted) <= TRUSTED * predicted
