@@ -14,9 +14,10 @@ def tetra():
     return synthetic_lut(0), synthetic_lut(1, (9, 7, 8))
 
 
-@pytest.mark.parametrize("reference", ["numba", "numpy"])
-def test_the_fused_greedy_is_the_array_greedy(tetra, reference):
-    T, g = _targets(tetra, 1500, seed=11)
+# the numpy inversion scans every tetrahedron per target: fewer targets keep the test short
+@pytest.mark.parametrize(("reference", "n"), [("numba", 1500), ("numpy", 300)])
+def test_the_fused_greedy_is_the_array_greedy(tetra, reference, n):
+    T, g = _targets(tetra, n, seed=11)
     # projector 1 alone, steps 4 + eq. 22–23, and beyond reach all occur; NaN, zero and negative targets too
     T = np.vstack([T, [[np.nan, 1.0, 1.0], [0.0, 0.0, 0.0], [-5.0, 2.0, 1.0]]])
     g = np.vstack([g, [[1.0, 1.0], [0.7, 1.2], [1.0, 0.5]]])
