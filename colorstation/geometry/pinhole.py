@@ -6,7 +6,9 @@ distortion. Without distortion (every bundled and simulated projector) the
 numpy path's nine passes over the points (an einsum, two masked divisions,
 a stack) are one pass here, with the same arithmetic in the same order, so
 the pixels are the same to the bit; ``tests/geometry/test_camera.py`` holds
-it to the numpy path.
+it to the numpy path. :func:`toward_lens` is the per-point geometry the
+numba kernels that test what a projector sees share (its distance and
+incidence at a hit).
 """
 
 from __future__ import annotations
@@ -43,6 +45,17 @@ def _pinhole(
 
 
 pinhole_kernel = numba.njit(cache=True, parallel=True, error_model="numpy")(_pinhole)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def toward_lens(position, point, normal, q):
+    """(d, cos θ) of hit q toward a lens centre ``position`` (3,): d = |C − X_q| (scene units) and the
+    cosine between its normal ``normal[q]`` and C − X_q; ``point``, ``normal`` (n, 3)."""
+    t0 = position[0] - point[q, 0]
+    t1 = position[1] - point[q, 1]
+    t2 = position[2] - point[q, 2]
+    d = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    return d, (normal[q, 0] * t0 + normal[q, 1] * t1 + normal[q, 2] * t2) / d
 
 
 def pinhole_project(intr, pose, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

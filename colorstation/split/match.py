@@ -25,6 +25,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.geometry.pinhole import toward_lens
+
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def match_kernel(
@@ -55,11 +57,7 @@ def match_kernel(
         row = row_of_pixel[np.int64(v) * width + np.int64(u)]
         if row < 0:
             continue
-        t0 = position_b[0] - point[q, 0]
-        t1 = position_b[1] - point[q, 1]
-        t2 = position_b[2] - point[q, 2]
-        d = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        cos_b = (t0 * normal[q, 0] + t1 * normal[q, 1] + t2 * normal[q, 2]) / d
+        d, cos_b = toward_lens(position_b, point, normal, q)
         c = min(max(cos_b, min_cos), 1.0)
         tolerance = tolerance_pixels * (d / focal) * (1.0 + np.sqrt(1.0 - c**2) / c)
         if not (cos_b > 0 and abs(distance_b[row] - d) <= tolerance):

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.geometry.pinhole import toward_lens
+
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def black_form_factor_kernel(
@@ -32,11 +34,7 @@ def black_form_factor_kernel(
     height, width = depth.shape
     for q in numba.prange(out.shape[0]):
         out[q] = 0.0
-        t0 = position[0] - point[q, 0]
-        t1 = position[1] - point[q, 1]
-        t2 = position[2] - point[q, 2]
-        d = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        cos = (normal[q, 0] * t0 + normal[q, 1] * t1 + normal[q, 2] * t2) / d
+        d, cos = toward_lens(position, point, normal, q)
         if not (np.isfinite(uv[q, 0]) and np.isfinite(uv[q, 1])):
             continue
         u = np.rint(uv[q, 0])
