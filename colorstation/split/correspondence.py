@@ -24,7 +24,6 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.geometry.camera import Intrinsics, project_points
-from colorstation.lut.transport import form_factor
 from colorstation.solve.pixels import PixelGeometry
 from colorstation.split.match import match_kernel
 
@@ -119,15 +118,3 @@ def same_material(rows: np.ndarray, geometry_a: PixelGeometry, geometry_b: Pixel
     hit = np.flatnonzero(rows >= 0)
     out[hit[geometry_b.material[rows[hit]] != geometry_a.material[hit]]] = -1
     return out
-
-
-def partner_form_factor(geometry_a: PixelGeometry, rows_a: np.ndarray, position_b: np.ndarray) -> np.ndarray:
-    """g_b(Q) = cos θ_b / (π d_b²) of projector b at the points of rows ``rows_a`` (m,) of a.
-
-    ``position_b`` (3,) is b's lens centre (scene units); the normal is a's
-    (facing a, and b when the point is overlap). Returns (m,).
-    """
-    to_b = np.asarray(position_b, dtype=np.float64) - geometry_a.point[rows_a]
-    d = np.linalg.norm(to_b, axis=1)
-    cos_b = np.einsum("ij,ij->i", to_b, geometry_a.normal[rows_a]) / d
-    return form_factor(d, cos_b)

@@ -22,15 +22,14 @@ from colorstation.fallback.dispatch import PixelContext, apply_fallback
 from colorstation.fallback.nearest.kernels import BLOCK as NEAREST_KERNEL_BLOCK
 from colorstation.fallback.nearest.search import nearest_with_delta_E
 from colorstation.invert import get_backend, invert
-from colorstation.lut.transport import form_factor
 from colorstation.lut.uniformity import falloff_XYZ, luminance_gain
 from colorstation.solve.lightness import desired_per_material
-from colorstation.split.correspondence import partner_form_factor
 from colorstation.split.fill import fill_indexed
 from colorstation.split.fused import fused
 from colorstation.split.greedy import fill_in, greedy_split
 from colorstation.split.kernels import lut_forward
 from colorstation.split.search import search_split
+from colorstation.split.targets import targets
 from colorstation.vocabulary import SPLIT_METHODS
 
 SOLVED_DELTA_E = 0.5
@@ -44,8 +43,6 @@ split solves every point on its own and the search chains of ``split.fused.CHAIN
 (each from its predecessor's split), so blocks of a multiple of CHAIN change no result. The
 greedy split of a block runs uncut: 8192 points take ~10 ms on two quiet cores (32 768 took
 120-230 ms of CPU at load 7, past the 50 ms a cancel may take)."""
-TARGET_BLOCK = 1 << 16
-"""Overlap points whose targets are set between two cancellation checks (slices of a material's run: ~2 ms)."""
 NEAREST_BLOCK = 1024 * NEAREST_KERNEL_BLOCK
 """Points of a fill's nearest search between two cancellation checks (32 768: ~20 ms on two cores);
 a multiple of the kernel's blocks, each of which starts afresh, so the result is the same."""
@@ -97,26 +94,24 @@ def overlap_points(
 ) -> OverlapPoints:
     """Inputs of the split at the pixels of ``geometry`` (projector ``own``) with a partner ≥ 0.
 
-    ``check`` is called before each TARGET_BLOCK points' targets (a caller's way to stop by raising).
+    The form factors, XYZ_amb, T′ and Lab_des are one pass (``split.targets``); ``check`` is called
+    before each of its blocks (a caller's way to stop by raising).
     """
     scene = station.scene
     rows = np.flatnonzero(partner >= 0)
-    g_own = form_factor(geometry.distance[rows], geometry.cos_incidence[rows])
-    g_other = partner_form_factor(geometry, rows, other_geometry.pose.position)  # eq. 17 at Q
     material = geometry.material[rows]
-    ambient, T, Lab_des = (np.zeros((rows.size, 3)) for _ in range(3))
-    groups = dict(material_groups(material))
+    present = {k for k, _ in material_groups(material)}
+    K = len(scene.material_names)
+    wanted = np.zeros(K, dtype=bool)
+    ambient_k, XYZ_k, Lab_k = (np.zeros((K, 3)) for _ in range(3))
     for k, XYZ_des in desired_per_material(scene, variant, options, luts[own].material_areas).items():
-        if k not in groups:
-            continue
-        Lab_k = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
-        for sel in _blocks(groups[k], TARGET_BLOCK):
-            if check is not None:
-                check()
-            ambient[sel] = scene.ambient.weight(geometry.normal[rows[sel]])[:, None] * luts[own].material(k).ambient
-            T[sel] = XYZ_des - ambient[sel]  # eq. 19
-            Lab_des[sel] = Lab_k
-    g = np.stack([g_own, g_other] if own == 0 else [g_other, g_own], axis=1)
+        if k in present:
+            wanted[k] = True
+            ambient_k[k], XYZ_k[k] = luts[own].material(k).ambient, XYZ_des
+            Lab_k[k] = XYZ_to_Lab(XYZ_des, scene.white.XYZ_n)
+    position = other_geometry.pose.position  # eq. 17 at Q, toward the other's lens
+    tables = (wanted, ambient_k, XYZ_k, Lab_k)
+    g, ambient, T, Lab_des = targets(rows, geometry, position, scene.ambient, *tables, own, check)
     shift = _falloff(luts, own, geometry, other_geometry, rows, partner[rows], material, g)
     return OverlapPoints(rows, partner[rows], material, g, ambient, T, Lab_des, shift)
 
@@ -156,16 +151,6 @@ def material_groups(material: np.ndarray) -> list[tuple[int, slice | np.ndarray]
     cuts = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
     bounds = zip(np.r_[0, cuts].tolist(), np.r_[cuts, m].tolist())
     return [(int(ordered[a]), slice(a, b) if order is None else order[a:b]) for a, b in bounds]
-
-
-def _blocks(sel: slice | np.ndarray, step: int):
-    """``sel`` (a material's run: a slice, or indices) in pieces of ``step`` points, slices where it is one."""
-    if isinstance(sel, slice):
-        for start in range(sel.start, sel.stop, step):
-            yield slice(start, min(start + step, sel.stop))
-    else:
-        for start in range(0, sel.size, step):
-            yield sel[start : start + step]
 
 
 def materials(P: OverlapPoints, luts, check=None, whole: bool = False):
