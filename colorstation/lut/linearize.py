@@ -152,6 +152,23 @@ class ToneCurves:
         return np.stack([c.to_linear(d[:, i]) for i, c in enumerate(self.curves)], axis=1)
 
 
+@numba.njit(cache=True, inline="always")
+def table_value(table, j, v, x0, scale):
+    """Column j of ``table`` (3, m), sampled uniformly from x0 with ``scale`` = (m − 1) / (x1 − x0) samples
+    per unit, linearly interpolated at v; clamped to the ends, NaN stays NaN."""
+    if np.isnan(v):
+        return np.nan
+    m = table.shape[1]
+    t = (v - x0) * scale
+    if t <= 0.0:
+        return table[j, 0]
+    if t >= m - 1:
+        return table[j, m - 1]
+    k = int(t)
+    f = t - k
+    return table[j, k] * (1.0 - f) + table[j, k + 1] * f
+
+
 @numba.njit(parallel=True, cache=True)
 def uniform_table_lookup(x, table, x0, x1):
     """Linear interpolation in a table sampled uniformly on [x0, x1]; NaN stays NaN.
@@ -159,24 +176,11 @@ def uniform_table_lookup(x, table, x0, x1):
     x : (n, 3); table : (3, m) per-column tables. Returns (n, 3).
     """
     n = x.shape[0]
-    m = table.shape[1]
-    scale = (m - 1) / (x1 - x0)
+    scale = (table.shape[1] - 1) / (x1 - x0)
     out = np.empty((n, 3))
     for i in numba.prange(n):
         for j in range(3):
-            v = x[i, j]
-            if np.isnan(v):
-                out[i, j] = np.nan
-                continue
-            t = (v - x0) * scale
-            if t <= 0.0:
-                out[i, j] = table[j, 0]
-            elif t >= m - 1:
-                out[i, j] = table[j, m - 1]
-            else:
-                k = int(t)
-                f = t - k
-                out[i, j] = table[j, k] * (1.0 - f) + table[j, k + 1] * f
+            out[i, j] = table_value(table, j, x[i, j], x0, scale)
     return out
 
 

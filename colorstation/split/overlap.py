@@ -43,7 +43,8 @@ from colorstation.errors import ColorstationError, SolveCancelled
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows, same_material
-from colorstation.split.points import Split, fill, overlap_points, split_lead
+from colorstation.split.images import write_images
+from colorstation.split.points import SOLVED_DELTA_E, Split, fill, overlap_points, split_lead
 from colorstation.split.predict import predict, repredict
 from colorstation.vocabulary import SPLIT_METHODS
 
@@ -372,17 +373,21 @@ def _frame(luts, own: int, solo: ProjectorFrame, geometry, parts, u, check=None)
     mask = solo.mask.reshape(-1)
     de = solo.delta_E.reshape(-1)
     lab = solo.achieved_Lab.reshape(-1, 3)
+    table = luts[own].curves.uniform_inverse
     for P, predicted, solved_class in parts:
-        if check is not None:
-            check()
-        pixels = geometry.index[P.rows]
-        drive = luts[own].drive(u[own][P.rows])
-        if check is not None:
-            check()
-        rgb[pixels] = np.clip(drive, 0.0, 1.0)
-        mask[pixels] = np.where(predicted.solved, solved_class, MASK_FALLBACK)
-        de[pixels] = predicted.dE
-        lab[pixels] = predicted.Lab
+        classes = (solved_class, MASK_FALLBACK)
+        write_images(
+            P.rows,
+            geometry.index,
+            u[own],
+            table,
+            predicted.dE,
+            predicted.Lab,
+            classes,
+            SOLVED_DELTA_E,
+            (rgb, mask, de, lab),
+            check,
+        )
     h, w = solo.mask.shape
     values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
     values.update(
