@@ -164,8 +164,11 @@ def solve_overlapping(
         check()
         points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i], check)
         P.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
-    # a solo value is read only where it lights a point of the other (its partner or across a border)
-    u_solo = [_linear(luts[i], solo[i], geo[i], _lit_rows(lit[1 - i], geo[i].index.size), check) for i in (0, 1)]
+    # a solo value is read only where it lights a point of the other (its partner or across a border) and
+    # is not itself an overlap pixel: those take the edge chains' or the split's value before anything reads them
+    u_solo = [
+        _linear(luts[i], solo[i], geo[i], _solo_rows(lit[1 - i], P[i].rows, geo[i].index.size), check) for i in (0, 1)
+    ]
     check()
     t1 = time.perf_counter()
     t_corr += t1 - t0
@@ -215,10 +218,12 @@ def solve_overlapping(
     return out
 
 
-def _lit_rows(rows: np.ndarray, n: int) -> np.ndarray:
-    """(n,) bool: the hits of a projector's n that ``rows`` (the other's ``partner_rows``, −1 for none) name."""
+def _solo_rows(lit: np.ndarray, overlap: np.ndarray, n: int) -> np.ndarray:
+    """(n,) bool: the hits of a projector's n that ``lit`` (the other's ``partner_rows``, −1 for none) names,
+    less its own overlap pixels' rows ``overlap``."""
     out = np.zeros(n, dtype=bool)
-    out[rows[rows >= 0]] = True
+    out[lit[lit >= 0]] = True
+    out[overlap] = False
     return out
 
 

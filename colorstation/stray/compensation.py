@@ -30,7 +30,7 @@ from colorstation.geometry.camera import project_points
 from colorstation.invert.threads import kernel_threads
 from colorstation.solve.frame import SolveOptions, solve_frame
 from colorstation.solve.pixels import scaled_intrinsics
-from colorstation.stray.black import black_form_factor_kernel
+from colorstation.stray.black import black_light_kernel
 from colorstation.stray.flux import PatchView, patch_irradiance, patch_view
 from colorstation.stray.radiosity import Interreflection
 
@@ -119,21 +119,19 @@ class StrayLight:
             black = np.zeros((int(ks[-1]) + 1, 3))
             for k in ks:
                 black[k] = luts.material(int(k)).XYZ[0, 0, 0]
+            spec = self.scene.projectors[other]
+            position = np.asarray(spec.pose.position, dtype=np.float64)
+            material = np.ascontiguousarray(geometry.material, dtype=np.int64)
             for start in range(0, out.shape[0], BLACK_BLOCK):
                 if check is not None:
                     check()
                 block = slice(start, start + BLACK_BLOCK)
-                g = self._black_form_factor(other, depth, intr, geometry.point[block], geometry.normal[block])
-                out[block] += g[:, None] * black[geometry.material[block]]
-        return out
-
-    def _black_form_factor(self, other: str, depth, intr, point, normal) -> np.ndarray:
-        """(n,) cos θ / (π d²) of projector ``other`` at points and normals (n, 3); 0 where it does not see them."""
-        spec = self.scene.projectors[other]
-        uv, _ = project_points(intr, spec.pose, point)
-        out = np.empty(len(uv))
-        position = np.asarray(spec.pose.position, dtype=np.float64)
-        black_form_factor_kernel(uv, point, normal, position, depth, DEPTH_TOLERANCE, out)
+                point, normal = geometry.point[block], geometry.normal[block]
+                uv, _ = project_points(intr, spec.pose, point)
+                # g_B · LUT_k^B(0) where B sees the hit (cos θ / (π d²), eq. 17)
+                black_light_kernel(
+                    uv, point, normal, material[block], position, depth, DEPTH_TOLERANCE, black, out[block]
+                )
         return out
 
     def _depth_image(self, name: str):

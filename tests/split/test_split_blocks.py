@@ -79,7 +79,7 @@ def test_the_black_level_kernel_matches_its_numpy_reference(demo, monkeypatch):
     unseen = 0
     for name, other in (("main", "rear"), ("rear", "main")):
         whole = station.stray.black_XYZ(name, geo[name], [other])
-        monkeypatch.setattr(compensation, "black_form_factor_kernel", black.black_form_factor_reference)
+        monkeypatch.setattr(compensation, "black_light_kernel", black.black_light_reference)
         reference = station.stray.black_XYZ(name, geo[name], [other])
         monkeypatch.undo()
         assert np.array_equal(whole, reference) and (whole[:, 1] > 0).sum() > 1000
