@@ -13,6 +13,8 @@ Per pixel (gamut_model has the model and the argument conventions):
    in its first cell, where a real projector's crosstalk sets in and the
    black bound often holds a local minimum; if E² is lower there, Gauss-Newton runs again.
 
+A first run that ends at E² ≤ EXACT (an in-gamut target's inversion) skips 2 and 3.
+
 Pixels come in blocks of consecutive rows; a pixel that continues the
 previous one smoothly (same colour, close g and ambient: a region of a
 frame) skips 2 and 3 and starts 1 from the previous optimum, except every
@@ -69,6 +71,9 @@ RESCORE = 8
 """A pixel similar to the previous one starts Gauss-Newton from its optimum, without candidates
 or escape probes, except every RESCORE-th, which is solved in full (with the previous optimum
 as one more candidate): a basin that stops being the best is left within RESCORE pixels."""
+EXACT = 1e-12
+"""E² (ΔE 1e-6) at or below which the first run's optimum is an in-gamut target's inversion: E ≥ 0, so
+no candidate or escape probe can beat it by more than this, and neither is tried."""
 SIMILAR_G = 0.02
 """Similar pixels: form factors within 2 % ..."""
 SIMILAR_AMBIENT = 0.005
@@ -297,11 +302,12 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner
             f = np.inf
             if np.isfinite(first[0]):
                 u, f, F = gauss_newton(first, pixel, grid, XYZ, box, iterations)
-            start, f_c = best_candidate(q, pixel, boundary, lowest, f)
-            start, f_c = best_candidate(q, pixel, inner, start, f_c)
-            if f_c < f:
-                u, f, F = gauss_newton(start, pixel, grid, XYZ, box, iterations)
-            u, f, F = escape(u, f, F, pixel, grid, XYZ, box, iterations)
+            if not f <= EXACT:  # an exact inversion is the global optimum: no other basin is lower
+                start, f_c = best_candidate(q, pixel, boundary, lowest, f)
+                start, f_c = best_candidate(q, pixel, inner, start, f_c)
+                if f_c < f:
+                    u, f, F = gauss_newton(start, pixel, grid, XYZ, box, iterations)
+                u, f, F = escape(u, f, F, pixel, grid, XYZ, box, iterations)
             since = 1
         previous, warm = pixel, True
         u_out[i, 0], u_out[i, 1], u_out[i, 2] = u
