@@ -145,6 +145,21 @@ def _compile_module(module: str, entries: list[tuple[str, str]]) -> tuple[str, i
     return module, compiled, time.perf_counter() - started, problems
 
 
+def _all_cached(module: str, entries: list[tuple[str, str]]) -> bool:
+    """Whether numba's cache holds every one of ``module``'s listed signatures (False when in doubt)."""
+    try:
+        namespace = importlib.import_module(module)
+        for attribute, text in entries:
+            signature = parse_signature(text)
+            args = tuple(signature.args) if hasattr(signature, "args") else signature
+            dispatcher = getattr(namespace, attribute)
+            if args not in dispatcher.overloads and not is_cached(dispatcher, args):  # (declared ones: at import)
+                return False
+    except Exception:  # a stale line: the pool reports it
+        return False
+    return True
+
+
 def warm(rows: list[tuple[str, str, str]], processes: int | None = None, say=print) -> tuple[int, float]:
     """Compile ``rows`` (from :func:`read_list`) into numba's cache in ``processes`` processes (the
     CPUs, by default), one module a task, the modules with most signatures first.
@@ -155,6 +170,9 @@ def warm(rows: list[tuple[str, str, str]], processes: int | None = None, say=pri
     modules: dict[str, list[tuple[str, str]]] = {}
     for module, attribute, text in rows:
         modules.setdefault(module, []).append((attribute, text))
+    modules = {m: entries for m, entries in modules.items() if not _all_cached(m, entries)}
+    if not modules:  # a warm run: reading the indexes here is cheaper than starting processes that load them
+        return 0, time.perf_counter() - started
     order = sorted(modules, key=lambda m: -len(modules[m]))
     compiled = 0
     workers = max(1, min(processes or cores(), len(order)))
