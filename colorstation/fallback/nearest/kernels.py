@@ -83,12 +83,6 @@ SIMILAR_LAB = 0.5
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _evaluate_at(u, pixel, grid, XYZ):
-    """``evaluate`` as a function of its own: one compiled copy, which keeps compilation short."""
-    return evaluate(u, pixel, grid, XYZ)
-
-
-@nb.njit(cache=True, error_model="numpy")
 def forward_at(u, grid, XYZ):
     """F(u) and dF/du (``forward_jacobian``) at node coordinates u (3-tuple): the second compiled
     copy of the interpolation (``evaluate`` holds the first), for probes and tests."""
@@ -154,10 +148,51 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     EXPAND is doubled while E² keeps falling. In gamut the residual can
     vanish and the step is Newton's, so an in-gamut target converges to its
     exact inversion.
+
+    One loop with one evaluation of E² (the start's, then each trial point's), so that the
+    evaluation is inlined once: called, its arguments and results cost a tenth of the time.
     """
-    f, r, M, J, t, F, v = _evaluate_at(u, pixel, grid, XYZ)
-    trust, trusted = TRUST_START, False
-    for _ in range(iterations):
+    zero = (0.0, 0.0, 0.0)
+    f, r, M, J, t, F, v = np.inf, zero, (zero, zero, zero), (zero, zero, zero), zero, zero, 0
+    q0 = q1 = q2 = step = zero
+    trust, trusted, it, s = TRUST_START, False, 0, 0.0
+    accepted, expanding, tries, searching = False, False, 0, False
+    best = (u, f, r, M, J, t, F, v)
+    trial = u
+    while True:
+        f_t, r_t, M_t, J_t, t_t, F_t, v_t = evaluate(trial, pixel, grid, XYZ)
+        if not searching:  # the start
+            u, f, r, M, J, t, F, v = trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t
+        else:
+            # the line search: halvings until E² falls, then (if the model was too pessimistic) doublings
+            more = False
+            if f_t < best[1]:
+                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t)
+                if not accepted:
+                    accepted, tries = True, 0
+                    e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
+                    model = _modelled(r, q0, q1, q2, e)
+                    predicted = f - _dot(model, model)
+                    expanding = f - f_t > EXPAND * predicted
+                    trusted = abs(f - f_t - predicted) <= TRUSTED * predicted
+                if expanding and tries < EXPANSIONS:
+                    s, tries, more = s * 2.0, tries + 1, True
+            elif not accepted and tries + 1 < HALVINGS:
+                s, tries, more = s * 0.5, tries + 1, True
+            if more:
+                trial = clip(u, step, s, box)
+                continue
+            if not accepted:
+                break
+            moved = max(abs(best[0][0] - u[0]), abs(best[0][1] - u[1]), abs(best[0][2] - u[2]))
+            progress = f - best[1]
+            u, f, r, M, J, t, F, v = best
+            trust = min(1.0, 2.0 * max(moved, trust))
+            if moved < U_TOLERANCE or progress <= PROGRESS * f:
+                break
+        if it == iterations:
+            break
+        it += 1
         q0 = apply(M, _column(u, 0, J, t, v, box, grid, XYZ))  # columns of dr/du
         q1 = apply(M, _column(u, 1, J, t, v, box, grid, XYZ))
         q2 = apply(M, _column(u, 2, J, t, v, box, grid, XYZ))
@@ -181,49 +216,16 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         if not length > 0.0:
             break
         s = min(1.0, trust / length)
-        first = clip(u, step, s, box)
-        d = (first[0] - u[0], first[1] - u[1], first[2] - u[2])
+        trial = clip(u, step, s, box)
+        d = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
         model = _modelled(r, q0, q1, q2, d)
         fall = f - _dot(model, model)
         if (max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE and fall < VANISHING * f) or (
             trusted and fall <= PROGRESS * f
         ):
             break  # converged: a model that was right promises no progress
-        # one search loop: halvings until E² falls, then (if the model was too pessimistic) doublings
-        accepted, expanding, halvings, doublings = False, False, 0, 0
+        accepted, expanding, tries, searching = False, False, 0, True
         best = (u, f, r, M, J, t, F, v)
-        while True:
-            trial = clip(u, step, s, box)
-            f_t, r_t, M_t, J_t, t_t, F_t, v_t = _evaluate_at(trial, pixel, grid, XYZ)
-            if f_t < best[1]:
-                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t)
-                if not accepted:
-                    accepted = True
-                    e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
-                    model = _modelled(r, q0, q1, q2, e)
-                    predicted = f - _dot(model, model)
-                    expanding = f - f_t > EXPAND * predicted
-                    trusted = abs(f - f_t - predicted) <= TRUSTED * predicted
-                if not expanding or doublings == EXPANSIONS:
-                    break
-                s *= 2.0
-                doublings += 1
-            elif accepted:
-                break
-            else:
-                halvings += 1
-                if halvings == HALVINGS:
-                    break
-                s *= 0.5
-        if not accepted:
-            break
-        trial, f_t = best[0], best[1]
-        moved = max(abs(trial[0] - u[0]), abs(trial[1] - u[1]), abs(trial[2] - u[2]))
-        progress = f - f_t
-        u, f, r, M, J, t, F, v = best
-        trust = min(1.0, 2.0 * max(moved, trust))
-        if moved < U_TOLERANCE or progress <= PROGRESS * f:
-            break
     return u, f, F
 
 
