@@ -5,7 +5,9 @@ On the bundled two-projector demo (measurements/demo/two_projectors.toml,
 
 - **search**: the leader's overlap points at the preview scale, split by the
   fused kernel (``split.fused``, warm starts along chains of neighbours with
-  chord steps), by the same kernel with a fresh secant at every step (the
+  chord steps and predicted starts), by the same kernel with every warm point
+  started from its predecessor's split (the search before predicted starts,
+  ``predict=False``), by the same kernel with a fresh secant at every step (the
   search before chord steps, ``chord=False``), by the same kernel with every
   point started cold from mid-light (the search before warm starts), by the
   vectorised path (``search.search_split_reference``,
@@ -68,17 +70,19 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
 
     luts, P = leader_points(station, names, variant, options, scale)
     pieces = list(materials(P, luts, whole=True))
-    counted_paths = ("fused", "warm", "cold")
+    counted_paths = ("fused", "chord", "warm", "cold")
     steps = {name: np.zeros(P.rows.size, dtype=np.int64) for name in counted_paths}
     secants = {name: np.zeros(P.rows.size, dtype=np.int64) for name in counted_paths}
 
     def run(split):
         return [split(idx, tetra, P.T[idx], P.g[idx]) for idx, tetra in pieces]
 
-    def counted(name, warm, fn, chord=True):
+    def counted(name, warm, fn, chord=True, predict=True):
         def split(idx, t, T, g):
             count, fresh = np.zeros((2, idx.size), dtype=np.int64)
-            result = fn(t, T, g, 0, options.kernels, warm=warm, steps=count, chord=chord, secants=fresh)
+            result = fn(
+                t, T, g, 0, options.kernels, warm=warm, steps=count, chord=chord, secants=fresh, predict=predict
+            )
             steps[name][idx], secants[name][idx] = count, fresh
             return result
 
@@ -86,6 +90,7 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
 
     paths = {
         "fused": counted("fused", True, search_split),
+        "chord": counted("chord", True, search_split, predict=False),
         "warm": counted("warm", True, search_split, chord=False),
         "cold": counted("cold", False, search_split),
         "vectorised": lambda idx, t, T, g: search_split_reference(t, T, g, 0, options.kernels),
@@ -99,7 +104,7 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
         report[name] = {"wall_s": wall, "cpu_s": cpu, "solved": solved}
         if name in steps:
             report[name].update(_work(steps[name], secants[name]))
-    for peer in ("warm", "cold", "vectorised", "greedy"):
+    for peer in ("chord", "warm", "cold", "vectorised", "greedy"):
         report[f"vs_{peer}"] = {
             "wall": report[peer]["wall_s"] / report["fused"]["wall_s"],
             "cpu": report[peer]["cpu_s"] / report["fused"]["cpu_s"],
@@ -113,10 +118,16 @@ def bench_search(station, names, variant: str, options, scale: float, repeats: i
     both = [(f - c, ok_f & ok_c) for (f, ok_f), (c, ok_c) in zip(results["fused"], results["cold"])]
     du = np.concatenate([np.abs(d)[ok].max(axis=(1, 2)) for d, ok in both]) if both else np.zeros(0)
     report["cold_du_median"] = float(np.median(du)) if du.size else 0.0
-    both = [(f - w, ok_f & ok_w) for (f, ok_f), (w, ok_w) in zip(results["fused"], results["warm"])]
-    du = np.concatenate([np.abs(d[:, 0])[ok].max(axis=1) for d, ok in both]) if both else np.zeros(0)
-    report["warm_du"] = {q: float(np.quantile(du, v)) if du.size else 0.0 for q, v in (("median", 0.5), ("p99", 0.99))}
+    report["warm_du"] = _leader_du(results["fused"], results["warm"])
+    report["chord_du"] = _leader_du(results["fused"], results["chord"])
     return report
+
+
+def _leader_du(a, b) -> dict:
+    """Median and p99 of the leader's largest |Δu| a point between two lists of (u, solved), where both solve."""
+    both = [(x - y, ok_x & ok_y) for (x, ok_x), (y, ok_y) in zip(a, b)]
+    du = np.concatenate([np.abs(d[:, 0])[ok].max(axis=1) for d, ok in both]) if both else np.zeros(0)
+    return {q: float(np.quantile(du, v)) if du.size else 0.0 for q, v in (("median", 0.5), ("p99", 0.99))}
 
 
 def _work(steps: np.ndarray, secants: np.ndarray) -> dict:
@@ -247,7 +258,7 @@ def format_report(report: dict) -> str:
     pair = " + ".join(report["projectors"])
     lines = [f"split of {pair}, variant {report['variant']} ({report['scene']})"]
     lines.append(f"search at the first scale, {s['points']} leader overlap points (median of repeats):")
-    for name in ("fused", "warm", "cold", "vectorised", "greedy", "greedy_arrays"):
+    for name in ("fused", "chord", "warm", "cold", "vectorised", "greedy", "greedy_arrays"):
         r = s[name]
         steps = (
             f"  {r['steps_mean']:.2f} steps, {r['secants_mean']:.2f} secants, "
@@ -258,7 +269,7 @@ def format_report(report: dict) -> str:
         lines.append(
             f"  {name:<13} {r['wall_s'] * 1e3:8.1f} ms wall {r['cpu_s'] * 1e3:8.1f} ms CPU  solved {r['solved']}{steps}"
         )
-    for peer in ("warm", "cold", "vectorised", "greedy"):
+    for peer in ("chord", "warm", "cold", "vectorised", "greedy"):
         ratio = s[f"vs_{peer}"]
         lines.append(f"  {peer} / fused: {ratio['wall']:.2f}× in wall time, {ratio['cpu']:.2f}× in CPU")
     ratio = s["greedy_vs_arrays"]
@@ -276,7 +287,14 @@ def format_report(report: dict) -> str:
         f"median {s['warm_du']['median']:.1e}, "
         f"p99 {s['warm_du']['p99']:.1e}"
     )
-    for name in ("fused", "warm"):
+    fewer = s["chord"]["steps_mean"] / max(s["fused"]["steps_mean"], 1e-9)
+    one = s["fused"]["steps_histogram"][1:2] or [0]
+    lines.append(
+        f"  fused (predicted starts) vs chord: {fewer:.2f}× fewer LUT evaluations, "
+        f"{100 * one[0] / max(s['points'], 1):.1f}% of points settled at their first, the leader's |Δu| where "
+        f"both solve median {s['chord_du']['median']:.1e}, p99 {s['chord_du']['p99']:.1e}"
+    )
+    for name in ("fused", "chord", "warm"):
         lines.append(f"  LUT evaluations a point, {name}: {_histogram(s[name]['steps_histogram'])}")
     lines.append(f"  fused vs vectorised, largest |Δu| where both solve: {s['max_abs_du']:.2e}")
     for w in report["split"]:

@@ -23,6 +23,7 @@ import numpy as np
 
 from colorstation.invert import Backend, TetraLUT, get_backend
 from colorstation.invert.interpolate import interpolate
+from colorstation.invert.linalg import solve3
 from colorstation.invert.numba_backend import kernel_index, scan_bin, tetra_coords
 from colorstation.invert.tolerances import TOL
 from colorstation.split.kernels import (
@@ -124,8 +125,32 @@ def _on_margin(x, other, margin):
     return False
 
 
+@numba.njit(cache=True, inline="always")
+def _settled_multipliers(J, g, x, lo, hi, r0, r1, r2):
+    """Δμ (3-tuple) = −(A_F A_Fᵀ)⁻¹ r: the step that takes the last QP's multipliers to the split that meets
+    the equation under the secant J (3, 6) from x (6,), A = g J, F the coordinates strictly inside [lo, hi],
+    r the residual at x (eq. 19 less both lights); (0, 0, 0) with fewer than three free coordinates."""
+    h00 = h01 = h02 = h11 = h12 = h22 = 0.0
+    free = 0
+    for j in range(6):
+        if lo[j] < x[j] < hi[j]:
+            a = g[0 if j < 3 else 1]
+            a0, a1, a2 = a * J[0, j], a * J[1, j], a * J[2, j]
+            h00 += a0 * a0
+            h01 += a0 * a1
+            h02 += a0 * a2
+            h11 += a1 * a1
+            h12 += a1 * a2
+            h22 += a2 * a2
+            free += 1
+    if free < 3:
+        return 0.0, 0.0, 0.0
+    d0, d1, d2 = solve3(((h00, h01, h02), (h01, h11, h12), (h02, h12, h22)), (r0, r1, r2))
+    return -d0, -d1, -d2
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, work, scratch):
+def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, refine, work, scratch):
     """The sequential linearisation of one point from x (6,), as search._iterate.
 
     ``work`` is the chain's work arrays (:func:`search_kernel`): x (6,) the
@@ -138,7 +163,10 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, w
     reuses it where x is within CHORD_REACH of ``at`` and the last step cut
     the residual by CHORD_RATIO, and a margin pass ends where the margin
     binds (:func:`_on_margin`) and the last step raised the residual
-    MARGIN_RISE-fold.
+    MARGIN_RISE-fold. With ``refine`` a point settling in the margin pass
+    leaves the multipliers of its exact split under J in ``scratch[0]``
+    (:func:`_settled_multipliers`), which the next points' predicted starts
+    extrapolate.
 
     Returns (settled, steps, secants, rose): True when settled and exact,
     the LUT evaluations it took (each but a settled or stalled last one
@@ -170,8 +198,14 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, w
             first = relative
         # close enough: the other's value by exact inversion; where that is just outside its
         # gamut (it sits at a limit) the iteration goes on, so the remainder comes ever closer
-        if relative <= SETTLED_RTOL and _fill_point(luts, invs, eps, shortcut, T, g, x, other):
-            return True, step + 1, secants, False
+        if relative <= SETTLED_RTOL:
+            d0 = d1 = d2 = 0.0
+            if refine and margin > 0.0:  # x is still the QP's point here: the fill moves the other's value
+                d0, d1, d2 = _settled_multipliers(J, g, x, lo, hi, r0, r1, r2)
+            if _fill_point(luts, invs, eps, shortcut, T, g, x, other):
+                mu = scratch[0]
+                mu[0], mu[1], mu[2] = mu[0] + d0, mu[1] + d1, mu[2] + d2
+                return True, step + 1, secants, False
         if stalled:
             return False, step + 1, secants, relative > first
         # a warm start whose follower sat beyond the margin jumps when the margin pushes it back in
@@ -203,22 +237,42 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, w
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _search_point(luts, invs, eps, shortcut, T, g, keep, warm, chord, work, scratch):
+def _search_point(luts, invs, eps, shortcut, T, g, keep, warm, chord, refine, work, scratch):
     """Both passes of one point from x = work[0] (6,): with the follower's margin, then without from where the
     first stopped (with ``chord``: from where it started, where its residual was lower there). Returns
-    (settled, steps, secants) as :func:`_iterate_point`, summed over the passes."""
+    (settled, steps, secants) as :func:`_iterate_point`, summed over the passes, and True where it settled in
+    the pass with the margin."""
     x, x0 = work[0], work[1]
     steps = secants = 0
     x0[:] = x
     for margin in (FOLLOWER_MARGIN, 0.0):
-        ok, n, m, rose = _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, work, scratch)
+        ok, n, m, rose = _iterate_point(
+            luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, refine, work, scratch
+        )
         steps += n
         secants += m
         if ok:
-            return True, steps, secants
+            return True, steps, secants, margin > 0.0
         if chord and rose:
             x[:] = x0
-    return False, steps, secants
+    return False, steps, secants, False
+
+
+@numba.njit(cache=True, inline="always")
+def predicted_start(J, g, mu_1, mu_2, keep, v):
+    """The start predicted from the chain's last two points' QP multipliers μ_1, μ_2 (3,) each: with
+    μ = 2 μ_1 − μ_2 (linear extrapolation along the chain), v (6,) = clip(c − Aᵀμ) over the cube with the
+    follower's margin, A = g J (J (3, 6) the chain's last secant of both LUTs, g (2,) this point's form
+    factors). v is the projection of mid-light onto the linearised family through v itself (the dual's
+    point, :func:`kernels.project_one`), so where its residual already meets the settle test it is the
+    split a QP step would have settled at, within that test. Returns μ (3-tuple)."""
+    e0, e1, e2 = 2.0 * mu_1[0] - mu_2[0], 2.0 * mu_1[1] - mu_2[1], 2.0 * mu_1[2] - mu_2[2]
+    for j in range(6):
+        a = g[0 if j < 3 else 1]
+        w = MID - ((a * J[0, j]) * e0 + (a * J[1, j]) * e1 + (a * J[2, j]) * e2)
+        margin = FOLLOWER_MARGIN if j // 3 != keep else 0.0
+        v[j] = min(max(w, margin), 1.0 - margin)
+    return e0, e1, e2
 
 
 @numba.njit(cache=True, inline="always")
@@ -241,6 +295,7 @@ def search_kernel(
     keep,  # 0 or 1: the projector whose searched value is kept (the other's is recomputed exactly)
     warm,  # True: a point starts from its predecessor's split (WARM_RTOL); False: every point from mid-light
     chord,  # True (with warm): the chain's last secant reused while near and converging, the margin left early
+    predict,  # True (with chord): a point after two settled in the margin pass starts from predicted_start
     eps,  # TOL.inside_float64 of the exact inversion
     shortcut,  # TOL.shortcut of the exact inversion
     u,  # (n, 2, 3) out: linear-light values of both projectors
@@ -259,7 +314,11 @@ def search_kernel(
     predecessor's split and QP multipliers where :func:`warm_from` allows,
     and from mid-light again where that start does not settle; with ``chord``
     (and ``warm``) the chain's last secant carries over from point to point
-    (J and where it was taken, ``at``). A parallel kernel takes no tuples of
+    (J and where it was taken, ``at``); with ``predict`` (and ``chord``) a
+    point after two that settled with the margin starts from
+    :func:`predicted_start` where that lies within CHORD_REACH of ``at``,
+    and settles at its first evaluation where that start meets the settle
+    test (docs/split.md, "Predicted starts"). A parallel kernel takes no tuples of
     arrays, so the LUTs and indexes come one array each (:func:`search_points`
     passes them) and are tupled per chain.
     """
@@ -272,6 +331,8 @@ def search_kernel(
         work = (x, np.empty(6), np.empty(6), A, b, J, at, np.empty(6), np.empty(6), np.zeros(6), np.ones(6))
         lean = chord and warm
         scratch = qp_scratch()
+        mu_1, mu_2 = np.zeros(3), np.zeros(3)  # the QP multipliers the last and the one before ended with
+        run = 0  # consecutive points up to the last, each warm from its predecessor, settled with the margin
         start = chain * CHAIN
         for p in range(start, min(n, start + CHAIN)):
             Tp, gp = T[p], g[p]
@@ -281,13 +342,27 @@ def search_kernel(
                 x[:] = MID
                 scratch[0][:] = 0.0
             rules = lean and started  # a cold start searches as it always did
-            ok, count, fresh = _search_point(luts, invs, eps, shortcut, Tp, gp, keep, warm, rules, work, scratch)
+            if predict and rules and run >= 2:
+                v = work[2]  # the QP's output, free until the point's first QP
+                e = predicted_start(J, gp, mu_1, mu_2, keep, v)
+                if _within(v, at, CHORD_REACH):  # the chain's secant is still a fair one there
+                    x[:] = v
+                    scratch[0][0], scratch[0][1], scratch[0][2] = e
+            refine = predict and lean
+            ok, count, fresh, margin = _search_point(
+                luts, invs, eps, shortcut, Tp, gp, keep, warm, rules, refine, work, scratch
+            )
             if not ok and started:  # the cold search, as if there were no predecessor
                 x[:] = MID
                 scratch[0][:] = 0.0
-                ok, more, again = _search_point(luts, invs, eps, shortcut, Tp, gp, keep, warm, False, work, scratch)
+                ok, more, again, margin = _search_point(
+                    luts, invs, eps, shortcut, Tp, gp, keep, warm, False, refine, work, scratch
+                )
                 count += more
                 fresh += again
+            run = (run + 1 if started else 1) if margin else 0
+            mu_2[:] = mu_1
+            mu_1[:] = scratch[0]
             if not ok:  # complete_split: the other's value recomputed, else keep's
                 ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1 - keep)
                 if not ok:
@@ -300,7 +375,13 @@ def search_kernel(
 
 
 def search_points(
-    tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray, keep: int = 0, warm: bool = True, chord=True
+    tetra: tuple[TetraLUT, TetraLUT],
+    T: np.ndarray,
+    g: np.ndarray,
+    keep: int = 0,
+    warm: bool = True,
+    chord: bool = True,
+    predict: bool = True,
 ):
     """:func:`search_kernel` on TetraLUTs: T (n, 3), g (n, 2) → u (n, 2, 3), solved (n,) bool, and per point the
     LUT evaluations and the secants taken, (n,) int each."""
@@ -309,7 +390,19 @@ def search_points(
     steps, secants = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     T, g = (np.ascontiguousarray(a, dtype=np.float64) for a in (T, g))
     search_kernel(
-        T, g, keep, warm, chord, TOL.inside_float64, TOL.shortcut, u, solved, steps, secants, *kernel_arrays(tetra)
+        T,
+        g,
+        keep,
+        warm,
+        chord,
+        predict,
+        TOL.inside_float64,
+        TOL.shortcut,
+        u,
+        solved,
+        steps,
+        secants,
+        *kernel_arrays(tetra),
     )
     return u, solved, steps, secants
 

@@ -49,6 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.invert import TetraLUT
+from colorstation.invert.linalg import solve3
 from colorstation.split.fused import CHAIN, WARM_RTOL, fused, search_points
 from colorstation.split.greedy import fill_in
 from colorstation.split.kernels import (
@@ -89,6 +90,7 @@ def search_split(
     steps: np.ndarray | None = None,
     chord: bool = True,
     secants: np.ndarray | None = None,
+    predict: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target between two projectors.
 
@@ -98,7 +100,7 @@ def search_split(
     calling ``check`` before each; with ``numpy`` the vectorised reference.
     """
     if not fused(backend):
-        return search_split_reference(tetra, T, g, keep, backend, check, warm, steps, chord, secants)
+        return search_split_reference(tetra, T, g, keep, backend, check, warm, steps, chord, secants, predict)
     T = np.asarray(T, dtype=np.float64)
     g = np.asarray(g, dtype=np.float64)
     u, solved = np.empty((T.shape[0], 2, 3)), np.zeros(T.shape[0], dtype=bool)
@@ -106,7 +108,7 @@ def search_split(
         if check is not None:
             check()
         block = slice(start, start + BLOCK)
-        u[block], solved[block], count, fresh = search_points(tetra, T[block], g[block], keep, warm, chord)
+        u[block], solved[block], count, fresh = search_points(tetra, T[block], g[block], keep, warm, chord, predict)
         if steps is not None:
             steps[block] = count
         if secants is not None:
@@ -125,6 +127,7 @@ def search_split_reference(
     steps: np.ndarray | None = None,
     chord: bool = True,
     secants: np.ndarray | None = None,
+    predict: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The mid-light exact split of each target, over arrays: one kernel call per step for all points.
 
@@ -141,7 +144,11 @@ def search_split_reference(
     ``kernels.CHORD_RATIO`` a step, its margin pass ends at a step that
     raised the residual ``kernels.MARGIN_RISE``-fold with the follower on
     its margin, and the pass without the margin starts from the better of
-    the margin pass's start and end (docs/split.md, "Chord steps").
+    the margin pass's start and end (docs/split.md, "Chord steps"). With
+    ``predict`` (and ``chord``) a warm-started point whose two predecessors
+    settled in the margin pass starts from ``fused.predicted_start`` where
+    that lies within ``CHORD_REACH`` of the chain's secant (docs/split.md,
+    "Predicted starts").
 
     Parameters
     ----------
@@ -159,6 +166,8 @@ def search_split_reference(
         the stall test only (the warm search before chord steps)
     secants : (n,) int array or None; filled with each point's fresh secants
         (12 LUT evaluations each), all passes
+    predict : False starts every warm point from its predecessor's split (the
+        search before predicted starts)
 
     Returns
     -------
@@ -169,6 +178,7 @@ def search_split_reference(
     g = np.asarray(g, dtype=np.float64)
     n = T.shape[0]
     state = _State(n)
+    refine = predict and chord and warm
     for position in range(CHAIN if warm else 1):
         rows = np.arange(position, n, CHAIN) if warm else np.arange(n)
         started = np.zeros(rows.size, dtype=bool)
@@ -179,11 +189,15 @@ def search_split_reference(
             started = state.solved[before] & _warm_from(T, g, rows, before)
             state.u[rows[started]] = state.u[before[started]]
             state.mu[rows[started]] = state.mu[before[started]]
-        _solve(tetra, T, g, state, rows, started & (chord and warm), keep, warm, backend, check)
+            if predict and chord and position > 1:
+                _predict(g, state, rows[started], before[started], keep)
+        _solve(tetra, T, g, state, rows, started & (chord and warm), keep, warm, refine, backend, check)
         # the cold search where the warm start did not settle, as if there were no predecessor
         again = rows[started & ~state.solved[rows]]
         state.u[again], state.mu[again] = MID, 0.0
-        _solve(tetra, T, g, state, again, np.zeros(again.size, dtype=bool), keep, warm, backend, check)
+        _solve(tetra, T, g, state, again, np.zeros(again.size, dtype=bool), keep, warm, refine, backend, check)
+        counted = state.run[rows - 1] + 1 if position > 0 else 0
+        state.run[rows] = np.where(state.margin[rows], np.where(started, counted, 1), 0)
         rest = rows[~state.solved[rows]]
         state.u[rest], state.solved[rest] = complete_split(tetra, T[rest], g[rest], state.u[rest], keep, backend)
     if steps is not None:
@@ -196,7 +210,9 @@ def search_split_reference(
 class _State:
     """Every point's search state over arrays, as the fused kernel keeps it per chain: the split u (n, 2, 3),
     the last QP's μ (n, 3), the chain's last secant J (n, 3, 6) of both LUTs and where it was taken, at
-    (n, 6) (inf: none yet), solved (n,) and the counts of LUT evaluations and fresh secants (n,)."""
+    (n, 6) (inf: none yet), solved (n,), settled in the margin pass (n,), the chain's run of such points
+    ending at each, each warm from its predecessor (n,), and the counts of LUT evaluations and fresh
+    secants (n,)."""
 
     def __init__(self, n: int):
         self.u = np.full((n, 2, 3), MID)
@@ -204,8 +220,26 @@ class _State:
         self.J = np.zeros((n, 3, 6))
         self.at = np.full((n, 6), np.inf)
         self.solved = np.zeros(n, dtype=bool)
+        self.margin = np.zeros(n, dtype=bool)
+        self.run = np.zeros(n, dtype=np.int64)
         self.steps = np.zeros(n, dtype=np.int64)
         self.secants = np.zeros(n, dtype=np.int64)
+
+
+def _predict(g, state, rows, before, keep):
+    """fused.predicted_start over arrays at ``rows`` whose predecessors ``before`` end a run of two or more,
+    where it lies within CHORD_REACH of the chain's secant: their u and mu set to it. In place."""
+    two = state.run[before] >= 2
+    rows, before = rows[two], before[two]
+    e = 2.0 * state.mu[before] - state.mu[before - 1]
+    A = np.repeat(g[rows], 3, axis=1)[:, None, :] * state.J[rows]
+    w = MID - (A[:, 0] * e[:, 0, None] + A[:, 1] * e[:, 1, None] + A[:, 2] * e[:, 2, None])
+    lo, hi = np.zeros((2, 3)), np.ones((2, 3))
+    lo[1 - keep], hi[1 - keep] = FOLLOWER_MARGIN, 1.0 - FOLLOWER_MARGIN
+    v = np.clip(w, lo.reshape(6), hi.reshape(6))
+    near = (np.abs(v - state.at[rows]) <= CHORD_REACH).all(axis=1)
+    state.u[rows[near]] = v[near].reshape(-1, 2, 3)
+    state.mu[rows[near]] = e[near]
 
 
 def _warm_from(T, g, p, q):
@@ -215,7 +249,7 @@ def _warm_from(T, g, p, q):
     return near_T & (np.abs(g[p] - g[q]) <= WARM_RTOL * g[p]).all(axis=1)
 
 
-def _solve(tetra, T, g, state, rows, chord, keep, warm, backend, check):
+def _solve(tetra, T, g, state, rows, chord, keep, warm, refine, backend, check):
     """Both passes at ``rows`` from their u and mu: with the follower's margin, then without from where the
     first stopped (where that does not settle, the colour needs the other projector at a limit); ``chord``
     (len(rows),) bool: the rows searched with chord steps, which start the second pass from where the first
@@ -227,22 +261,24 @@ def _solve(tetra, T, g, state, rows, chord, keep, warm, backend, check):
         s = state
         s.u[rest], s.mu[rest], s.J[rest], s.at[rest], s.solved[rest], n, m, rose = _iterate(
             tetra, T[rest], g[rest], s.u[rest], s.mu[rest], s.J[rest], s.at[rest], chord[left], keep, margin, warm,
-            backend, check,
+            refine, backend, check,
         )  # fmt: skip
         s.steps[rest] += n
         s.secants[rest] += m
+        s.margin[rest] = s.solved[rest] & (margin > 0.0)
         back = chord[left] & rose
         s.u[rest[back]] = start[left][back]
 
 
-def _iterate(tetra, T, g, u, mu, J, at, chord, keep, margin, warm, backend, check=None):
+def _iterate(tetra, T, g, u, mu, J, at, chord, keep, margin, warm, refine, backend, check=None):
     """Sequential linearisation from ``u`` (n, 2, 3); returns (u, mu, J, at, settled, steps, secants, rose),
     settled splits exact.
 
     mu (n, 3): each point's QP multipliers to start from; ``warm`` False starts every QP from zeros.
     J (n, 3, 6), at (n, 6): each point's last secant and where it was taken; ``chord`` (n,) bool: the points
-    whose steps reuse it (fused._iterate_point's rule). rose (n,) bool: stopped unsettled at a residual above
-    the one the pass started from.
+    whose steps reuse it (fused._iterate_point's rule); ``refine``: a point settling with the margin leaves
+    the multipliers of its exact split (fused._settled_multipliers). rose (n,) bool: stopped unsettled at a
+    residual above the one the pass started from.
     """
     u, mu, J, at = u.copy(), mu.copy(), J.copy(), at.copy()
     n = T.shape[0]
@@ -270,6 +306,9 @@ def _iterate(tetra, T, g, u, mu, J, at, chord, keep, margin, warm, backend, chec
         close = np.flatnonzero(relative <= SETTLED_RTOL)
         coords, found = fill_in(tetra, T[active[close]], g[active[close]], u[active[close], keep], other, backend)
         done = close[found]
+        if refine and margin > 0.0:  # u is still the QP's point here: the fill moves the other's value
+            rows = active[done]
+            mu[rows] += _settled_multipliers(J[rows], g[rows], u[rows].reshape(-1, 6), residual[done], other)
         u[active[done], other] = coords[found]
         solved[active[done]] = True
         leave = stalled
@@ -300,6 +339,23 @@ def _iterate(tetra, T, g, u, mu, J, at, chord, keep, margin, warm, backend, chec
         v, mu[active] = _project_with_margin(np.ascontiguousarray(A), b, other, margin, mu[active])
         u[active] = v.reshape(-1, 2, 3)
     return u, mu, J, at, solved, steps, secants, rose
+
+
+def _settled_multipliers(J, g, x, r, other):
+    """fused._settled_multipliers over arrays: Δμ (n, 3) from the secants J (n, 3, 6), form factors g (n, 2),
+    the QP's points x (n, 6) (free: strictly inside the cube with the other's margin) and residuals r (n, 3)."""
+    lo, hi = np.zeros((2, 3)), np.ones((2, 3))
+    lo[other], hi[other] = FOLLOWER_MARGIN, 1.0 - FOLLOWER_MARGIN
+    free = (lo.reshape(6) < x) & (x < hi.reshape(6))
+    A = np.repeat(g, 3, axis=1)[:, None, :] * J
+    H = np.zeros((len(x), 3, 3))
+    for j in range(6):  # in the kernel's order, so both paths agree to the bit
+        a = np.where(free[:, j, None], A[:, :, j], 0.0)
+        H += a[:, :, None] * a[:, None, :]
+    d = np.zeros((len(x), 3))
+    for i in np.flatnonzero(free.sum(axis=1) >= 3):
+        d[i] = solve3(H[i], r[i])
+    return -d
 
 
 def _project_with_margin(A, b, other, margin, mu):

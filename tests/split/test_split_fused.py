@@ -104,6 +104,34 @@ def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
     assert np.median(np.abs(u_n - u_o)[both].max(axis=(1, 2))) < 2e-4
 
 
+@pytest.mark.parametrize("keep", [0, 1])
+def test_predicted_starts_settle_at_their_first_evaluation_on_nearly_the_same_split(tetra, keep):
+    T, g = _neighbours(tetra, 40, seed=32 + keep)
+    runs, steps, secants = {}, {}, {}
+    for predict in (False, True):
+        steps[predict], secants[predict] = np.zeros((2, len(T)), dtype=np.int64)
+        runs[predict] = search_split(
+            tetra, T, g, keep, "numba", steps=steps[predict], secants=secants[predict], predict=predict
+        )
+    ref_steps, ref_secants = np.zeros((2, len(T)), dtype=np.int64)
+    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", steps=ref_steps, secants=ref_secants)
+    (u_o, ok_o), (u_n, ok_n) = runs[False], runs[True]
+    # the reference takes the predicted starts' very steps
+    assert np.array_equal(ok_n, ok_r)
+    assert np.array_equal(steps[True], ref_steps) and np.array_equal(secants[True], ref_secants)
+    assert np.allclose(u_n, u_r, rtol=0, atol=TOL.split_float64)
+    # without predicted starts a warm point needs a QP step and a second evaluation to settle
+    assert not (steps[False] == 1).any()
+    assert (steps[True] == 1).mean() > 0.4 and steps[True].mean() < steps[False].mean()
+    assert abs(int(ok_n.sum()) - int(ok_o.sum())) <= 0.01 * len(T)
+    made = g[ok_n, 0, None] * forward(tetra[0], u_n[ok_n, 0]) + g[ok_n, 1, None] * forward(tetra[1], u_n[ok_n, 1])
+    assert np.allclose(made, T[ok_n], rtol=1e-8, atol=1e-9)
+    # a start accepted at once is the mid-light projection onto the linearised family through itself,
+    # as a settled QP step is: the same split within the settle test's spread for most points
+    both = ok_n & ok_o
+    assert np.median(np.abs(u_n - u_o)[both].max(axis=(1, 2))) < 2e-4
+
+
 def test_the_numpy_backend_runs_the_vectorised_search(tetra, monkeypatch):
     T, g = _targets(tetra, 50, seed=5)
     calls = []
