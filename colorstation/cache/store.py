@@ -8,8 +8,12 @@ with dtype and shape, numbers, strings) and the source of the modules in
 of loading a stale result.
 
 Safe by construction: files are written to a temporary name and renamed
-(readers never see half a file; two processes building the same entry both
-write a complete one and the last rename wins); every file carries its key
+(readers never see half a file); a process that misses an entry another
+process is building waits for it (a lock file beside the entry, POSIX
+``flock``; released when the builder exits, however it exits) and loads its
+result instead of building it again (the test suite's two workers meet the
+same LUTs at once); without ``flock`` (Windows), or past
+:data:`BUILD_WAIT_S`, both build and the last rename wins; every file carries its key
 and a digest of its arrays, checked on load; any unreadable, truncated or
 mismatching file is rebuilt and replaced. A cache that cannot be written
 (read-only home, full disk) costs the rebuild and one line on stderr.
@@ -17,11 +21,13 @@ mismatching file is rebuilt and replaced. A cache that cannot be written
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -30,12 +36,20 @@ import numpy as np
 from colorstation.cache.codec import from_arrays, to_arrays
 from colorstation.cache.location import cache_dir
 
+try:
+    import fcntl
+except ImportError:  # Windows: concurrent builders each build, as without the lock
+    fcntl = None
+
 KEY = "__key__"
 DIGEST = "__digest__"
 FORMAT = 1
 """Bumped when the file layout itself changes."""
 MAX_ENTRIES = 48
 """Entries kept per kind; the least recently used go first (a few MB each)."""
+BUILD_WAIT_S = 600.0
+"""Longest wait for another process's build of the same entry (s) before building it here as well:
+a hang guard (a TetraLUT builds in seconds), not a budget."""
 
 _warned: set[str] = set()
 _code_hashes: dict[tuple[str, ...], str] = {}
@@ -104,14 +118,50 @@ def cached(kind: str, inputs: Mapping[str, object], build: Callable[[], object],
     """
     key = input_key(kind, inputs, code)
     path = entry_path(kind, key)
-    if path is not None:
-        found = _load(path, key, cls)
+    if path is None:
+        return build()
+    found = _load(path, key, cls)
+    if found is not None:
+        return found
+    with _building(path):
+        found = _load(path, key, cls)  # built by the process that held the lock meanwhile
         if found is not None:
             return found
-    result = build()
-    if path is not None:
+        result = build()
         _store(path, key, to_arrays(result))
     return result
+
+
+def _lock_path(path: Path) -> Path:
+    return path.parent / f".{path.stem}.lock"
+
+
+@contextlib.contextmanager
+def _building(path: Path):
+    """Hold the entry's lock file while building it; a cache that cannot hold one builds unlocked."""
+    handle = None
+    if fcntl is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            handle = open(_lock_path(path), "ab")  # closed below: closing releases the lock
+            deadline = time.monotonic() + BUILD_WAIT_S
+            while True:
+                try:
+                    fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() > deadline:
+                        break
+                    time.sleep(0.05)
+        except OSError:  # unwritable: _store says so once
+            if handle is not None:
+                handle.close()
+            handle = None
+    try:
+        yield
+    finally:
+        if handle is not None:
+            handle.close()
 
 
 def cached_file(kind: str, file: str | Path, build: Callable[[], object], *, cls, code: Sequence[str], inputs=None):
@@ -151,10 +201,11 @@ def _prune(directory: Path) -> None:
         except OSError:
             continue
     for _, p in sorted(entries, reverse=True)[MAX_ENTRIES:]:
-        try:
-            p.unlink()
-        except OSError:
-            pass
+        for gone in (p, _lock_path(p)):
+            try:
+                gone.unlink()
+            except OSError:
+                pass
 
 
 def _store(path: Path, key: str, arrays: dict[str, np.ndarray]) -> None:

@@ -195,3 +195,40 @@ def test_parsed_files_are_keyed_by_their_bytes(cache, tmp_path):
     f.write_text("two")
     store.cached_file("parsed", f, parse, cls=Outer, code=CODE)
     assert seen == ["one", "two"]
+
+
+BUILDER = """
+import sys, time
+from dataclasses import dataclass
+import numpy as np
+from colorstation.cache import store
+
+@dataclass(frozen=True)
+class Entry:
+    x: np.ndarray
+
+def build():
+    with open(sys.argv[1], "a") as log:
+        log.write("built\\n")
+    time.sleep(2.0)  # long enough for the other process to miss the entry meanwhile
+    return Entry(np.arange(4.0))
+
+print(store.cached("shared", {"n": 7}, build, cls=Entry, code=("colorstation.cache.store",)).x.sum())
+"""
+
+
+def test_a_second_process_waits_for_the_first_build_and_loads_it(cache, tmp_path):
+    """Two processes missing the same entry at once: one builds, the other loads its result."""
+    import subprocess
+    import sys
+
+    script, log = tmp_path / "builder.py", tmp_path / "builds.log"
+    script.write_text(BUILDER)
+    procs = [
+        subprocess.Popen([sys.executable, str(script), str(log)], stdout=subprocess.PIPE, text=True) for _ in range(2)
+    ]
+    outputs = [p.communicate(timeout=120)[0].strip() for p in procs]
+    assert [p.returncode for p in procs] == [0, 0]
+    assert outputs == ["6.0", "6.0"]
+    assert log.read_text().count("built") == 1
+    assert len(list((cache / "shared").glob("*.npz"))) == 1
