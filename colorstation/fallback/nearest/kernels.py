@@ -84,16 +84,17 @@ SIMILAR_LAB = 0.5
 
 @nb.njit(cache=True, error_model="numpy")
 def forward_at(u, grid, XYZ):
-    """F(u) and dF/du (``forward_jacobian``) at node coordinates u (3-tuple): the second compiled
-    copy of the interpolation (``evaluate`` holds the first), for probes and tests."""
+    """F(u) and dF/du (``forward_jacobian``) at node coordinates u (3-tuple), for tests."""
     F, J, _, _ = forward_jacobian(grid, XYZ, u)
     return F, J
 
 
 @nb.njit(cache=True, error_model="numpy")
 def objective_at(u, pixel, grid, XYZ, bound):
-    """E² at node coordinates u (3-tuple), or a lower bound of it that reaches ``bound`` (``objective_above``)."""
-    return objective_above(forward_at(u, grid, XYZ)[0], pixel, bound)
+    """E² at node coordinates u (3-tuple), or a lower bound of it that reaches ``bound`` (``objective_above``):
+    the second compiled copy of the interpolation (Gauss-Newton holds the first), for probes; the
+    Jacobian it does not use is never computed."""
+    return objective_above(forward_jacobian(grid, XYZ, u)[0], pixel, bound)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
