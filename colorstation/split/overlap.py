@@ -45,7 +45,7 @@ from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows, same_material
 from colorstation.split.images import write_images
 from colorstation.split.points import SOLVED_DELTA_E, Split, fill, overlap_points, split_lead
-from colorstation.split.predict import predict, repredict
+from colorstation.split.predict import Predicted, predict, repredict
 from colorstation.vocabulary import SPLIT_METHODS
 
 POLISH_ROUNDS = 2
@@ -183,7 +183,8 @@ def solve_overlapping(
         check()
         # the last repair may change the known values in place; the others each take a copy
         last = j == len(methods) - 1
-        results[name] = _pair(luts, P, u_known, todo, splits[name], options, check, copy=not last)
+        count_only = name != method  # the other method's repair gives its *_solved count, not images
+        results[name] = _pair(luts, P, u_known, todo, splits[name], options, check, not last, count_only)
     t2 = time.perf_counter()
     out = {}
     u, predicted = results[method]
@@ -290,7 +291,7 @@ def _border(station, names, luts, variant: str, options, geo, together: dict, li
     return band, [predict(luts, band[i], i, u, options, check) for i in (0, 1)]
 
 
-def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool = True):
+def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool = True, count_only: bool = False):
     """Both images from the leader's splits ``split`` at its pending pixels ``todo[0]``.
 
     The follower's pending pixels ``todo[1]`` fill in the leader's values.
@@ -302,6 +303,11 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool 
     stops being feasible), making each such pair consistent. Each point's
     colour is predicted once and again only where a value it depends on
     changed. ``copy=False`` writes into ``u_known`` (its last use).
+    ``count_only`` (the other method's repair, for its ``*_solved`` count):
+    a follower point its fill solved (exactly, or by its nearest colour
+    within SOLVED_DELTA_E, the ΔE* a prediction computes) is not predicted
+    but counted as solved (its predicted ΔE* reads 0 until a change of its
+    partner's value predicts it), so only ``predicted[i].solved`` holds.
 
     Returns
     -------
@@ -312,8 +318,17 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool 
     u[0][P[0].rows[todo[0]]] = split.u[:, 0]
     if check is not None:
         check()
-    u[1][P[1].rows[todo[1]]], _ = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
-    predicted = [predict(luts, P[i], i, u, options, check) for i in (0, 1)]
+    u[1][P[1].rows[todo[1]]], filled = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
+    if count_only:
+        m = P[1].rows.size
+        follower = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan))
+        follower.dE[todo[1][filled]] = 0.0
+        unknown = np.ones(m, dtype=bool)
+        unknown[todo[1][filled]] = False
+        predicted = [predict(luts, P[0], 0, u, options, check), follower]
+        predict(luts, P[1], 1, u, options, check, np.flatnonzero(unknown), follower)
+    else:
+        predicted = [predict(luts, P[i], i, u, options, check) for i in (0, 1)]
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
             bad = np.flatnonzero(~predicted[i].solved)

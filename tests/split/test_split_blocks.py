@@ -131,3 +131,20 @@ def test_the_depth_test_kernel_matches_its_numpy_reference(demo):
                 match(uv, depth, *args, gb.width, gb.height, 0.5 * (intr.fx + intr.fy), 0.05, 2.0, same, out)
                 found.append(out)
             assert np.array_equal(*found) and (found[0] >= 0).sum() > 1000
+
+
+def test_the_other_methods_count_only_repair_counts_what_its_whole_repair_does(demo, monkeypatch):
+    """solve_overlapping(compare=True): the greedy's repair skips predicting the follower points its fill
+    solved; its greedy_solved counts (and the images) are those of the whole repair (the demo at 0.1)."""
+    import colorstation.split.overlap as overlap
+
+    station, geo = demo
+    options = SolveOptions(out_of_gamut="nearest")
+    fast = overlap.solve_overlapping(station, ["main", "rear"], "red", options, scale=SCALE, geometries=geo)
+    whole = overlap._pair
+    monkeypatch.setattr(overlap, "_pair", lambda *a: whole(*a[:8], False))
+    slow = overlap.solve_overlapping(station, ["main", "rear"], "red", options, scale=SCALE, geometries=geo)
+    for name in ("main", "rear"):
+        assert fast[name].overlap == slow[name].overlap
+        assert fast[name].overlap["greedy_solved"] > 0.5 * fast[name].overlap["pixels"]
+        assert np.array_equal(fast[name].rgb, slow[name].rgb, equal_nan=True)
