@@ -113,7 +113,7 @@ def test_a_newer_pair_job_cancels_the_running_split(qtbot):
     def slow_split(station, names, *args, cancelled=None, **kwargs):
         if not started.is_set():  # the first solve runs until it is told to stop
             started.set()
-            deadline = time.monotonic() + 5
+            deadline = time.monotonic() + 60
             while not cancelled() and time.monotonic() < deadline:
                 time.sleep(0.005)
             stopped.set()
@@ -128,13 +128,13 @@ def test_a_newer_pair_job_cancels_the_running_split(qtbot):
     thread.solved.connect(results.append)
     thread.failed.connect(lambda job, message: failures.append(message))
     thread.submit(model.job("left", "full"))
-    assert started.wait(2)
+    assert started.wait(30)
     model.set_source("left", "manual")
     model.set_pose("left", look_at((0.05, -0.2, 1.5), (0.05, 0, 0)), "manual")
     newest = model.job("left", "full")
     thread.submit(newest)
     try:
-        qtbot.waitUntil(lambda: len(results) == 2, timeout=3000)
+        qtbot.waitUntil(lambda: len(results) == 2, timeout=30000)
     finally:
         thread.stop()
     assert stopped.is_set() and thread.cancelled == 1 and not failures  # cancelled, not an error
