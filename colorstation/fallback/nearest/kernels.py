@@ -307,7 +307,8 @@ def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner
                 u, f, F = gauss_newton(first, pixel, grid, XYZ, box, iterations)
             if not f <= EXACT:  # an exact inversion is the global optimum: no other basin is lower
                 start, f_c = best_candidate(q, pixel, boundary, lowest, f)
-                start, f_c = best_candidate(q, pixel, inner, start, f_c)
+                if inner[2].shape[3]:  # ΔE00's interior candidates (none for ΔE*ab: no call)
+                    start, f_c = best_candidate(q, pixel, inner, start, f_c)
                 if f_c < f:
                     u, f, F = gauss_newton(start, pixel, grid, XYZ, box, iterations)
                 u, f, F = escape(u, f, F, pixel, grid, XYZ, box, iterations)
