@@ -230,10 +230,10 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     return u, f, F
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def escape(u, f, F, pixel, grid, XYZ, box, iterations):
     """From the optimum (u, E², F(u)) of ``gauss_newton``, its run from the escape probe of the first cell
-    while that improves: (u, E², F(u))."""
+    while that improves: (u, E², F(u)). Inlined at its one call site: a call passes every array's fields."""
     nodes, counts = grid[0], grid[2]
     for _ in range(RESTARTS):
         escaped = False
