@@ -1,6 +1,7 @@
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -12,7 +13,6 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 if "COLORSTATION_CACHE" not in os.environ:
     import atexit
     import shutil
-    import tempfile
 
     _cache = tempfile.mkdtemp(prefix="colorstation-test-cache-")
     os.environ["COLORSTATION_CACHE"] = _cache
@@ -40,21 +40,43 @@ def _whole_run_on_workers(config) -> bool:
     return config.args_source == pytest.Config.ArgsSource.TESTPATHS and not selected
 
 
-@pytest.hookimpl(tryfirst=True)
+_warming: dict = {}
+"""The up-front compilation's process and output file, from the session's start to its test loop."""
+
+
+def _say(config):
+    reporter = config.pluginmanager.getplugin("terminalreporter")
+    return reporter.write_line if reporter is not None else print
+
+
 def pytest_sessionstart(session):
-    """Compile the listed kernels once, on every core, before xdist starts the workers (its own
-    sessionstart is trylast); they then load them from numba's cache instead of each compiling them."""
+    """Start compiling the listed kernels once, on every core, while xdist starts the workers and they
+    collect; the test loop waits for it (:func:`pytest_runtestloop`), so the workers then load every
+    listed kernel from numba's cache instead of each compiling the ones it meets, and pytest's own
+    time of the run counts the compilation."""
     config = session.config
     if not _whole_run_on_workers(config) or not KERNELS.exists():
         return
-    say = config.pluginmanager.getplugin("terminalreporter")
-    say = say.write_line if say is not None else print
-    say("colorstation: compiling the suite's listed numba kernels on every core before the workers start …")
+    _say(config)("colorstation: compiling the suite's listed numba kernels on every core before the tests run …")
+    output = tempfile.TemporaryFile("w+")
     argv = [sys.executable, "-m", "colorstation.cache.warm", "compile", str(KERNELS)]
+    _warming["process"] = subprocess.Popen(argv, stdout=output, stderr=subprocess.STDOUT, text=True)
+    _warming["output"] = output
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtestloop(session):
+    """Wait for the up-front compilation before xdist's loop hands the workers their tests."""
+    process, output = _warming.pop("process", None), _warming.pop("output", None)
+    if process is None:
+        return
     try:
-        done = subprocess.run(argv, capture_output=True, text=True, timeout=WARM_TIMEOUT_S, check=False)
-        lines = (done.stdout + done.stderr).strip().splitlines()
+        process.wait(timeout=WARM_TIMEOUT_S)
     except subprocess.TimeoutExpired:
-        lines = [f"colorstation: the up-front compilation ran past {WARM_TIMEOUT_S:.0f} s; the workers compile"]
-    for line in lines[-12:]:
-        say(line)
+        process.kill()
+        process.wait()
+        output.write(f"colorstation: the up-front compilation ran past {WARM_TIMEOUT_S:.0f} s; the workers compile\n")
+    output.seek(0)
+    for line in output.read().strip().splitlines()[-12:]:
+        _say(session.config)(line)
+    output.close()

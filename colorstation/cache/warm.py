@@ -36,7 +36,7 @@ from colorstation.cache.precompile import cores, is_cached
 HEADER = (
     "# Kernel signatures the test suite compiles: module, dispatcher, numba argument types (tab-separated).\n"
     "# Written by `python -m colorstation.cache.warm record tests/numba_kernels.txt` after a whole run;\n"
-    "# tests/conftest.py compiles them on every core before the workers start (docs/formats.md).\n"
+    "# tests/conftest.py compiles them on every core before the workers run tests (docs/formats.md).\n"
 )
 _LITERAL = re.compile(r"Literal\[(int|bool)\]\(([^()]*)\)")
 
@@ -162,7 +162,8 @@ def _all_cached(module: str, entries: list[tuple[str, str]]) -> bool:
 
 def warm(rows: list[tuple[str, str, str]], processes: int | None = None, say=print) -> tuple[int, float]:
     """Compile ``rows`` (from :func:`read_list`) into numba's cache in ``processes`` processes (the
-    CPUs, by default), one module a task, the modules with most signatures first.
+    CPUs, by default), one module a task: those with a kernel declared with its signature first,
+    then the modules with most signatures.
 
     ``say`` gets one line per problem and a summary. Returns (signatures compiled, wall seconds).
     """
@@ -173,7 +174,9 @@ def warm(rows: list[tuple[str, str, str]], processes: int | None = None, say=pri
     modules = {m: entries for m, entries in modules.items() if not _all_cached(m, entries)}
     if not modules:  # a warm run: reading the indexes here is cheaper than starting processes that load them
         return 0, time.perf_counter() - started
-    order = sorted(modules, key=lambda m: -len(modules[m]))
+    # kernels declared with their signature compile when their module is imported (by a worker
+    # collecting its tests, meanwhile): first; then the modules with most signatures
+    order = sorted(modules, key=lambda m: (not any(" -> " in t for _, t in modules[m]), -len(modules[m])))
     compiled = 0
     workers = max(1, min(processes or cores(), len(order)))
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
