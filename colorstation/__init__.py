@@ -44,7 +44,7 @@ _API = {
     "SolveOptions": "colorstation.solve.frame",
     "ProjectorFrame": "colorstation.solve.frame",
     "solve_frame": "colorstation.solve.frame",
-    "SplitFrame": "colorstation.split.overlap",
+    "SplitFrame": "colorstation.split.images",
     "solve_overlapping": "colorstation.split.overlap",
     "DELTA_E": "colorstation.vocabulary",
     "OUT_OF_GAMUT": "colorstation.vocabulary",

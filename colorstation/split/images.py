@@ -1,6 +1,6 @@
 """One projector's split values written into its images, in one numba pass per block of pixels.
 
-``split.overlap._frame`` replaces, at the pixels of the overlap and of the
+``split_images`` replaces, at the pixels of the overlap and of the
 border band, the solo solve's images by the split's: the drive value of
 the pixel's linear-light value u (d_c = f_c⁻¹(u_c), the 1D step after
 eq. 9: ``colorstation.lut.linearize``) clipped to 0…1, the mask class
@@ -21,11 +21,15 @@ achieved_Lab (H·W, 3) float32, written at the points' pixels.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, fields
+
 import numba
 import numpy as np
 
 from colorstation.invert.threads import serial_build
 from colorstation.lut.linearize import table_value, uniform_table_lookup
+from colorstation.solve.frame import MASK_FALLBACK, ProjectorFrame
+from colorstation.split.points import SOLVED_DELTA_E
 
 BLOCK = 1 << 18
 """Pixels written between two cancellation checks (~3 ms of CPU on two quiet cores)."""
@@ -91,3 +95,67 @@ def write_images(rows, index, u, table, dE, Lab, classes, solved_below, images, 
             check()
         b = slice(start, start + BLOCK)
         kernel(rows[b], index, u, table, dE[b], Lab[b], *classes, solved_below, *images)
+
+
+@dataclass
+class SplitFrame(ProjectorFrame):
+    """A :class:`ProjectorFrame` with the counts of its overlap with the other projector.
+
+    overlap : dict written under ``"overlap"`` by :meth:`stats` — partner,
+        role (lead or follow), method, pixels (overlap pixels of this image),
+        solved (mask class 3), greedy_solved and search_solved (what each
+        method solves), alone (reproducible by this projector alone), gained
+        (solved but not alone: thanks to the second projector) and the
+        solved and gained fractions of the pixels.
+    """
+
+    overlap: dict = field(default_factory=dict)
+
+    def stats(self) -> dict:
+        stats = super().stats()
+        stats["overlap"] = dict(self.overlap)
+        return stats
+
+
+def split_images(luts, own: int, solo: ProjectorFrame, geometry, parts, u, check=None) -> SplitFrame:
+    """``solo`` with the pixels of ``parts`` replaced by projector ``own``'s values ``u[own]``, in place.
+
+    ``parts``: (OverlapPoints, Predicted, solved_class) for disjoint sets of
+    pixels (the overlap, class 3 when solved; the border band, which has no
+    split, class 1); a pixel not solved gets class 2.
+
+    Each Predicted holds the Lab and ΔE* predicted at the points from this
+    pixel's value and the other projector's actual value at the partner
+    pixel, so ``delta_E`` shows what the nearest-pixel registration leaves,
+    also where the pixel is solved (mask class 3). ``solo``'s images are
+    written, not copied: the split's own solo solve, not used after this.
+    """
+    rgb = solo.rgb.reshape(-1, 3)
+    mask = solo.mask.reshape(-1)
+    de = solo.delta_E.reshape(-1)
+    lab = solo.achieved_Lab.reshape(-1, 3)
+    table = luts[own].curves.uniform_inverse
+    for P, predicted, solved_class in parts:
+        classes = (solved_class, MASK_FALLBACK)
+        write_images(
+            P.rows,
+            geometry.index,
+            u[own],
+            table,
+            predicted.dE,
+            predicted.Lab,
+            classes,
+            SOLVED_DELTA_E,
+            (rgb, mask, de, lab),
+            check,
+        )
+    h, w = solo.mask.shape
+    values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
+    values.update(
+        rgb=rgb.reshape(h, w, 3),
+        mask=mask.reshape(h, w),
+        delta_E=de.reshape(h, w),
+        achieved_Lab=lab.reshape(h, w, 3),
+        timings_ms=dict(solo.timings_ms),
+    )
+    return SplitFrame(**values)

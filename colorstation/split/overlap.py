@@ -35,16 +35,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import replace
 
 import numpy as np
 
 from colorstation.errors import ColorstationError, SolveCancelled
-from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
+from colorstation.solve.frame import MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows, same_material
-from colorstation.split.images import write_images
-from colorstation.split.points import SOLVED_DELTA_E, Split, fill, overlap_points, split_lead
+from colorstation.split.images import SplitFrame, split_images
+from colorstation.split.points import Split, fill, overlap_points, split_lead
 from colorstation.split.predict import Predicted, predict, repredict
 from colorstation.vocabulary import SPLIT_METHODS
 
@@ -55,26 +55,6 @@ LINEAR_BLOCK = 1 << 18
 MAX_CHAIN = 8
 """Rounds of :func:`_edge_chains`: a chain runs from where the overlap ends into it, one
 pixel per round; past a few pixels the round trip a → b → a returns to its start."""
-
-
-@dataclass
-class SplitFrame(ProjectorFrame):
-    """A :class:`ProjectorFrame` with the counts of its overlap with the other projector.
-
-    overlap : dict written under ``"overlap"`` by :meth:`stats` — partner,
-        role (lead or follow), method, pixels (overlap pixels of this image),
-        solved (mask class 3), greedy_solved and search_solved (what each
-        method solves), alone (reproducible by this projector alone), gained
-        (solved but not alone: thanks to the second projector) and the
-        solved and gained fractions of the pixels.
-    """
-
-    overlap: dict = field(default_factory=dict)
-
-    def stats(self) -> dict:
-        stats = super().stats()
-        stats["overlap"] = dict(self.overlap)
-        return stats
 
 
 def solve_overlapping(
@@ -194,7 +174,7 @@ def solve_overlapping(
         solved = predicted[i].solved
         parts = ((P[i], predicted[i], MASK_OVERLAP), (band[i], band_predicted[i], MASK_IN_GAMUT))
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
-        frame = _frame(luts, i, solo[i], geo[i], parts, u, check)
+        frame = split_images(luts, i, solo[i], geo[i], parts, u, check)
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
         counts = {
@@ -374,47 +354,3 @@ def _edge_chains(luts, P, u_solo, options, check=None):
         if not progress:
             break
     return u, [~known[i][P[i].rows] for i in (0, 1)]
-
-
-def _frame(luts, own: int, solo: ProjectorFrame, geometry, parts, u, check=None) -> SplitFrame:
-    """``solo`` with the pixels of ``parts`` replaced by projector ``own``'s values ``u[own]``, in place.
-
-    ``parts``: (OverlapPoints, Predicted, solved_class) for disjoint sets of
-    pixels (the overlap, class 3 when solved; the border band, which has no
-    split, class 1); a pixel not solved gets class 2.
-
-    Each Predicted holds the Lab and ΔE* predicted at the points from this
-    pixel's value and the other projector's actual value at the partner
-    pixel, so ``delta_E`` shows what the nearest-pixel registration leaves,
-    also where the pixel is solved (mask class 3). ``solo``'s images are
-    written, not copied: the split's own solo solve, not used after this.
-    """
-    rgb = solo.rgb.reshape(-1, 3)
-    mask = solo.mask.reshape(-1)
-    de = solo.delta_E.reshape(-1)
-    lab = solo.achieved_Lab.reshape(-1, 3)
-    table = luts[own].curves.uniform_inverse
-    for P, predicted, solved_class in parts:
-        classes = (solved_class, MASK_FALLBACK)
-        write_images(
-            P.rows,
-            geometry.index,
-            u[own],
-            table,
-            predicted.dE,
-            predicted.Lab,
-            classes,
-            SOLVED_DELTA_E,
-            (rgb, mask, de, lab),
-            check,
-        )
-    h, w = solo.mask.shape
-    values = {f.name: getattr(solo, f.name) for f in fields(ProjectorFrame)}
-    values.update(
-        rgb=rgb.reshape(h, w, 3),
-        mask=mask.reshape(h, w),
-        delta_E=de.reshape(h, w),
-        achieved_Lab=lab.reshape(h, w, 3),
-        timings_ms=dict(solo.timings_ms),
-    )
-    return SplitFrame(**values)
