@@ -24,7 +24,7 @@ from colorstation.lut.model.sparse import FitReport
 from colorstation.poses import Pose, look_at
 from colorstation.solve.frame import MASK_FALLBACK, MASK_IN_GAMUT, MASK_OFF, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import PixelGeometry
-from colorstation.split.overlap import SplitFrame
+from colorstation.split.images import SplitFrame
 from colorstation.tracking.replay import TrajectorySample, encode_datagram, write_trajectory
 from gui.model import imaging
 from gui.model.events import Event, RateMeter
