@@ -49,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from colorstation.invert import TetraLUT
-from colorstation.invert.linalg import solve3
+from colorstation.invert.linalg import solve3_rows
 from colorstation.split.fused import CHAIN, WARM_RTOL, fused, search_points
 from colorstation.split.greedy import fill_in
 from colorstation.split.kernels import (
@@ -352,10 +352,7 @@ def _settled_multipliers(J, g, x, r, other):
     for j in range(6):  # in the kernel's order, so both paths agree to the bit
         a = np.where(free[:, j, None], A[:, :, j], 0.0)
         H += a[:, :, None] * a[:, None, :]
-    d = np.zeros((len(x), 3))
-    for i in np.flatnonzero(free.sum(axis=1) >= 3):
-        d[i] = solve3(H[i], r[i])
-    return -d
+    return np.where((free.sum(axis=1) >= 3)[:, None], -solve3_rows(H, r), 0.0)
 
 
 def _project_with_margin(A, b, other, margin, mu):
