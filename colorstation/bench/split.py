@@ -153,13 +153,20 @@ def bench_whole(station, names, variant: str, options, scale: float, repeats: in
     from colorstation.split.overlap import solve_overlapping
 
     geometries = {name: station.geometry(name, None, scale) for name in names}
-    wall, cpu, frames = _timed(
-        lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries), repeats
-    )
-    one_wall, one_cpu, one = _timed(
-        lambda: solve_overlapping(station, names, variant, options, scale=scale, geometries=geometries, compare=False),
-        repeats,
-    )
+    leads = {True: [], False: []}  # the leader's split of each call, ms wall (the first is _timed's warm-up)
+
+    def split(compare: bool):
+        def run():
+            frames = solve_overlapping(
+                station, names, variant, options, scale=scale, geometries=geometries, compare=compare
+            )
+            leads[compare].append(frames[names[0]].timings_ms["lead_split"])
+            return frames
+
+        return run
+
+    wall, cpu, frames = _timed(split(True), repeats)
+    one_wall, one_cpu, _ = _timed(split(False), repeats)
     return {
         "scale": scale,
         "wall_s": wall,
@@ -167,12 +174,12 @@ def bench_whole(station, names, variant: str, options, scale: float, repeats: in
         "own_method": {
             "wall_s": one_wall,
             "cpu_s": one_cpu,
-            "lead_split_ms": round(one[names[0]].timings_ms["lead_split"], 1),
+            "lead_split_ms": round(statistics.median(leads[False][1:]), 1),
         },
         "overlap_pixels": {name: frames[name].overlap["pixels"] for name in names},
         "solved": {name: frames[name].overlap["solved"] for name in names},
         "split_ms": {name: round(frames[name].timings_ms["split"], 1) for name in names},
-        "lead_split_ms": round(frames[names[0]].timings_ms["lead_split"], 1),
+        "lead_split_ms": round(statistics.median(leads[True][1:]), 1),
     }
 
 
@@ -302,13 +309,13 @@ def format_report(report: dict) -> str:
         lines.append(
             f"whole split at scale {w['scale']}: {w['wall_s'] * 1e3:.0f} ms wall, {w['cpu_s'] * 1e3:.0f} ms CPU "
             f"({pixels} overlap pixels); the leader's split (search and greedy) {w['lead_split_ms']:.0f} ms wall "
-            f"of the last run, the rest {w['wall_s'] * 1e3 - w['lead_split_ms']:.0f} ms"
+            f"(median), the rest {w['wall_s'] * 1e3 - w['lead_split_ms']:.0f} ms"
         )
         own = w["own_method"]
         lines.append(
             f"  without the greedy's repair for its count (compare=False, the app's moving split): "
             f"{own['wall_s'] * 1e3:.0f} ms wall, {own['cpu_s'] * 1e3:.0f} ms CPU; the leader's split (the greedy "
-            f"only where the search finds none) {own['lead_split_ms']:.0f} ms wall of the last run"
+            f"only where the search finds none) {own['lead_split_ms']:.0f} ms wall (median)"
         )
     for c in report["cancel"]:
         if c["trials"]:

@@ -32,8 +32,8 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert whole["scale"] == 0.05 and whole["wall_s"] > 0 and whole["own_method"]["cpu_s"] > 0
     assert set(whole["overlap_pixels"]) == {"main", "rear"}
     assert 0 < whole["solved"]["main"] <= whole["overlap_pixels"]["main"]
-    # the leader's split is a part of the whole split's time
-    assert 0 < whole["lead_split_ms"] <= 1e3 * whole["wall_s"] * 2
+    # the leader's split is a part of each run: its median is at most the whole's
+    assert 0 < whole["lead_split_ms"] <= 1e3 * whole["wall_s"]
     (cancel,) = report["cancel"]
     # a loaded machine may finish a late-cancelled split first; the early ones always cancel
     assert cancel["trials"] + cancel["finished_first"] == 3 and cancel["trials"] >= 1
@@ -43,7 +43,7 @@ def test_split_bench_reports_ratios_the_whole_split_and_cancel_latency():
     assert "the leader's split (search and greedy)" in text and "warm / fused" in text
     assert "LUT evaluations a point, fused" in text
     assert "greedy_arrays / greedy" in text
-    assert 0 < whole["own_method"]["lead_split_ms"] <= 1e3 * whole["own_method"]["wall_s"] * 2
+    assert 0 < whole["own_method"]["lead_split_ms"] <= 1e3 * whole["own_method"]["wall_s"]
 
 
 def test_split_bench_command_prints_json(capsys):
