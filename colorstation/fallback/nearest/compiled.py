@@ -135,5 +135,13 @@ def call_kernel(arguments: tuple, metric: str) -> None:
     if not _MATCHES[key]:  # kernel_arguments makes this so; a change it misses compiles anew
         nearest_kernel(*arguments)
         return
-    # the compiled function itself: the dispatcher, called with an int, would compile the plain-int kernel
-    nearest_kernel.compile(expected)(*arguments)
+    _compiled(metric)(*arguments)
+
+
+@functools.cache
+def _compiled(metric: str):
+    """The compiled function itself of :func:`signature` (the dispatcher, called with an int, would compile
+    the plain-int kernel), looked up once: ``compile`` of a signature it holds still costs ~2 ms a call."""
+    from colorstation.fallback.nearest.kernels import nearest_kernel
+
+    return nearest_kernel.compile(signature(metric))
