@@ -24,6 +24,17 @@ def _targets(tetra, n: int, seed: int):
     return T, np.vstack([g, g, rng.uniform(0.5, 1.5, (n, 2))])
 
 
+def _made(tetra, T, g, u, ok) -> bool:
+    """Whether the two projectors' light at the solved points' values u makes their targets T'."""
+    made = g[ok, 0, None] * forward(tetra[0], u[ok, 0]) + g[ok, 1, None] * forward(tetra[1], u[ok, 1])
+    return np.allclose(made, T[ok], rtol=1e-8, atol=1e-9)
+
+
+def _median_du(a, b, both) -> float:
+    """The median over points solved by both of the largest |Δu| between splits a and b (n, 2, 3)."""
+    return float(np.median(np.abs(a - b)[both].max(axis=(1, 2))))
+
+
 @pytest.mark.parametrize("keep", [0, 1])
 def test_the_fused_search_is_the_vectorised_search(tetra, keep):
     T, g = _targets(tetra, 1500, seed=3 + keep)
@@ -32,8 +43,7 @@ def test_the_fused_search_is_the_vectorised_search(tetra, keep):
     assert 0.2 < ok_r.mean() < 0.9  # solved and unsolved points both exercised
     assert np.array_equal(ok_f, ok_r)
     assert np.allclose(u_f, u_r, rtol=0, atol=TOL.split_float64)
-    made = g[ok_f, 0, None] * forward(tetra[0], u_f[ok_f, 0]) + g[ok_f, 1, None] * forward(tetra[1], u_f[ok_f, 1])
-    assert np.allclose(made, T[ok_f], rtol=1e-8, atol=1e-9)
+    assert _made(tetra, T, g, u_f, ok_f)
 
 
 def _neighbours(tetra, chains: int, seed: int):
@@ -69,12 +79,11 @@ def test_warm_starts_take_fewer_steps_to_the_same_kind_of_split(tetra, keep):
     assert 0.5 < ok_c.mean() < 1.0  # solved and unsolved points both exercised
     assert (ok_w | ~ok_c).all()  # a warm start that does not settle is searched cold again
     assert steps[True].mean() < 0.75 * steps[False].mean()
-    made = g[ok_w, 0, None] * forward(tetra[0], u_w[ok_w, 0]) + g[ok_w, 1, None] * forward(tetra[1], u_w[ok_w, 1])
-    assert np.allclose(made, T[ok_w], rtol=1e-8, atol=1e-9)
+    assert _made(tetra, T, g, u_w, ok_w)
     # mostly the same choice of split where both settle (the settle test leaves ~1e-4 in u; on these
     # paths a point moves ~1e-3 a step, and the cold search's settled point lags as much)
     both = ok_w & ok_c
-    assert np.median(np.abs(u_w - u_c)[both].max(axis=(1, 2))) < 2e-4
+    assert _median_du(u_w, u_c, both) < 2e-4
 
 
 @pytest.mark.parametrize("keep", [0, 1])
@@ -96,12 +105,11 @@ def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
     assert (secants[False] <= steps[False] - 1).all() and (secants[False] >= 1).any()
     assert secants[True].mean() < 0.6 * secants[False].mean()
     assert abs(int(ok_n.sum()) - int(ok_o.sum())) <= 0.01 * len(T)
-    made = g[ok_n, 0, None] * forward(tetra[0], u_n[ok_n, 0]) + g[ok_n, 1, None] * forward(tetra[1], u_n[ok_n, 1])
-    assert np.allclose(made, T[ok_n], rtol=1e-8, atol=1e-9)
+    assert _made(tetra, T, g, u_n, ok_n)
     # the chord's secant was taken up to CHORD_REACH away, so the projection's direction differs a
     # little: the same split within the settle test's spread for most points
     both = ok_n & ok_o
-    assert np.median(np.abs(u_n - u_o)[both].max(axis=(1, 2))) < 2e-4
+    assert _median_du(u_n, u_o, both) < 2e-4
 
 
 @pytest.mark.parametrize("keep", [0, 1])
@@ -124,12 +132,11 @@ def test_predicted_starts_settle_at_their_first_evaluation_on_nearly_the_same_sp
     assert not (steps[False] == 1).any()
     assert (steps[True] == 1).mean() > 0.4 and steps[True].mean() < steps[False].mean()
     assert abs(int(ok_n.sum()) - int(ok_o.sum())) <= 0.01 * len(T)
-    made = g[ok_n, 0, None] * forward(tetra[0], u_n[ok_n, 0]) + g[ok_n, 1, None] * forward(tetra[1], u_n[ok_n, 1])
-    assert np.allclose(made, T[ok_n], rtol=1e-8, atol=1e-9)
+    assert _made(tetra, T, g, u_n, ok_n)
     # a start accepted at once is the mid-light projection onto the linearised family through itself,
     # as a settled QP step is: the same split within the settle test's spread for most points
     both = ok_n & ok_o
-    assert np.median(np.abs(u_n - u_o)[both].max(axis=(1, 2))) < 2e-4
+    assert _median_du(u_n, u_o, both) < 2e-4
 
 
 def test_the_numpy_backend_runs_the_vectorised_search(tetra, monkeypatch):
