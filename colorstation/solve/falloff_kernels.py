@@ -28,7 +28,8 @@ def corrected_targets_kernel(u, v, x_scale, y_scale, powers, A, white, targets):
     out = np.empty((n, 3))
     gain = np.empty(n)
     for q in numba.prange(n):
-        _correct_one(q, u, v, x_scale, y_scale, powers, A, white, targets, out, gain)
+        # int64: prange's index is uint64 where it runs in parallel, int64 elsewhere (two compiles)
+        _correct_one(np.int64(q), u, v, x_scale, y_scale, powers, A, white, targets, out, gain)
     return out, gain
 
 

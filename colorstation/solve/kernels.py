@@ -202,7 +202,8 @@ def predict_on_object(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieve
     achieved_Lab (H·W, 3), delta_E (H·W,) float32 : out, at ``pixels``.
     """
     for i in numba.prange(rows.shape[0]):
-        _predict_one(i, rows[i], pixels[i], LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E)
+        # int64: prange's index is uint64 where it runs in parallel, int64 elsewhere (two compiles)
+        _predict_one(np.int64(i), rows[i], pixels[i], LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E)
 
 
 @numba.njit(cache=True)

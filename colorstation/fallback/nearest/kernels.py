@@ -354,4 +354,5 @@ def nearest_kernel(
     pixels = (targets, g, ambient, Lab_des, XYZ_n)
     out = (u_out, XYZ_out, de_out)
     for b in nb.prange((targets.shape[0] + BLOCK - 1) // BLOCK):
-        _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner, iterations, out)
+        # int64: prange's index is uint64 where it runs in parallel, int64 elsewhere (two compiles)
+        _nearest_block(np.int64(b), pixels, metric, grid, XYZ, box, k, boundary, starts, inner, iterations, out)

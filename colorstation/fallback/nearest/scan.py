@@ -56,7 +56,10 @@ def brute_force_kernel(grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, gri
     taken at once, and the step halves when none improves, down to POLISH_FLOOR.
     """
     for i in nb.prange(g.shape[0]):
-        _brute_force_pixel(i, grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step, u_out, de_out)
+        # int64: prange's index is uint64 where it runs in parallel, int64 elsewhere (two compiles)
+        _brute_force_pixel(
+            np.int64(i), grid_u, grid_XYZ, g, ambient, Lab_des, XYZ_n, metric, grid, XYZ, box, step, u_out, de_out
+        )
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
