@@ -35,6 +35,19 @@ def _median_du(a, b, both) -> float:
     return float(np.median(np.abs(a - b)[both].max(axis=(1, 2))))
 
 
+def _without_and_with(tetra, T, g, keep, flag: str):
+    """search_split with the keyword ``flag`` False, then True, counting steps and secants, and the
+    reference with its defaults: (u, ok) of each, steps and secants {False, True} (n,), and the
+    reference's (u, ok, steps, secants)."""
+    runs, steps, secants = {}, {}, {}
+    for on in (False, True):
+        steps[on], secants[on] = np.zeros((2, len(T)), dtype=np.int64)
+        runs[on] = search_split(tetra, T, g, keep, "numba", steps=steps[on], secants=secants[on], **{flag: on})
+    ref_steps, ref_secants = np.zeros((2, len(T)), dtype=np.int64)
+    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", steps=ref_steps, secants=ref_secants)
+    return runs[False], runs[True], steps, secants, (u_r, ok_r, ref_steps, ref_secants)
+
+
 @pytest.mark.parametrize("keep", [0, 1])
 def test_the_fused_search_is_the_vectorised_search(tetra, keep):
     T, g = _targets(tetra, 1500, seed=3 + keep)
@@ -89,13 +102,9 @@ def test_warm_starts_take_fewer_steps_to_the_same_kind_of_split(tetra, keep):
 @pytest.mark.parametrize("keep", [0, 1])
 def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
     T, g = _neighbours(tetra, 40, seed=22 + keep)
-    runs, steps, secants = {}, {}, {}
-    for chord in (False, True):
-        steps[chord], secants[chord] = np.zeros((2, len(T)), dtype=np.int64)
-        runs[chord] = search_split(tetra, T, g, keep, "numba", steps=steps[chord], chord=chord, secants=secants[chord])
-    ref_steps, ref_secants = np.zeros((2, len(T)), dtype=np.int64)
-    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", steps=ref_steps, secants=ref_secants)
-    (u_o, ok_o), (u_n, ok_n) = runs[False], runs[True]
+    (u_o, ok_o), (u_n, ok_n), steps, secants, (u_r, ok_r, ref_steps, ref_secants) = _without_and_with(
+        tetra, T, g, keep, "chord"
+    )
     # the reference takes the chord's very steps and secants
     assert np.array_equal(ok_n, ok_r)
     assert np.array_equal(steps[True], ref_steps) and np.array_equal(secants[True], ref_secants)
@@ -115,15 +124,9 @@ def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
 @pytest.mark.parametrize("keep", [0, 1])
 def test_predicted_starts_settle_at_their_first_evaluation_on_nearly_the_same_split(tetra, keep):
     T, g = _neighbours(tetra, 40, seed=32 + keep)
-    runs, steps, secants = {}, {}, {}
-    for predict in (False, True):
-        steps[predict], secants[predict] = np.zeros((2, len(T)), dtype=np.int64)
-        runs[predict] = search_split(
-            tetra, T, g, keep, "numba", steps=steps[predict], secants=secants[predict], predict=predict
-        )
-    ref_steps, ref_secants = np.zeros((2, len(T)), dtype=np.int64)
-    u_r, ok_r = search_split_reference(tetra, T, g, keep, "numba", steps=ref_steps, secants=ref_secants)
-    (u_o, ok_o), (u_n, ok_n) = runs[False], runs[True]
+    (u_o, ok_o), (u_n, ok_n), steps, secants, (u_r, ok_r, ref_steps, ref_secants) = _without_and_with(
+        tetra, T, g, keep, "predict"
+    )
     # the reference takes the predicted starts' very steps
     assert np.array_equal(ok_n, ok_r)
     assert np.array_equal(steps[True], ref_steps) and np.array_equal(secants[True], ref_secants)
