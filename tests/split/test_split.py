@@ -164,17 +164,23 @@ def test_the_greedy_split_misses_what_the_search_finds(solved):
     assert np.sum(search["a"].mask == MASK_OVERLAP) > np.sum(greedy["a"].mask == MASK_OVERLAP)
 
 
+def _assert_the_same_without_the_comparison(alone, both, own: str, other: str):
+    """The frames of a split with compare=False (``alone``) and with it (``both``) for method ``own``:
+    the same images and ``own``'s count, ``other``'s count only with the comparison."""
+    for name in NAMES:
+        assert np.allclose(alone[name].rgb, both[name].rgb, atol=1e-12)
+        assert np.array_equal(alone[name].mask, both[name].mask)
+        a, b = alone[name].stats()["overlap"], both[name].stats()["overlap"]
+        assert a[f"{other}_solved"] is None and b[f"{other}_solved"] is not None
+        assert a[f"{own}_solved"] == b[f"{own}_solved"] == a["solved"]
+
+
 def test_a_split_without_the_comparison_gives_the_same_images(station, solved):
     """compare=False (the app's moving split) repairs the chosen method's split only: the same
     images and counts, the other method's count unknown."""
     alone = solve_overlapping(station, NAMES, "vivid", SolveOptions(out_of_gamut="nearest"), compare=False)
     both = solved("vivid")
-    for name in NAMES:
-        assert np.allclose(alone[name].rgb, both[name].rgb, atol=1e-12)
-        assert np.array_equal(alone[name].mask, both[name].mask)
-        a, b = alone[name].stats()["overlap"], both[name].stats()["overlap"]
-        assert a["greedy_solved"] is None and b["greedy_solved"] is not None
-        assert a["search_solved"] == b["search_solved"] == a["solved"]
+    _assert_the_same_without_the_comparison(alone, both, "search", "greedy")
 
 
 def test_a_greedy_split_without_the_comparison_gives_the_same_images(station):
@@ -182,12 +188,7 @@ def test_a_greedy_split_without_the_comparison_gives_the_same_images(station):
     options = SolveOptions(out_of_gamut="nearest")
     alone = solve_overlapping(station, NAMES, "vivid", options, method="greedy", compare=False)
     both = solve_overlapping(station, NAMES, "vivid", options, method="greedy")
-    for name in NAMES:
-        assert np.allclose(alone[name].rgb, both[name].rgb, atol=1e-12)
-        assert np.array_equal(alone[name].mask, both[name].mask)
-        a, b = alone[name].stats()["overlap"], both[name].stats()["overlap"]
-        assert a["search_solved"] is None and b["search_solved"] is not None
-        assert a["greedy_solved"] == b["greedy_solved"] == a["solved"]
+    _assert_the_same_without_the_comparison(alone, both, "greedy", "search")
 
 
 def _box_hides(points, eye, pad=0.0):
