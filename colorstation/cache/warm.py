@@ -121,6 +121,12 @@ def write_list(path: Path, rows: list[tuple[str, str, str]]) -> None:
     Path(path).write_text(HEADER + "".join(f"{m}\t{a}\t{s}\n" for m, a, s in rows), encoding="utf-8")
 
 
+def _parsed(text: str):
+    """:func:`parse_signature` of ``text`` and its argument types (a tuple) alone."""
+    signature = parse_signature(text)
+    return signature, (tuple(signature.args) if hasattr(signature, "args") else signature)
+
+
 def _compile_module(module: str, entries: list[tuple[str, str]]) -> tuple[str, int, float, list[str]]:
     """Compile (or load) ``module``'s listed kernels: (module, compiled count, seconds, problems)."""
     started, compiled, problems = time.perf_counter(), 0, []
@@ -131,8 +137,7 @@ def _compile_module(module: str, entries: list[tuple[str, str]]) -> tuple[str, i
     for attribute, text in entries:
         dispatcher = getattr(namespace, attribute, None)
         try:
-            signature = parse_signature(text)
-            args = tuple(signature.args) if hasattr(signature, "args") else signature
+            signature, args = _parsed(text)
             if dispatcher is None or not hasattr(dispatcher, "overloads"):
                 raise LookupError("no such kernel")
             if args in dispatcher.overloads:  # declared with its signature: compiled at import
@@ -150,8 +155,7 @@ def _all_cached(module: str, entries: list[tuple[str, str]]) -> bool:
     try:
         namespace = importlib.import_module(module)
         for attribute, text in entries:
-            signature = parse_signature(text)
-            args = tuple(signature.args) if hasattr(signature, "args") else signature
+            args = _parsed(text)[1]
             dispatcher = getattr(namespace, attribute)
             if args not in dispatcher.overloads and not is_cached(dispatcher, args):  # (declared ones: at import)
                 return False
