@@ -20,6 +20,12 @@ previous one smoothly (same colour, close g and ambient: a region of a
 frame) skips 2 and 3 and starts 1 from the previous optimum, except every
 RESCORE-th, which runs 1–3 from the previous optimum instead of the table's.
 
+The per-pixel functions that take the LUT's arrays (``_nearest_block``, ``gauss_newton``,
+``objective_at``, ``lookup.best_candidate``) are compiled without numba's reference counting
+(``model.NO_REFCOUNTS``): they allocate nothing, and with it every call took and dropped a
+reference to each of its ~10 arrays, an atomic operation on a counter the other threads share
+(~30 a random pixel, a quarter of its time).
+
 Its reference is the independent brute force of reference.py (``brute_force_numpy``), not a copy.
 """
 
@@ -30,6 +36,7 @@ import numpy as np
 
 from colorstation.fallback.nearest.lookup import best_candidate, prefetch_samples, table_start, voxel_of
 from colorstation.fallback.nearest.model import (
+    NO_REFCOUNTS,
     apply,
     clip,
     evaluate,
@@ -89,7 +96,7 @@ def forward_at(u, grid, XYZ):
     return F, J
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def objective_at(u, pixel, grid, XYZ, bound):
     """E² at node coordinates u (3-tuple), or a lower bound of it that reaches ``bound`` (``objective_above``):
     the second compiled copy of the interpolation (Gauss-Newton holds the first), for probes; the
@@ -138,7 +145,7 @@ def _modelled(r, q0, q1, q2, d):
     )
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E², F(u)).
 
@@ -261,7 +268,7 @@ def _similar(pixel, previous, white_Y):
     )
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def _nearest_block(b, pixels, metric, grid, XYZ, box, k, boundary, starts, inner, iterations, out):
     """Rows b·BLOCK … of ``nearest_kernel``, in order (a function of its own: parfors does not
     take the inlined maths). pixels = (targets, g, ambient, Lab_des, XYZ_n) and out = (u_out,

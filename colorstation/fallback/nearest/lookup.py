@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from colorstation.fallback.nearest.model import clip, objective_above
+from colorstation.fallback.nearest.model import NO_REFCOUNTS, clip, objective_above
 from colorstation.fallback.nearest.prefetch import prefetch
 
 
@@ -44,7 +44,7 @@ def prefetch_samples(q, candidates):
         prefetch(sample_XYZ, (table[v0, v1, v2, j], 0))
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def best_candidate(q, pixel, candidates, best_u, f_best):
     """The lowest-E² sample listed in q's voxel if lower than f_best, else (best_u, f_best).
 

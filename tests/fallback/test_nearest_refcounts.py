@@ -1,0 +1,38 @@
+"""The nearest kernel's per-pixel functions take no references to the arrays they are passed
+(model.NO_REFCOUNTS): each call's atomic increment and decrement of ~10 shared counters was a
+quarter of a random pixel's time. They must still neither leak nor free what the caller holds."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from colorstation.bench.nearest import random_pixels, synthetic_tetra
+from colorstation.fallback.nearest import kernels, lookup
+from colorstation.fallback.nearest.index import nearest_index
+from colorstation.fallback.nearest.search import nearest_with_delta_E
+
+PER_PIXEL = [kernels._nearest_block, kernels.gauss_newton, kernels.objective_at, lookup.best_candidate]
+"""The compiled functions a pixel calls with the LUT's arrays."""
+
+
+@pytest.mark.parametrize("function", PER_PIXEL, ids=lambda f: f.py_func.__name__)
+def test_per_pixel_functions_are_compiled_without_reference_counts(function):
+    assert function.targetoptions.get("_nrt") is False
+
+
+def test_calls_leave_the_arrays_alive_and_leak_nothing():
+    tetra = synthetic_tetra()
+    targets, pixels = random_pixels(tetra, 300, seed=5)
+    first = nearest_with_delta_E(tetra, targets, pixels)
+    index = nearest_index(tetra, pixels.XYZ_n)
+    held = [index.XYZ, index.box, *index.grid, *index.candidates]
+    before = [sys.getrefcount(a) for a in held]
+    again = [nearest_with_delta_E(tetra, targets, pixels) for _ in range(3)]
+    # a reference taken and not dropped would keep the kernel's views of these arrays (and so them) alive
+    assert [sys.getrefcount(a) for a in held] == before
+    for result in again:  # nothing was freed under the kernel: the same answers each time
+        for a, b in zip(first, result):
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
