@@ -22,6 +22,7 @@ from colorstation.fallback.dispatch import PixelContext, apply_fallback
 from colorstation.fallback.nearest.kernels import BLOCK as NEAREST_KERNEL_BLOCK
 from colorstation.fallback.nearest.search import nearest_with_delta_E
 from colorstation.invert import get_backend, invert
+from colorstation.invert.threads import kernel_threads
 from colorstation.lut.uniformity import falloff_XYZ, luminance_gain
 from colorstation.solve.lightness import desired_per_material
 from colorstation.split.fill import fill_indexed
@@ -46,6 +47,11 @@ greedy split of a block runs uncut: 8192 points take ~10 ms on two quiet cores (
 NEAREST_BLOCK = 1024 * NEAREST_KERNEL_BLOCK
 """Points of a fill's nearest search between two cancellation checks (32 768: ~20 ms on two cores);
 a multiple of the kernel's blocks, each of which starts afresh, so the result is the same."""
+NEAREST_SERIAL_BELOW = 1 << 12
+"""Points below which a fill's nearest search runs on the calling thread alone (~2.5 ms of CPU at most):
+between two calls numba's threads fall asleep, and waking them on busy cores took 4–9 ms at load 1.7
+for any call (0.2 ms on one thread for 100 points). The kernel's blocks are independent of the thread
+count, so the result is the same."""
 
 
 @dataclass(frozen=True)
@@ -284,12 +290,13 @@ def _nearest(tetra, remainder, g, ambient, Lab_des, XYZ_n, options, check=None):
     n = remainder.shape[0]
     u, XYZ, de = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
     backend = get_backend(options.kernels) if isinstance(options.kernels, str) else options.kernels
-    for start in range(0, n, NEAREST_BLOCK):
-        if check is not None:
-            check()
-        b = slice(start, start + NEAREST_BLOCK)
-        context = PixelContext(g[b], ambient[b], Lab_des[b], XYZ_n, options.metric)
-        u[b], XYZ[b], de[b] = nearest_with_delta_E(tetra, remainder[b], context, backend)
+    with kernel_threads(1 if n < NEAREST_SERIAL_BELOW else None):
+        for start in range(0, n, NEAREST_BLOCK):
+            if check is not None:
+                check()
+            b = slice(start, start + NEAREST_BLOCK)
+            context = PixelContext(g[b], ambient[b], Lab_des[b], XYZ_n, options.metric)
+            u[b], XYZ[b], de[b] = nearest_with_delta_E(tetra, remainder[b], context, backend)
     return u, XYZ, de
 
 
