@@ -40,6 +40,7 @@ from dataclasses import replace
 import numpy as np
 
 from colorstation.errors import ColorstationError, SolveCancelled
+from colorstation.invert.threads import kernel_threads
 from colorstation.solve.frame import MASK_IN_GAMUT, MASK_OVERLAP, ProjectorFrame, SolveOptions
 from colorstation.solve.pixels import scaled_intrinsics
 from colorstation.split.correspondence import partner_rows, same_material
@@ -52,6 +53,11 @@ POLISH_ROUNDS = 2
 """Rounds of the pair repair in :func:`_pair`; a repaired pair is consistent after one."""
 LINEAR_BLOCK = 1 << 18
 """Hits whose solo drive is linearised between two cancellation checks."""
+SINGLE_THREAD_HITS = 1 << 17
+"""Hits of the larger image below which the split's passes other than the leader's split and the pair
+repair (the solo solves, the correspondence, the overlap points, the edge chains, the border band, the
+images) run on one numba thread: at preview scale each is a few milliseconds of CPU or less, and waking
+numba's sleeping threads for each of their ~40 launches cost 2–9 ms on busy cores (docs/split.md)."""
 MAX_CHAIN = 8
 """Rounds of :func:`_edge_chains`: a chain runs from where the overlap ends into it, one
 pixel per round; past a few pixels the round trip a → b → a returns to its start."""
@@ -122,37 +128,40 @@ def solve_overlapping(
     offset = station.lightness_offset(names, variant, options, poses, dict(zip(names, geo)))
     options = replace(options, lightness_offset=offset)
     together = {name: g.pose for name, g in zip(names, geo)}
-    t0 = time.perf_counter()
-    intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
-    # b's pixels whose ray ends at each point of a, whatever their material (the border band's), and
-    # of those the split's partners: the same material
-    lit = [partner_rows(geo[i], geo[1 - i], intr[1 - i], same_material=False, check=check) for i in (0, 1)]
-    partner = [same_material(lit[i], geo[i], geo[1 - i]) for i in (0, 1)]
-    t_corr = time.perf_counter() - t0
-    solo = []
-    for i, name in enumerate(names):
-        check()
-        # the overlap's values are the split's: its solo fallback would be thrown away
-        solo.append(
-            station.solve(
-                name, variant, options, geometry=geo[i], together=together, check=check, black_at=partner[i] >= 0
+    small = max(g.index.size for g in geo) < SINGLE_THREAD_HITS
+    with _threads(small):
+        t0 = time.perf_counter()
+        intr = [scaled_intrinsics(station.scene.projectors[name].intrinsics, scale) for name in names]
+        # b's pixels whose ray ends at each point of a, whatever their material (the border band's), and
+        # of those the split's partners: the same material
+        lit = [partner_rows(geo[i], geo[1 - i], intr[1 - i], same_material=False, check=check) for i in (0, 1)]
+        partner = [same_material(lit[i], geo[i], geo[1 - i]) for i in (0, 1)]
+        t_corr = time.perf_counter() - t0
+        solo = []
+        for i, name in enumerate(names):
+            check()
+            # the overlap's values are the split's: its solo fallback would be thrown away
+            solo.append(
+                station.solve(
+                    name, variant, options, geometry=geo[i], together=together, check=check, black_at=partner[i] >= 0
+                )
             )
-        )
-    t0 = time.perf_counter()
-    P = []
-    for i in (0, 1):
+        t0 = time.perf_counter()
+        P = []
+        for i in (0, 1):
+            check()
+            points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i], check)
+            P.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
+        # a solo value is read only where it lights a point of the other (its partner or across a border) and
+        # is not itself an overlap pixel: those take the edge chains' or the split's value before anything reads them
+        u_solo = [
+            _linear(luts[i], solo[i], geo[i], _solo_rows(lit[1 - i], P[i].rows, geo[i].index.size), check)
+            for i in (0, 1)
+        ]
         check()
-        points = overlap_points(station, luts, i, variant, options, geo[i], geo[1 - i], partner[i], check)
-        P.append(_with_stray(station, names, i, variant, options, geo, together, points, check))
-    # a solo value is read only where it lights a point of the other (its partner or across a border) and
-    # is not itself an overlap pixel: those take the edge chains' or the split's value before anything reads them
-    u_solo = [
-        _linear(luts[i], solo[i], geo[i], _solo_rows(lit[1 - i], P[i].rows, geo[i].index.size), check) for i in (0, 1)
-    ]
-    check()
-    t1 = time.perf_counter()
-    t_corr += t1 - t0
-    u_known, pending = _edge_chains(luts, P, u_solo, options, check)
+        t1 = time.perf_counter()
+        t_corr += t1 - t0
+        u_known, pending = _edge_chains(luts, P, u_solo, options, check)
     todo = [np.flatnonzero(pending[0]), np.flatnonzero(pending[1])]
     t_lead = time.perf_counter()
     splits = split_lead(luts, P[0].take(todo[0]), options, check, tuple(SPLIT_METHODS) if compare else (method,))
@@ -168,13 +177,17 @@ def solve_overlapping(
     t2 = time.perf_counter()
     out = {}
     u, predicted = results[method]
-    band, band_predicted = _border(station, names, luts, variant, options, geo, together, lit, partner, u, check)
+    with _threads(small):
+        band, band_predicted = _border(station, names, luts, variant, options, geo, together, lit, partner, u, check)
+        frames = []
+        for i in (0, 1):
+            check()
+            parts = ((P[i], predicted[i], MASK_OVERLAP), (band[i], band_predicted[i], MASK_IN_GAMUT))
+            frames.append(split_images(luts, i, solo[i], geo[i], parts, u, check))
     for i, role in enumerate(("lead", "follow")):
-        check()
         solved = predicted[i].solved
-        parts = ((P[i], predicted[i], MASK_OVERLAP), (band[i], band_predicted[i], MASK_IN_GAMUT))
         alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
-        frame = split_images(luts, i, solo[i], geo[i], parts, u, check)
+        frame = frames[i]
         m = int(P[i].rows.size)
         n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
         counts = {
@@ -197,6 +210,11 @@ def solve_overlapping(
         frame.timings_ms.update(correspondence=t_corr * 1e3, split=(t2 - t1) * 1e3, lead_split=t_lead * 1e3)
         out[names[i]] = frame
     return out
+
+
+def _threads(small: bool):
+    """One numba thread for the block when ``small`` (:data:`SINGLE_THREAD_HITS`), else as set."""
+    return kernel_threads(1 if small else None)
 
 
 def _solo_rows(lit: np.ndarray, overlap: np.ndarray, n: int) -> np.ndarray:
