@@ -285,7 +285,7 @@ def _border(station, names, luts, variant: str, options, geo, together: dict, li
         if check is not None:
             check()
         if band[i].rows.size:
-            u[i][band[i].rows], _ = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
+            u[i][band[i].rows], _, _ = fill(luts, band[i], u[1 - i][band[i].partner], i, options, check)
     return band, [predict(luts, band[i], i, u, options, check) for i in (0, 1)]
 
 
@@ -300,12 +300,14 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool 
     made, and a leader pixel whose split changes fast (near where the colour
     stops being feasible), making each such pair consistent. Each point's
     colour is predicted once and again only where a value it depends on
-    changed. ``copy=False`` writes into ``u_known`` (its last use).
+    changed; a follower point whose fill inverted its remainder exactly
+    makes its colour (achieved Lab = desired, ΔE* 0, as ``solve_frame``
+    says of its in-gamut pixels) and is predicted only when its partner's
+    value changes. ``copy=False`` writes into ``u_known`` (its last use).
     ``count_only`` (the other method's repair, for its ``*_solved`` count):
-    a follower point its fill solved (exactly, or by its nearest colour
-    within SOLVED_DELTA_E, the ΔE* a prediction computes) is not predicted
-    but counted as solved (its predicted ΔE* reads 0 until a change of its
-    partner's value predicts it), so only ``predicted[i].solved`` holds.
+    so is a follower point its fill solved by its nearest colour within
+    SOLVED_DELTA_E (the ΔE* a prediction computes), whose Lab and ΔE* are
+    then not its own: only ``predicted[i].solved`` holds.
 
     Returns
     -------
@@ -316,23 +318,22 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool 
     u[0][P[0].rows[todo[0]]] = split.u[:, 0]
     if check is not None:
         check()
-    u[1][P[1].rows[todo[1]]], filled = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
-    if count_only:
-        m = P[1].rows.size
-        follower = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan))
-        follower.dE[todo[1][filled]] = 0.0
-        unknown = np.ones(m, dtype=bool)
-        unknown[todo[1][filled]] = False
-        predicted = [predict(luts, P[0], 0, u, options, check), follower]
-        predict(luts, P[1], 1, u, options, check, np.flatnonzero(unknown), follower)
-    else:
-        predicted = [predict(luts, P[i], i, u, options, check) for i in (0, 1)]
+    filled = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
+    u[1][P[1].rows[todo[1]]] = filled[0]
+    made = todo[1][filled[1] if count_only else filled[2]]
+    m = P[1].rows.size
+    follower = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan))
+    follower.Lab[made], follower.dE[made] = P[1].Lab_des[made], 0.0
+    unknown = np.ones(m, dtype=bool)
+    unknown[made] = False
+    predicted = [predict(luts, P[0], 0, u, options, check), follower]
+    predict(luts, P[1], 1, u, options, check, np.flatnonzero(unknown), follower)
     for _ in range(POLISH_ROUNDS):
         for i in (0, 1):
             bad = np.flatnonzero(~predicted[i].solved)
             if check is not None:
                 check()
-            fixed, ok = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
+            fixed, ok, _ = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
             rows = P[i].rows[bad[ok]]
             u[i][rows] = fixed[ok]
             repredict(luts, P, i, rows, u, predicted, options, check)
@@ -366,7 +367,7 @@ def _edge_chains(luts, P, u_solo, options, check=None):
             if check is not None:
                 check()
             rows = P[i].rows[ready]
-            u[i][rows], _ = fill(luts, P[i], u[1 - i][P[i].partner[ready]], i, options, check, at=ready)
+            u[i][rows], _, _ = fill(luts, P[i], u[1 - i][P[i].partner[ready]], i, options, check, at=ready)
             known[i][rows] = True
             progress = True
         if not progress:

@@ -216,7 +216,8 @@ def split_lead(luts, P: OverlapPoints, options, check=None, methods=tuple(SPLIT_
 def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=None, at=None):
     """Projector ``own``'s values u (k, 3) completing the other's given values ``u_other`` (k, 3), eq. 22–23.
 
-    Returns u and solved (k,) bool. ``at`` (k,) int64: the points of P to
+    Returns u, solved (k,) bool and exact (k,) bool, the points whose
+    remainder was inverted exactly (a subset of solved). ``at`` (k,) int64: the points of P to
     fill (default all of them, k = m); ``u_other`` and the result follow it.
     The remainder
     (T' − g_other · LUT_other(u_other)) / g_own is inverted exactly where it
@@ -234,7 +235,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
     """
     at = np.arange(P.rows.size) if at is None else np.asarray(at)
     m = at.size
-    u_own, solved = np.empty((m, 3)), np.zeros(m, dtype=bool)
+    u_own, solved, exact = np.empty((m, 3)), np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
     XYZ_n = luts[0].scene.white.XYZ_n
     for k, sel in material_groups(P.material[at]):
         if check is not None:
@@ -260,7 +261,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
             ambient = P.ambient[bad] + g[miss, 1 - own, None] * _light(P, bad, 1 - own, tetra, u_k[miss])
             remainder = _unshift(P, bad, own, (T[miss] + P.ambient[bad] - ambient) / g[miss, own, None])
         u_own[sel] = coords  # NaN at the misses, each of which gets a value below
-        solved[sel] = found
+        solved[sel] = exact[sel] = found
         if miss.size == 0:
             continue
         at_miss = np.arange(m)[sel][miss]
@@ -282,7 +283,7 @@ def fill(luts, P: OverlapPoints, u_other: np.ndarray, own: int, options, check=N
             u[far], _ = apply_fallback(options.out_of_gamut, tetra[own], remainder[far], context, options.kernels)
         u_own[at_miss] = u
         solved[at_miss] = close
-    return u_own, solved
+    return u_own, solved, exact
 
 
 def _nearest(tetra, remainder, g, ambient, Lab_des, XYZ_n, options, check=None):
