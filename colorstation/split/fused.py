@@ -236,28 +236,6 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, r
     return False, LINEARISATIONS, secants, False
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _search_point(luts, invs, eps, shortcut, T, g, keep, warm, chord, refine, work, scratch):
-    """Both passes of one point from x = work[0] (6,): with the follower's margin, then without from where the
-    first stopped (with ``chord``: from where it started, where its residual was lower there). Returns
-    (settled, steps, secants) as :func:`_iterate_point`, summed over the passes, and True where it settled in
-    the pass with the margin."""
-    x, x0 = work[0], work[1]
-    steps = secants = 0
-    x0[:] = x
-    for margin in (FOLLOWER_MARGIN, 0.0):
-        ok, n, m, rose = _iterate_point(
-            luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, refine, work, scratch
-        )
-        steps += n
-        secants += m
-        if ok:
-            return True, steps, secants, margin > 0.0
-        if chord and rose:
-            x[:] = x0
-    return False, steps, secants, False
-
-
 @numba.njit(cache=True, inline="always")
 def predicted_start(J, g, mu_1, mu_2, keep, v):
     """The start predicted from the chain's last two points' QP multipliers μ_1, μ_2 (3,) each: with
@@ -326,9 +304,9 @@ def search_kernel(
     for chain in numba.prange((n + CHAIN - 1) // CHAIN):
         luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
         invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
-        x, A, b, J = np.empty(6), np.empty((3, 6)), np.empty(3), np.empty((3, 6))
+        x, x0, A, b, J = np.empty(6), np.empty(6), np.empty((3, 6)), np.empty(3), np.empty((3, 6))
         at = np.full(6, np.inf)  # where J was taken: none yet
-        work = (x, np.empty(6), np.empty(6), A, b, J, at, np.empty(6), np.empty(6), np.zeros(6), np.ones(6))
+        work = (x, x0, np.empty(6), A, b, J, at, np.empty(6), np.empty(6), np.zeros(6), np.ones(6))
         lean = chord and warm
         scratch = qp_scratch()
         mu_1, mu_2 = np.zeros(3), np.zeros(3)  # the QP multipliers the last and the one before ended with
@@ -349,17 +327,30 @@ def search_kernel(
                     x[:] = v
                     scratch[0][0], scratch[0][1], scratch[0][2] = e
             refine = predict and lean
-            ok, count, fresh, margin = _search_point(
-                luts, invs, eps, shortcut, Tp, gp, keep, warm, rules, refine, work, scratch
-            )
-            if not ok and started:  # the cold search, as if there were no predecessor
-                x[:] = MID
-                scratch[0][:] = 0.0
-                ok, more, again, margin = _search_point(
-                    luts, invs, eps, shortcut, Tp, gp, keep, warm, False, refine, work, scratch
-                )
-                count += more
-                fresh += again
+            ok, margin, count, fresh = False, False, 0, 0
+            # the warm start's search, then where it does not settle the cold search, as if there were no
+            # predecessor; each in both passes (:func:`_iterate_point`): with the follower's margin, then
+            # without from where the first stopped (with chord rules: from where it started, where its
+            # residual was lower there). One call site, so one compiled build of the point's function.
+            for attempt in range(2 if started else 1):
+                if attempt == 1:
+                    x[:] = MID
+                    scratch[0][:] = 0.0
+                chord_rules = rules and attempt == 0
+                x0[:] = x
+                for pass_margin in (FOLLOWER_MARGIN, 0.0):
+                    settled, n_steps, n_secants, rose = _iterate_point(
+                        luts, invs, eps, shortcut, Tp, gp, keep, pass_margin, warm, chord_rules, refine, work, scratch
+                    )
+                    count += n_steps
+                    fresh += n_secants
+                    if settled:
+                        ok, margin = True, pass_margin > 0.0
+                        break
+                    if chord_rules and rose:
+                        x[:] = x0
+                if ok:
+                    break
             run = (run + 1 if started else 1) if margin else 0
             mu_2[:] = mu_1
             mu_1[:] = scratch[0]
