@@ -88,7 +88,7 @@ def _invert_point(inv, eps, shortcut, y0, y1, y2):
     return True, c[0], c[1], c[2]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
 def _fill_point(luts, invs, eps, shortcut, T, g, x, own):
     """eq. 22–23 at one point: projector ``own``'s value completing the other's x[3·other:] exactly.
 
@@ -149,7 +149,7 @@ def _settled_multipliers(J, g, x, lo, hi, r0, r1, r2):
     return -d0, -d1, -d2
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
 def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, refine, work, scratch):
     """The sequential linearisation of one point from x (6,), as search._iterate.
 
@@ -218,7 +218,8 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, r
         if not (chord and fell and _within(x, at, CHORD_REACH)):
             _secant_columns(luts[0], x, 0, J)
             _secant_columns(luts[1], x, 3, J)
-            at[:] = x
+            for j in range(6):
+                at[j] = x[j]
             secants += 1
         for i in range(3):
             s = 0.0
@@ -232,7 +233,8 @@ def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, r
             scratch[0][:] = 0.0
         if not project_one(A, b, lo, hi, v, scratch):
             project_one(A, b, whole_lo, whole_hi, v, scratch)
-        x[:] = v
+        for j in range(6):
+            x[j] = v[j]
     return False, LINEARISATIONS, secants, False
 
 

@@ -84,7 +84,7 @@ def lut_forward(tlut, u) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _dual_value(A, b, lo, hi, mu, u):
     """u(μ) = clip(c − Aᵀμ, lo, hi) into ``u``; returns the dual φ(μ) = ‖u − c‖² + 2 μ·(A u − b)."""
     phi = 0.0
@@ -100,7 +100,7 @@ def _dual_value(A, b, lo, hi, mu, u):
     return phi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _residual(A, b, u, r):
     for i in range(3):
         r[i] = -b[i]
@@ -108,7 +108,7 @@ def _residual(A, b, u, r):
             r[i] += A[i, j] * u[j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def _separates(A, b, lo, hi, y):
     """True when min over the box of yᵀ(A u − b) > 0: a Farkas certificate that A u = b has no solution."""
     total = 0.0
@@ -128,7 +128,7 @@ def _abs_max(A):
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)
 def project_one(A, b, lo, hi, u, scratch):
     """Projection of c onto {A u = b} ∩ [lo, hi] (A (3, 6), b (3,), lo, hi (6,)) into ``u`` (6,).
 
@@ -173,8 +173,10 @@ def project_one(A, b, lo, hi, u, scratch):
             if value >= phi + 1e-4 * t * slope:
                 break
             t *= 0.5
-        mu[:] = trial
-        u[:] = v
+        for i in range(3):
+            mu[i] = trial[i]
+        for j in range(6):
+            u[j] = v[j]
         phi = value
     _residual(A, b, u, r)
     if max(abs(r[0]), abs(r[1]), abs(r[2])) <= RESIDUAL_RTOL * scale:
