@@ -268,6 +268,75 @@ def warm_from(T, g, p, q):
     return True
 
 
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def _search_chain(
+    T, g, start, stop, keep, warm, chord, predict, eps, shortcut, u, solved, steps, secants, luts, invs, work,
+    scratch, mu_1, mu_2,
+):  # fmt: skip
+    """One chain of :func:`search_kernel`: points start…stop − 1 of T (n, 3) and g (n, 2), their results into u,
+    solved, steps and secants (the kernel's arguments). ``work`` and ``scratch`` are the chain's work arrays
+    (:func:`_iterate_point`, :func:`kernels.qp_scratch`), mu_1, mu_2 (3,) the last two points' QP multipliers.
+    Without numba's reference counting (it allocates nothing): the kernel allocates once a chain and keeps
+    every array alive."""
+    lean = chord and warm
+    run = 0  # consecutive points up to the last, each warm from its predecessor, settled with the margin
+    x, x0, J, at = work[0], work[1], work[5], work[6]
+    for p in range(start, stop):
+        Tp, gp = T[p], g[p]
+        # x still holds the predecessor's split
+        started = warm and p > start and solved[p - 1] and warm_from(T, g, p, p - 1)
+        if not started:
+            x[:] = MID
+            scratch[0][:] = 0.0
+        rules = lean and started  # a cold start searches as it always did
+        if predict and rules and run >= 2:
+            v = work[2]  # the QP's output, free until the point's first QP
+            e = predicted_start(J, gp, mu_1, mu_2, keep, v)
+            if _within(v, at, CHORD_REACH):  # the chain's secant is still a fair one there
+                for j in range(6):
+                    x[j] = v[j]
+                scratch[0][0], scratch[0][1], scratch[0][2] = e
+        refine = predict and lean
+        ok, margin, count, fresh = False, False, 0, 0
+        # the warm start's search, then where it does not settle the cold search, as if there were no
+        # predecessor; each in both passes (:func:`_iterate_point`): with the follower's margin, then
+        # without from where the first stopped (with chord rules: from where it started, where its
+        # residual was lower there). One call site, so one compiled build of the point's function.
+        for attempt in range(2 if started else 1):
+            if attempt == 1:
+                x[:] = MID
+                scratch[0][:] = 0.0
+            chord_rules = rules and attempt == 0
+            for j in range(6):
+                x0[j] = x[j]
+            for pass_margin in (FOLLOWER_MARGIN, 0.0):
+                settled, n_steps, n_secants, rose = _iterate_point(
+                    luts, invs, eps, shortcut, Tp, gp, keep, pass_margin, warm, chord_rules, refine, work, scratch
+                )
+                count += n_steps
+                fresh += n_secants
+                if settled:
+                    ok, margin = True, pass_margin > 0.0
+                    break
+                if chord_rules and rose:
+                    for j in range(6):
+                        x[j] = x0[j]
+            if ok:
+                break
+        run = (run + 1 if started else 1) if margin else 0
+        for i in range(3):
+            mu_2[i], mu_1[i] = mu_1[i], scratch[0][i]
+        if not ok:  # complete_split: the other's value recomputed, else keep's
+            ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1 - keep)
+            if not ok:
+                ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, keep)
+        for j in range(3):
+            u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
+        solved[p] = ok
+        steps[p] = count
+        secants[p] = fresh
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def search_kernel(
     T,  # (n, 3) T' = XYZ_des − XYZ_amb, cd/m² (eq. 19)
@@ -306,65 +375,16 @@ def search_kernel(
     for chain in numba.prange((n + CHAIN - 1) // CHAIN):
         luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
         invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
-        x, x0, A, b, J = np.empty(6), np.empty(6), np.empty((3, 6)), np.empty(3), np.empty((3, 6))
+        x, x0, v, A, b, J = np.empty(6), np.empty(6), np.empty(6), np.empty((3, 6)), np.empty(3), np.empty((3, 6))
         at = np.full(6, np.inf)  # where J was taken: none yet
-        work = (x, x0, np.empty(6), A, b, J, at, np.empty(6), np.empty(6), np.zeros(6), np.ones(6))
-        lean = chord and warm
+        work = (x, x0, v, A, b, J, at, np.empty(6), np.empty(6), np.zeros(6), np.ones(6))
         scratch = qp_scratch()
         mu_1, mu_2 = np.zeros(3), np.zeros(3)  # the QP multipliers the last and the one before ended with
-        run = 0  # consecutive points up to the last, each warm from its predecessor, settled with the margin
         start = chain * CHAIN
-        for p in range(start, min(n, start + CHAIN)):
-            Tp, gp = T[p], g[p]
-            # x still holds the predecessor's split
-            started = warm and p > start and solved[p - 1] and warm_from(T, g, p, p - 1)
-            if not started:
-                x[:] = MID
-                scratch[0][:] = 0.0
-            rules = lean and started  # a cold start searches as it always did
-            if predict and rules and run >= 2:
-                v = work[2]  # the QP's output, free until the point's first QP
-                e = predicted_start(J, gp, mu_1, mu_2, keep, v)
-                if _within(v, at, CHORD_REACH):  # the chain's secant is still a fair one there
-                    x[:] = v
-                    scratch[0][0], scratch[0][1], scratch[0][2] = e
-            refine = predict and lean
-            ok, margin, count, fresh = False, False, 0, 0
-            # the warm start's search, then where it does not settle the cold search, as if there were no
-            # predecessor; each in both passes (:func:`_iterate_point`): with the follower's margin, then
-            # without from where the first stopped (with chord rules: from where it started, where its
-            # residual was lower there). One call site, so one compiled build of the point's function.
-            for attempt in range(2 if started else 1):
-                if attempt == 1:
-                    x[:] = MID
-                    scratch[0][:] = 0.0
-                chord_rules = rules and attempt == 0
-                x0[:] = x
-                for pass_margin in (FOLLOWER_MARGIN, 0.0):
-                    settled, n_steps, n_secants, rose = _iterate_point(
-                        luts, invs, eps, shortcut, Tp, gp, keep, pass_margin, warm, chord_rules, refine, work, scratch
-                    )
-                    count += n_steps
-                    fresh += n_secants
-                    if settled:
-                        ok, margin = True, pass_margin > 0.0
-                        break
-                    if chord_rules and rose:
-                        x[:] = x0
-                if ok:
-                    break
-            run = (run + 1 if started else 1) if margin else 0
-            mu_2[:] = mu_1
-            mu_1[:] = scratch[0]
-            if not ok:  # complete_split: the other's value recomputed, else keep's
-                ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1 - keep)
-                if not ok:
-                    ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, keep)
-            for j in range(3):
-                u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
-            solved[p] = ok
-            steps[p] = count
-            secants[p] = fresh
+        _search_chain(
+            T, g, start, min(n, start + CHAIN), keep, warm, chord, predict, eps, shortcut, u, solved, steps, secants,
+            luts, invs, work, scratch, mu_1, mu_2,
+        )  # fmt: skip
 
 
 def search_points(
