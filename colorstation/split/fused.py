@@ -33,6 +33,7 @@ from colorstation.split.kernels import (
     LINEARISATIONS,
     MARGIN_RISE,
     MID,
+    NO_REFCOUNTS,
     SECANT_STEP,
     SETTLED_RTOL,
     STALL_RATIO,
@@ -88,7 +89,7 @@ def _invert_point(inv, eps, shortcut, y0, y1, y2):
     return True, c[0], c[1], c[2]
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@numba.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def _fill_point(luts, invs, eps, shortcut, T, g, x, own):
     """eq. 22–23 at one point: projector ``own``'s value completing the other's x[3·other:] exactly.
 
@@ -149,7 +150,7 @@ def _settled_multipliers(J, g, x, lo, hi, r0, r1, r2):
     return -d0, -d1, -d2
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@numba.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def _iterate_point(luts, invs, eps, shortcut, T, g, keep, margin, warm, chord, refine, work, scratch):
     """The sequential linearisation of one point from x (6,), as search._iterate.
 
@@ -268,7 +269,7 @@ def warm_from(T, g, p, q):
     return True
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@numba.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
 def _search_chain(
     T, g, start, stop, keep, warm, chord, predict, eps, shortcut, u, solved, steps, secants, luts, invs, work,
     scratch, mu_1, mu_2,

@@ -16,6 +16,10 @@ import numpy as np
 from colorstation.invert.interpolate import interpolate
 from colorstation.invert.linalg import solve3
 
+NO_REFCOUNTS = {"_nrt": False}
+"""numba options of the search's compiled per-point functions (the QP's here, a chain's and a point's in
+``split.fused``): no reference counting. They allocate nothing (numba refuses to compile what would);
+with it, each call took and dropped a reference to every array it was passed or unpacked from a tuple."""
 MID = 0.5
 """c: the preferred linear-light value of every channel (mid-light)."""
 SECANT_STEP = 0.05
@@ -84,7 +88,7 @@ def lut_forward(tlut, u) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(cache=True, **NO_REFCOUNTS)
 def _dual_value(A, b, lo, hi, mu, u):
     """u(μ) = clip(c − Aᵀμ, lo, hi) into ``u``; returns the dual φ(μ) = ‖u − c‖² + 2 μ·(A u − b)."""
     phi = 0.0
@@ -100,7 +104,7 @@ def _dual_value(A, b, lo, hi, mu, u):
     return phi
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(cache=True, **NO_REFCOUNTS)
 def _residual(A, b, u, r):
     for i in range(3):
         r[i] = -b[i]
@@ -108,7 +112,7 @@ def _residual(A, b, u, r):
             r[i] += A[i, j] * u[j]
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(cache=True, **NO_REFCOUNTS)
 def _separates(A, b, lo, hi, y):
     """True when min over the box of yᵀ(A u − b) > 0: a Farkas certificate that A u = b has no solution."""
     total = 0.0
@@ -128,7 +132,7 @@ def _abs_max(A):
     return m
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(cache=True, **NO_REFCOUNTS)
 def project_one(A, b, lo, hi, u, scratch):
     """Projection of c onto {A u = b} ∩ [lo, hi] (A (3, 6), b (3,), lo, hi (6,)) into ``u`` (6,).
 
