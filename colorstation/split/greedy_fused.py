@@ -19,6 +19,7 @@ from colorstation.fallback.dispatch import CLIP_STEPS
 from colorstation.invert import TetraLUT, forward
 from colorstation.invert.tolerances import TOL
 from colorstation.split.fused import CHUNK, _fill_point, _invert_point, kernel_arrays
+from colorstation.split.kernels import NO_REFCOUNTS
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -38,6 +39,49 @@ def _cap(T, g, B_1, B_2):
                 return np.nan
             limit = min(limit, q)
     return min(max(limit, 0.0), 1.0)
+
+
+@numba.njit(cache=True, error_model="numpy", **NO_REFCOUNTS)
+def _greedy_chunk(T, g, B_1, B_2, steps, eps, shortcut, u, solved, luts, invs, x, d, start, stop):
+    """Points start…stop − 1 of :func:`greedy_kernel` (its arguments, the LUTs and indexes tupled), x (6,) and
+    d (3,) the chunk's work arrays. Without numba's reference counting (it allocates nothing; the kernel keeps
+    the arrays alive), as the search's per-point functions (``kernels.NO_REFCOUNTS``)."""
+    for p in range(start, stop):
+        Tp, gp = T[p], g[p]
+        for j in range(6):
+            x[j] = 0.0
+        # eq. 20–21: T'' = T' − g_2 B_2, inverted through projector 1 alone
+        found, c0, c1, c2 = _invert_point(
+            invs[0],
+            eps,
+            shortcut,
+            (Tp[0] - gp[1] * B_2[0]) / gp[0],
+            (Tp[1] - gp[1] * B_2[1]) / gp[0],
+            (Tp[2] - gp[1] * B_2[2]) / gp[0],
+        )
+        if found:
+            x[0], x[1], x[2] = c0, c1, c2
+            ok = True
+        else:
+            # step 4: bisection on B_1 + t d, d = (B_1 + t_max · rise / g_1) − B_1, as fallback_clip
+            t_max = _cap(Tp, gp, B_1, B_2)
+            for c in range(3):
+                d[c] = (B_1[c] + t_max * (Tp[c] - gp[0] * B_1[c]) / gp[0]) - B_1[c]
+            lo, hi = 0.0, 1.0
+            for _ in range(steps):
+                mid = (lo + hi) / 2
+                found, c0, c1, c2 = _invert_point(
+                    invs[0], eps, shortcut, B_1[0] + mid * d[0], B_1[1] + mid * d[1], B_1[2] + mid * d[2]
+                )
+                if found:
+                    lo = mid
+                    x[0], x[1], x[2] = c0, c1, c2
+                else:
+                    hi = mid
+            ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1)  # eq. 22–23; unsolved: x[3:] stays black
+        for j in range(3):
+            u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
+        solved[p] = ok
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -61,43 +105,8 @@ def greedy_kernel(
     for chunk in numba.prange((n + CHUNK - 1) // CHUNK):
         luts = ((a0, a1, a2, XYZ_0), (b0, b1, b2, XYZ_1))
         invs = ((p0, e0, P0, o0, l0, f0, m0, s0, st0, t0, bd0), (p1, e1, P1, o1, l1, f1, m1, s1, st1, t1, bd1))
-        x = np.zeros(6)
-        d = np.empty(3)
-        for p in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
-            Tp, gp = T[p], g[p]
-            x[:] = 0.0
-            # eq. 20–21: T'' = T' − g_2 B_2, inverted through projector 1 alone
-            found, c0, c1, c2 = _invert_point(
-                invs[0],
-                eps,
-                shortcut,
-                (Tp[0] - gp[1] * B_2[0]) / gp[0],
-                (Tp[1] - gp[1] * B_2[1]) / gp[0],
-                (Tp[2] - gp[1] * B_2[2]) / gp[0],
-            )
-            if found:
-                x[0], x[1], x[2] = c0, c1, c2
-                ok = True
-            else:
-                # step 4: bisection on B_1 + t d, d = (B_1 + t_max · rise / g_1) − B_1, as fallback_clip
-                t_max = _cap(Tp, gp, B_1, B_2)
-                for c in range(3):
-                    d[c] = (B_1[c] + t_max * (Tp[c] - gp[0] * B_1[c]) / gp[0]) - B_1[c]
-                lo, hi = 0.0, 1.0
-                for _ in range(steps):
-                    mid = (lo + hi) / 2
-                    found, c0, c1, c2 = _invert_point(
-                        invs[0], eps, shortcut, B_1[0] + mid * d[0], B_1[1] + mid * d[1], B_1[2] + mid * d[2]
-                    )
-                    if found:
-                        lo = mid
-                        x[0], x[1], x[2] = c0, c1, c2
-                    else:
-                        hi = mid
-                ok = _fill_point(luts, invs, eps, shortcut, Tp, gp, x, 1)  # eq. 22–23; unsolved: x[3:] stays black
-            for j in range(3):
-                u[p, 0, j], u[p, 1, j] = x[j], x[3 + j]
-            solved[p] = ok
+        x, d, start = np.zeros(6), np.empty(3), chunk * CHUNK
+        _greedy_chunk(T, g, B_1, B_2, steps, eps, shortcut, u, solved, luts, invs, x, d, start, min(n, start + CHUNK))
 
 
 def greedy_points(tetra: tuple[TetraLUT, TetraLUT], T: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -12,19 +12,21 @@ from numba.core.runtime import _nrt_python, rtsys
 from test_split_fused import _neighbours
 from test_split_kernels import synthetic_lut
 
-from colorstation.split import fused, kernels
+from colorstation.split import fused, greedy_fused, kernels
 from colorstation.split.fused import kernel_arrays, search_points
 
 PER_POINT = [
     fused._search_chain,
     fused._iterate_point,
     fused._fill_point,
+    greedy_fused._greedy_chunk,
     kernels.project_one,
     kernels._dual_value,
     kernels._residual,
     kernels._separates,
 ]
-"""The compiled functions a chain's points call with the LUTs', indexes' and work arrays."""
+"""The compiled functions a chain's (or the greedy's chunk's) points call with the LUTs', indexes' and work
+arrays."""
 
 
 @pytest.mark.parametrize("function", PER_POINT, ids=lambda f: f.py_func.__name__)
