@@ -46,6 +46,7 @@ from colorstation.fallback.nearest.model import (
     reference_Lab,
 )
 from colorstation.fallback.nearest.prefetch import prefetch
+from colorstation.invert.interpolate import tetra_path
 from colorstation.invert.linalg import solve3
 
 ITERATIONS = 16
@@ -65,6 +66,10 @@ U_TOLERANCE = 1e-5
 VANISHING = 0.5
 """... unless it removes this share of E² or more: a vanishing residual (an in-gamut target), whose
 last step, however short, is taken, so that it converges to its exact inversion."""
+SETTLED = 0.01
+"""ΔE by which a whole step that stays in the current tetrahedron is predicted to lower E at most for the
+run to end without it: F is linear there, so the model errs by the Lab curvature alone. Never met where the
+residual vanishes (predicted fall ≈ E²), so an in-gamut target still converges to its inversion."""
 PROGRESS = 1e-4
 """A step lowering E² by less than this share ends it (E changes by 5e-5 of itself: 0.002 at ΔE 40)."""
 TRUSTED = 0.1
@@ -92,7 +97,7 @@ SIMILAR_LAB = 0.5
 @nb.njit(cache=True, error_model="numpy")
 def forward_at(u, grid, XYZ):
     """F(u) and dF/du (``forward_jacobian``) at node coordinates u (3-tuple), for tests."""
-    F, J, _, _ = forward_jacobian(grid, XYZ, u)
+    F, J, _, _, _ = forward_jacobian(grid, XYZ, u)
     return F, J
 
 
@@ -131,6 +136,39 @@ def _column(u, a, J, t, v, box, grid, XYZ):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _moved_t(t, d, w):
+    """The fractional coordinates after the step d (node units) from t in the same cell (w = dt/du)."""
+    return (
+        t[0] + d[0] * w[0] if d[0] != 0.0 else t[0],
+        t[1] + d[1] * w[1] if d[1] != 0.0 else t[1],
+        t[2] + d[2] * w[2] if d[2] != 0.0 else t[2],
+    )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _inside(t, u, d, w, box):
+    """Whether the step d (node units) from u, at fractional coordinates t, keeps to their tetrahedron (w =
+    dt/du): the same cell and path (``tetra_path``), where F is linear (F + J·d exactly). A coordinate
+    that moves onto a node or the box's bound is taken as leaving it (``_cell`` puts a node in the next cell)."""
+    x, y, z = _moved_t(t, d, w)
+    for a, ta in ((0, x), (1, y), (2, z)):
+        if d[a] != 0.0 and not (0.0 < ta < 1.0 and box[0, a] < u[a] + d[a] < box[1, a]):
+            return False
+    here, there = tetra_path(t[0], t[1], t[2]), tetra_path(x, y, z)
+    return here[0] == there[0] and here[1] == there[1] and here[3] == there[3] and here[4] == there[4]
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _linear(F, J, d):
+    """F + J·d, J as three columns: the interpolation after a step d inside its tetrahedron."""
+    return (
+        F[0] + J[0][0] * d[0] + J[1][0] * d[1] + J[2][0] * d[2],
+        F[1] + J[0][1] * d[0] + J[1][1] * d[1] + J[2][1] * d[2],
+        F[2] + J[0][2] * d[0] + J[1][2] * d[1] + J[2][2] * d[2],
+    )
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -158,27 +196,34 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     exact inversion.
 
     One loop with one evaluation of E² (the start's, then each trial point's), so that the
-    evaluation is inlined once: called, its arguments and results cost a tenth of the time.
+    evaluation is inlined once: called, its arguments and results cost a tenth of the time. A
+    trial point in the current point's tetrahedron takes F + J·d there (F is linear) instead of
+    interpolating; a whole step that stays in it and is predicted to lower E by at most SETTLED
+    ends the run without a trial (the model errs by the Lab curvature alone).
     """
     zero = (0.0, 0.0, 0.0)
-    f, r, M, J, t, F, v = np.inf, zero, (zero, zero, zero), (zero, zero, zero), zero, zero, 0
+    f, r, M, J, t, F, v, w = np.inf, zero, (zero, zero, zero), (zero, zero, zero), zero, zero, 0, zero
     q0 = q1 = q2 = step = zero
     trust, trusted, it, s = TRUST_START, False, 0, 0.0
     accepted, expanding, tries, searching = False, False, 0, False
-    best = (u, f, r, M, J, t, F, v)
+    best = (u, f, r, M, J, t, F, v, w)
     trial = u
     while True:
-        f_t, r_t, M_t, J_t, t_t, F_t, v_t = evaluate(trial, pixel, grid, XYZ)
+        e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
+        if searching and _inside(t, u, e, w, box):  # a trial in u's tetrahedron: F is linear, no interpolation
+            F_t, J_t, t_t, v_t, w_t = _linear(F, J, e), J, _moved_t(t, e, w), v, w
+        else:
+            F_t, J_t, t_t, v_t, w_t = forward_jacobian(grid, XYZ, trial)
+        f_t, r_t, M_t = evaluate(F_t, pixel)
         if not searching:  # the start
-            u, f, r, M, J, t, F, v = trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t
+            u, f, r, M, J, t, F, v, w = trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t, w_t
         else:
             # the line search: halvings until E² falls, then (if the model was too pessimistic) doublings
             more = False
             if f_t < best[1]:
-                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t)
+                best = (trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t, w_t)
                 if not accepted:
                     accepted, tries = True, 0
-                    e = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
                     model = _modelled(r, q0, q1, q2, e)
                     predicted = f - _dot(model, model)
                     expanding = f - f_t > EXPAND * predicted
@@ -194,7 +239,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
                 break
             moved = max(abs(best[0][0] - u[0]), abs(best[0][1] - u[1]), abs(best[0][2] - u[2]))
             progress = f - best[1]
-            u, f, r, M, J, t, F, v = best
+            u, f, r, M, J, t, F, v, w = best
             trust = min(1.0, 2.0 * max(moved, trust))
             if moved < U_TOLERANCE or progress <= PROGRESS * f:
                 break
@@ -228,12 +273,14 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         d = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
         model = _modelled(r, q0, q1, q2, d)
         fall = f - _dot(model, model)
-        if (max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE and fall < VANISHING * f) or (
-            trusted and fall <= PROGRESS * f
+        if (
+            (max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE and fall < VANISHING * f)
+            or (trusted and fall <= PROGRESS * f)
+            or (s == 1.0 and fall <= SETTLED * (2.0 * np.sqrt(f) - SETTLED) and _inside(t, u, d, w, box))
         ):
-            break  # converged: a model that was right promises no progress
+            break  # converged: a model that was right, or is exact in F, promises no progress
         accepted, expanding, tries, searching = False, False, 0, True
-        best = (u, f, r, M, J, t, F, v)
+        best = (u, f, r, M, J, t, F, v, w)
     return u, f, F
 
 

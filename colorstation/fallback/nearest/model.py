@@ -57,8 +57,8 @@ def _cell(grid, a, x):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def forward_jacobian(grid, XYZ, u):
-    """F(u) (3-tuple), dF/du as three columns, the fractional coordinates t (eq. 7 read backwards) and
-    the index in XYZ of the cell's vertex 000.
+    """F(u) (3-tuple), dF/du as three columns, the fractional coordinates t (eq. 7 read backwards), the
+    index in XYZ of the cell's vertex 000 and the cell's inverse widths w = dt/du (3-tuple).
 
     The tetrahedron runs from the cell's vertex 000 along the axes in
     decreasing order of t (ties to the lower axis); F is continuous, so the
@@ -96,6 +96,7 @@ def forward_jacobian(grid, XYZ, u):
         ),
         (x, y, z),
         v0,
+        w,
     )
 
 
@@ -236,15 +237,13 @@ def _metric_jacobian_typed(D, Lab, Lab_des, r, metric):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def evaluate(u, pixel, grid, XYZ):
-    """E²(u), r, the rows of M = dr/dF = G · dLab/dXYZ · g, the columns of dF/du, t, F(u) and the cell's
-    vertex 000 (``forward_jacobian``).
+def evaluate(F, pixel):
+    """E², r and the rows of M = dr/dF = G · dLab/dXYZ · g at LUT-space XYZ ``F`` (3-tuple) of one pixel.
 
     G = dr/dLab is the identity for CIE 1976 and forward differences
     (FD_STEP) of the CIE 2000 residual.
     """
     g, ambient, Lab_des, inv_white, metric = pixel
-    F, J, t, v = forward_jacobian(grid, XYZ, u)
     Lab, d = lab_jacobian((g * F[0] + ambient[0], g * F[1] + ambient[1], g * F[2] + ambient[2]), inv_white)
     r = _residual(Lab, Lab_des, metric)
     D = (
@@ -253,7 +252,7 @@ def evaluate(u, pixel, grid, XYZ):
         (0.0, 200.0 * g * d[1], -200.0 * g * d[2]),
     )
     M = _metric_jacobian(D, Lab, Lab_des, r, metric)
-    return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M, J, t, F, v
+    return r[0] * r[0] + r[1] * r[1] + r[2] * r[2], r, M
 
 
 @nb.njit(cache=True, error_model="numpy")
