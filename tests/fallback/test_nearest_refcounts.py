@@ -4,6 +4,7 @@ quarter of a random pixel's time. They must still neither leak nor free what the
 
 from __future__ import annotations
 
+import gc
 import sys
 
 import numpy as np
@@ -29,8 +30,10 @@ def test_calls_leave_the_arrays_alive_and_leak_nothing():
     first = nearest_with_delta_E(tetra, targets, pixels)
     index = nearest_index(tetra, pixels.XYZ_n)
     held = [index.XYZ, index.box, *index.grid, *index.candidates]
+    gc.collect()  # the first call's garbage (a compile's, the indices' build) may still hold some
     before = [sys.getrefcount(a) for a in held]
     again = [nearest_with_delta_E(tetra, targets, pixels) for _ in range(3)]
+    gc.collect()
     # a reference taken and not dropped would keep the kernel's views of these arrays (and so them) alive
     assert [sys.getrefcount(a) for a in held] == before
     for result in again:  # nothing was freed under the kernel: the same answers each time
