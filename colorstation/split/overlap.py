@@ -320,12 +320,11 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool 
         check()
     filled = fill(luts, P[1], u[0][P[1].partner[todo[1]]], 1, options, check, at=todo[1])
     u[1][P[1].rows[todo[1]]] = filled[0]
-    made = todo[1][filled[1] if count_only else filled[2]]
     m = P[1].rows.size
-    follower = Predicted(np.full((m, 3), np.nan), np.full(m, np.nan))
-    follower.Lab[made], follower.dE[made] = P[1].Lab_des[made], 0.0
     unknown = np.ones(m, dtype=bool)
-    unknown[made] = False
+    unknown[todo[1][filled[1] if count_only else filled[2]]] = False
+    # the points not predicted below make their colour; every other point's Lab and ΔE* are written there
+    follower = Predicted(P[1].Lab_des.copy(), np.zeros(m))
     predicted = [predict(luts, P[0], 0, u, options, check), follower]
     predict(luts, P[1], 1, u, options, check, np.flatnonzero(unknown), follower)
     for _ in range(POLISH_ROUNDS):
