@@ -333,9 +333,8 @@ def _pair(luts, P, u_known, todo, split: Split, options, check=None, copy: bool 
             if check is not None:
                 check()
             fixed, ok, _ = fill(luts, P[i], u[1 - i][P[i].partner[bad]], i, options, check, at=bad)
-            rows = P[i].rows[bad[ok]]
-            u[i][rows] = fixed[ok]
-            repredict(luts, P, i, rows, u, predicted, options, check)
+            u[i][P[i].rows[bad[ok]]] = fixed[ok]
+            repredict(luts, P, i, bad[ok], u, predicted, options, check)
     return u, predicted
 
 

@@ -203,12 +203,12 @@ def predict(luts, P, own: int, u, options, check=None, at=None, out: Predicted |
     return out
 
 
-def repredict(luts, P, i: int, changed_rows, u, predicted, options, check=None) -> None:
-    """After projector i's values changed at ``changed_rows``: the predictions of both sides' points they light."""
-    if changed_rows.size == 0:
+def repredict(luts, P, i: int, changed, u, predicted, options, check=None) -> None:
+    """After projector i's values changed at its overlap points ``changed`` ((k,) int64 increasing, into
+    ``P[i]``): the predictions of those points and of the other side's points their pixels light."""
+    if changed.size == 0:
         return
-    changed = np.zeros(u[i].shape[0], dtype=bool)
-    changed[changed_rows] = True
-    for side, rows in ((i, P[i].rows), (1 - i, P[1 - i].partner)):
-        at = np.flatnonzero(changed[rows])
-        predict(luts, P[side], side, u, options, check, at, predicted[side])
+    predict(luts, P[i], i, u, options, check, changed, predicted[i])
+    lit = np.zeros(u[i].shape[0], dtype=bool)
+    lit[P[i].rows[changed]] = True
+    predict(luts, P[1 - i], 1 - i, u, options, check, np.flatnonzero(lit[P[1 - i].partner]), predicted[1 - i])
