@@ -177,6 +177,8 @@ def solve_overlapping(
     t2 = time.perf_counter()
     out = {}
     u, predicted = results[method]
+    # what each projector makes alone, read before the images are written into its solo frame
+    alone = [solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT for i in (0, 1)]
     with _threads(small):
         band, band_predicted = _border(station, names, luts, variant, options, geo, together, lit, partner, u, check)
         frames = []
@@ -186,10 +188,9 @@ def solve_overlapping(
             frames.append(split_images(luts, i, solo[i], geo[i], parts, u, check))
     for i, role in enumerate(("lead", "follow")):
         solved = predicted[i].solved
-        alone = solo[i].mask.reshape(-1)[geo[i].index[P[i].rows]] == MASK_IN_GAMUT
         frame = frames[i]
         m = int(P[i].rows.size)
-        n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone))
+        n_solved, gained = int(solved.sum()), int(np.sum(solved & ~alone[i]))
         counts = {
             f"{name}_solved": int(results[name][1][i].solved.sum()) if name in results else None
             for name in SPLIT_METHODS
@@ -201,7 +202,7 @@ def solve_overlapping(
             pixels=m,
             solved=n_solved,
             **counts,
-            alone=int(alone.sum()),
+            alone=int(alone[i].sum()),
             gained=gained,
             border=int(band[i].rows.size),
             solved_fraction=n_solved / m if m else None,

@@ -148,3 +148,34 @@ def test_the_other_methods_count_only_repair_counts_what_its_whole_repair_does(d
         assert fast[name].overlap == slow[name].overlap
         assert fast[name].overlap["greedy_solved"] > 0.5 * fast[name].overlap["pixels"]
         assert np.array_equal(fast[name].rgb, slow[name].rgb, equal_nan=True)
+
+
+def test_the_overlap_counts_what_each_projector_makes_alone_on_any_thread_count(demo, monkeypatch):
+    """``alone`` is the solo solve's in-gamut count at the overlap pixels (read before the split writes its
+    images into that frame) and ``gained`` the solved pixels among the rest; the preview's passes on one
+    thread (``overlap.SINGLE_THREAD_HITS``, the demo at 0.1 is below it) give the images and counts of
+    all threads."""
+    import colorstation.split.overlap as overlap
+    from colorstation.solve.frame import MASK_IN_GAMUT, MASK_OVERLAP
+
+    station, geo = demo
+    names = ["main", "rear"]
+    options = SolveOptions(out_of_gamut="nearest")
+    assert max(g.index.size for g in geo.values()) < overlap.SINGLE_THREAD_HITS
+    one = overlap.solve_overlapping(station, names, "red", options, scale=SCALE, geometries=geo, compare=False)
+    together = {name: geo[name].pose for name in names}
+    for a, b in (names, names[::-1]):
+        intr = scaled_intrinsics(station.scene.projectors[b].intrinsics, SCALE)
+        pixels = geo[a].index[correspondence.partner_rows(geo[a], geo[b], intr) >= 0]
+        solo = station.solve(a, "red", options, geometry=geo[a], together=together).mask.reshape(-1)[pixels]
+        solved = one[a].mask.reshape(-1)[pixels] == MASK_OVERLAP
+        stats = one[a].overlap
+        assert stats["pixels"] == pixels.size and stats["solved"] == solved.sum()
+        assert stats["alone"] == np.sum(solo == MASK_IN_GAMUT) > 0
+        assert stats["gained"] == np.sum(solved & (solo != MASK_IN_GAMUT))
+    monkeypatch.setattr(overlap, "SINGLE_THREAD_HITS", 0)
+    every = overlap.solve_overlapping(station, names, "red", options, scale=SCALE, geometries=geo, compare=False)
+    for name in names:
+        assert every[name].overlap == one[name].overlap
+        for image in ("rgb", "mask", "delta_E", "achieved_Lab"):
+            assert np.array_equal(getattr(every[name], image), getattr(one[name], image), equal_nan=True)
