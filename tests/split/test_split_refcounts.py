@@ -4,6 +4,7 @@ were a third of the search's time. They must still neither leak nor free what th
 
 from __future__ import annotations
 
+import gc
 import sys
 
 import numpy as np
@@ -49,10 +50,12 @@ def test_searches_leave_the_arrays_alive_and_leak_nothing(nrt_stats):
     T, g = _neighbours(tetra, 12, seed=11)
     first = search_points(tetra, T, g, 0)
     held = [tetra[0].XYZ, tetra[1].XYZ, tetra[0].packed, tetra[1].index.tetra, T, g]
+    gc.collect()  # the first call's garbage (a compile's) may still hold some
     before = [sys.getrefcount(a) for a in held]
     allocated = nrt_stats()
     again = [search_points(tetra, T, g, 0) for _ in range(3)]
     stats = nrt_stats()
+    gc.collect()
     # a reference taken and not dropped would keep these arrays (or the kernel's views of them) alive
     assert [sys.getrefcount(a) for a in held] == before
     # every work array the kernel allocated for its chains was freed again
