@@ -66,10 +66,12 @@ from colorstation.split.kernels import (
     secant_kernel,
 )
 
-BLOCK = 4096
-"""Points the fused kernel solves between two calls of ``check``: a few milliseconds of work,
-so a cancelled search stops well within 50 ms. A multiple of ``fused.CHAIN``, so blocks cut
-no chain and change no result."""
+BLOCK = 8192
+"""Points the fused kernel solves between two calls of ``check``: ~13 ms of CPU on this machine's cores
+(1.6 µs a point), so a cancelled search stops well within 50 ms. Each block is a parallel launch, and on
+busy cores waking the sleeping threads costs a few milliseconds a launch (4096 before the kernel ran
+without reference counts: the same stretch then). A multiple of ``fused.CHAIN``, so blocks cut no chain
+and change no result."""
 
 
 def _linearise(tlut: TetraLUT, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
