@@ -13,13 +13,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.invert.compile_options import NO_REFCOUNTS
 from colorstation.invert.interpolate import interpolate
 from colorstation.invert.linalg import solve3
 
-NO_REFCOUNTS = {"_nrt": False}
-"""numba options of the search's compiled per-point functions (the QP's here, a chain's and a point's in
-``split.fused``): no reference counting. They allocate nothing (numba refuses to compile what would);
-with it, each call took and dropped a reference to every array it was passed or unpacked from a tuple."""
 MID = 0.5
 """c: the preferred linear-light value of every channel (mid-light)."""
 SECANT_STEP = 0.05

@@ -1,5 +1,5 @@
 """The nearest kernel's per-pixel functions take no references to the arrays they are passed
-(model.NO_REFCOUNTS): each call's atomic increment and decrement of ~10 shared counters was a
+(invert.compile_options.NO_REFCOUNTS): each call's atomic increment and decrement of ~10 shared counters was a
 quarter of a random pixel's time. They must still neither leak nor free what the caller holds."""
 
 from __future__ import annotations

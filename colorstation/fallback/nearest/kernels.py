@@ -22,7 +22,7 @@ RESCORE-th, which runs 1–3 from the previous optimum instead of the table's.
 
 The per-pixel functions that take the LUT's arrays (``_nearest_block``, ``gauss_newton``,
 ``objective_at``, ``lookup.best_candidate``) are compiled without numba's reference counting
-(``model.NO_REFCOUNTS``): they allocate nothing, and with it every call took and dropped a
+(``invert.compile_options.NO_REFCOUNTS``): they allocate nothing, and with it every call took and dropped a
 reference to each of its ~10 arrays, an atomic operation on a counter the other threads share
 (~30 a random pixel, a quarter of its time).
 
@@ -36,7 +36,6 @@ import numpy as np
 
 from colorstation.fallback.nearest.lookup import best_candidate, prefetch_samples, table_start, voxel_of
 from colorstation.fallback.nearest.model import (
-    NO_REFCOUNTS,
     apply,
     clip,
     evaluate,
@@ -46,6 +45,7 @@ from colorstation.fallback.nearest.model import (
     reference_Lab,
 )
 from colorstation.fallback.nearest.prefetch import prefetch
+from colorstation.invert.compile_options import NO_REFCOUNTS
 from colorstation.invert.interpolate import tetra_path
 from colorstation.invert.linalg import solve3
 

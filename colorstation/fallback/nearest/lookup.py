@@ -10,8 +10,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from colorstation.fallback.nearest.model import NO_REFCOUNTS, clip, objective_above
+from colorstation.fallback.nearest.model import clip, objective_above
 from colorstation.fallback.nearest.prefetch import prefetch
+from colorstation.invert.compile_options import NO_REFCOUNTS
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")

@@ -32,10 +32,6 @@ from colorstation.fallback.nearest.cbrt import cbrt_pair
 from colorstation.fallback.nearest.lab import FD_STEP, LAB_EPSILON, LAB_KAPPA, residual_CIE2000
 from colorstation.invert.interpolate import tetra_path
 
-NO_REFCOUNTS = {"_nrt": False}
-"""numba options of the compiled per-pixel functions that take the LUT's arrays (kernels, lookup): no
-reference counting. They allocate nothing; with it, each call took and dropped a reference to each
-array passed, an atomic operation on a counter that the other threads share."""
 LOOKUP = 1024
 """Entries per axis of the cell look-up table: table[j] is the cell holding the lower
 edge of the j-th of LOOKUP equal slices of the node range; a short forward scan

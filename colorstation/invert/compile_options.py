@@ -1,0 +1,18 @@
+"""numba options shared by the engine's compiled per-pixel (per-point, per-hit) functions.
+
+A kernel that calls a compiled function of its own (not inlined) with arrays,
+or tuples of arrays, once per pixel paid for numba's reference counting on
+every call: the callee took and dropped a reference to each array it was
+passed or unpacked, an atomic operation on a counter that all the kernel's
+threads share, and each a barrier to LLVM's optimisation of the loop around
+it. The nearest fallback's per-pixel functions, the split search's per-point
+ones and the solve's per-pixel ones are compiled with :data:`NO_REFCOUNTS`.
+"""
+
+from __future__ import annotations
+
+NO_REFCOUNTS = {"_nrt": False}
+"""numba options of a compiled function that allocates nothing (numba refuses to compile one that would):
+no reference counting. The caller's references keep the arrays alive for the call; results are the same to
+the bit (tests/fallback/test_nearest_refcounts.py, tests/split/test_split_refcounts.py,
+tests/solve/test_solve_refcounts.py)."""
