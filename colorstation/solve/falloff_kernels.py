@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from colorstation.invert.compile_options import NO_REFCOUNTS
+
 
 @numba.njit(parallel=True, cache=True)
 def corrected_targets_kernel(u, v, x_scale, y_scale, powers, A, white, targets):
@@ -33,9 +35,10 @@ def corrected_targets_kernel(u, v, x_scale, y_scale, powers, A, white, targets):
     return out, gain
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNTS)
 def _correct_one(q, u, v, x_scale, y_scale, powers, A, white, targets, out, gain):
-    """Pixel q of :func:`corrected_targets_kernel`, in scalars (no allocation per pixel)."""
+    """Pixel q of :func:`corrected_targets_kernel`, in scalars (no allocation per pixel, so no reference counts:
+    each call took and dropped one on each of its ten arrays)."""
     x = (u[q] - x_scale[0]) / x_scale[1]
     y = (v[q] - y_scale[0]) / y_scale[1]
     m00 = m01 = m02 = m10 = m11 = m12 = m20 = m21 = m22 = 0.0

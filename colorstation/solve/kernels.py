@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from colorstation.fallback.nearest.model import lab_jacobian
+from colorstation.invert.compile_options import NO_REFCOUNTS
 
 
 @numba.njit(parallel=True, cache=True)
@@ -206,9 +207,10 @@ def predict_on_object(rows, pixels, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieve
         _predict_one(np.int64(i), rows[i], pixels[i], LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, **NO_REFCOUNTS)
 def _predict_one(i, r, p, LUT_XYZ, ambient, g, XYZ_n, Lab_des, achieved_Lab, delta_E):
-    """Row i of :func:`predict_on_object` (a function of its own: parfors does not take the inlined maths)."""
+    """Row i of :func:`predict_on_object` (a function of its own: parfors does not take the inlined maths). It
+    allocates nothing, so it takes no reference counts: each call took and dropped one on each of its seven arrays."""
     inv_white = (1.0 / XYZ_n[0], 1.0 / XYZ_n[1], 1.0 / XYZ_n[2])
     X = (
         g[r] * LUT_XYZ[i, 0] + ambient[r, 0],
