@@ -80,3 +80,16 @@ def pytest_runtestloop(session):
     for line in output.read().strip().splitlines()[-12:]:
         _say(session.config)(line)
     output.close()
+
+
+@pytest.fixture
+def nrt_stats():
+    """numba's allocation counts on for the test (NUMBA_NRT_STATS=1 does it for a whole process): yields
+    ``rtsys.get_allocation_stats``, for the refcount tests of the kernels compiled without reference counts."""
+    from numba.core.runtime import _nrt_python, rtsys
+
+    was = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    yield rtsys.get_allocation_stats
+    if not was:
+        _nrt_python.memsys_disable_stats()

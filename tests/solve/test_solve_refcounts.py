@@ -9,7 +9,6 @@ import sys
 
 import numpy as np
 import pytest
-from numba.core.runtime import _nrt_python, rtsys
 
 from colorstation.solve import falloff_kernels, kernels
 from colorstation.solve.falloff_kernels import corrected_targets_kernel, corrected_targets_reference
@@ -22,16 +21,6 @@ PER_PIXEL = [falloff_kernels._correct_one, kernels._predict_one]
 @pytest.mark.parametrize("function", PER_PIXEL, ids=lambda f: f.py_func.__name__)
 def test_per_pixel_functions_are_compiled_without_reference_counts(function):
     assert function.targetoptions.get("_nrt") is False
-
-
-@pytest.fixture
-def nrt_stats():
-    """numba's allocation counts on for the test (NUMBA_NRT_STATS=1 does it for a whole process)."""
-    was = _nrt_python.memsys_stats_enabled()
-    _nrt_python.memsys_enable_stats()
-    yield rtsys.get_allocation_stats
-    if not was:
-        _nrt_python.memsys_disable_stats()
 
 
 def _falloff_args(rng, n):

@@ -9,7 +9,6 @@ import sys
 
 import numpy as np
 import pytest
-from numba.core.runtime import _nrt_python, rtsys
 from test_split_fused import _neighbours
 from test_split_kernels import synthetic_lut
 
@@ -33,16 +32,6 @@ arrays."""
 @pytest.mark.parametrize("function", PER_POINT, ids=lambda f: f.py_func.__name__)
 def test_per_point_functions_are_compiled_without_reference_counts(function):
     assert function.targetoptions.get("_nrt") is False
-
-
-@pytest.fixture
-def nrt_stats():
-    """numba's allocation counts on for the test (NUMBA_NRT_STATS=1 does it for a whole process)."""
-    was = _nrt_python.memsys_stats_enabled()
-    _nrt_python.memsys_enable_stats()
-    yield rtsys.get_allocation_stats
-    if not was:
-        _nrt_python.memsys_disable_stats()
 
 
 def test_searches_leave_the_arrays_alive_and_leak_nothing(nrt_stats):
