@@ -99,16 +99,19 @@ def test_warm_starts_take_fewer_steps_to_the_same_kind_of_split(tetra, keep):
     assert _median_du(u_w, u_c, both) < 2e-4
 
 
+def _as_reference(u, ok, steps, secants, reference):
+    """The kernel's split (u, ok) and its points' steps and secants are the reference's (u_r, ok_r, steps, secants)."""
+    u_r, ok_r, ref_steps, ref_secants = reference
+    assert np.array_equal(ok, ok_r)
+    assert np.array_equal(steps, ref_steps) and np.array_equal(secants, ref_secants)
+    assert np.allclose(u, u_r, rtol=0, atol=TOL.split_float64)
+
+
 @pytest.mark.parametrize("keep", [0, 1])
 def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
     T, g = _neighbours(tetra, 40, seed=22 + keep)
-    (u_o, ok_o), (u_n, ok_n), steps, secants, (u_r, ok_r, ref_steps, ref_secants) = _without_and_with(
-        tetra, T, g, keep, "chord"
-    )
-    # the reference takes the chord's very steps and secants
-    assert np.array_equal(ok_n, ok_r)
-    assert np.array_equal(steps[True], ref_steps) and np.array_equal(secants[True], ref_secants)
-    assert np.allclose(u_n, u_r, rtol=0, atol=TOL.split_float64)
+    (u_o, ok_o), (u_n, ok_n), steps, secants, reference = _without_and_with(tetra, T, g, keep, "chord")
+    _as_reference(u_n, ok_n, steps[True], secants[True], reference)  # the chord's very steps and secants
     assert 0.5 < ok_o.mean() < 1.0
     # without chord steps a secant follows every evaluation but a settled or stalled pass's last
     assert (secants[False] <= steps[False] - 1).all() and (secants[False] >= 1).any()
@@ -124,13 +127,8 @@ def test_chord_steps_take_fewer_secants_to_nearly_the_same_split(tetra, keep):
 @pytest.mark.parametrize("keep", [0, 1])
 def test_predicted_starts_settle_at_their_first_evaluation_on_nearly_the_same_split(tetra, keep):
     T, g = _neighbours(tetra, 40, seed=32 + keep)
-    (u_o, ok_o), (u_n, ok_n), steps, secants, (u_r, ok_r, ref_steps, ref_secants) = _without_and_with(
-        tetra, T, g, keep, "predict"
-    )
-    # the reference takes the predicted starts' very steps
-    assert np.array_equal(ok_n, ok_r)
-    assert np.array_equal(steps[True], ref_steps) and np.array_equal(secants[True], ref_secants)
-    assert np.allclose(u_n, u_r, rtol=0, atol=TOL.split_float64)
+    (u_o, ok_o), (u_n, ok_n), steps, secants, reference = _without_and_with(tetra, T, g, keep, "predict")
+    _as_reference(u_n, ok_n, steps[True], secants[True], reference)  # the predicted starts' very steps
     # without predicted starts a warm point needs a QP step and a second evaluation to settle
     assert not (steps[False] == 1).any()
     assert (steps[True] == 1).mean() > 0.4 and steps[True].mean() < steps[False].mean()
