@@ -16,3 +16,9 @@ NO_REFCOUNTS = {"_nrt": False}
 no reference counting. The caller's references keep the arrays alive for the call; results are the same to
 the bit (tests/fallback/test_nearest_refcounts.py, tests/split/test_split_refcounts.py,
 tests/solve/test_solve_refcounts.py)."""
+FAST_ARITHMETIC = {"contract", "arcp", "nsz"}
+"""numba ``fastmath`` flags of the nearest fallback's per-pixel functions: fused multiply-adds, division by
+a reciprocal and no signed zeros, which leave NaN and ∞ as IEEE has them, so that the kernels' tests for
+unusable pixels and NaN coordinates hold. Not ``reassoc`` (it folds x − x to 0, and an ∞ ambient passed as
+usable) nor ``nnan``/``ninf``. Random pixels: 1.07× the throughput, the same share within 0.3 ΔE* of brute
+force (docs/performance.md)."""
