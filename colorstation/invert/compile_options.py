@@ -22,3 +22,7 @@ a reciprocal and no signed zeros, which leave NaN and ∞ as IEEE has them, so t
 unusable pixels and NaN coordinates hold. Not ``reassoc`` (it folds x − x to 0, and an ∞ ambient passed as
 usable) nor ``nnan``/``ninf``. Random pixels: 1.07× the throughput, the same share within 0.3 ΔE* of brute
 force (docs/performance.md)."""
+REORDERED_ARITHMETIC = FAST_ARITHMETIC | {"reassoc"}
+""":data:`FAST_ARITHMETIC` and reassociation, for functions that take only values already tested finite
+(the nearest fallback's Gauss-Newton, probes and candidates, below ``_nearest_block``'s test of a pixel):
+reassociation may fold x − x to 0, so it must not reach a finiteness test. 1.01–1.02× more on random pixels."""

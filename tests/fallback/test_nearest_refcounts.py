@@ -22,9 +22,11 @@ PER_PIXEL = [kernels._nearest_block, kernels.gauss_newton, kernels.objective_at,
 @pytest.mark.parametrize("function", PER_PIXEL, ids=lambda f: f.py_func.__name__)
 def test_per_pixel_functions_are_compiled_without_reference_counts(function):
     assert function.targetoptions.get("_nrt") is False
-    # fast arithmetic that keeps NaN and ∞: the unusable-pixel tests (tests/fallback/test_nearest.py) rely on it
+    # fast arithmetic that keeps NaN and ∞, and reassociation only below the block's test of a pixel's
+    # finiteness: the unusable-pixel tests (tests/fallback/test_nearest.py) rely on it
     flags = function.targetoptions.get("fastmath")
-    assert "contract" in flags and not flags & {"fast", "nnan", "ninf", "reassoc"}
+    assert "contract" in flags and not flags & {"fast", "nnan", "ninf"}
+    assert ("reassoc" in flags) == (function is not kernels._nearest_block)
 
 
 def test_calls_leave_the_arrays_alive_and_leak_nothing():

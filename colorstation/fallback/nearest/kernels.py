@@ -25,7 +25,8 @@ The per-pixel functions that take the LUT's arrays (``_nearest_block``, ``gauss_
 (``invert.compile_options.NO_REFCOUNTS``): they allocate nothing, and with it every call took and dropped a
 reference to each of its ~10 arrays, an atomic operation on a counter the other threads share
 (~30 a random pixel, a quarter of its time). They are compiled with fused multiply-adds too
-(``invert.compile_options.FAST_ARITHMETIC``, which keeps NaN and ∞ tests as IEEE has them).
+(``invert.compile_options.FAST_ARITHMETIC``, which keeps NaN and ∞ tests as IEEE has them), and those below
+the block's test of a pixel's finiteness with reassociation too (``REORDERED_ARITHMETIC``).
 
 Its reference is the independent brute force of reference.py (``brute_force_numpy``), not a copy.
 """
@@ -46,7 +47,7 @@ from colorstation.fallback.nearest.model import (
     reference_Lab,
 )
 from colorstation.fallback.nearest.prefetch import prefetch
-from colorstation.invert.compile_options import FAST_ARITHMETIC, NO_REFCOUNTS
+from colorstation.invert.compile_options import FAST_ARITHMETIC, NO_REFCOUNTS, REORDERED_ARITHMETIC
 from colorstation.invert.interpolate import tetra_path
 from colorstation.invert.linalg import solve3
 
@@ -102,7 +103,7 @@ def forward_at(u, grid, XYZ):
     return F, J
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FAST_ARITHMETIC, **NO_REFCOUNTS)
+@nb.njit(cache=True, error_model="numpy", fastmath=REORDERED_ARITHMETIC, **NO_REFCOUNTS)
 def objective_at(u, pixel, grid, XYZ, bound):
     """E² at node coordinates u (3-tuple), or a lower bound of it that reaches ``bound`` (``objective_above``):
     the second compiled copy of the interpolation (Gauss-Newton holds the first), for probes; the
@@ -184,7 +185,7 @@ def _modelled(r, q0, q1, q2, d):
     )
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FAST_ARITHMETIC, **NO_REFCOUNTS)
+@nb.njit(cache=True, error_model="numpy", fastmath=REORDERED_ARITHMETIC, **NO_REFCOUNTS)
 def gauss_newton(u, pixel, grid, XYZ, box, iterations):
     """Projected Gauss-Newton on the node box from ``u`` (3-tuple); returns (u, E², F(u)).
 

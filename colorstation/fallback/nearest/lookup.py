@@ -12,7 +12,7 @@ import numpy as np
 
 from colorstation.fallback.nearest.model import clip, objective_above
 from colorstation.fallback.nearest.prefetch import prefetch
-from colorstation.invert.compile_options import FAST_ARITHMETIC, NO_REFCOUNTS
+from colorstation.invert.compile_options import NO_REFCOUNTS, REORDERED_ARITHMETIC
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -45,7 +45,7 @@ def prefetch_samples(q, candidates):
         prefetch(sample_XYZ, (table[v0, v1, v2, j], 0))
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath=FAST_ARITHMETIC, **NO_REFCOUNTS)
+@nb.njit(cache=True, error_model="numpy", fastmath=REORDERED_ARITHMETIC, **NO_REFCOUNTS)
 def best_candidate(q, pixel, candidates, best_u, f_best):
     """The lowest-E² sample listed in q's voxel if lower than f_best, else (best_u, f_best).
 
