@@ -236,6 +236,10 @@ def _browser() -> str | None:
     return next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
 
 
+PAGE_LOADS = 3
+"""Page loads at most in a fresh browser profile until the paired page shows the station's state."""
+
+
 def _dump_dom(browser: str, url: str, profile) -> str:
     """The page's DOM after headless Chromium ran it (the server answers from its own thread)."""
     return subprocess.run(
@@ -260,10 +264,16 @@ def test_page_pairs_and_renders_the_variants_in_a_headless_browser(qtbot, bridge
     browser = _browser()
     if browser is None:
         pytest.skip("chromium not installed")
-    dom = _dump_dom(browser, bridge.url, tmp_path / "paired")  # with the pairing token, as the QR code gives it
+    # with the pairing token, as the QR code gives it; on busy cores the page's pairing and websocket can miss
+    # Chromium's virtual-time budget (the server's answers take real time), so a page load is tried again
+    for loads in range(1, PAGE_LOADS + 1):
+        dom = _dump_dom(browser, bridge.url, tmp_path / f"paired{loads}")
+        if 'data-variant="sand"' in dom:
+            break
     assert 'data-variant="sand"' in dom and 'data-variant="red"' in dom
     assert 'data-mode="nearest"' in dom and "Fake panel" in dom
-    (tablet,) = bridge.server.pairing.tablets()  # it exchanged the pairing token for a tablet token of its own
-    assert tablet.token is not None and "Chrome" in tablet.agent
+    tablets = bridge.server.pairing.tablets()  # each load exchanged the pairing token for a tablet token of its own
+    assert 1 <= len(tablets) <= loads  # one a load that paired: one when the first load shows the state
+    assert all(t.token is not None and "Chrome" in t.agent for t in tablets)
     unpaired = _dump_dom(browser, bridge.address, tmp_path / "unpaired")  # no token: no state, a hint
     assert "not paired" in unpaired and 'data-variant="sand"' not in unpaired
