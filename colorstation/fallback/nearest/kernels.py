@@ -162,7 +162,8 @@ def _inside(t, u, d, w, box):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _linear(F, J, d):
-    """F + J·d, J as three columns: the interpolation after a step d inside its tetrahedron."""
+    """F + J·d, J as three columns (3-tuples): the interpolation after a step d inside its tetrahedron, and
+    with r and dr/du the residual the linear model predicts after the step d."""
     return (
         F[0] + J[0][0] * d[0] + J[1][0] * d[1] + J[2][0] * d[2],
         F[1] + J[0][1] * d[0] + J[1][1] * d[1] + J[2][1] * d[2],
@@ -173,16 +174,6 @@ def _linear(F, J, d):
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _modelled(r, q0, q1, q2, d):
-    """r + J·d, J's columns q0, q1, q2 (3-tuples): the residual the linear model predicts after the step d."""
-    return (
-        r[0] + q0[0] * d[0] + q1[0] * d[1] + q2[0] * d[2],
-        r[1] + q0[1] * d[0] + q1[1] * d[1] + q2[1] * d[2],
-        r[2] + q0[2] * d[0] + q1[2] * d[1] + q2[2] * d[2],
-    )
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath=REORDERED_ARITHMETIC, **NO_REFCOUNTS)
@@ -226,7 +217,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
                 best = (trial, f_t, r_t, M_t, J_t, t_t, F_t, v_t, w_t)
                 if not accepted:
                     accepted, tries = True, 0
-                    model = _modelled(r, q0, q1, q2, e)
+                    model = _linear(r, (q0, q1, q2), e)
                     predicted = f - _dot(model, model)
                     expanding = f - f_t > EXPAND * predicted
                     trusted = abs(f - f_t - predicted) <= TRUSTED * predicted
@@ -273,7 +264,7 @@ def gauss_newton(u, pixel, grid, XYZ, box, iterations):
         s = min(1.0, trust / length)
         trial = clip(u, step, s, box)
         d = (trial[0] - u[0], trial[1] - u[1], trial[2] - u[2])
-        model = _modelled(r, q0, q1, q2, d)
+        model = _linear(r, (q0, q1, q2), d)
         fall = f - _dot(model, model)
         if (
             (max(abs(d[0]), abs(d[1]), abs(d[2])) < U_TOLERANCE and fall < VANISHING * f)
